@@ -1,0 +1,225 @@
+"""Rudder actuator: fin mixing, non-symmetric dead-zone, saturation, allocation, servo dynamics.
+
+Per fin the servo chain is ``delta = sat(DZ(u))`` (NOTES section 3):
+
+Non-symmetric dead-zone, eqs. (20)-(22) as corrected in NOTES 3 / errata (22)::
+
+    DZ(u) = m_r*(u - b_r)   if u >= b_r
+          = 0               if -b_l < u < b_r
+          = m_l*(u + b_l)   if u <= -b_l
+
+Saturation, eq. (35): ``sat(v) = clip(v, -delta_max, +delta_max)``.
+
+Fin layouts (equivalent deflections d = delta_d roll, e = delta_e pitch, r = delta_r yaw):
+
+* ``LAYOUT_X`` (the missing eq. 48, NOTES 3). Fins numbered 1..4 at roll angles
+  +45 deg (upper starboard), -45 deg... see the table in ``fmus/actuator/readme.md``::
+
+      [d1 d2 d3 d4]' = M [d e r]',   M = [[1, 1,-1], [1, 1, 1], [1,-1, 1], [1,-1,-1]]
+      M'M = 4 I,  M+ = M'/4
+
+* ``LAYOUT_PLUS`` (cruciform, Section 5): fins 1, 2 are the upper and lower rudder, fins 3, 4
+  the starboard and port elevator; roll is commanded differentially::
+
+      d1 = r + d,  d2 = r - d,  d3 = e + d,  d4 = e - d
+      r = (d1 + d2)/2,  e = (d3 + d4)/2,  d = (d1 - d2 + d3 - d4)/4   (the pseudo-inverse)
+
+  With d = 0 each rudder fin sees delta_r alone, which is the Section 5 actuator.
+
+Allocation of the four fin commands ``f = M u``:
+
+* ``ALLOC_CLIP``: each fin is saturated on its own (the mechanical stop); with shared fins this
+  distorts the direction of the equivalent command.
+* ``ALLOC_SCALE``: one common factor ``0 < s <= 1`` scales all four fin commands so that no fin
+  goes past the command at which its dead-zone output reaches the stop
+  (``b_r + delta_max/m_r`` upwards, ``-(b_l + delta_max/m_l)`` downwards); the direction of the
+  fin-command vector, hence of the equivalent command, is kept.
+
+Saturation deficit for anti-windup, per equivalent channel: ``du = M+ (delta - DZ(f))``, i.e. what
+the stop (and the scaling) removed from the dead-zone output, expressed in the equivalent
+channels; the dead-zone itself is not counted (the observer of (26)-(30) handles it).
+
+Optional servo dynamics per fin, both off by default: a first-order lag with time constant
+``tau_servo`` (exact discretisation over each communication step) and a rate limit
+``rate_max`` (rad/s) applied to each step's change.
+"""
+import math
+from dataclasses import dataclass
+
+from .errors import ParameterError, require_choice, require_finite, require_range
+
+DEG = math.pi / 180.0
+
+LAYOUT_PLUS = 0
+LAYOUT_X = 1
+LAYOUTS = {LAYOUT_PLUS: "'+' cruciform: rudder pair and elevator pair", LAYOUT_X: "'x': four fins at 45 deg"}
+
+ALLOC_CLIP = 0
+ALLOC_SCALE = 1
+ALLOCATIONS = {ALLOC_CLIP: "per-fin clipping", ALLOC_SCALE: "one common scale factor (keeps direction)"}
+
+# NOTES section 3: X-fin mixing matrix M (rows: fins 1..4; columns: d, e, r).
+M_X = ((1.0, 1.0, -1.0), (1.0, 1.0, 1.0), (1.0, -1.0, 1.0), (1.0, -1.0, -1.0))
+# Cruciform layout: rows fins 1..4 (upper rudder, lower rudder, starboard elevator, port elevator).
+M_PLUS = ((1.0, 0.0, 1.0), (-1.0, 0.0, 1.0), (1.0, 1.0, 0.0), (-1.0, 1.0, 0.0))
+# Pseudo-inverses (M'M)^-1 M' (rows: d, e, r; columns: fins 1..4).
+M_X_PINV = tuple(tuple(M_X[j][i] / 4.0 for j in range(4)) for i in range(3))
+M_PLUS_PINV = ((0.25, -0.25, 0.25, -0.25), (0.0, 0.0, 0.5, 0.5), (0.5, 0.5, 0.0, 0.0))
+
+
+def mixing_matrix(layout):
+    """(M, M+) for a layout, as tuples of rows."""
+    require_choice("layout", layout, LAYOUTS)
+    return (M_X, M_X_PINV) if layout == LAYOUT_X else (M_PLUS, M_PLUS_PINV)
+
+
+def matvec(m, v):
+    """Plain matrix-vector product for tuples of rows."""
+    return [sum(row[j] * v[j] for j in range(len(v))) for row in m]
+
+
+def dead_zone(u, m_l, m_r, b_l, b_r):
+    """Non-symmetric dead-zone DZ(u), eqs. (20)-(22) corrected (NOTES 3). Angles in rad."""
+    if u >= b_r:
+        return m_r * (u - b_r)
+    if u <= -b_l:
+        return m_l * (u + b_l)
+    return 0.0
+
+
+def dead_zone_sigma(u, m_l, m_r, b_l, b_r):
+    """The disturbance-like term of (21)-(22): DZ(u) = m(u)*u + sigma(u) (NOTES 3)."""
+    m = m_r if u > 0.0 else m_l
+    return dead_zone(u, m_l, m_r, b_l, b_r) - m * u
+
+
+def saturate(v, limit):
+    """Saturation (35): clip ``v`` to ``[-limit, +limit]``."""
+    if v > limit:
+        return limit
+    if v < -limit:
+        return -limit
+    return v
+
+
+@dataclass(frozen=True)
+class ActuatorParams:
+    """Servo and fin parameters (SI). Defaults: Section 5 values (NOTES 3), '+' layout.
+
+    m_l, m_r [1]: dead-zone slopes left/right (Section 5: 0.3, 0.12).
+    b_l, b_r [rad]: dead-zone widths (Section 5: 1.3 deg, 1 deg).
+    delta_max [rad]: mechanical stop (Section 5, eq. 35: 12 deg).
+    tau_servo [s]: first-order servo lag, 0 = off (assumed default: off).
+    rate_max [rad/s]: fin rate limit, 0 = off (assumed default: off).
+    """
+
+    layout: int = LAYOUT_PLUS
+    allocation: int = ALLOC_CLIP
+    m_l: float = 0.3
+    m_r: float = 0.12
+    b_l: float = 1.3 * DEG
+    b_r: float = 1.0 * DEG
+    delta_max: float = 12.0 * DEG
+    tau_servo: float = 0.0
+    rate_max: float = 0.0
+
+    def check(self):
+        require_choice("layout", self.layout, LAYOUTS)
+        require_choice("allocation", self.allocation, ALLOCATIONS)
+        require_range("m_l", self.m_l, low=0.0, low_open=True)
+        require_range("m_r", self.m_r, low=0.0, low_open=True)
+        require_range("b_l", self.b_l, low=0.0, high=math.pi / 2, unit="rad")
+        require_range("b_r", self.b_r, low=0.0, high=math.pi / 2, unit="rad")
+        require_range("delta_max", self.delta_max, low=0.0, high=math.pi / 2, low_open=True, unit="rad")
+        require_range("tau_servo", self.tau_servo, low=0.0, unit="s")
+        require_range("rate_max", self.rate_max, low=0.0, unit="rad/s")
+
+
+def fin_commands(p, d, e, r):
+    """Fin commands f = M [d, e, r] for the layout of ``p``."""
+    m, _ = mixing_matrix(p.layout)
+    return matvec(m, (d, e, r))
+
+
+def static_fins(p, d, e, r):
+    """The static servo chain for all fins: returns (delta_fins, dz_fins).
+
+    ``dz_fins`` is DZ(f) without stop or scaling, ``delta_fins`` what the fins deliver.
+    """
+    f = fin_commands(p, d, e, r)
+    dz = [dead_zone(fi, p.m_l, p.m_r, p.b_l, p.b_r) for fi in f]
+    if p.allocation == ALLOC_SCALE:
+        up = p.b_r + p.delta_max / p.m_r      # command at which DZ reaches +delta_max
+        down = p.b_l + p.delta_max / p.m_l    # |command| at which DZ reaches -delta_max
+        s = 1.0
+        for fi in f:
+            if fi > up:
+                s = min(s, up / fi)
+            elif fi < -down:
+                s = min(s, down / -fi)
+        fs = [s * fi for fi in f]
+        delta = [saturate(dead_zone(fi, p.m_l, p.m_r, p.b_l, p.b_r), p.delta_max) for fi in fs]
+    else:
+        delta = [saturate(v, p.delta_max) for v in dz]
+    return delta, dz
+
+
+class Actuator:
+    """Stateful actuator (the object the RudderActuator FMU wraps).
+
+    Inputs: commanded equivalent deflections (delta_r, delta_e, delta_d) in rad.
+    Outputs: ``fin1..fin4`` (rad), realised ``delta_r, delta_e, delta_d`` (rad) and the saturation
+    deficits ``du_r, du_e, du_d`` (rad).
+
+    With servo dynamics off (default) the outputs are a static function of the current inputs
+    (direct feedthrough). With ``tau_servo > 0`` or ``rate_max > 0`` the fin angles are states
+    that follow the static target over each communication step (no feedthrough).
+    """
+
+    def __init__(self, params=None):
+        self.params = params if params is not None else ActuatorParams()
+        self.params.check()
+        self.dynamic = self.params.tau_servo > 0.0 or self.params.rate_max > 0.0
+        self.fins = [0.0, 0.0, 0.0, 0.0]  # servo states (used when dynamic)
+
+    def outputs(self, cmd_r, cmd_e, cmd_d):
+        """All outputs at the current time for the current commanded inputs."""
+        p = self.params
+        target, dz = static_fins(p, cmd_d, cmd_e, cmd_r)
+        fins = list(self.fins) if self.dynamic else target
+        _, pinv = mixing_matrix(p.layout)
+        d, e, r = matvec(pinv, fins)
+        deficit = matvec(pinv, [fins[i] - dz[i] for i in range(4)])
+        return {"fin1": fins[0], "fin2": fins[1], "fin3": fins[2], "fin4": fins[3],
+                "delta_r": r, "delta_e": e, "delta_d": d,
+                "du_r": deficit[2], "du_e": deficit[1], "du_d": deficit[0]}
+
+    def initialize(self, cmd_r, cmd_e, cmd_d):
+        """Start the servo states at the static target of the initial command."""
+        self.fins, _ = static_fins(self.params, cmd_d, cmd_e, cmd_r)
+
+    def step(self, t, h, cmd_r, cmd_e, cmd_d):
+        """Advance the servo states over [t, t+h] with the commands held."""
+        require_range("step size", h, low=0.0, low_open=True, unit="s")
+        for name, v in (("delta_r_cmd", cmd_r), ("delta_e_cmd", cmd_e), ("delta_d_cmd", cmd_d)):
+            require_finite(name, v)
+        if not self.dynamic:
+            return
+        p = self.params
+        target, _ = static_fins(p, cmd_d, cmd_e, cmd_r)
+        a = math.exp(-h / p.tau_servo) if p.tau_servo > 0.0 else 0.0
+        for i in range(4):
+            new = target[i] + (self.fins[i] - target[i]) * a
+            if p.rate_max > 0.0:
+                step_max = p.rate_max * h
+                new = self.fins[i] + saturate(new - self.fins[i], step_max)
+            self.fins[i] = new
+
+    def get_state(self):
+        return {"fins": list(self.fins)}
+
+    def set_state(self, state):
+        fins = [float(v) for v in state["fins"]]
+        if len(fins) != 4:
+            raise ParameterError(f"actuator state has {len(fins)} fins, expected 4")
+        self.fins = fins

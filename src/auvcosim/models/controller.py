@@ -1,0 +1,354 @@
+"""One-channel attitude controller (yaw; pitch uses the same pattern), Sections 3 and 4.
+
+Notation (NOTES section 2, with the errata of NOTES 7 applied): measured angle ``psi`` and rate
+``w``, second regressor ``beta``, reference ``psi_d`` with derivatives from the reference filter,
+``Phi = [w, beta]``, tracking error ``e = psi - psi_d`` and the sliding surface (7)-(8)::
+
+    s = (w - psi_d_dot) + lam*e
+
+Switching function: ``sgn(s)`` or the boundary layer (19) ``sat(s/phi)`` (erratum: s/phi).
+
+Laws (parameter ``law``):
+
+* ``LAW_PID`` (0): ``u = -kp*e - ki*int(e) - kd*e_dot`` (Section 5 baseline).
+* ``LAW_ASMC`` (1), eqs. (13)-(14)::
+
+      L = -tau*s - (k + rho_hat)*sw(s) - h_hat'Phi + psi_d_ddot - lam*(w - psi_d_dot)
+      u = b_hat*L;   h_hat_dot = k1*Phi*s;  b_hat_dot = -k2*L*s;  rho_hat_dot = k3*|s|
+
+* ``LAW_ASMC_DO`` (2), ASMC with the nonlinear disturbance observer for the dead-zone, (23), (26)-(30)::
+
+      w_tilde = w_hat - w
+      D_hat_dot = -k06*w_tilde;  w_hat_dot = D_hat + mu_hat*u + g_hat + h_hat'Phi - k07*w_tilde
+      L1 = -tau*s - (k + rho_hat)*sw(s) - g_hat - h_hat'Phi - D_hat + psi_d_ddot - lam*(w - psi_d_dot)
+      u = b1_hat*L1  (the ``b_hat`` output holds b1_hat = estimate of 1/mu)
+      h_hat_dot = k01*(Phi*s - w_tilde*Phi);  b1_hat_dot = -k02*L1*s;  rho_hat_dot = k03*|s|
+      g_hat_dot = k04*(s - w_tilde);  mu_hat_dot = -k05*w_tilde*u
+
+* ``LAW_ASMC_DO_AW`` (3), with the anti-windup compensator for saturation, (34)-(39)::
+
+      L2 = -tau*(s - w_aw) - (k + rho_hat)*sw(s) - h_hat'Phi - D_hat + psi_d_ddot - lam*(w - psi_d_dot)
+      u = b_hat*L2
+      D_hat_dot = -k06*w_tilde;  w_hat_dot = D_hat + c3_hat*delta + h_hat'Phi - k07*w_tilde
+      h_hat_dot = k01*(Phi*s - w_tilde*Phi);  b_hat_dot = -k02*L2*s;  rho_hat_dot = k03*|s|
+      c3_hat_dot = -k08*w_tilde*delta    (k08 = 1 in the paper, implicit)
+      literal (36):  w_aw_dot = -kstar*w_aw - (|c3bar*s*du| + du^2/2)*w_aw/|w_aw|^2 + du   if |w_aw| >= iota
+                              = 0                                                         otherwise
+      robust:        w_aw_dot = -kstar*w_aw + du     (the linear auxiliary system)
+
+  ``du`` is the saturation deficit delivered by the actuator (its ``du_*`` output) and ``delta``
+  the realised deflection. As printed, (36) never activates from w_aw = 0 (NOTES 2): for
+  |w_aw| >= iota, w_aw*w_aw_dot <= -(kstar - 1/2)*w_aw^2 < 0.
+
+Modes (parameter ``mode``): ``MODE_LITERAL`` (0) follows the paper exactly. ``MODE_ROBUST`` (1)
+adds: projection of b_hat (and b1_hat) onto [b_min, b_max], of c3_hat onto [c3_min, c3bar] and
+mu_hat onto [0, c3bar]; leakage ``-sigma_rho*(rho_hat - rho0)`` and the bound [0, rho_max] on
+rho_hat; optionally (``freeze_on_saturation``) no update of b_hat and rho_hat while the actuator
+reports a saturation deficit; and the linear anti-windup compensator above.
+
+Sampled data. The controller is a digital controller with period ``T = sample_period``. Sample
+instants are ``t_n = t0 + n*T`` (integer counter, no accumulated time). At a sample instant the
+outputs are computed from the inputs present at that instant (direct feedthrough from the
+measured angle, rate, regressor and setpoint to u, s, e); the internal states (reference filter:
+RK4 over T with the setpoint held; estimates, observer, integrator and anti-windup: explicit Euler
+over T) are then advanced once, using the realised deflection and deficit present when the
+communication step is taken. Between sample instants every output holds its value from the last
+sample (zero-order hold). ``u`` does not depend on ``delta`` or ``du`` at the same instant (they
+only enter state updates), so the actuator -> controller connection closes no algebraic loop.
+See ``fmus/controller/readme.md`` for how this maps onto FMI communication steps.
+"""
+import math
+from dataclasses import dataclass, fields
+
+from .errors import require_choice, require_finite, require_range
+from .reference import filter_accel, filter_rhs, square_wave
+from .integrators import rk4_step
+
+LAW_PID, LAW_ASMC, LAW_ASMC_DO, LAW_ASMC_DO_AW = 0, 1, 2, 3
+LAWS = {LAW_PID: "PID baseline", LAW_ASMC: "ASMC (13)-(14)",
+        LAW_ASMC_DO: "ASMC + disturbance observer (26)-(30)",
+        LAW_ASMC_DO_AW: "ASMC + observer + anti-windup (36)-(39)"}
+MODE_LITERAL, MODE_ROBUST = 0, 1
+MODES = {MODE_LITERAL: "literal (the paper as printed)", MODE_ROBUST: "robust (projection, leakage, linear anti-windup)"}
+SWITCH_SGN, SWITCH_BOUNDARY = 0, 1
+SWITCHINGS = {SWITCH_SGN: "sgn(s)", SWITCH_BOUNDARY: "boundary layer sat(s/phi), eq. (19)"}
+SETPOINT_INPUT, SETPOINT_SQUARE = 0, 1
+SETPOINT_SOURCES = {SETPOINT_INPUT: "the setpoint input", SETPOINT_SQUARE: "internal square wave (NOTES 5)"}
+
+C3_NOMINAL = 1.8207 * 180.0 / math.pi  # 1/s^2, Section 5 in reading C (NOTES 4)
+
+# Names of the internal state vector (all SI).
+STATE_NAMES = ("psi_d", "psi_d_dot", "h_hat1", "h_hat2", "b_hat", "rho_hat", "D_hat", "g_hat",
+               "mu_hat", "c3_hat", "w_hat", "w_aw", "int_e")
+(I_PSI_D, I_PSI_D_DOT, I_H1, I_H2, I_B, I_RHO, I_D, I_G, I_MU, I_C3, I_WHAT, I_WAW, I_INT) = range(13)
+
+OUTPUT_NAMES = ("u", "s", "e", "r", "psi_d", "psi_d_dot", "psi_d_ddot", "h_hat1", "h_hat2", "b_hat",
+                "rho_hat", "D_hat", "g_hat", "mu_hat", "c3_hat", "w_hat", "w_aw")
+
+
+@dataclass(frozen=True)
+class ControllerParams:
+    """Controller parameters (SI). Defaults: Section 5 gains and initial estimates, reading C.
+
+    Sources: Section 5 (gains, initial estimates, PID gains); NOTES 5 (wn_ref = 0.3 rad/s,
+    T = 1 ms); NOTES 2 (phi = 0.5 rad/s, c3bar = 2*c3 chosen); robust-mode bounds are assumed
+    (see each comment).
+    """
+
+    law: int = LAW_ASMC_DO_AW
+    mode: int = MODE_LITERAL
+    switching: int = SWITCH_SGN
+    sample_period: float = 1e-3       # s, NOTES 5 (Section 6: 0.1 s)
+    t_enable: float = 0.0             # s, controller output held at 0 before this time (Section 6: 0.4 s)
+    wn_ref: float = 0.3               # rad/s, reference filter, NOTES 5
+    lam: float = 1.0                  # 1/s, surface (7), Section 5
+    tau: float = 20.0                 # 1/s, reaching law, Section 5
+    k: float = 0.02                   # rad/s^2, switching gain, Section 5
+    phi: float = 0.5                  # rad/s, boundary layer (19), NOTES 2
+    k1: float = 60.0                  # (14), Section 5
+    k2: float = 60.0
+    k3: float = 60.0
+    k01: float = 60.0                 # (30)/(39), Section 5
+    k02: float = 60.0
+    k03: float = 60.0
+    k04: float = 60.0
+    k05: float = 60.0
+    k06: float = 1.0
+    k07: float = 1.0
+    k08: float = 1.0                  # gain of c3_hat_dot, implicit 1 in (39)
+    kstar: float = 20.0               # 1/s, anti-windup (36), Section 5
+    iota: float = 1e-4                # rad/s, dead band of (36) on |w_aw|: not given in the paper, assumed
+    c3bar: float = 2.0 * C3_NOMINAL   # 1/s^2, Assumption 2 upper bound: chosen 2*c3 (NOTES 2)
+    kp: float = 4.0                   # PID, Section 5
+    ki: float = 0.01
+    kd: float = 9.0
+    h1_0: float = -1.0                # initial estimates, Section 5
+    h2_0: float = 2.0
+    rho_0: float = 0.5
+    b_0: float = 0.0
+    g_0: float = 0.0
+    mu_0: float = 0.0
+    w_hat_0: float = 0.0
+    D_hat_0: float = 0.6
+    c3_hat_0: float = 0.0
+    w_aw_0: float = 0.0
+    b_min: float = 0.0                # s^2, robust projection of b_hat: keeps the sign of control (assumed)
+    b_max: float = 1.0                # s^2, about 100x the nominal 1/c3 (assumed)
+    c3_min: float = 0.0               # 1/s^2, robust projection lower bound for c3_hat (assumed)
+    rho_max: float = 2.0              # rad/s^2, bound on rho_hat, above max|d| = 1.43 (assumed)
+    sigma_rho: float = 0.1            # 1/s, leakage of rho_hat towards rho_0 (assumed)
+    freeze_on_saturation: int = 1     # robust mode: freeze b_hat, rho_hat while |du| > 0
+    setpoint_source: int = 0          # 0: the setpoint input; 1: internal square wave (NOTES 5)
+    square_amplitude: float = 0.5009  # rad, NOTES 5 (28.7 deg)
+    square_period: float = 100.0      # s, NOTES 5
+
+    def check(self):
+        """Raise ParameterError naming the first parameter out of its allowed range."""
+        require_choice("law", self.law, LAWS)
+        require_choice("mode", self.mode, MODES)
+        require_choice("switching", self.switching, SWITCHINGS)
+        require_choice("freeze_on_saturation", self.freeze_on_saturation, {0: "off", 1: "on"})
+        require_choice("setpoint_source", self.setpoint_source, SETPOINT_SOURCES)
+        require_finite("square_amplitude", self.square_amplitude)
+        require_range("square_period", self.square_period, low=0.0, low_open=True, unit="s")
+        require_range("sample_period", self.sample_period, low=0.0, low_open=True, unit="s")
+        require_range("t_enable", self.t_enable, low=0.0, unit="s")
+        for name in ("wn_ref", "lam", "tau", "phi", "iota", "c3bar", "kstar"):
+            require_range(name, getattr(self, name), low=0.0, low_open=True)
+        for name in ("k", "k1", "k2", "k3", "k01", "k02", "k03", "k04", "k05", "k06", "k07", "k08",
+                     "kp", "ki", "kd", "rho_0", "sigma_rho", "rho_max", "c3_min"):
+            require_range(name, getattr(self, name), low=0.0)
+        for name in ("h1_0", "h2_0", "b_0", "g_0", "mu_0", "w_hat_0", "D_hat_0", "c3_hat_0", "w_aw_0"):
+            require_finite(name, getattr(self, name))
+        require_range("b_max", self.b_max, low=self.b_min, low_open=True, unit="s2")
+        require_range("b_min", self.b_min, low=0.0, unit="s2")
+        require_range("c3_min", self.c3_min, high=self.c3bar, high_open=True, unit="1/s2")
+
+
+def param_names():
+    """Names of all ControllerParams fields, in declaration order."""
+    return [f.name for f in fields(ControllerParams)]
+
+
+def _switch(s, p):
+    if p.switching == SWITCH_BOUNDARY:
+        v = s / p.phi
+        return v if -1.0 <= v <= 1.0 else (1.0 if v > 0.0 else -1.0)
+    return 1.0 if s > 0.0 else (-1.0 if s < 0.0 else 0.0)
+
+
+def _clamp(v, lo, hi):
+    return lo if v < lo else (hi if v > hi else v)
+
+
+def initial_state(p):
+    """The internal state at the start (reference filter at 0, Section 5 initial estimates)."""
+    x = [0.0] * len(STATE_NAMES)
+    x[I_H1], x[I_H2] = p.h1_0, p.h2_0
+    x[I_B], x[I_RHO], x[I_D], x[I_G] = p.b_0, p.rho_0, p.D_hat_0, p.g_0
+    x[I_MU], x[I_C3], x[I_WHAT], x[I_WAW] = p.mu_0, p.c3_hat_0, p.w_hat_0, p.w_aw_0
+    return x
+
+
+def evaluate(x, psi, w, beta, delta, du, r, p, enabled=True):
+    """Outputs and the state derivative at one sample instant.
+
+    Returns ``(out, xdot)``: ``out`` a dict with OUTPUT_NAMES, ``xdot`` a list (derivatives of
+    the estimates; the reference-filter entries are unused, that filter is integrated by RK4).
+    """
+    psi_d, psi_d_dot = x[I_PSI_D], x[I_PSI_D_DOT]
+    psi_d_ddot = filter_accel(x, r, p.wn_ref)
+    e = psi - psi_d
+    e_dot = w - psi_d_dot
+    s = e_dot + p.lam * e
+    h1, h2, b_hat, rho = x[I_H1], x[I_H2], x[I_B], x[I_RHO]
+    xdot = [0.0] * len(STATE_NAMES)
+    xdot[I_INT] = e
+    robust = p.mode == MODE_ROBUST
+    law = p.law
+    if law == LAW_PID:
+        u = -p.kp * e - p.ki * x[I_INT] - p.kd * e_dot
+    else:
+        sw = _switch(s, p)
+        hphi = h1 * w + h2 * beta
+        common = psi_d_ddot - p.lam * e_dot
+        frozen = robust and p.freeze_on_saturation and du != 0.0
+        if law == LAW_ASMC:
+            big_l = -p.tau * s - (p.k + rho) * sw - hphi + common                       # (13)
+            u = b_hat * big_l
+            xdot[I_H1], xdot[I_H2] = p.k1 * w * s, p.k1 * beta * s                      # (14)
+            xdot[I_B] = -p.k2 * big_l * s
+            xdot[I_RHO] = p.k3 * abs(s)
+        else:
+            w_tilde = x[I_WHAT] - w
+            d_hat = x[I_D]
+            xdot[I_D] = -p.k06 * w_tilde                                               # (26)/(38)
+            xdot[I_H1] = p.k01 * (w * s - w_tilde * w)                                  # (30)/(39)
+            xdot[I_H2] = p.k01 * (beta * s - w_tilde * beta)
+            xdot[I_RHO] = p.k03 * abs(s)
+            if law == LAW_ASMC_DO:
+                g_hat, mu_hat = x[I_G], x[I_MU]
+                big_l = -p.tau * s - (p.k + rho) * sw - g_hat - hphi - d_hat + common   # (27)-(29)
+                u = b_hat * big_l
+                xdot[I_WHAT] = d_hat + mu_hat * u + g_hat + hphi - p.k07 * w_tilde     # (26)
+                xdot[I_B] = -p.k02 * big_l * s
+                xdot[I_G] = p.k04 * (s - w_tilde)
+                xdot[I_MU] = -p.k05 * w_tilde * u
+            else:
+                w_aw = x[I_WAW]
+                big_l = -p.tau * (s - w_aw) - (p.k + rho) * sw - hphi - d_hat + common  # (37)
+                u = b_hat * big_l
+                xdot[I_WHAT] = d_hat + x[I_C3] * delta + hphi - p.k07 * w_tilde         # (38)
+                xdot[I_B] = -p.k02 * big_l * s
+                xdot[I_C3] = -p.k08 * w_tilde * delta
+                if robust:
+                    xdot[I_WAW] = -p.kstar * w_aw + du
+                elif abs(w_aw) >= p.iota:                                               # (36)
+                    xdot[I_WAW] = (-p.kstar * w_aw
+                                   - (abs(p.c3bar * s * du) + 0.5 * du * du) * w_aw / (w_aw * w_aw)
+                                   + du)
+        if robust:
+            xdot[I_RHO] -= p.sigma_rho * (rho - p.rho_0)
+            if frozen:
+                xdot[I_B] = 0.0
+                xdot[I_RHO] = 0.0
+    if not enabled:
+        u = 0.0
+    out = {"u": u, "s": s, "e": e, "r": r, "psi_d": psi_d, "psi_d_dot": psi_d_dot, "psi_d_ddot": psi_d_ddot,
+           "h_hat1": h1, "h_hat2": h2, "b_hat": b_hat, "rho_hat": rho, "D_hat": x[I_D],
+           "g_hat": x[I_G], "mu_hat": x[I_MU], "c3_hat": x[I_C3], "w_hat": x[I_WHAT], "w_aw": x[I_WAW]}
+    return out, xdot
+
+
+def advance(x, xdot, r, p):
+    """New state after one sample period: RK4 for the reference filter, Euler for the rest,
+    then the robust-mode projections."""
+    T = p.sample_period
+    new = [x[i] + T * xdot[i] for i in range(len(x))]
+    new[I_PSI_D], new[I_PSI_D_DOT] = rk4_step(filter_rhs, 0.0, [x[I_PSI_D], x[I_PSI_D_DOT]], (r,), p.wn_ref, T)
+    if p.mode == MODE_ROBUST:
+        new[I_B] = _clamp(new[I_B], p.b_min, p.b_max)
+        new[I_C3] = _clamp(new[I_C3], p.c3_min, p.c3bar)
+        new[I_MU] = _clamp(new[I_MU], 0.0, p.c3bar)
+        new[I_RHO] = _clamp(new[I_RHO], 0.0, p.rho_max)
+    return new
+
+
+INPUT_NAMES = ("angle", "rate", "regressor", "delta", "du", "setpoint")
+
+
+class Controller:
+    """Sampled-data controller stepped in communication steps (the object the FMU wraps).
+
+    ``outputs(inputs)`` gives the outputs at the current time ``self.t``; ``step(t, h, inputs)``
+    processes every sample instant in ``[t, t + h)`` with the inputs held, and leaves a sample
+    instant that falls on ``t + h`` pending (it is computed from the inputs present then).
+    ``inputs`` is a sequence in INPUT_NAMES order: angle, rate, regressor, delta, du, setpoint.
+    """
+
+    def __init__(self, params=None, t0=0.0):
+        self.params = params if params is not None else ControllerParams()
+        self.params.check()
+        require_finite("start time", t0)
+        self.t0 = float(t0)
+        self.t = float(t0)
+        self.n = 0  # index of the next sample instant t0 + n*T
+        self.x = initial_state(self.params)
+        self.held = None  # outputs of the last processed sample
+
+    def _tol(self):
+        return 1e-6 * self.params.sample_period
+
+    def sample_time(self, n):
+        return self.t0 + n * self.params.sample_period
+
+    def _enabled(self, ts):
+        return ts >= self.params.t_enable - self._tol()
+
+    def _resolve(self, ts, inputs):
+        p = self.params
+        if p.setpoint_source == SETPOINT_SQUARE:
+            inputs = tuple(inputs[:5]) + (square_wave(ts, p.square_amplitude, p.square_period, self.t0),)
+        return inputs
+
+    def outputs(self, inputs):
+        """Outputs at the current time for the current inputs (see class docstring)."""
+        ts = self.sample_time(self.n)
+        if ts <= self.t + self._tol() or self.held is None:
+            out, _ = evaluate(self.x, *self._resolve(ts, inputs), self.params, enabled=self._enabled(ts))
+            return out
+        return self.held
+
+    def _sample(self, ts, inputs):
+        enabled = self._enabled(ts)
+        inputs = self._resolve(ts, inputs)
+        out, xdot = evaluate(self.x, *inputs, self.params, enabled=enabled)
+        if enabled:
+            self.x = advance(self.x, xdot, inputs[5], self.params)
+        self.held = out
+        self.n += 1
+
+    def step(self, t, h, inputs):
+        """Advance from ``t`` to ``t + h`` (inputs held); returns nothing."""
+        require_range("step size", h, low=0.0, low_open=True, unit="s")
+        for name, v in zip(INPUT_NAMES, inputs):
+            require_finite(name, v)
+        end = t + h
+        tol = self._tol()
+        while True:
+            ts = self.sample_time(self.n)
+            if ts > end - tol:
+                break
+            self._sample(ts, inputs)
+        self.t = end
+
+    def get_state(self):
+        return {"x": list(self.x), "n": self.n, "t": self.t, "t0": self.t0,
+                "held": None if self.held is None else dict(self.held)}
+
+    def set_state(self, state):
+        self.x = [float(v) for v in state["x"]]
+        self.n = int(state["n"])
+        self.t = float(state["t"])
+        self.t0 = float(state["t0"])
+        self.held = None if state["held"] is None else {k: float(v) for k, v in state["held"].items()}

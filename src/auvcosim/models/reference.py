@@ -1,0 +1,29 @@
+"""Setpoint shaping of the canonical Section 5 scenario (NOTES section 5).
+
+Second-order, critically damped reference filter (states start at 0)::
+
+    psi_d_ddot = wn^2*(r - psi_d) - 2*wn*psi_d_dot
+
+and the square-wave command: +-amplitude, given period, high for the first half period.
+"""
+import math
+
+
+def filter_rhs(t, x, u, p):
+    """rhs for the filter: x = [psi_d, psi_d_dot], u = [r], p = wn (rad/s)."""
+    wn = p
+    return [x[1], wn * wn * (u[0] - x[0]) - 2.0 * wn * x[1]]
+
+
+def filter_accel(x, r, wn):
+    """psi_d_ddot for filter state ``x`` and command ``r``."""
+    return wn * wn * (r - x[0]) - 2.0 * wn * x[1]
+
+
+def square_wave(t, amplitude=0.5009, period=100.0, t0=0.0):
+    """NOTES 5 square wave: +amplitude on [t0 + k*period, t0 + (k+1/2)*period), -amplitude otherwise.
+
+    The phase is computed from an integer count of half periods, so it is exact at the edges.
+    """
+    half = int(math.floor(2.0 * (t - t0) / period + 1e-12))
+    return amplitude if half % 2 == 0 else -amplitude
