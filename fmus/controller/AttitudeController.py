@@ -1,0 +1,140 @@
+"""FMU class of the one-channel attitude controller (pure model: auvcosim.models.controller).
+
+See fmus/plant/AuvHeadingPlant.py for how the bundled model code is loaded.
+"""
+import importlib.util
+import os
+import sys
+
+
+def _bundle(sub):
+    here = os.path.dirname(os.path.abspath(__file__))
+    root = __name__ + "__auvcosim"
+    if root not in sys.modules:
+        path = os.path.join(here, "auvcosim_bundle")
+        spec = importlib.util.spec_from_file_location(root, os.path.join(path, "__init__.py"),
+                                                      submodule_search_locations=[path])
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[root] = module
+        spec.loader.exec_module(module)
+    return importlib.import_module(root + "." + sub)
+
+
+_base = _bundle("fmi.base")
+_spec = _bundle("fmi.spec")
+_ctl = _bundle("models.controller")
+Var = _spec.Var
+_P = _ctl.ControllerParams()
+
+# parameter name -> (unit, description, type, min, max)
+_PARAMS = {
+    "law": ("1", "Control law: 0 = PID, 1 = ASMC (13)-(14), 2 = ASMC + disturbance observer (26)-(30), "
+            "3 = ASMC + observer + anti-windup (36)-(39)", "Integer", 0, 3),
+    "mode": ("1", "0 = literal (the paper as printed), 1 = robust (projection, leakage, linear anti-windup)",
+             "Integer", 0, 1),
+    "switching": ("1", "0 = sgn(s), 1 = boundary layer sat(s/phi), eq. (19)", "Integer", 0, 1),
+    "sample_period": ("s", "Controller sample period T > 0 (zero-order hold between samples)", "Real", 0.0, None),
+    "t_enable": ("s", "Output held at 0 and states frozen before this time", "Real", 0.0, None),
+    "wn_ref": ("1/s", "Natural frequency of the critically damped reference filter (NOTES 5)", "Real", 0.0, None),
+    "lam": ("1/s", "Sliding-surface slope lambda > 0, eq. (7)", "Real", 0.0, None),
+    "tau": ("1/s", "Reaching-law gain tau > 0", "Real", 0.0, None),
+    "k": ("rad/s2", "Switching gain k >= 0", "Real", 0.0, None),
+    "phi": ("rad/s", "Boundary-layer width phi > 0, eq. (19)", "Real", 0.0, None),
+    "k1": ("1", "Adaptation gain of h_hat, eq. (14)", "Real", 0.0, None),
+    "k2": ("s4", "Adaptation gain of b_hat, eq. (14)", "Real", 0.0, None),
+    "k3": ("1/s2", "Adaptation gain of rho_hat, eq. (14)", "Real", 0.0, None),
+    "k01": ("1", "Adaptation gain of h_hat, eqs. (30)/(39)", "Real", 0.0, None),
+    "k02": ("s4", "Adaptation gain of b1_hat / b_hat, eqs. (30)/(39)", "Real", 0.0, None),
+    "k03": ("1/s2", "Adaptation gain of rho_hat, eqs. (30)/(39)", "Real", 0.0, None),
+    "k04": ("1/s2", "Adaptation gain of g_hat, eq. (30)", "Real", 0.0, None),
+    "k05": ("1/s2", "Adaptation gain of mu_hat, eq. (30)", "Real", 0.0, None),
+    "k06": ("1/s2", "Observer gain of D_hat, eqs. (26)/(38)", "Real", 0.0, None),
+    "k07": ("1/s", "Observer gain of w_hat, eqs. (26)/(38)", "Real", 0.0, None),
+    "k08": ("1/s2", "Adaptation gain of c3_hat (implicit 1 in eq. 39)", "Real", 0.0, None),
+    "kstar": ("1/s", "Anti-windup gain k* > 0, eq. (36)", "Real", 0.0, None),
+    "iota": ("rad/s", "Dead band iota > 0 of the literal anti-windup law (36)", "Real", 0.0, None),
+    "c3bar": ("1/s2", "Known upper bound of c3 (Assumption 2)", "Real", 0.0, None),
+    "kp": ("1", "PID proportional gain", "Real", 0.0, None),
+    "ki": ("1/s", "PID integral gain", "Real", 0.0, None),
+    "kd": ("s", "PID derivative gain", "Real", 0.0, None),
+    "h1_0": ("1/s", "Initial estimate of c1", "Real", None, None),
+    "h2_0": ("1/s2", "Initial estimate of c2", "Real", None, None),
+    "rho_0": ("rad/s2", "Initial rho_hat (also the leakage target in robust mode)", "Real", 0.0, None),
+    "b_0": ("s2", "Initial b_hat (b1_hat for law 2)", "Real", None, None),
+    "g_0": ("rad/s2", "Initial g_hat", "Real", None, None),
+    "mu_0": ("1/s2", "Initial mu_hat", "Real", None, None),
+    "w_hat_0": ("rad/s", "Initial observer state w_hat", "Real", None, None),
+    "D_hat_0": ("rad/s2", "Initial disturbance estimate D_hat", "Real", None, None),
+    "c3_hat_0": ("1/s2", "Initial c3_hat", "Real", None, None),
+    "w_aw_0": ("rad/s", "Initial anti-windup state w_aw", "Real", None, None),
+    "b_min": ("s2", "Robust mode: lower projection bound of b_hat", "Real", 0.0, None),
+    "b_max": ("s2", "Robust mode: upper projection bound of b_hat", "Real", 0.0, None),
+    "c3_min": ("1/s2", "Robust mode: lower projection bound of c3_hat", "Real", 0.0, None),
+    "rho_max": ("rad/s2", "Robust mode: upper bound of rho_hat", "Real", 0.0, None),
+    "sigma_rho": ("1/s", "Robust mode: leakage rate of rho_hat towards rho_0", "Real", 0.0, None),
+    "freeze_on_saturation": ("1", "Robust mode: 1 = freeze b_hat and rho_hat while |du| > 0", "Integer", 0, 1),
+    "setpoint_source": ("1", "0 = the setpoint input, 1 = internal square wave (NOTES 5)", "Integer", 0, 1),
+    "square_amplitude": ("rad", "Internal square wave amplitude (NOTES 5: 28.7 deg)", "Real", None, None),
+    "square_period": ("s", "Internal square wave period (NOTES 5: 100 s)", "Real", 0.0, None),
+}
+_IN = ("angle", "rate", "regressor", "delta", "du", "setpoint")
+# output -> (unit, description, inputs it depends on at a sample instant)
+_OUTS = {
+    "u": ("rad", "Commanded deflection u, held between samples", ("angle", "rate", "regressor", "setpoint")),
+    "s": ("rad/s", "Sliding surface s = (w - psi_d_dot) + lam*e, eq. (7)", ("angle", "rate")),
+    "e": ("rad", "Tracking error e = psi - psi_d", ("angle",)),
+    "r": ("rad", "Setpoint used at the last sample", ("setpoint",)),
+    "psi_d": ("rad", "Filtered reference psi_d", ()),
+    "psi_d_dot": ("rad/s", "Reference rate psi_d_dot", ()),
+    "psi_d_ddot": ("rad/s2", "Reference acceleration psi_d_ddot", ("setpoint",)),
+    "h_hat1": ("1/s", "Estimate of c1", ()),
+    "h_hat2": ("1/s2", "Estimate of c2", ()),
+    "b_hat": ("s2", "Estimate of b = 1/c3 (laws 1, 3) or b1 = 1/mu (law 2)", ()),
+    "rho_hat": ("rad/s2", "Estimate of the disturbance bound rho", ()),
+    "D_hat": ("rad/s2", "Observer estimate of the lumped disturbance D", ()),
+    "g_hat": ("rad/s2", "Estimate of g = c3*sigma (dead-zone offset)", ()),
+    "mu_hat": ("1/s2", "Estimate of mu = m*c3 (dead-zone slope times c3)", ()),
+    "c3_hat": ("1/s2", "Estimate of c3 (law 3)", ()),
+    "w_hat": ("rad/s", "Observer state w_hat (estimate of the rate)", ()),
+    "w_aw": ("rad/s", "Anti-windup compensator state w_aw", ()),
+}
+
+
+def _param_var(name):
+    unit, desc, typ, lo, hi = _PARAMS[name]
+    start = getattr(_P, name)
+    return Var(name, "parameter", desc, unit, start, type=typ, min=lo, max=hi)
+
+
+class AttitudeController(_base.ModelSlave):
+    """Sampled-data PID / adaptive sliding-mode attitude controller for one channel."""
+
+    description = ("One-channel AUV attitude controller: PID baseline, ASMC (13)-(14), ASMC + "
+                   "disturbance observer (26)-(30), ASMC + observer + anti-windup (36)-(39); literal or "
+                   "robust; sampled with zero-order hold")
+    VARIABLES = (
+        Var("angle", "input", "Measured angle (psi for yaw, theta for pitch)", "rad"),
+        Var("rate", "input", "Measured angular rate (omega_y for yaw, omega_z for pitch)", "rad/s"),
+        Var("regressor", "input", "Second regressor signal (sideslip beta for yaw, angle of attack for pitch)",
+            "rad"),
+        Var("delta", "input", "Realised deflection of this channel (observer, eq. 38)", "rad"),
+        Var("du", "input", "Saturation deficit of this channel from the actuator (anti-windup, eq. 36)", "rad"),
+        Var("setpoint", "input", "Commanded angle r before the reference filter", "rad"),
+    ) + tuple(_param_var(n) for n in _ctl.param_names()) + tuple(
+        Var(n, "output", _OUTS[n][1], _OUTS[n][0], 0.0, depends=_OUTS[n][2],
+            init_depends=_OUTS[n][2] + tuple(_PARAMS)) for n in _ctl.OUTPUT_NAMES)
+
+    def make_model(self):
+        p = _ctl.ControllerParams(**{n: getattr(self, n) for n in _ctl.param_names()})
+        return _ctl.Controller(p, t0=self._t0)
+
+    def _input_values(self):
+        return (self.angle, self.rate, self.regressor, self.delta, self.du, self.setpoint)
+
+    def compute_outputs(self):
+        out = self._model.outputs(self._input_values())
+        for name in _ctl.OUTPUT_NAMES:
+            setattr(self, name, out[name])
+
+    def advance(self, t, h):
+        self._model.step(t, h, self._input_values())

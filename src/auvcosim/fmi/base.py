@@ -1,0 +1,168 @@
+"""The Fmi2Slave subclass shared by all FMUs of this project.
+
+A subclass sets ``VARIABLES`` (a tuple of :class:`~.spec.Var`) and implements
+``make_model()`` (build the pure model from the parameter attributes, raising
+ParameterError for a bad value), ``compute_outputs()`` (set the output attributes from the
+model and the current inputs) and ``advance(t, h)`` (step the model).
+
+Error policy (pythonfmu 0.7 turns every Python exception into fmi2Fatal):
+
+* a parameter out of range: the message (variable, value, allowed range) is logged with status
+  error and fmi2ExitInitializationMode fails (fmi2Fatal: the instance cannot be used; free it);
+* a NaN or infinite input, or a non-positive communication step: the message is logged with
+  status error and fmi2DoStep returns fmi2Discard without changing the state, so the importer
+  may fix the input and retry, or stop.
+
+State: ``_get_fmu_state`` saves every registered variable and the model's complete internal
+state (integrator states, estimates, filter states, sample clock) as JSON-compatible data, so a
+restored instance continues bit-identically. Outputs are computed lazily (after an input has
+been set or a step taken) so that an output read right after setting inputs reflects them where
+the variable's dependencies say so.
+"""
+import math
+
+from pythonfmu import Fmi2Slave
+from pythonfmu.enums import Fmi2Causality, Fmi2Initial, Fmi2Status, Fmi2Variability
+from pythonfmu.variables import Boolean, Integer, Real
+
+from ..models.errors import ParameterError
+
+_TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean}
+
+
+class ModelSlave(Fmi2Slave):
+    """Base class of the project's FMUs (see module docstring)."""
+
+    VARIABLES = ()
+    author = "auvcosim contributors"
+    license = "MIT"
+    version = "0.1.0"
+
+    def __init__(self, **kwargs):
+        super().__init__(**kwargs)
+        self._model = None
+        self._dirty = True
+        self._t0 = 0.0
+        self._inputs = [v.name for v in self.VARIABLES if v.kind == "input"]
+        self._outputs = [v.name for v in self.VARIABLES if v.kind == "output"]
+        for v in self.VARIABLES:
+            setattr(self, v.name, v.start)
+        for v in self.VARIABLES:
+            cls = _TYPES[v.type]
+            if v.kind == "input":
+                var = cls(v.name, causality=Fmi2Causality.input, variability=Fmi2Variability.continuous
+                          if v.type == "Real" else Fmi2Variability.discrete, description=v.description)
+            elif v.kind == "output":
+                var = cls(v.name, causality=Fmi2Causality.output, variability=Fmi2Variability.continuous
+                          if v.type == "Real" else Fmi2Variability.discrete, description=v.description)
+            else:
+                var = cls(v.name, causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
+                          initial=Fmi2Initial.exact, description=v.description)
+            self.register_variable(var)
+
+    # -- logging -----------------------------------------------------------------------------
+    def report(self, message, status=Fmi2Status.error):
+        """Log ``message``; '%' is doubled because importers treat it as a printf format."""
+        self.log(f"{self.instance_name}: {message}".replace("%", "%%"), status)
+
+    # -- FMI calls ---------------------------------------------------------------------------
+    def setup_experiment(self, start_time, stop_time=None, tolerance=None):
+        self._t0 = float(start_time)
+
+    def exit_initialization_mode(self):
+        try:
+            self._model = self.make_model()
+        except ParameterError as exc:
+            self.report(f"parameter error: {exc}")
+            raise
+        self._dirty = True
+
+    def set_real(self, vrs, values):
+        self._dirty = True
+        super().set_real(vrs, values)
+
+    def set_integer(self, vrs, values):
+        self._dirty = True
+        super().set_integer(vrs, values)
+
+    def set_boolean(self, vrs, values):
+        self._dirty = True
+        super().set_boolean(vrs, values)
+
+    def _refresh(self):
+        if self._dirty and self._model is not None:
+            if self._inputs_finite():
+                self.compute_outputs()
+            self._dirty = False
+
+    def get_real(self, vrs):
+        self._refresh()
+        return super().get_real(vrs)
+
+    def get_integer(self, vrs):
+        self._refresh()
+        return super().get_integer(vrs)
+
+    def get_boolean(self, vrs):
+        self._refresh()
+        return super().get_boolean(vrs)
+
+    def _inputs_finite(self):
+        for name in self._inputs:
+            if not math.isfinite(getattr(self, name)):
+                return False
+        return True
+
+    def do_step(self, current_time, step_size):
+        if self._model is None:
+            self.report("doStep called before initialization")
+            return False
+        if not (math.isfinite(step_size) and step_size > 0.0):
+            self.report(f"communication step size = {step_size!r} s is not allowed: it must be > 0 and finite")
+            return False
+        for name in self._inputs:
+            value = getattr(self, name)
+            if not math.isfinite(value):
+                self.report(f"input {name} = {value!r} at t = {current_time!r} s is not allowed: "
+                            "it must be a finite real number; step not taken")
+                return False
+        try:
+            self.advance(current_time, step_size)
+        except ParameterError as exc:
+            self.report(f"at t = {current_time!r} s: {exc}; step not taken")
+            return False
+        self._dirty = True
+        return True
+
+    # -- state -------------------------------------------------------------------------------
+    def _get_fmu_state(self):
+        state = {"vars": {v.name: getattr(self, v.name) for v in self.VARIABLES}, "t0": self._t0,
+                 "model": None if self._model is None else self._model_state()}
+        return state
+
+    def _set_fmu_state(self, state):
+        for name, value in state["vars"].items():
+            setattr(self, name, value)
+        self._t0 = state["t0"]
+        if state["model"] is None:
+            self._model = None
+        else:
+            self._model = self.make_model()
+            self._restore_model_state(state["model"])
+        self._dirty = True
+
+    def _model_state(self):
+        return self._model.get_state()
+
+    def _restore_model_state(self, state):
+        self._model.set_state(state)
+
+    # -- to implement ------------------------------------------------------------------------
+    def make_model(self):
+        raise NotImplementedError
+
+    def compute_outputs(self):
+        raise NotImplementedError
+
+    def advance(self, t, h):
+        raise NotImplementedError
