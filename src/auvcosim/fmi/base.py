@@ -5,13 +5,20 @@ A subclass sets ``VARIABLES`` (a tuple of :class:`~.spec.Var`) and implements
 ParameterError for a bad value), ``compute_outputs()`` (set the output attributes from the
 model and the current inputs) and ``advance(t, h)`` (step the model).
 
-Error policy (pythonfmu 0.7 turns every Python exception into fmi2Fatal):
+Error policy. pythonfmu 0.7 turns every Python exception escaping an FMI call into fmi2Fatal,
+and its exception handler corrupts reference counts: after about eight such exceptions in one
+process the host crashes (segmentation fault, measured with fmpy 0.3.32). So no exception ever
+leaves an FMI call of these FMUs; instead:
 
 * a parameter out of range: the message (variable, value, allowed range) is logged with status
-  error and fmi2ExitInitializationMode fails (fmi2Fatal: the instance cannot be used; free it);
+  fmi2Error when initialization ends, the instance is marked unusable, and every later
+  fmi2DoStep returns fmi2Discard with the message again (pythonfmu cannot return fmi2Error
+  without an exception);
 * a NaN or infinite input, or a non-positive communication step: the message is logged with
   status error and fmi2DoStep returns fmi2Discard without changing the state, so the importer
-  may fix the input and retry, or stop.
+  may fix the input and retry, or stop;
+* any unexpected error inside a call: logged with status fatal, instance marked unusable,
+  fmi2DoStep returns fmi2Discard.
 
 State: ``_get_fmu_state`` saves every registered variable and the model's complete internal
 state (integrator states, estimates, filter states, sample clock) as JSON-compatible data, so a
@@ -41,6 +48,7 @@ class ModelSlave(Fmi2Slave):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         self._model = None
+        self._error = None  # message that makes this instance unusable
         self._dirty = True
         self._t0 = 0.0
         self._inputs = [v.name for v in self.VARIABLES if v.kind == "input"]
@@ -69,43 +77,61 @@ class ModelSlave(Fmi2Slave):
     def setup_experiment(self, start_time, stop_time=None, tolerance=None):
         self._t0 = float(start_time)
 
+    def _fail(self, message, status=Fmi2Status.error):
+        self._error = message
+        self._model = None
+        self.report(message, status)
+
     def exit_initialization_mode(self):
         try:
             self._model = self.make_model()
         except ParameterError as exc:
-            self.report(f"parameter error: {exc}")
-            raise
+            self._fail(f"parameter error: {exc}; the instance cannot be used")
+        except Exception as exc:  # never let an exception reach pythonfmu (see module docstring)
+            self._fail(f"internal error at initialization: {type(exc).__name__}: {exc}", Fmi2Status.fatal)
         self._dirty = True
+
+    def _set(self, setter, vrs, values):
+        self._dirty = True
+        try:
+            setter(vrs, values)
+        except Exception as exc:
+            self.report(f"set failed for value references {list(vrs)}: {type(exc).__name__}: {exc}")
 
     def set_real(self, vrs, values):
-        self._dirty = True
-        super().set_real(vrs, values)
+        self._set(super().set_real, vrs, values)
 
     def set_integer(self, vrs, values):
-        self._dirty = True
-        super().set_integer(vrs, values)
+        self._set(super().set_integer, vrs, values)
 
     def set_boolean(self, vrs, values):
-        self._dirty = True
-        super().set_boolean(vrs, values)
+        self._set(super().set_boolean, vrs, values)
 
     def _refresh(self):
         if self._dirty and self._model is not None:
             if self._inputs_finite():
-                self.compute_outputs()
+                try:
+                    self.compute_outputs()
+                except Exception as exc:
+                    self._fail(f"internal error computing outputs: {type(exc).__name__}: {exc}", Fmi2Status.fatal)
             self._dirty = False
 
-    def get_real(self, vrs):
+    def _get(self, getter, vrs, kind):
         self._refresh()
-        return super().get_real(vrs)
+        try:
+            return getter(vrs)
+        except Exception as exc:
+            self.report(f"get failed for value references {list(vrs)}: {type(exc).__name__}: {exc}")
+            return [kind() for _ in vrs]
+
+    def get_real(self, vrs):
+        return self._get(super().get_real, vrs, float)
 
     def get_integer(self, vrs):
-        self._refresh()
-        return super().get_integer(vrs)
+        return self._get(super().get_integer, vrs, int)
 
     def get_boolean(self, vrs):
-        self._refresh()
-        return super().get_boolean(vrs)
+        return self._get(super().get_boolean, vrs, bool)
 
     def _inputs_finite(self):
         for name in self._inputs:
@@ -114,6 +140,9 @@ class ModelSlave(Fmi2Slave):
         return True
 
     def do_step(self, current_time, step_size):
+        if self._error is not None:
+            self.report(self._error)
+            return False
         if self._model is None:
             self.report("doStep called before initialization")
             return False
@@ -131,24 +160,30 @@ class ModelSlave(Fmi2Slave):
         except ParameterError as exc:
             self.report(f"at t = {current_time!r} s: {exc}; step not taken")
             return False
+        except Exception as exc:
+            self._fail(f"internal error at t = {current_time!r} s: {type(exc).__name__}: {exc}", Fmi2Status.fatal)
+            return False
         self._dirty = True
         return True
 
     # -- state -------------------------------------------------------------------------------
     def _get_fmu_state(self):
-        state = {"vars": {v.name: getattr(self, v.name) for v in self.VARIABLES}, "t0": self._t0,
-                 "model": None if self._model is None else self._model_state()}
-        return state
+        return {"vars": {v.name: getattr(self, v.name) for v in self.VARIABLES}, "t0": self._t0,
+                "error": self._error, "model": None if self._model is None else self._model_state()}
 
     def _set_fmu_state(self, state):
-        for name, value in state["vars"].items():
-            setattr(self, name, value)
-        self._t0 = state["t0"]
-        if state["model"] is None:
-            self._model = None
-        else:
-            self._model = self.make_model()
-            self._restore_model_state(state["model"])
+        try:
+            for name, value in state["vars"].items():
+                setattr(self, name, value)
+            self._t0 = state["t0"]
+            self._error = state["error"]
+            if state["model"] is None:
+                self._model = None
+            else:
+                self._model = self.make_model()
+                self._restore_model_state(state["model"])
+        except Exception as exc:
+            self._fail(f"cannot restore FMU state: {type(exc).__name__}: {exc}")
         self._dirty = True
 
     def _model_state(self):

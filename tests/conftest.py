@@ -1,0 +1,24 @@
+import sys
+from pathlib import Path
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "src"))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+
+@pytest.fixture(scope="session")
+def fmu_dir(tmp_path_factory):
+    """All FMUs built once per test session (build_fmus.py's code path, with validation)."""
+    from auvcosim.build import build_all
+    out = tmp_path_factory.mktemp("fmus")
+    build_all(out, log=lambda *a: None)
+    return out
+
+
+@pytest.fixture(scope="session")
+def unzipped(fmu_dir, tmp_path_factory):
+    from fmpy import extract
+    return {p.stem: extract(str(p), unzipdir=str(tmp_path_factory.mktemp(p.stem)))
+            for p in sorted(fmu_dir.glob("*.fmu"))}
