@@ -292,3 +292,11 @@ def test_fmu_runs_without_the_package_installed(fmu_dir, tmp_path):
                          timeout=120)
     assert out.returncode == 0, out.stderr
     assert "OK 11" in out.stdout
+
+
+def test_readme_variable_tables_are_up_to_date():
+    from auvcosim.readme_tables import load_class, render
+    for name, rel in FMU_SOURCES.items():
+        readme = (ROOT / rel).parent / "readme.md"
+        text = readme.read_text("utf-8")
+        assert render(text, load_class(ROOT / rel, name)) == text, f"run python -m auvcosim.readme_tables ({name})"

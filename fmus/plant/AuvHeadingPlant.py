@@ -11,9 +11,11 @@ import sys
 
 def _bundle(sub):
     here = os.path.dirname(os.path.abspath(__file__))
+    path = os.path.join(here, "auvcosim_bundle")
+    if not os.path.isdir(path):  # outside an FMU (documentation, development): the installed package
+        return importlib.import_module("auvcosim." + sub)
     root = __name__ + "__auvcosim"
     if root not in sys.modules:
-        path = os.path.join(here, "auvcosim_bundle")
         spec = importlib.util.spec_from_file_location(root, os.path.join(path, "__init__.py"),
                                                       submodule_search_locations=[path])
         module = importlib.util.module_from_spec(spec)
