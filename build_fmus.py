@@ -1,7 +1,10 @@
 #!/usr/bin/env python3
-"""Build every FMU (and, with the system issue, the SSP archives) into one output folder.
+"""Build every FMU and the SSP archives into one output folder.
 
     python build_fmus.py [--out build]
+
+writes ``build/fmus/*.fmu`` and ``build/ssp/heading.ssp`` and refreshes the SSD folders under
+``ssp/`` (the system descriptions without the FMUs, kept in the repository for reading).
 
 Two builds of the same source are byte-identical; any problem stops the build with a message
 naming the FMU and the problem (exit status 1).
@@ -12,7 +15,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent / "src"))
 
-from auvcosim.build import BuildError, build_all  # noqa: E402
+from auvcosim.build import BuildError, build_all, build_systems  # noqa: E402
 
 
 def main(argv=None):
@@ -21,6 +24,7 @@ def main(argv=None):
     args = parser.parse_args(argv)
     try:
         build_all(Path(args.out) / "fmus")
+        build_systems(Path(args.out) / "fmus", Path(args.out) / "ssp")
     except BuildError as exc:
         print(f"build_fmus.py: error: {exc}", file=sys.stderr)
         return 1

@@ -22,3 +22,17 @@ def unzipped(fmu_dir, tmp_path_factory):
     from fmpy import extract
     return {p.stem: extract(str(p), unzipdir=str(tmp_path_factory.mktemp(p.stem)))
             for p in sorted(fmu_dir.glob("*.fmu"))}
+
+
+@pytest.fixture(scope="session")
+def ssp_dir(fmu_dir, tmp_path_factory):
+    """The SSP archives packed from the session's FMUs (the committed ssp/ folder is not touched)."""
+    from auvcosim.build import build_systems
+    out = tmp_path_factory.mktemp("ssp")
+    build_systems(fmu_dir, out, log=lambda *a: None, ssd_folder=None)
+    return out
+
+
+@pytest.fixture(scope="session")
+def heading_ssp(ssp_dir):
+    return ssp_dir / "heading.ssp"

@@ -256,3 +256,36 @@ def build_all(out_dir, names=None, validate=True, log=print):
         log(f"{name}: {fmu.path} guid {fmu.guid}, validate_fmu: {len(fmu.problems)} problems")
         result[name] = fmu
     return result
+
+
+SSD_FOLDER = ROOT / "ssp"
+
+
+def systems():
+    """{name: SystemSpec} of every SSP system the build packs."""
+    from .systems.heading import heading_system
+    return {"heading": heading_system()}
+
+
+def build_systems(fmu_dir, out_dir, log=print, ssd_folder=SSD_FOLDER):
+    """Pack every system as ``out_dir/<name>.ssp`` and check it with fmpy's SSD reader.
+
+    Also rewrites ``ssd_folder/<name>/`` (SSD + .ssv, no FMUs) when ``ssd_folder`` is given.
+    """
+    from fmpy.ssp.ssd import read_ssd
+    from .systems.sspwriter import pack_ssp, write_ssd_folder
+    out = {}
+    for name, spec in systems().items():
+        try:
+            path = pack_ssp(spec, fmu_dir, Path(out_dir) / f"{name}.ssp")
+            read_ssd(str(path), validate=True)
+        except Exception as exc:
+            raise BuildError(f"system {name}: {type(exc).__name__}: {exc}") from exc
+        if ssd_folder is not None:
+            target = Path(ssd_folder) / name
+            if target.exists():
+                shutil.rmtree(target)
+            write_ssd_folder(spec, target)
+        log(f"{name}: {path} ({len(spec.parameter_sets)} parameter sets), read_ssd(validate=True): ok")
+        out[name] = path
+    return out

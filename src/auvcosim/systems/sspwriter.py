@@ -1,0 +1,187 @@
+"""Write SSP 1.0 system structure files (SSD + SSV) and pack .ssp archives.
+
+The output follows the portability profile of ``shared/INTEROP.md``: ``version="1.0"``, literal
+namespace prefixes ``ssd:``, ``ssc:``, ``ssv:``, ``osp:``; one flat system with
+component-to-component connections only; every connector typed; parameter bindings with
+``source="resources/..."`` and a ParameterSet name equal to the variant name in every .ssv;
+linear transformations with both factor and offset; ``ssd:DefaultExperiment`` with start/stop
+time and ``osp:FixedStepAlgorithm``; per-component ``osp:StepSizeHint``. The first parameter
+binding of a component is the default variant (libcosim applies the first binding only).
+"""
+import zipfile
+from dataclasses import dataclass, field
+from pathlib import Path
+from xml.sax.saxutils import quoteattr
+
+NS = {
+    "ssd": "http://ssp-standard.org/SSP1/SystemStructureDescription",
+    "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
+    "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
+    "osp": "http://opensimulationplatform.com/SSP/OSPAnnotations",
+}
+OSP_ANNOTATION = "com.opensimulationplatform"
+ZIP_DATE = (1980, 1, 1, 0, 0, 0)
+
+
+@dataclass(frozen=True)
+class Connector:
+    name: str
+    kind: str          # "input" | "output" | "parameter"
+    type: str = "Real"  # "Real" | "Integer" | "Boolean"
+    unit: str = None
+
+
+@dataclass
+class ComponentSpec:
+    name: str
+    fmu: str                     # file name of the FMU under resources/
+    connectors: list = field(default_factory=list)
+    step_size: float = None      # osp:StepSizeHint (s); None = the base step
+
+
+@dataclass(frozen=True)
+class ConnectionSpec:
+    start: str   # "component.connector"
+    end: str
+    factor: float = None
+    offset: float = None
+
+
+@dataclass
+class SystemSpec:
+    name: str
+    components: list
+    connections: list
+    parameter_sets: dict          # variant -> {component: {parameter: value}}
+    units: dict                   # unit name -> {base unit: exponent}
+    start_time: float = 0.0
+    stop_time: float = 1.0
+    base_step: float = 1e-3
+    description: str = ""
+    default_variant: str = None   # first binding; defaults to the first key of parameter_sets
+
+
+def _a(**attrs):
+    return "".join(f" {k}={quoteattr(str(v))}" for k, v in attrs.items() if v is not None)
+
+
+def _num(v):
+    return repr(float(v))
+
+
+def _value_xml(v):
+    if isinstance(v, bool):
+        return f'<ssv:Boolean value="{"true" if v else "false"}"/>'
+    if isinstance(v, int):
+        return f'<ssv:Integer value="{v}"/>'
+    return f'<ssv:Real value="{_num(v)}"/>'
+
+
+def ssv_text(set_name, values):
+    """One ParameterSet (.ssv) with the given {parameter: value} (bool, int or float)."""
+    lines = ['<?xml version="1.0" encoding="UTF-8"?>',
+             f'<ssv:ParameterSet xmlns:ssv="{NS["ssv"]}" xmlns:ssc="{NS["ssc"]}" version="1.0"'
+             f'{_a(name=set_name)}>', "  <ssv:Parameters>"]
+    for name in values:
+        lines.append(f'    <ssv:Parameter{_a(name=name)}>{_value_xml(values[name])}</ssv:Parameter>')
+    lines += ["  </ssv:Parameters>", "</ssv:ParameterSet>", ""]
+    return "\n".join(lines)
+
+
+def binding_source(variant, component):
+    return f"resources/{variant}/{component}.ssv"
+
+
+def ssd_text(spec):
+    """SystemStructure.ssd of a SystemSpec."""
+    variants = list(spec.parameter_sets)
+    if spec.default_variant is not None:
+        variants.remove(spec.default_variant)
+        variants.insert(0, spec.default_variant)
+    out = ['<?xml version="1.0" encoding="UTF-8"?>',
+           '<ssd:SystemStructureDescription ' + " ".join(f'xmlns:{p}="{u}"' for p, u in NS.items())
+           + f' version="1.0"{_a(name=spec.name, description=spec.description or None)}>',
+           f'  <ssd:System{_a(name=spec.name)}>', "    <ssd:Elements>"]
+    for c in spec.components:
+        out.append(f'      <ssd:Component{_a(name=c.name, type="application/x-fmu-sharedlibrary", source="resources/" + c.fmu)}>')
+        out.append("        <ssd:Connectors>")
+        for k in c.connectors:
+            t = f"<ssc:{k.type}{_a(unit=k.unit)}/>" if k.type == "Real" else f"<ssc:{k.type}/>"
+            out.append(f"          <ssd:Connector{_a(name=k.name, kind=k.kind)}>{t}</ssd:Connector>")
+        out.append("        </ssd:Connectors>")
+        bound = [v for v in variants if c.name in spec.parameter_sets[v]]
+        if bound:
+            out.append("        <ssd:ParameterBindings>")
+            for v in bound:
+                out.append(f"          <ssd:ParameterBinding{_a(source=binding_source(v, c.name))}/>")
+            out.append("        </ssd:ParameterBindings>")
+        if c.step_size is not None:
+            out.append(f'        <ssd:Annotations><ssc:Annotation type="{OSP_ANNOTATION}">'
+                       f'<osp:StepSizeHint value="{_num(c.step_size)}"/></ssc:Annotation></ssd:Annotations>')
+        out.append("      </ssd:Component>")
+    out += ["    </ssd:Elements>", "    <ssd:Connections>"]
+    for con in spec.connections:
+        se, sc = con.start.split(".", 1)
+        ee, ec = con.end.split(".", 1)
+        attrs = _a(startElement=se, startConnector=sc, endElement=ee, endConnector=ec)
+        if con.factor is None and con.offset is None:
+            out.append(f"      <ssd:Connection{attrs}/>")
+        else:
+            out.append(f"      <ssd:Connection{attrs}><ssc:LinearTransformation"
+                       f"{_a(factor=_num(con.factor if con.factor is not None else 1.0), offset=_num(con.offset or 0.0))}/>"
+                       "</ssd:Connection>")
+    out += ["    </ssd:Connections>", "  </ssd:System>"]
+    if spec.units:
+        out.append("  <ssd:Units>")
+        for u, base in spec.units.items():
+            out.append(f"    <ssc:Unit{_a(name=u)}><ssc:BaseUnit{_a(**{k: str(e) for k, e in base.items()})}/></ssc:Unit>")
+        out.append("  </ssd:Units>")
+    out += [f'  <ssd:DefaultExperiment{_a(startTime=_num(spec.start_time), stopTime=_num(spec.stop_time))}>',
+            f'    <ssd:Annotations><ssc:Annotation type="{OSP_ANNOTATION}">'
+            f'<osp:FixedStepAlgorithm baseStepSize="{_num(spec.base_step)}"/></ssc:Annotation></ssd:Annotations>',
+            "  </ssd:DefaultExperiment>", "</ssd:SystemStructureDescription>", ""]
+    return "\n".join(out)
+
+
+def system_files(spec):
+    """{relative path: text} of the SSD and every .ssv of a system (FMUs not included)."""
+    files = {"SystemStructure.ssd": ssd_text(spec)}
+    for variant, comps in spec.parameter_sets.items():
+        for comp, values in comps.items():
+            files[binding_source(variant, comp)] = ssv_text(variant, values)
+    return files
+
+
+def write_ssd_folder(spec, folder):
+    """Write the SSD and .ssv files under ``folder`` (an SSD folder without the FMUs)."""
+    folder = Path(folder)
+    for rel, text in system_files(spec).items():
+        path = folder / rel
+        path.parent.mkdir(parents=True, exist_ok=True)
+        path.write_text(text, "utf-8")
+
+
+def pack_ssp(spec, fmu_dir, out_path):
+    """Pack an .ssp: SystemStructure.ssd at the root, the .ssv and FMUs under resources/.
+
+    Deterministic (sorted entries, fixed dates); written to a temporary name and renamed, so an
+    interrupted build leaves no archive that looks complete.
+    """
+    out_path = Path(out_path)
+    entries = {rel: text.encode("utf-8") for rel, text in system_files(spec).items()}
+    for c in spec.components:
+        fmu = Path(fmu_dir) / c.fmu
+        if not fmu.is_file():
+            raise FileNotFoundError(f"system {spec.name}: component {c.name} needs {fmu}, which does not exist")
+        entries[f"resources/{c.fmu}"] = fmu.read_bytes()
+    tmp = out_path.with_name(out_path.name + ".partial")
+    out_path.parent.mkdir(parents=True, exist_ok=True)
+    with zipfile.ZipFile(tmp, "w") as z:
+        for name in sorted(entries):
+            info = zipfile.ZipInfo(name, date_time=ZIP_DATE)
+            info.compress_type = zipfile.ZIP_DEFLATED
+            info.external_attr = 0o644 << 16
+            info.create_system = 3
+            z.writestr(info, entries[name])
+    tmp.replace(out_path)
+    return out_path
