@@ -80,7 +80,7 @@ def test_models_import_only_the_standard_library(module):
             else:
                 absolute.add(node.module.split(".")[0])
     assert absolute <= {"math", "dataclasses", "typing"}
-    assert relative <= {"sixdof_params"}
+    assert relative <= {"sixdof_params", "errors", "integrators"}
 
 
 def test_every_parameter_has_unit_source_and_doc_row():

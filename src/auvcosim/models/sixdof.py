@@ -42,6 +42,7 @@ Standard library only (bundled into an FMU that runs in a bare CPython 3.9+).
 import math
 from dataclasses import dataclass, fields
 
+from .integrators import rk4_step  # noqa: F401  (re-exported)
 from .sixdof_params import (SixDofParameterError, SixDofParams, cruise_speed,
                             mass_block_horizontal, mass_block_vertical)
 
@@ -231,23 +232,6 @@ def outputs(x, p=None):
                          psi=x[PSI], theta=x[THETA], phi=x[PHI],
                          wx=x[WX], wy=x[WY], wz=x[WZ],
                          vx=x[VX], vy=x[VY], vz=x[VZ], v=v, alpha=alpha, beta=beta)
-
-
-def rk4_step(rhs_fn, t, x, u, p, h):
-    """One classical fourth-order Runge-Kutta step of size ``h`` [s] for any ``rhs(t, x, u, p)``.
-
-    ``u`` is held over the step. Returns a new list; ``x`` is not modified.
-    """
-    n = len(x)
-    k1 = rhs_fn(t, x, u, p)
-    x2 = [x[i] + 0.5 * h * k1[i] for i in range(n)]
-    k2 = rhs_fn(t + 0.5 * h, x2, u, p)
-    x3 = [x[i] + 0.5 * h * k2[i] for i in range(n)]
-    k3 = rhs_fn(t + 0.5 * h, x3, u, p)
-    x4 = [x[i] + h * k3[i] for i in range(n)]
-    k4 = rhs_fn(t + h, x4, u, p)
-    h6 = h / 6.0
-    return [x[i] + h6 * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]) for i in range(n)]
 
 
 def step(t, x, u, p, h, substeps=1):

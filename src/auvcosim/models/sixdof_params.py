@@ -16,6 +16,7 @@ from these parameters by linearising eq. (3) about straight level cruise:
 Standard library only (bundled into an FMU that runs in a bare CPython 3.9+).
 """
 import math
+from .errors import ParameterError
 from dataclasses import dataclass, fields
 from typing import Dict, List
 
@@ -137,8 +138,8 @@ class SixDofParams:
             raise SixDofParameterError("SixDofParams: " + "; ".join(found))
 
 
-class SixDofParameterError(ValueError):
-    """A 6-DOF parameter outside its allowed range (subclass of ValueError)."""
+class SixDofParameterError(ParameterError):
+    """A 6-DOF parameter outside its allowed range (a ParameterError, hence a ValueError)."""
 
 
 SIXDOF_UNITS: Dict[str, str] = {
