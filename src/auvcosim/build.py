@@ -181,16 +181,18 @@ def _write_zip(path, entries):
     tmp.replace(path)
 
 
-def build_fmu(name, out_dir, validate=True, patch=None):
+def build_fmu(name, out_dir, validate=True, patch=None, script=None):
     """Build one FMU into ``out_dir``; returns a BuiltFmu. Raises BuildError on any problem.
 
     ``patch(relative_path, data) -> data`` may rewrite bundled files (tests use it to build an
     "older version" of the package beside the current one).
     """
     from pythonfmu.builder import FmuBuilder
-    if name not in FMU_SOURCES:
-        raise BuildError(f"{name}: unknown FMU; known: {', '.join(FMU_SOURCES)}")
-    script = ROOT / FMU_SOURCES[name]
+    if script is None:
+        if name not in FMU_SOURCES:
+            raise BuildError(f"{name}: unknown FMU; known: {', '.join(FMU_SOURCES)}")
+        script = ROOT / FMU_SOURCES[name]
+    script = Path(script)
     if not script.is_file():
         raise BuildError(f"{name}: FMU script {script} not found")
     bundle = _bundle_files()
