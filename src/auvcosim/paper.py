@@ -1,0 +1,107 @@
+"""Reproduce Section 5 of the paper: the canonical scenario of NOTES section 5, every variant.
+
+``reproduce(out_dir)`` builds the FMUs and the heading SSP inside ``out_dir/build``, runs every
+variant with the project's master (Gauss-Seidel, 1 ms) or, with ``engine="monolithic"``, with the
+pure models, writes one CSV per variant (10 ms grid) under ``out_dir/runs``, figures like the
+paper's Figs. 5-9 for each comparison group and the metrics table (Markdown and CSV). Nothing is
+written outside ``out_dir``.
+"""
+import math
+import multiprocessing
+from pathlib import Path
+
+from .models import params as P
+
+RECORD = ("plant.psi", "plant.w", "plant.beta", "plant.d", "actuator.delta_r", "actuator.du_r",
+          "controller.u", "controller.s", "controller.e", "controller.r", "controller.psi_d",
+          "controller.h_hat1", "controller.h_hat2", "controller.b_hat", "controller.rho_hat",
+          "controller.D_hat", "controller.g_hat", "controller.mu_hat", "controller.c3_hat",
+          "controller.w_aw")
+OUTPUT_INTERVAL = 0.01  # s: the 10 ms grid of the chattering metric (NOTES 2 and 5)
+DELTA_MAX = 12.0 * math.pi / 180.0  # rad, Section 5 saturation (35)
+
+# Comparison groups -> variants (figures are drawn per group, like the paper's Figs. 5-9).
+GROUPS = {
+    "C-literal-sgn": ("C-pid", "C-asmc-literal-sgn", "C-asmc-do-literal-sgn", "C-asmc-do-aw-literal-sgn"),
+    "C-literal-bl": ("C-pid", "C-asmc-literal-bl", "C-asmc-do-literal-bl", "C-asmc-do-aw-literal-bl"),
+    "C-robust-bl": ("C-pid", "C-asmc-robust-bl", "C-asmc-do-robust-bl", "C-asmc-do-aw-robust-bl"),
+    "U1-bl": ("U1-pid", "U1-asmc-literal-bl", "U1-asmc-do-aw-literal-bl", "U1-asmc-do-aw-robust-bl"),
+}
+
+
+def _variant_table():
+    return {v[0]: v for v in P.variants()}
+
+
+def _run_one(job):
+    """Run one variant; returns (name, structured array, units). Top level for multiprocessing."""
+    name, engine, ssp, stop_time, csv_path = job
+    if engine == "monolithic":
+        import numpy as np
+        from .monolithic import simulate_heading
+        from .systems.heading import variant_parameters
+        _, reading, law, mode, sw = _variant_table()[name]
+        every = int(round(OUTPUT_INTERVAL / P.SAMPLE_PERIOD))
+        data = simulate_heading(variant_parameters(reading, law, mode, sw), stop_time=stop_time,
+                                step=P.SAMPLE_PERIOD, record_every=every)
+        units = {n: "" for n in data.dtype.names}
+        return name, data, units
+    from .master import simulate
+    result = simulate(ssp, parameter_set=name, stop_time=stop_time, output_interval=OUTPUT_INTERVAL,
+                      record=list(RECORD))
+    result.to_csv(csv_path)
+    return name, result.data, result.units
+
+
+def reproduce(out_dir, stop_time=None, variants=None, jobs=1, engine="cosim", log=print):
+    """Run the Section 5 variants and write figures, CSVs and the metrics table into ``out_dir``.
+
+    Returns the list of written paths.
+    """
+    from . import report
+    from .build import build_all, build_systems
+    out = Path(out_dir)
+    stop_time = P.HORIZON if stop_time is None else float(stop_time)
+    table = _variant_table()
+    names = list(table) if not variants else list(dict.fromkeys(variants))
+    unknown = [n for n in names if n not in table]
+    if unknown:
+        raise ValueError(f"unknown variant(s) {', '.join(unknown)}; known: {', '.join(table)}")
+    if engine not in ("cosim", "monolithic"):
+        raise ValueError(f"engine = {engine!r} is not allowed: cosim or monolithic")
+    if jobs < 1:
+        raise ValueError(f"jobs = {jobs} is not allowed: it must be >= 1")
+    out.mkdir(parents=True, exist_ok=True)
+    ssp = None
+    if engine == "cosim":
+        build = out / "build"
+        build_all(build / "fmus", log=lambda *a: None)
+        ssp = build_systems(build / "fmus", build / "ssp", log=lambda *a: None, ssd_folder=None)["heading"]
+        log(f"built FMUs and {ssp}")
+    runs = out / "runs"
+    runs.mkdir(exist_ok=True)
+    work = [(n, engine, ssp, stop_time, runs / f"{n}.csv") for n in names]
+    results = {}
+    if jobs > 1 and len(work) > 1:
+        ctx = multiprocessing.get_context("spawn")
+        with ctx.Pool(min(jobs, len(work))) as pool:
+            for name, data, _ in pool.imap(_run_one, work):
+                results[name] = data
+                log(f"ran {name}")
+    else:
+        for job in work:
+            name, data, _ = _run_one(job)
+            results[name] = data
+            log(f"ran {name}")
+    written = [runs / f"{n}.csv" for n in names if engine == "cosim"]
+    rows = [(n, report.metrics(results[n], DELTA_MAX)) for n in names]
+    md, csv = report.metrics_table(rows)
+    (out / "metrics.md").write_text(md, "utf-8")
+    (out / "metrics.csv").write_text(csv, "utf-8")
+    written += [out / "metrics.md", out / "metrics.csv"]
+    for group, members in GROUPS.items():
+        present = {n: results[n] for n in members if n in results}
+        if len(present) >= 1:
+            written += report.write_report(present, out / "figures", DELTA_MAX, prefix=f"{group}_")
+    log(f"wrote {len(written)} files into {out}")
+    return written
