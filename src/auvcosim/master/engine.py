@@ -1,0 +1,771 @@
+"""A fixed-step FMI 2.0 co-simulation master for SSP systems, built on fmpy.
+
+:func:`simulate` loads an SSP (see :mod:`auvcosim.master.ssd`), checks it
+(:mod:`auvcosim.master.validate`), instantiates every component with fmpy's
+:class:`fmpy.fmi2.FMU2Slave` and steps them all with a fixed base step ``h``.
+It knows nothing about what the FMUs model.
+
+Time
+----
+Communication points are ``t_k = t0 + k*h`` computed from the integer step
+counter ``k`` (never by accumulating ``t += h``), for ``k = 0 .. N`` with
+``N = (stop - t0)/h`` (an integer, or the system is invalid). With ``h = 0.1``
+and ``stop = 1.0`` there are 11 communication points and the last is exactly
+``1.0``.
+
+Initialization
+--------------
+For every component, in SSD order: instantiate (with a logger that stores
+the FMU's messages per component), ``fmi2SetupExperiment(t0, stop)``, set the
+values of the selected parameter set (one batched call per type), then
+``fmi2EnterInitializationMode``. Values are then propagated through the
+connections until consistent: read all outputs, transform, set all inputs,
+repeated until an iteration changes no input (at most ``n_components + 2``
+iterations, else :class:`SimulationError`). Then
+``fmi2ExitInitializationMode`` for every component, and outputs are read
+again and passed on (Jacobi: one transfer, as libcosim does; Gauss-Seidel:
+the ordered pass at ``t0`` described below). The first recorded row, at
+``t0``, follows this.
+
+Gauss-Seidel (``algorithm="gauss-seidel"``, the default)
+---------------------------------------------------------
+At each communication point ``t_k`` all FMUs are at ``t_k``. Components are
+visited in a topological order of direct feedthrough (see
+:mod:`auvcosim.master.plan`): for each, its inputs fed by components earlier
+in the order are set from their current outputs, then its outputs are read
+(with feedthrough they already reflect the new inputs). Inputs fed by
+components later in the order (necessarily inputs without feedthrough, e.g. a
+plant's actuator input in a loop) are set after the pass. Then every FMU
+steps from ``t_k`` to ``t_{k+1}``. Every value an FMU uses over
+``[t_k, t_{k+1})`` is therefore the one at ``t_k``: **no connection adds a
+delay**. A sampled-data loop plant (no feedthrough) -> actuator
+(feedthrough) -> controller (feedthrough) -> plant applies
+``u(t_k) = C(A(y(t_k)))`` over ``[t_k, t_{k+1})``, as a zero-order-hold
+digital controller would. A cycle of feedthrough is an algebraic loop and is
+refused before the run.
+
+Jacobi (``algorithm="jacobi"``, libcosim's fixed-step algorithm)
+-----------------------------------------------------------------
+At each macro step, every FMU steps from ``t_k`` to ``t_{k+1}`` with the
+inputs set at ``t_k``; then all outputs are read and all inputs set from
+them (in the order of libcosim: step all, then transfer). Inputs over
+``[t_k, t_{k+1})`` are the sources' outputs read at ``t_k``, i.e. after the
+sources' previous step. An FMU without feedthrough (an integrator) reports
+its own state at ``t_{k+1}`` after its step, so a connection from it adds no
+delay; an FMU with feedthrough reports at ``t_{k+1}`` the output computed
+from its inputs at ``t_k``, so **each feedthrough component adds one step of
+delay** to the signal through it. For the loop above, the controller output
+applied over ``[t_k, t_{k+1})`` is ``C(A(y(t_{k-2})))`` for ``k >= 2``: two
+steps of delay (one for the actuator, one for the controller) that
+Gauss-Seidel does not have. Algebraic loops are allowed (the delay breaks
+them).
+
+Multi-rate
+----------
+A component with ``osp:StepSizeHint = m*h`` (its decimation factor ``m``, an
+integer) steps only at macro steps ``k`` with ``k % m == 0``, from ``t_k``
+with step ``m*h`` (the last step is shortened to end at the stop time if
+``N`` is not a multiple of ``m``). Its inputs are set only at its own
+communication points ``t_k`` (sample and hold) and its outputs are read only
+there, i.e. after its step ending at ``t_k``; other components see those
+outputs held until its next communication point. In Gauss-Seidel a slow
+component takes part in the ordered pass only at its communication points; in
+Jacobi its outputs are read when its step ends and its inputs set when its
+next step begins, which is libcosim's rule whenever one of two connected
+components' steps divides the other's (libcosim transfers only at multiples
+of the least common multiple of the two factors).
+
+Cost per step
+-------------
+Value references are batched per component and type: one ``fmi2SetReal``
+and one ``fmi2GetReal`` per component per step (plus Integer, Boolean,
+String families only if used), called through fmpy's ctypes functions with
+preallocated arrays; transformations use precomputed index lists; which
+components communicate and step at each macro step is computed once per
+phase of the rate pattern. The only allocation per step is the recorded row.
+
+Failures
+--------
+Every FMI status is checked; anything but ``fmi2OK`` or ``fmi2Warning`` (or a
+Python exception) stops the run. Every FMU is then freed (``fmi2Terminate``
+unless the FMU itself failed with error/fatal, then ``fmi2FreeInstance``),
+the temporary folders are removed, and :class:`SimulationError` is raised
+with the component, time, status, the FMU's log and the partial result
+(rows up to the last completed step). A CSV being written is finished with a
+``# PARTIAL`` first line.
+"""
+
+from __future__ import annotations
+
+import ctypes
+import logging
+import math
+import os
+from collections import deque
+from ctypes import c_char_p, c_double, c_int, c_uint
+from pathlib import Path
+from typing import Callable, Dict, List, Optional, Sequence, Tuple, Union
+
+import numpy as np
+from fmpy import calloc, free
+from fmpy.fmi2 import (
+    FMU2Slave,
+    fmi2CallbackAllocateMemoryTYPE,
+    fmi2CallbackFreeMemoryTYPE,
+    fmi2CallbackFunctions,
+    fmi2CallbackLoggerTYPE,
+)
+
+from .archive import Workspace
+from .errors import SimulationError
+from .plan import ALGORITHMS, Endpoint, Link, Plan, build_plan
+from .result import CsvWriter, Result
+from .ssd import System
+from .system import open_system
+
+__all__ = ["simulate", "LOG_LIMIT"]
+
+LOG_LIMIT = 1000
+"""Log messages kept per component (the most recent ones)."""
+
+CSV_CHUNK_ROWS = 500  # assumed: rows buffered between writes to an output CSV
+PROGRESS_CALLS = 100
+
+STATUS_NAMES = {0: "fmi2OK", 1: "fmi2Warning", 2: "fmi2Discard", 3: "fmi2Error", 4: "fmi2Fatal", 5: "fmi2Pending"}
+_LOG_LEVELS = {0: logging.INFO, 1: logging.WARNING, 2: logging.ERROR, 3: logging.ERROR, 4: logging.CRITICAL}
+_FMI_ERROR, _FMI_FATAL = 3, 4
+_CTYPES = {"Real": c_double, "Integer": c_int, "Boolean": c_int, "String": c_char_p}
+_NUMPY = {"Real": "f8", "Integer": "i4", "Boolean": "?"}
+
+# Kept alive for the whole process: FMUs may call them until freed.
+_ALLOCATE = fmi2CallbackAllocateMemoryTYPE(calloc)
+_FREE = fmi2CallbackFreeMemoryTYPE(free)
+
+
+class _CallFailed(Exception):
+    """An FMI call returned a status other than OK/Warning (internal)."""
+
+    def __init__(self, component: str, function: str, status: int):
+        super().__init__(component, function, status)
+        self.component, self.function, self.status = component, function, status
+
+
+class _Channel:
+    """A batch of value references of one type of one component, with its value buffer."""
+
+    __slots__ = ("family", "endpoints", "vr", "values", "n", "get", "set", "ident", "affine", "labels")
+
+    def __init__(self, family: str, endpoints: Sequence[Endpoint]):
+        self.family = family
+        self.endpoints = list(endpoints)
+        self.n = len(self.endpoints)
+        self.vr = (c_uint * self.n)(*[e.variable.value_reference for e in self.endpoints])
+        self.values = (_CTYPES[family] * self.n)()
+        self.ident: List[tuple] = []
+        self.affine: List[tuple] = []
+        self.labels: List[str] = []
+
+
+class _Slot:
+    """One FMU instance, its lifecycle state and its buffers."""
+
+    def __init__(self, index: int, plan_component, unzip_dir: Path):
+        self.index = index
+        self.name = plan_component.name
+        self.plan = plan_component
+        self.m = plan_component.decimation
+        self.unzip_dir = unzip_dir
+        self.fmu: Optional[FMU2Slave] = None
+        self.c = None
+        self.callbacks = None
+        self.log: deque = deque(maxlen=LOG_LIMIT)
+        self.entered_init = False
+        self.exited_init = False
+        self.failed_status: Optional[int] = None
+        self.gets: List[_Channel] = []
+        self.sets_early: List[_Channel] = []
+        self.sets_late: List[_Channel] = []
+        self.reread = False
+
+    # tuples used by the hot loop
+    def get_ops(self) -> tuple:
+        return tuple((ch.get, ch.vr, ch.n, ch.values) for ch in self.gets)
+
+    def set_ops(self, channels: List[_Channel]) -> tuple:
+        return tuple((ch.set, ch.vr, ch.n, ch.values, tuple(ch.ident), tuple(ch.affine)) for ch in channels)
+
+
+def _check(slot: _Slot, function: str, status: int) -> None:
+    if status > 1:
+        raise _CallFailed(slot.name, function, status)
+
+
+class _Run:
+    """State of one simulation run (see the module docstring for the semantics)."""
+
+    def __init__(self, plan: Plan, dirs: Dict[str, Path], logger: Optional[logging.Logger],
+                 progress: Optional[Callable[[float], None]], output_csv):
+        self.plan = plan
+        self.logger = logger
+        self.progress = progress
+        self.output_csv = output_csv
+        names = [c.name for c in plan.system.components]
+        self.slots = [_Slot(i, plan.components[n], dirs[n]) for i, n in enumerate(names)]
+        self.by_name = {s.name: s for s in self.slots}
+        self.order = [self.by_name[n] for n in plan.order]
+        self.by_env = {s.index + 1: s for s in self.slots}
+        self.log_callback = fmi2CallbackLoggerTYPE(self._on_log)
+        self.rec_k: List[int] = []
+        self.rec_sources: List[Tuple[ctypes.Array, list]] = []
+        self.columns: List[Tuple[int, int, str]] = []
+        self.steps_done = 0
+        self.csv: Optional[CsvWriter] = None
+        self.csv_rows = 0
+        self.warnings: List[str] = []
+        self.current_time = plan.start_time
+
+    # ------------------------------------------------------------------ logging
+
+    def _on_log(self, env, instance_name, status, category, message):
+        # Called from C: must never raise. The message is the FMU's text as sent;
+        # printf arguments cannot be received through ctypes (see INTEROP.md).
+        try:
+            slot = self.by_env.get(env)
+            text = (message or b"").decode("utf-8", "replace")
+            cat = (category or b"").decode("utf-8", "replace")
+            line = f"{STATUS_NAMES.get(status, status)} [{cat}] {text}"
+            if slot is not None:
+                slot.log.append(line)
+            if self.logger is not None:
+                name = slot.name if slot is not None else (instance_name or b"?").decode("utf-8", "replace")
+                self.logger.log(_LOG_LEVELS.get(status, logging.ERROR), "%s: %s", name, line)
+        except Exception:  # noqa: BLE001 - an exception here would be lost inside ctypes
+            pass
+
+    # ------------------------------------------------------------------ buffers
+
+    def _build_buffers(self) -> None:
+        plan = self.plan
+        gauss_seidel = plan.algorithm == "gauss-seidel"
+        position = {s.name: i for i, s in enumerate(self.order)}
+        connected_inputs = {(l.target.component, l.target.variable.name) for l in plan.links}
+
+        # inputs: one channel per (component, early/late, family)
+        groups: Dict[Tuple[str, bool, str], List[Link]] = {}
+        for link in plan.links:
+            early = (not gauss_seidel) or position[link.source.component] < position[link.target.component]
+            groups.setdefault((link.target.component, early, link.target.channel), []).append(link)
+
+        # outputs to read: connected sources, then recorded variables that are not connected inputs
+        wanted: Dict[str, Dict[str, List[Endpoint]]] = {s.name: {} for s in self.slots}
+        seen = set()
+        for e in [l.source for l in plan.links] + [e for e in plan.record
+                                                   if (e.component, e.variable.name) not in connected_inputs]:
+            key = (e.component, e.variable.name)
+            if key not in seen:
+                seen.add(key)
+                wanted[e.component].setdefault(e.channel, []).append(e)
+
+        out_pos: Dict[Tuple[str, str], Tuple[_Channel, int]] = {}
+        for slot in self.slots:
+            for family, endpoints in wanted[slot.name].items():
+                ch = _Channel(family, endpoints)
+                slot.gets.append(ch)
+                for i, e in enumerate(endpoints):
+                    out_pos[(e.component, e.variable.name)] = (ch, i)
+
+        in_pos: Dict[Tuple[str, str], Tuple[_Channel, int]] = {}
+        for (comp, early, family), links in groups.items():
+            slot = self.by_name[comp]
+            ch = _Channel(family, [l.target for l in links])
+            (slot.sets_early if early else slot.sets_late).append(ch)
+            for i, link in enumerate(links):
+                src, si = out_pos[(link.source.component, link.source.variable.name)]
+                in_pos[(comp, link.target.variable.name)] = (ch, i)
+                ch.labels.append(link.label)
+                if link.factor == 1.0 and link.offset == 0.0:
+                    ch.ident.append((i, src.values, si))
+                else:
+                    ch.affine.append((i, src.values, si, link.factor, link.offset))
+
+        # Gauss-Seidel: recorded outputs that depend on late inputs are read again after the late sets
+        for slot in self.slots:
+            late = {e.variable.name for ch in slot.sets_late for e in ch.endpoints}
+            if late:
+                fmu = slot.plan.fmu
+                slot.reread = any(late & fmu.depends_on(e.variable.name)
+                                  for ch in slot.gets for e in ch.endpoints if e.variable.causality == "output")
+
+        # recording: which buffer and index each column comes from
+        sources: Dict[int, int] = {}
+        for e in plan.record:
+            key = (e.component, e.variable.name)
+            ch, idx = in_pos[key] if key in in_pos else out_pos[key]
+            if id(ch.values) not in sources:
+                sources[id(ch.values)] = len(self.rec_sources)
+                self.rec_sources.append((ch.values, []))
+            self.columns.append((sources[id(ch.values)], idx, e.channel))
+
+    def _bind_functions(self, slot: _Slot) -> None:
+        dll = slot.fmu.dll
+        for ch in slot.gets:
+            ch.get = getattr(dll, f"fmi2Get{ch.family}")
+        for ch in slot.sets_early + slot.sets_late:
+            ch.set = getattr(dll, f"fmi2Set{ch.family}")
+
+    # ------------------------------------------------------------------ lifecycle
+
+    def _instantiate(self, slot: _Slot) -> None:
+        info = slot.plan.fmu
+        fmu = FMU2Slave(guid=info.guid, unzipDirectory=str(slot.unzip_dir),
+                        modelIdentifier=info.model_identifier, instanceName=slot.name)
+        slot.fmu = fmu
+        cb = fmi2CallbackFunctions()
+        cb.logger = self.log_callback
+        cb.allocateMemory = _ALLOCATE
+        cb.freeMemory = _FREE
+        cb.componentEnvironment = slot.index + 1
+        slot.callbacks = cb
+        try:
+            fmu.instantiate(callbacks=cb, loggingOn=True)
+        except Exception as exc:  # fmpy raises bare Exception when fmi2Instantiate returns NULL
+            raise SimulationError(f"component '{slot.name}': fmi2Instantiate failed ({exc})",
+                                  component=slot.name, time=self.plan.start_time) from None
+        slot.c = fmu.component
+        self._bind_functions(slot)
+
+    def _apply_start_values(self, slot: _Slot) -> None:
+        by_family: Dict[str, List[Tuple[int, object]]] = {}
+        for var, value in slot.plan.start_values:
+            family = "Integer" if var.type == "Enumeration" else var.type
+            by_family.setdefault(family, []).append((var.value_reference, value))
+        dll = slot.fmu.dll
+        for family, items in by_family.items():
+            n = len(items)
+            vr = (c_uint * n)(*[v for v, _ in items])
+            if family == "String":
+                vals = (c_char_p * n)(*[str(x).encode("utf-8") for _, x in items])
+            elif family == "Boolean":
+                vals = (c_int * n)(*[1 if x else 0 for _, x in items])
+            else:
+                vals = (_CTYPES[family] * n)(*[x for _, x in items])
+            _check(slot, f"fmi2Set{family}", getattr(dll, f"fmi2Set{family}")(slot.c, vr, n, vals))
+
+    def _release(self) -> None:
+        for slot in reversed(self.slots):
+            fmu = slot.fmu
+            if fmu is None:
+                continue
+            try:
+                if slot.c is not None:
+                    if slot.exited_init and slot.failed_status not in (_FMI_ERROR, _FMI_FATAL):
+                        status = fmu.dll.fmi2Terminate(slot.c)
+                        if status > 1:
+                            self.warnings.append(f"component '{slot.name}': fmi2Terminate returned "
+                                                 f"{STATUS_NAMES.get(status, status)}")
+                    fmu.dll.fmi2FreeInstance(slot.c)
+            except Exception as exc:  # noqa: BLE001 - free the others whatever happens
+                self.warnings.append(f"component '{slot.name}': freeing failed ({exc!r})")
+            finally:
+                slot.c = None
+                try:
+                    fmu.freeLibrary()
+                except Exception:  # noqa: BLE001
+                    pass
+                slot.fmu = None
+
+    # ------------------------------------------------------------------ communication helpers
+
+    def _transfer_all(self, compare: bool) -> List[str]:
+        """Compute every input from its source (all groups); return labels of inputs that changed."""
+        changed = []
+        for slot in self.slots:
+            for ch in slot.sets_early + slot.sets_late:
+                vals = ch.values
+                for i, sa, si in ch.ident:
+                    new = sa[si]
+                    if compare and vals[i] != new and not (new != new and vals[i] != vals[i]):
+                        changed.append(ch.labels[i])
+                    vals[i] = new
+                for i, sa, si, a, b in ch.affine:
+                    new = a * sa[si] + b
+                    if compare and vals[i] != new and not (new != new and vals[i] != vals[i]):
+                        changed.append(ch.labels[i])
+                    vals[i] = new
+        return changed
+
+    def _get_all(self) -> None:
+        for slot in self.slots:
+            for ch in slot.gets:
+                _check(slot, f"fmi2Get{ch.family}", ch.get(slot.c, ch.vr, ch.n, ch.values))
+
+    def _set_all(self) -> None:
+        for slot in self.slots:
+            for ch in slot.sets_early + slot.sets_late:
+                _check(slot, f"fmi2Set{ch.family}", ch.set(slot.c, ch.vr, ch.n, ch.values))
+
+    def _initialize(self) -> None:
+        plan = self.plan
+        t0, stop = plan.start_time, plan.stop_time
+        for slot in self.slots:
+            self._instantiate(slot)
+            _check(slot, "fmi2SetupExperiment", slot.fmu.dll.fmi2SetupExperiment(slot.c, 0, 0.0, t0, 1, stop))
+            self._apply_start_values(slot)
+        for slot in self.slots:
+            _check(slot, "fmi2EnterInitializationMode", slot.fmu.dll.fmi2EnterInitializationMode(slot.c))
+            slot.entered_init = True
+        limit = len(self.slots) + 2
+        for iteration in range(limit):
+            self._get_all()
+            changed = self._transfer_all(compare=True)
+            self._set_all()
+            if iteration > 0 and not changed:
+                break
+        else:
+            raise SimulationError(
+                f"initialization did not converge after {limit} propagation iterations; still changing: "
+                + ", ".join(f"'{c}'" for c in changed[:10]),
+                component=None, time=t0)
+        for slot in self.slots:
+            _check(slot, "fmi2ExitInitializationMode", slot.fmu.dll.fmi2ExitInitializationMode(slot.c))
+            slot.exited_init = True
+        if plan.algorithm == "jacobi":
+            self._get_all()
+            self._transfer_all(compare=False)
+            self._set_all()
+
+    # ------------------------------------------------------------------ phases
+
+    def _gs_phase(self, k: Optional[int]) -> tuple:
+        """(communication ops, step ops) at macro step k (None: the final pass at t_N)."""
+        n, h = self.plan.n_steps, self.plan.base_step
+        active = [s for s in self.order if k is None or k % s.m == 0]
+        comm = [(s.name, s.c, s.set_ops(s.sets_early), s.get_ops()) for s in active if s.sets_early or s.gets]
+        comm += [(s.name, s.c, s.set_ops(s.sets_late), ()) for s in active if s.sets_late]
+        comm += [(s.name, s.c, (), s.get_ops()) for s in active if s.reread]
+        steps = () if k is None else tuple((s.name, s.c, s.fmu.dll.fmi2DoStep, min(s.m, n - k) * h) for s in active)
+        return tuple(comm), steps
+
+    def _jacobi_phase(self, k: int) -> tuple:
+        """(step ops, communication ops) of macro step k (stepping from t_k, communicating at t_{k+1})."""
+        n, h = self.plan.n_steps, self.plan.base_step
+        steps = tuple((s.name, s.c, s.fmu.dll.fmi2DoStep, min(s.m, n - k) * h) for s in self.slots if k % s.m == 0)
+        at = k + 1
+        due = [s for s in self.slots if at % s.m == 0 or at == n]
+        comm = [(s.name, s.c, (), s.get_ops()) for s in due if s.gets]
+        comm += [(s.name, s.c, s.set_ops(s.sets_early), ()) for s in due if s.sets_early]
+        return steps, tuple(comm)
+
+    # ------------------------------------------------------------------ loops
+
+    def _loops_setup(self):
+        plan = self.plan
+        period = math.lcm(*[s.m for s in self.slots])
+        regular_until = max(0, plan.n_steps - max(s.m for s in self.slots))
+        if self.progress is not None and plan.n_steps > 0:
+            every = max(1, -(-plan.n_steps // PROGRESS_CALLS))
+        else:
+            every = None
+        return period, regular_until, every
+
+    def _run_gauss_seidel(self) -> None:
+        plan = self.plan
+        t0, h, n, r = plan.start_time, plan.base_step, plan.n_steps, plan.record_every
+        period, regular_until, every = self._loops_setup()
+        progress = self.progress
+        next_progress = every if every else -1
+        cache: Dict[int, tuple] = {}
+        rec_k, rec_sources = self.rec_k, self.rec_sources
+        csv = self.csv
+        k = 0
+        try:
+            for k in range(n + 1):
+                if k < regular_until:
+                    phase = cache.get(k % period)
+                    if phase is None:
+                        phase = cache[k % period] = self._gs_phase(k)
+                else:
+                    phase = self._gs_phase(k if k < n else None)
+                comm, steps = phase
+                for name, c, sets, gets in comm:
+                    for fn, vr, nv, arr, ident, affine in sets:
+                        for di, sa, si in ident:
+                            arr[di] = sa[si]
+                        for di, sa, si, a, b in affine:
+                            arr[di] = a * sa[si] + b
+                        st = fn(c, vr, nv, arr)
+                        if st > 1:
+                            raise _CallFailed(name, fn.__name__, st)
+                    for fn, vr, nv, arr in gets:
+                        st = fn(c, vr, nv, arr)
+                        if st > 1:
+                            raise _CallFailed(name, fn.__name__, st)
+                if k % r == 0:
+                    rec_k.append(k)
+                    for arr, buf in rec_sources:
+                        buf.append(arr[:])
+                    if csv is not None and len(rec_k) - self.csv_rows >= CSV_CHUNK_ROWS:
+                        self._flush_csv()
+                t = t0 + k * h
+                for name, c, do_step, dt in steps:
+                    st = do_step(c, t, dt, 1)
+                    if st > 1:
+                        raise _CallFailed(name, "fmi2DoStep", st)
+                if k == next_progress:
+                    progress(k / n)
+                    next_progress += every
+        finally:
+            self.steps_done = k if k < n else n
+            self.current_time = t0 + k * h
+
+    def _run_jacobi(self) -> None:
+        plan = self.plan
+        t0, h, n, r = plan.start_time, plan.base_step, plan.n_steps, plan.record_every
+        period, regular_until, every = self._loops_setup()
+        progress = self.progress
+        next_progress = every if every else -1
+        cache: Dict[int, tuple] = {}
+        rec_k, rec_sources = self.rec_k, self.rec_sources
+        csv = self.csv
+        k = 0
+        rec_k.append(0)
+        for arr, buf in rec_sources:
+            buf.append(arr[:])
+        try:
+            for k in range(n):
+                if k < regular_until:
+                    phase = cache.get(k % period)
+                    if phase is None:
+                        phase = cache[k % period] = self._jacobi_phase(k)
+                else:
+                    phase = self._jacobi_phase(k)
+                steps, comm = phase
+                t = t0 + k * h
+                for name, c, do_step, dt in steps:
+                    st = do_step(c, t, dt, 1)
+                    if st > 1:
+                        raise _CallFailed(name, "fmi2DoStep", st)
+                for name, c, sets, gets in comm:
+                    for fn, vr, nv, arr in gets:
+                        st = fn(c, vr, nv, arr)
+                        if st > 1:
+                            raise _CallFailed(name, fn.__name__, st)
+                    for fn, vr, nv, arr, ident, affine in sets:
+                        for di, sa, si in ident:
+                            arr[di] = sa[si]
+                        for di, sa, si, a, b in affine:
+                            arr[di] = a * sa[si] + b
+                        st = fn(c, vr, nv, arr)
+                        if st > 1:
+                            raise _CallFailed(name, fn.__name__, st)
+                if (k + 1) % r == 0:
+                    rec_k.append(k + 1)
+                    for arr, buf in rec_sources:
+                        buf.append(arr[:])
+                    if csv is not None and len(rec_k) - self.csv_rows >= CSV_CHUNK_ROWS:
+                        self._flush_csv()
+                if k == next_progress:
+                    progress(k / n)
+                    next_progress += every
+            k = n
+        finally:
+            self.steps_done = k
+            self.current_time = t0 + k * h
+
+    # ------------------------------------------------------------------ results
+
+    def _column_names(self) -> List[str]:
+        return ["time"] + [e.name for e in self.plan.record]
+
+    def _units(self) -> Dict[str, str]:
+        units = {"time": "s"}
+        units.update({e.name: e.unit for e in self.plan.record})
+        return units
+
+    def _rows(self, start: int, stop: int):
+        t0, h = self.plan.start_time, self.plan.base_step
+        bufs = [buf for _, buf in self.rec_sources]
+        cols = [(bufs[si], idx) for si, idx, _ in self.columns]
+        for j in range(start, stop):
+            yield [t0 + self.rec_k[j] * h] + [buf[j][idx] for buf, idx in cols]
+
+    def _open_csv(self) -> None:
+        if self.output_csv is None:
+            return
+        names = self._column_names()
+        kinds = ["f"] + [np.dtype(_NUMPY[e.channel]).kind for e in self.plan.record]
+        units = self._units()
+        self.csv = CsvWriter(self.output_csv, names, [units[n] for n in names], kinds)
+
+    def _flush_csv(self) -> None:
+        end = len(self.rec_k)
+        self.csv.write_rows(self._rows(self.csv_rows, end))
+        self.csv_rows = end
+
+    def _result(self, partial_reason: Optional[str]) -> Result:
+        plan = self.plan
+        names = self._column_names()
+        dtype = [("time", "f8")] + [(e.name, _NUMPY[e.channel]) for e in plan.record]
+        nrows = len(self.rec_k)
+        data = np.zeros(nrows, dtype=dtype)
+        data["time"] = plan.start_time + np.asarray(self.rec_k, dtype=float) * plan.base_step
+        arrays = {}
+        for (si, idx, _), name in zip(self.columns, names[1:]):
+            if nrows == 0:
+                break
+            if si not in arrays:
+                arrays[si] = np.asarray(self.rec_sources[si][1])
+            data[name] = arrays[si][:, idx]
+        meta = {
+            "algorithm": plan.algorithm,
+            "parameter_set": plan.parameter_set,
+            "start_time": plan.start_time,
+            "stop_time": plan.stop_time,
+            "base_step": plan.base_step,
+            "output_interval": plan.record_every * plan.base_step,
+            "steps": self.steps_done,
+            "partial": partial_reason is not None,
+            "reason": partial_reason,
+            "decimation": {s.name: s.m for s in self.slots},
+            "order": list(plan.order),
+            "warnings": list(self.warnings),
+        }
+        return Result(data, self._units(), meta, {s.name: list(s.log) for s in self.slots})
+
+    # ------------------------------------------------------------------ main
+
+    def execute(self) -> Result:
+        self._build_buffers()
+        self._open_csv()
+        try:
+            try:
+                self._initialize()
+                if self.plan.algorithm == "jacobi":
+                    self._run_jacobi()
+                else:
+                    self._run_gauss_seidel()
+            except _CallFailed as f:
+                self.by_name[f.component].failed_status = f.status  # decides whether to terminate it
+                raise
+            finally:
+                self._release()
+        except _CallFailed as f:
+            slot = self.by_name[f.component]
+            status = STATUS_NAMES.get(f.status, str(f.status))
+            log = list(slot.log)
+            recent = " | ".join(" ".join(line.split()) for line in log[-3:])
+            tail = f"; FMU log: {recent}" if log else "; the FMU logged nothing"
+            message = (f"component '{f.component}': {f.function} returned {status} "
+                       f"at t={self.current_time:.9g} s{tail}")
+            raise self._fail(message, f.component, status, log) from None
+        except SimulationError as err:
+            comp = err.component
+            log = list(self.by_name[comp].log) if comp in self.by_name else []
+            raise self._fail(str(err), comp, err.status, log) from None
+        except Exception as exc:
+            raise self._fail(f"the run failed at t={self.current_time:.9g} s: {exc!r}", None, None, []) from exc
+        except BaseException:
+            self._finish_csv("the run was interrupted")
+            raise
+        self._finish_csv(None)
+        if self.progress is not None:
+            self.progress(1.0)
+        result = self._result(None)
+        if self.logger is not None:
+            self.logger.info("simulated %d steps of %g s (%s)", self.steps_done, self.plan.base_step,
+                             self.plan.algorithm)
+        return result
+
+    def _finish_csv(self, reason: Optional[str]) -> None:
+        if self.csv is None:
+            return
+        self._flush_csv()
+        self.csv.finish(None if reason is None else f"stopped at t={self.current_time:.9g} s because {reason}")
+        self.csv = None
+
+    def _fail(self, message: str, component, status, log) -> SimulationError:
+        self._finish_csv(message)
+        result = self._result(f"stopped at t={self.current_time:.9g} s because {message}")
+        return SimulationError(message, component=component, time=self.current_time, status=status,
+                               fmu_log=log, result=result)
+
+
+def simulate(
+    path_or_system: Union[str, os.PathLike, System],
+    parameter_set: Optional[str] = None,
+    start_time: Optional[float] = None,
+    stop_time: Optional[float] = None,
+    step_size: Optional[float] = None,
+    output_interval: Optional[float] = None,
+    record: Optional[Sequence[str]] = None,
+    algorithm: str = "gauss-seidel",
+    output_csv: Optional[Union[str, os.PathLike]] = None,
+    progress: Optional[Callable[[float], None]] = None,
+    logger: Optional[logging.Logger] = None,
+    *,
+    temp_dir: Optional[Union[str, os.PathLike]] = None,
+) -> Result:
+    """Run an FMI 2.0 Co-Simulation SSP with a fixed base step.
+
+    Parameters
+    ----------
+    path_or_system : path-like or System
+        An ``.ssp``, a folder with ``SystemStructure.ssd``, an ``.ssd``, or a
+        :class:`System` from :func:`auvcosim.master.load_system`.
+    parameter_set : str, optional
+        Variant (``ssv:ParameterSet`` name) to apply; default the first one.
+    start_time, stop_time : float, optional
+        [s]; default the SSD's ``ssd:DefaultExperiment``.
+    step_size : float, optional
+        Base step ``h`` [s]; default ``osp:FixedStepAlgorithm baseStepSize``.
+    output_interval : float, optional
+        [s], a multiple of ``h``; default ``h``. Rows are recorded at
+        ``t0 + j*output_interval`` (the stop time is recorded only if it is
+        such a point).
+    record : sequence of str, optional
+        ``component.variable`` names to record; default every input and
+        output (Real, Integer, Boolean, Enumeration) of every component.
+    algorithm : {"gauss-seidel", "jacobi"}
+        Communication scheme (see the module docstring for the delays).
+    output_csv : path-like, optional
+        CSV written while the run goes (format in :mod:`auvcosim.master.result`);
+        marked ``# PARTIAL`` on its first line if the run fails.
+    progress : callable, optional
+        Called with the completed fraction (0..1), at most about 100 times.
+    logger : logging.Logger, optional
+        Receives the FMUs' log messages (prefixed with the component name) and
+        a summary line.
+    temp_dir : path-like, optional
+        Parent of the temporary folders (all removed before returning).
+
+    Returns
+    -------
+    Result
+
+    Raises
+    ------
+    InvalidSystemError
+        Before anything runs, with every problem of the system and options.
+    SimulationError
+        If an FMU fails or initialization does not converge; ``.result``
+        holds the partial result.
+    ValueError
+        For an unknown ``algorithm``.
+
+    Examples
+    --------
+    >>> r = simulate("ssp/auv_yaw.ssp", stop_time=10.0, record=["plant.psi"])   # doctest: +SKIP
+    >>> r.time[-1]                                                              # doctest: +SKIP
+    10.0
+    """
+    if algorithm not in ALGORITHMS:
+        raise ValueError(f"algorithm '{algorithm}' is not one of {', '.join(ALGORITHMS)}")
+    problems: List[str] = []
+    with Workspace(temp_dir) as ws:
+        system, fmus, dirs = open_system(ws, path_or_system, problems)
+        plan = build_plan(
+            system, fmus, problems, parameter_set=parameter_set, algorithm=algorithm,
+            start_time=start_time, stop_time=stop_time, step_size=step_size,
+            output_interval=output_interval, record=record,
+        )
+        return _Run(plan, dirs, logger, progress, output_csv).execute()

@@ -1,0 +1,639 @@
+"""Read SSP 1.0 system structure (``.ssd``) and parameter (``.ssv``) files.
+
+The result is a tree of plain dataclasses (:class:`System`, :class:`Component`,
+:class:`Connector`, :class:`Connection`, :class:`ParameterSet`, :class:`Unit`,
+:class:`DefaultExperiment`) that knows nothing of FMUs; checking the system
+against the FMUs is :mod:`auvcosim.master.validate`'s job.
+
+Supported subset of SSP 1.0
+---------------------------
+- One flat ``ssd:System`` whose ``ssd:Elements`` are FMU components
+  (``ssd:Component`` with ``source`` relative to the SSD) and whose
+  ``ssd:Connections`` join component connectors. Nested systems, signal
+  dictionaries, connections to the system's own connectors, parameter
+  mappings (``ssm:ParameterMapping``) and ``sourceBase="component"`` are
+  reported as problems rather than silently ignored.
+- Connector types ``ssc:Real`` (with optional ``unit``), ``ssc:Integer``,
+  ``ssc:Boolean``, ``ssc:String``, ``ssc:Enumeration``. A ``unit`` attribute
+  on the ``ssd:Connector`` itself (not SSP 1.0) is accepted as a fallback.
+- ``ssd:Units`` with ``ssc:Unit``/``ssc:BaseUnit`` (SI exponents, factor,
+  offset).
+- ``ssc:LinearTransformation`` (factor, offset) on connections, and the
+  ``suppressUnitConversion`` attribute.
+- ``ssd:ParameterBindings`` on components (and on the system, with
+  hierarchical names ``component.variable``), each with ``source`` pointing
+  to an ``.ssv`` file or with inline ``ssd:ParameterValues``, and an optional
+  ``prefix`` prepended to the parameter names.
+- OSP annotations (namespace :data:`OSP_NS`) inside
+  ``ssc:Annotation type="com.opensimulationplatform"``:
+  ``osp:FixedStepAlgorithm baseStepSize`` in the ``ssd:DefaultExperiment``
+  (directly or wrapped in ``osp:Algorithm``, which libcosim requires) and
+  ``osp:StepSizeHint value`` on components.
+
+Parameter sets (variants)
+-------------------------
+SSP 1.0 merges all bindings of a component. This project instead treats the
+``name`` of each ``ssv:ParameterSet`` as a *variant* name: a component may have
+several bindings, one per variant, and a run applies only the bindings whose
+set has the selected name (later bindings of the same name override earlier
+ones; system-level bindings override component-level ones, as in SSP). With an
+SSP that has a single variant this is the same as SSP's rule. Units given on
+parameter values are not converted (they are recorded in
+:class:`ParameterValue`).
+
+All XML is parsed by :func:`auvcosim.master.xmlsafe.parse_xml`, which refuses
+DOCTYPE and entity declarations.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any, Dict, List, Optional, Tuple, Union
+
+from lxml import etree
+
+from .archive import SystemFiles
+from .errors import InvalidSystemError
+from .xmlsafe import parse_xml
+
+__all__ = [
+    "SSD_NS", "SSC_NS", "SSV_NS", "SSM_NS", "OSP_NS", "OSP_ANNOTATION_TYPE", "BASE_UNITS",
+    "Unit", "Connector", "ParameterValue", "ParameterBinding", "Component", "Connection",
+    "ParameterSet", "DefaultExperiment", "System", "parse_ssd", "parse_ssv",
+]
+
+SSD_NS = "http://ssp-standard.org/SSP1/SystemStructureDescription"
+SSC_NS = "http://ssp-standard.org/SSP1/SystemStructureCommon"
+SSV_NS = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
+SSM_NS = "http://ssp-standard.org/SSP1/SystemStructureParameterMapping"
+OSP_NS = "http://opensimulationplatform.com/SSP/OSPAnnotations"
+OSP_ANNOTATION_TYPE = "com.opensimulationplatform"
+
+BASE_UNITS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
+"""SI base units of ``ssc:BaseUnit``, in the order of :attr:`Unit.exponents`."""
+
+CONNECTOR_KINDS = ("input", "output", "parameter", "calculatedParameter")
+TYPES = ("Real", "Integer", "Boolean", "String", "Enumeration")
+
+Value = Union[float, int, bool, str]
+
+
+def _q(ns: str, tag: str) -> str:
+    return f"{{{ns}}}{tag}"
+
+
+@dataclass(frozen=True)
+class Unit:
+    """A unit as ``value_SI = factor * value + offset`` with SI base-unit exponents.
+
+    Attributes
+    ----------
+    name : str
+    exponents : tuple of int
+        Exponents of :data:`BASE_UNITS` (kg, m, s, A, K, mol, cd, rad).
+    factor, offset : float
+    """
+
+    name: str
+    exponents: Tuple[int, ...] = (0,) * len(BASE_UNITS)
+    factor: float = 1.0
+    offset: float = 0.0
+
+
+@dataclass(frozen=True)
+class Connector:
+    """A connector of a component as declared in the SSD.
+
+    Attributes
+    ----------
+    name : str
+        Name of the FMU variable it stands for.
+    kind : str
+        ``input``, ``output``, ``parameter`` or ``calculatedParameter``.
+    type : str or None
+        ``Real``, ``Integer``, ``Boolean``, ``String``, ``Enumeration``, or
+        None if the SSD gives no type (the FMU's type is then used).
+    unit : str or None
+        Name of a unit of :attr:`System.units` (Real connectors only).
+    """
+
+    name: str
+    kind: str
+    type: Optional[str] = None
+    unit: Optional[str] = None
+
+
+@dataclass(frozen=True)
+class ParameterValue:
+    """One parameter of an ``ssv:ParameterSet``: name, type, value and (unconverted) unit."""
+
+    name: str
+    type: str
+    value: Value
+    unit: Optional[str] = None
+
+
+@dataclass(frozen=True)
+class ParameterBinding:
+    """One ``ssd:ParameterBinding``: the set name and its values (prefix already applied).
+
+    Attributes
+    ----------
+    set_name : str
+        The ``name`` of the ``ssv:ParameterSet`` (the variant name).
+    source : str or None
+        The ``.ssv`` path relative to the SSD, or None for inline values.
+    values : tuple of ParameterValue
+    """
+
+    set_name: str
+    source: Optional[str]
+    values: Tuple[ParameterValue, ...] = ()
+
+
+@dataclass(frozen=True)
+class Component:
+    """An FMU instance of the system.
+
+    Attributes
+    ----------
+    name : str
+        Instance name (unique in the system).
+    source : str
+        Path of the ``.fmu`` relative to the SSD.
+    connectors : tuple of Connector
+    step_size_hint : float or None
+        ``osp:StepSizeHint`` [s]; must be an integer multiple of the base step.
+    parameter_bindings : tuple of ParameterBinding
+    """
+
+    name: str
+    source: str
+    connectors: Tuple[Connector, ...] = ()
+    step_size_hint: Optional[float] = None
+    parameter_bindings: Tuple[ParameterBinding, ...] = ()
+
+    def connector(self, name: str) -> Optional[Connector]:
+        """The connector called ``name``, or None."""
+        for c in self.connectors:
+            if c.name == name:
+                return c
+        return None
+
+
+@dataclass(frozen=True)
+class Connection:
+    """A connection ``start_element.start_connector -> end_element.end_connector``.
+
+    The value passed on is ``factor * convert(x) + offset``, where ``convert``
+    is the unit conversion between the two connectors' units (identity if
+    either has no unit or ``suppress_unit_conversion`` is true), as SSP 1.0
+    specifies (unit conversion first, then the linear transformation).
+
+    Attributes
+    ----------
+    start_element, start_connector, end_element, end_connector : str
+        The SSD attributes ``startElement``, ``startConnector``, ``endElement``,
+        ``endConnector``.
+    factor, offset : float
+        ``ssc:LinearTransformation`` (1 and 0 if absent).
+    suppress_unit_conversion : bool
+    transformation : str or None
+        Name of an unsupported transformation element, if the SSD has one.
+    """
+
+    start_element: str
+    start_connector: str
+    end_element: str
+    end_connector: str
+    factor: float = 1.0
+    offset: float = 0.0
+    suppress_unit_conversion: bool = False
+    transformation: Optional[str] = None
+
+    @property
+    def label(self) -> str:
+        """``"a.y -> b.u"``, as used in problem messages."""
+        return f"{self.start_element}.{self.start_connector} -> {self.end_element}.{self.end_connector}"
+
+
+@dataclass
+class ParameterSet:
+    """All values of one variant: ``values[component][variable] -> ParameterValue``."""
+
+    name: str
+    values: Dict[str, Dict[str, ParameterValue]] = field(default_factory=dict)
+
+
+@dataclass(frozen=True)
+class DefaultExperiment:
+    """``ssd:DefaultExperiment``: start and stop time [s]."""
+
+    start: float = 0.0
+    stop: Optional[float] = None
+
+
+@dataclass
+class System:
+    """A parsed SSD.
+
+    Attributes
+    ----------
+    name : str
+    components : tuple of Component
+        In document order.
+    connections : tuple of Connection
+    units : dict of str to Unit
+    parameter_sets : dict of str to ParameterSet
+        In order of first appearance; the first is the default variant.
+    default_experiment : DefaultExperiment
+    base_step : float or None
+        ``osp:FixedStepAlgorithm baseStepSize`` [s].
+    origin : Path or None
+        What the system was loaded from (``.ssp``, folder or ``.ssd``).
+    fmus : dict
+        Component name -> :class:`auvcosim.master.fmuinfo.FmuInfo`; filled
+        by :func:`auvcosim.master.load_system`, empty after a bare parse.
+    """
+
+    name: str
+    components: Tuple[Component, ...] = ()
+    connections: Tuple[Connection, ...] = ()
+    units: Dict[str, Unit] = field(default_factory=dict)
+    parameter_sets: Dict[str, ParameterSet] = field(default_factory=dict)
+    default_experiment: DefaultExperiment = field(default_factory=DefaultExperiment)
+    base_step: Optional[float] = None
+    origin: Optional[Path] = None
+    fmus: Dict[str, Any] = field(default_factory=dict, repr=False)
+
+    def component(self, name: str) -> Optional[Component]:
+        """The component called ``name``, or None."""
+        for c in self.components:
+            if c.name == name:
+                return c
+        return None
+
+
+# --------------------------------------------------------------------------- helpers
+
+
+def _float(node: etree._Element, attr: str, label: str, problems: List[str], default=None) -> Optional[float]:
+    text = node.get(attr)
+    if text is None:
+        return default
+    try:
+        return float(text)
+    except ValueError:
+        problems.append(f"{label}: attribute {attr}='{text}' is not a number")
+        return default
+
+
+def _bool_text(text: str) -> Optional[bool]:
+    return {"true": True, "1": True, "false": False, "0": False}.get(text.strip())
+
+
+def _annotations(node: etree._Element):
+    """``ssc:Annotation`` elements of type com.opensimulationplatform under ``node``."""
+    anns = node.find(_q(SSD_NS, "Annotations"))
+    if anns is None:
+        return []
+    return [a for a in anns.findall(_q(SSC_NS, "Annotation")) if a.get("type") == OSP_ANNOTATION_TYPE]
+
+
+def _type_of(node: etree._Element, ns: str) -> Tuple[Optional[str], Optional[etree._Element]]:
+    for t in TYPES + ("Binary",):
+        child = node.find(_q(ns, t))
+        if child is not None:
+            return t, child
+    return None, None
+
+
+# --------------------------------------------------------------------------- SSV
+
+
+def parse_ssv(root: etree._Element, label: str, problems: List[str]) -> Tuple[Optional[str], List[ParameterValue]]:
+    """Read an ``ssv:ParameterSet`` element.
+
+    Returns
+    -------
+    name : str or None
+        The set's ``name`` (None if missing, which is a problem).
+    values : list of ParameterValue
+    """
+    if root.tag != _q(SSV_NS, "ParameterSet"):
+        problems.append(f"{label}: root element is {root.tag}, expected ssv:ParameterSet ({SSV_NS})")
+        return None, []
+    name = root.get("name")
+    if not name:
+        problems.append(f"{label}: ssv:ParameterSet has no name")
+    values = []
+    params = root.find(_q(SSV_NS, "Parameters"))
+    for p in [] if params is None else params.findall(_q(SSV_NS, "Parameter")):
+        pname = p.get("name")
+        plabel = f"{label}, parameter '{pname}'"
+        if not pname:
+            problems.append(f"{label}: a parameter has no name")
+            continue
+        ptype, node = _type_of(p, SSV_NS)
+        if ptype is None:
+            problems.append(f"{plabel}: has no value element (ssv:Real, ssv:Integer, ssv:Boolean, ssv:String)")
+            continue
+        text = node.get("value")
+        if text is None:
+            problems.append(f"{plabel}: ssv:{ptype} has no value attribute")
+            continue
+        value: Optional[Value]
+        if ptype == "Real":
+            value = _float(node, "value", plabel, problems)
+        elif ptype == "Integer":
+            try:
+                value = int(text)
+            except ValueError:
+                problems.append(f"{plabel}: value '{text}' is not an integer")
+                value = None
+        elif ptype == "Boolean":
+            value = _bool_text(text)
+            if value is None:
+                problems.append(f"{plabel}: value '{text}' is not a boolean (true/false/1/0)")
+        elif ptype == "String":
+            value = text
+        else:
+            problems.append(f"{plabel}: ssv:{ptype} parameters are not supported")
+            value = None
+        if value is not None:
+            values.append(ParameterValue(pname, ptype, value, node.get("unit")))
+    return name, values
+
+
+def _parse_bindings(
+    owner: etree._Element, label: str, files: SystemFiles, problems: List[str]
+) -> List[ParameterBinding]:
+    bindings_node = owner.find(_q(SSD_NS, "ParameterBindings"))
+    result = []
+    if bindings_node is None:
+        return result
+    for i, b in enumerate(bindings_node.findall(_q(SSD_NS, "ParameterBinding")), start=1):
+        source = b.get("source")
+        blabel = f"{label}, parameter binding #{i}" + (f" ('{source}')" if source else "")
+        btype = b.get("type", "application/x-ssp-parameter-set")
+        if btype != "application/x-ssp-parameter-set":
+            problems.append(f"{blabel}: type '{btype}' is not supported")
+            continue
+        if b.get("sourceBase", "SSD") != "SSD":
+            problems.append(f"{blabel}: sourceBase='{b.get('sourceBase')}' is not supported (only SSD)")
+            continue
+        if b.find(_q(SSD_NS, "ParameterMapping")) is not None:
+            problems.append(f"{blabel}: ssd:ParameterMapping is not supported")
+        inline = b.find(_q(SSD_NS, "ParameterValues"))
+        if source:
+            if inline is not None:
+                problems.append(f"{blabel}: has both a source and inline ParameterValues")
+            path = files.resolve(source, blabel, problems)
+            if path is None:
+                continue
+            root = parse_xml(path, f"file '{source}'", problems)
+            if root is None:
+                continue
+            name, values = parse_ssv(root, f"file '{source}'", problems)
+        elif inline is not None:
+            sets = inline.findall(_q(SSV_NS, "ParameterSet"))
+            if len(sets) != 1:
+                problems.append(f"{blabel}: inline ParameterValues must hold exactly one ssv:ParameterSet")
+                continue
+            name, values = parse_ssv(sets[0], f"{blabel} (inline)", problems)
+        else:
+            problems.append(f"{blabel}: has neither a source nor inline ParameterValues")
+            continue
+        if name is None:
+            continue
+        prefix = b.get("prefix", "")
+        values = [ParameterValue(prefix + v.name, v.type, v.value, v.unit) for v in values]
+        result.append(ParameterBinding(name, source or None, tuple(values)))
+    return result
+
+
+# --------------------------------------------------------------------------- SSD
+
+
+def _parse_units(root: etree._Element, problems: List[str]) -> Dict[str, Unit]:
+    units: Dict[str, Unit] = {}
+    node = root.find(_q(SSD_NS, "Units"))
+    for u in [] if node is None else node.findall(_q(SSC_NS, "Unit")):
+        name = u.get("name")
+        label = f"unit '{name}'"
+        if not name:
+            problems.append("ssd:Units: a unit has no name")
+            continue
+        if name in units:
+            problems.append(f"{label}: defined twice")
+        base = u.find(_q(SSC_NS, "BaseUnit"))
+        if base is None:
+            problems.append(f"{label}: has no ssc:BaseUnit")
+            continue
+        exps = []
+        for b in BASE_UNITS:
+            text = base.get(b, "0")
+            try:
+                exps.append(int(text))
+            except ValueError:
+                problems.append(f"{label}: exponent {b}='{text}' is not an integer")
+                exps.append(0)
+        factor = _float(base, "factor", label, problems, 1.0)
+        offset = _float(base, "offset", label, problems, 0.0)
+        if factor == 0.0:
+            problems.append(f"{label}: factor must not be zero")
+            factor = 1.0
+        units[name] = Unit(name, tuple(exps), factor, offset)
+    return units
+
+
+def _parse_component(node: etree._Element, index: int, files: SystemFiles, problems: List[str]) -> Optional[Component]:
+    name = node.get("name")
+    if not name:
+        problems.append(f"component #{index} in ssd:Elements: has no name")
+        return None
+    label = f"component '{name}'"
+    ctype = node.get("type", "application/x-fmu-sharedlibrary")
+    if ctype != "application/x-fmu-sharedlibrary":
+        problems.append(f"{label}: type '{ctype}' is not supported (only FMUs)")
+    source = node.get("source") or ""
+    if not source:
+        problems.append(f"{label}: has no source")
+    connectors: List[Connector] = []
+    seen = set()
+    cnode = node.find(_q(SSD_NS, "Connectors"))
+    for c in [] if cnode is None else cnode.findall(_q(SSD_NS, "Connector")):
+        cname = c.get("name")
+        if not cname:
+            problems.append(f"{label}: a connector has no name")
+            continue
+        clabel = f"connector '{name}.{cname}'"
+        if cname in seen:
+            problems.append(f"{clabel}: declared twice")
+            continue
+        seen.add(cname)
+        kind = c.get("kind", "")
+        if kind not in CONNECTOR_KINDS:
+            problems.append(f"{clabel}: kind '{kind}' is not one of {', '.join(CONNECTOR_KINDS)}")
+        ctype_name, tnode = _type_of(c, SSC_NS)
+        if ctype_name == "Binary":
+            problems.append(f"{clabel}: Binary connectors are not supported")
+        unit = tnode.get("unit") if tnode is not None else None
+        unit = unit or c.get("unit")
+        if unit and ctype_name not in (None, "Real"):
+            problems.append(f"{clabel}: a unit is only allowed on Real connectors")
+        connectors.append(Connector(cname, kind, ctype_name, unit or None))
+    hint = None
+    for ann in _annotations(node):
+        h = ann.find(_q(OSP_NS, "StepSizeHint"))
+        if h is not None:
+            hint = _float(h, "value", f"{label}: osp:StepSizeHint", problems)
+    if hint is not None and not hint > 0.0:
+        problems.append(f"{label}: osp:StepSizeHint value={hint} must be positive")
+        hint = None
+    bindings = _parse_bindings(node, label, files, problems)
+    return Component(name, source, tuple(connectors), hint, tuple(bindings))
+
+
+def _parse_connection(node: etree._Element, index: int, problems: List[str]) -> Optional[Connection]:
+    se, sc = node.get("startElement"), node.get("startConnector")
+    ee, ec = node.get("endElement"), node.get("endConnector")
+    label = f"connection '{se}.{sc} -> {ee}.{ec}'"
+    if not sc or not ec:
+        problems.append(f"connection #{index}: has no startConnector or endConnector")
+        return None
+    if not se or not ee:
+        problems.append(
+            f"{label}: connections to the system's own connectors (no startElement/endElement) are not supported"
+        )
+        return None
+    factor, offset, unsupported = 1.0, 0.0, None
+    lt = node.find(_q(SSC_NS, "LinearTransformation"))
+    if lt is not None:
+        factor = _float(lt, "factor", f"{label}: ssc:LinearTransformation", problems, 1.0)
+        offset = _float(lt, "offset", f"{label}: ssc:LinearTransformation", problems, 0.0)
+    for other in ("BooleanMappingTransformation", "IntegerMappingTransformation", "EnumerationMappingTransformation"):
+        if node.find(_q(SSC_NS, other)) is not None:
+            unsupported = other
+    suppress = _bool_text(node.get("suppressUnitConversion", "false"))
+    if suppress is None:
+        problems.append(f"{label}: suppressUnitConversion='{node.get('suppressUnitConversion')}' is not a boolean")
+        suppress = False
+    return Connection(se, sc, ee, ec, factor, offset, suppress, unsupported)
+
+
+def parse_ssd(files: SystemFiles, problems: Optional[List[str]] = None) -> System:
+    """Parse ``files.ssd`` and the ``.ssv`` files it references.
+
+    Parameters
+    ----------
+    files : SystemFiles
+        From :meth:`auvcosim.master.archive.Workspace.open_system`.
+    problems : list of str, optional
+        If given, problems are appended and a best-effort :class:`System` is
+        returned; otherwise :class:`InvalidSystemError` is raised when there
+        are any.
+
+    Returns
+    -------
+    System
+    """
+    own = problems is None
+    problems = [] if own else problems
+    system = _parse_ssd(files, problems)
+    if own and problems:
+        raise InvalidSystemError(problems, source=str(files.origin))
+    return system
+
+
+def _parse_ssd(files: SystemFiles, problems: List[str]) -> System:
+    label = f"file '{files.ssd.name}'"
+    root = parse_xml(files.ssd, label, problems)
+    empty = System(name="", origin=files.origin)
+    if root is None:
+        return empty
+    if root.tag != _q(SSD_NS, "SystemStructureDescription"):
+        problems.append(
+            f"{label}: root element is {root.tag}, expected ssd:SystemStructureDescription of SSP 1.0 ({SSD_NS})"
+        )
+        return empty
+    version = root.get("version")
+    if version is not None and not version.startswith("1."):
+        problems.append(f"{label}: version '{version}' is not supported (SSP 1.x only)")
+    sysnode = root.find(_q(SSD_NS, "System"))
+    if sysnode is None:
+        problems.append(f"{label}: has no ssd:System")
+        return empty
+
+    units = _parse_units(root, problems)
+
+    components: List[Component] = []
+    names = set()
+    elements = sysnode.find(_q(SSD_NS, "Elements"))
+    for i, el in enumerate([] if elements is None else list(elements), start=1):
+        if not isinstance(el.tag, str):
+            continue
+        if el.tag == _q(SSD_NS, "Component"):
+            comp = _parse_component(el, i, files, problems)
+            if comp is None:
+                continue
+            if comp.name in names:
+                problems.append(f"component '{comp.name}': name used twice")
+                continue
+            names.add(comp.name)
+            components.append(comp)
+        else:
+            local = etree.QName(el).localname
+            problems.append(f"element '{el.get('name')}' ({local}): only ssd:Component elements are supported")
+
+    connections: List[Connection] = []
+    cnode = sysnode.find(_q(SSD_NS, "Connections"))
+    for i, c in enumerate([] if cnode is None else cnode.findall(_q(SSD_NS, "Connection")), start=1):
+        conn = _parse_connection(c, i, problems)
+        if conn is not None:
+            connections.append(conn)
+
+    sets: Dict[str, ParameterSet] = {}
+    for comp in components:
+        for b in comp.parameter_bindings:
+            ps = sets.setdefault(b.set_name, ParameterSet(b.set_name))
+            target = ps.values.setdefault(comp.name, {})
+            for v in b.values:
+                target[v.name] = v
+    for b in _parse_bindings(sysnode, f"system '{sysnode.get('name')}'", files, problems):
+        ps = sets.setdefault(b.set_name, ParameterSet(b.set_name))
+        for v in b.values:
+            comp_name, dot, var = v.name.partition(".")
+            if not dot or comp_name not in names:
+                problems.append(
+                    f"parameter set '{b.set_name}', system-level parameter '{v.name}': "
+                    "must be named component.variable with an existing component"
+                )
+                continue
+            ps.values.setdefault(comp_name, {})[var] = ParameterValue(var, v.type, v.value, v.unit)
+
+    start, stop, base_step = 0.0, None, None
+    de = root.find(_q(SSD_NS, "DefaultExperiment"))
+    if de is not None:
+        start = _float(de, "startTime", "ssd:DefaultExperiment", problems, 0.0)
+        stop = _float(de, "stopTime", "ssd:DefaultExperiment", problems, None)
+        for ann in _annotations(de):
+            for alg in ann.iter(_q(OSP_NS, "FixedStepAlgorithm")):
+                base_step = _float(alg, "baseStepSize", "osp:FixedStepAlgorithm", problems, None)
+                if base_step is None:
+                    problems.append("osp:FixedStepAlgorithm: has no valid baseStepSize")
+                elif not base_step > 0.0:
+                    problems.append(f"osp:FixedStepAlgorithm: baseStepSize={base_step} must be positive")
+                    base_step = None
+
+    return System(
+        name=sysnode.get("name") or root.get("name") or "",
+        components=tuple(components),
+        connections=tuple(connections),
+        units=units,
+        parameter_sets=sets,
+        default_experiment=DefaultExperiment(start, stop),
+        base_step=base_step,
+        origin=files.origin,
+    )

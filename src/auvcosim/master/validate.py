@@ -1,0 +1,287 @@
+"""Check a parsed system against its FMUs and collect every problem.
+
+Nothing is simulated here and nothing stops at the first problem: every check
+runs and appends one sentence per problem, each naming the element concerned
+(``connection 'a.y -> b.u'``, ``connector 'plant.delta'``, ``component
+'plant'``, ``parameter set 'fast'``). :func:`check_system` is used both by
+:func:`auvcosim.master.load_system` and before every run.
+
+Checks
+------
+Connections
+    unknown component or connector (connectors must be declared in the SSD);
+    direction (the start must be an ``output``, ``parameter`` or
+    ``calculatedParameter``, the end an ``input``); type mismatch between the
+    two ends (Enumeration and Integer are distinct); an input connected more
+    than once; a linear transformation on a non-Real connection; unsupported
+    mapping transformations; units that are undefined or whose SI base-unit
+    exponents differ.
+Connectors
+    the FMU has no such variable; the SSD kind disagrees with the FMU's
+    causality; the SSD type disagrees with the FMU's type; an input declared
+    in the SSD that is neither connected nor given a value by the selected
+    parameter set. (An FMU input that the SSD does not list is fine: it keeps
+    its start value.)
+Parameter sets
+    the selected name does not exist (the problem lists the available
+    names); in *every* set, a parameter the FMU does not have, one that cannot
+    be set (settable: causality ``parameter`` or ``input`` and variability
+    not ``constant``), a value of the wrong type or outside the variable's
+    min/max.
+Components
+    missing or unusable FMU (reported by the loader); step size hints that
+    are not positive integer multiples of the base step; an FMU that may be
+    instantiated only once per process used by several components.
+"""
+
+from __future__ import annotations
+
+from typing import Dict, List, Optional, Tuple
+
+from .fmuinfo import FmuInfo, Variable
+from .ssd import Component, Connection, Connector, ParameterValue, System
+
+__all__ = [
+    "check_system",
+    "select_parameter_set",
+    "step_ratio",
+    "channel_type",
+    "unit_conversion",
+    "SETTABLE_CAUSALITIES",
+]
+
+SOURCE_KINDS = ("output", "parameter", "calculatedParameter")
+SETTABLE_CAUSALITIES = ("parameter", "input")
+RATIO_TOLERANCE = 1e-9  # relative; assumed: far above float rounding of k*h, far below any intended mismatch
+
+
+def channel_type(type_name: str) -> str:
+    """The FMI 2.0 get/set family of a type (Enumeration travels as Integer)."""
+    return "Integer" if type_name == "Enumeration" else type_name
+
+
+def step_ratio(value: float, base: float) -> Optional[int]:
+    """``value / base`` if it is a positive integer (to :data:`RATIO_TOLERANCE`), else None."""
+    n = round(value / base)
+    if n < 1 or abs(n * base - value) > RATIO_TOLERANCE * max(abs(value), base):
+        return None
+    return n
+
+
+def select_parameter_set(system: System, name: Optional[str], problems: List[str]) -> Optional[str]:
+    """The variant to apply: ``name`` if it exists, else the first one (or None if there are none).
+
+    A ``name`` that does not exist is a problem listing the available names.
+    """
+    available = list(system.parameter_sets)
+    if name is None:
+        return available[0] if available else None
+    if name not in system.parameter_sets:
+        listed = ", ".join(f"'{n}'" for n in available) if available else "none (the system has no parameter bindings)"
+        problems.append(f"parameter set '{name}': not found; available: {listed}")
+        return None
+    return name
+
+
+def unit_conversion(system: System, conn: Connection, start: Connector, end: Connector,
+                    problems: List[str]) -> Tuple[float, float]:
+    """Factor and offset converting a value in ``start.unit`` to ``end.unit``.
+
+    ``x_SI = f * x + o`` for each unit, so ``x_end = (f_s * x + o_s - o_e) / f_e``.
+    Identity if either connector has no unit or the connection suppresses
+    unit conversion.
+    """
+    if conn.suppress_unit_conversion or not start.unit or not end.unit or start.unit == end.unit:
+        return 1.0, 0.0
+    us, ue = system.units.get(start.unit), system.units.get(end.unit)
+    if us is None or ue is None:
+        return 1.0, 0.0  # undefined units are reported per connector
+    if us.exponents != ue.exponents:
+        problems.append(
+            f"connection '{conn.label}': units '{us.name}' and '{ue.name}' have different SI base units; "
+            "they cannot be converted"
+        )
+        return 1.0, 0.0
+    return us.factor / ue.factor, (us.offset - ue.offset) / ue.factor
+
+
+def _check_value(var: Variable, pv: ParameterValue, label: str, problems: List[str]) -> None:
+    vtype = var.type
+    ok = (
+        pv.type == vtype
+        or (vtype == "Real" and pv.type == "Integer")
+        or (vtype == "Enumeration" and pv.type == "Integer")
+    )
+    if not ok:
+        problems.append(f"{label}: value of type {pv.type} for a variable of type {vtype}")
+        return
+    if vtype in ("Real", "Integer", "Enumeration"):
+        x = float(pv.value)
+        if var.min is not None and x < var.min:
+            problems.append(f"{label}: value {pv.value} is below the minimum {var.min:g}")
+        if var.max is not None and x > var.max:
+            problems.append(f"{label}: value {pv.value} is above the maximum {var.max:g}")
+
+
+def _check_parameters(system: System, fmus: Dict[str, Optional[FmuInfo]], problems: List[str]) -> None:
+    for ps in system.parameter_sets.values():
+        for comp_name, values in ps.values.items():
+            fmu = fmus.get(comp_name)
+            if fmu is None:
+                continue
+            for pname, pv in values.items():
+                label = f"parameter set '{ps.name}', component '{comp_name}', parameter '{pname}'"
+                var = fmu.variables.get(pname)
+                if var is None:
+                    problems.append(f"{label}: the FMU '{fmu.path.name}' has no such variable")
+                    continue
+                if var.causality not in SETTABLE_CAUSALITIES or var.variability == "constant":
+                    problems.append(
+                        f"{label}: cannot be set (causality '{var.causality}', variability '{var.variability}'); "
+                        "only inputs and parameters that are not constant can be set"
+                    )
+                    continue
+                _check_value(var, pv, label, problems)
+
+
+def _check_connectors(comp: Component, fmu: FmuInfo, problems: List[str], system: System) -> None:
+    for c in comp.connectors:
+        label = f"connector '{comp.name}.{c.name}'"
+        if c.unit and c.unit not in system.units:
+            problems.append(f"{label}: unit '{c.unit}' is not defined in ssd:Units")
+        var = fmu.variables.get(c.name)
+        if var is None:
+            problems.append(f"{label}: the FMU '{fmu.path.name}' has no variable '{c.name}'")
+            continue
+        if c.kind and c.kind != var.causality:
+            problems.append(f"{label}: kind '{c.kind}' in the SSD but causality '{var.causality}' in the FMU")
+        if c.type and c.type != var.type:
+            problems.append(f"{label}: type {c.type} in the SSD but {var.type} in the FMU")
+
+
+def check_system(
+    system: System,
+    fmus: Dict[str, Optional[FmuInfo]],
+    problems: List[str],
+    *,
+    parameter_set: Optional[str] = None,
+    base_step: Optional[float] = None,
+) -> Optional[str]:
+    """Run every static check of the module docstring.
+
+    Parameters
+    ----------
+    system : System
+    fmus : dict of str to FmuInfo or None
+        Per component; None where the FMU could not be read (its
+        FMU-dependent checks are skipped, the loader already reported why).
+    problems : list of str
+        Appended to.
+    parameter_set : str, optional
+        Variant to check against (default: the first one).
+    base_step : float, optional
+        If given, step size hints are checked against it.
+
+    Returns
+    -------
+    str or None
+        The name of the selected parameter set.
+    """
+    selected = select_parameter_set(system, parameter_set, problems)
+    comps = {c.name: c for c in system.components}
+
+    by_source: Dict[str, List[str]] = {}
+    for comp in system.components:
+        fmu = fmus.get(comp.name)
+        if fmu is not None:
+            _check_connectors(comp, fmu, problems, system)
+            by_source.setdefault(str(fmu.path), []).append(comp.name)
+        if base_step is not None and comp.step_size_hint is not None:
+            if step_ratio(comp.step_size_hint, base_step) is None:
+                problems.append(
+                    f"component '{comp.name}': step size hint {comp.step_size_hint:g} s is not an integer "
+                    f"multiple of the base step {base_step:g} s"
+                )
+    for names in by_source.values():
+        fmu = fmus[names[0]]
+        if len(names) > 1 and fmu.only_one_per_process:
+            problems.append(
+                f"component '{names[1]}': FMU '{fmu.path.name}' can be instantiated only once per process "
+                f"but is used by {', '.join(names)}"
+            )
+
+    for ps in system.parameter_sets.values():
+        for comp_name in ps.values:
+            if comp_name not in comps:
+                problems.append(f"parameter set '{ps.name}': component '{comp_name}' does not exist")
+    _check_parameters(system, fmus, problems)
+
+    connected_by: Dict[Tuple[str, str], str] = {}
+    for conn in system.connections:
+        label = f"connection '{conn.label}'"
+        ends = []
+        for role, elem, cname in (("start", conn.start_element, conn.start_connector),
+                                  ("end", conn.end_element, conn.end_connector)):
+            comp = comps.get(elem)
+            if comp is None:
+                problems.append(f"{label}: unknown component '{elem}'")
+                ends.append(None)
+                continue
+            connector = comp.connector(cname)
+            if connector is None:
+                problems.append(f"{label}: component '{elem}' has no connector '{cname}' in the SSD")
+                ends.append(None)
+                continue
+            ends.append(connector)
+        start, end = ends
+        if start is not None and start.kind and start.kind not in SOURCE_KINDS:
+            problems.append(
+                f"{label}: starts at '{conn.start_element}.{start.name}', which is an {start.kind}; "
+                "a connection must start at an output, parameter or calculatedParameter"
+            )
+        if end is not None and end.kind and end.kind != "input":
+            problems.append(
+                f"{label}: ends at '{conn.end_element}.{end.name}', which is a {end.kind}; "
+                "a connection must end at an input"
+            )
+        if end is not None:
+            key = (conn.end_element, end.name)
+            if key in connected_by:
+                problems.append(
+                    f"connector '{conn.end_element}.{end.name}': input connected twice "
+                    f"(by '{connected_by[key]}' and '{conn.label}')"
+                )
+            else:
+                connected_by[key] = conn.label
+        if conn.transformation:
+            problems.append(f"{label}: ssc:{conn.transformation} is not supported")
+        if start is None or end is None:
+            continue
+        ts = _effective_type(start, fmus.get(conn.start_element))
+        te = _effective_type(end, fmus.get(conn.end_element))
+        if ts and te and ts != te:
+            problems.append(f"{label}: type mismatch, {ts} -> {te}")
+        elif (conn.factor != 1.0 or conn.offset != 0.0) and (ts or te) not in (None, "Real"):
+            problems.append(f"{label}: a LinearTransformation is only allowed on Real connections, not {ts or te}")
+        if (start.unit or end.unit) and ts == te == "Real":
+            unit_conversion(system, conn, start, end, problems)
+
+    values = system.parameter_sets[selected].values if selected else {}
+    for comp in system.components:
+        for c in comp.connectors:
+            if c.kind == "input" and (comp.name, c.name) not in connected_by and c.name not in values.get(comp.name, {}):
+                where = f"parameter set '{selected}'" if selected else "a parameter binding"
+                problems.append(
+                    f"connector '{comp.name}.{c.name}': input declared in the SSD but neither connected "
+                    f"nor given a value by {where}"
+                )
+    return selected
+
+
+
+def _effective_type(connector: Connector, fmu: Optional[FmuInfo]) -> Optional[str]:
+    if connector.type:
+        return connector.type
+    if fmu is not None and connector.name in fmu.variables:
+        return fmu.variables[connector.name].type
+    return None
