@@ -5,7 +5,8 @@ namespace prefixes ``ssd:``, ``ssc:``, ``ssv:``, ``osp:``; one flat system with
 component-to-component connections only; every connector typed; parameter bindings with
 ``source="resources/..."`` and a ParameterSet name equal to the variant name in every .ssv;
 linear transformations with both factor and offset; ``ssd:DefaultExperiment`` with start/stop
-time and ``osp:FixedStepAlgorithm``; per-component ``osp:StepSizeHint``. The first parameter
+time and ``osp:Algorithm/osp:FixedStepAlgorithm`` (libcosim requires the ``osp:Algorithm``
+wrapper); per-component ``osp:StepSizeHint``. The first parameter
 binding of a component is the default variant (libcosim applies the first binding only).
 """
 import zipfile
@@ -138,7 +139,8 @@ def ssd_text(spec):
         out.append("  </ssd:Units>")
     out += [f'  <ssd:DefaultExperiment{_a(startTime=_num(spec.start_time), stopTime=_num(spec.stop_time))}>',
             f'    <ssd:Annotations><ssc:Annotation type="{OSP_ANNOTATION}">'
-            f'<osp:FixedStepAlgorithm baseStepSize="{_num(spec.base_step)}"/></ssc:Annotation></ssd:Annotations>',
+            f'<osp:Algorithm><osp:FixedStepAlgorithm baseStepSize="{_num(spec.base_step)}"/></osp:Algorithm>'
+            '</ssc:Annotation></ssd:Annotations>',
             "  </ssd:DefaultExperiment>", "</ssd:SystemStructureDescription>", ""]
     return "\n".join(out)
 
