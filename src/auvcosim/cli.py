@@ -29,33 +29,35 @@ class CliError(Exception):
 
 
 class ProgressBar:
-    """A text progress bar on stderr, shown only once a run has taken more than a second."""
+    """A text progress bar on stderr (a terminal only), shown once a run has taken over a second."""
 
     def __init__(self, label, stream=None, delay=1.0, width=40):
         self.label = label
         self.stream = stream or sys.stderr
+        self.enabled = hasattr(self.stream, "isatty") and self.stream.isatty()
         self.delay = delay
         self.width = width
         self.start = time.monotonic()
         self.shown = False
+        self.done = False
 
     def __call__(self, fraction):
         elapsed = time.monotonic() - self.start
-        if elapsed < self.delay and fraction < 1.0:
-            return
-        if not self.shown and fraction >= 1.0 and elapsed < self.delay:
+        if not self.enabled or self.done or elapsed < self.delay:
             return
         self.shown = True
         n = int(round(self.width * min(max(fraction, 0.0), 1.0)))
         self.stream.write(f"\r{self.label} [{'#' * n}{'.' * (self.width - n)}] {100 * fraction:5.1f}% {elapsed:6.1f}s")
         if fraction >= 1.0:
             self.stream.write("\n")
+            self.done = True
         self.stream.flush()
 
     def close(self):
-        if self.shown:
+        if self.shown and not self.done:
             self.stream.write("\n")
             self.stream.flush()
+        self.done = True
 
 
 def _positive(name):
@@ -103,6 +105,7 @@ def cmd_run(args):
         bar.close()
         where = f" (partial results in {args.output})" if args.output else ""
         raise CliError(f"{exc}{where}")
+    bar.close()
     names = [n for n in result.names if n != "time"]
     print(f"{args.system}: {len(result)} rows, t = {result.time[0]:g} .. {result.time[-1]:g} s, "
           f"{len(names)} variables, algorithm {result.meta.get('algorithm')}, "
