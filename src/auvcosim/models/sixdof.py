@@ -349,3 +349,129 @@ def mechanical_energy(x, p):
     r = rotation_matrix(x[PSI], x[THETA], x[PHI])
     cg_height = r[1][0] * p.x_c + r[1][1] * p.y_c + r[1][2] * p.z_c
     return kinetic + p.delta_G * x[Y] + p.m * p.g * cg_height
+
+
+# ---------------------------------------------------------------------------------------------
+# Stateful plant stepped in communication steps (the object the Auv6DofPlant FMU wraps)
+# ---------------------------------------------------------------------------------------------
+
+__all__ += ["SixDofPlant", "SECTION6_DEPTH", "SECTION6_PSI0", "SECTION6_PHI0"]
+
+SECTION6_DEPTH = 30.0
+"""m. Section 6: the AUV starts at a depth of 30 m (y0 = -30 m) and keeps it for 4 s."""
+SECTION6_PSI0 = 2.4 * math.pi / 180.0
+"""rad. Section 6: psi(0) = 2.4 deg."""
+SECTION6_PHI0 = -2.2 * math.pi / 180.0
+"""rad. Section 6: phi(0) = -2.2 deg (theta(0) = 0)."""
+
+
+class SixDofPlant:
+    """The 6-DOF plant of eqs. (1)-(3) as a stateful object, stepped in communication steps.
+
+    Same pattern as :class:`auvcosim.models.heading.HeadingPlant`: ``outputs()`` gives the
+    outputs of the current state (no direct feedthrough), ``step(t, h, ...)`` integrates from
+    ``t`` to ``t + h`` with ``substeps`` equal RK4 steps and the inputs held, ``get_state()`` and
+    ``set_state()`` save and restore everything as JSON-compatible data.
+
+    Parameters
+    ----------
+    params : SixDofParams, optional
+        Defaults to ``SixDofParams()``; checked (:class:`SixDofParameterError` lists every problem).
+    x0 : sequence of 12 floats, optional
+        Initial state in :data:`STATE_NAMES` order. Defaults to :meth:`section6_state`: the
+        Section 6 experiment (depth 30 m, psi = 2.4 deg, theta = 0, phi = -2.2 deg, body velocity
+        (v*, 0, 0) with v* the thrust-drag balance speed of ``params.thrust_default``, rates 0).
+    substeps : int
+        RK4 sub-steps per communication step, 1 ... 100000. Keep ``h/substeps <= 10 ms``
+        (roll-damping pole about -150 1/s at cruise, see :func:`step`).
+    t0 : float
+        Start time [s].
+
+    Examples
+    --------
+    >>> plant = SixDofPlant()
+    >>> round(plant.outputs()["depth"], 1), round(plant.outputs()["v"], 2)
+    (30.0, 8.63)
+    >>> plant.step(0.0, 0.001, 0.0, 0.0, 0.0, 540.0)
+    >>> plant.t
+    0.001
+    """
+
+    STATE_NAMES = STATE_NAMES
+    OUTPUT_NAMES = ("x", "y", "z", "depth", "psi", "theta", "phi", "wx", "wy", "wz",
+                    "vx", "vy", "vz", "v", "alpha", "beta", "y_dot")
+
+    def __init__(self, params=None, x0=None, substeps=1, t0=0.0):
+        self.params = params if params is not None else SixDofParams()
+        self.params.check()
+        x = self.section6_state(self.params) if x0 is None else list(x0)
+        if len(x) != NX:
+            raise SixDofParameterError(f"len(x0) = {len(x)} is not allowed: the state has {NX} entries "
+                                       f"{STATE_NAMES}")
+        for name, value in zip(STATE_NAMES, x):
+            _require_finite(f"{name}0", value)
+        if abs(math.cos(x[THETA])) < _COS_THETA_MIN:
+            raise SixDofParameterError(f"theta0 = {x[THETA]!r} rad is at the Euler-angle singularity of "
+                                       "eq. (2): allowed |theta| < pi/2")
+        _require_finite("t0", t0)
+        if isinstance(substeps, bool) or not isinstance(substeps, int) or not 1 <= substeps <= 100000:
+            raise SixDofParameterError(f"n_substeps = {substeps!r} is out of range: allowed integers "
+                                       "[1, 100000]")
+        self.substeps = substeps
+        self.x = [float(v) for v in x]
+        self.t = float(t0)
+
+    @staticmethod
+    def section6_state(p):
+        """Initial state of the Section 6 experiment (see the class docstring) for parameters ``p``."""
+        x = cruise_state(p, depth=SECTION6_DEPTH, psi=SECTION6_PSI0)
+        x[PHI] = SECTION6_PHI0
+        return x
+
+    def outputs(self):
+        """Outputs of the current state as a dict (names :attr:`OUTPUT_NAMES`, SI).
+
+        ``y_dot`` is the inertial vertical speed dY/dt of the kinematics (1), from the state
+        only: ``sin(th)*v_x + cos(th)*cos(ph)*v_y - cos(th)*sin(ph)*v_z``.
+        """
+        out = outputs(self.x, self.params).as_dict()
+        r = rotation_matrix(self.x[PSI], self.x[THETA], self.x[PHI])
+        out["y_dot"] = r[1][0] * self.x[VX] + r[1][1] * self.x[VY] + r[1][2] * self.x[VZ]
+        return out
+
+    def step(self, t, h, delta_r, delta_e, delta_d, thrust):
+        """Advance from ``t`` to ``t + h`` [s] with the inputs held (rad, rad, rad, N).
+
+        Raises :class:`SixDofParameterError` (a ParameterError, hence a ValueError) for a
+        non-positive or non-finite ``h``, a non-finite input, the Euler-angle singularity or a
+        state that becomes non-finite; the state is then left unchanged.
+        """
+        if not (isinstance(h, (int, float)) and math.isfinite(h) and h > 0.0):
+            raise SixDofParameterError(f"step size = {h!r} s is out of range: allowed (0, +inf) s")
+        u = (delta_r, delta_e, delta_d, thrust)
+        for name, value in zip(INPUT_NAMES, u):
+            _require_finite(name, value)
+        new = step(t, self.x, u, self.params, h, self.substeps)
+        for name, value in zip(STATE_NAMES, new):
+            if not math.isfinite(value):
+                raise SixDofParameterError(f"state {name} = {value!r} became non-finite over "
+                                           f"[{t!r}, {t + h!r}] s; step not taken")
+        self.x = new
+        self.t = t + h
+
+    def get_state(self):
+        """JSON-compatible copy of the complete state."""
+        return {"x": list(self.x), "t": self.t}
+
+    def set_state(self, state):
+        """Restore a state saved by :meth:`get_state`."""
+        x = [float(v) for v in state["x"]]
+        if len(x) != NX:
+            raise SixDofParameterError(f"plant state has {len(x)} entries, expected {NX}")
+        self.x = x
+        self.t = float(state["t"])
+
+
+def _require_finite(name, value):
+    if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value):
+        raise SixDofParameterError(f"{name} = {value!r} is not allowed: it must be a finite real number")
