@@ -1,0 +1,164 @@
+"""FMU class of the 6-DOF AUV plant (pure model: auvcosim.models.sixdof, class SixDofPlant).
+
+See fmus/plant/AuvHeadingPlant.py for how the bundled model code is loaded. This script lives in
+its own folder because build_fmu documents each FMU with the readme.md next to its script.
+"""
+import importlib.util
+import os
+import sys
+
+
+def _bundle(sub):
+    here = os.path.dirname(os.path.abspath(__file__))
+    path = os.path.join(here, "auvcosim_bundle")
+    if not os.path.isdir(path):  # outside an FMU (documentation, development): the installed package
+        return importlib.import_module("auvcosim." + sub)
+    root = __name__ + "__auvcosim"
+    if root not in sys.modules:
+        spec = importlib.util.spec_from_file_location(root, os.path.join(path, "__init__.py"),
+                                                      submodule_search_locations=[path])
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[root] = module
+        spec.loader.exec_module(module)
+    return importlib.import_module(root + "." + sub)
+
+
+_base = _bundle("fmi.base")
+_spec = _bundle("fmi.spec")
+_six = _bundle("models.sixdof")
+_prm = _bundle("models.sixdof_params")
+Var = _spec.Var
+_P = _prm.SixDofParams()
+_X0 = _six.SixDofPlant.section6_state(_P)
+
+# SIXDOF_UNITS name -> unit of the FMU unit table (fmi/spec.py UNITS). Units the table lacks
+# (m/s^2, kg m, N m, 1/rad) are declared as "1" and named in the description instead.
+_UNIT = {"kg/m^3": "kg/m3", "m": "m", "kg": "kg", "kg m^2": "kg.m2", "N": "N", "1": "1"}
+
+# field -> (meaning, short source; SIXDOF_SOURCES and docs/sixdof-parameters.md give the full basis)
+_MEANING = {
+    "rho": ("Water density", "assumed: sea water"),
+    "g": ("Gravitational acceleration", "standard gravity"),
+    "L": ("Vehicle length, reference length of eq. (3)", "Section 6: 2015 mm"),
+    "D": ("Hull diameter; reference area S = pi*D^2/4", "Section 6: 200 mm"),
+    "m": ("Vehicle mass", "derived from c4 of Section 5; NOTES 6: about 51 kg"),
+    "J_x": ("Rigid-body roll moment of inertia", "Table 1"),
+    "J_y": ("Rigid-body yaw moment of inertia", "Table 1"),
+    "J_z": ("Rigid-body pitch moment of inertia", "Table 1"),
+    "x_c": ("CG x position relative to the CB (body frame)", "NOTES 6: assumed 0"),
+    "y_c": ("CG y position relative to the CB (negative: CG below CB)", "NOTES 6: assumed -1.5 cm"),
+    "z_c": ("CG z position relative to the CB", "NOTES 6: assumed 0"),
+    "delta_G": ("Net weight DeltaG = G - B (positive: heavy)", "Table 1"),
+    "lambda11": ("Added mass, surge", "NOTES 6: Lamb k1"),
+    "lambda22": ("Added mass, heave (body y)", "NOTES 6: Lamb k2"),
+    "lambda33": ("Added mass, sway (body z)", "= lambda22"),
+    "lambda44": ("Added inertia, roll", "NOTES 6: about 0"),
+    "lambda55": ("Added inertia, yaw", "NOTES 6: Lamb k'"),
+    "lambda66": ("Added inertia, pitch", "= lambda55"),
+    "lambda26": ("Added-mass coupling heave-pitch", "assumed 0"),
+    "lambda35": ("Added-mass coupling sway-yaw", "assumed 0"),
+    "thrust_default": ("Nominal thrust; the FMU takes the thrust from input T (start 540 N)", "Table 1"),
+    "M_xp": ("Propeller reaction torque DeltaM_xp about x", "assumed 0"),
+    "C_xs": ("Signed axial-force coefficient, drag = +q*S*C_xs*v_x/v", "Table 1, printed C_XS^alpha"),
+    "C_y_alpha": ("Normal-force coefficient per angle of attack", "Table 1"),
+    "C_y_delta_e": ("Normal-force coefficient per elevator deflection", "Table 1"),
+    "C_y_omega_z": ("Normal-force coefficient per pitch rate omega_z*L/v", "Table 1"),
+    "C_z_beta": ("Side-force coefficient per sideslip", "Table 1"),
+    "C_z_delta_r": ("Side-force coefficient per rudder deflection", "Table 1"),
+    "C_z_omega_y": ("Side-force coefficient per yaw rate omega_y*L/v", "Table 1"),
+    "m_x_beta": ("Roll-moment coefficient per sideslip", "Table 1"),
+    "m_x_delta_r": ("Roll-moment coefficient per rudder deflection", "assumed 0: X-fin symmetry"),
+    "m_x_delta_d": ("Roll-moment coefficient per differential deflection", "Table 1"),
+    "m_x_omega_x": ("Roll-damping coefficient per omega_x*L/v", "Table 1"),
+    "m_x_omega_y": ("Roll-moment coefficient per omega_y*L/v", "Table 1"),
+    "m_y_beta": ("Yaw-moment coefficient per sideslip", "corrected from -0.01: = m_z^alpha"),
+    "m_y_delta_r": ("Yaw-moment coefficient per rudder deflection", "derived from c3 of Section 5"),
+    "m_y_omega_x": ("Yaw-moment coefficient per omega_x*L/v", "assumed 0"),
+    "m_y_omega_y": ("Yaw-damping coefficient per omega_y*L/v", "derived from c1 of Section 5"),
+    "m_z_alpha": ("Pitch-moment coefficient per angle of attack", "Table 1"),
+    "m_z_delta_e": ("Pitch-moment coefficient per elevator deflection", "assumed: rudder lever arm"),
+    "m_z_omega_z": ("Pitch-damping coefficient per omega_z*L/v", "assumed: = m_y^omega_y"),
+}
+
+_POSITIVE = ("rho", "g", "L", "D", "m", "J_x", "J_y", "J_z",
+             "lambda11", "lambda22", "lambda33", "lambda44", "lambda55", "lambda66")
+
+
+def _param_var(name):
+    unit = _prm.SIXDOF_UNITS[name]
+    meaning, source = _MEANING[name]
+    fmu_unit = _UNIT.get(unit, "1")
+    desc = f"{meaning} [{unit}] ({source})"
+    return Var(name, "parameter", desc, fmu_unit, getattr(_P, name),
+               min=0.0 if name in _POSITIVE else None)
+
+
+# initial-state parameter -> (unit, description); defaults: Section 6 experiment
+_INIT = {
+    "x0": ("m", "Initial inertial X position"),
+    "y0": ("m", "Initial height Y (depth = -Y; Section 6: depth 30 m)"),
+    "z0": ("m", "Initial inertial Z position"),
+    "psi0": ("rad", "Initial yaw psi (Section 6: 2.4 deg)"),
+    "theta0": ("rad", "Initial pitch theta, abs(theta0) < pi/2 (Section 6: 0)"),
+    "phi0": ("rad", "Initial roll phi (Section 6: -2.2 deg)"),
+    "vx0": ("m/s", "Initial body surge velocity (default: thrust-drag balance speed at 540 N)"),
+    "vy0": ("m/s", "Initial body velocity along y (up)"),
+    "vz0": ("m/s", "Initial body velocity along z (starboard)"),
+    "wx0": ("rad/s", "Initial roll rate omega_x"),
+    "wy0": ("rad/s", "Initial yaw rate omega_y"),
+    "wz0": ("rad/s", "Initial pitch rate omega_z"),
+}
+_INIT_NAMES = tuple(n + "0" for n in _six.STATE_NAMES)
+
+# output -> (unit, description, initial-state parameters its initial value depends on)
+_OUTS = {
+    "x": ("m", "Inertial X position", ("x0",)),
+    "y": ("m", "Height Y (up; depth = -y)", ("y0",)),
+    "z": ("m", "Inertial Z position", ("z0",)),
+    "depth": ("m", "Depth = -y", ("y0",)),
+    "psi": ("rad", "Yaw psi (positive turning left)", ("psi0",)),
+    "theta": ("rad", "Pitch theta (positive bow up)", ("theta0",)),
+    "phi": ("rad", "Roll phi (right-handed about x: positive starboard down)", ("phi0",)),
+    "wx": ("rad/s", "Body roll rate omega_x", ("wx0",)),
+    "wy": ("rad/s", "Body yaw rate omega_y", ("wy0",)),
+    "wz": ("rad/s", "Body pitch rate omega_z", ("wz0",)),
+    "vx": ("m/s", "Body surge velocity v_x", ("vx0",)),
+    "vy": ("m/s", "Body velocity v_y (up)", ("vy0",)),
+    "vz": ("m/s", "Body velocity v_z (starboard)", ("vz0",)),
+    "v": ("m/s", "Speed sqrt(v_x^2 + v_y^2 + v_z^2)", ("vx0", "vy0", "vz0")),
+    "alpha": ("rad", "Angle of attack -atan2(v_y, abs(v_x))", ("vx0", "vy0")),
+    "beta": ("rad", "Sideslip atan2(v_z, sqrt(v_x^2 + v_y^2))", ("vx0", "vy0", "vz0")),
+    "y_dot": ("m/s", "Vertical speed dY/dt of the kinematics (1), from the state",
+              ("theta0", "phi0", "vx0", "vy0", "vz0")),
+}
+
+
+class Auv6DofPlant(_base.ModelSlave):
+    """6-DOF AUV plant, kinematics (1)-(2) and simplified dynamics (3), fixed-step RK4."""
+
+    description = ("6-DOF AUV plant of Section 2.1: kinematics (1)-(2), simplified coupled dynamics (3), "
+                   "Table 1 vehicle of Section 6 with documented assumptions; fixed-step RK4")
+    VARIABLES = (
+        Var("delta_r", "input", "Equivalent rudder (yaw) deflection delta_r; positive turns left", "rad"),
+        Var("delta_e", "input", "Equivalent elevator (pitch) deflection delta_e; positive pitches bow up", "rad"),
+        Var("delta_d", "input", "Equivalent differential (roll) deflection delta_d; positive rolls to port",
+            "rad"),
+        Var("T", "input", "Thrust T (Table 1: 540 N)", "N", _P.thrust_default),
+    ) + tuple(_param_var(f) for f in _prm.SixDofParams.__dataclass_fields__) + tuple(
+        Var(n, "parameter", _INIT[n][1], _INIT[n][0], x) for n, x in zip(_INIT_NAMES, _X0)) + (
+        Var("n_substeps", "parameter", "RK4 sub-steps per communication step (keep h/n_substeps <= 10 ms)",
+            "1", 1, type="Integer", min=1, max=100000),
+    ) + tuple(Var(n, "output", d, u, 0.0, init_depends=deps) for n, (u, d, deps) in _OUTS.items())
+
+    def make_model(self):
+        p = _prm.SixDofParams(**{f: getattr(self, f) for f in _prm.SixDofParams.__dataclass_fields__})
+        x0 = [getattr(self, n) for n in _INIT_NAMES]
+        return _six.SixDofPlant(p, x0, substeps=self.n_substeps, t0=self._t0)
+
+    def compute_outputs(self):
+        out = self._model.outputs()
+        for name in _OUTS:
+            setattr(self, name, out[name])
+
+    def advance(self, t, h):
+        self._model.step(t, h, self.delta_r, self.delta_e, self.delta_d, self.T)
