@@ -28,7 +28,6 @@ _act = _bundle("models.actuator")
 Var = _spec.Var
 _DEG = _act.DEG
 _CMD = ("delta_r_cmd", "delta_e_cmd", "delta_d_cmd")
-_OUT = ("fin1", "fin2", "fin3", "fin4", "delta_r", "delta_e", "delta_d", "du_r", "du_e", "du_d")
 
 
 class RudderActuator(_base.ModelSlave):
@@ -77,9 +76,7 @@ class RudderActuator(_base.ModelSlave):
         return model
 
     def compute_outputs(self):
-        out = self._model.outputs(self.delta_r_cmd, self.delta_e_cmd, self.delta_d_cmd)
-        for name in _OUT:
-            setattr(self, name, out[name])
+        return self._model.outputs(self.delta_r_cmd, self.delta_e_cmd, self.delta_d_cmd)
 
     def advance(self, t, h):
         self._model.step(t, h, self.delta_r_cmd, self.delta_e_cmd, self.delta_d_cmd)

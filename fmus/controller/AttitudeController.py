@@ -134,9 +134,7 @@ class AttitudeController(_base.ModelSlave):
         return (self.angle, self.rate, self.regressor, self.delta, self.du, self.setpoint)
 
     def compute_outputs(self):
-        out = self._model.outputs(self._input_values())
-        for name in _ctl.OUTPUT_NAMES:
-            setattr(self, name, out[name])
+        return self._model.outputs(self._input_values())
 
     def advance(self, t, h):
         self._model.step(t, h, self._input_values())

@@ -71,8 +71,7 @@ class AuvHeadingPlant(_base.ModelSlave):
                                      substeps=self.n_substeps, t0=self._t0)
 
     def compute_outputs(self):
-        out = self._model.outputs()
-        self.psi, self.w, self.beta, self.d = out["psi"], out["w"], out["beta"], out["d"]
+        return self._model.outputs()
 
     def advance(self, t, h):
         self._model.step(t, h, self.delta_r, self.D)

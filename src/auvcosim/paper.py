@@ -42,15 +42,19 @@ def _run_one(job):
         from .systems.heading import variant_parameters
         _, reading, law, mode, sw = _variant_table()[name]
         every = int(round(OUTPUT_INTERVAL / P.SAMPLE_PERIOD))
-        data = simulate_heading(variant_parameters(reading, law, mode, sw), stop_time=stop_time,
-                                step=P.SAMPLE_PERIOD, record_every=every)
-        units = {n: "" for n in data.dtype.names}
-        return name, data, units
-    from .master import simulate
-    result = simulate(ssp, parameter_set=name, stop_time=stop_time, output_interval=OUTPUT_INTERVAL,
-                      record=list(RECORD))
-    result.to_csv(csv_path)
-    return name, result.data, result.units
+        try:
+            data = simulate_heading(variant_parameters(reading, law, mode, sw), stop_time=stop_time,
+                                    step=P.SAMPLE_PERIOD, record_every=every)
+        except ValueError as exc:
+            return name, None, {}, f"{type(exc).__name__}: {exc}"
+        return name, data, {n: "" for n in data.dtype.names}, None
+    from .master import SimulationError, simulate
+    try:
+        result = simulate(ssp, parameter_set=name, stop_time=stop_time, output_interval=OUTPUT_INTERVAL,
+                          record=list(RECORD), output_csv=csv_path)
+    except SimulationError as exc:  # a diverging law is a result too: keep what ran, say why
+        return name, exc.result.data, exc.result.units, str(exc)
+    return name, result.data, result.units, None
 
 
 def reproduce(out_dir, stop_time=None, variants=None, jobs=1, engine="cosim", log=print):
@@ -81,21 +85,37 @@ def reproduce(out_dir, stop_time=None, variants=None, jobs=1, engine="cosim", lo
     runs = out / "runs"
     runs.mkdir(exist_ok=True)
     work = [(n, engine, ssp, stop_time, runs / f"{n}.csv") for n in names]
-    results = {}
+    results, failures = {}, {}
+
+    def collect(item):
+        name, data, _, failure = item
+        if data is not None and len(data) > 1:
+            results[name] = data
+        if failure:
+            failures[name] = failure
+            log(f"ran {name}: FAILED: {failure}")
+        else:
+            log(f"ran {name}")
+
     if jobs > 1 and len(work) > 1:
         ctx = multiprocessing.get_context("spawn")
         with ctx.Pool(min(jobs, len(work))) as pool:
-            for name, data, _ in pool.imap(_run_one, work):
-                results[name] = data
-                log(f"ran {name}")
+            for item in pool.imap(_run_one, work):
+                collect(item)
     else:
         for job in work:
-            name, data, _ = _run_one(job)
-            results[name] = data
-            log(f"ran {name}")
+            collect(_run_one(job))
     written = [runs / f"{n}.csv" for n in names if engine == "cosim"]
-    rows = [(n, report.metrics(results[n], DELTA_MAX)) for n in names]
+    rows = []
+    for n in names:
+        if n in results:
+            m = report.metrics(results[n], DELTA_MAX)
+            m["completed_s"] = float(results[n]["time"][-1])
+            rows.append((n, m))
     md, csv = report.metrics_table(rows)
+    if failures:
+        md += "\nRuns that stopped before the horizon (metrics over the completed part):\n\n"
+        md += "".join(f"- `{n}`: {msg}\n" for n, msg in failures.items())
     (out / "metrics.md").write_text(md, "utf-8")
     (out / "metrics.csv").write_text(csv, "utf-8")
     written += [out / "metrics.md", out / "metrics.csv"]

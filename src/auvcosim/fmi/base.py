@@ -2,8 +2,8 @@
 
 A subclass sets ``VARIABLES`` (a tuple of :class:`~.spec.Var`) and implements
 ``make_model()`` (build the pure model from the parameter attributes, raising
-ParameterError for a bad value), ``compute_outputs()`` (set the output attributes from the
-model and the current inputs) and ``advance(t, h)`` (step the model).
+ParameterError for a bad value), ``compute_outputs()`` (return a dict of every output from the
+model and the current inputs; the getters read it) and ``advance(t, h)`` (step the model).
 
 Error policy. pythonfmu 0.7 turns every Python exception escaping an FMI call into fmi2Fatal,
 and its exception handler corrupts reference counts: after about eight such exceptions in one
@@ -48,11 +48,16 @@ class ModelSlave(Fmi2Slave):
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
         self._model = None
+        self._out = {}  # current outputs, as returned by compute_outputs()
         self._error = None  # message that makes this instance unusable
         self._dirty = True
         self._t0 = 0.0
         self._inputs = [v.name for v in self.VARIABLES if v.kind == "input"]
         self._outputs = [v.name for v in self.VARIABLES if v.kind == "output"]
+        # value reference -> attribute name, per type (None where the type differs): the hot
+        # get/set path is one list comprehension, no per-variable getter lambdas
+        self._names = {t: [v.name if v.type == t else None for v in self.VARIABLES]
+                       for t in ("Real", "Integer", "Boolean")}
         for v in self.VARIABLES:
             setattr(self, v.name, v.start)
         for v in self.VARIABLES:
@@ -91,53 +96,60 @@ class ModelSlave(Fmi2Slave):
             self._fail(f"internal error at initialization: {type(exc).__name__}: {exc}", Fmi2Status.fatal)
         self._dirty = True
 
-    def _set(self, setter, vrs, values):
+    def _set(self, kind, vrs, values):
         self._dirty = True
+        names = self._names[kind]
         try:
-            setter(vrs, values)
+            for vr, value in zip(vrs, values):
+                setattr(self, names[vr], value)
         except Exception as exc:
-            self.report(f"set failed for value references {list(vrs)}: {type(exc).__name__}: {exc}")
+            self.report(f"set failed for value references {list(vrs)}: no {kind} variable "
+                        f"({type(exc).__name__}: {exc})")
 
     def set_real(self, vrs, values):
-        self._set(super().set_real, vrs, values)
+        self._set("Real", vrs, values)
 
     def set_integer(self, vrs, values):
-        self._set(super().set_integer, vrs, values)
+        self._set("Integer", vrs, values)
 
     def set_boolean(self, vrs, values):
-        self._set(super().set_boolean, vrs, values)
+        self._set("Boolean", vrs, values)
 
     def _refresh(self):
         if self._dirty and self._model is not None:
             if self._inputs_finite():
                 try:
-                    self.compute_outputs()
+                    self._out = self.compute_outputs()
                 except Exception as exc:
                     self._fail(f"internal error computing outputs: {type(exc).__name__}: {exc}", Fmi2Status.fatal)
             self._dirty = False
 
-    def _get(self, getter, vrs, kind):
-        self._refresh()
+    def _get(self, kind, convert, vrs):
+        if self._dirty:
+            self._refresh()
+        names = self._names[kind]
+        out = self._out
         try:
-            return getter(vrs)
+            return [convert(out[n]) if n in out else convert(getattr(self, n)) for n in [names[vr] for vr in vrs]]
         except Exception as exc:
-            self.report(f"get failed for value references {list(vrs)}: {type(exc).__name__}: {exc}")
-            return [kind() for _ in vrs]
+            self.report(f"get failed for value references {list(vrs)}: no {kind} variable "
+                        f"({type(exc).__name__}: {exc})")
+            return [convert() for _ in vrs]
 
     def get_real(self, vrs):
-        return self._get(super().get_real, vrs, float)
+        return self._get("Real", float, vrs)
 
     def get_integer(self, vrs):
-        return self._get(super().get_integer, vrs, int)
+        return self._get("Integer", int, vrs)
 
     def get_boolean(self, vrs):
-        return self._get(super().get_boolean, vrs, bool)
+        return self._get("Boolean", bool, vrs)
 
     def _inputs_finite(self):
-        for name in self._inputs:
-            if not math.isfinite(getattr(self, name)):
-                return False
-        return True
+        try:
+            return math.isfinite(sum([getattr(self, name) for name in self._inputs]))
+        except TypeError:
+            return False
 
     def do_step(self, current_time, step_size):
         if self._error is not None:
@@ -149,12 +161,13 @@ class ModelSlave(Fmi2Slave):
         if not (math.isfinite(step_size) and step_size > 0.0):
             self.report(f"communication step size = {step_size!r} s is not allowed: it must be > 0 and finite")
             return False
-        for name in self._inputs:
-            value = getattr(self, name)
-            if not math.isfinite(value):
-                self.report(f"input {name} = {value!r} at t = {current_time!r} s is not allowed: "
-                            "it must be a finite real number; step not taken")
-                return False
+        if not self._inputs_finite():
+            for name in self._inputs:
+                value = getattr(self, name)
+                if not math.isfinite(value):
+                    self.report(f"input {name} = {value!r} at t = {current_time!r} s is not allowed: "
+                                "it must be a finite real number; step not taken")
+                    return False
         try:
             self.advance(current_time, step_size)
         except ParameterError as exc:
@@ -168,7 +181,8 @@ class ModelSlave(Fmi2Slave):
 
     # -- state -------------------------------------------------------------------------------
     def _get_fmu_state(self):
-        return {"vars": {v.name: getattr(self, v.name) for v in self.VARIABLES}, "t0": self._t0,
+        return {"vars": {v.name: getattr(self, v.name) for v in self.VARIABLES if v.kind != "output"},
+                "t0": self._t0,
                 "error": self._error, "model": None if self._model is None else self._model_state()}
 
     def _set_fmu_state(self, state):
@@ -177,6 +191,7 @@ class ModelSlave(Fmi2Slave):
                 setattr(self, name, value)
             self._t0 = state["t0"]
             self._error = state["error"]
+            self._out = {}
             if state["model"] is None:
                 self._model = None
             else:

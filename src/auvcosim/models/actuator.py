@@ -46,7 +46,7 @@ Optional servo dynamics per fin, both off by default: a first-order lag with tim
 import math
 from dataclasses import dataclass
 
-from .errors import ParameterError, require_choice, require_finite, require_range
+from .errors import ParameterError, require_all_finite, require_choice, require_range
 
 DEG = math.pi / 180.0
 
@@ -75,7 +75,7 @@ def mixing_matrix(layout):
 
 def matvec(m, v):
     """Plain matrix-vector product for tuples of rows."""
-    return [sum(row[j] * v[j] for j in range(len(v))) for row in m]
+    return [sum(a * b for a, b in zip(row, v)) for row in m]
 
 
 def dead_zone(u, m_l, m_r, b_l, b_r):
@@ -141,12 +141,15 @@ def fin_commands(p, d, e, r):
     return matvec(m, (d, e, r))
 
 
-def static_fins(p, d, e, r):
+def static_fins(p, d, e, r, m=None):
     """The static servo chain for all fins: returns (delta_fins, dz_fins).
 
     ``dz_fins`` is DZ(f) without stop or scaling, ``delta_fins`` what the fins deliver.
+    ``m`` is the layout's mixing matrix (looked up when not given).
     """
-    f = fin_commands(p, d, e, r)
+    if m is None:
+        m, _ = mixing_matrix(p.layout)
+    f = [row[0] * d + row[1] * e + row[2] * r for row in m]
     dz = [dead_zone(fi, p.m_l, p.m_r, p.b_l, p.b_r) for fi in f]
     if p.allocation == ALLOC_SCALE:
         up = p.b_r + p.delta_max / p.m_r      # command at which DZ reaches +delta_max
@@ -181,32 +184,32 @@ class Actuator:
         self.params.check()
         self.dynamic = self.params.tau_servo > 0.0 or self.params.rate_max > 0.0
         self.fins = [0.0, 0.0, 0.0, 0.0]  # servo states (used when dynamic)
+        self._m, self._pinv = mixing_matrix(self.params.layout)
 
     def outputs(self, cmd_r, cmd_e, cmd_d):
         """All outputs at the current time for the current commanded inputs."""
-        p = self.params
-        target, dz = static_fins(p, cmd_d, cmd_e, cmd_r)
+        target, dz = static_fins(self.params, cmd_d, cmd_e, cmd_r, self._m)
         fins = list(self.fins) if self.dynamic else target
-        _, pinv = mixing_matrix(p.layout)
+        pinv = self._pinv
         d, e, r = matvec(pinv, fins)
-        deficit = matvec(pinv, [fins[i] - dz[i] for i in range(4)])
+        deficit = matvec(pinv, [fins[0] - dz[0], fins[1] - dz[1], fins[2] - dz[2], fins[3] - dz[3]])
         return {"fin1": fins[0], "fin2": fins[1], "fin3": fins[2], "fin4": fins[3],
                 "delta_r": r, "delta_e": e, "delta_d": d,
                 "du_r": deficit[2], "du_e": deficit[1], "du_d": deficit[0]}
 
     def initialize(self, cmd_r, cmd_e, cmd_d):
         """Start the servo states at the static target of the initial command."""
-        self.fins, _ = static_fins(self.params, cmd_d, cmd_e, cmd_r)
+        self.fins, _ = static_fins(self.params, cmd_d, cmd_e, cmd_r, self._m)
 
     def step(self, t, h, cmd_r, cmd_e, cmd_d):
         """Advance the servo states over [t, t+h] with the commands held."""
-        require_range("step size", h, low=0.0, low_open=True, unit="s")
-        for name, v in (("delta_r_cmd", cmd_r), ("delta_e_cmd", cmd_e), ("delta_d_cmd", cmd_d)):
-            require_finite(name, v)
+        if not h > 0.0:
+            require_range("step size", h, low=0.0, low_open=True, unit="s")
+        require_all_finite(("delta_r_cmd", "delta_e_cmd", "delta_d_cmd"), (cmd_r, cmd_e, cmd_d))
         if not self.dynamic:
             return
         p = self.params
-        target, _ = static_fins(p, cmd_d, cmd_e, cmd_r)
+        target, _ = static_fins(p, cmd_d, cmd_e, cmd_r, self._m)
         a = math.exp(-h / p.tau_servo) if p.tau_servo > 0.0 else 0.0
         for i in range(4):
             new = target[i] + (self.fins[i] - target[i]) * a

@@ -50,8 +50,8 @@ Sampled data. The controller is a digital controller with period ``T = sample_pe
 instants are ``t_n = t0 + n*T`` (integer counter, no accumulated time). At a sample instant the
 outputs are computed from the inputs present at that instant (direct feedthrough from the
 measured angle, rate, regressor and setpoint to u, s, e); the internal states (reference filter:
-RK4 over T with the setpoint held; estimates, observer, integrator and anti-windup: explicit Euler
-over T) are then advanced once, using the realised deflection and deficit present when the
+exact discretisation over T with the setpoint held; estimates, observer, integrator and
+anti-windup: explicit Euler over T) are then advanced once, using the realised deflection and deficit present when the
 communication step is taken. Between sample instants every output holds its value from the last
 sample (zero-order hold). ``u`` does not depend on ``delta`` or ``du`` at the same instant (they
 only enter state updates), so the actuator -> controller connection closes no algebraic loop.
@@ -60,9 +60,8 @@ See ``fmus/controller/readme.md`` for how this maps onto FMI communication steps
 import math
 from dataclasses import dataclass, fields
 
-from .errors import require_choice, require_finite, require_range
-from .reference import filter_accel, filter_rhs, square_wave
-from .integrators import rk4_step
+from .errors import DivergenceError, require_all_finite, require_choice, require_finite, require_range
+from .reference import filter_accel, filter_step_exact, square_wave
 
 LAW_PID, LAW_ASMC, LAW_ASMC_DO, LAW_ASMC_DO_AW = 0, 1, 2, 3
 LAWS = {LAW_PID: "PID baseline", LAW_ASMC: "ASMC (13)-(14)",
@@ -190,11 +189,13 @@ def initial_state(p):
     return x
 
 
-def evaluate(x, psi, w, beta, delta, du, r, p, enabled=True):
-    """Outputs and the state derivative at one sample instant.
+def evaluate_outputs(x, psi, w, beta, r, p, enabled=True):
+    """Outputs and the part of the state derivative that does not depend on delta and du.
 
-    Returns ``(out, xdot)``: ``out`` a dict with OUTPUT_NAMES, ``xdot`` a list (derivatives of
-    the estimates; the reference-filter entries are unused, that filter is integrated by RK4).
+    Returns ``(out, xdot)``: ``out`` a dict with OUTPUT_NAMES, ``xdot`` a list (the
+    reference-filter entries are unused: that filter is discretised exactly). Complete ``xdot``
+    with :func:`feedback_rates`. ``u`` never depends on delta or du (no algebraic loop through
+    the actuator).
     """
     psi_d, psi_d_dot = x[I_PSI_D], x[I_PSI_D_DOT]
     psi_d_ddot = filter_accel(x, r, p.wn_ref)
@@ -204,7 +205,6 @@ def evaluate(x, psi, w, beta, delta, du, r, p, enabled=True):
     h1, h2, b_hat, rho = x[I_H1], x[I_H2], x[I_B], x[I_RHO]
     xdot = [0.0] * len(STATE_NAMES)
     xdot[I_INT] = e
-    robust = p.mode == MODE_ROBUST
     law = p.law
     if law == LAW_PID:
         u = -p.kp * e - p.ki * x[I_INT] - p.kd * e_dot
@@ -212,7 +212,6 @@ def evaluate(x, psi, w, beta, delta, du, r, p, enabled=True):
         sw = _switch(s, p)
         hphi = h1 * w + h2 * beta
         common = psi_d_ddot - p.lam * e_dot
-        frozen = robust and p.freeze_on_saturation and du != 0.0
         if law == LAW_ASMC:
             big_l = -p.tau * s - (p.k + rho) * sw - hphi + common                       # (13)
             u = b_hat * big_l
@@ -235,23 +234,12 @@ def evaluate(x, psi, w, beta, delta, du, r, p, enabled=True):
                 xdot[I_G] = p.k04 * (s - w_tilde)
                 xdot[I_MU] = -p.k05 * w_tilde * u
             else:
-                w_aw = x[I_WAW]
-                big_l = -p.tau * (s - w_aw) - (p.k + rho) * sw - hphi - d_hat + common  # (37)
+                big_l = -p.tau * (s - x[I_WAW]) - (p.k + rho) * sw - hphi - d_hat + common  # (37)
                 u = b_hat * big_l
-                xdot[I_WHAT] = d_hat + x[I_C3] * delta + hphi - p.k07 * w_tilde         # (38)
+                xdot[I_WHAT] = d_hat + hphi - p.k07 * w_tilde           # (38) without c3_hat*delta
                 xdot[I_B] = -p.k02 * big_l * s
-                xdot[I_C3] = -p.k08 * w_tilde * delta
-                if robust:
-                    xdot[I_WAW] = -p.kstar * w_aw + du
-                elif abs(w_aw) >= p.iota:                                               # (36)
-                    xdot[I_WAW] = (-p.kstar * w_aw
-                                   - (abs(p.c3bar * s * du) + 0.5 * du * du) * w_aw / (w_aw * w_aw)
-                                   + du)
-        if robust:
+        if p.mode == MODE_ROBUST:
             xdot[I_RHO] -= p.sigma_rho * (rho - p.rho_0)
-            if frozen:
-                xdot[I_B] = 0.0
-                xdot[I_RHO] = 0.0
     if not enabled:
         u = 0.0
     out = {"u": u, "s": s, "e": e, "r": r, "psi_d": psi_d, "psi_d_dot": psi_d_dot, "psi_d_ddot": psi_d_ddot,
@@ -260,12 +248,40 @@ def evaluate(x, psi, w, beta, delta, du, r, p, enabled=True):
     return out, xdot
 
 
+def feedback_rates(x, xdot, w, s, delta, du, p):
+    """Add the terms driven by the realised deflection ``delta`` and the deficit ``du`` to ``xdot``
+    (in place): (38) c3_hat*delta, (39) c3_hat_dot, (36) or the linear anti-windup, and the
+    robust-mode freezing of b_hat and rho_hat during saturation."""
+    robust = p.mode == MODE_ROBUST
+    if p.law == LAW_ASMC_DO_AW:
+        w_tilde = x[I_WHAT] - w
+        w_aw = x[I_WAW]
+        xdot[I_WHAT] += x[I_C3] * delta                                                 # (38)
+        xdot[I_C3] = -p.k08 * w_tilde * delta                                           # (39)
+        if robust:
+            xdot[I_WAW] = -p.kstar * w_aw + du
+        elif abs(w_aw) >= p.iota:                                                       # (36)
+            xdot[I_WAW] = (-p.kstar * w_aw
+                           - (abs(p.c3bar * s * du) + 0.5 * du * du) * w_aw / (w_aw * w_aw)
+                           + du)
+    if robust and p.law != LAW_PID and p.freeze_on_saturation and du != 0.0:
+        xdot[I_B] = 0.0
+        xdot[I_RHO] = 0.0
+    return xdot
+
+
+def evaluate(x, psi, w, beta, delta, du, r, p, enabled=True):
+    """Outputs and the complete state derivative at one sample instant: ``(out, xdot)``."""
+    out, xdot = evaluate_outputs(x, psi, w, beta, r, p, enabled)
+    return out, feedback_rates(x, xdot, w, out["s"], delta, du, p)
+
+
 def advance(x, xdot, r, p):
-    """New state after one sample period: RK4 for the reference filter, Euler for the rest,
+    """New state after one sample period: the exact reference-filter step, Euler for the rest,
     then the robust-mode projections."""
     T = p.sample_period
-    new = [x[i] + T * xdot[i] for i in range(len(x))]
-    new[I_PSI_D], new[I_PSI_D_DOT] = rk4_step(filter_rhs, 0.0, [x[I_PSI_D], x[I_PSI_D_DOT]], (r,), p.wn_ref, T)
+    new = [xi + T * di for xi, di in zip(x, xdot)]
+    new[I_PSI_D], new[I_PSI_D_DOT] = filter_step_exact(x, r, p.wn_ref, T)
     if p.mode == MODE_ROBUST:
         new[I_B] = _clamp(new[I_B], p.b_min, p.b_max)
         new[I_C3] = _clamp(new[I_C3], p.c3_min, p.c3bar)
@@ -295,6 +311,7 @@ class Controller:
         self.n = 0  # index of the next sample instant t0 + n*T
         self.x = initial_state(self.params)
         self.held = None  # outputs of the last processed sample
+        self._cache = None  # (n, inputs, out, xdot) of the pending sample, reused by step()
 
     def _tol(self):
         return 1e-6 * self.params.sample_period
@@ -311,28 +328,45 @@ class Controller:
             inputs = tuple(inputs[:5]) + (square_wave(ts, p.square_amplitude, p.square_period, self.t0),)
         return inputs
 
+    def _evaluate(self, ts, inputs):
+        """(inputs with the setpoint resolved, outputs, xdot without the delta/du terms);
+        cached per sample, so reading outputs and then stepping evaluates the law once."""
+        inputs = self._resolve(ts, tuple(inputs))
+        key = (self.n, inputs[0], inputs[1], inputs[2], inputs[5])
+        c = self._cache
+        if c is not None and c[0] == key:
+            return inputs, c[1], c[2]
+        out, xdot = evaluate_outputs(self.x, inputs[0], inputs[1], inputs[2], inputs[5], self.params,
+                                     enabled=self._enabled(ts))
+        self._cache = (key, out, xdot)
+        return inputs, out, xdot
+
     def outputs(self, inputs):
         """Outputs at the current time for the current inputs (see class docstring)."""
         ts = self.sample_time(self.n)
         if ts <= self.t + self._tol() or self.held is None:
-            out, _ = evaluate(self.x, *self._resolve(ts, inputs), self.params, enabled=self._enabled(ts))
-            return out
+            return self._evaluate(ts, inputs)[1]
         return self.held
 
     def _sample(self, ts, inputs):
-        enabled = self._enabled(ts)
-        inputs = self._resolve(ts, inputs)
-        out, xdot = evaluate(self.x, *inputs, self.params, enabled=enabled)
-        if enabled:
-            self.x = advance(self.x, xdot, inputs[5], self.params)
+        inputs, out, xdot = self._evaluate(ts, inputs)
+        if self._enabled(ts):
+            xdot = feedback_rates(self.x, list(xdot), inputs[1], out["s"], inputs[3], inputs[4], self.params)
+            new = advance(self.x, xdot, inputs[5], self.params)
+            if not math.isfinite(out["u"] + sum(new)):
+                bad = [n for n, v in zip(STATE_NAMES, new) if not math.isfinite(v)]
+                raise DivergenceError(f"the control law diverged at the sample t = {ts!r} s: u = {out['u']!r}"
+                                      + (f", non-finite states {', '.join(bad)}" if bad else ""))
+            self.x = new
         self.held = out
         self.n += 1
+        self._cache = None
 
     def step(self, t, h, inputs):
         """Advance from ``t`` to ``t + h`` (inputs held); returns nothing."""
-        require_range("step size", h, low=0.0, low_open=True, unit="s")
-        for name, v in zip(INPUT_NAMES, inputs):
-            require_finite(name, v)
+        if not h > 0.0:
+            require_range("step size", h, low=0.0, low_open=True, unit="s")
+        require_all_finite(INPUT_NAMES, inputs)
         end = t + h
         tol = self._tol()
         while True:
@@ -352,3 +386,4 @@ class Controller:
         self.t = float(state["t"])
         self.t0 = float(state["t0"])
         self.held = None if state["held"] is None else {k: float(v) for k, v in state["held"].items()}
+        self._cache = None

@@ -10,6 +10,10 @@ class ParameterError(ValueError):
     """A parameter or input outside its allowed range (subclass of ValueError)."""
 
 
+class DivergenceError(ParameterError):
+    """A model output or state became NaN or infinite (the law or the integration diverged)."""
+
+
 def require_finite(name, value):
     """Raise ParameterError unless ``value`` is a finite real number."""
     if not isinstance(value, (int, float)) or not math.isfinite(value):
@@ -38,3 +42,14 @@ def require_choice(name, value, choices):
     if value not in choices:
         allowed = ", ".join(f"{k} ({v})" for k, v in choices.items())
         raise ParameterError(f"{name} = {value!r} is not allowed: allowed values are {allowed}")
+
+
+def require_all_finite(names, values):
+    """Raise ParameterError naming the first non-finite value; one float sum on the fast path."""
+    try:
+        if math.isfinite(sum(values)):
+            return
+    except TypeError:
+        pass
+    for name, value in zip(names, values):
+        require_finite(name, value)

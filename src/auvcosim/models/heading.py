@@ -13,7 +13,7 @@ Reading C (SI) is the default: c3 and c6 are the printed per-degree values times
 import math
 from dataclasses import dataclass
 
-from .errors import require_finite, require_range
+from .errors import require_all_finite, require_finite, require_range
 from .integrators import rk4_integrate
 
 PSI, W, BETA = 0, 1, 2
@@ -107,9 +107,9 @@ class HeadingPlant:
 
     def step(self, t, h, delta_r, d_in):
         """Advance from ``t`` to ``t + h`` with inputs held; returns nothing."""
-        require_range("step size", h, low=0.0, low_open=True, unit="s")
-        require_finite("delta_r", delta_r)
-        require_finite("D", d_in)
+        if not h > 0.0:
+            require_range("step size", h, low=0.0, low_open=True, unit="s")
+        require_all_finite(("delta_r", "D"), (delta_r, d_in))
         self.x = rk4_integrate(rhs, t, self.x, (delta_r, d_in), self.params, h, self.substeps)
         self.t = t + h
 

@@ -15,6 +15,18 @@ def filter_rhs(t, x, u, p):
     return [x[1], wn * wn * (u[0] - x[0]) - 2.0 * wn * x[1]]
 
 
+def filter_step_exact(x, r, wn, T):
+    """State after T with ``r`` held: the exact solution of the critically damped filter.
+
+    With e = psi_d - r, B = psi_d_dot + wn*e0:  e(T) = (e0 + B*T)*exp(-wn*T),
+    psi_d_dot(T) = (psi_d_dot0 - wn*B*T)*exp(-wn*T).
+    """
+    e0 = x[0] - r
+    b = x[1] + wn * e0
+    decay = math.exp(-wn * T)
+    return r + (e0 + b * T) * decay, (x[1] - wn * b * T) * decay
+
+
 def filter_accel(x, r, wn):
     """psi_d_ddot for filter state ``x`` and command ``r``."""
     return wn * wn * (r - x[0]) - 2.0 * wn * x[1]
