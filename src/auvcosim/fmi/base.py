@@ -3,7 +3,7 @@
 A subclass sets ``VARIABLES`` (a tuple of :class:`~.spec.Var`) and implements
 ``make_model()`` (build the pure model from the parameter attributes, raising
 ParameterError for a bad value), ``compute_outputs()`` (return a dict of every output from the
-model and the current inputs; the getters read it) and ``advance(t, h)`` (step the model).
+model and the current inputs; the getters read it; or set the output attributes and return None) and ``advance(t, h)`` (step the model).
 
 Error policy. pythonfmu 0.7 turns every Python exception escaping an FMI call into fmi2Fatal,
 and its exception handler corrupts reference counts: after about eight such exceptions in one
@@ -119,7 +119,7 @@ class ModelSlave(Fmi2Slave):
         if self._dirty and self._model is not None:
             if self._inputs_finite():
                 try:
-                    self._out = self.compute_outputs()
+                    self._out = self.compute_outputs() or {}  # None: the outputs are attributes
                 except Exception as exc:
                     self._fail(f"internal error computing outputs: {type(exc).__name__}: {exc}", Fmi2Status.fatal)
             self._dirty = False
