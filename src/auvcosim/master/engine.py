@@ -140,6 +140,7 @@ _NUMPY = {"Real": "f8", "Integer": "i4", "Boolean": "?"}
 # Kept alive for the whole process: FMUs may call them until freed.
 _ALLOCATE = fmi2CallbackAllocateMemoryTYPE(calloc)
 _FREE = fmi2CallbackFreeMemoryTYPE(free)
+_LEAKED: List[FMU2Slave] = []  # instances that may not be freed (fmi2Fatal), kept with their callbacks
 
 
 class _CallFailed(Exception):
@@ -195,6 +196,29 @@ class _Slot:
         return tuple((ch.set, ch.vr, ch.n, ch.values, tuple(ch.ident), tuple(ch.affine)) for ch in channels)
 
 
+def _log_handler(by_env: Dict[int, _Slot], logger: Optional[logging.Logger]):
+    """The fmi2CallbackLogger of one run: store each message with its component, forward it to ``logger``."""
+
+    def on_log(env, instance_name, status, category, message):
+        # Called from C: must never raise. The message is the FMU's text as sent; printf
+        # arguments cannot be received through ctypes, and fmpy's native formatting proxy
+        # crashes on a plain '%' in a message, which pythonfmu FMUs send (see INTEROP.md).
+        try:
+            slot = by_env.get(env)
+            text = (message or b"").decode("utf-8", "replace")
+            cat = (category or b"").decode("utf-8", "replace")
+            line = f"{STATUS_NAMES.get(status, status)} [{cat}] {text}"
+            if slot is not None:
+                slot.log.append(line)
+            if logger is not None:
+                name = slot.name if slot is not None else (instance_name or b"?").decode("utf-8", "replace")
+                logger.log(_LOG_LEVELS.get(status, logging.ERROR), "%s: %s", name, line)
+        except Exception:  # noqa: BLE001 - an exception here would be lost inside ctypes
+            pass
+
+    return on_log
+
+
 def _check(slot: _Slot, function: str, status: int) -> None:
     if status > 1:
         raise _CallFailed(slot.name, function, status)
@@ -214,7 +238,7 @@ class _Run:
         self.by_name = {s.name: s for s in self.slots}
         self.order = [self.by_name[n] for n in plan.order]
         self.by_env = {s.index + 1: s for s in self.slots}
-        self.log_callback = fmi2CallbackLoggerTYPE(self._on_log)
+        self.log_callback = fmi2CallbackLoggerTYPE(_log_handler(self.by_env, logger))
         self.rec_k: List[int] = []
         self.rec_sources: List[Tuple[ctypes.Array, list]] = []
         self.columns: List[Tuple[int, int, str]] = []
@@ -226,21 +250,8 @@ class _Run:
 
     # ------------------------------------------------------------------ logging
 
-    def _on_log(self, env, instance_name, status, category, message):
-        # Called from C: must never raise. The message is the FMU's text as sent;
-        # printf arguments cannot be received through ctypes (see INTEROP.md).
-        try:
-            slot = self.by_env.get(env)
-            text = (message or b"").decode("utf-8", "replace")
-            cat = (category or b"").decode("utf-8", "replace")
-            line = f"{STATUS_NAMES.get(status, status)} [{cat}] {text}"
-            if slot is not None:
-                slot.log.append(line)
-            if self.logger is not None:
-                name = slot.name if slot is not None else (instance_name or b"?").decode("utf-8", "replace")
-                self.logger.log(_LOG_LEVELS.get(status, logging.ERROR), "%s: %s", name, line)
-        except Exception:  # noqa: BLE001 - an exception here would be lost inside ctypes
-            pass
+    # (the logger callback is a closure, not a bound method, so that an instance that cannot
+    # be freed keeps only the slots alive, not the whole run)
 
     # ------------------------------------------------------------------ buffers
 
@@ -352,13 +363,25 @@ class _Run:
             _check(slot, f"fmi2Set{family}", getattr(dll, f"fmi2Set{family}")(slot.c, vr, n, vals))
 
     def _release(self) -> None:
+        """Terminate and free every instance, except those of an FMU that returned fmi2Fatal.
+
+        FMI 2.0 (section 2.1.3) forbids any further call to any instance of an FMU after
+        fmi2Fatal; pythonfmu FMUs indeed corrupt the heap if freed then. Those instances and
+        their library are left loaded for the rest of the process.
+        """
+        dead = {s.plan.fmu.path for s in self.slots if s.failed_status == _FMI_FATAL}
         for slot in reversed(self.slots):
             fmu = slot.fmu
             if fmu is None:
                 continue
+            if slot.plan.fmu.path in dead:
+                self.warnings.append(f"component '{slot.name}': not freed, its FMU returned fmi2Fatal")
+                _LEAKED.append(fmu)
+                slot.fmu = None
+                continue
             try:
                 if slot.c is not None:
-                    if slot.exited_init and slot.failed_status not in (_FMI_ERROR, _FMI_FATAL):
+                    if slot.exited_init and slot.failed_status != _FMI_ERROR:
                         status = fmu.dll.fmi2Terminate(slot.c)
                         if status > 1:
                             self.warnings.append(f"component '{slot.name}': fmi2Terminate returned "

@@ -3,7 +3,8 @@
 SSP archives and FMUs come from elsewhere; their XML must not be able to read
 local files (external entities), reach the network, or blow up memory (entity
 expansion). The SSP and FMI schemas need no DTD at all, so any document type
-declaration is refused outright.
+declaration is refused outright, even before parsing (the text ``<!DOCTYPE``
+or ``<!ENTITY`` anywhere in the file, comments included, is enough).
 """
 
 from __future__ import annotations
@@ -14,6 +15,11 @@ from typing import List, Optional
 from lxml import etree
 
 __all__ = ["parse_xml"]
+
+_REFUSED = (
+    "has a DOCTYPE declaration; DTDs and entity declarations are refused "
+    "(SSP and FMI need none, and they can read local files or expand without bound)"
+)
 
 
 def _parser() -> etree.XMLParser:
@@ -51,6 +57,9 @@ def parse_xml(path: Path, label: str, problems: List[str]) -> Optional[etree._El
     except OSError as exc:
         problems.append(f"{label}: cannot be read ({exc.strerror or exc})")
         return None
+    if b"<!DOCTYPE" in data or b"<!ENTITY" in data:
+        problems.append(f"{label}: {_REFUSED}")
+        return None
     try:
         root = etree.fromstring(data, _parser())
     except etree.XMLSyntaxError as exc:
@@ -58,10 +67,7 @@ def parse_xml(path: Path, label: str, problems: List[str]) -> Optional[etree._El
         return None
     docinfo = root.getroottree().docinfo
     if docinfo.doctype or docinfo.internalDTD is not None or docinfo.externalDTD is not None:
-        problems.append(
-            f"{label}: has a DOCTYPE declaration; DTDs and entity declarations are refused "
-            "(they are not needed by SSP or FMI and can read local files or expand without bound)"
-        )
+        problems.append(f"{label}: {_REFUSED}")
         return None
     for node in root.iter():
         if isinstance(node, etree._Entity):
