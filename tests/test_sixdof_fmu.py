@@ -122,6 +122,17 @@ def test_bad_step_raises_and_leaves_state(args, match):
     assert plant.get_state() == before
 
 
+def test_non_finite_state_raises_divergence_and_keeps_the_last_state():
+    from auvcosim.models.errors import DivergenceError
+    plant = SixDofPlant()  # RK4 at h = 1 s is far outside the roll pole's stability region
+    with pytest.raises(sixdof.SixDofDivergenceError, match="became non-finite") as info:
+        for k in range(100):
+            last = plant.get_state()
+            plant.step(float(k), 1.0, 0.1, 0.1, 0.1, 540.0)
+    assert isinstance(info.value, DivergenceError) and isinstance(info.value, SixDofParameterError)
+    assert plant.get_state() == last
+
+
 # ------------------------------------------------------------------------------------ the FMU
 
 def test_fmu_validates_with_no_problem(fmu_path):

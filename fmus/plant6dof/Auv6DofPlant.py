@@ -156,9 +156,7 @@ class Auv6DofPlant(_base.ModelSlave):
         return _six.SixDofPlant(p, x0, substeps=self.n_substeps, t0=self._t0)
 
     def compute_outputs(self):
-        out = self._model.outputs()
-        for name in _OUTS:
-            setattr(self, name, out[name])
+        return self._model.outputs()
 
     def advance(self, t, h):
         self._model.step(t, h, self.delta_r, self.delta_e, self.delta_d, self.T)

@@ -42,6 +42,7 @@ Standard library only (bundled into an FMU that runs in a bare CPython 3.9+).
 import math
 from dataclasses import dataclass, fields
 
+from .errors import DivergenceError
 from .integrators import rk4_step  # noqa: F401  (re-exported)
 from .sixdof_params import (SixDofParameterError, SixDofParams, cruise_speed,
                             mass_block_horizontal, mass_block_vertical)
@@ -355,7 +356,7 @@ def mechanical_energy(x, p):
 # Stateful plant stepped in communication steps (the object the Auv6DofPlant FMU wraps)
 # ---------------------------------------------------------------------------------------------
 
-__all__ += ["SixDofPlant", "SECTION6_DEPTH", "SECTION6_PSI0", "SECTION6_PHI0"]
+__all__ += ["SixDofPlant", "SixDofDivergenceError", "SECTION6_DEPTH", "SECTION6_PSI0", "SECTION6_PHI0"]
 
 SECTION6_DEPTH = 30.0
 """m. Section 6: the AUV starts at a depth of 30 m (y0 = -30 m) and keeps it for 4 s."""
@@ -363,6 +364,10 @@ SECTION6_PSI0 = 2.4 * math.pi / 180.0
 """rad. Section 6: psi(0) = 2.4 deg."""
 SECTION6_PHI0 = -2.2 * math.pi / 180.0
 """rad. Section 6: phi(0) = -2.2 deg (theta(0) = 0)."""
+
+
+class SixDofDivergenceError(SixDofParameterError, DivergenceError):
+    """The 6-DOF state became NaN or infinite over a step (a ParameterError, hence a ValueError)."""
 
 
 class SixDofPlant:
@@ -443,8 +448,9 @@ class SixDofPlant:
         """Advance from ``t`` to ``t + h`` [s] with the inputs held (rad, rad, rad, N).
 
         Raises :class:`SixDofParameterError` (a ParameterError, hence a ValueError) for a
-        non-positive or non-finite ``h``, a non-finite input, the Euler-angle singularity or a
-        state that becomes non-finite; the state is then left unchanged.
+        non-positive or non-finite ``h``, a non-finite input or the Euler-angle singularity, and
+        :class:`SixDofDivergenceError` (also a DivergenceError) for a state that becomes
+        non-finite; the state is then left unchanged.
         """
         if not (isinstance(h, (int, float)) and math.isfinite(h) and h > 0.0):
             raise SixDofParameterError(f"step size = {h!r} s is out of range: allowed (0, +inf) s")
@@ -454,8 +460,8 @@ class SixDofPlant:
         new = step(t, self.x, u, self.params, h, self.substeps)
         for name, value in zip(STATE_NAMES, new):
             if not math.isfinite(value):
-                raise SixDofParameterError(f"state {name} = {value!r} became non-finite over "
-                                           f"[{t!r}, {t + h!r}] s; step not taken")
+                raise SixDofDivergenceError(f"state {name} = {value!r} became non-finite over "
+                                            f"[{t!r}, {t + h!r}] s; step not taken")
         self.x = new
         self.t = t + h
 
