@@ -29,7 +29,7 @@ commands +delta_e, bow up, and the vehicle climbs further; its rate terms likewi
 positively. Reversed (``depth_law_sign = -1``, the default) all three terms act the right way
 (tested on the 6-DOF model in tests/test_guidance.py). The printed roll law has P and D terms of
 opposite effect for either sign of m_x^delta_d (docs/sixdof-parameters.md 4.3): with our
-m_x^delta_d < 0 the printed P term -0.5*phi is anti-restoring (about five times the hydrostatic
+m_x^delta_d < 0 the printed P term -0.5*phi is anti-restoring (about six times the hydrostatic
 restoring moment G*abs(y_c) at cruise speed) and the D term damping, which is unstable (a real pole
 near +0.4 1/s). Reversed (``roll_law_sign = -1``, the default) P restores and D slightly
 reduces the large hydrodynamic roll damping (m_x^omega_x), which is stable; tested too.

@@ -1,0 +1,99 @@
+"""FMU class of the Section 6 climb guidance (pure model: auvcosim.models.guidance).
+
+See fmus/plant/AuvHeadingPlant.py for how the bundled model code is loaded.
+"""
+import importlib.util
+import os
+import sys
+
+
+def _bundle(sub):
+    here = os.path.dirname(os.path.abspath(__file__))
+    path = os.path.join(here, "auvcosim_bundle")
+    if not os.path.isdir(path):  # outside an FMU (documentation, development): the installed package
+        return importlib.import_module("auvcosim." + sub)
+    root = __name__ + "__auvcosim"
+    if root not in sys.modules:
+        spec = importlib.util.spec_from_file_location(root, os.path.join(path, "__init__.py"),
+                                                      submodule_search_locations=[path])
+        module = importlib.util.module_from_spec(spec)
+        sys.modules[root] = module
+        spec.loader.exec_module(module)
+    return importlib.import_module(root + "." + sub)
+
+
+_base = _bundle("fmi.base")
+_spec = _bundle("fmi.spec")
+_gd = _bundle("models.guidance")
+Var = _spec.Var
+_P = _gd.GuidanceParams()
+
+# parameter name -> (unit, description, type, min, max). The table has no rad/m or rad.s/m:
+# k_y and k_ydot are declared "1" with their unit in the description.
+_PARAMS = {
+    "t_switch": ("s", "End of depth keeping: samples at t >= t_switch use the climb phase (Section 6: 4 s)",
+                 "Real", None, None),
+    "y_d": ("m", "Height to keep before t_switch; depth = -y_d (Section 6: depth 30 m)", "Real", None, None),
+    "theta_d": ("rad", "Pitch setpoint of the climb, abs(theta_d) < pi/2 (Section 6: 40 deg)", "Real", None, None),
+    "psi_d": ("rad", "Yaw setpoint, whole run (Section 6: 0)", "Real", None, None),
+    "k_y": ("1", "Depth law gain on (y - y_d) [rad/m] (Section 6: 0.25)", "Real", None, None),
+    "k_ydot": ("1", "Depth law gain on y_dot [rad s/m] (Section 6: 0.1)", "Real", None, None),
+    "k_wz": ("s", "Depth law gain on omega_z (Section 6: 0.2)", "Real", None, None),
+    "depth_law_sign": ("1", "Sign factor of the depth law: +1 as printed, -1 reversed (default: stabilises "
+                            "our 6-DOF frame, where +delta_e pitches the bow up)", "Integer", -1, 1),
+    "k_phi": ("1", "Roll PD gain on phi (Section 6: -0.5)", "Real", None, None),
+    "k_wx": ("s", "Roll PD gain on omega_x (Section 6: 0.1)", "Real", None, None),
+    "roll_law_sign": ("1", "Sign factor of the roll PD: +1 as printed, -1 reversed (default: stabilises "
+                           "our 6-DOF frame, where +delta_d rolls to port)", "Integer", -1, 1),
+    "pre_switch_setpoint": ("1", "theta_setpoint before t_switch: 0 = theta_d, 1 = the measured pitch theta "
+                                 "(default: no reference wind-up in the pitch controller)", "Integer", 0, 1),
+    "sample_period": ("s", "Sample period T > 0 of the laws, zero-order hold (Section 6: 0.1 s)", "Real", 0.0, None),
+}
+_IN = {
+    "y": ("m", "Height y of the vehicle (up; depth = -y)"),
+    "y_dot": ("m/s", "Vertical speed dy/dt (plant output y_dot)"),
+    "omega_z": ("rad/s", "Pitch rate omega_z"),
+    "phi": ("rad", "Roll angle phi"),
+    "omega_x": ("rad/s", "Roll rate omega_x"),
+    "theta": ("rad", "Pitch angle theta (setpoint before t_switch when pre_switch_setpoint = 1)"),
+    "u_pitch": ("rad", "Pitch controller's command u (used from t_switch on)"),
+    "u_yaw": ("rad", "Yaw controller's command u"),
+}
+_OUTS = {
+    "delta_e_cmd": ("rad", "Commanded elevator: depth law before t_switch, u_pitch after"),
+    "delta_r_cmd": ("rad", "Commanded rudder = u_yaw"),
+    "delta_d_cmd": ("rad", "Commanded differential deflection: roll PD"),
+    "theta_setpoint": ("rad", "Setpoint for the pitch controller"),
+    "psi_setpoint": ("rad", "Setpoint for the yaw controller = psi_d"),
+    "phase": ("1", "0 = depth keeping, 1 = climb (phase of the last sample)"),
+}
+
+
+def _param_var(name):
+    unit, desc, typ, lo, hi = _PARAMS[name]
+    return Var(name, "parameter", desc, unit, getattr(_P, name), type=typ, min=lo, max=hi)
+
+
+class ClimbGuidance(_base.ModelSlave):
+    """Section 6 climb guidance: phase switch at t_switch, depth law, roll PD, attitude setpoints."""
+
+    description = ("Section 6 climb guidance: depth keeping delta_e = s_y*(0.25 (y - y_d) + 0.1 y_dot + "
+                   "0.2 omega_z) before t_switch, the pitch controller's u after; roll PD delta_d = "
+                   "s_phi*(-0.5 phi + 0.1 omega_x); pitch and yaw setpoints; sampled with zero-order hold")
+    VARIABLES = tuple(Var(n, "input", d, u) for n, (u, d) in _IN.items()) + tuple(
+        _param_var(n) for n in _gd.param_names()) + tuple(
+        Var(n, "output", d, u, 0.0, depends=_gd.DEPENDS[n], init_depends=_gd.DEPENDS[n] + tuple(_PARAMS))
+        for n, (u, d) in _OUTS.items())
+
+    def make_model(self):
+        p = _gd.GuidanceParams(**{n: getattr(self, n) for n in _gd.param_names()})
+        return _gd.ClimbGuidance(p, t0=self._t0)
+
+    def _input_values(self):
+        return tuple(getattr(self, n) for n in _gd.INPUT_NAMES)
+
+    def compute_outputs(self):
+        return self._model.outputs(self._input_values())
+
+    def advance(self, t, h):
+        self._model.step(t, h, self._input_values())
