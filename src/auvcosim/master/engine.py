@@ -239,9 +239,11 @@ class _Run:
         self.order = [self.by_name[n] for n in plan.order]
         self.by_env = {s.index + 1: s for s in self.slots}
         self.log_callback = fmi2CallbackLoggerTYPE(_log_handler(self.by_env, logger))
-        self.rec_k: List[int] = []
-        self.rec_sources: List[Tuple[ctypes.Array, list]] = []
-        self.columns: List[Tuple[int, int, str]] = []
+        self.rec_k: List[int] = []              # step index of each recorded row
+        self.rec_views: List[memoryview] = []   # buffers copied, one after the other, into each row
+        self.rec_bytes = bytearray()            # the recorded rows, raw
+        self.row_dtype: Optional[np.dtype] = None
+        self.columns: List[Tuple[str, int, str]] = []  # (row field, index in it, channel) per column
         self.steps_done = 0
         self.csv: Optional[CsvWriter] = None
         self.csv_rows = 0
@@ -307,15 +309,21 @@ class _Run:
                 slot.reread = any(late & fmu.depends_on(e.variable.name)
                                   for ch in slot.gets for e in ch.endpoints if e.variable.causality == "output")
 
-        # recording: which buffer and index each column comes from
-        sources: Dict[int, int] = {}
+        # recording: each row is the raw bytes of the buffers holding recorded values
+        fields: Dict[int, str] = {}
+        names, formats, offsets, offset = [], [], [], 0
         for e in plan.record:
             key = (e.component, e.variable.name)
             ch, idx = in_pos[key] if key in in_pos else out_pos[key]
-            if id(ch.values) not in sources:
-                sources[id(ch.values)] = len(self.rec_sources)
-                self.rec_sources.append((ch.values, []))
-            self.columns.append((sources[id(ch.values)], idx, e.channel))
+            if id(ch.values) not in fields:
+                fields[id(ch.values)] = f"b{len(fields)}"
+                self.rec_views.append(memoryview(ch.values).cast("B"))
+                names.append(fields[id(ch.values)])
+                formats.append((np.float64 if ch.family == "Real" else np.int32, (ch.n,)))
+                offsets.append(offset)
+                offset += ctypes.sizeof(ch.values)
+            self.columns.append((fields[id(ch.values)], idx, e.channel))
+        self.row_dtype = np.dtype({"names": names, "formats": formats, "offsets": offsets, "itemsize": offset})
 
     def _bind_functions(self, slot: _Slot) -> None:
         dll = slot.fmu.dll
@@ -498,7 +506,7 @@ class _Run:
         progress = self.progress
         next_progress = every if every else -1
         cache: Dict[int, tuple] = {}
-        rec_k, rec_sources = self.rec_k, self.rec_sources
+        rec_k, rec_views, rec_bytes = self.rec_k, self.rec_views, self.rec_bytes
         csv = self.csv
         k = 0
         try:
@@ -525,8 +533,8 @@ class _Run:
                             raise _CallFailed(name, fn.__name__, st)
                 if k % r == 0:
                     rec_k.append(k)
-                    for arr, buf in rec_sources:
-                        buf.append(arr[:])
+                    for view in rec_views:
+                        rec_bytes += view
                     if csv is not None and len(rec_k) - self.csv_rows >= CSV_CHUNK_ROWS:
                         self._flush_csv()
                 t = t0 + k * h
@@ -548,12 +556,12 @@ class _Run:
         progress = self.progress
         next_progress = every if every else -1
         cache: Dict[int, tuple] = {}
-        rec_k, rec_sources = self.rec_k, self.rec_sources
+        rec_k, rec_views, rec_bytes = self.rec_k, self.rec_views, self.rec_bytes
         csv = self.csv
         k = 0
         rec_k.append(0)
-        for arr, buf in rec_sources:
-            buf.append(arr[:])
+        for view in rec_views:
+            rec_bytes += view
         try:
             for k in range(n):
                 if k < regular_until:
@@ -583,8 +591,8 @@ class _Run:
                             raise _CallFailed(name, fn.__name__, st)
                 if (k + 1) % r == 0:
                     rec_k.append(k + 1)
-                    for arr, buf in rec_sources:
-                        buf.append(arr[:])
+                    for view in rec_views:
+                        rec_bytes += view
                     if csv is not None and len(rec_k) - self.csv_rows >= CSV_CHUNK_ROWS:
                         self._flush_csv()
                 if k == next_progress:
@@ -605,12 +613,22 @@ class _Run:
         units.update({e.name: e.unit for e in self.plan.record})
         return units
 
+    def _columns(self, start: int, stop: int) -> List[np.ndarray]:
+        """Recorded rows ``start:stop`` as one array per column, ``time`` first."""
+        plan = self.plan
+        times = plan.start_time + np.asarray(self.rec_k[start:stop], dtype=float) * plan.base_step
+        size = self.row_dtype.itemsize
+        if size == 0:
+            return [times]
+        rows = np.frombuffer(bytes(self.rec_bytes[start * size:stop * size]), dtype=self.row_dtype)
+        cols = [times]
+        for field, idx, channel in self.columns:
+            col = rows[field][:, idx]
+            cols.append(col.astype(bool) if channel == "Boolean" else col.copy())
+        return cols
+
     def _rows(self, start: int, stop: int):
-        t0, h = self.plan.start_time, self.plan.base_step
-        bufs = [buf for _, buf in self.rec_sources]
-        cols = [(bufs[si], idx) for si, idx, _ in self.columns]
-        for j in range(start, stop):
-            yield [t0 + self.rec_k[j] * h] + [buf[j][idx] for buf, idx in cols]
+        return zip(*[c.tolist() for c in self._columns(start, stop)])
 
     def _open_csv(self) -> None:
         if self.output_csv is None:
@@ -629,16 +647,9 @@ class _Run:
         plan = self.plan
         names = self._column_names()
         dtype = [("time", "f8")] + [(e.name, _NUMPY[e.channel]) for e in plan.record]
-        nrows = len(self.rec_k)
-        data = np.zeros(nrows, dtype=dtype)
-        data["time"] = plan.start_time + np.asarray(self.rec_k, dtype=float) * plan.base_step
-        arrays = {}
-        for (si, idx, _), name in zip(self.columns, names[1:]):
-            if nrows == 0:
-                break
-            if si not in arrays:
-                arrays[si] = np.asarray(self.rec_sources[si][1])
-            data[name] = arrays[si][:, idx]
+        data = np.zeros(len(self.rec_k), dtype=dtype)
+        for name, col in zip(names, self._columns(0, len(self.rec_k))):
+            data[name] = col
         meta = {
             "algorithm": plan.algorithm,
             "parameter_set": plan.parameter_set,
