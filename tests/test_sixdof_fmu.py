@@ -150,7 +150,7 @@ def test_model_description_units_and_no_feedthrough(unz):
     assert var["wz"].unit == "rad/s" and var["wz"].displayUnit == "deg/s"
     assert var["T"].unit == "N" and float(var["T"].start) == 540.0
     assert var["J_y"].unit == "kg.m2" and var["rho"].unit == "kg/m3"
-    assert "[m/s^2]" in var["g"].description and var["g"].unit is None  # unit "1" is not written
+    assert var["g"].unit == "m/s2" and var["M_xp"].unit == "N.m" and var["lambda26"].unit == "kg.m"
     fields = set(SixDofParams.__dataclass_fields__)
     params = {v.name for v in md.modelVariables if v.causality == "parameter"}
     assert fields <= params

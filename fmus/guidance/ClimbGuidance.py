@@ -36,8 +36,8 @@ _PARAMS = {
     "y_d": ("m", "Height to keep before t_switch; depth = -y_d (Section 6: depth 30 m)", "Real", None, None),
     "theta_d": ("rad", "Pitch setpoint of the climb, abs(theta_d) < pi/2 (Section 6: 40 deg)", "Real", None, None),
     "psi_d": ("rad", "Yaw setpoint, whole run (Section 6: 0)", "Real", None, None),
-    "k_y": ("1", "Depth law gain on (y - y_d) [rad/m] (Section 6: 0.25)", "Real", None, None),
-    "k_ydot": ("1", "Depth law gain on y_dot [rad s/m] (Section 6: 0.1)", "Real", None, None),
+    "k_y": ("rad/m", "Depth law gain on (y - y_d) (Section 6: 0.25)", "Real", None, None),
+    "k_ydot": ("rad.s/m", "Depth law gain on y_dot (Section 6: 0.1)", "Real", None, None),
     "k_wz": ("s", "Depth law gain on omega_z (Section 6: 0.2)", "Real", None, None),
     "depth_law_sign": ("1", "Sign factor of the depth law: +1 as printed, -1 reversed (default: stabilises "
                             "our 6-DOF frame, where +delta_e pitches the bow up)", "Integer", -1, 1),

@@ -31,9 +31,9 @@ Var = _spec.Var
 _P = _prm.SixDofParams()
 _X0 = _six.SixDofPlant.section6_state(_P)
 
-# SIXDOF_UNITS name -> unit of the FMU unit table (fmi/spec.py UNITS). Units the table lacks
-# (m/s^2, kg m, N m, 1/rad) are declared as "1" and named in the description instead.
-_UNIT = {"kg/m^3": "kg/m3", "m": "m", "kg": "kg", "kg m^2": "kg.m2", "N": "N", "1": "1"}
+# SIXDOF_UNITS name -> unit of the FMU unit table (fmi/spec.py UNITS).
+_UNIT = {"kg/m^3": "kg/m3", "m": "m", "kg": "kg", "kg m^2": "kg.m2", "N": "N", "1": "1",
+         "m/s^2": "m/s2", "kg m": "kg.m", "N m": "N.m", "1/rad": "1/rad"}
 
 # field -> (meaning, short source; SIXDOF_SOURCES and docs/sixdof-parameters.md give the full basis)
 _MEANING = {
@@ -87,7 +87,7 @@ _POSITIVE = ("rho", "g", "L", "D", "m", "J_x", "J_y", "J_z",
 def _param_var(name):
     unit = _prm.SIXDOF_UNITS[name]
     meaning, source = _MEANING[name]
-    fmu_unit = _UNIT.get(unit, "1")
+    fmu_unit = _UNIT[unit]
     desc = f"{meaning} [{unit}] ({source})"
     return Var(name, "parameter", desc, fmu_unit, getattr(_P, name),
                min=0.0 if name in _POSITIVE else None)

@@ -33,6 +33,8 @@ FMU_SOURCES = {  # model identifier -> script, relative to the repository root
     "AuvHeadingPlant": "fmus/plant/AuvHeadingPlant.py",
     "RudderActuator": "fmus/actuator/RudderActuator.py",
     "AttitudeController": "fmus/controller/AttitudeController.py",
+    "Auv6DofPlant": "fmus/plant6dof/Auv6DofPlant.py",
+    "ClimbGuidance": "fmus/guidance/ClimbGuidance.py",
 }
 BUNDLE_DIRS = ("models", "fmi")
 ZIP_DATE = (1980, 1, 1, 0, 0, 0)
