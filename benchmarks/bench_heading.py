@@ -1,0 +1,196 @@
+#!/usr/bin/env python3
+"""Benchmark: the Section 5 heading system, 200 s at a 1 ms communication step.
+
+Runs, in one invocation and on the same FMUs: our master (Gauss-Seidel and Jacobi), fmpy's
+``simulate_ssp``, libcosim (libcosimpy) and the monolithic reference (pure models, no FMI), and
+prints wall times and ratios. Then the per-FMU-step cost of our AttitudeController beside an empty
+pythonfmu FMU with the same numbers of inputs and outputs (raw ctypes set/doStep/get loop), and
+the peak memory and its growth over a run of 10^6 macro steps of our master.
+
+    python benchmarks/bench_heading.py [--stop-time 200] [--memory-steps 1000000] [--skip ...]
+
+Prints figures only; asserts nothing (the machines are shared and noisy: compare the ratios of
+one run). Notes: fmpy's simulate_ssp does not apply parameter bindings, so it runs the FMUs'
+default parameters (same amount of work per step, other numbers); every engine records plant.psi
+only, at every step.
+"""
+import argparse
+import ctypes
+import math
+import os
+import sys
+import tempfile
+import textwrap
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "src"))
+
+import numpy as np  # noqa: E402
+
+
+def rss_kib():
+    with open("/proc/self/status") as f:
+        for line in f:
+            if line.startswith("VmRSS:"):
+                return int(line.split()[1])
+    return -1
+
+
+def timed(label, fn, results):
+    t0 = time.perf_counter()
+    value = fn()
+    dt = time.perf_counter() - t0
+    results[label] = dt
+    print(f"  {label:<28s} {dt:8.2f} s", flush=True)
+    return value
+
+
+def run_ours(ssp, stop, algorithm):
+    from auvcosim.master import simulate
+    return simulate(ssp, stop_time=stop, record=["plant.psi"], algorithm=algorithm)
+
+
+def run_fmpy(ssp, stop):
+    from fmpy.ssp.simulation import simulate_ssp
+    return simulate_ssp(str(ssp), stop_time=stop, step_size=1e-3)
+
+
+def run_libcosim(ssp, stop):
+    from libcosimpy.CosimExecution import CosimExecution
+    from libcosimpy.CosimObserver import CosimObserver
+    ex = CosimExecution.from_ssp_file(str(ssp), step_size=round(1e-3 * 1e9))
+    obs = CosimObserver.create_last_value()
+    ex.add_observer(obs)
+    n = int(round(stop / 1e-3))
+    ex.step(n)
+    idx = {s.name.decode(): s.index for s in ex.slave_infos()}
+    vr = {v.name.decode(): v.reference for v in ex.slave_variables(idx["plant"])}["psi"]
+    return obs.last_real_values(idx["plant"], [vr])[0]
+
+
+def run_monolithic(stop, variant):
+    from auvcosim.models import params as P
+    from auvcosim.monolithic import simulate_heading
+    from auvcosim.systems.heading import variant_parameters
+    _, reading, law, mode, sw = {v[0]: v for v in P.variants()}[variant]
+    return simulate_heading(variant_parameters(reading, law, mode, sw), stop_time=stop, step=1e-3)
+
+
+EMPTY_FMU = textwrap.dedent('''
+    from pythonfmu import Fmi2Slave, Fmi2Causality, Real
+
+    class EmptyController(Fmi2Slave):
+        def __init__(self, **kwargs):
+            super().__init__(**kwargs)
+            for i in range(NIN):
+                setattr(self, f"in{i}", 0.0)
+                self.register_variable(Real(f"in{i}", causality=Fmi2Causality.input))
+            for i in range(NOUT):
+                setattr(self, f"out{i}", 0.0)
+                self.register_variable(Real(f"out{i}", causality=Fmi2Causality.output))
+
+        def do_step(self, t, h):
+            return True
+''')
+
+
+def per_step_cost(fmu_path, n_in, n_out, steps=20000):
+    """Microseconds per set(inputs) + doStep + get(outputs) through fmpy's ctypes functions."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+    unz = extract(str(fmu_path))
+    md = read_model_description(unz)
+    ins = [v.valueReference for v in md.modelVariables if v.causality == "input"][:n_in]
+    outs = [v.valueReference for v in md.modelVariables if v.causality == "output"][:n_out]
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=unz, modelIdentifier=md.coSimulation.modelIdentifier,
+                    instanceName="bench")
+    fmu.instantiate()
+    fmu.setupExperiment(startTime=0.0)
+    fmu.enterInitializationMode()
+    fmu.exitInitializationMode()
+    vin = (ctypes.c_uint * len(ins))(*ins)
+    vout = (ctypes.c_uint * len(outs))(*outs)
+    bin_ = (ctypes.c_double * len(ins))()
+    bout = (ctypes.c_double * len(outs))()
+    c = fmu.component
+    t0 = time.perf_counter()
+    for k in range(steps):
+        bin_[0] = 1e-3 * math.sin(k * 1e-3)
+        fmu.fmi2SetReal(c, vin, len(ins), bin_)
+        fmu.fmi2DoStep(c, k * 1e-3, 1e-3, 1)
+        fmu.fmi2GetReal(c, vout, len(outs), bout)
+    dt = time.perf_counter() - t0
+    fmu.terminate()
+    fmu.freeInstance()
+    return 1e6 * dt / steps
+
+
+def memory_run(ssp, steps):
+    from auvcosim.master import simulate
+    samples = []
+
+    def progress(fraction):
+        samples.append((fraction, rss_kib()))
+
+    before = rss_kib()
+    simulate(ssp, stop_time=steps * 1e-3, record=["plant.psi"], output_interval=1.0, progress=progress)
+    return before, samples
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--stop-time", type=float, default=200.0)
+    ap.add_argument("--memory-steps", type=int, default=1_000_000)
+    ap.add_argument("--skip", nargs="*", default=[], choices=["fmpy", "libcosim", "memory", "jacobi"])
+    args = ap.parse_args()
+    from auvcosim.build import build_all, build_systems
+    from auvcosim.systems.heading import DEFAULT_VARIANT
+    with tempfile.TemporaryDirectory(prefix="auvcosim_bench_") as tmp:
+        tmp = Path(tmp)
+        build_all(tmp / "fmus", log=lambda *a: None)
+        ssp = build_systems(tmp / "fmus", tmp / "ssp", log=lambda *a: None, ssd_folder=None)["heading"]
+        n = int(round(args.stop_time / 1e-3))
+        print(f"heading system, {args.stop_time:g} s at 1 ms = {n} macro steps, 3 FMUs, variant {DEFAULT_VARIANT}")
+        print(f"machine: {os.cpu_count()} cores, Python {sys.version.split()[0]}")
+        res = {}
+        timed("ours (gauss-seidel)", lambda: run_ours(ssp, args.stop_time, "gauss-seidel"), res)
+        if "jacobi" not in args.skip:
+            timed("ours (jacobi)", lambda: run_ours(ssp, args.stop_time, "jacobi"), res)
+        if "fmpy" not in args.skip:
+            timed("fmpy simulate_ssp", lambda: run_fmpy(ssp, args.stop_time), res)
+        if "libcosim" not in args.skip:
+            timed("libcosim (libcosimpy)", lambda: run_libcosim(ssp, args.stop_time), res)
+        timed("monolithic reference", lambda: run_monolithic(args.stop_time, DEFAULT_VARIANT), res)
+        ours = res["ours (gauss-seidel)"]
+        print("ratios (higher = ours faster):")
+        for k in ("fmpy simulate_ssp", "libcosim (libcosimpy)"):
+            if k in res:
+                print(f"  {k} / ours            {res[k] / ours:6.2f}x   (target >= 3)")
+        print(f"  ours / monolithic            {ours / res['monolithic reference']:6.2f}x   (target <= 4)")
+        print(f"  ours per macro step          {1e6 * ours / n:6.1f} us  ({1e6 * ours / n / 3:.1f} us per FMU step)")
+
+        empty_dir = tmp / "empty"
+        empty_dir.mkdir()
+        script = empty_dir / "emptycontroller_bench.py"
+        script.write_text(EMPTY_FMU.replace("NIN", "6").replace("NOUT", "17"))
+        from pythonfmu.builder import FmuBuilder
+        empty = FmuBuilder.build_FMU(script, dest=tmp / "empty_out")
+        ours_step = per_step_cost(tmp / "fmus" / "AttitudeController.fmu", 6, 17)
+        empty_step = per_step_cost(empty, 6, 17)
+        print("per FMU step, set 6 inputs + doStep + get 17 outputs (ctypes, 20000 steps):")
+        print(f"  AttitudeController            {ours_step:6.1f} us")
+        print(f"  empty pythonfmu FMU           {empty_step:6.1f} us")
+        print(f"  ratio                         {ours_step / empty_step:6.2f}x")
+
+        if "memory" not in args.skip:
+            before, samples = memory_run(ssp, args.memory_steps)
+            rss = [s for _, s in samples]
+            tenth = next(s for f, s in samples if f >= 0.1)
+            print(f"memory over {args.memory_steps} macro steps (RSS, KiB): before {before}, "
+                  f"at 10% {tenth}, peak {max(rss)}, end {rss[-1]}, growth 10%->end {rss[-1] - tenth}")
+
+
+if __name__ == "__main__":
+    main()
