@@ -21,12 +21,22 @@ def _faulty_system(fixture_fmus, folder, mode):
     return write_system(folder, fixture_fmus, comps, [("src.y", "pump.u")], stop=1.0, ssp=True)
 
 
+@pytest.fixture
+def private_tmp(tmp_path, monkeypatch):
+    """The default temporary folder, made private to this test (other processes may share /tmp)."""
+    folder = tmp_path / "default_tmp"
+    folder.mkdir()
+    monkeypatch.setattr(tempfile, "tempdir", str(folder))
+    return folder
+
+
 def _our_temp_dirs():
     return set(glob.glob(os.path.join(tempfile.gettempdir(), "auvcosim-*")))
 
 
 @pytest.mark.parametrize("mode, status", [(0, "fmi2Discard"), (1, "fmi2Fatal")])
-def test_fmu_failure_gives_simulation_error_with_partial_result(fixture_fmus, tmp_path, temp_root, mode, status):
+def test_fmu_failure_gives_simulation_error_with_partial_result(fixture_fmus, tmp_path, temp_root, private_tmp,
+                                                                mode, status):
     ssp = _faulty_system(fixture_fmus, tmp_path / "f", mode)
     csv = tmp_path / "out" / "run.csv"
     before = _our_temp_dirs()
@@ -64,13 +74,14 @@ def test_fmu_failure_gives_simulation_error_with_partial_result(fixture_fmus, tm
     assert os.listdir(temp_root) == []
 
 
-def test_temp_folders_are_removed_without_injection(fixture_fmus, tmp_path):
+def test_temp_folders_are_removed_without_injection(fixture_fmus, tmp_path, private_tmp):
     ssp = _faulty_system(fixture_fmus, tmp_path / "f", 0)
-    before = _our_temp_dirs()
-    simulate(ssp, stop_time=0.3)
+    seen = []
+    simulate(ssp, stop_time=0.3, progress=lambda f: seen.append(_our_temp_dirs()))
+    assert seen and all(len(dirs) == 3 for dirs in seen)  # in use: the .ssp's folder and one per FMU
     with pytest.raises(SimulationError):
         simulate(ssp)
-    assert _our_temp_dirs() == before
+    assert _our_temp_dirs() == set() and os.listdir(private_tmp) == []
 
 
 def test_csv_of_a_complete_run_reads_back_exactly(fixture_fmus, tmp_path):
