@@ -6,7 +6,7 @@ import zipfile
 import pytest
 
 from auvcosim.master import InvalidSystemError, SimulationError, load_system, simulate
-from master_support import GAIN, INTEGRATOR, RAMP, chain_system, write_system
+from master_support import GAIN, RAMP, chain_system, write_system
 
 
 def _problems(excinfo):
@@ -194,7 +194,8 @@ def test_external_entity_in_the_ssd_is_refused(fixture_fmus, tmp_path):
 def test_entity_in_a_parameter_file_is_refused(fixture_fmus, tmp_path):
     folder = chain_system(tmp_path / "xxe", fixture_fmus)
     ssv = folder / "resources" / "gain_base.ssv"
-    ssv.write_text('<?xml version="1.0"?>\n<!DOCTYPE p [<!ENTITY big "xxxxxxxx">]>\n' + ssv.read_text().split("\n", 1)[1])
+    body = ssv.read_text().split("\n", 1)[1]
+    ssv.write_text('<?xml version="1.0"?>\n<!DOCTYPE p [<!ENTITY big "xxxxxxxx">]>\n' + body)
     with pytest.raises(InvalidSystemError, match=r"file 'resources/gain_base.ssv': has a DOCTYPE"):
         load_system(folder)
 

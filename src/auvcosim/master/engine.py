@@ -79,20 +79,36 @@ Cost per step
 -------------
 Value references are batched per component and type: one ``fmi2SetReal``
 and one ``fmi2GetReal`` per component per step (plus Integer, Boolean,
-String families only if used), called through fmpy's ctypes functions with
-preallocated arrays; transformations use precomputed index lists; which
-components communicate and step at each macro step is computed once per
-phase of the rate pattern. The only allocation per step is the recorded row.
+String families only if used; in Gauss-Seidel a component fed both by
+components before and after it in the order gets two set calls), made
+directly on the ctypes functions fmpy loaded (``fmu.dll.fmi2GetReal`` ...)
+with preallocated arrays, so no Python wrapper runs per call; transformations
+use precomputed index lists; which components communicate and step at each
+macro step is computed once per phase of the rate pattern. A recorded row is
+the raw bytes of the value buffers appended to one ``bytearray``; nothing
+else is allocated per step. See ``tests/master/bench_master.py``.
 
 Failures
 --------
 Every FMI status is checked; anything but ``fmi2OK`` or ``fmi2Warning`` (or a
 Python exception) stops the run. Every FMU is then freed (``fmi2Terminate``
-unless the FMU itself failed with error/fatal, then ``fmi2FreeInstance``),
-the temporary folders are removed, and :class:`SimulationError` is raised
-with the component, time, status, the FMU's log and the partial result
-(rows up to the last completed step). A CSV being written is finished with a
-``# PARTIAL`` first line.
+unless the FMU itself returned fmi2Error, then ``fmi2FreeInstance``), the
+temporary folders are removed, and :class:`SimulationError` is raised with
+the component, time, status, the FMU's log and the partial result (rows up
+to the last completed step). A CSV being written is finished with a
+``# PARTIAL`` first line. After ``fmi2Fatal`` FMI 2.0 allows no further call
+to any instance of that FMU, ``fmi2FreeInstance`` included (pythonfmu FMUs
+corrupt the heap if freed then): such instances are left loaded for the rest
+of the process and named in ``result.meta["warnings"]``.
+
+Logging
+-------
+Each instance gets ``loggingOn=True`` and a logger callback that stores its
+messages (the last :data:`LOG_LIMIT` per component, in ``Result.fmu_log``
+and ``SimulationError.fmu_log``) and forwards them to ``logger``. Messages
+are kept as the FMU sent them: the printf arguments of the C signature
+cannot be received through ctypes, and fmpy's native formatting proxy is not
+used because it crashes on a plain ``%`` in a message.
 """
 
 from __future__ import annotations
@@ -180,7 +196,6 @@ class _Slot:
         self.c = None
         self.callbacks = None
         self.log: deque = deque(maxlen=LOG_LIMIT)
-        self.entered_init = False
         self.exited_init = False
         self.failed_status: Optional[int] = None
         self.gets: List[_Channel] = []
@@ -238,6 +253,8 @@ class _Run:
         self.by_name = {s.name: s for s in self.slots}
         self.order = [self.by_name[n] for n in plan.order]
         self.by_env = {s.index + 1: s for s in self.slots}
+        # a closure, not a bound method: an instance that cannot be freed then keeps the slots alive,
+        # not the whole run with its recorded data
         self.log_callback = fmi2CallbackLoggerTYPE(_log_handler(self.by_env, logger))
         self.rec_k: List[int] = []              # step index of each recorded row
         self.rec_views: List[memoryview] = []   # buffers copied, one after the other, into each row
@@ -250,18 +267,13 @@ class _Run:
         self.warnings: List[str] = []
         self.current_time = plan.start_time
 
-    # ------------------------------------------------------------------ logging
-
-    # (the logger callback is a closure, not a bound method, so that an instance that cannot
-    # be freed keeps only the slots alive, not the whole run)
-
     # ------------------------------------------------------------------ buffers
 
     def _build_buffers(self) -> None:
         plan = self.plan
         gauss_seidel = plan.algorithm == "gauss-seidel"
         position = {s.name: i for i, s in enumerate(self.order)}
-        connected_inputs = {(l.target.component, l.target.variable.name) for l in plan.links}
+        connected_inputs = {(link.target.component, link.target.variable.name) for link in plan.links}
 
         # inputs: one channel per (component, early/late, family)
         groups: Dict[Tuple[str, bool, str], List[Link]] = {}
@@ -272,8 +284,8 @@ class _Run:
         # outputs to read: connected sources, then recorded variables that are not connected inputs
         wanted: Dict[str, Dict[str, List[Endpoint]]] = {s.name: {} for s in self.slots}
         seen = set()
-        for e in [l.source for l in plan.links] + [e for e in plan.record
-                                                   if (e.component, e.variable.name) not in connected_inputs]:
+        recorded = [e for e in plan.record if (e.component, e.variable.name) not in connected_inputs]
+        for e in [link.source for link in plan.links] + recorded:
             key = (e.component, e.variable.name)
             if key not in seen:
                 seen.add(key)
@@ -290,7 +302,7 @@ class _Run:
         in_pos: Dict[Tuple[str, str], Tuple[_Channel, int]] = {}
         for (comp, early, family), links in groups.items():
             slot = self.by_name[comp]
-            ch = _Channel(family, [l.target for l in links])
+            ch = _Channel(family, [link.target for link in links])
             (slot.sets_early if early else slot.sets_late).append(ch)
             for i, link in enumerate(links):
                 src, si = out_pos[(link.source.component, link.source.variable.name)]
@@ -444,7 +456,6 @@ class _Run:
             self._apply_start_values(slot)
         for slot in self.slots:
             _check(slot, "fmi2EnterInitializationMode", slot.fmu.dll.fmi2EnterInitializationMode(slot.c))
-            slot.entered_init = True
         limit = len(self.slots) + 2
         for iteration in range(limit):
             self._get_all()

@@ -29,7 +29,7 @@ from typing import Dict, List, Optional, Sequence, Tuple
 
 from .errors import InvalidSystemError
 from .fmuinfo import FmuInfo, Variable
-from .ssd import Connection, System
+from .ssd import System
 from .validate import channel_type, check_system, step_ratio, unit_conversion
 
 __all__ = ["ALGORITHMS", "Endpoint", "Link", "ComponentPlan", "Plan", "build_plan", "RECORDABLE_TYPES"]

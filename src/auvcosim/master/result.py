@@ -183,8 +183,11 @@ class Result:
         if lines and lines[0].startswith(PARTIAL_MARK):
             reason = lines.pop(0)[len(PARTIAL_MARK):].strip()
         names = next(csv.reader([lines[0]]))
-        units = next(csv.reader([lines[1][len(UNITS_MARK):]])) if len(lines) > 1 and lines[1].startswith(UNITS_MARK) else [""] * len(names)
-        rows = [tuple(float(x) for x in line.split(",")) for line in lines[2:] if line and not line.startswith("#")]
+        units = [""] * len(names)
+        body = lines[1:]
+        if body and body[0].startswith(UNITS_MARK):
+            units = next(csv.reader([body.pop(0)[len(UNITS_MARK):]]))
+        rows = [tuple(float(x) for x in line.split(",")) for line in body if line and not line.startswith("#")]
         data = np.array(rows, dtype=[(n, "f8") for n in names])
         meta = {"partial": reason is not None, "reason": reason}
         return cls(data, dict(zip(names, units)), meta)

@@ -269,7 +269,8 @@ def check_system(
     values = system.parameter_sets[selected].values if selected else {}
     for comp in system.components:
         for c in comp.connectors:
-            if c.kind == "input" and (comp.name, c.name) not in connected_by and c.name not in values.get(comp.name, {}):
+            given = c.name in values.get(comp.name, {})
+            if c.kind == "input" and (comp.name, c.name) not in connected_by and not given:
                 where = f"parameter set '{selected}'" if selected else "a parameter binding"
                 problems.append(
                     f"connector '{comp.name}.{c.name}': input declared in the SSD but neither connected "
