@@ -267,8 +267,9 @@ SSD_FOLDER = ROOT / "ssp"
 
 def systems():
     """{name: SystemSpec} of every SSP system the build packs."""
+    from .systems.climb import climb_system
     from .systems.heading import heading_system
-    return {"heading": heading_system()}
+    return {"heading": heading_system(), "climb": climb_system()}
 
 
 def build_systems(fmu_dir, out_dir, log=print, ssd_folder=SSD_FOLDER):

@@ -191,7 +191,7 @@ def cmd_reproduce(args):
     from .paper import reproduce
     try:
         reproduce(args.out, stop_time=args.stop_time, variants=args.variants, jobs=args.jobs,
-                  engine=args.engine, log=print)
+                  engine=args.engine, log=print, climb=not args.no_climb)
     except (ValueError, RuntimeError) as exc:
         raise CliError(str(exc))
     return 0
@@ -215,13 +215,14 @@ def make_parser():
     p.add_argument("--plot", type=_out_file((".png",)), help="plot of the recorded variables (PNG)")
     p.set_defaults(func=cmd_run)
 
-    p = sub.add_parser("reproduce-paper", help="Section 5 of the paper: figures and metrics table")
+    p = sub.add_parser("reproduce-paper", help="Sections 5 and 6 of the paper: figures and metrics tables")
     p.add_argument("--out", default="paper-results", type=Path, help="output folder (default: paper-results)")
     p.add_argument("--stop-time", type=_positive("--stop-time"), default=None, help="[s], default 200")
     p.add_argument("--variants", nargs="+", help="variant names (default: all)")
     p.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1), help="parallel runs")
     p.add_argument("--engine", choices=("cosim", "monolithic"), default="cosim",
                    help="co-simulate the FMUs (default) or run the pure models without FMI")
+    p.add_argument("--no-climb", action="store_true", help="skip the Section 6 climb")
     p.set_defaults(func=cmd_reproduce)
 
     p = sub.add_parser("validate", help="check FMUs and SSP systems; lists every problem")

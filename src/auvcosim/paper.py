@@ -1,10 +1,12 @@
-"""Reproduce Section 5 of the paper: the canonical scenario of NOTES section 5, every variant.
+"""Reproduce Sections 5 and 6 of the paper: the canonical Section 5 scenario of NOTES section 5
+(every variant) and the Section 6 climb (every climb variant).
 
 ``reproduce(out_dir)`` builds the FMUs and the heading SSP inside ``out_dir/build``, runs every
 variant with the project's master (Gauss-Seidel, 1 ms) or, with ``engine="monolithic"``, with the
 pure models, writes one CSV per variant (10 ms grid) under ``out_dir/runs``, figures like the
-paper's Figs. 5-9 for each comparison group and the metrics table (Markdown and CSV). Nothing is
-written outside ``out_dir``.
+paper's Figs. 5-9 for each comparison group and the metrics table (Markdown and CSV); then the
+climb system (``out_dir/climb``: one CSV per variant, Figs. 11-15, ``climb_metrics.md``/``.csv``).
+Nothing is written outside ``out_dir``.
 """
 import math
 import multiprocessing
@@ -57,7 +59,47 @@ def _run_one(job):
     return name, result.data, result.units, None
 
 
-def reproduce(out_dir, stop_time=None, variants=None, jobs=1, engine="cosim", log=print):
+def _run_climb(job):
+    """Run one climb variant with the master; returns (name, data, failure or None)."""
+    name, ssp, csv_path = job
+    from .climb_report import RECORD as CLIMB_RECORD
+    from .master import SimulationError, simulate
+    try:
+        result = simulate(ssp, parameter_set=name, output_interval=OUTPUT_INTERVAL, record=list(CLIMB_RECORD),
+                          output_csv=csv_path)
+    except SimulationError as exc:
+        return name, exc.result.data, str(exc)
+    return name, result.data, None
+
+
+def reproduce_climb(out_dir, ssp, variants=None, log=print):
+    """The Section 6 climb: every variant through the master, figures and table in ``out_dir``."""
+    from .climb_report import climb_metrics, climb_table, write_climb_report
+    from .systems.climb import VARIANTS
+    out = Path(out_dir)
+    (out / "runs").mkdir(parents=True, exist_ok=True)
+    names = list(VARIANTS) if not variants else list(variants)
+    results, rows, notes = {}, [], []
+    for name in names:
+        name, data, failure = _run_climb((name, ssp, out / "runs" / f"{name}.csv"))
+        log(f"ran climb {name}" + (f": FAILED: {failure}" if failure else ""))
+        if data is not None and len(data) > 1:
+            results[name] = data
+            rows.append((name, climb_metrics(data, DELTA_MAX)))
+        if failure:
+            notes.append(f"- `{name}`: {failure}\n")
+    md, csv = climb_table(rows)
+    if notes:
+        md += "\nRuns that stopped before the horizon:\n\n" + "".join(notes)
+    (out / "climb_metrics.md").write_text(md, "utf-8")
+    (out / "climb_metrics.csv").write_text(csv, "utf-8")
+    written = [out / "climb_metrics.md", out / "climb_metrics.csv"]
+    if results:
+        written += write_climb_report(results, out / "figures", DELTA_MAX)
+    return written
+
+
+def reproduce(out_dir, stop_time=None, variants=None, jobs=1, engine="cosim", log=print, climb=True):
     """Run the Section 5 variants and write figures, CSVs and the metrics table into ``out_dir``.
 
     Returns the list of written paths.
@@ -77,11 +119,12 @@ def reproduce(out_dir, stop_time=None, variants=None, jobs=1, engine="cosim", lo
         raise ValueError(f"jobs = {jobs} is not allowed: it must be >= 1")
     out.mkdir(parents=True, exist_ok=True)
     ssp = None
-    if engine == "cosim":
+    if engine == "cosim" or climb:
         build = out / "build"
         build_all(build / "fmus", log=lambda *a: None)
-        ssp = build_systems(build / "fmus", build / "ssp", log=lambda *a: None, ssd_folder=None)["heading"]
-        log(f"built FMUs and {ssp}")
+        packed = build_systems(build / "fmus", build / "ssp", log=lambda *a: None, ssd_folder=None)
+        ssp = packed["heading"]
+        log(f"built FMUs and {', '.join(str(p) for p in packed.values())}")
     runs = out / "runs"
     runs.mkdir(exist_ok=True)
     work = [(n, engine, ssp, stop_time, runs / f"{n}.csv") for n in names]
@@ -123,5 +166,7 @@ def reproduce(out_dir, stop_time=None, variants=None, jobs=1, engine="cosim", lo
         present = {n: results[n] for n in members if n in results}
         if len(present) >= 1:
             written += report.write_report(present, out / "figures", DELTA_MAX, prefix=f"{group}_")
+    if climb:
+        written += reproduce_climb(out / "climb", packed["climb"], log=log)
     log(f"wrote {len(written)} files into {out}")
     return written
