@@ -516,14 +516,14 @@ class _Run:
         period, regular_until, every = self._loops_setup()
         progress = self.progress
         next_progress = every if every else -1
-        cache: Dict[int, tuple] = {}
+        cache: List[Optional[tuple]] = [None] * period  # phase of the rate pattern, filled on first use
         rec_k, rec_views, rec_bytes = self.rec_k, self.rec_views, self.rec_bytes
         csv = self.csv
         k = 0
         try:
             for k in range(n + 1):
                 if k < regular_until:
-                    phase = cache.get(k % period)
+                    phase = cache[k % period]
                     if phase is None:
                         phase = cache[k % period] = self._gs_phase(k)
                 else:
@@ -566,7 +566,7 @@ class _Run:
         period, regular_until, every = self._loops_setup()
         progress = self.progress
         next_progress = every if every else -1
-        cache: Dict[int, tuple] = {}
+        cache: List[Optional[tuple]] = [None] * period  # phase of the rate pattern, filled on first use
         rec_k, rec_views, rec_bytes = self.rec_k, self.rec_views, self.rec_bytes
         csv = self.csv
         k = 0
@@ -576,7 +576,7 @@ class _Run:
         try:
             for k in range(n):
                 if k < regular_until:
-                    phase = cache.get(k % period)
+                    phase = cache[k % period]
                     if phase is None:
                         phase = cache[k % period] = self._jacobi_phase(k)
                 else:
