@@ -83,3 +83,12 @@ def test_reproduce_paper_short(tmp_path):
     assert (tmp_path / "rp" / "runs" / "C-pid.csv").is_file()
     bad = run("reproduce-paper", "--out", tmp_path / "rp2", "--variants", "C-nope")
     assert bad.returncode == 1 and "unknown variant" in bad.stderr
+
+
+def test_results_csv_has_ordinary_file_permissions(heading_ssp, tmp_path):
+    import os
+    out = run("run", heading_ssp, "--stop-time", "0.01", "--record", "plant.psi", "--output", tmp_path / "p.csv")
+    assert out.returncode == 0, out.stderr
+    umask = os.umask(0)
+    os.umask(umask)
+    assert (tmp_path / "p.csv").stat().st_mode & 0o777 == 0o666 & ~umask

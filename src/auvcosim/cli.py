@@ -122,7 +122,9 @@ def plot_result(result, path, names=None):
     """One subplot per recorded variable (angles in degrees), written as PNG."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
-    names = names or [n for n in result.names if n != "time"][:8]
+    if not names:  # the first eight recorded variables that change (constants say nothing)
+        names = [n for n in result.names if n != "time" and len(result[n]) and result[n].min() != result[n].max()][:8]
+    names = names or [n for n in result.names if n != "time"][:1]
     fig = Figure(figsize=(8, 1.8 * len(names) + 0.6))
     FigureCanvasAgg(fig)
     for i, name in enumerate(names):

@@ -55,6 +55,13 @@ def _bool_text(value) -> str:
 _FORMAT_BY_KIND = {"f": repr, "i": str, "u": str, "b": _bool_text}
 
 
+def _plain_mode(fd) -> None:
+    """Give a mkstemp file (0600) the permissions of an ordinary new file (0666 less the umask)."""
+    umask = os.umask(0)
+    os.umask(umask)
+    os.fchmod(fd, 0o666 & ~umask)
+
+
 class CsvWriter:
     """Write a result CSV through a temporary file that is renamed when finished.
 
@@ -73,6 +80,7 @@ class CsvWriter:
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(prefix=f".{self.path.name}.", suffix=".partial", dir=self.path.parent)
+        _plain_mode(fd)
         self._tmp = Path(tmp)
         self._file = os.fdopen(fd, "w", encoding="utf-8", newline="")
         self._fmt = [_FORMAT_BY_KIND[k] for k in kinds]
@@ -91,6 +99,7 @@ class CsvWriter:
             os.replace(self._tmp, self.path)
             return self.path
         fd, marked = tempfile.mkstemp(prefix=f".{self.path.name}.", suffix=".partial", dir=self.path.parent)
+        _plain_mode(fd)
         try:
             with os.fdopen(fd, "w", encoding="utf-8", newline="") as out, open(self._tmp, encoding="utf-8") as src:
                 out.write(f"{PARTIAL_MARK} {' '.join(partial_reason.splitlines())}\n")
