@@ -127,6 +127,77 @@ def per_step_cost(fmu_path, n_in, n_out, steps=20000):
     return 1e6 * dt / steps
 
 
+def bare_fmi_loop(fmu_dir, stop, variant):
+    """The FMI calls of one Gauss-Seidel macro step of the heading system, in a bare ctypes loop.
+
+    The minimum any master pays for these FMUs (no recording, no checks, no bookkeeping):
+    plant get psi, w, beta; controller set angle, rate, regressor; get u; actuator set
+    delta_r_cmd; get delta_r, du_r; controller set delta, du; plant set delta_r; three doSteps.
+    """
+    from fmpy import extract, read_model_description
+    from fmpy.fmi2 import FMU2Slave
+    from auvcosim.models import params as P
+    from auvcosim.systems.heading import variant_parameters
+    _, reading, law, mode, sw = {v[0]: v for v in P.variants()}[variant]
+    values = variant_parameters(reading, law, mode, sw)
+    fmus, vrs = {}, {}
+    for comp, name in (("plant", "AuvHeadingPlant"), ("actuator", "RudderActuator"),
+                       ("controller", "AttitudeController")):
+        unz = extract(str(fmu_dir / f"{name}.fmu"))
+        md = read_model_description(unz)
+        vr = {v.name: (v.valueReference, v.type) for v in md.modelVariables}
+        f = FMU2Slave(guid=md.guid, unzipDirectory=unz, modelIdentifier=name, instanceName=comp)
+        f.instantiate()
+        f.setupExperiment(startTime=0.0)
+        f.enterInitializationMode()
+        for k, v in values[comp].items():
+            ref, typ = vr[k]
+            if typ == "Real":
+                f.setReal([ref], [float(v)])
+            elif typ == "Integer":
+                f.setInteger([ref], [int(v)])
+            else:
+                f.setBoolean([ref], [bool(v)])
+        f.exitInitializationMode()
+        fmus[comp], vrs[comp] = f, vr
+
+    def arr(comp, names):
+        return (ctypes.c_uint * len(names))(*[vrs[comp][n][0] for n in names]), (ctypes.c_double * len(names))()
+
+    p_out, p_out_v = arr("plant", ["psi", "w", "beta"])
+    c_in1, c_in1_v = arr("controller", ["angle", "rate", "regressor"])
+    c_out, c_out_v = arr("controller", ["u"])
+    a_in, a_in_v = arr("actuator", ["delta_r_cmd"])
+    a_out, a_out_v = arr("actuator", ["delta_r", "du_r"])
+    c_in2, c_in2_v = arr("controller", ["delta", "du"])
+    p_in, p_in_v = arr("plant", ["delta_r"])
+    P_, A_, C_ = fmus["plant"], fmus["actuator"], fmus["controller"]
+    pc, ac, cc = P_.component, A_.component, C_.component
+    n = int(round(stop / 1e-3))
+    t0 = time.perf_counter()
+    for k in range(n):
+        P_.fmi2GetReal(pc, p_out, 3, p_out_v)
+        c_in1_v[0], c_in1_v[1], c_in1_v[2] = p_out_v[0], p_out_v[1], p_out_v[2]
+        C_.fmi2SetReal(cc, c_in1, 3, c_in1_v)
+        C_.fmi2GetReal(cc, c_out, 1, c_out_v)
+        a_in_v[0] = c_out_v[0]
+        A_.fmi2SetReal(ac, a_in, 1, a_in_v)
+        A_.fmi2GetReal(ac, a_out, 2, a_out_v)
+        c_in2_v[0], c_in2_v[1] = a_out_v[0], a_out_v[1]
+        C_.fmi2SetReal(cc, c_in2, 2, c_in2_v)
+        p_in_v[0] = a_out_v[0]
+        P_.fmi2SetReal(pc, p_in, 1, p_in_v)
+        t = k * 1e-3
+        P_.fmi2DoStep(pc, t, 1e-3, 1)
+        C_.fmi2DoStep(cc, t, 1e-3, 1)
+        A_.fmi2DoStep(ac, t, 1e-3, 1)
+    dt = time.perf_counter() - t0
+    for f in fmus.values():
+        f.terminate()
+        f.freeInstance()
+    return dt
+
+
 def memory_run(ssp, steps):
     from auvcosim.master import simulate
     samples = []
@@ -163,12 +234,18 @@ def main():
         if "libcosim" not in args.skip:
             timed("libcosim (libcosimpy)", lambda: run_libcosim(ssp, args.stop_time), res)
         timed("monolithic reference", lambda: run_monolithic(args.stop_time, DEFAULT_VARIANT), res)
+        timed("bare FMI calls (floor)", lambda: bare_fmi_loop(tmp / "fmus", args.stop_time, DEFAULT_VARIANT), res)
         ours = res["ours (gauss-seidel)"]
         print("ratios (higher = ours faster):")
         for k in ("fmpy simulate_ssp", "libcosim (libcosimpy)"):
             if k in res:
                 print(f"  {k} / ours            {res[k] / ours:6.2f}x   (target >= 3)")
         print(f"  ours / monolithic            {ours / res['monolithic reference']:6.2f}x   (target <= 4)")
+        floor = res["bare FMI calls (floor)"]
+        print(f"  ours / bare FMI calls        {ours / floor:6.2f}x   (our master's own overhead)")
+        if "fmpy simulate_ssp" in res:
+            print(f"  simulate_ssp / bare FMI calls {res['fmpy simulate_ssp'] / floor:5.2f}x   "
+                  "(the best ratio any master could reach against simulate_ssp with these FMUs)")
         print(f"  ours per macro step          {1e6 * ours / n:6.1f} us  ({1e6 * ours / n / 3:.1f} us per FMU step)")
 
         empty_dir = tmp / "empty"
