@@ -267,10 +267,19 @@ def test_many_errors_in_one_process_do_not_crash_the_host(unzipped, capsys):
 
 def test_fmu_runtime_code_imports_only_stdlib_and_pythonfmu():
     allowed = set(sys.stdlib_module_names) | {"pythonfmu"}
-    files = list((ROOT / "fmus").rglob("*.py")) + list((ROOT / "src/auvcosim/models").glob("*.py")) \
-        + list((ROOT / "src/auvcosim/fmi").glob("*.py"))
+    scripts = list((ROOT / "fmus").rglob("*.py"))  # their auvcosim imports are aimed at the bundle
+    files = list((ROOT / "src/auvcosim/models").glob("*.py")) + list((ROOT / "src/auvcosim/fmi").glob("*.py"))
     bad = [(f.name, m) for f in files for m in _imports(f) if m not in allowed]
+    bad += [(f.name, m) for f in scripts for m in _imports(f) if m not in allowed | {"auvcosim"}]
     assert bad == []
+
+
+def test_build_aims_the_script_imports_at_the_bundle():
+    from auvcosim.build import rewrite_imports
+    src = b"from auvcosim.fmi import base as _b\nimport auvcosim.models.heading\nx = 'auvcosim'\n"
+    out = rewrite_imports(src, "auvcosim_0123456789ab")
+    assert out == (b"from auvcosim_0123456789ab.fmi import base as _b\nimport auvcosim_0123456789ab.models.heading\n"
+                   b"x = 'auvcosim'\n")
 
 
 def test_fmu_runs_without_the_package_installed(fmu_dir, tmp_path):

@@ -1,30 +1,10 @@
 """FMU class of the one-channel attitude controller (pure model: auvcosim.models.controller).
 
-See fmus/plant/AuvHeadingPlant.py for how the bundled model code is loaded.
+The build points the ``auvcosim`` imports below at the FMU's bundled copy (src/auvcosim/build.py).
 """
-import importlib.util
-import os
-import sys
-
-
-def _bundle(sub):
-    here = os.path.dirname(os.path.abspath(__file__))
-    path = os.path.join(here, "auvcosim_bundle")
-    if not os.path.isdir(path):  # outside an FMU (documentation, development): the installed package
-        return importlib.import_module("auvcosim." + sub)
-    root = __name__ + "__auvcosim"
-    if root not in sys.modules:
-        spec = importlib.util.spec_from_file_location(root, os.path.join(path, "__init__.py"),
-                                                      submodule_search_locations=[path])
-        module = importlib.util.module_from_spec(spec)
-        sys.modules[root] = module
-        spec.loader.exec_module(module)
-    return importlib.import_module(root + "." + sub)
-
-
-_base = _bundle("fmi.base")
-_spec = _bundle("fmi.spec")
-_ctl = _bundle("models.controller")
+from auvcosim.fmi import base as _base
+from auvcosim.fmi import spec as _spec
+from auvcosim.models import controller as _ctl
 Var = _spec.Var
 _P = _ctl.ControllerParams()
 

@@ -1,32 +1,12 @@
 """FMU class of the reduced heading plant (pure model: auvcosim.models.heading).
 
-build_fmus.py copies this script into the FMU under a module name unique to the build and bundles
-the model package next to it as ``resources/auvcosim_bundle``; the loader below imports that copy
-under a name derived from this module's name, so FMUs of different builds never share code.
+build_fmus.py copies this script into the FMU under a module name unique to the build, bundles
+the model code next to it as the package ``auvcosim_<hash>`` and points the imports below at it,
+so FMUs of different builds never share code (see src/auvcosim/build.py).
 """
-import importlib.util
-import os
-import sys
-
-
-def _bundle(sub):
-    here = os.path.dirname(os.path.abspath(__file__))
-    path = os.path.join(here, "auvcosim_bundle")
-    if not os.path.isdir(path):  # outside an FMU (documentation, development): the installed package
-        return importlib.import_module("auvcosim." + sub)
-    root = __name__ + "__auvcosim"
-    if root not in sys.modules:
-        spec = importlib.util.spec_from_file_location(root, os.path.join(path, "__init__.py"),
-                                                      submodule_search_locations=[path])
-        module = importlib.util.module_from_spec(spec)
-        sys.modules[root] = module
-        spec.loader.exec_module(module)
-    return importlib.import_module(root + "." + sub)
-
-
-_base = _bundle("fmi.base")
-_spec = _bundle("fmi.spec")
-_heading = _bundle("models.heading")
+from auvcosim.fmi import base as _base
+from auvcosim.fmi import spec as _spec
+from auvcosim.models import heading as _heading
 Var = _spec.Var
 
 _STATE = ("psi0", "w0", "beta0")

@@ -3,8 +3,11 @@
 For each FMU under ``fmus/``:
 
 1. stage the FMU script under a module name unique to its content
-   (``<class>_<hash>.py``) next to a copy of the bundled code (``auvcosim_bundle``: the pure
-   models and the FMI glue, standard library plus pythonfmu only);
+   (``<class>_<hash>.py``) next to a copy of the bundled code (the pure models and the FMI glue,
+   standard library plus pythonfmu only) as the package ``auvcosim_<hash>``, and rewrite the
+   script's ``from auvcosim.... import`` lines to that package. All pythonfmu FMUs of a process
+   share one interpreter and ``sys.modules``; with these names an FMU built from other sources
+   never picks up another build's code (pythonfmu issue #228);
 2. build it with ``pythonfmu.builder.FmuBuilder``;
 3. write a complete modelDescription.xml from the class's variable specification: units and
    display units, min/max, descriptions, ``ModelStructure`` Outputs with ``dependencies`` that
@@ -17,6 +20,7 @@ For each FMU under ``fmus/``:
 """
 import hashlib
 import html
+import re
 import importlib
 import shutil
 import sys
@@ -52,14 +56,23 @@ class BuiltFmu:
     problems: list
 
 
+BUNDLE = "auvcosim_bundle"  # placeholder root of the bundled files until the hash is known
+_IMPORT = re.compile(rb"^(\s*)(from|import)(\s+)auvcosim(?=[.\s])", re.M)
+
+
 def _bundle_files():
     """(relative path, bytes) of every file bundled into each FMU, sorted."""
-    files = [("auvcosim_bundle/__init__.py",
-              b'"""Bundled copy of auvcosim.models and auvcosim.fmi (loaded under a build-unique name)."""\n')]
+    files = [(f"{BUNDLE}/__init__.py",
+              b'"""Bundled copy of auvcosim.models and auvcosim.fmi under a build-unique name."""\n')]
     for sub in BUNDLE_DIRS:
         for f in sorted((PACKAGE / sub).glob("*.py")):
-            files.append((f"auvcosim_bundle/{sub}/{f.name}", f.read_bytes()))
+            files.append((f"{BUNDLE}/{sub}/{f.name}", f.read_bytes()))
     return files
+
+
+def rewrite_imports(script_bytes, package):
+    """The FMU script with ``from auvcosim.x import y`` / ``import auvcosim.x`` aimed at ``package``."""
+    return _IMPORT.sub(lambda m: m.group(1) + m.group(2) + m.group(3) + package.encode(), script_bytes)
 
 
 def _source_hash(script_bytes, bundle):
@@ -203,13 +216,19 @@ def build_fmu(name, out_dir, validate=True, patch=None, script=None):
     script_bytes = script.read_bytes()
     shash = _source_hash(script_bytes, bundle)
     module = f"{name.lower()}_{shash[:12]}"
+    package = f"auvcosim_{shash[:12]}"
+    bundle = [(package + rel[len(BUNDLE):], data) for rel, data in bundle]
+    staged_script = rewrite_imports(script_bytes, package)
+    if re.search(rb"\bauvcosim[.]", re.sub(rb"(?m)#.*$|\"\"\"[\s\S]*?\"\"\"", b"", staged_script)):
+        raise BuildError(f"{name}: {script} refers to auvcosim other than by 'from auvcosim.x import y' "
+                         "lines; the FMU would depend on the installed package")
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix=f"auvcosim_build_{name}_") as tmp:
         tmp = Path(tmp)
         stage = tmp / "stage"
-        (stage / "auvcosim_bundle").mkdir(parents=True)
-        (stage / f"{module}.py").write_bytes(script_bytes)
+        (stage / package).mkdir(parents=True)
+        (stage / f"{module}.py").write_bytes(staged_script)
         for rel, data in bundle:
             f = stage / rel
             f.parent.mkdir(parents=True, exist_ok=True)
@@ -218,7 +237,7 @@ def build_fmu(name, out_dir, validate=True, patch=None, script=None):
         raw.mkdir()
         try:
             built = FmuBuilder.build_FMU(stage / f"{module}.py", dest=raw,
-                                         project_files=[stage / "auvcosim_bundle"],
+                                         project_files=[stage / package],
                                          canGetAndSetFMUstate=True, canSerializeFMUstate=True)
         except Exception as exc:  # pythonfmu raises bare exceptions; report which FMU failed
             raise BuildError(f"{name}: pythonfmu build failed: {type(exc).__name__}: {exc}") from exc
