@@ -60,7 +60,8 @@ See ``fmus/controller/readme.md`` for how this maps onto FMI communication steps
 import math
 from dataclasses import dataclass, fields
 
-from .errors import DivergenceError, require_all_finite, require_choice, require_finite, require_range
+from .errors import DivergenceError, require_choice, require_finite, require_range
+from .sampling import SampledSystem
 from .reference import filter_accel, filter_step_exact, square_wave
 
 LAW_PID, LAW_ASMC, LAW_ASMC_DO, LAW_ASMC_DO_AW = 0, 1, 2, 3
@@ -293,31 +294,22 @@ def advance(x, xdot, r, p):
 INPUT_NAMES = ("angle", "rate", "regressor", "delta", "du", "setpoint")
 
 
-class Controller:
+class Controller(SampledSystem):
     """Sampled-data controller stepped in communication steps (the object the FMU wraps).
 
-    ``outputs(inputs)`` gives the outputs at the current time ``self.t``; ``step(t, h, inputs)``
-    processes every sample instant in ``[t, t + h)`` with the inputs held, and leaves a sample
-    instant that falls on ``t + h`` pending (it is computed from the inputs present then).
+    Sample-and-hold semantics of :class:`~.sampling.SampledSystem`: ``outputs(inputs)`` at the
+    current time, ``step(t, h, inputs)`` over every sample instant in ``[t, t + h)``.
     ``inputs`` is a sequence in INPUT_NAMES order: angle, rate, regressor, delta, du, setpoint.
     """
+
+    INPUT_NAMES = INPUT_NAMES
 
     def __init__(self, params=None, t0=0.0):
         self.params = params if params is not None else ControllerParams()
         self.params.check()
-        require_finite("start time", t0)
-        self.t0 = float(t0)
-        self.t = float(t0)
-        self.n = 0  # index of the next sample instant t0 + n*T
+        super().__init__(self.params.sample_period, t0)
         self.x = initial_state(self.params)
-        self.held = None  # outputs of the last processed sample
-        self._cache = None  # (n, inputs, out, xdot) of the pending sample, reused by step()
-
-    def _tol(self):
-        return 1e-6 * self.params.sample_period
-
-    def sample_time(self, n):
-        return self.t0 + n * self.params.sample_period
+        self._cache = None  # (key, out, xdot) of the pending sample, reused by step()
 
     def _enabled(self, ts):
         return ts >= self.params.t_enable - self._tol()
@@ -341,14 +333,10 @@ class Controller:
         self._cache = (key, out, xdot)
         return inputs, out, xdot
 
-    def outputs(self, inputs):
-        """Outputs at the current time for the current inputs (see class docstring)."""
-        ts = self.sample_time(self.n)
-        if ts <= self.t + self._tol() or self.held is None:
-            return self._evaluate(ts, inputs)[1]
-        return self.held
+    def _compute(self, ts, inputs):
+        return self._evaluate(ts, inputs)[1]
 
-    def _sample(self, ts, inputs):
+    def _process(self, ts, inputs):
         inputs, out, xdot = self._evaluate(ts, inputs)
         if self._enabled(ts):
             xdot = feedback_rates(self.x, list(xdot), inputs[1], out["s"], inputs[3], inputs[4], self.params)
@@ -358,32 +346,13 @@ class Controller:
                 raise DivergenceError(f"the control law diverged at the sample t = {ts!r} s: u = {out['u']!r}"
                                       + (f", non-finite states {', '.join(bad)}" if bad else ""))
             self.x = new
-        self.held = out
-        self.n += 1
         self._cache = None
-
-    def step(self, t, h, inputs):
-        """Advance from ``t`` to ``t + h`` (inputs held); returns nothing."""
-        if not h > 0.0:
-            require_range("step size", h, low=0.0, low_open=True, unit="s")
-        require_all_finite(INPUT_NAMES, inputs)
-        end = t + h
-        tol = self._tol()
-        while True:
-            ts = self.sample_time(self.n)
-            if ts > end - tol:
-                break
-            self._sample(ts, inputs)
-        self.t = end
+        return out
 
     def get_state(self):
-        return {"x": list(self.x), "n": self.n, "t": self.t, "t0": self.t0,
-                "held": None if self.held is None else dict(self.held)}
+        return dict(self.clock_state(), x=list(self.x))
 
     def set_state(self, state):
+        self.set_clock_state(state)
         self.x = [float(v) for v in state["x"]]
-        self.n = int(state["n"])
-        self.t = float(state["t"])
-        self.t0 = float(state["t0"])
-        self.held = None if state["held"] is None else {k: float(v) for k, v in state["held"].items()}
         self._cache = None

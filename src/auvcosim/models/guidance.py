@@ -59,6 +59,7 @@ import math
 from dataclasses import dataclass, fields
 
 from .errors import require_choice, require_finite, require_range
+from .sampling import SampledSystem
 
 DEG = math.pi / 180.0
 
@@ -154,59 +155,27 @@ def evaluate(ts, inputs, p, tol=0.0):
             "theta_setpoint": theta_sp, "psi_setpoint": p.psi_d, "phase": float(phase)}
 
 
-class ClimbGuidance:
+class ClimbGuidance(SampledSystem):
     """Sampled-data climb guidance stepped in communication steps (the object the FMU wraps).
 
-    ``outputs(inputs)`` gives the outputs at the current time ``self.t``: computed from
-    ``inputs`` when ``self.t`` is a sample instant not yet processed (or before the first sample),
-    else the values held from the last sample. ``step(t, h, inputs)`` processes every sample
-    instant in ``[t, t + h)`` with the inputs held and leaves a sample instant at ``t + h``
-    pending. ``inputs`` is a sequence in INPUT_NAMES order.
+    Sample-and-hold semantics of :class:`~.sampling.SampledSystem`; ``inputs`` is a sequence in
+    INPUT_NAMES order. The guidance has no state besides its sample clock and held outputs.
     """
+
+    INPUT_NAMES = INPUT_NAMES
 
     def __init__(self, params=None, t0=0.0):
         self.params = params if params is not None else GuidanceParams()
         self.params.check()
-        require_finite("start time", t0)
-        self.t0 = float(t0)
-        self.t = float(t0)
-        self.n = 0  # index of the next sample instant t0 + n*T
-        self.held = None  # outputs of the last processed sample
+        super().__init__(self.params.sample_period, t0)
 
-    def _tol(self):
-        return 1e-6 * self.params.sample_period
+    def _compute(self, ts, inputs):
+        return evaluate(ts, inputs, self.params, self._tol())
 
-    def sample_time(self, n):
-        return self.t0 + n * self.params.sample_period
-
-    def outputs(self, inputs):
-        """Outputs at the current time for the current inputs (see class docstring)."""
-        ts = self.sample_time(self.n)
-        if ts <= self.t + self._tol() or self.held is None:
-            return evaluate(ts, inputs, self.params, self._tol())
-        return self.held
-
-    def step(self, t, h, inputs):
-        """Advance from ``t`` to ``t + h`` (inputs held); returns nothing."""
-        require_range("step size", h, low=0.0, low_open=True, unit="s")
-        for name, v in zip(INPUT_NAMES, inputs):
-            require_finite(name, v)
-        end = t + h
-        tol = self._tol()
-        while True:
-            ts = self.sample_time(self.n)
-            if ts > end - tol:
-                break
-            self.held = evaluate(ts, inputs, self.params, tol)
-            self.n += 1
-        self.t = end
+    _process = _compute
 
     def get_state(self):
-        return {"n": self.n, "t": self.t, "t0": self.t0,
-                "held": None if self.held is None else dict(self.held)}
+        return self.clock_state()
 
     def set_state(self, state):
-        self.n = int(state["n"])
-        self.t = float(state["t"])
-        self.t0 = float(state["t0"])
-        self.held = None if state["held"] is None else {k: float(v) for k, v in state["held"].items()}
+        self.set_clock_state(state)
