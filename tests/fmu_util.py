@@ -1,5 +1,4 @@
 """Small fmpy helpers for the FMU tests: run one FMU instance by variable name."""
-import ctypes
 
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave

@@ -9,11 +9,10 @@ import math
 import re
 
 import pytest
-from fmpy import extract, read_model_description
+from fmpy import read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 
-from auvcosim.build import ROOT, build_fmu
 from auvcosim.models import guidance as G
 from auvcosim.models.actuator import LAYOUT_X, Actuator, ActuatorParams
 from auvcosim.models.controller import (LAW_ASMC_DO_AW, MODE_ROBUST, SWITCH_BOUNDARY, Controller,
@@ -25,7 +24,6 @@ from fmu_util import Instance
 
 DEG = math.pi / 180
 H_PLANT = 1e-3  # s, plant step and sensor period of Section 6
-SCRIPT = ROOT / "fmus" / "guidance" / "ClimbGuidance.py"
 P = G.GuidanceParams()
 # y, y_dot, omega_z, phi, omega_x, theta, u_pitch, u_yaw
 INPUTS = (-29.0, 0.5, 0.1, 0.1, -0.2, 0.05, 0.07, -0.03)
@@ -220,13 +218,13 @@ def test_roll_law_needs_its_sign_reversed_in_our_frame():
 # ------------------------------------------------------------------------------------ the FMU
 
 @pytest.fixture(scope="module")
-def fmu_path(tmp_path_factory):
-    return build_fmu("ClimbGuidance", tmp_path_factory.mktemp("fmug"), script=SCRIPT).path
+def fmu_path(fmu_dir):
+    return fmu_dir / "ClimbGuidance.fmu"  # built with the others by the session fixture (conftest.py)
 
 
 @pytest.fixture(scope="module")
-def unz(fmu_path, tmp_path_factory):
-    return extract(str(fmu_path), unzipdir=str(tmp_path_factory.mktemp("unzg")))
+def unz(unzipped):
+    return unzipped["ClimbGuidance"]
 
 
 def test_fmu_validates_with_no_problem(fmu_path):
@@ -328,11 +326,6 @@ def test_non_finite_input_gives_discard_and_message(unz, capsys, var):
     assert f"input {var} = nan" in capsys.readouterr().out
 
 
-def test_readme_variable_table_is_up_to_date():
-    from auvcosim.readme_tables import load_class, render
-    readme = SCRIPT.parent / "readme.md"
-    text = readme.read_text("utf-8")
-    assert render(text, load_class(SCRIPT, "ClimbGuidance")) == text, "regenerate with readme_tables.render"
 
 
 # ------------------------------------------------------------------- the climb in closed loop

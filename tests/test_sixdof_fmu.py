@@ -8,11 +8,10 @@ import math
 import re
 
 import pytest
-from fmpy import extract, read_model_description
+from fmpy import read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 
-from auvcosim.build import ROOT, build_fmu
 from auvcosim.models import sixdof
 from auvcosim.models.sixdof import PHI, PSI, THETA, VX, Y, SixDofPlant, rhs
 from auvcosim.models.sixdof_params import SixDofParameterError, SixDofParams, cruise_speed
@@ -20,18 +19,17 @@ from fmu_util import Instance
 
 DEG = math.pi / 180
 H_STEP = 1e-3
-SCRIPT = ROOT / "fmus" / "plant6dof" / "Auv6DofPlant.py"
 OUTS = SixDofPlant.OUTPUT_NAMES
 
 
 @pytest.fixture(scope="module")
-def fmu_path(tmp_path_factory):
-    return build_fmu("Auv6DofPlant", tmp_path_factory.mktemp("fmu6"), script=SCRIPT).path
+def fmu_path(fmu_dir):
+    return fmu_dir / "Auv6DofPlant.fmu"  # built with the others by the session fixture (conftest.py)
 
 
 @pytest.fixture(scope="module")
-def unz(fmu_path, tmp_path_factory):
-    return extract(str(fmu_path), unzipdir=str(tmp_path_factory.mktemp("unz6")))
+def unz(unzipped):
+    return unzipped["Auv6DofPlant"]
 
 
 def _inputs(k):
@@ -267,9 +265,3 @@ def test_euler_singularity_during_a_step_gives_discard(unz, capsys):
     inst.free()
     assert "Euler-angle singularity" in capsys.readouterr().out
 
-
-def test_readme_variable_table_is_up_to_date():
-    from auvcosim.readme_tables import load_class, render
-    readme = SCRIPT.parent / "readme.md"
-    text = readme.read_text("utf-8")
-    assert render(text, load_class(SCRIPT, "Auv6DofPlant")) == text, "regenerate with readme_tables.render"

@@ -13,7 +13,7 @@ import numpy as np
 import pytest
 from numpy.testing import assert_allclose
 
-from auvcosim.models import sixdof, sixdof_params
+from auvcosim.models import sixdof
 from auvcosim.models.sixdof import (DELTA_D, DELTA_E, DELTA_R, NX, PHI, PSI, THETA, THRUST, VX, VY,
                                     VZ, WX, WY, WZ, Y, Z, cruise_inputs, cruise_state, level_trim,
                                     mechanical_energy, outputs, rhs, rk4_step, step)

@@ -21,7 +21,6 @@ For each FMU under ``fmus/``:
 import hashlib
 import html
 import re
-import importlib
 import shutil
 import sys
 import tempfile

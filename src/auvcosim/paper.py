@@ -39,7 +39,6 @@ def _run_one(job):
     """Run one variant; returns (name, structured array, units). Top level for multiprocessing."""
     name, engine, ssp, stop_time, csv_path = job
     if engine == "monolithic":
-        import numpy as np
         from .monolithic import simulate_heading
         from .systems.heading import variant_parameters
         _, reading, law, mode, sw = _variant_table()[name]

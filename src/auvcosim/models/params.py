@@ -13,7 +13,7 @@ c3_hat_dot) times (180/pi)^2, and k, phi, iota, rho(0), D_hat(0) times pi/180; t
 import math
 
 from .actuator import ALLOC_CLIP, LAYOUT_PLUS
-from .controller import (LAW_ASMC, LAW_ASMC_DO, LAW_ASMC_DO_AW, LAW_PID, LAWS, MODE_LITERAL,
+from .controller import (LAW_ASMC, LAW_ASMC_DO, LAW_ASMC_DO_AW, LAW_PID, MODE_LITERAL,
                          MODE_ROBUST, SWITCH_BOUNDARY, SWITCH_SGN, ControllerParams)
 
 DEG = math.pi / 180.0
