@@ -92,3 +92,10 @@ def test_results_csv_has_ordinary_file_permissions(heading_ssp, tmp_path):
     umask = os.umask(0)
     os.umask(umask)
     assert (tmp_path / "p.csv").stat().st_mode & 0o777 == 0o666 & ~umask
+
+
+def test_the_climb_runs_from_the_cli(ssp_dir, tmp_path):
+    out = run("run", ssp_dir / "climb.ssp", "--parameter-set", "asmc-do-aw-robust-bl-scale", "--stop-time", "1",
+              "--record", "plant.theta", "plant.y", "--output", tmp_path / "c.csv")
+    assert out.returncode == 0, out.stderr
+    assert "1001 rows" in out.stdout and "asmc-do-aw-robust-bl-scale" in out.stdout
