@@ -179,3 +179,20 @@ def test_controller_parameter_errors_name_variable_and_range(field, value, match
 def test_actuator_parameter_errors(field, value):
     with pytest.raises(ParameterError, match=f"{field} = {value!r}.*allowed"):
         A.ActuatorParams(**{field: value}).check()
+
+
+def test_reference_filter_exact_step_matches_the_ode():
+    from auvcosim.models.integrators import rk4_integrate
+    from auvcosim.models.reference import filter_accel, filter_step_exact
+    wn, r = 0.3, 0.5009
+    rhs = lambda t, x, u, p: [x[1], filter_accel(x, u[0], p)]
+    x0 = [0.1, -0.02]
+    fine = rk4_integrate(rhs, 0.0, x0, (r,), wn, 2.0, 2000)
+    assert_allclose(filter_step_exact(x0, r, wn, 2.0), fine, atol=1e-13)
+    # critically damped: no overshoot of a step from rest
+    x = [0.0, 0.0]
+    peak = 0.0
+    for _ in range(400):
+        x = list(filter_step_exact(x, r, wn, 0.1))
+        peak = max(peak, x[0])
+    assert peak <= r and abs(x[0] - r) < 1e-6

@@ -135,12 +135,6 @@ class ActuatorParams:
         require_range("rate_max", self.rate_max, low=0.0, unit="rad/s")
 
 
-def fin_commands(p, d, e, r):
-    """Fin commands f = M [d, e, r] for the layout of ``p``."""
-    m, _ = mixing_matrix(p.layout)
-    return matvec(m, (d, e, r))
-
-
 def static_fins(p, d, e, r, m=None):
     """The static servo chain for all fins: returns (delta_fins, dz_fins).
 

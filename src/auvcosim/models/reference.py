@@ -9,12 +9,6 @@ and the square-wave command: +-amplitude, given period, high for the first half 
 import math
 
 
-def filter_rhs(t, x, u, p):
-    """rhs for the filter: x = [psi_d, psi_d_dot], u = [r], p = wn (rad/s)."""
-    wn = p
-    return [x[1], wn * wn * (u[0] - x[0]) - 2.0 * wn * x[1]]
-
-
 def filter_step_exact(x, r, wn, T):
     """State after T with ``r`` held: the exact solution of the critically damped filter.
 
