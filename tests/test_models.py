@@ -195,4 +195,4 @@ def test_reference_filter_exact_step_matches_the_ode():
     for _ in range(400):
         x = list(filter_step_exact(x, r, wn, 0.1))
         peak = max(peak, x[0])
-    assert peak <= r and abs(x[0] - r) < 1e-6
+    assert peak <= r and abs(x[0] - r) < 1e-4  # (1 + wn t) exp(-wn t) r at t = 40 s: 4.0e-5 rad
