@@ -107,7 +107,7 @@ def stubbed(ssp: Path, n_steps: int, work: Path) -> None:
 
     def patch(self):
         for slot in self.slots:
-            for ch in slot.gets + slot.sets_early + slot.sets_late:
+            for ch in slot.gets + slot.sets:
                 ch.get = ch.set = stubs[ch.family]
 
     run_cls._run_gauss_seidel = lambda self: (patch(self), originals["_run_gauss_seidel"](self))[1]

@@ -29,19 +29,29 @@ the ordered pass at ``t0`` described below). The first recorded row, at
 
 Gauss-Seidel (``algorithm="gauss-seidel"``, the default)
 ---------------------------------------------------------
-At each communication point ``t_k`` all FMUs are at ``t_k``. Components are
-visited in a topological order of direct feedthrough (see
-:mod:`auvcosim.master.plan`): for each, its inputs fed by components earlier
-in the order are set from their current outputs, then its outputs are read
-(with feedthrough they already reflect the new inputs). Inputs fed by
-components later in the order (necessarily inputs without feedthrough, e.g. a
-plant's actuator input in a loop) are set after the pass. Then every FMU
-steps from ``t_k`` to ``t_{k+1}``. Every value an FMU uses over
-``[t_k, t_{k+1})`` is therefore the one at ``t_k``: **no connection adds a
-delay**. A sampled-data loop plant (no feedthrough) -> actuator
-(feedthrough) -> controller (feedthrough) -> plant applies
+At each communication point ``t_k`` all FMUs are at ``t_k``. The master
+makes the set and get calls of :attr:`Plan.schedule
+<auvcosim.master.plan.Plan.schedule>`, a topological order of the graph of
+variables (see :mod:`auvcosim.master.plan`): every input is set from its
+source's output read at ``t_k`` before any output that depends on it is read,
+so outputs with feedthrough already reflect the new inputs. Usually each
+component is visited once, in a topological order of components: its inputs
+fed by components earlier in the order are set, then its outputs are read;
+inputs fed by components later in the order (necessarily inputs on which no
+connected output depends, e.g. a plant's actuator input in a loop) are set
+after the pass, and recorded outputs that depend on them are read after that.
+A component that feeds another and is fed back by it without an algebraic
+loop (a guidance whose setpoint output feeds a controller, whose output comes
+back for another output of the guidance) is visited twice: set some inputs,
+read the outputs that depend on nothing else, later set the other inputs and
+read the outputs that depend on them, as FMI 2.0 allows before
+``fmi2DoStep``. Then every FMU steps from ``t_k`` to ``t_{k+1}``. Every value
+an FMU uses over ``[t_k, t_{k+1})`` is therefore the one at ``t_k``: **no
+connection adds a delay**. A sampled-data loop plant (no feedthrough) ->
+actuator (feedthrough) -> controller (feedthrough) -> plant applies
 ``u(t_k) = C(A(y(t_k)))`` over ``[t_k, t_{k+1})``, as a zero-order-hold
-digital controller would. A cycle of feedthrough is an algebraic loop and is
+digital controller would. A cycle of variables (an output that depends,
+through connections and feedthrough, on itself) is an algebraic loop and is
 refused before the run.
 
 Jacobi (``algorithm="jacobi"``, libcosim's fixed-step algorithm)
@@ -69,22 +79,27 @@ with step ``m*h`` (the last step is shortened to end at the stop time if
 communication points ``t_k`` (sample and hold) and its outputs are read only
 there, i.e. after its step ending at ``t_k``; other components see those
 outputs held until its next communication point. In Gauss-Seidel a slow
-component takes part in the ordered pass only at its communication points; in
-Jacobi its outputs are read when its step ends and its inputs set when its
-next step begins, which is libcosim's rule whenever one of two connected
-components' steps divides the other's (libcosim transfers only at multiples
-of the least common multiple of the two factors).
+component's operations in the schedule are made only at its communication
+points (the others' keep their order); in Jacobi its outputs are read when
+its step ends and its inputs set when its next step begins, which is
+libcosim's rule whenever one of two connected components' steps divides the
+other's (libcosim transfers only at multiples of the least common multiple of
+the two factors).
 
 Cost per step
 -------------
 Value references are batched per component and type: one ``fmi2SetReal``
 and one ``fmi2GetReal`` per component per step (plus Integer, Boolean,
-String families only if used; in Gauss-Seidel a component fed both by
-components before and after it in the order gets two set calls), made
-directly on the ctypes functions fmpy loaded (``fmu.dll.fmi2GetReal`` ...)
-with preallocated arrays, so no Python wrapper runs per call; transformations
-use precomputed index lists; which components communicate and step at each
-macro step is computed once per phase of the rate pattern. A recorded row is
+String families only if used). In Gauss-Seidel it is one call per type for
+each operation of the schedule: a component fed both by components before
+and after it in the order gets two set calls, one with recorded outputs
+that depend on the late inputs gets two get calls, and a component visited
+twice gets two of each (also at steps where the component between its two
+visits does not communicate). The calls are made directly on the ctypes
+functions fmpy loaded (``fmu.dll.fmi2GetReal`` ...) with preallocated arrays,
+so no Python wrapper runs per call; transformations use precomputed index
+lists; which calls are made and which components step at each macro step is
+computed once per phase of the rate pattern. A recorded row is
 the raw bytes of the value buffers appended to one ``bytearray``; nothing
 else is allocated per step. See ``tests/master/bench_master.py``.
 
@@ -134,7 +149,7 @@ from fmpy.fmi2 import (
 
 from .archive import Workspace
 from .errors import SimulationError
-from .plan import ALGORITHMS, Endpoint, Link, Plan, build_plan
+from .plan import ALGORITHMS, Endpoint, Op, Plan, build_plan, read_variables
 from .result import CsvWriter, Result
 from .ssd import System
 from .system import open_system
@@ -199,15 +214,15 @@ class _Slot:
         self.exited_init = False
         self.failed_status: Optional[int] = None
         self.gets: List[_Channel] = []
-        self.sets_early: List[_Channel] = []
-        self.sets_late: List[_Channel] = []
-        self.reread = False
+        self.sets: List[_Channel] = []
 
     # tuples used by the hot loop
-    def get_ops(self) -> tuple:
-        return tuple((ch.get, ch.vr, ch.n, ch.values) for ch in self.gets)
+    @staticmethod
+    def get_ops(channels: List[_Channel]) -> tuple:
+        return tuple((ch.get, ch.vr, ch.n, ch.values) for ch in channels)
 
-    def set_ops(self, channels: List[_Channel]) -> tuple:
+    @staticmethod
+    def set_ops(channels: List[_Channel]) -> tuple:
         return tuple((ch.set, ch.vr, ch.n, ch.values, tuple(ch.ident), tuple(ch.affine)) for ch in channels)
 
 
@@ -252,6 +267,7 @@ class _Run:
         self.slots = [_Slot(i, plan.components[n], dirs[n]) for i, n in enumerate(names)]
         self.by_name = {s.name: s for s in self.slots}
         self.order = [self.by_name[n] for n in plan.order]
+        self.ops: List[Tuple[_Slot, str, List[_Channel]]] = []  # Gauss-Seidel: plan.schedule with its channels
         self.by_env = {s.index + 1: s for s in self.slots}
         # a closure, not a bound method: an instance that cannot be freed then keeps the slots alive,
         # not the whole run with its recorded data
@@ -271,55 +287,57 @@ class _Run:
 
     def _build_buffers(self) -> None:
         plan = self.plan
-        gauss_seidel = plan.algorithm == "gauss-seidel"
-        position = {s.name: i for i, s in enumerate(self.order)}
-        connected_inputs = {(link.target.component, link.target.variable.name) for link in plan.links}
+        if plan.algorithm == "gauss-seidel":
+            ops = list(plan.schedule)
+        else:  # per component: read everything in one batch, set every connected input in one batch
+            reads = read_variables(plan.links, plan.record)
+            ops = []
+            for slot in self.slots:
+                mine = tuple(e for e in reads if e.component == slot.name)
+                into = tuple(link for link in plan.links if link.target.component == slot.name)
+                ops += ([Op(slot.name, "get", reads=mine)] if mine else []) + \
+                       ([Op(slot.name, "set", links=into)] if into else [])
 
-        # inputs: one channel per (component, early/late, family)
-        groups: Dict[Tuple[str, bool, str], List[Link]] = {}
-        for link in plan.links:
-            early = (not gauss_seidel) or position[link.source.component] < position[link.target.component]
-            groups.setdefault((link.target.component, early, link.target.channel), []).append(link)
+        def by_family(items, channel_of) -> Dict[str, list]:
+            groups: Dict[str, list] = {}
+            for item in items:
+                groups.setdefault(channel_of(item), []).append(item)
+            return groups
 
-        # outputs to read: connected sources, then recorded variables that are not connected inputs
-        wanted: Dict[str, Dict[str, List[Endpoint]]] = {s.name: {} for s in self.slots}
-        seen = set()
-        recorded = [e for e in plan.record if (e.component, e.variable.name) not in connected_inputs]
-        for e in [link.source for link in plan.links] + recorded:
-            key = (e.component, e.variable.name)
-            if key not in seen:
-                seen.add(key)
-                wanted[e.component].setdefault(e.channel, []).append(e)
-
+        # one channel per op and type; reads first, so that every input can refer to its source's buffer
         out_pos: Dict[Tuple[str, str], Tuple[_Channel, int]] = {}
-        for slot in self.slots:
-            for family, endpoints in wanted[slot.name].items():
-                ch = _Channel(family, endpoints)
-                slot.gets.append(ch)
-                for i, e in enumerate(endpoints):
-                    out_pos[(e.component, e.variable.name)] = (ch, i)
+        channels: List[List[_Channel]] = []
+        for op in ops:
+            chans = []
+            if op.kind == "get":
+                slot = self.by_name[op.component]
+                for family, endpoints in by_family(op.reads, lambda e: e.channel).items():
+                    ch = _Channel(family, endpoints)
+                    slot.gets.append(ch)
+                    chans.append(ch)
+                    for i, e in enumerate(endpoints):
+                        out_pos[(e.component, e.variable.name)] = (ch, i)
+            channels.append(chans)
 
         in_pos: Dict[Tuple[str, str], Tuple[_Channel, int]] = {}
-        for (comp, early, family), links in groups.items():
-            slot = self.by_name[comp]
-            ch = _Channel(family, [link.target for link in links])
-            (slot.sets_early if early else slot.sets_late).append(ch)
-            for i, link in enumerate(links):
-                src, si = out_pos[(link.source.component, link.source.variable.name)]
-                in_pos[(comp, link.target.variable.name)] = (ch, i)
-                ch.labels.append(link.label)
-                if link.factor == 1.0 and link.offset == 0.0:
-                    ch.ident.append((i, src.values, si))
-                else:
-                    ch.affine.append((i, src.values, si, link.factor, link.offset))
-
-        # Gauss-Seidel: recorded outputs that depend on late inputs are read again after the late sets
-        for slot in self.slots:
-            late = {e.variable.name for ch in slot.sets_late for e in ch.endpoints}
-            if late:
-                fmu = slot.plan.fmu
-                slot.reread = any(late & fmu.depends_on(e.variable.name)
-                                  for ch in slot.gets for e in ch.endpoints if e.variable.causality == "output")
+        for op, chans in zip(ops, channels):
+            if op.kind != "set":
+                continue
+            slot = self.by_name[op.component]
+            for family, links in by_family(op.links, lambda link: link.target.channel).items():
+                ch = _Channel(family, [link.target for link in links])
+                slot.sets.append(ch)
+                chans.append(ch)
+                for i, link in enumerate(links):
+                    src, si = out_pos[(link.source.component, link.source.variable.name)]
+                    in_pos[(op.component, link.target.variable.name)] = (ch, i)
+                    ch.labels.append(link.label)
+                    if link.factor == 1.0 and link.offset == 0.0:
+                        ch.ident.append((i, src.values, si))
+                    else:
+                        ch.affine.append((i, src.values, si, link.factor, link.offset))
+        if plan.algorithm == "gauss-seidel":
+            self.ops = [(self.by_name[op.component], op.kind, chans) for op, chans in zip(ops, channels)]
 
         # recording: each row is the raw bytes of the buffers holding recorded values
         fields: Dict[int, str] = {}
@@ -341,7 +359,7 @@ class _Run:
         dll = slot.fmu.dll
         for ch in slot.gets:
             ch.get = getattr(dll, f"fmi2Get{ch.family}")
-        for ch in slot.sets_early + slot.sets_late:
+        for ch in slot.sets:
             ch.set = getattr(dll, f"fmi2Set{ch.family}")
 
     # ------------------------------------------------------------------ lifecycle
@@ -423,7 +441,7 @@ class _Run:
         """Compute every input from its source (all groups); return labels of inputs that changed."""
         changed = []
         for slot in self.slots:
-            for ch in slot.sets_early + slot.sets_late:
+            for ch in slot.sets:
                 vals = ch.values
                 for i, sa, si in ch.ident:
                     new = sa[si]
@@ -444,7 +462,7 @@ class _Run:
 
     def _set_all(self) -> None:
         for slot in self.slots:
-            for ch in slot.sets_early + slot.sets_late:
+            for ch in slot.sets:
                 _check(slot, f"fmi2Set{ch.family}", ch.set(slot.c, ch.vr, ch.n, ch.values))
 
     def _initialize(self) -> None:
@@ -482,11 +500,19 @@ class _Run:
         """(communication ops, step ops) at macro step k (None: the final pass at t_N)."""
         n, h = self.plan.n_steps, self.plan.base_step
         active = [s for s in self.order if k is None or k % s.m == 0]
-        comm = [(s.name, s.c, s.set_ops(s.sets_early), s.get_ops()) for s in active if s.sets_early or s.gets]
-        comm += [(s.name, s.c, s.set_ops(s.sets_late), ()) for s in active if s.sets_late]
-        comm += [(s.name, s.c, (), s.get_ops()) for s in active if s.reread]
+        comm: List[list] = []  # [slot, set channels, get channels]: a set op and the get op after it, one entry
+        for slot, kind, chans in self.ops:
+            if k is not None and k % slot.m:
+                continue  # a slow component communicates only at its own communication points
+            if kind == "get" and comm and comm[-1][0] is slot and not comm[-1][2]:
+                comm[-1][2] = chans
+            elif kind == "get":
+                comm.append([slot, [], chans])
+            else:
+                comm.append([slot, chans, []])
+        comm = tuple((s.name, s.c, s.set_ops(sets), s.get_ops(gets)) for s, sets, gets in comm)
         steps = () if k is None else tuple((s.name, s.c, s.fmu.dll.fmi2DoStep, min(s.m, n - k) * h) for s in active)
-        return tuple(comm), steps
+        return comm, steps
 
     def _jacobi_phase(self, k: int) -> tuple:
         """(step ops, communication ops) of macro step k (stepping from t_k, communicating at t_{k+1})."""
@@ -494,8 +520,8 @@ class _Run:
         steps = tuple((s.name, s.c, s.fmu.dll.fmi2DoStep, min(s.m, n - k) * h) for s in self.slots if k % s.m == 0)
         at = k + 1
         due = [s for s in self.slots if at % s.m == 0 or at == n]
-        comm = [(s.name, s.c, (), s.get_ops()) for s in due if s.gets]
-        comm += [(s.name, s.c, s.set_ops(s.sets_early), ()) for s in due if s.sets_early]
+        comm = [(s.name, s.c, (), s.get_ops(s.gets)) for s in due if s.gets]
+        comm += [(s.name, s.c, s.set_ops(s.sets), ()) for s in due if s.sets]
         return steps, tuple(comm)
 
     # ------------------------------------------------------------------ loops

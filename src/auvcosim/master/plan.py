@@ -4,22 +4,53 @@ A plan resolves everything that does not change during a run: the base step
 and number of steps, each component's decimation factor (its step divided by
 the base step), each connection's value references and composite affine
 transformation, the start values of the chosen parameter set, the recorded
-variables, and, for Gauss-Seidel, the order in which components communicate.
+variables, and, for Gauss-Seidel, the sequence of set and get operations of
+each communication point.
 
-Execution order (Gauss-Seidel)
-------------------------------
-Component ``X`` must come after component ``S`` when a connection ``S.y ->
-X.u`` ends at an input ``u`` on which some *connected* output of ``X``
-depends directly (``ModelStructure/Outputs/Unknown dependencies``; a missing
-attribute means "all inputs"). The order is a topological order of these
-edges, ties broken by document order. A cycle of such edges is an algebraic
-loop and a problem naming its components.
+Communication schedule (Gauss-Seidel)
+-------------------------------------
+The order is found at the level of variables, as FMI allows: several
+``fmi2Set*``/``fmi2Get*`` calls on one component at one communication point,
+and an output read after setting only the inputs it depends on is valid. The
+nodes of the graph are the variables read (connected sources and recorded
+variables) and the connected inputs; the edges are
 
-The graph is built at component granularity from the outputs that are
-connected. An output that is connected nowhere creates no edge, so a plant with
-a feedthrough diagnostic output can still close a loop with its controller;
-but independent feedthrough paths through one component are not told apart, so
-a loop may be reported where a variable-level ordering would exist.
+* ``S.y -> X.u`` for each connection (set ``u`` after reading ``y``), and
+* ``X.u -> X.y`` when ``y`` depends directly on ``u``
+  (``ModelStructure/Outputs/Unknown dependencies``; a missing attribute means
+  "all inputs"; a recorded local, for which FMI declares nothing, depends on
+  all connected inputs of its component; parameters depend on none).
+
+A cycle of this graph is an algebraic loop: a problem naming its components,
+connections and dependencies. Otherwise :func:`_schedule` emits a topological
+order of the graph a component at a time, as a sequence of :class:`Op`
+(``set`` the ready inputs of a component, ``get`` its readable variables):
+
+1. *Visit*: the first component in document order all of whose remaining
+   connected outputs can be read once its ready inputs are set (an input is
+   ready when its source has been read), and that is either not visited yet
+   or still has connected outputs to read. It sets all its ready inputs in
+   one op and reads everything it can in one op.
+2. If no component qualifies (a cycle at component level, e.g. a guidance
+   feeding a controller's setpoint and fed back by the controller's output,
+   on which only another of its outputs depends): a *partial visit* (the
+   same, reading only what is readable) of the first component that has a
+   readable connected output and waits only for components that wait for it
+   (a component in a terminal strongly connected set of the "waits for"
+   graph; splitting a component that waits for such a set would not help).
+   If there is none, the rest is an algebraic loop.
+3. After the pass: the inputs still unset (fed by components visited after
+   their target; no connected output depends on them), one op per component
+   in visit order; then the recorded variables that depend on them, likewise.
+
+Consecutive ops of one kind on one component are merged. When the
+component-level graph (an edge ``S -> X`` for a connection ``S.y -> X.u``
+on which a connected output of ``X`` depends) is acyclic, rule 2 never
+applies and rule 1 is Kahn's algorithm on that graph with ties broken by
+document order: each component is visited once (one set and one get per
+component and type, plus the calls of step 3), and :attr:`Plan.order` is that
+component order. A component is visited more than once only to break a
+component-level cycle that is no algebraic loop.
 """
 
 from __future__ import annotations
@@ -32,7 +63,8 @@ from .fmuinfo import FmuInfo, Variable
 from .ssd import System
 from .validate import channel_type, check_system, step_ratio, unit_conversion
 
-__all__ = ["ALGORITHMS", "Endpoint", "Link", "ComponentPlan", "Plan", "build_plan", "RECORDABLE_TYPES"]
+__all__ = ["ALGORITHMS", "Endpoint", "Link", "Op", "ComponentPlan", "Plan", "build_plan", "read_variables",
+           "RECORDABLE_TYPES"]
 
 ALGORITHMS = ("gauss-seidel", "jacobi")
 RECORDABLE_TYPES = ("Real", "Integer", "Boolean", "Enumeration")
@@ -69,6 +101,20 @@ class Link:
 
 
 @dataclass(frozen=True)
+class Op:
+    """One communication operation of the Gauss-Seidel pass on one component.
+
+    ``kind == "set"``: set the targets of ``links`` (one ``fmi2Set*`` call per
+    type); ``kind == "get"``: read ``reads`` (one ``fmi2Get*`` call per type).
+    """
+
+    component: str
+    kind: str
+    links: Tuple[Link, ...] = ()
+    reads: Tuple[Endpoint, ...] = ()
+
+
+@dataclass(frozen=True)
 class ComponentPlan:
     """Per component: its FMU, decimation factor and start values to apply."""
 
@@ -96,11 +142,16 @@ class Plan:
     record_every : int
         Output interval in base steps.
     order : tuple of str
-        Component names in communication order.
+        Component names in communication order (Gauss-Seidel: order of first
+        visit in :attr:`schedule`; Jacobi: document order).
     components : dict of str to ComponentPlan
     links : tuple of Link
     record : tuple of Endpoint
         Recorded columns, in column order.
+    schedule : tuple of Op
+        Gauss-Seidel: the operations of one communication point, in order,
+        with every component taking part (see the module docstring); empty
+        for Jacobi.
     """
 
     system: System
@@ -115,6 +166,7 @@ class Plan:
     components: Dict[str, ComponentPlan]
     links: Tuple[Link, ...]
     record: Tuple[Endpoint, ...]
+    schedule: Tuple[Op, ...] = ()
 
 
 def _unit_of(system: System, comp_name: str, var: Variable) -> str:
@@ -186,67 +238,144 @@ def _links(system: System, fmus: Dict[str, FmuInfo], problems: List[str]) -> Lis
     return links
 
 
-def feedthrough(link: Link, fmus: Dict[str, FmuInfo], connected_outputs: Dict[str, set]) -> bool:
-    """Whether a connected output of the link's target depends directly on the link's target input."""
-    fmu = fmus[link.target.component]
-    return any(
-        link.target.variable.name in fmu.depends_on(out)
-        for out in connected_outputs.get(link.target.component, ())
-        if fmu.variables[out].causality == "output"
-    )
+def read_variables(links: Sequence[Link], record: Sequence[Endpoint]) -> List[Endpoint]:
+    """The variables to read: connection sources (link order), then recorded variables that are not connected inputs."""
+    connected_inputs = {(link.target.component, link.target.variable.name) for link in links}
+    result, seen = [], set()
+    for e in [link.source for link in links] + [e for e in record
+                                                if (e.component, e.variable.name) not in connected_inputs]:
+        key = (e.component, e.variable.name)
+        if key not in seen:
+            seen.add(key)
+            result.append(e)
+    return result
 
 
-def _order(system: System, fmus: Dict[str, FmuInfo], links: List[Link], problems: List[str]) -> Tuple[str, ...]:
+def _dependencies(fmu: FmuInfo, var: Variable, connected: frozenset) -> frozenset:
+    """Connected inputs (names) a variable read from ``fmu`` depends on directly."""
+    if var.causality == "output":
+        return fmu.depends_on(var.name) & connected
+    if var.causality == "local":  # FMI 2.0 declares nothing for locals: they may depend on any input
+        return connected
+    return frozenset()  # parameters, independent, inputs that are not connected
+
+
+def _schedule(system: System, fmus: Dict[str, FmuInfo], links: List[Link], reads: List[Endpoint],
+              problems: List[str]) -> Tuple[Tuple[str, ...], Tuple[Op, ...]]:
+    """Component order and Gauss-Seidel operations (algorithm in the module docstring)."""
     names = [c.name for c in system.components]
-    index = {n: i for i, n in enumerate(names)}
-    connected: Dict[str, set] = {}
+    into: Dict[str, List[Link]] = {n: [] for n in names}
     for link in links:
-        connected.setdefault(link.source.component, set()).add(link.source.variable.name)
-    succ: Dict[str, set] = {n: set() for n in names}
-    edge_labels: Dict[Tuple[str, str], List[str]] = {}
-    for link in links:
-        if feedthrough(link, fmus, connected):
-            s, x = link.source.component, link.target.component
-            succ[s].add(x)
-            edge_labels.setdefault((s, x), []).append(link.label)
-    indeg = {n: 0 for n in names}
-    for s in names:
-        for x in succ[s]:
-            indeg[x] += 1
-    ready = sorted((n for n in names if indeg[n] == 0), key=index.get)
+        into[link.target.component].append(link)
+    source = {(link.target.component, link.target.variable.name): (link.source.component, link.source.variable.name)
+              for link in links}
+    sources = set(source.values())
+    outs: Dict[str, List[Endpoint]] = {n: [] for n in names}
+    for e in reads:
+        outs[e.component].append(e)
+    deps: Dict[Tuple[str, str], frozenset] = {}
+    for n in names:
+        connected = frozenset(link.target.variable.name for link in into[n])
+        for e in outs[n]:
+            deps[(n, e.variable.name)] = _dependencies(fmus[n], e.variable, connected)
+
+    got: set = set()     # (component, variable) read
+    done: set = set()    # (component, input) set
     order: List[str] = []
-    while ready:
-        n = ready.pop(0)
-        order.append(n)
-        for x in succ[n]:
-            indeg[x] -= 1
-            if indeg[x] == 0:
-                ready.append(x)
-                ready.sort(key=index.get)
-    if len(order) < len(names):
-        rest = [n for n in names if n not in order]
-        reach = {n: _reachable(n, succ) for n in rest}
-        reported = set()
-        for n in rest:
-            if n in reported or n not in reach[n]:
-                continue
-            loop = [m for m in rest if m in reach[n] and n in reach[m]]
-            reported.update(loop)
-            labels = [lbl for (s, x), lbls in edge_labels.items() if s in loop and x in loop for lbl in lbls]
-            problems.append(
-                f"algebraic loop: components {', '.join(repr(m) for m in loop)} form a cycle of direct "
-                f"feedthrough (connections {', '.join(repr(lbl) for lbl in labels)}); Gauss-Seidel needs "
-                "an acyclic feedthrough graph (declare the outputs' dependencies if they are independent of "
-                "these inputs, or use algorithm='jacobi', which delays each connection by one step)"
-            )
-        order.extend(rest)
-    return tuple(order)
+    ops: List[Op] = []
+
+    def readable(n: str, e: Endpoint) -> bool:  # once the ready inputs of n are set
+        return all((n, u) in done or source[(n, u)] in got for u in deps[(n, e.variable.name)])
+
+    def emit(n: str, kind: str, items: list) -> None:
+        if not items:
+            return
+        if ops and ops[-1].component == n and ops[-1].kind == kind:
+            last = ops.pop()
+            items = list(last.links if kind == "set" else last.reads) + items
+        if kind == "set":
+            ops.append(Op(n, "set", links=tuple(items)))
+        else:
+            ops.append(Op(n, "get", reads=tuple(items)))
+
+    def visit(n: str) -> None:
+        sets = [link for link in into[n] if (n, link.target.variable.name) not in done
+                and (link.source.component, link.source.variable.name) in got]
+        done.update((n, link.target.variable.name) for link in sets)
+        gets = [e for e in outs[n] if (n, e.variable.name) not in got and readable(n, e)]
+        got.update((n, e.variable.name) for e in gets)
+        emit(n, "set", sets)
+        emit(n, "get", gets)
+        if n not in order:
+            order.append(n)
+
+    def pending(n: str) -> List[Endpoint]:  # connected outputs of n not read yet
+        return [e for e in outs[n] if (n, e.variable.name) in sources and (n, e.variable.name) not in got]
+
+    while True:
+        left = {n: pending(n) for n in names}
+        pick = next((n for n in names if (n not in order or left[n]) and all(readable(n, e) for e in left[n])),
+                    None)
+        if pick is None:  # a cycle of components: split one that the others do not wait for
+            waits = {n: {source[(n, u)][0] for e in left[n] for u in deps[(n, e.variable.name)]
+                         if (n, u) not in done and source[(n, u)] not in got} for n in names}
+            reach = {n: _reachable(n, waits) for n in names}
+            pick = next((n for n in names if left[n] and all(n in reach[m] for m in reach[n])
+                         and any(readable(n, e) for e in left[n])), None)
+        if pick is None:
+            break
+        visit(pick)
+
+    if any(left.values()):
+        _report_loops(names, links, outs, deps, got, done, problems)
+        return tuple(order + [n for n in names if n not in order]), tuple(ops)
+    for n in order:
+        emit(n, "set", [link for link in into[n] if (n, link.target.variable.name) not in done])
+    for n in order:
+        emit(n, "get", [e for e in outs[n] if (n, e.variable.name) not in got])
+    return tuple(order), tuple(ops)
 
 
-def _reachable(start: str, succ: Dict[str, set]) -> set:
+def _report_loops(names: List[str], links: List[Link], outs: Dict[str, List[Endpoint]],
+                  deps: Dict[Tuple[str, str], frozenset], got: set, done: set, problems: List[str]) -> None:
+    """One problem per cycle (strongly connected set) among the variables the schedule could not order."""
+    succ: Dict[tuple, List[tuple]] = {}
+    for link in links:
+        s, t = (link.source.component, link.source.variable.name), (link.target.component, link.target.variable.name)
+        if s not in got and t not in done:
+            succ.setdefault(("out",) + s, []).append(("in",) + t)
+    for n in names:
+        for e in outs[n]:
+            if (n, e.variable.name) not in got:
+                for u in deps[(n, e.variable.name)]:
+                    if (n, u) not in done:
+                        succ.setdefault(("in", n, u), []).append(("out", n, e.variable.name))
+    reach = {v: _reachable(v, succ) for v in succ}
+    reported: set = set()
+    for v in succ:
+        if v in reported or v not in reach[v]:
+            continue
+        cycle = {w for w in reach[v] if v in reach.get(w, ())}
+        reported.update(cycle)
+        comps = [n for n in names if any(w[1] == n for w in cycle)]
+        labels = [link.label for link in links
+                  if ("out", link.source.component, link.source.variable.name) in cycle
+                  and ("in", link.target.component, link.target.variable.name) in cycle]
+        through = [f"'{w[1]}.{w[2]}' on '{x[1]}.{x[2]}'" for x in sorted(cycle) if x[0] == "in"
+                   for w in succ.get(x, ()) if w in cycle]
+        problems.append(
+            f"algebraic loop: components {', '.join(repr(n) for n in comps)} form a cycle of direct "
+            f"feedthrough (connections {', '.join(repr(lbl) for lbl in labels)}; outputs depending on inputs: "
+            f"{', '.join(through)}); Gauss-Seidel needs an acyclic graph of variables (declare the outputs' "
+            "dependencies if they are independent of these inputs, or use algorithm='jacobi', which delays "
+            "each connection by one step)"
+        )
+
+
+def _reachable(start, succ: Dict) -> set:
     seen, stack = set(), [start]
     while stack:
-        for x in succ[stack.pop()]:
+        for x in succ.get(stack.pop(), ()):
             if x not in seen:
                 seen.add(x)
                 stack.append(x)
@@ -328,10 +457,11 @@ def build_plan(
     columns = _resolve_record(system, fmus, record, problems)
     links: List[Link] = []
     order: Tuple[str, ...] = tuple(c.name for c in system.components)
+    schedule: Tuple[Op, ...] = ()
     if system_ok:
         links = _links(system, fmus, problems)
         if algorithm == "gauss-seidel":
-            order = _order(system, fmus, links, problems)
+            order, schedule = _schedule(system, fmus, links, read_variables(links, columns), problems)
     if problems:
         raise InvalidSystemError(problems, source=source)
 
@@ -346,5 +476,5 @@ def build_plan(
     return Plan(
         system=system, algorithm=algorithm, parameter_set=selected, start_time=t0, stop_time=stop,
         base_step=h, n_steps=n_steps, record_every=every, order=order, components=components,
-        links=tuple(links), record=tuple(columns),
+        links=tuple(links), record=tuple(columns), schedule=schedule,
     )
