@@ -24,6 +24,7 @@ DEPENDENCIES: Dict[str, Dict[str, Sequence[str]]] = {
     "mfx_integrator": {"x": (), "h_last": (), "t_last": ()},
     "mfx_faulty": {"y": ()},
     "mfx_types": {"yi": ("ui",), "yb": ("ub",), "ylen": ()},
+    "mfx_pair": {"y1": ("u1",), "y2": ("u1", "u2")},
 }
 
 SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
@@ -189,6 +190,7 @@ def write_system(
 RAMP = [("y", "output", "Real")]
 GAIN = [("u", "input", "Real"), ("y", "output", "Real")]
 INTEGRATOR = [("u", "input", "Real"), ("x", "output", "Real")]
+PAIR = [("u1", "input", "Real"), ("u2", "input", "Real"), ("y1", "output", "Real"), ("y2", "output", "Real")]
 
 
 def chain_system(folder: Path, fmus: Dict[str, Path], *, slope: float = 1.0, k: float = 3.0,
