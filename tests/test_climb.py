@@ -24,7 +24,7 @@ def default_run(climb_ssp):
 
 def test_climb_ssp_is_schema_valid(climb_ssp):
     ssd = read_ssd(str(climb_ssp), validate=True)
-    assert {c.name for c in ssd.system.elements} == {"plant", "actuator", "yaw", "pitch", "setpoints", "commands"}
+    assert {c.name for c in ssd.system.elements} == {"plant", "actuator", "yaw", "pitch", "guidance"}
 
 
 def test_default_climb_keeps_depth_then_climbs_to_40_deg(default_run):
@@ -37,6 +37,7 @@ def test_default_climb_keeps_depth_then_climbs_to_40_deg(default_run):
     assert m["fin_saturation_s"] == 0.0
     assert 11.0 < m["t_surface_s"] < 14.0
     assert default_run.meta["decimation"]["pitch"] == 100  # controllers at 0.1 s, plant at 1 ms
+    assert default_run.meta["decimation"]["guidance"] == 100
 
 
 def test_gauss_seidel_multirate_equals_the_pure_model_loop(climb_ssp):

@@ -12,7 +12,7 @@ from .report import _check_results, _new_figure, _save, column, metrics_table
 
 DEG_PER_RAD = 180.0 / math.pi
 RECORD = ("plant.y", "plant.theta", "plant.psi", "plant.phi", "plant.v", "plant.vx", "plant.vy", "plant.vz",
-          "setpoints.theta_setpoint", "setpoints.psi_setpoint", "commands.delta_e_cmd",
+          "guidance.theta_setpoint", "guidance.psi_setpoint", "guidance.delta_e_cmd",
           "actuator.delta_r", "actuator.delta_e", "actuator.delta_d",
           "actuator.fin1", "actuator.fin2", "actuator.fin3", "actuator.fin4", "pitch.u", "yaw.u")
 FIGURE_FILES = {"pitch": "fig11_pitch.png", "yaw": "fig12_yaw.png", "roll": "fig13_roll.png",
@@ -126,7 +126,7 @@ def write_climb_report(results, out_dir, delta_max, prefix="climb_"):
     out.mkdir(parents=True, exist_ok=True)
     written = [
         _angle_figure(results, out / (prefix + FIGURE_FILES["pitch"]), "plant.theta",
-                      "Pitch theta (mirrors Fig. 11 of the paper)", "pitch (deg)", "setpoints.theta_setpoint"),
+                      "Pitch theta (mirrors Fig. 11 of the paper)", "pitch (deg)", "guidance.theta_setpoint"),
         _angle_figure(results, out / (prefix + FIGURE_FILES["yaw"]), "plant.psi",
                       "Yaw psi (mirrors Fig. 12 of the paper)", "yaw (deg)"),
         _angle_figure(results, out / (prefix + FIGURE_FILES["roll"]), "plant.phi",

@@ -52,8 +52,8 @@ omega_z, u_pitch; ``delta_r_cmd`` from u_yaw; ``delta_d_cmd`` from phi, omega_x;
 instant t_n is 1 when ``t_n >= t_switch`` (within 1e-6*T), so with T = 0.1 s and t_switch = 4 s the
 sample at 4.0 s is the first of the climb. No output depends on u_pitch or u_yaw except the
 pass-through commands, and ``theta_setpoint`` does not depend on u_pitch: a master that orders by
-variables (or two instances of this model, one for the setpoints and one for the commands) sees
-no algebraic loop in plant -> guidance -> controller -> guidance -> actuator -> plant.
+variables (like ours; or two instances of this model, one for the setpoints and one for the
+commands, for a master that orders components) sees no algebraic loop in plant -> guidance -> controller -> guidance -> actuator -> plant.
 """
 import math
 from dataclasses import dataclass, fields

@@ -6,13 +6,12 @@ Components and rates (as in the experiment: sensors every 1 ms, control every 0.
     plant        Auv6DofPlant        1 ms   initial state: depth 30 m, psi 2.4 deg, theta 0, phi -2.2 deg
     actuator     RudderActuator      1 ms   layout 'x', Section 5 dead-zone and 12 deg stop per fin
     yaw, pitch   AttitudeController  0.1 s  two instances, t_enable = 0.4 s
-    setpoints    ClimbGuidance       0.1 s  only its setpoint outputs are connected
-    commands     ClimbGuidance       0.1 s  only its command outputs are connected
+    guidance     ClimbGuidance       0.1 s  phase switch, depth law, roll PD, setpoints
 
-The guidance runs as two instances of the same FMU because our Gauss-Seidel master orders whole
-components: one instance would feed the pitch controller (setpoint) and be fed by it (u_pitch),
-which the master would refuse as an algebraic loop although no variable depends on itself.
-Both instances get the same parameters, so they compute the same phase switch.
+The guidance both feeds the pitch controller (theta_setpoint) and is fed by it (u_pitch); no
+variable depends on itself (theta_setpoint does not depend on u_pitch), so our master's
+variable-level Gauss-Seidel visits the guidance twice per communication point: setpoints first,
+commands after the controllers.
 
 Parameter sets: the laws (PID, ASMC, ASMC + observer + anti-windup) with the fin allocations
 'clip' (per-fin saturation) and 'scale' (direction-keeping). The adaptive laws use gains retuned
@@ -64,31 +63,27 @@ COMPONENTS = (
         Connector("regressor", "input", unit=R), Connector("delta", "input", unit=R),
         Connector("du", "input", unit=R), Connector("setpoint", "input", unit=R),
         Connector("u", "output", unit=R)], step_size=CONTROL_PERIOD),
-    ComponentSpec("setpoints", "ClimbGuidance.fmu", [
-        Connector("theta", "input", unit=R),
-        Connector("theta_setpoint", "output", unit=R), Connector("psi_setpoint", "output", unit=R)],
-        step_size=CONTROL_PERIOD),
-    ComponentSpec("commands", "ClimbGuidance.fmu", [
+    ComponentSpec("guidance", "ClimbGuidance.fmu", [
         Connector("y", "input", unit="m"), Connector("y_dot", "input", unit="m/s"),
         Connector("omega_z", "input", unit="rad/s"), Connector("phi", "input", unit=R),
         Connector("omega_x", "input", unit="rad/s"), Connector("theta", "input", unit=R),
         Connector("u_pitch", "input", unit=R), Connector("u_yaw", "input", unit=R),
+        Connector("theta_setpoint", "output", unit=R), Connector("psi_setpoint", "output", unit=R),
         Connector("delta_e_cmd", "output", unit=R), Connector("delta_r_cmd", "output", unit=R),
         Connector("delta_d_cmd", "output", unit=R)], step_size=CONTROL_PERIOD),
 )
 
 CONNECTIONS = tuple(ConnectionSpec(a, b) for a, b in (
     ("plant.psi", "yaw.angle"), ("plant.wy", "yaw.rate"), ("plant.beta", "yaw.regressor"),
-    ("actuator.delta_r", "yaw.delta"), ("actuator.du_r", "yaw.du"), ("setpoints.psi_setpoint", "yaw.setpoint"),
+    ("actuator.delta_r", "yaw.delta"), ("actuator.du_r", "yaw.du"), ("guidance.psi_setpoint", "yaw.setpoint"),
     ("plant.theta", "pitch.angle"), ("plant.wz", "pitch.rate"), ("plant.alpha", "pitch.regressor"),
     ("actuator.delta_e", "pitch.delta"), ("actuator.du_e", "pitch.du"),
-    ("setpoints.theta_setpoint", "pitch.setpoint"),
-    ("plant.theta", "setpoints.theta"),
-    ("plant.y", "commands.y"), ("plant.y_dot", "commands.y_dot"), ("plant.wz", "commands.omega_z"),
-    ("plant.phi", "commands.phi"), ("plant.wx", "commands.omega_x"), ("plant.theta", "commands.theta"),
-    ("pitch.u", "commands.u_pitch"), ("yaw.u", "commands.u_yaw"),
-    ("commands.delta_e_cmd", "actuator.delta_e_cmd"), ("commands.delta_r_cmd", "actuator.delta_r_cmd"),
-    ("commands.delta_d_cmd", "actuator.delta_d_cmd"),
+    ("guidance.theta_setpoint", "pitch.setpoint"),
+    ("plant.y", "guidance.y"), ("plant.y_dot", "guidance.y_dot"), ("plant.wz", "guidance.omega_z"),
+    ("plant.phi", "guidance.phi"), ("plant.wx", "guidance.omega_x"), ("plant.theta", "guidance.theta"),
+    ("pitch.u", "guidance.u_pitch"), ("yaw.u", "guidance.u_yaw"),
+    ("guidance.delta_e_cmd", "actuator.delta_e_cmd"), ("guidance.delta_r_cmd", "actuator.delta_r_cmd"),
+    ("guidance.delta_d_cmd", "actuator.delta_d_cmd"),
     ("actuator.delta_r", "plant.delta_r"), ("actuator.delta_e", "plant.delta_e"),
     ("actuator.delta_d", "plant.delta_d"),
 ))
@@ -116,9 +111,8 @@ def variant_parameters(name):
     if retuned:
         ctl.update(RETUNED)
     pitch = dict(ctl, wn_ref=0.6) if retuned else dict(ctl)
-    guidance = {"sample_period": CONTROL_PERIOD}
     return {"actuator": actuator, "yaw": dict(ctl), "pitch": pitch,
-            "setpoints": dict(guidance), "commands": dict(guidance)}
+            "guidance": {"sample_period": CONTROL_PERIOD}}
 
 
 def climb_system(variants=None, stop_time=HORIZON):
