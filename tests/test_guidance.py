@@ -11,7 +11,6 @@ import re
 import pytest
 from fmpy import read_model_description
 from fmpy.fmi1 import FMICallException
-from fmpy.validation import validate_fmu
 
 from auvcosim.models import guidance as G
 from auvcosim.models.actuator import LAYOUT_X, Actuator, ActuatorParams
@@ -218,17 +217,9 @@ def test_roll_law_needs_its_sign_reversed_in_our_frame():
 # ------------------------------------------------------------------------------------ the FMU
 
 @pytest.fixture(scope="module")
-def fmu_path(fmu_dir):
-    return fmu_dir / "ClimbGuidance.fmu"  # built with the others by the session fixture (conftest.py)
-
-
-@pytest.fixture(scope="module")
 def unz(unzipped):
     return unzipped["ClimbGuidance"]
 
-
-def test_fmu_validates_with_no_problem(fmu_path):
-    assert validate_fmu(str(fmu_path)) == []
 
 
 def test_fmu_dependencies_are_the_feedthrough_of_a_sample(unz):

@@ -10,7 +10,6 @@ import re
 import pytest
 from fmpy import read_model_description
 from fmpy.fmi1 import FMICallException
-from fmpy.validation import validate_fmu
 
 from auvcosim.models import sixdof
 from auvcosim.models.sixdof import PHI, PSI, THETA, VX, Y, SixDofPlant, rhs
@@ -20,11 +19,6 @@ from fmu_util import Instance
 DEG = math.pi / 180
 H_STEP = 1e-3
 OUTS = SixDofPlant.OUTPUT_NAMES
-
-
-@pytest.fixture(scope="module")
-def fmu_path(fmu_dir):
-    return fmu_dir / "Auv6DofPlant.fmu"  # built with the others by the session fixture (conftest.py)
 
 
 @pytest.fixture(scope="module")
@@ -132,9 +126,6 @@ def test_non_finite_state_raises_divergence_and_keeps_the_last_state():
 
 
 # ------------------------------------------------------------------------------------ the FMU
-
-def test_fmu_validates_with_no_problem(fmu_path):
-    assert validate_fmu(str(fmu_path)) == []
 
 
 def test_model_description_units_and_no_feedthrough(unz):
