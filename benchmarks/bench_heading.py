@@ -270,3 +270,5 @@ def main():
 
 if __name__ == "__main__":
     main()
+    sys.stdout.flush()
+    os._exit(0)  # skip pythonfmu's faulty exit handler (see auvcosim.cli.entry)

@@ -1,3 +1,4 @@
+import os
 import sys
 from pathlib import Path
 
@@ -36,3 +37,21 @@ def ssp_dir(fmu_dir, tmp_path_factory):
 @pytest.fixture(scope="session")
 def heading_ssp(ssp_dir):
     return ssp_dir / "heading.ssp"
+
+
+# pythonfmu 0.7's library runs an exit handler that reads freed memory (valgrind); now and then it
+# aborts the process after the tests have finished (see auvcosim.cli.entry). The test process
+# loads many FMUs, so it leaves with os._exit once pytest has reported, keeping pytest's status.
+_EXIT = {}
+
+
+def pytest_sessionfinish(session, exitstatus):
+    _EXIT["status"] = int(exitstatus)
+
+
+@pytest.hookimpl(trylast=True)
+def pytest_unconfigure(config):
+    if "status" in _EXIT:
+        sys.stdout.flush()
+        sys.stderr.flush()
+        os._exit(_EXIT["status"])

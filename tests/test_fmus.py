@@ -295,7 +295,8 @@ def test_fmu_runs_without_the_package_installed(fmu_dir, tmp_path):
         from fmpy import simulate_fmu
         r = simulate_fmu({str(fmu_dir / 'AttitudeController.fmu')!r}, stop_time=0.01, step_size=0.001,
                          start_values={{'angle': 0.1, 'law': 3}})
-        print('OK', len(r))
+        print('OK', len(r), flush=True)
+        import os; os._exit(0)  # skip pythonfmu's faulty exit handler (see auvcosim.cli.entry)
     """)
     out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, cwd=tmp_path,
                          timeout=120)

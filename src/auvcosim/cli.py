@@ -238,6 +238,7 @@ def make_parser():
 
 
 def main(argv=None):
+    """Run the command line; returns the exit status (see :func:`entry` for the process exit)."""
     parser = make_parser()
     args = parser.parse_args(argv)
     try:
@@ -250,5 +251,22 @@ def main(argv=None):
         return 130
 
 
+def entry():
+    """Console-script entry point: run, flush, and leave the process with ``os._exit``.
+
+    pythonfmu 0.7's shared library runs an exit handler (``finalizePythonInterpreter``) that
+    reads freed memory (valgrind: invalid read at exit); now and then the heap corruption aborts
+    the process ("corrupted double-linked list") after all work is done, turning a successful
+    run into exit status -6. Skipping the C exit handlers once our files are closed avoids it.
+    """
+    try:
+        status = main()
+    except SystemExit as exc:  # argparse errors and --help
+        status = exc.code if isinstance(exc.code, int) else (0 if exc.code is None else EXIT_USAGE)
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os._exit(status)
+
+
 if __name__ == "__main__":
-    sys.exit(main())
+    entry()
