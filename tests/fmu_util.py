@@ -48,3 +48,20 @@ class Instance:
 
 def unzip(path, tmp_path_factory):
     return extract(str(path), unzipdir=str(tmp_path_factory.mktemp("unz")))
+
+
+def state_round_trip(inst, continue_run):
+    """Save the state, continue; restore it, continue; restore a deserialized copy, continue.
+
+    Returns the three continuations (a bit-identical restore makes them equal) and frees the
+    saved state; ``continue_run()`` drives ``inst`` and returns what it recorded.
+    """
+    saved = inst.fmu.getFMUstate()
+    blob = inst.fmu.serializeFMUstate(saved)
+    first = continue_run()
+    inst.fmu.setFMUstate(saved)
+    second = continue_run()
+    inst.fmu.setFMUstate(inst.fmu.deSerializeFMUstate(blob))
+    third = continue_run()
+    inst.fmu.freeFMUstate(saved)
+    return first, second, third

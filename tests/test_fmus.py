@@ -13,7 +13,7 @@ from auvcosim.build import FMU_SOURCES, ROOT, build_fmu
 from auvcosim.models import actuator as A
 from auvcosim.models import controller as C
 from auvcosim.models import heading as H
-from fmu_util import Instance
+from fmu_util import Instance, state_round_trip
 
 DEG = math.pi / 180
 H_STEP = 1e-3
@@ -120,9 +120,6 @@ def test_state_round_trip_continues_bit_identically(unzipped):
     inst.exit_init()
     model = C.Controller(C.ControllerParams(**params))
     _controller_run(inst, model, 101)
-    saved = inst.fmu.getFMUstate()
-    blob = inst.fmu.serializeFMUstate(saved)
-
     def continue_run():
         out = []
         for k in range(101, 301):
@@ -132,13 +129,7 @@ def test_state_round_trip_continues_bit_identically(unzipped):
             inst.step(t, H_STEP)
         return out
 
-    first = continue_run()
-    inst.fmu.setFMUstate(saved)
-    second = continue_run()
-    restored = inst.fmu.deSerializeFMUstate(blob)
-    inst.fmu.setFMUstate(restored)
-    third = continue_run()
-    inst.fmu.freeFMUstate(saved)
+    first, second, third = state_round_trip(inst, continue_run)
     inst.free()
     assert first == second == third  # bit-identical
 

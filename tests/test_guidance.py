@@ -19,7 +19,7 @@ from auvcosim.models.controller import (LAW_ASMC_DO_AW, MODE_ROBUST, SWITCH_BOUN
 from auvcosim.models.errors import ParameterError
 from auvcosim.models.sixdof import SixDofParams, SixDofPlant
 from auvcosim.models.sixdof_params import cruise_speed
-from fmu_util import Instance
+from fmu_util import Instance, state_round_trip
 
 DEG = math.pi / 180
 H_PLANT = 1e-3  # s, plant step and sensor period of Section 6
@@ -261,9 +261,6 @@ def test_fmu_state_round_trip_continues_bit_identically(unz):
             for name, v in zip(G.INPUT_NAMES, _inputs(k, H_PLANT)):
                 inst.set(name, v)
         inst.step(k * H_PLANT, H_PLANT)
-    saved = inst.fmu.getFMUstate()
-    blob = inst.fmu.serializeFMUstate(saved)
-
     def continue_run():
         out = []
         for k in range(3950, 4150, 5):
@@ -273,12 +270,7 @@ def test_fmu_state_round_trip_continues_bit_identically(unz):
             inst.step(k * H_PLANT, 5 * H_PLANT)
         return out
 
-    first = continue_run()
-    inst.fmu.setFMUstate(saved)
-    second = continue_run()
-    inst.fmu.setFMUstate(inst.fmu.deSerializeFMUstate(blob))
-    third = continue_run()
-    inst.fmu.freeFMUstate(saved)
+    first, second, third = state_round_trip(inst, continue_run)
     inst.free()
     assert {row[-1] for row in first} == {0.0, 1.0}  # the continuation crosses the switch
     assert first == second == third

@@ -14,7 +14,7 @@ from fmpy.fmi1 import FMICallException
 from auvcosim.models import sixdof
 from auvcosim.models.sixdof import PHI, PSI, THETA, VX, Y, SixDofPlant, rhs
 from auvcosim.models.sixdof_params import SixDofParameterError, SixDofParams, cruise_speed
-from fmu_util import Instance
+from fmu_util import Instance, state_round_trip
 
 DEG = math.pi / 180
 H_STEP = 1e-3
@@ -185,9 +185,6 @@ def test_fmu_state_round_trip_continues_bit_identically(unz):
         for n, v in zip(sixdof.INPUT_NAMES, u):
             inst.set(n, v)
         inst.step(t, H_STEP)
-    saved = inst.fmu.getFMUstate()
-    blob = inst.fmu.serializeFMUstate(saved)
-
     def continue_run():
         out = []
         for k in range(100, 300):
@@ -198,12 +195,7 @@ def test_fmu_state_round_trip_continues_bit_identically(unz):
             inst.step(t, H_STEP)
         return out
 
-    first = continue_run()
-    inst.fmu.setFMUstate(saved)
-    second = continue_run()
-    inst.fmu.setFMUstate(inst.fmu.deSerializeFMUstate(blob))
-    third = continue_run()
-    inst.fmu.freeFMUstate(saved)
+    first, second, third = state_round_trip(inst, continue_run)
     inst.free()
     assert first == second == third
 
