@@ -9,6 +9,7 @@ writes ``build/fmus/*.fmu`` and ``build/ssp/heading.ssp`` and refreshes the SSD 
 Two builds of the same source are byte-identical; any problem stops the build with a message
 naming the FMU and the problem (exit status 1).
 """
+
 import argparse
 import sys
 from pathlib import Path

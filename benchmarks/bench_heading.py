@@ -14,6 +14,7 @@ one run). Notes: fmpy's simulate_ssp does not apply parameter bindings, so it ru
 default parameters (same amount of work per step, other numbers); every engine records plant.psi
 only, at every step.
 """
+
 import argparse
 import ctypes
 import math
@@ -26,7 +27,6 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
-
 
 
 def rss_kib():
@@ -48,17 +48,20 @@ def timed(label, fn, results):
 
 def run_ours(ssp, stop, algorithm):
     from auvcosim.master import simulate
+
     return simulate(ssp, stop_time=stop, record=["plant.psi"], algorithm=algorithm)
 
 
 def run_fmpy(ssp, stop):
     from fmpy.ssp.simulation import simulate_ssp
+
     return simulate_ssp(str(ssp), stop_time=stop, step_size=1e-3)
 
 
 def run_libcosim(ssp, stop):
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimObserver import CosimObserver
+
     ex = CosimExecution.from_ssp_file(str(ssp), step_size=round(1e-3 * 1e9))
     obs = CosimObserver.create_last_value()
     ex.add_observer(obs)
@@ -73,11 +76,12 @@ def run_monolithic(stop, variant):
     from auvcosim.models import params as P
     from auvcosim.monolithic import simulate_heading
     from auvcosim.systems.heading import variant_parameters
+
     _, reading, law, mode, sw = {v[0]: v for v in P.variants()}[variant]
     return simulate_heading(variant_parameters(reading, law, mode, sw), stop_time=stop, step=1e-3)
 
 
-EMPTY_FMU = textwrap.dedent('''
+EMPTY_FMU = textwrap.dedent("""
     from pythonfmu import Fmi2Slave, Fmi2Causality, Real
 
     class EmptyController(Fmi2Slave):
@@ -92,19 +96,21 @@ EMPTY_FMU = textwrap.dedent('''
 
         def do_step(self, t, h):
             return True
-''')
+""")
 
 
 def per_step_cost(fmu_path, n_in, n_out, steps=20000):
     """Microseconds per set(inputs) + doStep + get(outputs) through fmpy's ctypes functions."""
     from fmpy import extract, read_model_description
     from fmpy.fmi2 import FMU2Slave
+
     unz = extract(str(fmu_path))
     md = read_model_description(unz)
     ins = [v.valueReference for v in md.modelVariables if v.causality == "input"][:n_in]
     outs = [v.valueReference for v in md.modelVariables if v.causality == "output"][:n_out]
-    fmu = FMU2Slave(guid=md.guid, unzipDirectory=unz, modelIdentifier=md.coSimulation.modelIdentifier,
-                    instanceName="bench")
+    fmu = FMU2Slave(
+        guid=md.guid, unzipDirectory=unz, modelIdentifier=md.coSimulation.modelIdentifier, instanceName="bench"
+    )
     fmu.instantiate()
     fmu.setupExperiment(startTime=0.0)
     fmu.enterInitializationMode()
@@ -135,13 +141,18 @@ def bare_fmi_loop(fmu_dir, stop, variant):
     """
     from fmpy import extract, read_model_description
     from fmpy.fmi2 import FMU2Slave
+
     from auvcosim.models import params as P
     from auvcosim.systems.heading import variant_parameters
+
     _, reading, law, mode, sw = {v[0]: v for v in P.variants()}[variant]
     values = variant_parameters(reading, law, mode, sw)
     fmus, vrs = {}, {}
-    for comp, name in (("plant", "AuvHeadingPlant"), ("actuator", "RudderActuator"),
-                       ("controller", "AttitudeController")):
+    for comp, name in (
+        ("plant", "AuvHeadingPlant"),
+        ("actuator", "RudderActuator"),
+        ("controller", "AttitudeController"),
+    ):
         unz = extract(str(fmu_dir / f"{name}.fmu"))
         md = read_model_description(unz)
         vr = {v.name: (v.valueReference, v.type) for v in md.modelVariables}
@@ -199,6 +210,7 @@ def bare_fmi_loop(fmu_dir, stop, variant):
 
 def memory_run(ssp, steps):
     from auvcosim.master import simulate
+
     samples = []
 
     def progress(fraction):
@@ -217,6 +229,7 @@ def main():
     args = ap.parse_args()
     from auvcosim.build import build_all, build_systems
     from auvcosim.systems.heading import DEFAULT_VARIANT
+
     with tempfile.TemporaryDirectory(prefix="auvcosim_bench_") as tmp:
         tmp = Path(tmp)
         build_all(tmp / "fmus", log=lambda *a: None)
@@ -243,8 +256,10 @@ def main():
         floor = res["bare FMI calls (floor)"]
         print(f"  ours / bare FMI calls        {ours / floor:6.2f}x   (our master's own overhead)")
         if "fmpy simulate_ssp" in res:
-            print(f"  simulate_ssp / bare FMI calls {res['fmpy simulate_ssp'] / floor:5.2f}x   "
-                  "(the best ratio any master could reach against simulate_ssp with these FMUs)")
+            print(
+                f"  simulate_ssp / bare FMI calls {res['fmpy simulate_ssp'] / floor:5.2f}x   "
+                "(the best ratio any master could reach against simulate_ssp with these FMUs)"
+            )
         print(f"  ours per macro step          {1e6 * ours / n:6.1f} us  ({1e6 * ours / n / 3:.1f} us per FMU step)")
 
         empty_dir = tmp / "empty"
@@ -252,6 +267,7 @@ def main():
         script = empty_dir / "emptycontroller_bench.py"
         script.write_text(EMPTY_FMU.replace("NIN", "6").replace("NOUT", "17"))
         from pythonfmu.builder import FmuBuilder
+
         empty = FmuBuilder.build_FMU(script, dest=tmp / "empty_out")
         ours_step = per_step_cost(tmp / "fmus" / "AttitudeController.fmu", 6, 17)
         empty_step = per_step_cost(empty, 6, 17)
@@ -264,8 +280,10 @@ def main():
             before, samples = memory_run(ssp, args.memory_steps)
             rss = [s for _, s in samples]
             tenth = next(s for f, s in samples if f >= 0.1)
-            print(f"memory over {args.memory_steps} macro steps (RSS, KiB): before {before}, "
-                  f"at 10% {tenth}, peak {max(rss)}, end {rss[-1]}, growth 10%->end {rss[-1] - tenth}")
+            print(
+                f"memory over {args.memory_steps} macro steps (RSS, KiB): before {before}, "
+                f"at 10% {tenth}, peak {max(rss)}, end {rss[-1]}, growth 10%->end {rss[-1] - tenth}"
+            )
 
 
 if __name__ == "__main__":

@@ -13,6 +13,7 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 def fmu_dir(tmp_path_factory):
     """All FMUs built once per test session (build_fmus.py's code path, with validation)."""
     from auvcosim.build import build_all
+
     out = tmp_path_factory.mktemp("fmus")
     build_all(out, log=lambda *a: None)
     return out
@@ -21,14 +22,17 @@ def fmu_dir(tmp_path_factory):
 @pytest.fixture(scope="session")
 def unzipped(fmu_dir, tmp_path_factory):
     from fmpy import extract
-    return {p.stem: extract(str(p), unzipdir=str(tmp_path_factory.mktemp(p.stem)))
-            for p in sorted(fmu_dir.glob("*.fmu"))}
+
+    return {
+        p.stem: extract(str(p), unzipdir=str(tmp_path_factory.mktemp(p.stem))) for p in sorted(fmu_dir.glob("*.fmu"))
+    }
 
 
 @pytest.fixture(scope="session")
 def ssp_dir(fmu_dir, tmp_path_factory):
     """The SSP archives packed from the session's FMUs (the committed ssp/ folder is not touched)."""
     from auvcosim.build import build_systems
+
     out = tmp_path_factory.mktemp("ssp")
     build_systems(fmu_dir, out, log=lambda *a: None, ssd_folder=None)
     return out

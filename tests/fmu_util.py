@@ -11,8 +11,12 @@ class Instance:
         self.md = read_model_description(unzipdir)
         self.vars = {v.name: v for v in self.md.modelVariables}
         self.messages = []
-        self.fmu = FMU2Slave(guid=self.md.guid, unzipDirectory=unzipdir,
-                             modelIdentifier=self.md.coSimulation.modelIdentifier, instanceName=name)
+        self.fmu = FMU2Slave(
+            guid=self.md.guid,
+            unzipDirectory=unzipdir,
+            modelIdentifier=self.md.coSimulation.modelIdentifier,
+            instanceName=name,
+        )
         self.fmu.instantiate(loggingOn=True, callbacks=None)
         self._log_cb = None
         self.fmu.setupExperiment(startTime=start)

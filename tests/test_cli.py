@@ -1,4 +1,5 @@
 """The command line as a user types it (through ``python -m auvcosim.cli``)."""
+
 import csv
 import subprocess
 import sys
@@ -11,14 +12,34 @@ from auvcosim.build import ROOT
 def run(*args, cwd=None):
     env_path = str(ROOT / "src")
     import os
+
     env = dict(os.environ, PYTHONPATH=env_path + os.pathsep + os.environ.get("PYTHONPATH", ""))
-    return subprocess.run([sys.executable, "-m", "auvcosim.cli", *map(str, args)], capture_output=True,
-                          text=True, cwd=cwd, env=env, timeout=600)
+    return subprocess.run(
+        [sys.executable, "-m", "auvcosim.cli", *map(str, args)],
+        capture_output=True,
+        text=True,
+        cwd=cwd,
+        env=env,
+        timeout=600,
+    )
 
 
 def test_run_writes_csv_and_plot(heading_ssp, tmp_path):
-    out = run("run", heading_ssp, "--parameter-set", "C-pid", "--stop-time", "0.5", "--output",
-              tmp_path / "r.csv", "--plot", tmp_path / "r.png", "--record", "plant.psi", "actuator.delta_r")
+    out = run(
+        "run",
+        heading_ssp,
+        "--parameter-set",
+        "C-pid",
+        "--stop-time",
+        "0.5",
+        "--output",
+        tmp_path / "r.csv",
+        "--plot",
+        tmp_path / "r.png",
+        "--record",
+        "plant.psi",
+        "actuator.delta_r",
+    )
     assert out.returncode == 0, out.stderr
     assert "501 rows" in out.stdout
     lines = (tmp_path / "r.csv").read_text().splitlines()
@@ -29,14 +50,17 @@ def test_run_writes_csv_and_plot(heading_ssp, tmp_path):
     assert float(rows[-1][0]) == 0.5
 
 
-@pytest.mark.parametrize("args,message", [
-    (("run", "no-such.ssp"), "does not exist"),
-    (("run", "{ssp}", "--stop-time", "-1"), "--stop-time must be > 0"),
-    (("run", "{ssp}", "--step", "abc"), "--step must be a number"),
-    (("run", "{ssp}", "--output", "x.txt"), "must end in .csv"),
-    (("run", "{ssp}", "--algorithm", "euler"), "invalid choice"),
-    (("frobnicate",), "invalid choice"),
-])
+@pytest.mark.parametrize(
+    "args,message",
+    [
+        (("run", "no-such.ssp"), "does not exist"),
+        (("run", "{ssp}", "--stop-time", "-1"), "--stop-time must be > 0"),
+        (("run", "{ssp}", "--step", "abc"), "--step must be a number"),
+        (("run", "{ssp}", "--output", "x.txt"), "must end in .csv"),
+        (("run", "{ssp}", "--algorithm", "euler"), "invalid choice"),
+        (("frobnicate",), "invalid choice"),
+    ],
+)
 def test_bad_arguments_exit_2_with_message(heading_ssp, tmp_path, args, message):
     out = run(*[a.format(ssp=heading_ssp) for a in args], cwd=tmp_path)
     assert out.returncode == 2
@@ -59,14 +83,16 @@ def test_validate_reports_no_problem_for_our_files(fmu_dir, heading_ssp):
 
 def test_validate_lists_every_problem_of_a_broken_system(heading_ssp, tmp_path):
     import zipfile
+
     broken = tmp_path / "broken.ssp"
     with zipfile.ZipFile(heading_ssp) as src, zipfile.ZipFile(broken, "w") as dst:
         for item in src.infolist():
             data = src.read(item.filename)
             if item.filename == "SystemStructure.ssd":
                 data = data.replace(b'endConnector="angle"', b'endConnector="angel"')
-                data = data.replace(b'startElement="actuator" startConnector="du_r"',
-                                    b'startElement="actuatr" startConnector="du_r"')
+                data = data.replace(
+                    b'startElement="actuator" startConnector="du_r"', b'startElement="actuatr" startConnector="du_r"'
+                )
             dst.writestr(item, data)
     out = run("validate", broken)
     assert out.returncode == 1
@@ -74,8 +100,18 @@ def test_validate_lists_every_problem_of_a_broken_system(heading_ssp, tmp_path):
 
 
 def test_reproduce_paper_short(tmp_path):
-    out = run("reproduce-paper", "--out", tmp_path / "rp", "--stop-time", "1", "--variants", "C-pid",
-              "C-asmc-do-aw-robust-bl", "--jobs", "1")
+    out = run(
+        "reproduce-paper",
+        "--out",
+        tmp_path / "rp",
+        "--stop-time",
+        "1",
+        "--variants",
+        "C-pid",
+        "C-asmc-do-aw-robust-bl",
+        "--jobs",
+        "1",
+    )
     assert out.returncode == 0, out.stderr
     md = (tmp_path / "rp" / "metrics.md").read_text()
     assert "C-pid" in md and "C-asmc-do-aw-robust-bl" in md and "IAE" in md
@@ -87,6 +123,7 @@ def test_reproduce_paper_short(tmp_path):
 
 def test_results_csv_has_ordinary_file_permissions(heading_ssp, tmp_path):
     import os
+
     out = run("run", heading_ssp, "--stop-time", "0.01", "--record", "plant.psi", "--output", tmp_path / "p.csv")
     assert out.returncode == 0, out.stderr
     umask = os.umask(0)
@@ -95,7 +132,18 @@ def test_results_csv_has_ordinary_file_permissions(heading_ssp, tmp_path):
 
 
 def test_the_climb_runs_from_the_cli(ssp_dir, tmp_path):
-    out = run("run", ssp_dir / "climb.ssp", "--parameter-set", "asmc-do-aw-robust-bl-scale", "--stop-time", "1",
-              "--record", "plant.theta", "plant.y", "--output", tmp_path / "c.csv")
+    out = run(
+        "run",
+        ssp_dir / "climb.ssp",
+        "--parameter-set",
+        "asmc-do-aw-robust-bl-scale",
+        "--stop-time",
+        "1",
+        "--record",
+        "plant.theta",
+        "plant.y",
+        "--output",
+        tmp_path / "c.csv",
+    )
     assert out.returncode == 0, out.stderr
     assert "1001 rows" in out.stdout and "asmc-do-aw-robust-bl-scale" in out.stdout

@@ -1,4 +1,5 @@
 """The Section 6 climb as an SSP system: portable, runs in our master and in libcosim."""
+
 import math
 
 import numpy as np
@@ -29,11 +30,11 @@ def test_climb_ssp_is_schema_valid(climb_ssp):
 
 def test_default_climb_keeps_depth_then_climbs_to_40_deg(default_run):
     m = climb_metrics(default_run.data, DELTA_MAX)
-    assert m["depth_dev_keeping_m"] < 0.5          # depth keeping for 4 s at 30 m
+    assert m["depth_dev_keeping_m"] < 0.5  # depth keeping for 4 s at 30 m
     assert 9.0 < m["t_reach_40_s"] < 13.0
-    assert m["pitch_err_max_deg"] < 3.0            # from 10 s to the surface
-    assert m["yaw_dev_after_switch_deg"] < 1.0     # psi(0) = 2.4 deg, held at 0
-    assert m["roll_dev_after_switch_deg"] < 1.0    # phi(0) = -2.2 deg, roll PD
+    assert m["pitch_err_max_deg"] < 3.0  # from 10 s to the surface
+    assert m["yaw_dev_after_switch_deg"] < 1.0  # psi(0) = 2.4 deg, held at 0
+    assert m["roll_dev_after_switch_deg"] < 1.0  # phi(0) = -2.2 deg, roll PD
     assert m["fin_saturation_s"] == 0.0
     assert 11.0 < m["t_surface_s"] < 14.0
     assert default_run.meta["decimation"]["pitch"] == 100  # controllers at 0.1 s, plant at 1 ms
@@ -42,6 +43,7 @@ def test_default_climb_keeps_depth_then_climbs_to_40_deg(default_run):
 
 def test_gauss_seidel_multirate_equals_the_pure_model_loop(climb_ssp):
     from test_guidance import RETUNED, SECTION6_CONTROLLER, climb
+
     rows = climb(dict(SECTION6_CONTROLLER, **RETUNED, wn_ref=0.6), dict(SECTION6_CONTROLLER, **RETUNED), t_end=5.0)
     ours = simulate(climb_ssp, stop_time=5.0, record=["plant.theta", "plant.psi"])
     assert np.max(np.abs(ours["plant.theta"] - np.array([o["theta"] for _, o, *_ in rows]))) <= 1e-9
@@ -62,6 +64,7 @@ def test_libcosim_climb_equals_our_jacobi_master(climb_ssp):
     pytest.importorskip("libcosimpy")
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimObserver import CosimObserver
+
     n = 3000
     ex = CosimExecution.from_ssp_file(str(climb_ssp), step_size=round(1e-3 * 1e9))
     obs = CosimObserver.create_last_value()
@@ -73,7 +76,8 @@ def test_libcosim_climb_equals_our_jacobi_master(climb_ssp):
     for _ in range(n):
         ex.step()
         theirs.append(obs.last_real_values(idx["plant"], refs))
-    ours = simulate(climb_ssp, stop_time=n * 1e-3, algorithm="jacobi",
-                    record=["plant.theta", "plant.psi", "plant.phi", "plant.y"])
+    ours = simulate(
+        climb_ssp, stop_time=n * 1e-3, algorithm="jacobi", record=["plant.theta", "plant.psi", "plant.phi", "plant.y"]
+    )
     mine = np.column_stack([ours[c] for c in ("plant.theta", "plant.psi", "plant.phi", "plant.y")])[1:]
     assert np.max(np.abs(mine - np.array(theirs))) <= 1e-6

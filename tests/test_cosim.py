@@ -1,4 +1,5 @@
 """The heading SSP co-simulated: against the monolithic reference and against libcosim."""
+
 import numpy as np
 import pytest
 
@@ -11,12 +12,15 @@ from auvcosim.systems.sspwriter import pack_ssp
 VARIANTS = {v[0]: v for v in P.variants()}
 
 
-@pytest.mark.parametrize("name", ["C-pid", "C-asmc-literal-sgn", "C-asmc-do-robust-bl",
-                                  "C-asmc-do-aw-literal-sgn", "U1-asmc-do-aw-robust-bl"])
+@pytest.mark.parametrize(
+    "name",
+    ["C-pid", "C-asmc-literal-sgn", "C-asmc-do-robust-bl", "C-asmc-do-aw-literal-sgn", "U1-asmc-do-aw-robust-bl"],
+)
 def test_gauss_seidel_cosimulation_equals_monolithic_reference(heading_ssp, name):
     _, reading, law, mode, sw = VARIANTS[name]
-    res = simulate(heading_ssp, parameter_set=name, stop_time=3.0,
-                   record=["plant.psi", "actuator.delta_r", "controller.u"])
+    res = simulate(
+        heading_ssp, parameter_set=name, stop_time=3.0, record=["plant.psi", "actuator.delta_r", "controller.u"]
+    )
     ref = simulate_heading(variant_parameters(reading, law, mode, sw), stop_time=3.0, step=1e-3)
     assert np.array_equal(res.time, ref["time"])
     assert np.max(np.abs(res["plant.psi"] - ref["plant.psi"])) <= 1e-9
@@ -32,6 +36,7 @@ def test_jacobi_adds_delay_that_gauss_seidel_does_not(heading_ssp):
 def _libcosim_psi(ssp, n_steps, step=1e-3):
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimObserver import CosimObserver
+
     ex = CosimExecution.from_ssp_file(str(ssp), step_size=round(step * 1e9))
     obs = CosimObserver.create_last_value()
     ex.add_observer(obs)

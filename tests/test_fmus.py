@@ -1,4 +1,5 @@
 """The three FMUs run through fmpy: validation, reproducibility, FMU == pure model, state, errors."""
+
 import ast
 import math
 import subprocess
@@ -8,12 +9,12 @@ import textwrap
 import pytest
 from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
+from fmu_util import Instance, state_round_trip
 
 from auvcosim.build import FMU_SOURCES, ROOT, build_fmu
 from auvcosim.models import actuator as A
 from auvcosim.models import controller as C
 from auvcosim.models import heading as H
-from fmu_util import Instance, state_round_trip
 
 DEG = math.pi / 180
 H_STEP = 1e-3
@@ -32,6 +33,7 @@ def test_two_builds_are_byte_identical(fmu_dir, tmp_path):
 
 def test_plant_has_no_feedthrough_in_model_description(unzipped):
     from fmpy import read_model_description
+
     md = read_model_description(unzipped["AuvHeadingPlant"])
     assert md.outputs and all(o.dependencies == [] for o in md.outputs)
     md = read_model_description(unzipped["AttitudeController"])
@@ -67,8 +69,7 @@ def test_plant_fmu_equals_model(unzipped):
 @pytest.mark.parametrize("layout,allocation,tau", [(0, 0, 0.0), (1, 1, 0.0), (1, 0, 0.02)])
 def test_actuator_fmu_equals_model(unzipped, layout, allocation, tau):
     names = ["fin1", "fin2", "fin3", "fin4", "delta_r", "delta_e", "delta_d", "du_r", "du_e", "du_d"]
-    inst = Instance(unzipped["RudderActuator"], params=dict(layout=layout, allocation=allocation,
-                                                            tau_servo=tau))
+    inst = Instance(unzipped["RudderActuator"], params=dict(layout=layout, allocation=allocation, tau_servo=tau))
     inst.exit_init()
     model = A.Actuator(A.ActuatorParams(layout=layout, allocation=allocation, tau_servo=tau))
     worst = 0.0
@@ -90,8 +91,14 @@ def _controller_run(inst, model, n_steps, start=0):
     worst = 0.0
     for k in range(start, start + n_steps):
         t = k * H_STEP
-        y = (0.2 * math.sin(t), 0.2 * math.cos(t), 0.01 * math.sin(7 * t), 0.05 * math.sin(2 * t),
-             -0.01 * (k % 3 == 0), 0.5)
+        y = (
+            0.2 * math.sin(t),
+            0.2 * math.cos(t),
+            0.01 * math.sin(7 * t),
+            0.05 * math.sin(2 * t),
+            -0.01 * (k % 3 == 0),
+            0.5,
+        )
         for n, v in zip(C.INPUT_NAMES, y):
             inst.set(n, v)
         got = inst.get(list(C.OUTPUT_NAMES))
@@ -102,8 +109,9 @@ def _controller_run(inst, model, n_steps, start=0):
     return worst
 
 
-@pytest.mark.parametrize("law,mode,switching,period", [(0, 0, 0, 1e-3), (1, 0, 1, 1e-3), (2, 1, 0, 2e-3),
-                                                      (3, 0, 0, 1e-3), (3, 1, 1, 5e-3)])
+@pytest.mark.parametrize(
+    "law,mode,switching,period", [(0, 0, 0, 1e-3), (1, 0, 1, 1e-3), (2, 1, 0, 2e-3), (3, 0, 0, 1e-3), (3, 1, 1, 5e-3)]
+)
 def test_controller_fmu_equals_model(unzipped, law, mode, switching, period):
     params = dict(law=law, mode=mode, switching=switching, sample_period=period)
     inst = Instance(unzipped["AttitudeController"], params=params)
@@ -120,6 +128,7 @@ def test_state_round_trip_continues_bit_identically(unzipped):
     inst.exit_init()
     model = C.Controller(C.ControllerParams(**params))
     _controller_run(inst, model, 101)
+
     def continue_run():
         out = []
         for k in range(101, 301):
@@ -155,17 +164,21 @@ def test_two_instances_do_not_interfere(unzipped):
     b.free()
 
 
-@pytest.mark.parametrize("fmu,params,match", [
-    ("RudderActuator", {"b_l": -0.01}, r"b_l = -0.01 rad is out of range: allowed \[0.0"),
-    ("RudderActuator", {"m_r": -0.12}, "m_r = -0.12 is out of range"),
-    ("RudderActuator", {"delta_max": 0.0}, "delta_max = 0.0 rad is out of range"),
-    ("AttitudeController", {"sample_period": 0.0}, "sample_period = 0.0 s is out of range"),
-    ("AttitudeController", {"tau": -20.0}, "tau = -20.0 is out of range"),
-    ("AttitudeController", {"k02": -60.0}, "k02 = -60.0 is out of range"),
-    ("AuvHeadingPlant", {"c3": -1.0}, "c3 = -1.0 1/s2 is out of range"),
-])
+@pytest.mark.parametrize(
+    "fmu,params,match",
+    [
+        ("RudderActuator", {"b_l": -0.01}, r"b_l = -0.01 rad is out of range: allowed \[0.0"),
+        ("RudderActuator", {"m_r": -0.12}, "m_r = -0.12 is out of range"),
+        ("RudderActuator", {"delta_max": 0.0}, "delta_max = 0.0 rad is out of range"),
+        ("AttitudeController", {"sample_period": 0.0}, "sample_period = 0.0 s is out of range"),
+        ("AttitudeController", {"tau": -20.0}, "tau = -20.0 is out of range"),
+        ("AttitudeController", {"k02": -60.0}, "k02 = -60.0 is out of range"),
+        ("AuvHeadingPlant", {"c3": -1.0}, "c3 = -1.0 1/s2 is out of range"),
+    ],
+)
 def test_bad_parameter_gives_error_status_and_message(unzipped, capsys, fmu, params, match):
     import re
+
     inst = Instance(unzipped[fmu], params=params)
     inst.exit_init()  # logs the error (pythonfmu cannot fail this call without crashing later)
     assert re.search("ERROR.*" + match, capsys.readouterr().out)
@@ -180,8 +193,15 @@ def test_bad_parameter_gives_error_status_and_message(unzipped, capsys, fmu, par
     ok.free()
 
 
-@pytest.mark.parametrize("fmu,var", [("AuvHeadingPlant", "delta_r"), ("RudderActuator", "delta_e_cmd"),
-                                     ("AttitudeController", "angle"), ("AttitudeController", "du")])
+@pytest.mark.parametrize(
+    "fmu,var",
+    [
+        ("AuvHeadingPlant", "delta_r"),
+        ("RudderActuator", "delta_e_cmd"),
+        ("AttitudeController", "angle"),
+        ("AttitudeController", "du"),
+    ],
+)
 @pytest.mark.parametrize("bad", [float("nan"), float("inf")])
 def test_non_finite_input_gives_discard_and_message(unzipped, capsys, fmu, var, bad):
     inst = Instance(unzipped[fmu])
@@ -211,12 +231,15 @@ def test_non_positive_step_size_is_refused(unzipped, capsys, h):
 
 def test_old_and_new_builds_load_side_by_side(unzipped, tmp_path):
     """A build with different bundled code gets its own module names: no shared code."""
+
     def older(rel, data):
         if rel.endswith("models/heading.py"):
             return data.replace(b"p.c3 * delta_r + d_total", b"2.0 * p.c3 * delta_r + d_total")
         return data
+
     old = build_fmu("AuvHeadingPlant", tmp_path / "old", patch=older)
     from fmpy import extract
+
     new_i = Instance(unzipped["AuvHeadingPlant"], "new")
     old_i = Instance(extract(str(old.path), unzipdir=str(tmp_path / "old_unz")), "old")
     for i in (new_i, old_i):
@@ -241,7 +264,8 @@ def _imports(path):
 def test_many_errors_in_one_process_do_not_crash_the_host(unzipped, capsys):
     """pythonfmu 0.7 crashes the host after ~8 escaped exceptions; ours never escape."""
     import gc
-    for i in range(40):
+
+    for _i in range(40):
         inst = Instance(unzipped["RudderActuator"], params={"b_l": -1.0})
         inst.exit_init()
         with pytest.raises(FMICallException):
@@ -267,10 +291,13 @@ def test_fmu_runtime_code_imports_only_stdlib_and_pythonfmu():
 
 def test_build_aims_the_script_imports_at_the_bundle():
     from auvcosim.build import rewrite_imports
+
     src = b"from auvcosim.fmi import base as _b\nimport auvcosim.models.heading\nx = 'auvcosim'\n"
     out = rewrite_imports(src, "auvcosim_0123456789ab")
-    assert out == (b"from auvcosim_0123456789ab.fmi import base as _b\nimport auvcosim_0123456789ab.models.heading\n"
-                   b"x = 'auvcosim'\n")
+    assert out == (
+        b"from auvcosim_0123456789ab.fmi import base as _b\nimport auvcosim_0123456789ab.models.heading\n"
+        b"x = 'auvcosim'\n"
+    )
 
 
 def test_fmu_runs_without_the_package_installed(fmu_dir, tmp_path):
@@ -284,19 +311,19 @@ def test_fmu_runs_without_the_package_installed(fmu_dir, tmp_path):
         sys.path = [p for p in sys.path if 'src' not in p]
         sys.meta_path.insert(0, Block())
         from fmpy import simulate_fmu
-        r = simulate_fmu({str(fmu_dir / 'AttitudeController.fmu')!r}, stop_time=0.01, step_size=0.001,
+        r = simulate_fmu({str(fmu_dir / "AttitudeController.fmu")!r}, stop_time=0.01, step_size=0.001,
                          start_values={{'angle': 0.1, 'law': 3}})
         print('OK', len(r), flush=True)
         import os; os._exit(0)  # skip pythonfmu's faulty exit handler (see auvcosim.cli.entry)
     """)
-    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, cwd=tmp_path,
-                         timeout=120)
+    out = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, cwd=tmp_path, timeout=120)
     assert out.returncode == 0, out.stderr
     assert "OK 11" in out.stdout
 
 
 def test_readme_variable_tables_are_up_to_date():
     from auvcosim.readme_tables import load_class, render
+
     for name, rel in FMU_SOURCES.items():
         readme = (ROOT / rel).parent / "readme.md"
         text = readme.read_text("utf-8")

@@ -4,6 +4,7 @@ Layers: the laws and the switch with exact numbers; sample-and-hold; the law sig
 the 6-DOF plant; the FMU through fmpy (validation, FMU == model to 1e-12, errors, readme); the
 whole Section 6 climb built from pure models (no FMI).
 """
+
 import dataclasses
 import math
 import re
@@ -11,15 +12,14 @@ import re
 import pytest
 from fmpy import read_model_description
 from fmpy.fmi1 import FMICallException
+from fmu_util import Instance, state_round_trip
 
 from auvcosim.models import guidance as G
 from auvcosim.models.actuator import LAYOUT_X, Actuator, ActuatorParams
-from auvcosim.models.controller import (LAW_ASMC_DO_AW, MODE_ROBUST, SWITCH_BOUNDARY, Controller,
-                                        ControllerParams)
+from auvcosim.models.controller import LAW_ASMC_DO_AW, MODE_ROBUST, SWITCH_BOUNDARY, Controller, ControllerParams
 from auvcosim.models.errors import ParameterError
 from auvcosim.models.sixdof import SixDofParams, SixDofPlant
 from auvcosim.models.sixdof_params import cruise_speed
-from fmu_util import Instance, state_round_trip
 
 DEG = math.pi / 180
 H_PLANT = 1e-3  # s, plant step and sensor period of Section 6
@@ -31,11 +31,20 @@ INPUTS = (-29.0, 0.5, 0.1, 0.1, -0.2, 0.05, 0.07, -0.03)
 def _inputs(k, h):
     """A deterministic input sequence in INPUT_NAMES order at step k of size h."""
     t = k * h
-    return (-30.0 + 0.5 * math.sin(t), 0.3 * math.cos(2 * t), 0.1 * math.sin(3 * t), 0.05 * math.cos(t),
-            -0.2 * math.sin(5 * t), 0.1 * math.sin(0.7 * t), 0.08 * math.cos(1.3 * t), -0.02 * math.sin(t))
+    return (
+        -30.0 + 0.5 * math.sin(t),
+        0.3 * math.cos(2 * t),
+        0.1 * math.sin(3 * t),
+        0.05 * math.cos(t),
+        -0.2 * math.sin(5 * t),
+        0.1 * math.sin(0.7 * t),
+        0.08 * math.cos(1.3 * t),
+        -0.02 * math.sin(t),
+    )
 
 
 # --------------------------------------------------------------------------------- the laws
+
 
 def test_depth_law_exact_numbers():
     # 0.25*(y - y_d) + 0.1*y_dot + 0.2*omega_z with y - y_d = 1 m, y_dot = 0.5 m/s, omega_z = 0.1 rad/s
@@ -53,12 +62,23 @@ def test_roll_law_exact_numbers():
 
 def test_outputs_in_each_phase():
     before = G.evaluate(3.9, INPUTS, P)
-    assert before == {"delta_e_cmd": G.depth_law(-29.0, 0.5, 0.1, P), "delta_r_cmd": -0.03,
-                      "delta_d_cmd": G.roll_law(0.1, -0.2, P), "theta_setpoint": 0.05,
-                      "psi_setpoint": 0.0, "phase": 0.0}
+    assert before == {
+        "delta_e_cmd": G.depth_law(-29.0, 0.5, 0.1, P),
+        "delta_r_cmd": -0.03,
+        "delta_d_cmd": G.roll_law(0.1, -0.2, P),
+        "theta_setpoint": 0.05,
+        "psi_setpoint": 0.0,
+        "phase": 0.0,
+    }
     after = G.evaluate(4.0, INPUTS, P)
-    assert after == {"delta_e_cmd": 0.07, "delta_r_cmd": -0.03, "delta_d_cmd": G.roll_law(0.1, -0.2, P),
-                     "theta_setpoint": 40 * DEG, "psi_setpoint": 0.0, "phase": 1.0}
+    assert after == {
+        "delta_e_cmd": 0.07,
+        "delta_r_cmd": -0.03,
+        "delta_d_cmd": G.roll_law(0.1, -0.2, P),
+        "theta_setpoint": 40 * DEG,
+        "psi_setpoint": 0.0,
+        "phase": 1.0,
+    }
     fixed = G.evaluate(3.9, INPUTS, dataclasses.replace(P, pre_switch_setpoint=G.SETPOINT_THETA_D))
     assert fixed["theta_setpoint"] == 40 * DEG
 
@@ -81,12 +101,12 @@ def test_sampled_and_held_output():
     a = INPUTS
     b = (-25.0, 1.0, 0.0, -0.1, 0.3, 0.2, 0.0, 0.01)
     out0 = g.outputs(a)
-    assert out0 == G.evaluate(0.5, a, P)            # at a sample instant: computed from the inputs now
+    assert out0 == G.evaluate(0.5, a, P)  # at a sample instant: computed from the inputs now
     g.step(0.5, 0.04, a)
-    assert g.outputs(b) == out0                       # between samples: held, whatever the inputs
+    assert g.outputs(b) == out0  # between samples: held, whatever the inputs
     g.step(0.54, 0.06, a)
-    assert g.outputs(b) == G.evaluate(0.6, b, P)      # the next sample instant (0.6 s) uses the inputs present
-    g.step(0.6, 0.35, b)                              # h > T: samples 0.6, 0.7, 0.8, 0.9 with b held
+    assert g.outputs(b) == G.evaluate(0.6, b, P)  # the next sample instant (0.6 s) uses the inputs present
+    g.step(0.6, 0.35, b)  # h > T: samples 0.6, 0.7, 0.8, 0.9 with b held
     assert g.n == 5 and g.outputs(a) == G.evaluate(0.9, b, P)
     g.step(0.95, 0.05, a)
     assert g.outputs(b) == G.evaluate(1.0, b, P)
@@ -94,6 +114,7 @@ def test_sampled_and_held_output():
 
 def test_state_round_trip():
     import json
+
     g = G.ClimbGuidance()
     for k in range(3950):
         g.step(k * H_PLANT, H_PLANT, _inputs(k, H_PLANT))
@@ -114,15 +135,18 @@ def test_state_round_trip():
     assert {o["phase"] for o in first} == {0.0, 1.0}
 
 
-@pytest.mark.parametrize("field,value,match", [
-    ("sample_period", 0.0, r"sample_period = 0.0 s is out of range: allowed \(0.0, \+inf\) s"),
-    ("sample_period", -0.1, r"sample_period = -0.1 s is out of range"),
-    ("depth_law_sign", 0, r"depth_law_sign = 0 is not allowed: allowed values are 1 .*-1"),
-    ("roll_law_sign", 2, r"roll_law_sign = 2 is not allowed"),
-    ("pre_switch_setpoint", 3, r"pre_switch_setpoint = 3 is not allowed"),
-    ("theta_d", math.pi / 2, r"theta_d = 1.57\d* rad is out of range"),
-    ("k_y", math.nan, r"k_y = nan is not allowed"),
-])
+@pytest.mark.parametrize(
+    "field,value,match",
+    [
+        ("sample_period", 0.0, r"sample_period = 0.0 s is out of range: allowed \(0.0, \+inf\) s"),
+        ("sample_period", -0.1, r"sample_period = -0.1 s is out of range"),
+        ("depth_law_sign", 0, r"depth_law_sign = 0 is not allowed: allowed values are 1 .*-1"),
+        ("roll_law_sign", 2, r"roll_law_sign = 2 is not allowed"),
+        ("pre_switch_setpoint", 3, r"pre_switch_setpoint = 3 is not allowed"),
+        ("theta_d", math.pi / 2, r"theta_d = 1.57\d* rad is out of range"),
+        ("k_y", math.nan, r"k_y = nan is not allowed"),
+    ],
+)
 def test_parameter_errors_name_variable_and_range(field, value, match):
     with pytest.raises(ParameterError, match=match):
         G.ClimbGuidance(dataclasses.replace(P, **{field: value}))
@@ -138,6 +162,7 @@ def test_bad_step_raises():
 
 
 # ------------------------------------------------------------- law signs on the 6-DOF plant
+
 
 def _fixed_laws(gp, t_end, plant_params=None, actuator=None):
     """Plant at 1 ms with the guidance's depth law and roll PD only (no controllers, no yaw).
@@ -196,7 +221,7 @@ def test_roll_law_needs_its_sign_reversed_in_our_frame():
     p = dataclasses.replace(SixDofParams(), delta_G=0.0)  # neutral: straight cruise is an equilibrium
     v = cruise_speed(p)
     q_sl = 0.5 * p.rho * v * v * p.S * p.L
-    damping = 0.5 * p.rho * v * p.S * p.L ** 2 * p.m_x_omega_x
+    damping = 0.5 * p.rho * v * p.S * p.L**2 * p.m_x_omega_x
 
     def slow_pole(sign):
         # (J_x + l44) wx' = damping*wx + G*y_c*phi + q*S*L*m_x^dd*sign*(k_phi*phi + k_wx*wx)
@@ -205,8 +230,8 @@ def test_roll_law_needs_its_sign_reversed_in_our_frame():
         a0 = -(p.G * p.y_c + q_sl * p.m_x_delta_d * sign * P.k_phi)
         return (-a1 + math.sqrt(a1 * a1 - 4 * a2 * a0)) / (2 * a2)
 
-    assert slow_pole(1) == pytest.approx(0.431, abs=1e-3)     # printed: unstable
-    assert slow_pole(-1) == pytest.approx(-0.750, abs=1e-3)   # reversed: stable
+    assert slow_pole(1) == pytest.approx(0.431, abs=1e-3)  # printed: unstable
+    assert slow_pole(-1) == pytest.approx(-0.750, abs=1e-3)  # reversed: stable
     no_depth = dataclasses.replace(P, k_y=0.0, k_ydot=0.0, k_wz=0.0)
     for sign in (1, -1):
         rows = _fixed_laws(dataclasses.replace(no_depth, roll_law_sign=sign), 4.0, plant_params=p)
@@ -216,10 +241,10 @@ def test_roll_law_needs_its_sign_reversed_in_our_frame():
 
 # ------------------------------------------------------------------------------------ the FMU
 
+
 @pytest.fixture(scope="module")
 def unz(unzipped):
     return unzipped["ClimbGuidance"]
-
 
 
 def test_fmu_dependencies_are_the_feedthrough_of_a_sample(unz):
@@ -261,6 +286,7 @@ def test_fmu_state_round_trip_continues_bit_identically(unz):
             for name, v in zip(G.INPUT_NAMES, _inputs(k, H_PLANT)):
                 inst.set(name, v)
         inst.step(k * H_PLANT, H_PLANT)
+
     def continue_run():
         out = []
         for k in range(3950, 4150, 5):
@@ -276,11 +302,14 @@ def test_fmu_state_round_trip_continues_bit_identically(unz):
     assert first == second == third
 
 
-@pytest.mark.parametrize("params,match", [
-    ({"sample_period": 0.0}, r"sample_period = 0.0 s is out of range"),
-    ({"sample_period": -0.1}, r"sample_period = -0.1 s is out of range"),
-    ({"depth_law_sign": 0}, r"depth_law_sign = 0 is not allowed"),
-])
+@pytest.mark.parametrize(
+    "params,match",
+    [
+        ({"sample_period": 0.0}, r"sample_period = 0.0 s is out of range"),
+        ({"sample_period": -0.1}, r"sample_period = -0.1 s is out of range"),
+        ({"depth_law_sign": 0}, r"depth_law_sign = 0 is not allowed"),
+    ],
+)
 def test_bad_parameter_gives_message_and_discard(unz, capsys, params, match):
     inst = Instance(unz, params=params)
     inst.exit_init()
@@ -309,13 +338,12 @@ def test_non_finite_input_gives_discard_and_message(unz, capsys, var):
     assert f"input {var} = nan" in capsys.readouterr().out
 
 
-
-
 # ------------------------------------------------------------------- the climb in closed loop
 
 # Law 3 (ASMC + observer + anti-windup), robust, boundary layer, sampled at the Section 6 rate.
-SECTION6_CONTROLLER = dict(law=LAW_ASMC_DO_AW, mode=MODE_ROBUST, switching=SWITCH_BOUNDARY,
-                           sample_period=0.1, t_enable=0.4)
+SECTION6_CONTROLLER = dict(
+    law=LAW_ASMC_DO_AW, mode=MODE_ROBUST, switching=SWITCH_BOUNDARY, sample_period=0.1, t_enable=0.4
+)
 # Retuned for T = 0.1 s (the Section 5 gains were chosen for 1 ms; see test below and the report):
 # tau*T = 0.2 instead of 2, adaptation gains 1 instead of 60, b_hat bounded by 0.3 s^2 (about
 # 10/c3_eff), pitch reference filter wn = 0.6 rad/s so the 40 deg climb settles within the run.
@@ -359,24 +387,23 @@ def test_section6_climb_with_retuned_gains():
     keep = [r for r in rows if r[0] <= 4.0]
     settled = [r for r in rows if r[0] >= 10.0]
     late = [r for r in rows if r[0] >= 4.0]
-    assert max(abs(o["y"] + 30.0) for _, o, *_ in keep) < 0.5             # depth kept for 4 s
+    assert max(abs(o["y"] + 30.0) for _, o, *_ in keep) < 0.5  # depth kept for 4 s
     assert max(abs(o["theta"] - 40 * DEG) for _, o, *_ in settled) < 3 * DEG  # 40 deg +- 3 after 10 s
-    assert y[-1] > 0.0 and y[-1] - y[4000] > 30.0                          # climbed through the surface
-    assert max(abs(o["psi"]) for _, o, *_ in late) < 1 * DEG                # yaw held (psi0 = 2.4 deg)
-    assert max(abs(o["phi"]) for _, o, *_ in late) < 1 * DEG                # roll small (phi0 = -2.2 deg)
-    assert sum(stop for *_, stop, _, _ in rows) * H_PLANT < 0.1             # fins (almost) never at a stop
+    assert y[-1] > 0.0 and y[-1] - y[4000] > 30.0  # climbed through the surface
+    assert max(abs(o["psi"]) for _, o, *_ in late) < 1 * DEG  # yaw held (psi0 = 2.4 deg)
+    assert max(abs(o["phi"]) for _, o, *_ in late) < 1 * DEG  # roll small (phi0 = -2.2 deg)
+    assert sum(stop for *_, stop, _, _ in rows) * H_PLANT < 0.1  # fins (almost) never at a stop
 
 
 def test_section5_gains_diverge_at_the_section6_sample_period():
     """Documented: with the Section 5 gains (tau*T = 2, adaptation 60) the yaw command runs away."""
     rows = climb(SECTION6_CONTROLLER, SECTION6_CONTROLLER, t_end=3.0)
-    assert max(abs(u_yaw) for *_, u_yaw in rows) > 100.0                    # rad: the estimates drift
-    assert sum(stop for *_, stop, _, _ in rows[:3000]) * H_PLANT > 1.0      # fins pinned at the stops
+    assert max(abs(u_yaw) for *_, u_yaw in rows) > 100.0  # rad: the estimates drift
+    assert sum(stop for *_, stop, _, _ in rows[:3000]) * H_PLANT > 1.0  # fins pinned at the stops
 
 
 def test_theta_d_from_the_start_winds_up_the_pitch_controller():
     """The reason for pre_switch_setpoint = 1: fed 40 deg from t_enable, the same loop loses the climb."""
     wound = G.GuidanceParams(pre_switch_setpoint=G.SETPOINT_THETA_D)
-    rows = climb(dict(SECTION6_CONTROLLER, **RETUNED, wn_ref=0.6), dict(SECTION6_CONTROLLER, **RETUNED),
-                 guidance=wound)
+    rows = climb(dict(SECTION6_CONTROLLER, **RETUNED, wn_ref=0.6), dict(SECTION6_CONTROLLER, **RETUNED), guidance=wound)
     assert max(abs(o["theta"] - 40 * DEG) for t, o, *_ in rows if t >= 10.0) > 10 * DEG

@@ -1,4 +1,5 @@
 """Pure models against closed forms and invariants (no FMI involved)."""
+
 import math
 import random
 
@@ -59,10 +60,12 @@ def test_open_loop_is_stable_with_notes_eigenvalues():
 
 @pytest.mark.parametrize("m_l,m_r,b_l,b_r", [(0.3, 0.12, 1.3 * DEG, 1.0 * DEG), (1.0, 2.0, 0.1, 0.3)])
 def test_dead_zone_continuity_and_slopes(m_l, m_r, b_l, b_r):
-    dz = lambda u: A.dead_zone(u, m_l, m_r, b_l, b_r)
+    def dz(u):
+        return A.dead_zone(u, m_l, m_r, b_l, b_r)
+
     eps = 1e-9
-    assert abs(dz(b_r + eps) - dz(b_r - eps)) < 1e-8       # continuous at +b_r
-    assert abs(dz(-b_l + eps) - dz(-b_l - eps)) < 1e-8     # continuous at -b_l
+    assert abs(dz(b_r + eps) - dz(b_r - eps)) < 1e-8  # continuous at +b_r
+    assert abs(dz(-b_l + eps) - dz(-b_l - eps)) < 1e-8  # continuous at -b_l
     assert dz(0.0) == 0.0 and dz(b_r * 0.99) == 0.0 and dz(-b_l * 0.99) == 0.0
     h = 1e-3
     assert_allclose((dz(b_r + 2 * h) - dz(b_r + h)) / h, m_r, rtol=1e-9)
@@ -90,7 +93,10 @@ def test_positive_delta_r_gives_positive_yaw_acceleration(layout):
         assert abs(out["delta_d"]) < 1e-15
     else:  # X fins see +r and -r: the non-symmetric dead-zone (m_l != m_r) leaks into roll
         p = act.params
-        dz = lambda u: A.dead_zone(u, p.m_l, p.m_r, p.b_l, p.b_r)
+
+        def dz(u):
+            return A.dead_zone(u, p.m_l, p.m_r, p.b_l, p.b_r)
+
         assert_allclose(out["delta_d"], (dz(5 * DEG) + dz(-5 * DEG)) / 2, atol=1e-15)
     w_dot = H.rhs(0.0, [0.0, 0.0, 0.0], (out["delta_r"], 0.0), H.HeadingParams())[H.W]
     assert w_dot > 0  # paper's frame: y up, yaw positive turning left
@@ -166,9 +172,16 @@ def test_sampled_and_held_output():
     assert ctl.outputs((0.3, 0.0, 0.0, 0.0, 0.0, 0.0))["u"] != u0
 
 
-@pytest.mark.parametrize("field,value,match", [
-    ("sample_period", 0.0, "sample_period"), ("tau", -1.0, "tau"), ("k1", -60.0, "k1"),
-    ("law", 7, "law"), ("phi", 0.0, "phi")])
+@pytest.mark.parametrize(
+    "field,value,match",
+    [
+        ("sample_period", 0.0, "sample_period"),
+        ("tau", -1.0, "tau"),
+        ("k1", -60.0, "k1"),
+        ("law", 7, "law"),
+        ("phi", 0.0, "phi"),
+    ],
+)
 def test_controller_parameter_errors_name_variable_and_range(field, value, match):
     with pytest.raises(ParameterError, match=match) as info:
         C.ControllerParams(**{field: value}).check()
@@ -184,8 +197,12 @@ def test_actuator_parameter_errors(field, value):
 def test_reference_filter_exact_step_matches_the_ode():
     from auvcosim.models.integrators import rk4_integrate
     from auvcosim.models.reference import filter_accel, filter_step_exact
+
     wn, r = 0.3, 0.5009
-    rhs = lambda t, x, u, p: [x[1], filter_accel(x, u[0], p)]
+
+    def rhs(t, x, u, p):
+        return [x[1], filter_accel(x, u[0], p)]
+
     x0 = [0.1, -0.02]
     fine = rk4_integrate(rhs, 0.0, x0, (r,), wn, 2.0, 2000)
     assert_allclose(filter_step_exact(x0, r, wn, 2.0), fine, atol=1e-13)

@@ -1,4 +1,5 @@
 """Tests of auvcosim.report: metrics against closed-form answers, tables, PNG output, one real run."""
+
 import csv
 import io
 import math
@@ -22,9 +23,20 @@ def synthetic(n_steps=10000, step=1e-3, e=None, delta=None):
     """Structured array with the report's columns on the grid t_k = k*step (rad, SI)."""
     k = np.arange(n_steps + 1)
     t = k * step
-    names = ["time", "plant.psi", "plant.d", "actuator.delta_r", "controller.e", "controller.s",
-             "controller.psi_d", "controller.h_hat1", "controller.h_hat2", "controller.b_hat",
-             "controller.rho_hat", "controller.D_hat"]
+    names = [
+        "time",
+        "plant.psi",
+        "plant.d",
+        "actuator.delta_r",
+        "controller.e",
+        "controller.s",
+        "controller.psi_d",
+        "controller.h_hat1",
+        "controller.h_hat2",
+        "controller.b_hat",
+        "controller.rho_hat",
+        "controller.D_hat",
+    ]
     out = np.zeros(t.size, dtype=[(n, "f8") for n in names])
     out["time"] = t
     out["controller.e"] = np.zeros_like(t) if e is None else e
@@ -47,6 +59,7 @@ def square(k, amplitude, half_period_steps):
 
 
 # ----------------------------------------------------------------------------- metrics
+
 
 def test_constant_error_iae_ise():
     res = synthetic(e=np.full(10001, 1.0 * DEG))  # e = 1 deg over 10 s
@@ -145,11 +158,18 @@ def test_invalid_inputs():
     with pytest.raises(KeyError, match="actuator.delta_r"):
         report.metrics({"time": res["time"], "controller.e": res["controller.e"]}, DELTA_MAX)
     with pytest.raises(ValueError, match="strictly increasing"):
-        report.metrics({"time": res["time"][::-1], "controller.e": res["controller.e"],
-                        "actuator.delta_r": res["actuator.delta_r"]}, DELTA_MAX)
+        report.metrics(
+            {
+                "time": res["time"][::-1],
+                "controller.e": res["controller.e"],
+                "actuator.delta_r": res["actuator.delta_r"],
+            },
+            DELTA_MAX,
+        )
 
 
 # ----------------------------------------------------------------------------- tables
+
 
 def test_metrics_table_rows_and_units():
     m1 = report.metrics(synthetic(e=np.full(10001, DEG)), DELTA_MAX)
@@ -167,14 +187,22 @@ def test_metrics_table_rows_and_units():
     assert len(table) == 1 + 2
     header = table[0]
     assert header[0] == "variant"
-    for key in ("IAE_deg_s", "ISE_deg2_s", "max_abs_delta_deg", "sat_fraction", "TV_delta_deg_per_s",
-                "max_abs_e_tail_deg", "final_abs_e_deg"):
+    for key in (
+        "IAE_deg_s",
+        "ISE_deg2_s",
+        "max_abs_delta_deg",
+        "sat_fraction",
+        "TV_delta_deg_per_s",
+        "max_abs_e_tail_deg",
+        "final_abs_e_deg",
+    ):
         assert key in header
     assert [row[0] for row in table[1:]] == ["C-pid", "C-asmc-literal-sgn"]
     assert float(table[1][header.index("IAE_deg_s")]) == pytest.approx(10.0, abs=1e-9)
 
 
 # ----------------------------------------------------------------------------- figures
+
 
 def two_variants():
     k = np.arange(2001)
@@ -193,11 +221,13 @@ def assert_png(path):
 
 def test_figures_are_png(tmp_path):
     results = two_variants()
-    paths = [report.fig_heading(results, tmp_path / "h.png"),
-             report.fig_sliding_surface(results, tmp_path / "s.png"),
-             report.fig_rudder(results, tmp_path / "r.png", DELTA_MAX),
-             report.fig_estimates(results, tmp_path / "est.png"),
-             report.fig_disturbance(results, tmp_path / "d.png")]
+    paths = [
+        report.fig_heading(results, tmp_path / "h.png"),
+        report.fig_sliding_surface(results, tmp_path / "s.png"),
+        report.fig_rudder(results, tmp_path / "r.png", DELTA_MAX),
+        report.fig_estimates(results, tmp_path / "est.png"),
+        report.fig_disturbance(results, tmp_path / "d.png"),
+    ]
     for p in paths:
         assert p.parent == tmp_path
         assert_png(p)
@@ -228,6 +258,7 @@ def test_write_report_files_and_determinism(tmp_path):
 
 
 # ----------------------------------------------------------------------------- a real run
+
 
 @pytest.mark.parametrize("law", [LAW_PID, LAW_ASMC_DO_AW])
 def test_short_real_run(law, tmp_path):

@@ -3,6 +3,7 @@
 Layers: the stateful model against the pure functions of eqs. (1)-(3); then the FMU: validation,
 model description, FMU == SixDofPlant to 1e-12, state save/restore, errors, readme table.
 """
+
 import dataclasses
 import math
 import re
@@ -10,11 +11,11 @@ import re
 import pytest
 from fmpy import read_model_description
 from fmpy.fmi1 import FMICallException
+from fmu_util import Instance, state_round_trip
 
 from auvcosim.models import sixdof
-from auvcosim.models.sixdof import PHI, PSI, THETA, VX, Y, SixDofPlant, rhs
+from auvcosim.models.sixdof import PHI, PSI, THETA, VX, SixDofPlant, Y, rhs
 from auvcosim.models.sixdof_params import SixDofParameterError, SixDofParams, cruise_speed
-from fmu_util import Instance, state_round_trip
 
 DEG = math.pi / 180
 H_STEP = 1e-3
@@ -29,11 +30,16 @@ def unz(unzipped):
 def _inputs(k):
     """A deterministic input sequence exercising all four inputs: t, (delta_r, delta_e, delta_d, T)."""
     t = k * H_STEP
-    return t, (0.05 * math.sin(3 * t), -0.01 + 0.04 * math.cos(2 * t), 0.02 * math.sin(7 * t),
-               540.0 + 60.0 * math.sin(t))
+    return t, (
+        0.05 * math.sin(3 * t),
+        -0.01 + 0.04 * math.cos(2 * t),
+        0.02 * math.sin(7 * t),
+        540.0 + 60.0 * math.sin(t),
+    )
 
 
 # ------------------------------------------------------------------------ stateful pure model
+
 
 def test_default_initial_state_is_section6():
     plant = SixDofPlant()
@@ -71,6 +77,7 @@ def test_y_dot_is_the_vertical_speed_of_the_kinematics():
 
 def test_get_set_state_round_trip():
     import json
+
     plant = SixDofPlant(substeps=2)
     for k in range(50):
         plant.step(*_inputs(k)[:1], H_STEP, *_inputs(k)[1])
@@ -89,23 +96,29 @@ def test_get_set_state_round_trip():
     assert first == second
 
 
-@pytest.mark.parametrize("kwargs,match", [
-    ({"params": dataclasses.replace(SixDofParams(), m=-1.0)}, r"m = -1.0 kg is out of range"),
-    ({"x0": [0.0] * 11}, r"len\(x0\) = 11"),
-    ({"x0": [0.0, 0.0, 0.0, 0.0, math.pi / 2] + [0.0] * 7}, r"theta0 = .* singularity"),
-    ({"x0": [math.nan] + [0.0] * 11}, r"x0 = nan is not allowed"),
-    ({"substeps": 0}, r"n_substeps = 0 is out of range"),
-])
+@pytest.mark.parametrize(
+    "kwargs,match",
+    [
+        ({"params": dataclasses.replace(SixDofParams(), m=-1.0)}, r"m = -1.0 kg is out of range"),
+        ({"x0": [0.0] * 11}, r"len\(x0\) = 11"),
+        ({"x0": [0.0, 0.0, 0.0, 0.0, math.pi / 2] + [0.0] * 7}, r"theta0 = .* singularity"),
+        ({"x0": [math.nan] + [0.0] * 11}, r"x0 = nan is not allowed"),
+        ({"substeps": 0}, r"n_substeps = 0 is out of range"),
+    ],
+)
 def test_bad_construction_raises_parameter_error(kwargs, match):
     with pytest.raises(SixDofParameterError, match=match):
         SixDofPlant(**kwargs)
 
 
-@pytest.mark.parametrize("args,match", [
-    ((0.0, 1e-3, math.nan, 0.0, 0.0, 540.0), r"delta_r = nan"),
-    ((0.0, 1e-3, 0.0, 0.0, 0.0, math.inf), r"T = inf"),
-    ((0.0, -1e-3, 0.0, 0.0, 0.0, 540.0), r"step size = -0.001 s is out of range"),
-])
+@pytest.mark.parametrize(
+    "args,match",
+    [
+        ((0.0, 1e-3, math.nan, 0.0, 0.0, 540.0), r"delta_r = nan"),
+        ((0.0, 1e-3, 0.0, 0.0, 0.0, math.inf), r"T = inf"),
+        ((0.0, -1e-3, 0.0, 0.0, 0.0, 540.0), r"step size = -0.001 s is out of range"),
+    ],
+)
 def test_bad_step_raises_and_leaves_state(args, match):
     plant = SixDofPlant()
     before = plant.get_state()
@@ -116,6 +129,7 @@ def test_bad_step_raises_and_leaves_state(args, match):
 
 def test_non_finite_state_raises_divergence_and_keeps_the_last_state():
     from auvcosim.models.errors import DivergenceError
+
     plant = SixDofPlant()  # RK4 at h = 1 s is far outside the roll pole's stability region
     with pytest.raises(sixdof.SixDofDivergenceError, match="became non-finite") as info:
         for k in range(100):
@@ -185,6 +199,7 @@ def test_fmu_state_round_trip_continues_bit_identically(unz):
         for n, v in zip(sixdof.INPUT_NAMES, u):
             inst.set(n, v)
         inst.step(t, H_STEP)
+
     def continue_run():
         out = []
         for k in range(100, 300):
@@ -200,12 +215,15 @@ def test_fmu_state_round_trip_continues_bit_identically(unz):
     assert first == second == third
 
 
-@pytest.mark.parametrize("params,match", [
-    ({"m": -51.6}, r"m = -51.6 kg is out of range: allowed \(0, \+inf\)"),
-    ({"lambda22": -1.0}, r"lambda22 = -1.0 kg is out of range: allowed \[0, \+inf\)"),
-    ({"theta0": math.pi / 2}, r"theta0 = 1.57\d* rad is at the Euler-angle singularity"),
-    ({"lambda26": 1e3}, r"makes the \(v_y, omega_z\) mass matrix singular"),
-])
+@pytest.mark.parametrize(
+    "params,match",
+    [
+        ({"m": -51.6}, r"m = -51.6 kg is out of range: allowed \(0, \+inf\)"),
+        ({"lambda22": -1.0}, r"lambda22 = -1.0 kg is out of range: allowed \[0, \+inf\)"),
+        ({"theta0": math.pi / 2}, r"theta0 = 1.57\d* rad is at the Euler-angle singularity"),
+        ({"lambda26": 1e3}, r"makes the \(v_y, omega_z\) mass matrix singular"),
+    ],
+)
 def test_bad_parameter_gives_message_and_discard(unz, capsys, params, match):
     inst = Instance(unz, params=params)
     inst.exit_init()
@@ -247,4 +265,3 @@ def test_euler_singularity_during_a_step_gives_discard(unz, capsys):
     assert info.value.status == 2
     inst.free()
     assert "Euler-angle singularity" in capsys.readouterr().out
-

@@ -1,4 +1,5 @@
 """SSP files: schema-valid, portable profile, committed SSD folder in sync with the code."""
+
 import zipfile
 
 from fmpy.ssp.ssd import read_ssd
@@ -27,4 +28,4 @@ def test_heading_ssp_is_valid_and_portable(heading_ssp):
     # every variant is a parameter set; the first binding of each component is the default
     assert len(systems()["heading"].parameter_sets) == len(P.variants())
     first = text.index("ParameterBinding source=")
-    assert "C-asmc-do-aw-robust-bl" in text[first:first + 80]
+    assert "C-asmc-do-aw-robust-bl" in text[first : first + 80]

@@ -2,9 +2,11 @@
 
 The build points the ``auvcosim`` imports below at the FMU's bundled copy (src/auvcosim/build.py).
 """
+
 from auvcosim.fmi import base as _base
 from auvcosim.fmi import spec as _spec
 from auvcosim.models import actuator as _act
+
 Var = _spec.Var
 _DEG = _act.DEG
 _CMD = ("delta_r_cmd", "delta_e_cmd", "delta_d_cmd")
@@ -13,44 +15,94 @@ _CMD = ("delta_r_cmd", "delta_e_cmd", "delta_d_cmd")
 class RudderActuator(_base.ModelSlave):
     """Fin servos: mixing ('+' or 'x'), dead-zone (20)-(22), saturation (35), allocation, servo lag."""
 
-    description = ("Rudder actuator: X or + fin mixing, per-fin non-symmetric dead-zone (eqs. 20-22, "
-                   "corrected) and saturation (35), clip or direction-keeping allocation, optional "
-                   "servo lag and rate limit")
+    description = (
+        "Rudder actuator: X or + fin mixing, per-fin non-symmetric dead-zone (eqs. 20-22, "
+        "corrected) and saturation (35), clip or direction-keeping allocation, optional "
+        "servo lag and rate limit"
+    )
     VARIABLES = (
         Var("delta_r_cmd", "input", "Commanded equivalent yaw deflection delta_r", "rad"),
         Var("delta_e_cmd", "input", "Commanded equivalent pitch deflection delta_e", "rad"),
         Var("delta_d_cmd", "input", "Commanded equivalent roll (differential) deflection delta_d", "rad"),
-        Var("layout", "parameter", "Fin layout: 0 = '+' (rudder pair, elevator pair), 1 = 'x' (four fins)",
-            "1", 0, type="Integer", min=0, max=1),
-        Var("allocation", "parameter", "Allocation: 0 = per-fin clipping, 1 = common scale factor "
-            "(keeps the command direction)", "1", 0, type="Integer", min=0, max=1),
-        Var("m_l", "parameter", "Dead-zone slope left of the dead band m_l > 0 (Section 5: 0.3)", "1", 0.3,
-            min=0.0),
-        Var("m_r", "parameter", "Dead-zone slope right of the dead band m_r > 0 (Section 5: 0.12)", "1", 0.12,
-            min=0.0),
-        Var("b_l", "parameter", "Dead-zone width left b_l >= 0 (Section 5: 1.3 deg)", "rad", 1.3 * _DEG,
-            min=0.0, max=1.5707963267948966),
-        Var("b_r", "parameter", "Dead-zone width right b_r >= 0 (Section 5: 1 deg)", "rad", 1.0 * _DEG,
-            min=0.0, max=1.5707963267948966),
-        Var("delta_max", "parameter", "Fin saturation limit > 0, eq. (35) (Section 5: 12 deg)", "rad",
-            12.0 * _DEG, min=0.0, max=1.5707963267948966),
+        Var(
+            "layout",
+            "parameter",
+            "Fin layout: 0 = '+' (rudder pair, elevator pair), 1 = 'x' (four fins)",
+            "1",
+            0,
+            type="Integer",
+            min=0,
+            max=1,
+        ),
+        Var(
+            "allocation",
+            "parameter",
+            "Allocation: 0 = per-fin clipping, 1 = common scale factor (keeps the command direction)",
+            "1",
+            0,
+            type="Integer",
+            min=0,
+            max=1,
+        ),
+        Var("m_l", "parameter", "Dead-zone slope left of the dead band m_l > 0 (Section 5: 0.3)", "1", 0.3, min=0.0),
+        Var("m_r", "parameter", "Dead-zone slope right of the dead band m_r > 0 (Section 5: 0.12)", "1", 0.12, min=0.0),
+        Var(
+            "b_l",
+            "parameter",
+            "Dead-zone width left b_l >= 0 (Section 5: 1.3 deg)",
+            "rad",
+            1.3 * _DEG,
+            min=0.0,
+            max=1.5707963267948966,
+        ),
+        Var(
+            "b_r",
+            "parameter",
+            "Dead-zone width right b_r >= 0 (Section 5: 1 deg)",
+            "rad",
+            1.0 * _DEG,
+            min=0.0,
+            max=1.5707963267948966,
+        ),
+        Var(
+            "delta_max",
+            "parameter",
+            "Fin saturation limit > 0, eq. (35) (Section 5: 12 deg)",
+            "rad",
+            12.0 * _DEG,
+            min=0.0,
+            max=1.5707963267948966,
+        ),
         Var("tau_servo", "parameter", "Servo first-order lag time constant, 0 = off", "s", 0.0, min=0.0),
         Var("rate_max", "parameter", "Fin rate limit, 0 = off", "rad/s", 0.0, min=0.0),
     ) + tuple(
-        Var(n, "output", d, "rad", 0.0, depends=_CMD, init_depends=_CMD) for n, d in (
+        Var(n, "output", d, "rad", 0.0, depends=_CMD, init_depends=_CMD)
+        for n, d in (
             ("fin1", "Fin 1 deflection (see the fin table in the documentation)"),
-            ("fin2", "Fin 2 deflection"), ("fin3", "Fin 3 deflection"), ("fin4", "Fin 4 deflection"),
+            ("fin2", "Fin 2 deflection"),
+            ("fin3", "Fin 3 deflection"),
+            ("fin4", "Fin 4 deflection"),
             ("delta_r", "Realised equivalent yaw deflection M+ delta"),
             ("delta_e", "Realised equivalent pitch deflection"),
             ("delta_d", "Realised equivalent roll deflection"),
             ("du_r", "Saturation deficit of the yaw channel, M+ (delta - DZ(M u)) (anti-windup)"),
             ("du_e", "Saturation deficit of the pitch channel"),
-            ("du_d", "Saturation deficit of the roll channel")))
+            ("du_d", "Saturation deficit of the roll channel"),
+        )
+    )
 
     def make_model(self):
-        p = _act.ActuatorParams(layout=self.layout, allocation=self.allocation, m_l=self.m_l, m_r=self.m_r,
-                                b_l=self.b_l, b_r=self.b_r, delta_max=self.delta_max,
-                                tau_servo=self.tau_servo, rate_max=self.rate_max)
+        p = _act.ActuatorParams(
+            layout=self.layout,
+            allocation=self.allocation,
+            m_l=self.m_l,
+            m_r=self.m_r,
+            b_l=self.b_l,
+            b_r=self.b_r,
+            delta_max=self.delta_max,
+            tau_servo=self.tau_servo,
+            rate_max=self.rate_max,
+        )
         model = _act.Actuator(p)
         model.initialize(self.delta_r_cmd, self.delta_e_cmd, self.delta_d_cmd)
         return model

@@ -2,18 +2,31 @@
 
 The build points the ``auvcosim`` imports below at the FMU's bundled copy (src/auvcosim/build.py).
 """
+
 from auvcosim.fmi import base as _base
 from auvcosim.fmi import spec as _spec
 from auvcosim.models import controller as _ctl
+
 Var = _spec.Var
 _P = _ctl.ControllerParams()
 
 # parameter name -> (unit, description, type, min, max)
 _PARAMS = {
-    "law": ("1", "Control law: 0 = PID, 1 = ASMC (13)-(14), 2 = ASMC + disturbance observer (26)-(30), "
-            "3 = ASMC + observer + anti-windup (36)-(39)", "Integer", 0, 3),
-    "mode": ("1", "0 = literal (the paper as printed), 1 = robust (projection, leakage, linear anti-windup)",
-             "Integer", 0, 1),
+    "law": (
+        "1",
+        "Control law: 0 = PID, 1 = ASMC (13)-(14), 2 = ASMC + disturbance observer (26)-(30), "
+        "3 = ASMC + observer + anti-windup (36)-(39)",
+        "Integer",
+        0,
+        3,
+    ),
+    "mode": (
+        "1",
+        "0 = literal (the paper as printed), 1 = robust (projection, leakage, linear anti-windup)",
+        "Integer",
+        0,
+        1,
+    ),
     "switching": ("1", "0 = sgn(s), 1 = boundary layer sat(s/phi), eq. (19)", "Integer", 0, 1),
     "sample_period": ("s", "Controller sample period T > 0 (zero-order hold between samples)", "Real", 0.0, None),
     "t_enable": ("s", "Output held at 0 and states frozen before this time", "Real", 0.0, None),
@@ -91,20 +104,39 @@ def _param_var(name):
 class AttitudeController(_base.ModelSlave):
     """Sampled-data PID / adaptive sliding-mode attitude controller for one channel."""
 
-    description = ("One-channel AUV attitude controller: PID baseline, ASMC (13)-(14), ASMC + "
-                   "disturbance observer (26)-(30), ASMC + observer + anti-windup (36)-(39); literal or "
-                   "robust; sampled with zero-order hold")
+    description = (
+        "One-channel AUV attitude controller: PID baseline, ASMC (13)-(14), ASMC + "
+        "disturbance observer (26)-(30), ASMC + observer + anti-windup (36)-(39); literal or "
+        "robust; sampled with zero-order hold"
+    )
     VARIABLES = (
-        Var("angle", "input", "Measured angle (psi for yaw, theta for pitch)", "rad"),
-        Var("rate", "input", "Measured angular rate (omega_y for yaw, omega_z for pitch)", "rad/s"),
-        Var("regressor", "input", "Second regressor signal (sideslip beta for yaw, angle of attack for pitch)",
-            "rad"),
-        Var("delta", "input", "Realised deflection of this channel (observer, eq. 38)", "rad"),
-        Var("du", "input", "Saturation deficit of this channel from the actuator (anti-windup, eq. 36)", "rad"),
-        Var("setpoint", "input", "Commanded angle r before the reference filter", "rad"),
-    ) + tuple(_param_var(n) for n in _ctl.param_names()) + tuple(
-        Var(n, "output", _OUTS[n][1], _OUTS[n][0], 0.0, depends=_OUTS[n][2],
-            init_depends=_OUTS[n][2] + tuple(_PARAMS)) for n in _ctl.OUTPUT_NAMES)
+        (
+            Var("angle", "input", "Measured angle (psi for yaw, theta for pitch)", "rad"),
+            Var("rate", "input", "Measured angular rate (omega_y for yaw, omega_z for pitch)", "rad/s"),
+            Var(
+                "regressor",
+                "input",
+                "Second regressor signal (sideslip beta for yaw, angle of attack for pitch)",
+                "rad",
+            ),
+            Var("delta", "input", "Realised deflection of this channel (observer, eq. 38)", "rad"),
+            Var("du", "input", "Saturation deficit of this channel from the actuator (anti-windup, eq. 36)", "rad"),
+            Var("setpoint", "input", "Commanded angle r before the reference filter", "rad"),
+        )
+        + tuple(_param_var(n) for n in _ctl.param_names())
+        + tuple(
+            Var(
+                n,
+                "output",
+                _OUTS[n][1],
+                _OUTS[n][0],
+                0.0,
+                depends=_OUTS[n][2],
+                init_depends=_OUTS[n][2] + tuple(_PARAMS),
+            )
+            for n in _ctl.OUTPUT_NAMES
+        )
+    )
 
     def make_model(self):
         p = _ctl.ControllerParams(**{n: getattr(self, n) for n in _ctl.param_names()})

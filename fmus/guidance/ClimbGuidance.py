@@ -2,31 +2,56 @@
 
 The build points the ``auvcosim`` imports below at the FMU's bundled copy (src/auvcosim/build.py).
 """
+
 from auvcosim.fmi import base as _base
 from auvcosim.fmi import spec as _spec
 from auvcosim.models import guidance as _gd
+
 Var = _spec.Var
 _P = _gd.GuidanceParams()
 
 # parameter name -> (unit, description, type, min, max). The table has no rad/m or rad.s/m:
 # k_y and k_ydot are declared "1" with their unit in the description.
 _PARAMS = {
-    "t_switch": ("s", "End of depth keeping: samples at t >= t_switch use the climb phase (Section 6: 4 s)",
-                 "Real", None, None),
+    "t_switch": (
+        "s",
+        "End of depth keeping: samples at t >= t_switch use the climb phase (Section 6: 4 s)",
+        "Real",
+        None,
+        None,
+    ),
     "y_d": ("m", "Height to keep before t_switch; depth = -y_d (Section 6: depth 30 m)", "Real", None, None),
     "theta_d": ("rad", "Pitch setpoint of the climb, abs(theta_d) < pi/2 (Section 6: 40 deg)", "Real", None, None),
     "psi_d": ("rad", "Yaw setpoint, whole run (Section 6: 0)", "Real", None, None),
     "k_y": ("rad/m", "Depth law gain on (y - y_d) (Section 6: 0.25)", "Real", None, None),
     "k_ydot": ("rad.s/m", "Depth law gain on y_dot (Section 6: 0.1)", "Real", None, None),
     "k_wz": ("s", "Depth law gain on omega_z (Section 6: 0.2)", "Real", None, None),
-    "depth_law_sign": ("1", "Sign factor of the depth law: +1 as printed, -1 reversed (default: stabilises "
-                            "our 6-DOF frame, where +delta_e pitches the bow up)", "Integer", -1, 1),
+    "depth_law_sign": (
+        "1",
+        "Sign factor of the depth law: +1 as printed, -1 reversed (default: stabilises "
+        "our 6-DOF frame, where +delta_e pitches the bow up)",
+        "Integer",
+        -1,
+        1,
+    ),
     "k_phi": ("1", "Roll PD gain on phi (Section 6: -0.5)", "Real", None, None),
     "k_wx": ("s", "Roll PD gain on omega_x (Section 6: 0.1)", "Real", None, None),
-    "roll_law_sign": ("1", "Sign factor of the roll PD: +1 as printed, -1 reversed (default: stabilises "
-                           "our 6-DOF frame, where +delta_d rolls to port)", "Integer", -1, 1),
-    "pre_switch_setpoint": ("1", "theta_setpoint before t_switch: 0 = theta_d, 1 = the measured pitch theta "
-                                 "(default: no reference wind-up in the pitch controller)", "Integer", 0, 1),
+    "roll_law_sign": (
+        "1",
+        "Sign factor of the roll PD: +1 as printed, -1 reversed (default: stabilises "
+        "our 6-DOF frame, where +delta_d rolls to port)",
+        "Integer",
+        -1,
+        1,
+    ),
+    "pre_switch_setpoint": (
+        "1",
+        "theta_setpoint before t_switch: 0 = theta_d, 1 = the measured pitch theta "
+        "(default: no reference wind-up in the pitch controller)",
+        "Integer",
+        0,
+        1,
+    ),
     "sample_period": ("s", "Sample period T > 0 of the laws, zero-order hold (Section 6: 0.1 s)", "Real", 0.0, None),
 }
 _IN = {
@@ -57,13 +82,19 @@ def _param_var(name):
 class ClimbGuidance(_base.ModelSlave):
     """Section 6 climb guidance: phase switch at t_switch, depth law, roll PD, attitude setpoints."""
 
-    description = ("Section 6 climb guidance: depth keeping delta_e = s_y*(0.25 (y - y_d) + 0.1 y_dot + "
-                   "0.2 omega_z) before t_switch, the pitch controller's u after; roll PD delta_d = "
-                   "s_phi*(-0.5 phi + 0.1 omega_x); pitch and yaw setpoints; sampled with zero-order hold")
-    VARIABLES = tuple(Var(n, "input", d, u) for n, (u, d) in _IN.items()) + tuple(
-        _param_var(n) for n in _gd.param_names()) + tuple(
-        Var(n, "output", d, u, 0.0, depends=_gd.DEPENDS[n], init_depends=_gd.DEPENDS[n] + tuple(_PARAMS))
-        for n, (u, d) in _OUTS.items())
+    description = (
+        "Section 6 climb guidance: depth keeping delta_e = s_y*(0.25 (y - y_d) + 0.1 y_dot + "
+        "0.2 omega_z) before t_switch, the pitch controller's u after; roll PD delta_d = "
+        "s_phi*(-0.5 phi + 0.1 omega_x); pitch and yaw setpoints; sampled with zero-order hold"
+    )
+    VARIABLES = (
+        tuple(Var(n, "input", d, u) for n, (u, d) in _IN.items())
+        + tuple(_param_var(n) for n in _gd.param_names())
+        + tuple(
+            Var(n, "output", d, u, 0.0, depends=_gd.DEPENDS[n], init_depends=_gd.DEPENDS[n] + tuple(_PARAMS))
+            for n, (u, d) in _OUTS.items()
+        )
+    )
 
     def make_model(self):
         p = _gd.GuidanceParams(**{n: getattr(self, n) for n in _gd.param_names()})

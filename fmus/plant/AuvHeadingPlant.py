@@ -4,9 +4,11 @@ build_fmus.py copies this script into the FMU under a module name unique to the 
 the model code next to it as the package ``auvcosim_<hash>`` and points the imports below at it,
 so FMUs of different builds never share code (see src/auvcosim/build.py).
 """
+
 from auvcosim.fmi import base as _base
 from auvcosim.fmi import spec as _spec
 from auvcosim.models import heading as _heading
+
 Var = _spec.Var
 
 _STATE = ("psi0", "w0", "beta0")
@@ -15,40 +17,67 @@ _STATE = ("psi0", "w0", "beta0")
 class AuvHeadingPlant(_base.ModelSlave):
     """Reduced AUV heading model, eqs. (4)-(5) and the sideslip row (NOTES 1), fixed-step RK4."""
 
-    description = ("Reduced AUV heading plant: psi_dot = w, w_dot = c1 w + c2 beta + c3 delta_r + D, "
-                   "beta_dot = c4 w + c5 beta + c6 delta_r (eqs. 4-5); fixed-step RK4")
+    description = (
+        "Reduced AUV heading plant: psi_dot = w, w_dot = c1 w + c2 beta + c3 delta_r + D, "
+        "beta_dot = c4 w + c5 beta + c6 delta_r (eqs. 4-5); fixed-step RK4"
+    )
     VARIABLES = (
         Var("delta_r", "input", "Realised equivalent rudder deflection delta_r", "rad"),
         Var("D", "input", "Lumped term D = f + d of eq. (5), added to d(t) when disturbance is on", "rad/s2"),
         Var("c1", "parameter", "Yaw damping coefficient c1, eq. (5) (Section 5: -4.695)", "1/s", -4.695),
         Var("c2", "parameter", "Sideslip coupling c2, eq. (5) (Section 5: 10.735)", "1/s2", 10.735),
-        Var("c3", "parameter", "Control gain c3 > 0 per rad of rudder, eq. (5) (reading C: 1.8207*180/pi)",
-            "1/s2", _heading.HeadingParams().c3, min=0.0),
+        Var(
+            "c3",
+            "parameter",
+            "Control gain c3 > 0 per rad of rudder, eq. (5) (reading C: 1.8207*180/pi)",
+            "1/s2",
+            _heading.HeadingParams().c3,
+            min=0.0,
+        ),
         Var("c4", "parameter", "Sideslip row coefficient c4 (Section 5: 0.2623)", "1", 0.2623),
         Var("c5", "parameter", "Sideslip row coefficient c5 (Section 5: -1.274)", "1/s", -1.274),
-        Var("c6", "parameter", "Sideslip row rudder coefficient c6 per rad (reading C: -0.102*180/pi)",
-            "1/s", _heading.HeadingParams().c6),
+        Var(
+            "c6",
+            "parameter",
+            "Sideslip row rudder coefficient c6 per rad (reading C: -0.102*180/pi)",
+            "1/s",
+            _heading.HeadingParams().c6,
+        ),
         Var("disturbance", "parameter", "Add the Section 5 disturbance d(t) to D", "1", False, type="Boolean"),
-        Var("disturbance_scale", "parameter", "Multiplier of d(t): 1 in reading C, pi/180 in reading U1",
-            "1", 1.0),
+        Var("disturbance_scale", "parameter", "Multiplier of d(t): 1 in reading C, pi/180 in reading U1", "1", 1.0),
         Var("psi0", "parameter", "Initial heading psi(t0)", "rad", 0.0),
         Var("w0", "parameter", "Initial yaw rate w(t0)", "rad/s", 0.0),
         Var("beta0", "parameter", "Initial sideslip beta(t0)", "rad", 0.0),
-        Var("n_substeps", "parameter", "RK4 sub-steps per communication step", "1", 1, type="Integer",
-            min=1, max=100000),
+        Var(
+            "n_substeps", "parameter", "RK4 sub-steps per communication step", "1", 1, type="Integer", min=1, max=100000
+        ),
         Var("psi", "output", "Heading (yaw) angle psi", "rad", 0.0, init_depends=("psi0",)),
         Var("w", "output", "Yaw rate w = omega_y", "rad/s", 0.0, init_depends=("w0",)),
         Var("beta", "output", "Sideslip angle beta", "rad", 0.0, init_depends=("beta0",)),
-        Var("d", "output", "Section 5 disturbance d(t) at the current time (0 when off)", "rad/s2", 0.0,
-            init_depends=("disturbance", "disturbance_scale")),
+        Var(
+            "d",
+            "output",
+            "Section 5 disturbance d(t) at the current time (0 when off)",
+            "rad/s2",
+            0.0,
+            init_depends=("disturbance", "disturbance_scale"),
+        ),
     )
 
     def make_model(self):
-        p = _heading.HeadingParams(c1=self.c1, c2=self.c2, c3=self.c3, c4=self.c4, c5=self.c5, c6=self.c6,
-                                   disturbance=bool(self.disturbance),
-                                   disturbance_scale=self.disturbance_scale)
-        return _heading.HeadingPlant(p, psi0=self.psi0, w0=self.w0, beta0=self.beta0,
-                                     substeps=self.n_substeps, t0=self._t0)
+        p = _heading.HeadingParams(
+            c1=self.c1,
+            c2=self.c2,
+            c3=self.c3,
+            c4=self.c4,
+            c5=self.c5,
+            c6=self.c6,
+            disturbance=bool(self.disturbance),
+            disturbance_scale=self.disturbance_scale,
+        )
+        return _heading.HeadingPlant(
+            p, psi0=self.psi0, w0=self.w0, beta0=self.beta0, substeps=self.n_substeps, t0=self._t0
+        )
 
     def compute_outputs(self):
         return self._model.outputs()

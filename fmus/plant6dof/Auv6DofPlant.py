@@ -3,17 +3,29 @@
 The build points the ``auvcosim`` imports below at the FMU's bundled copy (src/auvcosim/build.py). This script lives in
 its own folder because build_fmu documents each FMU with the readme.md next to its script.
 """
+
 from auvcosim.fmi import base as _base
 from auvcosim.fmi import spec as _spec
 from auvcosim.models import sixdof as _six
 from auvcosim.models import sixdof_params as _prm
+
 Var = _spec.Var
 _P = _prm.SixDofParams()
 _X0 = _six.SixDofPlant.section6_state(_P)
 
 # SIXDOF_UNITS name -> unit of the FMU unit table (fmi/spec.py UNITS).
-_UNIT = {"kg/m^3": "kg/m3", "m": "m", "kg": "kg", "kg m^2": "kg.m2", "N": "N", "1": "1",
-         "m/s^2": "m/s2", "kg m": "kg.m", "N m": "N.m", "1/rad": "1/rad"}
+_UNIT = {
+    "kg/m^3": "kg/m3",
+    "m": "m",
+    "kg": "kg",
+    "kg m^2": "kg.m2",
+    "N": "N",
+    "1": "1",
+    "m/s^2": "m/s2",
+    "kg m": "kg.m",
+    "N m": "N.m",
+    "1/rad": "1/rad",
+}
 
 # field -> (meaning, short source; SIXDOF_SOURCES and docs/sixdof-parameters.md give the full basis)
 _MEANING = {
@@ -60,8 +72,22 @@ _MEANING = {
     "m_z_omega_z": ("Pitch-damping coefficient per omega_z*L/v", "assumed: = m_y^omega_y"),
 }
 
-_POSITIVE = ("rho", "g", "L", "D", "m", "J_x", "J_y", "J_z",
-             "lambda11", "lambda22", "lambda33", "lambda44", "lambda55", "lambda66")
+_POSITIVE = (
+    "rho",
+    "g",
+    "L",
+    "D",
+    "m",
+    "J_x",
+    "J_y",
+    "J_z",
+    "lambda11",
+    "lambda22",
+    "lambda33",
+    "lambda44",
+    "lambda55",
+    "lambda66",
+)
 
 
 def _param_var(name):
@@ -69,8 +95,7 @@ def _param_var(name):
     meaning, source = _MEANING[name]
     fmu_unit = _UNIT[unit]
     desc = f"{meaning} [{unit}] ({source})"
-    return Var(name, "parameter", desc, fmu_unit, getattr(_P, name),
-               min=0.0 if name in _POSITIVE else None)
+    return Var(name, "parameter", desc, fmu_unit, getattr(_P, name), min=0.0 if name in _POSITIVE else None)
 
 
 # initial-state parameter -> (unit, description); defaults: Section 6 experiment
@@ -108,27 +133,44 @@ _OUTS = {
     "v": ("m/s", "Speed sqrt(v_x^2 + v_y^2 + v_z^2)", ("vx0", "vy0", "vz0")),
     "alpha": ("rad", "Angle of attack -atan2(v_y, abs(v_x))", ("vx0", "vy0")),
     "beta": ("rad", "Sideslip atan2(v_z, sqrt(v_x^2 + v_y^2))", ("vx0", "vy0", "vz0")),
-    "y_dot": ("m/s", "Vertical speed dY/dt of the kinematics (1), from the state",
-              ("theta0", "phi0", "vx0", "vy0", "vz0")),
+    "y_dot": (
+        "m/s",
+        "Vertical speed dY/dt of the kinematics (1), from the state",
+        ("theta0", "phi0", "vx0", "vy0", "vz0"),
+    ),
 }
 
 
 class Auv6DofPlant(_base.ModelSlave):
     """6-DOF AUV plant, kinematics (1)-(2) and simplified dynamics (3), fixed-step RK4."""
 
-    description = ("6-DOF AUV plant of Section 2.1: kinematics (1)-(2), simplified coupled dynamics (3), "
-                   "Table 1 vehicle of Section 6 with documented assumptions; fixed-step RK4")
+    description = (
+        "6-DOF AUV plant of Section 2.1: kinematics (1)-(2), simplified coupled dynamics (3), "
+        "Table 1 vehicle of Section 6 with documented assumptions; fixed-step RK4"
+    )
     VARIABLES = (
-        Var("delta_r", "input", "Equivalent rudder (yaw) deflection delta_r; positive turns left", "rad"),
-        Var("delta_e", "input", "Equivalent elevator (pitch) deflection delta_e; positive pitches bow up", "rad"),
-        Var("delta_d", "input", "Equivalent differential (roll) deflection delta_d; positive rolls to port",
-            "rad"),
-        Var("T", "input", "Thrust T (Table 1: 540 N)", "N", _P.thrust_default),
-    ) + tuple(_param_var(f) for f in _prm.SixDofParams.__dataclass_fields__) + tuple(
-        Var(n, "parameter", _INIT[n][1], _INIT[n][0], x) for n, x in zip(_INIT_NAMES, _X0)) + (
-        Var("n_substeps", "parameter", "RK4 sub-steps per communication step (keep h/n_substeps <= 10 ms)",
-            "1", 1, type="Integer", min=1, max=100000),
-    ) + tuple(Var(n, "output", d, u, 0.0, init_depends=deps) for n, (u, d, deps) in _OUTS.items())
+        (
+            Var("delta_r", "input", "Equivalent rudder (yaw) deflection delta_r; positive turns left", "rad"),
+            Var("delta_e", "input", "Equivalent elevator (pitch) deflection delta_e; positive pitches bow up", "rad"),
+            Var("delta_d", "input", "Equivalent differential (roll) deflection delta_d; positive rolls to port", "rad"),
+            Var("T", "input", "Thrust T (Table 1: 540 N)", "N", _P.thrust_default),
+        )
+        + tuple(_param_var(f) for f in _prm.SixDofParams.__dataclass_fields__)
+        + tuple(Var(n, "parameter", _INIT[n][1], _INIT[n][0], x) for n, x in zip(_INIT_NAMES, _X0))
+        + (
+            Var(
+                "n_substeps",
+                "parameter",
+                "RK4 sub-steps per communication step (keep h/n_substeps <= 10 ms)",
+                "1",
+                1,
+                type="Integer",
+                min=1,
+                max=100000,
+            ),
+        )
+        + tuple(Var(n, "output", d, u, 0.0, init_depends=deps) for n, (u, d, deps) in _OUTS.items())
+    )
 
     def make_model(self):
         p = _prm.SixDofParams(**{f: getattr(self, f) for f in _prm.SixDofParams.__dataclass_fields__})

@@ -18,6 +18,7 @@ For each FMU under ``fmus/``:
    builds of the same source are byte-identical;
 6. validate with ``fmpy.validation.validate_fmu``; any problem stops the build naming the FMU.
 """
+
 import hashlib
 import html
 import re
@@ -61,8 +62,12 @@ _IMPORT = re.compile(rb"^(\s*)(from|import)(\s+)auvcosim(?=[.\s])", re.M)
 
 def _bundle_files():
     """(relative path, bytes) of every file bundled into each FMU, sorted."""
-    files = [(f"{BUNDLE}/__init__.py",
-              b'"""Bundled copy of auvcosim.models and auvcosim.fmi under a build-unique name."""\n')]
+    files = [
+        (
+            f"{BUNDLE}/__init__.py",
+            b'"""Bundled copy of auvcosim.models and auvcosim.fmi under a build-unique name."""\n',
+        )
+    ]
     for sub in BUNDLE_DIRS:
         for f in sorted((PACKAGE / sub).glob("*.py")):
             files.append((f"{BUNDLE}/{sub}/{f.name}", f.read_bytes()))
@@ -93,19 +98,39 @@ def _fmt(value, typ):
 def model_description(cls, name, guid, source_hash):
     """The modelDescription.xml element tree for an FMU class with a VARIABLES spec."""
     from .fmi.spec import DISPLAY, UNITS
+
     variables = cls.VARIABLES
     index = {v.name: i + 1 for i, v in enumerate(variables)}
-    root = ET.Element("fmiModelDescription", {
-        "fmiVersion": "2.0", "modelName": name, "guid": guid,
-        "description": cls.description, "author": cls.author, "version": cls.version,
-        "license": cls.license, "generationTool": f"auvcosim build_fmus.py (pythonfmu) source {source_hash[:16]}",
-        "variableNamingConvention": "flat", "numberOfEventIndicators": "0"})
-    ET.SubElement(root, "CoSimulation", {
-        "modelIdentifier": name, "needsExecutionTool": "true",
-        "canHandleVariableCommunicationStepSize": "true", "canInterpolateInputs": "false",
-        "canBeInstantiatedOnlyOncePerProcess": "false", "canNotUseMemoryManagementFunctions": "true",
-        "canGetAndSetFMUstate": "true", "canSerializeFMUstate": "true",
-        "providesDirectionalDerivative": "false"})
+    root = ET.Element(
+        "fmiModelDescription",
+        {
+            "fmiVersion": "2.0",
+            "modelName": name,
+            "guid": guid,
+            "description": cls.description,
+            "author": cls.author,
+            "version": cls.version,
+            "license": cls.license,
+            "generationTool": f"auvcosim build_fmus.py (pythonfmu) source {source_hash[:16]}",
+            "variableNamingConvention": "flat",
+            "numberOfEventIndicators": "0",
+        },
+    )
+    ET.SubElement(
+        root,
+        "CoSimulation",
+        {
+            "modelIdentifier": name,
+            "needsExecutionTool": "true",
+            "canHandleVariableCommunicationStepSize": "true",
+            "canInterpolateInputs": "false",
+            "canBeInstantiatedOnlyOncePerProcess": "false",
+            "canNotUseMemoryManagementFunctions": "true",
+            "canGetAndSetFMUstate": "true",
+            "canSerializeFMUstate": "true",
+            "providesDirectionalDerivative": "false",
+        },
+    )
     used = sorted({v.unit for v in variables if v.type == "Real" and v.unit != "1"})
     units = ET.SubElement(root, "UnitDefinitions")
     for u in used:
@@ -144,13 +169,13 @@ def model_description(cls, name, guid, source_hash):
     if outs:
         o = ET.SubElement(ms, "Outputs")
         for v in outs:
-            ET.SubElement(o, "Unknown", {"index": str(index[v.name]),
-                                         "dependencies": " ".join(str(index[d]) for d in v.depends)})
+            ET.SubElement(
+                o, "Unknown", {"index": str(index[v.name]), "dependencies": " ".join(str(index[d]) for d in v.depends)}
+            )
         iu = ET.SubElement(ms, "InitialUnknowns")
         for v in outs:
             deps = sorted({index[d] for d in v.init_depends})
-            ET.SubElement(iu, "Unknown", {"index": str(index[v.name]),
-                                          "dependencies": " ".join(str(d) for d in deps)})
+            ET.SubElement(iu, "Unknown", {"index": str(index[v.name]), "dependencies": " ".join(str(d) for d in deps)})
     ET.indent(root, space="  ")
     return root
 
@@ -159,20 +184,33 @@ def documentation_html(cls, name, readme_text):
     """documentation/index.html: the readme (equations) and the variable table."""
     rows = []
     for vr, v in enumerate(cls.VARIABLES):
-        rng = "" if v.min is None and v.max is None else f"[{v.min if v.min is not None else '-inf'}, " \
-                                                          f"{v.max if v.max is not None else '+inf'}]"
+        rng = (
+            ""
+            if v.min is None and v.max is None
+            else f"[{v.min if v.min is not None else '-inf'}, {v.max if v.max is not None else '+inf'}]"
+        )
         start = "" if v.kind == "output" else html.escape(_fmt(v.start, v.type))
-        rows.append(f"<tr><td>{html.escape(v.name)}</td><td>{vr}</td><td>{v.kind}</td><td>{v.type}</td>"
-                    f"<td>{html.escape(v.unit)}</td><td>{start}</td><td>{html.escape(rng)}</td>"
-                    f"<td>{html.escape(v.description)}</td></tr>")
-    return ("<!DOCTYPE html>\n<html><head><meta charset=\"utf-8\"><title>" + html.escape(name) +
-            "</title><style>body{font-family:sans-serif;max-width:60em}td,th{border:1px solid #ccc;"
-            "padding:2px 6px}table{border-collapse:collapse}pre{background:#f6f6f6;padding:8px}</style>"
-            "</head><body>\n<h1>" + html.escape(name) + "</h1>\n<p>" + html.escape(cls.description) +
-            "</p>\n<h2>Readme (equations by the paper's numbers)</h2>\n<pre>" + html.escape(readme_text) +
-            "</pre>\n<h2>Variables</h2>\n<table><tr><th>name</th><th>vr</th><th>causality</th><th>type</th>"
-            "<th>unit</th><th>start</th><th>range</th><th>description</th></tr>\n" + "\n".join(rows) +
-            "\n</table>\n</body></html>\n").encode("utf-8")
+        rows.append(
+            f"<tr><td>{html.escape(v.name)}</td><td>{vr}</td><td>{v.kind}</td><td>{v.type}</td>"
+            f"<td>{html.escape(v.unit)}</td><td>{start}</td><td>{html.escape(rng)}</td>"
+            f"<td>{html.escape(v.description)}</td></tr>"
+        )
+    return (
+        '<!DOCTYPE html>\n<html><head><meta charset="utf-8"><title>'
+        + html.escape(name)
+        + "</title><style>body{font-family:sans-serif;max-width:60em}td,th{border:1px solid #ccc;"
+        "padding:2px 6px}table{border-collapse:collapse}pre{background:#f6f6f6;padding:8px}</style>"
+        "</head><body>\n<h1>"
+        + html.escape(name)
+        + "</h1>\n<p>"
+        + html.escape(cls.description)
+        + "</p>\n<h2>Readme (equations by the paper's numbers)</h2>\n<pre>"
+        + html.escape(readme_text)
+        + "</pre>\n<h2>Variables</h2>\n<table><tr><th>name</th><th>vr</th><th>causality</th><th>type</th>"
+        "<th>unit</th><th>start</th><th>range</th><th>description</th></tr>\n"
+        + "\n".join(rows)
+        + "\n</table>\n</body></html>\n"
+    ).encode("utf-8")
 
 
 def _guid(entries):
@@ -202,6 +240,7 @@ def build_fmu(name, out_dir, validate=True, patch=None, script=None):
     "older version" of the package beside the current one).
     """
     from pythonfmu.builder import FmuBuilder
+
     if script is None:
         if name not in FMU_SOURCES:
             raise BuildError(f"{name}: unknown FMU; known: {', '.join(FMU_SOURCES)}")
@@ -216,11 +255,13 @@ def build_fmu(name, out_dir, validate=True, patch=None, script=None):
     shash = _source_hash(script_bytes, bundle)
     module = f"{name.lower()}_{shash[:12]}"
     package = f"auvcosim_{shash[:12]}"
-    bundle = [(package + rel[len(BUNDLE):], data) for rel, data in bundle]
+    bundle = [(package + rel[len(BUNDLE) :], data) for rel, data in bundle]
     staged_script = rewrite_imports(script_bytes, package)
     if re.search(rb"\bauvcosim[.]", re.sub(rb"(?m)#.*$|\"\"\"[\s\S]*?\"\"\"", b"", staged_script)):
-        raise BuildError(f"{name}: {script} refers to auvcosim other than by 'from auvcosim.x import y' "
-                         "lines; the FMU would depend on the installed package")
+        raise BuildError(
+            f"{name}: {script} refers to auvcosim other than by 'from auvcosim.x import y' "
+            "lines; the FMU would depend on the installed package"
+        )
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix=f"auvcosim_build_{name}_") as tmp:
@@ -235,9 +276,13 @@ def build_fmu(name, out_dir, validate=True, patch=None, script=None):
         raw = tmp / "raw"
         raw.mkdir()
         try:
-            built = FmuBuilder.build_FMU(stage / f"{module}.py", dest=raw,
-                                         project_files=[stage / package],
-                                         canGetAndSetFMUstate=True, canSerializeFMUstate=True)
+            built = FmuBuilder.build_FMU(
+                stage / f"{module}.py",
+                dest=raw,
+                project_files=[stage / package],
+                canGetAndSetFMUstate=True,
+                canSerializeFMUstate=True,
+            )
         except Exception as exc:  # pythonfmu raises bare exceptions; report which FMU failed
             raise BuildError(f"{name}: pythonfmu build failed: {type(exc).__name__}: {exc}") from exc
         finally:
@@ -245,9 +290,11 @@ def build_fmu(name, out_dir, validate=True, patch=None, script=None):
                 sys.path.remove(str(stage))
         cls = getattr(sys.modules[module], name)
         with zipfile.ZipFile(built) as z:
-            entries = [(i.filename, z.read(i.filename)) for i in z.infolist()
-                       if not i.is_dir() and i.filename != "modelDescription.xml"
-                       and "__pycache__" not in i.filename]
+            entries = [
+                (i.filename, z.read(i.filename))
+                for i in z.infolist()
+                if not i.is_dir() and i.filename != "modelDescription.xml" and "__pycache__" not in i.filename
+            ]
     readme = script.parent / "readme.md"
     if not readme.is_file():
         raise BuildError(f"{name}: {readme} is missing (each FMU folder documents its equations)")
@@ -262,11 +309,14 @@ def build_fmu(name, out_dir, validate=True, patch=None, script=None):
     problems = []
     if validate:
         from fmpy.validation import validate_fmu
+
         problems = list(validate_fmu(str(path)))
         if problems:
             path.unlink()
-            raise BuildError(f"{name}: fmpy.validation.validate_fmu reports {len(problems)} problem(s): "
-                             + "; ".join(str(p) for p in problems))
+            raise BuildError(
+                f"{name}: fmpy.validation.validate_fmu reports {len(problems)} problem(s): "
+                + "; ".join(str(p) for p in problems)
+            )
     return BuiltFmu(name, path, guid, problems)
 
 
@@ -287,6 +337,7 @@ def systems():
     """{name: SystemSpec} of every SSP system the build packs."""
     from .systems.climb import climb_system
     from .systems.heading import heading_system
+
     return {"heading": heading_system(), "climb": climb_system()}
 
 
@@ -296,7 +347,9 @@ def build_systems(fmu_dir, out_dir, log=print, ssd_folder=SSD_FOLDER):
     Also rewrites ``ssd_folder/<name>/`` (SSD + .ssv, no FMUs) when ``ssd_folder`` is given.
     """
     from fmpy.ssp.ssd import read_ssd
+
     from .systems.sspwriter import pack_ssp, write_ssd_folder
+
     out = {}
     for name, spec in systems().items():
         try:

@@ -9,6 +9,7 @@
 Every error is a message on stderr and a non-zero exit status (2 for bad arguments, 1 for a
 system or run that fails); no traceback is shown for expected errors.
 """
+
 import argparse
 import math
 import os
@@ -65,10 +66,11 @@ def _positive(name):
         try:
             value = float(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be a number in seconds, got {text!r}")
+            raise argparse.ArgumentTypeError(f"{name} must be a number in seconds, got {text!r}") from None
         if not math.isfinite(value) or value <= 0:
             raise argparse.ArgumentTypeError(f"{name} must be > 0 s and finite, got {text!r}")
         return value
+
     return parse
 
 
@@ -87,29 +89,40 @@ def _out_file(suffixes):
         if p.exists() and p.is_dir():
             raise argparse.ArgumentTypeError(f"{text!r} is a folder")
         return p
+
     return parse
 
 
 def cmd_run(args):
     from .master import InvalidSystemError, SimulationError, simulate
+
     bar = ProgressBar(f"run {args.system.name}")
     try:
-        result = simulate(args.system, parameter_set=args.parameter_set, stop_time=args.stop_time,
-                          step_size=args.step, output_interval=args.output_interval,
-                          record=args.record or None, algorithm=args.algorithm,
-                          output_csv=args.output, progress=bar)
+        result = simulate(
+            args.system,
+            parameter_set=args.parameter_set,
+            stop_time=args.stop_time,
+            step_size=args.step,
+            output_interval=args.output_interval,
+            record=args.record or None,
+            algorithm=args.algorithm,
+            output_csv=args.output,
+            progress=bar,
+        )
     except InvalidSystemError as exc:
         bar.close()
-        raise CliError("the system is invalid:\n  " + "\n  ".join(exc.problems))
+        raise CliError("the system is invalid:\n  " + "\n  ".join(exc.problems)) from None
     except SimulationError as exc:
         bar.close()
         where = f" (partial results in {args.output})" if args.output else ""
-        raise CliError(f"{exc}{where}")
+        raise CliError(f"{exc}{where}") from None
     bar.close()
     names = [n for n in result.names if n != "time"]
-    print(f"{args.system}: {len(result)} rows, t = {result.time[0]:g} .. {result.time[-1]:g} s, "
-          f"{len(names)} variables, algorithm {result.meta.get('algorithm')}, "
-          f"parameter set {result.meta.get('parameter_set')}")
+    print(
+        f"{args.system}: {len(result)} rows, t = {result.time[0]:g} .. {result.time[-1]:g} s, "
+        f"{len(names)} variables, algorithm {result.meta.get('algorithm')}, "
+        f"parameter set {result.meta.get('parameter_set')}"
+    )
     if args.output:
         print(f"wrote {args.output}")
     if args.plot:
@@ -122,6 +135,7 @@ def plot_result(result, path, names=None):
     """One subplot per recorded variable (angles in degrees), written as PNG."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
+
     if not names:  # the first eight recorded variables that change (constants say nothing)
         names = [n for n in result.names if n != "time" and len(result[n]) and result[n].min() != result[n].max()][:8]
     names = names or [n for n in result.names if n != "time"][:1]
@@ -160,14 +174,17 @@ def validate_path(path):
     path = Path(path)
     if path.suffix.lower() == ".fmu":
         from fmpy.validation import validate_fmu
+
         try:
             return [str(p) for p in validate_fmu(str(path))]
         except Exception as exc:  # fmpy raises on unreadable archives
             return [f"cannot read FMU: {type(exc).__name__}: {exc}"]
     from .master import InvalidSystemError, load_system
+
     found = []
     if path.suffix.lower() == ".ssp" or path.suffix.lower() == ".ssd":
         from fmpy.ssp.ssd import read_ssd
+
         try:
             read_ssd(str(path), validate=True)
         except Exception as exc:
@@ -181,26 +198,36 @@ def validate_path(path):
 
 def cmd_build(args):
     from .build import BuildError, build_all, build_systems
+
     try:
         build_all(Path(args.out) / "fmus")
         build_systems(Path(args.out) / "fmus", Path(args.out) / "ssp", ssd_folder=None)
     except BuildError as exc:
-        raise CliError(str(exc))
+        raise CliError(str(exc)) from None
     return 0
 
 
 def cmd_reproduce(args):
     from .paper import reproduce
+
     try:
-        reproduce(args.out, stop_time=args.stop_time, variants=args.variants, jobs=args.jobs,
-                  engine=args.engine, log=print, climb=not args.no_climb)
+        reproduce(
+            args.out,
+            stop_time=args.stop_time,
+            variants=args.variants,
+            jobs=args.jobs,
+            engine=args.engine,
+            log=print,
+            climb=not args.no_climb,
+        )
     except (ValueError, RuntimeError) as exc:
-        raise CliError(str(exc))
+        raise CliError(str(exc)) from None
     return 0
 
 
 def make_parser():
     from .master.plan import ALGORITHMS
+
     parser = argparse.ArgumentParser(prog="auvcosim", description="AUV attitude-control co-simulation")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
@@ -222,8 +249,12 @@ def make_parser():
     p.add_argument("--stop-time", type=_positive("--stop-time"), default=None, help="[s], default 200")
     p.add_argument("--variants", nargs="+", help="variant names (default: all)")
     p.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1), help="parallel runs")
-    p.add_argument("--engine", choices=("cosim", "monolithic"), default="cosim",
-                   help="co-simulate the FMUs (default) or run the pure models without FMI")
+    p.add_argument(
+        "--engine",
+        choices=("cosim", "monolithic"),
+        default="cosim",
+        help="co-simulate the FMUs (default) or run the pure models without FMI",
+    )
     p.add_argument("--no-climb", action="store_true", help="skip the Section 6 climb")
     p.set_defaults(func=cmd_reproduce)
 

@@ -3,6 +3,7 @@
 Results are read by column name (``plant.theta``, ``actuator.fin1``, ...; SI units); angles are
 reported in degrees.
 """
+
 import math
 from pathlib import Path
 
@@ -11,19 +12,50 @@ import numpy as np
 from .report import _check_results, _new_figure, _save, column, metrics_table
 
 DEG_PER_RAD = 180.0 / math.pi
-RECORD = ("plant.y", "plant.theta", "plant.psi", "plant.phi", "plant.v", "plant.vx", "plant.vy", "plant.vz",
-          "guidance.theta_setpoint", "guidance.psi_setpoint", "guidance.delta_e_cmd",
-          "actuator.delta_r", "actuator.delta_e", "actuator.delta_d",
-          "actuator.fin1", "actuator.fin2", "actuator.fin3", "actuator.fin4", "pitch.u", "yaw.u")
-FIGURE_FILES = {"pitch": "fig11_pitch.png", "yaw": "fig12_yaw.png", "roll": "fig13_roll.png",
-                "velocity": "fig14_velocity.png", "inputs": "fig15_inputs.png"}
-METRIC_KEYS = ("t_reach_40_s", "pitch_err_mean_deg", "pitch_err_max_deg", "yaw_dev_max_deg",
-               "yaw_dev_after_switch_deg", "roll_dev_max_deg", "roll_dev_after_switch_deg",
-               "fin_saturation_s", "t_surface_s", "depth_dev_keeping_m")
+RECORD = (
+    "plant.y",
+    "plant.theta",
+    "plant.psi",
+    "plant.phi",
+    "plant.v",
+    "plant.vx",
+    "plant.vy",
+    "plant.vz",
+    "guidance.theta_setpoint",
+    "guidance.psi_setpoint",
+    "guidance.delta_e_cmd",
+    "actuator.delta_r",
+    "actuator.delta_e",
+    "actuator.delta_d",
+    "actuator.fin1",
+    "actuator.fin2",
+    "actuator.fin3",
+    "actuator.fin4",
+    "pitch.u",
+    "yaw.u",
+)
+FIGURE_FILES = {
+    "pitch": "fig11_pitch.png",
+    "yaw": "fig12_yaw.png",
+    "roll": "fig13_roll.png",
+    "velocity": "fig14_velocity.png",
+    "inputs": "fig15_inputs.png",
+}
+METRIC_KEYS = (
+    "t_reach_40_s",
+    "pitch_err_mean_deg",
+    "pitch_err_max_deg",
+    "yaw_dev_max_deg",
+    "yaw_dev_after_switch_deg",
+    "roll_dev_max_deg",
+    "roll_dev_after_switch_deg",
+    "fin_saturation_s",
+    "t_surface_s",
+    "depth_dev_keeping_m",
+)
 
 
-def climb_metrics(result, delta_max, theta_d=40.0 / DEG_PER_RAD, t_switch=4.0, settle_after=6.0,
-                  y_d=-30.0, tol=1e-9):
+def climb_metrics(result, delta_max, theta_d=40.0 / DEG_PER_RAD, t_switch=4.0, settle_after=6.0, y_d=-30.0, tol=1e-9):
     """Table values of one climb run.
 
     - ``t_reach_40_s``: first time theta >= theta_d (NaN if never);
@@ -125,12 +157,28 @@ def write_climb_report(results, out_dir, delta_max, prefix="climb_"):
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
     written = [
-        _angle_figure(results, out / (prefix + FIGURE_FILES["pitch"]), "plant.theta",
-                      "Pitch theta (mirrors Fig. 11 of the paper)", "pitch (deg)", "guidance.theta_setpoint"),
-        _angle_figure(results, out / (prefix + FIGURE_FILES["yaw"]), "plant.psi",
-                      "Yaw psi (mirrors Fig. 12 of the paper)", "yaw (deg)"),
-        _angle_figure(results, out / (prefix + FIGURE_FILES["roll"]), "plant.phi",
-                      "Roll phi (mirrors Fig. 13 of the paper)", "roll (deg)"),
+        _angle_figure(
+            results,
+            out / (prefix + FIGURE_FILES["pitch"]),
+            "plant.theta",
+            "Pitch theta (mirrors Fig. 11 of the paper)",
+            "pitch (deg)",
+            "guidance.theta_setpoint",
+        ),
+        _angle_figure(
+            results,
+            out / (prefix + FIGURE_FILES["yaw"]),
+            "plant.psi",
+            "Yaw psi (mirrors Fig. 12 of the paper)",
+            "yaw (deg)",
+        ),
+        _angle_figure(
+            results,
+            out / (prefix + FIGURE_FILES["roll"]),
+            "plant.phi",
+            "Roll phi (mirrors Fig. 13 of the paper)",
+            "roll (deg)",
+        ),
         fig_velocity(results, out / (prefix + FIGURE_FILES["velocity"])),
         fig_inputs(results, out / (prefix + FIGURE_FILES["inputs"]), delta_max),
     ]

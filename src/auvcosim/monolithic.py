@@ -13,6 +13,7 @@ back from later components, then every component steps from t_k to t_k + h):
 
 Co-simulated trajectories in Gauss-Seidel mode agree with this to rounding error.
 """
+
 import numpy as np
 
 from .models.actuator import Actuator, ActuatorParams
@@ -22,8 +23,7 @@ from .models.heading import HeadingParams, HeadingPlant
 PLANT_PARAMS = ("c1", "c2", "c3", "c4", "c5", "c6", "disturbance", "disturbance_scale")
 
 
-def simulate_heading(params, stop_time=200.0, step=1e-3, start_time=0.0, substeps=1,
-                     setpoint=None, record_every=1):
+def simulate_heading(params, stop_time=200.0, step=1e-3, start_time=0.0, substeps=1, setpoint=None, record_every=1):
     """Run the Section 5 heading loop monolithically.
 
     Parameters
@@ -44,14 +44,20 @@ def simulate_heading(params, stop_time=200.0, step=1e-3, start_time=0.0, substep
     actuator.du_r and controller.<output> for every controller output.
     """
     pp = dict(params["plant"])
-    plant = HeadingPlant(HeadingParams(**{k: pp[k] for k in PLANT_PARAMS if k in pp}),
-                         psi0=pp.get("psi0", 0.0), w0=pp.get("w0", 0.0), beta0=pp.get("beta0", 0.0),
-                         substeps=pp.get("n_substeps", substeps), t0=start_time)
+    plant = HeadingPlant(
+        HeadingParams(**{k: pp[k] for k in PLANT_PARAMS if k in pp}),
+        psi0=pp.get("psi0", 0.0),
+        w0=pp.get("w0", 0.0),
+        beta0=pp.get("beta0", 0.0),
+        substeps=pp.get("n_substeps", substeps),
+        t0=start_time,
+    )
     act = Actuator(ActuatorParams(**params["actuator"]))
     ctrl = Controller(ControllerParams(**params["controller"]), t0=start_time)
     n_steps = int(round((stop_time - start_time) / step))
-    names = (["time", "plant.psi", "plant.w", "plant.beta", "actuator.delta_r", "actuator.du_r"]
-             + [f"controller.{n}" for n in OUTPUT_NAMES])
+    names = ["time", "plant.psi", "plant.w", "plant.beta", "actuator.delta_r", "actuator.du_r"] + [
+        f"controller.{n}" for n in OUTPUT_NAMES
+    ]
     rows = []
     delta, du = 0.0, 0.0
     act.initialize(0.0, 0.0, 0.0)

@@ -8,17 +8,35 @@ paper's Figs. 5-9 for each comparison group and the metrics table (Markdown and 
 climb system (``out_dir/climb``: one CSV per variant, Figs. 11-15, ``climb_metrics.md``/``.csv``).
 Nothing is written outside ``out_dir``.
 """
+
 import math
 import multiprocessing
 from pathlib import Path
 
 from .models import params as P
 
-RECORD = ("plant.psi", "plant.w", "plant.beta", "plant.d", "actuator.delta_r", "actuator.du_r",
-          "controller.u", "controller.s", "controller.e", "controller.r", "controller.psi_d",
-          "controller.h_hat1", "controller.h_hat2", "controller.b_hat", "controller.rho_hat",
-          "controller.D_hat", "controller.g_hat", "controller.mu_hat", "controller.c3_hat",
-          "controller.w_aw")
+RECORD = (
+    "plant.psi",
+    "plant.w",
+    "plant.beta",
+    "plant.d",
+    "actuator.delta_r",
+    "actuator.du_r",
+    "controller.u",
+    "controller.s",
+    "controller.e",
+    "controller.r",
+    "controller.psi_d",
+    "controller.h_hat1",
+    "controller.h_hat2",
+    "controller.b_hat",
+    "controller.rho_hat",
+    "controller.D_hat",
+    "controller.g_hat",
+    "controller.mu_hat",
+    "controller.c3_hat",
+    "controller.w_aw",
+)
 OUTPUT_INTERVAL = 0.01  # s: the 10 ms grid of the chattering metric (NOTES 2 and 5)
 DELTA_MAX = 12.0 * math.pi / 180.0  # rad, Section 5 saturation (35)
 
@@ -41,18 +59,30 @@ def _run_one(job):
     if engine == "monolithic":
         from .monolithic import simulate_heading
         from .systems.heading import variant_parameters
+
         _, reading, law, mode, sw = _variant_table()[name]
         every = int(round(OUTPUT_INTERVAL / P.SAMPLE_PERIOD))
         try:
-            data = simulate_heading(variant_parameters(reading, law, mode, sw), stop_time=stop_time,
-                                    step=P.SAMPLE_PERIOD, record_every=every)
+            data = simulate_heading(
+                variant_parameters(reading, law, mode, sw),
+                stop_time=stop_time,
+                step=P.SAMPLE_PERIOD,
+                record_every=every,
+            )
         except ValueError as exc:
             return name, None, {}, f"{type(exc).__name__}: {exc}"
         return name, data, {n: "" for n in data.dtype.names}, None
     from .master import SimulationError, simulate
+
     try:
-        result = simulate(ssp, parameter_set=name, stop_time=stop_time, output_interval=OUTPUT_INTERVAL,
-                          record=list(RECORD), output_csv=csv_path)
+        result = simulate(
+            ssp,
+            parameter_set=name,
+            stop_time=stop_time,
+            output_interval=OUTPUT_INTERVAL,
+            record=list(RECORD),
+            output_csv=csv_path,
+        )
     except SimulationError as exc:  # a diverging law is a result too: keep what ran, say why
         return name, exc.result.data, exc.result.units, str(exc)
     return name, result.data, result.units, None
@@ -63,9 +93,11 @@ def _run_climb(job):
     name, ssp, csv_path = job
     from .climb_report import RECORD as CLIMB_RECORD
     from .master import SimulationError, simulate
+
     try:
-        result = simulate(ssp, parameter_set=name, output_interval=OUTPUT_INTERVAL, record=list(CLIMB_RECORD),
-                          output_csv=csv_path)
+        result = simulate(
+            ssp, parameter_set=name, output_interval=OUTPUT_INTERVAL, record=list(CLIMB_RECORD), output_csv=csv_path
+        )
     except SimulationError as exc:
         return name, exc.result.data, str(exc)
     return name, result.data, None
@@ -75,6 +107,7 @@ def reproduce_climb(out_dir, ssp, variants=None, log=print):
     """The Section 6 climb: every variant through the master, figures and table in ``out_dir``."""
     from .climb_report import climb_metrics, climb_table, write_climb_report
     from .systems.climb import VARIANTS
+
     out = Path(out_dir)
     (out / "runs").mkdir(parents=True, exist_ok=True)
     names = list(VARIANTS) if not variants else list(variants)
@@ -105,6 +138,7 @@ def reproduce(out_dir, stop_time=None, variants=None, jobs=1, engine="cosim", lo
     """
     from . import report
     from .build import build_all, build_systems
+
     out = Path(out_dir)
     stop_time = P.HORIZON if stop_time is None else float(stop_time)
     table = _variant_table()

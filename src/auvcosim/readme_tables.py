@@ -3,6 +3,7 @@
 ``python -m auvcosim.readme_tables`` rewrites the part of ``fmus/*/readme.md`` between the
 markers; a test checks that the committed readmes are up to date.
 """
+
 import importlib.util
 import sys
 
@@ -19,11 +20,13 @@ def load_class(script, name):
 
 
 def table(cls):
-    lines = ["| name | causality | type | unit | start | range | description |",
-             "|---|---|---|---|---|---|---|"]
+    lines = ["| name | causality | type | unit | start | range | description |", "|---|---|---|---|---|---|---|"]
     for v in cls.VARIABLES:
-        rng = "" if v.min is None and v.max is None else f"[{'' if v.min is None else v.min}, " \
-                                                          f"{'' if v.max is None else v.max}]"
+        rng = (
+            ""
+            if v.min is None and v.max is None
+            else f"[{'' if v.min is None else v.min}, {'' if v.max is None else v.max}]"
+        )
         start = "" if v.kind == "output" else (repr(v.start) if v.type == "Real" else str(v.start))
         lines.append(f"| `{v.name}` | {v.kind} | {v.type} | {v.unit} | {start} | {rng} | {v.description} |")
     return "\n".join(lines)
@@ -37,6 +40,7 @@ def render(readme_text, cls):
 
 def main():
     from .build import FMU_SOURCES, ROOT
+
     for name, rel in FMU_SOURCES.items():
         script = ROOT / rel
         readme = script.parent / "readme.md"

@@ -34,6 +34,7 @@ backend (``matplotlib.use`` would close the figures of an interactive session) a
 imported only when a figure is drawn. PNGs are written at 120 dpi with ``metadata={"Software":
 None}``: no version string and no date, so the same data give the same bytes.
 """
+
 import csv
 import io
 import math
@@ -43,7 +44,7 @@ from pathlib import Path
 import numpy as np
 
 RAD2DEG = 180.0 / math.pi  # deg per rad
-DPI = 120                  # resolution of every figure (dots per inch)
+DPI = 120  # resolution of every figure (dots per inch)
 PNG_METADATA = {"Software": None}  # no version string; matplotlib writes no date into PNGs
 
 # Key -> (column header with unit, description), in table order.
@@ -70,6 +71,7 @@ TABLE_FILES = ("metrics.md", "metrics.csv")
 
 
 # ----------------------------------------------------------------------------- column access
+
 
 def column_names(result):
     """Names of the columns of a structured array or a mapping."""
@@ -112,6 +114,7 @@ def tracking_error(result):
 
 # ----------------------------------------------------------------------------- metrics
 
+
 def _trapezoid(y, t):
     return float(np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(t)))
 
@@ -134,8 +137,10 @@ def resample_zoh(t, y, grid):
     dt = np.diff(t)
     dt_max = float(dt.max())
     if dt_max > grid * (1.0 + 1e-9):
-        raise ValueError(f"recorded time step {dt_max!r} s is coarser than the metrics grid "
-                         f"{grid!r} s: record at least every {grid!r} s")
+        raise ValueError(
+            f"recorded time step {dt_max!r} s is coarser than the metrics grid "
+            f"{grid!r} s: record at least every {grid!r} s"
+        )
     span = t[-1] - t[0]
     n_last = int(math.floor(span / grid + 1e-9))
     dt_mean = span / dt.size
@@ -224,6 +229,7 @@ def metrics(result, delta_max, grid=0.01, saturation_tol=1e-9, tail_start=None):
 
 # ----------------------------------------------------------------------------- tables
 
+
 def _keys_of(rows):
     keys = [k for k in METRIC_KEYS if any(k in m for _, m in rows)]
     for _, m in rows:
@@ -268,6 +274,7 @@ def metrics_table(rows):
 
 # ----------------------------------------------------------------------------- figures
 
+
 def _new_figure(nrows=1, ncols=1, size=(8.0, 4.5)):
     """A Figure with an Agg canvas (no pyplot, no change of the global backend)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
@@ -304,8 +311,10 @@ def fig_heading(results, path):
     for name, res in results.items():
         if has_column(res, "controller.psi_d"):
             t, psi_d = column(res, "time"), column(res, "controller.psi_d")
-            if not any(tr.shape == t.shape and np.allclose(tr, t) and np.allclose(pr, psi_d, atol=1e-12)
-                       for tr, pr in references):
+            if not any(
+                tr.shape == t.shape and np.allclose(tr, t) and np.allclose(pr, psi_d, atol=1e-12)
+                for tr, pr in references
+            ):
                 label = "psi_d (reference)" if not references else f"psi_d {name}"
                 ax.plot(t, psi_d * RAD2DEG, "k--", lw=1.0, label=label, zorder=3)
                 references.append((t, psi_d))
@@ -343,8 +352,7 @@ def fig_rudder(results, path, delta_max):
     fig, axes = _new_figure()
     ax = axes[0, 0]
     for name, res in results.items():
-        ax.plot(column(res, "time"), column(res, "actuator.delta_r") * RAD2DEG, lw=0.8,
-                label=f"delta_r {name}")
+        ax.plot(column(res, "time"), column(res, "actuator.delta_r") * RAD2DEG, lw=0.8, label=f"delta_r {name}")
     limit = delta_max * RAD2DEG
     ax.axhline(limit, color="k", ls=":", lw=1.0, label=f"+-delta_max = +-{limit:.4g} deg")
     ax.axhline(-limit, color="k", ls=":", lw=1.0)
@@ -373,8 +381,11 @@ def fig_estimates(results, path):
     """
     _check_results(results)
     fig, axes = _new_figure(2, 2, size=(10.0, 7.0))
-    shown = {name: res for name, res in results.items()
-             if any(has_column(res, c) and _varies(column(res, c)) for c, _, _ in ESTIMATES)}
+    shown = {
+        name: res
+        for name, res in results.items()
+        if any(has_column(res, c) and _varies(column(res, c)) for c, _, _ in ESTIMATES)
+    }
     for ax, (col, label, factor) in zip(axes.flat, ESTIMATES):
         for name, res in shown.items():
             if has_column(res, col):
@@ -402,10 +413,9 @@ def fig_disturbance(results, path):
     fig, axes = _new_figure()
     ax = axes[0, 0]
     drawn = False
-    for name, res in results.items():
+    for res in results.values():
         if has_column(res, "plant.d"):
-            ax.plot(column(res, "time"), column(res, "plant.d") * RAD2DEG, "k--", lw=1.2,
-                    label="true D = d(t) (f = 0)")
+            ax.plot(column(res, "time"), column(res, "plant.d") * RAD2DEG, "k--", lw=1.2, label="true D = d(t) (f = 0)")
             drawn = True
             break
     for name, res in results.items():
@@ -417,8 +427,7 @@ def fig_disturbance(results, path):
     if drawn:
         ax.legend(fontsize="small", loc="best")
     else:
-        ax.text(0.5, 0.5, "no observer variant and no plant.d", ha="center", va="center",
-                transform=ax.transAxes)
+        ax.text(0.5, 0.5, "no observer variant and no plant.d", ha="center", va="center", transform=ax.transAxes)
     ax.set_xlabel("time (s)")
     ax.set_ylabel("D (deg/s^2)")
     ax.set_title("Disturbance estimation D_hat (mirrors Fig. 9 of the paper)")
@@ -427,6 +436,7 @@ def fig_disturbance(results, path):
 
 
 # ----------------------------------------------------------------------------- report
+
 
 def write_report(results, out_dir, delta_max, prefix=""):
     """Write Figs. 5-9 and ``metrics.md`` / ``metrics.csv`` into ``out_dir``.

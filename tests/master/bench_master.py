@@ -11,6 +11,7 @@ the hot loop replaced by a no-op C function (same ctypes signatures), and
 compares with a bare loop making the same calls: the difference is the
 master's own Python overhead per FMU step.
 """
+
 import ctypes
 import shutil
 import subprocess
@@ -25,9 +26,9 @@ sys.path.insert(0, str(HERE))
 
 from fmpy import extract, read_model_description  # noqa: E402
 from fmpy.fmi2 import FMU2Slave  # noqa: E402
+from master_support import build_fixture_fmus, chain_system  # noqa: E402
 
 from auvcosim.master import engine, simulate  # noqa: E402
-from master_support import build_fixture_fmus, chain_system  # noqa: E402
 
 
 def bare_calls(fmu_path: Path, n: int) -> dict:
@@ -73,8 +74,10 @@ def main(n_steps: int = 100_000) -> None:
             r = simulate(ssp, algorithm=algorithm, record=record)
             elapsed = time.perf_counter() - t0
             label = "all 9 variables" if record is None else "1 variable"
-            print(f"{algorithm:12s} recording {label:15s}: {elapsed:5.2f} s for {n_steps} steps x 3 FMUs = "
-                  f"{elapsed / n_steps / 3 * 1e6:.2f} us per FMU step ({len(r)} rows)")
+            print(
+                f"{algorithm:12s} recording {label:15s}: {elapsed:5.2f} s for {n_steps} steps x 3 FMUs = "
+                f"{elapsed / n_steps / 3 * 1e6:.2f} us per FMU step ({len(r)} rows)"
+            )
     stubbed(ssp, n_steps, work)
 
 
@@ -97,13 +100,16 @@ def stubbed(ssp: Path, n_steps: int, work: Path) -> None:
     F = ctypes.CFUNCTYPE
     vp, u, sz = ctypes.c_void_p, ctypes.POINTER(ctypes.c_uint), ctypes.c_size_t
     addr_v = ctypes.cast(noop.noop_values, vp).value
-    stubs = {fam: F(ctypes.c_int, vp, u, sz, ctypes.POINTER(ct))(addr_v)
-             for fam, ct in (("Real", ctypes.c_double), ("Integer", ctypes.c_int), ("Boolean", ctypes.c_int))}
+    stubs = {
+        fam: F(ctypes.c_int, vp, u, sz, ctypes.POINTER(ct))(addr_v)
+        for fam, ct in (("Real", ctypes.c_double), ("Integer", ctypes.c_int), ("Boolean", ctypes.c_int))
+    }
     step = F(ctypes.c_int, vp, ctypes.c_double, ctypes.c_double, ctypes.c_int)(ctypes.cast(noop.noop_step, vp).value)
 
     run_cls = engine._Run
-    originals = {name: getattr(run_cls, name) for name in ("_run_gauss_seidel", "_run_jacobi", "_gs_phase",
-                                                          "_jacobi_phase")}
+    originals = {
+        name: getattr(run_cls, name) for name in ("_run_gauss_seidel", "_run_jacobi", "_gs_phase", "_jacobi_phase")
+    }
 
     def patch(self):
         for slot in self.slots:
@@ -113,9 +119,11 @@ def stubbed(ssp: Path, n_steps: int, work: Path) -> None:
     run_cls._run_gauss_seidel = lambda self: (patch(self), originals["_run_gauss_seidel"](self))[1]
     run_cls._run_jacobi = lambda self: (patch(self), originals["_run_jacobi"](self))[1]
     run_cls._gs_phase = lambda self, k: (lambda c, s: (c, tuple((n, h, step, dt) for n, h, _, dt in s)))(
-        *originals["_gs_phase"](self, k))
+        *originals["_gs_phase"](self, k)
+    )
     run_cls._jacobi_phase = lambda self, k: (lambda s, c: (tuple((n, h, step, dt) for n, h, _, dt in s), c))(
-        *originals["_jacobi_phase"](self, k))
+        *originals["_jacobi_phase"](self, k)
+    )
     try:
         for algorithm in ("gauss-seidel", "jacobi"):
             t0 = time.perf_counter()
@@ -139,8 +147,10 @@ def stubbed(ssp: Path, n_steps: int, work: Path) -> None:
         step(1, t, 1e-3, 1)
         step(1, t, 1e-3, 1)
     elapsed = time.perf_counter() - t0
-    print(f"bare loop of the same no-op calls : {elapsed / n_steps / 3 * 1e6:.2f} us per FMU step "
-          "(the difference is the master's own overhead)")
+    print(
+        f"bare loop of the same no-op calls : {elapsed / n_steps / 3 * 1e6:.2f} us per FMU step "
+        "(the difference is the master's own overhead)"
+    )
 
 
 if __name__ == "__main__":

@@ -5,11 +5,12 @@ The fixture FMUs are pythonfmu scripts in ``fixtures/`` (module names prefixed
 pythonfmu writes no output ``dependencies``; :func:`declare_dependencies`
 rewrites modelDescription.xml inside the .fmu so feedthrough is declared.
 """
+
 from __future__ import annotations
 
 import zipfile
+from collections.abc import Iterable, Sequence
 from pathlib import Path
-from typing import Dict, Iterable, List, Optional, Sequence, Tuple, Union
 from xml.sax.saxutils import quoteattr
 
 from lxml import etree
@@ -18,7 +19,7 @@ from pythonfmu.builder import FmuBuilder
 FIXTURES = Path(__file__).resolve().parent / "fixtures"
 
 # fixture script -> {output: inputs it depends on}
-DEPENDENCIES: Dict[str, Dict[str, Sequence[str]]] = {
+DEPENDENCIES: dict[str, dict[str, Sequence[str]]] = {
     "mfx_ramp": {"y": (), "n": (), "odd": ()},
     "mfx_gain": {"y": ("u",)},
     "mfx_integrator": {"x": (), "h_last": (), "t_last": ()},
@@ -33,7 +34,7 @@ SSV = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
 OSP = "http://opensimulationplatform.com/SSP/OSPAnnotations"
 
 
-def declare_dependencies(fmu: Path, deps: Dict[str, Sequence[str]]) -> None:
+def declare_dependencies(fmu: Path, deps: dict[str, Sequence[str]]) -> None:
     """Rewrite ModelStructure of ``fmu`` with Outputs and InitialUnknowns carrying ``deps``."""
     with zipfile.ZipFile(fmu) as zf:
         entries = [(info, zf.read(info.filename)) for info in zf.infolist()]
@@ -60,7 +61,7 @@ def declare_dependencies(fmu: Path, deps: Dict[str, Sequence[str]]) -> None:
             zf.writestr(info, data)
 
 
-def build_fixture_fmus(dest: Path) -> Dict[str, Path]:
+def build_fixture_fmus(dest: Path) -> dict[str, Path]:
     """Build every fixture FMU into ``dest``; returns script stem -> .fmu path."""
     built = {}
     for stem, deps in DEPENDENCIES.items():
@@ -72,16 +73,16 @@ def build_fixture_fmus(dest: Path) -> Dict[str, Path]:
 
 # ----------------------------------------------------------------------------- SSD writing
 
-Conn = Union[Tuple[str, str], Tuple[str, str, dict]]
+Conn = tuple[str, str] | tuple[str, str, dict]
 
 
-def _connector_xml(name: str, kind: str, type_: str = "Real", unit: Optional[str] = None) -> str:
+def _connector_xml(name: str, kind: str, type_: str = "Real", unit: str | None = None) -> str:
     unit_attr = f" unit={quoteattr(unit)}" if unit else ""
     type_xml = f"<ssc:{type_}{unit_attr}/>" if type_ else ""
     return f'<ssd:Connector name="{name}" kind="{kind}">{type_xml}</ssd:Connector>'
 
 
-def ssv_xml(set_name: str, values: Dict[str, object]) -> str:
+def ssv_xml(set_name: str, values: dict[str, object]) -> str:
     """An ssv:ParameterSet document; values typed by their Python type."""
     params = []
     for name, value in values.items():
@@ -94,20 +95,22 @@ def ssv_xml(set_name: str, values: Dict[str, object]) -> str:
         else:
             elem = f"<ssv:String value={quoteattr(str(value))}/>"
         params.append(f'<ssv:Parameter name="{name}">{elem}</ssv:Parameter>')
-    return (f'<?xml version="1.0" encoding="UTF-8"?>\n<ssv:ParameterSet xmlns:ssv="{SSV}" version="1.0" '
-            f'name="{set_name}"><ssv:Parameters>{"".join(params)}</ssv:Parameters></ssv:ParameterSet>\n')
+    return (
+        f'<?xml version="1.0" encoding="UTF-8"?>\n<ssv:ParameterSet xmlns:ssv="{SSV}" version="1.0" '
+        f'name="{set_name}"><ssv:Parameters>{"".join(params)}</ssv:Parameters></ssv:ParameterSet>\n'
+    )
 
 
 def write_system(
     folder: Path,
-    fmus: Dict[str, Path],
-    components: List[dict],
+    fmus: dict[str, Path],
+    components: list[dict],
     connections: Iterable[Conn] = (),
     *,
     start: float = 0.0,
-    stop: Optional[float] = 1.0,
-    step: Optional[float] = 0.1,
-    units: Optional[Dict[str, dict]] = None,
+    stop: float | None = 1.0,
+    step: float | None = 0.1,
+    units: dict[str, dict] | None = None,
     ssp: bool = False,
     wrap_algorithm: bool = True,
 ) -> Path:
@@ -139,10 +142,18 @@ def write_system(
             bindings.append(f'<ssd:ParameterBinding source="resources/{ssv}"/>')
         binding_xml = f"<ssd:ParameterBindings>{''.join(bindings)}</ssd:ParameterBindings>" if bindings else ""
         hint = comp.get("hint")
-        ann = (f'<ssd:Annotations><ssc:Annotation type="com.opensimulationplatform">'
-               f'<osp:StepSizeHint value="{hint!r}"/></ssc:Annotation></ssd:Annotations>') if hint else ""
-        elements.append(f'<ssd:Component name="{name}" source="{source}">'
-                        f"<ssd:Connectors>{connectors}</ssd:Connectors>{binding_xml}{ann}</ssd:Component>")
+        ann = (
+            (
+                f'<ssd:Annotations><ssc:Annotation type="com.opensimulationplatform">'
+                f'<osp:StepSizeHint value="{hint!r}"/></ssc:Annotation></ssd:Annotations>'
+            )
+            if hint
+            else ""
+        )
+        elements.append(
+            f'<ssd:Component name="{name}" source="{source}">'
+            f"<ssd:Connectors>{connectors}</ssd:Connectors>{binding_xml}{ann}</ssd:Component>"
+        )
     conns = []
     for c in connections:
         (se, sc), (ee, ec) = c[0].split(".", 1), c[1].split(".", 1)
@@ -150,15 +161,20 @@ def write_system(
         suppress = ' suppressUnitConversion="true"' if opts.get("suppress") else ""
         lt = ""
         if "factor" in opts or "offset" in opts:
-            lt = (f'<ssc:LinearTransformation factor="{opts.get("factor", 1.0)!r}" '
-                  f'offset="{opts.get("offset", 0.0)!r}"/>')
-        conns.append(f'<ssd:Connection startElement="{se}" startConnector="{sc}" endElement="{ee}" '
-                     f'endConnector="{ec}"{suppress}>{lt}</ssd:Connection>')
+            lt = (
+                f'<ssc:LinearTransformation factor="{opts.get("factor", 1.0)!r}" offset="{opts.get("offset", 0.0)!r}"/>'
+            )
+        conns.append(
+            f'<ssd:Connection startElement="{se}" startConnector="{sc}" endElement="{ee}" '
+            f'endConnector="{ec}"{suppress}>{lt}</ssd:Connection>'
+        )
     unit_xml = ""
     if units:
         defs = "".join(
             f'<ssc:Unit name="{n}"><ssc:BaseUnit {" ".join(f"{k}={quoteattr(repr(v))}" for k, v in u.items())}/>'
-            f"</ssc:Unit>" for n, u in units.items())
+            f"</ssc:Unit>"
+            for n, u in units.items()
+        )
         unit_xml = f"<ssd:Units>{defs}</ssd:Units>"
     stop_attr = f' stopTime="{stop!r}"' if stop is not None else ""
     algo = ""
@@ -166,15 +182,19 @@ def write_system(
         algo = f'<osp:FixedStepAlgorithm baseStepSize="{step!r}"/>'
         if wrap_algorithm:
             algo = f"<osp:Algorithm>{algo}</osp:Algorithm>"
-        algo = (f'<ssd:Annotations><ssc:Annotation type="com.opensimulationplatform">{algo}'
-                f"</ssc:Annotation></ssd:Annotations>")
-    ssd = (f'<?xml version="1.0" encoding="UTF-8"?>\n'
-           f'<ssd:SystemStructureDescription xmlns:ssd="{SSD}" xmlns:ssc="{SSC}" xmlns:ssv="{SSV}" '
-           f'xmlns:osp="{OSP}" version="1.0" name="test">'
-           f'<ssd:System name="test"><ssd:Elements>{"".join(elements)}</ssd:Elements>'
-           f'<ssd:Connections>{"".join(conns)}</ssd:Connections></ssd:System>{unit_xml}'
-           f'<ssd:DefaultExperiment startTime="{start!r}"{stop_attr}>{algo}</ssd:DefaultExperiment>'
-           f"</ssd:SystemStructureDescription>\n")
+        algo = (
+            f'<ssd:Annotations><ssc:Annotation type="com.opensimulationplatform">{algo}'
+            f"</ssc:Annotation></ssd:Annotations>"
+        )
+    ssd = (
+        f'<?xml version="1.0" encoding="UTF-8"?>\n'
+        f'<ssd:SystemStructureDescription xmlns:ssd="{SSD}" xmlns:ssc="{SSC}" xmlns:ssv="{SSV}" '
+        f'xmlns:osp="{OSP}" version="1.0" name="test">'
+        f'<ssd:System name="test"><ssd:Elements>{"".join(elements)}</ssd:Elements>'
+        f"<ssd:Connections>{''.join(conns)}</ssd:Connections></ssd:System>{unit_xml}"
+        f'<ssd:DefaultExperiment startTime="{start!r}"{stop_attr}>{algo}</ssd:DefaultExperiment>'
+        f"</ssd:SystemStructureDescription>\n"
+    )
     (folder / "SystemStructure.ssd").write_text(ssd)
     if not ssp:
         return folder
@@ -193,11 +213,27 @@ INTEGRATOR = [("u", "input", "Real"), ("x", "output", "Real")]
 PAIR = [("u1", "input", "Real"), ("u2", "input", "Real"), ("y1", "output", "Real"), ("y2", "output", "Real")]
 
 
-def chain_system(folder: Path, fmus: Dict[str, Path], *, slope: float = 1.0, k: float = 3.0,
-                 stop: float = 1.0, step: float = 0.1, ssp: bool = False) -> Path:
+def chain_system(
+    folder: Path,
+    fmus: dict[str, Path],
+    *,
+    slope: float = 1.0,
+    k: float = 3.0,
+    stop: float = 1.0,
+    step: float = 0.1,
+    ssp: bool = False,
+) -> Path:
     """ramp (slope) -> gain (k, feedthrough) -> integrator (no feedthrough), one variant 'base'."""
-    return write_system(folder, fmus, [
-        dict(name="src", fmu="mfx_ramp", connectors=RAMP, bindings=[("base", {"slope": slope})]),
-        dict(name="gain", fmu="mfx_gain", connectors=GAIN, bindings=[("base", {"k": k})]),
-        dict(name="int", fmu="mfx_integrator", connectors=INTEGRATOR),
-    ], [("src.y", "gain.u"), ("gain.y", "int.u")], stop=stop, step=step, ssp=ssp)
+    return write_system(
+        folder,
+        fmus,
+        [
+            dict(name="src", fmu="mfx_ramp", connectors=RAMP, bindings=[("base", {"slope": slope})]),
+            dict(name="gain", fmu="mfx_gain", connectors=GAIN, bindings=[("base", {"k": k})]),
+            dict(name="int", fmu="mfx_integrator", connectors=INTEGRATOR),
+        ],
+        [("src.y", "gain.u"), ("gain.y", "int.u")],
+        stop=stop,
+        step=step,
+        ssp=ssp,
+    )

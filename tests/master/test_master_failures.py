@@ -1,14 +1,15 @@
 """FMU failures mid-run, partial results and CSV files, clean-up."""
+
 import glob
 import os
 import tempfile
 
 import numpy as np
 import pytest
+from master_support import RAMP, chain_system, ssv_xml, write_system
 from numpy.testing import assert_array_equal
 
 from auvcosim.master import Result, SimulationError, simulate
-from master_support import RAMP, chain_system, ssv_xml, write_system
 
 FAULTY = [("u", "input", "Real"), ("y", "output", "Real")]
 
@@ -35,8 +36,9 @@ def _our_temp_dirs():
 
 
 @pytest.mark.parametrize("mode, status", [(0, "fmi2Discard"), (1, "fmi2Fatal")])
-def test_fmu_failure_gives_simulation_error_with_partial_result(fixture_fmus, tmp_path, temp_root, private_tmp,
-                                                                mode, status):
+def test_fmu_failure_gives_simulation_error_with_partial_result(
+    fixture_fmus, tmp_path, temp_root, private_tmp, mode, status
+):
     ssp = _faulty_system(fixture_fmus, tmp_path / "f", mode)
     csv = tmp_path / "out" / "run.csv"
     before = _our_temp_dirs()
@@ -119,8 +121,10 @@ def test_fmu_messages_go_to_the_logger(fixture_fmus, tmp_path, caplog):
     with caplog.at_level(logging.INFO, logger="test.master"):
         with pytest.raises(SimulationError):
             simulate(ssp, logger=logger)
-    assert any(rec.levelno == logging.ERROR and "pump: " in rec.getMessage() and "pump seized" in rec.getMessage()
-               for rec in caplog.records)
+    assert any(
+        rec.levelno == logging.ERROR and "pump: " in rec.getMessage() and "pump seized" in rec.getMessage()
+        for rec in caplog.records
+    )
 
 
 def test_failure_in_initialization_frees_everything(fixture_fmus, tmp_path, temp_root):

@@ -7,12 +7,13 @@ an input after a step as the value used during that step, one row later than
 ours (our row at ``t_k`` holds the inputs set at ``t_k``). Both load the same .ssp (with ``osp:Algorithm``
 wrapping ``osp:FixedStepAlgorithm``, as libcosim requires).
 """
+
 import numpy as np
 import pytest
+from master_support import GAIN, INTEGRATOR, RAMP, chain_system, write_system
 from numpy.testing import assert_allclose
 
 from auvcosim.master import simulate
-from master_support import GAIN, INTEGRATOR, RAMP, chain_system, write_system
 
 libcosim = pytest.importorskip("libcosimpy.CosimExecution")
 
@@ -50,7 +51,7 @@ def _compare(ssp, outputs, inputs, n_steps, step=0.1):
     theirs = _libcosim_run(ssp, step, n_steps, names)
     # libcosim keeps time in integer nanoseconds, we use t0 + k*h: equal to rounding
     for j, name in enumerate(outputs):  # outputs read after step k: our row k+1
-        assert_allclose(ours[name][1:n_steps + 1], theirs[:, j], rtol=1e-12, atol=1e-12, err_msg=name)
+        assert_allclose(ours[name][1 : n_steps + 1], theirs[:, j], rtol=1e-12, atol=1e-12, err_msg=name)
     for j, name in enumerate(inputs, start=len(outputs)):
         # libcosim's observer reports the input used during step k (set at t_k) after that step;
         # our row at t_k holds the inputs set at t_k: the same values one row earlier
@@ -68,8 +69,14 @@ def test_feedback_loop_matches_libcosim(fixture_fmus, tmp_path):
         dict(name="act", fmu="mfx_gain", connectors=GAIN, bindings=[("base", {"k": 1.0})]),
         dict(name="ctrl", fmu="mfx_gain", connectors=GAIN, bindings=[("base", {"k": -2.0})]),
     ]
-    ssp = write_system(tmp_path / "loop", fixture_fmus, comps,
-                       [("plant.x", "ctrl.u"), ("ctrl.y", "act.u"), ("act.y", "plant.u")], stop=2.0, ssp=True)
+    ssp = write_system(
+        tmp_path / "loop",
+        fixture_fmus,
+        comps,
+        [("plant.x", "ctrl.u"), ("ctrl.y", "act.u"), ("act.y", "plant.u")],
+        stop=2.0,
+        ssp=True,
+    )
     _compare(ssp, ["plant.x", "act.y", "ctrl.y"], ["plant.u", "ctrl.u"], 20)
 
 
@@ -79,8 +86,9 @@ def test_multirate_matches_libcosim(fixture_fmus, tmp_path):
         dict(name="slow", fmu="mfx_integrator", connectors=INTEGRATOR, hint=0.5),
         dict(name="copy", fmu="mfx_gain", connectors=GAIN, bindings=[("base", {"k": 1.0})]),
     ]
-    ssp = write_system(tmp_path / "mr", fixture_fmus, comps, [("src.y", "slow.u"), ("slow.x", "copy.u")],
-                       stop=2.0, ssp=True)
+    ssp = write_system(
+        tmp_path / "mr", fixture_fmus, comps, [("src.y", "slow.u"), ("slow.x", "copy.u")], stop=2.0, ssp=True
+    )
     # (a slow component's inputs are not compared: libcosim's observer refreshes a simulator's
     # values only when it finishes a step, so it shows them with a different lag)
     _compare(ssp, ["slow.x", "slow.h_last", "slow.t_last", "copy.y"], ["copy.u"], 20)

@@ -1,9 +1,10 @@
 """SSD/SSV parsing: variants, inline values, prefixes, OSP annotations, load_system."""
+
 import numpy as np
 import pytest
+from master_support import GAIN, RAMP, SSC, SSD, SSV, chain_system, write_system
 
 from auvcosim.master import InvalidSystemError, load_system, simulate
-from master_support import GAIN, RAMP, SSC, SSD, SSV, chain_system, write_system
 
 
 def test_load_system_reads_components_connections_and_fmus(fixture_fmus, tmp_path, temp_root):
@@ -23,8 +24,9 @@ def test_load_system_reads_components_connections_and_fmus(fixture_fmus, tmp_pat
 
 def test_variants_are_selected_by_parameter_set_name(fixture_fmus, tmp_path):
     comps = [
-        dict(name="src", fmu="mfx_ramp", connectors=RAMP,
-             bindings=[("slow", {"slope": 1.0}), ("fast", {"slope": 4.0})]),
+        dict(
+            name="src", fmu="mfx_ramp", connectors=RAMP, bindings=[("slow", {"slope": 1.0}), ("fast", {"slope": 4.0})]
+        ),
         dict(name="g", fmu="mfx_gain", connectors=GAIN, bindings=[("slow", {"k": 1.0}), ("fast", {"k": 2.0})]),
     ]
     folder = write_system(tmp_path / "v", fixture_fmus, comps, [("src.y", "g.u")])
@@ -37,25 +39,29 @@ def test_variants_are_selected_by_parameter_set_name(fixture_fmus, tmp_path):
 
 
 def _ssd(body_components, extra=""):
-    return (f'<?xml version="1.0"?>\n<ssd:SystemStructureDescription xmlns:ssd="{SSD}" xmlns:ssc="{SSC}" '
-            f'xmlns:ssv="{SSV}" xmlns:osp="http://opensimulationplatform.com/SSP/OSPAnnotations" version="1.0" '
-            f'name="s"><ssd:System name="s"><ssd:Elements>{body_components}</ssd:Elements></ssd:System>'
-            f'<ssd:DefaultExperiment startTime="0" stopTime="0.5"><ssd:Annotations>'
-            f'<ssc:Annotation type="com.opensimulationplatform"><osp:FixedStepAlgorithm baseStepSize="0.1"/>'
-            f'</ssc:Annotation></ssd:Annotations></ssd:DefaultExperiment>{extra}</ssd:SystemStructureDescription>')
+    return (
+        f'<?xml version="1.0"?>\n<ssd:SystemStructureDescription xmlns:ssd="{SSD}" xmlns:ssc="{SSC}" '
+        f'xmlns:ssv="{SSV}" xmlns:osp="http://opensimulationplatform.com/SSP/OSPAnnotations" version="1.0" '
+        f'name="s"><ssd:System name="s"><ssd:Elements>{body_components}</ssd:Elements></ssd:System>'
+        f'<ssd:DefaultExperiment startTime="0" stopTime="0.5"><ssd:Annotations>'
+        f'<ssc:Annotation type="com.opensimulationplatform"><osp:FixedStepAlgorithm baseStepSize="0.1"/>'
+        f"</ssc:Annotation></ssd:Annotations></ssd:DefaultExperiment>{extra}</ssd:SystemStructureDescription>"
+    )
 
 
 def test_inline_values_prefix_and_unwrapped_fixed_step_algorithm(fixture_fmus, tmp_path):
     folder = chain_system(tmp_path / "c", fixture_fmus)  # for resources/
-    comp = ('<ssd:Component name="g" source="resources/mfx_gain.fmu"><ssd:Connectors>'
-            '<ssd:Connector name="y" kind="output"><ssc:Real/></ssd:Connector></ssd:Connectors>'
-            '<ssd:ParameterBindings><ssd:ParameterBinding><ssd:ParameterValues>'
-            '<ssv:ParameterSet name="inline"><ssv:Parameters>'
-            '<ssv:Parameter name="k"><ssv:Real value="4"/></ssv:Parameter>'
-            '<ssv:Parameter name="u"><ssv:Real value="0.5"/></ssv:Parameter>'
-            '</ssv:Parameters></ssv:ParameterSet></ssd:ParameterValues></ssd:ParameterBinding>'
-            '<ssd:ParameterBinding prefix="" source="resources/gain_base.ssv"/>'
-            '</ssd:ParameterBindings></ssd:Component>')
+    comp = (
+        '<ssd:Component name="g" source="resources/mfx_gain.fmu"><ssd:Connectors>'
+        '<ssd:Connector name="y" kind="output"><ssc:Real/></ssd:Connector></ssd:Connectors>'
+        "<ssd:ParameterBindings><ssd:ParameterBinding><ssd:ParameterValues>"
+        '<ssv:ParameterSet name="inline"><ssv:Parameters>'
+        '<ssv:Parameter name="k"><ssv:Real value="4"/></ssv:Parameter>'
+        '<ssv:Parameter name="u"><ssv:Real value="0.5"/></ssv:Parameter>'
+        "</ssv:Parameters></ssv:ParameterSet></ssd:ParameterValues></ssd:ParameterBinding>"
+        '<ssd:ParameterBinding prefix="" source="resources/gain_base.ssv"/>'
+        "</ssd:ParameterBindings></ssd:Component>"
+    )
     (folder / "SystemStructure.ssd").write_text(_ssd(comp))
     system = load_system(folder / "SystemStructure.ssd")
     assert system.base_step == 0.1  # osp:FixedStepAlgorithm directly in the annotation
@@ -74,7 +80,8 @@ def test_system_level_bindings_use_hierarchical_names(fixture_fmus, tmp_path):
         '</ssd:Connections><ssd:ParameterBindings><ssd:ParameterBinding prefix="gain.">'
         '<ssd:ParameterValues><ssv:ParameterSet name="base"><ssv:Parameters>'
         '<ssv:Parameter name="k"><ssv:Real value="10"/></ssv:Parameter></ssv:Parameters></ssv:ParameterSet>'
-        "</ssd:ParameterValues></ssd:ParameterBinding></ssd:ParameterBindings></ssd:System>")
+        "</ssd:ParameterValues></ssd:ParameterBinding></ssd:ParameterBindings></ssd:System>",
+    )
     ssd.write_text(text)
     r = simulate(folder)
     assert r["gain.y"][-1] == pytest.approx(10.0)  # the system level wins over the component's k = 3
@@ -85,10 +92,12 @@ def test_unsupported_constructs_are_reported_not_ignored(fixture_fmus, tmp_path)
     ssd = folder / "SystemStructure.ssd"
     text = ssd.read_text()
     text = text.replace("<ssd:Elements>", '<ssd:Elements><ssd:System name="inner"/>', 1)
-    text = text.replace("</ssd:Connections>",
-                        '<ssd:Connection startConnector="in" endElement="gain" endConnector="u"/>'
-                        '<ssd:Connection startElement="src" startConnector="y" endElement="int" endConnector="u">'
-                        '<ssc:BooleanMappingTransformation/></ssd:Connection></ssd:Connections>')
+    text = text.replace(
+        "</ssd:Connections>",
+        '<ssd:Connection startConnector="in" endElement="gain" endConnector="u"/>'
+        '<ssd:Connection startElement="src" startConnector="y" endElement="int" endConnector="u">'
+        "<ssc:BooleanMappingTransformation/></ssd:Connection></ssd:Connections>",
+    )
     ssd.write_text(text)
     with pytest.raises(InvalidSystemError) as info:
         load_system(folder)
@@ -106,4 +115,3 @@ def test_wrong_root_and_version(tmp_path):
     (tmp_path / "SystemStructure.ssd").write_text(_ssd("").replace('version="1.0" name="s"', 'version="2.0" name="s"'))
     with pytest.raises(InvalidSystemError, match="version '2.0' is not supported"):
         load_system(tmp_path)
-

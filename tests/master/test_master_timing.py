@@ -1,10 +1,11 @@
 """Known answers for the communication schemes, time axis, recording and multi-rate."""
+
 import numpy as np
 import pytest
+from master_support import GAIN, INTEGRATOR, RAMP, chain_system, write_system
 from numpy.testing import assert_allclose, assert_array_equal
 
 from auvcosim.master import simulate
-from master_support import GAIN, INTEGRATOR, RAMP, chain_system, write_system
 
 H = 0.1
 K = 3.0  # gain
@@ -76,8 +77,18 @@ def test_record_selection_includes_locals_and_keeps_order(fixture_fmus, tmp_path
 
 def test_default_record_is_every_input_and_output(chain):
     r = simulate(chain, stop_time=0.2)
-    assert r.names == ["time", "src.y", "src.n", "src.odd", "gain.u", "gain.y",
-                       "int.u", "int.x", "int.h_last", "int.t_last"]
+    assert r.names == [
+        "time",
+        "src.y",
+        "src.n",
+        "src.odd",
+        "gain.u",
+        "gain.y",
+        "int.u",
+        "int.x",
+        "int.h_last",
+        "int.t_last",
+    ]
     assert r.units["time"] == "s"
 
 
@@ -89,8 +100,9 @@ def test_initialization_propagates_parameters_before_the_first_step(fixture_fmus
         dict(name="g1", fmu="mfx_gain", connectors=GAIN, bindings=[("base", {"k": 2.0})]),
         dict(name="src", fmu="mfx_ramp", connectors=RAMP, bindings=[("base", {"offset": 5.0, "slope": 0.0})]),
     ]
-    folder = write_system(tmp_path / "init", fixture_fmus, comps,
-                          [("src.y", "g1.u"), ("g1.y", "g2.u"), ("g2.y", "int.u")], stop=0.3)
+    folder = write_system(
+        tmp_path / "init", fixture_fmus, comps, [("src.y", "g1.u"), ("g1.y", "g2.u"), ("g2.y", "int.u")], stop=0.3
+    )
     for algorithm in ("gauss-seidel", "jacobi"):
         r = simulate(folder, algorithm=algorithm)
         row0 = r.data[0]
@@ -109,8 +121,9 @@ def _loop(fixture_fmus, folder, k_act, k_ctrl, x0):
         dict(name="act", fmu="mfx_gain", connectors=GAIN, bindings=[("base", {"k": k_act})]),
         dict(name="ctrl", fmu="mfx_gain", connectors=GAIN, bindings=[("base", {"k": k_ctrl})]),
     ]
-    return write_system(folder, fixture_fmus, comps,
-                        [("plant.x", "ctrl.u"), ("ctrl.y", "act.u"), ("act.y", "plant.u")], stop=2.0)
+    return write_system(
+        folder, fixture_fmus, comps, [("plant.x", "ctrl.u"), ("ctrl.y", "act.u"), ("act.y", "plant.u")], stop=2.0
+    )
 
 
 def test_sampled_data_loop_gauss_seidel_no_delay_jacobi_two_steps(fixture_fmus, tmp_path):
@@ -140,8 +153,7 @@ def test_multirate_sample_and_hold(fixture_fmus, tmp_path):
         dict(name="slow", fmu="mfx_integrator", connectors=INTEGRATOR, hint=0.5),
         dict(name="copy", fmu="mfx_gain", connectors=GAIN, bindings=[("base", {"k": 1.0})]),
     ]
-    folder = write_system(tmp_path / "mr", fixture_fmus, comps,
-                          [("src.y", "slow.u"), ("slow.x", "copy.u")], stop=2.0)
+    folder = write_system(tmp_path / "mr", fixture_fmus, comps, [("src.y", "slow.u"), ("slow.x", "copy.u")], stop=2.0)
     k = np.arange(21)
     held = (k // 5) * 5  # last communication point of the slow component, in base steps
     for algorithm in ("gauss-seidel", "jacobi"):
@@ -176,9 +188,12 @@ def test_multirate_last_step_is_shortened_to_the_stop_time(fixture_fmus, tmp_pat
 def test_integer_boolean_string_values(fixture_fmus, tmp_path):
     comps = [
         dict(name="src", fmu="mfx_ramp", connectors=RAMP + [("n", "output", "Integer"), ("odd", "output", "Boolean")]),
-        dict(name="typ", fmu="mfx_types",
-             connectors=[("ui", "input", "Integer"), ("ub", "input", "Boolean")],
-             bindings=[("base", {"label": "hello", "scale": 3})]),
+        dict(
+            name="typ",
+            fmu="mfx_types",
+            connectors=[("ui", "input", "Integer"), ("ub", "input", "Boolean")],
+            bindings=[("base", {"label": "hello", "scale": 3})],
+        ),
     ]
     folder = write_system(tmp_path / "types", fixture_fmus, comps, [("src.n", "typ.ui"), ("src.odd", "typ.ub")])
     r = simulate(folder)

@@ -1,11 +1,12 @@
 """Linear transformations and unit conversions on connections."""
+
 import math
 
 import pytest
+from master_support import write_system
 from numpy.testing import assert_allclose
 
 from auvcosim.master import InvalidSystemError, simulate
-from master_support import write_system
 
 DEG = {"rad": 1, "factor": math.pi / 180}
 RAD = {"rad": 1}
@@ -68,4 +69,3 @@ def test_transformation_on_an_integer_connection_is_a_problem(fixture_fmus, tmp_
     folder = write_system(tmp_path / "i", fixture_fmus, comps, [("src.n", "t.ui", {"factor": 2.0, "offset": 0.0})])
     with pytest.raises(InvalidSystemError, match="only allowed on Real connections"):
         simulate(folder)
-

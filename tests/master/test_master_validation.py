@@ -1,12 +1,13 @@
 """Malformed systems: every problem is reported at once, each naming its element."""
+
 import os
 import stat
 import zipfile
 
 import pytest
+from master_support import GAIN, RAMP, chain_system, write_system
 
 from auvcosim.master import InvalidSystemError, SimulationError, load_system, simulate
-from master_support import GAIN, RAMP, chain_system, write_system
 
 
 def _problems(excinfo):
@@ -20,22 +21,31 @@ def _has(problems, *fragments):
 def test_every_problem_of_a_broken_system_is_reported_together(fixture_fmus, tmp_path):
     comps = [
         dict(name="src", fmu="mfx_ramp", connectors=RAMP + [("n", "output", "Integer")]),
-        dict(name="gain", fmu="mfx_gain", connectors=GAIN + [("zzz", "output", "Real")],
-             bindings=[("base", {"k": 1.0, "nonexistent": 1.0, "y": 2.0})]),
-        dict(name="int", fmu="mfx_integrator", connectors=[("u", "input", "Real"), ("x", "input", "Real")],
-             bindings=[("base", {"steps": 3})], hint=0.25),
+        dict(
+            name="gain",
+            fmu="mfx_gain",
+            connectors=GAIN + [("zzz", "output", "Real")],
+            bindings=[("base", {"k": 1.0, "nonexistent": 1.0, "y": 2.0})],
+        ),
+        dict(
+            name="int",
+            fmu="mfx_integrator",
+            connectors=[("u", "input", "Real"), ("x", "input", "Real")],
+            bindings=[("base", {"steps": 3})],
+            hint=0.25,
+        ),
         dict(name="g2", fmu="mfx_gain", connectors=GAIN),
         dict(name="g3", fmu="mfx_gain", connectors=GAIN),
         dict(name="lost", fmu="mfx_gain", connectors=GAIN, source="resources/missing.fmu"),
     ]
     conns = [
-        ("src.y", "ghost.u"),        # unknown component
-        ("src.y", "gain.nope"),      # connector not declared in the SSD
-        ("gain.u", "int.u"),         # starts at an input
-        ("src.n", "g2.u"),           # Integer -> Real
+        ("src.y", "ghost.u"),  # unknown component
+        ("src.y", "gain.nope"),  # connector not declared in the SSD
+        ("gain.u", "int.u"),  # starts at an input
+        ("src.n", "g2.u"),  # Integer -> Real
         ("src.y", "gain.u"),
-        ("g2.y", "gain.u"),          # gain.u connected twice
-        ("gain.y", "src.y"),         # ends at an output
+        ("g2.y", "gain.u"),  # gain.u connected twice
+        ("gain.y", "src.y"),  # ends at an output
     ]
     folder = write_system(tmp_path / "broken", fixture_fmus, comps, conns)
     with pytest.raises(InvalidSystemError) as info:
@@ -87,8 +97,14 @@ def test_wrong_parameter_type_and_range(fixture_fmus, tmp_path):
 
 
 def test_missing_parameter_set_lists_the_available_ones(fixture_fmus, tmp_path):
-    comps = [dict(name="g", fmu="mfx_gain", connectors=[("y", "output", "Real")],
-                  bindings=[("slow", {"k": 1.0}), ("fast", {"k": 5.0})])]
+    comps = [
+        dict(
+            name="g",
+            fmu="mfx_gain",
+            connectors=[("y", "output", "Real")],
+            bindings=[("slow", {"k": 1.0}), ("fast", {"k": 5.0})],
+        )
+    ]
     folder = write_system(tmp_path / "s", fixture_fmus, comps)
     with pytest.raises(InvalidSystemError, match="parameter set 'medium': not found; available: 'slow', 'fast'"):
         simulate(folder, parameter_set="medium")
@@ -121,8 +137,9 @@ def test_initialization_that_does_not_converge_is_a_simulation_error(fixture_fmu
 
 
 def test_experiment_options_are_checked(fixture_fmus, tmp_path):
-    folder = write_system(tmp_path / "s", fixture_fmus,
-                          [dict(name="src", fmu="mfx_ramp", connectors=RAMP)], step=None, stop=None)
+    folder = write_system(
+        tmp_path / "s", fixture_fmus, [dict(name="src", fmu="mfx_ramp", connectors=RAMP)], step=None, stop=None
+    )
     with pytest.raises(InvalidSystemError) as info:
         simulate(folder, record=["src.nope", "ghost.y"])
     p = _problems(info)
@@ -184,7 +201,8 @@ def test_external_entity_in_the_ssd_is_refused(fixture_fmus, tmp_path):
     ssd = folder / "SystemStructure.ssd"
     text = ssd.read_text().replace(
         '<?xml version="1.0" encoding="UTF-8"?>\n',
-        f'<?xml version="1.0" encoding="UTF-8"?>\n<!DOCTYPE x [<!ENTITY s SYSTEM "file://{secret}">]>\n')
+        f'<?xml version="1.0" encoding="UTF-8"?>\n<!DOCTYPE x [<!ENTITY s SYSTEM "file://{secret}">]>\n',
+    )
     ssd.write_text(text.replace('name="test">', 'name="&s;">', 1))
     with pytest.raises(InvalidSystemError, match="DOCTYPE") as info:
         load_system(folder)

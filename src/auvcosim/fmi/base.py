@@ -3,7 +3,8 @@
 A subclass sets ``VARIABLES`` (a tuple of :class:`~.spec.Var`) and implements
 ``make_model()`` (build the pure model from the parameter attributes, raising
 ParameterError for a bad value), ``compute_outputs()`` (return a dict of every output from the
-model and the current inputs; the getters read it; or set the output attributes and return None) and ``advance(t, h)`` (step the model).
+model and the current inputs; the getters read it; or set the output attributes and return None)
+and ``advance(t, h)`` (step the model).
 
 Error policy. pythonfmu 0.7 turns every Python exception escaping an FMI call into fmi2Fatal,
 and its exception handler corrupts reference counts: after about eight such exceptions in one
@@ -26,6 +27,7 @@ restored instance continues bit-identically. Outputs are computed lazily (after 
 been set or a step taken) so that an output read right after setting inputs reflects them where
 the variable's dependencies say so.
 """
+
 import math
 
 from pythonfmu import Fmi2Slave
@@ -56,21 +58,35 @@ class ModelSlave(Fmi2Slave):
         self._outputs = [v.name for v in self.VARIABLES if v.kind == "output"]
         # value reference -> attribute name, per type (None where the type differs): the hot
         # get/set path is one list comprehension, no per-variable getter lambdas
-        self._names = {t: [v.name if v.type == t else None for v in self.VARIABLES]
-                       for t in ("Real", "Integer", "Boolean")}
+        self._names = {
+            t: [v.name if v.type == t else None for v in self.VARIABLES] for t in ("Real", "Integer", "Boolean")
+        }
         for v in self.VARIABLES:
             setattr(self, v.name, v.start)
         for v in self.VARIABLES:
             cls = _TYPES[v.type]
             if v.kind == "input":
-                var = cls(v.name, causality=Fmi2Causality.input, variability=Fmi2Variability.continuous
-                          if v.type == "Real" else Fmi2Variability.discrete, description=v.description)
+                var = cls(
+                    v.name,
+                    causality=Fmi2Causality.input,
+                    variability=Fmi2Variability.continuous if v.type == "Real" else Fmi2Variability.discrete,
+                    description=v.description,
+                )
             elif v.kind == "output":
-                var = cls(v.name, causality=Fmi2Causality.output, variability=Fmi2Variability.continuous
-                          if v.type == "Real" else Fmi2Variability.discrete, description=v.description)
+                var = cls(
+                    v.name,
+                    causality=Fmi2Causality.output,
+                    variability=Fmi2Variability.continuous if v.type == "Real" else Fmi2Variability.discrete,
+                    description=v.description,
+                )
             else:
-                var = cls(v.name, causality=Fmi2Causality.parameter, variability=Fmi2Variability.fixed,
-                          initial=Fmi2Initial.exact, description=v.description)
+                var = cls(
+                    v.name,
+                    causality=Fmi2Causality.parameter,
+                    variability=Fmi2Variability.fixed,
+                    initial=Fmi2Initial.exact,
+                    description=v.description,
+                )
             self.register_variable(var)
 
     # -- logging -----------------------------------------------------------------------------
@@ -103,8 +119,9 @@ class ModelSlave(Fmi2Slave):
             for vr, value in zip(vrs, values):
                 setattr(self, names[vr], value)
         except Exception as exc:
-            self.report(f"set failed for value references {list(vrs)}: no {kind} variable "
-                        f"({type(exc).__name__}: {exc})")
+            self.report(
+                f"set failed for value references {list(vrs)}: no {kind} variable ({type(exc).__name__}: {exc})"
+            )
 
     def set_real(self, vrs, values):
         self._set("Real", vrs, values)
@@ -132,8 +149,9 @@ class ModelSlave(Fmi2Slave):
         try:
             return [convert(out[n]) if n in out else convert(getattr(self, n)) for n in [names[vr] for vr in vrs]]
         except Exception as exc:
-            self.report(f"get failed for value references {list(vrs)}: no {kind} variable "
-                        f"({type(exc).__name__}: {exc})")
+            self.report(
+                f"get failed for value references {list(vrs)}: no {kind} variable ({type(exc).__name__}: {exc})"
+            )
             return [convert() for _ in vrs]
 
     def get_real(self, vrs):
@@ -165,8 +183,10 @@ class ModelSlave(Fmi2Slave):
             for name in self._inputs:
                 value = getattr(self, name)
                 if not math.isfinite(value):
-                    self.report(f"input {name} = {value!r} at t = {current_time!r} s is not allowed: "
-                                "it must be a finite real number; step not taken")
+                    self.report(
+                        f"input {name} = {value!r} at t = {current_time!r} s is not allowed: "
+                        "it must be a finite real number; step not taken"
+                    )
                     return False
         try:
             self.advance(current_time, step_size)
@@ -181,9 +201,12 @@ class ModelSlave(Fmi2Slave):
 
     # -- state -------------------------------------------------------------------------------
     def _get_fmu_state(self):
-        return {"vars": {v.name: getattr(self, v.name) for v in self.VARIABLES if v.kind != "output"},
-                "t0": self._t0,
-                "error": self._error, "model": None if self._model is None else self._model_state()}
+        return {
+            "vars": {v.name: getattr(self, v.name) for v in self.VARIABLES if v.kind != "output"},
+            "t0": self._t0,
+            "error": self._error,
+            "model": None if self._model is None else self._model_state(),
+        }
 
     def _set_fmu_state(self, state):
         try:

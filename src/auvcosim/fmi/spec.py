@@ -4,6 +4,7 @@ The FMU classes declare their interface as a tuple of :class:`Var`; the same tup
 pythonfmu registration at run time and the modelDescription.xml that ``build_fmus.py`` writes
 (units, display units, min/max, descriptions, output dependencies).
 """
+
 from dataclasses import dataclass
 
 # unit name -> (SI base-unit exponents, display units {name: (factor, offset)})

@@ -31,7 +31,6 @@ import tempfile
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path, PurePosixPath
-from typing import List, Optional, Union
 
 import fmpy
 
@@ -42,10 +41,10 @@ MAX_UNCOMPRESSED_BYTES = 4 * 1024**3  # assumed: far above any sane SSP/FMU, sto
 _URI_SCHEME = re.compile(r"^[A-Za-z][A-Za-z0-9+.\-]*:")
 _DRIVE = re.compile(r"^[A-Za-z]:")
 
-PathLike = Union[str, os.PathLike]
+PathLike = str | os.PathLike
 
 
-def check_zip_members(zf: zipfile.ZipFile, label: str) -> List[str]:
+def check_zip_members(zf: zipfile.ZipFile, label: str) -> list[str]:
     """List the entries of a zip that must not be extracted.
 
     Parameters
@@ -104,7 +103,7 @@ class SystemFiles:
     origin: Path
     confined: bool
 
-    def resolve(self, relative: str, label: str, problems: List[str]) -> Optional[Path]:
+    def resolve(self, relative: str, label: str, problems: list[str]) -> Path | None:
         """Resolve a resource reference such as ``resources/plant.fmu``.
 
         Only relative paths are accepted (no URI scheme, no absolute path); for
@@ -144,11 +143,11 @@ class Workspace:
     through this object, whatever happened in between.
     """
 
-    def __init__(self, temp_dir: Optional[PathLike] = None):
+    def __init__(self, temp_dir: PathLike | None = None):
         self._temp_dir = None if temp_dir is None else os.fspath(temp_dir)
-        self._dirs: List[Path] = []
+        self._dirs: list[Path] = []
 
-    def __enter__(self) -> "Workspace":
+    def __enter__(self) -> Workspace:
         return self
 
     def __exit__(self, *exc_info) -> None:
@@ -165,7 +164,7 @@ class Workspace:
         while self._dirs:
             shutil.rmtree(self._dirs.pop(), ignore_errors=True)
 
-    def open_system(self, path: PathLike, problems: List[str]) -> Optional[SystemFiles]:
+    def open_system(self, path: PathLike, problems: list[str]) -> SystemFiles | None:
         """Locate (and for an ``.ssp``, safely extract) a system.
 
         Returns None and appends to ``problems`` if the system cannot be opened.
@@ -195,7 +194,7 @@ class Workspace:
             return None
         return SystemFiles(ssd=ssd, base=folder, origin=origin, confined=True)
 
-    def extract_fmu(self, fmu: Path, label: str, problems: List[str]) -> Optional[Path]:
+    def extract_fmu(self, fmu: Path, label: str, problems: list[str]) -> Path | None:
         """Check an FMU's entries, then extract it with :func:`fmpy.extract`."""
         try:
             with zipfile.ZipFile(fmu) as zf:
@@ -214,7 +213,7 @@ class Workspace:
             return None
         return folder
 
-    def _extract_zip(self, archive: Path, prefix: str, label: str, problems: List[str]) -> Optional[Path]:
+    def _extract_zip(self, archive: Path, prefix: str, label: str, problems: list[str]) -> Path | None:
         try:
             with zipfile.ZipFile(archive) as zf:
                 refused = check_zip_members(zf, label)

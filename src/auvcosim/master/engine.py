@@ -133,9 +133,9 @@ import logging
 import math
 import os
 from collections import deque
+from collections.abc import Callable, Sequence
 from ctypes import c_char_p, c_double, c_int, c_uint
 from pathlib import Path
-from typing import Callable, Dict, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 from fmpy import calloc, free
@@ -171,7 +171,7 @@ _NUMPY = {"Real": "f8", "Integer": "i4", "Boolean": "?"}
 # Kept alive for the whole process: FMUs may call them until freed.
 _ALLOCATE = fmi2CallbackAllocateMemoryTYPE(calloc)
 _FREE = fmi2CallbackFreeMemoryTYPE(free)
-_LEAKED: List[FMU2Slave] = []  # instances that may not be freed (fmi2Fatal), kept with their callbacks
+_LEAKED: list[FMU2Slave] = []  # instances that may not be freed (fmi2Fatal), kept with their callbacks
 
 
 class _CallFailed(Exception):
@@ -193,9 +193,9 @@ class _Channel:
         self.n = len(self.endpoints)
         self.vr = (c_uint * self.n)(*[e.variable.value_reference for e in self.endpoints])
         self.values = (_CTYPES[family] * self.n)()
-        self.ident: List[tuple] = []
-        self.affine: List[tuple] = []
-        self.labels: List[str] = []
+        self.ident: list[tuple] = []
+        self.affine: list[tuple] = []
+        self.labels: list[str] = []
 
 
 class _Slot:
@@ -207,26 +207,26 @@ class _Slot:
         self.plan = plan_component
         self.m = plan_component.decimation
         self.unzip_dir = unzip_dir
-        self.fmu: Optional[FMU2Slave] = None
+        self.fmu: FMU2Slave | None = None
         self.c = None
         self.callbacks = None
         self.log: deque = deque(maxlen=LOG_LIMIT)
         self.exited_init = False
-        self.failed_status: Optional[int] = None
-        self.gets: List[_Channel] = []
-        self.sets: List[_Channel] = []
+        self.failed_status: int | None = None
+        self.gets: list[_Channel] = []
+        self.sets: list[_Channel] = []
 
     # tuples used by the hot loop
     @staticmethod
-    def get_ops(channels: List[_Channel]) -> tuple:
+    def get_ops(channels: list[_Channel]) -> tuple:
         return tuple((ch.get, ch.vr, ch.n, ch.values) for ch in channels)
 
     @staticmethod
-    def set_ops(channels: List[_Channel]) -> tuple:
+    def set_ops(channels: list[_Channel]) -> tuple:
         return tuple((ch.set, ch.vr, ch.n, ch.values, tuple(ch.ident), tuple(ch.affine)) for ch in channels)
 
 
-def _log_handler(by_env: Dict[int, _Slot], logger: Optional[logging.Logger]):
+def _log_handler(by_env: dict[int, _Slot], logger: logging.Logger | None):
     """The fmi2CallbackLogger of one run: store each message with its component, forward it to ``logger``."""
 
     def on_log(env, instance_name, status, category, message):
@@ -257,8 +257,14 @@ def _check(slot: _Slot, function: str, status: int) -> None:
 class _Run:
     """State of one simulation run (see the module docstring for the semantics)."""
 
-    def __init__(self, plan: Plan, dirs: Dict[str, Path], logger: Optional[logging.Logger],
-                 progress: Optional[Callable[[float], None]], output_csv):
+    def __init__(
+        self,
+        plan: Plan,
+        dirs: dict[str, Path],
+        logger: logging.Logger | None,
+        progress: Callable[[float], None] | None,
+        output_csv,
+    ):
         self.plan = plan
         self.logger = logger
         self.progress = progress
@@ -267,20 +273,20 @@ class _Run:
         self.slots = [_Slot(i, plan.components[n], dirs[n]) for i, n in enumerate(names)]
         self.by_name = {s.name: s for s in self.slots}
         self.order = [self.by_name[n] for n in plan.order]
-        self.ops: List[Tuple[_Slot, str, List[_Channel]]] = []  # Gauss-Seidel: plan.schedule with its channels
+        self.ops: list[tuple[_Slot, str, list[_Channel]]] = []  # Gauss-Seidel: plan.schedule with its channels
         self.by_env = {s.index + 1: s for s in self.slots}
         # a closure, not a bound method: an instance that cannot be freed then keeps the slots alive,
         # not the whole run with its recorded data
         self.log_callback = fmi2CallbackLoggerTYPE(_log_handler(self.by_env, logger))
-        self.rec_k: List[int] = []              # step index of each recorded row
-        self.rec_views: List[memoryview] = []   # buffers copied, one after the other, into each row
-        self.rec_bytes = bytearray()            # the recorded rows, raw
-        self.row_dtype: Optional[np.dtype] = None
-        self.columns: List[Tuple[str, int, str]] = []  # (row field, index in it, channel) per column
+        self.rec_k: list[int] = []  # step index of each recorded row
+        self.rec_views: list[memoryview] = []  # buffers copied, one after the other, into each row
+        self.rec_bytes = bytearray()  # the recorded rows, raw
+        self.row_dtype: np.dtype | None = None
+        self.columns: list[tuple[str, int, str]] = []  # (row field, index in it, channel) per column
         self.steps_done = 0
-        self.csv: Optional[CsvWriter] = None
+        self.csv: CsvWriter | None = None
         self.csv_rows = 0
-        self.warnings: List[str] = []
+        self.warnings: list[str] = []
         self.current_time = plan.start_time
 
     # ------------------------------------------------------------------ buffers
@@ -295,18 +301,19 @@ class _Run:
             for slot in self.slots:
                 mine = tuple(e for e in reads if e.component == slot.name)
                 into = tuple(link for link in plan.links if link.target.component == slot.name)
-                ops += ([Op(slot.name, "get", reads=mine)] if mine else []) + \
-                       ([Op(slot.name, "set", links=into)] if into else [])
+                ops += ([Op(slot.name, "get", reads=mine)] if mine else []) + (
+                    [Op(slot.name, "set", links=into)] if into else []
+                )
 
-        def by_family(items, channel_of) -> Dict[str, list]:
-            groups: Dict[str, list] = {}
+        def by_family(items, channel_of) -> dict[str, list]:
+            groups: dict[str, list] = {}
             for item in items:
                 groups.setdefault(channel_of(item), []).append(item)
             return groups
 
         # one channel per op and type; reads first, so that every input can refer to its source's buffer
-        out_pos: Dict[Tuple[str, str], Tuple[_Channel, int]] = {}
-        channels: List[List[_Channel]] = []
+        out_pos: dict[tuple[str, str], tuple[_Channel, int]] = {}
+        channels: list[list[_Channel]] = []
         for op in ops:
             chans = []
             if op.kind == "get":
@@ -319,7 +326,7 @@ class _Run:
                         out_pos[(e.component, e.variable.name)] = (ch, i)
             channels.append(chans)
 
-        in_pos: Dict[Tuple[str, str], Tuple[_Channel, int]] = {}
+        in_pos: dict[tuple[str, str], tuple[_Channel, int]] = {}
         for op, chans in zip(ops, channels):
             if op.kind != "set":
                 continue
@@ -340,7 +347,7 @@ class _Run:
             self.ops = [(self.by_name[op.component], op.kind, chans) for op, chans in zip(ops, channels)]
 
         # recording: each row is the raw bytes of the buffers holding recorded values
-        fields: Dict[int, str] = {}
+        fields: dict[int, str] = {}
         names, formats, offsets, offset = [], [], [], 0
         for e in plan.record:
             key = (e.component, e.variable.name)
@@ -366,8 +373,12 @@ class _Run:
 
     def _instantiate(self, slot: _Slot) -> None:
         info = slot.plan.fmu
-        fmu = FMU2Slave(guid=info.guid, unzipDirectory=str(slot.unzip_dir),
-                        modelIdentifier=info.model_identifier, instanceName=slot.name)
+        fmu = FMU2Slave(
+            guid=info.guid,
+            unzipDirectory=str(slot.unzip_dir),
+            modelIdentifier=info.model_identifier,
+            instanceName=slot.name,
+        )
         slot.fmu = fmu
         cb = fmi2CallbackFunctions()
         cb.logger = self.log_callback
@@ -378,13 +389,16 @@ class _Run:
         try:
             fmu.instantiate(callbacks=cb, loggingOn=True)
         except Exception as exc:  # fmpy raises bare Exception when fmi2Instantiate returns NULL
-            raise SimulationError(f"component '{slot.name}': fmi2Instantiate failed ({exc})",
-                                  component=slot.name, time=self.plan.start_time) from None
+            raise SimulationError(
+                f"component '{slot.name}': fmi2Instantiate failed ({exc})",
+                component=slot.name,
+                time=self.plan.start_time,
+            ) from None
         slot.c = fmu.component
         self._bind_functions(slot)
 
     def _apply_start_values(self, slot: _Slot) -> None:
-        by_family: Dict[str, List[Tuple[int, object]]] = {}
+        by_family: dict[str, list[tuple[int, object]]] = {}
         for var, value in slot.plan.start_values:
             family = "Integer" if var.type == "Enumeration" else var.type
             by_family.setdefault(family, []).append((var.value_reference, value))
@@ -422,8 +436,9 @@ class _Run:
                     if slot.exited_init and slot.failed_status != _FMI_ERROR:
                         status = fmu.dll.fmi2Terminate(slot.c)
                         if status > 1:
-                            self.warnings.append(f"component '{slot.name}': fmi2Terminate returned "
-                                                 f"{STATUS_NAMES.get(status, status)}")
+                            self.warnings.append(
+                                f"component '{slot.name}': fmi2Terminate returned {STATUS_NAMES.get(status, status)}"
+                            )
                     fmu.dll.fmi2FreeInstance(slot.c)
             except Exception as exc:  # noqa: BLE001 - free the others whatever happens
                 self.warnings.append(f"component '{slot.name}': freeing failed ({exc!r})")
@@ -437,7 +452,7 @@ class _Run:
 
     # ------------------------------------------------------------------ communication helpers
 
-    def _transfer_all(self, compare: bool) -> List[str]:
+    def _transfer_all(self, compare: bool) -> list[str]:
         """Compute every input from its source (all groups); return labels of inputs that changed."""
         changed = []
         for slot in self.slots:
@@ -485,7 +500,9 @@ class _Run:
             raise SimulationError(
                 f"initialization did not converge after {limit} propagation iterations; still changing: "
                 + ", ".join(f"'{c}'" for c in changed[:10]),
-                component=None, time=t0)
+                component=None,
+                time=t0,
+            )
         for slot in self.slots:
             _check(slot, "fmi2ExitInitializationMode", slot.fmu.dll.fmi2ExitInitializationMode(slot.c))
             slot.exited_init = True
@@ -496,11 +513,11 @@ class _Run:
 
     # ------------------------------------------------------------------ phases
 
-    def _gs_phase(self, k: Optional[int]) -> tuple:
+    def _gs_phase(self, k: int | None) -> tuple:
         """(communication ops, step ops) at macro step k (None: the final pass at t_N)."""
         n, h = self.plan.n_steps, self.plan.base_step
         active = [s for s in self.order if k is None or k % s.m == 0]
-        comm: List[list] = []  # [slot, set channels, get channels]: a set op and the get op after it, one entry
+        comm: list[list] = []  # [slot, set channels, get channels]: a set op and the get op after it, one entry
         for slot, kind, chans in self.ops:
             if k is not None and k % slot.m:
                 continue  # a slow component communicates only at its own communication points
@@ -542,7 +559,7 @@ class _Run:
         period, regular_until, every = self._loops_setup()
         progress = self.progress
         next_progress = every if every else -1
-        cache: List[Optional[tuple]] = [None] * period  # phase of the rate pattern, filled on first use
+        cache: list[tuple | None] = [None] * period  # phase of the rate pattern, filled on first use
         rec_k, rec_views, rec_bytes = self.rec_k, self.rec_views, self.rec_bytes
         csv = self.csv
         k = 0
@@ -592,7 +609,7 @@ class _Run:
         period, regular_until, every = self._loops_setup()
         progress = self.progress
         next_progress = every if every else -1
-        cache: List[Optional[tuple]] = [None] * period  # phase of the rate pattern, filled on first use
+        cache: list[tuple | None] = [None] * period  # phase of the rate pattern, filled on first use
         rec_k, rec_views, rec_bytes = self.rec_k, self.rec_views, self.rec_bytes
         csv = self.csv
         k = 0
@@ -642,22 +659,22 @@ class _Run:
 
     # ------------------------------------------------------------------ results
 
-    def _column_names(self) -> List[str]:
+    def _column_names(self) -> list[str]:
         return ["time"] + [e.name for e in self.plan.record]
 
-    def _units(self) -> Dict[str, str]:
+    def _units(self) -> dict[str, str]:
         units = {"time": "s"}
         units.update({e.name: e.unit for e in self.plan.record})
         return units
 
-    def _columns(self, start: int, stop: int) -> List[np.ndarray]:
+    def _columns(self, start: int, stop: int) -> list[np.ndarray]:
         """Recorded rows ``start:stop`` as one array per column, ``time`` first."""
         plan = self.plan
         times = plan.start_time + np.asarray(self.rec_k[start:stop], dtype=float) * plan.base_step
         size = self.row_dtype.itemsize
         if size == 0:
             return [times]
-        rows = np.frombuffer(bytes(self.rec_bytes[start * size:stop * size]), dtype=self.row_dtype)
+        rows = np.frombuffer(bytes(self.rec_bytes[start * size : stop * size]), dtype=self.row_dtype)
         cols = [times]
         for field, idx, channel in self.columns:
             col = rows[field][:, idx]
@@ -680,7 +697,7 @@ class _Run:
         self.csv.write_rows(self._rows(self.csv_rows, end))
         self.csv_rows = end
 
-    def _result(self, partial_reason: Optional[str]) -> Result:
+    def _result(self, partial_reason: str | None) -> Result:
         plan = self.plan
         names = self._column_names()
         dtype = [("time", "f8")] + [(e.name, _NUMPY[e.channel]) for e in plan.record]
@@ -726,8 +743,7 @@ class _Run:
             log = list(slot.log)
             recent = " | ".join(" ".join(line.split()) for line in log[-3:])
             tail = f"; FMU log: {recent}" if log else "; the FMU logged nothing"
-            message = (f"component '{f.component}': {f.function} returned {status} "
-                       f"at t={self.current_time:.9g} s{tail}")
+            message = f"component '{f.component}': {f.function} returned {status} at t={self.current_time:.9g} s{tail}"
             raise self._fail(message, f.component, status, log) from None
         except SimulationError as err:
             comp = err.component
@@ -743,11 +759,12 @@ class _Run:
             self.progress(1.0)
         result = self._result(None)
         if self.logger is not None:
-            self.logger.info("simulated %d steps of %g s (%s)", self.steps_done, self.plan.base_step,
-                             self.plan.algorithm)
+            self.logger.info(
+                "simulated %d steps of %g s (%s)", self.steps_done, self.plan.base_step, self.plan.algorithm
+            )
         return result
 
-    def _finish_csv(self, reason: Optional[str]) -> None:
+    def _finish_csv(self, reason: str | None) -> None:
         if self.csv is None:
             return
         self._flush_csv()
@@ -757,24 +774,25 @@ class _Run:
     def _fail(self, message: str, component, status, log) -> SimulationError:
         self._finish_csv(message)
         result = self._result(f"stopped at t={self.current_time:.9g} s because {message}")
-        return SimulationError(message, component=component, time=self.current_time, status=status,
-                               fmu_log=log, result=result)
+        return SimulationError(
+            message, component=component, time=self.current_time, status=status, fmu_log=log, result=result
+        )
 
 
 def simulate(
-    path_or_system: Union[str, os.PathLike, System],
-    parameter_set: Optional[str] = None,
-    start_time: Optional[float] = None,
-    stop_time: Optional[float] = None,
-    step_size: Optional[float] = None,
-    output_interval: Optional[float] = None,
-    record: Optional[Sequence[str]] = None,
+    path_or_system: str | os.PathLike | System,
+    parameter_set: str | None = None,
+    start_time: float | None = None,
+    stop_time: float | None = None,
+    step_size: float | None = None,
+    output_interval: float | None = None,
+    record: Sequence[str] | None = None,
     algorithm: str = "gauss-seidel",
-    output_csv: Optional[Union[str, os.PathLike]] = None,
-    progress: Optional[Callable[[float], None]] = None,
-    logger: Optional[logging.Logger] = None,
+    output_csv: str | os.PathLike | None = None,
+    progress: Callable[[float], None] | None = None,
+    logger: logging.Logger | None = None,
     *,
-    temp_dir: Optional[Union[str, os.PathLike]] = None,
+    temp_dir: str | os.PathLike | None = None,
 ) -> Result:
     """Run an FMI 2.0 Co-Simulation SSP with a fixed base step.
 
@@ -831,12 +849,19 @@ def simulate(
     """
     if algorithm not in ALGORITHMS:
         raise ValueError(f"algorithm '{algorithm}' is not one of {', '.join(ALGORITHMS)}")
-    problems: List[str] = []
+    problems: list[str] = []
     with Workspace(temp_dir) as ws:
         system, fmus, dirs = open_system(ws, path_or_system, problems)
         plan = build_plan(
-            system, fmus, problems, parameter_set=parameter_set, algorithm=algorithm,
-            start_time=start_time, stop_time=stop_time, step_size=step_size,
-            output_interval=output_interval, record=record,
+            system,
+            fmus,
+            problems,
+            parameter_set=parameter_set,
+            algorithm=algorithm,
+            start_time=start_time,
+            stop_time=stop_time,
+            step_size=step_size,
+            output_interval=output_interval,
+            record=record,
         )
         return _Run(plan, dirs, logger, progress, output_csv).execute()

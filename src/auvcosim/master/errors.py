@@ -13,7 +13,8 @@ Examples
 
 from __future__ import annotations
 
-from typing import Any, Optional, Sequence
+from collections.abc import Sequence
+from typing import Any
 
 __all__ = ["InvalidSystemError", "SimulationError"]
 
@@ -36,7 +37,7 @@ class InvalidSystemError(ValueError):
         The problems, in the order they were found.
     """
 
-    def __init__(self, problems: Sequence[str], source: Optional[str] = None):
+    def __init__(self, problems: Sequence[str], source: str | None = None):
         self.problems = list(problems)
         self.source = source
         where = f" in {source}" if source else ""
@@ -73,9 +74,9 @@ class SimulationError(RuntimeError):
         self,
         message: str,
         *,
-        component: Optional[str] = None,
-        time: Optional[float] = None,
-        status: Optional[str] = None,
+        component: str | None = None,
+        time: float | None = None,
+        status: str | None = None,
         fmu_log: Sequence[str] = (),
         result: Any = None,
     ):

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Dict, FrozenSet, List, Optional
 
 import fmpy
 from fmpy import read_model_description
@@ -50,11 +49,11 @@ class Variable:
     type: str
     causality: str
     variability: str
-    initial: Optional[str] = None
-    start: Optional[str] = None
-    unit: Optional[str] = None
-    min: Optional[float] = None
-    max: Optional[float] = None
+    initial: str | None = None
+    start: str | None = None
+    unit: str | None = None
+    min: float | None = None
+    max: float | None = None
 
 
 @dataclass
@@ -79,20 +78,20 @@ class FmuInfo:
     model_identifier: str
     guid: str
     fmi_version: str
-    variables: Dict[str, Variable] = field(default_factory=dict)
-    output_dependencies: Dict[str, Optional[FrozenSet[str]]] = field(default_factory=dict)
+    variables: dict[str, Variable] = field(default_factory=dict)
+    output_dependencies: dict[str, frozenset[str] | None] = field(default_factory=dict)
     can_handle_variable_step: bool = True
     only_one_per_process: bool = False
 
-    def inputs(self) -> List[Variable]:
+    def inputs(self) -> list[Variable]:
         """Variables with causality input."""
         return [v for v in self.variables.values() if v.causality == "input"]
 
-    def outputs(self) -> List[Variable]:
+    def outputs(self) -> list[Variable]:
         """Variables with causality output."""
         return [v for v in self.variables.values() if v.causality == "output"]
 
-    def depends_on(self, output: str) -> FrozenSet[str]:
+    def depends_on(self, output: str) -> frozenset[str]:
         """Inputs that ``output`` depends on directly (all inputs if undeclared)."""
         deps = self.output_dependencies.get(output)
         if deps is None:
@@ -100,7 +99,7 @@ class FmuInfo:
         return deps
 
 
-def _num(text) -> Optional[float]:
+def _num(text) -> float | None:
     if text is None:
         return None
     try:
@@ -109,7 +108,7 @@ def _num(text) -> Optional[float]:
         return None
 
 
-def read_fmu_info(fmu: Path, unzip_dir: Path, label: str, problems: List[str]) -> Optional[FmuInfo]:
+def read_fmu_info(fmu: Path, unzip_dir: Path, label: str, problems: list[str]) -> FmuInfo | None:
     """Read an extracted FMU's description.
 
     Parameters
@@ -148,7 +147,7 @@ def read_fmu_info(fmu: Path, unzip_dir: Path, label: str, problems: List[str]) -
     if not binary.is_file():
         problems.append(f"{label}: '{fmu.name}' has no binary for platform {fmpy.platform}")
         return None
-    variables: Dict[str, Variable] = {}
+    variables: dict[str, Variable] = {}
     for v in md.modelVariables:
         declared = v.declaredType
         unit = v.unit or (declared.unit if declared is not None else None)
@@ -165,7 +164,7 @@ def read_fmu_info(fmu: Path, unzip_dir: Path, label: str, problems: List[str]) -
             max=_num(v.max if v.max is not None else getattr(declared, "max", None)),
         )
     inputs = {n for n, v in variables.items() if v.causality == "input"}
-    deps: Dict[str, Optional[FrozenSet[str]]] = {v.name: None for v in variables.values() if v.causality == "output"}
+    deps: dict[str, frozenset[str] | None] = {v.name: None for v in variables.values() if v.causality == "output"}
     for unknown in md.outputs:
         if unknown.dependencies is None:
             deps[unknown.variable.name] = None

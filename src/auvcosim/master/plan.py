@@ -55,16 +55,25 @@ component-level cycle that is no algebraic loop.
 
 from __future__ import annotations
 
+from collections.abc import Sequence
 from dataclasses import dataclass
-from typing import Dict, List, Optional, Sequence, Tuple
 
 from .errors import InvalidSystemError
 from .fmuinfo import FmuInfo, Variable
 from .ssd import System
 from .validate import channel_type, check_system, step_ratio, unit_conversion
 
-__all__ = ["ALGORITHMS", "Endpoint", "Link", "Op", "ComponentPlan", "Plan", "build_plan", "read_variables",
-           "RECORDABLE_TYPES"]
+__all__ = [
+    "ALGORITHMS",
+    "Endpoint",
+    "Link",
+    "Op",
+    "ComponentPlan",
+    "Plan",
+    "build_plan",
+    "read_variables",
+    "RECORDABLE_TYPES",
+]
 
 ALGORITHMS = ("gauss-seidel", "jacobi")
 RECORDABLE_TYPES = ("Real", "Integer", "Boolean", "Enumeration")
@@ -110,8 +119,8 @@ class Op:
 
     component: str
     kind: str
-    links: Tuple[Link, ...] = ()
-    reads: Tuple[Endpoint, ...] = ()
+    links: tuple[Link, ...] = ()
+    reads: tuple[Endpoint, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -121,7 +130,7 @@ class ComponentPlan:
     name: str
     fmu: FmuInfo
     decimation: int
-    start_values: Tuple[Tuple[Variable, object], ...] = ()
+    start_values: tuple[tuple[Variable, object], ...] = ()
 
 
 @dataclass(frozen=True)
@@ -156,17 +165,17 @@ class Plan:
 
     system: System
     algorithm: str
-    parameter_set: Optional[str]
+    parameter_set: str | None
     start_time: float
     stop_time: float
     base_step: float
     n_steps: int
     record_every: int
-    order: Tuple[str, ...]
-    components: Dict[str, ComponentPlan]
-    links: Tuple[Link, ...]
-    record: Tuple[Endpoint, ...]
-    schedule: Tuple[Op, ...] = ()
+    order: tuple[str, ...]
+    components: dict[str, ComponentPlan]
+    links: tuple[Link, ...]
+    record: tuple[Endpoint, ...]
+    schedule: tuple[Op, ...] = ()
 
 
 def _unit_of(system: System, comp_name: str, var: Variable) -> str:
@@ -191,9 +200,10 @@ def _coerce(var: Variable, value):
     return str(value)
 
 
-def _resolve_record(system: System, fmus: Dict[str, FmuInfo], names: Optional[Sequence[str]],
-                    problems: List[str]) -> List[Endpoint]:
-    result: List[Endpoint] = []
+def _resolve_record(
+    system: System, fmus: dict[str, FmuInfo], names: Sequence[str] | None, problems: list[str]
+) -> list[Endpoint]:
+    result: list[Endpoint] = []
     if names is None:
         for comp in system.components:
             fmu = fmus[comp.name]
@@ -210,9 +220,9 @@ def _resolve_record(system: System, fmus: Dict[str, FmuInfo], names: Optional[Se
         if comp is None:
             problems.append(f"record '{full}': no component of that name (expected component.variable)")
             continue
-        var = fmus[comp].variables.get(full[len(comp) + 1:])
+        var = fmus[comp].variables.get(full[len(comp) + 1 :])
         if var is None:
-            problems.append(f"record '{full}': component '{comp}' has no variable '{full[len(comp) + 1:]}'")
+            problems.append(f"record '{full}': component '{comp}' has no variable '{full[len(comp) + 1 :]}'")
             continue
         if var.type not in RECORDABLE_TYPES:
             problems.append(f"record '{full}': variables of type {var.type} cannot be recorded")
@@ -223,7 +233,7 @@ def _resolve_record(system: System, fmus: Dict[str, FmuInfo], names: Optional[Se
     return result
 
 
-def _links(system: System, fmus: Dict[str, FmuInfo], problems: List[str]) -> List[Link]:
+def _links(system: System, fmus: dict[str, FmuInfo], problems: list[str]) -> list[Link]:
     links = []
     for conn in system.connections:
         start_c = system.component(conn.start_element).connector(conn.start_connector)
@@ -238,12 +248,13 @@ def _links(system: System, fmus: Dict[str, FmuInfo], problems: List[str]) -> Lis
     return links
 
 
-def read_variables(links: Sequence[Link], record: Sequence[Endpoint]) -> List[Endpoint]:
+def read_variables(links: Sequence[Link], record: Sequence[Endpoint]) -> list[Endpoint]:
     """The variables to read: connection sources (link order), then recorded variables that are not connected inputs."""
     connected_inputs = {(link.target.component, link.target.variable.name) for link in links}
     result, seen = [], set()
-    for e in [link.source for link in links] + [e for e in record
-                                                if (e.component, e.variable.name) not in connected_inputs]:
+    for e in [link.source for link in links] + [
+        e for e in record if (e.component, e.variable.name) not in connected_inputs
+    ]:
         key = (e.component, e.variable.name)
         if key not in seen:
             seen.add(key)
@@ -260,29 +271,32 @@ def _dependencies(fmu: FmuInfo, var: Variable, connected: frozenset) -> frozense
     return frozenset()  # parameters, independent, inputs that are not connected
 
 
-def _schedule(system: System, fmus: Dict[str, FmuInfo], links: List[Link], reads: List[Endpoint],
-              problems: List[str]) -> Tuple[Tuple[str, ...], Tuple[Op, ...]]:
+def _schedule(
+    system: System, fmus: dict[str, FmuInfo], links: list[Link], reads: list[Endpoint], problems: list[str]
+) -> tuple[tuple[str, ...], tuple[Op, ...]]:
     """Component order and Gauss-Seidel operations (algorithm in the module docstring)."""
     names = [c.name for c in system.components]
-    into: Dict[str, List[Link]] = {n: [] for n in names}
+    into: dict[str, list[Link]] = {n: [] for n in names}
     for link in links:
         into[link.target.component].append(link)
-    source = {(link.target.component, link.target.variable.name): (link.source.component, link.source.variable.name)
-              for link in links}
+    source = {
+        (link.target.component, link.target.variable.name): (link.source.component, link.source.variable.name)
+        for link in links
+    }
     sources = set(source.values())
-    outs: Dict[str, List[Endpoint]] = {n: [] for n in names}
+    outs: dict[str, list[Endpoint]] = {n: [] for n in names}
     for e in reads:
         outs[e.component].append(e)
-    deps: Dict[Tuple[str, str], frozenset] = {}
+    deps: dict[tuple[str, str], frozenset] = {}
     for n in names:
         connected = frozenset(link.target.variable.name for link in into[n])
         for e in outs[n]:
             deps[(n, e.variable.name)] = _dependencies(fmus[n], e.variable, connected)
 
-    got: set = set()     # (component, variable) read
-    done: set = set()    # (component, input) set
-    order: List[str] = []
-    ops: List[Op] = []
+    got: set = set()  # (component, variable) read
+    done: set = set()  # (component, input) set
+    order: list[str] = []
+    ops: list[Op] = []
 
     def readable(n: str, e: Endpoint) -> bool:  # once the ready inputs of n are set
         return all((n, u) in done or source[(n, u)] in got for u in deps[(n, e.variable.name)])
@@ -299,8 +313,11 @@ def _schedule(system: System, fmus: Dict[str, FmuInfo], links: List[Link], reads
             ops.append(Op(n, "get", reads=tuple(items)))
 
     def visit(n: str) -> None:
-        sets = [link for link in into[n] if (n, link.target.variable.name) not in done
-                and (link.source.component, link.source.variable.name) in got]
+        sets = [
+            link
+            for link in into[n]
+            if (n, link.target.variable.name) not in done and (link.source.component, link.source.variable.name) in got
+        ]
         done.update((n, link.target.variable.name) for link in sets)
         gets = [e for e in outs[n] if (n, e.variable.name) not in got and readable(n, e)]
         got.update((n, e.variable.name) for e in gets)
@@ -309,19 +326,31 @@ def _schedule(system: System, fmus: Dict[str, FmuInfo], links: List[Link], reads
         if n not in order:
             order.append(n)
 
-    def pending(n: str) -> List[Endpoint]:  # connected outputs of n not read yet
+    def pending(n: str) -> list[Endpoint]:  # connected outputs of n not read yet
         return [e for e in outs[n] if (n, e.variable.name) in sources and (n, e.variable.name) not in got]
 
     while True:
         left = {n: pending(n) for n in names}
-        pick = next((n for n in names if (n not in order or left[n]) and all(readable(n, e) for e in left[n])),
-                    None)
+        pick = next((n for n in names if (n not in order or left[n]) and all(readable(n, e) for e in left[n])), None)
         if pick is None:  # a cycle of components: split one that the others do not wait for
-            waits = {n: {source[(n, u)][0] for e in left[n] for u in deps[(n, e.variable.name)]
-                         if (n, u) not in done and source[(n, u)] not in got} for n in names}
+            waits = {
+                n: {
+                    source[(n, u)][0]
+                    for e in left[n]
+                    for u in deps[(n, e.variable.name)]
+                    if (n, u) not in done and source[(n, u)] not in got
+                }
+                for n in names
+            }
             reach = {n: _reachable(n, waits) for n in names}
-            pick = next((n for n in names if left[n] and all(n in reach[m] for m in reach[n])
-                         and any(readable(n, e) for e in left[n])), None)
+            pick = next(
+                (
+                    n
+                    for n in names
+                    if left[n] and all(n in reach[m] for m in reach[n]) and any(readable(n, e) for e in left[n])
+                ),
+                None,
+            )
         if pick is None:
             break
         visit(pick)
@@ -336,10 +365,17 @@ def _schedule(system: System, fmus: Dict[str, FmuInfo], links: List[Link], reads
     return tuple(order), tuple(ops)
 
 
-def _report_loops(names: List[str], links: List[Link], outs: Dict[str, List[Endpoint]],
-                  deps: Dict[Tuple[str, str], frozenset], got: set, done: set, problems: List[str]) -> None:
+def _report_loops(
+    names: list[str],
+    links: list[Link],
+    outs: dict[str, list[Endpoint]],
+    deps: dict[tuple[str, str], frozenset],
+    got: set,
+    done: set,
+    problems: list[str],
+) -> None:
     """One problem per cycle (strongly connected set) among the variables the schedule could not order."""
-    succ: Dict[tuple, List[tuple]] = {}
+    succ: dict[tuple, list[tuple]] = {}
     for link in links:
         s, t = (link.source.component, link.source.variable.name), (link.target.component, link.target.variable.name)
         if s not in got and t not in done:
@@ -358,11 +394,19 @@ def _report_loops(names: List[str], links: List[Link], outs: Dict[str, List[Endp
         cycle = {w for w in reach[v] if v in reach.get(w, ())}
         reported.update(cycle)
         comps = [n for n in names if any(w[1] == n for w in cycle)]
-        labels = [link.label for link in links
-                  if ("out", link.source.component, link.source.variable.name) in cycle
-                  and ("in", link.target.component, link.target.variable.name) in cycle]
-        through = [f"'{w[1]}.{w[2]}' on '{x[1]}.{x[2]}'" for x in sorted(cycle) if x[0] == "in"
-                   for w in succ.get(x, ()) if w in cycle]
+        labels = [
+            link.label
+            for link in links
+            if ("out", link.source.component, link.source.variable.name) in cycle
+            and ("in", link.target.component, link.target.variable.name) in cycle
+        ]
+        through = [
+            f"'{w[1]}.{w[2]}' on '{x[1]}.{x[2]}'"
+            for x in sorted(cycle)
+            if x[0] == "in"
+            for w in succ.get(x, ())
+            if w in cycle
+        ]
         problems.append(
             f"algebraic loop: components {', '.join(repr(n) for n in comps)} form a cycle of direct "
             f"feedthrough (connections {', '.join(repr(lbl) for lbl in labels)}; outputs depending on inputs: "
@@ -372,7 +416,7 @@ def _report_loops(names: List[str], links: List[Link], outs: Dict[str, List[Endp
         )
 
 
-def _reachable(start, succ: Dict) -> set:
+def _reachable(start, succ: dict) -> set:
     seen, stack = set(), [start]
     while stack:
         for x in succ.get(stack.pop(), ()):
@@ -384,16 +428,16 @@ def _reachable(start, succ: Dict) -> set:
 
 def build_plan(
     system: System,
-    fmus: Dict[str, Optional[FmuInfo]],
-    problems: List[str],
+    fmus: dict[str, FmuInfo | None],
+    problems: list[str],
     *,
-    parameter_set: Optional[str] = None,
+    parameter_set: str | None = None,
     algorithm: str = "gauss-seidel",
-    start_time: Optional[float] = None,
-    stop_time: Optional[float] = None,
-    step_size: Optional[float] = None,
-    output_interval: Optional[float] = None,
-    record: Optional[Sequence[str]] = None,
+    start_time: float | None = None,
+    stop_time: float | None = None,
+    step_size: float | None = None,
+    output_interval: float | None = None,
+    record: Sequence[str] | None = None,
 ) -> Plan:
     """Check the system and the options, then resolve a :class:`Plan`.
 
@@ -455,9 +499,9 @@ def build_plan(
 
     system_ok = not problems
     columns = _resolve_record(system, fmus, record, problems)
-    links: List[Link] = []
-    order: Tuple[str, ...] = tuple(c.name for c in system.components)
-    schedule: Tuple[Op, ...] = ()
+    links: list[Link] = []
+    order: tuple[str, ...] = tuple(c.name for c in system.components)
+    schedule: tuple[Op, ...] = ()
     if system_ok:
         links = _links(system, fmus, problems)
         if algorithm == "gauss-seidel":
@@ -469,12 +513,23 @@ def build_plan(
     components = {}
     for comp in system.components:
         fmu = fmus[comp.name]
-        starts = tuple((fmu.variables[n], _coerce(fmu.variables[n], pv.value))
-                       for n, pv in values.get(comp.name, {}).items())
+        starts = tuple(
+            (fmu.variables[n], _coerce(fmu.variables[n], pv.value)) for n, pv in values.get(comp.name, {}).items()
+        )
         m = step_ratio(comp.step_size_hint, h) if comp.step_size_hint is not None else 1
         components[comp.name] = ComponentPlan(comp.name, fmu, m, starts)
     return Plan(
-        system=system, algorithm=algorithm, parameter_set=selected, start_time=t0, stop_time=stop,
-        base_step=h, n_steps=n_steps, record_every=every, order=order, components=components,
-        links=tuple(links), record=tuple(columns), schedule=schedule,
+        system=system,
+        algorithm=algorithm,
+        parameter_set=selected,
+        start_time=t0,
+        stop_time=stop,
+        base_step=h,
+        n_steps=n_steps,
+        record_every=every,
+        order=order,
+        components=components,
+        links=tuple(links),
+        record=tuple(columns),
+        schedule=schedule,
     )

@@ -31,8 +31,8 @@ import csv
 import io
 import os
 import tempfile
+from collections.abc import Iterable, Sequence
 from pathlib import Path
-from typing import Dict, Iterable, List, Optional, Sequence, Union
 
 import numpy as np
 
@@ -75,8 +75,7 @@ class CsvWriter:
         numpy dtype kind per column (``f``, ``i``, ``b``) for formatting.
     """
 
-    def __init__(self, path: Union[str, os.PathLike], names: Sequence[str], units: Sequence[str],
-                 kinds: Sequence[str]):
+    def __init__(self, path: str | os.PathLike, names: Sequence[str], units: Sequence[str], kinds: Sequence[str]):
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
         fd, tmp = tempfile.mkstemp(prefix=f".{self.path.name}.", suffix=".partial", dir=self.path.parent)
@@ -92,7 +91,7 @@ class CsvWriter:
         fmt = self._fmt
         self._file.write("".join(",".join([f(v) for f, v in zip(fmt, row)]) + "\n" for row in rows))
 
-    def finish(self, partial_reason: Optional[str] = None) -> Path:
+    def finish(self, partial_reason: str | None = None) -> Path:
         """Close and rename to the final name; mark the file partial if a reason is given."""
         self._file.close()
         if partial_reason is None:
@@ -139,15 +138,16 @@ class Result:
     >>> r["plant.psi"][-1], r.units["plant.psi"]            # doctest: +SKIP
     """
 
-    def __init__(self, data: np.ndarray, units: Dict[str, str], meta: dict,
-                 fmu_log: Optional[Dict[str, List[str]]] = None):
+    def __init__(
+        self, data: np.ndarray, units: dict[str, str], meta: dict, fmu_log: dict[str, list[str]] | None = None
+    ):
         self.data = data
         self.units = units
         self.meta = meta
         self.fmu_log = fmu_log or {}
 
     @property
-    def names(self) -> List[str]:
+    def names(self) -> list[str]:
         """Field names, ``time`` first."""
         return list(self.data.dtype.names)
 
@@ -171,11 +171,12 @@ class Result:
         state = "partial " if self.partial else ""
         return f"<{state}Result: {len(self)} rows x {len(self.names)} columns, algorithm={self.meta.get('algorithm')}>"
 
-    def to_csv(self, path: Union[str, os.PathLike]) -> Path:
+    def to_csv(self, path: str | os.PathLike) -> Path:
         """Write the CSV format of the module docstring (atomically) and return the path."""
         names = self.names
-        writer = CsvWriter(path, names, [self.units.get(n, "") for n in names],
-                           [self.data.dtype[n].kind for n in names])
+        writer = CsvWriter(
+            path, names, [self.units.get(n, "") for n in names], [self.data.dtype[n].kind for n in names]
+        )
         try:
             writer.write_rows(self.data.tolist())
         except BaseException:
@@ -184,18 +185,18 @@ class Result:
         return writer.finish(self.meta.get("reason") if self.partial else None)
 
     @classmethod
-    def from_csv(cls, path: Union[str, os.PathLike]) -> "Result":
+    def from_csv(cls, path: str | os.PathLike) -> Result:
         """Read a CSV written by :meth:`to_csv` or by a run (all columns as float64)."""
         with open(path, encoding="utf-8", newline="") as f:
             lines = f.read().splitlines()
         reason = None
         if lines and lines[0].startswith(PARTIAL_MARK):
-            reason = lines.pop(0)[len(PARTIAL_MARK):].strip()
+            reason = lines.pop(0)[len(PARTIAL_MARK) :].strip()
         names = next(csv.reader([lines[0]]))
         units = [""] * len(names)
         body = lines[1:]
         if body and body[0].startswith(UNITS_MARK):
-            units = next(csv.reader([body.pop(0)[len(UNITS_MARK):]]))
+            units = next(csv.reader([body.pop(0)[len(UNITS_MARK) :]]))
         rows = [tuple(float(x) for x in line.split(",")) for line in body if line and not line.startswith("#")]
         data = np.array(rows, dtype=[(n, "f8") for n in names])
         meta = {"partial": reason is not None, "reason": reason}

@@ -49,7 +49,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Dict, List, Optional, Tuple, Union
+from typing import Any
 
 from lxml import etree
 
@@ -58,9 +58,24 @@ from .errors import InvalidSystemError
 from .xmlsafe import parse_xml
 
 __all__ = [
-    "SSD_NS", "SSC_NS", "SSV_NS", "SSM_NS", "OSP_NS", "OSP_ANNOTATION_TYPE", "BASE_UNITS",
-    "Unit", "Connector", "ParameterValue", "ParameterBinding", "Component", "Connection",
-    "ParameterSet", "DefaultExperiment", "System", "parse_ssd", "parse_ssv",
+    "SSD_NS",
+    "SSC_NS",
+    "SSV_NS",
+    "SSM_NS",
+    "OSP_NS",
+    "OSP_ANNOTATION_TYPE",
+    "BASE_UNITS",
+    "Unit",
+    "Connector",
+    "ParameterValue",
+    "ParameterBinding",
+    "Component",
+    "Connection",
+    "ParameterSet",
+    "DefaultExperiment",
+    "System",
+    "parse_ssd",
+    "parse_ssv",
 ]
 
 SSD_NS = "http://ssp-standard.org/SSP1/SystemStructureDescription"
@@ -76,7 +91,7 @@ BASE_UNITS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
 CONNECTOR_KINDS = ("input", "output", "parameter", "calculatedParameter")
 TYPES = ("Real", "Integer", "Boolean", "String", "Enumeration")
 
-Value = Union[float, int, bool, str]
+Value = float | int | bool | str
 
 
 def _q(ns: str, tag: str) -> str:
@@ -96,7 +111,7 @@ class Unit:
     """
 
     name: str
-    exponents: Tuple[int, ...] = (0,) * len(BASE_UNITS)
+    exponents: tuple[int, ...] = (0,) * len(BASE_UNITS)
     factor: float = 1.0
     offset: float = 0.0
 
@@ -120,8 +135,8 @@ class Connector:
 
     name: str
     kind: str
-    type: Optional[str] = None
-    unit: Optional[str] = None
+    type: str | None = None
+    unit: str | None = None
 
 
 @dataclass(frozen=True)
@@ -131,7 +146,7 @@ class ParameterValue:
     name: str
     type: str
     value: Value
-    unit: Optional[str] = None
+    unit: str | None = None
 
 
 @dataclass(frozen=True)
@@ -148,8 +163,8 @@ class ParameterBinding:
     """
 
     set_name: str
-    source: Optional[str]
-    values: Tuple[ParameterValue, ...] = ()
+    source: str | None
+    values: tuple[ParameterValue, ...] = ()
 
 
 @dataclass(frozen=True)
@@ -170,11 +185,11 @@ class Component:
 
     name: str
     source: str
-    connectors: Tuple[Connector, ...] = ()
-    step_size_hint: Optional[float] = None
-    parameter_bindings: Tuple[ParameterBinding, ...] = ()
+    connectors: tuple[Connector, ...] = ()
+    step_size_hint: float | None = None
+    parameter_bindings: tuple[ParameterBinding, ...] = ()
 
-    def connector(self, name: str) -> Optional[Connector]:
+    def connector(self, name: str) -> Connector | None:
         """The connector called ``name``, or None."""
         for c in self.connectors:
             if c.name == name:
@@ -210,7 +225,7 @@ class Connection:
     factor: float = 1.0
     offset: float = 0.0
     suppress_unit_conversion: bool = False
-    transformation: Optional[str] = None
+    transformation: str | None = None
 
     @property
     def label(self) -> str:
@@ -223,7 +238,7 @@ class ParameterSet:
     """All values of one variant: ``values[component][variable] -> ParameterValue``."""
 
     name: str
-    values: Dict[str, Dict[str, ParameterValue]] = field(default_factory=dict)
+    values: dict[str, dict[str, ParameterValue]] = field(default_factory=dict)
 
 
 @dataclass(frozen=True)
@@ -231,7 +246,7 @@ class DefaultExperiment:
     """``ssd:DefaultExperiment``: start and stop time [s]."""
 
     start: float = 0.0
-    stop: Optional[float] = None
+    stop: float | None = None
 
 
 @dataclass
@@ -258,16 +273,16 @@ class System:
     """
 
     name: str
-    components: Tuple[Component, ...] = ()
-    connections: Tuple[Connection, ...] = ()
-    units: Dict[str, Unit] = field(default_factory=dict)
-    parameter_sets: Dict[str, ParameterSet] = field(default_factory=dict)
+    components: tuple[Component, ...] = ()
+    connections: tuple[Connection, ...] = ()
+    units: dict[str, Unit] = field(default_factory=dict)
+    parameter_sets: dict[str, ParameterSet] = field(default_factory=dict)
     default_experiment: DefaultExperiment = field(default_factory=DefaultExperiment)
-    base_step: Optional[float] = None
-    origin: Optional[Path] = None
-    fmus: Dict[str, Any] = field(default_factory=dict, repr=False)
+    base_step: float | None = None
+    origin: Path | None = None
+    fmus: dict[str, Any] = field(default_factory=dict, repr=False)
 
-    def component(self, name: str) -> Optional[Component]:
+    def component(self, name: str) -> Component | None:
         """The component called ``name``, or None."""
         for c in self.components:
             if c.name == name:
@@ -278,7 +293,7 @@ class System:
 # --------------------------------------------------------------------------- helpers
 
 
-def _float(node: etree._Element, attr: str, label: str, problems: List[str], default=None) -> Optional[float]:
+def _float(node: etree._Element, attr: str, label: str, problems: list[str], default=None) -> float | None:
     text = node.get(attr)
     if text is None:
         return default
@@ -289,7 +304,7 @@ def _float(node: etree._Element, attr: str, label: str, problems: List[str], def
         return default
 
 
-def _bool_text(text: str) -> Optional[bool]:
+def _bool_text(text: str) -> bool | None:
     return {"true": True, "1": True, "false": False, "0": False}.get(text.strip())
 
 
@@ -301,7 +316,7 @@ def _annotations(node: etree._Element):
     return [a for a in anns.findall(_q(SSC_NS, "Annotation")) if a.get("type") == OSP_ANNOTATION_TYPE]
 
 
-def _type_of(node: etree._Element, ns: str) -> Tuple[Optional[str], Optional[etree._Element]]:
+def _type_of(node: etree._Element, ns: str) -> tuple[str | None, etree._Element | None]:
     for t in TYPES + ("Binary",):
         child = node.find(_q(ns, t))
         if child is not None:
@@ -312,7 +327,7 @@ def _type_of(node: etree._Element, ns: str) -> Tuple[Optional[str], Optional[etr
 # --------------------------------------------------------------------------- SSV
 
 
-def parse_ssv(root: etree._Element, label: str, problems: List[str]) -> Tuple[Optional[str], List[ParameterValue]]:
+def parse_ssv(root: etree._Element, label: str, problems: list[str]) -> tuple[str | None, list[ParameterValue]]:
     """Read an ``ssv:ParameterSet`` element.
 
     Returns
@@ -343,7 +358,7 @@ def parse_ssv(root: etree._Element, label: str, problems: List[str]) -> Tuple[Op
         if text is None:
             problems.append(f"{plabel}: ssv:{ptype} has no value attribute")
             continue
-        value: Optional[Value]
+        value: Value | None
         if ptype == "Real":
             value = _float(node, "value", plabel, problems)
         elif ptype == "Integer":
@@ -367,8 +382,8 @@ def parse_ssv(root: etree._Element, label: str, problems: List[str]) -> Tuple[Op
 
 
 def _parse_bindings(
-    owner: etree._Element, label: str, files: SystemFiles, problems: List[str]
-) -> List[ParameterBinding]:
+    owner: etree._Element, label: str, files: SystemFiles, problems: list[str]
+) -> list[ParameterBinding]:
     bindings_node = owner.find(_q(SSD_NS, "ParameterBindings"))
     result = []
     if bindings_node is None:
@@ -416,8 +431,8 @@ def _parse_bindings(
 # --------------------------------------------------------------------------- SSD
 
 
-def _parse_units(root: etree._Element, problems: List[str]) -> Dict[str, Unit]:
-    units: Dict[str, Unit] = {}
+def _parse_units(root: etree._Element, problems: list[str]) -> dict[str, Unit]:
+    units: dict[str, Unit] = {}
     node = root.find(_q(SSD_NS, "Units"))
     for u in [] if node is None else node.findall(_q(SSC_NS, "Unit")):
         name = u.get("name")
@@ -448,7 +463,7 @@ def _parse_units(root: etree._Element, problems: List[str]) -> Dict[str, Unit]:
     return units
 
 
-def _parse_component(node: etree._Element, index: int, files: SystemFiles, problems: List[str]) -> Optional[Component]:
+def _parse_component(node: etree._Element, index: int, files: SystemFiles, problems: list[str]) -> Component | None:
     name = node.get("name")
     if not name:
         problems.append(f"component #{index} in ssd:Elements: has no name")
@@ -460,7 +475,7 @@ def _parse_component(node: etree._Element, index: int, files: SystemFiles, probl
     source = node.get("source") or ""
     if not source:
         problems.append(f"{label}: has no source")
-    connectors: List[Connector] = []
+    connectors: list[Connector] = []
     seen = set()
     cnode = node.find(_q(SSD_NS, "Connectors"))
     for c in [] if cnode is None else cnode.findall(_q(SSD_NS, "Connector")):
@@ -496,7 +511,7 @@ def _parse_component(node: etree._Element, index: int, files: SystemFiles, probl
     return Component(name, source, tuple(connectors), hint, tuple(bindings))
 
 
-def _parse_connection(node: etree._Element, index: int, problems: List[str]) -> Optional[Connection]:
+def _parse_connection(node: etree._Element, index: int, problems: list[str]) -> Connection | None:
     se, sc = node.get("startElement"), node.get("startConnector")
     ee, ec = node.get("endElement"), node.get("endConnector")
     label = f"connection '{se}.{sc} -> {ee}.{ec}'"
@@ -523,7 +538,7 @@ def _parse_connection(node: etree._Element, index: int, problems: List[str]) -> 
     return Connection(se, sc, ee, ec, factor, offset, suppress, unsupported)
 
 
-def parse_ssd(files: SystemFiles, problems: Optional[List[str]] = None) -> System:
+def parse_ssd(files: SystemFiles, problems: list[str] | None = None) -> System:
     """Parse ``files.ssd`` and the ``.ssv`` files it references.
 
     Parameters
@@ -547,7 +562,7 @@ def parse_ssd(files: SystemFiles, problems: Optional[List[str]] = None) -> Syste
     return system
 
 
-def _parse_ssd(files: SystemFiles, problems: List[str]) -> System:
+def _parse_ssd(files: SystemFiles, problems: list[str]) -> System:
     label = f"file '{files.ssd.name}'"
     root = parse_xml(files.ssd, label, problems)
     empty = System(name="", origin=files.origin)
@@ -568,7 +583,7 @@ def _parse_ssd(files: SystemFiles, problems: List[str]) -> System:
 
     units = _parse_units(root, problems)
 
-    components: List[Component] = []
+    components: list[Component] = []
     names = set()
     elements = sysnode.find(_q(SSD_NS, "Elements"))
     for i, el in enumerate([] if elements is None else list(elements), start=1):
@@ -587,14 +602,14 @@ def _parse_ssd(files: SystemFiles, problems: List[str]) -> System:
             local = etree.QName(el).localname
             problems.append(f"element '{el.get('name')}' ({local}): only ssd:Component elements are supported")
 
-    connections: List[Connection] = []
+    connections: list[Connection] = []
     cnode = sysnode.find(_q(SSD_NS, "Connections"))
     for i, c in enumerate([] if cnode is None else cnode.findall(_q(SSD_NS, "Connection")), start=1):
         conn = _parse_connection(c, i, problems)
         if conn is not None:
             connections.append(conn)
 
-    sets: Dict[str, ParameterSet] = {}
+    sets: dict[str, ParameterSet] = {}
     for comp in components:
         for b in comp.parameter_bindings:
             ps = sets.setdefault(b.set_name, ParameterSet(b.set_name))

@@ -10,7 +10,6 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
-from typing import Dict, List, Optional, Tuple, Union
 
 from .archive import Workspace
 from .errors import InvalidSystemError
@@ -20,12 +19,12 @@ from .validate import check_system
 
 __all__ = ["load_system", "open_system"]
 
-PathOrSystem = Union[str, os.PathLike, System]
+PathOrSystem = str | os.PathLike | System
 
 
 def open_system(
-    ws: Workspace, path_or_system: PathOrSystem, problems: List[str]
-) -> Tuple[System, Dict[str, Optional[FmuInfo]], Dict[str, Path]]:
+    ws: Workspace, path_or_system: PathOrSystem, problems: list[str]
+) -> tuple[System, dict[str, FmuInfo | None], dict[str, Path]]:
     """Open a system inside ``ws`` and read its FMUs.
 
     Parameters
@@ -56,9 +55,9 @@ def open_system(
     if files is None:
         return given or System(name="", origin=Path(origin)), {}, {}
     system = given if given is not None else parse_ssd(files, problems)
-    fmus: Dict[str, Optional[FmuInfo]] = {}
-    dirs: Dict[str, Path] = {}
-    cache: Dict[Path, Tuple[Optional[FmuInfo], Optional[Path]]] = {}
+    fmus: dict[str, FmuInfo | None] = {}
+    dirs: dict[str, Path] = {}
+    cache: dict[Path, tuple[FmuInfo | None, Path | None]] = {}
     for comp in system.components:
         label = f"component '{comp.name}'"
         fmu_path = files.resolve(comp.source, label, problems) if comp.source else None
@@ -76,10 +75,10 @@ def open_system(
 
 
 def load_system(
-    path: Union[str, os.PathLike],
-    parameter_set: Optional[str] = None,
+    path: str | os.PathLike,
+    parameter_set: str | None = None,
     *,
-    temp_dir: Optional[Union[str, os.PathLike]] = None,
+    temp_dir: str | os.PathLike | None = None,
 ) -> System:
     """Read and check a system without running it.
 
@@ -111,7 +110,7 @@ def load_system(
     >>> [c.name for c in system.components]                # doctest: +SKIP
     ['plant', 'rudder', 'controller']
     """
-    problems: List[str] = []
+    problems: list[str] = []
     with Workspace(temp_dir) as ws:
         system, fmus, _ = open_system(ws, path, problems)
         if system is not None and system.components:

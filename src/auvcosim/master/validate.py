@@ -36,8 +36,6 @@ Components
 
 from __future__ import annotations
 
-from typing import Dict, List, Optional, Tuple
-
 from .fmuinfo import FmuInfo, Variable
 from .ssd import Component, Connection, Connector, ParameterValue, System
 
@@ -60,7 +58,7 @@ def channel_type(type_name: str) -> str:
     return "Integer" if type_name == "Enumeration" else type_name
 
 
-def step_ratio(value: float, base: float) -> Optional[int]:
+def step_ratio(value: float, base: float) -> int | None:
     """``value / base`` if it is a positive integer (to :data:`RATIO_TOLERANCE`), else None."""
     n = round(value / base)
     if n < 1 or abs(n * base - value) > RATIO_TOLERANCE * max(abs(value), base):
@@ -68,7 +66,7 @@ def step_ratio(value: float, base: float) -> Optional[int]:
     return n
 
 
-def select_parameter_set(system: System, name: Optional[str], problems: List[str]) -> Optional[str]:
+def select_parameter_set(system: System, name: str | None, problems: list[str]) -> str | None:
     """The variant to apply: ``name`` if it exists, else the first one (or None if there are none).
 
     A ``name`` that does not exist is a problem listing the available names.
@@ -83,8 +81,9 @@ def select_parameter_set(system: System, name: Optional[str], problems: List[str
     return name
 
 
-def unit_conversion(system: System, conn: Connection, start: Connector, end: Connector,
-                    problems: List[str]) -> Tuple[float, float]:
+def unit_conversion(
+    system: System, conn: Connection, start: Connector, end: Connector, problems: list[str]
+) -> tuple[float, float]:
     """Factor and offset converting a value in ``start.unit`` to ``end.unit``.
 
     ``x_SI = f * x + o`` for each unit, so ``x_end = (f_s * x + o_s - o_e) / f_e``.
@@ -105,7 +104,7 @@ def unit_conversion(system: System, conn: Connection, start: Connector, end: Con
     return us.factor / ue.factor, (us.offset - ue.offset) / ue.factor
 
 
-def _check_value(var: Variable, pv: ParameterValue, label: str, problems: List[str]) -> None:
+def _check_value(var: Variable, pv: ParameterValue, label: str, problems: list[str]) -> None:
     vtype = var.type
     ok = (
         pv.type == vtype
@@ -123,7 +122,7 @@ def _check_value(var: Variable, pv: ParameterValue, label: str, problems: List[s
             problems.append(f"{label}: value {pv.value} is above the maximum {var.max:g}")
 
 
-def _check_parameters(system: System, fmus: Dict[str, Optional[FmuInfo]], problems: List[str]) -> None:
+def _check_parameters(system: System, fmus: dict[str, FmuInfo | None], problems: list[str]) -> None:
     for ps in system.parameter_sets.values():
         for comp_name, values in ps.values.items():
             fmu = fmus.get(comp_name)
@@ -144,7 +143,7 @@ def _check_parameters(system: System, fmus: Dict[str, Optional[FmuInfo]], proble
                 _check_value(var, pv, label, problems)
 
 
-def _check_connectors(comp: Component, fmu: FmuInfo, problems: List[str], system: System) -> None:
+def _check_connectors(comp: Component, fmu: FmuInfo, problems: list[str], system: System) -> None:
     for c in comp.connectors:
         label = f"connector '{comp.name}.{c.name}'"
         if c.unit and c.unit not in system.units:
@@ -161,12 +160,12 @@ def _check_connectors(comp: Component, fmu: FmuInfo, problems: List[str], system
 
 def check_system(
     system: System,
-    fmus: Dict[str, Optional[FmuInfo]],
-    problems: List[str],
+    fmus: dict[str, FmuInfo | None],
+    problems: list[str],
     *,
-    parameter_set: Optional[str] = None,
-    base_step: Optional[float] = None,
-) -> Optional[str]:
+    parameter_set: str | None = None,
+    base_step: float | None = None,
+) -> str | None:
     """Run every static check of the module docstring.
 
     Parameters
@@ -190,7 +189,7 @@ def check_system(
     selected = select_parameter_set(system, parameter_set, problems)
     comps = {c.name: c for c in system.components}
 
-    by_source: Dict[str, List[str]] = {}
+    by_source: dict[str, list[str]] = {}
     for comp in system.components:
         fmu = fmus.get(comp.name)
         if fmu is not None:
@@ -216,12 +215,14 @@ def check_system(
                 problems.append(f"parameter set '{ps.name}': component '{comp_name}' does not exist")
     _check_parameters(system, fmus, problems)
 
-    connected_by: Dict[Tuple[str, str], str] = {}
+    connected_by: dict[tuple[str, str], str] = {}
     for conn in system.connections:
         label = f"connection '{conn.label}'"
         ends = []
-        for role, elem, cname in (("start", conn.start_element, conn.start_connector),
-                                  ("end", conn.end_element, conn.end_connector)):
+        for _role, elem, cname in (
+            ("start", conn.start_element, conn.start_connector),
+            ("end", conn.end_element, conn.end_connector),
+        ):
             comp = comps.get(elem)
             if comp is None:
                 problems.append(f"{label}: unknown component '{elem}'")
@@ -279,8 +280,7 @@ def check_system(
     return selected
 
 
-
-def _effective_type(connector: Connector, fmu: Optional[FmuInfo]) -> Optional[str]:
+def _effective_type(connector: Connector, fmu: FmuInfo | None) -> str | None:
     if connector.type:
         return connector.type
     if fmu is not None and connector.name in fmu.variables:

@@ -10,7 +10,6 @@ or ``<!ENTITY`` anywhere in the file, comments included, is enough).
 from __future__ import annotations
 
 from pathlib import Path
-from typing import List, Optional
 
 from lxml import etree
 
@@ -34,7 +33,7 @@ def _parser() -> etree.XMLParser:
     )
 
 
-def parse_xml(path: Path, label: str, problems: List[str]) -> Optional[etree._Element]:
+def parse_xml(path: Path, label: str, problems: list[str]) -> etree._Element | None:
     """Parse one XML file safely.
 
     Parameters

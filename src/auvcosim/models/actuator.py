@@ -43,6 +43,7 @@ Optional servo dynamics per fin, both off by default: a first-order lag with tim
 ``tau_servo`` (exact discretisation over each communication step) and a rate limit
 ``rate_max`` (rad/s) applied to each step's change.
 """
+
 import math
 from dataclasses import dataclass
 
@@ -146,8 +147,8 @@ def static_fins(p, d, e, r, m=None):
     f = [row[0] * d + row[1] * e + row[2] * r for row in m]
     dz = [dead_zone(fi, p.m_l, p.m_r, p.b_l, p.b_r) for fi in f]
     if p.allocation == ALLOC_SCALE:
-        up = p.b_r + p.delta_max / p.m_r      # command at which DZ reaches +delta_max
-        down = p.b_l + p.delta_max / p.m_l    # |command| at which DZ reaches -delta_max
+        up = p.b_r + p.delta_max / p.m_r  # command at which DZ reaches +delta_max
+        down = p.b_l + p.delta_max / p.m_l  # |command| at which DZ reaches -delta_max
         s = 1.0
         for fi in f:
             if fi > up:
@@ -187,9 +188,18 @@ class Actuator:
         pinv = self._pinv
         d, e, r = matvec(pinv, fins)
         deficit = matvec(pinv, [fins[0] - dz[0], fins[1] - dz[1], fins[2] - dz[2], fins[3] - dz[3]])
-        return {"fin1": fins[0], "fin2": fins[1], "fin3": fins[2], "fin4": fins[3],
-                "delta_r": r, "delta_e": e, "delta_d": d,
-                "du_r": deficit[2], "du_e": deficit[1], "du_d": deficit[0]}
+        return {
+            "fin1": fins[0],
+            "fin2": fins[1],
+            "fin3": fins[2],
+            "fin4": fins[3],
+            "delta_r": r,
+            "delta_e": e,
+            "delta_d": d,
+            "du_r": deficit[2],
+            "du_e": deficit[1],
+            "du_d": deficit[0],
+        }
 
     def initialize(self, cmd_r, cmd_e, cmd_d):
         """Start the servo states at the static target of the initial command."""

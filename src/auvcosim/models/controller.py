@@ -57,19 +57,26 @@ sample (zero-order hold). ``u`` does not depend on ``delta`` or ``du`` at the sa
 only enter state updates), so the actuator -> controller connection closes no algebraic loop.
 See ``fmus/controller/readme.md`` for how this maps onto FMI communication steps.
 """
+
 import math
 from dataclasses import dataclass, fields
 
 from .errors import DivergenceError, require_choice, require_finite, require_range
-from .sampling import SampledSystem
 from .reference import filter_accel, filter_step_exact, square_wave
+from .sampling import SampledSystem
 
 LAW_PID, LAW_ASMC, LAW_ASMC_DO, LAW_ASMC_DO_AW = 0, 1, 2, 3
-LAWS = {LAW_PID: "PID baseline", LAW_ASMC: "ASMC (13)-(14)",
-        LAW_ASMC_DO: "ASMC + disturbance observer (26)-(30)",
-        LAW_ASMC_DO_AW: "ASMC + observer + anti-windup (36)-(39)"}
+LAWS = {
+    LAW_PID: "PID baseline",
+    LAW_ASMC: "ASMC (13)-(14)",
+    LAW_ASMC_DO: "ASMC + disturbance observer (26)-(30)",
+    LAW_ASMC_DO_AW: "ASMC + observer + anti-windup (36)-(39)",
+}
 MODE_LITERAL, MODE_ROBUST = 0, 1
-MODES = {MODE_LITERAL: "literal (the paper as printed)", MODE_ROBUST: "robust (projection, leakage, linear anti-windup)"}
+MODES = {
+    MODE_LITERAL: "literal (the paper as printed)",
+    MODE_ROBUST: "robust (projection, leakage, linear anti-windup)",
+}
 SWITCH_SGN, SWITCH_BOUNDARY = 0, 1
 SWITCHINGS = {SWITCH_SGN: "sgn(s)", SWITCH_BOUNDARY: "boundary layer sat(s/phi), eq. (19)"}
 SETPOINT_INPUT, SETPOINT_SQUARE = 0, 1
@@ -78,12 +85,42 @@ SETPOINT_SOURCES = {SETPOINT_INPUT: "the setpoint input", SETPOINT_SQUARE: "inte
 C3_NOMINAL = 1.8207 * 180.0 / math.pi  # 1/s^2, Section 5 in reading C (NOTES 4)
 
 # Names of the internal state vector (all SI).
-STATE_NAMES = ("psi_d", "psi_d_dot", "h_hat1", "h_hat2", "b_hat", "rho_hat", "D_hat", "g_hat",
-               "mu_hat", "c3_hat", "w_hat", "w_aw", "int_e")
+STATE_NAMES = (
+    "psi_d",
+    "psi_d_dot",
+    "h_hat1",
+    "h_hat2",
+    "b_hat",
+    "rho_hat",
+    "D_hat",
+    "g_hat",
+    "mu_hat",
+    "c3_hat",
+    "w_hat",
+    "w_aw",
+    "int_e",
+)
 (I_PSI_D, I_PSI_D_DOT, I_H1, I_H2, I_B, I_RHO, I_D, I_G, I_MU, I_C3, I_WHAT, I_WAW, I_INT) = range(13)
 
-OUTPUT_NAMES = ("u", "s", "e", "r", "psi_d", "psi_d_dot", "psi_d_ddot", "h_hat1", "h_hat2", "b_hat",
-                "rho_hat", "D_hat", "g_hat", "mu_hat", "c3_hat", "w_hat", "w_aw")
+OUTPUT_NAMES = (
+    "u",
+    "s",
+    "e",
+    "r",
+    "psi_d",
+    "psi_d_dot",
+    "psi_d_ddot",
+    "h_hat1",
+    "h_hat2",
+    "b_hat",
+    "rho_hat",
+    "D_hat",
+    "g_hat",
+    "mu_hat",
+    "c3_hat",
+    "w_hat",
+    "w_aw",
+)
 
 
 @dataclass(frozen=True)
@@ -98,31 +135,31 @@ class ControllerParams:
     law: int = LAW_ASMC_DO_AW
     mode: int = MODE_LITERAL
     switching: int = SWITCH_SGN
-    sample_period: float = 1e-3       # s, NOTES 5 (Section 6: 0.1 s)
-    t_enable: float = 0.0             # s, controller output held at 0 before this time (Section 6: 0.4 s)
-    wn_ref: float = 0.3               # rad/s, reference filter, NOTES 5
-    lam: float = 1.0                  # 1/s, surface (7), Section 5
-    tau: float = 20.0                 # 1/s, reaching law, Section 5
-    k: float = 0.02                   # rad/s^2, switching gain, Section 5
-    phi: float = 0.5                  # rad/s, boundary layer (19), NOTES 2
-    k1: float = 60.0                  # (14), Section 5
+    sample_period: float = 1e-3  # s, NOTES 5 (Section 6: 0.1 s)
+    t_enable: float = 0.0  # s, controller output held at 0 before this time (Section 6: 0.4 s)
+    wn_ref: float = 0.3  # rad/s, reference filter, NOTES 5
+    lam: float = 1.0  # 1/s, surface (7), Section 5
+    tau: float = 20.0  # 1/s, reaching law, Section 5
+    k: float = 0.02  # rad/s^2, switching gain, Section 5
+    phi: float = 0.5  # rad/s, boundary layer (19), NOTES 2
+    k1: float = 60.0  # (14), Section 5
     k2: float = 60.0
     k3: float = 60.0
-    k01: float = 60.0                 # (30)/(39), Section 5
+    k01: float = 60.0  # (30)/(39), Section 5
     k02: float = 60.0
     k03: float = 60.0
     k04: float = 60.0
     k05: float = 60.0
     k06: float = 1.0
     k07: float = 1.0
-    k08: float = 1.0                  # gain of c3_hat_dot, implicit 1 in (39)
-    kstar: float = 20.0               # 1/s, anti-windup (36), Section 5
-    iota: float = 1e-4                # rad/s, dead band of (36) on |w_aw|: not given in the paper, assumed
-    c3bar: float = 2.0 * C3_NOMINAL   # 1/s^2, Assumption 2 upper bound: chosen 2*c3 (NOTES 2)
-    kp: float = 4.0                   # PID, Section 5
+    k08: float = 1.0  # gain of c3_hat_dot, implicit 1 in (39)
+    kstar: float = 20.0  # 1/s, anti-windup (36), Section 5
+    iota: float = 1e-4  # rad/s, dead band of (36) on |w_aw|: not given in the paper, assumed
+    c3bar: float = 2.0 * C3_NOMINAL  # 1/s^2, Assumption 2 upper bound: chosen 2*c3 (NOTES 2)
+    kp: float = 4.0  # PID, Section 5
     ki: float = 0.01
     kd: float = 9.0
-    h1_0: float = -1.0                # initial estimates, Section 5
+    h1_0: float = -1.0  # initial estimates, Section 5
     h2_0: float = 2.0
     rho_0: float = 0.5
     b_0: float = 0.0
@@ -132,15 +169,15 @@ class ControllerParams:
     D_hat_0: float = 0.6
     c3_hat_0: float = 0.0
     w_aw_0: float = 0.0
-    b_min: float = 0.0                # s^2, robust projection of b_hat: keeps the sign of control (assumed)
-    b_max: float = 1.0                # s^2, about 100x the nominal 1/c3 (assumed)
-    c3_min: float = 0.0               # 1/s^2, robust projection lower bound for c3_hat (assumed)
-    rho_max: float = 2.0              # rad/s^2, bound on rho_hat, above max|d| = 1.43 (assumed)
-    sigma_rho: float = 0.1            # 1/s, leakage of rho_hat towards rho_0 (assumed)
-    freeze_on_saturation: int = 1     # robust mode: freeze b_hat, rho_hat while |du| > 0
-    setpoint_source: int = 0          # 0: the setpoint input; 1: internal square wave (NOTES 5)
+    b_min: float = 0.0  # s^2, robust projection of b_hat: keeps the sign of control (assumed)
+    b_max: float = 1.0  # s^2, about 100x the nominal 1/c3 (assumed)
+    c3_min: float = 0.0  # 1/s^2, robust projection lower bound for c3_hat (assumed)
+    rho_max: float = 2.0  # rad/s^2, bound on rho_hat, above max|d| = 1.43 (assumed)
+    sigma_rho: float = 0.1  # 1/s, leakage of rho_hat towards rho_0 (assumed)
+    freeze_on_saturation: int = 1  # robust mode: freeze b_hat, rho_hat while |du| > 0
+    setpoint_source: int = 0  # 0: the setpoint input; 1: internal square wave (NOTES 5)
     square_amplitude: float = 0.5009  # rad, NOTES 5 (28.7 deg)
-    square_period: float = 100.0      # s, NOTES 5
+    square_period: float = 100.0  # s, NOTES 5
 
     def check(self):
         """Raise ParameterError naming the first parameter out of its allowed range."""
@@ -155,8 +192,27 @@ class ControllerParams:
         require_range("t_enable", self.t_enable, low=0.0, unit="s")
         for name in ("wn_ref", "lam", "tau", "phi", "iota", "c3bar", "kstar"):
             require_range(name, getattr(self, name), low=0.0, low_open=True)
-        for name in ("k", "k1", "k2", "k3", "k01", "k02", "k03", "k04", "k05", "k06", "k07", "k08",
-                     "kp", "ki", "kd", "rho_0", "sigma_rho", "rho_max", "c3_min"):
+        for name in (
+            "k",
+            "k1",
+            "k2",
+            "k3",
+            "k01",
+            "k02",
+            "k03",
+            "k04",
+            "k05",
+            "k06",
+            "k07",
+            "k08",
+            "kp",
+            "ki",
+            "kd",
+            "rho_0",
+            "sigma_rho",
+            "rho_max",
+            "c3_min",
+        ):
             require_range(name, getattr(self, name), low=0.0)
         for name in ("h1_0", "h2_0", "b_0", "g_0", "mu_0", "w_hat_0", "D_hat_0", "c3_hat_0", "w_aw_0"):
             require_finite(name, getattr(self, name))
@@ -214,38 +270,54 @@ def evaluate_outputs(x, psi, w, beta, r, p, enabled=True):
         hphi = h1 * w + h2 * beta
         common = psi_d_ddot - p.lam * e_dot
         if law == LAW_ASMC:
-            big_l = -p.tau * s - (p.k + rho) * sw - hphi + common                       # (13)
+            big_l = -p.tau * s - (p.k + rho) * sw - hphi + common  # (13)
             u = b_hat * big_l
-            xdot[I_H1], xdot[I_H2] = p.k1 * w * s, p.k1 * beta * s                      # (14)
+            xdot[I_H1], xdot[I_H2] = p.k1 * w * s, p.k1 * beta * s  # (14)
             xdot[I_B] = -p.k2 * big_l * s
             xdot[I_RHO] = p.k3 * abs(s)
         else:
             w_tilde = x[I_WHAT] - w
             d_hat = x[I_D]
-            xdot[I_D] = -p.k06 * w_tilde                                               # (26)/(38)
-            xdot[I_H1] = p.k01 * (w * s - w_tilde * w)                                  # (30)/(39)
+            xdot[I_D] = -p.k06 * w_tilde  # (26)/(38)
+            xdot[I_H1] = p.k01 * (w * s - w_tilde * w)  # (30)/(39)
             xdot[I_H2] = p.k01 * (beta * s - w_tilde * beta)
             xdot[I_RHO] = p.k03 * abs(s)
             if law == LAW_ASMC_DO:
                 g_hat, mu_hat = x[I_G], x[I_MU]
-                big_l = -p.tau * s - (p.k + rho) * sw - g_hat - hphi - d_hat + common   # (27)-(29)
+                big_l = -p.tau * s - (p.k + rho) * sw - g_hat - hphi - d_hat + common  # (27)-(29)
                 u = b_hat * big_l
-                xdot[I_WHAT] = d_hat + mu_hat * u + g_hat + hphi - p.k07 * w_tilde     # (26)
+                xdot[I_WHAT] = d_hat + mu_hat * u + g_hat + hphi - p.k07 * w_tilde  # (26)
                 xdot[I_B] = -p.k02 * big_l * s
                 xdot[I_G] = p.k04 * (s - w_tilde)
                 xdot[I_MU] = -p.k05 * w_tilde * u
             else:
                 big_l = -p.tau * (s - x[I_WAW]) - (p.k + rho) * sw - hphi - d_hat + common  # (37)
                 u = b_hat * big_l
-                xdot[I_WHAT] = d_hat + hphi - p.k07 * w_tilde           # (38) without c3_hat*delta
+                xdot[I_WHAT] = d_hat + hphi - p.k07 * w_tilde  # (38) without c3_hat*delta
                 xdot[I_B] = -p.k02 * big_l * s
         if p.mode == MODE_ROBUST:
             xdot[I_RHO] -= p.sigma_rho * (rho - p.rho_0)
     if not enabled:
         u = 0.0
-    out = {"u": u, "s": s, "e": e, "r": r, "psi_d": psi_d, "psi_d_dot": psi_d_dot, "psi_d_ddot": psi_d_ddot,
-           "h_hat1": h1, "h_hat2": h2, "b_hat": b_hat, "rho_hat": rho, "D_hat": x[I_D],
-           "g_hat": x[I_G], "mu_hat": x[I_MU], "c3_hat": x[I_C3], "w_hat": x[I_WHAT], "w_aw": x[I_WAW]}
+    out = {
+        "u": u,
+        "s": s,
+        "e": e,
+        "r": r,
+        "psi_d": psi_d,
+        "psi_d_dot": psi_d_dot,
+        "psi_d_ddot": psi_d_ddot,
+        "h_hat1": h1,
+        "h_hat2": h2,
+        "b_hat": b_hat,
+        "rho_hat": rho,
+        "D_hat": x[I_D],
+        "g_hat": x[I_G],
+        "mu_hat": x[I_MU],
+        "c3_hat": x[I_C3],
+        "w_hat": x[I_WHAT],
+        "w_aw": x[I_WAW],
+    }
     return out, xdot
 
 
@@ -257,14 +329,12 @@ def feedback_rates(x, xdot, w, s, delta, du, p):
     if p.law == LAW_ASMC_DO_AW:
         w_tilde = x[I_WHAT] - w
         w_aw = x[I_WAW]
-        xdot[I_WHAT] += x[I_C3] * delta                                                 # (38)
-        xdot[I_C3] = -p.k08 * w_tilde * delta                                           # (39)
+        xdot[I_WHAT] += x[I_C3] * delta  # (38)
+        xdot[I_C3] = -p.k08 * w_tilde * delta  # (39)
         if robust:
             xdot[I_WAW] = -p.kstar * w_aw + du
-        elif abs(w_aw) >= p.iota:                                                       # (36)
-            xdot[I_WAW] = (-p.kstar * w_aw
-                           - (abs(p.c3bar * s * du) + 0.5 * du * du) * w_aw / (w_aw * w_aw)
-                           + du)
+        elif abs(w_aw) >= p.iota:  # (36)
+            xdot[I_WAW] = -p.kstar * w_aw - (abs(p.c3bar * s * du) + 0.5 * du * du) * w_aw / (w_aw * w_aw) + du
     if robust and p.law != LAW_PID and p.freeze_on_saturation and du != 0.0:
         xdot[I_B] = 0.0
         xdot[I_RHO] = 0.0
@@ -328,8 +398,9 @@ class Controller(SampledSystem):
         c = self._cache
         if c is not None and c[0] == key:
             return inputs, c[1], c[2]
-        out, xdot = evaluate_outputs(self.x, inputs[0], inputs[1], inputs[2], inputs[5], self.params,
-                                     enabled=self._enabled(ts))
+        out, xdot = evaluate_outputs(
+            self.x, inputs[0], inputs[1], inputs[2], inputs[5], self.params, enabled=self._enabled(ts)
+        )
         self._cache = (key, out, xdot)
         return inputs, out, xdot
 
@@ -343,8 +414,10 @@ class Controller(SampledSystem):
             new = advance(self.x, xdot, inputs[5], self.params)
             if not math.isfinite(out["u"] + sum(new)):
                 bad = [n for n, v in zip(STATE_NAMES, new) if not math.isfinite(v)]
-                raise DivergenceError(f"the control law diverged at the sample t = {ts!r} s: u = {out['u']!r}"
-                                      + (f", non-finite states {', '.join(bad)}" if bad else ""))
+                raise DivergenceError(
+                    f"the control law diverged at the sample t = {ts!r} s: u = {out['u']!r}"
+                    + (f", non-finite states {', '.join(bad)}" if bad else "")
+                )
             self.x = new
         self._cache = None
         return out

@@ -3,6 +3,7 @@
 Every failure names the variable, its value and the allowed range, so that an FMU can pass
 the message on unchanged to the importing tool's log.
 """
+
 import math
 
 

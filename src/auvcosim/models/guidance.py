@@ -53,8 +53,10 @@ instant t_n is 1 when ``t_n >= t_switch`` (within 1e-6*T), so with T = 0.1 s and
 sample at 4.0 s is the first of the climb. No output depends on u_pitch or u_yaw except the
 pass-through commands, and ``theta_setpoint`` does not depend on u_pitch: a master that orders by
 variables (like ours; or two instances of this model, one for the setpoints and one for the
-commands, for a master that orders components) sees no algebraic loop in plant -> guidance -> controller -> guidance -> actuator -> plant.
+commands, for a master that orders components) sees no algebraic loop in
+plant -> guidance -> controller -> guidance -> actuator -> plant.
 """
+
 import math
 from dataclasses import dataclass, fields
 
@@ -70,13 +72,20 @@ OUTPUT_NAMES = ("delta_e_cmd", "delta_r_cmd", "delta_d_cmd", "theta_setpoint", "
 PHASE_DEPTH, PHASE_CLIMB = 0, 1
 SIGNS = {1: "as printed in Section 6", -1: "reversed"}
 SETPOINT_THETA_D, SETPOINT_TRACK = 0, 1
-SETPOINT_CHOICES = {SETPOINT_THETA_D: "theta_d always",
-                    SETPOINT_TRACK: "the measured pitch before t_switch, theta_d after"}
+SETPOINT_CHOICES = {
+    SETPOINT_THETA_D: "theta_d always",
+    SETPOINT_TRACK: "the measured pitch before t_switch, theta_d after",
+}
 
 # Output -> inputs it depends on at a sample instant (direct feedthrough).
-DEPENDS = {"delta_e_cmd": ("y", "y_dot", "omega_z", "u_pitch"), "delta_r_cmd": ("u_yaw",),
-           "delta_d_cmd": ("phi", "omega_x"), "theta_setpoint": ("theta",), "psi_setpoint": (),
-           "phase": ()}
+DEPENDS = {
+    "delta_e_cmd": ("y", "y_dot", "omega_z", "u_pitch"),
+    "delta_r_cmd": ("u_yaw",),
+    "delta_d_cmd": ("phi", "omega_x"),
+    "theta_setpoint": ("theta",),
+    "psi_setpoint": (),
+    "phase": (),
+}
 
 
 @dataclass(frozen=True)
@@ -88,19 +97,19 @@ class GuidanceParams:
     signs and the pre-switch setpoint are our choices (module docstring).
     """
 
-    t_switch: float = 4.0             # s, Section 6: depth keeping for the first 4 s
-    y_d: float = -30.0                # m, Section 6: depth 30 m (y is height)
-    theta_d: float = 40.0 * DEG       # rad, Section 6: climb with theta_d = 40 deg
-    psi_d: float = 0.0                # rad, Section 6: desired yaw 0
-    k_y: float = 0.25                 # rad/m, Section 6 depth law, coefficient of (y - y_d)
-    k_ydot: float = 0.1               # rad s/m, Section 6 depth law, coefficient of y_dot
-    k_wz: float = 0.2                 # s, Section 6 depth law, coefficient of omega_z
-    depth_law_sign: int = -1          # +1 as printed; -1 stabilises our 6-DOF model (tested)
-    k_phi: float = -0.5               # 1, Section 6 roll PD, coefficient of phi
-    k_wx: float = 0.1                 # s, Section 6 roll PD, coefficient of omega_x
-    roll_law_sign: int = -1           # +1 as printed; -1 stabilises our 6-DOF model (tested)
+    t_switch: float = 4.0  # s, Section 6: depth keeping for the first 4 s
+    y_d: float = -30.0  # m, Section 6: depth 30 m (y is height)
+    theta_d: float = 40.0 * DEG  # rad, Section 6: climb with theta_d = 40 deg
+    psi_d: float = 0.0  # rad, Section 6: desired yaw 0
+    k_y: float = 0.25  # rad/m, Section 6 depth law, coefficient of (y - y_d)
+    k_ydot: float = 0.1  # rad s/m, Section 6 depth law, coefficient of y_dot
+    k_wz: float = 0.2  # s, Section 6 depth law, coefficient of omega_z
+    depth_law_sign: int = -1  # +1 as printed; -1 stabilises our 6-DOF model (tested)
+    k_phi: float = -0.5  # 1, Section 6 roll PD, coefficient of phi
+    k_wx: float = 0.1  # s, Section 6 roll PD, coefficient of omega_x
+    roll_law_sign: int = -1  # +1 as printed; -1 stabilises our 6-DOF model (tested)
     pre_switch_setpoint: int = SETPOINT_TRACK
-    sample_period: float = 0.1        # s, Section 6: "the control implements every 0.1 s"
+    sample_period: float = 0.1  # s, Section 6: "the control implements every 0.1 s"
 
     def check(self):
         """Raise ParameterError naming the first parameter out of its allowed range."""
@@ -108,8 +117,9 @@ class GuidanceParams:
         require_finite("t_switch", self.t_switch)
         for name in ("y_d", "theta_d", "psi_d", "k_y", "k_ydot", "k_wz", "k_phi", "k_wx"):
             require_finite(name, getattr(self, name))
-        require_range("theta_d", self.theta_d, low=-math.pi / 2, high=math.pi / 2, low_open=True,
-                      high_open=True, unit="rad")
+        require_range(
+            "theta_d", self.theta_d, low=-math.pi / 2, high=math.pi / 2, low_open=True, high_open=True, unit="rad"
+        )
         require_choice("depth_law_sign", self.depth_law_sign, SIGNS)
         require_choice("roll_law_sign", self.roll_law_sign, SIGNS)
         require_choice("pre_switch_setpoint", self.pre_switch_setpoint, SETPOINT_CHOICES)
@@ -123,7 +133,7 @@ def param_names():
 def depth_law(y, y_dot, omega_z, p):
     """Depth-keeping elevator command of Section 6 [rad], with the sign factor::
 
-        delta_e = depth_law_sign * (k_y*(y - y_d) + k_ydot*y_dot + k_wz*omega_z)
+    delta_e = depth_law_sign * (k_y*(y - y_d) + k_ydot*y_dot + k_wz*omega_z)
     """
     return p.depth_law_sign * (p.k_y * (y - p.y_d) + p.k_ydot * y_dot + p.k_wz * omega_z)
 
@@ -150,9 +160,14 @@ def evaluate(ts, inputs, p, tol=0.0):
         theta_sp = p.theta_d
     else:
         theta_sp = inputs[I_THETA]
-    return {"delta_e_cmd": d_e, "delta_r_cmd": inputs[I_U_YAW],
-            "delta_d_cmd": roll_law(inputs[I_PHI], inputs[I_WX], p),
-            "theta_setpoint": theta_sp, "psi_setpoint": p.psi_d, "phase": float(phase)}
+    return {
+        "delta_e_cmd": d_e,
+        "delta_r_cmd": inputs[I_U_YAW],
+        "delta_d_cmd": roll_law(inputs[I_PHI], inputs[I_WX], p),
+        "theta_setpoint": theta_sp,
+        "psi_setpoint": p.psi_d,
+        "phase": float(phase),
+    }
 
 
 class ClimbGuidance(SampledSystem):

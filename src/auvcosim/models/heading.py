@@ -10,6 +10,7 @@ State ``x = [psi, w, beta]`` (rad, rad/s, rad); input ``u = [delta_r, D_in]`` (r
 The Section 5 disturbance d(t) is added to ``D_in`` when ``HeadingParams.disturbance`` is on.
 Reading C (SI) is the default: c3 and c6 are the printed per-degree values times 180/pi.
 """
+
 import math
 from dataclasses import dataclass
 
@@ -49,10 +50,14 @@ class HeadingParams:
 def disturbance(t, scale=1.0):
     """Section 5 disturbance d(t) [rad/s^2 in reading C]::
 
-        d(t) = 0.55 sin(0.01 t) + 0.33 sin(0.1 t) + 0.25 cos(0.02 t) + 0.3 sin(0.1 t) cos(0.2 t)
+    d(t) = 0.55 sin(0.01 t) + 0.33 sin(0.1 t) + 0.25 cos(0.02 t) + 0.3 sin(0.1 t) cos(0.2 t)
     """
-    return scale * (0.55 * math.sin(0.01 * t) + 0.33 * math.sin(0.1 * t)
-                    + 0.25 * math.cos(0.02 * t) + 0.3 * math.sin(0.1 * t) * math.cos(0.2 * t))
+    return scale * (
+        0.55 * math.sin(0.01 * t)
+        + 0.33 * math.sin(0.1 * t)
+        + 0.25 * math.cos(0.02 * t)
+        + 0.3 * math.sin(0.1 * t) * math.cos(0.2 * t)
+    )
 
 
 def rhs(t, x, u, p):
@@ -63,9 +68,7 @@ def rhs(t, x, u, p):
     d_total = u[D_IN]
     if p.disturbance:
         d_total += disturbance(t, p.disturbance_scale)
-    return [w,
-            p.c1 * w + p.c2 * beta + p.c3 * delta_r + d_total,
-            p.c4 * w + p.c5 * beta + p.c6 * delta_r]
+    return [w, p.c1 * w + p.c2 * beta + p.c3 * delta_r + d_total, p.c4 * w + p.c5 * beta + p.c6 * delta_r]
 
 
 def state_matrices(p):

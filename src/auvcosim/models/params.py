@@ -10,11 +10,21 @@ Reading U1: everything printed in degrees. In SI: c3 = 1.8207 and c6 = -0.102 pe
 pi/180, every gain of a law quadratic in angle (k1, k01, k2, k02, k05 and the implicit gain k08 of
 c3_hat_dot) times (180/pi)^2, and k, phi, iota, rho(0), D_hat(0) times pi/180; the rest unchanged.
 """
+
 import math
 
 from .actuator import ALLOC_CLIP, LAYOUT_PLUS
-from .controller import (LAW_ASMC, LAW_ASMC_DO, LAW_ASMC_DO_AW, LAW_PID, MODE_LITERAL,
-                         MODE_ROBUST, SWITCH_BOUNDARY, SWITCH_SGN, ControllerParams)
+from .controller import (
+    LAW_ASMC,
+    LAW_ASMC_DO,
+    LAW_ASMC_DO_AW,
+    LAW_PID,
+    MODE_LITERAL,
+    MODE_ROBUST,
+    SWITCH_BOUNDARY,
+    SWITCH_SGN,
+    ControllerParams,
+)
 
 DEG = math.pi / 180.0
 RAD2 = (180.0 / math.pi) ** 2  # (deg/rad)^2 = 3282.8
@@ -22,29 +32,47 @@ RAD2 = (180.0 / math.pi) ** 2  # (deg/rad)^2 = 3282.8
 READINGS = ("C", "U1")
 
 # Canonical scenario (NOTES 5): initial state, square wave, horizon.
-PSI0 = 10.0 * DEG          # rad, Section 5 initial heading
-W0 = 3.0 * DEG             # rad/s, Section 5 initial yaw rate
+PSI0 = 10.0 * DEG  # rad, Section 5 initial heading
+W0 = 3.0 * DEG  # rad/s, Section 5 initial yaw rate
 SQUARE_AMPLITUDE = 0.5009  # rad (28.7 deg), Section 5 / NOTES 5
-SQUARE_PERIOD = 100.0      # s, NOTES 5 (the paper gives none)
-HORIZON = 200.0            # s, NOTES 5
-SAMPLE_PERIOD = 1e-3       # s, NOTES 5 controller period
+SQUARE_PERIOD = 100.0  # s, NOTES 5 (the paper gives none)
+HORIZON = 200.0  # s, NOTES 5
+SAMPLE_PERIOD = 1e-3  # s, NOTES 5 controller period
 
 
 def plant_params(reading="C"):
     """Heading-plant FMU parameters for a reading."""
     _check_reading(reading)
     c3, c6 = (1.8207 / DEG, -0.102 / DEG) if reading == "C" else (1.8207, -0.102)
-    return {"c1": -4.695, "c2": 10.735, "c3": c3, "c4": 0.2623, "c5": -1.274, "c6": c6,
-            "disturbance": True, "disturbance_scale": 1.0 if reading == "C" else DEG,
-            "psi0": PSI0, "w0": W0, "beta0": 0.0}
+    return {
+        "c1": -4.695,
+        "c2": 10.735,
+        "c3": c3,
+        "c4": 0.2623,
+        "c5": -1.274,
+        "c6": c6,
+        "disturbance": True,
+        "disturbance_scale": 1.0 if reading == "C" else DEG,
+        "psi0": PSI0,
+        "w0": W0,
+        "beta0": 0.0,
+    }
 
 
 def actuator_params(reading="C"):
     """Actuator FMU parameters: Section 5 dead-zone and saturation, '+' layout (same in both readings)."""
     _check_reading(reading)
-    return {"layout": LAYOUT_PLUS, "allocation": ALLOC_CLIP, "m_l": 0.3, "m_r": 0.12,
-            "b_l": 1.3 * DEG, "b_r": 1.0 * DEG, "delta_max": 12.0 * DEG,
-            "tau_servo": 0.0, "rate_max": 0.0}
+    return {
+        "layout": LAYOUT_PLUS,
+        "allocation": ALLOC_CLIP,
+        "m_l": 0.3,
+        "m_r": 0.12,
+        "b_l": 1.3 * DEG,
+        "b_r": 1.0 * DEG,
+        "delta_max": 12.0 * DEG,
+        "tau_servo": 0.0,
+        "rate_max": 0.0,
+    }
 
 
 def controller_params(reading="C", law=LAW_ASMC_DO_AW, mode=MODE_LITERAL, switching=SWITCH_SGN):
@@ -65,8 +93,11 @@ def controller_params(reading="C", law=LAW_ASMC_DO_AW, mode=MODE_LITERAL, switch
 
 def section5(reading="C", law=LAW_ASMC_DO_AW, mode=MODE_LITERAL, switching=SWITCH_SGN):
     """All three components' parameters for one Section 5 variant."""
-    return {"plant": plant_params(reading), "actuator": actuator_params(reading),
-            "controller": controller_params(reading, law, mode, switching)}
+    return {
+        "plant": plant_params(reading),
+        "actuator": actuator_params(reading),
+        "controller": controller_params(reading, law, mode, switching),
+    }
 
 
 LAW_KEYS = {LAW_PID: "pid", LAW_ASMC: "asmc", LAW_ASMC_DO: "asmc-do", LAW_ASMC_DO_AW: "asmc-do-aw"}

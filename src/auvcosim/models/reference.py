@@ -6,6 +6,7 @@ Second-order, critically damped reference filter (states start at 0)::
 
 and the square-wave command: +-amplitude, given period, high for the first half period.
 """
+
 import math
 
 

@@ -6,6 +6,7 @@ instant the outputs are computed from the inputs present at that instant (direct
 leaves a sample instant that falls on ``t + h`` pending, to be computed from the inputs present
 then. Between sample instants every output holds its value from the last sample.
 """
+
 from .errors import require_all_finite, require_finite, require_range
 
 
@@ -53,8 +54,7 @@ class SampledSystem:
         self.t = end
 
     def clock_state(self):
-        return {"n": self.n, "t": self.t, "t0": self.t0,
-                "held": None if self.held is None else dict(self.held)}
+        return {"n": self.n, "t": self.t, "t0": self.t0, "held": None if self.held is None else dict(self.held)}
 
     def set_clock_state(self, state):
         self.n = int(state["n"])

@@ -39,19 +39,46 @@ dynamic-pressure term is written without dividing by v, so the forces vanish smo
 
 Standard library only (bundled into an FMU that runs in a bare CPython 3.9+).
 """
+
 import math
 from dataclasses import dataclass, fields
 
 from .errors import DivergenceError
 from .integrators import rk4_step  # noqa: F401  (re-exported)
-from .sixdof_params import (SixDofParameterError, SixDofParams, cruise_speed,
-                            mass_block_horizontal, mass_block_vertical)
+from .sixdof_params import SixDofParameterError, SixDofParams, cruise_speed, mass_block_horizontal, mass_block_vertical
 
 __all__ = [
-    "X", "Y", "Z", "PSI", "THETA", "PHI", "VX", "VY", "VZ", "WX", "WY", "WZ", "NX", "STATE_NAMES",
-    "DELTA_R", "DELTA_E", "DELTA_D", "THRUST", "NU", "INPUT_NAMES",
-    "SixDofParams", "SixDofOutputs", "rhs", "outputs", "rk4_step", "step",
-    "cruise_state", "cruise_inputs", "level_trim", "mechanical_energy", "rotation_matrix",
+    "X",
+    "Y",
+    "Z",
+    "PSI",
+    "THETA",
+    "PHI",
+    "VX",
+    "VY",
+    "VZ",
+    "WX",
+    "WY",
+    "WZ",
+    "NX",
+    "STATE_NAMES",
+    "DELTA_R",
+    "DELTA_E",
+    "DELTA_D",
+    "THRUST",
+    "NU",
+    "INPUT_NAMES",
+    "SixDofParams",
+    "SixDofOutputs",
+    "rhs",
+    "outputs",
+    "rk4_step",
+    "step",
+    "cruise_state",
+    "cruise_inputs",
+    "level_trim",
+    "mechanical_energy",
+    "rotation_matrix",
 ]
 
 # State indices: inertial position (m), Euler angles (rad), body velocities (m/s), body rates (rad/s)
@@ -72,9 +99,11 @@ def rotation_matrix(psi, theta, phi):
     cps, sps = math.cos(psi), math.sin(psi)
     cth, sth = math.cos(theta), math.sin(theta)
     cph, sph = math.cos(phi), math.sin(phi)
-    return ((cth * cps, sps * sph - sth * cps * cph, sps * cph + sth * cps * sph),
-            (sth, cth * cph, -cth * sph),
-            (-cth * sps, cps * sph + sth * sps * cph, cps * cph - sth * sps * sph))
+    return (
+        (cth * cps, sps * sph - sth * cps * cph, sps * cph + sth * cps * sph),
+        (sth, cth * cph, -cth * sph),
+        (-cth * sps, cps * sph + sth * sps * cph, cps * cph - sth * sps * sph),
+    )
 
 
 def _flow_angles(vx, vy, vz):
@@ -123,8 +152,9 @@ def rhs(t, x, u, p):
     cth, sth = math.cos(theta), math.sin(theta)
     cph, sph = math.cos(phi), math.sin(phi)
     if abs(cth) < _COS_THETA_MIN:
-        raise SixDofParameterError(f"theta = {theta!r} rad is at the Euler-angle singularity of "
-                                   "eq. (2): allowed |theta| < pi/2")
+        raise SixDofParameterError(
+            f"theta = {theta!r} rad is at the Euler-angle singularity of eq. (2): allowed |theta| < pi/2"
+        )
 
     # kinematics (1): inertial velocity = R * body velocity
     r = rotation_matrix(psi, theta, phi)
@@ -139,11 +169,11 @@ def rhs(t, x, u, p):
 
     # flow and dynamic pressure (no division by v: everything vanishes smoothly at rest)
     v, alpha, beta = _flow_angles(vx, vy, vz)
-    q_s = 0.5 * p.rho * v * v * p.S          # q*S [N]
-    r_s = 0.5 * p.rho * v * p.S * p.L        # q*S*(L/v) [N s]
+    q_s = 0.5 * p.rho * v * v * p.S  # q*S [N]
+    r_s = 0.5 * p.rho * v * p.S * p.L  # q*S*(L/v) [N s]
     length = p.L
     m = p.m
-    g_w = p.m * p.g                          # weight G [N]
+    g_w = p.m * p.g  # weight G [N]
     dg = p.delta_G
 
     # surge: (m + l11) vx' = T + q S C_xs vx/v - dG sin(theta)
@@ -151,39 +181,39 @@ def rhs(t, x, u, p):
     dvx = f_x / (m + p.lambda11)
 
     # vertical plane: (v_y, omega_z)
-    f_y = (-m * vx * wz
-           + q_s * (p.C_y_alpha * alpha + p.C_y_delta_e * d_e)
-           + r_s * p.C_y_omega_z * wz
-           - dg * cth * cph)
-    m_z = (-m * vx * p.x_c * wz
-           + q_s * length * (p.m_z_alpha * alpha + p.m_z_delta_e * d_e)
-           + r_s * length * p.m_z_omega_z * wz
-           + g_w * (p.y_c * sth - p.x_c * cth * cph))
+    f_y = -m * vx * wz + q_s * (p.C_y_alpha * alpha + p.C_y_delta_e * d_e) + r_s * p.C_y_omega_z * wz - dg * cth * cph
+    m_z = (
+        -m * vx * p.x_c * wz
+        + q_s * length * (p.m_z_alpha * alpha + p.m_z_delta_e * d_e)
+        + r_s * length * p.m_z_omega_z * wz
+        + g_w * (p.y_c * sth - p.x_c * cth * cph)
+    )
     a11, a12, a22 = mass_block_vertical(p)
     det_a = a11 * a22 - a12 * a12
     dvy = (a22 * f_y - a12 * m_z) / det_a
     dwz = (a11 * m_z - a12 * f_y) / det_a
 
     # horizontal plane: (v_z, omega_y)
-    f_z = (m * vx * wy
-           + q_s * (p.C_z_beta * beta + p.C_z_delta_r * d_r)
-           + r_s * p.C_z_omega_y * wy
-           + dg * cth * sph)
-    m_y = (-m * vx * p.x_c * wy
-           + q_s * length * (p.m_y_beta * beta + p.m_y_delta_r * d_r)
-           + r_s * length * (p.m_y_omega_x * wx + p.m_y_omega_y * wy)
-           - g_w * (p.x_c * cth * sph + p.z_c * sth))
+    f_z = m * vx * wy + q_s * (p.C_z_beta * beta + p.C_z_delta_r * d_r) + r_s * p.C_z_omega_y * wy + dg * cth * sph
+    m_y = (
+        -m * vx * p.x_c * wy
+        + q_s * length * (p.m_y_beta * beta + p.m_y_delta_r * d_r)
+        + r_s * length * (p.m_y_omega_x * wx + p.m_y_omega_y * wy)
+        - g_w * (p.x_c * cth * sph + p.z_c * sth)
+    )
     b11, b12, b22 = mass_block_horizontal(p)
     det_b = b11 * b22 - b12 * b12
     dvz = (b22 * f_z - b12 * m_y) / det_b
     dwy = (b11 * m_y - b12 * f_z) / det_b
 
     # roll
-    m_x = (m * vx * (p.y_c * wy + p.z_c * wz)
-           + q_s * length * (p.m_x_beta * beta + p.m_x_delta_r * d_r + p.m_x_delta_d * d_d)
-           + r_s * length * (p.m_x_omega_x * wx + p.m_x_omega_y * wy)
-           + g_w * cth * (p.y_c * sph + p.z_c * cph)
-           + p.M_xp)
+    m_x = (
+        m * vx * (p.y_c * wy + p.z_c * wz)
+        + q_s * length * (p.m_x_beta * beta + p.m_x_delta_r * d_r + p.m_x_delta_d * d_d)
+        + r_s * length * (p.m_x_omega_x * wx + p.m_x_omega_y * wy)
+        + g_w * cth * (p.y_c * sph + p.z_c * cph)
+        + p.M_xp
+    )
     dwx = m_x / (p.J_x + p.lambda44)
 
     return [dx, dy, dz, dpsi, dtheta, dphi, dvx, dvy, dvz, dwx, dwy, dwz]
@@ -229,10 +259,24 @@ def outputs(x, p=None):
     (30.0, 8.0, -0.0, 0.0)
     """
     v, alpha, beta = _flow_angles(x[VX], x[VY], x[VZ])
-    return SixDofOutputs(x=x[X], y=x[Y], z=x[Z], depth=-x[Y],
-                         psi=x[PSI], theta=x[THETA], phi=x[PHI],
-                         wx=x[WX], wy=x[WY], wz=x[WZ],
-                         vx=x[VX], vy=x[VY], vz=x[VZ], v=v, alpha=alpha, beta=beta)
+    return SixDofOutputs(
+        x=x[X],
+        y=x[Y],
+        z=x[Z],
+        depth=-x[Y],
+        psi=x[PSI],
+        theta=x[THETA],
+        phi=x[PHI],
+        wx=x[WX],
+        wy=x[WY],
+        wz=x[WZ],
+        vx=x[VX],
+        vy=x[VY],
+        vz=x[VZ],
+        v=v,
+        alpha=alpha,
+        beta=beta,
+    )
 
 
 def step(t, x, u, p, h, substeps=1):
@@ -251,8 +295,7 @@ def step(t, x, u, p, h, substeps=1):
     if len(x) != NX:
         raise SixDofParameterError(f"len(x) = {len(x)} is not allowed: the state has {NX} entries")
     if len(u) != NU:
-        raise SixDofParameterError(f"len(u) = {len(u)} is not allowed: the input has {NU} entries "
-                                   f"{INPUT_NAMES}")
+        raise SixDofParameterError(f"len(u) = {len(u)} is not allowed: the input has {NU} entries {INPUT_NAMES}")
     dt = h / substeps
     x = list(x)
     for i in range(substeps):
@@ -309,14 +352,15 @@ def level_trim(p, thrust=None, depth=0.0, psi=0.0, tol=1e-13, max_iter=200):
         r2 = -g_w * (p.y_c * math.sin(a) - p.x_c * math.cos(a)) / (q_s * p.L)
         det = p.C_y_alpha * p.m_z_delta_e - p.C_y_delta_e * p.m_z_alpha
         if det == 0.0:
-            raise SixDofParameterError("level trim: C_y^alpha*m_z^delta_e - C_y^delta_e*m_z^alpha = 0, "
-                                       "the elevator cannot trim the pitch moment")
+            raise SixDofParameterError(
+                "level trim: C_y^alpha*m_z^delta_e - C_y^delta_e*m_z^alpha = 0, "
+                "the elevator cannot trim the pitch moment"
+            )
         a_new = (r1 * p.m_z_delta_e - p.C_y_delta_e * r2) / det
         d_e_new = (p.C_y_alpha * r2 - p.m_z_alpha * r1) / det
         v2 = (t - p.delta_G * math.sin(a_new)) / (k_drag * math.cos(a_new))
         if not (v2 > 0.0 and abs(a_new) < 0.5 * math.pi):
-            raise SixDofParameterError(f"level trim not found for thrust = {t!r} N "
-                                       f"(iterate: alpha = {a_new!r} rad)")
+            raise SixDofParameterError(f"level trim not found for thrust = {t!r} N (iterate: alpha = {a_new!r} rad)")
         v_new = math.sqrt(v2)
         done = abs(a_new - a) < tol and abs(d_e_new - d_e) < tol and abs(v_new - v) < tol * v
         a, d_e, v = a_new, d_e_new, v_new
@@ -344,9 +388,16 @@ def mechanical_energy(x, p):
     vx, vy, vz, wx, wy, wz = x[VX], x[VY], x[VZ], x[WX], x[WY], x[WZ]
     a11, a12, a22 = mass_block_vertical(p)
     b11, b12, b22 = mass_block_horizontal(p)
-    kinetic = 0.5 * ((p.m + p.lambda11) * vx * vx + (p.J_x + p.lambda44) * wx * wx
-                     + a11 * vy * vy + 2.0 * a12 * vy * wz + a22 * wz * wz
-                     + b11 * vz * vz + 2.0 * b12 * vz * wy + b22 * wy * wy)
+    kinetic = 0.5 * (
+        (p.m + p.lambda11) * vx * vx
+        + (p.J_x + p.lambda44) * wx * wx
+        + a11 * vy * vy
+        + 2.0 * a12 * vy * wz
+        + a22 * wz * wz
+        + b11 * vz * vz
+        + 2.0 * b12 * vz * wy
+        + b22 * wy * wy
+    )
     r = rotation_matrix(x[PSI], x[THETA], x[PHI])
     cg_height = r[1][0] * p.x_c + r[1][1] * p.y_c + r[1][2] * p.z_c
     return kinetic + p.delta_G * x[Y] + p.m * p.g * cg_height
@@ -403,25 +454,41 @@ class SixDofPlant:
     """
 
     STATE_NAMES = STATE_NAMES
-    OUTPUT_NAMES = ("x", "y", "z", "depth", "psi", "theta", "phi", "wx", "wy", "wz",
-                    "vx", "vy", "vz", "v", "alpha", "beta", "y_dot")
+    OUTPUT_NAMES = (
+        "x",
+        "y",
+        "z",
+        "depth",
+        "psi",
+        "theta",
+        "phi",
+        "wx",
+        "wy",
+        "wz",
+        "vx",
+        "vy",
+        "vz",
+        "v",
+        "alpha",
+        "beta",
+        "y_dot",
+    )
 
     def __init__(self, params=None, x0=None, substeps=1, t0=0.0):
         self.params = params if params is not None else SixDofParams()
         self.params.check()
         x = self.section6_state(self.params) if x0 is None else list(x0)
         if len(x) != NX:
-            raise SixDofParameterError(f"len(x0) = {len(x)} is not allowed: the state has {NX} entries "
-                                       f"{STATE_NAMES}")
+            raise SixDofParameterError(f"len(x0) = {len(x)} is not allowed: the state has {NX} entries {STATE_NAMES}")
         for name, value in zip(STATE_NAMES, x):
             _require_finite(f"{name}0", value)
         if abs(math.cos(x[THETA])) < _COS_THETA_MIN:
-            raise SixDofParameterError(f"theta0 = {x[THETA]!r} rad is at the Euler-angle singularity of "
-                                       "eq. (2): allowed |theta| < pi/2")
+            raise SixDofParameterError(
+                f"theta0 = {x[THETA]!r} rad is at the Euler-angle singularity of eq. (2): allowed |theta| < pi/2"
+            )
         _require_finite("t0", t0)
         if isinstance(substeps, bool) or not isinstance(substeps, int) or not 1 <= substeps <= 100000:
-            raise SixDofParameterError(f"n_substeps = {substeps!r} is out of range: allowed integers "
-                                       "[1, 100000]")
+            raise SixDofParameterError(f"n_substeps = {substeps!r} is out of range: allowed integers [1, 100000]")
         self.substeps = substeps
         self.x = [float(v) for v in x]
         self.t = float(t0)
@@ -460,8 +527,9 @@ class SixDofPlant:
         new = step(t, self.x, u, self.params, h, self.substeps)
         for name, value in zip(STATE_NAMES, new):
             if not math.isfinite(value):
-                raise SixDofDivergenceError(f"state {name} = {value!r} became non-finite over "
-                                            f"[{t!r}, {t + h!r}] s; step not taken")
+                raise SixDofDivergenceError(
+                    f"state {name} = {value!r} became non-finite over [{t!r}, {t + h!r}] s; step not taken"
+                )
         self.x = new
         self.t = t + h
 

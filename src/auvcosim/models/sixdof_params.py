@@ -15,10 +15,11 @@ from these parameters by linearising eq. (3) about straight level cruise:
 
 Standard library only (bundled into an FMU that runs in a bare CPython 3.9+).
 """
+
 import math
-from .errors import ParameterError
 from dataclasses import dataclass, fields
-from typing import Dict, List
+
+from .errors import ParameterError
 
 # ---------------------------------------------------------------------------------------------
 # Constants the defaults are derived from (each with unit and source)
@@ -28,8 +29,14 @@ V_REF = 7.0
 """m/s. Speed at which the defaults reproduce the Section 5 reduced model (reading C, NOTES 4:
 the implied vehicle moves at about 7 m/s). Used only to derive default coefficients."""
 
-SECTION5_YAW = {"c1": -4.695, "c2": 10.735, "c3": 1.8207 * 180.0 / math.pi,
-                "c4": 0.2623, "c5": -1.274, "c6": -0.102 * 180.0 / math.pi}
+SECTION5_YAW = {
+    "c1": -4.695,
+    "c2": 10.735,
+    "c3": 1.8207 * 180.0 / math.pi,
+    "c4": 0.2623,
+    "c5": -1.274,
+    "c6": -0.102 * 180.0 / math.pi,
+}
 """Section 5 nominal reduced yaw model in SI, reading C (NOTES 1 and 4): c1 [1/s], c2 [1/s^2],
 c3 [1/s^2 per rad], c4 [-], c5 [1/s], c6 [1/s per rad]."""
 
@@ -40,11 +47,11 @@ LAMB_K2 = 0.961
 LAMB_KPRIME = 0.885
 """-. Lamb's rotational added-inertia factor for L/D = 10 (NOTES 6)."""
 
-_L = 2.015                        # m, Section 6 (length 2015 mm)
-_D = 0.2                          # m, Section 6 (diameter 200 mm)
-_RHO = 1025.0                     # kg/m^3, sea water (see SIXDOF_SOURCES["rho"])
-_RHO_V = _RHO * math.pi * _D ** 2 / 4.0 * _L                  # 64.89 kg, fluid in the L x D cylinder
-_RHO_I = _RHO_V * (_L ** 2 / 12.0 + _D ** 2 / 16.0)           # 22.12 kg m^2, its transverse inertia
+_L = 2.015  # m, Section 6 (length 2015 mm)
+_D = 0.2  # m, Section 6 (diameter 200 mm)
+_RHO = 1025.0  # kg/m^3, sea water (see SIXDOF_SOURCES["rho"])
+_RHO_V = _RHO * math.pi * _D**2 / 4.0 * _L  # 64.89 kg, fluid in the L x D cylinder
+_RHO_I = _RHO_V * (_L**2 / 12.0 + _D**2 / 16.0)  # 22.12 kg m^2, its transverse inertia
 
 
 @dataclass(frozen=True)
@@ -80,12 +87,12 @@ class SixDofParams:
     z_c: float = 0.0
     delta_G: float = 102.0
     # --- added masses (Lamb's factors, NOTES 6) ---------------------------------------------
-    lambda11: float = round(LAMB_K1 * _RHO_V, 2)        # 1.33 kg
-    lambda22: float = round(LAMB_K2 * _RHO_V, 1)        # 62.4 kg
-    lambda33: float = round(LAMB_K2 * _RHO_V, 1)        # 62.4 kg
+    lambda11: float = round(LAMB_K1 * _RHO_V, 2)  # 1.33 kg
+    lambda22: float = round(LAMB_K2 * _RHO_V, 1)  # 62.4 kg
+    lambda33: float = round(LAMB_K2 * _RHO_V, 1)  # 62.4 kg
     lambda44: float = 0.0
-    lambda55: float = round(LAMB_KPRIME * _RHO_I, 1)    # 19.6 kg m^2
-    lambda66: float = round(LAMB_KPRIME * _RHO_I, 1)    # 19.6 kg m^2
+    lambda55: float = round(LAMB_KPRIME * _RHO_I, 1)  # 19.6 kg m^2
+    lambda66: float = round(LAMB_KPRIME * _RHO_I, 1)  # 19.6 kg m^2
     lambda26: float = 0.0
     lambda35: float = 0.0
     # --- propulsion -------------------------------------------------------------------------
@@ -120,7 +127,7 @@ class SixDofParams:
     @property
     def S(self):
         """Maximum cross-section pi*D^2/4 [m^2] (Section 2.1: reference area of eq. (3))."""
-        return math.pi * self.D ** 2 / 4.0
+        return math.pi * self.D**2 / 4.0
 
     @property
     def G(self):
@@ -142,54 +149,82 @@ class SixDofParameterError(ParameterError):
     """A 6-DOF parameter outside its allowed range (a ParameterError, hence a ValueError)."""
 
 
-SIXDOF_UNITS: Dict[str, str] = {
-    "rho": "kg/m^3", "g": "m/s^2", "L": "m", "D": "m",
-    "m": "kg", "J_x": "kg m^2", "J_y": "kg m^2", "J_z": "kg m^2",
-    "x_c": "m", "y_c": "m", "z_c": "m", "delta_G": "N",
-    "lambda11": "kg", "lambda22": "kg", "lambda33": "kg", "lambda44": "kg m^2",
-    "lambda55": "kg m^2", "lambda66": "kg m^2", "lambda26": "kg m", "lambda35": "kg m",
-    "thrust_default": "N", "M_xp": "N m",
-    "C_xs": "1", "C_y_alpha": "1/rad", "C_y_delta_e": "1/rad", "C_y_omega_z": "1",
-    "C_z_beta": "1/rad", "C_z_delta_r": "1/rad", "C_z_omega_y": "1",
-    "m_x_beta": "1/rad", "m_x_delta_r": "1/rad", "m_x_delta_d": "1/rad", "m_x_omega_x": "1",
+SIXDOF_UNITS: dict[str, str] = {
+    "rho": "kg/m^3",
+    "g": "m/s^2",
+    "L": "m",
+    "D": "m",
+    "m": "kg",
+    "J_x": "kg m^2",
+    "J_y": "kg m^2",
+    "J_z": "kg m^2",
+    "x_c": "m",
+    "y_c": "m",
+    "z_c": "m",
+    "delta_G": "N",
+    "lambda11": "kg",
+    "lambda22": "kg",
+    "lambda33": "kg",
+    "lambda44": "kg m^2",
+    "lambda55": "kg m^2",
+    "lambda66": "kg m^2",
+    "lambda26": "kg m",
+    "lambda35": "kg m",
+    "thrust_default": "N",
+    "M_xp": "N m",
+    "C_xs": "1",
+    "C_y_alpha": "1/rad",
+    "C_y_delta_e": "1/rad",
+    "C_y_omega_z": "1",
+    "C_z_beta": "1/rad",
+    "C_z_delta_r": "1/rad",
+    "C_z_omega_y": "1",
+    "m_x_beta": "1/rad",
+    "m_x_delta_r": "1/rad",
+    "m_x_delta_d": "1/rad",
+    "m_x_omega_x": "1",
     "m_x_omega_y": "1",
-    "m_y_beta": "1/rad", "m_y_delta_r": "1/rad", "m_y_omega_x": "1", "m_y_omega_y": "1",
-    "m_z_alpha": "1/rad", "m_z_delta_e": "1/rad", "m_z_omega_z": "1",
+    "m_y_beta": "1/rad",
+    "m_y_delta_r": "1/rad",
+    "m_y_omega_x": "1",
+    "m_y_omega_y": "1",
+    "m_z_alpha": "1/rad",
+    "m_z_delta_e": "1/rad",
+    "m_z_omega_z": "1",
 }
 """Unit of every field of :class:`SixDofParams` (rate coefficients are per omega*L/v)."""
 
-SIXDOF_SOURCES: Dict[str, str] = {
+SIXDOF_SOURCES: dict[str, str] = {
     "rho": "assumed: sea water (NOTES 6 and the reading-C vehicle of NOTES 4 are sized with 1025); "
-           "fresh water (1000) lowers every hydrodynamic term and added mass by 2.4 %",
+    "fresh water (1000) lowers every hydrodynamic term and added mass by 2.4 %",
     "g": "standard gravity, rounded",
     "L": "Section 6: length 2015 mm",
     "D": "Section 6: diameter 200 mm (S = pi*D^2/4 = 0.0314 m^2, NOTES 6)",
     "m": "derived from c4 of Section 5 (reading C): c4 = (m + 0.5*rho*S*L*C_z^omega_y)/(m + lambda33) "
-         "= 0.2623 with Table 1 C_z^omega_y and Lamb's lambda33 gives 51.6 kg (NOTES 6: about 51 kg)",
+    "= 0.2623 with Table 1 C_z^omega_y and Lamb's lambda33 gives 51.6 kg (NOTES 6: about 51 kg)",
     "J_x": "Table 1 (rigid-body roll moment of inertia; NOTES 7: not an added inertia)",
     "J_y": "Table 1 (rigid-body yaw moment of inertia)",
     "J_z": "Table 1 (rigid-body pitch moment of inertia)",
     "x_c": "NOTES 6: assumed 0 (CG and CB at the same station)",
     "y_c": "NOTES 6: assumed CG 1.5 cm below CB (middle of the 1-2 cm range); gives the "
-           "roll/pitch restoring moments of eq. (3)",
+    "roll/pitch restoring moments of eq. (3)",
     "z_c": "NOTES 6: assumed 0 (no lateral CG offset)",
     "delta_G": "Table 1: net weight G - B (positive: the vehicle is heavy and sinks at rest)",
     "lambda11": "NOTES 6: Lamb's k1 = 0.0205 times rho*pi*D^2/4*L (fluid in the L x D cylinder)",
-    "lambda22": "NOTES 6: Lamb's k2 = 0.961 times rho*pi*D^2/4*L; also fits c4 and c6 of "
-                "Section 5 at V_REF (see m)",
+    "lambda22": "NOTES 6: Lamb's k2 = 0.961 times rho*pi*D^2/4*L; also fits c4 and c6 of Section 5 at V_REF (see m)",
     "lambda33": "NOTES 6: = lambda22 (body of revolution)",
     "lambda44": "NOTES 6: assumed 0 (Lamb gives none for a body of revolution; fins neglected; "
-                "the ECA A9 analog has 0.4)",
+    "the ECA A9 analog has 0.4)",
     "lambda55": "NOTES 6: Lamb's k' = 0.885 times the transverse inertia of the cylinder's fluid "
-                "rho*V*(L^2/12 + D^2/16)",
+    "rho*V*(L^2/12 + D^2/16)",
     "lambda66": "NOTES 6: = lambda55 (body of revolution)",
     "lambda26": "assumed 0: origin at CB, taken as the centroid of the added-mass distribution "
-                "(fore-aft symmetric hull); the model keeps the coupling if set",
+    "(fore-aft symmetric hull); the model keeps the coupling if set",
     "lambda35": "assumed 0 (as lambda26; for a body of revolution lambda35 = -lambda26)",
     "thrust_default": "Table 1: T = 540 N (default of the thrust input)",
     "M_xp": "assumed 0: propeller reaction torque Delta M_xp of eq. (3) is not given",
     "C_xs": "Table 1 (-0.45, printed as C_XS^alpha): signed axial-force coefficient, the drag "
-            "enters as +0.5*rho*v*v_x*S*C_xs (eq. (3) prints -C_xs: the sign is applied once)",
+    "enters as +0.5*rho*v*v_x*S*C_xs (eq. (3) prints -C_xs: the sign is applied once)",
     "C_y_alpha": "Table 1",
     "C_y_delta_e": "Table 1",
     "C_y_omega_z": "Table 1",
@@ -198,22 +233,22 @@ SIXDOF_SOURCES: Dict[str, str] = {
     "C_z_omega_y": "Table 1",
     "m_x_beta": "Table 1",
     "m_x_delta_r": "assumed 0: with X fins the equivalent yaw deflection produces no roll "
-                   "moment by symmetry; not in Table 1",
+    "moment by symmetry; not in Table 1",
     "m_x_delta_d": "Table 1 (negative: a positive delta_d rolls to port, see sixdof module)",
     "m_x_omega_x": "Table 1",
     "m_x_omega_y": "Table 1",
     "m_y_beta": "NOTES 6: printed -0.01 judged wrong (it repeats m_x^beta); axisymmetry gives "
-                "m_y^beta = m_z^alpha = 0.31 in this frame, as C_z^beta = -1.92 ~ -C_y^alpha and "
-                "C_z^omega_y = -C_y^omega_z; Section 5's c2 > 0 requires m_y^beta > 0",
+    "m_y^beta = m_z^alpha = 0.31 in this frame, as C_z^beta = -1.92 ~ -C_y^alpha and "
+    "C_z^omega_y = -C_y^omega_z; Section 5's c2 > 0 requires m_y^beta > 0",
     "m_y_delta_r": "derived from c3 of Section 5 (reading C) at V_REF: "
-                   "c3*(J_y + lambda55)/(0.5*rho*V_REF^2*S*L) = 2.85; lever arm "
-                   "m_y^delta_r/|C_z^delta_r| = 0.484 L (NOTES 4: about half the length)",
+    "c3*(J_y + lambda55)/(0.5*rho*V_REF^2*S*L) = 2.85; lever arm "
+    "m_y^delta_r/|C_z^delta_r| = 0.484 L (NOTES 4: about half the length)",
     "m_y_omega_x": "assumed 0: not in Table 1, not in the reduced model",
     "m_y_omega_y": "derived from c1 of Section 5 (reading C) at V_REF: "
-                   "c1*(J_y + lambda55)/(0.5*rho*V_REF*S*L^2) = -0.445",
+    "c1*(J_y + lambda55)/(0.5*rho*V_REF*S*L^2) = -0.445",
     "m_z_alpha": "Table 1",
     "m_z_delta_e": "assumed: same fin lever arm as the rudder, 0.484 L * C_y^delta_e = 2.24 "
-                   "(positive: a positive delta_e pitches the bow up)",
+    "(positive: a positive delta_e pitches the bow up)",
     "m_z_omega_z": "assumed: = m_y^omega_y (axisymmetric hull and X fins)",
 }
 """Basis of every field of :class:`SixDofParams`."""
@@ -229,7 +264,7 @@ def validate_params(p):
     Checks: every field finite; rho, g, L, D, m and J positive; diagonal added masses
     non-negative; both coupled mass blocks of eq. (3) positive definite.
     """
-    found: List[str] = []
+    found: list[str] = []
     for f in fields(p):
         value = getattr(p, f.name)
         if not isinstance(value, (int, float)) or not math.isfinite(value):
@@ -238,30 +273,32 @@ def validate_params(p):
         return found
     for name in _POSITIVE:
         if getattr(p, name) <= 0.0:
-            found.append(f"{name} = {getattr(p, name)!r} {SIXDOF_UNITS[name]} is out of range: "
-                         f"allowed (0, +inf)")
+            found.append(f"{name} = {getattr(p, name)!r} {SIXDOF_UNITS[name]} is out of range: allowed (0, +inf)")
     for name in _NON_NEGATIVE:
         if getattr(p, name) < 0.0:
-            found.append(f"{name} = {getattr(p, name)!r} {SIXDOF_UNITS[name]} is out of range: "
-                         f"allowed [0, +inf)")
+            found.append(f"{name} = {getattr(p, name)!r} {SIXDOF_UNITS[name]} is out of range: allowed [0, +inf)")
     if found:
         return found
     a11, a12, a22 = mass_block_vertical(p)
     if a11 * a22 - a12 * a12 <= 0.0:
-        found.append(f"m*x_c + lambda26 = {a12!r} kg m makes the (v_y, omega_z) mass matrix "
-                     f"singular: allowed |m*x_c + lambda26| < {math.sqrt(a11 * a22)!r}")
+        found.append(
+            f"m*x_c + lambda26 = {a12!r} kg m makes the (v_y, omega_z) mass matrix "
+            f"singular: allowed |m*x_c + lambda26| < {math.sqrt(a11 * a22)!r}"
+        )
     b11, b12, b22 = mass_block_horizontal(p)
     if b11 * b22 - b12 * b12 <= 0.0:
-        found.append(f"m*x_c - lambda35 = {-b12!r} kg m makes the (v_z, omega_y) mass matrix "
-                     f"singular: allowed |m*x_c - lambda35| < {math.sqrt(b11 * b22)!r}")
+        found.append(
+            f"m*x_c - lambda35 = {-b12!r} kg m makes the (v_z, omega_y) mass matrix "
+            f"singular: allowed |m*x_c - lambda35| < {math.sqrt(b11 * b22)!r}"
+        )
     return found
 
 
 def mass_block_vertical(p):
     """Entries (a11, a12, a22) of the symmetric (v_y, omega_z) mass matrix of eq. (3)::
 
-        [m + lambda22        m*x_c + lambda26] [v_y_dot    ]
-        [m*x_c + lambda26    J_z + lambda66  ] [omega_z_dot]
+    [m + lambda22        m*x_c + lambda26] [v_y_dot    ]
+    [m*x_c + lambda26    J_z + lambda66  ] [omega_z_dot]
     """
     return p.m + p.lambda22, p.m * p.x_c + p.lambda26, p.J_z + p.lambda66
 
@@ -269,8 +306,8 @@ def mass_block_vertical(p):
 def mass_block_horizontal(p):
     """Entries (b11, b12, b22) of the symmetric (v_z, omega_y) mass matrix of eq. (3)::
 
-        [m + lambda33          -(m*x_c - lambda35)] [v_z_dot    ]
-        [-(m*x_c - lambda35)    J_y + lambda55    ] [omega_y_dot]
+    [m + lambda33          -(m*x_c - lambda35)] [v_z_dot    ]
+    [-(m*x_c - lambda35)    J_y + lambda55    ] [omega_y_dot]
     """
     return p.m + p.lambda33, -(p.m * p.x_c - p.lambda35), p.J_y + p.lambda55
 
@@ -284,14 +321,17 @@ def cruise_speed(p, thrust=None):
     if t < 0.0:
         raise SixDofParameterError(f"thrust = {t!r} N is out of range: allowed [0, +inf) N")
     if p.C_xs >= 0.0:
-        raise SixDofParameterError(f"C_xs = {p.C_xs!r} is out of range: allowed (-inf, 0) "
-                                   "(a signed axial-force coefficient, negative for drag)")
+        raise SixDofParameterError(
+            f"C_xs = {p.C_xs!r} is out of range: allowed (-inf, 0) "
+            "(a signed axial-force coefficient, negative for drag)"
+        )
     return math.sqrt(2.0 * t / (p.rho * p.S * -p.C_xs))
 
 
 # ---------------------------------------------------------------------------------------------
 # Reduced models (Sections 2.2 and 5, NOTES 1) from the linearised eq. (3)
 # ---------------------------------------------------------------------------------------------
+
 
 @dataclass(frozen=True)
 class ReducedPlane:
@@ -369,8 +409,8 @@ def reduced_yaw(p, v):
     """
     if not v > 0.0:
         raise SixDofParameterError(f"v = {v!r} m/s is out of range: allowed (0, +inf) m/s")
-    q_s = 0.5 * p.rho * v * v * p.S          # N per unit coefficient
-    r_s = 0.5 * p.rho * v * p.S * p.L        # N s per unit rate coefficient (omega*L/v)
+    q_s = 0.5 * p.rho * v * v * p.S  # N per unit coefficient
+    r_s = 0.5 * p.rho * v * p.S * p.L  # N s per unit rate coefficient (omega*L/v)
     b11, b12, b22 = mass_block_horizontal(p)
     # partial derivatives of (F_z, M_y) of eq. (3)
     fz_vz = q_s * p.C_z_beta / v
@@ -382,8 +422,7 @@ def reduced_yaw(p, v):
     vz_vz, wy_vz = _solve2(b11, b12, b22, fz_vz, my_vz)
     vz_wy, wy_wy = _solve2(b11, b12, b22, fz_wy, my_wy)
     vz_dr, wy_dr = _solve2(b11, b12, b22, fz_dr, my_dr)
-    return ReducedPlane(v=v, c1=wy_wy, c2=v * wy_vz, c3=wy_dr,
-                        c4=vz_wy / v, c5=vz_vz, c6=vz_dr / v)
+    return ReducedPlane(v=v, c1=wy_wy, c2=v * wy_vz, c3=wy_dr, c4=vz_wy / v, c5=vz_vz, c6=vz_dr / v)
 
 
 def reduced_pitch(p, v):
@@ -412,16 +451,26 @@ def reduced_pitch(p, v):
     fy_vy = -q_s * p.C_y_alpha / v
     fy_wz = -p.m * v + r_s * p.C_y_omega_z
     fy_de = q_s * p.C_y_delta_e
-    fy_th = 0.0                                   # d(-DeltaG cos(theta))/d(theta) at theta = 0
+    fy_th = 0.0  # d(-DeltaG cos(theta))/d(theta) at theta = 0
     mz_vy = -q_s * p.L * p.m_z_alpha / v
     mz_wz = -p.m * v * p.x_c + r_s * p.L * p.m_z_omega_z
     mz_de = q_s * p.L * p.m_z_delta_e
-    mz_th = g_w * p.y_c                           # d(G*(y_c sin(theta) - x_c cos(theta)))/d(theta)
+    mz_th = g_w * p.y_c  # d(G*(y_c sin(theta) - x_c cos(theta)))/d(theta)
     vy_vy, wz_vy = _solve2(a11, a12, a22, fy_vy, mz_vy)
     vy_wz, wz_wz = _solve2(a11, a12, a22, fy_wz, mz_wz)
     vy_de, wz_de = _solve2(a11, a12, a22, fy_de, mz_de)
     vy_th, wz_th = _solve2(a11, a12, a22, fy_th, mz_th)
     vy_0, wz_0 = _solve2(a11, a12, a22, -p.delta_G, -g_w * p.x_c)
-    return ReducedPlane(v=v, c1=wz_wz, c2=-v * wz_vy, c3=wz_de,
-                        c4=-vy_wz / v, c5=vy_vy, c6=-vy_de / v,
-                        g1=wz_th, g2=-vy_th / v, f1=wz_0, f2=-vy_0 / v)
+    return ReducedPlane(
+        v=v,
+        c1=wz_wz,
+        c2=-v * wz_vy,
+        c3=wz_de,
+        c4=-vy_wz / v,
+        c5=vy_vy,
+        c6=-vy_de / v,
+        g1=wz_th,
+        g2=-vy_th / v,
+        f1=wz_0,
+        f2=-vy_0 / v,
+    )

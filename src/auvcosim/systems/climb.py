@@ -19,74 +19,148 @@ for the 0.1 s sample period (tau = 2, adaptation gains 1, b_max = 0.3 s^2, pitch
 0.6 rad/s; the Section 5 gains give tau*T = 2 and run away at T = 0.1 s); the set
 ``paper-gains-asmc-do-aw-literal-sgn-clip`` keeps the Section 5 gains to show that.
 """
+
 import math
 
 from ..fmi.spec import UNITS
 from ..models import params as P
 from ..models.actuator import ALLOC_CLIP, ALLOC_SCALE, LAYOUT_X
-from ..models.controller import (LAW_ASMC, LAW_ASMC_DO_AW, LAW_PID, MODE_LITERAL, MODE_ROBUST,
-                                 SWITCH_BOUNDARY, SWITCH_SGN)
+from ..models.controller import (
+    LAW_ASMC,
+    LAW_ASMC_DO_AW,
+    LAW_PID,
+    MODE_LITERAL,
+    MODE_ROBUST,
+    SWITCH_BOUNDARY,
+    SWITCH_SGN,
+)
 from .sspwriter import ComponentSpec, ConnectionSpec, Connector, SystemSpec
 
 DEG = math.pi / 180.0
-CONTROL_PERIOD = 0.1   # s, Section 6: "the control implements every 0.1 s"
-PLANT_STEP = 1e-3      # s, Section 6: sensors every 0.001 s
-HORIZON = 15.0         # s: 4 s depth keeping, then the climb (the model reaches y = 0 at about 12.6 s)
-T_ENABLE = 0.4         # s, Section 6: "the controller starts its control computation at 0.4 s"
+CONTROL_PERIOD = 0.1  # s, Section 6: "the control implements every 0.1 s"
+PLANT_STEP = 1e-3  # s, Section 6: sensors every 0.001 s
+HORIZON = 15.0  # s: 4 s depth keeping, then the climb (the model reaches y = 0 at about 12.6 s)
+T_ENABLE = 0.4  # s, Section 6: "the controller starts its control computation at 0.4 s"
 DEFAULT_VARIANT = "asmc-do-aw-robust-bl-clip"
 # Retuned adaptive gains for T = 0.1 s (see the module docstring and tests/test_guidance.py)
 RETUNED = {"tau": 2.0, "k1": 1.0, "k2": 1.0, "k3": 1.0, "k01": 1.0, "k02": 1.0, "k03": 1.0, "b_max": 0.3}
 
 R = "rad"
 COMPONENTS = (
-    ComponentSpec("plant", "Auv6DofPlant.fmu", [
-        Connector("delta_r", "input", unit=R), Connector("delta_e", "input", unit=R),
-        Connector("delta_d", "input", unit=R),
-        Connector("y", "output", unit="m"), Connector("y_dot", "output", unit="m/s"),
-        Connector("psi", "output", unit=R), Connector("theta", "output", unit=R),
-        Connector("phi", "output", unit=R), Connector("wx", "output", unit="rad/s"),
-        Connector("wy", "output", unit="rad/s"), Connector("wz", "output", unit="rad/s"),
-        Connector("alpha", "output", unit=R), Connector("beta", "output", unit=R)]),
-    ComponentSpec("actuator", "RudderActuator.fmu", [
-        Connector("delta_r_cmd", "input", unit=R), Connector("delta_e_cmd", "input", unit=R),
-        Connector("delta_d_cmd", "input", unit=R),
-        Connector("delta_r", "output", unit=R), Connector("delta_e", "output", unit=R),
-        Connector("delta_d", "output", unit=R), Connector("du_r", "output", unit=R),
-        Connector("du_e", "output", unit=R)]),
-    ComponentSpec("yaw", "AttitudeController.fmu", [
-        Connector("angle", "input", unit=R), Connector("rate", "input", unit="rad/s"),
-        Connector("regressor", "input", unit=R), Connector("delta", "input", unit=R),
-        Connector("du", "input", unit=R), Connector("setpoint", "input", unit=R),
-        Connector("u", "output", unit=R)], step_size=CONTROL_PERIOD),
-    ComponentSpec("pitch", "AttitudeController.fmu", [
-        Connector("angle", "input", unit=R), Connector("rate", "input", unit="rad/s"),
-        Connector("regressor", "input", unit=R), Connector("delta", "input", unit=R),
-        Connector("du", "input", unit=R), Connector("setpoint", "input", unit=R),
-        Connector("u", "output", unit=R)], step_size=CONTROL_PERIOD),
-    ComponentSpec("guidance", "ClimbGuidance.fmu", [
-        Connector("y", "input", unit="m"), Connector("y_dot", "input", unit="m/s"),
-        Connector("omega_z", "input", unit="rad/s"), Connector("phi", "input", unit=R),
-        Connector("omega_x", "input", unit="rad/s"), Connector("theta", "input", unit=R),
-        Connector("u_pitch", "input", unit=R), Connector("u_yaw", "input", unit=R),
-        Connector("theta_setpoint", "output", unit=R), Connector("psi_setpoint", "output", unit=R),
-        Connector("delta_e_cmd", "output", unit=R), Connector("delta_r_cmd", "output", unit=R),
-        Connector("delta_d_cmd", "output", unit=R)], step_size=CONTROL_PERIOD),
+    ComponentSpec(
+        "plant",
+        "Auv6DofPlant.fmu",
+        [
+            Connector("delta_r", "input", unit=R),
+            Connector("delta_e", "input", unit=R),
+            Connector("delta_d", "input", unit=R),
+            Connector("y", "output", unit="m"),
+            Connector("y_dot", "output", unit="m/s"),
+            Connector("psi", "output", unit=R),
+            Connector("theta", "output", unit=R),
+            Connector("phi", "output", unit=R),
+            Connector("wx", "output", unit="rad/s"),
+            Connector("wy", "output", unit="rad/s"),
+            Connector("wz", "output", unit="rad/s"),
+            Connector("alpha", "output", unit=R),
+            Connector("beta", "output", unit=R),
+        ],
+    ),
+    ComponentSpec(
+        "actuator",
+        "RudderActuator.fmu",
+        [
+            Connector("delta_r_cmd", "input", unit=R),
+            Connector("delta_e_cmd", "input", unit=R),
+            Connector("delta_d_cmd", "input", unit=R),
+            Connector("delta_r", "output", unit=R),
+            Connector("delta_e", "output", unit=R),
+            Connector("delta_d", "output", unit=R),
+            Connector("du_r", "output", unit=R),
+            Connector("du_e", "output", unit=R),
+        ],
+    ),
+    ComponentSpec(
+        "yaw",
+        "AttitudeController.fmu",
+        [
+            Connector("angle", "input", unit=R),
+            Connector("rate", "input", unit="rad/s"),
+            Connector("regressor", "input", unit=R),
+            Connector("delta", "input", unit=R),
+            Connector("du", "input", unit=R),
+            Connector("setpoint", "input", unit=R),
+            Connector("u", "output", unit=R),
+        ],
+        step_size=CONTROL_PERIOD,
+    ),
+    ComponentSpec(
+        "pitch",
+        "AttitudeController.fmu",
+        [
+            Connector("angle", "input", unit=R),
+            Connector("rate", "input", unit="rad/s"),
+            Connector("regressor", "input", unit=R),
+            Connector("delta", "input", unit=R),
+            Connector("du", "input", unit=R),
+            Connector("setpoint", "input", unit=R),
+            Connector("u", "output", unit=R),
+        ],
+        step_size=CONTROL_PERIOD,
+    ),
+    ComponentSpec(
+        "guidance",
+        "ClimbGuidance.fmu",
+        [
+            Connector("y", "input", unit="m"),
+            Connector("y_dot", "input", unit="m/s"),
+            Connector("omega_z", "input", unit="rad/s"),
+            Connector("phi", "input", unit=R),
+            Connector("omega_x", "input", unit="rad/s"),
+            Connector("theta", "input", unit=R),
+            Connector("u_pitch", "input", unit=R),
+            Connector("u_yaw", "input", unit=R),
+            Connector("theta_setpoint", "output", unit=R),
+            Connector("psi_setpoint", "output", unit=R),
+            Connector("delta_e_cmd", "output", unit=R),
+            Connector("delta_r_cmd", "output", unit=R),
+            Connector("delta_d_cmd", "output", unit=R),
+        ],
+        step_size=CONTROL_PERIOD,
+    ),
 )
 
-CONNECTIONS = tuple(ConnectionSpec(a, b) for a, b in (
-    ("plant.psi", "yaw.angle"), ("plant.wy", "yaw.rate"), ("plant.beta", "yaw.regressor"),
-    ("actuator.delta_r", "yaw.delta"), ("actuator.du_r", "yaw.du"), ("guidance.psi_setpoint", "yaw.setpoint"),
-    ("plant.theta", "pitch.angle"), ("plant.wz", "pitch.rate"), ("plant.alpha", "pitch.regressor"),
-    ("actuator.delta_e", "pitch.delta"), ("actuator.du_e", "pitch.du"),
-    ("guidance.theta_setpoint", "pitch.setpoint"),
-    ("plant.y", "guidance.y"), ("plant.y_dot", "guidance.y_dot"), ("plant.wz", "guidance.omega_z"),
-    ("plant.phi", "guidance.phi"), ("plant.wx", "guidance.omega_x"), ("plant.theta", "guidance.theta"),
-    ("pitch.u", "guidance.u_pitch"), ("yaw.u", "guidance.u_yaw"),
-    ("guidance.delta_e_cmd", "actuator.delta_e_cmd"), ("guidance.delta_r_cmd", "actuator.delta_r_cmd"),
-    ("guidance.delta_d_cmd", "actuator.delta_d_cmd"),
-    ("actuator.delta_r", "plant.delta_r"), ("actuator.delta_e", "plant.delta_e"),
-    ("actuator.delta_d", "plant.delta_d"),
-))
+CONNECTIONS = tuple(
+    ConnectionSpec(a, b)
+    for a, b in (
+        ("plant.psi", "yaw.angle"),
+        ("plant.wy", "yaw.rate"),
+        ("plant.beta", "yaw.regressor"),
+        ("actuator.delta_r", "yaw.delta"),
+        ("actuator.du_r", "yaw.du"),
+        ("guidance.psi_setpoint", "yaw.setpoint"),
+        ("plant.theta", "pitch.angle"),
+        ("plant.wz", "pitch.rate"),
+        ("plant.alpha", "pitch.regressor"),
+        ("actuator.delta_e", "pitch.delta"),
+        ("actuator.du_e", "pitch.du"),
+        ("guidance.theta_setpoint", "pitch.setpoint"),
+        ("plant.y", "guidance.y"),
+        ("plant.y_dot", "guidance.y_dot"),
+        ("plant.wz", "guidance.omega_z"),
+        ("plant.phi", "guidance.phi"),
+        ("plant.wx", "guidance.omega_x"),
+        ("plant.theta", "guidance.theta"),
+        ("pitch.u", "guidance.u_pitch"),
+        ("yaw.u", "guidance.u_yaw"),
+        ("guidance.delta_e_cmd", "actuator.delta_e_cmd"),
+        ("guidance.delta_r_cmd", "actuator.delta_r_cmd"),
+        ("guidance.delta_d_cmd", "actuator.delta_d_cmd"),
+        ("actuator.delta_r", "plant.delta_r"),
+        ("actuator.delta_e", "plant.delta_e"),
+        ("actuator.delta_d", "plant.delta_d"),
+    )
+)
 
 # variant -> (law, mode, switching, allocation, retuned)
 VARIANTS = {
@@ -106,13 +180,18 @@ def variant_parameters(name):
         raise ValueError(f"unknown climb variant {name!r}; known: {', '.join(VARIANTS)}")
     law, mode, sw, alloc, retuned = VARIANTS[name]
     actuator = dict(P.actuator_params("C"), layout=LAYOUT_X, allocation=alloc)
-    ctl = {"law": law, "mode": mode, "switching": sw, "sample_period": CONTROL_PERIOD, "t_enable": T_ENABLE,
-           "setpoint_source": 0}
+    ctl = {
+        "law": law,
+        "mode": mode,
+        "switching": sw,
+        "sample_period": CONTROL_PERIOD,
+        "t_enable": T_ENABLE,
+        "setpoint_source": 0,
+    }
     if retuned:
         ctl.update(RETUNED)
     pitch = dict(ctl, wn_ref=0.6) if retuned else dict(ctl)
-    return {"actuator": actuator, "yaw": dict(ctl), "pitch": pitch,
-            "guidance": {"sample_period": CONTROL_PERIOD}}
+    return {"actuator": actuator, "yaw": dict(ctl), "pitch": pitch, "guidance": {"sample_period": CONTROL_PERIOD}}
 
 
 def climb_system(variants=None, stop_time=HORIZON):
@@ -121,7 +200,14 @@ def climb_system(variants=None, stop_time=HORIZON):
     sets = {n: variant_parameters(n) for n in names}
     used = sorted({k.unit for c in COMPONENTS for k in c.connectors if k.unit})
     return SystemSpec(
-        name="climb", components=list(COMPONENTS), connections=list(CONNECTIONS), parameter_sets=sets,
-        units={u: UNITS[u][0] for u in used}, start_time=0.0, stop_time=stop_time, base_step=PLANT_STEP,
+        name="climb",
+        components=list(COMPONENTS),
+        connections=list(CONNECTIONS),
+        parameter_sets=sets,
+        units={u: UNITS[u][0] for u in used},
+        start_time=0.0,
+        stop_time=stop_time,
+        base_step=PLANT_STEP,
         description="Section 6 experiment: 6-DOF AUV, X fins, yaw and pitch controllers, climb guidance",
-        default_variant=DEFAULT_VARIANT if DEFAULT_VARIANT in sets else None)
+        default_variant=DEFAULT_VARIANT if DEFAULT_VARIANT in sets else None,
+    )

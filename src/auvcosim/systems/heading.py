@@ -11,6 +11,7 @@ period 100 s, high first), so the system needs no extra source component. Connec
 Variants (parameter sets): see :func:`auvcosim.models.params.variants`; the default (first
 binding, applied by libcosim) is ``C-asmc-do-aw-robust-bl``.
 """
+
 from ..fmi.spec import UNITS
 from ..models import params as P
 from .sspwriter import ComponentSpec, ConnectionSpec, Connector, SystemSpec
@@ -18,17 +19,38 @@ from .sspwriter import ComponentSpec, ConnectionSpec, Connector, SystemSpec
 DEFAULT_VARIANT = "C-asmc-do-aw-robust-bl"
 
 COMPONENTS = (
-    ComponentSpec("plant", "AuvHeadingPlant.fmu", [
-        Connector("delta_r", "input", unit="rad"), Connector("psi", "output", unit="rad"),
-        Connector("w", "output", unit="rad/s"), Connector("beta", "output", unit="rad"),
-        Connector("d", "output", unit="rad/s2")]),
-    ComponentSpec("actuator", "RudderActuator.fmu", [
-        Connector("delta_r_cmd", "input", unit="rad"), Connector("delta_r", "output", unit="rad"),
-        Connector("du_r", "output", unit="rad")]),
-    ComponentSpec("controller", "AttitudeController.fmu", [
-        Connector("angle", "input", unit="rad"), Connector("rate", "input", unit="rad/s"),
-        Connector("regressor", "input", unit="rad"), Connector("delta", "input", unit="rad"),
-        Connector("du", "input", unit="rad"), Connector("u", "output", unit="rad")]),
+    ComponentSpec(
+        "plant",
+        "AuvHeadingPlant.fmu",
+        [
+            Connector("delta_r", "input", unit="rad"),
+            Connector("psi", "output", unit="rad"),
+            Connector("w", "output", unit="rad/s"),
+            Connector("beta", "output", unit="rad"),
+            Connector("d", "output", unit="rad/s2"),
+        ],
+    ),
+    ComponentSpec(
+        "actuator",
+        "RudderActuator.fmu",
+        [
+            Connector("delta_r_cmd", "input", unit="rad"),
+            Connector("delta_r", "output", unit="rad"),
+            Connector("du_r", "output", unit="rad"),
+        ],
+    ),
+    ComponentSpec(
+        "controller",
+        "AttitudeController.fmu",
+        [
+            Connector("angle", "input", unit="rad"),
+            Connector("rate", "input", unit="rad/s"),
+            Connector("regressor", "input", unit="rad"),
+            Connector("delta", "input", unit="rad"),
+            Connector("du", "input", unit="rad"),
+            Connector("u", "output", unit="rad"),
+        ],
+    ),
 )
 
 CONNECTIONS = (
@@ -61,7 +83,14 @@ def heading_system(variants=None, stop_time=P.HORIZON, step=P.SAMPLE_PERIOD):
     used = sorted({k.unit for c in COMPONENTS for k in c.connectors if k.unit})
     default = DEFAULT_VARIANT if DEFAULT_VARIANT in sets else None
     return SystemSpec(
-        name="heading", components=list(COMPONENTS), connections=list(CONNECTIONS), parameter_sets=sets,
-        units={u: UNITS[u][0] for u in used}, start_time=0.0, stop_time=stop_time, base_step=step,
+        name="heading",
+        components=list(COMPONENTS),
+        connections=list(CONNECTIONS),
+        parameter_sets=sets,
+        units={u: UNITS[u][0] for u in used},
+        start_time=0.0,
+        stop_time=stop_time,
+        base_step=step,
         description="Section 5 heading system: AUV heading plant, '+' rudder actuator, yaw controller",
-        default_variant=default)
+        default_variant=default,
+    )

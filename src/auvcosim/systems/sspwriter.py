@@ -9,6 +9,7 @@ time and ``osp:Algorithm/osp:FixedStepAlgorithm`` (libcosim requires the ``osp:A
 wrapper); per-component ``osp:StepSizeHint``. The first parameter
 binding of a component is the default variant (libcosim applies the first binding only).
 """
+
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -27,7 +28,7 @@ ZIP_DATE = (1980, 1, 1, 0, 0, 0)
 @dataclass(frozen=True)
 class Connector:
     name: str
-    kind: str          # "input" | "output" | "parameter"
+    kind: str  # "input" | "output" | "parameter"
     type: str = "Real"  # "Real" | "Integer" | "Boolean"
     unit: str = None
 
@@ -35,14 +36,14 @@ class Connector:
 @dataclass
 class ComponentSpec:
     name: str
-    fmu: str                     # file name of the FMU under resources/
+    fmu: str  # file name of the FMU under resources/
     connectors: list = field(default_factory=list)
-    step_size: float = None      # osp:StepSizeHint (s); None = the base step
+    step_size: float = None  # osp:StepSizeHint (s); None = the base step
 
 
 @dataclass(frozen=True)
 class ConnectionSpec:
-    start: str   # "component.connector"
+    start: str  # "component.connector"
     end: str
     factor: float = None
     offset: float = None
@@ -53,13 +54,13 @@ class SystemSpec:
     name: str
     components: list
     connections: list
-    parameter_sets: dict          # variant -> {component: {parameter: value}}
-    units: dict                   # unit name -> {base unit: exponent}
+    parameter_sets: dict  # variant -> {component: {parameter: value}}
+    units: dict  # unit name -> {base unit: exponent}
     start_time: float = 0.0
     stop_time: float = 1.0
     base_step: float = 1e-3
     description: str = ""
-    default_variant: str = None   # first binding; defaults to the first key of parameter_sets
+    default_variant: str = None  # first binding; defaults to the first key of parameter_sets
 
 
 def _a(**attrs):
@@ -80,11 +81,13 @@ def _value_xml(v):
 
 def ssv_text(set_name, values):
     """One ParameterSet (.ssv) with the given {parameter: value} (bool, int or float)."""
-    lines = ['<?xml version="1.0" encoding="UTF-8"?>',
-             f'<ssv:ParameterSet xmlns:ssv="{NS["ssv"]}" xmlns:ssc="{NS["ssc"]}" version="1.0"'
-             f'{_a(name=set_name)}>', "  <ssv:Parameters>"]
+    lines = [
+        '<?xml version="1.0" encoding="UTF-8"?>',
+        f'<ssv:ParameterSet xmlns:ssv="{NS["ssv"]}" xmlns:ssc="{NS["ssc"]}" version="1.0"{_a(name=set_name)}>',
+        "  <ssv:Parameters>",
+    ]
     for name in values:
-        lines.append(f'    <ssv:Parameter{_a(name=name)}>{_value_xml(values[name])}</ssv:Parameter>')
+        lines.append(f"    <ssv:Parameter{_a(name=name)}>{_value_xml(values[name])}</ssv:Parameter>")
     lines += ["  </ssv:Parameters>", "</ssv:ParameterSet>", ""]
     return "\n".join(lines)
 
@@ -99,12 +102,17 @@ def ssd_text(spec):
     if spec.default_variant is not None:
         variants.remove(spec.default_variant)
         variants.insert(0, spec.default_variant)
-    out = ['<?xml version="1.0" encoding="UTF-8"?>',
-           '<ssd:SystemStructureDescription ' + " ".join(f'xmlns:{p}="{u}"' for p, u in NS.items())
-           + f' version="1.0"{_a(name=spec.name, description=spec.description or None)}>',
-           f'  <ssd:System{_a(name=spec.name)}>', "    <ssd:Elements>"]
+    out = [
+        '<?xml version="1.0" encoding="UTF-8"?>',
+        "<ssd:SystemStructureDescription "
+        + " ".join(f'xmlns:{p}="{u}"' for p, u in NS.items())
+        + f' version="1.0"{_a(name=spec.name, description=spec.description or None)}>',
+        f"  <ssd:System{_a(name=spec.name)}>",
+        "    <ssd:Elements>",
+    ]
     for c in spec.components:
-        out.append(f'      <ssd:Component{_a(name=c.name, type="application/x-fmu-sharedlibrary", source="resources/" + c.fmu)}>')
+        attrs = _a(name=c.name, type="application/x-fmu-sharedlibrary", source="resources/" + c.fmu)
+        out.append(f"      <ssd:Component{attrs}>")
         out.append("        <ssd:Connectors>")
         for k in c.connectors:
             t = f"<ssc:{k.type}{_a(unit=k.unit)}/>" if k.type == "Real" else f"<ssc:{k.type}/>"
@@ -117,8 +125,10 @@ def ssd_text(spec):
                 out.append(f"          <ssd:ParameterBinding{_a(source=binding_source(v, c.name))}/>")
             out.append("        </ssd:ParameterBindings>")
         if c.step_size is not None:
-            out.append(f'        <ssd:Annotations><ssc:Annotation type="{OSP_ANNOTATION}">'
-                       f'<osp:StepSizeHint value="{_num(c.step_size)}"/></ssc:Annotation></ssd:Annotations>')
+            out.append(
+                f'        <ssd:Annotations><ssc:Annotation type="{OSP_ANNOTATION}">'
+                f'<osp:StepSizeHint value="{_num(c.step_size)}"/></ssc:Annotation></ssd:Annotations>'
+            )
         out.append("      </ssd:Component>")
     out += ["    </ssd:Elements>", "    <ssd:Connections>"]
     for con in spec.connections:
@@ -128,20 +138,28 @@ def ssd_text(spec):
         if con.factor is None and con.offset is None:
             out.append(f"      <ssd:Connection{attrs}/>")
         else:
-            out.append(f"      <ssd:Connection{attrs}><ssc:LinearTransformation"
-                       f"{_a(factor=_num(con.factor if con.factor is not None else 1.0), offset=_num(con.offset or 0.0))}/>"
-                       "</ssd:Connection>")
+            out.append(
+                f"      <ssd:Connection{attrs}><ssc:LinearTransformation"
+                f"{_a(factor=_num(con.factor if con.factor is not None else 1.0), offset=_num(con.offset or 0.0))}/>"
+                "</ssd:Connection>"
+            )
     out += ["    </ssd:Connections>", "  </ssd:System>"]
     if spec.units:
         out.append("  <ssd:Units>")
         for u, base in spec.units.items():
-            out.append(f"    <ssc:Unit{_a(name=u)}><ssc:BaseUnit{_a(**{k: str(e) for k, e in base.items()})}/></ssc:Unit>")
+            out.append(
+                f"    <ssc:Unit{_a(name=u)}><ssc:BaseUnit{_a(**{k: str(e) for k, e in base.items()})}/></ssc:Unit>"
+            )
         out.append("  </ssd:Units>")
-    out += [f'  <ssd:DefaultExperiment{_a(startTime=_num(spec.start_time), stopTime=_num(spec.stop_time))}>',
-            f'    <ssd:Annotations><ssc:Annotation type="{OSP_ANNOTATION}">'
-            f'<osp:Algorithm><osp:FixedStepAlgorithm baseStepSize="{_num(spec.base_step)}"/></osp:Algorithm>'
-            '</ssc:Annotation></ssd:Annotations>',
-            "  </ssd:DefaultExperiment>", "</ssd:SystemStructureDescription>", ""]
+    out += [
+        f"  <ssd:DefaultExperiment{_a(startTime=_num(spec.start_time), stopTime=_num(spec.stop_time))}>",
+        f'    <ssd:Annotations><ssc:Annotation type="{OSP_ANNOTATION}">'
+        f'<osp:Algorithm><osp:FixedStepAlgorithm baseStepSize="{_num(spec.base_step)}"/></osp:Algorithm>'
+        "</ssc:Annotation></ssd:Annotations>",
+        "  </ssd:DefaultExperiment>",
+        "</ssd:SystemStructureDescription>",
+        "",
+    ]
     return "\n".join(out)
 
 
