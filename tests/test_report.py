@@ -263,7 +263,7 @@ def test_write_report_files_and_determinism(tmp_path):
 @pytest.mark.parametrize("law", [LAW_PID, LAW_ASMC_DO_AW])
 def test_short_real_run(law, tmp_path):
     params = section5("C", law)
-    params["controller"]["setpoint_source"] = 1  # internal square wave (NOTES 5)
+    params["controller"]["setpoint_source"] = 1  # internal square wave (paper notes §5)
     res = simulate_heading(params, stop_time=5.0, step=1e-3)
     m = report.metrics(res, params["actuator"]["delta_max"])
     assert set(m) == set(report.METRIC_KEYS)

@@ -153,7 +153,7 @@ def test_table1_values_are_kept_as_printed():
     for name, value in printed.items():
         assert getattr(P, name) == value, name
         assert "Table 1" in SIXDOF_SOURCES[name] or "Section 6" in SIXDOF_SOURCES[name], name
-    assert P.m_y_beta == pytest.approx(P.m_z_alpha)  # the corrected m_y^beta (NOTES 6)
+    assert P.m_y_beta == pytest.approx(P.m_z_alpha)  # the corrected m_y^beta (paper notes §6)
     assert P.S == pytest.approx(math.pi * 0.2**2 / 4.0, rel=1e-15)
 
 
@@ -294,7 +294,7 @@ def test_yaw_sub_block_matches_derived_c1_to_c6(p):
     }
     for name, value in fd.items():
         assert value == pytest.approx(getattr(y, name), rel=1e-6, abs=1e-9), name
-    # sign pattern of NOTES 1 / Section 5
+    # sign pattern of paper notes §1 / Section 5
     assert y.c1 < 0 < y.c2 and y.c3 > 0 and y.c4 > 0 and y.c5 < 0 and y.c6 < 0
     # psi_dot = omega_y at level cruise (eq. (2))
     assert a[PSI, WY] == pytest.approx(1.0, abs=1e-9)
@@ -398,7 +398,7 @@ def test_open_loop_yaw_and_pitch_modes_are_stable(v):
     pt = reduced_pitch(P, v)
     ev_pitch = np.linalg.eigvals([[pt.c1, pt.c2, pt.g1], [pt.c4, pt.c5, pt.g2], [1.0, 0.0, 0.0]])
     assert np.all(ev_pitch.real < 0.0)
-    # Section 5's own model, for comparison: eigenvalues -5.38 and -0.588 (NOTES 1)
+    # Section 5's own model, for comparison: eigenvalues -5.38 and -0.588 (paper notes §1)
     s5 = SECTION5_YAW
     assert_allclose(
         sorted(np.linalg.eigvals([[s5["c1"], s5["c2"]], [s5["c4"], s5["c5"]]]).real), [-5.381, -0.588], atol=1e-3

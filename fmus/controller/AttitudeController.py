@@ -30,7 +30,13 @@ _PARAMS = {
     "switching": ("1", "0 = sgn(s), 1 = boundary layer sat(s/phi), eq. (19)", "Integer", 0, 1),
     "sample_period": ("s", "Controller sample period T > 0 (zero-order hold between samples)", "Real", 0.0, None),
     "t_enable": ("s", "Output held at 0 and states frozen before this time", "Real", 0.0, None),
-    "wn_ref": ("1/s", "Natural frequency of the critically damped reference filter (NOTES 5)", "Real", 0.0, None),
+    "wn_ref": (
+        "1/s",
+        "Natural frequency of the critically damped reference filter (paper notes §5)",
+        "Real",
+        0.0,
+        None,
+    ),
     "lam": ("1/s", "Sliding-surface slope lambda > 0, eq. (7)", "Real", 0.0, None),
     "tau": ("1/s", "Reaching-law gain tau > 0", "Real", 0.0, None),
     "k": ("rad/s2", "Switching gain k >= 0", "Real", 0.0, None),
@@ -68,9 +74,9 @@ _PARAMS = {
     "rho_max": ("rad/s2", "Robust mode: upper bound of rho_hat", "Real", 0.0, None),
     "sigma_rho": ("1/s", "Robust mode: leakage rate of rho_hat towards rho_0", "Real", 0.0, None),
     "freeze_on_saturation": ("1", "Robust mode: 1 = freeze b_hat and rho_hat while |du| > 0", "Integer", 0, 1),
-    "setpoint_source": ("1", "0 = the setpoint input, 1 = internal square wave (NOTES 5)", "Integer", 0, 1),
-    "square_amplitude": ("rad", "Internal square wave amplitude (NOTES 5: 28.7 deg)", "Real", None, None),
-    "square_period": ("s", "Internal square wave period (NOTES 5: 100 s)", "Real", 0.0, None),
+    "setpoint_source": ("1", "0 = the setpoint input, 1 = internal square wave (paper notes §5)", "Integer", 0, 1),
+    "square_amplitude": ("rad", "Internal square wave amplitude (paper notes §5: 28.7 deg)", "Real", None, None),
+    "square_period": ("s", "Internal square wave period (paper notes §5: 100 s)", "Real", 0.0, None),
 }
 _IN = ("angle", "rate", "regressor", "delta", "du", "setpoint")
 # output -> (unit, description, inputs it depends on at a sample instant)

@@ -15,7 +15,7 @@ _STATE = ("psi0", "w0", "beta0")
 
 
 class AuvHeadingPlant(_base.ModelSlave):
-    """Reduced AUV heading model, eqs. (4)-(5) and the sideslip row (NOTES 1), fixed-step RK4."""
+    """Reduced AUV heading model, eqs. (4)-(5) and the sideslip row (paper notes §1), fixed-step RK4."""
 
     description = (
         "Reduced AUV heading plant: psi_dot = w, w_dot = c1 w + c2 beta + c3 delta_r + D, "

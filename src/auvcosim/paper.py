@@ -1,4 +1,4 @@
-"""Reproduce Sections 5 and 6 of the paper: the canonical Section 5 scenario of NOTES section 5
+"""Reproduce Sections 5 and 6 of the paper: the canonical Section 5 scenario of paper notes §5
 (every variant) and the Section 6 climb (every climb variant).
 
 ``reproduce(out_dir)`` builds the FMUs and the heading SSP inside ``out_dir/build``, runs every
@@ -37,7 +37,7 @@ RECORD = (
     "controller.c3_hat",
     "controller.w_aw",
 )
-OUTPUT_INTERVAL = 0.01  # s: the 10 ms grid of the chattering metric (NOTES 2 and 5)
+OUTPUT_INTERVAL = 0.01  # s: the 10 ms grid of the chattering metric (paper notes §2 and §5)
 DELTA_MAX = 12.0 * math.pi / 180.0  # rad, Section 5 saturation (35)
 
 # Comparison groups -> variants (figures are drawn per group, like the paper's Figs. 5-9).

@@ -1,4 +1,4 @@
-"""Metrics, tables and figures of the canonical Section 5 scenario (NOTES sections 4 and 5).
+"""Metrics, tables and figures of the canonical Section 5 scenario (paper notes §4 and §5).
 
 Everything here works on column names only, so a result may come from the monolithic loop
 (:func:`auvcosim.monolithic.simulate_heading`) or from the co-simulation master: either a numpy
@@ -19,7 +19,7 @@ Metrics (keys of :func:`metrics`; the unit is part of the key)::
                         weighted by the interval it holds (zero-order hold, as the actuator output
                         is held over a communication step)    dimensionless, in [0, 1]
     TV_delta_deg_per_s  total variation sum |delta(t_{n+1}) - delta(t_n)| on the fixed grid
-                        t_n = t0 + n*grid (NOTES 2: chattering on 10 ms, not per step), divided by
+                        t_n = t0 + n*grid (paper notes §2: chattering on 10 ms, not per step), divided by
                         the span of that grid                     deg/s
     max_abs_e_tail_deg  max |e| for t >= tail_start (after the initial transient)     deg
     final_abs_e_deg     |e| at the last recorded time           deg
@@ -182,7 +182,7 @@ def metrics(result, delta_max, grid=0.01, saturation_tol=1e-9, tail_start=None):
     delta_max : float
         Rudder saturation limit (rad), e.g. 12 deg = 0.2094 rad in Section 5.
     grid : float
-        Grid (s) of the total variation; default 10 ms (NOTES 5).
+        Grid (s) of the total variation; default 10 ms (paper notes §5).
     saturation_tol : float
         Tolerance (rad) of the saturation test ``|delta| >= delta_max - saturation_tol``.
     tail_start : float or None

@@ -232,7 +232,7 @@ def _log_handler(by_env: dict[int, _Slot], logger: logging.Logger | None):
     def on_log(env, instance_name, status, category, message):
         # Called from C: must never raise. The message is the FMU's text as sent; printf
         # arguments cannot be received through ctypes, and fmpy's native formatting proxy
-        # crashes on a plain '%' in a message, which pythonfmu FMUs send (see INTEROP.md).
+        # crashes on a plain '%' in a message, which pythonfmu FMUs send (see docs/interop.md).
         try:
             slot = by_env.get(env)
             text = (message or b"").decode("utf-8", "replace")

@@ -1,8 +1,8 @@
 """Rudder actuator: fin mixing, non-symmetric dead-zone, saturation, allocation, servo dynamics.
 
-Per fin the servo chain is ``delta = sat(DZ(u))`` (NOTES section 3):
+Per fin the servo chain is ``delta = sat(DZ(u))`` (paper notes §3):
 
-Non-symmetric dead-zone, eqs. (20)-(22) as corrected in NOTES 3 / errata (22)::
+Non-symmetric dead-zone, eqs. (20)-(22) as corrected in paper notes §3 / errata (22)::
 
     DZ(u) = m_r*(u - b_r)   if u >= b_r
           = 0               if -b_l < u < b_r
@@ -12,7 +12,7 @@ Saturation, eq. (35): ``sat(v) = clip(v, -delta_max, +delta_max)``.
 
 Fin layouts (equivalent deflections d = delta_d roll, e = delta_e pitch, r = delta_r yaw):
 
-* ``LAYOUT_X`` (the missing eq. 48, NOTES 3). Fins numbered 1..4 at roll angles
+* ``LAYOUT_X`` (the missing eq. 48, paper notes §3). Fins numbered 1..4 at roll angles
   +45 deg (upper starboard), -45 deg... see the table in ``fmus/actuator/readme.md``::
 
       [d1 d2 d3 d4]' = M [d e r]',   M = [[1, 1,-1], [1, 1, 1], [1,-1, 1], [1,-1,-1]]
@@ -59,7 +59,7 @@ ALLOC_CLIP = 0
 ALLOC_SCALE = 1
 ALLOCATIONS = {ALLOC_CLIP: "per-fin clipping", ALLOC_SCALE: "one common scale factor (keeps direction)"}
 
-# NOTES section 3: X-fin mixing matrix M (rows: fins 1..4; columns: d, e, r).
+# paper notes §3: X-fin mixing matrix M (rows: fins 1..4; columns: d, e, r).
 M_X = ((1.0, 1.0, -1.0), (1.0, 1.0, 1.0), (1.0, -1.0, 1.0), (1.0, -1.0, -1.0))
 # Cruciform layout: rows fins 1..4 (upper rudder, lower rudder, starboard elevator, port elevator).
 M_PLUS = ((1.0, 0.0, 1.0), (-1.0, 0.0, 1.0), (1.0, 1.0, 0.0), (-1.0, 1.0, 0.0))
@@ -80,7 +80,7 @@ def matvec(m, v):
 
 
 def dead_zone(u, m_l, m_r, b_l, b_r):
-    """Non-symmetric dead-zone DZ(u), eqs. (20)-(22) corrected (NOTES 3). Angles in rad."""
+    """Non-symmetric dead-zone DZ(u), eqs. (20)-(22) corrected (paper notes §3). Angles in rad."""
     if u >= b_r:
         return m_r * (u - b_r)
     if u <= -b_l:
@@ -89,7 +89,7 @@ def dead_zone(u, m_l, m_r, b_l, b_r):
 
 
 def dead_zone_sigma(u, m_l, m_r, b_l, b_r):
-    """The disturbance-like term of (21)-(22): DZ(u) = m(u)*u + sigma(u) (NOTES 3)."""
+    """The disturbance-like term of (21)-(22): DZ(u) = m(u)*u + sigma(u) (paper notes §3)."""
     m = m_r if u > 0.0 else m_l
     return dead_zone(u, m_l, m_r, b_l, b_r) - m * u
 
@@ -105,7 +105,7 @@ def saturate(v, limit):
 
 @dataclass(frozen=True)
 class ActuatorParams:
-    """Servo and fin parameters (SI). Defaults: Section 5 values (NOTES 3), '+' layout.
+    """Servo and fin parameters (SI). Defaults: Section 5 values (paper notes §3), '+' layout.
 
     m_l, m_r [1]: dead-zone slopes left/right (Section 5: 0.3, 0.12).
     b_l, b_r [rad]: dead-zone widths (Section 5: 1.3 deg, 1 deg).

@@ -1,6 +1,6 @@
 """One-channel attitude controller (yaw; pitch uses the same pattern), Sections 3 and 4.
 
-Notation (NOTES section 2, with the errata of NOTES 7 applied): measured angle ``psi`` and rate
+Notation (paper notes §2, with the errata of paper notes §7 applied): measured angle ``psi`` and rate
 ``w``, second regressor ``beta``, reference ``psi_d`` with derivatives from the reference filter,
 ``Phi = [w, beta]``, tracking error ``e = psi - psi_d`` and the sliding surface (7)-(8)::
 
@@ -37,7 +37,7 @@ Laws (parameter ``law``):
       robust:        w_aw_dot = -kstar*w_aw + du     (the linear auxiliary system)
 
   ``du`` is the saturation deficit delivered by the actuator (its ``du_*`` output) and ``delta``
-  the realised deflection. As printed, (36) never activates from w_aw = 0 (NOTES 2): for
+  the realised deflection. As printed, (36) never activates from w_aw = 0 (paper notes §2): for
   |w_aw| >= iota, w_aw*w_aw_dot <= -(kstar - 1/2)*w_aw^2 < 0.
 
 Modes (parameter ``mode``): ``MODE_LITERAL`` (0) follows the paper exactly. ``MODE_ROBUST`` (1)
@@ -80,9 +80,9 @@ MODES = {
 SWITCH_SGN, SWITCH_BOUNDARY = 0, 1
 SWITCHINGS = {SWITCH_SGN: "sgn(s)", SWITCH_BOUNDARY: "boundary layer sat(s/phi), eq. (19)"}
 SETPOINT_INPUT, SETPOINT_SQUARE = 0, 1
-SETPOINT_SOURCES = {SETPOINT_INPUT: "the setpoint input", SETPOINT_SQUARE: "internal square wave (NOTES 5)"}
+SETPOINT_SOURCES = {SETPOINT_INPUT: "the setpoint input", SETPOINT_SQUARE: "internal square wave (paper notes §5)"}
 
-C3_NOMINAL = 1.8207 * 180.0 / math.pi  # 1/s^2, Section 5 in reading C (NOTES 4)
+C3_NOMINAL = 1.8207 * 180.0 / math.pi  # 1/s^2, Section 5 in reading C (paper notes §4)
 
 # Names of the internal state vector (all SI).
 STATE_NAMES = (
@@ -127,21 +127,21 @@ OUTPUT_NAMES = (
 class ControllerParams:
     """Controller parameters (SI). Defaults: Section 5 gains and initial estimates, reading C.
 
-    Sources: Section 5 (gains, initial estimates, PID gains); NOTES 5 (wn_ref = 0.3 rad/s,
-    T = 1 ms); NOTES 2 (phi = 0.5 rad/s, c3bar = 2*c3 chosen); robust-mode bounds are assumed
+    Sources: Section 5 (gains, initial estimates, PID gains); paper notes §5 (wn_ref = 0.3 rad/s,
+    T = 1 ms); paper notes §2 (phi = 0.5 rad/s, c3bar = 2*c3 chosen); robust-mode bounds are assumed
     (see each comment).
     """
 
     law: int = LAW_ASMC_DO_AW
     mode: int = MODE_LITERAL
     switching: int = SWITCH_SGN
-    sample_period: float = 1e-3  # s, NOTES 5 (Section 6: 0.1 s)
+    sample_period: float = 1e-3  # s, paper notes §5 (Section 6: 0.1 s)
     t_enable: float = 0.0  # s, controller output held at 0 before this time (Section 6: 0.4 s)
-    wn_ref: float = 0.3  # rad/s, reference filter, NOTES 5
+    wn_ref: float = 0.3  # rad/s, reference filter, paper notes §5
     lam: float = 1.0  # 1/s, surface (7), Section 5
     tau: float = 20.0  # 1/s, reaching law, Section 5
     k: float = 0.02  # rad/s^2, switching gain, Section 5
-    phi: float = 0.5  # rad/s, boundary layer (19), NOTES 2
+    phi: float = 0.5  # rad/s, boundary layer (19), paper notes §2
     k1: float = 60.0  # (14), Section 5
     k2: float = 60.0
     k3: float = 60.0
@@ -155,7 +155,7 @@ class ControllerParams:
     k08: float = 1.0  # gain of c3_hat_dot, implicit 1 in (39)
     kstar: float = 20.0  # 1/s, anti-windup (36), Section 5
     iota: float = 1e-4  # rad/s, dead band of (36) on |w_aw|: not given in the paper, assumed
-    c3bar: float = 2.0 * C3_NOMINAL  # 1/s^2, Assumption 2 upper bound: chosen 2*c3 (NOTES 2)
+    c3bar: float = 2.0 * C3_NOMINAL  # 1/s^2, Assumption 2 upper bound: chosen 2*c3 (paper notes §2)
     kp: float = 4.0  # PID, Section 5
     ki: float = 0.01
     kd: float = 9.0
@@ -175,9 +175,9 @@ class ControllerParams:
     rho_max: float = 2.0  # rad/s^2, bound on rho_hat, above max|d| = 1.43 (assumed)
     sigma_rho: float = 0.1  # 1/s, leakage of rho_hat towards rho_0 (assumed)
     freeze_on_saturation: int = 1  # robust mode: freeze b_hat, rho_hat while |du| > 0
-    setpoint_source: int = 0  # 0: the setpoint input; 1: internal square wave (NOTES 5)
-    square_amplitude: float = 0.5009  # rad, NOTES 5 (28.7 deg)
-    square_period: float = 100.0  # s, NOTES 5
+    setpoint_source: int = 0  # 0: the setpoint input; 1: internal square wave (paper notes §5)
+    square_amplitude: float = 0.5009  # rad, paper notes §5 (28.7 deg)
+    square_period: float = 100.0  # s, paper notes §5
 
     def check(self):
         """Raise ParameterError naming the first parameter out of its allowed range."""

@@ -1,6 +1,6 @@
 """Section 6 climb guidance: phase switch, depth-keeping law, roll PD and the attitude setpoints.
 
-The experiment of Section 6 (NOTES 6): the AUV starts at 30 m depth, keeps that depth for
+The experiment of Section 6 (paper notes §6): the AUV starts at 30 m depth, keeps that depth for
 ``t_switch`` = 4 s with a fixed depth law, then climbs with the pitch controller of the paper
 (setpoint theta_d = 40 deg); yaw is held at psi_d = 0 by the yaw controller throughout and roll by
 a PD law; the control runs every 0.1 s. This model is the glue between the plant, the two
@@ -20,7 +20,7 @@ Outputs: ``delta_e_cmd`` (depth law in phase 0, the pitch controller's ``u_pitch
 
 Units: y in m (height, up; depth = -y), y_dot in m/s, angles in rad, rates in rad/s, deflections
 in rad. The paper gives the gains without units; we read them in SI like the rest of reading C
-(NOTES 4): k_y [rad/m], k_ydot [rad s/m], k_wz [s], k_phi [1], k_wx [s].
+(paper notes §4): k_y [rad/m], k_ydot [rad s/m], k_wz [s], k_phi [1], k_wx [s].
 
 Sign conventions (the reason for ``depth_law_sign`` and ``roll_law_sign``). In our 6-DOF frame
 (:mod:`.sixdof`: y up, +delta_e pitches the bow up, +delta_d rolls to port, i.e. gives a negative

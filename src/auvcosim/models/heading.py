@@ -1,6 +1,6 @@
 """Reduced heading (yaw) plant of Sections 2.2 and 5.
 
-Equations (NOTES section 1; paper eqs. (4)-(5), erratum: (4) reads psi_dot = omega_y)::
+Equations (paper notes §1; paper eqs. (4)-(5), erratum: (4) reads psi_dot = omega_y)::
 
     psi_dot  = w                                       (4)
     w_dot    = c1*w + c2*beta + c3*delta_r + D         (5)  D = f + d(t)
@@ -25,7 +25,7 @@ DEG = math.pi / 180.0  # rad per degree
 
 @dataclass(frozen=True)
 class HeadingParams:
-    """Coefficients of the reduced heading model (SI, reading C of NOTES section 4 by default).
+    """Coefficients of the reduced heading model (SI, reading C of paper notes §4 by default).
 
     c1 [1/s], c2 [1/s^2], c3 [1/s^2 per rad of rudder], c4 [1], c5 [1/s], c6 [1/s per rad].
     Sources: Section 5 printed values; c3, c6 times 180/pi (reading C).

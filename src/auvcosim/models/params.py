@@ -1,4 +1,4 @@
-"""Section 5 parameter sets in reading C (default) and reading U1 (NOTES section 4).
+"""Section 5 parameter sets in reading C (default) and reading U1 (paper notes §4).
 
 All values are SI (rad, rad/s, s). ``section5(...)`` returns, per component, the FMU parameter
 names and values; ``SOURCES`` says where each value comes from.
@@ -31,13 +31,13 @@ RAD2 = (180.0 / math.pi) ** 2  # (deg/rad)^2 = 3282.8
 
 READINGS = ("C", "U1")
 
-# Canonical scenario (NOTES 5): initial state, square wave, horizon.
+# Canonical scenario (paper notes §5): initial state, square wave, horizon.
 PSI0 = 10.0 * DEG  # rad, Section 5 initial heading
 W0 = 3.0 * DEG  # rad/s, Section 5 initial yaw rate
-SQUARE_AMPLITUDE = 0.5009  # rad (28.7 deg), Section 5 / NOTES 5
-SQUARE_PERIOD = 100.0  # s, NOTES 5 (the paper gives none)
-HORIZON = 200.0  # s, NOTES 5
-SAMPLE_PERIOD = 1e-3  # s, NOTES 5 controller period
+SQUARE_AMPLITUDE = 0.5009  # rad (28.7 deg), Section 5 / paper notes §5
+SQUARE_PERIOD = 100.0  # s, paper notes §5 (the paper gives none)
+HORIZON = 200.0  # s, paper notes §5
+SAMPLE_PERIOD = 1e-3  # s, paper notes §5 controller period
 
 
 def plant_params(reading="C"):
@@ -131,17 +131,17 @@ def variants(readings=READINGS):
 
 SOURCES = {
     "c1, c2, c4, c5": "Section 5, as printed (1/s, 1/s^2, 1, 1/s)",
-    "c3, c6": "Section 5 printed per degree of rudder; reading C multiplies by 180/pi (NOTES 4)",
+    "c3, c6": "Section 5 printed per degree of rudder; reading C multiplies by 180/pi (paper notes §4)",
     "d(t)": "Section 5; rad/s^2 in reading C, times pi/180 in U1",
     "psi0, w0": "Section 5: 10 deg, 3 deg/s",
-    "m_l, m_r, b_l, b_r": "Section 5: 0.3, 0.12, 1.3 deg, 1 deg; dead-zone (20)-(22) corrected (NOTES 3)",
+    "m_l, m_r, b_l, b_r": "Section 5: 0.3, 0.12, 1.3 deg, 1 deg; dead-zone (20)-(22) corrected (paper notes §3)",
     "delta_max": "Section 5, saturation (35): 12 deg",
     "tau, k, kstar, lam, k1..k3, k01..k07": "Section 5",
     "initial estimates": "Section 5: h=[-1,2], rho=0.5, b=0, g=0, mu=0, w_hat=0, D_hat=0.6, c3_hat=0",
     "kp, ki, kd": "Section 5 PID: 4, 0.01, 9",
-    "wn_ref, square wave, horizon, T": "NOTES 5 canonical scenario (the paper gives none)",
-    "phi": "NOTES 2: about 0.5 rad/s",
-    "c3bar": "Assumption 2; value chosen 2*c3 (NOTES 2)",
+    "wn_ref, square wave, horizon, T": "paper notes §5 canonical scenario (the paper gives none)",
+    "phi": "paper notes §2: about 0.5 rad/s",
+    "c3bar": "Assumption 2; value chosen 2*c3 (paper notes §2)",
     "iota": "not in the paper; assumed 1e-4 rad/s (reading C)",
     "k08": "implicit 1 of c3_hat_dot in (39)",
     "b_min, b_max, c3_min, rho_max, sigma_rho": "robust mode only; assumed (controller.py)",

@@ -1,4 +1,4 @@
-"""Setpoint shaping of the canonical Section 5 scenario (NOTES section 5).
+"""Setpoint shaping of the canonical Section 5 scenario (paper notes §5).
 
 Second-order, critically damped reference filter (states start at 0)::
 
@@ -28,7 +28,7 @@ def filter_accel(x, r, wn):
 
 
 def square_wave(t, amplitude=0.5009, period=100.0, t0=0.0):
-    """NOTES 5 square wave: +amplitude on [t0 + k*period, t0 + (k+1/2)*period), -amplitude otherwise.
+    """paper notes §5 square wave: +amplitude on [t0 + k*period, t0 + (k+1/2)*period), -amplitude otherwise.
 
     The phase is computed from an integer count of half periods, so it is exact at the edges.
     """

@@ -2,14 +2,14 @@
 
 One frozen dataclass, :class:`SixDofParams`, holds every value the model uses, in SI units.
 :data:`SIXDOF_UNITS` gives the unit and :data:`SIXDOF_SOURCES` the basis of each field
-("Table 1", "NOTES 6: assumed because ...", "derived from c1 of Section 5 at V_REF (reading C)").
+("Table 1", "paper notes §6: assumed because ...", "derived from c1 of Section 5 at V_REF (reading C)").
 ``docs/sixdof-parameters.md`` explains the choices at length.
 
 Sign conventions (see :mod:`.sixdof`): body frame x forward, y up, z starboard (right-handed);
 Table 1 coefficients keep their printed signs; hydrodynamic forces and moments enter eq. (3) as
 ``+ 0.5*rho*v^2*S*C`` and ``+ 0.5*rho*v^2*S*L*m`` (rates made dimensionless as omega*L/v).
 
-The module also derives the reduced heading and pitch models of Sections 2.2 and 5 (NOTES 1)
+The module also derives the reduced heading and pitch models of Sections 2.2 and 5 (paper notes §1)
 from these parameters by linearising eq. (3) about straight level cruise:
 :func:`reduced_yaw` and :func:`reduced_pitch`.
 
@@ -26,7 +26,7 @@ from .errors import ParameterError
 # ---------------------------------------------------------------------------------------------
 
 V_REF = 7.0
-"""m/s. Speed at which the defaults reproduce the Section 5 reduced model (reading C, NOTES 4:
+"""m/s. Speed at which the defaults reproduce the Section 5 reduced model (reading C, paper notes §4:
 the implied vehicle moves at about 7 m/s). Used only to derive default coefficients."""
 
 SECTION5_YAW = {
@@ -37,15 +37,15 @@ SECTION5_YAW = {
     "c5": -1.274,
     "c6": -0.102 * 180.0 / math.pi,
 }
-"""Section 5 nominal reduced yaw model in SI, reading C (NOTES 1 and 4): c1 [1/s], c2 [1/s^2],
+"""Section 5 nominal reduced yaw model in SI, reading C (paper notes §1 and §4): c1 [1/s], c2 [1/s^2],
 c3 [1/s^2 per rad], c4 [-], c5 [1/s], c6 [1/s per rad]."""
 
 LAMB_K1 = 0.0205
-"""-. Lamb's longitudinal added-mass factor for a prolate body with L/D = 10 (NOTES 6)."""
+"""-. Lamb's longitudinal added-mass factor for a prolate body with L/D = 10 (paper notes §6)."""
 LAMB_K2 = 0.961
-"""-. Lamb's transverse added-mass factor for L/D = 10 (NOTES 6)."""
+"""-. Lamb's transverse added-mass factor for L/D = 10 (paper notes §6)."""
 LAMB_KPRIME = 0.885
-"""-. Lamb's rotational added-inertia factor for L/D = 10 (NOTES 6)."""
+"""-. Lamb's rotational added-inertia factor for L/D = 10 (paper notes §6)."""
 
 _L = 2.015  # m, Section 6 (length 2015 mm)
 _D = 0.2  # m, Section 6 (diameter 200 mm)
@@ -86,7 +86,7 @@ class SixDofParams:
     y_c: float = -0.015
     z_c: float = 0.0
     delta_G: float = 102.0
-    # --- added masses (Lamb's factors, NOTES 6) ---------------------------------------------
+    # --- added masses (Lamb's factors, paper notes §6) ---------------------------------------------
     lambda11: float = round(LAMB_K1 * _RHO_V, 2)  # 1.33 kg
     lambda22: float = round(LAMB_K2 * _RHO_V, 1)  # 62.4 kg
     lambda33: float = round(LAMB_K2 * _RHO_V, 1)  # 62.4 kg
@@ -195,29 +195,30 @@ SIXDOF_UNITS: dict[str, str] = {
 """Unit of every field of :class:`SixDofParams` (rate coefficients are per omega*L/v)."""
 
 SIXDOF_SOURCES: dict[str, str] = {
-    "rho": "assumed: sea water (NOTES 6 and the reading-C vehicle of NOTES 4 are sized with 1025); "
+    "rho": "assumed: sea water (paper notes §6 and the reading-C vehicle of paper notes §4 are sized with 1025); "
     "fresh water (1000) lowers every hydrodynamic term and added mass by 2.4 %",
     "g": "standard gravity, rounded",
     "L": "Section 6: length 2015 mm",
-    "D": "Section 6: diameter 200 mm (S = pi*D^2/4 = 0.0314 m^2, NOTES 6)",
+    "D": "Section 6: diameter 200 mm (S = pi*D^2/4 = 0.0314 m^2, paper notes §6)",
     "m": "derived from c4 of Section 5 (reading C): c4 = (m + 0.5*rho*S*L*C_z^omega_y)/(m + lambda33) "
-    "= 0.2623 with Table 1 C_z^omega_y and Lamb's lambda33 gives 51.6 kg (NOTES 6: about 51 kg)",
-    "J_x": "Table 1 (rigid-body roll moment of inertia; NOTES 7: not an added inertia)",
+    "= 0.2623 with Table 1 C_z^omega_y and Lamb's lambda33 gives 51.6 kg (paper notes §6: about 51 kg)",
+    "J_x": "Table 1 (rigid-body roll moment of inertia; paper notes §7: not an added inertia)",
     "J_y": "Table 1 (rigid-body yaw moment of inertia)",
     "J_z": "Table 1 (rigid-body pitch moment of inertia)",
-    "x_c": "NOTES 6: assumed 0 (CG and CB at the same station)",
-    "y_c": "NOTES 6: assumed CG 1.5 cm below CB (middle of the 1-2 cm range); gives the "
+    "x_c": "paper notes §6: assumed 0 (CG and CB at the same station)",
+    "y_c": "paper notes §6: assumed CG 1.5 cm below CB (middle of the 1-2 cm range); gives the "
     "roll/pitch restoring moments of eq. (3)",
-    "z_c": "NOTES 6: assumed 0 (no lateral CG offset)",
+    "z_c": "paper notes §6: assumed 0 (no lateral CG offset)",
     "delta_G": "Table 1: net weight G - B (positive: the vehicle is heavy and sinks at rest)",
-    "lambda11": "NOTES 6: Lamb's k1 = 0.0205 times rho*pi*D^2/4*L (fluid in the L x D cylinder)",
-    "lambda22": "NOTES 6: Lamb's k2 = 0.961 times rho*pi*D^2/4*L; also fits c4 and c6 of Section 5 at V_REF (see m)",
-    "lambda33": "NOTES 6: = lambda22 (body of revolution)",
-    "lambda44": "NOTES 6: assumed 0 (Lamb gives none for a body of revolution; fins neglected; "
+    "lambda11": "paper notes §6: Lamb's k1 = 0.0205 times rho*pi*D^2/4*L (fluid in the L x D cylinder)",
+    "lambda22": "paper notes §6: Lamb's k2 = 0.961 times rho*pi*D^2/4*L; "
+    "also fits c4 and c6 of Section 5 at V_REF (see m)",
+    "lambda33": "paper notes §6: = lambda22 (body of revolution)",
+    "lambda44": "paper notes §6: assumed 0 (Lamb gives none for a body of revolution; fins neglected; "
     "the ECA A9 analog has 0.4)",
-    "lambda55": "NOTES 6: Lamb's k' = 0.885 times the transverse inertia of the cylinder's fluid "
+    "lambda55": "paper notes §6: Lamb's k' = 0.885 times the transverse inertia of the cylinder's fluid "
     "rho*V*(L^2/12 + D^2/16)",
-    "lambda66": "NOTES 6: = lambda55 (body of revolution)",
+    "lambda66": "paper notes §6: = lambda55 (body of revolution)",
     "lambda26": "assumed 0: origin at CB, taken as the centroid of the added-mass distribution "
     "(fore-aft symmetric hull); the model keeps the coupling if set",
     "lambda35": "assumed 0 (as lambda26; for a body of revolution lambda35 = -lambda26)",
@@ -237,12 +238,12 @@ SIXDOF_SOURCES: dict[str, str] = {
     "m_x_delta_d": "Table 1 (negative: a positive delta_d rolls to port, see sixdof module)",
     "m_x_omega_x": "Table 1",
     "m_x_omega_y": "Table 1",
-    "m_y_beta": "NOTES 6: printed -0.01 judged wrong (it repeats m_x^beta); axisymmetry gives "
+    "m_y_beta": "paper notes §6: printed -0.01 judged wrong (it repeats m_x^beta); axisymmetry gives "
     "m_y^beta = m_z^alpha = 0.31 in this frame, as C_z^beta = -1.92 ~ -C_y^alpha and "
     "C_z^omega_y = -C_y^omega_z; Section 5's c2 > 0 requires m_y^beta > 0",
     "m_y_delta_r": "derived from c3 of Section 5 (reading C) at V_REF: "
     "c3*(J_y + lambda55)/(0.5*rho*V_REF^2*S*L) = 2.85; lever arm "
-    "m_y^delta_r/|C_z^delta_r| = 0.484 L (NOTES 4: about half the length)",
+    "m_y^delta_r/|C_z^delta_r| = 0.484 L (paper notes §4: about half the length)",
     "m_y_omega_x": "assumed 0: not in Table 1, not in the reduced model",
     "m_y_omega_y": "derived from c1 of Section 5 (reading C) at V_REF: "
     "c1*(J_y + lambda55)/(0.5*rho*V_REF*S*L^2) = -0.445",
@@ -329,7 +330,7 @@ def cruise_speed(p, thrust=None):
 
 
 # ---------------------------------------------------------------------------------------------
-# Reduced models (Sections 2.2 and 5, NOTES 1) from the linearised eq. (3)
+# Reduced models (Sections 2.2 and 5, paper notes §1) from the linearised eq. (3)
 # ---------------------------------------------------------------------------------------------
 
 
@@ -337,7 +338,7 @@ def cruise_speed(p, thrust=None):
 class ReducedPlane:
     """Reduced attitude model of one plane, linearised about straight level cruise at ``v``.
 
-    Yaw (NOTES 1, eqs. (4)-(5))::
+    Yaw (paper notes §1, eqs. (4)-(5))::
 
         psi_dot  = w                      w = omega_y
         w_dot    = c1*w + c2*beta  + c3*delta_r + f1
@@ -379,7 +380,7 @@ def _solve2(a11, a12, a22, r1, r2):
 
 
 def reduced_yaw(p, v):
-    """Reduced yaw model (c1..c6 of NOTES 1) of eq. (3) linearised about straight level cruise.
+    """Reduced yaw model (c1..c6 of paper notes §1) of eq. (3) linearised about straight level cruise.
 
     The linearisation point is x = (v, 0, 0) body velocity, zero rates and angles, zero fins;
     beta ~ v_z/v. With the (v_z, omega_y) mass block M of :func:`mass_block_horizontal`::

@@ -1,5 +1,5 @@
 """The Section 6 experiment as an SSP system: 6-DOF plant, X-fin actuator, yaw and pitch
-controllers, and the climb guidance (NOTES section 6).
+controllers, and the climb guidance (paper notes §6).
 
 Components and rates (as in the experiment: sensors every 1 ms, control every 0.1 s)::
 

@@ -1,4 +1,4 @@
-"""The Section 5 heading system: plant, '+' actuator and yaw controller (NOTES section 5).
+"""The Section 5 heading system: plant, '+' actuator and yaw controller (paper notes §5).
 
 The setpoint is the controller's internal square wave (``setpoint_source = 1``: +-28.7 deg,
 period 100 s, high first), so the system needs no extra source component. Connections::

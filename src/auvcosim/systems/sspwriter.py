@@ -1,6 +1,6 @@
 """Write SSP 1.0 system structure files (SSD + SSV) and pack .ssp archives.
 
-The output follows the portability profile of ``shared/INTEROP.md``: ``version="1.0"``, literal
+The output follows the portability profile of ``docs/interop.md``: ``version="1.0"``, literal
 namespace prefixes ``ssd:``, ``ssc:``, ``ssv:``, ``osp:``; one flat system with
 component-to-component connections only; every connector typed; parameter bindings with
 ``source="resources/..."`` and a ParameterSet name equal to the variant name in every .ssv;
