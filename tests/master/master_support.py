@@ -208,6 +208,7 @@ def write_system(
 
 # connector lists of the fixture FMUs, for convenience
 RAMP = [("y", "output", "Real")]
+FAULTY = [("u", "input", "Real"), ("y", "output", "Real")]
 GAIN = [("u", "input", "Real"), ("y", "output", "Real")]
 INTEGRATOR = [("u", "input", "Real"), ("x", "output", "Real")]
 PAIR = [("u1", "input", "Real"), ("u2", "input", "Real"), ("y1", "output", "Real"), ("y2", "output", "Real")]

@@ -5,7 +5,11 @@ step, Gauss-Seidel or Jacobi communication and per-component step sizes; it
 knows nothing about what the FMUs model.
 
 - :func:`load_system` reads and checks a system (:mod:`.system`);
-- :func:`simulate` runs it (:mod:`.engine`, timing semantics there);
+- :class:`Simulator` opens it once and runs it many times, reusing the FMU
+  instances (:mod:`.simulator`); :func:`simulate` is one Simulator, one run
+  (:mod:`.engine`, timing semantics there);
+- observers watch a run while it goes (:mod:`.observers`): :class:`Metrics`,
+  :class:`MemoryRecorder`, :class:`CsvRecorder`, or your own :class:`Observer`;
 - :class:`Result` holds the recorded values (:mod:`.result`, CSV format there);
 - :class:`InvalidSystemError` lists every problem found before a run;
   :class:`SimulationError` reports a failed run with its partial result.
@@ -13,8 +17,24 @@ knows nothing about what the FMUs model.
 
 from .engine import simulate
 from .errors import InvalidSystemError, SimulationError
+from .observers import CsvRecorder, MemoryRecorder, Metrics, Observer, RunInfo, RunOutcome
 from .result import Result
+from .simulator import Simulator
 from .ssd import System
 from .system import load_system
 
-__all__ = ["load_system", "simulate", "Result", "System", "InvalidSystemError", "SimulationError"]
+__all__ = [
+    "CsvRecorder",
+    "InvalidSystemError",
+    "MemoryRecorder",
+    "Metrics",
+    "Observer",
+    "Result",
+    "RunInfo",
+    "RunOutcome",
+    "SimulationError",
+    "Simulator",
+    "System",
+    "load_system",
+    "simulate",
+]

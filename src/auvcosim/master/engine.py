@@ -1,9 +1,11 @@
 """A fixed-step FMI 2.0 co-simulation master for SSP systems, built on fmpy.
 
-:func:`simulate` loads an SSP (see :mod:`auvcosim.master.ssd`), checks it
-(:mod:`auvcosim.master.validate`), instantiates every component with fmpy's
-:class:`fmpy.fmi2.FMU2Slave` and steps them all with a fixed base step ``h``.
-It knows nothing about what the FMUs model.
+:class:`~auvcosim.master.simulator.Simulator` loads an SSP (see
+:mod:`auvcosim.master.ssd`) and checks it (:mod:`auvcosim.master.validate`);
+this module runs it: it instantiates every component with fmpy's
+:class:`fmpy.fmi2.FMU2Slave` and steps them all with a fixed base step ``h``,
+while observers (:mod:`auvcosim.master.observers`) watch. It knows nothing
+about what the FMUs model. :func:`simulate` is one Simulator, one run.
 
 Time
 ----
@@ -90,31 +92,56 @@ Cost per step
 -------------
 Value references are batched per component and type: one ``fmi2SetReal``
 and one ``fmi2GetReal`` per component per step (plus Integer, Boolean,
-String families only if used). In Gauss-Seidel it is one call per type for
-each operation of the schedule: a component fed both by components before
-and after it in the order gets two set calls, one with recorded outputs
-that depend on the late inputs gets two get calls, and a component visited
-twice gets two of each (also at steps where the component between its two
-visits does not communicate). The calls are made directly on the ctypes
-functions fmpy loaded (``fmu.dll.fmi2GetReal`` ...) with preallocated arrays,
-so no Python wrapper runs per call; transformations use precomputed index
-lists; which calls are made and which components step at each macro step is
-computed once per phase of the rate pattern. A recorded row is
-the raw bytes of the value buffers appended to one ``bytearray``; nothing
-else is allocated per step. See ``tests/master/bench_master.py``.
+String families only if used), and only for variables that are connected or
+captured. In Gauss-Seidel it is one call per type for each operation of the
+schedule: a component fed both by components before and after it in the
+order gets two set calls, one with captured outputs that depend on the late
+inputs gets two get calls, and a component visited twice gets two of each
+(also at steps where the component between its two visits does not
+communicate). The calls are made directly on ctypes function pointers with
+preallocated arrays, so no Python wrapper runs per call; transformations use
+precomputed index lists; which calls are made and which components step at
+each macro step is computed once per phase of the rate pattern.
+
+Calling convention: a pythonfmu FMU (``resources/slavemodule.txt``) runs
+Python code under the GIL in every call, so its functions are called through
+``ctypes.PyDLL`` (the GIL is kept across the call instead of released and
+re-acquired twice). Any other (native) FMU is called through ``ctypes.CDLL``,
+which releases the GIL: a native FMU that runs long lets other Python
+threads go on, and one that calls back into Python from a thread of its own
+(a logger callback, say) does not deadlock. ``Simulator(call="release")``
+forces CDLL for every FMU.
+
+Observers
+---------
+Captured values (the caller's ``record`` columns and every observer's
+variables) are copied, as the raw bytes of the value buffers, into one row
+buffer at the communication points that some consumer wants (every
+``gcd`` of the intervals); every :data:`CHUNK_ROWS` rows (and at the end)
+the chunk is handed to each observer (:mod:`.observers`) and dropped, so
+memory does not grow with the run. Recording to memory, streaming to a CSV
+and metrics are all observers; the loop itself does not change with them.
+
+Instances
+---------
+A :class:`~auvcosim.master.simulator.Simulator` keeps its FMU instances from
+one run to the next: a later run calls ``fmi2Reset`` on each (or instantiates
+again one that cannot be reset) instead of ``fmi2FreeInstance`` and
+``fmi2Instantiate``. Each run ends with ``fmi2Terminate`` (unless the FMU
+returned fmi2Error); instances are freed when the Simulator is closed.
 
 Failures
 --------
 Every FMI status is checked; anything but ``fmi2OK`` or ``fmi2Warning`` (or a
-Python exception) stops the run. Every FMU is then freed (``fmi2Terminate``
-unless the FMU itself returned fmi2Error, then ``fmi2FreeInstance``), the
-temporary folders are removed, and :class:`SimulationError` is raised with
-the component, time, status, the FMU's log and the partial result (rows up
-to the last completed step). A CSV being written is finished with a
-``# PARTIAL`` first line. After ``fmi2Fatal`` FMI 2.0 allows no further call
-to any instance of that FMU, ``fmi2FreeInstance`` included (pythonfmu FMUs
-corrupt the heap if freed then): such instances are left loaded for the rest
-of the process and named in ``result.meta["warnings"]``.
+Python exception) stops the run: every observer is finished with the
+outcome, and :class:`SimulationError` is raised with the component, time,
+status, the FMU's log and the partial result (rows up to the last completed
+step). A CSV being written is finished with a ``# PARTIAL`` first line. After
+``fmi2Fatal`` FMI 2.0 allows no further call to any instance of that FMU,
+``fmi2FreeInstance`` included (pythonfmu FMUs corrupt the heap if freed
+then): such instances are left loaded for the rest of the process, named in
+``result.meta["warnings"]``, and a later run of the same Simulator refuses to
+start (:attr:`Simulator.usable` is False).
 
 Logging
 -------
@@ -136,6 +163,7 @@ from collections import deque
 from collections.abc import Callable, Sequence
 from ctypes import c_char_p, c_double, c_int, c_uint
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 from fmpy import calloc, free
@@ -147,31 +175,53 @@ from fmpy.fmi2 import (
     fmi2CallbackLoggerTYPE,
 )
 
-from .archive import Workspace
 from .errors import SimulationError
-from .plan import ALGORITHMS, Endpoint, Op, Plan, build_plan, read_variables
-from .result import CsvWriter, Result
-from .ssd import System
-from .system import open_system
+from .fmuinfo import FmuInfo
+from .observers import CsvRecorder, MemoryRecorder, Observer, RunInfo, RunOutcome
+from .plan import Endpoint, Op, Plan, read_variables
+from .result import Result
 
-__all__ = ["simulate", "LOG_LIMIT"]
+__all__ = ["simulate", "LOG_LIMIT", "CHUNK_ROWS", "CALL_CONVENTIONS"]
 
 LOG_LIMIT = 1000
 """Log messages kept per component (the most recent ones)."""
 
-CSV_CHUNK_ROWS = 500  # assumed: rows buffered between writes to an output CSV
+CHUNK_ROWS = 4096
+"""Captured rows buffered before they are handed to the observers (bounds memory per run)."""
+
 PROGRESS_CALLS = 100
+CALL_CONVENTIONS = ("auto", "release", "hold")
 
 STATUS_NAMES = {0: "fmi2OK", 1: "fmi2Warning", 2: "fmi2Discard", 3: "fmi2Error", 4: "fmi2Fatal", 5: "fmi2Pending"}
 _LOG_LEVELS = {0: logging.INFO, 1: logging.WARNING, 2: logging.ERROR, 3: logging.ERROR, 4: logging.CRITICAL}
 _FMI_ERROR, _FMI_FATAL = 3, 4
-_CTYPES = {"Real": c_double, "Integer": c_int, "Boolean": c_int, "String": c_char_p}
+_CTYPES: dict[str, Any] = {"Real": c_double, "Integer": c_int, "Boolean": c_int, "String": c_char_p}
 _NUMPY = {"Real": "f8", "Integer": "i4", "Boolean": "?"}
+_KIND = {"Real": "f", "Integer": "i", "Boolean": "b"}
 
 # Kept alive for the whole process: FMUs may call them until freed.
 _ALLOCATE = fmi2CallbackAllocateMemoryTYPE(calloc)
 _FREE = fmi2CallbackFreeMemoryTYPE(free)
-_LEAKED: list[FMU2Slave] = []  # instances that may not be freed (fmi2Fatal), kept with their callbacks
+_LEAKED: list[tuple] = []  # instances that may not be freed (fmi2Fatal), kept with their callbacks
+
+# The FMI functions the engine calls through its own ctypes function objects.
+_FUNCTIONS = (
+    "fmi2SetupExperiment",
+    "fmi2EnterInitializationMode",
+    "fmi2ExitInitializationMode",
+    "fmi2Terminate",
+    "fmi2Reset",
+    "fmi2FreeInstance",
+    "fmi2DoStep",
+    "fmi2GetReal",
+    "fmi2GetInteger",
+    "fmi2GetBoolean",
+    "fmi2GetString",
+    "fmi2SetReal",
+    "fmi2SetInteger",
+    "fmi2SetBoolean",
+    "fmi2SetString",
+)
 
 
 class _CallFailed(Exception):
@@ -182,10 +232,224 @@ class _CallFailed(Exception):
         self.component, self.function, self.status = component, function, status
 
 
+def is_pythonfmu(unzip_dir: Path) -> bool:
+    """True for an FMU made with pythonfmu (its binary runs Python under the GIL)."""
+    return (Path(unzip_dir) / "resources" / "slavemodule.txt").is_file()
+
+
+class Instance:
+    """One FMU instance, kept across the runs of a Simulator.
+
+    Attributes
+    ----------
+    name : str
+        Component name (also the FMI instance name).
+    info : FmuInfo
+    unzip_dir : Path
+    holds_gil : bool
+        Calls keep the GIL (``ctypes.PyDLL``) instead of releasing it.
+    state : str
+        ``"none"`` (not instantiated), ``"instantiated"``, ``"initialized"``,
+        ``"terminated"``, ``"error"`` (returned fmi2Error: only reset or free
+        allowed) or ``"fatal"`` (returned fmi2Fatal: no call allowed).
+    """
+
+    def __init__(self, index: int, name: str, info: FmuInfo, unzip_dir: Path, holds_gil: bool):
+        self.index = index
+        self.name = name
+        self.info = info
+        self.unzip_dir = Path(unzip_dir)
+        self.holds_gil = holds_gil
+        self.fmu: FMU2Slave | None = None
+        self.c = None
+        self.callbacks = None
+        self.fn: dict[str, Callable] = {}
+        self.log: deque = deque(maxlen=LOG_LIMIT)
+        self.state = "none"
+
+    def bind(self) -> None:
+        """Function objects for the engine's calls, with fmpy's argument types."""
+        assert self.fmu is not None
+        lib = ctypes.PyDLL(None, handle=self.fmu.dll._handle) if self.holds_gil else self.fmu.dll
+        fns = {}
+        for fname in _FUNCTIONS:
+            ref = getattr(self.fmu.dll, fname)  # fmpy declared argtypes/restype on these
+            f = getattr(lib, fname) if lib is not self.fmu.dll else ref
+            if f is not ref:
+                f.argtypes, f.restype = ref.argtypes, ref.restype
+            fns[fname] = f
+        self.fn = fns
+
+
+def _log_handler(by_env: dict[int, Instance], logger: logging.Logger | None):
+    """The fmi2CallbackLogger of a Simulator: store each message with its component, forward it to ``logger``."""
+
+    def on_log(env, instance_name, status, category, message):
+        # Called from C: must never raise. The message is the FMU's text as sent; printf
+        # arguments cannot be received through ctypes, and fmpy's native formatting proxy
+        # crashes on a plain '%' in a message, which pythonfmu FMUs send (see docs/interop.md).
+        try:
+            inst = by_env.get(env)
+            text = (message or b"").decode("utf-8", "replace")
+            cat = (category or b"").decode("utf-8", "replace")
+            line = f"{STATUS_NAMES.get(status, status)} [{cat}] {text}"
+            if inst is not None:
+                inst.log.append(line)
+            if logger is not None:
+                name = inst.name if inst is not None else (instance_name or b"?").decode("utf-8", "replace")
+                logger.log(_LOG_LEVELS.get(status, logging.ERROR), "%s: %s", name, line)
+        except Exception:  # noqa: BLE001 - an exception here would be lost inside ctypes
+            pass
+
+    return on_log
+
+
+class InstancePool:
+    """The instances of one Simulator, and what may still be called on them."""
+
+    def __init__(
+        self,
+        names: Sequence[str],
+        infos: dict[str, FmuInfo],
+        dirs: dict[str, Path],
+        logger: logging.Logger | None,
+        call: str = "auto",
+    ):
+        if call not in CALL_CONVENTIONS:
+            raise ValueError(f"call = {call!r} is not one of {', '.join(CALL_CONVENTIONS)}")
+        self.instances: dict[str, Instance] = {}
+        for i, n in enumerate(names):
+            holds = call == "hold" or (call == "auto" and is_pythonfmu(dirs[n]))
+            self.instances[n] = Instance(i, n, infos[n], dirs[n], holds)
+        self.by_env = {inst.index + 1: inst for inst in self.instances.values()}
+        # a closure over the instances, not over a run: an instance that cannot be freed then keeps
+        # only this small mapping alive
+        self.log_callback = fmi2CallbackLoggerTYPE(_log_handler(self.by_env, logger))
+        self.dead_fmus: set[Path] = set()  # FMU files that returned fmi2Fatal: no further call at all
+
+    @property
+    def usable(self) -> bool:
+        return not self.dead_fmus
+
+    def prepare(self, inst: Instance, t0: float) -> None:
+        """Bring ``inst`` to the instantiated state: reset it, or instantiate it (again)."""
+        inst.log.clear()
+        if inst.state in ("initialized", "terminated", "error", "instantiated") and inst.c is not None:
+            status = inst.fn["fmi2Reset"](inst.c)
+            if status <= 1:
+                inst.state = "instantiated"
+                return
+            inst.log.append(f"master: fmi2Reset returned {STATUS_NAMES.get(status, status)}; instantiating again")
+            self._free(inst)
+        if inst.state == "none":
+            self._instantiate(inst, t0)
+
+    def _instantiate(self, inst: Instance, t0: float) -> None:
+        info = inst.info
+        fmu = FMU2Slave(
+            guid=info.guid,
+            unzipDirectory=str(inst.unzip_dir),
+            modelIdentifier=info.model_identifier,
+            instanceName=inst.name,
+        )
+        inst.fmu = fmu
+        cb = fmi2CallbackFunctions()
+        cb.logger = self.log_callback
+        cb.allocateMemory = _ALLOCATE
+        cb.freeMemory = _FREE
+        cb.componentEnvironment = inst.index + 1
+        inst.callbacks = cb
+        try:
+            fmu.instantiate(callbacks=cb, loggingOn=True)
+        except Exception as exc:  # fmpy raises bare Exception when fmi2Instantiate returns NULL
+            try:
+                fmu.freeLibrary()
+            except Exception:  # noqa: BLE001
+                pass
+            inst.fmu = None
+            log = list(inst.log)
+            tail = f"; FMU log: {' | '.join(log[-3:])}" if log else ""
+            raise SimulationError(
+                f"component '{inst.name}': fmi2Instantiate failed ({exc}){tail}",
+                component=inst.name,
+                time=t0,
+                fmu_log=log,
+            ) from None
+        inst.c = fmu.component
+        inst.bind()
+        inst.state = "instantiated"
+
+    def end_run(self, failed: dict[str, int], warnings: list[str]) -> None:
+        """After a run: terminate what may be terminated; note FMUs that returned fmi2Fatal."""
+        newly_dead = set()
+        for name, status in failed.items():
+            inst = self.instances[name]
+            if status == _FMI_FATAL:
+                if inst.info.path not in self.dead_fmus:
+                    newly_dead.add(inst.info.path)
+                self.dead_fmus.add(inst.info.path)
+            elif status == _FMI_ERROR:
+                inst.state = "error"
+        for inst in reversed(list(self.instances.values())):
+            if inst.info.path in self.dead_fmus:
+                if inst.info.path in newly_dead and inst.fmu is not None:
+                    warnings.append(f"component '{inst.name}': not freed, its FMU returned fmi2Fatal")
+                inst.state = "fatal"
+                continue
+            if inst.state == "initialized" and inst.c is not None:
+                status = inst.fn["fmi2Terminate"](inst.c)
+                if status > 1:
+                    warnings.append(
+                        f"component '{inst.name}': fmi2Terminate returned {STATUS_NAMES.get(status, status)}"
+                    )
+                    inst.state = "error"
+                else:
+                    inst.state = "terminated"
+
+    def close(self) -> list[str]:
+        """Free every instance except those of an FMU that returned fmi2Fatal; returns warnings.
+
+        FMI 2.0 (section 2.1.3) forbids any further call to any instance of an FMU after
+        fmi2Fatal; pythonfmu FMUs indeed corrupt the heap if freed then. Those instances and
+        their library are left loaded for the rest of the process.
+        """
+        warnings = []
+        for inst in reversed(list(self.instances.values())):
+            if inst.fmu is None:
+                continue
+            if inst.info.path in self.dead_fmus:
+                warnings.append(f"component '{inst.name}': not freed, its FMU returned fmi2Fatal")  # again
+                _LEAKED.append((inst.fmu, inst.callbacks, self.log_callback))
+                inst.fmu = None
+                inst.c = None
+                continue
+            self._free(inst, warnings)
+        return warnings
+
+    def _free(self, inst: Instance, warnings: list[str] | None = None) -> None:
+        fmu = inst.fmu
+        try:
+            if inst.c is not None:
+                inst.fn["fmi2FreeInstance"](inst.c)
+        except Exception as exc:  # noqa: BLE001 - free the others whatever happens
+            if warnings is not None:
+                warnings.append(f"component '{inst.name}': freeing failed ({exc!r})")
+        finally:
+            inst.c = None
+            inst.fn = {}
+            try:
+                if fmu is not None:
+                    fmu.freeLibrary()
+            except Exception:  # noqa: BLE001
+                pass
+            inst.fmu = None
+            inst.state = "none"
+
+
 class _Channel:
     """A batch of value references of one type of one component, with its value buffer."""
 
-    __slots__ = ("family", "endpoints", "vr", "values", "n", "get", "set", "ident", "affine", "labels")
+    __slots__ = ("affine", "endpoints", "family", "get", "ident", "labels", "n", "set", "values", "vr")
 
     def __init__(self, family: str, endpoints: Sequence[Endpoint]):
         self.family = family
@@ -196,25 +460,24 @@ class _Channel:
         self.ident: list[tuple] = []
         self.affine: list[tuple] = []
         self.labels: list[str] = []
+        self.get: Any = None  # the bound fmi2Get<family> / fmi2Set<family>
+        self.set: Any = None
 
 
 class _Slot:
-    """One FMU instance, its lifecycle state and its buffers."""
+    """One instance's part in one run: decimation and buffers."""
 
-    def __init__(self, index: int, plan_component, unzip_dir: Path):
-        self.index = index
-        self.name = plan_component.name
+    def __init__(self, inst: Instance, plan_component):
+        self.inst = inst
+        self.name = inst.name
         self.plan = plan_component
         self.m = plan_component.decimation
-        self.unzip_dir = unzip_dir
-        self.fmu: FMU2Slave | None = None
-        self.c = None
-        self.callbacks = None
-        self.log: deque = deque(maxlen=LOG_LIMIT)
-        self.exited_init = False
-        self.failed_status: int | None = None
         self.gets: list[_Channel] = []
         self.sets: list[_Channel] = []
+
+    @property
+    def c(self):
+        return self.inst.c
 
     # tuples used by the hot loop
     @staticmethod
@@ -226,32 +489,18 @@ class _Slot:
         return tuple((ch.set, ch.vr, ch.n, ch.values, tuple(ch.ident), tuple(ch.affine)) for ch in channels)
 
 
-def _log_handler(by_env: dict[int, _Slot], logger: logging.Logger | None):
-    """The fmi2CallbackLogger of one run: store each message with its component, forward it to ``logger``."""
-
-    def on_log(env, instance_name, status, category, message):
-        # Called from C: must never raise. The message is the FMU's text as sent; printf
-        # arguments cannot be received through ctypes, and fmpy's native formatting proxy
-        # crashes on a plain '%' in a message, which pythonfmu FMUs send (see docs/interop.md).
-        try:
-            slot = by_env.get(env)
-            text = (message or b"").decode("utf-8", "replace")
-            cat = (category or b"").decode("utf-8", "replace")
-            line = f"{STATUS_NAMES.get(status, status)} [{cat}] {text}"
-            if slot is not None:
-                slot.log.append(line)
-            if logger is not None:
-                name = slot.name if slot is not None else (instance_name or b"?").decode("utf-8", "replace")
-                logger.log(_LOG_LEVELS.get(status, logging.ERROR), "%s: %s", name, line)
-        except Exception:  # noqa: BLE001 - an exception here would be lost inside ctypes
-            pass
-
-    return on_log
-
-
 def _check(slot: _Slot, function: str, status: int) -> None:
     if status > 1:
         raise _CallFailed(slot.name, function, status)
+
+
+class _Consumer:
+    """An observer with the columns and interval it gets."""
+
+    __slots__ = ("every", "names", "observer")
+
+    def __init__(self, observer: Observer, names: tuple[str, ...], every: int):
+        self.observer, self.names, self.every = observer, names, every
 
 
 class _Run:
@@ -260,32 +509,30 @@ class _Run:
     def __init__(
         self,
         plan: Plan,
-        dirs: dict[str, Path],
+        pool: InstancePool,
+        observers: Sequence[Observer],
         logger: logging.Logger | None,
         progress: Callable[[float], None] | None,
-        output_csv,
     ):
         self.plan = plan
+        self.pool = pool
         self.logger = logger
         self.progress = progress
-        self.output_csv = output_csv
         names = [c.name for c in plan.system.components]
-        self.slots = [_Slot(i, plan.components[n], dirs[n]) for i, n in enumerate(names)]
+        self.slots = [_Slot(pool.instances[n], plan.components[n]) for n in names]
         self.by_name = {s.name: s for s in self.slots}
         self.order = [self.by_name[n] for n in plan.order]
         self.ops: list[tuple[_Slot, str, list[_Channel]]] = []  # Gauss-Seidel: plan.schedule with its channels
-        self.by_env = {s.index + 1: s for s in self.slots}
-        # a closure, not a bound method: an instance that cannot be freed then keeps the slots alive,
-        # not the whole run with its recorded data
-        self.log_callback = fmi2CallbackLoggerTYPE(_log_handler(self.by_env, logger))
-        self.rec_k: list[int] = []  # step index of each recorded row
         self.rec_views: list[memoryview] = []  # buffers copied, one after the other, into each row
-        self.rec_bytes = bytearray()  # the recorded rows, raw
+        self.rec_bytes = bytearray()  # captured rows not yet handed to the observers, raw
+        self.rows_done = 0  # rows already handed over
         self.row_dtype: np.dtype | None = None
-        self.columns: list[tuple[str, int, str]] = []  # (row field, index in it, channel) per column
+        self.fields: dict[str, tuple[str, int, str]] = {}  # variable -> (row field, index in it, channel)
+        self.capture = 0  # capture rows every `capture` steps (0: never)
+        self.consumers: list[_Consumer] = []
+        self.observers = list(observers)
         self.steps_done = 0
-        self.csv: CsvWriter | None = None
-        self.csv_rows = 0
+        self.failed: dict[str, int] = {}
         self.warnings: list[str] = []
         self.current_time = plan.start_time
 
@@ -346,109 +593,100 @@ class _Run:
         if plan.algorithm == "gauss-seidel":
             self.ops = [(self.by_name[op.component], op.kind, chans) for op, chans in zip(ops, channels)]
 
-        # recording: each row is the raw bytes of the buffers holding recorded values
-        fields: dict[int, str] = {}
-        names, formats, offsets, offset = [], [], [], 0
+        # capture: each row is the raw bytes of the buffers holding captured values
+        buffers: dict[int, str] = {}
+        names: list[str] = []
+        formats: list[Any] = []
+        offsets: list[int] = []
+        offset = 0
         for e in plan.record:
             key = (e.component, e.variable.name)
             ch, idx = in_pos[key] if key in in_pos else out_pos[key]
-            if id(ch.values) not in fields:
-                fields[id(ch.values)] = f"b{len(fields)}"
+            if id(ch.values) not in buffers:
+                buffers[id(ch.values)] = f"b{len(buffers)}"
                 self.rec_views.append(memoryview(ch.values).cast("B"))
-                names.append(fields[id(ch.values)])
+                names.append(buffers[id(ch.values)])
                 formats.append((np.float64 if ch.family == "Real" else np.int32, (ch.n,)))
                 offsets.append(offset)
                 offset += ctypes.sizeof(ch.values)
-            self.columns.append((fields[id(ch.values)], idx, e.channel))
+            self.fields[e.name] = (buffers[id(ch.values)], idx, e.channel)
+        if offset == 0:  # rows without variables (an observer of time only): one pad byte counts them
+            self._pad = (ctypes.c_char * 1)()
+            self.rec_views.append(memoryview(self._pad).cast("B"))
+            names, formats, offsets, offset = ["pad"], [np.uint8], [0], 1
         self.row_dtype = np.dtype({"names": names, "formats": formats, "offsets": offsets, "itemsize": offset})
 
-    def _bind_functions(self, slot: _Slot) -> None:
-        dll = slot.fmu.dll
-        for ch in slot.gets:
-            ch.get = getattr(dll, f"fmi2Get{ch.family}")
-        for ch in slot.sets:
-            ch.set = getattr(dll, f"fmi2Set{ch.family}")
+    def _attach(self) -> list[_Consumer]:
+        """Consumers of the captured rows, and the capture interval (gcd of theirs)."""
+        every = self.plan.record_every
+        consumers = []
+        for ob in self.observers:
+            wanted = int(ob.interval) if ob.interval else every
+            if wanted < 1:
+                raise ValueError(f"observer {type(ob).__name__}: interval {ob.interval!r} must be >= 1 step")
+            consumers.append(_Consumer(ob, tuple(ob.variables), wanted))
+        self.capture = math.gcd(*[c.every for c in consumers]) if consumers else 0
+        self.consumers = consumers
+        return consumers
+
+    def _bind_functions(self) -> None:
+        for slot in self.slots:
+            fn = slot.inst.fn
+            for ch in slot.gets:
+                ch.get = fn[f"fmi2Get{ch.family}"]
+            for ch in slot.sets:
+                ch.set = fn[f"fmi2Set{ch.family}"]
+
+    # ------------------------------------------------------------------ rows to observers
+
+    def _flush(self) -> None:
+        """Hand the captured rows over to the observers and drop them."""
+        assert self.row_dtype is not None
+        n = len(self.rec_bytes) // self.row_dtype.itemsize
+        if n == 0:
+            return
+        plan = self.plan
+        k = (self.rows_done + np.arange(n, dtype=np.int64)) * self.capture
+        t = plan.start_time + k.astype(float) * plan.base_step
+        rows = np.frombuffer(bytes(self.rec_bytes), dtype=self.row_dtype, count=n)
+        cache: dict[str, np.ndarray] = {}
+
+        def column(name: str) -> np.ndarray:
+            if name not in cache:
+                field, idx, channel = self.fields[name]
+                col = rows[field][:, idx]
+                cache[name] = col.astype(bool) if channel == "Boolean" else col.copy()
+            return cache[name]
+
+        for cons in self.consumers:
+            step = cons.every // self.capture
+            first = (-self.rows_done) % step  # first row of this chunk at a multiple of cons.every
+            if first >= n:
+                continue
+            sel = slice(first, None, step)
+            cons.observer.rows(k[sel], t[sel], {name: column(name)[sel] for name in cons.names})
+        self.rows_done += n
+        self.rec_bytes.clear()
 
     # ------------------------------------------------------------------ lifecycle
-
-    def _instantiate(self, slot: _Slot) -> None:
-        info = slot.plan.fmu
-        fmu = FMU2Slave(
-            guid=info.guid,
-            unzipDirectory=str(slot.unzip_dir),
-            modelIdentifier=info.model_identifier,
-            instanceName=slot.name,
-        )
-        slot.fmu = fmu
-        cb = fmi2CallbackFunctions()
-        cb.logger = self.log_callback
-        cb.allocateMemory = _ALLOCATE
-        cb.freeMemory = _FREE
-        cb.componentEnvironment = slot.index + 1
-        slot.callbacks = cb
-        try:
-            fmu.instantiate(callbacks=cb, loggingOn=True)
-        except Exception as exc:  # fmpy raises bare Exception when fmi2Instantiate returns NULL
-            raise SimulationError(
-                f"component '{slot.name}': fmi2Instantiate failed ({exc})",
-                component=slot.name,
-                time=self.plan.start_time,
-            ) from None
-        slot.c = fmu.component
-        self._bind_functions(slot)
 
     def _apply_start_values(self, slot: _Slot) -> None:
         by_family: dict[str, list[tuple[int, object]]] = {}
         for var, value in slot.plan.start_values:
             family = "Integer" if var.type == "Enumeration" else var.type
             by_family.setdefault(family, []).append((var.value_reference, value))
-        dll = slot.fmu.dll
+        fn = slot.inst.fn
         for family, items in by_family.items():
             n = len(items)
             vr = (c_uint * n)(*[v for v, _ in items])
+            vals: Any
             if family == "String":
                 vals = (c_char_p * n)(*[str(x).encode("utf-8") for _, x in items])
             elif family == "Boolean":
                 vals = (c_int * n)(*[1 if x else 0 for _, x in items])
             else:
                 vals = (_CTYPES[family] * n)(*[x for _, x in items])
-            _check(slot, f"fmi2Set{family}", getattr(dll, f"fmi2Set{family}")(slot.c, vr, n, vals))
-
-    def _release(self) -> None:
-        """Terminate and free every instance, except those of an FMU that returned fmi2Fatal.
-
-        FMI 2.0 (section 2.1.3) forbids any further call to any instance of an FMU after
-        fmi2Fatal; pythonfmu FMUs indeed corrupt the heap if freed then. Those instances and
-        their library are left loaded for the rest of the process.
-        """
-        dead = {s.plan.fmu.path for s in self.slots if s.failed_status == _FMI_FATAL}
-        for slot in reversed(self.slots):
-            fmu = slot.fmu
-            if fmu is None:
-                continue
-            if slot.plan.fmu.path in dead:
-                self.warnings.append(f"component '{slot.name}': not freed, its FMU returned fmi2Fatal")
-                _LEAKED.append(fmu)
-                slot.fmu = None
-                continue
-            try:
-                if slot.c is not None:
-                    if slot.exited_init and slot.failed_status != _FMI_ERROR:
-                        status = fmu.dll.fmi2Terminate(slot.c)
-                        if status > 1:
-                            self.warnings.append(
-                                f"component '{slot.name}': fmi2Terminate returned {STATUS_NAMES.get(status, status)}"
-                            )
-                    fmu.dll.fmi2FreeInstance(slot.c)
-            except Exception as exc:  # noqa: BLE001 - free the others whatever happens
-                self.warnings.append(f"component '{slot.name}': freeing failed ({exc!r})")
-            finally:
-                slot.c = None
-                try:
-                    fmu.freeLibrary()
-                except Exception:  # noqa: BLE001
-                    pass
-                slot.fmu = None
+            _check(slot, f"fmi2Set{family}", fn[f"fmi2Set{family}"](slot.c, vr, n, vals))
 
     # ------------------------------------------------------------------ communication helpers
 
@@ -483,12 +721,26 @@ class _Run:
     def _initialize(self) -> None:
         plan = self.plan
         t0, stop = plan.start_time, plan.stop_time
+        if not self.pool.usable:
+            dead = sorted(
+                self.by_name[n].name for n in self.by_name if self.by_name[n].inst.info.path in self.pool.dead_fmus
+            )
+            raise SimulationError(
+                f"component '{dead[0]}': its FMU returned fmi2Fatal in an earlier run; FMI allows no further "
+                "call to it in this process (start a new process)",
+                component=dead[0],
+                time=t0,
+            )
         for slot in self.slots:
-            self._instantiate(slot)
-            _check(slot, "fmi2SetupExperiment", slot.fmu.dll.fmi2SetupExperiment(slot.c, 0, 0.0, t0, 1, stop))
+            self.pool.prepare(slot.inst, t0)
+        self._bind_functions()
+        for slot in self.slots:
+            fn = slot.inst.fn
+            _check(slot, "fmi2SetupExperiment", fn["fmi2SetupExperiment"](slot.c, 0, 0.0, t0, 1, stop))
             self._apply_start_values(slot)
         for slot in self.slots:
-            _check(slot, "fmi2EnterInitializationMode", slot.fmu.dll.fmi2EnterInitializationMode(slot.c))
+            _check(slot, "fmi2EnterInitializationMode", slot.inst.fn["fmi2EnterInitializationMode"](slot.c))
+            slot.inst.state = "initialized"
         limit = len(self.slots) + 2
         for iteration in range(limit):
             self._get_all()
@@ -504,8 +756,7 @@ class _Run:
                 time=t0,
             )
         for slot in self.slots:
-            _check(slot, "fmi2ExitInitializationMode", slot.fmu.dll.fmi2ExitInitializationMode(slot.c))
-            slot.exited_init = True
+            _check(slot, "fmi2ExitInitializationMode", slot.inst.fn["fmi2ExitInitializationMode"](slot.c))
         if plan.algorithm == "jacobi":
             self._get_all()
             self._transfer_all(compare=False)
@@ -527,14 +778,14 @@ class _Run:
                 comm.append([slot, [], chans])
             else:
                 comm.append([slot, chans, []])
-        comm = tuple((s.name, s.c, s.set_ops(sets), s.get_ops(gets)) for s, sets, gets in comm)
-        steps = () if k is None else tuple((s.name, s.c, s.fmu.dll.fmi2DoStep, min(s.m, n - k) * h) for s in active)
-        return comm, steps
+        comm_ops = tuple((s.name, s.c, s.set_ops(sets), s.get_ops(gets)) for s, sets, gets in comm)
+        steps = () if k is None else tuple((s.name, s.c, s.inst.fn["fmi2DoStep"], min(s.m, n - k) * h) for s in active)
+        return comm_ops, steps
 
     def _jacobi_phase(self, k: int) -> tuple:
         """(step ops, communication ops) of macro step k (stepping from t_k, communicating at t_{k+1})."""
         n, h = self.plan.n_steps, self.plan.base_step
-        steps = tuple((s.name, s.c, s.fmu.dll.fmi2DoStep, min(s.m, n - k) * h) for s in self.slots if k % s.m == 0)
+        steps = tuple((s.name, s.c, s.inst.fn["fmi2DoStep"], min(s.m, n - k) * h) for s in self.slots if k % s.m == 0)
         at = k + 1
         due = [s for s in self.slots if at % s.m == 0 or at == n]
         comm = [(s.name, s.c, (), s.get_ops(s.gets)) for s in due if s.gets]
@@ -542,6 +793,10 @@ class _Run:
         return steps, tuple(comm)
 
     # ------------------------------------------------------------------ loops
+
+    def _chunk_bytes(self) -> int:
+        assert self.row_dtype is not None
+        return CHUNK_ROWS * self.row_dtype.itemsize
 
     def _loops_setup(self):
         plan = self.plan
@@ -551,17 +806,18 @@ class _Run:
             every = max(1, -(-plan.n_steps // PROGRESS_CALLS))
         else:
             every = None
-        return period, regular_until, every
+        # rows are captured at k % r == 0; r = 0 (nobody wants rows): at no step
+        r = self.capture if self.capture else plan.n_steps + 2
+        return period, regular_until, every, r
 
     def _run_gauss_seidel(self) -> None:
         plan = self.plan
-        t0, h, n, r = plan.start_time, plan.base_step, plan.n_steps, plan.record_every
-        period, regular_until, every = self._loops_setup()
-        progress = self.progress
+        t0, h, n = plan.start_time, plan.base_step, plan.n_steps
+        period, regular_until, every, r = self._loops_setup()
+        progress: Any = self.progress
         next_progress = every if every else -1
         cache: list[tuple | None] = [None] * period  # phase of the rate pattern, filled on first use
-        rec_k, rec_views, rec_bytes = self.rec_k, self.rec_views, self.rec_bytes
-        csv = self.csv
+        rec_views, rec_bytes, flush, limit = self.rec_views, self.rec_bytes, self._flush, self._chunk_bytes()
         k = 0
         try:
             for k in range(n + 1):
@@ -586,11 +842,10 @@ class _Run:
                         if st > 1:
                             raise _CallFailed(name, fn.__name__, st)
                 if k % r == 0:
-                    rec_k.append(k)
                     for view in rec_views:
                         rec_bytes += view
-                    if csv is not None and len(rec_k) - self.csv_rows >= CSV_CHUNK_ROWS:
-                        self._flush_csv()
+                    if len(rec_bytes) >= limit:
+                        flush()
                 t = t0 + k * h
                 for name, c, do_step, dt in steps:
                     st = do_step(c, t, dt, 1)
@@ -605,17 +860,16 @@ class _Run:
 
     def _run_jacobi(self) -> None:
         plan = self.plan
-        t0, h, n, r = plan.start_time, plan.base_step, plan.n_steps, plan.record_every
-        period, regular_until, every = self._loops_setup()
-        progress = self.progress
+        t0, h, n = plan.start_time, plan.base_step, plan.n_steps
+        period, regular_until, every, r = self._loops_setup()
+        progress: Any = self.progress
         next_progress = every if every else -1
         cache: list[tuple | None] = [None] * period  # phase of the rate pattern, filled on first use
-        rec_k, rec_views, rec_bytes = self.rec_k, self.rec_views, self.rec_bytes
-        csv = self.csv
+        rec_views, rec_bytes, flush, limit = self.rec_views, self.rec_bytes, self._flush, self._chunk_bytes()
         k = 0
-        rec_k.append(0)
-        for view in rec_views:
-            rec_bytes += view
+        if self.capture:
+            for view in rec_views:
+                rec_bytes += view
         try:
             for k in range(n):
                 if k < regular_until:
@@ -644,11 +898,10 @@ class _Run:
                         if st > 1:
                             raise _CallFailed(name, fn.__name__, st)
                 if (k + 1) % r == 0:
-                    rec_k.append(k + 1)
                     for view in rec_views:
                         rec_bytes += view
-                    if csv is not None and len(rec_k) - self.csv_rows >= CSV_CHUNK_ROWS:
-                        self._flush_csv()
+                    if len(rec_bytes) >= limit:
+                        flush()
                 if k == next_progress:
                     progress(k / n)
                     next_progress += every
@@ -657,130 +910,170 @@ class _Run:
             self.steps_done = k
             self.current_time = t0 + k * h
 
-    # ------------------------------------------------------------------ results
-
-    def _column_names(self) -> list[str]:
-        return ["time"] + [e.name for e in self.plan.record]
-
-    def _units(self) -> dict[str, str]:
-        units = {"time": "s"}
-        units.update({e.name: e.unit for e in self.plan.record})
-        return units
-
-    def _columns(self, start: int, stop: int) -> list[np.ndarray]:
-        """Recorded rows ``start:stop`` as one array per column, ``time`` first."""
-        plan = self.plan
-        times = plan.start_time + np.asarray(self.rec_k[start:stop], dtype=float) * plan.base_step
-        size = self.row_dtype.itemsize
-        if size == 0:
-            return [times]
-        rows = np.frombuffer(bytes(self.rec_bytes[start * size : stop * size]), dtype=self.row_dtype)
-        cols = [times]
-        for field, idx, channel in self.columns:
-            col = rows[field][:, idx]
-            cols.append(col.astype(bool) if channel == "Boolean" else col.copy())
-        return cols
-
-    def _rows(self, start: int, stop: int):
-        return zip(*[c.tolist() for c in self._columns(start, stop)])
-
-    def _open_csv(self) -> None:
-        if self.output_csv is None:
-            return
-        names = self._column_names()
-        kinds = ["f"] + [np.dtype(_NUMPY[e.channel]).kind for e in self.plan.record]
-        units = self._units()
-        self.csv = CsvWriter(self.output_csv, names, [units[n] for n in names], kinds)
-
-    def _flush_csv(self) -> None:
-        end = len(self.rec_k)
-        self.csv.write_rows(self._rows(self.csv_rows, end))
-        self.csv_rows = end
-
-    def _result(self, partial_reason: str | None) -> Result:
-        plan = self.plan
-        names = self._column_names()
-        dtype = [("time", "f8")] + [(e.name, _NUMPY[e.channel]) for e in plan.record]
-        data = np.zeros(len(self.rec_k), dtype=dtype)
-        for name, col in zip(names, self._columns(0, len(self.rec_k))):
-            data[name] = col
-        meta = {
-            "algorithm": plan.algorithm,
-            "parameter_set": plan.parameter_set,
-            "start_time": plan.start_time,
-            "stop_time": plan.stop_time,
-            "base_step": plan.base_step,
-            "output_interval": plan.record_every * plan.base_step,
-            "steps": self.steps_done,
-            "partial": partial_reason is not None,
-            "reason": partial_reason,
-            "decimation": {s.name: s.m for s in self.slots},
-            "order": list(plan.order),
-            "warnings": list(self.warnings),
-        }
-        return Result(data, self._units(), meta, {s.name: list(s.log) for s in self.slots})
-
     # ------------------------------------------------------------------ main
 
-    def execute(self) -> Result:
-        self._build_buffers()
-        self._open_csv()
-        try:
-            try:
-                self._initialize()
-                if self.plan.algorithm == "jacobi":
-                    self._run_jacobi()
-                else:
-                    self._run_gauss_seidel()
-            except _CallFailed as f:
-                self.by_name[f.component].failed_status = f.status  # decides whether to terminate it
-                raise
-            finally:
-                self._release()
-        except _CallFailed as f:
-            slot = self.by_name[f.component]
-            status = STATUS_NAMES.get(f.status, str(f.status))
-            log = list(slot.log)
-            recent = " | ".join(" ".join(line.split()) for line in log[-3:])
-            tail = f"; FMU log: {recent}" if log else "; the FMU logged nothing"
-            message = f"component '{f.component}': {f.function} returned {status} at t={self.current_time:.9g} s{tail}"
-            raise self._fail(message, f.component, status, log) from None
-        except SimulationError as err:
-            comp = err.component
-            log = list(self.by_name[comp].log) if comp in self.by_name else []
-            raise self._fail(str(err), comp, err.status, log) from None
-        except Exception as exc:
-            raise self._fail(f"the run failed at t={self.current_time:.9g} s: {exc!r}", None, None, []) from exc
-        except BaseException:
-            self._finish_csv("the run was interrupted")
-            raise
-        self._finish_csv(None)
-        if self.progress is not None:
-            self.progress(1.0)
-        result = self._result(None)
-        if self.logger is not None:
-            self.logger.info(
-                "simulated %d steps of %g s (%s)", self.steps_done, self.plan.base_step, self.plan.algorithm
-            )
-        return result
-
-    def _finish_csv(self, reason: str | None) -> None:
-        if self.csv is None:
-            return
-        self._flush_csv()
-        self.csv.finish(None if reason is None else f"stopped at t={self.current_time:.9g} s because {reason}")
-        self.csv = None
-
-    def _fail(self, message: str, component, status, log) -> SimulationError:
-        self._finish_csv(message)
-        result = self._result(f"stopped at t={self.current_time:.9g} s because {message}")
-        return SimulationError(
-            message, component=component, time=self.current_time, status=status, fmu_log=log, result=result
+    def _info(self) -> RunInfo:
+        plan = self.plan
+        return RunInfo(
+            start_time=plan.start_time,
+            stop_time=plan.stop_time,
+            base_step=plan.base_step,
+            n_steps=plan.n_steps,
+            algorithm=plan.algorithm,
+            parameter_set=plan.parameter_set,
+            parameters=dict(plan.parameters or {}),
+            variables=tuple(e.name for e in plan.record),
+            units={e.name: e.unit for e in plan.record},
         )
+
+    def _outcome(self, status: str, reason: str | None, component: str | None) -> RunOutcome:
+        return RunOutcome(
+            status=status,
+            reason=reason,
+            component=component,
+            time=self.current_time,
+            steps=self.steps_done,
+            fmu_log={s.name: list(s.inst.log) for s in self.slots},
+        )
+
+    def execute(self) -> RunOutcome:
+        """Run; always returns or raises after every observer has been finished."""
+        self._build_buffers()
+        self._attach()
+        started: list[Observer] = []
+        outcome: RunOutcome | None = None
+        try:
+            info = self._info()
+            for ob in self.observers:
+                ob.start(info)
+                started.append(ob)
+            try:
+                try:
+                    self._initialize()
+                    if self.plan.algorithm == "jacobi":
+                        self._run_jacobi()
+                    else:
+                        self._run_gauss_seidel()
+                except _CallFailed as f:
+                    self.failed[f.component] = f.status  # decides what may still be called on it
+                    raise
+                finally:
+                    self.pool.end_run(self.failed, self.warnings)
+            except _CallFailed as f:
+                slot = self.by_name[f.component]
+                status = STATUS_NAMES.get(f.status, str(f.status))
+                log = list(slot.inst.log)
+                recent = " | ".join(" ".join(line.split()) for line in log[-3:])
+                tail = f"; FMU log: {recent}" if log else "; the FMU logged nothing"
+                message = (
+                    f"component '{f.component}': {f.function} returned {status} at t={self.current_time:.9g} s{tail}"
+                )
+                outcome = self._outcome("failed", message, f.component)
+                raise SimulationError(
+                    message, component=f.component, time=self.current_time, status=status, fmu_log=log
+                ) from None
+            except SimulationError as err:
+                comp = err.component
+                log = list(self.by_name[comp].inst.log) if comp in self.by_name else list(err.fmu_log)
+                outcome = self._outcome("failed", str(err), comp)
+                raise SimulationError(
+                    str(err), component=comp, time=self.current_time, status=err.status, fmu_log=log
+                ) from None
+            except Exception as exc:
+                outcome = self._outcome("failed", f"the run failed at t={self.current_time:.9g} s: {exc!r}", None)
+                raise SimulationError(outcome.reason or "", component=None, time=self.current_time) from exc
+            except BaseException as exc:
+                outcome = self._outcome("interrupted", f"the run was interrupted ({type(exc).__name__})", None)
+                raise
+            outcome = self._outcome("complete", None, None)
+            if self.progress is not None:
+                self.progress(1.0)
+            if self.logger is not None:
+                self.logger.info(
+                    "simulated %d steps of %g s (%s)", self.steps_done, self.plan.base_step, self.plan.algorithm
+                )
+            return outcome
+        finally:
+            self._finish_observers(started, outcome)
+
+    def _finish_observers(self, started: list[Observer], outcome: RunOutcome | None) -> None:
+        if outcome is None:
+            outcome = self._outcome("failed", "the run failed before it started", None)
+        errors = []
+        try:
+            self._flush()
+        except Exception as exc:  # noqa: BLE001 - every observer must still be finished
+            errors.append(exc)
+        for ob in started:
+            try:
+                ob.finish(outcome)
+            except Exception as exc:  # noqa: BLE001
+                errors.append(exc)
+        self.outcome = outcome
+        if errors and outcome.complete:
+            raise errors[0]
+
+
+def run_plan(
+    plan: Plan,
+    pool: InstancePool,
+    *,
+    observers: Sequence[Observer] = (),
+    keep: bool = True,
+    output_csv: str | os.PathLike | None = None,
+    logger: logging.Logger | None = None,
+    progress: Callable[[float], None] | None = None,
+) -> Result:
+    """Execute a plan on a pool's instances; the Simulator's ``run`` in one function."""
+    names = tuple(e.name for e in plan.columns)
+    kinds = {e.name: _KIND.get(e.channel, "f") for e in plan.columns}
+    dtypes = {e.name: _NUMPY.get(e.channel, "f8") for e in plan.columns}
+    memory = MemoryRecorder(names, interval=None, dtypes=dtypes) if keep and names else None
+    attached: list[Observer] = []
+    if memory is not None:
+        attached.append(memory)
+    if output_csv is not None:
+        attached.append(CsvRecorder(output_csv, names, interval=None, kinds=kinds))
+    attached += list(observers)
+    run = _Run(plan, pool, attached, logger, progress)
+    try:
+        outcome = run.execute()
+        error = None
+    except SimulationError as exc:
+        outcome = run.outcome
+        error = exc
+    if memory is not None:
+        data = memory.data
+    else:
+        data = np.zeros(0, dtype=[("time", "f8")] + [(n, dtypes[n]) for n in names])
+    meta = {
+        "algorithm": plan.algorithm,
+        "parameter_set": plan.parameter_set,
+        "parameters": dict(plan.parameters or {}),
+        "start_time": plan.start_time,
+        "stop_time": plan.stop_time,
+        "base_step": plan.base_step,
+        "output_interval": plan.record_every * plan.base_step,
+        "steps": run.steps_done,
+        "partial": not outcome.complete,
+        "status": outcome.status,
+        "reason": None if outcome.complete else f"stopped at t={outcome.time:.9g} s because {outcome.reason}",
+        "decimation": {s.name: s.m for s in run.slots},
+        "order": list(plan.order),
+        "calls": {s.name: ("PyDLL (GIL held)" if s.inst.holds_gil else "CDLL (GIL released)") for s in run.slots},
+        "warnings": list(run.warnings),
+    }
+    units = {"time": "s"}
+    units.update({e.name: e.unit for e in plan.columns})
+    result = Result(data, units, meta, dict(outcome.fmu_log))
+    if error is not None:
+        error.result = result
+        raise error
+    return result
 
 
 def simulate(
-    path_or_system: str | os.PathLike | System,
+    path_or_system,
     parameter_set: str | None = None,
     start_time: float | None = None,
     stop_time: float | None = None,
@@ -792,9 +1085,13 @@ def simulate(
     progress: Callable[[float], None] | None = None,
     logger: logging.Logger | None = None,
     *,
+    parameters: dict | None = None,
+    observers: Sequence[Observer] = (),
+    keep: bool = True,
     temp_dir: str | os.PathLike | None = None,
+    call: str = "auto",
 ) -> Result:
-    """Run an FMI 2.0 Co-Simulation SSP with a fixed base step.
+    """Run an FMI 2.0 Co-Simulation SSP with a fixed base step: one :class:`Simulator`, one run.
 
     Parameters
     ----------
@@ -813,19 +1110,29 @@ def simulate(
         such a point).
     record : sequence of str, optional
         ``component.variable`` names to record; default every input and
-        output (Real, Integer, Boolean, Enumeration) of every component.
+        output (Real, Integer, Boolean, Enumeration) of every component;
+        ``[]`` records nothing (observers still get what they ask for).
     algorithm : {"gauss-seidel", "jacobi"}
         Communication scheme (see the module docstring for the delays).
     output_csv : path-like, optional
-        CSV written while the run goes (format in :mod:`auvcosim.master.result`);
-        marked ``# PARTIAL`` on its first line if the run fails.
+        CSV of the recorded columns, streamed while the run goes (format in
+        :mod:`auvcosim.master.result`); marked ``# PARTIAL`` if the run fails.
     progress : callable, optional
         Called with the completed fraction (0..1), at most about 100 times.
     logger : logging.Logger, optional
         Receives the FMUs' log messages (prefixed with the component name) and
         a summary line.
+    parameters : dict, optional
+        ``component.variable -> value`` applied after the parameter set.
+    observers : sequence of Observer
+        Watch the run (:mod:`auvcosim.master.observers`).
+    keep : bool
+        Keep the recorded rows in memory (``Result.data``); False keeps
+        nothing, e.g. when they stream to ``output_csv``.
     temp_dir : path-like, optional
         Parent of the temporary folders (all removed before returning).
+    call : {"auto", "release", "hold"}
+        Calling convention (see the module docstring).
 
     Returns
     -------
@@ -843,25 +1150,27 @@ def simulate(
 
     Examples
     --------
-    >>> r = simulate("ssp/auv_yaw.ssp", stop_time=10.0, record=["plant.psi"])   # doctest: +SKIP
-    >>> r.time[-1]                                                              # doctest: +SKIP
+    >>> r = simulate("build/ssp/heading.ssp", stop_time=10.0, record=["plant.psi"])   # doctest: +SKIP
+    >>> r.time[-1]                                                                   # doctest: +SKIP
     10.0
     """
+    from .plan import ALGORITHMS
+    from .simulator import Simulator
+
     if algorithm not in ALGORITHMS:
         raise ValueError(f"algorithm '{algorithm}' is not one of {', '.join(ALGORITHMS)}")
-    problems: list[str] = []
-    with Workspace(temp_dir) as ws:
-        system, fmus, dirs = open_system(ws, path_or_system, problems)
-        plan = build_plan(
-            system,
-            fmus,
-            problems,
-            parameter_set=parameter_set,
-            algorithm=algorithm,
+    with Simulator(path_or_system, temp_dir=temp_dir, logger=logger, call=call) as sim:
+        return sim.run(
+            parameter_set,
+            parameters,
             start_time=start_time,
             stop_time=stop_time,
             step_size=step_size,
             output_interval=output_interval,
             record=record,
+            algorithm=algorithm,
+            output_csv=output_csv,
+            progress=progress,
+            observers=observers,
+            keep=keep,
         )
-        return _Run(plan, dirs, logger, progress, output_csv).execute()

@@ -55,6 +55,7 @@ component-level cycle that is no algebraic loop.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
@@ -156,7 +157,12 @@ class Plan:
     components : dict of str to ComponentPlan
     links : tuple of Link
     record : tuple of Endpoint
-        Recorded columns, in column order.
+        Every variable captured at the communication points: the columns the
+        caller asked for (the first :attr:`n_columns`), then what observers need.
+    n_columns : int
+        How many of :attr:`record` are the caller's columns.
+    parameters : dict
+        ``component.variable -> value`` overrides applied after the parameter set.
     schedule : tuple of Op
         Gauss-Seidel: the operations of one communication point, in order,
         with every component taking part (see the module docstring); empty
@@ -176,6 +182,13 @@ class Plan:
     links: tuple[Link, ...]
     record: tuple[Endpoint, ...]
     schedule: tuple[Op, ...] = ()
+    n_columns: int = -1
+    parameters: dict | None = None
+
+    @property
+    def columns(self) -> tuple[Endpoint, ...]:
+        """The caller's recorded columns."""
+        return self.record if self.n_columns < 0 else self.record[: self.n_columns]
 
 
 def _unit_of(system: System, comp_name: str, var: Variable) -> str:
@@ -438,6 +451,8 @@ def build_plan(
     step_size: float | None = None,
     output_interval: float | None = None,
     record: Sequence[str] | None = None,
+    observe: Sequence[str] = (),
+    parameters: dict | None = None,
 ) -> Plan:
     """Check the system and the options, then resolve a :class:`Plan`.
 
@@ -450,6 +465,12 @@ def build_plan(
         ones found here).
     parameter_set, algorithm, start_time, stop_time, step_size, output_interval, record
         See :func:`auvcosim.master.simulate`.
+    observe : sequence of str
+        Further ``component.variable`` names to capture for observers.
+    parameters : dict, optional
+        ``component.variable -> value`` overrides, applied after the
+        parameter set's values; each must name a variable that can be set
+        before initialization (a parameter or an input, not constant).
 
     Raises
     ------
@@ -499,6 +520,11 @@ def build_plan(
 
     system_ok = not problems
     columns = _resolve_record(system, fmus, record, problems)
+    n_columns = len(columns)
+    if observe:
+        have = {e.name for e in columns}
+        columns += [e for e in _resolve_record(system, fmus, list(observe), problems) if e.name not in have]
+    overrides = _resolve_overrides(system, fmus, parameters or {}, problems)
     links: list[Link] = []
     order: tuple[str, ...] = tuple(c.name for c in system.components)
     schedule: tuple[Op, ...] = ()
@@ -513,9 +539,9 @@ def build_plan(
     components = {}
     for comp in system.components:
         fmu = fmus[comp.name]
-        starts = tuple(
-            (fmu.variables[n], _coerce(fmu.variables[n], pv.value)) for n, pv in values.get(comp.name, {}).items()
-        )
+        given = {n: _coerce(fmu.variables[n], pv.value) for n, pv in values.get(comp.name, {}).items()}
+        given.update(overrides.get(comp.name, {}))
+        starts = tuple((fmu.variables[n], v) for n, v in given.items())
         m = step_ratio(comp.step_size_hint, h) if comp.step_size_hint is not None else 1
         components[comp.name] = ComponentPlan(comp.name, fmu, m, starts)
     return Plan(
@@ -532,4 +558,71 @@ def build_plan(
         links=tuple(links),
         record=tuple(columns),
         schedule=schedule,
+        n_columns=n_columns,
+        parameters=dict(parameters or {}),
     )
+
+
+SETTABLE_CAUSALITIES = ("parameter", "input")
+
+
+def _resolve_overrides(
+    system: System, fmus: dict[str, FmuInfo | None], parameters: dict, problems: list[str]
+) -> dict[str, dict[str, object]]:
+    """``{component: {variable: value}}`` of run-time overrides, every problem appended."""
+    out: dict[str, dict[str, object]] = {}
+    comp_names = sorted((c.name for c in system.components), key=len, reverse=True)
+    for full, value in parameters.items():
+        label = f"parameter '{full}'"
+        comp = next((c for c in comp_names if str(full).startswith(c + ".")), None)
+        if comp is None:
+            problems.append(f"{label}: no component of that name (expected component.variable)")
+            continue
+        fmu = fmus.get(comp)
+        if fmu is None:
+            continue
+        name = full[len(comp) + 1 :]
+        var = fmu.variables.get(name)
+        if var is None:
+            problems.append(f"{label}: component '{comp}' has no variable '{name}'")
+            continue
+        if var.causality not in SETTABLE_CAUSALITIES or var.variability == "constant":
+            problems.append(
+                f"{label}: '{name}' has causality {var.causality} and variability {var.variability}; only "
+                "parameters and inputs that are not constant can be set before a run"
+            )
+            continue
+        coerced, why = _coerce_checked(var, value)
+        if why is not None:
+            problems.append(f"{label}: {why}")
+            continue
+        out.setdefault(comp, {})[name] = coerced
+    return out
+
+
+def _coerce_checked(var: Variable, value) -> tuple[object, str | None]:
+    """``(value converted to the variable's type, None)`` or ``(None, why not)``."""
+    kind = var.type
+    if kind == "Real":
+        if isinstance(value, bool) or not isinstance(value, (int, float)):
+            return None, f"value {value!r} is not a real number"
+        x = float(value)
+        if not math.isfinite(x):
+            return None, f"value {value!r} is not finite"
+        if var.min is not None and x < var.min or var.max is not None and x > var.max:
+            return None, f"value {x!r} is outside the declared range [{var.min}, {var.max}]"
+        return x, None
+    if kind in ("Integer", "Enumeration"):
+        if isinstance(value, bool) or not isinstance(value, (int, float)) or int(value) != value:
+            return None, f"value {value!r} is not an integer"
+        i = int(value)
+        if var.min is not None and i < var.min or var.max is not None and i > var.max:
+            return None, f"value {i} is outside the declared range [{var.min}, {var.max}]"
+        return i, None
+    if kind == "Boolean":
+        if value in (True, False, 0, 1):
+            return bool(value), None
+        return None, f"value {value!r} is not a boolean"
+    if not isinstance(value, str):
+        return None, f"value {value!r} is not a string"
+    return value, None
