@@ -159,6 +159,7 @@ import ctypes
 import logging
 import math
 import os
+import time
 from collections import deque
 from collections.abc import Callable, Sequence
 from ctypes import c_char_p, c_double, c_int, c_uint
@@ -535,6 +536,7 @@ class _Run:
         self.failed: dict[str, int] = {}
         self.warnings: list[str] = []
         self.current_time = plan.start_time
+        self.timing: dict[str, float] = {}  # [s] wall time of the phases of the run
 
     # ------------------------------------------------------------------ buffers
 
@@ -731,8 +733,11 @@ class _Run:
                 component=dead[0],
                 time=t0,
             )
+        clock = time.perf_counter()
         for slot in self.slots:
             self.pool.prepare(slot.inst, t0)
+        self.timing["instantiate_s"] = time.perf_counter() - clock
+        clock = time.perf_counter()
         self._bind_functions()
         for slot in self.slots:
             fn = slot.inst.fn
@@ -761,6 +766,7 @@ class _Run:
             self._get_all()
             self._transfer_all(compare=False)
             self._set_all()
+        self.timing["initialize_s"] = time.perf_counter() - clock
 
     # ------------------------------------------------------------------ phases
 
@@ -950,10 +956,15 @@ class _Run:
             try:
                 try:
                     self._initialize()
-                    if self.plan.algorithm == "jacobi":
-                        self._run_jacobi()
-                    else:
-                        self._run_gauss_seidel()
+                    clock, cpu = time.perf_counter(), time.process_time()
+                    try:
+                        if self.plan.algorithm == "jacobi":
+                            self._run_jacobi()
+                        else:
+                            self._run_gauss_seidel()
+                    finally:
+                        self.timing["steps_s"] = time.perf_counter() - clock
+                        self.timing["steps_cpu_s"] = time.process_time() - cpu
                 except _CallFailed as f:
                     self.failed[f.component] = f.status  # decides what may still be called on it
                     raise
@@ -1023,8 +1034,12 @@ def run_plan(
     output_csv: str | os.PathLike | None = None,
     logger: logging.Logger | None = None,
     progress: Callable[[float], None] | None = None,
+    load_timing: dict[str, float] | None = None,
 ) -> Result:
-    """Execute a plan on a pool's instances; the Simulator's ``run`` in one function."""
+    """Execute a plan on a pool's instances; the Simulator's ``run`` in one function.
+
+    ``load_timing`` (the Simulator's ``load_s``) is copied into ``meta["timing"]``.
+    """
     names = tuple(e.name for e in plan.columns)
     kinds = {e.name: _KIND.get(e.channel, "f") for e in plan.columns}
     dtypes = {e.name: _NUMPY.get(e.channel, "f8") for e in plan.columns}
@@ -1036,12 +1051,17 @@ def run_plan(
         attached.append(CsvRecorder(output_csv, names, interval=None, kinds=kinds))
     attached += list(observers)
     run = _Run(plan, pool, attached, logger, progress)
+    wall, cpu = time.perf_counter(), time.process_time()
     try:
         outcome = run.execute()
         error = None
     except SimulationError as exc:
         outcome = run.outcome
         error = exc
+    timing = dict(load_timing or {})
+    timing.update(run.timing)
+    timing["run_s"] = time.perf_counter() - wall
+    timing["run_cpu_s"] = time.process_time() - cpu
     if memory is not None:
         data = memory.data
     else:
@@ -1062,6 +1082,7 @@ def run_plan(
         "order": list(plan.order),
         "calls": {s.name: ("PyDLL (GIL held)" if s.inst.holds_gil else "CDLL (GIL released)") for s in run.slots},
         "warnings": list(run.warnings),
+        "timing": timing,
     }
     units = {"time": "s"}
     units.update({e.name: e.unit for e in plan.columns})

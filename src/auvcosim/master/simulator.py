@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import logging
 import os
+import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
@@ -80,6 +81,7 @@ class Simulator:
     ):
         if call not in CALL_CONVENTIONS:
             raise ValueError(f"call = {call!r} is not one of {', '.join(CALL_CONVENTIONS)}")
+        clock = time.perf_counter()
         self.logger = logger
         self._ws = Workspace(temp_dir)
         self._pool: InstancePool | None = None
@@ -102,6 +104,8 @@ class Simulator:
         self.fmus: dict[str, FmuInfo] = {n: f for n, f in fmus.items() if f is not None}
         self._dirs: dict[str, Path] = dirs
         self._call = call
+        self.load_seconds = time.perf_counter() - clock
+        """[s] wall time of opening the system: extracting, reading and checking every FMU."""
 
     # -- context -----------------------------------------------------------------------------
     def __enter__(self) -> Simulator:
@@ -213,4 +217,5 @@ class Simulator:
             output_csv=output_csv,
             logger=self.logger,
             progress=progress,
+            load_timing={"load_s": self.load_seconds},
         )
