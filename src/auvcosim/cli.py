@@ -17,6 +17,8 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
+
 EXIT_FAILED = 1
 EXIT_USAGE = 2
 
@@ -94,21 +96,35 @@ def _out_file(suffixes):
 
 
 def cmd_run(args):
-    from .master import InvalidSystemError, SimulationError, simulate
+    """``auvcosim run``: rows stream to ``--output``; nothing per row is kept in memory.
+
+    ``--plot`` draws from a bounded decimated copy (:class:`EnvelopeRecorder`: min and max of
+    each bucket of rows, at most a few thousand buckets), so memory stays flat however long the
+    run is.
+    """
+    from .master import EnvelopeRecorder, InvalidSystemError, SimulationError, Simulator
 
     bar = ProgressBar(f"run {args.system.name}")
+    options = dict(
+        stop_time=args.stop_time,
+        step_size=args.step,
+        output_interval=args.output_interval,
+        record=args.record or None,
+        algorithm=args.algorithm,
+    )
     try:
-        result = simulate(
-            args.system,
-            parameter_set=args.parameter_set,
-            stop_time=args.stop_time,
-            step_size=args.step,
-            output_interval=args.output_interval,
-            record=args.record or None,
-            algorithm=args.algorithm,
-            output_csv=args.output,
-            progress=bar,
-        )
+        with Simulator(args.system) as sim:
+            plan = sim.plan(args.parameter_set, **options)
+            names = [e.name for e in plan.columns]
+            envelope = EnvelopeRecorder(names, max_buckets=PLOT_BUCKETS) if args.plot else None
+            result = sim.run(
+                args.parameter_set,
+                **options,
+                output_csv=args.output,
+                keep=False,
+                observers=[envelope] if envelope is not None else [],
+                progress=bar,
+            )
     except InvalidSystemError as exc:
         bar.close()
         raise CliError("the system is invalid:\n  " + "\n  ".join(exc.problems)) from None
@@ -117,37 +133,64 @@ def cmd_run(args):
         where = f" (partial results in {args.output})" if args.output else ""
         raise CliError(f"{exc}{where}") from None
     bar.close()
-    names = [n for n in result.names if n != "time"]
+    meta = result.meta
+    rows = meta["steps"] // plan.record_every + 1
+    end = meta["start_time"] + meta["steps"] * meta["base_step"]
     print(
-        f"{args.system}: {len(result)} rows, t = {result.time[0]:g} .. {result.time[-1]:g} s, "
-        f"{len(names)} variables, algorithm {result.meta.get('algorithm')}, "
-        f"parameter set {result.meta.get('parameter_set')}"
+        f"{args.system}: {rows} rows, t = {meta['start_time']:g} .. {end:g} s, "
+        f"{len(names)} variables, algorithm {meta.get('algorithm')}, "
+        f"parameter set {meta.get('parameter_set')}"
     )
     if args.output:
         print(f"wrote {args.output}")
     if args.plot:
-        plot_result(result, args.plot, args.record)
+        plot_envelope(envelope, result.units, args.plot, args.record)
         print(f"wrote {args.plot}")
     return 0
 
 
-def plot_result(result, path, names=None):
-    """One subplot per recorded variable (angles in degrees), written as PNG."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
+PLOT_BUCKETS = 4000  # buckets of rows kept for --plot (min and max each): a few px per bucket at 110 dpi
 
+
+def _degrees(y, unit):
+    if unit.startswith("rad"):
+        return y * 180.0 / math.pi, unit.replace("rad", "deg", 1)
+    return y, unit
+
+
+def plot_envelope(envelope, units, path, names=None):
+    """Plot an :class:`EnvelopeRecorder`'s copy: one subplot per variable (angles in degrees), PNG.
+
+    Where a bucket holds one row the curve is the signal itself; where it holds more, the curve
+    goes through each bucket's min and max, so the band drawn is what the signal spans.
+    """
+    t, lo, hi = envelope.envelope()
+    if not names:  # the first eight recorded variables that change (constants say nothing)
+        names = [n for n in envelope.variables if len(t) and lo[n].min() != hi[n].max()][:8]
+    names = names or list(envelope.variables)[:1]
+    x = np.repeat(t, 2)
+    series = {n: np.column_stack((lo[n], hi[n])).ravel() for n in names}
+    _plot(x, series, units, path)
+
+
+def plot_result(result, path, names=None):
+    """One subplot per recorded variable of a :class:`Result` (angles in degrees), written as PNG."""
     if not names:  # the first eight recorded variables that change (constants say nothing)
         names = [n for n in result.names if n != "time" and len(result[n]) and result[n].min() != result[n].max()][:8]
     names = names or [n for n in result.names if n != "time"][:1]
-    fig = Figure(figsize=(8, 1.8 * len(names) + 0.6))
+    _plot(result.time, {n: result[n] for n in names}, result.units, path)
+
+
+def _plot(x, series, units, path):
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(8, 1.8 * len(series) + 0.6))
     FigureCanvasAgg(fig)
-    for i, name in enumerate(names):
-        ax = fig.add_subplot(len(names), 1, i + 1)
-        unit = result.units.get(name, "")
-        y = result[name]
-        if unit.startswith("rad"):
-            y, unit = y * 180.0 / math.pi, unit.replace("rad", "deg", 1)
-        ax.plot(result.time, y, lw=0.8)
+    for i, (name, y) in enumerate(series.items()):
+        ax = fig.add_subplot(len(series), 1, i + 1)
+        y, unit = _degrees(np.asarray(y, dtype=float), units.get(name, ""))
+        ax.plot(x, y, lw=0.8)
         ax.set_ylabel(f"{name}\n[{unit}]" if unit else name, fontsize=8)
         ax.grid(True, lw=0.3)
     fig.axes[-1].set_xlabel("time [s]")

@@ -17,7 +17,7 @@ knows nothing about what the FMUs model.
 
 from .engine import simulate
 from .errors import InvalidSystemError, SimulationError
-from .observers import CsvRecorder, MemoryRecorder, Metrics, Observer, RunInfo, RunOutcome
+from .observers import CsvRecorder, EnvelopeRecorder, MemoryRecorder, Metrics, Observer, RunInfo, RunOutcome
 from .result import Result
 from .simulator import Simulator
 from .ssd import System
@@ -25,6 +25,7 @@ from .system import load_system
 
 __all__ = [
     "CsvRecorder",
+    "EnvelopeRecorder",
     "InvalidSystemError",
     "MemoryRecorder",
     "Metrics",

@@ -9,6 +9,8 @@ This is libcosim's idea of observers attached to an execution.
 Shipped observers:
 
 - :class:`MemoryRecorder` keeps the rows (the ``data`` of a :class:`Result`);
+- :class:`EnvelopeRecorder` keeps a bounded decimated copy (min and max per
+  bucket of rows), e.g. for a plot of a run of any length;
 - :class:`CsvRecorder` streams them to a CSV file (format in :mod:`.result`);
 - :class:`Metrics` accumulates tracking and actuator metrics at the full step
   rate without storing anything per step.
@@ -42,7 +44,7 @@ import numpy as np
 
 from .result import CsvWriter
 
-__all__ = ["Observer", "RunInfo", "RunOutcome", "MemoryRecorder", "CsvRecorder", "Metrics"]
+__all__ = ["Observer", "RunInfo", "RunOutcome", "MemoryRecorder", "EnvelopeRecorder", "CsvRecorder", "Metrics"]
 
 
 @dataclass(frozen=True)
@@ -184,6 +186,135 @@ class MemoryRecorder(Observer):
         return out
 
 
+class EnvelopeRecorder(Observer):
+    """Keep a bounded, decimated copy of the rows: per bucket of consecutive rows, min and max.
+
+    Memory is bounded by ``max_buckets`` whatever the length of the run: when
+    ``2 * max_buckets`` buckets are full, neighbouring buckets are merged and
+    the bucket length doubles. While the run has fewer rows than
+    ``max_buckets``, every bucket holds one row (min == max: the exact values).
+    Unlike keeping every n-th row, the envelope cannot hide a spike or alias a
+    chattering signal into a smooth one: what a plot of it shows is what the
+    signal spans.
+
+    Parameters
+    ----------
+    variables : sequence of str
+    max_buckets : int
+        At least this many buckets are kept once the run has that many rows
+        (at most twice as many).
+    interval : int or None
+        As for :class:`Observer`.
+
+    Attributes
+    ----------
+    rows_seen : int
+        Rows received.
+    """
+
+    def __init__(self, variables: Sequence[str], max_buckets: int = 4000, interval: int | None = None):
+        if max_buckets < 1:
+            raise ValueError(f"EnvelopeRecorder: max_buckets = {max_buckets!r} must be >= 1")
+        self.variables = tuple(variables)
+        self.interval = interval
+        self.max_buckets = int(max_buckets)
+        self._reset()
+
+    def _reset(self) -> None:
+        self.rows_seen = 0
+        self.bucket_rows = 1  # rows per bucket
+        self._t: list[np.ndarray] = []  # per chunk: time of the first row of each bucket
+        self._lo: list[dict[str, np.ndarray]] = []
+        self._hi: list[dict[str, np.ndarray]] = []
+        self._n = 0  # buckets held
+        self._open: tuple | None = None  # (t0, rows in it, {name: lo}, {name: hi}) of an unfinished bucket
+
+    def start(self, info: RunInfo) -> None:
+        self._reset()
+
+    def rows(self, k, t, values) -> None:
+        i = 0
+        n = len(t)
+        self.rows_seen += n
+        while i < n:
+            if self._open is not None:  # fill the unfinished bucket first
+                t0, have, lo, hi = self._open
+                take = min(self.bucket_rows - have, n - i)
+                for name in self.variables:
+                    seg = values[name][i : i + take]
+                    lo[name] = min(lo[name], seg.min())
+                    hi[name] = max(hi[name], seg.max())
+                i += take
+                if have + take < self.bucket_rows:
+                    self._open = (t0, have + take, lo, hi)
+                    return
+                self._append(np.array([t0]), {m: np.array([lo[m]]) for m in lo}, {m: np.array([hi[m]]) for m in hi})
+                self._open = None
+                continue
+            b = self.bucket_rows
+            full = (n - i) // b
+            if full:
+                j = i + full * b
+                tt = t[i:j:b].copy()
+                lo = {m: values[m][i:j].reshape(full, b).min(axis=1) for m in self.variables}
+                hi = {m: values[m][i:j].reshape(full, b).max(axis=1) for m in self.variables}
+                self._append(tt, lo, hi)
+                i = j
+            if i < n:
+                seg = {m: values[m][i:] for m in self.variables}
+                self._open = (
+                    float(t[i]),
+                    n - i,
+                    {m: seg[m].min() for m in self.variables},
+                    {m: seg[m].max() for m in self.variables},
+                )
+                i = n
+
+    def _append(self, t: np.ndarray, lo: dict, hi: dict) -> None:
+        self._t.append(t)
+        self._lo.append(lo)
+        self._hi.append(hi)
+        self._n += len(t)
+        while self._n >= 2 * self.max_buckets:
+            self._merge()
+
+    def _merge(self) -> None:
+        """Halve the number of buckets (pairs merged) and double their length."""
+        t, lo, hi = self._arrays()
+        even = len(t) - len(t) % 2
+        rest = slice(even, None)
+        self._t = [np.concatenate((t[:even:2], t[rest]))]
+        self._lo = [
+            {m: np.concatenate((np.minimum(lo[m][:even:2], lo[m][1:even:2]), lo[m][rest])) for m in self.variables}
+        ]
+        self._hi = [
+            {m: np.concatenate((np.maximum(hi[m][:even:2], hi[m][1:even:2]), hi[m][rest])) for m in self.variables}
+        ]
+        self._n = len(self._t[0])
+        # an odd last bucket stays as it is (buckets need not be of equal length); the open
+        # bucket, if any, keeps its rows and now fills up to the doubled length
+        self.bucket_rows *= 2
+
+    def _arrays(self) -> tuple[np.ndarray, dict[str, np.ndarray], dict[str, np.ndarray]]:
+        if not self._t:
+            empty = np.zeros(0)
+            return empty, {m: empty for m in self.variables}, {m: empty for m in self.variables}
+        t = np.concatenate(self._t)
+        lo = {m: np.concatenate([c[m] for c in self._lo]) for m in self.variables}
+        hi = {m: np.concatenate([c[m] for c in self._hi]) for m in self.variables}
+        return t, lo, hi
+
+    def envelope(self) -> tuple[np.ndarray, dict[str, np.ndarray], dict[str, np.ndarray]]:
+        """``(t, lo, hi)``: start time [s] of each bucket and each variable's min and max in it."""
+        t, lo, hi = self._arrays()
+        if self._open is not None:
+            t0, _, lo_o, hi_o = self._open
+            t = np.append(t, t0)
+            lo = {m: np.append(lo[m], lo_o[m]) for m in self.variables}
+            hi = {m: np.append(hi[m], hi_o[m]) for m in self.variables}
+        return t, lo, hi
+
+
 class CsvRecorder(Observer):
     """Stream the rows to a CSV file (see :mod:`auvcosim.master.result` for the format).
 
@@ -212,8 +343,7 @@ class CsvRecorder(Observer):
 
     def rows(self, k, t, values) -> None:
         assert self._writer is not None
-        cols = [t.tolist()] + [values[n].tolist() for n in self.variables]
-        self._writer.write_rows(zip(*cols))
+        self._writer.write_columns([t.tolist()] + [values[n].tolist() for n in self.variables])
 
     def finish(self, outcome: RunOutcome) -> None:
         if self._writer is None:

@@ -53,6 +53,7 @@ def _bool_text(value) -> str:
 
 
 _FORMAT_BY_KIND = {"f": repr, "i": str, "u": str, "b": _bool_text}
+_COLUMN_FORMAT = {"f": float.__repr__, "i": int.__str__, "u": int.__str__, "b": _bool_text}
 
 
 def _plain_mode(fd) -> None:
@@ -83,6 +84,7 @@ class CsvWriter:
         self._tmp = Path(tmp)
         self._file = os.fdopen(fd, "w", encoding="utf-8", newline="")
         self._fmt = [_FORMAT_BY_KIND[k] for k in kinds]
+        self._kinds = list(kinds)
         self._file.write(_csv_line(names))
         self._file.write(UNITS_MARK + _csv_line(units))
 
@@ -90,6 +92,17 @@ class CsvWriter:
         """Append rows (each a sequence of values in column order)."""
         fmt = self._fmt
         self._file.write("".join(",".join([f(v) for f, v in zip(fmt, row)]) + "\n" for row in rows))
+
+    def write_columns(self, columns: Sequence[Sequence]) -> None:
+        """Append rows given column by column (equal lengths, in column order).
+
+        Each column is formatted in one pass of C-level calls (``map``), which is several times
+        faster per value than formatting row by row.
+        """
+        if not columns or not len(columns[0]):
+            return
+        texts = [list(map(_COLUMN_FORMAT[k], col)) for k, col in zip(self._kinds, columns)]
+        self._file.write("\n".join(map(",".join, zip(*texts))) + "\n")
 
     def finish(self, partial_reason: str | None = None) -> Path:
         """Close and rename to the final name; mark the file partial if a reason is given."""
@@ -128,7 +141,10 @@ class Result:
         ``base_step``, ``output_interval``, ``steps`` (macro steps
         completed), ``partial`` (bool), ``reason`` (why a partial run
         stopped, else None), ``decimation`` (component -> factor),
-        ``order`` (communication order), ``warnings`` (list of str).
+        ``order`` (communication order), ``warnings`` (list of str),
+        ``timing`` ([s]: ``load_s`` opening the system, ``instantiate_s``,
+        ``initialize_s``, ``steps_s`` and ``steps_cpu_s`` the stepping loop in
+        wall and process CPU time, ``run_s`` and ``run_cpu_s`` the whole run).
     fmu_log : dict of str to list of str
         Log messages received from each component (bounded per component).
 
