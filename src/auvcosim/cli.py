@@ -13,6 +13,7 @@ system or run that fails); no traceback is shown for expected errors.
 import argparse
 import math
 import os
+import signal
 import sys
 import time
 from pathlib import Path
@@ -21,6 +22,7 @@ import numpy as np
 
 EXIT_FAILED = 1
 EXIT_USAGE = 2
+EXIT_TIMEOUT = 124  # --timeout reached (as coreutils' timeout); the same when a native call hangs
 
 
 class CliError(Exception):
@@ -124,14 +126,21 @@ def cmd_run(args):
                 keep=False,
                 observers=[envelope] if envelope is not None else [],
                 progress=bar,
+                timeout=args.timeout,
             )
+    except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM (Terminated)
+        bar.close()
+        signum = getattr(exc, "signum", signal.SIGINT)
+        where = f"; partial results in {args.output}" if args.output else ""
+        raise CliError(f"interrupted ({signal.Signals(signum).name}){where}", status=128 + signum) from None
     except InvalidSystemError as exc:
         bar.close()
         raise CliError("the system is invalid:\n  " + "\n  ".join(exc.problems)) from None
     except SimulationError as exc:
         bar.close()
         where = f" (partial results in {args.output})" if args.output else ""
-        raise CliError(f"{exc}{where}") from None
+        status = EXIT_TIMEOUT if exc.status == "timeout" else EXIT_FAILED
+        raise CliError(f"{exc}{where}", status=status) from None
     bar.close()
     meta = result.meta
     rows = meta["steps"] // plan.record_every + 1
@@ -285,6 +294,12 @@ def make_parser():
     p.add_argument("--record", nargs="+", metavar="COMPONENT.VARIABLE", help="variables to record")
     p.add_argument("--output", type=_out_file((".csv",)), help="results CSV")
     p.add_argument("--plot", type=_out_file((".png",)), help="plot of the recorded variables (PNG)")
+    p.add_argument(
+        "--timeout",
+        type=_positive("--timeout"),
+        metavar="S",
+        help="wall-time limit [s]: stop the run (partial results kept), exit status 124",
+    )
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("reproduce-paper", help="Sections 5 and 6 of the paper: figures and metrics tables")
@@ -320,9 +335,9 @@ def main(argv=None):
     except CliError as exc:
         print(f"auvcosim: error: {exc}", file=sys.stderr)
         return exc.status
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:
         print("auvcosim: interrupted", file=sys.stderr)
-        return 130
+        return 128 + getattr(exc, "signum", signal.SIGINT)
 
 
 def entry():

@@ -29,6 +29,8 @@ VARIABLES = (
     ("sleep_ms", 6, "parameter", "Integer", "0"),
     ("fail_at", 7, "parameter", "Real", "1e300"),
     ("steps", 8, "output", "Integer", None),
+    ("abort_at", 9, "parameter", "Real", "1e300"),
+    ("hang_at", 10, "parameter", "Real", "1e300"),
 )
 
 

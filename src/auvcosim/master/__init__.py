@@ -15,8 +15,8 @@ knows nothing about what the FMUs model.
   :class:`SimulationError` reports a failed run with its partial result.
 """
 
-from .engine import simulate
-from .errors import InvalidSystemError, SimulationError
+from .engine import Terminated, simulate
+from .errors import InvalidSystemError, SimulationError, SimulationTimeout
 from .observers import CsvRecorder, EnvelopeRecorder, MemoryRecorder, Metrics, Observer, RunInfo, RunOutcome
 from .result import Result
 from .simulator import Simulator
@@ -34,8 +34,10 @@ __all__ = [
     "RunInfo",
     "RunOutcome",
     "SimulationError",
+    "SimulationTimeout",
     "Simulator",
     "System",
+    "Terminated",
     "load_system",
     "simulate",
 ]

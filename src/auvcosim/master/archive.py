@@ -34,7 +34,9 @@ from pathlib import Path, PurePosixPath
 
 import fmpy
 
-__all__ = ["Workspace", "SystemFiles", "check_zip_members", "SSD_NAME"]
+from .procs import TAG_PATTERN, is_alive, process_tag
+
+__all__ = ["Workspace", "SystemFiles", "check_zip_members", "remove_orphans", "SSD_NAME"]
 
 SSD_NAME = "SystemStructure.ssd"
 MAX_UNCOMPRESSED_BYTES = 4 * 1024**3  # assumed: far above any sane SSP/FMU, stops zip bombs
@@ -129,6 +131,36 @@ class SystemFiles:
         return path
 
 
+_ORPHAN_DIR = re.compile(r"^auvcosim-" + TAG_PATTERN + r"-")
+_SWEPT: set[tuple[int, str]] = set()  # (pid, folder) already swept by this process
+
+
+def remove_orphans(temp_dir: PathLike | None = None) -> list[Path]:
+    """Remove the temporary folders of dead processes from ``temp_dir`` (default: the system's).
+
+    Returns the folders removed. Only names of the form ``auvcosim-p<pid>s<start>-...`` whose
+    process no longer exists are touched (see :mod:`.procs`).
+    """
+    parent = Path(tempfile.gettempdir() if temp_dir is None else temp_dir)
+    key = (os.getpid(), str(parent.resolve()) if parent.exists() else str(parent))
+    if key in _SWEPT:
+        return []
+    _SWEPT.add(key)
+    removed: list[Path] = []
+    try:
+        entries = list(os.scandir(parent))
+    except OSError:
+        return removed
+    for entry in entries:
+        m = _ORPHAN_DIR.match(entry.name)
+        if m is None or not entry.is_dir(follow_symlinks=False):
+            continue
+        if not is_alive(int(m.group(1)), int(m.group(2))):
+            shutil.rmtree(entry.path, ignore_errors=True)
+            removed.append(Path(entry.path))
+    return removed
+
+
 class Workspace:
     """Owner of the temporary folders of one load or run.
 
@@ -140,12 +172,17 @@ class Workspace:
     Notes
     -----
     ``close()`` (or leaving the ``with`` block) removes every folder created
-    through this object, whatever happened in between.
+    through this object, whatever happened in between. Folders are named
+    ``auvcosim-<process tag>-<kind>-<random>`` (:mod:`.procs`); a process that
+    was killed cannot remove its folders, so creating a Workspace first removes
+    the ``auvcosim-*`` folders of processes that no longer exist (once per
+    process and parent folder).
     """
 
     def __init__(self, temp_dir: PathLike | None = None):
         self._temp_dir = None if temp_dir is None else os.fspath(temp_dir)
         self._dirs: list[Path] = []
+        remove_orphans(self._temp_dir)
 
     def __enter__(self) -> Workspace:
         return self
@@ -155,7 +192,7 @@ class Workspace:
 
     def mkdtemp(self, prefix: str) -> Path:
         """Create a temporary folder that :meth:`close` will remove."""
-        path = Path(tempfile.mkdtemp(prefix=f"auvcosim-{prefix}-", dir=self._temp_dir))
+        path = Path(tempfile.mkdtemp(prefix=f"auvcosim-{process_tag()}-{prefix}-", dir=self._temp_dir))
         self._dirs.append(path)
         return path
 

@@ -143,6 +143,42 @@ then): such instances are left loaded for the rest of the process, named in
 ``result.meta["warnings"]``, and a later run of the same Simulator refuses to
 start (:attr:`Simulator.usable` is False).
 
+Interruptions (SIGINT, SIGTERM)
+-------------------------------
+Ctrl-C raises KeyboardInterrupt in the main thread; during a run started from the main thread,
+SIGTERM raises :class:`Terminated` (a KeyboardInterrupt) the same way, unless the program has
+its own SIGTERM handler. Either one ends the run at the next Python bytecode of the engine (a
+call into an FMU finishes first): every observer is finished with status "interrupted" (a CSV is
+closed as partial), instances are terminated, temporary folders removed, and the exception
+propagates (the CLI exits with 128 + the signal number: 130, 143).
+
+Time limit (``timeout``)
+------------------------
+A watchdog thread waits ``timeout`` seconds of wall time; nothing is done per step. At the
+limit it finds, from the engine thread's frames (``sys._current_frames()``), the component and
+FMI function being called, and raises an exception asynchronously in the engine's thread. What
+happens then depends on where that thread is:
+
+- in Python code (the engine, an observer, or a pythonfmu FMU's Python code, which releases
+  the GIL at regular intervals): the exception strikes at the next bytecode. In the engine or an
+  observer the run ends as a failed one, with status "timeout"; inside a pythonfmu FMU, pythonfmu
+  turns it into fmi2Fatal, so that FMU is treated as fatal (not freed, the Simulator is no longer
+  usable). :class:`SimulationTimeout` is raised with the component and the partial result.
+- in native code that released the GIL (a native FMU called through CDLL, or ``time.sleep``
+  inside an FMU): a C call cannot be interrupted. After :data:`TIMEOUT_GRACE` the watchdog hands
+  the rows captured so far to the observers, finishes them with status "timeout" (a CSV is
+  written as partial, naming the component), removes the temporary folders, prints one line on
+  stderr and ends the process with :data:`EXIT_TIMEOUT` (124). The stuck call is abandoned; the
+  in-memory result is lost with the process.
+- in native code that holds the GIL (a native FMU forced to ``call="hold"``): no Python thread
+  can run. :data:`HARD_EXIT_MARGIN` later, :mod:`faulthandler` prints every thread's traceback
+  (the engine's frame names the line) and ends the process with status 1; the CSV being written
+  stays under its temporary name and is recognised as an orphan by the next run (see
+  :mod:`.procs`).
+
+The limit covers instantiation, initialization, the steps and the observers' ``rows`` calls;
+the observers' ``finish`` calls come after it.
+
 Logging
 -------
 Each instance gets ``loggingOn=True`` and a logger callback that stores its
@@ -155,14 +191,22 @@ used because it crashes on a plain ``%`` in a message.
 
 from __future__ import annotations
 
+import contextlib
 import ctypes
+import faulthandler
+import linecache
 import logging
 import math
 import os
+import re
+import signal
+import sys
+import threading
 import time
 from collections import deque
 from collections.abc import Callable, Sequence
 from ctypes import c_char_p, c_double, c_int, c_uint
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -176,13 +220,13 @@ from fmpy.fmi2 import (
     fmi2CallbackLoggerTYPE,
 )
 
-from .errors import SimulationError
+from .errors import SimulationError, SimulationTimeout
 from .fmuinfo import FmuInfo
 from .observers import CsvRecorder, MemoryRecorder, Observer, RunInfo, RunOutcome
 from .plan import Endpoint, Op, Plan, read_variables
 from .result import Result
 
-__all__ = ["simulate", "LOG_LIMIT", "CHUNK_ROWS", "CALL_CONVENTIONS"]
+__all__ = ["simulate", "LOG_LIMIT", "CHUNK_ROWS", "CALL_CONVENTIONS", "EXIT_TIMEOUT", "Terminated"]
 
 LOG_LIMIT = 1000
 """Log messages kept per component (the most recent ones)."""
@@ -504,6 +548,194 @@ class _Consumer:
         self.observer, self.names, self.every = observer, names, every
 
 
+# ---------------------------------------------------------------------------- signals and time limits
+
+EXIT_TIMEOUT = 124
+"""Exit status of a process ended because an FMU call into native code exceeded the time limit."""
+
+TIMEOUT_GRACE = 2.0
+"""[s] after the time limit, how long the engine may take to notice the interruption (Python code)
+before the watchdog treats the call as stuck in native code."""
+
+HARD_EXIT_MARGIN = 5.0
+"""[s] after the grace period: faulthandler dumps every thread's traceback and ends the process,
+for a call stuck in native code that also holds the GIL (the watchdog thread cannot run then)."""
+
+
+class _Timeout(BaseException):
+    """Raised asynchronously in the engine's thread when the time limit is reached (internal)."""
+
+
+@dataclass
+class _Where:
+    """Where the engine's thread was when the time limit was reached."""
+
+    component: str | None = None
+    function: str | None = None
+    step: int | None = None
+    observer: str | None = None
+
+
+_ENGINE_FILE = __file__
+
+
+def _locate(frame) -> _Where:
+    """Find the component and FMI function from the engine's frames (no per-step bookkeeping).
+
+    Walks from the innermost frame outwards: an observer method on the way is named; the first
+    frame of this module holding a component (``name`` in the stepping loops, ``slot`` or ``inst``
+    in the helpers) gives the component, the FMI function from the text of its current line, and
+    the step index ``k``.
+    """
+    where = _Where()
+    while frame is not None:
+        code = frame.f_code
+        try:
+            local = frame.f_locals
+        except Exception:  # noqa: BLE001
+            local = {}
+        me = local.get("self")
+        if where.observer is None and isinstance(me, Observer) and code.co_filename != _ENGINE_FILE:
+            where.observer = f"{type(me).__name__}.{code.co_name}"
+        if code.co_filename == _ENGINE_FILE:
+            comp = local.get("name") if code.co_name in ("_run_gauss_seidel", "_run_jacobi") else None
+            if comp is None:
+                holder = local.get("slot") or local.get("inst")
+                comp = getattr(holder, "name", None)
+            if isinstance(comp, str):
+                line = linecache.getline(code.co_filename, frame.f_lineno)
+                if "do_step(" in line:
+                    where.function = "fmi2DoStep"
+                else:
+                    m = re.search(r"fmi2[A-Za-z]+", line)
+                    fn = local.get("fn")
+                    where.function = m.group(0) if m else getattr(fn, "__name__", None)
+                where.component = comp
+                k = local.get("k")
+                where.step = k if isinstance(k, int) else None
+                if where.observer is None and code.co_name == "_flush":
+                    where.component = None
+                return where
+        frame = frame.f_back
+    return where
+
+
+def _timeout_reason(timeout: float | None, where: _Where | None, component: str | None, t: float) -> str:
+    limit = f"the time limit of {timeout:g} s" if timeout is not None else "the time limit"
+    if where is not None and where.observer is not None:
+        return f"observer {where.observer} was still running at {limit} (t={t:.9g} s)"
+    if component is not None:
+        func = where.function if where is not None and where.function else "an FMI call"
+        return f"component '{component}': {func} had not returned at {limit} (t={t:.9g} s)"
+    return f"the run had not finished at {limit} (t={t:.9g} s)"
+
+
+_SET_ASYNC_EXC = ctypes.pythonapi.PyThreadState_SetAsyncExc
+_SET_ASYNC_EXC.argtypes = (ctypes.c_ulong, ctypes.py_object)
+_SET_ASYNC_EXC.restype = ctypes.c_int
+_CLEAR_ASYNC_EXC = ctypes.PYFUNCTYPE(ctypes.c_int, ctypes.c_ulong, ctypes.c_void_p)(
+    ("PyThreadState_SetAsyncExc", ctypes.pythonapi)
+)
+
+
+class _Watchdog:
+    """Wall-time limit of one run, at no per-step cost: a thread that waits, then interrupts.
+
+    At the limit it locates the engine (:func:`_locate`) and raises :class:`_Timeout` in the
+    engine's thread asynchronously. Python code (a pythonfmu FMU's, an observer's, the engine's)
+    gets it at its next bytecode: the run ends with outcome "timeout" as any failed run does. If
+    the engine has not noticed after :data:`TIMEOUT_GRACE`, it is blocked in native code that
+    cannot be interrupted: :meth:`_Run.abandon` writes what can be written and ends the process.
+    """
+
+    def __init__(self, run: _Run, timeout: float):
+        self.run = run
+        self.timeout = float(timeout)
+        self.fired = False
+        self.where: _Where | None = None
+        self._lock = threading.Lock()
+        self._done = threading.Event()
+        self._target = threading.get_ident()
+        self._thread = threading.Thread(target=self._watch, name="auvcosim-run-timeout", daemon=True)
+        self._hard = False
+
+    def start(self) -> None:
+        try:
+            faulthandler.dump_traceback_later(self.timeout + TIMEOUT_GRACE + HARD_EXIT_MARGIN, exit=True)
+            self._hard = True
+        except (RuntimeError, ValueError):  # e.g. no usable stderr
+            self._hard = False
+        self._thread.start()
+
+    def stop(self) -> None:
+        """End the watch; a pending asynchronous exception that has not struck yet is withdrawn."""
+        with self._lock:
+            if self._done.is_set():
+                return
+            self._done.set()
+            if self.fired:
+                _CLEAR_ASYNC_EXC(self._target, None)
+        if self._hard:
+            faulthandler.cancel_dump_traceback_later()
+        if self._thread.is_alive() and self._thread is not threading.current_thread():
+            self._thread.join()
+
+    def _watch(self) -> None:
+        if self._done.wait(self.timeout):
+            return
+        with self._lock:
+            if self._done.is_set():
+                return
+            frame = sys._current_frames().get(self._target)
+            self.where = _locate(frame)
+            self.fired = True
+            _SET_ASYNC_EXC(self._target, _Timeout)
+        if self._done.wait(TIMEOUT_GRACE):
+            return
+        with self._lock:
+            if self._done.is_set():
+                return
+        self.run.abandon(self.where)
+
+
+class Terminated(KeyboardInterrupt):
+    """SIGTERM received during a run: handled like Ctrl-C (an interrupted run).
+
+    Attributes
+    ----------
+    signum : int
+    """
+
+    def __init__(self, signum: int):
+        super().__init__(f"received {signal.Signals(signum).name}")
+        self.signum = signum
+
+
+def _raise_terminated(signum, frame):
+    raise Terminated(signum)
+
+
+@contextlib.contextmanager
+def _sigterm_raises():
+    """While a run goes, SIGTERM raises :class:`Terminated` in the main thread (as SIGINT raises
+    KeyboardInterrupt), unless the program installed its own SIGTERM handler."""
+    installed = False
+    previous = None
+    if threading.current_thread() is threading.main_thread():
+        try:
+            previous = signal.getsignal(signal.SIGTERM)
+            if previous == signal.SIG_DFL:
+                signal.signal(signal.SIGTERM, _raise_terminated)
+                installed = True
+        except (ValueError, OSError):
+            installed = False
+    try:
+        yield
+    finally:
+        if installed:
+            signal.signal(signal.SIGTERM, previous)
+
+
 class _Run:
     """State of one simulation run (see the module docstring for the semantics)."""
 
@@ -514,9 +746,17 @@ class _Run:
         observers: Sequence[Observer],
         logger: logging.Logger | None,
         progress: Callable[[float], None] | None,
+        timeout: float | None = None,
+        cleanups: Sequence[Callable[[], object]] = (),
     ):
         self.plan = plan
         self.pool = pool
+        self.timeout = timeout
+        self.cleanups = list(cleanups)  # called before the process ends on a native hang
+        self.watchdog: _Watchdog | None = None
+        self._started: list[Observer] = []
+        self._finish_lock = threading.Lock()
+        self._finished = False
         self.logger = logger
         self.progress = progress
         names = [c.name for c in plan.system.components]
@@ -660,15 +900,22 @@ class _Run:
                 cache[name] = col.astype(bool) if channel == "Boolean" else col.copy()
             return cache[name]
 
+        done = self.rows_done
+        self.rows_done += n  # handed over once, even if an observer raises below
+        self.rec_bytes.clear()
+        error: BaseException | None = None
         for cons in self.consumers:
             step = cons.every // self.capture
-            first = (-self.rows_done) % step  # first row of this chunk at a multiple of cons.every
+            first = (-done) % step  # first row of this chunk at a multiple of cons.every
             if first >= n:
                 continue
             sel = slice(first, None, step)
-            cons.observer.rows(k[sel], t[sel], {name: column(name)[sel] for name in cons.names})
-        self.rows_done += n
-        self.rec_bytes.clear()
+            try:
+                cons.observer.rows(k[sel], t[sel], {name: column(name)[sel] for name in cons.names})
+            except BaseException as exc:  # the others still get the chunk (a CSV keeps its rows)
+                error = error or exc
+        if error is not None:
+            raise error
 
     # ------------------------------------------------------------------ lifecycle
 
@@ -947,67 +1194,131 @@ class _Run:
         self._build_buffers()
         self._attach()
         started: list[Observer] = []
+        self._started = started
         outcome: RunOutcome | None = None
+        watchdog = _Watchdog(self, self.timeout) if self.timeout is not None else None
+        self.watchdog = watchdog
         try:
-            info = self._info()
-            for ob in self.observers:
-                ob.start(info)
-                started.append(ob)
-            try:
+            with _sigterm_raises():
+                info = self._info()
+                for ob in self.observers:
+                    ob.start(info)
+                    started.append(ob)
+                if watchdog is not None:
+                    watchdog.start()
                 try:
-                    self._initialize()
-                    clock, cpu = time.perf_counter(), time.process_time()
                     try:
-                        if self.plan.algorithm == "jacobi":
-                            self._run_jacobi()
-                        else:
-                            self._run_gauss_seidel()
+                        self._initialize()
+                        clock, cpu = time.perf_counter(), time.process_time()
+                        try:
+                            if self.plan.algorithm == "jacobi":
+                                self._run_jacobi()
+                            else:
+                                self._run_gauss_seidel()
+                            self._flush()  # the last rows, under the time limit too
+                        finally:
+                            self.timing["steps_s"] = time.perf_counter() - clock
+                            self.timing["steps_cpu_s"] = time.process_time() - cpu
+                    except _CallFailed as f:
+                        self.failed[f.component] = f.status  # decides what may still be called on it
+                        raise
                     finally:
-                        self.timing["steps_s"] = time.perf_counter() - clock
-                        self.timing["steps_cpu_s"] = time.process_time() - cpu
+                        if watchdog is not None:
+                            watchdog.stop()
+                        self.pool.end_run(self.failed, self.warnings)
                 except _CallFailed as f:
-                    self.failed[f.component] = f.status  # decides what may still be called on it
+                    if watchdog is not None and watchdog.fired:  # the time limit's exception, inside the FMU
+                        outcome, error = self._timed_out(watchdog, f.component)
+                        raise error from None
+                    slot = self.by_name[f.component]
+                    status = STATUS_NAMES.get(f.status, str(f.status))
+                    log = list(slot.inst.log)
+                    recent = " | ".join(" ".join(line.split()) for line in log[-3:])
+                    tail = f"; FMU log: {recent}" if log else "; the FMU logged nothing"
+                    message = (
+                        f"component '{f.component}': {f.function} returned {status} at "
+                        f"t={self.current_time:.9g} s{tail}"
+                    )
+                    outcome = self._outcome("failed", message, f.component)
+                    raise SimulationError(
+                        message, component=f.component, time=self.current_time, status=status, fmu_log=log
+                    ) from None
+                except SimulationError as err:
+                    comp = err.component
+                    log = list(self.by_name[comp].inst.log) if comp in self.by_name else list(err.fmu_log)
+                    outcome = self._outcome("failed", str(err), comp)
+                    raise SimulationError(
+                        str(err), component=comp, time=self.current_time, status=err.status, fmu_log=log
+                    ) from None
+                except _Timeout:
+                    outcome, error = self._timed_out(watchdog, None)
+                    raise error from None
+                except Exception as exc:
+                    outcome = self._outcome("failed", f"the run failed at t={self.current_time:.9g} s: {exc!r}", None)
+                    raise SimulationError(outcome.reason or "", component=None, time=self.current_time) from exc
+                except BaseException as exc:
+                    what = signal.Signals(exc.signum).name if isinstance(exc, Terminated) else type(exc).__name__
+                    outcome = self._outcome("interrupted", f"the run was interrupted ({what})", None)
                     raise
-                finally:
-                    self.pool.end_run(self.failed, self.warnings)
-            except _CallFailed as f:
-                slot = self.by_name[f.component]
-                status = STATUS_NAMES.get(f.status, str(f.status))
-                log = list(slot.inst.log)
-                recent = " | ".join(" ".join(line.split()) for line in log[-3:])
-                tail = f"; FMU log: {recent}" if log else "; the FMU logged nothing"
-                message = (
-                    f"component '{f.component}': {f.function} returned {status} at t={self.current_time:.9g} s{tail}"
-                )
-                outcome = self._outcome("failed", message, f.component)
-                raise SimulationError(
-                    message, component=f.component, time=self.current_time, status=status, fmu_log=log
-                ) from None
-            except SimulationError as err:
-                comp = err.component
-                log = list(self.by_name[comp].inst.log) if comp in self.by_name else list(err.fmu_log)
-                outcome = self._outcome("failed", str(err), comp)
-                raise SimulationError(
-                    str(err), component=comp, time=self.current_time, status=err.status, fmu_log=log
-                ) from None
-            except Exception as exc:
-                outcome = self._outcome("failed", f"the run failed at t={self.current_time:.9g} s: {exc!r}", None)
-                raise SimulationError(outcome.reason or "", component=None, time=self.current_time) from exc
-            except BaseException as exc:
-                outcome = self._outcome("interrupted", f"the run was interrupted ({type(exc).__name__})", None)
-                raise
-            outcome = self._outcome("complete", None, None)
-            if self.progress is not None:
-                self.progress(1.0)
-            if self.logger is not None:
-                self.logger.info(
-                    "simulated %d steps of %g s (%s)", self.steps_done, self.plan.base_step, self.plan.algorithm
-                )
-            return outcome
+                outcome = self._outcome("complete", None, None)
+                if self.progress is not None:
+                    self.progress(1.0)
+                if self.logger is not None:
+                    self.logger.info(
+                        "simulated %d steps of %g s (%s)", self.steps_done, self.plan.base_step, self.plan.algorithm
+                    )
+                return outcome
         finally:
+            if watchdog is not None:
+                watchdog.stop()
             self._finish_observers(started, outcome)
 
+    def _timed_out(self, watchdog: _Watchdog | None, component: str | None) -> tuple[RunOutcome, SimulationError]:
+        """Outcome and error of a run stopped by its time limit (Python code interrupted in time)."""
+        where = watchdog.where if watchdog is not None else None
+        comp = component or (where.component if where else None)
+        reason = _timeout_reason(self.timeout, where, comp, self.current_time)
+        log = list(self.by_name[comp].inst.log) if comp in self.by_name else []
+        outcome = self._outcome("timeout", reason, comp)
+        return outcome, SimulationTimeout(reason, component=comp, time=self.current_time, status="timeout", fmu_log=log)
+
+    def abandon(self, where: _Where) -> None:
+        """Called by the watchdog when the engine is stuck in native code: finish what can be finished.
+
+        The engine's thread is blocked inside an FMU call and cannot be interrupted; this thread
+        hands the rows captured so far to the observers, finishes them with a "timeout"
+        outcome (a CSV is closed as partial), removes the temporary folders and ends the process
+        (:data:`EXIT_TIMEOUT`).
+        """
+        if where.step is not None:
+            self.steps_done = where.step
+            self.current_time = self.plan.start_time + where.step * self.plan.base_step
+        reason = _timeout_reason(self.timeout, where, where.component, self.current_time)
+        outcome = self._outcome("timeout", reason, where.component)
+        try:
+            self._finish_observers(self._started, outcome)
+        except BaseException as exc:  # noqa: BLE001 - the process ends below in any case
+            reason += f" (finishing the observers failed: {exc!r})"
+        for cleanup in self.cleanups:
+            try:
+                cleanup()
+            except BaseException:  # noqa: BLE001
+                pass
+        try:
+            sys.stderr.write(
+                f"auvcosim: error: {reason}; a call into native code cannot be interrupted, so the process "
+                f"ends now (exit status {EXIT_TIMEOUT}); partial results were written where requested\n"
+            )
+            sys.stderr.flush()
+            sys.stdout.flush()
+        finally:
+            os._exit(EXIT_TIMEOUT)
+
     def _finish_observers(self, started: list[Observer], outcome: RunOutcome | None) -> None:
+        with self._finish_lock:
+            if self._finished:
+                return
+            self._finished = True
         if outcome is None:
             outcome = self._outcome("failed", "the run failed before it started", None)
         errors = []
@@ -1035,11 +1346,16 @@ def run_plan(
     logger: logging.Logger | None = None,
     progress: Callable[[float], None] | None = None,
     load_timing: dict[str, float] | None = None,
+    timeout: float | None = None,
+    cleanups: Sequence[Callable[[], object]] = (),
 ) -> Result:
     """Execute a plan on a pool's instances; the Simulator's ``run`` in one function.
 
-    ``load_timing`` (the Simulator's ``load_s``) is copied into ``meta["timing"]``.
+    ``load_timing`` (the Simulator's ``load_s``) is copied into ``meta["timing"]``;
+    ``cleanups`` are called if a native hang ends the process (see :class:`_Watchdog`).
     """
+    if timeout is not None and not (isinstance(timeout, (int, float)) and math.isfinite(timeout) and timeout > 0):
+        raise ValueError(f"timeout = {timeout!r} s must be a positive finite number of seconds")
     names = tuple(e.name for e in plan.columns)
     kinds = {e.name: _KIND.get(e.channel, "f") for e in plan.columns}
     dtypes = {e.name: _NUMPY.get(e.channel, "f8") for e in plan.columns}
@@ -1050,7 +1366,7 @@ def run_plan(
     if output_csv is not None:
         attached.append(CsvRecorder(output_csv, names, interval=None, kinds=kinds))
     attached += list(observers)
-    run = _Run(plan, pool, attached, logger, progress)
+    run = _Run(plan, pool, attached, logger, progress, timeout, cleanups)
     wall, cpu = time.perf_counter(), time.process_time()
     try:
         outcome = run.execute()
@@ -1111,6 +1427,7 @@ def simulate(
     keep: bool = True,
     temp_dir: str | os.PathLike | None = None,
     call: str = "auto",
+    timeout: float | None = None,
 ) -> Result:
     """Run an FMI 2.0 Co-Simulation SSP with a fixed base step: one :class:`Simulator`, one run.
 
@@ -1154,6 +1471,9 @@ def simulate(
         Parent of the temporary folders (all removed before returning).
     call : {"auto", "release", "hold"}
         Calling convention (see the module docstring).
+    timeout : float, optional
+        [s] wall-time limit of the run (see "Time limit" in the module
+        docstring); None: no limit.
 
     Returns
     -------
@@ -1165,9 +1485,13 @@ def simulate(
         Before anything runs, with every problem of the system and options.
     SimulationError
         If an FMU fails or initialization does not converge; ``.result``
-        holds the partial result.
+        holds the partial result. :class:`SimulationTimeout` (also a
+        ``TimeoutError``) when the time limit stopped the run.
+    Terminated
+        (a ``KeyboardInterrupt``) when SIGTERM arrives during the run; like
+        Ctrl-C, observers are finished first with status "interrupted".
     ValueError
-        For an unknown ``algorithm``.
+        For an unknown ``algorithm`` or a bad ``timeout``.
 
     Examples
     --------
@@ -1194,4 +1518,5 @@ def simulate(
             progress=progress,
             observers=observers,
             keep=keep,
+            timeout=timeout,
         )

@@ -16,7 +16,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
-__all__ = ["InvalidSystemError", "SimulationError"]
+__all__ = ["InvalidSystemError", "SimulationError", "SimulationTimeout"]
 
 
 class InvalidSystemError(ValueError):
@@ -86,3 +86,11 @@ class SimulationError(RuntimeError):
         self.status = status
         self.fmu_log = list(fmu_log)
         self.result = result
+
+
+class SimulationTimeout(SimulationError, TimeoutError):
+    """A run stopped by its wall-time limit (``timeout``); ``status`` is ``"timeout"``.
+
+    ``component`` names the component whose call was running at the limit (None if the
+    engine or an observer was running then).
+    """

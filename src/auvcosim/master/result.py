@@ -30,11 +30,14 @@ from __future__ import annotations
 import csv
 import io
 import os
+import re
 import tempfile
 from collections.abc import Iterable, Sequence
 from pathlib import Path
 
 import numpy as np
+
+from .procs import TAG_PATTERN, is_alive, process_tag
 
 __all__ = ["Result", "CsvWriter", "PARTIAL_MARK", "UNITS_MARK"]
 
@@ -63,6 +66,44 @@ def _plain_mode(fd) -> None:
     os.fchmod(fd, 0o666 & ~umask)
 
 
+TEMP_SUFFIX = ".partial"
+_ORPHAN = re.compile(r"^\.(?P<name>.+)\." + TAG_PATTERN + r"\.[^.]+" + re.escape(TEMP_SUFFIX) + "$")
+
+
+def orphan_name(final: Path, pid: int) -> Path:
+    """Where a dead process's unfinished ``final`` goes: ``<stem>.killed-p<pid>.partial<suffix>``."""
+    return final.with_name(f"{final.stem}.killed-p{pid}.partial{final.suffix}")
+
+
+def recover_orphans(folder: Path) -> list[Path]:
+    """Rename the files that dead processes were writing in ``folder`` so nobody mistakes them.
+
+    A file being written is hidden (``.<name>.<process tag>.<random>.partial``); if its process
+    died (killed, or an FMU that called ``abort()``), the file is renamed to
+    :func:`orphan_name` (nothing is deleted: the rows it holds are still valid). Returns the new
+    paths.
+    """
+    moved: list[Path] = []
+    try:
+        entries = list(os.scandir(folder))
+    except OSError:
+        return moved
+    for entry in entries:
+        m = _ORPHAN.match(entry.name)
+        if m is None or not entry.is_file(follow_symlinks=False):
+            continue
+        pid, start = int(m.group(2)), int(m.group(3))
+        if is_alive(pid, start):
+            continue
+        target = orphan_name(Path(folder) / m.group("name"), pid)
+        try:
+            os.replace(entry.path, target)
+        except OSError:
+            continue
+        moved.append(target)
+    return moved
+
+
 class CsvWriter:
     """Write a result CSV through a temporary file that is renamed when finished.
 
@@ -79,7 +120,10 @@ class CsvWriter:
     def __init__(self, path: str | os.PathLike, names: Sequence[str], units: Sequence[str], kinds: Sequence[str]):
         self.path = Path(path)
         self.path.parent.mkdir(parents=True, exist_ok=True)
-        fd, tmp = tempfile.mkstemp(prefix=f".{self.path.name}.", suffix=".partial", dir=self.path.parent)
+        recover_orphans(self.path.parent)
+        fd, tmp = tempfile.mkstemp(
+            prefix=f".{self.path.name}.{process_tag()}.", suffix=TEMP_SUFFIX, dir=self.path.parent
+        )
         _plain_mode(fd)
         self._tmp = Path(tmp)
         self._file = os.fdopen(fd, "w", encoding="utf-8", newline="")
@@ -87,6 +131,7 @@ class CsvWriter:
         self._kinds = list(kinds)
         self._file.write(_csv_line(names))
         self._file.write(UNITS_MARK + _csv_line(units))
+        self._file.flush()
 
     def write_rows(self, rows: Iterable[Sequence]) -> None:
         """Append rows (each a sequence of values in column order)."""
@@ -103,6 +148,7 @@ class CsvWriter:
             return
         texts = [list(map(_COLUMN_FORMAT[k], col)) for k, col in zip(self._kinds, columns)]
         self._file.write("\n".join(map(",".join, zip(*texts))) + "\n")
+        self._file.flush()  # a process killed later still leaves every chunk handed over
 
     def finish(self, partial_reason: str | None = None) -> Path:
         """Close and rename to the final name; mark the file partial if a reason is given."""
@@ -110,7 +156,9 @@ class CsvWriter:
         if partial_reason is None:
             os.replace(self._tmp, self.path)
             return self.path
-        fd, marked = tempfile.mkstemp(prefix=f".{self.path.name}.", suffix=".partial", dir=self.path.parent)
+        fd, marked = tempfile.mkstemp(
+            prefix=f".{self.path.name}.{process_tag()}.", suffix=TEMP_SUFFIX, dir=self.path.parent
+        )
         _plain_mode(fd)
         try:
             with os.fdopen(fd, "w", encoding="utf-8", newline="") as out, open(self._tmp, encoding="utf-8") as src:

@@ -183,6 +183,7 @@ class Simulator:
         output_csv: str | os.PathLike | None = None,
         keep: bool = True,
         progress: Callable[[float], None] | None = None,
+        timeout: float | None = None,
     ) -> Result:
         """Run the system once (arguments as :func:`auvcosim.master.simulate`).
 
@@ -218,4 +219,6 @@ class Simulator:
             logger=self.logger,
             progress=progress,
             load_timing={"load_s": self.load_seconds},
+            timeout=timeout,
+            cleanups=(self._ws.close,),
         )

@@ -10,6 +10,8 @@
  *   vr 6  sleep_ms   parameter Integer  every doStep sleeps this long [ms] (a slow or hanging FMU)
  *   vr 7  fail_at    parameter Real     doStep returns fmi2Error once t >= fail_at, start 1e300
  *   vr 8  steps      output    Integer  doStep calls so far
+ *   vr 9  abort_at   parameter Real     doStep calls abort() once t >= abort_at (a crashing FMU), start 1e300
+ *   vr 10 hang_at    parameter Real     doStep sleeps for ever once t >= hang_at (a hung FMU), start 1e300
  *
  * The FMI types are declared here from the standard's specification (FMI 2.0, section 2.1.2).
  */
@@ -42,7 +44,7 @@ typedef struct {
 } fmi2CallbackFunctions;
 
 #define EXPORT __attribute__((visibility("default")))
-#define NREAL 9
+#define NREAL 11
 
 typedef struct {
     double r[NREAL];
@@ -65,6 +67,8 @@ static void reset_model(Model *m) {
     memset(m->r, 0, sizeof m->r);
     m->r[0] = 1.0;
     m->r[7] = 1e300;
+    m->r[9] = 1e300;
+    m->r[10] = 1e300;
     m->thread_log = 0;
     m->sleep_ms = 0;
     m->steps = 0;
@@ -162,6 +166,17 @@ EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolea
     if (t >= m->r[7]) {
         logmsg(m, fmi2Error, "native FMU: failing as asked (t >= fail_at)");
         return fmi2Error;
+    }
+    if (t >= m->r[9]) {
+        logmsg(m, fmi2Error, "native FMU: calling abort() as asked (t >= abort_at)");
+        abort();
+    }
+    if (t >= m->r[10]) {
+        logmsg(m, fmi2Warning, "native FMU: hanging as asked (t >= hang_at)");
+        for (;;) {
+            struct timespec ts = {3600, 0};
+            nanosleep(&ts, NULL);
+        }
     }
     if (m->sleep_ms > 0) {
         struct timespec ts = {m->sleep_ms / 1000, (long)(m->sleep_ms % 1000) * 1000000L};
