@@ -1,6 +1,7 @@
 """The command line as a user types it (through ``python -m auvcosim.cli``)."""
 
 import csv
+import json
 import subprocess
 import sys
 
@@ -44,10 +45,12 @@ def test_run_writes_csv_and_plot(heading_ssp, tmp_path):
     assert "501 rows" in out.stdout
     lines = (tmp_path / "r.csv").read_text().splitlines()
     assert lines[0].split(",") == ["time", "plant.psi", "actuator.delta_r"]
-    assert "rad" in lines[1]
+    side = json.loads((tmp_path / "r.json").read_text())
+    assert side["status"] == "complete" and side["rows"] == 501 and side["run"]["parameter_set"] == "C-pid"
+    assert [c["unit"] for c in side["columns"]] == ["s", "rad", "rad"]
     assert (tmp_path / "r.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    rows = list(csv.reader(lines[2:]))
-    assert float(rows[-1][0]) == 0.5
+    rows = list(csv.reader(lines[1:]))
+    assert len(rows) == 501 and float(rows[-1][0]) == 0.5
 
 
 @pytest.mark.parametrize(

@@ -105,6 +105,7 @@ def cmd_run(args):
     run is.
     """
     from .master import EnvelopeRecorder, InvalidSystemError, SimulationError, Simulator
+    from .master.result import sidecar_path
 
     bar = ProgressBar(f"run {args.system.name}")
     options = dict(
@@ -131,14 +132,14 @@ def cmd_run(args):
     except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM (Terminated)
         bar.close()
         signum = getattr(exc, "signum", signal.SIGINT)
-        where = f"; partial results in {args.output}" if args.output else ""
+        where = _partial_note(args.output)
         raise CliError(f"interrupted ({signal.Signals(signum).name}){where}", status=128 + signum) from None
     except InvalidSystemError as exc:
         bar.close()
         raise CliError("the system is invalid:\n  " + "\n  ".join(exc.problems)) from None
     except SimulationError as exc:
         bar.close()
-        where = f" (partial results in {args.output})" if args.output else ""
+        where = _partial_note(args.output)
         status = EXIT_TIMEOUT if exc.status == "timeout" else EXIT_FAILED
         raise CliError(f"{exc}{where}", status=status) from None
     bar.close()
@@ -151,11 +152,23 @@ def cmd_run(args):
         f"parameter set {meta.get('parameter_set')}"
     )
     if args.output:
-        print(f"wrote {args.output}")
+        print(f"wrote {args.output} and {sidecar_path(args.output)}")
     if args.plot:
         plot_envelope(envelope, result.units, args.plot, args.record)
         print(f"wrote {args.plot}")
     return 0
+
+
+def _partial_note(output):
+    """``; partial results in X.partial.csv (sidecar X.partial.json)`` if the run had an output."""
+    if not output:
+        return ""
+    from .master.result import partial_path, sidecar_path
+
+    partial = partial_path(output)
+    if not partial.exists():
+        return ""
+    return f"; partial results in {partial} (sidecar {sidecar_path(partial)})"
 
 
 PLOT_BUCKETS = 4000  # buckets of rows kept for --plot (min and max each): a few px per bucket at 110 dpi

@@ -1,6 +1,7 @@
 """FMU failures mid-run, partial results and CSV files, clean-up."""
 
 import glob
+import json
 import os
 import tempfile
 
@@ -60,11 +61,19 @@ def test_fmu_failure_gives_simulation_error_with_partial_result(
     if status == "fmi2Fatal":  # FMI 2.0 forbids any further call, freeInstance included
         assert any("'pump': not freed" in w for w in partial.meta["warnings"])
 
-    lines = csv.read_text().splitlines()
-    assert lines[0].startswith("# PARTIAL: stopped at t=0.5 s because component 'pump'")
-    assert lines[1] == "time,src.y,src.n,src.odd,pump.u,pump.y"
-    assert len(lines) == 3 + 6
-    assert os.listdir(csv.parent) == ["run.csv"]  # no temporary file left beside it
+    assert not csv.exists()  # a partial result never has the final name
+    written = csv.with_name("run.partial.csv")
+    lines = written.read_text().splitlines()
+    assert lines[0] == "time,src.y,src.n,src.odd,pump.u,pump.y"
+    assert len(lines) == 1 + 6
+    side = json.loads(csv.with_name("run.partial.json").read_text())
+    assert side["status"] == "partial" and side["outcome"] == "failed" and side["component"] == "pump"
+    assert side["reason"].startswith("stopped at t=0.5 s because component 'pump'")
+    assert side["rows"] == 6 and side["run"]["steps"] == 5 and side["run"]["n_steps"] == 10
+    assert any("pump seized" in line for line in side["fmu_log"]["pump"])
+    assert partial.meta["output_csv"] == str(written)
+    # no temporary file left beside them
+    assert sorted(os.listdir(csv.parent)) == ["run.partial.csv", "run.partial.json"]
     assert os.listdir(temp_root) == []
     assert _our_temp_dirs() == before
 
@@ -92,23 +101,29 @@ def test_csv_of_a_complete_run_reads_back_exactly(fixture_fmus, tmp_path):
     r = simulate(folder, output_csv=csv)
     lines = csv.read_text().splitlines()
     assert lines[0] == ",".join(r.names)
-    assert lines[1] == "# units: s" + "," * (len(r.names) - 1)
-    assert len(lines) == 2 + len(r)
+    assert len(lines) == 1 + len(r)
     back = Result.from_csv(csv)
-    assert not back.partial
-    for name in r.names:
-        assert_array_equal(back[name], r[name].astype(float))
-    # Result.to_csv writes the same file
+    assert not back.partial and back.units == r.units
+    for name in r.names:  # the sidecar gives the types back: Integer and Boolean columns too
+        assert back[name].dtype == r[name].dtype, name
+        assert_array_equal(back[name], r[name])
+    # Result.to_csv writes the same CSV
     again = r.to_csv(tmp_path / "again.csv")
     assert again.read_text() == csv.read_text()
+    assert (
+        json.loads((tmp_path / "again.json").read_text())["columns"]
+        == json.loads((tmp_path / "run.json").read_text())["columns"]
+    )
 
 
 def test_to_csv_of_a_partial_result_is_marked(fixture_fmus, tmp_path):
     ssp = _faulty_system(fixture_fmus, tmp_path / "f", 0)
     with pytest.raises(SimulationError) as info:
         simulate(ssp)
-    path = info.value.result.to_csv(tmp_path / "partial.csv")
-    assert path.read_text().startswith("# PARTIAL: stopped at t=0.5 s")
+    path = info.value.result.to_csv(tmp_path / "r.csv")
+    assert path == tmp_path / "r.partial.csv" and not (tmp_path / "r.csv").exists()
+    side = json.loads((tmp_path / "r.partial.json").read_text())
+    assert side["status"] == "partial" and side["reason"].startswith("stopped at t=0.5 s")
     back = Result.from_csv(path)
     assert back.partial and len(back) == 6
 

@@ -4,6 +4,7 @@ Every run here is a child process (``python -m auvcosim.cli`` or a small script)
 crash or a hang fails one test instead of the whole session. Each child gets a private TMPDIR.
 """
 
+import json
 import os
 import signal
 import subprocess
@@ -89,10 +90,12 @@ def test_sigterm_is_handled_like_ctrl_c(native_fmus, tmp_path):
     _, err = proc.communicate(timeout=60)
     assert proc.returncode == 128 + signal.SIGTERM, err
     assert "interrupted (SIGTERM)" in err and "Traceback" not in err
-    lines = (out_dir / "run.csv").read_text().splitlines()
-    assert lines[0].startswith("# PARTIAL:") and "interrupted (SIGTERM)" in lines[0]
-    assert len(lines) > 4  # some rows made it
-    assert sorted(p.name for p in out_dir.iterdir()) == ["run.csv"]
+    assert "partial results in" in err and "run.partial.csv" in err
+    assert sorted(p.name for p in out_dir.iterdir()) == ["run.partial.csv", "run.partial.json"]
+    side = json.loads((out_dir / "run.partial.json").read_text())
+    assert side["outcome"] == "interrupted" and "interrupted (SIGTERM)" in side["reason"]
+    lines = (out_dir / "run.partial.csv").read_text().splitlines()
+    assert len(lines) == 1 + side["rows"] and side["rows"] > 2  # some rows made it
     assert ours(tmp) == []
 
 
@@ -123,9 +126,14 @@ def test_debris_of_a_dead_process_is_cleaned_by_the_next_run(native_fmus, tmp_pa
     assert status == 0, err
     assert ours(tmp) == []
     names = sorted(p.name for p in out_dir.iterdir())
-    assert names == ["other.csv", f"run.killed-p{pid}.partial.csv"]
-    rows = (out_dir / f"run.killed-p{pid}.partial.csv").read_text().splitlines()
-    assert rows[0].startswith("time,") and len(rows) >= 2 + 4096  # what the dead run handed over is kept
+    killed = f"run.killed-p{pid}.partial"
+    assert names == sorted(["other.csv", "other.json", f"{killed}.csv", f"{killed}.json"])
+    rows = (out_dir / f"{killed}.csv").read_text().splitlines()
+    side = json.loads((out_dir / f"{killed}.json").read_text())
+    assert side["status"] == "partial" and side["outcome"] == "killed" and f"PID {pid}" in side["reason"]
+    assert rows[0].startswith("time,") and len(rows) == 1 + side["rows"]
+    if how == "sigkill":
+        assert side["rows"] >= 4096  # what the dead run handed over is kept
 
 
 def test_timeout_ends_a_run_hung_in_native_code(native_fmus, tmp_path):
@@ -138,10 +146,11 @@ def test_timeout_ends_a_run_hung_in_native_code(native_fmus, tmp_path):
     assert elapsed < 30
     assert "component 'gain': fmi2DoStep had not returned at the time limit of 1 s (t=0.3 s)" in err
     assert "Traceback" not in err
-    lines = (out_dir / "run.csv").read_text().splitlines()
-    assert lines[0].startswith("# PARTIAL:") and "component 'gain'" in lines[0]
-    assert [float(r.split(",")[0]) for r in lines[3:]] == pytest.approx([0.0, 0.1, 0.2, 0.3])
-    assert sorted(p.name for p in out_dir.iterdir()) == ["run.csv"]
+    side = json.loads((out_dir / "run.partial.json").read_text())
+    assert side["outcome"] == "timeout" and side["component"] == "gain" and "component 'gain'" in side["reason"]
+    lines = (out_dir / "run.partial.csv").read_text().splitlines()
+    assert [float(r.split(",")[0]) for r in lines[1:]] == pytest.approx([0.0, 0.1, 0.2, 0.3])
+    assert sorted(p.name for p in out_dir.iterdir()) == ["run.partial.csv", "run.partial.json"]
     assert ours(tmp) == []
 
 

@@ -136,7 +136,7 @@ Every FMI status is checked; anything but ``fmi2OK`` or ``fmi2Warning`` (or a
 Python exception) stops the run: every observer is finished with the
 outcome, and :class:`SimulationError` is raised with the component, time,
 status, the FMU's log and the partial result (rows up to the last completed
-step). A CSV being written is finished with a ``# PARTIAL`` first line. After
+step). A CSV being written is finished as ``<stem>.partial.csv`` with its sidecar saying why. After
 ``fmi2Fatal`` FMI 2.0 allows no further call to any instance of that FMU,
 ``fmi2FreeInstance`` included (pythonfmu FMUs corrupt the heap if freed
 then): such instances are left loaded for the rest of the process, named in
@@ -1177,6 +1177,7 @@ class _Run:
             parameters=dict(plan.parameters or {}),
             variables=tuple(e.name for e in plan.record),
             units={e.name: e.unit for e in plan.record},
+            system=plan.system.name,
         )
 
     def _outcome(self, status: str, reason: str | None, component: str | None) -> RunOutcome:
@@ -1363,8 +1364,9 @@ def run_plan(
     attached: list[Observer] = []
     if memory is not None:
         attached.append(memory)
-    if output_csv is not None:
-        attached.append(CsvRecorder(output_csv, names, interval=None, kinds=kinds))
+    csv_recorder = CsvRecorder(output_csv, names, interval=None, kinds=kinds) if output_csv is not None else None
+    if csv_recorder is not None:
+        attached.append(csv_recorder)
     attached += list(observers)
     run = _Run(plan, pool, attached, logger, progress, timeout, cleanups)
     wall, cpu = time.perf_counter(), time.process_time()
@@ -1403,6 +1405,14 @@ def run_plan(
     units = {"time": "s"}
     units.update({e.name: e.unit for e in plan.columns})
     result = Result(data, units, meta, dict(outcome.fmu_log))
+    if csv_recorder is not None:
+        run_meta = {k: v for k, v in meta.items() if k not in ("timing", "partial", "reason", "status")}
+        run_meta.update(system=plan.system.name, n_steps=plan.n_steps)
+        try:
+            csv_recorder.update_sidecar({"run": run_meta, "timing": timing})
+        except OSError as exc:
+            meta["warnings"].append(f"output '{output_csv}': the sidecar could not be completed ({exc})")
+        meta["output_csv"] = str(csv_recorder.written) if csv_recorder.written else None
     if error is not None:
         error.result = result
         raise error
@@ -1454,7 +1464,8 @@ def simulate(
         Communication scheme (see the module docstring for the delays).
     output_csv : path-like, optional
         CSV of the recorded columns, streamed while the run goes (format in
-        :mod:`auvcosim.master.result`); marked ``# PARTIAL`` if the run fails.
+        :mod:`auvcosim.master.result`) with a JSON sidecar; a run that does
+        not complete leaves ``<stem>.partial.csv`` (and ``.partial.json``).
     progress : callable, optional
         Called with the completed fraction (0..1), at most about 100 times.
     logger : logging.Logger, optional

@@ -38,6 +38,7 @@ import math
 import os
 from collections.abc import Sequence
 from dataclasses import dataclass, field
+from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -65,6 +66,8 @@ class RunInfo:
         Every variable recorded in this run (a superset of the observer's).
     units : dict of str to str
         Unit of each recorded variable (``""`` if unknown).
+    system : str
+        Name of the system (the SSD's ``ssd:System`` name).
     """
 
     start_time: float
@@ -76,6 +79,7 @@ class RunInfo:
     parameters: dict = field(default_factory=dict)
     variables: tuple = ()
     units: dict = field(default_factory=dict)
+    system: str = ""
 
 
 @dataclass(frozen=True)
@@ -319,7 +323,9 @@ class CsvRecorder(Observer):
     """Stream the rows to a CSV file (see :mod:`auvcosim.master.result` for the format).
 
     The file is written under a temporary name beside ``path`` and renamed
-    when the run ends; a run that did not complete is marked partial.
+    when the run ends: to ``path`` with a sidecar ``<stem>.json`` if the run
+    completed, else to ``<stem>.partial.csv`` with ``<stem>.partial.json``
+    (see :mod:`auvcosim.master.result`). :attr:`written` is the CSV's final path.
     """
 
     def __init__(
@@ -334,11 +340,13 @@ class CsvRecorder(Observer):
         self.interval = interval
         self._kinds = dict(kinds or {})
         self._writer: CsvWriter | None = None
+        self.written: Path | None = None
 
     def start(self, info: RunInfo) -> None:
         names = ["time", *self.variables]
         units = [info.units.get(n, "") if n != "time" else "s" for n in names]
         kinds = ["f"] + [self._kinds.get(n, "f") for n in self.variables]
+        self._info = info
         self._writer = CsvWriter(self.path, names, units, kinds)
 
     def rows(self, k, t, values) -> None:
@@ -351,8 +359,35 @@ class CsvRecorder(Observer):
         reason = None
         if not outcome.complete:
             reason = f"stopped at t={outcome.time:.9g} s because {outcome.reason}"
-        self._writer.finish(reason)
+        info = self._info
+        run = {
+            "system": info.system,
+            "parameter_set": info.parameter_set,
+            "parameters": dict(info.parameters),
+            "algorithm": info.algorithm,
+            "start_time": info.start_time,
+            "stop_time": info.stop_time,
+            "base_step": info.base_step,
+            "n_steps": info.n_steps,
+            "steps": outcome.steps,
+        }
+        sidecar = {
+            "outcome": outcome.status,
+            "component": outcome.component,
+            "time": outcome.time,
+            "run": run,
+            "fmu_log": outcome.fmu_log,
+        }
+        self.written = self._writer.finish(reason, sidecar)
+        self.writer = self._writer
         self._writer = None
+
+    def update_sidecar(self, entries: dict) -> None:
+        """Merge ``entries`` into the sidecar's ``run`` (dicts) or top level (the rest)."""
+        writer = getattr(self, "writer", None)
+        if writer is None:
+            return
+        writer.update_sidecar(entries)
 
 
 def _fsum(a: np.ndarray) -> float:

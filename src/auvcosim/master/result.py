@@ -1,36 +1,70 @@
-"""Simulation results and their CSV files.
+"""Simulation results, their CSV files and the JSON sidecar beside each.
 
 CSV format
 ----------
-Comma-separated, UTF-8, one row per recorded time::
+Comma-separated, UTF-8: one header line, then one row per recorded time, nothing else, so
+``pandas.read_csv(path)``, ``numpy.genfromtxt(path, delimiter=",", names=True)`` and
+``csv.DictReader`` read it with no options::
 
-    # PARTIAL: stopped at t=0.5 s because component 'x': fmi2DoStep ...   <- only if the run failed
     time,plant.psi,rudder.delta,controller.mode
-    # units: s,rad,rad,
     0,0.0,0.0,1
     0.1,0.0012,0.01,1
 
-- line 1 (partial runs only): ``# PARTIAL: stopped at t=<t> s because <reason>``;
-- the header: ``time`` then one ``component.variable`` per column (quoted
-  by the :mod:`csv` rules if a name contains a comma or a quote);
-- a comment line ``# units: `` followed by one unit per column, aligned
-  with the header (empty if unknown);
-- data rows: Real values with :func:`repr` (shortest text that reads back
-  to the same float, ``nan``/``inf`` included), Integer values as integers,
-  Boolean values as ``0``/``1``.
+- the header: ``time`` then one ``component.variable`` per column (quoted by the :mod:`csv`
+  rules if a name contains a comma or a quote);
+- data rows: Real values with :func:`repr` (shortest text that reads back to the same float,
+  ``nan``/``inf`` included), Integer values as integers, Boolean values as ``0``/``1``.
 
-``pandas.read_csv(path, comment="#")`` and :meth:`Result.from_csv` read it
-back. Files are written to a temporary file in the destination folder and
-renamed when finished, so a file under the final name is never incomplete
-unless it says ``# PARTIAL`` on its first line.
+The CSV of a given run is byte-identical from one machine or Python version to another.
+
+Sidecar (``<name>.json``)
+-------------------------
+Beside ``results.csv``, ``results.json`` holds what the CSV cannot (:data:`SIDECAR_FORMAT`):
+
+``format``, ``csv``
+    format tag and the CSV's file name;
+``status``
+    ``"complete"`` or ``"partial"``; ``outcome`` the run's ending (``complete``, ``failed``,
+    ``interrupted``, ``timeout``, ``killed``), ``reason`` why it stopped early (else null),
+    ``component`` the component to blame (or null), ``time`` the last communication point
+    reached [s], ``rows`` the data rows in the CSV;
+``columns``
+    one ``{"name", "unit", "type"}`` per CSV column (``type``: Real, Integer, Boolean);
+``run``
+    system, parameter set, parameter overrides, algorithm, start/stop time, base step, output
+    interval [s], steps planned and completed, decimation, communication order, warnings (what
+    the master knows; absent for files written by a process that died);
+``fmu_log``
+    each component's log messages (bounded);
+``timing``
+    [s] start-up, stepping, total (varies from run to run, unlike the CSV);
+``versions``
+    auvcosim, Python, fmpy, numpy, platform.
+
+Names: a partial result never has the final name
+------------------------------------------------
+Rows are written to a hidden temporary file in the destination folder
+(``.<name>.<process tag>.<random>.partial``, see :mod:`.procs`). When the run ends:
+
+- complete: renamed to ``results.csv``, sidecar ``results.json`` (status complete); a
+  ``results.partial.csv``/``.json`` left by an earlier run of the same output is removed;
+- not complete: renamed to ``results.partial.csv``, sidecar ``results.partial.json`` (status
+  partial, with the reason); an earlier ``results.csv`` is left as it was (its sidecar
+  describes its own run);
+- the process died (SIGKILL, an FMU calling ``abort()``): the next run writing into that
+  folder renames the hidden file to ``results.killed-p<pid>.partial.csv`` and writes its
+  sidecar (outcome ``killed``).
 """
 
 from __future__ import annotations
 
 import csv
 import io
+import json
 import os
+import platform
 import re
+import sys
 import tempfile
 from collections.abc import Iterable, Sequence
 from pathlib import Path
@@ -39,10 +73,84 @@ import numpy as np
 
 from .procs import TAG_PATTERN, is_alive, process_tag
 
-__all__ = ["Result", "CsvWriter", "PARTIAL_MARK", "UNITS_MARK"]
+__all__ = [
+    "Result",
+    "CsvWriter",
+    "SIDECAR_FORMAT",
+    "sidecar_path",
+    "partial_path",
+    "read_sidecar",
+    "versions",
+]
 
-PARTIAL_MARK = "# PARTIAL:"
-UNITS_MARK = "# units: "
+SIDECAR_FORMAT = "auvcosim-result-sidecar/1"
+_TYPE_OF_KIND = {"f": "Real", "i": "Integer", "u": "Integer", "b": "Boolean"}
+_DTYPE_OF_TYPE = {"Real": "f8", "Integer": "i4", "Boolean": "?"}
+
+
+def partial_path(final: Path) -> Path:
+    """``results.csv`` -> ``results.partial.csv``: where a run that did not complete leaves its rows."""
+    final = Path(final)
+    return final.with_name(f"{final.stem}.partial{final.suffix}")
+
+
+def sidecar_path(csv_path: Path) -> Path:
+    """``results.csv`` -> ``results.json`` (``x.json`` -> ``x.json.meta.json``)."""
+    csv_path = Path(csv_path)
+    if csv_path.suffix.lower() == ".json":
+        return csv_path.with_name(csv_path.name + ".meta.json")
+    return csv_path.with_suffix(".json")
+
+
+def versions() -> dict[str, str]:
+    """Versions of what made a result (for the sidecar)."""
+    out = {"python": sys.version.split()[0], "platform": platform.platform()}
+    for mod in ("auvcosim", "fmpy", "numpy"):
+        try:
+            out[mod] = str(__import__(mod).__version__)
+        except Exception:  # noqa: BLE001 - a version is information, never a reason to fail
+            out[mod] = "unknown"
+    return out
+
+
+def _json_safe(value):
+    """Plain JSON: non-finite floats as strings, tuples as lists, unknown objects as text."""
+    if isinstance(value, float):
+        return value if value == value and value not in (float("inf"), float("-inf")) else repr(value)
+    if isinstance(value, dict):
+        return {str(k): _json_safe(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [_json_safe(v) for v in value]
+    if value is None or isinstance(value, (str, int, bool)):
+        return value
+    if isinstance(value, np.generic):
+        return _json_safe(value.item())
+    return str(value)
+
+
+def write_json_atomic(path: Path, document: dict) -> None:
+    """Write ``document`` to ``path`` through a temporary file in the same folder."""
+    path = Path(path)
+    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.{process_tag()}.", suffix=".tmp", dir=path.parent)
+    _plain_mode(fd)
+    try:
+        with os.fdopen(fd, "w", encoding="utf-8") as f:
+            json.dump(_json_safe(document), f, indent=1, sort_keys=False, allow_nan=False)
+            f.write("\n")
+        os.replace(tmp, path)
+    finally:
+        if os.path.exists(tmp):
+            os.unlink(tmp)
+
+
+def read_sidecar(csv_path: str | os.PathLike) -> dict | None:
+    """The sidecar of a results CSV, or None if there is none (or it is not readable JSON)."""
+    try:
+        with open(sidecar_path(Path(csv_path)), encoding="utf-8") as f:
+            doc = json.load(f)
+    except (OSError, ValueError):
+        return None
+    return doc if isinstance(doc, dict) and doc.get("format") == SIDECAR_FORMAT else None
 
 
 def _csv_line(fields: Iterable[str]) -> str:
@@ -100,17 +208,63 @@ def recover_orphans(folder: Path) -> list[Path]:
             os.replace(entry.path, target)
         except OSError:
             continue
+        rows = _count_rows(target)
+        header = _header(target)
+        try:
+            write_json_atomic(
+                sidecar_path(target),
+                {
+                    "format": SIDECAR_FORMAT,
+                    "csv": target.name,
+                    "status": "partial",
+                    "outcome": "killed",
+                    "reason": f"the process (PID {pid}) writing '{m.group('name')}' ended before finishing it "
+                    "(killed, or an FMU crashed it); the rows it had written are kept",
+                    "component": None,
+                    "rows": rows,
+                    "columns": [{"name": n, "unit": "", "type": ""} for n in header],
+                    "recovered_by": process_tag(),
+                    "versions": versions(),
+                },
+            )
+        except OSError:
+            pass
         moved.append(target)
     return moved
 
 
+def _header(path: Path) -> list[str]:
+    with open(path, encoding="utf-8", newline="") as f:
+        return next(csv.reader([f.readline()]), [])
+
+
+def _count_rows(path: Path) -> int:
+    """Data rows of a file a dead process was writing; a last row cut by the kill is removed."""
+    n = 0
+    with open(path, "rb+") as f:
+        for block in iter(lambda: f.read(1 << 20), b""):
+            n += block.count(b"\n")
+        size = f.seek(0, os.SEEK_END)
+        tail = 0
+        while tail < size:  # find the end of the last complete line
+            step = min(1 << 16, size - tail)
+            f.seek(size - tail - step)
+            chunk = f.read(step)
+            i = chunk.rfind(b"\n")
+            if i >= 0:
+                f.truncate(size - tail - step + i + 1)
+                break
+            tail += step
+    return max(0, n - 1)
+
+
 class CsvWriter:
-    """Write a result CSV through a temporary file that is renamed when finished.
+    """Write a result CSV through a hidden temporary file; name it and its sidecar when finished.
 
     Parameters
     ----------
     path : path-like
-        Final file name.
+        Final file name (a run that does not complete ends as :func:`partial_path`).
     names, units : sequence of str
         Column names (``time`` first) and units.
     kinds : sequence of str
@@ -127,16 +281,22 @@ class CsvWriter:
         _plain_mode(fd)
         self._tmp = Path(tmp)
         self._file = os.fdopen(fd, "w", encoding="utf-8", newline="")
+        self.names = list(names)
+        self.units = list(units)
         self._fmt = [_FORMAT_BY_KIND[k] for k in kinds]
         self._kinds = list(kinds)
+        self.rows = 0
+        self.written: Path | None = None
         self._file.write(_csv_line(names))
-        self._file.write(UNITS_MARK + _csv_line(units))
         self._file.flush()
 
     def write_rows(self, rows: Iterable[Sequence]) -> None:
         """Append rows (each a sequence of values in column order)."""
         fmt = self._fmt
-        self._file.write("".join(",".join([f(v) for f, v in zip(fmt, row)]) + "\n" for row in rows))
+        lines = [",".join([f(v) for f, v in zip(fmt, row)]) + "\n" for row in rows]
+        self._file.write("".join(lines))
+        self.rows += len(lines)
+        self._file.flush()
 
     def write_columns(self, columns: Sequence[Sequence]) -> None:
         """Append rows given column by column (equal lengths, in column order).
@@ -148,29 +308,62 @@ class CsvWriter:
             return
         texts = [list(map(_COLUMN_FORMAT[k], col)) for k, col in zip(self._kinds, columns)]
         self._file.write("\n".join(map(",".join, zip(*texts))) + "\n")
+        self.rows += len(columns[0])
         self._file.flush()  # a process killed later still leaves every chunk handed over
 
-    def finish(self, partial_reason: str | None = None) -> Path:
-        """Close and rename to the final name; mark the file partial if a reason is given."""
+    def columns_meta(self) -> list[dict]:
+        return [
+            {"name": n, "unit": u, "type": _TYPE_OF_KIND.get(k, "Real")}
+            for n, u, k in zip(self.names, self.units, self._kinds)
+        ]
+
+    def finish(self, partial_reason: str | None = None, sidecar: dict | None = None) -> Path:
+        """Close; rename to the final name (or :func:`partial_path` if a reason is given); write the sidecar.
+
+        ``sidecar`` holds further entries of the sidecar (``outcome``, ``run``, ``fmu_log``, ...).
+        Returns the CSV's path.
+        """
         self._file.close()
-        if partial_reason is None:
-            os.replace(self._tmp, self.path)
-            return self.path
-        fd, marked = tempfile.mkstemp(
-            prefix=f".{self.path.name}.{process_tag()}.", suffix=TEMP_SUFFIX, dir=self.path.parent
-        )
-        _plain_mode(fd)
+        final = self.path if partial_reason is None else partial_path(self.path)
+        doc = {
+            "format": SIDECAR_FORMAT,
+            "csv": final.name,
+            "status": "complete" if partial_reason is None else "partial",
+            "outcome": "complete" if partial_reason is None else "failed",
+            "reason": partial_reason,
+            "component": None,
+            "rows": self.rows,
+            "columns": self.columns_meta(),
+        }
+        doc.update(sidecar or {})
+        doc["versions"] = versions()
         try:
-            with os.fdopen(fd, "w", encoding="utf-8", newline="") as out, open(self._tmp, encoding="utf-8") as src:
-                out.write(f"{PARTIAL_MARK} {' '.join(partial_reason.splitlines())}\n")
-                for chunk in iter(lambda: src.read(1 << 16), ""):
-                    out.write(chunk)
-            os.replace(marked, self.path)
+            # the sidecar first: a CSV under a final name always has its sidecar beside it
+            write_json_atomic(sidecar_path(final), doc)
+            os.replace(self._tmp, final)
         finally:
-            for leftover in (self._tmp, Path(marked)):
+            if self._tmp.exists():
+                self._tmp.unlink()
+        if partial_reason is None:  # a partial result of an earlier run of this output is superseded
+            stale = partial_path(self.path)
+            for leftover in (stale, sidecar_path(stale)):
                 if leftover.exists():
                     leftover.unlink()
-        return self.path
+        self.written = final
+        return final
+
+    def update_sidecar(self, entries: dict) -> None:
+        """Add entries to the sidecar of the finished file (e.g. the run's metadata)."""
+        if self.written is None:
+            return
+        path = sidecar_path(self.written)
+        try:
+            with open(path, encoding="utf-8") as f:
+                doc = json.load(f)
+        except (OSError, ValueError):
+            return
+        doc.update(entries)
+        write_json_atomic(path, doc)
 
 
 class Result:
@@ -236,7 +429,10 @@ class Result:
         return f"<{state}Result: {len(self)} rows x {len(self.names)} columns, algorithm={self.meta.get('algorithm')}>"
 
     def to_csv(self, path: str | os.PathLike) -> Path:
-        """Write the CSV format of the module docstring (atomically) and return the path."""
+        """Write the CSV and sidecar of the module docstring; returns the CSV's path.
+
+        A partial result is written as :func:`partial_path` of ``path``.
+        """
         names = self.names
         writer = CsvWriter(
             path, names, [self.units.get(n, "") for n in names], [self.data.dtype[n].kind for n in names]
@@ -246,22 +442,60 @@ class Result:
         except BaseException:
             writer.finish("writing the file failed")
             raise
-        return writer.finish(self.meta.get("reason") if self.partial else None)
+        meta = dict(self.meta)
+        sidecar = {
+            "outcome": meta.get("status", "failed" if self.partial else "complete"),
+            "component": meta.get("component"),
+            "time": float(self.time[-1]) if len(self) else None,
+            "run": {k: v for k, v in meta.items() if k not in ("timing", "partial", "reason", "status")},
+            "fmu_log": self.fmu_log,
+            "timing": meta.get("timing", {}),
+        }
+        return writer.finish(self.meta.get("reason") if self.partial else None, sidecar)
 
     @classmethod
     def from_csv(cls, path: str | os.PathLike) -> Result:
-        """Read a CSV written by :meth:`to_csv` or by a run (all columns as float64)."""
+        """Read a results CSV (and its sidecar, if there is one).
+
+        Column types and units come from the sidecar (Integer and Boolean columns as int32 and
+        bool); without a sidecar every column is float64 with unknown unit. ``meta`` holds the
+        sidecar's ``run`` entries, ``partial``, ``status`` and ``reason``.
+        """
+        path = Path(path)
+        side = read_sidecar(path)
         with open(path, encoding="utf-8", newline="") as f:
-            lines = f.read().splitlines()
-        reason = None
-        if lines and lines[0].startswith(PARTIAL_MARK):
-            reason = lines.pop(0)[len(PARTIAL_MARK) :].strip()
-        names = next(csv.reader([lines[0]]))
-        units = [""] * len(names)
-        body = lines[1:]
-        if body and body[0].startswith(UNITS_MARK):
-            units = next(csv.reader([body.pop(0)[len(UNITS_MARK) :]]))
-        rows = [tuple(float(x) for x in line.split(",")) for line in body if line and not line.startswith("#")]
-        data = np.array(rows, dtype=[(n, "f8") for n in names])
-        meta = {"partial": reason is not None, "reason": reason}
-        return cls(data, dict(zip(names, units)), meta)
+            reader = csv.reader(f)
+            names = next(reader, None)
+            if not names:
+                raise ValueError(f"file '{path}': no header line; not a results CSV")
+            rows = [row for row in reader if row]
+        types = {}
+        units = {n: "" for n in names}
+        if side is not None:
+            for col in side.get("columns", []):
+                if isinstance(col, dict) and col.get("name") in units:
+                    units[col["name"]] = col.get("unit") or ""
+                    types[col["name"]] = _DTYPE_OF_TYPE.get(col.get("type"), "f8")
+        dtype = [(n, types.get(n, "f8")) for n in names]
+        for i, row in enumerate(rows):
+            if len(row) != len(names):
+                raise ValueError(f"file '{path}': data row {i + 1} has {len(row)} values for {len(names)} columns")
+        columns = list(zip(*rows)) if rows else [()] * len(names)
+        data = np.zeros(len(rows), dtype=dtype)
+        for (name, dt), col in zip(dtype, columns):
+            values = np.array([float(x) for x in col], dtype="f8")
+            data[name] = values.astype(bool) if dt == "?" else values.astype(dt)
+        if side is not None:
+            meta = dict(side.get("run") or {})
+            meta.update(
+                partial=side.get("status") != "complete",
+                status=side.get("outcome"),
+                reason=side.get("reason"),
+                timing=side.get("timing", {}),
+            )
+            fmu_log = side.get("fmu_log") or {}
+        else:
+            partial = path.name.endswith(".partial" + path.suffix) or ".killed-p" in path.name
+            meta = {"partial": partial, "reason": "no sidecar; judged by the file name" if partial else None}
+            fmu_log = {}
+        return cls(data, units, meta, fmu_log)
