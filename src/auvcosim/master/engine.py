@@ -1384,7 +1384,7 @@ def run_plan(
         data = memory.data
     else:
         data = np.zeros(0, dtype=[("time", "f8")] + [(n, dtypes[n]) for n in names])
-    meta = {
+    meta: dict[str, Any] = {
         "algorithm": plan.algorithm,
         "parameter_set": plan.parameter_set,
         "parameters": dict(plan.parameters or {}),

@@ -68,6 +68,7 @@ import sys
 import tempfile
 from collections.abc import Iterable, Sequence
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 
@@ -325,7 +326,7 @@ class CsvWriter:
         """
         self._file.close()
         final = self.path if partial_reason is None else partial_path(self.path)
-        doc = {
+        doc: dict[str, Any] = {
             "format": SIDECAR_FORMAT,
             "csv": final.name,
             "status": "complete" if partial_reason is None else "partial",
@@ -475,7 +476,7 @@ class Result:
             for col in side.get("columns", []):
                 if isinstance(col, dict) and col.get("name") in units:
                     units[col["name"]] = col.get("unit") or ""
-                    types[col["name"]] = _DTYPE_OF_TYPE.get(col.get("type"), "f8")
+                    types[col["name"]] = _DTYPE_OF_TYPE.get(str(col.get("type")), "f8")
         dtype = [(n, types.get(n, "f8")) for n in names]
         for i, row in enumerate(rows):
             if len(row) != len(names):
