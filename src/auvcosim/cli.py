@@ -114,6 +114,7 @@ def cmd_run(args):
         output_interval=args.output_interval,
         record=args.record or None,
         algorithm=args.algorithm,
+        strict=args.strict,
     )
     try:
         with Simulator(args.system) as sim:
@@ -136,7 +137,10 @@ def cmd_run(args):
         raise CliError(f"interrupted ({signal.Signals(signum).name}){where}", status=128 + signum) from None
     except InvalidSystemError as exc:
         bar.close()
-        raise CliError("the system is invalid:\n  " + "\n  ".join(exc.problems)) from None
+        lines = list(exc.problems)
+        if args.verbose and exc.details:
+            lines += ["details:"] + [f"  {d}" for d in exc.details]
+        raise CliError("the system is invalid:\n  " + "\n  ".join(lines)) from None
     except SimulationError as exc:
         bar.close()
         where = _partial_note(args.output)
@@ -144,6 +148,8 @@ def cmd_run(args):
         raise CliError(f"{exc}{where}", status=status) from None
     bar.close()
     meta = result.meta
+    for warning in meta.get("warnings", []):
+        print(f"auvcosim: warning: {warning}", file=sys.stderr)
     rows = meta["steps"] // plan.record_every + 1
     end = meta["start_time"] + meta["steps"] * meta["base_step"]
     print(
@@ -303,7 +309,18 @@ def make_parser():
     p.add_argument("--stop-time", type=_positive("--stop-time"), help="[s], default: the SSD's")
     p.add_argument("--step", type=_positive("--step"), help="base step [s], default: the SSD's")
     p.add_argument("--output-interval", type=_positive("--output-interval"), help="[s], default: the step")
-    p.add_argument("--algorithm", choices=sorted(ALGORITHMS), default="gauss-seidel")
+    p.add_argument(
+        "--algorithm",
+        choices=sorted(ALGORITHMS),
+        default="gauss-seidel",
+        help="communication scheme (default gauss-seidel; jacobi delays each feedthrough by a step, as libcosim)",
+    )
+    p.add_argument(
+        "--strict",
+        action="store_true",
+        help="Gauss-Seidel: refuse cycles of direct feedthrough instead of delaying connections to break them",
+    )
+    p.add_argument("--verbose", action="store_true", help="print the details of refusals (e.g. dependency pairs)")
     p.add_argument("--record", nargs="+", metavar="COMPONENT.VARIABLE", help="variables to record")
     p.add_argument("--output", type=_out_file((".csv",)), help="results CSV")
     p.add_argument("--plot", type=_out_file((".png",)), help="plot of the recorded variables (PNG)")

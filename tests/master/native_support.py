@@ -31,6 +31,7 @@ VARIABLES = (
     ("steps", 8, "output", "Integer", None),
     ("abort_at", 9, "parameter", "Real", "1e300"),
     ("hang_at", 10, "parameter", "Real", "1e300"),
+    ("u2", 11, "input", "Real", "0.0"),
 )
 
 
@@ -52,7 +53,7 @@ def model_description(identifier: str, guid: str, declare_dependencies: bool) ->
         start_attr = f' start="{start}"' if start is not None else ""
         rows.append(f"    <ScalarVariable {attrs}><{typ}{start_attr}/></ScalarVariable>")
     index = {v[0]: i + 1 for i, v in enumerate(VARIABLES)}
-    deps = {"y": [index["u"]], "x": [], "steps": []}
+    deps = {"y": [index["u"], index["u2"]], "x": [], "steps": []}
     outputs = []
     for name in ("y", "x", "steps"):
         dep = f' dependencies="{" ".join(map(str, deps[name]))}"' if declare_dependencies else ""

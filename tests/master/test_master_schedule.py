@@ -175,23 +175,27 @@ def test_cross_loop_multirate_slow_guide_samples_and_holds(fixture_fmus, tmp_pat
 def test_true_algebraic_loop_through_one_output_is_refused(fixture_fmus, tmp_path):
     folder = _cross(fixture_fmus, tmp_path / "loop", true_loop=True)  # guide.y2 -> ctrl -> guide.u2 -> guide.y2
     with pytest.raises(InvalidSystemError, match="algebraic loop") as info:
-        simulate(folder)
+        simulate(folder, strict=True)
     loops = [p for p in info.value.problems if "algebraic loop" in p]
     assert len(loops) == 1
-    msg = loops[0]
-    assert "components 'guide', 'ctrl'" in msg
-    assert "'guide.y2 -> ctrl.u'" in msg and "'ctrl.y -> guide.u2'" in msg
-    assert "'guide.y2' on 'guide.u2'" in msg and "'ctrl.y' on 'ctrl.u'" in msg
-    assert "'src" not in msg and "'int'" not in msg and "src.y -> guide.u1" not in msg
+    msg = loops[0]  # a summary: components and counts
+    assert "components 'guide', 'ctrl' form a cycle of direct feedthrough through 2 connection(s)" in msg
+    assert "'src" not in msg and "'int'" not in msg
+    detail = info.value.details[0]  # the connections and dependency pairs, on request
+    assert "'guide.y2 -> ctrl.u'" in detail and "'ctrl.y -> guide.u2'" in detail
+    assert "'guide.y2' on 'guide.u2'" in detail and "'ctrl.y' on 'ctrl.u'" in detail
+    assert "src.y -> guide.u1" not in detail
     assert simulate(folder, algorithm="jacobi").meta["algorithm"] == "jacobi"
+    assert simulate(folder).meta["delayed"] == ["ctrl.y -> guide.u2"]  # default: broken at a back edge
 
 
 def test_two_separate_loops_are_reported_separately(fixture_fmus, tmp_path):
     comps = [dict(name=n, fmu="mfx_gain", connectors=GAIN) for n in ("a", "b", "c")]
     folder = write_system(tmp_path / "loops", fixture_fmus, comps, [("a.y", "b.u"), ("b.y", "a.u"), ("c.y", "c.u")])
     with pytest.raises(InvalidSystemError) as info:
-        simulate(folder)
+        simulate(folder, strict=True)
     loops = [p for p in info.value.problems if "algebraic loop" in p]
     assert len(loops) == 2
     assert "components 'a', 'b'" in loops[0] and "'c'" not in loops[0]
-    assert "components 'c'" in loops[1] and "'c.y -> c.u'" in loops[1]
+    assert "components 'c'" in loops[1] and "'c.y -> c.u'" in info.value.details[1]
+    assert simulate(folder).meta["delayed"] == ["b.y -> a.u", "c.y -> c.u"]

@@ -118,7 +118,7 @@ def test_algebraic_loop_names_the_components(fixture_fmus, tmp_path):
     ]
     folder = write_system(tmp_path / "loop", fixture_fmus, comps, [("a.y", "b.u"), ("b.y", "a.u")])
     with pytest.raises(InvalidSystemError, match="algebraic loop") as info:
-        simulate(folder)
+        simulate(folder, strict=True)
     loop = [p for p in _problems(info) if "algebraic loop" in p]
     assert len(loop) == 1 and "'a'" in loop[0] and "'b'" in loop[0] and "'src'" not in loop[0]
     r = simulate(folder, algorithm="jacobi")  # Jacobi breaks the loop with its delay

@@ -53,8 +53,11 @@ connection adds a delay**. A sampled-data loop plant (no feedthrough) ->
 actuator (feedthrough) -> controller (feedthrough) -> plant applies
 ``u(t_k) = C(A(y(t_k)))`` over ``[t_k, t_{k+1})``, as a zero-order-hold
 digital controller would. A cycle of variables (an output that depends,
-through connections and feedthrough, on itself) is an algebraic loop and is
-refused before the run.
+through connections and feedthrough, on itself) is an algebraic loop: by
+default Gauss-Seidel delays connections by one step to break it, as classical
+Gauss-Seidel masters do, and says which (``Result.meta["delayed"]`` and
+``warnings``; choice in :func:`auvcosim.master.plan.choose_delayed`); with
+``strict=True`` it is refused before the run.
 
 Jacobi (``algorithm="jacobi"``, libcosim's fixed-step algorithm)
 -----------------------------------------------------------------
@@ -1369,6 +1372,11 @@ def run_plan(
         attached.append(csv_recorder)
     attached += list(observers)
     run = _Run(plan, pool, attached, logger, progress, timeout, cleanups)
+    for label in plan.delayed:
+        run.warnings.append(
+            f"connection '{label}': delayed by one step (Gauss-Seidel breaks a cycle of direct feedthrough "
+            "there; strict=True refuses such systems)"
+        )
     wall, cpu = time.perf_counter(), time.process_time()
     try:
         outcome = run.execute()
@@ -1398,6 +1406,7 @@ def run_plan(
         "reason": None if outcome.complete else f"stopped at t={outcome.time:.9g} s because {outcome.reason}",
         "decimation": {s.name: s.m for s in run.slots},
         "order": list(plan.order),
+        "delayed": list(plan.delayed),
         "calls": {s.name: ("PyDLL (GIL held)" if s.inst.holds_gil else "CDLL (GIL released)") for s in run.slots},
         "warnings": list(run.warnings),
         "timing": timing,
@@ -1438,6 +1447,7 @@ def simulate(
     temp_dir: str | os.PathLike | None = None,
     call: str = "auto",
     timeout: float | None = None,
+    strict: bool = False,
 ) -> Result:
     """Run an FMI 2.0 Co-Simulation SSP with a fixed base step: one :class:`Simulator`, one run.
 
@@ -1485,6 +1495,9 @@ def simulate(
     timeout : float, optional
         [s] wall-time limit of the run (see "Time limit" in the module
         docstring); None: no limit.
+    strict : bool
+        Gauss-Seidel: refuse cycles of direct feedthrough instead of
+        delaying connections to break them (see :mod:`.plan`).
 
     Returns
     -------
@@ -1530,4 +1543,5 @@ def simulate(
             observers=observers,
             keep=keep,
             timeout=timeout,
+            strict=strict,
         )

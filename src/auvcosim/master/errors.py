@@ -30,15 +30,20 @@ class InvalidSystemError(ValueError):
         ``connection 'a.y -> b.u'``, ``parameter set '...'``, ...).
     source : str, optional
         The SSP/SSD that was checked, for the message.
+    details : sequence of str, optional
+        Longer explanations of some problems (e.g. every dependency pair of
+        an algebraic loop), kept out of the message.
 
     Attributes
     ----------
     problems : list of str
         The problems, in the order they were found.
+    details : list of str
     """
 
-    def __init__(self, problems: Sequence[str], source: str | None = None):
+    def __init__(self, problems: Sequence[str], source: str | None = None, details: Sequence[str] = ()):
         self.problems = list(problems)
+        self.details = list(details)
         self.source = source
         where = f" in {source}" if source else ""
         lines = "\n".join(f"  - {p}" for p in self.problems)

@@ -21,8 +21,18 @@ variables) and the connected inputs; the edges are
   "all inputs"; a recorded local, for which FMI declares nothing, depends on
   all connected inputs of its component; parameters depend on none).
 
-A cycle of this graph is an algebraic loop: a problem naming its components,
-connections and dependencies. Otherwise :func:`_schedule` emits a topological
+A cycle of this graph is an algebraic loop. Classical Gauss-Seidel masters
+break it by delaying a connection by one step, and so does this one by
+default: :func:`choose_delayed` picks the connections (the fewest; see there
+for the tie-breaks), whose targets are then set at the start of each pass
+from the values their sources gave at the previous communication point (at
+``t0``: the values after initialization); the plan lists them
+(:attr:`Plan.delayed`, ``Result.meta["delayed"]`` and a warning). FMUs that
+declare no output dependencies count as having feedthrough from every input
+to every output (FMI 2.0), which is where such cycles usually come from. With
+``strict=True`` a cycle is refused instead: one problem per cycle naming its
+components with counts, the connections and dependency pairs in
+``InvalidSystemError.details``. Otherwise :func:`_schedule` emits a topological
 order of the graph a component at a time, as a sequence of :class:`Op`
 (``set`` the ready inputs of a component, ``get`` its readable variables):
 
@@ -55,6 +65,7 @@ component-level cycle that is no algebraic loop.
 
 from __future__ import annotations
 
+import itertools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
@@ -167,6 +178,9 @@ class Plan:
         Gauss-Seidel: the operations of one communication point, in order,
         with every component taking part (see the module docstring); empty
         for Jacobi.
+    delayed : tuple of str
+        Gauss-Seidel: labels of the connections delayed by one step to break
+        cycles of direct feedthrough (empty when there is none, or ``strict``).
     """
 
     system: System
@@ -184,6 +198,7 @@ class Plan:
     schedule: tuple[Op, ...] = ()
     n_columns: int = -1
     parameters: dict | None = None
+    delayed: tuple[str, ...] = ()
 
     @property
     def columns(self) -> tuple[Endpoint, ...]:
@@ -285,9 +300,21 @@ def _dependencies(fmu: FmuInfo, var: Variable, connected: frozenset) -> frozense
 
 
 def _schedule(
-    system: System, fmus: dict[str, FmuInfo], links: list[Link], reads: list[Endpoint], problems: list[str]
+    system: System,
+    fmus: dict[str, FmuInfo],
+    links: list[Link],
+    reads: list[Endpoint],
+    problems: list[str],
+    delayed: frozenset = frozenset(),
+    details: list[str] | None = None,
 ) -> tuple[tuple[str, ...], tuple[Op, ...]]:
-    """Component order and Gauss-Seidel operations (algorithm in the module docstring)."""
+    """Component order and Gauss-Seidel operations (algorithm in the module docstring).
+
+    Links whose label is in ``delayed`` are set first, before any read of the pass, from the
+    values their sources gave at the previous communication point. Cycles left are appended to
+    ``problems`` (a summary each) and ``details`` (every connection and dependency).
+    """
+    details = [] if details is None else details
     names = [c.name for c in system.components]
     into: dict[str, list[Link]] = {n: [] for n in names}
     for link in links:
@@ -310,6 +337,11 @@ def _schedule(
     done: set = set()  # (component, input) set
     order: list[str] = []
     ops: list[Op] = []
+    for n in names:  # delayed connections first: their sources' buffers still hold the previous values
+        early = tuple(link for link in into[n] if link.label in delayed)
+        if early:
+            ops.append(Op(n, "set", links=early))
+            done.update((n, link.target.variable.name) for link in early)
 
     def readable(n: str, e: Endpoint) -> bool:  # once the ready inputs of n are set
         return all((n, u) in done or source[(n, u)] in got for u in deps[(n, e.variable.name)])
@@ -369,13 +401,158 @@ def _schedule(
         visit(pick)
 
     if any(left.values()):
-        _report_loops(names, links, outs, deps, got, done, problems)
+        declared = {
+            (n, o): d for n in names for o, d in fmus[n].output_dependencies.items()
+        }
+        _report_loops(names, links, outs, deps, got, done, problems, details, declared)
         return tuple(order + [n for n in names if n not in order]), tuple(ops)
     for n in order:
         emit(n, "set", [link for link in into[n] if (n, link.target.variable.name) not in done])
     for n in order:
         emit(n, "get", [e for e in outs[n] if (n, e.variable.name) not in got])
     return tuple(order), tuple(ops)
+
+
+MAX_SUBSET_CHECKS = 20000
+"""Acyclicity checks the exact choice of delayed connections may make before it falls back to
+the greedy choice (assumed: a fraction of a second; far more than any system seen here needs)."""
+
+
+def _variable_graph(
+    names: list[str], fmus: dict[str, FmuInfo], links: list[Link], reads: list[Endpoint]
+) -> tuple[dict[tuple, list[tuple]], dict[tuple, Link]]:
+    """The graph of :mod:`.plan`'s module docstring; edges from links are mapped to their link."""
+    succ: dict[tuple, list[tuple]] = {}
+    by_edge: dict[tuple, Link] = {}
+    into: dict[str, set[str]] = {n: set() for n in names}
+    for link in links:
+        into[link.target.component].add(link.target.variable.name)
+        a = ("out", link.source.component, link.source.variable.name)
+        b = ("in", link.target.component, link.target.variable.name)
+        succ.setdefault(a, []).append(b)
+        by_edge[(a, b)] = link
+    seen = set()
+    for e in [link.source for link in links] + list(reads):
+        key = (e.component, e.variable.name)
+        if key in seen:
+            continue
+        seen.add(key)
+        for u in sorted(_dependencies(fmus[e.component], e.variable, frozenset(into[e.component]))):
+            succ.setdefault(("in", e.component, u), []).append(("out", e.component, e.variable.name))
+    return succ, by_edge
+
+
+def _acyclic(succ: dict[tuple, list[tuple]], removed: set) -> bool:
+    """True if the graph without the edges in ``removed`` has no cycle (iterative DFS)."""
+    state: dict[tuple, int] = {}  # 1 on the stack, 2 done
+    for root in succ:
+        if root in state:
+            continue
+        stack = [(root, iter(succ.get(root, ())))]
+        state[root] = 1
+        while stack:
+            node, it = stack[-1]
+            for nxt in it:
+                if (node, nxt) in removed:
+                    continue
+                st = state.get(nxt)
+                if st == 1:
+                    return False
+                if st is None:
+                    state[nxt] = 1
+                    stack.append((nxt, iter(succ.get(nxt, ()))))
+                    break
+            else:
+                state[node] = 2
+                stack.pop()
+    return True
+
+
+def choose_delayed(
+    system: System, fmus: dict[str, FmuInfo], links: list[Link], reads: list[Endpoint]
+) -> tuple[tuple[Link, ...], str]:
+    """Connections to delay by one step so that Gauss-Seidel can order the rest; and how they were chosen.
+
+    Only connections can be delayed (feedthrough is inside the FMUs). Among the connections on
+    cycles of the variable graph, the choice is, in this order of preference:
+
+    1. the fewest connections whose removal leaves the graph acyclic (exact search by
+       increasing size, at most :data:`MAX_SUBSET_CHECKS` checks);
+    2. the fewest into inputs on which some output's dependence is *declared* in the FMU's
+       ModelStructure (delaying where the dependence is only assumed, because the FMU declares
+       none, costs nothing if the FMU has no real feedthrough there);
+    3. the fewest "forward" connections (from a component earlier in the SSD's order to a later
+       one): classical Gauss-Seidel runs components in their order and delays what flows back;
+    4. the earliest connections in the SSD's order.
+
+    If the exact search exceeds its budget, a greedy pass takes, while a cycle remains, the best
+    connection by the keys 2-4 among those still on a cycle (not guaranteed the fewest; the
+    method is stated in the returned text).
+    """
+    names = [c.name for c in system.components]
+    succ, by_edge = _variable_graph(names, fmus, links, reads)
+    if _acyclic(succ, set()):
+        return (), "none needed"
+    position = {n: i for i, n in enumerate(names)}
+    index = {link.label: i for i, link in enumerate(links)}
+
+    def declared(link: Link) -> int:
+        fmu, u = fmus[link.target.component], link.target.variable.name
+        return int(any(d is not None and u in d for d in fmu.output_dependencies.values()))
+
+    def key(link: Link) -> tuple[int, int, int]:
+        forward = int(position[link.target.component] > position[link.source.component])
+        return declared(link), forward, index[link.label]
+
+    # candidates: connections inside a strongly connected set of the graph
+    reach = {v: _reachable(v, succ) for v in list(succ)}
+    candidates = sorted(
+        (link for (a, b), link in by_edge.items() if a in reach.get(b, set())),
+        key=key,
+    )
+    edge_of = {link.label: edge for edge, link in by_edge.items()}
+    checks = 0
+    for size in range(1, len(candidates) + 1):
+        best = None
+        for combo in itertools.combinations(candidates, size):
+            checks += 1
+            if checks > MAX_SUBSET_CHECKS:
+                break
+            if _acyclic(succ, {edge_of[link.label] for link in combo}):
+                score = tuple(map(sum, zip(*(key(link)[:2] for link in combo)))) + (
+                    sorted(index[link.label] for link in combo),
+                )
+                if best is None or score < best[0]:
+                    best = (score, combo)
+        if best is not None:
+            chosen = tuple(sorted(best[1], key=lambda link: index[link.label]))
+            return chosen, "exact: the fewest connections"
+        if checks > MAX_SUBSET_CHECKS:
+            break
+    removed: set = set()
+    chosen_list: list[Link] = []
+    while not _acyclic(succ, removed):
+        reach = {v: _reachable_without(v, succ, removed) for v in list(succ)}
+        on_cycle = [
+            link for (a, b), link in by_edge.items() if (a, b) not in removed and a in reach.get(b, set())
+        ]
+        pick = min(on_cycle, key=key)
+        removed.add(edge_of[pick.label])
+        chosen_list.append(pick)
+    return tuple(sorted(chosen_list, key=lambda link: index[link.label])), (
+        f"greedy (the exact search stopped after {MAX_SUBSET_CHECKS} checks; not necessarily the fewest)"
+    )
+
+
+def _reachable_without(start, succ: dict, removed: set) -> set:
+    seen, stack = set(), [start]
+    while stack:
+        node = stack.pop()
+        for x in succ.get(node, ()):
+            if (node, x) not in removed and x not in seen:
+                seen.add(x)
+                stack.append(x)
+    return seen
 
 
 def _report_loops(
@@ -386,6 +563,8 @@ def _report_loops(
     got: set,
     done: set,
     problems: list[str],
+    details: list[str],
+    fmus_deps: dict[tuple[str, str], frozenset | None],
 ) -> None:
     """One problem per cycle (strongly connected set) among the variables the schedule could not order."""
     succ: dict[tuple, list[tuple]] = {}
@@ -420,12 +599,23 @@ def _report_loops(
             for w in succ.get(x, ())
             if w in cycle
         ]
+        assumed = sum(
+            1
+            for x in cycle
+            if x[0] == "out" and fmus_deps.get((x[1], x[2])) is None and (x[1], x[2]) in fmus_deps
+        )
+        n_deps = sum(1 for x in cycle if x[0] == "in" for w in succ.get(x, ()) if w in cycle)
         problems.append(
             f"algebraic loop: components {', '.join(repr(n) for n in comps)} form a cycle of direct "
-            f"feedthrough (connections {', '.join(repr(lbl) for lbl in labels)}; outputs depending on inputs: "
-            f"{', '.join(through)}); Gauss-Seidel needs an acyclic graph of variables (declare the outputs' "
-            "dependencies if they are independent of these inputs, or use algorithm='jacobi', which delays "
-            "each connection by one step)"
+            f"feedthrough through {len(labels)} connection(s) and {n_deps} output-on-input dependencies"
+            + (f" ({assumed} output(s) declare no dependencies: all assumed)" if assumed else "")
+            + "; strict Gauss-Seidel refuses it (without strict it delays connections to break the cycle; or "
+            "declare the outputs' dependencies, or use algorithm='jacobi'); details: --verbose or "
+            "InvalidSystemError.details"
+        )
+        details.append(
+            f"algebraic loop of {', '.join(repr(n) for n in comps)}: connections "
+            f"{', '.join(repr(lbl) for lbl in labels)}; outputs depending on inputs: {', '.join(through)}"
         )
 
 
@@ -453,6 +643,7 @@ def build_plan(
     record: Sequence[str] | None = None,
     observe: Sequence[str] = (),
     parameters: dict | None = None,
+    strict: bool = False,
 ) -> Plan:
     """Check the system and the options, then resolve a :class:`Plan`.
 
@@ -471,6 +662,9 @@ def build_plan(
         ``component.variable -> value`` overrides, applied after the
         parameter set's values; each must name a variable that can be set
         before initialization (a parameter or an input, not constant).
+    strict : bool
+        Gauss-Seidel: refuse a cycle of direct feedthrough (algebraic loop)
+        instead of delaying connections to break it (:func:`choose_delayed`).
 
     Raises
     ------
@@ -528,12 +722,19 @@ def build_plan(
     links: list[Link] = []
     order: tuple[str, ...] = tuple(c.name for c in system.components)
     schedule: tuple[Op, ...] = ()
+    delayed: tuple[Link, ...] = ()
+    details: list[str] = []
     if system_ok:
         links = _links(system, fmus, problems)
         if algorithm == "gauss-seidel":
-            order, schedule = _schedule(system, fmus, links, read_variables(links, columns), problems)
+            reads = read_variables(links, columns)
+            if not strict:
+                delayed, _how = choose_delayed(system, fmus, links, reads)
+            order, schedule = _schedule(
+                system, fmus, links, reads, problems, frozenset(link.label for link in delayed), details
+            )
     if problems:
-        raise InvalidSystemError(problems, source=source)
+        raise InvalidSystemError(problems, source=source, details=details)
 
     values = system.parameter_sets[selected].values if selected else {}
     components = {}
@@ -560,6 +761,7 @@ def build_plan(
         schedule=schedule,
         n_columns=n_columns,
         parameters=dict(parameters or {}),
+        delayed=tuple(link.label for link in delayed),
     )
 
 

@@ -141,6 +141,7 @@ class Simulator:
         record: Sequence[str] | None = None,
         algorithm: str = "gauss-seidel",
         observers: Sequence[Observer] = (),
+        strict: bool = False,
     ) -> Plan:
         """Every pre-run check of one run; returns its plan or raises InvalidSystemError.
 
@@ -164,6 +165,7 @@ class Simulator:
             record=record,
             observe=observe,
             parameters=parameters,
+            strict=strict,
         )
 
     check = plan
@@ -184,6 +186,7 @@ class Simulator:
         keep: bool = True,
         progress: Callable[[float], None] | None = None,
         timeout: float | None = None,
+        strict: bool = False,
     ) -> Result:
         """Run the system once (arguments as :func:`auvcosim.master.simulate`).
 
@@ -205,6 +208,7 @@ class Simulator:
             record=record,
             algorithm=algorithm,
             observers=observers,
+            strict=strict,
         )
         if self._pool is None:
             names = [c.name for c in self.system.components]

@@ -4,7 +4,7 @@
  *   vr 0  k          parameter Real     gain, start 1
  *   vr 1  x0         parameter Real     initial state, start 0
  *   vr 2  u          input     Real     start 0
- *   vr 3  y          output    Real     y = k*u        (direct feedthrough from u)
+ *   vr 3  y          output    Real     y = k*u + u2   (direct feedthrough from u and u2)
  *   vr 4  x          output    Real     x(t+h) = x(t) + h*u, x(t0) = x0 (no feedthrough)
  *   vr 5  thread_log parameter Integer  1: every doStep logs from a thread of its own, then joins it
  *   vr 6  sleep_ms   parameter Integer  every doStep sleeps this long [ms] (a slow or hanging FMU)
@@ -12,6 +12,7 @@
  *   vr 8  steps      output    Integer  doStep calls so far
  *   vr 9  abort_at   parameter Real     doStep calls abort() once t >= abort_at (a crashing FMU), start 1e300
  *   vr 10 hang_at    parameter Real     doStep sleeps for ever once t >= hang_at (a hung FMU), start 1e300
+ *   vr 11 u2         input     Real     second input, added to y, start 0
  *
  * The FMI types are declared here from the standard's specification (FMI 2.0, section 2.1.2).
  */
@@ -44,7 +45,7 @@ typedef struct {
 } fmi2CallbackFunctions;
 
 #define EXPORT __attribute__((visibility("default")))
-#define NREAL 11
+#define NREAL 12
 
 typedef struct {
     double r[NREAL];
@@ -112,7 +113,7 @@ EXPORT fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], si
     Model *m = c;
     for (size_t i = 0; i < n; i++) {
         if (vr[i] >= NREAL || vr[i] == 5 || vr[i] == 6 || vr[i] == 8) return fmi2Error;
-        v[i] = vr[i] == 3 ? m->r[0] * m->r[2] : m->r[vr[i]];
+        v[i] = vr[i] == 3 ? m->r[0] * m->r[2] + m->r[11] : m->r[vr[i]];
     }
     return fmi2OK;
 }
