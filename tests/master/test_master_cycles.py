@@ -114,3 +114,14 @@ def test_our_systems_need_no_delay_and_are_unchanged(ssp_dir, system):
     assert default.names == strict.names
     for name in default.names:
         assert_array_equal(default[name], strict[name], err_msg=name)
+
+
+def test_the_greedy_fallback_breaks_every_cycle(fixture_fmus, tmp_path, monkeypatch):
+    from auvcosim.master import plan as plan_module
+
+    comps = [dict(name=n, fmu="mfx_gain", connectors=GAIN) for n in ("a", "b", "c")]
+    folder = write_system(tmp_path / "ring", fixture_fmus, comps, [("a.y", "b.u"), ("b.y", "c.u"), ("c.y", "a.u")])
+    exact = simulate(folder, record=["c.y"]).meta["delayed"]
+    monkeypatch.setattr(plan_module, "MAX_SUBSET_CHECKS", 0)
+    r = simulate(folder, record=["c.y"])
+    assert exact == r.meta["delayed"] == ["c.y -> a.u"]  # the one back edge of the ring

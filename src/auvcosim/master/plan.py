@@ -401,9 +401,7 @@ def _schedule(
         visit(pick)
 
     if any(left.values()):
-        declared = {
-            (n, o): d for n in names for o, d in fmus[n].output_dependencies.items()
-        }
+        declared = {(n, o): d for n in names for o, d in fmus[n].output_dependencies.items()}
         _report_loops(names, links, outs, deps, got, done, problems, details, declared)
         return tuple(order + [n for n in names if n not in order]), tuple(ops)
     for n in order:
@@ -533,9 +531,7 @@ def choose_delayed(
     chosen_list: list[Link] = []
     while not _acyclic(succ, removed):
         reach = {v: _reachable_without(v, succ, removed) for v in list(succ)}
-        on_cycle = [
-            link for (a, b), link in by_edge.items() if (a, b) not in removed and a in reach.get(b, set())
-        ]
+        on_cycle = [link for (a, b), link in by_edge.items() if (a, b) not in removed and a in reach.get(b, set())]
         pick = min(on_cycle, key=key)
         removed.add(edge_of[pick.label])
         chosen_list.append(pick)
@@ -600,9 +596,7 @@ def _report_loops(
             if w in cycle
         ]
         assumed = sum(
-            1
-            for x in cycle
-            if x[0] == "out" and fmus_deps.get((x[1], x[2])) is None and (x[1], x[2]) in fmus_deps
+            1 for x in cycle if x[0] == "out" and fmus_deps.get((x[1], x[2])) is None and (x[1], x[2]) in fmus_deps
         )
         n_deps = sum(1 for x in cycle if x[0] == "in" for w in succ.get(x, ()) if w in cycle)
         problems.append(
