@@ -121,6 +121,50 @@ def test_reproduce_paper_short(tmp_path):
     assert bad.returncode == 1 and "unknown variant" in bad.stderr
 
 
+def test_version_and_usage_errors():
+    from importlib.metadata import version
+
+    out = run("--version")
+    assert out.returncode == 0 and out.stdout.strip() == f"auvcosim {version('auvcosim')}"
+    bad = run("reproduce-paper", "--jobs", "0")
+    assert bad.returncode == 2 and "--jobs must be >= 1, got 0" in bad.stderr
+    bad = run("reproduce-paper", "--jobs", "two")
+    assert bad.returncode == 2 and "--jobs must be a whole number" in bad.stderr
+
+
+def test_every_option_has_a_help_text():
+    import argparse
+
+    from auvcosim.cli import make_parser
+
+    parser = make_parser()
+    missing = []
+    sub = next(a for a in parser._actions if isinstance(a, argparse._SubParsersAction))
+    for name, p in sub.choices.items():
+        for action in p._actions:
+            if not isinstance(action, argparse._HelpAction) and not action.help:
+                missing.append(f"{name} {'/'.join(action.option_strings) or action.dest}")
+    assert not missing, missing
+
+
+def test_reproduce_paper_draws_each_group_of_variants_once(tmp_path):
+    out = run(
+        "reproduce-paper",
+        "--out",
+        tmp_path / "rp",
+        "--stop-time",
+        "0.5",
+        "--variants",
+        "C-pid",
+        "--no-climb",
+        "--jobs",
+        "1",
+    )
+    assert out.returncode == 0, out.stderr
+    heads = sorted(p.name for p in (tmp_path / "rp" / "figures").glob("*_fig5_heading.png"))
+    assert heads == ["C-literal-sgn_fig5_heading.png"], heads
+
+
 def test_results_csv_has_ordinary_file_permissions(heading_ssp, tmp_path):
     import os
 

@@ -74,6 +74,28 @@ def _positive(name):
     return parse
 
 
+def _count(name):
+    def parse(text):
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be a whole number, got {text!r}") from None
+        if value < 1:
+            raise argparse.ArgumentTypeError(f"{name} must be >= 1, got {value}")
+        return value
+
+    return parse
+
+
+def _version():
+    from importlib.metadata import PackageNotFoundError, version
+
+    try:
+        return version("auvcosim")
+    except PackageNotFoundError:  # run from a source tree without installing
+        return "unknown (not installed)"
+
+
 def _existing(text):
     p = Path(text)
     if not p.exists():
@@ -229,6 +251,7 @@ def make_parser():
     from .master.plan import ALGORITHMS
 
     parser = argparse.ArgumentParser(prog="auvcosim", description="AUV attitude-control co-simulation")
+    parser.add_argument("--version", action="version", version=f"%(prog)s {_version()}")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
 
@@ -238,7 +261,13 @@ def make_parser():
     p.add_argument("--stop-time", type=_positive("--stop-time"), help="[s], default: the SSD's")
     p.add_argument("--step", type=_positive("--step"), help="base step [s], default: the SSD's")
     p.add_argument("--output-interval", type=_positive("--output-interval"), help="[s], default: the step")
-    p.add_argument("--algorithm", choices=sorted(ALGORITHMS), default="gauss-seidel")
+    p.add_argument(
+        "--algorithm",
+        choices=sorted(ALGORITHMS),
+        default="gauss-seidel",
+        help="communication scheme: gauss-seidel (default; no delay on acyclic systems) or jacobi "
+        "(libcosim's: one step of delay per feedthrough component)",
+    )
     p.add_argument("--record", nargs="+", metavar="COMPONENT.VARIABLE", help="variables to record")
     p.add_argument("--output", type=_out_file((".csv",)), help="results CSV")
     p.add_argument("--plot", type=_out_file((".png",)), help="plot of the recorded variables (PNG)")
@@ -248,7 +277,12 @@ def make_parser():
     p.add_argument("--out", default="paper-results", type=Path, help="output folder (default: paper-results)")
     p.add_argument("--stop-time", type=_positive("--stop-time"), default=None, help="[s], default 200")
     p.add_argument("--variants", nargs="+", help="variant names (default: all)")
-    p.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1), help="parallel runs")
+    p.add_argument(
+        "--jobs",
+        type=_count("--jobs"),
+        default=min(2, os.cpu_count() or 1),
+        help="parallel runs (default: min(2, cores))",
+    )
     p.add_argument(
         "--engine",
         choices=("cosim", "monolithic"),
@@ -259,7 +293,7 @@ def make_parser():
     p.set_defaults(func=cmd_reproduce)
 
     p = sub.add_parser("validate", help="check FMUs and SSP systems; lists every problem")
-    p.add_argument("paths", nargs="+", type=_existing, metavar="FMU|SSP")
+    p.add_argument("paths", nargs="+", type=_existing, metavar="FMU|SSP", help=".fmu, .ssp, SSD folder or .ssd")
     p.set_defaults(func=cmd_validate)
 
     p = sub.add_parser("build", help="build the FMUs and SSP archives (like build_fmus.py)")

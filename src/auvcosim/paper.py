@@ -131,6 +131,10 @@ def reproduce_climb(out_dir, ssp, variants=None, log=print):
     return written
 
 
+def _drawn_union(drawn):
+    return set().union(*drawn) if drawn else set()
+
+
 def reproduce(out_dir, stop_time=None, variants=None, jobs=1, engine="cosim", log=print, climb=True):
     """Run the Section 5 variants and write figures, CSVs and the metrics table into ``out_dir``.
 
@@ -195,9 +199,11 @@ def reproduce(out_dir, stop_time=None, variants=None, jobs=1, engine="cosim", lo
     (out / "metrics.md").write_text(md, "utf-8")
     (out / "metrics.csv").write_text(csv, "utf-8")
     written += [out / "metrics.md", out / "metrics.csv"]
+    drawn: set = set()  # a group whose present variants were all drawn already adds only copies
     for group, members in GROUPS.items():
         present = {n: results[n] for n in members if n in results}
-        if len(present) >= 1:
+        if present and not set(present) <= _drawn_union(drawn):
+            drawn.add(frozenset(present))
             written += report.write_report(present, out / "figures", DELTA_MAX, prefix=f"{group}_")
     if climb:
         written += reproduce_climb(out / "climb", packed["climb"], log=log)

@@ -35,6 +35,10 @@ def _our_temp_dirs():
     return set(glob.glob(os.path.join(tempfile.gettempdir(), "auvcosim-*")))
 
 
+# pythonfmu 0.7 logs through the host's callback while the escaped exception is still set (its
+# cleanPyObject runs before PyErr_Fetch); CPython 3.13's ctypes reports that as an unraisable
+# SystemError. It is pythonfmu's fatal path (our own FMUs never let an exception escape).
+@pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")
 @pytest.mark.parametrize("mode, status", [(0, "fmi2Discard"), (1, "fmi2Fatal")])
 def test_fmu_failure_gives_simulation_error_with_partial_result(
     fixture_fmus, tmp_path, temp_root, private_tmp, mode, status
