@@ -3,17 +3,22 @@
     auvcosim run SSP [--parameter-set NAME] [--stop-time T] [--step H] [--algorithm ALG]
                      [--output results.csv] [--plot results.png] [--record NAME ...]
     auvcosim reproduce-paper [--out DIR] [--stop-time T] [--variants NAME ...] [--jobs N]
-    auvcosim validate FMU|SSP ...
+    auvcosim validate FMU|SSP ... [--parameter-set NAME] [--stop-time T] [--step H] [--algorithm ALG] ...
     auvcosim build [--out DIR]
 
 Every error is a message on stderr and a non-zero exit status (2 for bad arguments, 1 for a
-system or run that fails); no traceback is shown for expected errors.
+system or run that fails); no traceback is shown for expected errors. Output paths are checked
+before any work starts. ``run`` makes the master's whole pre-flight first (the same checks as
+``validate`` without the schemas) and prints its warnings on stderr as ``auvcosim: warning: ...``.
+The master's limits (extraction size, compression ratio, macro steps) are set through the
+environment variables of :mod:`auvcosim.master.limits`.
 """
 
 import argparse
 import math
 import os
 import sys
+import tempfile
 import time
 from pathlib import Path
 
@@ -93,25 +98,87 @@ def _out_file(suffixes):
     return parse
 
 
+def _nearest_existing(path):
+    """The path itself or its nearest ancestor that exists (``.`` at the top of a relative path)."""
+    p = Path(path)
+    while not os.path.lexists(p) and p != p.parent:
+        p = p.parent
+    return p
+
+
+def _check_writable(path, option, folder=False):
+    """Refuse, before any work, an output ``path`` (a file, or a folder if ``folder``) that cannot be written.
+
+    A path whose parent (or any ancestor) is a file, a file given where a folder is wanted (or the
+    reverse), or a place where no file can be created (probed with an anonymous temporary file,
+    which leaves nothing behind) gives one line and exit status 2.
+    """
+    path = Path(path)
+    if path.exists():
+        if folder and not path.is_dir():
+            raise CliError(f"{option} '{path}': is a file, not a folder", EXIT_USAGE)
+        if not folder and path.is_dir():
+            raise CliError(f"{option} '{path}': is a folder, not a file", EXIT_USAGE)
+    existing = _nearest_existing(path if folder else path.parent)
+    if not existing.is_dir():
+        raise CliError(f"{option} '{path}': '{existing}' is a file, not a folder", EXIT_USAGE)
+    try:
+        with tempfile.TemporaryFile(dir=existing):
+            pass
+    except OSError as exc:
+        raise CliError(f"{option} '{path}': cannot write in '{existing}' ({exc.strerror or exc})", EXIT_USAGE) from None
+    if not folder and path.exists() and not os.access(path, os.W_OK):
+        raise CliError(f"{option} '{path}': the file exists and cannot be written", EXIT_USAGE)
+
+
+def _limits():
+    """The master's limits from the environment; a bad variable gives one line and exit status 2."""
+    from .master.limits import Limits
+
+    try:
+        return Limits.from_env()
+    except ValueError as exc:
+        raise CliError(str(exc), EXIT_USAGE) from None
+
+
+def _problems_text(path, problems):
+    """One line per problem: the problem alone if there is one, else a count naming the system first."""
+    if len(problems) == 1:
+        return problems[0]
+    return f"{len(problems)} problems in {path}:\n  " + "\n  ".join(problems)
+
+
+def _run_options(args):
+    return dict(
+        parameter_set=args.parameter_set,
+        stop_time=args.stop_time,
+        step_size=args.step,
+        output_interval=args.output_interval,
+        record=args.record or None,
+        algorithm=args.algorithm,
+    )
+
+
 def cmd_run(args):
     from .master import InvalidSystemError, SimulationError, simulate
+    from .master.system import validate_system
 
+    limits = _limits()
+    for option, path in (("--output", args.output), ("--plot", args.plot)):
+        if path is not None:
+            _check_writable(path, option)
+    # the master's pre-flight (simulate makes it again): refuse before anything runs, say the warnings
+    report = validate_system(args.system, limits=limits, **_run_options(args))
+    if report.problems:
+        raise CliError(_problems_text(args.system, report.problems))
+    for warning in report.warnings:
+        print(f"auvcosim: warning: {warning}", file=sys.stderr)
     bar = ProgressBar(f"run {args.system.name}")
     try:
-        result = simulate(
-            args.system,
-            parameter_set=args.parameter_set,
-            stop_time=args.stop_time,
-            step_size=args.step,
-            output_interval=args.output_interval,
-            record=args.record or None,
-            algorithm=args.algorithm,
-            output_csv=args.output,
-            progress=bar,
-        )
+        result = simulate(args.system, output_csv=args.output, progress=bar, **_run_options(args))
     except InvalidSystemError as exc:
         bar.close()
-        raise CliError("the system is invalid:\n  " + "\n  ".join(exc.problems)) from None
+        raise CliError(_problems_text(args.system, exc.problems)) from None
     except SimulationError as exc:
         bar.close()
         where = f" (partial results in {args.output})" if args.output else ""
@@ -126,7 +193,10 @@ def cmd_run(args):
     if args.output:
         print(f"wrote {args.output}")
     if args.plot:
-        plot_result(result, args.plot, args.record)
+        try:
+            plot_result(result, args.plot, args.record)
+        except OSError as exc:
+            raise CliError(f"--plot '{args.plot}': cannot be written ({exc.strerror or exc})") from None
         print(f"wrote {args.plot}")
     return 0
 
@@ -156,49 +226,40 @@ def plot_result(result, path, names=None):
 
 
 def cmd_validate(args):
+    limits = _limits()
     problems = 0
     for path in args.paths:
-        found = validate_path(path)
-        problems += len(found)
-        if found:
-            print(f"{path}: {len(found)} problem(s)")
-            for p in found:
-                print(f"  {p}")
+        report = validate_path(path, limits=limits, **_run_options(args))
+        problems += len(report.problems)
+        warned = len(report.warnings)
+        warnings = f"; {warned} warning{'s' if warned > 1 else ''}" if warned else ""
+        if report.problems:
+            print(f"{path}: {len(report.problems)} problem{'s' if len(report.problems) > 1 else ''}{warnings}")
         else:
-            print(f"{path}: no problems")
+            print(f"{path}: no problems{warnings}")
+        for p in report.problems:
+            print(f"  {p}")
+        for w in report.warnings:
+            print(f"  warning: {w}")
     return EXIT_FAILED if problems else 0
 
 
-def validate_path(path):
-    """Problems of an FMU (fmpy validate_fmu) or an SSP/SSD (schema + the master's checks)."""
-    path = Path(path)
-    if path.suffix.lower() == ".fmu":
-        from fmpy.validation import validate_fmu
+def validate_path(path, limits=None, **options):
+    """The problems and warnings of an FMU or an SSP/SSD folder/.ssd, as :func:`auvcosim.master.system.validate_path`.
 
-        try:
-            return [str(p) for p in validate_fmu(str(path))]
-        except Exception as exc:  # fmpy raises on unreadable archives
-            return [f"cannot read FMU: {type(exc).__name__}: {exc}"]
-    from .master import InvalidSystemError, load_system
+    For a system: every check ``run`` makes before instantiating (with the same options), plus the
+    SSP 1.0 schema of the SSD and .ssv files and fmpy's checks of each FMU; for an FMU: the master's
+    checks of a component's FMU plus fmpy's ``validate_fmu``. One line per problem.
+    """
+    from .master.system import validate_path as check
 
-    found = []
-    if path.suffix.lower() == ".ssp" or path.suffix.lower() == ".ssd":
-        from fmpy.ssp.ssd import read_ssd
-
-        try:
-            read_ssd(str(path), validate=True)
-        except Exception as exc:
-            found.append(f"SSP schema: {type(exc).__name__}: {exc}")
-    try:
-        load_system(path)
-    except InvalidSystemError as exc:
-        found.extend(exc.problems)
-    return found
+    return check(path, schema=True, limits=limits, **options)
 
 
 def cmd_build(args):
     from .build import BuildError, build_all, build_systems
 
+    _check_writable(args.out, "--out", folder=True)
     try:
         build_all(Path(args.out) / "fmus")
         build_systems(Path(args.out) / "fmus", Path(args.out) / "ssp", ssd_folder=None)
@@ -210,6 +271,7 @@ def cmd_build(args):
 def cmd_reproduce(args):
     from .paper import reproduce
 
+    _check_writable(args.out, "--out", folder=True)
     try:
         reproduce(
             args.out,
@@ -258,8 +320,16 @@ def make_parser():
     p.add_argument("--no-climb", action="store_true", help="skip the Section 6 climb")
     p.set_defaults(func=cmd_reproduce)
 
-    p = sub.add_parser("validate", help="check FMUs and SSP systems; lists every problem")
+    p = sub.add_parser(
+        "validate", help="check FMUs and SSP systems (every check run makes, plus the schemas); lists every problem"
+    )
     p.add_argument("paths", nargs="+", type=_existing, metavar="FMU|SSP")
+    p.add_argument("--parameter-set", help="variant to check, as for run; default: the first")
+    p.add_argument("--stop-time", type=_positive("--stop-time"), help="[s], as for run")
+    p.add_argument("--step", type=_positive("--step"), help="base step [s], as for run")
+    p.add_argument("--output-interval", type=_positive("--output-interval"), help="[s], as for run")
+    p.add_argument("--algorithm", choices=sorted(ALGORITHMS), default="gauss-seidel")
+    p.add_argument("--record", nargs="+", metavar="COMPONENT.VARIABLE", help="variables to record, as for run")
     p.set_defaults(func=cmd_validate)
 
     p = sub.add_parser("build", help="build the FMUs and SSP archives (like build_fmus.py)")

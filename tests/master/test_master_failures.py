@@ -6,7 +6,7 @@ import tempfile
 
 import numpy as np
 import pytest
-from master_support import RAMP, chain_system, ssv_xml, write_system
+from master_support import RAMP, chain_system, write_system
 from numpy.testing import assert_array_equal
 
 from auvcosim.master import Result, SimulationError, simulate
@@ -131,7 +131,6 @@ def test_failure_in_initialization_frees_everything(fixture_fmus, tmp_path, temp
     # fail_at = 0 -> the very first doStep fails; the result holds the row at t0 only
     comps = [dict(name="pump", fmu="mfx_faulty", connectors=FAULTY, bindings=[("base", {"fail_at": 0.0})])]
     folder = write_system(tmp_path / "f0", fixture_fmus, comps, [])
-    (folder / "resources" / "pump_base.ssv").write_text(ssv_xml("base", {"fail_at": 0.0, "u": 0.0}))
     with pytest.raises(SimulationError) as info:
         simulate(folder, temp_dir=temp_root)
     assert info.value.time == 0.0 and len(info.value.result) == 1

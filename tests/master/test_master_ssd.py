@@ -52,14 +52,14 @@ def _ssd(body_components, extra=""):
 def test_inline_values_prefix_and_unwrapped_fixed_step_algorithm(fixture_fmus, tmp_path):
     folder = chain_system(tmp_path / "c", fixture_fmus)  # for resources/
     comp = (
-        '<ssd:Component name="g" source="resources/mfx_gain.fmu"><ssd:Connectors>'
+        '<ssd:Component name="r" source="resources/mfx_ramp.fmu"><ssd:Connectors>'
         '<ssd:Connector name="y" kind="output"><ssc:Real/></ssd:Connector></ssd:Connectors>'
         "<ssd:ParameterBindings><ssd:ParameterBinding><ssd:ParameterValues>"
         '<ssv:ParameterSet name="inline"><ssv:Parameters>'
-        '<ssv:Parameter name="k"><ssv:Real value="4"/></ssv:Parameter>'
-        '<ssv:Parameter name="u"><ssv:Real value="0.5"/></ssv:Parameter>'
+        '<ssv:Parameter name="slope"><ssv:Real value="4"/></ssv:Parameter>'
+        '<ssv:Parameter name="offset"><ssv:Real value="0.5"/></ssv:Parameter>'
         "</ssv:Parameters></ssv:ParameterSet></ssd:ParameterValues></ssd:ParameterBinding>"
-        '<ssd:ParameterBinding prefix="" source="resources/gain_base.ssv"/>'
+        '<ssd:ParameterBinding prefix="" source="resources/src_base.ssv"/>'
         "</ssd:ParameterBindings></ssd:Component>"
     )
     (folder / "SystemStructure.ssd").write_text(_ssd(comp))
@@ -67,9 +67,9 @@ def test_inline_values_prefix_and_unwrapped_fixed_step_algorithm(fixture_fmus, t
     assert system.base_step == 0.1  # osp:FixedStepAlgorithm directly in the annotation
     assert list(system.parameter_sets) == ["inline", "base"]
     r = simulate(folder / "SystemStructure.ssd")
-    assert np.all(r["g.y"] == 2.0) and len(r) == 6
-    r = simulate(folder, parameter_set="base")  # k = 3 from the .ssv, u keeps its start value 0
-    assert np.all(r["g.y"] == 0.0)
+    assert np.allclose(r["r.y"], 0.5 + 4.0 * r.time, rtol=0, atol=1e-12) and len(r) == 6
+    r = simulate(folder, parameter_set="base")  # slope = 1 from the .ssv, offset keeps its start value 0
+    assert np.allclose(r["r.y"], r.time, rtol=0, atol=1e-12)
 
 
 def test_system_level_bindings_use_hierarchical_names(fixture_fmus, tmp_path):
@@ -102,7 +102,7 @@ def test_unsupported_constructs_are_reported_not_ignored(fixture_fmus, tmp_path)
     with pytest.raises(InvalidSystemError) as info:
         load_system(folder)
     p = info.value.problems
-    assert any("element 'inner' (System)" in x and "only ssd:Component" in x for x in p)
+    assert any("element 'inner' (ssd:System)" in x and "nested systems are not supported" in x for x in p)
     assert any("system's own connectors" in x for x in p)
     assert any("BooleanMappingTransformation is not supported" in x for x in p)
     assert any("connector 'int.u': input connected twice" in x for x in p)
@@ -113,5 +113,5 @@ def test_wrong_root_and_version(tmp_path):
     with pytest.raises(InvalidSystemError, match="expected ssd:SystemStructureDescription"):
         load_system(tmp_path)
     (tmp_path / "SystemStructure.ssd").write_text(_ssd("").replace('version="1.0" name="s"', 'version="2.0" name="s"'))
-    with pytest.raises(InvalidSystemError, match="version '2.0' is not supported"):
+    with pytest.raises(InvalidSystemError, match=r"is SSP 2\.x \(version='2\.0'\); this master reads SSP 1\.0 only"):
         load_system(tmp_path)

@@ -5,7 +5,7 @@ import stat
 import zipfile
 
 import pytest
-from master_support import GAIN, RAMP, chain_system, write_system
+from master_support import GAIN, PAIR, RAMP, chain_system, write_system
 
 from auvcosim.master import InvalidSystemError, SimulationError, load_system, simulate
 
@@ -58,12 +58,11 @@ def test_every_problem_of_a_broken_system_is_reported_together(fixture_fmus, tmp
         ("connection 'src.n -> g2.u'", "type mismatch, Integer -> Real"),
         ("connector 'gain.u'", "connected twice", "src.y -> gain.u", "g2.y -> gain.u"),
         ("connection 'gain.y -> src.y'", "must end at an input"),
-        ("connector 'g3.u'", "neither connected nor given a value"),
         ("connector 'gain.zzz'", "has no variable 'zzz'"),
         ("connector 'int.x'", "kind 'input' in the SSD but causality 'output' in the FMU"),
         ("parameter set 'base', component 'gain', parameter 'nonexistent'", "no such variable"),
-        ("parameter set 'base', component 'gain', parameter 'y'", "cannot be set", "causality 'output'"),
-        ("parameter set 'base', component 'int', parameter 'steps'", "cannot be set", "causality 'local'"),
+        ("parameter set 'base', component 'gain', parameter 'y'", "cannot be given a value", "it is an output"),
+        ("parameter set 'base', component 'int', parameter 'steps'", "cannot be given a value", "local variable"),
         ("component 'int'", "step size hint 0.25", "not an integer multiple", "0.1"),
         ("component 'lost'", "resources/missing.fmu", "not found"),
     ]
@@ -81,10 +80,16 @@ def test_an_fmu_input_not_listed_in_the_ssd_keeps_its_start_value(fixture_fmus, 
     assert (r["g.u"] == 0.0).all() and (r["g.y"] == 0.0).all()
 
 
-def test_an_input_given_a_value_by_the_parameter_set_is_fine(fixture_fmus, tmp_path):
-    comps = [dict(name="g", fmu="mfx_gain", connectors=GAIN, bindings=[("base", {"u": 1.5})])]
-    r = simulate(write_system(tmp_path / "s", fixture_fmus, comps))
-    assert (r["g.y"] == 3.0).all()
+def test_an_input_given_a_value_by_a_parameter_set_is_refused(fixture_fmus, tmp_path):
+    # the master sets parameter values before fmi2EnterInitializationMode, where FMI 2.0 allows no input
+    comps = [dict(name="g", fmu="mfx_gain", connectors=[("y", "output", "Real")], bindings=[("base", {"u": 1.5})])]
+    with pytest.raises(InvalidSystemError) as info:
+        load_system(write_system(tmp_path / "s", fixture_fmus, comps))
+    assert _problems(info) == [
+        "parameter set 'base', component 'g', parameter 'u': cannot be given a value: it is an input; connect it, "
+        "or leave it out to keep its start value (FMI 2.0 lets a master set inputs only from initialization mode "
+        "on, parameter values are set before)"
+    ]
 
 
 def test_wrong_parameter_type_and_range(fixture_fmus, tmp_path):
@@ -126,11 +131,12 @@ def test_algebraic_loop_names_the_components(fixture_fmus, tmp_path):
 
 
 def test_initialization_that_does_not_converge_is_a_simulation_error(fixture_fmus, tmp_path, temp_root):
+    # p.y2 = b * p.u2 + c * p.u1 fed back to p.u2 with b = 2: every propagation doubles it (Jacobi allows the loop)
     comps = [
-        dict(name="a", fmu="mfx_gain", connectors=GAIN, bindings=[("base", {"u": 1.0})]),
-        dict(name="b", fmu="mfx_gain", connectors=GAIN),
+        dict(name="src", fmu="mfx_ramp", connectors=RAMP, bindings=[("base", {"offset": 1.0})]),
+        dict(name="p", fmu="mfx_pair", connectors=PAIR, bindings=[("base", {"b": 2.0, "c": 1.0})]),
     ]
-    folder = write_system(tmp_path / "loop", fixture_fmus, comps, [("a.y", "b.u"), ("b.y", "a.u")])
+    folder = write_system(tmp_path / "loop", fixture_fmus, comps, [("src.y", "p.u1"), ("p.y2", "p.u2")])
     with pytest.raises(SimulationError, match="initialization did not converge"):
         simulate(folder, algorithm="jacobi", temp_dir=temp_root)
     assert os.listdir(temp_root) == []

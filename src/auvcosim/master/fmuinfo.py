@@ -13,15 +13,25 @@ Only dependencies on variables with causality ``input`` matter to the master.
 
 from __future__ import annotations
 
+import re
 from dataclasses import dataclass, field
 from pathlib import Path
 
 import fmpy
 from fmpy import read_model_description
+from lxml import etree
 
-from .xmlsafe import parse_xml
+from .archive import MODEL_DESCRIPTION, SSD_NAME
+from .xmlsafe import one_line, parse_xml
 
-__all__ = ["Variable", "FmuInfo", "read_fmu_info"]
+__all__ = [
+    "Variable",
+    "FmuInfo",
+    "read_fmu_info",
+    "fmi_version_problem",
+    "fmu_schema_problems",
+    "SUPPORTED_FMI_VERSIONS",
+]
 
 
 @dataclass(frozen=True)
@@ -42,6 +52,8 @@ class Variable:
     unit : str or None
         The variable's unit (or its declared type's).
     min, max : float or None
+    items : tuple of int or None
+        The values an Enumeration variable may take (its declared type's items).
     """
 
     name: str
@@ -54,6 +66,7 @@ class Variable:
     unit: str | None = None
     min: float | None = None
     max: float | None = None
+    items: tuple[int, ...] | None = None
 
 
 @dataclass
@@ -108,49 +121,166 @@ def _num(text) -> float | None:
         return None
 
 
-def read_fmu_info(fmu: Path, unzip_dir: Path, label: str, problems: list[str]) -> FmuInfo | None:
-    """Read an extracted FMU's description.
+# --------------------------------------------------------------------------- FMI version (one place)
+
+SUPPORTED_FMI_VERSIONS = ("2.0",)
+"""FMI versions this master runs (the only place that says so)."""
+
+
+def fmi_version_problem(root: etree._Element, shown: str) -> str | None:
+    """Why an FMU's ``modelDescription.xml`` root cannot be run by this master, or None.
+
+    The one place that decides which FMI versions are supported
+    (:data:`SUPPORTED_FMI_VERSIONS`); an FMI 1.0 or 3.0 FMU is named as such.
+
+    Parameters
+    ----------
+    root : lxml.etree._Element
+        The parsed root element.
+    shown : str
+        How the text names the FMU, e.g. ``"FMU 'resources/plant.fmu'"``.
+    """
+    tag = etree.QName(root).localname if isinstance(root.tag, str) else ""
+    version = (root.get("fmiVersion") or "").strip()
+    if tag != "fmiModelDescription":
+        return f"{shown}: {MODEL_DESCRIPTION} has root element '{tag}', not fmiModelDescription"
+    if version in SUPPORTED_FMI_VERSIONS:
+        return None
+    major = version.split(".")[0] if version else ""
+    if major in ("1", "3"):
+        return (
+            f"{shown} is an FMI {major}.0 FMU (fmiVersion='{version}'); this version of the master runs "
+            f"FMI {', '.join(SUPPORTED_FMI_VERSIONS)} FMUs only"
+        )
+    if not version:
+        return f"{shown}: {MODEL_DESCRIPTION} has no fmiVersion attribute"
+    return f"{shown}: fmiVersion '{version}' is not a known FMI version; this master runs FMI 2.0 FMUs only"
+
+
+# --------------------------------------------------------------------------- binaries
+
+_IDENTIFIER = re.compile(r"^[A-Za-z_][A-Za-z0-9_]*$")
+# platform -> (magic bytes at offset 0, description); ELF: class 2 = 64-bit, e_machine 62 = x86-64
+_BINARY_MAGIC = {"linux64": (b"\x7fELF\x02", "a 64-bit ELF shared library")}
+_ELF_MACHINE_X86_64 = 62
+
+
+def _binary_problem(binary: Path, platform: str) -> str | None:
+    """Why ``binary`` is not a shared library this process can load, or None (checked by its header only)."""
+    try:
+        with open(binary, "rb") as f:
+            head = f.read(20)
+    except OSError as exc:
+        return f"cannot be read ({exc.strerror or exc})"
+    expected = _BINARY_MAGIC.get(platform)
+    if expected is None:
+        return None if head else "is empty"
+    magic, what = expected
+    if not head.startswith(magic):
+        return f"is not {what}"
+    if platform == "linux64" and int.from_bytes(head[18:20], "little") != _ELF_MACHINE_X86_64:
+        return "is an ELF library for another processor than x86-64"
+    return None
+
+
+def _md_problems_one_line(problems: list) -> list[str]:
+    return [one_line(p) for p in problems]
+
+
+def fmu_schema_problems(unzip_dir: Path, shown: str) -> list[str]:
+    """fmpy's checks of an extracted FMU's model description (:func:`fmpy.validation.validate_fmu`), one line each."""
+    from fmpy.validation import validate_fmu
+
+    try:
+        found = validate_fmu(str(unzip_dir))
+    except Exception as exc:  # noqa: BLE001 - fmpy raises bare Exception for unreadable descriptions
+        found = [f"cannot be checked ({exc})"]
+    return [f"{shown}: fmpy validate_fmu: {p}" for p in _md_problems_one_line(found)]
+
+
+# --------------------------------------------------------------------------- reading
+
+
+def read_fmu_info(
+    fmu: Path, unzip_dir: Path, label: str, problems: list[str], shown: str | None = None
+) -> FmuInfo | None:
+    """Read an extracted FMU's description and check that this master can run it.
 
     Parameters
     ----------
     fmu : Path
-        The ``.fmu`` file (for messages and :attr:`FmuInfo.path`).
+        The ``.fmu`` file (for :attr:`FmuInfo.path`).
     unzip_dir : Path
         Where it was extracted.
     label : str
-        How problems name it, e.g. ``"component 'plant'"``.
+        How problems name the user of the FMU, e.g. ``"component 'plant'"``.
     problems : list of str
-        Appended to when the FMU cannot be used by this master (not FMI 2.0,
-        no Co-Simulation interface, no binary for this platform, unreadable
-        XML).
+        Appended to (one problem) when the FMU cannot be used by this master:
+        no or unreadable ``modelDescription.xml`` (an SSP archive renamed ``.fmu``
+        is named as such), not FMI 2.0 (:func:`fmi_version_problem`), no
+        Co-Simulation interface, a model identifier that is no C identifier, no
+        binary for this platform or one that is no shared library for it,
+        duplicate variable names.
+    shown : str, optional
+        How problems name the file (default its name), e.g. ``resources/plant.fmu``.
 
     Returns
     -------
     FmuInfo or None
     """
-    xml = unzip_dir / "modelDescription.xml"
-    if parse_xml(xml, f"{label}: file '{fmu.name}/modelDescription.xml'", problems) is None:
+    shown_fmu = f"{label}: FMU '{shown or fmu.name}'"
+    xml = unzip_dir / MODEL_DESCRIPTION
+    if not xml.is_file():
+        if (unzip_dir / SSD_NAME).is_file():
+            problems.append(f"{shown_fmu} is an SSP archive (it has {SSD_NAME}), not an FMU")
+        else:
+            problems.append(f"{shown_fmu} has no {MODEL_DESCRIPTION} at its root; it is not an FMU")
+        return None
+    root = parse_xml(xml, f"{shown_fmu}: {MODEL_DESCRIPTION}", problems)
+    if root is None:
+        return None
+    version_problem = fmi_version_problem(root, shown_fmu)
+    if version_problem:
+        problems.append(version_problem)
         return None
     try:
         md = read_model_description(str(xml), validate=False)
-    except Exception as exc:  # fmpy raises bare Exception for invalid descriptions
-        problems.append(f"{label}: modelDescription.xml of '{fmu.name}' cannot be read ({exc})")
-        return None
-    if md.fmiVersion != "2.0":
-        problems.append(f"{label}: '{fmu.name}' is FMI {md.fmiVersion}; only FMI 2.0 is supported")
+    except Exception as exc:  # noqa: BLE001 - fmpy raises bare Exception (and others) for invalid descriptions
+        problems.append(f"{shown_fmu}: {MODEL_DESCRIPTION} cannot be read ({type(exc).__name__}: {one_line(exc)})")
         return None
     cs = md.coSimulation
     if cs is None:
-        problems.append(f"{label}: '{fmu.name}' has no Co-Simulation interface")
+        kind = "a Model Exchange FMU only" if md.modelExchange is not None else "an FMU without Co-Simulation"
+        problems.append(f"{shown_fmu} is {kind}; this master runs Co-Simulation FMUs")
         return None
-    binary = unzip_dir / "binaries" / fmpy.platform / (cs.modelIdentifier + fmpy.sharedLibraryExtension)
+    ident = cs.modelIdentifier or ""
+    if not _IDENTIFIER.match(ident):
+        problems.append(f"{shown_fmu}: modelIdentifier '{ident}' is not a valid C identifier (FMI 2.0 requires one)")
+        return None
+    binary = unzip_dir / "binaries" / fmpy.platform / (ident + fmpy.sharedLibraryExtension)
     if not binary.is_file():
-        problems.append(f"{label}: '{fmu.name}' has no binary for platform {fmpy.platform}")
+        folder = unzip_dir / "binaries"
+        have = sorted(p.name for p in folder.iterdir() if p.is_dir()) if folder.is_dir() else []
+        listed = f"it has {', '.join(have)}" if have else "it has no binaries"
+        problems.append(
+            f"{shown_fmu} has no binary for platform {fmpy.platform} "
+            f"(binaries/{fmpy.platform}/{ident}{fmpy.sharedLibraryExtension}; {listed})"
+        )
+        return None
+    why = _binary_problem(binary, fmpy.platform)
+    if why:
+        problems.append(f"{shown_fmu}: binary 'binaries/{fmpy.platform}/{binary.name}' {why}")
         return None
     variables: dict[str, Variable] = {}
     for v in md.modelVariables:
+        if v.name in variables:
+            problems.append(f"{shown_fmu}: variable name '{v.name}' is declared twice in {MODEL_DESCRIPTION}")
+            return None
         declared = v.declaredType
         unit = v.unit or (declared.unit if declared is not None else None)
+        items = None
+        if v.type == "Enumeration" and declared is not None and getattr(declared, "items", None):
+            items = tuple(int(item.value) for item in declared.items)
         variables[v.name] = Variable(
             name=v.name,
             value_reference=int(v.valueReference),
@@ -162,6 +292,7 @@ def read_fmu_info(fmu: Path, unzip_dir: Path, label: str, problems: list[str]) -
             unit=unit,
             min=_num(v.min if v.min is not None else getattr(declared, "min", None)),
             max=_num(v.max if v.max is not None else getattr(declared, "max", None)),
+            items=items,
         )
     inputs = {n for n, v in variables.items() if v.causality == "input"}
     deps: dict[str, frozenset[str] | None] = {v.name: None for v in variables.values() if v.causality == "output"}
@@ -172,7 +303,7 @@ def read_fmu_info(fmu: Path, unzip_dir: Path, label: str, problems: list[str]) -
             deps[unknown.variable.name] = frozenset(d.name for d in unknown.dependencies if d.name in inputs)
     return FmuInfo(
         path=fmu,
-        model_identifier=cs.modelIdentifier,
+        model_identifier=ident,
         guid=md.guid,
         fmi_version=md.fmiVersion,
         variables=variables,

@@ -55,11 +55,13 @@ component-level cycle that is no algebraic loop.
 
 from __future__ import annotations
 
+import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 
 from .errors import InvalidSystemError
 from .fmuinfo import FmuInfo, Variable
+from .limits import ENV_MAX_STEPS, Limits
 from .ssd import System
 from .validate import channel_type, check_system, step_ratio, unit_conversion
 
@@ -161,6 +163,9 @@ class Plan:
         Gauss-Seidel: the operations of one communication point, in order,
         with every component taking part (see the module docstring); empty
         for Jacobi.
+    warnings : tuple of str
+        What the checks found worth saying that does not stop the run (e.g. a
+        parameter set that leaves components at their defaults).
     """
 
     system: System
@@ -176,6 +181,7 @@ class Plan:
     links: tuple[Link, ...]
     record: tuple[Endpoint, ...]
     schedule: tuple[Op, ...] = ()
+    warnings: tuple[str, ...] = ()
 
 
 def _unit_of(system: System, comp_name: str, var: Variable) -> str:
@@ -216,20 +222,20 @@ def _resolve_record(
     seen = set()
     comp_names = sorted((c.name for c in system.components), key=len, reverse=True)
     for full in names:
-        comp = next((c for c in comp_names if full.startswith(c + ".")), None)
-        if comp is None:
+        owner = next((c for c in comp_names if full.startswith(c + ".")), None)
+        if owner is None:
             problems.append(f"record '{full}': no component of that name (expected component.variable)")
             continue
-        var = fmus[comp].variables.get(full[len(comp) + 1 :])
-        if var is None:
-            problems.append(f"record '{full}': component '{comp}' has no variable '{full[len(comp) + 1 :]}'")
+        found = fmus[owner].variables.get(full[len(owner) + 1 :])
+        if found is None:
+            problems.append(f"record '{full}': component '{owner}' has no variable '{full[len(owner) + 1 :]}'")
             continue
-        if var.type not in RECORDABLE_TYPES:
-            problems.append(f"record '{full}': variables of type {var.type} cannot be recorded")
+        if found.type not in RECORDABLE_TYPES:
+            problems.append(f"record '{full}': variables of type {found.type} cannot be recorded")
             continue
         if full not in seen:
             seen.add(full)
-            result.append(_endpoint(system, comp, var))
+            result.append(_endpoint(system, owner, found))
     return result
 
 
@@ -426,6 +432,94 @@ def _reachable(start, succ: dict) -> set:
     return seen
 
 
+def _finite_option(name: str, value, problems: list[str]) -> float | None:
+    """An experiment option given through the API as a finite float, else a problem and None."""
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        problems.append(f"experiment: {name} {value!r} is not a number")
+        return None
+    if not math.isfinite(x):
+        problems.append(f"experiment: {name} {value!r} is not a finite number")
+        return None
+    return x
+
+
+def _check_experiment(
+    system: System,
+    problems: list[str],
+    start_time,
+    stop_time,
+    step_size,
+    output_interval,
+    max_steps: int,
+) -> tuple[float, float | None, float | None, int, int]:
+    """Resolve and check the experiment: ``(t0, stop, h, n_steps, record_every)``.
+
+    A value that the SSD gives but :mod:`auvcosim.master.ssd` refused is not
+    reported again as missing, and nothing that depends on it is checked.
+    """
+    refused = system.refused
+    h: float | None = None
+    if step_size is not None:
+        h = _finite_option("step size", step_size, problems)
+    elif system.base_step is not None:
+        h = system.base_step
+    elif "experiment:baseStepSize" not in refused:
+        problems.append(
+            "experiment: no base step; pass step_size or give osp:FixedStepAlgorithm baseStepSize in the "
+            "ssd:DefaultExperiment"
+        )
+    if h is not None and not h > 0.0:
+        problems.append(f"experiment: step size {h:g} s must be positive")
+        h = None
+    t0: float | None = system.default_experiment.start
+    if start_time is not None:
+        t0 = _finite_option("start time", start_time, problems)
+    elif "experiment:startTime" in refused:
+        t0 = None
+    stop: float | None = system.default_experiment.stop
+    if stop_time is not None:
+        stop = _finite_option("stop time", stop_time, problems)
+    elif stop is None and "experiment:stopTime" not in refused:
+        problems.append("experiment: no stop time; pass stop_time or give ssd:DefaultExperiment stopTime")
+    n_steps, every = 0, 1
+    if t0 is not None and stop is not None:
+        if stop < t0:
+            problems.append(f"experiment: stop time {stop:g} s is before the start time {t0:g} s")
+        elif h is not None and stop > t0:
+            count = (stop - t0) / h
+            resolution = math.ulp(max(abs(t0), abs(stop)))
+            if not count <= max_steps:  # also for an infinite count
+                problems.append(
+                    f"experiment: {t0:g} .. {stop:g} s with a step of {h:g} s is {count:.4g} macro steps, more "
+                    f"than the limit of {max_steps} (use a larger step or a shorter run, or raise the limit with "
+                    f"the environment variable {ENV_MAX_STEPS})"
+                )
+            elif h < resolution:
+                problems.append(
+                    f"experiment: the step {h:g} s is below the resolution of time near {max(abs(t0), abs(stop)):g} s "
+                    f"({resolution:g} s); successive communication points would coincide"
+                )
+            elif (ratio := step_ratio(stop - t0, h)) is None:
+                problems.append(
+                    f"experiment: the interval {t0:g} .. {stop:g} s is not an integer multiple of the step {h:g} s"
+                )
+            else:
+                n_steps = ratio
+    if output_interval is not None:
+        interval = _finite_option("output interval", output_interval, problems)
+        if interval is not None and not interval > 0.0:
+            problems.append(f"experiment: output interval {interval:g} s must be positive")
+        elif interval is not None and h is not None:
+            ratio = step_ratio(interval, h)
+            if ratio is None:
+                problems.append(f"experiment: output interval {interval:g} s is not a multiple of the step {h:g} s")
+            else:
+                every = ratio
+    return (0.0 if t0 is None else t0), stop, h, n_steps, every
+
+
 def build_plan(
     system: System,
     fmus: dict[str, FmuInfo | None],
@@ -438,8 +532,14 @@ def build_plan(
     step_size: float | None = None,
     output_interval: float | None = None,
     record: Sequence[str] | None = None,
+    max_steps: int | None = None,
+    warnings: list[str] | None = None,
 ) -> Plan:
     """Check the system and the options, then resolve a :class:`Plan`.
+
+    This and :func:`auvcosim.master.system.open_system` are the whole pre-flight
+    of a run (:func:`auvcosim.master.system.preflight`): everything refused here
+    is refused before any FMU is instantiated.
 
     Parameters
     ----------
@@ -450,74 +550,62 @@ def build_plan(
         ones found here).
     parameter_set, algorithm, start_time, stop_time, step_size, output_interval, record
         See :func:`auvcosim.master.simulate`.
+    max_steps : int, optional
+        Most macro steps a run may have; default
+        :attr:`auvcosim.master.limits.Limits.max_steps` (environment variable
+        ``AUVCOSIM_MAX_STEPS``).
+    warnings : list of str, optional
+        Appended to with the warnings of :func:`auvcosim.master.validate.check_system`
+        (they are also in :attr:`Plan.warnings`).
 
     Raises
     ------
     InvalidSystemError
-        With every problem of loading, of the system and of the options.
+        With every problem of loading, of the system and of the options; a
+        system that could not be read at all is refused with the problems of
+        loading only (nothing else about it would be meaningful).
     """
     source = str(system.origin) if system.origin else None
     if algorithm not in ALGORITHMS:
         raise ValueError(f"algorithm '{algorithm}' is not one of {', '.join(ALGORITHMS)}")
-    h = step_size if step_size is not None else system.base_step
-    if h is None:
-        problems.append(
-            "experiment: no base step; pass step_size or give osp:FixedStepAlgorithm baseStepSize in the "
-            "ssd:DefaultExperiment"
-        )
-    elif not h > 0.0:
-        problems.append(f"experiment: step size {h} must be positive")
-        h = None
-    selected = check_system(system, fmus, problems, parameter_set=parameter_set, base_step=h)
-
-    t0 = system.default_experiment.start if start_time is None else float(start_time)
-    stop = system.default_experiment.stop if stop_time is None else float(stop_time)
-    n_steps, every = 0, 1
-    if stop is None:
-        problems.append("experiment: no stop time; pass stop_time or give ssd:DefaultExperiment stopTime")
-    elif stop < t0:
-        problems.append(f"experiment: stop time {stop:g} s is before the start time {t0:g} s")
-    elif h is not None and stop > t0:
-        ratio = step_ratio(stop - t0, h)
-        if ratio is None:
-            problems.append(
-                f"experiment: the interval {t0:g} .. {stop:g} s is not an integer multiple of the step {h:g} s"
-            )
-        else:
-            n_steps = ratio
-    if output_interval is not None and h is not None:
-        ratio = step_ratio(float(output_interval), h)
-        if ratio is None:
-            problems.append(f"experiment: output interval {output_interval:g} s is not a multiple of the step {h:g} s")
-        else:
-            every = ratio
+    if not system.readable:
+        raise InvalidSystemError(problems or ["system: cannot be read"], source=source)
+    limit = Limits.from_env().max_steps if max_steps is None else int(max_steps)
+    warned: list[str] = []
+    t0, stop, h, n_steps, every = _check_experiment(
+        system, problems, start_time, stop_time, step_size, output_interval, limit
+    )
+    selected = check_system(system, fmus, problems, parameter_set=parameter_set, base_step=h, warnings=warned)
+    if warnings is not None:
+        warnings.extend(warned)
 
     if any(fmus.get(c.name) is None for c in system.components) or not system.components:
         if not system.components and not problems:
             problems.append("system: has no components")
         raise InvalidSystemError(problems, source=source)
+    loaded: dict[str, FmuInfo] = {n: f for n, f in fmus.items() if f is not None}
 
     system_ok = not problems
-    columns = _resolve_record(system, fmus, record, problems)
+    columns = _resolve_record(system, loaded, record, problems)
     links: list[Link] = []
     order: tuple[str, ...] = tuple(c.name for c in system.components)
     schedule: tuple[Op, ...] = ()
     if system_ok:
-        links = _links(system, fmus, problems)
+        links = _links(system, loaded, problems)
         if algorithm == "gauss-seidel":
-            order, schedule = _schedule(system, fmus, links, read_variables(links, columns), problems)
-    if problems:
-        raise InvalidSystemError(problems, source=source)
+            order, schedule = _schedule(system, loaded, links, read_variables(links, columns), problems)
+    if problems or h is None or stop is None:
+        raise InvalidSystemError(problems or ["experiment: has no step or stop time"], source=source)
 
     values = system.parameter_sets[selected].values if selected else {}
     components = {}
     for comp in system.components:
-        fmu = fmus[comp.name]
+        fmu = loaded[comp.name]
         starts = tuple(
             (fmu.variables[n], _coerce(fmu.variables[n], pv.value)) for n, pv in values.get(comp.name, {}).items()
         )
         m = step_ratio(comp.step_size_hint, h) if comp.step_size_hint is not None else 1
-        components[comp.name] = ComponentPlan(comp.name, fmu, m, starts)
+        components[comp.name] = ComponentPlan(comp.name, fmu, m or 1, starts)
     return Plan(
         system=system,
         algorithm=algorithm,
@@ -532,4 +620,5 @@ def build_plan(
         links=tuple(links),
         record=tuple(columns),
         schedule=schedule,
+        warnings=tuple(warned),
     )

@@ -47,6 +47,7 @@ DOCTYPE and entity declarations.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
@@ -55,7 +56,7 @@ from lxml import etree
 
 from .archive import SystemFiles
 from .errors import InvalidSystemError
-from .xmlsafe import parse_xml
+from .xmlsafe import parse_xml, schema_problems
 
 __all__ = [
     "SSD_NS",
@@ -90,6 +91,8 @@ BASE_UNITS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
 
 CONNECTOR_KINDS = ("input", "output", "parameter", "calculatedParameter")
 TYPES = ("Real", "Integer", "Boolean", "String", "Enumeration")
+INT32 = (-(2**31), 2**31 - 1)
+"""Range of an FMI 2.0 Integer (``fmi2Integer`` is a C ``int``)."""
 
 Value = float | int | bool | str
 
@@ -270,6 +273,16 @@ class System:
     fmus : dict
         Component name -> :class:`auvcosim.master.fmuinfo.FmuInfo`; filled
         by :func:`auvcosim.master.load_system`, empty after a bare parse.
+    readable : bool
+        False if the SSD could not be read at all (the problem says why; no
+        check of its content is meaningful then).
+    refused : set of str
+        What the SSD gives but was refused while parsing (a problem says why),
+        so that no later check reports a consequence of it again:
+        ``"element:NAME"`` (an element of ``ssd:Elements`` that is no usable
+        component), ``"unit:NAME"`` (a unit whose definition is invalid), and
+        ``"experiment:startTime"``, ``"experiment:stopTime"``,
+        ``"experiment:baseStepSize"`` (a value of the default experiment).
     """
 
     name: str
@@ -281,6 +294,8 @@ class System:
     base_step: float | None = None
     origin: Path | None = None
     fmus: dict[str, Any] = field(default_factory=dict, repr=False)
+    readable: bool = True
+    refused: set[str] = field(default_factory=set, repr=False)
 
     def component(self, name: str) -> Component | None:
         """The component called ``name``, or None."""
@@ -294,14 +309,19 @@ class System:
 
 
 def _float(node: etree._Element, attr: str, label: str, problems: list[str], default=None) -> float | None:
+    """The attribute as a finite float; ``default`` if absent; a problem (and ``default``) if not a finite number."""
     text = node.get(attr)
     if text is None:
         return default
     try:
-        return float(text)
+        value = float(text)
     except ValueError:
         problems.append(f"{label}: attribute {attr}='{text}' is not a number")
         return default
+    if not math.isfinite(value):
+        problems.append(f"{label}: attribute {attr}='{text}' is not a finite number")
+        return default
+    return value
 
 
 def _bool_text(text: str) -> bool | None:
@@ -343,6 +363,7 @@ def parse_ssv(root: etree._Element, label: str, problems: list[str]) -> tuple[st
     if not name:
         problems.append(f"{label}: ssv:ParameterSet has no name")
     values = []
+    seen: set[str] = set()
     params = root.find(_q(SSV_NS, "Parameters"))
     for p in [] if params is None else params.findall(_q(SSV_NS, "Parameter")):
         pname = p.get("name")
@@ -350,8 +371,12 @@ def parse_ssv(root: etree._Element, label: str, problems: list[str]) -> tuple[st
         if not pname:
             problems.append(f"{label}: a parameter has no name")
             continue
+        if pname in seen:
+            problems.append(f"{plabel}: given twice in this parameter set; which value is meant is ambiguous")
+            continue
+        seen.add(pname)
         ptype, node = _type_of(p, SSV_NS)
-        if ptype is None:
+        if ptype is None or node is None:
             problems.append(f"{plabel}: has no value element (ssv:Real, ssv:Integer, ssv:Boolean, ssv:String)")
             continue
         text = node.get("value")
@@ -366,6 +391,9 @@ def parse_ssv(root: etree._Element, label: str, problems: list[str]) -> tuple[st
                 value = int(text)
             except ValueError:
                 problems.append(f"{plabel}: value '{text}' is not an integer")
+                value = None
+            if value is not None and not INT32[0] <= value <= INT32[1]:
+                problems.append(f"{plabel}: value {value} is outside the range of an FMI 2.0 Integer (32 bits)")
                 value = None
         elif ptype == "Boolean":
             value = _bool_text(text)
@@ -382,10 +410,10 @@ def parse_ssv(root: etree._Element, label: str, problems: list[str]) -> tuple[st
 
 
 def _parse_bindings(
-    owner: etree._Element, label: str, files: SystemFiles, problems: list[str]
+    owner: etree._Element, label: str, files: SystemFiles, problems: list[str], schema: bool = False
 ) -> list[ParameterBinding]:
     bindings_node = owner.find(_q(SSD_NS, "ParameterBindings"))
-    result = []
+    result: list[ParameterBinding] = []
     if bindings_node is None:
         return result
     for i, b in enumerate(bindings_node.findall(_q(SSD_NS, "ParameterBinding")), start=1):
@@ -410,6 +438,8 @@ def _parse_bindings(
             root = parse_xml(path, f"file '{source}'", problems)
             if root is None:
                 continue
+            if schema:
+                problems.extend(schema_problems(root, "SystemStructureParameterValues.xsd", f"file '{source}'"))
             name, values = parse_ssv(root, f"file '{source}'", problems)
         elif inline is not None:
             sets = inline.findall(_q(SSV_NS, "ParameterSet"))
@@ -431,7 +461,8 @@ def _parse_bindings(
 # --------------------------------------------------------------------------- SSD
 
 
-def _parse_units(root: etree._Element, problems: list[str]) -> dict[str, Unit]:
+def _parse_units(root: etree._Element, problems: list[str], refused: set[str]) -> dict[str, Unit]:
+    """``ssd:Units``; a unit defined twice or with an invalid definition is refused (``"unit:NAME"``)."""
     units: dict[str, Unit] = {}
     node = root.find(_q(SSD_NS, "Units"))
     for u in [] if node is None else node.findall(_q(SSC_NS, "Unit")):
@@ -440,11 +471,17 @@ def _parse_units(root: etree._Element, problems: list[str]) -> dict[str, Unit]:
         if not name:
             problems.append("ssd:Units: a unit has no name")
             continue
-        if name in units:
-            problems.append(f"{label}: defined twice")
+        if name in units or f"unit:{name}" in refused:
+            if f"unit:{name}" not in refused:
+                problems.append(f"{label}: defined twice in ssd:Units; which definition is meant is ambiguous")
+            units.pop(name, None)
+            refused.add(f"unit:{name}")
+            continue
+        n = len(problems)
         base = u.find(_q(SSC_NS, "BaseUnit"))
         if base is None:
             problems.append(f"{label}: has no ssc:BaseUnit")
+            refused.add(f"unit:{name}")
             continue
         exps = []
         for b in BASE_UNITS:
@@ -453,17 +490,21 @@ def _parse_units(root: etree._Element, problems: list[str]) -> dict[str, Unit]:
                 exps.append(int(text))
             except ValueError:
                 problems.append(f"{label}: exponent {b}='{text}' is not an integer")
-                exps.append(0)
         factor = _float(base, "factor", label, problems, 1.0)
         offset = _float(base, "offset", label, problems, 0.0)
         if factor == 0.0:
             problems.append(f"{label}: factor must not be zero")
-            factor = 1.0
+        if len(problems) > n or factor is None or offset is None:
+            refused.add(f"unit:{name}")
+            continue
         units[name] = Unit(name, tuple(exps), factor, offset)
     return units
 
 
-def _parse_component(node: etree._Element, index: int, files: SystemFiles, problems: list[str]) -> Component | None:
+def _parse_component(
+    node: etree._Element, index: int, files: SystemFiles, problems: list[str], schema: bool = False
+) -> Component | None:
+    """One ``ssd:Component``; None (after a problem) if it cannot be used at all."""
     name = node.get("name")
     if not name:
         problems.append(f"component #{index} in ssd:Elements: has no name")
@@ -471,10 +512,12 @@ def _parse_component(node: etree._Element, index: int, files: SystemFiles, probl
     label = f"component '{name}'"
     ctype = node.get("type", "application/x-fmu-sharedlibrary")
     if ctype != "application/x-fmu-sharedlibrary":
-        problems.append(f"{label}: type '{ctype}' is not supported (only FMUs)")
+        problems.append(f"{label}: type '{ctype}' is not supported (only FMUs, application/x-fmu-sharedlibrary)")
+        return None
     source = node.get("source") or ""
     if not source:
-        problems.append(f"{label}: has no source")
+        problems.append(f"{label}: has no source (the FMU to instantiate)")
+        return None
     connectors: list[Connector] = []
     seen = set()
     cnode = node.find(_q(SSD_NS, "Connectors"))
@@ -488,16 +531,20 @@ def _parse_component(node: etree._Element, index: int, files: SystemFiles, probl
             problems.append(f"{clabel}: declared twice")
             continue
         seen.add(cname)
+        # a refused kind, type or unit is recorded as unknown, so that no check reports it again
         kind = c.get("kind", "")
         if kind not in CONNECTOR_KINDS:
             problems.append(f"{clabel}: kind '{kind}' is not one of {', '.join(CONNECTOR_KINDS)}")
+            kind = ""
         ctype_name, tnode = _type_of(c, SSC_NS)
         if ctype_name == "Binary":
             problems.append(f"{clabel}: Binary connectors are not supported")
+            ctype_name = None
         unit = tnode.get("unit") if tnode is not None else None
         unit = unit or c.get("unit")
         if unit and ctype_name not in (None, "Real"):
-            problems.append(f"{clabel}: a unit is only allowed on Real connectors")
+            problems.append(f"{clabel}: a unit is only allowed on Real connectors, not on {ctype_name}")
+            unit = None
         connectors.append(Connector(cname, kind, ctype_name, unit or None))
     hint = None
     for ann in _annotations(node):
@@ -505,9 +552,9 @@ def _parse_component(node: etree._Element, index: int, files: SystemFiles, probl
         if h is not None:
             hint = _float(h, "value", f"{label}: osp:StepSizeHint", problems)
     if hint is not None and not hint > 0.0:
-        problems.append(f"{label}: osp:StepSizeHint value={hint} must be positive")
+        problems.append(f"{label}: osp:StepSizeHint value={hint:g} s must be positive")
         hint = None
-    bindings = _parse_bindings(node, label, files, problems)
+    bindings = _parse_bindings(node, label, files, problems, schema)
     return Component(name, source, tuple(connectors), hint, tuple(bindings))
 
 
@@ -526,8 +573,10 @@ def _parse_connection(node: etree._Element, index: int, problems: list[str]) -> 
     factor, offset, unsupported = 1.0, 0.0, None
     lt = node.find(_q(SSC_NS, "LinearTransformation"))
     if lt is not None:
-        factor = _float(lt, "factor", f"{label}: ssc:LinearTransformation", problems, 1.0)
-        offset = _float(lt, "offset", f"{label}: ssc:LinearTransformation", problems, 0.0)
+        f = _float(lt, "factor", f"{label}: ssc:LinearTransformation", problems, None)
+        o = _float(lt, "offset", f"{label}: ssc:LinearTransformation", problems, None)
+        factor = factor if f is None else f
+        offset = offset if o is None else o
     for other in ("BooleanMappingTransformation", "IntegerMappingTransformation", "EnumerationMappingTransformation"):
         if node.find(_q(SSC_NS, other)) is not None:
             unsupported = other
@@ -538,7 +587,7 @@ def _parse_connection(node: etree._Element, index: int, problems: list[str]) -> 
     return Connection(se, sc, ee, ec, factor, offset, suppress, unsupported)
 
 
-def parse_ssd(files: SystemFiles, problems: list[str] | None = None) -> System:
+def parse_ssd(files: SystemFiles, problems: list[str] | None = None, *, schema: bool = False) -> System:
     """Parse ``files.ssd`` and the ``.ssv`` files it references.
 
     Parameters
@@ -549,39 +598,59 @@ def parse_ssd(files: SystemFiles, problems: list[str] | None = None) -> System:
         If given, problems are appended and a best-effort :class:`System` is
         returned; otherwise :class:`InvalidSystemError` is raised when there
         are any.
+    schema : bool
+        Also check the SSD and every ``.ssv`` file against the SSP 1.0 schemas
+        (:func:`auvcosim.master.xmlsafe.schema_problems`).
 
     Returns
     -------
     System
     """
-    own = problems is None
-    problems = [] if own else problems
-    system = _parse_ssd(files, problems)
-    if own and problems:
-        raise InvalidSystemError(problems, source=str(files.origin))
+    found: list[str] = [] if problems is None else problems
+    system = _parse_ssd(files, found, schema)
+    if problems is None and found:
+        raise InvalidSystemError(found, source=str(files.origin))
     return system
 
 
-def _parse_ssd(files: SystemFiles, problems: list[str]) -> System:
+def _root_problem(root: etree._Element, label: str) -> str | None:
+    """Why the root element is not an SSP 1.0 system structure description, or None."""
+    qname = etree.QName(root)
+    version = (root.get("version") or "").strip()
+    if qname.localname == "SystemStructureDescription" and qname.namespace != SSD_NS:
+        ns = qname.namespace or "no namespace"
+        if qname.namespace and "ssp-standard.org/SSP" in qname.namespace:
+            return (
+                f"{label}: namespace '{ns}' is not SSP 1.0's; this master reads SSP 1.0 "
+                f"(ssd:SystemStructureDescription in {SSD_NS})"
+            )
+        return f"{label}: root element SystemStructureDescription is in {ns}, expected SSP 1.0's {SSD_NS}"
+    if root.tag != _q(SSD_NS, "SystemStructureDescription"):
+        return f"{label}: root element is {root.tag}, expected ssd:SystemStructureDescription of SSP 1.0 ({SSD_NS})"
+    if version and not version.startswith("1."):
+        major = version.split(".")[0]
+        return f"{label}: is SSP {major}.x (version='{version}'); this master reads SSP 1.0 only"
+    if root.find(_q(SSD_NS, "System")) is None:
+        return f"{label}: has no ssd:System"
+    return None
+
+
+def _parse_ssd(files: SystemFiles, problems: list[str], schema: bool) -> System:
     label = f"file '{files.ssd.name}'"
     root = parse_xml(files.ssd, label, problems)
-    empty = System(name="", origin=files.origin)
+    empty = System(name="", origin=files.origin, readable=False)
     if root is None:
         return empty
-    if root.tag != _q(SSD_NS, "SystemStructureDescription"):
-        problems.append(
-            f"{label}: root element is {root.tag}, expected ssd:SystemStructureDescription of SSP 1.0 ({SSD_NS})"
-        )
+    why = _root_problem(root, label)
+    if why:
+        problems.append(why)
         return empty
-    version = root.get("version")
-    if version is not None and not version.startswith("1."):
-        problems.append(f"{label}: version '{version}' is not supported (SSP 1.x only)")
+    if schema:
+        problems.extend(schema_problems(root, "SystemStructureDescription.xsd", label))
     sysnode = root.find(_q(SSD_NS, "System"))
-    if sysnode is None:
-        problems.append(f"{label}: has no ssd:System")
-        return empty
 
-    units = _parse_units(root, problems)
+    refused: set[str] = set()
+    units = _parse_units(root, problems, refused)
 
     components: list[Component] = []
     names = set()
@@ -590,17 +659,22 @@ def _parse_ssd(files: SystemFiles, problems: list[str]) -> System:
         if not isinstance(el.tag, str):
             continue
         if el.tag == _q(SSD_NS, "Component"):
-            comp = _parse_component(el, i, files, problems)
-            if comp is None:
+            if el.get("name") in names:
+                problems.append(f"component '{el.get('name')}': name used twice in ssd:Elements")
                 continue
-            if comp.name in names:
-                problems.append(f"component '{comp.name}': name used twice")
+            comp = _parse_component(el, i, files, problems, schema)
+            if comp is None:
+                if el.get("name"):
+                    refused.add(f"element:{el.get('name')}")
                 continue
             names.add(comp.name)
             components.append(comp)
         else:
             local = etree.QName(el).localname
-            problems.append(f"element '{el.get('name')}' ({local}): only ssd:Component elements are supported")
+            what = "nested systems are not supported" if local == "System" else "only ssd:Component is supported"
+            problems.append(f"element '{el.get('name')}' (ssd:{local}): {what}")
+            if el.get("name"):
+                refused.add(f"element:{el.get('name')}")
 
     connections: list[Connection] = []
     cnode = sysnode.find(_q(SSD_NS, "Connections"))
@@ -616,10 +690,12 @@ def _parse_ssd(files: SystemFiles, problems: list[str]) -> System:
             target = ps.values.setdefault(comp.name, {})
             for v in b.values:
                 target[v.name] = v
-    for b in _parse_bindings(sysnode, f"system '{sysnode.get('name')}'", files, problems):
+    for b in _parse_bindings(sysnode, f"system '{sysnode.get('name')}'", files, problems, schema):
         ps = sets.setdefault(b.set_name, ParameterSet(b.set_name))
         for v in b.values:
             comp_name, dot, var = v.name.partition(".")
+            if f"element:{comp_name}" in refused:
+                continue  # the element itself was refused
             if not dot or comp_name not in names:
                 problems.append(
                     f"parameter set '{b.set_name}', system-level parameter '{v.name}': "
@@ -628,19 +704,31 @@ def _parse_ssd(files: SystemFiles, problems: list[str]) -> System:
                 continue
             ps.values.setdefault(comp_name, {})[var] = ParameterValue(var, v.type, v.value, v.unit)
 
-    start, stop, base_step = 0.0, None, None
+    start = 0.0
+    stop: float | None = None
+    base_step: float | None = None
     de = root.find(_q(SSD_NS, "DefaultExperiment"))
     if de is not None:
-        start = _float(de, "startTime", "ssd:DefaultExperiment", problems, 0.0)
-        stop = _float(de, "stopTime", "ssd:DefaultExperiment", problems, None)
+        for attr in ("startTime", "stopTime"):
+            n = len(problems)
+            value = _float(de, attr, "ssd:DefaultExperiment", problems, None)
+            if len(problems) > n:
+                refused.add(f"experiment:{attr}")
+            if attr == "startTime":
+                start = 0.0 if value is None else value
+            else:
+                stop = value
         for ann in _annotations(de):
             for alg in ann.iter(_q(OSP_NS, "FixedStepAlgorithm")):
+                n = len(problems)
                 base_step = _float(alg, "baseStepSize", "osp:FixedStepAlgorithm", problems, None)
-                if base_step is None:
-                    problems.append("osp:FixedStepAlgorithm: has no valid baseStepSize")
-                elif not base_step > 0.0:
-                    problems.append(f"osp:FixedStepAlgorithm: baseStepSize={base_step} must be positive")
+                if base_step is None and len(problems) == n:
+                    problems.append("osp:FixedStepAlgorithm: has no baseStepSize attribute")
+                elif base_step is not None and not base_step > 0.0:
+                    problems.append(f"osp:FixedStepAlgorithm: baseStepSize={base_step:g} s must be positive")
                     base_step = None
+                if base_step is None:
+                    refused.add("experiment:baseStepSize")
 
     return System(
         name=sysnode.get("name") or root.get("name") or "",
@@ -651,4 +739,5 @@ def _parse_ssd(files: SystemFiles, problems: list[str]) -> System:
         default_experiment=DefaultExperiment(start, stop),
         base_step=base_step,
         origin=files.origin,
+        refused=refused,
     )

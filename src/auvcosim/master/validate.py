@@ -18,23 +18,39 @@ Connections
     exponents differ.
 Connectors
     the FMU has no such variable; the SSD kind disagrees with the FMU's
-    causality; the SSD type disagrees with the FMU's type; an input declared
-    in the SSD that is neither connected nor given a value by the selected
-    parameter set. (An FMU input that the SSD does not list is fine: it keeps
-    its start value.)
+    causality; the SSD type disagrees with the FMU's type; a unit that
+    ``ssd:Units`` does not define. (An FMU input that the SSD does not list
+    keeps its start value.)
 Parameter sets
     the selected name does not exist (the problem lists the available
-    names); in *every* set, a parameter the FMU does not have, one that cannot
-    be set (settable: causality ``parameter`` or ``input`` and variability
-    not ``constant``), a value of the wrong type or outside the variable's
-    min/max.
+    names); in *every* set, a parameter the FMU does not have, one that the
+    master may not set (settable: causality ``parameter`` with variability
+    ``fixed`` or ``tunable``; the master sets parameter values before
+    ``fmi2EnterInitializationMode``, where FMI 2.0 allows setting only
+    variables with ``initial`` exact or approx, which excludes inputs,
+    outputs, calculated parameters and constants), a value of the wrong type,
+    outside the variable's ``min``/``max`` or not one of an Enumeration's
+    items. (NaN, infinite values and duplicates are refused by
+    :mod:`auvcosim.master.ssd`.)
 Components
     missing or unusable FMU (reported by the loader); step size hints that
     are not positive integer multiples of the base step; an FMU that may be
     instantiated only once per process used by several components.
+Warnings (the run goes on)
+    an input declared in the SSD that is not connected (it keeps its start
+    value); the selected parameter set gives values to some components but
+    none to others that have parameters (those run with their FMUs' start
+    values).
+
+Consequences are not reported twice: an element, unit or experiment value that
+:mod:`auvcosim.master.ssd` refused (:attr:`System.refused
+<auvcosim.master.ssd.System.refused>`) and a component whose FMU could not be
+read are left out of the checks that would only repeat the cause.
 """
 
 from __future__ import annotations
+
+import math
 
 from .fmuinfo import FmuInfo, Variable
 from .ssd import Component, Connection, Connector, ParameterValue, System
@@ -46,10 +62,12 @@ __all__ = [
     "channel_type",
     "unit_conversion",
     "SETTABLE_CAUSALITIES",
+    "SETTABLE_VARIABILITIES",
 ]
 
 SOURCE_KINDS = ("output", "parameter", "calculatedParameter")
-SETTABLE_CAUSALITIES = ("parameter", "input")
+SETTABLE_CAUSALITIES = ("parameter",)
+SETTABLE_VARIABILITIES = ("fixed", "tunable")
 RATIO_TOLERANCE = 1e-9  # relative; assumed: far above float rounding of k*h, far below any intended mismatch
 
 
@@ -60,7 +78,10 @@ def channel_type(type_name: str) -> str:
 
 def step_ratio(value: float, base: float) -> int | None:
     """``value / base`` if it is a positive integer (to :data:`RATIO_TOLERANCE`), else None."""
-    n = round(value / base)
+    q = value / base
+    if not math.isfinite(q):
+        return None
+    n = round(q)
     if n < 1 or abs(n * base - value) > RATIO_TOLERANCE * max(abs(value), base):
         return None
     return n
@@ -104,6 +125,11 @@ def unit_conversion(
     return us.factor / ue.factor, (us.offset - ue.offset) / ue.factor
 
 
+def settable(var: Variable) -> bool:
+    """True if a parameter set may give ``var`` a value (see the module docstring)."""
+    return var.causality in SETTABLE_CAUSALITIES and var.variability in SETTABLE_VARIABILITIES
+
+
 def _check_value(var: Variable, pv: ParameterValue, label: str, problems: list[str]) -> None:
     vtype = var.type
     ok = (
@@ -115,11 +141,32 @@ def _check_value(var: Variable, pv: ParameterValue, label: str, problems: list[s
         problems.append(f"{label}: value of type {pv.type} for a variable of type {vtype}")
         return
     if vtype in ("Real", "Integer", "Enumeration"):
-        x = float(pv.value)
-        if var.min is not None and x < var.min:
-            problems.append(f"{label}: value {pv.value} is below the minimum {var.min:g}")
-        if var.max is not None and x > var.max:
-            problems.append(f"{label}: value {pv.value} is above the maximum {var.max:g}")
+        x = float(pv.value)  # finite: ssd refuses NaN and infinite values
+        unit = f" {var.unit}" if var.unit and vtype == "Real" else ""
+        low = f"{var.min:g}" if var.min is not None else "-inf"
+        high = f"{var.max:g}" if var.max is not None else "+inf"
+        if (var.min is not None and x < var.min) or (var.max is not None and x > var.max):
+            problems.append(
+                f"{label}: value {pv.value}{unit} is outside the variable's range [{low}, {high}]{unit} "
+                "declared by the FMU"
+            )
+        elif vtype == "Enumeration" and var.items and int(x) not in var.items:
+            problems.append(
+                f"{label}: value {pv.value} is not one of the Enumeration's items ({', '.join(map(str, var.items))})"
+            )
+
+
+def _not_settable(var: Variable) -> str:
+    if var.variability == "constant":
+        return "it is a constant (variability 'constant')"
+    return {
+        "input": "it is an input; connect it, or leave it out to keep its start value (FMI 2.0 lets a master "
+        "set inputs only from initialization mode on, parameter values are set before)",
+        "output": "it is an output, computed by the FMU",
+        "calculatedParameter": "it is a calculated parameter, computed by the FMU from its parameters",
+        "local": "it is a local variable of the FMU",
+        "independent": "it is the independent variable (time)",
+    }.get(var.causality, f"its causality is '{var.causality}', variability '{var.variability}'")
 
 
 def _check_parameters(system: System, fmus: dict[str, FmuInfo | None], problems: list[str]) -> None:
@@ -134,28 +181,59 @@ def _check_parameters(system: System, fmus: dict[str, FmuInfo | None], problems:
                 if var is None:
                     problems.append(f"{label}: the FMU '{fmu.path.name}' has no such variable")
                     continue
-                if var.causality not in SETTABLE_CAUSALITIES or var.variability == "constant":
-                    problems.append(
-                        f"{label}: cannot be set (causality '{var.causality}', variability '{var.variability}'); "
-                        "only inputs and parameters that are not constant can be set"
-                    )
+                if not settable(var):
+                    problems.append(f"{label}: cannot be given a value: {_not_settable(var)}")
                     continue
                 _check_value(var, pv, label, problems)
 
 
-def _check_connectors(comp: Component, fmu: FmuInfo, problems: list[str], system: System) -> None:
+def _coverage_warning(system: System, fmus: dict[str, FmuInfo | None], selected: str | None) -> str | None:
+    """The warning for a parameter set that gives values to some components but not to others."""
+    if selected is None:
+        return None
+    given = system.parameter_sets[selected].values
+    if not any(given.values()):
+        return None
+    left = [
+        c.name
+        for c in system.components
+        if not given.get(c.name)
+        and (fmu := fmus.get(c.name)) is not None
+        and any(settable(v) for v in fmu.variables.values())
+    ]
+    if not left:
+        return None
+    names = ", ".join(f"'{n}'" for n in left)
+    return (
+        f"parameter set '{selected}': gives no values to component{'s' if len(left) > 1 else ''} {names}, "
+        f"which {'run' if len(left) > 1 else 'runs'} with the start values of {'their' if len(left) > 1 else 'its'} "
+        "FMU's parameters"
+    )
+
+
+def _check_units(comp: Component, system: System, problems: list[str]) -> None:
+    for c in comp.connectors:
+        if c.unit and c.unit not in system.units and f"unit:{c.unit}" not in system.refused:
+            problems.append(f"connector '{comp.name}.{c.name}': unit '{c.unit}' is not defined in ssd:Units")
+
+
+def _check_connectors(comp: Component, fmu: FmuInfo, problems: list[str]) -> set[str]:
+    """Check the SSD's connectors against the FMU; returns the names of the ones found wrong."""
+    wrong = set()
     for c in comp.connectors:
         label = f"connector '{comp.name}.{c.name}'"
-        if c.unit and c.unit not in system.units:
-            problems.append(f"{label}: unit '{c.unit}' is not defined in ssd:Units")
         var = fmu.variables.get(c.name)
         if var is None:
             problems.append(f"{label}: the FMU '{fmu.path.name}' has no variable '{c.name}'")
+            wrong.add(c.name)
             continue
         if c.kind and c.kind != var.causality:
             problems.append(f"{label}: kind '{c.kind}' in the SSD but causality '{var.causality}' in the FMU")
-        if c.type and c.type != var.type:
+            wrong.add(c.name)
+        elif c.type and c.type != var.type:
             problems.append(f"{label}: type {c.type} in the SSD but {var.type} in the FMU")
+            wrong.add(c.name)
+    return wrong
 
 
 def check_system(
@@ -165,6 +243,7 @@ def check_system(
     *,
     parameter_set: str | None = None,
     base_step: float | None = None,
+    warnings: list[str] | None = None,
 ) -> str | None:
     """Run every static check of the module docstring.
 
@@ -180,6 +259,8 @@ def check_system(
         Variant to check against (default: the first one).
     base_step : float, optional
         If given, step size hints are checked against it.
+    warnings : list of str, optional
+        Appended to with the warnings of the module docstring.
 
     Returns
     -------
@@ -190,11 +271,15 @@ def check_system(
     comps = {c.name: c for c in system.components}
 
     by_source: dict[str, list[str]] = {}
+    wrong: set[tuple[str, str]] = set()  # (component, connector) already reported
     for comp in system.components:
+        _check_units(comp, system, problems)
         fmu = fmus.get(comp.name)
         if fmu is not None:
-            _check_connectors(comp, fmu, problems, system)
+            wrong.update((comp.name, c) for c in _check_connectors(comp, fmu, problems))
             by_source.setdefault(str(fmu.path), []).append(comp.name)
+        else:  # the loader reported why; nothing about its connectors can be checked
+            wrong.update((comp.name, c.name) for c in comp.connectors)
         if base_step is not None and comp.step_size_hint is not None:
             if step_ratio(comp.step_size_hint, base_step) is None:
                 problems.append(
@@ -202,10 +287,10 @@ def check_system(
                     f"multiple of the base step {base_step:g} s"
                 )
     for names in by_source.values():
-        fmu = fmus[names[0]]
-        if len(names) > 1 and fmu.only_one_per_process:
+        first = fmus[names[0]]
+        if len(names) > 1 and first is not None and first.only_one_per_process:
             problems.append(
-                f"component '{names[1]}': FMU '{fmu.path.name}' can be instantiated only once per process "
+                f"component '{names[1]}': FMU '{first.path.name}' can be instantiated only once per process "
                 f"but is used by {', '.join(names)}"
             )
 
@@ -218,22 +303,20 @@ def check_system(
     connected_by: dict[tuple[str, str], str] = {}
     for conn in system.connections:
         label = f"connection '{conn.label}'"
-        ends = []
-        for _role, elem, cname in (
-            ("start", conn.start_element, conn.start_connector),
-            ("end", conn.end_element, conn.end_connector),
-        ):
-            comp = comps.get(elem)
-            if comp is None:
-                problems.append(f"{label}: unknown component '{elem}'")
+        ends: list[Connector | None] = []  # the SSD connectors, None if unknown or already reported wrong
+        for elem, cname in ((conn.start_element, conn.start_connector), (conn.end_element, conn.end_connector)):
+            owner = comps.get(elem)
+            if owner is None:
+                if f"element:{elem}" not in system.refused:
+                    problems.append(f"{label}: unknown component '{elem}'")
                 ends.append(None)
                 continue
-            connector = comp.connector(cname)
+            connector = owner.connector(cname)
             if connector is None:
                 problems.append(f"{label}: component '{elem}' has no connector '{cname}' in the SSD")
                 ends.append(None)
                 continue
-            ends.append(connector)
+            ends.append(None if (elem, cname) in wrong else connector)
         start, end = ends
         if start is not None and start.kind and start.kind not in SOURCE_KINDS:
             problems.append(
@@ -245,11 +328,12 @@ def check_system(
                 f"{label}: ends at '{conn.end_element}.{end.name}', which is a {end.kind}; "
                 "a connection must end at an input"
             )
-        if end is not None:
-            key = (conn.end_element, end.name)
+        end_comp = comps.get(conn.end_element)
+        if end_comp is not None and end_comp.connector(conn.end_connector) is not None:
+            key = (conn.end_element, conn.end_connector)
             if key in connected_by:
                 problems.append(
-                    f"connector '{conn.end_element}.{end.name}': input connected twice "
+                    f"connector '{conn.end_element}.{conn.end_connector}': input connected twice "
                     f"(by '{connected_by[key]}' and '{conn.label}')"
                 )
             else:
@@ -267,16 +351,17 @@ def check_system(
         if (start.unit or end.unit) and ts == te == "Real":
             unit_conversion(system, conn, start, end, problems)
 
-    values = system.parameter_sets[selected].values if selected else {}
-    for comp in system.components:
-        for c in comp.connectors:
-            given = c.name in values.get(comp.name, {})
-            if c.kind == "input" and (comp.name, c.name) not in connected_by and not given:
-                where = f"parameter set '{selected}'" if selected else "a parameter binding"
-                problems.append(
-                    f"connector '{comp.name}.{c.name}': input declared in the SSD but neither connected "
-                    f"nor given a value by {where}"
-                )
+    if warnings is not None:
+        for comp in system.components:
+            for c in comp.connectors:
+                if c.kind == "input" and (comp.name, c.name) not in connected_by and (comp.name, c.name) not in wrong:
+                    warnings.append(
+                        f"connector '{comp.name}.{c.name}': input declared in the SSD but not connected; "
+                        "it keeps the FMU's start value"
+                    )
+        warning = _coverage_warning(system, fmus, selected)
+        if warning:
+            warnings.append(warning)
     return selected
 
 
