@@ -9,11 +9,11 @@ import pytest
 from auvcosim.build import ROOT
 
 
-def run(*args, cwd=None):
+def run(*args, cwd=None, env=None):
     env_path = str(ROOT / "src")
     import os
 
-    env = dict(os.environ, PYTHONPATH=env_path + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    env = dict(os.environ, PYTHONPATH=env_path + os.pathsep + os.environ.get("PYTHONPATH", ""), **(env or {}))
     return subprocess.run(
         [sys.executable, "-m", "auvcosim.cli", *map(str, args)],
         capture_output=True,
@@ -147,3 +147,127 @@ def test_the_climb_runs_from_the_cli(ssp_dir, tmp_path):
     )
     assert out.returncode == 0, out.stderr
     assert "1001 rows" in out.stdout and "asmc-do-aw-robust-bl-scale" in out.stdout
+    # the climb's parameter sets leave the plant at its FMU's start values: said on stderr, once
+    assert out.stderr.splitlines() == [
+        "auvcosim: warning: parameter set 'asmc-do-aw-robust-bl-scale': gives no values to component 'plant', "
+        "which runs with the start values of its FMU's parameters"
+    ]
+
+
+# ----------------------------------------------------------------------------- pre-flight and limits
+
+
+def _one_line_error(out, status):
+    lines = out.stderr.splitlines()
+    assert out.returncode == status, out.stdout + out.stderr
+    assert "Traceback" not in out.stderr + out.stdout
+    assert len(lines) == 1 and lines[0].startswith("auvcosim: error: "), out.stderr
+    return lines[0]
+
+
+@pytest.fixture(scope="module")
+def shipped(ssp_dir, fmu_dir, tmp_path_factory):
+    """Every valid shipped system as a user gives it: the two .ssp, the committed ssp/ folders with
+    the built FMUs added (what the .ssp archives pack), and their SystemStructure.ssd."""
+    import shutil
+    import zipfile
+
+    out = tmp_path_factory.mktemp("shipped")
+    systems = []
+    for name in ("heading", "climb"):
+        ssp = ssp_dir / f"{name}.ssp"
+        folder = out / name
+        shutil.copytree(ROOT / "ssp" / name, folder)
+        with zipfile.ZipFile(ssp) as zf:
+            for info in zf.infolist():
+                target = folder / info.filename
+                if info.filename.endswith(".fmu"):
+                    target.write_bytes(zf.read(info))
+                else:  # the committed folder is what the archive packs
+                    assert target.read_bytes() == zf.read(info), info.filename
+        systems += [ssp, folder, folder / "SystemStructure.ssd"]
+    return systems
+
+
+def test_every_shipped_system_validates_with_no_problem_and_runs(shipped, tmp_path):
+    out = run("validate", *shipped, cwd=tmp_path)
+    assert out.returncode == 0, out.stdout + out.stderr
+    headers = [line for line in out.stdout.splitlines() if not line.startswith("  ")]
+    assert len(headers) == len(shipped)
+    for system, header in zip(shipped, headers):
+        assert header.startswith(f"{system}: no problems"), header
+        if "climb" not in str(system):
+            assert header == f"{system}: no problems"
+    for system in shipped:
+        out = run("run", system, "--stop-time", "0.01", "--record", "plant.psi", cwd=tmp_path)
+        assert out.returncode == 0, out.stderr
+        assert "11 rows" in out.stdout and "Traceback" not in out.stderr
+
+
+def test_validate_an_ssd_given_directly_and_an_fmu_that_is_not_one(heading_ssp, tmp_path):
+    import shutil
+    import zipfile
+
+    with zipfile.ZipFile(heading_ssp) as zf:
+        zf.extractall(tmp_path / "h")
+    out = run("validate", tmp_path / "h" / "SystemStructure.ssd")
+    assert out.returncode == 0 and out.stdout.strip().endswith("SystemStructure.ssd: no problems"), out.stdout
+    shutil.copy(heading_ssp, tmp_path / "renamed.fmu")
+    out = run("validate", tmp_path / "renamed.fmu")
+    assert out.returncode == 1
+    assert f"file '{tmp_path / 'renamed.fmu'}': FMU '{tmp_path / 'renamed.fmu'}' is an SSP archive" in out.stdout
+
+
+def test_an_fmi_3_fmu_is_named_as_such(fmu_dir, tmp_path):
+    import zipfile
+
+    src = fmu_dir / "RudderActuator.fmu"
+    fmu3 = tmp_path / "fmi3.fmu"
+    with zipfile.ZipFile(src) as zin, zipfile.ZipFile(fmu3, "w") as zout:
+        for info in zin.infolist():
+            data = zin.read(info)
+            if info.filename == "modelDescription.xml":
+                data = data.replace(b'fmiVersion="2.0"', b'fmiVersion="3.0"')
+            zout.writestr(info, data)
+    out = run("validate", fmu3)
+    assert out.returncode == 1
+    assert "is an FMI 3.0 FMU (fmiVersion='3.0'); this version of the master runs FMI 2.0 FMUs only" in out.stdout
+    assert len(out.stdout.splitlines()) == 2  # the header and the one problem
+
+
+@pytest.mark.parametrize(
+    "args,message",
+    [
+        (("run", "{ssp}", "--output", "{file}/r.csv"), "--output '{file}/r.csv': '{file}' is a file, not a folder"),
+        (("run", "{ssp}", "--plot", "{file}/sub/p.png"), "--plot '{file}/sub/p.png': '{file}' is a file, not a folder"),
+        (
+            ("run", "{ssp}", "--plot", "/sys/auvcosim-test/p.png"),  # not writable, even for root
+            "--plot '/sys/auvcosim-test/p.png': cannot write in '/sys' (Permission denied)",
+        ),
+        (("build", "--out", "{file}"), "--out '{file}': is a file, not a folder"),
+        (("reproduce-paper", "--out", "{file}", "--variants", "C-pid"), "--out '{file}': is a file, not a folder"),
+        (("reproduce-paper", "--out", "{file}/rp"), "--out '{file}/rp': '{file}' is a file, not a folder"),
+    ],
+)
+def test_unwritable_outputs_are_refused_before_any_work(heading_ssp, tmp_path, args, message):
+    file = tmp_path / "a-file"
+    file.write_text("x")
+    before = sorted(tmp_path.rglob("*"))
+    out = run(*[a.format(ssp=heading_ssp, file=file) for a in args], cwd=tmp_path)
+    assert _one_line_error(out, 2) == "auvcosim: error: " + message.format(file=file)
+    assert sorted(tmp_path.rglob("*")) == before  # nothing built, run or written
+
+
+def test_the_step_limit_gives_the_count_and_how_to_raise_it(heading_ssp, tmp_path):
+    line = _one_line_error(run("run", heading_ssp, "--stop-time", "1e300", cwd=tmp_path), 1)
+    assert "0 .. 1e+300 s with a step of 0.001 s is 1e+303 macro steps, more than the limit of 100000000" in line
+    assert "AUVCOSIM_MAX_STEPS" in line
+    line = _one_line_error(run("run", heading_ssp, "--step", "1e-300", cwd=tmp_path), 1)
+    assert "is 2e+302 macro steps" in line
+    limited = {"AUVCOSIM_MAX_STEPS": "10"}
+    line = _one_line_error(run("run", heading_ssp, "--stop-time", "0.02", cwd=tmp_path, env=limited), 1)
+    assert "is 20 macro steps, more than the limit of 10" in line
+    out = run("run", heading_ssp, "--stop-time", "0.01", cwd=tmp_path, env=limited)
+    assert out.returncode == 0 and "11 rows" in out.stdout, out.stderr
+    line = _one_line_error(run("run", heading_ssp, cwd=tmp_path, env={"AUVCOSIM_MAX_STEPS": "many"}), 2)
+    assert line == "auvcosim: error: environment variable AUVCOSIM_MAX_STEPS='many' is not a positive integer"

@@ -81,6 +81,11 @@ def _entry_problems(infos: list[zipfile.ZipInfo], label: str) -> list[str]:
     problems = []
     names = Counter(info.filename for info in infos)
     files = {info.filename for info in infos if not info.is_dir()}
+    inside: Counter[str] = Counter()  # file entry -> number of entries below it
+    for info in infos:
+        for parent in list(PurePosixPath(info.filename.rstrip("/")).parents)[:-1]:
+            if parent.as_posix() in files:
+                inside[parent.as_posix()] += 1
     reported_dup = set()
     for info in infos:
         name = info.filename
@@ -105,11 +110,8 @@ def _entry_problems(infos: list[zipfile.ZipInfo], label: str) -> list[str]:
                 continue
             reported_dup.add(name)
             why = f"appears {names[name]} times; which one is meant is ambiguous"
-        else:
-            parents = [p.as_posix() for p in PurePosixPath(name.rstrip("/")).parents][:-1]
-            clash = next((p for p in parents if p in files), None)
-            if clash is not None:
-                why = f"lies inside '{clash}', which is a file"
+        elif inside[name] and not info.is_dir():
+            why = f"is a file, and {inside[name]} other entries lie inside it"
         if why:
             problems.append(f"{label}: entry '{name}' {why}; refused")
     return problems

@@ -248,6 +248,9 @@ def read_fmu_info(
     except Exception as exc:  # noqa: BLE001 - fmpy raises bare Exception (and others) for invalid descriptions
         problems.append(f"{shown_fmu}: {MODEL_DESCRIPTION} cannot be read ({type(exc).__name__}: {one_line(exc)})")
         return None
+    if not md.guid:
+        problems.append(f"{shown_fmu}: {MODEL_DESCRIPTION} has no guid (FMI 2.0 requires one for fmi2Instantiate)")
+        return None
     cs = md.coSimulation
     if cs is None:
         kind = "a Model Exchange FMU only" if md.modelExchange is not None else "an FMU without Co-Simulation"

@@ -579,9 +579,9 @@ def build_plan(
     if warnings is not None:
         warnings.extend(warned)
 
+    if not system.components and not any(r.startswith("element:") for r in system.refused):
+        problems.append("system: has no components")  # unless every element was refused (that is the cause)
     if any(fmus.get(c.name) is None for c in system.components) or not system.components:
-        if not system.components and not problems:
-            problems.append("system: has no components")
         raise InvalidSystemError(problems, source=source)
     loaded: dict[str, FmuInfo] = {n: f for n, f in fmus.items() if f is not None}
 

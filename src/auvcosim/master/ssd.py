@@ -561,7 +561,7 @@ def _parse_component(
 def _parse_connection(node: etree._Element, index: int, problems: list[str]) -> Connection | None:
     se, sc = node.get("startElement"), node.get("startConnector")
     ee, ec = node.get("endElement"), node.get("endConnector")
-    label = f"connection '{se}.{sc} -> {ee}.{ec}'"
+    label = f"connection '{se or '(system)'}.{sc} -> {ee or '(system)'}.{ec}'"
     if not sc or not ec:
         problems.append(f"connection #{index}: has no startConnector or endConnector")
         return None

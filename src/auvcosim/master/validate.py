@@ -320,12 +320,12 @@ def check_system(
         start, end = ends
         if start is not None and start.kind and start.kind not in SOURCE_KINDS:
             problems.append(
-                f"{label}: starts at '{conn.start_element}.{start.name}', which is an {start.kind}; "
+                f"{label}: starts at '{conn.start_element}.{start.name}', which is {_a(start.kind)}; "
                 "a connection must start at an output, parameter or calculatedParameter"
             )
         if end is not None and end.kind and end.kind != "input":
             problems.append(
-                f"{label}: ends at '{conn.end_element}.{end.name}', which is a {end.kind}; "
+                f"{label}: ends at '{conn.end_element}.{end.name}', which is {_a(end.kind)}; "
                 "a connection must end at an input"
             )
         end_comp = comps.get(conn.end_element)
@@ -363,6 +363,11 @@ def check_system(
         if warning:
             warnings.append(warning)
     return selected
+
+
+def _a(kind: str) -> str:
+    """``kind`` with its indefinite article ("an input", "a parameter")."""
+    return f"{'an' if kind[:1] in 'aeiou' else 'a'} {kind}"
 
 
 def _effective_type(connector: Connector, fmu: FmuInfo | None) -> str | None:
