@@ -35,7 +35,7 @@ def test_run_writes_csv_and_plot(heading_ssp, tmp_path):
         "--output",
         tmp_path / "r.csv",
         "--plot",
-        tmp_path / "r.png",
+        tmp_path / "figures" / "r.png",  # a folder that does not exist yet
         "--record",
         "plant.psi",
         "actuator.delta_r",
@@ -45,7 +45,7 @@ def test_run_writes_csv_and_plot(heading_ssp, tmp_path):
     lines = (tmp_path / "r.csv").read_text().splitlines()
     assert lines[0].split(",") == ["time", "plant.psi", "actuator.delta_r"]
     assert "rad" in lines[1]
-    assert (tmp_path / "r.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+    assert (tmp_path / "figures" / "r.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
     rows = list(csv.reader(lines[2:]))
     assert float(rows[-1][0]) == 0.5
 

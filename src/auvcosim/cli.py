@@ -194,6 +194,7 @@ def cmd_run(args):
         print(f"wrote {args.output}")
     if args.plot:
         try:
+            args.plot.parent.mkdir(parents=True, exist_ok=True)  # as the results CSV does; checked writable
             plot_result(result, args.plot, args.record)
         except OSError as exc:
             raise CliError(f"--plot '{args.plot}': cannot be written ({exc.strerror or exc})") from None
@@ -323,12 +324,14 @@ def make_parser():
     p = sub.add_parser(
         "validate", help="check FMUs and SSP systems (every check run makes, plus the schemas); lists every problem"
     )
-    p.add_argument("paths", nargs="+", type=_existing, metavar="FMU|SSP")
+    p.add_argument("paths", nargs="+", type=_existing, metavar="FMU|SSP", help=".fmu, .ssp, SSD folder or .ssd")
     p.add_argument("--parameter-set", help="variant to check, as for run; default: the first")
     p.add_argument("--stop-time", type=_positive("--stop-time"), help="[s], as for run")
     p.add_argument("--step", type=_positive("--step"), help="base step [s], as for run")
     p.add_argument("--output-interval", type=_positive("--output-interval"), help="[s], as for run")
-    p.add_argument("--algorithm", choices=sorted(ALGORITHMS), default="gauss-seidel")
+    p.add_argument(
+        "--algorithm", choices=sorted(ALGORITHMS), default="gauss-seidel", help="communication scheme, as for run"
+    )
     p.add_argument("--record", nargs="+", metavar="COMPONENT.VARIABLE", help="variables to record, as for run")
     p.set_defaults(func=cmd_validate)
 

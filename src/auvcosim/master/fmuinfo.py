@@ -1,7 +1,13 @@
 """What the master needs to know about an FMU, read from its modelDescription.xml.
 
 The description is read by :func:`fmpy.read_model_description` after the file
-has passed :func:`auvcosim.master.xmlsafe.parse_xml` (no DOCTYPE, no entities).
+has passed :func:`auvcosim.master.xmlsafe.parse_xml` (no DOCTYPE, no entities)
+and :func:`fmi_version_problem`, the one place that decides which FMI versions
+this master runs (FMI 2.0; an FMI 1.0 or 3.0 FMU is named as such). Before a
+component is accepted, :func:`read_fmu_info` also checks what the FMU needs to
+be instantiated: a guid, a Co-Simulation interface, a model identifier that is
+a C identifier, and a binary for this platform whose header is that of a
+shared library for it.
 
 Direct feedthrough
 ------------------

@@ -75,7 +75,7 @@ class Limits:
     max_extract_bytes : int
         Total uncompressed size [bytes] that one load may extract: the ``.ssp`` and every
         FMU together (nested archives count again when they are extracted). Default
-        256 MiB (assumed: our largest system, the climb, extracts 5.4 MB; the audit's
+        256 MiB (assumed: our largest system, the climb, extracts 4.3 MB; the audit's
         zip bomb expanded 1.8 MB into 1 GiB).
     max_compression_ratio : float
         Largest uncompressed/compressed size ratio of one archive entry of at least
@@ -85,8 +85,9 @@ class Limits:
         Entries per archive. Default 10000 (assumed: our SSPs have 64 entries, our FMUs
         34; a million empty entries would exhaust the temporary folder's inodes).
     max_steps : int
-        Macro steps per run. Default 10^8 (assumed: 10^8 steps of the Section 5 system
-        take about a day on one core; more is a typo such as ``--step 1e-300``).
+        Macro steps per run. Default 10^8 (assumed: the Section 5 system runs about
+        16 000 macro steps per second of CPU time, so 10^8 take about 2 hours; far more is
+        a typo such as ``--step 1e-300``).
     """
 
     max_extract_bytes: int = 256 * MIB

@@ -41,8 +41,20 @@ SSP that has a single variant this is the same as SSP's rule. Units given on
 parameter values are not converted (they are recorded in
 :class:`ParameterValue`).
 
+Values refused while parsing
+----------------------------
+Every number (parameter values, linear transformations, units, the default
+experiment, step size hints) must be a finite number: NaN and infinities are
+problems, not values to pass on to an FMU. A parameter given twice in one
+``ssv:ParameterSet`` is a problem (which value is meant is ambiguous), as is
+an ``ssv:Integer`` outside the 32 bits of an FMI 2.0 Integer. SSP 2.x files
+(``version="2.x"`` or an SSP2 namespace) are named as such. What is refused is
+recorded in :attr:`System.refused`, so that the checks after parsing do not
+report its consequences again.
+
 All XML is parsed by :func:`auvcosim.master.xmlsafe.parse_xml`, which refuses
-DOCTYPE and entity declarations.
+DOCTYPE and entity declarations; with ``schema=True`` the SSD and every
+``.ssv`` file are also checked against the SSP 1.0 XML schemas.
 """
 
 from __future__ import annotations
