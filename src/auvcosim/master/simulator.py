@@ -30,12 +30,12 @@ from .archive import Workspace
 from .engine import CALL_CONVENTIONS, InstancePool, run_plan
 from .errors import InvalidSystemError
 from .fmuinfo import FmuInfo
+from .limits import Limits
 from .observers import Observer
 from .plan import ALGORITHMS, Plan, build_plan
 from .result import Result
 from .ssd import System
 from .system import open_system
-from .validate import check_system
 
 __all__ = ["Simulator"]
 
@@ -56,6 +56,8 @@ class Simulator:
         Calling convention: "auto" keeps the GIL during the calls of pythonfmu
         FMUs and releases it for native FMUs; "release" releases it for all;
         "hold" keeps it for all (see :mod:`auvcosim.master.engine`).
+    limits : Limits, optional
+        Extraction and step-count limits (default: :meth:`Limits.from_env`).
 
     Raises
     ------
@@ -77,23 +79,23 @@ class Simulator:
         temp_dir: str | os.PathLike | None = None,
         logger: logging.Logger | None = None,
         call: str = "auto",
+        limits: Limits | None = None,
     ):
         if call not in CALL_CONVENTIONS:
             raise ValueError(f"call = {call!r} is not one of {', '.join(CALL_CONVENTIONS)}")
         self.logger = logger
-        self._ws = Workspace(temp_dir)
+        self._ws = Workspace(temp_dir, limits=limits)
         self._pool: InstancePool | None = None
         self.runs = 0
         problems: list[str] = []
         try:
             system, fmus, dirs = open_system(self._ws, path_or_system, problems)
             source = str(path_or_system if not isinstance(path_or_system, System) else path_or_system.origin)
-            if system is None or not system.components:
-                if not problems:
-                    problems.append("system: has no components")
-                raise InvalidSystemError(problems, source=source)
-            if problems or any(fmus.get(c.name) is None for c in system.components):
-                check_system(system, fmus, problems, base_step=system.base_step)
+            if system is None:
+                raise InvalidSystemError(problems or ["system: cannot be read"], source=source)
+            if problems or not system.components or any(fmus.get(c.name) is None for c in system.components):
+                # the full pre-flight, so that the problems listed are exactly those of auvcosim validate
+                build_plan(system, fmus, problems, max_steps=self._ws.limits.max_steps)
                 raise InvalidSystemError(problems, source=source)
         except BaseException:
             self._ws.close()
@@ -160,6 +162,7 @@ class Simulator:
             record=record,
             observe=observe,
             parameters=parameters,
+            max_steps=self._ws.limits.max_steps,
         )
 
     check = plan
