@@ -1,0 +1,206 @@
+"""Build the project's FMI 3.0 FMUs reproducibly with pythonfmu3 (``build_fmus.py --fmi 3``).
+
+The FMI 3.0 counterpart of :mod:`auvcosim.build`, for each FMU script under ``fmus3/``:
+
+1. stage the script under a module name unique to its content (``<id>_<hash>.py``) beside a
+   copy of the bundled code (``auvcosim.models``, ``auvcosim.fmi``, ``auvcosim.fmi3``: standard
+   library and pythonfmu3 only) as the package ``auvcosim_<hash>``, with the script's
+   ``from auvcosim.x import y`` lines pointed at it (:func:`auvcosim.build.rewrite_imports`);
+2. build it with ``pythonfmu3.FmuBuilder``;
+3. write the modelDescription.xml from the class's variable specification
+   (:mod:`auvcosim.fmi3.description`) with an instantiationToken derived from the content;
+4. add ``documentation/index.html``;
+5. repack the archive deterministically (sorted entries, fixed dates and permissions);
+6. validate with ``fmpy.validation.validate_fmu``; any problem stops the build naming the FMU.
+
+FMI 3.0 FMUs go to ``<out>/fmus3/<id>.fmu`` beside the FMI 2.0 ones in ``<out>/fmus/``; the model
+identifier is the FMI 2.0 one (an importer tells them apart by ``fmiVersion``).
+"""
+
+import hashlib
+import importlib.util
+import re
+import sys
+import tempfile
+import zipfile
+from dataclasses import dataclass
+from pathlib import Path
+
+from .build import BuildError, rewrite_imports
+
+ROOT = Path(__file__).resolve().parents[2]
+PACKAGE = Path(__file__).resolve().parent
+#: model identifier -> script, relative to the repository root (the five models come in phase 2)
+FMU3_SOURCES: dict = {}
+#: FMUs built only on request: the empty FMU of the controller's width (benchmark, build tests)
+EXTRA_SOURCES = {"EmptyController3": "fmus3/empty/EmptyController3.py"}
+BUNDLE_DIRS = ("models", "fmi", "fmi3")
+BUNDLE = "auvcosim_bundle"
+ZIP_DATE = (1980, 1, 1, 0, 0, 0)
+_CLASS_LINE = re.compile(rb"^class (\w+)\(([^)]*\bFmi3Slave(?:Base)?\b[^)]*)\)\s*:", re.M)
+
+
+@dataclass
+class BuiltFmu3:
+    name: str
+    path: Path
+    token: str
+    problems: list
+
+
+def _bundle_files():
+    files = [
+        (
+            f"{BUNDLE}/__init__.py",
+            b'"""Bundled copy of auvcosim.models, auvcosim.fmi and auvcosim.fmi3 under a build-unique name."""\n',
+        )
+    ]
+    for sub in BUNDLE_DIRS:
+        for f in sorted((PACKAGE / sub).glob("*.py")):
+            files.append((f"{BUNDLE}/{sub}/{f.name}", f.read_bytes()))
+    return files
+
+
+def _source_hash(script_bytes, bundle):
+    h = hashlib.sha256(b"fmi3\0" + script_bytes)
+    for name, data in bundle:
+        h.update(name.encode())
+        h.update(data)
+    return h.hexdigest()
+
+
+def _write_zip(path, entries):
+    tmp = path.with_name(path.name + ".partial")
+    try:
+        with zipfile.ZipFile(tmp, "w") as z:
+            for name, data in sorted(entries):
+                info = zipfile.ZipInfo(name, date_time=ZIP_DATE)
+                info.compress_type = zipfile.ZIP_DEFLATED
+                info.external_attr = 0o644 << 16
+                info.create_system = 3
+                z.writestr(info, data)
+        tmp.replace(path)
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+
+
+def _load_class(stage, module, name):
+    """Import the staged script (its bundle package beside it) and return the FMU class."""
+    sys.path.insert(0, str(stage))
+    try:
+        spec = importlib.util.spec_from_file_location(module, stage / f"{module}.py")
+        mod = importlib.util.module_from_spec(spec)
+        sys.modules[module] = mod
+        spec.loader.exec_module(mod)
+    finally:
+        sys.path.remove(str(stage))
+    cls = getattr(mod, name, None)
+    if cls is None:
+        raise BuildError(f"{name}: the script defines no class {name}")
+    return cls
+
+
+def script_for(name):
+    """Path of the FMI 3.0 script of ``name`` (product or extra FMU); BuildError if unknown."""
+    known = {**FMU3_SOURCES, **EXTRA_SOURCES}
+    if name not in known:
+        raise BuildError(f"{name}: unknown FMI 3.0 FMU; known: {', '.join(known)}")
+    return ROOT / known[name]
+
+
+def build_fmu3(name, out_dir, validate=True, script=None):
+    """Build one FMI 3.0 FMU into ``out_dir``; returns a :class:`BuiltFmu3`. Raises BuildError.
+
+    Parameters
+    ----------
+    name : str
+        Model identifier; also the name of the class in the script.
+    out_dir : path
+        Folder of the ``.fmu`` (created if needed).
+    validate : bool
+        Run ``fmpy.validation.validate_fmu`` and refuse the FMU on any problem.
+    script : path, optional
+        The FMU script (default: :func:`script_for`); its folder must hold ``readme.md``.
+    """
+    import pythonfmu3
+    from pythonfmu3 import FmuBuilder
+
+    from .fmi3.description import PLACEHOLDER, documentation_html, model_description, to_bytes, token
+
+    script = Path(script) if script is not None else script_for(name)
+    if not script.is_file():
+        raise BuildError(f"{name}: FMU script {script} not found")
+    readme = script.parent / "readme.md"
+    if not readme.is_file():
+        raise BuildError(f"{name}: {readme} is missing (each FMU folder documents its equations)")
+    script_bytes = script.read_bytes()
+    m = _CLASS_LINE.search(script_bytes)
+    if m is None or m.group(1).decode() != name:
+        raise BuildError(
+            f"{name}: {script} must declare 'class {name}(... Fmi3Slave ...):' on one line "
+            "(pythonfmu3 finds the FMU class with that pattern)"
+        )
+    bundle = _bundle_files()
+    shash = _source_hash(script_bytes, bundle)
+    module = f"{name.lower()}_{shash[:12]}"
+    package = f"auvcosim_{shash[:12]}"
+    bundle = [(package + rel[len(BUNDLE) :], data) for rel, data in bundle]
+    staged = rewrite_imports(script_bytes, package)
+    if re.search(rb"\bauvcosim[.]", re.sub(rb"(?m)#.*$|\"\"\"[\s\S]*?\"\"\"", b"", staged)):
+        raise BuildError(
+            f"{name}: {script} refers to auvcosim other than by 'from auvcosim.x import y' lines; "
+            "the FMU would depend on the installed package"
+        )
+    out_dir = Path(out_dir)
+    out_dir.mkdir(parents=True, exist_ok=True)
+    with tempfile.TemporaryDirectory(prefix=f"auvcosim_build3_{name}_") as tmp:
+        tmp = Path(tmp)
+        stage = tmp / "stage"
+        (stage / package).mkdir(parents=True)
+        (stage / f"{module}.py").write_bytes(staged)
+        for rel, data in bundle:
+            f = stage / rel
+            f.parent.mkdir(parents=True, exist_ok=True)
+            f.write_bytes(data)
+        raw = tmp / "raw"
+        try:
+            built = FmuBuilder.build_FMU(stage / f"{module}.py", dest=raw, project_files=[stage / package])
+        except Exception as exc:  # pythonfmu3 raises bare exceptions; say which FMU failed
+            raise BuildError(f"{name}: pythonfmu3 build failed: {type(exc).__name__}: {exc}") from exc
+        cls = _load_class(stage, module, name)
+        with zipfile.ZipFile(built) as z:
+            entries = [
+                (i.filename, z.read(i.filename))
+                for i in z.infolist()
+                if not i.is_dir() and i.filename != "modelDescription.xml" and "__pycache__" not in i.filename
+            ]
+    entries.append(("documentation/index.html", documentation_html(cls, name, readme.read_text("utf-8"))))
+    tool = f"auvcosim build_fmus.py (pythonfmu3 {pythonfmu3.__version__}) source {shash[:16]}"
+    md0 = to_bytes(model_description(cls, name, PLACEHOLDER, tool))
+    tok = token(entries + [("modelDescription.xml", md0)])
+    entries.append(("modelDescription.xml", md0.replace(PLACEHOLDER.encode(), tok.encode())))
+    path = out_dir / f"{name}.fmu"
+    _write_zip(path, entries)
+    problems = []
+    if validate:
+        from fmpy.validation import validate_fmu
+
+        problems = list(validate_fmu(str(path)))
+        if problems:
+            path.unlink()
+            raise BuildError(
+                f"{name}: fmpy.validation.validate_fmu reports {len(problems)} problem(s): "
+                + "; ".join(str(p) for p in problems)
+            )
+    return BuiltFmu3(name, path, tok, problems)
+
+
+def build_all3(out_dir, names=None, validate=True, log=print):
+    """Build every FMI 3.0 FMU (or ``names``) into ``out_dir``; returns {name: BuiltFmu3}."""
+    result = {}
+    for name in FMU3_SOURCES if names is None else names:
+        fmu = build_fmu3(name, out_dir, validate=validate)
+        log(f"{name} (FMI 3.0): {fmu.path} token {fmu.token}, validate_fmu: {len(fmu.problems)} problems")
+        result[name] = fmu
+    return result
