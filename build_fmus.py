@@ -1,10 +1,12 @@
 #!/usr/bin/env python3
 """Build every FMU and the SSP archives into one output folder.
 
-    python build_fmus.py [--out build]
+    python build_fmus.py [--out build] [--fmi 2|3|all]
 
 writes ``build/fmus/*.fmu`` and ``build/ssp/heading.ssp`` and refreshes the SSD folders under
-``ssp/`` (the system descriptions without the FMUs, kept in the repository for reading).
+``ssp/`` (the system descriptions without the FMUs, kept in the repository for reading); the
+FMI 3.0 FMUs and systems go to ``build/fmus3/`` and ``build/ssp3/`` (``src/auvcosim/build3.py``).
+``--fmi`` chooses the FMI versions (default all).
 
 Two builds of the same source are byte-identical; any problem stops the build with a message
 naming the FMU and the problem (exit status 1).
@@ -16,16 +18,20 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent / "src"))
 
+from auvcosim import build3  # noqa: E402
 from auvcosim.build import BuildError, build_all, build_systems  # noqa: E402
 
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default="build", help="output folder (default: build)")
+    build3.add_fmi_option(parser)
     args = parser.parse_args(argv)
     try:
-        build_all(Path(args.out) / "fmus")
-        build_systems(Path(args.out) / "fmus", Path(args.out) / "ssp")
+        if build3.wants(args, 2):
+            build_all(Path(args.out) / "fmus")
+            build_systems(Path(args.out) / "fmus", Path(args.out) / "ssp")
+        build3.build_requested(args, args.out, ssd_folder=build3.SSD3_FOLDER)
     except BuildError as exc:
         print(f"build_fmus.py: error: {exc}", file=sys.stderr)
         return 1

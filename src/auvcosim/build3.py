@@ -204,3 +204,72 @@ def build_all3(out_dir, names=None, validate=True, log=print):
         log(f"{name} (FMI 3.0): {fmu.path} token {fmu.token}, validate_fmu: {len(fmu.problems)} problems")
         result[name] = fmu
     return result
+
+
+#: where build_fmus.py refreshes the SSD folders of the FMI 3.0 and mixed systems (like ssp/ for FMI 2.0)
+SSD3_FOLDER = ROOT / "ssp3"
+#: values of ``build_fmus.py --fmi`` / ``auvcosim build --fmi``
+FMI_CHOICES = ("2", "3", "all")
+
+
+def add_fmi_option(parser):
+    """Add ``--fmi {2,3,all}`` (which FMI versions to build; default all) to an argparse parser."""
+    parser.add_argument(
+        "--fmi",
+        choices=FMI_CHOICES,
+        default="all",
+        help="FMI version of the FMUs and systems to build: 2 (fmus/, ssp/), 3 (fmus3/, ssp3/) or all (default)",
+    )
+
+
+def wants(args, version):
+    """Whether the parsed ``--fmi`` option asks for FMI ``version`` (2 or 3)."""
+    return getattr(args, "fmi", "all") in ("all", str(version))
+
+
+def build_requested(args, out, log=print, ssd_folder=None):
+    """The FMI 3.0 part of ``build_fmus.py``/``auvcosim build``: FMUs into ``out/fmus3``, systems into ``out/ssp3``.
+
+    Does nothing unless ``--fmi`` is 3 or all. FMI 3.0 and mixed systems need the FMI 2.0 FMUs of
+    ``out/fmus`` for their FMI 2.0 components (built first when ``--fmi all``).
+    """
+    if not wants(args, 3):
+        return {}
+    out = Path(out)
+    if not FMU3_SOURCES:
+        log("FMI 3.0: no FMI 3.0 model FMUs are defined yet; nothing to build")
+        return {}
+    built = build_all3(out / "fmus3", log=log)
+    if built:
+        build_systems3(out, log=log, ssd_folder=ssd_folder)
+    return built
+
+
+def build_systems3(out, log=print, ssd_folder=None):
+    """Pack the FMI 3.0 and mixed systems as ``out/ssp3/<name>.ssp`` (FMUs from out/fmus and out/fmus3)."""
+    from .systems.fmi3 import systems3
+    from .systems.sspwriter import pack_ssp, write_ssd_folder
+
+    out = Path(out)
+    paths = {}
+    for name, spec in systems3().items():
+        try:
+            path = pack_ssp(spec, {2: out / "fmus", 3: out / "fmus3"}, out / "ssp3" / f"{name}.ssp")
+        except Exception as exc:
+            raise BuildError(f"system {name}: {type(exc).__name__}: {exc}") from exc
+        if ssd_folder is not None:
+            target = Path(ssd_folder) / name
+            if target.exists():
+                import shutil
+
+                shutil.rmtree(target)
+            write_ssd_folder(spec, target)
+        log(f"{name}: {path} ({len(spec.parameter_sets)} parameter sets, SSP {spec_version(spec)})")
+        paths[name] = path
+    return paths
+
+
+def spec_version(spec):
+    from .systems.sspwriter import ssp_version
+
+    return ssp_version(spec)

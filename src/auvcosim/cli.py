@@ -4,7 +4,7 @@
                      [--output results.csv] [--plot results.png] [--record NAME ...]
     auvcosim reproduce-paper [--out DIR] [--stop-time T] [--variants NAME ...] [--jobs N]
     auvcosim validate FMU|SSP ...
-    auvcosim build [--out DIR]
+    auvcosim build [--out DIR] [--fmi 2|3|all]
 
 Every error is a message on stderr and a non-zero exit status (2 for bad arguments, 1 for a
 system or run that fails); no traceback is shown for expected errors.
@@ -16,6 +16,8 @@ import os
 import sys
 import time
 from pathlib import Path
+
+from . import build3
 
 EXIT_FAILED = 1
 EXIT_USAGE = 2
@@ -200,8 +202,10 @@ def cmd_build(args):
     from .build import BuildError, build_all, build_systems
 
     try:
-        build_all(Path(args.out) / "fmus")
-        build_systems(Path(args.out) / "fmus", Path(args.out) / "ssp", ssd_folder=None)
+        if build3.wants(args, 2):
+            build_all(Path(args.out) / "fmus")
+            build_systems(Path(args.out) / "fmus", Path(args.out) / "ssp", ssd_folder=None)
+        build3.build_requested(args, args.out)
     except BuildError as exc:
         raise CliError(str(exc)) from None
     return 0
@@ -264,6 +268,7 @@ def make_parser():
 
     p = sub.add_parser("build", help="build the FMUs and SSP archives (like build_fmus.py)")
     p.add_argument("--out", default="build", help="output folder (default: build)")
+    build3.add_fmi_option(p)
     p.set_defaults(func=cmd_build)
     return parser
 

@@ -8,6 +8,15 @@ linear transformations with both factor and offset; ``ssd:DefaultExperiment`` wi
 time and ``osp:Algorithm/osp:FixedStepAlgorithm`` (libcosim requires the ``osp:Algorithm``
 wrapper); per-component ``osp:StepSizeHint``. The first parameter
 binding of a component is the default variant (libcosim applies the first binding only).
+
+FMI 3.0 components (``docs/fmi3.md``): SSP 1.0 describes systems of FMI 1.0/2.0 FMUs with scalar
+connectors; SSP 2.0 adds FMI 3.0 (its types Float64, Int32, ..., array connectors with
+``ssc:Dimension`` and connections restricted to array elements with ``startIndices``/``endIndices``)
+and keeps every SSP 1.0 document conforming. The writer uses the lowest version that expresses a
+system (:func:`ssp_version`): a system whose connectors are all scalar stays SSP 1.0 (an FMI 3.0
+Float64 connector is written ``ssc:Real``, which fmpy's SSP 1.0 reader and libcosim accept), and
+only a system with an array connector, an FMI 3.0 type name or element indices is written as SSP
+2.0. A component's ``fmi`` says which folder its FMU is packed from (:func:`pack_ssp`).
 """
 
 import zipfile
@@ -25,12 +34,18 @@ OSP_ANNOTATION = "com.opensimulationplatform"
 ZIP_DATE = (1980, 1, 1, 0, 0, 0)
 
 
+#: connector types only SSP 2.0 knows (FMI 3.0's); Real, Integer, Boolean, String are SSP 1.0
+SSP2_TYPES = ("Float64", "Float32", "Int8", "UInt8", "Int16", "UInt16", "Int32", "UInt32", "Int64", "UInt64")
+UNIT_TYPES = ("Real", "Float64", "Float32")  # types that carry a unit (and linear transformations)
+
+
 @dataclass(frozen=True)
 class Connector:
     name: str
     kind: str  # "input" | "output" | "parameter"
-    type: str = "Real"  # "Real" | "Integer" | "Boolean"
+    type: str = "Real"  # "Real" | "Integer" | "Boolean" (SSP 1.0) or an SSP2_TYPES name
     unit: str = None
+    dims: tuple = ()  # array connector (SSP 2.0): the size of each dimension
 
 
 @dataclass
@@ -39,6 +54,7 @@ class ComponentSpec:
     fmu: str  # file name of the FMU under resources/
     connectors: list = field(default_factory=list)
     step_size: float = None  # osp:StepSizeHint (s); None = the base step
+    fmi: int = 2  # FMI version of the FMU: chooses its folder when pack_ssp gets {version: folder}
 
 
 @dataclass(frozen=True)
@@ -47,6 +63,8 @@ class ConnectionSpec:
     end: str
     factor: float = None
     offset: float = None
+    start_indices: tuple = ()  # element indices (1-based) of an array start connector (SSP 2.0)
+    end_indices: tuple = ()  # element indices (1-based) of an array end connector (SSP 2.0)
 
 
 @dataclass
@@ -79,11 +97,23 @@ def _value_xml(v):
     return f'<ssv:Real value="{_num(v)}"/>'
 
 
-def ssv_text(set_name, values):
+def ssp_version(spec):
+    """ "1.0", or "2.0" when the system uses what only SSP 2.0 has (arrays, FMI 3.0 type names, indices)."""
+    for c in spec.components:
+        for k in c.connectors:
+            if k.dims or k.type in SSP2_TYPES:
+                return "2.0"
+    for con in spec.connections:
+        if con.start_indices or con.end_indices:
+            return "2.0"
+    return "1.0"
+
+
+def ssv_text(set_name, values, version="1.0"):
     """One ParameterSet (.ssv) with the given {parameter: value} (bool, int or float)."""
     lines = [
         '<?xml version="1.0" encoding="UTF-8"?>',
-        f'<ssv:ParameterSet xmlns:ssv="{NS["ssv"]}" xmlns:ssc="{NS["ssc"]}" version="1.0"{_a(name=set_name)}>',
+        f'<ssv:ParameterSet xmlns:ssv="{NS["ssv"]}" xmlns:ssc="{NS["ssc"]}" version="{version}"{_a(name=set_name)}>',
         "  <ssv:Parameters>",
     ]
     for name in values:
@@ -98,6 +128,7 @@ def binding_source(variant, component):
 
 def ssd_text(spec):
     """SystemStructure.ssd of a SystemSpec."""
+    version = ssp_version(spec)
     variants = list(spec.parameter_sets)
     if spec.default_variant is not None:
         variants.remove(spec.default_variant)
@@ -106,7 +137,7 @@ def ssd_text(spec):
         '<?xml version="1.0" encoding="UTF-8"?>',
         "<ssd:SystemStructureDescription "
         + " ".join(f'xmlns:{p}="{u}"' for p, u in NS.items())
-        + f' version="1.0"{_a(name=spec.name, description=spec.description or None)}>',
+        + f' version="{version}"{_a(name=spec.name, description=spec.description or None)}>',
         f"  <ssd:System{_a(name=spec.name)}>",
         "    <ssd:Elements>",
     ]
@@ -115,7 +146,8 @@ def ssd_text(spec):
         out.append(f"      <ssd:Component{attrs}>")
         out.append("        <ssd:Connectors>")
         for k in c.connectors:
-            t = f"<ssc:{k.type}{_a(unit=k.unit)}/>" if k.type == "Real" else f"<ssc:{k.type}/>"
+            t = f"<ssc:{k.type}{_a(unit=k.unit)}/>" if k.type in UNIT_TYPES else f"<ssc:{k.type}/>"
+            t += "".join(f'<ssc:Dimension size="{int(d)}"/>' for d in k.dims)
             out.append(f"          <ssd:Connector{_a(name=k.name, kind=k.kind)}>{t}</ssd:Connector>")
         out.append("        </ssd:Connectors>")
         bound = [v for v in variants if c.name in spec.parameter_sets[v]]
@@ -134,7 +166,14 @@ def ssd_text(spec):
     for con in spec.connections:
         se, sc = con.start.split(".", 1)
         ee, ec = con.end.split(".", 1)
-        attrs = _a(startElement=se, startConnector=sc, endElement=ee, endConnector=ec)
+        attrs = _a(
+            startElement=se,
+            startConnector=sc,
+            startIndices=" ".join(map(str, con.start_indices)) or None,
+            endElement=ee,
+            endConnector=ec,
+            endIndices=" ".join(map(str, con.end_indices)) or None,
+        )
         if con.factor is None and con.offset is None:
             out.append(f"      <ssd:Connection{attrs}/>")
         else:
@@ -166,9 +205,10 @@ def ssd_text(spec):
 def system_files(spec):
     """{relative path: text} of the SSD and every .ssv of a system (FMUs not included)."""
     files = {"SystemStructure.ssd": ssd_text(spec)}
+    version = ssp_version(spec)
     for variant, comps in spec.parameter_sets.items():
         for comp, values in comps.items():
-            files[binding_source(variant, comp)] = ssv_text(variant, values)
+            files[binding_source(variant, comp)] = ssv_text(variant, values, version)
     return files
 
 
@@ -184,13 +224,24 @@ def write_ssd_folder(spec, folder):
 def pack_ssp(spec, fmu_dir, out_path):
     """Pack an .ssp: SystemStructure.ssd at the root, the .ssv and FMUs under resources/.
 
+    ``fmu_dir``: the folder of every FMU, or {FMI version: folder}; a component's FMU is
+    ``<folder of its fmi version>/<file name of c.fmu>`` and is packed as ``resources/<c.fmu>``
+    (``c.fmu`` may name a subfolder, e.g. ``fmi3/AttitudeController.fmu``).
+
     Deterministic (sorted entries, fixed dates); written to a temporary name and renamed, so an
     interrupted build leaves no archive that looks complete.
     """
     out_path = Path(out_path)
     entries = {rel: text.encode("utf-8") for rel, text in system_files(spec).items()}
     for c in spec.components:
-        fmu = Path(fmu_dir) / c.fmu
+        if isinstance(fmu_dir, dict):
+            if c.fmi not in fmu_dir:
+                raise FileNotFoundError(
+                    f"system {spec.name}: component {c.name} is an FMI {c.fmi} FMU; no folder given for it"
+                )
+            fmu = Path(fmu_dir[c.fmi]) / Path(c.fmu).name
+        else:
+            fmu = Path(fmu_dir) / c.fmu
         if not fmu.is_file():
             raise FileNotFoundError(f"system {spec.name}: component {c.name} needs {fmu}, which does not exist")
         entries[f"resources/{c.fmu}"] = fmu.read_bytes()
