@@ -49,17 +49,8 @@ def test_model_description_states_units_arrays_bounds_and_dependencies(fmi3_dir)
     assert md.coSimulation.canGetAndSetFMUstate and md.coSimulation.canSerializeFMUstate  # fmpy spells them so
     v = {x.name: x for x in md.modelVariables}
     # value references: the spec's order, time after the last variable
-    assert [v[n].valueReference for n in ("cmd", "k", "offsets", "mode", "flag", "fin", "total", "steps", "time")] == [
-        0,
-        1,
-        2,
-        3,
-        4,
-        5,
-        6,
-        7,
-        8,
-    ]
+    names = ("cmd", "k", "offsets", "mode", "flag", "fin", "total", "steps", "k_out", "time")
+    assert [v[n].valueReference for n in names] == list(range(10))
     assert v["time"].causality == "independent" and v["time"].unit == "s"
     assert v["fin"].type == "Float64" and v["fin"].shape == (4,) and v["cmd"].shape == (3,)
     assert v["mode"].type == "Int32" and v["flag"].type == "Boolean"
@@ -71,9 +62,9 @@ def test_model_description_states_units_arrays_bounds_and_dependencies(fmi3_dir)
     assert rad.baseUnit.rad == 1
     assert [(d.name, d.factor, d.offset) for d in rad.displayUnits] == [("deg", DEG_PER_RAD, 0.0)]
     outs = {o.variable.name: sorted(d.name for d in o.dependencies) for o in md.outputs}
-    assert outs == {"fin": [], "total": ["cmd"], "steps": []}
+    assert outs == {"fin": [], "total": ["cmd"], "steps": [], "k_out": []}
     init = {u.variable.name: sorted(d.name for d in u.dependencies) for u in md.initialUnknowns}
-    assert init == {"fin": ["k", "offsets"], "total": ["cmd"], "steps": []}
+    assert init == {"fin": ["k", "offsets"], "total": ["cmd"], "steps": [], "k_out": ["k"]}
     for name in v:
         assert v[name].description, name
 
