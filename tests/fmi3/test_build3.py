@@ -203,3 +203,42 @@ def test_fmu_runs_in_an_interpreter_without_site_packages(unzipped3, tmp_path):
     assert lines[:4] == ["enter 0", "exit 0", "set 0", "step 0"]
     assert lines[4] == f"get 0 {[2.0 * 0.5 + 0.1, 2.0 * 0.25 + 0.2, 2.0 * -0.5 + 0.3, 2.0 * 0.5 + 0.4]}"
     assert lines[5] == "numpy loaded: False fmpy loaded: False"
+
+
+def test_fmi3_fmus_built_by_three_interpreters_are_byte_identical(fmi3_dir, tmp_path):
+    """CPython 3.10 and 3.13 (pyenv) build the same bytes as the running interpreter.
+
+    They run the build with PYTHONPATH (the project's src and pythonfmu3, pure Python apart from
+    its shipped binaries) and without validation (fmpy stays with this interpreter).
+    """
+    import os
+    from pathlib import Path
+
+    import pythonfmu3
+
+    pyenv = Path(os.environ.get("PYENV_ROOT") or Path.home() / ".pyenv") / "versions"
+    others = {v: pyenv / v / "bin" / "python" for v in ("3.10.13", "3.13.0")}
+    missing = [v for v, exe in others.items() if not exe.is_file()]
+    if missing:
+        pytest.skip(f"pyenv interpreter(s) {', '.join(missing)} not installed under {pyenv}")
+    path_dir = tmp_path / "path"
+    path_dir.mkdir()
+    (path_dir / "pythonfmu3").symlink_to(Path(pythonfmu3.__file__).parent)
+    root = Path(__file__).resolve().parents[2]
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONHOME", "VIRTUAL_ENV")}
+    env["PYTHONPATH"] = os.pathsep.join([str(root / "src"), str(path_dir)])
+    env["PYTHONDONTWRITEBYTECODE"] = "1"
+    code = (
+        "import sys; from auvcosim.build3 import build_fmu3; "
+        "build_fmu3('EmptyController3', sys.argv[1], validate=False); "
+        "build_fmu3('ArrayProbe3', sys.argv[1], validate=False, script=sys.argv[2])"
+    )
+    for version, exe in others.items():
+        out = tmp_path / version
+        proc = subprocess.run(
+            [str(exe), "-c", code, str(out), str(PROBE)], env=env, capture_output=True, text=True, timeout=300
+        )
+        assert proc.returncode == 0, f"build under {version} failed: {proc.stderr[-2000:]}"
+        for name in ("EmptyController3", "ArrayProbe3"):
+            theirs = (out / f"{name}.fmu").read_bytes()
+            assert theirs == (fmi3_dir / f"{name}.fmu").read_bytes(), f"{name}.fmu built by CPython {version} differs"
