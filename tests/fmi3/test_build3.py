@@ -111,6 +111,10 @@ def test_bad_value_references_are_refused_and_logged(unzipped3):
     assert msgs[1] == "inst: value reference 3: variable mode is Integer, not Real; call refused"
     assert "2 values given, 3 expected" in msgs[2]
     assert {s for s, _ in inst.messages} == {3}  # fmi3Error
+    inst.fmu.setFloat64([1, 9], [5.0, 1.0])  # k and time: refused as a whole, k unchanged
+    assert inst.get("k") == 2.0 and inst.get("time") == 0.0
+    assert msgs == [m for _, m in inst.messages][:3]
+    assert inst.messages[3] == (3, "inst: set of value references [1, 9]: the independent variable time cannot be set")
     inst.step(0.0, 0.01)  # the instance stays usable
     assert inst.get("steps") == 1
     inst.free()

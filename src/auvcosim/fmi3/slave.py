@@ -92,12 +92,12 @@ class Fmi3Slave(_Fmi3Slave):
                 f"{sum(e[2] for e in entries)} expected; call refused"
             )
             return
+        if any(e[0] == TIME for e in entries):
+            self.report(f"set of value references {list(vrs)}: the independent variable time cannot be set")
+            return
         convert = _CONVERT[kind]
         offset = 0
         for name, _, size, array in entries:
-            if name == TIME:
-                self.report(f"value reference {vrs[0]}: the independent variable time cannot be set")
-                return
             if array:
                 setattr(self, name, [convert(x) for x in values[offset : offset + size]])
             else:
