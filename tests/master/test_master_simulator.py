@@ -95,7 +95,7 @@ def test_parameters_override_the_parameter_set(chain):
     [
         ({"nope.k": 1.0}, "parameter 'nope.k': no component of that name"),
         ({"gain.nope": 1.0}, "parameter 'gain.nope': component 'gain' has no variable 'nope'"),
-        ({"gain.y": 1.0}, "parameter 'gain.y': 'y' has causality output"),
+        ({"gain.y": 1.0}, "parameter 'gain.y': cannot be given a value: it is an output"),
         ({"gain.k": float("nan")}, "parameter 'gain.k': value nan is not finite"),
         ({"gain.k": "3"}, "parameter 'gain.k': value '3' is not a real number"),
         ({"gain.k": True}, "parameter 'gain.k': value True is not a real number"),

@@ -17,10 +17,13 @@ and ``stop = 1.0`` there are 11 communication points and the last is exactly
 
 Initialization
 --------------
-For every component, in SSD order: instantiate (with a logger that stores
-the FMU's messages per component), ``fmi2SetupExperiment(t0, stop)``, set the
-values of the selected parameter set (one batched call per type), then
-``fmi2EnterInitializationMode``. Values are then propagated through the
+For every component, in SSD order: instantiate, or reset an instance kept
+from an earlier run (with a logger that stores the FMU's messages per
+component), ``fmi2SetupExperiment(t0, stop)``, set the parameter values of
+the selected parameter set and the run's overrides (one batched call per
+type), then ``fmi2EnterInitializationMode`` and set the input values they
+give (FMI 2.0 allows inputs to be set from initialization mode on; a
+connected input is overwritten by its source). Values are then propagated through the
 connections until consistent: read all outputs, transform, set all inputs,
 repeated until an iteration changes no input (at most ``n_components + 2``
 iterations, else :class:`SimulationError`). Then
@@ -922,9 +925,16 @@ class _Run:
 
     # ------------------------------------------------------------------ lifecycle
 
-    def _apply_start_values(self, slot: _Slot) -> None:
+    def _apply_start_values(self, slot: _Slot, inputs: bool) -> None:
+        """Set the run's values: parameters before initialization mode (``inputs=False``), inputs in it.
+
+        FMI 2.0 lets a master set variables with ``initial`` exact or approx after instantiation and
+        inputs from initialization mode on.
+        """
         by_family: dict[str, list[tuple[int, object]]] = {}
         for var, value in slot.plan.start_values:
+            if (var.causality == "input") != inputs:
+                continue
             family = "Integer" if var.type == "Enumeration" else var.type
             by_family.setdefault(family, []).append((var.value_reference, value))
         fn = slot.inst.fn
@@ -992,10 +1002,11 @@ class _Run:
         for slot in self.slots:
             fn = slot.inst.fn
             _check(slot, "fmi2SetupExperiment", fn["fmi2SetupExperiment"](slot.c, 0, 0.0, t0, 1, stop))
-            self._apply_start_values(slot)
+            self._apply_start_values(slot, inputs=False)
         for slot in self.slots:
             _check(slot, "fmi2EnterInitializationMode", slot.inst.fn["fmi2EnterInitializationMode"](slot.c))
             slot.inst.state = "initialized"
+            self._apply_start_values(slot, inputs=True)
         limit = len(self.slots) + 2
         for iteration in range(limit):
             self._get_all()
@@ -1237,7 +1248,9 @@ class _Run:
                     slot = self.by_name[f.component]
                     status = STATUS_NAMES.get(f.status, str(f.status))
                     log = list(slot.inst.log)
-                    recent = " | ".join(" ".join(line.split()) for line in log[-3:])
+                    # the last three distinct messages (an FMU may repeat one, e.g. at init and at each doStep)
+                    distinct = list(dict.fromkeys(" ".join(line.split()) for line in reversed(log)))[:3]
+                    recent = " | ".join(reversed(distinct))
                     tail = f"; FMU log: {recent}" if log else "; the FMU logged nothing"
                     message = (
                         f"component '{f.component}': {f.function} returned {status} at "
@@ -1372,11 +1385,7 @@ def run_plan(
         attached.append(csv_recorder)
     attached += list(observers)
     run = _Run(plan, pool, attached, logger, progress, timeout, cleanups)
-    for label in plan.delayed:
-        run.warnings.append(
-            f"connection '{label}': delayed by one step (Gauss-Seidel breaks a cycle of direct feedthrough "
-            "there; strict=True refuses such systems)"
-        )
+
     wall, cpu = time.perf_counter(), time.process_time()
     try:
         outcome = run.execute()
@@ -1408,7 +1417,7 @@ def run_plan(
         "order": list(plan.order),
         "delayed": list(plan.delayed),
         "calls": {s.name: ("PyDLL (GIL held)" if s.inst.holds_gil else "CDLL (GIL released)") for s in run.slots},
-        "warnings": list(run.warnings),
+        "warnings": list(plan.warnings) + list(run.warnings),
         "timing": timing,
     }
     units = {"time": "s"}

@@ -72,8 +72,9 @@ from dataclasses import dataclass
 
 from .errors import InvalidSystemError
 from .fmuinfo import FmuInfo, Variable
+from .limits import ENV_MAX_STEPS, Limits
 from .ssd import System
-from .validate import channel_type, check_system, step_ratio, unit_conversion
+from .validate import _not_settable, channel_type, check_system, settable, step_ratio, unit_conversion
 
 __all__ = [
     "ALGORITHMS",
@@ -181,6 +182,9 @@ class Plan:
     delayed : tuple of str
         Gauss-Seidel: labels of the connections delayed by one step to break
         cycles of direct feedthrough (empty when there is none, or ``strict``).
+    warnings : tuple of str
+        What the checks found worth saying that does not stop the run (e.g. a
+        parameter set that leaves components at their defaults).
     """
 
     system: System
@@ -199,6 +203,7 @@ class Plan:
     n_columns: int = -1
     parameters: dict | None = None
     delayed: tuple[str, ...] = ()
+    warnings: tuple[str, ...] = ()
 
     @property
     def columns(self) -> tuple[Endpoint, ...]:
@@ -244,20 +249,20 @@ def _resolve_record(
     seen = set()
     comp_names = sorted((c.name for c in system.components), key=len, reverse=True)
     for full in names:
-        comp = next((c for c in comp_names if full.startswith(c + ".")), None)
-        if comp is None:
+        owner = next((c for c in comp_names if full.startswith(c + ".")), None)
+        if owner is None:
             problems.append(f"record '{full}': no component of that name (expected component.variable)")
             continue
-        var = fmus[comp].variables.get(full[len(comp) + 1 :])
-        if var is None:
-            problems.append(f"record '{full}': component '{comp}' has no variable '{full[len(comp) + 1 :]}'")
+        found = fmus[owner].variables.get(full[len(owner) + 1 :])
+        if found is None:
+            problems.append(f"record '{full}': component '{owner}' has no variable '{full[len(owner) + 1 :]}'")
             continue
-        if var.type not in RECORDABLE_TYPES:
-            problems.append(f"record '{full}': variables of type {var.type} cannot be recorded")
+        if found.type not in RECORDABLE_TYPES:
+            problems.append(f"record '{full}': variables of type {found.type} cannot be recorded")
             continue
         if full not in seen:
             seen.add(full)
-            result.append(_endpoint(system, comp, var))
+            result.append(_endpoint(system, owner, found))
     return result
 
 
@@ -623,6 +628,94 @@ def _reachable(start, succ: dict) -> set:
     return seen
 
 
+def _finite_option(name: str, value, problems: list[str]) -> float | None:
+    """An experiment option given through the API as a finite float, else a problem and None."""
+    try:
+        x = float(value)
+    except (TypeError, ValueError):
+        problems.append(f"experiment: {name} {value!r} is not a number")
+        return None
+    if not math.isfinite(x):
+        problems.append(f"experiment: {name} {value!r} is not a finite number")
+        return None
+    return x
+
+
+def _check_experiment(
+    system: System,
+    problems: list[str],
+    start_time,
+    stop_time,
+    step_size,
+    output_interval,
+    max_steps: int,
+) -> tuple[float, float | None, float | None, int, int]:
+    """Resolve and check the experiment: ``(t0, stop, h, n_steps, record_every)``.
+
+    A value that the SSD gives but :mod:`auvcosim.master.ssd` refused is not
+    reported again as missing, and nothing that depends on it is checked.
+    """
+    refused = system.refused
+    h: float | None = None
+    if step_size is not None:
+        h = _finite_option("step size", step_size, problems)
+    elif system.base_step is not None:
+        h = system.base_step
+    elif "experiment:baseStepSize" not in refused:
+        problems.append(
+            "experiment: no base step; pass step_size or give osp:FixedStepAlgorithm baseStepSize in the "
+            "ssd:DefaultExperiment"
+        )
+    if h is not None and not h > 0.0:
+        problems.append(f"experiment: step size {h:g} s must be positive")
+        h = None
+    t0: float | None = system.default_experiment.start
+    if start_time is not None:
+        t0 = _finite_option("start time", start_time, problems)
+    elif "experiment:startTime" in refused:
+        t0 = None
+    stop: float | None = system.default_experiment.stop
+    if stop_time is not None:
+        stop = _finite_option("stop time", stop_time, problems)
+    elif stop is None and "experiment:stopTime" not in refused:
+        problems.append("experiment: no stop time; pass stop_time or give ssd:DefaultExperiment stopTime")
+    n_steps, every = 0, 1
+    if t0 is not None and stop is not None:
+        if stop < t0:
+            problems.append(f"experiment: stop time {stop:g} s is before the start time {t0:g} s")
+        elif h is not None and stop > t0:
+            count = (stop - t0) / h
+            resolution = math.ulp(max(abs(t0), abs(stop)))
+            if not count <= max_steps:  # also for an infinite count
+                problems.append(
+                    f"experiment: {t0:g} .. {stop:g} s with a step of {h:g} s is {count:.4g} macro steps, more "
+                    f"than the limit of {max_steps} (use a larger step or a shorter run, or raise the limit with "
+                    f"the environment variable {ENV_MAX_STEPS})"
+                )
+            elif h < resolution:
+                problems.append(
+                    f"experiment: the step {h:g} s is below the resolution of time near {max(abs(t0), abs(stop)):g} s "
+                    f"({resolution:g} s); successive communication points would coincide"
+                )
+            elif (ratio := step_ratio(stop - t0, h)) is None:
+                problems.append(
+                    f"experiment: the interval {t0:g} .. {stop:g} s is not an integer multiple of the step {h:g} s"
+                )
+            else:
+                n_steps = ratio
+    if output_interval is not None:
+        interval = _finite_option("output interval", output_interval, problems)
+        if interval is not None and not interval > 0.0:
+            problems.append(f"experiment: output interval {interval:g} s must be positive")
+        elif interval is not None and h is not None:
+            ratio = step_ratio(interval, h)
+            if ratio is None:
+                problems.append(f"experiment: output interval {interval:g} s is not a multiple of the step {h:g} s")
+            else:
+                every = ratio
+    return (0.0 if t0 is None else t0), stop, h, n_steps, every
+
+
 def build_plan(
     system: System,
     fmus: dict[str, FmuInfo | None],
@@ -638,8 +731,14 @@ def build_plan(
     observe: Sequence[str] = (),
     parameters: dict | None = None,
     strict: bool = False,
+    max_steps: int | None = None,
+    warnings: list[str] | None = None,
 ) -> Plan:
     """Check the system and the options, then resolve a :class:`Plan`.
+
+    This and :func:`auvcosim.master.system.open_system` are the whole pre-flight
+    of a run (:func:`auvcosim.master.system.preflight`): everything refused here
+    is refused before any FMU is instantiated.
 
     Parameters
     ----------
@@ -655,7 +754,14 @@ def build_plan(
     parameters : dict, optional
         ``component.variable -> value`` overrides, applied after the
         parameter set's values; each must name a variable that can be set
-        before initialization (a parameter or an input, not constant).
+        before or during initialization (a parameter or an input, not constant).
+    max_steps : int, optional
+        Most macro steps a run may have; default
+        :attr:`auvcosim.master.limits.Limits.max_steps` (environment variable
+        ``AUVCOSIM_MAX_STEPS``).
+    warnings : list of str, optional
+        Appended to with the warnings of :func:`auvcosim.master.validate.check_system`
+        (they are also in :attr:`Plan.warnings`).
     strict : bool
         Gauss-Seidel: refuse a cycle of direct feedthrough (algebraic loop)
         instead of delaying connections to break it (:func:`choose_delayed`).
@@ -663,82 +769,71 @@ def build_plan(
     Raises
     ------
     InvalidSystemError
-        With every problem of loading, of the system and of the options.
+        With every problem of loading, of the system and of the options; a
+        system that could not be read at all is refused with the problems of
+        loading only (nothing else about it would be meaningful).
     """
     source = str(system.origin) if system.origin else None
     if algorithm not in ALGORITHMS:
         raise ValueError(f"algorithm '{algorithm}' is not one of {', '.join(ALGORITHMS)}")
-    h = step_size if step_size is not None else system.base_step
-    if h is None:
-        problems.append(
-            "experiment: no base step; pass step_size or give osp:FixedStepAlgorithm baseStepSize in the "
-            "ssd:DefaultExperiment"
-        )
-    elif not h > 0.0:
-        problems.append(f"experiment: step size {h} must be positive")
-        h = None
-    selected = check_system(system, fmus, problems, parameter_set=parameter_set, base_step=h)
+    if not system.readable:
+        raise InvalidSystemError(problems or ["system: cannot be read"], source=source)
+    limit = Limits.from_env().max_steps if max_steps is None else int(max_steps)
+    warned: list[str] = []
+    t0, stop, h, n_steps, every = _check_experiment(
+        system, problems, start_time, stop_time, step_size, output_interval, limit
+    )
+    selected = check_system(system, fmus, problems, parameter_set=parameter_set, base_step=h, warnings=warned)
+    if warnings is not None:
+        warnings.extend(warned)
 
-    t0 = system.default_experiment.start if start_time is None else float(start_time)
-    stop = system.default_experiment.stop if stop_time is None else float(stop_time)
-    n_steps, every = 0, 1
-    if stop is None:
-        problems.append("experiment: no stop time; pass stop_time or give ssd:DefaultExperiment stopTime")
-    elif stop < t0:
-        problems.append(f"experiment: stop time {stop:g} s is before the start time {t0:g} s")
-    elif h is not None and stop > t0:
-        ratio = step_ratio(stop - t0, h)
-        if ratio is None:
-            problems.append(
-                f"experiment: the interval {t0:g} .. {stop:g} s is not an integer multiple of the step {h:g} s"
-            )
-        else:
-            n_steps = ratio
-    if output_interval is not None and h is not None:
-        ratio = step_ratio(float(output_interval), h)
-        if ratio is None:
-            problems.append(f"experiment: output interval {output_interval:g} s is not a multiple of the step {h:g} s")
-        else:
-            every = ratio
-
+    if not system.components and not any(r.startswith("element:") for r in system.refused):
+        problems.append("system: has no components")  # unless every element was refused (that is the cause)
     if any(fmus.get(c.name) is None for c in system.components) or not system.components:
-        if not system.components and not problems:
-            problems.append("system: has no components")
         raise InvalidSystemError(problems, source=source)
+    loaded: dict[str, FmuInfo] = {n: f for n, f in fmus.items() if f is not None}
 
     system_ok = not problems
-    columns = _resolve_record(system, fmus, record, problems)
+    columns = _resolve_record(system, loaded, record, problems)
     n_columns = len(columns)
     if observe:
         have = {e.name for e in columns}
-        columns += [e for e in _resolve_record(system, fmus, list(observe), problems) if e.name not in have]
-    overrides = _resolve_overrides(system, fmus, parameters or {}, problems)
+        columns += [e for e in _resolve_record(system, loaded, list(observe), problems) if e.name not in have]
+    overrides = _resolve_overrides(system, loaded, parameters or {}, problems)
     links: list[Link] = []
     order: tuple[str, ...] = tuple(c.name for c in system.components)
     schedule: tuple[Op, ...] = ()
     delayed: tuple[Link, ...] = ()
     details: list[str] = []
     if system_ok:
-        links = _links(system, fmus, problems)
+        links = _links(system, loaded, problems)
         if algorithm == "gauss-seidel":
             reads = read_variables(links, columns)
             if not strict:
-                delayed, _how = choose_delayed(system, fmus, links, reads)
+                delayed, _how = choose_delayed(system, loaded, links, reads)
             order, schedule = _schedule(
-                system, fmus, links, reads, problems, frozenset(link.label for link in delayed), details
+                system, loaded, links, reads, problems, frozenset(link.label for link in delayed), details
             )
-    if problems:
-        raise InvalidSystemError(problems, source=source, details=details)
+    if problems or h is None or stop is None:
+        raise InvalidSystemError(problems or ["experiment: has no step or stop time"], source=source, details=details)
+    for link in delayed:
+        note = (
+            f"connection '{link.label}': delayed by one step (Gauss-Seidel breaks a cycle of direct feedthrough "
+            "there; strict=True refuses such systems)"
+        )
+        warned.append(note)
+        if warnings is not None:
+            warnings.append(note)
 
     values = system.parameter_sets[selected].values if selected else {}
     components = {}
     for comp in system.components:
-        fmu = fmus[comp.name]
+        fmu = loaded[comp.name]
         given = {n: _coerce(fmu.variables[n], pv.value) for n, pv in values.get(comp.name, {}).items()}
         given.update(overrides.get(comp.name, {}))
         starts = tuple((fmu.variables[n], v) for n, v in given.items())
         m = step_ratio(comp.step_size_hint, h) if comp.step_size_hint is not None else 1
-        components[comp.name] = ComponentPlan(comp.name, fmu, m, starts)
+        components[comp.name] = ComponentPlan(comp.name, fmu, m or 1, starts)
     return Plan(
         system=system,
         algorithm=algorithm,
@@ -756,14 +851,12 @@ def build_plan(
         n_columns=n_columns,
         parameters=dict(parameters or {}),
         delayed=tuple(link.label for link in delayed),
+        warnings=tuple(warned),
     )
 
 
-SETTABLE_CAUSALITIES = ("parameter", "input")
-
-
 def _resolve_overrides(
-    system: System, fmus: dict[str, FmuInfo | None], parameters: dict, problems: list[str]
+    system: System, fmus: dict[str, FmuInfo], parameters: dict, problems: list[str]
 ) -> dict[str, dict[str, object]]:
     """``{component: {variable: value}}`` of run-time overrides, every problem appended."""
     out: dict[str, dict[str, object]] = {}
@@ -782,11 +875,8 @@ def _resolve_overrides(
         if var is None:
             problems.append(f"{label}: component '{comp}' has no variable '{name}'")
             continue
-        if var.causality not in SETTABLE_CAUSALITIES or var.variability == "constant":
-            problems.append(
-                f"{label}: '{name}' has causality {var.causality} and variability {var.variability}; only "
-                "parameters and inputs that are not constant can be set before a run"
-            )
+        if not settable(var):
+            problems.append(f"{label}: cannot be given a value: {_not_settable(var)}")
             continue
         coerced, why = _coerce_checked(var, value)
         if why is not None:
