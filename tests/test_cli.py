@@ -265,7 +265,7 @@ def test_validate_an_ssd_given_directly_and_an_fmu_that_is_not_one(heading_ssp, 
     assert f"file '{tmp_path / 'renamed.fmu'}': FMU '{tmp_path / 'renamed.fmu'}' is an SSP archive" in out.stdout
 
 
-def test_an_fmi_3_fmu_is_named_as_such(fmu_dir, tmp_path):
+def test_an_fmi_2_description_relabelled_3_0_is_refused_as_such(fmu_dir, tmp_path):
     import zipfile
 
     src = fmu_dir / "RudderActuator.fmu"
@@ -278,7 +278,7 @@ def test_an_fmi_3_fmu_is_named_as_such(fmu_dir, tmp_path):
             zout.writestr(info, data)
     out = run("validate", fmu3)
     assert out.returncode == 1
-    assert "is an FMI 3.0 FMU (fmiVersion='3.0'); this version of the master runs FMI 2.0 FMUs only" in out.stdout
+    assert "modelDescription.xml (FMI 3.0) has no instantiationToken attribute, which FMI 3.0 requires" in out.stdout
     assert len(out.stdout.splitlines()) == 2  # the header and the one problem
 
 

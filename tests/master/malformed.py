@@ -1275,14 +1275,13 @@ fmu_case(
 fmu_case("fmu", "component 'c': FMU 'resources/bad.fmu' is empty", lambda b, f: b"", name="fmu_empty")
 md_case(
     "fmu",
-    "component 'c': FMU 'resources/bad.fmu' is an FMI 1.0 FMU (fmiVersion='1.0')",
+    "component 'c': FMU 'resources/bad.fmu': modelDescription.xml (FMI 1.0) has no modelIdentifier attribute",
     lambda t: _sub(t, 'fmiVersion="2.0"', 'fmiVersion="1.0"'),
     name="fmu_fmi_1_0",
 )
 md_case(
     "fmu",
-    "component 'c': FMU 'resources/bad.fmu' is an FMI 3.0 FMU (fmiVersion='3.0'); "
-    "this version of the master runs FMI 2.0 FMUs only",
+    "component 'c': FMU 'resources/bad.fmu': modelDescription.xml (FMI 3.0) has no instantiationToken attribute",
     lambda t: re.sub(
         r"<ModelVariables>.*</ModelVariables>",
         '<ModelVariables><Float64 name="y" valueReference="1" causality="output"/></ModelVariables>',

@@ -86,3 +86,93 @@ def build_native_fmu(dest: Path, identifier: str = "NativeGain", *, declare_depe
         zf.write(lib, f"binaries/linux64/{identifier}.so")
     lib.unlink()
     return fmu
+
+
+# ----------------------------------------------------------------------------- FMI 1.0 and FMI 3.0
+
+SOURCE1 = HERE / "native" / "native_fmi1.c"
+SOURCE3 = HERE / "native" / "native_fmi3.c"
+
+
+def _compile(source: Path, lib: Path, defines: list[str]) -> None:
+    subprocess.run(
+        [compiler(), "-O2", "-shared", "-fPIC", *defines, "-o", str(lib), str(source)],
+        check=True,
+        capture_output=True,
+    )
+
+
+def build_native_fmi1(dest: Path, identifier: str = "NativeFmi1") -> Path:
+    """Compile ``native/native_fmi1.c`` into an FMI 1.0 Co-Simulation FMU ``dest/<identifier>.fmu``."""
+    dest.mkdir(parents=True, exist_ok=True)
+    guid = "{" + f"native1-{identifier}-0001" + "}"
+    lib = dest / f"{identifier}.so"
+    _compile(SOURCE1, lib, [f'-DGUID="{guid}"', f"-DMODEL_IDENTIFIER={identifier}"])
+    xml = (
+        '<?xml version="1.0" encoding="UTF-8"?>\n'
+        f'<fmiModelDescription fmiVersion="1.0" modelName="{identifier}" modelIdentifier="{identifier}" '
+        f'guid="{guid}" numberOfContinuousStates="0" numberOfEventIndicators="0">\n'
+        "  <ModelVariables>\n"
+        '    <ScalarVariable name="k" valueReference="0" variability="parameter"><Real start="1.0"/>'
+        "</ScalarVariable>\n"
+        '    <ScalarVariable name="u" valueReference="1" causality="input"><Real start="0.0"/></ScalarVariable>\n'
+        '    <ScalarVariable name="y" valueReference="2" causality="output"><Real/></ScalarVariable>\n'
+        '    <ScalarVariable name="x" valueReference="3" causality="output"><Real/></ScalarVariable>\n'
+        '    <ScalarVariable name="flag" valueReference="0" causality="input"><Boolean start="false"/>'
+        "</ScalarVariable>\n"
+        '    <ScalarVariable name="nflag" valueReference="1" causality="output"><Boolean/></ScalarVariable>\n'
+        '    <ScalarVariable name="n" valueReference="0" causality="output" variability="discrete"><Integer/>'
+        "</ScalarVariable>\n"
+        "  </ModelVariables>\n"
+        '  <Implementation><CoSimulation_StandAlone><Capabilities canHandleVariableCommunicationStepSize="true"/>'
+        "</CoSimulation_StandAlone></Implementation>\n"
+        "</fmiModelDescription>\n"
+    )
+    fmu = dest / f"{identifier}.fmu"
+    with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as zf:
+        zf.writestr("modelDescription.xml", xml)
+        zf.write(lib, f"binaries/linux64/{identifier}.so")
+    lib.unlink()
+    return fmu
+
+
+def build_native_fmi3(dest: Path, identifier: str = "NativeFmi3") -> Path:
+    """Compile ``native/native_fmi3.c`` into an FMI 3.0 Co-Simulation FMU ``dest/<identifier>.fmu``."""
+    dest.mkdir(parents=True, exist_ok=True)
+    token = "{" + f"native3-{identifier}-0001" + "}"
+    lib = dest / f"{identifier}.so"
+    _compile(SOURCE3, lib, [f'-DTOKEN="{token}"'])
+    xml = (
+        '<?xml version="1.0" encoding="UTF-8"?>\n'
+        f'<fmiModelDescription fmiVersion="3.0" modelName="{identifier}" instantiationToken="{token}">\n'
+        f'  <CoSimulation modelIdentifier="{identifier}" canHandleVariableCommunicationStepSize="true"/>\n'
+        "  <ModelVariables>\n"
+        '    <Float64 name="time" valueReference="0" causality="independent" variability="continuous"/>\n'
+        '    <Float64 name="k" valueReference="1" causality="parameter" variability="fixed" start="2"/>\n'
+        '    <Float64 name="u" valueReference="2" causality="input" start="0"/>\n'
+        '    <Float64 name="y" valueReference="3" causality="output"><Dimension start="3"/></Float64>\n'
+        '    <Float64 name="v" valueReference="4" causality="input" start="0.5 0 0"><Dimension start="3"/>'
+        "</Float64>\n"
+        '    <Float64 name="s" valueReference="5" causality="output"/>\n'
+        '    <Int32 name="n" valueReference="6" causality="output" variability="discrete"/>\n'
+        '    <Boolean name="b" valueReference="7" causality="input" variability="discrete" start="false"/>\n'
+        '    <Boolean name="nb" valueReference="8" causality="output" variability="discrete"/>\n'
+        '    <Float32 name="z" valueReference="9" causality="output"/>\n'
+        '    <Float64 name="x" valueReference="10" causality="output"/>\n'
+        "  </ModelVariables>\n"
+        "  <ModelStructure>\n"
+        '    <Output valueReference="3" dependencies="2"/>\n'
+        '    <Output valueReference="5" dependencies="4"/>\n'
+        '    <Output valueReference="6" dependencies=""/>\n'
+        '    <Output valueReference="8" dependencies="7"/>\n'
+        '    <Output valueReference="9" dependencies="2"/>\n'
+        '    <Output valueReference="10" dependencies=""/>\n'
+        "  </ModelStructure>\n"
+        "</fmiModelDescription>\n"
+    )
+    fmu = dest / f"{identifier}.fmu"
+    with zipfile.ZipFile(fmu, "w", zipfile.ZIP_DEFLATED) as zf:
+        zf.writestr("modelDescription.xml", xml)
+        zf.write(lib, f"binaries/x86_64-linux/{identifier}.so")
+    lib.unlink()
+    return fmu

@@ -1,6 +1,6 @@
-"""Generic FMI 2.0 co-simulation master for SSP systems, built on fmpy.
+"""Generic co-simulation master for SSP systems, built on fmpy.
 
-It runs any SSP 1.0 system of FMI 2.0 Co-Simulation FMUs with a fixed base
+It runs any SSP 1.0 system of FMI 1.0, 2.0 and 3.0 Co-Simulation FMUs with a fixed base
 step, Gauss-Seidel or Jacobi communication and per-component step sizes; it
 knows nothing about what the FMUs model.
 

@@ -1,11 +1,49 @@
-"""A fixed-step FMI 2.0 co-simulation master for SSP systems, built on fmpy.
+"""A fixed-step co-simulation master for SSP systems of FMI 1.0, 2.0 and 3.0 CS FMUs, built on fmpy.
 
 :class:`~auvcosim.master.simulator.Simulator` loads an SSP (see
 :mod:`auvcosim.master.ssd`) and checks it (:mod:`auvcosim.master.validate`);
 this module runs it: it instantiates every component with fmpy's
-:class:`fmpy.fmi2.FMU2Slave` and steps them all with a fixed base step ``h``,
-while observers (:mod:`auvcosim.master.observers`) watch. It knows nothing
-about what the FMUs model. :func:`simulate` is one Simulator, one run.
+:class:`fmpy.fmi2.FMU2Slave` (:class:`fmpy.fmi1.FMU1Slave`,
+:class:`fmpy.fmi3.FMU3Slave` for the other versions) and steps them all with a
+fixed base step ``h``, while observers (:mod:`auvcosim.master.observers`)
+watch. It knows nothing about what the FMUs model. :func:`simulate` is one
+Simulator, one run.
+
+FMI versions
+------------
+The algorithms, checks, observers and error handling are the same for every
+version; what differs is bound once per instance (:meth:`Instance.bind`), so
+the stepping loop calls the same ``f(c, vr, n, values)`` and
+``do_step(c, t, h, 1)`` for all:
+
+- FMI 2.0: the functions themselves.
+- FMI 1.0 CS: ``<modelIdentifier>_fmi*`` functions. There is no
+  initialization mode: start values (parameters) are set after
+  ``fmiInstantiateSlave``, ``fmiInitializeSlave(t0, stop)`` is called where
+  FMI 2.0 components enter initialization mode, inputs are then propagated as
+  for the others (they are inputs at ``t0``), and exiting initialization is a
+  no-op. ``fmiBoolean`` is a C char (buffers of uint8). Logger messages are
+  matched to their component by instance name. FMI 1.0 declares no output
+  dependencies: outputs count as depending on every input.
+- FMI 3.0 CS: ``fmi3InstantiateCoSimulation`` without event mode or early
+  return, ``fmi3EnterInitializationMode(t0, stop)``; getters and setters take
+  ``nValues``, bound per channel in a closure (a Python call more per FMI 3.0
+  get/set than for FMI 2.0); ``fmi3DoStep``'s four out-parameters are
+  preallocated once per instance, and ``terminateSimulation`` set by the FMU
+  ends the run like a failed step, naming the component. Every FMI 3.0 type
+  but Binary and Clock is transferred (Float64, Float32, Int8 ... UInt64 by
+  their own functions; an Enumeration as Int64; Boolean as C ``bool``).
+  Arrays are read and set whole (one value reference, ``size`` values); a
+  connection names the whole array (to an array of the same size) or one
+  element as ``name[i]`` (see :mod:`auvcosim.master.fmuinfo`); an input array
+  whose elements are not all connected keeps its start values in the other
+  elements, and all elements of one input array are set in one call.
+  Converting between the types of a connection (Float64 -> Float32, Int32 ->
+  Int8) is C's conversion (narrowing integers wrap).
+
+pythonfmu and pythonfmu3 FMUs (``resources/slavemodule.txt``) are called
+with the GIL kept (see "Calling convention" below), native ones with it
+released, whatever their version.
 
 Time
 ----
@@ -218,6 +256,13 @@ from typing import Any
 
 import numpy as np
 from fmpy import calloc, free
+from fmpy.fmi1 import (
+    FMU1Slave,
+    fmi1CallbackAllocateMemoryTYPE,
+    fmi1CallbackFreeMemoryTYPE,
+    fmi1CallbackFunctions,
+    fmi1CallbackLoggerTYPE,
+)
 from fmpy.fmi2 import (
     FMU2Slave,
     fmi2CallbackAllocateMemoryTYPE,
@@ -225,11 +270,12 @@ from fmpy.fmi2 import (
     fmi2CallbackFunctions,
     fmi2CallbackLoggerTYPE,
 )
+from fmpy.fmi3 import FMU3Slave, fmi3IntermediateUpdateCallback, fmi3LogMessageCallback
 
 from .errors import SimulationError, SimulationTimeout
 from .fmuinfo import FmuInfo
 from .observers import CsvRecorder, MemoryRecorder, Observer, RunInfo, RunOutcome
-from .plan import Endpoint, Op, Plan, read_variables
+from .plan import Endpoint, Op, Plan, family_of, read_variables
 from .result import Result
 
 __all__ = ["simulate", "LOG_LIMIT", "CHUNK_ROWS", "CALL_CONVENTIONS", "EXIT_TIMEOUT", "Terminated"]
@@ -243,16 +289,49 @@ CHUNK_ROWS = 4096
 PROGRESS_CALLS = 100
 CALL_CONVENTIONS = ("auto", "release", "hold")
 
-STATUS_NAMES = {0: "fmi2OK", 1: "fmi2Warning", 2: "fmi2Discard", 3: "fmi2Error", 4: "fmi2Fatal", 5: "fmi2Pending"}
+STATUS_NAMES = {
+    0: "fmi2OK",
+    1: "fmi2Warning",
+    2: "fmi2Discard",
+    3: "fmi2Error",
+    4: "fmi2Fatal",
+    5: "fmi2Pending",
+    6: "fmi2OK with terminateSimulation=true (the FMU asks to end the simulation)",
+}
 _LOG_LEVELS = {0: logging.INFO, 1: logging.WARNING, 2: logging.ERROR, 3: logging.ERROR, 4: logging.CRITICAL}
 _FMI_ERROR, _FMI_FATAL = 3, 4
-_CTYPES: dict[str, Any] = {"Real": c_double, "Integer": c_int, "Boolean": c_int, "String": c_char_p}
-_NUMPY = {"Real": "f8", "Integer": "i4", "Boolean": "?"}
-_KIND = {"Real": "f", "Integer": "i", "Boolean": "b"}
+# buffer type of each get/set family (plan.family_of): FMI 2.0, FMI 1.0 (Boolean is a C char), FMI 3.0
+_CTYPES: dict[str, Any] = {
+    "Real": c_double,
+    "Integer": c_int,
+    "Boolean": c_int,
+    "String": c_char_p,
+    "fmi1Boolean": ctypes.c_uint8,
+    "Float64": c_double,
+    "Float32": ctypes.c_float,
+    "Int8": ctypes.c_int8,
+    "UInt8": ctypes.c_uint8,
+    "Int16": ctypes.c_int16,
+    "UInt16": ctypes.c_uint16,
+    "Int32": ctypes.c_int32,
+    "UInt32": ctypes.c_uint32,
+    "Int64": ctypes.c_int64,
+    "UInt64": ctypes.c_uint64,
+    "fmi3Boolean": ctypes.c_bool,
+    "fmi3String": c_char_p,
+}
+_BOOLEAN_FAMILIES = ("Boolean", "fmi1Boolean", "fmi3Boolean")
+_NUMPY = {f: ("?" if f in _BOOLEAN_FAMILIES else np.dtype(t).str) for f, t in _CTYPES.items() if t is not c_char_p}
+_KIND = {f: ("b" if f in _BOOLEAN_FAMILIES else np.dtype(t).kind) for f, t in _CTYPES.items() if t is not c_char_p}
+# the FMI function that gets/sets a family, per FMI version
+_FAMILY_SYMBOL = {"fmi1Boolean": "Boolean", "fmi3Boolean": "Boolean", "fmi3String": "String"}
 
 # Kept alive for the whole process: FMUs may call them until freed.
 _ALLOCATE = fmi2CallbackAllocateMemoryTYPE(calloc)
 _FREE = fmi2CallbackFreeMemoryTYPE(free)
+_ALLOCATE1 = fmi1CallbackAllocateMemoryTYPE(calloc)
+_FREE1 = fmi1CallbackFreeMemoryTYPE(free)
+_NO_INTERMEDIATE_UPDATE = fmi3IntermediateUpdateCallback()  # NULL
 _LEAKED: list[tuple] = []  # instances that may not be freed (fmi2Fatal), kept with their callbacks
 
 # The FMI functions the engine calls through its own ctypes function objects.
@@ -299,10 +378,18 @@ class Instance:
     unzip_dir : Path
     holds_gil : bool
         Calls keep the GIL (``ctypes.PyDLL``) instead of releasing it.
+    version : str
+        ``"1.0"``, ``"2.0"`` or ``"3.0"``.
     state : str
         ``"none"`` (not instantiated), ``"instantiated"``, ``"initialized"``,
-        ``"terminated"``, ``"error"`` (returned fmi2Error: only reset or free
-        allowed) or ``"fatal"`` (returned fmi2Fatal: no call allowed).
+        ``"terminated"``, ``"error"`` (returned an error: only reset or free
+        allowed) or ``"fatal"`` (returned fatal: no call allowed).
+    fn : dict
+        The engine's calls by *role*, named after the FMI 2.0 function whose
+        part they play (``"fmi2DoStep"``, ``"fmi2GetReal"``, ...) and taking
+        its arguments; for FMI 1.0 and 3.0 they are adapters built once by
+        :meth:`bind` (see the module docstring); :attr:`names` gives the real
+        function names for messages.
     """
 
     def __init__(self, index: int, name: str, info: FmuInfo, unzip_dir: Path, holds_gil: bool):
@@ -311,29 +398,176 @@ class Instance:
         self.info = info
         self.unzip_dir = Path(unzip_dir)
         self.holds_gil = holds_gil
-        self.fmu: FMU2Slave | None = None
+        self.version = info.fmi_version
+        self.fmu: Any = None
         self.c = None
         self.callbacks = None
         self.fn: dict[str, Callable] = {}
+        self.raw: dict[str, Callable] = {}  # Get<family>/Set<family> as the FMU exports them
+        self.names: dict[str, str] = {}
         self.log: deque = deque(maxlen=LOG_LIMIT)
         self.state = "none"
+        self.experiment = (0.0, 0.0)  # (start, stop) for versions that take them when initialization starts
+        # FMI 3.0 fmi3DoStep's out-parameters, allocated once
+        self._flags = (ctypes.c_bool(), ctypes.c_bool(), ctypes.c_bool(), ctypes.c_double())
+
+    def status_name(self, status: int) -> str:
+        name = STATUS_NAMES.get(status, str(status))
+        if self.version == "3.0":
+            return name.replace("fmi2", "fmi3")
+        return name.replace("fmi2", "fmi") if self.version == "1.0" else name
+
+    def _function(self, lib, symbol: str, argtypes=None, restype: Any = False):
+        """``symbol`` from ``lib`` with fmpy's argument types, or the ones given (ABI-equal ones)."""
+        ref = getattr(self.fmu.dll, symbol)  # fmpy declared argtypes/restype on these
+        f = getattr(lib, symbol) if lib is not self.fmu.dll else ref
+        if f is not ref or argtypes is not None or restype is not False:
+            if f is ref:  # never change fmpy's own object
+                f = getattr(ctypes.CDLL(None, handle=self.fmu.dll._handle), symbol)
+            f.argtypes = ref.argtypes if argtypes is None else argtypes
+            f.restype = ref.restype if restype is False else restype
+        return f
 
     def bind(self) -> None:
-        """Function objects for the engine's calls, with fmpy's argument types."""
+        """Function objects for the engine's calls (see :attr:`fn`)."""
         assert self.fmu is not None
         lib = ctypes.PyDLL(None, handle=self.fmu.dll._handle) if self.holds_gil else self.fmu.dll
+        if self.version == "1.0":
+            self._bind1(lib)
+        elif self.version == "3.0":
+            self._bind3(lib)
+        else:
+            self._bind2(lib)
+
+    def _bind2(self, lib) -> None:
         fns = {}
-        for fname in _FUNCTIONS:
-            ref = getattr(self.fmu.dll, fname)  # fmpy declared argtypes/restype on these
-            f = getattr(lib, fname) if lib is not self.fmu.dll else ref
-            if f is not ref:
-                f.argtypes, f.restype = ref.argtypes, ref.restype
-            fns[fname] = f
+        for role in _FUNCTIONS:
+            fns[role] = self._function(lib, role)
+            self.names[role] = role
+        for family in ("Real", "Integer", "Boolean", "String"):
+            self.raw[f"Get{family}"], self.raw[f"Set{family}"] = fns[f"fmi2Get{family}"], fns[f"fmi2Set{family}"]
         self.fn = fns
 
+    def _bind1(self, lib) -> None:
+        mid = self.info.model_identifier + "_fmi"
+        vp, u8, d = ctypes.c_void_p, ctypes.c_uint8, c_double
+        init = self._function(lib, mid + "InitializeSlave", [vp, d, u8, d], c_int)  # fmpy 0.3.32 says char*
+        do_step = self._function(lib, mid + "DoStep", [vp, d, d, u8], c_int)
 
-def _log_handler(by_env: dict[int, Instance], logger: logging.Logger | None):
-    """The fmi2CallbackLogger of a Simulator: store each message with its component, forward it to ``logger``."""
+        def setup(c, tol_defined, tol, t0, stop_defined, stop):
+            self.experiment = (t0, stop)
+            return 0
+
+        def enter(c):
+            return init(c, self.experiment[0], 1, self.experiment[1])
+
+        fns: dict[str, Callable] = {
+            "fmi2SetupExperiment": setup,
+            "fmi2EnterInitializationMode": enter,
+            "fmi2ExitInitializationMode": lambda c: 0,
+            "fmi2Terminate": self._function(lib, mid + "TerminateSlave", restype=c_int),
+            "fmi2Reset": self._function(lib, mid + "ResetSlave", restype=c_int),
+            "fmi2FreeInstance": self._function(lib, mid + "FreeSlaveInstance", restype=None),
+            "fmi2DoStep": do_step,
+        }
+        self.names = {
+            "fmi2SetupExperiment": "(none in FMI 1.0)",
+            "fmi2EnterInitializationMode": "fmiInitializeSlave",
+            "fmi2ExitInitializationMode": "(none in FMI 1.0)",
+            "fmi2Terminate": "fmiTerminateSlave",
+            "fmi2Reset": "fmiResetSlave",
+            "fmi2FreeInstance": "fmiFreeSlaveInstance",
+            "fmi2DoStep": "fmiDoStep",
+        }
+        for family in ("Real", "Integer", "fmi1Boolean", "String"):
+            base = _FAMILY_SYMBOL.get(family, family)
+            for op in ("Get", "Set"):
+                argtypes = None
+                if family == "fmi1Boolean":
+                    argtypes = [vp, ctypes.POINTER(c_uint), ctypes.c_size_t, ctypes.POINTER(u8)]
+                f = self._function(lib, f"{mid}{op}{base}", argtypes, c_int)
+                f.__name__ = f"fmi{op}{base}"
+                self.raw[f"{op}{family}"] = f
+                fns[f"fmi2{op}{family}"] = f
+                self.names[f"fmi2{op}{family}"] = f"fmi{op}{base}"
+        self.fn = fns
+
+    def _bind3(self, lib) -> None:
+        enter = self._function(lib, "fmi3EnterInitializationMode")
+        do_step = self._function(lib, "fmi3DoStep")
+        event, terminate, early, last = self._flags
+        e_ref, t_ref, r_ref, l_ref = (
+            ctypes.byref(event),
+            ctypes.byref(terminate),
+            ctypes.byref(early),
+            ctypes.byref(last),
+        )
+
+        def setup(c, tol_defined, tol, t0, stop_defined, stop):
+            self.experiment = (t0, stop)
+            return 0
+
+        def enter_init(c):
+            return enter(c, False, 0.0, self.experiment[0], True, self.experiment[1])
+
+        def step3(c, t, h, flag):
+            status = do_step(c, t, h, True, e_ref, t_ref, r_ref, l_ref)
+            if status <= 1 and terminate.value:
+                return _TERMINATE_REQUESTED
+            return status
+
+        step3.__name__ = "fmi3DoStep"
+        fns: dict[str, Callable] = {
+            "fmi2SetupExperiment": setup,
+            "fmi2EnterInitializationMode": enter_init,
+            "fmi2ExitInitializationMode": self._function(lib, "fmi3ExitInitializationMode"),
+            "fmi2Terminate": self._function(lib, "fmi3Terminate"),
+            "fmi2Reset": self._function(lib, "fmi3Reset"),
+            "fmi2FreeInstance": self._function(lib, "fmi3FreeInstance"),
+            "fmi2DoStep": step3,
+        }
+        self.names = {
+            "fmi2SetupExperiment": "(none in FMI 3.0)",
+            "fmi2EnterInitializationMode": "fmi3EnterInitializationMode",
+            "fmi2ExitInitializationMode": "fmi3ExitInitializationMode",
+            "fmi2Terminate": "fmi3Terminate",
+            "fmi2Reset": "fmi3Reset",
+            "fmi2FreeInstance": "fmi3FreeInstance",
+            "fmi2DoStep": "fmi3DoStep",
+        }
+        for family in [f for f in _CTYPES if f[0].isupper() and f not in ("Real", "Integer", "Boolean", "String")] + [
+            "fmi3Boolean",
+            "fmi3String",
+        ]:
+            base = _FAMILY_SYMBOL.get(family, family)
+            for op in ("Get", "Set"):
+                f = self._function(lib, f"fmi3{op}{base}")
+                self.raw[f"{op}{family}"] = f
+                self.names[f"fmi2{op}{family}"] = f"fmi3{op}{base}"
+        self.fn = fns
+
+    def accessor(self, op: str, family: str, n_values: int) -> Callable:
+        """``f(c, vr, nvr, values)`` getting or setting ``family``; FMI 3.0's ``nValues`` bound in."""
+        raw = self.raw[f"{op}{family}"]
+        if self.version != "3.0":
+            return raw
+
+        def call(c, vr, nvr, values, _f=raw, _n=n_values):
+            return _f(c, vr, nvr, values, _n)
+
+        call.__name__ = self.names[f"fmi2{op}{family}"]
+        return call
+
+
+_TERMINATE_REQUESTED = 6  # fmi3DoStep succeeded with terminateSimulation set (not an FMI status)
+
+
+def _log_handler(by_env: dict[int, Instance], logger: logging.Logger | None, by_name: dict | None = None):
+    """The logger callback of a Simulator: store each message with its component, forward it to ``logger``.
+
+    FMI 2.0 passes our ``componentEnvironment`` (the instance's index + 1) first; FMI 1.0 passes
+    the component pointer, so the instance is found by its name.
+    """
 
     def on_log(env, instance_name, status, category, message):
         # Called from C: must never raise. The message is the FMU's text as sent; printf
@@ -341,9 +575,11 @@ def _log_handler(by_env: dict[int, Instance], logger: logging.Logger | None):
         # crashes on a plain '%' in a message, which pythonfmu FMUs send (see docs/interop.md).
         try:
             inst = by_env.get(env)
+            if inst is None and by_name is not None and instance_name:
+                inst = by_name.get(instance_name.decode("utf-8", "replace"))
             text = (message or b"").decode("utf-8", "replace")
             cat = (category or b"").decode("utf-8", "replace")
-            line = f"{STATUS_NAMES.get(status, status)} [{cat}] {text}"
+            line = f"{inst.status_name(status) if inst else STATUS_NAMES.get(status, status)} [{cat}] {text}"
             if inst is not None:
                 inst.log.append(line)
             if logger is not None:
@@ -353,6 +589,16 @@ def _log_handler(by_env: dict[int, Instance], logger: logging.Logger | None):
             pass
 
     return on_log
+
+
+def _log_handler3(by_env: dict[int, Instance], logger: logging.Logger | None):
+    """fmi3LogMessageCallback: (instanceEnvironment, status, category, message)."""
+    inner = _log_handler(by_env, logger)
+
+    def on_log3(env, status, category, message):
+        inner(env, None, status, category, message)
+
+    return on_log3
 
 
 class InstancePool:
@@ -376,6 +622,9 @@ class InstancePool:
         # a closure over the instances, not over a run: an instance that cannot be freed then keeps
         # only this small mapping alive
         self.log_callback = fmi2CallbackLoggerTYPE(_log_handler(self.by_env, logger))
+        by_name = {inst.name: inst for inst in self.instances.values()}
+        self.log_callback1 = fmi1CallbackLoggerTYPE(_log_handler(self.by_env, logger, by_name))
+        self.log_callback3 = fmi3LogMessageCallback(_log_handler3(self.by_env, logger))
         self.dead_fmus: set[Path] = set()  # FMU files that returned fmi2Fatal: no further call at all
 
     @property
@@ -397,36 +646,81 @@ class InstancePool:
 
     def _instantiate(self, inst: Instance, t0: float) -> None:
         info = inst.info
-        fmu = FMU2Slave(
+        kwargs = dict(
             guid=info.guid,
             unzipDirectory=str(inst.unzip_dir),
             modelIdentifier=info.model_identifier,
             instanceName=inst.name,
         )
-        inst.fmu = fmu
-        cb = fmi2CallbackFunctions()
-        cb.logger = self.log_callback
-        cb.allocateMemory = _ALLOCATE
-        cb.freeMemory = _FREE
-        cb.componentEnvironment = inst.index + 1
-        inst.callbacks = cb
+        function = {"1.0": "fmiInstantiateSlave", "3.0": "fmi3InstantiateCoSimulation"}.get(
+            inst.version, "fmi2Instantiate"
+        )
+        fmu: Any = None
         try:
-            fmu.instantiate(callbacks=cb, loggingOn=True)
+            if inst.version == "1.0":
+                fmu = FMU1Slave(**kwargs)
+                cb1 = fmi1CallbackFunctions()
+                cb1.logger, cb1.allocateMemory, cb1.freeMemory = self.log_callback1, _ALLOCATE1, _FREE1
+                inst.callbacks = cb1
+                f = getattr(fmu.dll, info.model_identifier + "_fmiInstantiateSlave")
+                component = f(
+                    inst.name.encode("utf-8"),
+                    info.guid.encode("utf-8"),
+                    inst.unzip_dir.resolve().as_uri().encode("utf-8"),
+                    b"application/x-fmu-sharedlibrary",
+                    0.0,
+                    b"\x00",
+                    b"\x00",
+                    cb1,
+                    b"\x01",
+                )
+            elif inst.version == "3.0":
+                fmu = FMU3Slave(**kwargs)
+                inst.callbacks = self.log_callback3
+                resources = os.path.join(str(inst.unzip_dir), "resources") + os.sep
+                component = fmu.dll.fmi3InstantiateCoSimulation(
+                    inst.name.encode("utf-8"),
+                    info.guid.encode("utf-8"),
+                    resources.encode("utf-8"),
+                    False,
+                    True,
+                    False,
+                    False,
+                    None,
+                    0,
+                    ctypes.c_void_p(inst.index + 1),
+                    self.log_callback3,
+                    _NO_INTERMEDIATE_UPDATE,
+                )
+            else:
+                fmu = FMU2Slave(**kwargs)
+                cb = fmi2CallbackFunctions()
+                cb.logger = self.log_callback
+                cb.allocateMemory = _ALLOCATE
+                cb.freeMemory = _FREE
+                cb.componentEnvironment = inst.index + 1
+                inst.callbacks = cb
+                fmu.instantiate(callbacks=cb, loggingOn=True)
+                component = fmu.component
+            if not component:
+                raise RuntimeError(f"{function} returned NULL")
         except Exception as exc:  # fmpy raises bare Exception when fmi2Instantiate returns NULL
             try:
-                fmu.freeLibrary()
+                if fmu is not None:
+                    fmu.freeLibrary()
             except Exception:  # noqa: BLE001
                 pass
             inst.fmu = None
             log = list(inst.log)
             tail = f"; FMU log: {' | '.join(log[-3:])}" if log else ""
             raise SimulationError(
-                f"component '{inst.name}': fmi2Instantiate failed ({exc}){tail}",
+                f"component '{inst.name}': {function} failed ({exc}){tail}",
                 component=inst.name,
                 time=t0,
                 fmu_log=log,
             ) from None
-        inst.c = fmu.component
+        inst.fmu = fmu
+        inst.c = component
         inst.bind()
         inst.state = "instantiated"
 
@@ -498,21 +792,70 @@ class InstancePool:
 
 
 class _Channel:
-    """A batch of value references of one type of one component, with its value buffer."""
+    """A batch of value references of one type of one component, with its value buffer.
 
-    __slots__ = ("affine", "endpoints", "family", "get", "ident", "labels", "n", "set", "values", "vr")
+    Endpoints that are elements of one FMI 3.0 array share its value reference: the array is
+    transferred whole (``size`` values) and each element endpoint is a position in the buffer
+    (:attr:`pos`).
+    """
 
-    def __init__(self, family: str, endpoints: Sequence[Endpoint]):
+    __slots__ = (
+        "affine",
+        "endpoints",
+        "family",
+        "get",
+        "ident",
+        "labels",
+        "n",
+        "n_values",
+        "pos",
+        "set",
+        "values",
+        "vr",
+        "arrays",
+    )
+
+    def __init__(self, family: str, endpoints: Sequence[Endpoint], info: FmuInfo):
         self.family = family
         self.endpoints = list(endpoints)
-        self.n = len(self.endpoints)
-        self.vr = (c_uint * self.n)(*[e.variable.value_reference for e in self.endpoints])
-        self.values = (_CTYPES[family] * self.n)()
+        refs: list[int] = []
+        offset: dict[str, int] = {}
+        self.arrays: list[tuple[str, int]] = []  # (array variable, offset) of the arrays in the buffer
+        total = 0
+        for e in self.endpoints:
+            var = e.variable
+            key = var.parent or var.name
+            if key not in offset:
+                offset[key] = total
+                refs.append(var.value_reference)
+                size = info.variables[key].size if var.parent else 1
+                if var.parent:
+                    self.arrays.append((key, total))
+                total += size
+        self.pos = [offset[e.variable.parent or e.variable.name] + (e.variable.element or 0) for e in self.endpoints]
+        self.n = len(refs)
+        self.n_values = total
+        self.vr = (c_uint * self.n)(*refs)
+        self.values = (_CTYPES[family] * total)()
         self.ident: list[tuple] = []
         self.affine: list[tuple] = []
-        self.labels: list[str] = []
-        self.get: Any = None  # the bound fmi2Get<family> / fmi2Set<family>
+        self.labels: list[str | None] = [None] * total
+        self.get: Any = None  # the bound get/set of this family
         self.set: Any = None
+
+
+def _prefill_arrays(ch: _Channel, info: FmuInfo) -> None:
+    """Give the elements of an input array that no connection sets their start values (FMI 3.0 sets arrays whole)."""
+    for array, at in ch.arrays:
+        for var in info.variables.values():
+            if var.parent == array and var.start is not None and var.element is not None:
+                try:
+                    value: Any = float(var.start) if var.type == "Real" else int(float(var.start))
+                    if var.type == "Boolean":
+                        value = var.start.strip().lower() in ("true", "1")
+                    ch.values[at + var.element] = value
+                except (TypeError, ValueError):
+                    pass
 
 
 class _Slot:
@@ -814,11 +1157,11 @@ class _Run:
             if op.kind == "get":
                 slot = self.by_name[op.component]
                 for family, endpoints in by_family(op.reads, lambda e: e.channel).items():
-                    ch = _Channel(family, endpoints)
+                    ch = _Channel(family, endpoints, slot.inst.info)
                     slot.gets.append(ch)
                     chans.append(ch)
                     for i, e in enumerate(endpoints):
-                        out_pos[(e.component, e.variable.name)] = (ch, i)
+                        out_pos[(e.component, e.variable.name)] = (ch, ch.pos[i])
             channels.append(chans)
 
         in_pos: dict[tuple[str, str], tuple[_Channel, int]] = {}
@@ -827,17 +1170,19 @@ class _Run:
                 continue
             slot = self.by_name[op.component]
             for family, links in by_family(op.links, lambda link: link.target.channel).items():
-                ch = _Channel(family, [link.target for link in links])
+                ch = _Channel(family, [link.target for link in links], slot.inst.info)
+                _prefill_arrays(ch, slot.inst.info)
                 slot.sets.append(ch)
                 chans.append(ch)
                 for i, link in enumerate(links):
                     src, si = out_pos[(link.source.component, link.source.variable.name)]
-                    in_pos[(op.component, link.target.variable.name)] = (ch, i)
-                    ch.labels.append(link.label)
+                    di = ch.pos[i]
+                    in_pos[(op.component, link.target.variable.name)] = (ch, di)
+                    ch.labels[di] = link.label
                     if link.factor == 1.0 and link.offset == 0.0:
-                        ch.ident.append((i, src.values, si))
+                        ch.ident.append((di, src.values, si))
                     else:
-                        ch.affine.append((i, src.values, si, link.factor, link.offset))
+                        ch.affine.append((di, src.values, si, link.factor, link.offset))
         if plan.algorithm == "gauss-seidel":
             self.ops = [(self.by_name[op.component], op.kind, chans) for op, chans in zip(ops, channels)]
 
@@ -854,7 +1199,7 @@ class _Run:
                 buffers[id(ch.values)] = f"b{len(buffers)}"
                 self.rec_views.append(memoryview(ch.values).cast("B"))
                 names.append(buffers[id(ch.values)])
-                formats.append((np.float64 if ch.family == "Real" else np.int32, (ch.n,)))
+                formats.append((np.dtype(_CTYPES[ch.family]), (ch.n_values,)))
                 offsets.append(offset)
                 offset += ctypes.sizeof(ch.values)
             self.fields[e.name] = (buffers[id(ch.values)], idx, e.channel)
@@ -879,11 +1224,11 @@ class _Run:
 
     def _bind_functions(self) -> None:
         for slot in self.slots:
-            fn = slot.inst.fn
+            inst = slot.inst
             for ch in slot.gets:
-                ch.get = fn[f"fmi2Get{ch.family}"]
+                ch.get = inst.accessor("Get", ch.family, ch.n_values)
             for ch in slot.sets:
-                ch.set = fn[f"fmi2Set{ch.family}"]
+                ch.set = inst.accessor("Set", ch.family, ch.n_values)
 
     # ------------------------------------------------------------------ rows to observers
 
@@ -903,7 +1248,7 @@ class _Run:
             if name not in cache:
                 field, idx, channel = self.fields[name]
                 col = rows[field][:, idx]
-                cache[name] = col.astype(bool) if channel == "Boolean" else col.copy()
+                cache[name] = col.astype(bool) if channel in _BOOLEAN_FAMILIES else col.copy()
             return cache[name]
 
         done = self.rows_done
@@ -935,20 +1280,20 @@ class _Run:
         for var, value in slot.plan.start_values:
             if (var.causality == "input") != inputs:
                 continue
-            family = "Integer" if var.type == "Enumeration" else var.type
-            by_family.setdefault(family, []).append((var.value_reference, value))
-        fn = slot.inst.fn
+            by_family.setdefault(family_of(var), []).append((var.value_reference, value))
+        inst = slot.inst
         for family, items in by_family.items():
             n = len(items)
             vr = (c_uint * n)(*[v for v, _ in items])
             vals: Any
-            if family == "String":
+            if _CTYPES[family] is c_char_p:
                 vals = (c_char_p * n)(*[str(x).encode("utf-8") for _, x in items])
-            elif family == "Boolean":
-                vals = (c_int * n)(*[1 if x else 0 for _, x in items])
+            elif family in _BOOLEAN_FAMILIES:
+                vals = (_CTYPES[family] * n)(*[1 if x else 0 for _, x in items])
             else:
                 vals = (_CTYPES[family] * n)(*[x for _, x in items])
-            _check(slot, f"fmi2Set{family}", fn[f"fmi2Set{family}"](slot.c, vr, n, vals))
+            setter = inst.accessor("Set", family, n)
+            _check(slot, getattr(setter, "__name__", family), setter(slot.c, vr, n, vals))
 
     # ------------------------------------------------------------------ communication helpers
 
@@ -973,12 +1318,12 @@ class _Run:
     def _get_all(self) -> None:
         for slot in self.slots:
             for ch in slot.gets:
-                _check(slot, f"fmi2Get{ch.family}", ch.get(slot.c, ch.vr, ch.n, ch.values))
+                _check(slot, ch.get.__name__, ch.get(slot.c, ch.vr, ch.n, ch.values))
 
     def _set_all(self) -> None:
         for slot in self.slots:
             for ch in slot.sets:
-                _check(slot, f"fmi2Set{ch.family}", ch.set(slot.c, ch.vr, ch.n, ch.values))
+                _check(slot, ch.set.__name__, ch.set(slot.c, ch.vr, ch.n, ch.values))
 
     def _initialize(self) -> None:
         plan = self.plan
@@ -1001,10 +1346,14 @@ class _Run:
         self._bind_functions()
         for slot in self.slots:
             fn = slot.inst.fn
-            _check(slot, "fmi2SetupExperiment", fn["fmi2SetupExperiment"](slot.c, 0, 0.0, t0, 1, stop))
+            _check(slot, slot.inst.names["fmi2SetupExperiment"], fn["fmi2SetupExperiment"](slot.c, 0, 0.0, t0, 1, stop))
             self._apply_start_values(slot, inputs=False)
         for slot in self.slots:
-            _check(slot, "fmi2EnterInitializationMode", slot.inst.fn["fmi2EnterInitializationMode"](slot.c))
+            _check(
+                slot,
+                slot.inst.names["fmi2EnterInitializationMode"],
+                slot.inst.fn["fmi2EnterInitializationMode"](slot.c),
+            )
             slot.inst.state = "initialized"
             self._apply_start_values(slot, inputs=True)
         limit = len(self.slots) + 2
@@ -1022,7 +1371,9 @@ class _Run:
                 time=t0,
             )
         for slot in self.slots:
-            _check(slot, "fmi2ExitInitializationMode", slot.inst.fn["fmi2ExitInitializationMode"](slot.c))
+            _check(
+                slot, slot.inst.names["fmi2ExitInitializationMode"], slot.inst.fn["fmi2ExitInitializationMode"](slot.c)
+            )
         if plan.algorithm == "jacobi":
             self._get_all()
             self._transfer_all(compare=False)
@@ -1246,15 +1597,15 @@ class _Run:
                         outcome, error = self._timed_out(watchdog, f.component)
                         raise error from None
                     slot = self.by_name[f.component]
-                    status = STATUS_NAMES.get(f.status, str(f.status))
+                    status = slot.inst.status_name(f.status)
                     log = list(slot.inst.log)
                     # the last three distinct messages (an FMU may repeat one, e.g. at init and at each doStep)
                     distinct = list(dict.fromkeys(" ".join(line.split()) for line in reversed(log)))[:3]
                     recent = " | ".join(reversed(distinct))
                     tail = f"; FMU log: {recent}" if log else "; the FMU logged nothing"
+                    function = slot.inst.names.get(f.function, f.function)
                     message = (
-                        f"component '{f.component}': {f.function} returned {status} at "
-                        f"t={self.current_time:.9g} s{tail}"
+                        f"component '{f.component}': {function} returned {status} at t={self.current_time:.9g} s{tail}"
                     )
                     outcome = self._outcome("failed", message, f.component)
                     raise SimulationError(

@@ -3,7 +3,7 @@
 The description is read by :func:`fmpy.read_model_description` after the file
 has passed :func:`auvcosim.master.xmlsafe.parse_xml` (no DOCTYPE, no entities)
 and :func:`fmi_version_problem`, the one place that decides which FMI versions
-this master runs (FMI 2.0; an FMI 1.0 or 3.0 FMU is named as such). Before a
+this master runs (FMI 1.0, 2.0 and 3.0 Co-Simulation). Before a
 component is accepted, :func:`read_fmu_info` also checks what the FMU needs to
 be instantiated: a guid, a Co-Simulation interface, a model identifier that is
 a C identifier, and a binary for this platform whose header is that of a
@@ -15,10 +15,27 @@ Direct feedthrough
 depends on. Following FMI 2.0: a missing ``dependencies`` attribute means the
 output may depend on every input; an empty string means it depends on none.
 Only dependencies on variables with causality ``input`` matter to the master.
+FMI 1.0 Co-Simulation declares no dependencies (fmpy reads none): every output
+counts as depending on every input. FMI 3.0 declares them as FMI 2.0 does.
+
+Types and arrays (FMI 3.0)
+--------------------------
+:attr:`Variable.type` is the type *class* the SSP and the checks use: ``Real``
+(FMI 3.0 Float64, Float32), ``Integer`` (Int8 ... UInt64), ``Boolean``,
+``String``, ``Enumeration``, or ``Binary``/``Clock`` (not supported by the
+master); :attr:`Variable.fmi_type` is the type as the FMU declares it. An FMI
+3.0 array variable (``Dimension`` elements; fixed sizes only) is listed under
+its name with its :attr:`Variable.shape`, and each element is listed too under
+the FMI structured name ``name[i]`` (1-based, row-major, ``name[i,j]`` for more
+dimensions) with :attr:`Variable.parent` and :attr:`Variable.element` (0-based
+flat index). An SSD connector may name either: the whole array (connected to
+an array of the same size) or one element (connected to a scalar). Array
+elements take part in dependencies through their array.
 """
 
 from __future__ import annotations
 
+import dataclasses
 import re
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -73,6 +90,33 @@ class Variable:
     min: float | None = None
     max: float | None = None
     items: tuple[int, ...] | None = None
+    fmi_type: str = ""
+    shape: tuple[int, ...] = ()
+    parent: str | None = None
+    element: int | None = None
+    fmi_version: str = "2.0"
+
+    @property
+    def size(self) -> int:
+        """Number of values (1 for a scalar or an element, the product of the shape for an array)."""
+        n = 1
+        for d in self.shape:
+            n *= d
+        return n
+
+
+_TYPE_CLASS = {
+    "Float64": "Real",
+    "Float32": "Real",
+    **{t: "Integer" for t in ("Int8", "UInt8", "Int16", "UInt16", "Int32", "UInt32", "Int64", "UInt64")},
+}
+
+
+def _element_names(name: str, shape: tuple[int, ...]) -> list[str]:
+    """``name[1]``, ``name[2]``, ... (row-major, 1-based; ``name[i,j]`` for two dimensions)."""
+    import itertools
+
+    return [f"{name}[{','.join(str(i + 1) for i in idx)}]" for idx in itertools.product(*[range(d) for d in shape])]
 
 
 @dataclass
@@ -111,11 +155,19 @@ class FmuInfo:
         return [v for v in self.variables.values() if v.causality == "output"]
 
     def depends_on(self, output: str) -> frozenset[str]:
-        """Inputs that ``output`` depends on directly (all inputs if undeclared)."""
+        """Inputs that ``output`` depends on directly (all inputs if undeclared); arrays with their elements."""
+        var = self.variables.get(output)
+        if var is not None and var.parent is not None:
+            output = var.parent
         deps = self.output_dependencies.get(output)
         if deps is None:
             return frozenset(v.name for v in self.inputs())
-        return deps
+        expanded = set(deps)
+        for name in deps:
+            arr = self.variables.get(name)
+            if arr is not None and arr.shape:
+                expanded.update(_element_names(name, arr.shape))
+        return frozenset(expanded)
 
 
 def _num(text) -> float | None:
@@ -129,7 +181,7 @@ def _num(text) -> float | None:
 
 # --------------------------------------------------------------------------- FMI version (one place)
 
-SUPPORTED_FMI_VERSIONS = ("2.0",)
+SUPPORTED_FMI_VERSIONS = ("1.0", "2.0", "3.0")
 """FMI versions this master runs (the only place that says so)."""
 
 
@@ -152,15 +204,14 @@ def fmi_version_problem(root: etree._Element, shown: str) -> str | None:
         return f"{shown}: {MODEL_DESCRIPTION} has root element '{tag}', not fmiModelDescription"
     if version in SUPPORTED_FMI_VERSIONS:
         return None
-    major = version.split(".")[0] if version else ""
-    if major in ("1", "3"):
-        return (
-            f"{shown} is an FMI {major}.0 FMU (fmiVersion='{version}'); this version of the master runs "
-            f"FMI {', '.join(SUPPORTED_FMI_VERSIONS)} FMUs only"
-        )
     if not version:
         return f"{shown}: {MODEL_DESCRIPTION} has no fmiVersion attribute"
-    return f"{shown}: fmiVersion '{version}' is not a known FMI version; this master runs FMI 2.0 FMUs only"
+    if re.match(r"^3\.\d", version):  # FMI 3.0.x releases write "3.0", "3.0.1", ...
+        return None
+    return (
+        f"{shown}: fmiVersion '{version}' is not a known FMI version; this master runs FMI "
+        f"{', '.join(SUPPORTED_FMI_VERSIONS)} Co-Simulation FMUs"
+    )
 
 
 # --------------------------------------------------------------------------- binaries
@@ -249,13 +300,22 @@ def read_fmu_info(
     if version_problem:
         problems.append(version_problem)
         return None
+    version = (root.get("fmiVersion") or "").strip()
+    required = {"1.0": ("modelIdentifier", "guid", "numberOfContinuousStates"), "3.0": ("instantiationToken",)}
+    for attribute in required.get("3.0" if version.startswith("3") else version, ()):
+        if root.get(attribute) is None:
+            problems.append(
+                f"{shown_fmu}: {MODEL_DESCRIPTION} (FMI {version}) has no {attribute} attribute, which FMI "
+                f"{version} requires"
+            )
+            return None
     try:
         md = read_model_description(str(xml), validate=False)
     except Exception as exc:  # noqa: BLE001 - fmpy raises bare Exception (and others) for invalid descriptions
         problems.append(f"{shown_fmu}: {MODEL_DESCRIPTION} cannot be read ({type(exc).__name__}: {one_line(exc)})")
         return None
     if not md.guid:
-        problems.append(f"{shown_fmu}: {MODEL_DESCRIPTION} has no guid (FMI 2.0 requires one for fmi2Instantiate)")
+        problems.append(f"{shown_fmu}: {MODEL_DESCRIPTION} has no guid (FMI requires one to instantiate)")
         return None
     cs = md.coSimulation
     if cs is None:
@@ -266,19 +326,20 @@ def read_fmu_info(
     if not _IDENTIFIER.match(ident):
         problems.append(f"{shown_fmu}: modelIdentifier '{ident}' is not a valid C identifier (FMI 2.0 requires one)")
         return None
-    binary = unzip_dir / "binaries" / fmpy.platform / (ident + fmpy.sharedLibraryExtension)
+    platform = fmpy.platform_tuple if md.fmiVersion.startswith("3") else fmpy.platform  # FMI 3.0: x86_64-linux
+    binary = unzip_dir / "binaries" / platform / (ident + fmpy.sharedLibraryExtension)
     if not binary.is_file():
         folder = unzip_dir / "binaries"
         have = sorted(p.name for p in folder.iterdir() if p.is_dir()) if folder.is_dir() else []
         listed = f"it has {', '.join(have)}" if have else "it has no binaries"
         problems.append(
-            f"{shown_fmu} has no binary for platform {fmpy.platform} "
-            f"(binaries/{fmpy.platform}/{ident}{fmpy.sharedLibraryExtension}; {listed})"
+            f"{shown_fmu} has no binary for platform {platform} "
+            f"(binaries/{platform}/{ident}{fmpy.sharedLibraryExtension}; {listed})"
         )
         return None
     why = _binary_problem(binary, fmpy.platform)
     if why:
-        problems.append(f"{shown_fmu}: binary 'binaries/{fmpy.platform}/{binary.name}' {why}")
+        problems.append(f"{shown_fmu}: binary 'binaries/{platform}/{binary.name}' {why}")
         return None
     variables: dict[str, Variable] = {}
     for v in md.modelVariables:
@@ -290,21 +351,43 @@ def read_fmu_info(
         items = None
         if v.type == "Enumeration" and declared is not None and getattr(declared, "items", None):
             items = tuple(int(item.value) for item in declared.items)
+        kind = _TYPE_CLASS.get(v.type, v.type)
+        shape = tuple(int(d) for d in (getattr(v, "shape", None) or ()))
+        if getattr(v, "dimensions", None) and not shape:
+            problems.append(f"{shown_fmu}: array variable '{v.name}' has a size this master cannot resolve")
+            return None
         variables[v.name] = Variable(
             name=v.name,
             value_reference=int(v.valueReference),
-            type=v.type,
+            type=kind,
             causality=v.causality or "local",
-            variability=v.variability or ("continuous" if v.type == "Real" else "discrete"),
+            variability=v.variability or ("continuous" if kind == "Real" else "discrete"),
             initial=v.initial,
             start=v.start,
             unit=unit,
             min=_num(v.min if v.min is not None else getattr(declared, "min", None)),
             max=_num(v.max if v.max is not None else getattr(declared, "max", None)),
             items=items,
+            fmi_type=v.type,
+            shape=shape,
+            fmi_version="3.0" if md.fmiVersion.startswith("3") else md.fmiVersion,
         )
-    inputs = {n for n, v in variables.items() if v.causality == "input"}
-    deps: dict[str, frozenset[str] | None] = {v.name: None for v in variables.values() if v.causality == "output"}
+        if shape:
+            starts = str(v.start).split() if v.start is not None else []
+            for i, element in enumerate(_element_names(v.name, shape)):
+                if element not in variables:
+                    variables[element] = dataclasses.replace(
+                        variables[v.name],
+                        name=element,
+                        shape=(),
+                        parent=v.name,
+                        element=i,
+                        start=starts[i] if i < len(starts) else (starts[0] if len(starts) == 1 else None),
+                    )
+    inputs = {n for n, v in variables.items() if v.causality == "input" and v.parent is None}
+    deps: dict[str, frozenset[str] | None] = {
+        v.name: None for v in variables.values() if v.causality == "output" and v.parent is None
+    }
     for unknown in md.outputs:
         if unknown.dependencies is None:
             deps[unknown.variable.name] = None
@@ -314,7 +397,7 @@ def read_fmu_info(
         path=fmu,
         model_identifier=ident,
         guid=md.guid,
-        fmi_version=md.fmiVersion,
+        fmi_version="3.0" if md.fmiVersion.startswith("3") else md.fmiVersion,
         variables=variables,
         output_dependencies=deps,
         can_handle_variable_step=bool(cs.canHandleVariableCommunicationStepSize),

@@ -219,8 +219,25 @@ def _unit_of(system: System, comp_name: str, var: Variable) -> str:
     return var.unit or ""
 
 
+def family_of(var: Variable) -> str:
+    """The get/set family (buffer type) of a variable: ``Real``, ``Integer``, ``Boolean``, ``String``
+    for FMI 2.0; ``fmi1Boolean`` (a C ``char``) and the others for FMI 1.0; the FMI 3.0 type
+    (``Float64``, ``Int32``, ...; ``fmi3Boolean`` a C ``bool``, ``fmi3String``; enumerations travel as
+    ``Int64``) for FMI 3.0."""
+    if var.fmi_version == "3.0":
+        if var.type == "Enumeration":
+            return "Int64"
+        if var.fmi_type in ("Boolean", "String"):
+            return f"fmi3{var.fmi_type}"
+        return var.fmi_type
+    family = channel_type(var.type)
+    if var.fmi_version == "1.0" and family == "Boolean":
+        return "fmi1Boolean"
+    return family
+
+
 def _endpoint(system: System, comp: str, var: Variable) -> Endpoint:
-    return Endpoint(comp, var, channel_type(var.type), _unit_of(system, comp, var))
+    return Endpoint(comp, var, family_of(var), _unit_of(system, comp, var))
 
 
 def _coerce(var: Variable, value):
@@ -240,8 +257,8 @@ def _resolve_record(
     if names is None:
         for comp in system.components:
             fmu = fmus[comp.name]
-            for var in fmu.variables.values():
-                if var.causality in ("input", "output") and var.type in RECORDABLE_TYPES:
+            for var in fmu.variables.values():  # arrays as their elements
+                if var.causality in ("input", "output") and var.type in RECORDABLE_TYPES and not var.shape:
                     result.append(_endpoint(system, comp.name, var))
         return result
     if isinstance(names, str):
@@ -260,25 +277,85 @@ def _resolve_record(
         if found.type not in RECORDABLE_TYPES:
             problems.append(f"record '{full}': variables of type {found.type} cannot be recorded")
             continue
-        if full not in seen:
-            seen.add(full)
-            result.append(_endpoint(system, owner, found))
+        parts = [found]
+        if found.shape:  # an array: one column per element
+            parts = [v for v in fmus[owner].variables.values() if v.parent == found.name]
+        for part in parts:
+            label = f"{owner}.{part.name}"
+            if label not in seen:
+                seen.add(label)
+                result.append(_endpoint(system, owner, part))
     return result
 
 
 def _links(system: System, fmus: dict[str, FmuInfo], problems: list[str]) -> list[Link]:
+    """One Link per connection; a connection of two FMI 3.0 arrays is one Link per element."""
     links = []
     for conn in system.connections:
         start_c = system.component(conn.start_element).connector(conn.start_connector)
         end_c = system.component(conn.end_element).connector(conn.end_connector)
-        src = _endpoint(system, conn.start_element, fmus[conn.start_element].variables[conn.start_connector])
-        dst = _endpoint(system, conn.end_element, fmus[conn.end_element].variables[conn.end_connector])
+        src_var = fmus[conn.start_element].variables[conn.start_connector]
+        dst_var = fmus[conn.end_element].variables[conn.end_connector]
         factor, offset = 1.0, 0.0
-        if src.channel == "Real":
+        if src_var.type == "Real":
             uf, uo = unit_conversion(system, conn, start_c, end_c, problems)
             factor, offset = conn.factor * uf, conn.factor * uo + conn.offset
-        links.append(Link(conn.label, src, dst, factor, offset))
+        if src_var.shape or dst_var.shape:
+            if src_var.size != dst_var.size or bool(src_var.shape) != bool(dst_var.shape):
+                problems.append(
+                    f"connection '{conn.label}': sizes differ ({src_var.size} value(s) -> {dst_var.size}); an "
+                    "array connects to an array of the same size, an element (name[i]) to a scalar"
+                )
+                continue
+            pairs = zip(
+                [v for v in fmus[conn.start_element].variables.values() if v.parent == src_var.name],
+                [v for v in fmus[conn.end_element].variables.values() if v.parent == dst_var.name],
+            )
+        else:
+            pairs = zip([src_var], [dst_var])
+        for s_var, d_var in pairs:
+            src = _endpoint(system, conn.start_element, s_var)
+            dst = _endpoint(system, conn.end_element, d_var)
+            links.append(Link(conn.label, src, dst, factor, offset))
     return links
+
+
+def _merge_array_sets(ops: list[Op]) -> list[Op]:
+    """Set all elements of one FMI 3.0 input array in one op (the last that sets any of them).
+
+    FMI 3.0 sets an array as a whole; outputs that depend on an array depend on all of its
+    elements, so setting the earlier elements later is still in time for them.
+    """
+    last: dict[tuple[str, str], int] = {}
+    for i, op in enumerate(ops):
+        for link in op.links:
+            parent = link.target.variable.parent
+            if parent is not None:
+                last[(op.component, parent)] = i
+    if not last:
+        return ops
+    moved: dict[int, list[Link]] = {}
+    out: list[Op] = []
+    for i, op in enumerate(ops):
+        if op.kind != "set":
+            out.append(op)
+            continue
+        keep = []
+        for link in op.links:
+            parent = link.target.variable.parent
+            j = last.get((op.component, parent)) if parent is not None else None
+            if j is not None and j != i:
+                moved.setdefault(j, []).append(link)
+            else:
+                keep.append(link)
+        out.append(Op(op.component, "set", links=tuple(keep)))
+    merged = []
+    for i, op in enumerate(out):
+        if i in moved:
+            op = Op(op.component, "set", links=tuple(moved[i]) + op.links)
+        if op.kind == "get" or op.links:
+            merged.append(op)
+    return merged
 
 
 def read_variables(links: Sequence[Link], record: Sequence[Endpoint]) -> list[Endpoint]:
@@ -509,11 +586,14 @@ def choose_delayed(
 
     # candidates: connections inside a strongly connected set of the graph
     reach = {v: _reachable(v, succ) for v in list(succ)}
-    candidates = sorted(
-        (link for (a, b), link in by_edge.items() if a in reach.get(b, set())),
-        key=key,
-    )
-    edge_of = {link.label: edge for edge, link in by_edge.items()}
+    edge_of: dict[str, set] = {}  # label -> its edges (an array connection has one per element)
+    for edge, link in by_edge.items():
+        edge_of.setdefault(link.label, set()).add(edge)
+    first_of: dict[str, Link] = {}
+    for (a, b), link in by_edge.items():
+        if a in reach.get(b, set()):
+            first_of.setdefault(link.label, link)
+    candidates = sorted(first_of.values(), key=key)
     checks = 0
     for size in range(1, len(candidates) + 1):
         best = None
@@ -521,7 +601,7 @@ def choose_delayed(
             checks += 1
             if checks > MAX_SUBSET_CHECKS:
                 break
-            if _acyclic(succ, {edge_of[link.label] for link in combo}):
+            if _acyclic(succ, set().union(*(edge_of[link.label] for link in combo))):
                 score = tuple(map(sum, zip(*(key(link)[:2] for link in combo)))) + (
                     sorted(index[link.label] for link in combo),
                 )
@@ -538,7 +618,7 @@ def choose_delayed(
         reach = {v: _reachable_without(v, succ, removed) for v in list(succ)}
         on_cycle = [link for (a, b), link in by_edge.items() if (a, b) not in removed and a in reach.get(b, set())]
         pick = min(on_cycle, key=key)
-        removed.add(edge_of[pick.label])
+        removed |= edge_of[pick.label]
         chosen_list.append(pick)
     return tuple(sorted(chosen_list, key=lambda link: index[link.label])), (
         f"greedy (the exact search stopped after {MAX_SUBSET_CHECKS} checks; not necessarily the fewest)"
@@ -814,6 +894,7 @@ def build_plan(
             order, schedule = _schedule(
                 system, loaded, links, reads, problems, frozenset(link.label for link in delayed), details
             )
+            schedule = tuple(_merge_array_sets(list(schedule)))
     if problems or h is None or stop is None:
         raise InvalidSystemError(problems or ["experiment: has no step or stop time"], source=source, details=details)
     for link in delayed:
@@ -826,6 +907,16 @@ def build_plan(
             warnings.append(note)
 
     values = system.parameter_sets[selected].values if selected else {}
+    arrays = [
+        f"parameter '{comp}.{n}': an FMI 3.0 array or array element cannot be given a value here (SSP 1.0 "
+        "parameter sets hold scalars); it keeps its start value"
+        for comp, given in list(values.items()) + list(overrides.items())
+        if comp in loaded
+        for n in given
+        if n in loaded[comp].variables and (loaded[comp].variables[n].shape or loaded[comp].variables[n].parent)
+    ]
+    if arrays:
+        raise InvalidSystemError(arrays, source=source)
     components = {}
     for comp in system.components:
         fmu = loaded[comp.name]
