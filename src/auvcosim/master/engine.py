@@ -143,9 +143,13 @@ order gets two set calls, one with captured outputs that depend on the late
 inputs gets two get calls, and a component visited twice gets two of each
 (also at steps where the component between its two visits does not
 communicate). The calls are made directly on ctypes function pointers with
-preallocated arrays, so no Python wrapper runs per call; transformations use
-precomputed index lists; which calls are made and which components step at
-each macro step is computed once per phase of the rate pattern.
+preallocated arrays, so no Python wrapper runs per call (FMI 3.0 getters and
+setters excepted, see above); which calls are made and which components step
+at each macro step is computed once per phase of the rate pattern and compiled
+into two straight-line Python functions (:func:`_compile_phase`: the calls and
+element copies written out, every object a local), so the loop itself does no
+per-call unpacking; on the heading system this cut the master's own share of a
+macro step from about 4 us (7 %) to about 1 us (2 %) (``benchmarks/bench_heading.py``).
 
 Calling convention: a pythonfmu FMU (``resources/slavemodule.txt``) runs
 Python code under the GIL in every call, so its functions are called through
@@ -238,6 +242,7 @@ from __future__ import annotations
 import contextlib
 import ctypes
 import faulthandler
+import itertools
 import linecache
 import logging
 import math
@@ -897,6 +902,85 @@ class _Consumer:
         self.observer, self.names, self.every = observer, names, every
 
 
+# ---------------------------------------------------------------------------- compiled phases
+
+_PHASE_FILE = "<auvcosim phase {}>"
+_PHASES = itertools.count()
+
+
+def _compile_phase(comm: tuple, steps: tuple, gets_first: bool) -> tuple[Callable, Callable | None, list[str]]:
+    """Straight-line Python functions making one phase's calls: ``comm()`` and ``step(t)``.
+
+    ``comm`` entries are ``(name, c, set ops, get ops)`` (for each, the sets then the gets, or the
+    gets first for Jacobi); ``steps`` entries ``(name, c, do_step, dt)``. The generated code makes
+    exactly the calls and element copies the tuples describe, in the same order and with the same
+    floating-point operations (``a * x + b`` for linear transformations), with every object a local
+    of the function (default arguments): no loops, no tuple unpacking per step. Each returns None,
+    or ``(component, function, status)`` for the first call that fails. The source is registered
+    in :mod:`linecache` (removed when the run ends) so that the time-limit watchdog reads, from
+    the line being executed, which component and function are being called (a trailing comment).
+    """
+    consts: dict[int, str] = {}
+    values: dict[str, Any] = {}
+
+    def const(obj: Any) -> str:
+        key = id(obj)
+        if key not in consts:
+            consts[key] = f"o{len(consts)}"
+            values[consts[key]] = obj
+        return consts[key]
+
+    body: list[str] = []
+
+    def call(component: str, fn: Any, args: str, label: str) -> None:
+        f = const(fn)
+        body.append(f"    st = {f}({args})  # {component}\t{label}")
+        body.append(f"    if st > 1: return ({component!r}, {label!r}, st)")
+
+    def emit_sets(name: str, cn: str, sets: tuple) -> None:
+        for fn, vr, nv, arr, ident, affine in sets:
+            a = const(arr)
+            for di, sa, si in ident:
+                body.append(f"    {a}[{di}] = {const(sa)}[{si}]")
+            for di, sa, si, fa, fb in affine:
+                body.append(f"    {a}[{di}] = {const(fa)} * {const(sa)}[{si}] + {const(fb)}")
+            call(name, fn, f"{cn}, {const(vr)}, {nv}, {a}", getattr(fn, "__name__", "set"))
+
+    def emit_gets(name: str, cn: str, gets: tuple) -> None:
+        for fn, vr, nv, arr in gets:
+            call(name, fn, f"{cn}, {const(vr)}, {nv}, {const(arr)}", getattr(fn, "__name__", "get"))
+
+    for name, c, sets, gets in comm:
+        cn = const(c)
+        if gets_first:
+            emit_gets(name, cn, gets)
+            emit_sets(name, cn, sets)
+        else:
+            emit_sets(name, cn, sets)
+            emit_gets(name, cn, gets)
+    comm_body = body[:]
+    body.clear()
+    for name, c, do_step, dt in steps:
+        call(name, do_step, f"{const(c)}, t, {const(dt)}, 1", "fmi2DoStep")
+    step_body = body[:]
+    files = []
+
+    def build(kind: str, params: str, lines: list[str]) -> Callable:
+        defaults = ", ".join(f"{k}={k}" for k in values)
+        head = f"def {kind}({params}{', ' if params and defaults else ''}{defaults}):"
+        source = "\n".join([head, *lines, "    return None", ""])
+        filename = _PHASE_FILE.format(next(_PHASES))
+        namespace: dict[str, Any] = dict(values)
+        exec(compile(source, filename, "exec"), namespace)  # noqa: S102 - our own generated code
+        linecache.cache[filename] = (len(source), None, source.splitlines(True), filename)
+        files.append(filename)
+        return namespace[kind]
+
+    comm_fn = build("comm", "", comm_body)
+    step_fn = build("step", "t", step_body) if steps else None
+    return comm_fn, step_fn, files
+
+
 # ---------------------------------------------------------------------------- signals and time limits
 
 EXIT_TIMEOUT = 124
@@ -931,10 +1015,10 @@ _ENGINE_FILE = __file__
 def _locate(frame) -> _Where:
     """Find the component and FMI function from the engine's frames (no per-step bookkeeping).
 
-    Walks from the innermost frame outwards: an observer method on the way is named; the first
-    frame of this module holding a component (``name`` in the stepping loops, ``slot`` or ``inst``
-    in the helpers) gives the component, the FMI function from the text of its current line, and
-    the step index ``k``.
+    Walks from the innermost frame outwards: an observer method on the way is named; a compiled
+    phase (:func:`_compile_phase`) gives the component and FMI function from the comment of its
+    current line; the stepping loop gives the step index ``k``; during initialization, the first
+    frame of this module holding ``slot`` or ``inst`` gives the component and the function.
     """
     where = _Where()
     while frame is not None:
@@ -946,24 +1030,26 @@ def _locate(frame) -> _Where:
         me = local.get("self")
         if where.observer is None and isinstance(me, Observer) and code.co_filename != _ENGINE_FILE:
             where.observer = f"{type(me).__name__}.{code.co_name}"
-        if code.co_filename == _ENGINE_FILE:
-            comp = local.get("name") if code.co_name in ("_run_gauss_seidel", "_run_jacobi") else None
-            if comp is None:
-                holder = local.get("slot") or local.get("inst")
-                comp = getattr(holder, "name", None)
-            if isinstance(comp, str):
-                line = linecache.getline(code.co_filename, frame.f_lineno)
-                if "do_step(" in line:
-                    where.function = "fmi2DoStep"
-                else:
-                    m = re.search(r"fmi2[A-Za-z]+", line)
-                    fn = local.get("fn")
-                    where.function = m.group(0) if m else getattr(fn, "__name__", None)
-                where.component = comp
+        if code.co_filename.startswith("<auvcosim phase") and where.component is None:
+            line = linecache.getline(code.co_filename, frame.f_lineno)
+            if "#" in line:
+                component, _, function = line.rsplit("#", 1)[1].strip().partition("\t")
+                where.component, where.function = component, function
+        elif code.co_filename == _ENGINE_FILE:
+            if code.co_name in ("_run_gauss_seidel", "_run_jacobi"):
                 k = local.get("k")
                 where.step = k if isinstance(k, int) else None
-                if where.observer is None and code.co_name == "_flush":
-                    where.component = None
+                if where.observer is None and where.component is None:
+                    pass  # between calls (recording, progress): no component to blame
+                return where
+            holder = local.get("slot") or local.get("inst")
+            comp = getattr(holder, "name", None)
+            if isinstance(comp, str) and where.component is None:
+                line = linecache.getline(code.co_filename, frame.f_lineno)
+                m = re.search(r"fmi2[A-Za-z]+", line)
+                fn = local.get("fn")
+                where.function = m.group(0) if m else getattr(fn, "__name__", None)
+                where.component = comp
                 return where
         frame = frame.f_back
     return where
@@ -1106,6 +1192,7 @@ class _Run:
         self._started: list[Observer] = []
         self._finish_lock = threading.Lock()
         self._finished = False
+        self._generated: list[str] = []  # linecache entries of the compiled phases of this run
         self.logger = logger
         self.progress = progress
         names = [c.name for c in plan.system.components]
@@ -1428,53 +1515,55 @@ class _Run:
         r = self.capture if self.capture else plan.n_steps + 2
         return period, regular_until, every, r
 
+    def _compiled(self, comm: tuple, steps: tuple, gets_first: bool) -> tuple:
+        """The calls of one phase as two straight-line functions (see :func:`_compile_phase`)."""
+        comm_fn, step_fn, files = _compile_phase(comm, steps, gets_first)
+        self._generated.extend(files)
+        return comm_fn, step_fn
+
+    def _forget_generated(self) -> None:
+        for filename in self._generated:
+            linecache.cache.pop(filename, None)
+        self._generated.clear()
+
     def _run_gauss_seidel(self) -> None:
         plan = self.plan
         t0, h, n = plan.start_time, plan.base_step, plan.n_steps
         period, regular_until, every, r = self._loops_setup()
         progress: Any = self.progress
         next_progress = every if every else -1
-        cache: list[tuple | None] = [None] * period  # phase of the rate pattern, filled on first use
+        cache: list[tuple | None] = [None] * period  # phase of the rate pattern, compiled on first use
         rec_views, rec_bytes, flush, limit = self.rec_views, self.rec_bytes, self._flush, self._chunk_bytes()
+        compiled = self._compiled
         k = 0
         try:
             for k in range(n + 1):
                 if k < regular_until:
                     phase = cache[k % period]
                     if phase is None:
-                        phase = cache[k % period] = self._gs_phase(k)
+                        phase = cache[k % period] = compiled(*self._gs_phase(k), False)
                 else:
-                    phase = self._gs_phase(k if k < n else None)
-                comm, steps = phase
-                for name, c, sets, gets in comm:
-                    for fn, vr, nv, arr, ident, affine in sets:
-                        for di, sa, si in ident:
-                            arr[di] = sa[si]
-                        for di, sa, si, a, b in affine:
-                            arr[di] = a * sa[si] + b
-                        st = fn(c, vr, nv, arr)
-                        if st > 1:
-                            raise _CallFailed(name, fn.__name__, st)
-                    for fn, vr, nv, arr in gets:
-                        st = fn(c, vr, nv, arr)
-                        if st > 1:
-                            raise _CallFailed(name, fn.__name__, st)
+                    phase = compiled(*self._gs_phase(k if k < n else None), False)
+                comm_fn, step_fn = phase
+                bad = comm_fn()
+                if bad is not None:
+                    raise _CallFailed(*bad)
                 if k % r == 0:
                     for view in rec_views:
                         rec_bytes += view
                     if len(rec_bytes) >= limit:
                         flush()
-                t = t0 + k * h
-                for name, c, do_step, dt in steps:
-                    st = do_step(c, t, dt, 1)
-                    if st > 1:
-                        raise _CallFailed(name, "fmi2DoStep", st)
+                if step_fn is not None:
+                    bad = step_fn(t0 + k * h)
+                    if bad is not None:
+                        raise _CallFailed(*bad)
                 if k == next_progress:
                     progress(k / n)
                     next_progress += every
         finally:
             self.steps_done = k if k < n else n
             self.current_time = t0 + k * h
+            self._forget_generated()
 
     def _run_jacobi(self) -> None:
         plan = self.plan
@@ -1482,8 +1571,9 @@ class _Run:
         period, regular_until, every, r = self._loops_setup()
         progress: Any = self.progress
         next_progress = every if every else -1
-        cache: list[tuple | None] = [None] * period  # phase of the rate pattern, filled on first use
+        cache: list[tuple | None] = [None] * period  # phase of the rate pattern, compiled on first use
         rec_views, rec_bytes, flush, limit = self.rec_views, self.rec_bytes, self._flush, self._chunk_bytes()
+        compiled = self._compiled
         k = 0
         if self.capture:
             for view in rec_views:
@@ -1493,28 +1583,19 @@ class _Run:
                 if k < regular_until:
                     phase = cache[k % period]
                     if phase is None:
-                        phase = cache[k % period] = self._jacobi_phase(k)
+                        steps, comm = self._jacobi_phase(k)
+                        phase = cache[k % period] = compiled(comm, steps, True)
                 else:
-                    phase = self._jacobi_phase(k)
-                steps, comm = phase
-                t = t0 + k * h
-                for name, c, do_step, dt in steps:
-                    st = do_step(c, t, dt, 1)
-                    if st > 1:
-                        raise _CallFailed(name, "fmi2DoStep", st)
-                for name, c, sets, gets in comm:
-                    for fn, vr, nv, arr in gets:
-                        st = fn(c, vr, nv, arr)
-                        if st > 1:
-                            raise _CallFailed(name, fn.__name__, st)
-                    for fn, vr, nv, arr, ident, affine in sets:
-                        for di, sa, si in ident:
-                            arr[di] = sa[si]
-                        for di, sa, si, a, b in affine:
-                            arr[di] = a * sa[si] + b
-                        st = fn(c, vr, nv, arr)
-                        if st > 1:
-                            raise _CallFailed(name, fn.__name__, st)
+                    steps, comm = self._jacobi_phase(k)
+                    phase = compiled(comm, steps, True)
+                comm_fn, step_fn = phase
+                if step_fn is not None:
+                    bad = step_fn(t0 + k * h)
+                    if bad is not None:
+                        raise _CallFailed(*bad)
+                bad = comm_fn()
+                if bad is not None:
+                    raise _CallFailed(*bad)
                 if (k + 1) % r == 0:
                     for view in rec_views:
                         rec_bytes += view
@@ -1527,6 +1608,7 @@ class _Run:
         finally:
             self.steps_done = k
             self.current_time = t0 + k * h
+            self._forget_generated()
 
     # ------------------------------------------------------------------ main
 
