@@ -1541,9 +1541,11 @@ class _Run:
                 if k < regular_until:
                     phase = cache[k % period]
                     if phase is None:
-                        phase = cache[k % period] = compiled(*self._gs_phase(k), False)
+                        comm, steps = self._gs_phase(k)
+                        phase = cache[k % period] = compiled(comm, steps, False)
                 else:
-                    phase = compiled(*self._gs_phase(k if k < n else None), False)
+                    comm, steps = self._gs_phase(k if k < n else None)
+                    phase = compiled(comm, steps, False)
                 comm_fn, step_fn = phase
                 bad = comm_fn()
                 if bad is not None:
