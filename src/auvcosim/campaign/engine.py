@@ -1,0 +1,571 @@
+"""Run a campaign on Dask distributed: embedded local cluster by default, or an existing one.
+
+:func:`run_campaign` checks the spec against the system, computes (or, on
+resume, reads) the sample table, opens the results store, and submits every
+missing (sample, variant) as one Dask task; rows are stored as tasks finish.
+
+Workers and the system
+----------------------
+The .ssp's bytes travel once to each worker inside a
+:class:`SystemPlugin` (registered with the scheduler, so a worker that joins
+or is restarted later gets it too); the plugin writes them into the worker's
+local directory. No shared file system is needed. Each worker process starts
+one run host (:mod:`auvcosim.campaign.runhost`) that loads the system once
+and keeps one ``Simulator`` for all its runs. The embedded cluster is a
+``LocalCluster`` of process workers with one thread each (pythonfmu FMUs
+share one interpreter per process: never threads).
+
+Faults
+------
+- a run that diverges or fails is a row (:mod:`auvcosim.campaign.worker`);
+- a run longer than ``run.timeout`` is stopped by its worker and recorded
+  as failed (:mod:`auvcosim.campaign.runhost`);
+- a run host that dies mid-run raises in the task, and Dask retries it up to
+  ``run.retries`` times, then the row is failed with the reason;
+- a Dask worker process that dies mid-run: the scheduler reschedules its
+  tasks elsewhere; a task that was running on ``allowed-failures`` + 1 dying
+  workers ends as ``KilledWorker`` and is recorded as failed (the embedded
+  cluster sets ``distributed.scheduler.allowed-failures`` to
+  ``run.retries``; an external scheduler keeps its own setting).
+Each (sample, variant) has one task key; a row is stored once, when its
+future is first resolved, so none is missing or duplicated.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import hashlib
+import io
+import logging
+import math
+import os
+import socket
+import sys
+import time
+import zipfile
+from collections import deque
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+from distributed import WorkerPlugin
+
+from .design import SampleTable, applied_parameters, sample_table, table_sha256
+from .spec import Spec, SpecError, check_against_system, load_spec, nominal_value, variant_set
+from .store import ResultStore, read_manifest, read_samples
+
+__all__ = [
+    "run_campaign",
+    "CampaignSummary",
+    "prepare",
+    "make_tasks",
+    "system_bytes",
+    "SystemPlugin",
+    "execute_task",
+    "DEFAULT_RUNNER",
+]
+
+DEFAULT_RUNNER = "auvcosim.campaign.worker:make_runner"
+WINDOW_PER_THREAD = 4  # tasks queued per worker thread; assumed: keeps workers busy, client and scheduler light
+_HOSTS: dict[str, Any] = {}  # per worker process: system hash -> RunHost
+_SYSTEMS: dict[str, Path] = {}  # per worker process: system hash -> local .ssp copy
+
+
+# --------------------------------------------------------------------------- the system's bytes
+
+
+def system_bytes(path: Path) -> bytes:
+    """The .ssp's bytes, or a deterministic .ssp zipped from an SSD folder."""
+    path = Path(path)
+    if path.is_file() and path.suffix.lower() == ".ssp":
+        return path.read_bytes()
+    if path.is_dir() and (path / "SystemStructure.ssd").is_file():
+        buf = io.BytesIO()
+        with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as z:
+            for f in sorted(p for p in path.rglob("*") if p.is_file()):
+                info = zipfile.ZipInfo(f.relative_to(path).as_posix(), date_time=(1980, 1, 1, 0, 0, 0))
+                info.external_attr = 0o644 << 16
+                z.writestr(info, f.read_bytes(), zipfile.ZIP_DEFLATED)
+        return buf.getvalue()
+    if not path.exists():
+        raise SpecError(
+            [f"system.path: {str(path)!r} does not exist (build the systems with: python build_fmus.py --out build)"]
+        )
+    raise SpecError([f"system.path: {str(path)!r} must be an .ssp archive or a folder with SystemStructure.ssd"])
+
+
+class SystemPlugin(WorkerPlugin):
+    """Dask worker plugin carrying the system's bytes to every worker, once.
+
+    Parameters
+    ----------
+    data : bytes
+        The .ssp.
+    sha256 : str
+        Its hash (names the plugin and the worker's copy).
+    runner : str
+        ``module:function`` building the run function in the run host.
+    """
+
+    def __init__(self, data: bytes, sha256: str, runner: str = DEFAULT_RUNNER):
+        self.data = data
+        self.sha256 = sha256
+        self.runner = runner
+        self.name = f"auvcosim-system-{sha256[:16]}"
+
+    def setup(self, worker) -> None:
+        folder = Path(worker.local_directory) / self.name
+        folder.mkdir(parents=True, exist_ok=True)
+        path = folder / "system.ssp"
+        if not path.exists() or hashlib.sha256(path.read_bytes()).hexdigest() != self.sha256:
+            tmp = folder / f".system.{os.getpid()}.tmp"
+            tmp.write_bytes(self.data)
+            os.replace(tmp, path)
+        _SYSTEMS[self.sha256] = path
+
+    def teardown(self, worker) -> None:
+        host = _HOSTS.pop(self.sha256, None)
+        if host is not None:
+            host.close()
+
+
+def _worker_label() -> str:
+    try:
+        from distributed import get_worker
+
+        w = get_worker()
+        return f"{w.address} (pid {os.getpid()})"
+    except (ImportError, ValueError):
+        return f"{socket.gethostname()} (pid {os.getpid()})"
+
+
+def execute_task(task: dict, runner: str = DEFAULT_RUNNER) -> dict:
+    """Run one task in this worker's run host; the result row (without sample/variant columns filled by the client).
+
+    Raises
+    ------
+    RunHostDied
+        If the run host died during the run (Dask retries the task).
+    """
+    from .runhost import RunHost
+
+    t0 = time.perf_counter()
+    sha = task["system_sha256"]
+    try:
+        from distributed import get_worker
+
+        get_worker().log_event("auvcosim-run-start", {"key": task["key"]})
+    except (ImportError, ValueError):
+        pass
+    host = _HOSTS.get(sha)
+    if host is None:
+        path = _SYSTEMS.get(sha)
+        if path is None:
+            raise RuntimeError(f"the system {sha[:12]} has not reached this worker (plugin missing)")
+        log = path.parent / f"runhost-{os.getpid()}.log"
+        host = RunHost(runner, {"system": str(path), "temp_dir": str(path.parent)}, log_path=log)
+        _HOSTS[sha] = host
+    out = host.run(task["run"], task["timeout"])
+    return {
+        "metrics": out.get("metrics", {}),
+        "status": out["status"],
+        "message": out.get("message", ""),
+        "worker": _worker_label() + (f", run host {host.pid}" if host.pid else ""),
+        "wall_s": time.perf_counter() - t0,
+    }
+
+
+# --------------------------------------------------------------------------- preparation
+
+
+def _column_units(spec: Spec, system) -> dict[str, str]:
+    def unit(signal: str) -> str:
+        comp, var = signal.split(".", 1)
+        fmu = system.fmus.get(comp)
+        v = fmu.variables.get(var) if fmu is not None else None
+        return (v.unit if v is not None else None) or ""
+
+    eu = unit(spec.metrics.error[0])
+    units = {"IAE": f"{eu}*s", "ISE": f"{eu}^2*s", "ITAE": f"{eu}*s^2", "max_abs_e_after": eu}
+    if spec.metrics.actuator:
+        au = unit(spec.metrics.actuator)
+        units.update(sat_fraction="1", tv_per_s=f"{au}/s", tv_grid_per_s=f"{au}/s")
+    for s in spec.metrics.final:
+        units[f"final.{s}"] = unit(s)
+    units.update(completed_time="s", failure_time="s")
+    for p in spec.parameters:
+        units[p.name] = unit(p.name)
+    return units
+
+
+def prepare(spec: Spec, *, temp_dir=None) -> dict:
+    """Check the spec against its system and compute what a run needs.
+
+    Returns
+    -------
+    dict
+        ``system`` (loaded), ``bytes``, ``system_sha256``, ``manifest``,
+        ``table`` (SampleTable), ``settings`` per variant (start, stop, step,
+        algorithm, parameter set, nominals of relative parameters).
+
+    Raises
+    ------
+    SpecError
+        For every problem of the spec against the system.
+    """
+    from auvcosim.master import InvalidSystemError, load_system
+
+    data = system_bytes(spec.system)
+    sha = hashlib.sha256(data).hexdigest()
+    try:
+        system = load_system(spec.system, spec.parameter_set, temp_dir=temp_dir)
+    except InvalidSystemError as exc:
+        raise SpecError(
+            [f"system.path: {p}" for p in exc.problems], str(spec.source) if spec.source else None
+        ) from None
+    check_against_system(spec, system)
+    start = spec.run.start_time if spec.run.start_time is not None else system.default_experiment.start
+    stop = spec.run.stop_time if spec.run.stop_time is not None else system.default_experiment.stop
+    problems = []
+    if stop is None:
+        problems.append("run.stop_time: is required (the system's ssd:DefaultExperiment gives none)")
+    settings = {}
+    for v in spec.variants:
+        step = v.step if v.step is not None else (spec.run.step if spec.run.step is not None else system.base_step)
+        if step is None:
+            problems.append(f"variants.{v.name}.step: is required (neither run.step nor the system gives a step)")
+        vset = variant_set(spec, v, system)
+        settings[v.name] = {
+            "start_time": start,
+            "stop_time": stop,
+            "step": step,
+            "algorithm": v.algorithm or spec.run.algorithm,
+            "parameter_set": vset,
+            "nominals": {
+                p.name: nominal_value(system, vset, p.name) for p in spec.parameters if p.distribution.relative
+            },
+        }
+    if problems:
+        raise SpecError(problems, str(spec.source) if spec.source else None)
+    table = sample_table(spec)
+    dtypes = {n: v.dtype.name for n, v in zip(table.names, table.values)}
+    # a relative parameter's applied value is a float whatever its factor's type
+    dtypes.update({p.name: "float64" for p in spec.parameters if p.distribution.relative})
+    manifest = {
+        "spec": spec.to_dict(),
+        "spec_sha256": spec.sha256(),
+        "system": str(spec.system),
+        "system_sha256": sha,
+        "samples_sha256": table_sha256(table),
+        "n_samples": len(table),
+        "variants": [v.name for v in spec.variants],
+        "parameters": dtypes,
+        "metrics": spec.metrics.columns(),
+        "units": _column_units(spec, system),
+        "settings": settings,
+        "versions": _versions(),
+    }
+    return {"system": system, "bytes": data, "system_sha256": sha, "manifest": manifest, "table": table}
+
+
+def _versions() -> dict:
+    from importlib import metadata
+
+    out = {"python": sys.version.split()[0]}
+    for dist in ("numpy", "scipy", "SALib", "distributed", "pyarrow"):
+        try:
+            out[dist] = metadata.version(dist)
+        except metadata.PackageNotFoundError:
+            pass
+    return out
+
+
+def samples_arrow(spec: Spec, table: SampleTable):
+    """The sample table as an Arrow table (``sample``, values, ``unit:<name>``)."""
+    import numpy as np
+    import pyarrow as pa
+
+    cols: dict[str, Any] = {"sample": pa.array(np.arange(len(table), dtype=np.int64))}
+    for n, v in zip(table.names, table.values):
+        cols[n] = pa.array(v)
+    for j, n in enumerate(table.names):
+        cols[f"unit:{n}"] = pa.array(table.unit[:, j])
+    return pa.table(cols)
+
+
+def _table_from_store(folder: Path, spec: Spec) -> SampleTable:
+    import numpy as np
+
+    df = read_samples(folder)
+    names = spec.parameter_names()
+    unit = np.ascontiguousarray(df[[f"unit:{n}" for n in names]].to_numpy(dtype=np.float64)).reshape(
+        len(df), len(names)
+    )
+    return SampleTable(names, unit, [df[n].to_numpy() for n in names])
+
+
+def make_tasks(spec: Spec, prep: dict, table: SampleTable, missing: list[tuple[int, str]]) -> list[dict]:
+    """One task per missing (sample, variant): everything the worker needs, nothing more."""
+    settings = prep["manifest"]["settings"]
+    columns = spec.metrics.columns()
+    kwargs = spec.metrics.observer_kwargs()
+    tasks = []
+    for s, vname in missing:
+        variant = spec.variant(vname)
+        st = settings[vname]
+        sampled = applied_parameters(spec, table.row(s), st["nominals"])
+        params = dict(variant.parameters)
+        params.update(sampled)
+        tasks.append(
+            {
+                "key": f"auvcosim-{prep['manifest']['spec_sha256'][:8]}-s{s}-{vname}",
+                "sample": s,
+                "variant": vname,
+                "sampled": sampled,
+                "system_sha256": prep["system_sha256"],
+                "timeout": spec.run.timeout,
+                "run": {
+                    "parameter_set": st["parameter_set"],
+                    "parameters": params,
+                    "start_time": st["start_time"],
+                    "stop_time": st["stop_time"],
+                    "step": st["step"],
+                    "algorithm": st["algorithm"],
+                    "metrics": kwargs,
+                    "columns": columns,
+                },
+            }
+        )
+    return tasks
+
+
+def _row(task: dict, out: dict, attempts: int) -> dict:
+    row = {"sample": task["sample"], "variant": task["variant"]}
+    row.update(task["sampled"])
+    row.update({k: out.get("metrics", {}).get(k, math.nan) for k in task["run"]["columns"]})
+    row.update(
+        status=out["status"],
+        message=out.get("message", ""),
+        worker=out.get("worker", ""),
+        wall_s=out.get("wall_s", math.nan),
+        attempts=attempts,
+    )
+    return row
+
+
+# --------------------------------------------------------------------------- running
+
+
+class CampaignSummary(dict):
+    """What :func:`run_campaign` did: ``folder``, ``total``, ``already``, ``ran``, ``ok``, ``diverged``, ``failed``,
+    ``seconds``, ``dashboard``."""
+
+
+@contextlib.contextmanager
+def _client(workers: int | None, scheduler: str | None, retries: int, log):
+    import dask
+    from distributed import Client, LocalCluster
+
+    if scheduler:
+        client = Client(scheduler, timeout="30s")
+        try:
+            yield client
+        finally:
+            client.close()
+        return
+    n = workers or os.cpu_count() or 1
+    with dask.config.set({"distributed.scheduler.allowed-failures": retries}):
+        cluster = LocalCluster(
+            n_workers=n,
+            threads_per_worker=1,
+            processes=True,
+            dashboard_address=":0",
+            silence_logs=logging.ERROR,
+        )
+        client = Client(cluster)
+        try:
+            yield client
+        finally:
+            client.close()
+            cluster.close()
+
+
+def _progress(total: int, initial: int, enabled: bool):
+    from tqdm import tqdm
+
+    return tqdm(
+        total=total,
+        initial=initial,
+        unit="run",
+        disable=not enabled,
+        dynamic_ncols=True,
+        smoothing=0.1,
+        file=sys.stderr,
+    )
+
+
+def run_campaign(
+    spec: Spec | str | os.PathLike,
+    out: str | os.PathLike,
+    *,
+    samples: int | None = None,
+    stop_time: float | None = None,
+    workers: int | None = None,
+    scheduler: str | None = None,
+    runner: str = DEFAULT_RUNNER,
+    progress: bool | None = None,
+    log: Callable[[str], None] = print,
+    part_rows: int | None = None,
+) -> CampaignSummary:
+    """Run (or resume) a campaign into ``out``.
+
+    Parameters
+    ----------
+    spec : Spec or path-like
+        A spec or its TOML file.
+    out : path-like
+        Output folder (created; if it holds this campaign, only the missing
+        (sample, variant) pairs run; if it holds another, it is refused).
+    samples, stop_time : optional
+        Overrides of ``design.samples`` and ``run.stop_time`` [s] (only with
+        a spec file).
+    workers : int, optional
+        Process workers of the embedded cluster (default: the CPU count).
+    scheduler : str, optional
+        Address of an existing Dask scheduler to use instead.
+    runner : str
+        ``module:function`` building the run function in each run host.
+    progress : bool, optional
+        Progress bar on stderr (default: only if stderr is a terminal).
+    log : callable
+        Receives status lines (dashboard address, counts).
+    part_rows : int, optional
+        Rows per Parquet part.
+
+    Returns
+    -------
+    CampaignSummary
+
+    Raises
+    ------
+    SpecError
+        For a bad spec (before anything runs).
+    StoreError
+        For an output folder that holds another campaign.
+    """
+    from distributed import as_completed
+
+    from .runhost import RunHostDied, RunHostError
+
+    if workers is not None and scheduler is not None:
+        raise ValueError("give either workers (embedded cluster) or scheduler (existing cluster), not both")
+    if workers is not None and workers < 1:
+        raise ValueError(f"workers = {workers}: must be >= 1")
+    text = None
+    if not isinstance(spec, Spec):
+        text = Path(spec).read_text("utf-8") if Path(spec).is_file() else None
+        spec = load_spec(spec, samples=samples, stop_time=stop_time)
+    elif samples is not None or stop_time is not None:
+        raise ValueError("samples/stop_time overrides need a spec file; pass them to load_spec")
+    folder = Path(out)
+    prep = prepare(spec)
+    kwargs = {} if part_rows is None else {"part_rows": part_rows}
+    fresh = not (folder / "campaign.json").exists()
+    store = ResultStore(
+        folder,
+        prep["manifest"],
+        spec_text=text,
+        samples=samples_arrow(spec, prep["table"]) if fresh else None,
+        **kwargs,
+    )
+    table = prep["table"] if fresh else _table_from_store(folder, spec)
+    if not fresh and read_manifest(folder).get("samples_sha256") != table_sha256(table):
+        raise RuntimeError(f"{folder}: samples.parquet does not match the manifest's hash; the folder is damaged")
+    variants = [v.name for v in spec.variants]
+    done = store.done()
+    missing = [(s, v) for s in range(len(table)) for v in variants if (s, v) not in done]
+    total = len(table) * len(variants)
+    summary = CampaignSummary(folder=str(folder), total=total, already=len(done), ran=0, ok=0, diverged=0, failed=0)
+    if not missing:
+        log(f"{folder}: all {total} runs are already there")
+        store.close()
+        summary.update(seconds=0.0, dashboard=None)
+        return summary
+    log(
+        f"campaign '{spec.name}': {len(table)} samples x {len(variants)} variants = {total} runs"
+        + (f", {len(done)} already done, {len(missing)} to run" if done else "")
+    )
+    tasks = make_tasks(spec, prep, table, missing)
+    t0 = time.monotonic()
+    enabled = sys.stderr.isatty() if progress is None else progress
+    with _client(workers, scheduler, spec.run.retries, log) as client:
+        dash = getattr(client, "dashboard_link", None)
+        summary["dashboard"] = dash
+        log(f"Dask dashboard: {dash}" if dash else "Dask dashboard: not available")
+        plugin = SystemPlugin(prep["bytes"], prep["system_sha256"], runner)
+        client.register_plugin(plugin, name=plugin.name)
+        starts: dict[str, int] = {}
+
+        def on_start(event):
+            _, msg = event
+            starts[msg["key"]] = starts.get(msg["key"], 0) + 1
+
+        client.subscribe_topic("auvcosim-run-start", on_start)
+        pending = deque(tasks)
+        in_flight: dict[str, tuple[Any, dict]] = {}
+        ac = as_completed()
+        nthreads = max(1, sum(client.nthreads().values()))
+
+        def submit_more():
+            while pending and len(in_flight) < WINDOW_PER_THREAD * nthreads + 2:
+                task = pending.popleft()
+                fut = client.submit(
+                    execute_task, task, runner, key=task["key"], pure=False, retries=spec.run.retries
+                )  # fmt: skip
+                in_flight[task["key"]] = (fut, task)
+                ac.add(fut)
+
+        bar = _progress(total, len(done), enabled)
+        try:
+            submit_more()
+            for fut in ac:
+                entry = in_flight.pop(fut.key, None)
+                if entry is None:
+                    continue
+                _, task = entry
+                attempts = max(1, starts.get(task["key"], 1))
+                try:
+                    out_row = fut.result()
+                except RunHostDied as exc:
+                    out_row = {"status": "failed", "message": f"{exc} ({attempts} attempts; run.retries)"}
+                except RunHostError as exc:
+                    out_row = {"status": "failed", "message": str(exc)}
+                except Exception as exc:  # KilledWorker and anything the scheduler reports
+                    name = type(exc).__name__
+                    if name == "KilledWorker":
+                        message = f"the worker processes running it died {attempts} times ({name}: {exc})"
+                    else:
+                        message = f"{name}: {exc}"
+                    out_row = {"status": "failed", "message": message}
+                store.append(_row(task, out_row, attempts))
+                summary["ran"] += 1
+                summary[out_row["status"]] += 1
+                bar.update(1)
+                bar.set_postfix(failed=summary["failed"], diverged=summary["diverged"], refresh=False)
+                fut.release()
+                if summary["ran"] % 50 == 0:
+                    nthreads = max(1, sum(client.nthreads().values()))
+                submit_more()
+        except BaseException:
+            for fut, _ in in_flight.values():
+                fut.cancel()
+            raise
+        finally:
+            bar.close()
+            store.close()
+    summary["seconds"] = time.monotonic() - t0
+    log(
+        f"{summary['ran']} runs in {summary['seconds']:.1f} s: {summary['ok']} ok, {summary['diverged']} diverged, "
+        f"{summary['failed']} failed; results in {folder / 'results'}"
+    )
+    return summary
