@@ -5,6 +5,8 @@
     auvcosim reproduce-paper [--out DIR] [--stop-time T] [--variants NAME ...] [--jobs N]
     auvcosim validate FMU|SSP ...
     auvcosim build [--out DIR]
+    auvcosim campaign run SPEC --out DIR [--samples N] [--stop-time T] [--workers N | --scheduler ADDRESS]
+    auvcosim campaign report DIR [--out REPORT_DIR]
 
 Every error is a message on stderr and a non-zero exit status (2 for bad arguments, 1 for a
 system or run that fails); no traceback is shown for expected errors.
@@ -225,6 +227,54 @@ def cmd_reproduce(args):
     return 0
 
 
+def _count(name):
+    def parse(text):
+        try:
+            value = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be a whole number, got {text!r}") from None
+        if value < 1:
+            raise argparse.ArgumentTypeError(f"{name} must be >= 1, got {text!r}")
+        return value
+
+    return parse
+
+
+def cmd_campaign_run(args):
+    from .campaign import SpecError, StoreError, run_campaign
+
+    try:
+        summary = run_campaign(
+            args.spec,
+            args.out,
+            samples=args.samples,
+            stop_time=args.stop_time,
+            workers=args.workers,
+            scheduler=args.scheduler,
+            log=print,
+        )
+    except SpecError as exc:
+        raise CliError("the campaign spec is invalid:\n  " + "\n  ".join(exc.problems), EXIT_USAGE) from None
+    except StoreError as exc:
+        raise CliError(str(exc), EXIT_USAGE) from None
+    except KeyboardInterrupt:
+        print(f"auvcosim: interrupted; the finished runs are in {args.out}; the same command resumes", file=sys.stderr)
+        return 130
+    except OSError as exc:
+        raise CliError(f"cannot reach the Dask cluster or write the results: {exc}") from None
+    return 0 if summary["ran"] or summary["already"] else EXIT_FAILED
+
+
+def cmd_campaign_report(args):
+    from .campaign import StoreError, write_report
+
+    try:
+        write_report(args.folder, out=args.out, log=print)
+    except StoreError as exc:
+        raise CliError(str(exc), EXIT_USAGE) from None
+    return 0
+
+
 def make_parser():
     from .master.plan import ALGORITHMS
 
@@ -261,6 +311,23 @@ def make_parser():
     p = sub.add_parser("validate", help="check FMUs and SSP systems; lists every problem")
     p.add_argument("paths", nargs="+", type=_existing, metavar="FMU|SSP")
     p.set_defaults(func=cmd_validate)
+
+    p = sub.add_parser("campaign", help="many runs of one system on Dask: robustness, sensitivity, convergence")
+    csub = p.add_subparsers(dest="campaign_command", metavar="ACTION")
+    csub.required = True
+    c = csub.add_parser("run", help="run (or resume) a campaign spec into a folder")
+    c.add_argument("spec", type=_existing, help="campaign spec (.toml); schema in docs/campaigns.md")
+    c.add_argument("--out", required=True, type=Path, help="output folder (the same folder resumes)")
+    c.add_argument("--samples", type=_count("--samples"), help="override design.samples")
+    c.add_argument("--stop-time", type=_positive("--stop-time"), help="override run.stop_time [s]")
+    where = c.add_mutually_exclusive_group()
+    where.add_argument("--workers", type=_count("--workers"), help="process workers of the embedded cluster")
+    where.add_argument("--scheduler", metavar="ADDRESS", help="join an existing Dask cluster, e.g. tcp://host:8786")
+    c.set_defaults(func=cmd_campaign_run)
+    c = csub.add_parser("report", help="report.md, CSV summaries and figures of a campaign folder")
+    c.add_argument("folder", type=_existing, metavar="DIR", help="campaign folder")
+    c.add_argument("--out", type=Path, help="report folder (default DIR/report)")
+    c.set_defaults(func=cmd_campaign_report)
 
     p = sub.add_parser("build", help="build the FMUs and SSP archives (like build_fmus.py)")
     p.add_argument("--out", default="build", help="output folder (default: build)")

@@ -380,7 +380,7 @@ def _client(workers: int | None, scheduler: str | None, retries: int, log):
             threads_per_worker=1,
             processes=True,
             dashboard_address=":0",
-            silence_logs=logging.ERROR,
+            silence_logs=logging.CRITICAL,  # a retried run host is logged as an error; rows say it all
         )
         client = Client(cluster)
         try:

@@ -91,12 +91,12 @@ def _recv(stream):
 
 def _signal_name(code: int | None) -> str:
     if code is None:
-        return "still running"
+        return "is still running"
     if code < 0:
         try:
-            return f"killed by signal {signal.Signals(-code).name}"
+            return f"was killed by signal {signal.Signals(-code).name}"
         except ValueError:
-            return f"killed by signal {-code}"
+            return f"was killed by signal {-code}"
     return f"exited with status {code}"
 
 

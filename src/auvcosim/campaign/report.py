@@ -1,0 +1,700 @@
+"""Campaign report: ``report.md``, CSV summaries and figures from a campaign folder.
+
+:func:`write_report` reads the folder (:mod:`auvcosim.campaign.store`) and writes, into
+``DIR/report`` unless told otherwise:
+
+``summary.csv``
+    per variant and metric: runs that count (status ok), p5, p50, p95, max, mean;
+``failures.csv``
+    per variant: runs, ok, diverged, failed, the failure probability
+    (diverged + failed) / runs with its 95 % Wilson score interval;
+``pairwise.csv``
+    per metric where lower is better and ordered pair of variants (A, B),
+    on the samples where both are ok (common random numbers): the fraction of
+    samples where A is lower than B (with its Wilson interval), ties, and the
+    median of A - B; and how often one failed where the other did not;
+``sobol.csv`` (Saltelli designs)
+    S1 and ST with 95 % bootstrap confidence half-widths, from
+    :func:`SALib.analyze.sobol.analyze`, per variant and metric, when every
+    run of that variant is ok (a failed run has no metric to analyse);
+``morris.csv`` (Morris designs)
+    mu*, its 95 % confidence half-width, mu and sigma
+    (:func:`SALib.analyze.morris.analyze`, on the unit coordinates);
+``figures/*.png``
+    distributions of each metric per variant, each key metric against each
+    parameter, heatmaps of 2-D grids, Sobol bars, Morris mu*-sigma.
+
+Units. The store is SI; here every quantity whose unit contains ``rad`` is
+shown in degrees (``rad^2`` as ``deg^2``), the only place where degrees appear.
+Seeds of the bootstrap are fixed (:data:`BOOTSTRAP_SEED`), so the same folder
+gives the same report.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+import warnings
+from pathlib import Path
+
+import numpy as np
+
+from .store import read_manifest, read_results, read_samples
+
+__all__ = ["write_report", "wilson", "display", "summary_rows", "failure_rows", "pairwise_rows", "LOWER_IS_BETTER"]
+
+Z95 = 1.959963984540054  # standard normal quantile of 0.975 (two-sided 95 %)
+BOOTSTRAP_SEED = 12345  # fixed seed of SALib's bootstrap confidence intervals (any fixed value)
+BOOTSTRAP_RESAMPLES = 1000  # SALib's resamples for the confidence intervals; assumed: stable to 2 digits
+DPI = 120
+PNG_METADATA = {"Software": None}
+LOWER_IS_BETTER = ("IAE", "ISE", "ITAE", "max_abs_e_after", "sat_fraction", "tv_per_s", "tv_grid_per_s")
+KEY_METRICS = ("IAE", "max_abs_e_after", "tv_per_s")  # figures against every parameter
+LABELS = {
+    "IAE": "IAE",
+    "ISE": "ISE",
+    "ITAE": "ITAE",
+    "max_abs_e_after": "max |e| after settling",
+    "sat_fraction": "time at the stop",
+    "tv_per_s": "actuator TV per second",
+    "tv_grid_per_s": "actuator TV per second (grid)",
+    "completed_time": "completed time",
+    "failure_time": "failure time",
+}
+COLORS = ("#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#7f7f7f", "#bcbd22")
+
+
+def wilson(k: int, n: int, z: float = Z95) -> tuple[float, float]:
+    """95 % Wilson score interval of a proportion ``k/n`` (``(nan, nan)`` for n = 0)."""
+    if n <= 0:
+        return math.nan, math.nan
+    p = k / n
+    den = 1.0 + z * z / n
+    centre = (p + z * z / (2 * n)) / den
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / den
+    return max(0.0, centre - half), min(1.0, centre + half)
+
+
+def display(unit: str) -> tuple[float, str]:
+    """Factor and unit to show an SI quantity: every ``rad`` becomes ``deg`` (powers respected)."""
+    unit = unit or ""
+    factor = 1.0
+    for m in re.finditer(r"rad(?:\^(\d+)|(\d+))?", unit):
+        factor *= (180.0 / math.pi) ** int(m.group(1) or m.group(2) or 1)
+    return factor, unit.replace("rad", "deg")
+
+
+def _label(metric: str, unit: str) -> str:
+    name = LABELS.get(metric, metric)
+    return f"{name} [{unit}]" if unit and unit != "1" else name
+
+
+# --------------------------------------------------------------------------- tables
+
+
+def _ok(df, variant: str | None = None):
+    sel = df["status"] == "ok"
+    if variant is not None:
+        sel &= df["variant"] == variant
+    return df[sel]
+
+
+def summary_rows(df, metrics: list[str], units: dict, variants: list[str]) -> list[dict]:
+    """p5/p50/p95/max/mean per variant and metric over the ok runs, in display units."""
+    rows = []
+    for m in metrics:
+        f, u = display(units.get(m, ""))
+        for v in variants:
+            x = _ok(df, v)[m].to_numpy(dtype=float) * f
+            x = x[np.isfinite(x)]
+            q = np.percentile(x, [5, 50, 95]) if len(x) else [math.nan] * 3
+            rows.append(
+                {
+                    "metric": m,
+                    "unit": u,
+                    "variant": v,
+                    "n_ok": len(x),
+                    "p5": float(q[0]),
+                    "p50": float(q[1]),
+                    "p95": float(q[2]),
+                    "max": float(x.max()) if len(x) else math.nan,
+                    "mean": float(x.mean()) if len(x) else math.nan,
+                }
+            )
+    return rows
+
+
+def failure_rows(df, variants: list[str]) -> list[dict]:
+    rows = []
+    for v in variants:
+        d = df[df["variant"] == v]
+        n = len(d)
+        counts = {s: int((d["status"] == s).sum()) for s in ("ok", "diverged", "failed")}
+        k = counts["diverged"] + counts["failed"]
+        lo, hi = wilson(k, n)
+        rows.append(
+            {"variant": v, "runs": n, **counts, "p_fail": k / n if n else math.nan, "wilson_low": lo, "wilson_high": hi}
+        )
+    return rows
+
+
+def pairwise_rows(df, metrics: list[str], units: dict, variants: list[str]) -> list[dict]:
+    """A against B on common samples, for every metric where lower is better."""
+    rows = []
+    wide_status = df.pivot(index="sample", columns="variant", values="status")
+    for m in metrics:
+        if m not in LOWER_IS_BETTER:
+            continue
+        f, u = display(units.get(m, ""))
+        wide = df.pivot(index="sample", columns="variant", values=m)
+        for a in variants:
+            for b in variants:
+                if a == b or a not in wide or b not in wide:
+                    continue
+                both = (wide_status[a] == "ok") & (wide_status[b] == "ok")
+                xa, xb = wide.loc[both, a].to_numpy(float), wide.loc[both, b].to_numpy(float)
+                n = len(xa)
+                better = int((xa < xb).sum())
+                ties = int((xa == xb).sum())
+                lo, hi = wilson(better, n)
+                rows.append(
+                    {
+                        "metric": m,
+                        "unit": u,
+                        "A": a,
+                        "B": b,
+                        "n_common": n,
+                        "frac_A_better": better / n if n else math.nan,
+                        "wilson_low": lo,
+                        "wilson_high": hi,
+                        "frac_ties": ties / n if n else math.nan,
+                        "median_A_minus_B": float(np.median(xa - xb) * f) if n else math.nan,
+                        "A_ok_B_not": int(((wide_status[a] == "ok") & (wide_status[b] != "ok")).sum()),
+                        "B_ok_A_not": int(((wide_status[b] == "ok") & (wide_status[a] != "ok")).sum()),
+                    }
+                )
+    return rows
+
+
+def _problem(names: list[str]) -> dict:
+    return {"num_vars": len(names), "names": list(names), "bounds": [[0.0, 1.0]] * len(names)}
+
+
+def sobol_rows(df, manifest: dict, metrics: list[str], variants: list[str]) -> tuple[list[dict], list[str]]:
+    """Sobol indices per variant and metric; and notes on what could not be analysed."""
+    from SALib.analyze import sobol
+
+    names = list(manifest["parameters"])
+    second = bool(manifest["spec"]["design"].get("second_order", False))
+    n = manifest["n_samples"]
+    rows, notes = [], []
+    for v in variants:
+        d = df[df["variant"] == v].set_index("sample").reindex(range(n))
+        for m in metrics:
+            y = d[m].to_numpy(dtype=float)
+            bad = int((~np.isfinite(y) | (d["status"] != "ok").to_numpy()).sum())
+            if bad:
+                notes.append(f"Sobol indices of {m} for `{v}` not computed: {bad} of {n} runs are not ok.")
+                continue
+            if np.ptp(y) == 0:
+                notes.append(f"Sobol indices of {m} for `{v}` not computed: {m} is the same in every run.")
+                continue
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                res = sobol.analyze(
+                    _problem(names),
+                    y,
+                    calc_second_order=second,
+                    num_resamples=BOOTSTRAP_RESAMPLES,
+                    conf_level=0.95,
+                    seed=BOOTSTRAP_SEED,
+                )
+            for j, p in enumerate(names):
+                rows.append(
+                    {
+                        "variant": v,
+                        "metric": m,
+                        "parameter": p,
+                        "S1": float(res["S1"][j]),
+                        "S1_conf": float(res["S1_conf"][j]),
+                        "ST": float(res["ST"][j]),
+                        "ST_conf": float(res["ST_conf"][j]),
+                    }
+                )
+    return rows, notes
+
+
+def morris_rows(df, samples, manifest: dict, metrics: list[str], units: dict, variants: list[str]):
+    from SALib.analyze import morris
+
+    names = list(manifest["parameters"])
+    n = manifest["n_samples"]
+    levels = int(manifest["spec"]["design"].get("levels", 4))
+    x = samples[[f"unit:{p}" for p in names]].to_numpy(dtype=float)
+    rows, notes = [], []
+    for v in variants:
+        d = df[df["variant"] == v].set_index("sample").reindex(range(n))
+        for m in metrics:
+            y = d[m].to_numpy(dtype=float)
+            bad = int((~np.isfinite(y) | (d["status"] != "ok").to_numpy()).sum())
+            if bad:
+                notes.append(f"Morris indices of {m} for `{v}` not computed: {bad} of {n} runs are not ok.")
+                continue
+            f, u = display(units.get(m, ""))
+            with warnings.catch_warnings():
+                warnings.simplefilter("ignore")
+                res = morris.analyze(
+                    _problem(names), x, y * f, num_resamples=BOOTSTRAP_RESAMPLES, num_levels=levels, seed=BOOTSTRAP_SEED
+                )
+            for j, p in enumerate(names):
+                rows.append(
+                    {
+                        "variant": v,
+                        "metric": m,
+                        "unit": u,
+                        "parameter": p,
+                        "mu_star": float(res["mu_star"][j]),
+                        "mu_star_conf": float(res["mu_star_conf"][j]),
+                        "mu": float(res["mu"][j]),
+                        "sigma": float(res["sigma"][j]),
+                    }
+                )
+    return rows, notes
+
+
+def _write_csv(path: Path, rows: list[dict]) -> Path:
+    import csv
+
+    with open(path, "w", newline="", encoding="utf-8") as f:
+        if rows:
+            w = csv.DictWriter(f, fieldnames=list(rows[0]), lineterminator="\n")
+            w.writeheader()
+            for r in rows:
+                w.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items()})
+    return path
+
+
+# --------------------------------------------------------------------------- figures
+
+
+def _figure(nrows: int, ncols: int, size):
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=size)
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(nrows, ncols, squeeze=False)
+    return fig, axes
+
+
+def _save(fig, path: Path) -> Path:
+    fig.savefig(path, dpi=DPI, format="png", metadata=dict(PNG_METADATA))
+    return path
+
+
+def _fig_distributions(df, metrics, units, variants, path: Path) -> Path:
+    ncols = 2 if len(metrics) > 1 else 1
+    nrows = math.ceil(len(metrics) / ncols)
+    fig, axes = _figure(nrows, ncols, (6.0 * ncols, 0.45 * len(variants) * nrows + 1.4 * nrows + 0.6))
+    rng = np.random.default_rng(0)  # jitter of the dots only
+    for i, m in enumerate(metrics):
+        ax = axes[i // ncols][i % ncols]
+        f, u = display(units.get(m, ""))
+        data = [_ok(df, v)[m].to_numpy(float) * f for v in variants]
+        data = [x[np.isfinite(x)] for x in data]
+        pos = np.arange(len(variants))[::-1]
+        nonempty = [(p, x) for p, x in zip(pos, data) if len(x)]
+        if nonempty:
+            ax.boxplot(
+                [x for _, x in nonempty],
+                positions=[p for p, _ in nonempty],
+                orientation="horizontal",
+                widths=0.6,
+                whis=(5, 95),
+                showfliers=False,
+                medianprops={"color": "black"},
+            )
+        for k, (p, x) in enumerate(zip(pos, data)):
+            ax.scatter(x, p + rng.uniform(-0.18, 0.18, len(x)), s=6, alpha=0.45, color=COLORS[k % len(COLORS)], lw=0)
+        ax.set_yticks(pos, variants, fontsize=8)
+        allx = np.concatenate(data) if data else np.array([])
+        if len(allx) and allx.min() > 0 and allx.max() / allx.min() > 100:
+            ax.set_xscale("log")
+        ax.set_xlabel(_label(m, u), fontsize=9)
+        ax.grid(True, axis="x", lw=0.3)
+    for j in range(len(metrics), nrows * ncols):
+        axes[j // ncols][j % ncols].set_visible(False)
+    fig.suptitle("Metric distributions per variant (ok runs; box 25-75 %, whiskers 5-95 %)", fontsize=10)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def _fig_vs_parameters(df, metric, params, units, variants, path: Path) -> Path:
+    ncols = min(3, len(params))
+    nrows = math.ceil(len(params) / ncols)
+    fig, axes = _figure(nrows, ncols, (4.2 * ncols, 3.2 * nrows + 0.5))
+    f, u = display(units.get(metric, ""))
+    for i, p in enumerate(params):
+        ax = axes[i // ncols][i % ncols]
+        fp, up = display(units.get(p, ""))
+        for k, v in enumerate(variants):
+            d = _ok(df, v)
+            ax.scatter(d[p].to_numpy(float) * fp, d[metric].to_numpy(float) * f, s=7, alpha=0.6, lw=0,
+                       color=COLORS[k % len(COLORS)], label=v)  # fmt: skip
+            bad = df[(df["variant"] == v) & (df["status"] != "ok")]
+            if len(bad):
+                ax.scatter(bad[p].to_numpy(float) * fp, np.full(len(bad), np.nan), s=0)
+                for x in bad[p].to_numpy(float) * fp:
+                    ax.axvline(x, color=COLORS[k % len(COLORS)], lw=0.6, ls=":", alpha=0.6)
+        ax.set_xlabel(f"{p} [{up}]" if up and up != "1" else p, fontsize=9)
+        ax.set_ylabel(_label(metric, u), fontsize=9)
+        ax.grid(True, lw=0.3)
+    for j in range(len(params), nrows * ncols):
+        axes[j // ncols][j % ncols].set_visible(False)
+    axes[0][0].legend(fontsize=7, markerscale=2, loc="best")
+    fig.suptitle(f"{LABELS.get(metric, metric)} against each parameter (dotted: runs that were not ok)", fontsize=10)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def _fig_heatmaps(df, metric, params, units, variants, path: Path) -> Path:
+    pa, pb = params
+    f, u = display(units.get(metric, ""))
+    fa, ua = display(units.get(pa, ""))
+    fb, ub = display(units.get(pb, ""))
+    ncols = min(2, len(variants))
+    nrows = math.ceil(len(variants) / ncols)
+    fig, axes = _figure(nrows, ncols, (5.2 * ncols, 4.0 * nrows + 0.5))
+    xa = np.unique(df[pa].to_numpy(float))
+    xb = np.unique(df[pb].to_numpy(float))
+    vals = df[df["status"] == "ok"][metric].to_numpy(float) * f
+    vals = vals[np.isfinite(vals)]
+    vmin, vmax = (float(vals.min()), float(vals.max())) if len(vals) else (0.0, 1.0)
+    im = None
+    for i, v in enumerate(variants):
+        ax = axes[i // ncols][i % ncols]
+        grid = np.full((len(xb), len(xa)), np.nan)
+        d = df[df["variant"] == v]
+        for _, r in d.iterrows():
+            ia = int(np.searchsorted(xa, r[pa]))
+            ib = int(np.searchsorted(xb, r[pb]))
+            grid[ib, ia] = r[metric] * f if r["status"] == "ok" else np.nan
+        im = ax.imshow(grid, origin="lower", aspect="auto", cmap="viridis", vmin=vmin, vmax=vmax)
+        ax.set_xticks(range(len(xa)), [f"{x * fa:.3g}" for x in xa], fontsize=7, rotation=45)
+        ax.set_yticks(range(len(xb)), [f"{x * fb:.3g}" for x in xb], fontsize=7)
+        for ib in range(len(xb)):
+            for ia in range(len(xa)):
+                text = "x" if np.isnan(grid[ib, ia]) else f"{grid[ib, ia]:.3g}"
+                ax.text(ia, ib, text, ha="center", va="center", fontsize=6, color="white")
+        ax.set_xlabel(f"{pa} [{ua}]" if ua and ua != "1" else pa, fontsize=8)
+        ax.set_ylabel(f"{pb} [{ub}]" if ub and ub != "1" else pb, fontsize=8)
+        ax.set_title(v, fontsize=9)
+    for j in range(len(variants), nrows * ncols):
+        axes[j // ncols][j % ncols].set_visible(False)
+    if im is not None:
+        fig.colorbar(im, ax=[a for row in axes for a in row if a.get_visible()], label=_label(metric, u), shrink=0.9)
+    fig.suptitle(f"{LABELS.get(metric, metric)} over the grid (x: run not ok)", fontsize=10)
+    return _save(fig, path)
+
+
+def _fig_sobol(rows, metric, variants, params, path: Path) -> Path:
+    present = [v for v in variants if any(r["variant"] == v and r["metric"] == metric for r in rows)]
+    fig, axes = _figure(1, len(present), (max(4.5, 1.1 * len(params) + 1.5) * len(present), 3.8))
+    for i, v in enumerate(present):
+        ax = axes[0][i]
+        rs = {r["parameter"]: r for r in rows if r["variant"] == v and r["metric"] == metric}
+        x = np.arange(len(params))
+        s1 = [rs[p]["S1"] for p in params]
+        st = [rs[p]["ST"] for p in params]
+        ax.bar(x - 0.2, s1, 0.4, yerr=[rs[p]["S1_conf"] for p in params], capsize=3, label="S1 (first order)")
+        ax.bar(x + 0.2, st, 0.4, yerr=[rs[p]["ST_conf"] for p in params], capsize=3, label="ST (total)")
+        ax.set_xticks(x, params, rotation=30, ha="right", fontsize=8)
+        top = max(s + c for s, c in zip(st, [rs[p]["ST_conf"] for p in params]))
+        low = min(s - c for s, c in zip(s1, [rs[p]["S1_conf"] for p in params]))
+        ax.set_ylim(min(0.0, low - 0.05), max(1.05, top + 0.05))
+        ax.axhline(0, color="black", lw=0.5)
+        ax.set_title(v, fontsize=9)
+        ax.grid(True, axis="y", lw=0.3)
+    axes[0][0].set_ylabel(f"Sobol index of {LABELS.get(metric, metric)}", fontsize=9)
+    axes[0][0].legend(fontsize=8)
+    fig.suptitle("Sobol indices with 95 % bootstrap intervals", fontsize=10)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+def _fig_morris(rows, metric, variants, path: Path) -> Path:
+    present = [v for v in variants if any(r["variant"] == v and r["metric"] == metric for r in rows)]
+    fig, axes = _figure(1, len(present), (4.8 * len(present), 4.0))
+    for i, v in enumerate(present):
+        ax = axes[0][i]
+        rs = [r for r in rows if r["variant"] == v and r["metric"] == metric]
+        ax.errorbar([r["mu_star"] for r in rs], [r["sigma"] for r in rs], xerr=[r["mu_star_conf"] for r in rs],
+                    fmt="o", ms=4, capsize=3)  # fmt: skip
+        for r in rs:
+            ax.annotate(r["parameter"], (r["mu_star"], r["sigma"]), fontsize=7, xytext=(3, 3),
+                        textcoords="offset points")  # fmt: skip
+        unit = rs[0]["unit"] if rs else ""
+        ax.set_xlabel(f"mu* [{unit}]", fontsize=9)
+        ax.set_ylabel(f"sigma [{unit}]", fontsize=9)
+        ax.set_title(v, fontsize=9)
+        ax.grid(True, lw=0.3)
+    fig.suptitle(f"Morris screening of {LABELS.get(metric, metric)} (per whole range of each parameter)", fontsize=10)
+    fig.tight_layout()
+    return _save(fig, path)
+
+
+# --------------------------------------------------------------------------- report
+
+
+def _md_table(rows: list[dict], columns: list[tuple[str, str]]) -> str:
+    def fmt(v):
+        if isinstance(v, float):
+            return "" if math.isnan(v) else f"{v:.4g}"
+        return str(v)
+
+    head = "| " + " | ".join(h for _, h in columns) + " |\n"
+    head += "|" + "---|" * len(columns) + "\n"
+    return head + "".join("| " + " | ".join(fmt(r[k]) for k, _ in columns) + " |\n" for r in rows)
+
+
+def _describe(name: str, dist: dict, unit: str) -> str:
+    f, u = display(unit)
+    rel = dist.get("relative", False)
+    if rel:
+        f, u = 1.0, "x nominal"
+    kind = dist["distribution"]
+
+    def s(x):
+        return f"{x * f:.4g}"
+
+    if kind in ("uniform", "loguniform"):
+        text = f"{kind} [{s(dist['low'])}, {s(dist['high'])}]"
+    elif kind == "normal":
+        text = f"normal(mean {s(dist['mean'])}, std {s(dist['std'])})"
+    elif kind == "truncnormal":
+        text = f"normal(mean {s(dist['mean'])}, std {s(dist['std'])})"
+        text += f" truncated to [{s(dist['low'])}, {s(dist['high'])}]"
+    else:
+        vals = dist["values"]
+        text = "levels " + ", ".join(str(v) if isinstance(v, bool) else s(v) for v in vals)
+    if "points" in dist:
+        text += f", {dist['points']} grid points"
+    return f"`{name}`: {text}" + (f" {u}" if u and u != "1" and not rel else (" (x nominal)" if rel else ""))
+
+
+def write_report(folder, out=None, log=print) -> list[Path]:
+    """Write the report of the campaign in ``folder``; returns the written paths.
+
+    Parameters
+    ----------
+    folder : path-like
+        A campaign folder (``run_campaign``'s output).
+    out : path-like, optional
+        Where to write (default ``folder/report``).
+    log : callable
+        Receives one line at the end.
+    """
+    folder = Path(folder)
+    manifest = read_manifest(folder)
+    df = read_results(folder)
+    samples = read_samples(folder)
+    out = Path(out) if out is not None else folder / "report"
+    figs = out / "figures"
+    figs.mkdir(parents=True, exist_ok=True)
+    spec = manifest["spec"]
+    units = manifest["units"]
+    variants = list(manifest["variants"])
+    params = list(manifest["parameters"])
+    ok = df[df["status"] == "ok"]
+    # metrics that no ok run has (e.g. failure_time) say nothing per variant
+    metric_cols = [m for m in manifest["metrics"] if m in ok and np.isfinite(ok[m].to_numpy(float)).any()]
+    lower = [m for m in metric_cols if m in LOWER_IS_BETTER]
+    method = spec["design"]["method"]
+    total = manifest["n_samples"] * len(variants)
+    written: list[Path] = []
+
+    summary = summary_rows(df, metric_cols, units, variants)
+    failures = failure_rows(df, variants)
+    pairs = pairwise_rows(df, lower, units, variants)
+    written += [_write_csv(out / "summary.csv", summary), _write_csv(out / "failures.csv", failures)]
+    written.append(_write_csv(out / "pairwise.csv", pairs))
+    sob, notes = ([], [])
+    mor: list[dict] = []
+    if method == "saltelli":
+        sob, notes = sobol_rows(df, manifest, lower, variants)
+        written.append(_write_csv(out / "sobol.csv", sob))
+    if method == "morris":
+        mor, notes = morris_rows(df, samples, manifest, lower, units, variants)
+        written.append(_write_csv(out / "morris.csv", mor))
+
+    fig_links = []
+    if lower and len(df):
+        written.append(_fig_distributions(df, lower, units, variants, figs / "distributions.png"))
+        fig_links.append(("Metric distributions per variant", "figures/distributions.png"))
+    if params and len(df):
+        for m in [k for k in KEY_METRICS if k in lower]:
+            name = f"vs-parameters-{m}.png"
+            written.append(_fig_vs_parameters(df, m, params, units, variants, figs / name))
+            fig_links.append((f"{LABELS.get(m, m)} against each parameter", f"figures/{name}"))
+    if method == "grid" and len(params) == 2 and len(df):
+        for m in [k for k in ("IAE", "tv_per_s", "max_abs_e_after") if k in lower]:
+            name = f"heatmap-{m}.png"
+            written.append(_fig_heatmaps(df, m, params, units, variants, figs / name))
+            fig_links.append((f"{LABELS.get(m, m)} over the grid", f"figures/{name}"))
+    for m in [k for k in KEY_METRICS if k in lower]:
+        if sob and any(r["metric"] == m for r in sob):
+            name = f"sobol-{m}.png"
+            written.append(_fig_sobol(sob, m, variants, params, figs / name))
+            fig_links.append((f"Sobol indices of {LABELS.get(m, m)}", f"figures/{name}"))
+        if mor and any(r["metric"] == m for r in mor):
+            name = f"morris-{m}.png"
+            written.append(_fig_morris(mor, m, variants, figs / name))
+            fig_links.append((f"Morris screening of {LABELS.get(m, m)}", f"figures/{name}"))
+
+    md = [f"# Campaign report: {spec['name']}\n\n"]
+    if spec.get("description"):
+        md.append(spec["description"].strip() + "\n\n")
+    run = spec["run"]
+    md.append(
+        f"- system: `{Path(manifest['system']).name}` (SHA-256 {manifest['system_sha256'][:12]}), "
+        f"spec hash {manifest['spec_sha256'][:12]}\n"
+        f"- design: {method}, {manifest['n_samples']} samples"
+        + (f", seed {spec['design']['seed']}" if "seed" in spec["design"] else "")
+        + f"; {len(variants)} variants on the same samples; {len(df)} of {total} runs stored\n"
+        f"- runs: stop time {manifest['settings'][variants[0]]['stop_time']:g} s, "
+        f"algorithm {run['algorithm']}, steps "
+        + ", ".join(sorted({f"{s['step']:g} s" for s in manifest["settings"].values()}))
+        + f", wall-time limit {run['timeout']:g} s per run\n"
+        f"- metrics at every communication step; error {' - '.join(spec['metrics']['error'])}, "
+        f"max |e| after {spec['metrics']['settle_time']:g} s"
+        + (f", actuator {spec['metrics']['actuator']}" if spec["metrics"].get("actuator") else "")
+        + "\n- angles in degrees here only (the store is SI)\n\n"
+    )
+    if params:
+        md.append("Uncertain parameters:\n\n")
+        md += [f"- {_describe(p, spec['parameters'][p], units.get(p, ''))}\n" for p in params]
+        md.append("\n")
+    md.append("Variants: " + ", ".join(f"`{v}`" for v in variants) + "\n\n")
+    if len(df) < total:
+        md.append(f"**Incomplete:** {total - len(df)} runs are missing; run the campaign again to finish it.\n\n")
+
+    md.append("## Failures\n\nFailure = diverged or failed; 95 % Wilson score interval.\n\n")
+    md.append(
+        _md_table(
+            failures,
+            [
+                ("variant", "variant"),
+                ("runs", "runs"),
+                ("ok", "ok"),
+                ("diverged", "diverged"),
+                ("failed", "failed"),
+                ("p_fail", "P(failure)"),
+                ("wilson_low", "95 % low"),
+                ("wilson_high", "95 % high"),
+            ],
+        )  # fmt: skip
+    )
+    bad = df[df["status"] != "ok"]
+    if len(bad):
+        md.append("\nFirst runs that were not ok:\n\n")
+        for _, r in bad.head(10).iterrows():
+            md.append(f"- sample {r['sample']}, `{r['variant']}`: {r['status']}: {str(r['message'])[:300]}\n")
+    md.append("\n## Metrics per variant (ok runs)\n\n")
+    for m in metric_cols:
+        rows = [r for r in summary if r["metric"] == m]
+        if not rows:
+            continue
+        md.append(f"### {_label(m, rows[0]['unit'])}\n\n")
+        md.append(
+            _md_table(
+                rows,
+                [
+                    ("variant", "variant"),
+                    ("n_ok", "n"),
+                    ("p5", "p5"),
+                    ("p50", "p50"),
+                    ("p95", "p95"),
+                    ("max", "max"),
+                    ("mean", "mean"),
+                ],
+            )  # fmt: skip
+            + "\n"
+        )
+    if pairs and len(variants) > 1:
+        md.append(
+            "## Pairwise comparison on common samples\n\nFraction of samples (both runs ok) where A's metric "
+            "is lower than B's, with its 95 % Wilson interval, and the median of A - B. "
+            "All metrics: `pairwise.csv`.\n\n"
+        )
+        for m in [k for k in ("IAE", "tv_per_s") if k in lower]:
+            rows = [r for r in pairs if r["metric"] == m and variants.index(r["A"]) < variants.index(r["B"])]
+            md.append(f"### {_label(m, rows[0]['unit'] if rows else '')}\n\n")
+            md.append(
+                _md_table(
+                    rows,
+                    [
+                        ("A", "A"),
+                        ("B", "B"),
+                        ("n_common", "n"),
+                        ("frac_A_better", "A < B"),
+                        ("wilson_low", "95 % low"),
+                        ("wilson_high", "95 % high"),
+                        ("median_A_minus_B", "median A - B"),
+                        ("A_ok_B_not", "A ok, B not"),
+                        ("B_ok_A_not", "B ok, A not"),
+                    ],
+                )  # fmt: skip
+                + "\n"
+            )
+    if sob:
+        md.append("## Sobol indices (Saltelli design)\n\nS1: first order, ST: total; +- 95 % bootstrap half-width.\n\n")
+        for m in sorted({r["metric"] for r in sob}, key=lower.index):
+            md.append(f"### {LABELS.get(m, m)}\n\n")
+            md.append(
+                _md_table(
+                    [r for r in sob if r["metric"] == m],
+                    [
+                        ("variant", "variant"),
+                        ("parameter", "parameter"),
+                        ("S1", "S1"),
+                        ("S1_conf", "+-"),
+                        ("ST", "ST"),
+                        ("ST_conf", "+-"),
+                    ],
+                )  # fmt: skip
+                + "\n"
+            )
+    if mor:
+        md.append(
+            "## Morris screening\n\nmu*: mean |elementary effect| per whole range of a parameter (quantile scale).\n\n"
+        )
+        for m in sorted({r["metric"] for r in mor}, key=lower.index):
+            md.append(f"### {LABELS.get(m, m)}\n\n")
+            md.append(
+                _md_table(
+                    [r for r in mor if r["metric"] == m],
+                    [
+                        ("variant", "variant"),
+                        ("parameter", "parameter"),
+                        ("mu_star", "mu*"),
+                        ("mu_star_conf", "+-"),
+                        ("sigma", "sigma"),
+                        ("unit", "unit"),
+                    ],
+                )  # fmt: skip
+                + "\n"
+            )
+    if notes:
+        md.append("## Notes\n\n" + "".join(f"- {n}\n" for n in notes) + "\n")
+    if fig_links:
+        md.append("## Figures\n\n" + "".join(f"![{t}]({p})\n\n" for t, p in fig_links))
+    md.append(
+        "Files: `summary.csv`, `failures.csv`, `pairwise.csv`"
+        + (", `sobol.csv`" if method == "saltelli" else "")
+        + (", `morris.csv`" if method == "morris" else "")
+        + "; the rows themselves: `results/*.parquet` in the campaign folder.\n"
+    )
+    (out / "report.md").write_text("".join(md), "utf-8")
+    written.insert(0, out / "report.md")
+    log(f"wrote {len(written)} files into {out}")
+    return written
