@@ -682,15 +682,10 @@ def parse_spec(raw: dict, *, base_dir: Path | None, source: str | None = None) -
 
     params_raw = c.table(raw, "parameters", "parameters")
     parameters: list[Parameter] = []
-    seen_lower: dict[str, str] = {}
-    for pname, praw in params_raw.items():
+    for pname, praw in params_raw.items():  # TOML itself refuses a key given twice
         where = f"parameters.{_q(pname)}"
         if c.signal(pname, where) is None:
             continue
-        if pname.lower() in seen_lower:
-            c.add(where, f"duplicate parameter (also given as {seen_lower[pname.lower()]!r})")
-            continue
-        seen_lower[pname.lower()] = pname
         dist = _parse_distribution(c, praw, where, method)
         if dist is not None:
             parameters.append(Parameter(pname, dist))
