@@ -243,7 +243,7 @@ class ResultStore:
             part = self._part_path(tag)
             if not part.exists():
                 rows = _journal_rows(j)
-                have = {(int(s), str(v)) for s, v in _keys(self.results)}
+                have = {(int(s), str(v)) for s, v in _keys(self.results, journals=False)}
                 rows = [r for r in rows if (int(r["sample"]), str(r["variant"])) not in have]
                 if rows:
                     table = pa.Table.from_pylist(rows, schema=self.schema)
@@ -270,12 +270,12 @@ def _journal_rows(path: Path) -> list[dict]:
     return rows
 
 
-def _keys(results: Path) -> list[tuple[int, str]]:
+def _keys(results: Path, journals: bool = True) -> list[tuple[int, str]]:
     keys: list[tuple[int, str]] = []
     for part in sorted(results.glob("part-*.parquet")):
         t = pq.read_table(part, columns=["sample", "variant"])
         keys += zip(t.column("sample").to_pylist(), t.column("variant").to_pylist())
-    for j in sorted(results.glob("_journal-*.jsonl")):
+    for j in sorted(results.glob("_journal-*.jsonl")) if journals else []:
         keys += [(r["sample"], r["variant"]) for r in _journal_rows(j)]
     return keys
 
