@@ -19,17 +19,32 @@ Examples
 >>> write_report("out/robustness")                                        # doctest: +SKIP
 """
 
-from .design import SampleTable, sample_table, table_sha256
-from .engine import run_campaign
-from .spec import Spec, SpecError, check_against_system, load_spec
-from .store import ResultStore, StoreError, read_manifest, read_results, read_samples
+import importlib
+
+_EXPORTS = {
+    "SampleTable": ".design",
+    "sample_table": ".design",
+    "table_sha256": ".design",
+    "run_campaign": ".engine",
+    "Spec": ".spec",
+    "SpecError": ".spec",
+    "check_against_system": ".spec",
+    "load_spec": ".spec",
+    "ResultStore": ".store",
+    "StoreError": ".store",
+    "read_manifest": ".store",
+    "read_results": ".store",
+    "read_samples": ".store",
+    "write_report": ".report",
+}
 
 
-def write_report(folder, out=None, log=print):
-    """Write the report of a campaign folder (see :func:`auvcosim.campaign.report.write_report`)."""
-    from .report import write_report as _write
-
-    return _write(folder, out=out, log=log)
+def __getattr__(name):
+    # imported on first use, so that a worker's run host (python -m auvcosim.campaign.runhost)
+    # starts without loading Dask, pyarrow and SALib
+    if name in _EXPORTS:
+        return getattr(importlib.import_module(_EXPORTS[name], __name__), name)
+    raise AttributeError(f"module {__name__!r} has no attribute {name!r}")
 
 
 __all__ = [
