@@ -270,7 +270,7 @@ def _write_csv(path: Path, rows: list[dict]) -> Path:
             w = csv.DictWriter(f, fieldnames=list(rows[0]), lineterminator="\n")
             w.writeheader()
             for r in rows:
-                w.writerow({k: (f"{v:.6g}" if isinstance(v, float) else v) for k, v in r.items()})
+                w.writerow({k: (f"{v:.10g}" if isinstance(v, float) else v) for k, v in r.items()})
     return path
 
 
@@ -315,7 +315,7 @@ def _fig_distributions(df, metrics, units, variants, path: Path) -> Path:
                 medianprops={"color": "black"},
             )
         for k, (p, x) in enumerate(zip(pos, data)):
-            ax.scatter(x, p + rng.uniform(-0.18, 0.18, len(x)), s=6, alpha=0.45, color=COLORS[k % len(COLORS)], lw=0)
+            ax.scatter(x, p + rng.uniform(-0.18, 0.18, len(x)), s=9, alpha=0.5, color=COLORS[k % len(COLORS)], lw=0)
         ax.set_yticks(pos, variants, fontsize=8)
         allx = np.concatenate(data) if data else np.array([])
         if len(allx) and allx.min() > 0 and allx.max() / allx.min() > 100:
@@ -358,6 +358,8 @@ def _fig_vs_parameters(df, metric, params, units, variants, path: Path) -> Path:
 
 
 def _fig_heatmaps(df, metric, params, units, variants, path: Path) -> Path:
+    import matplotlib
+
     pa, pb = params
     f, u = display(units.get(metric, ""))
     fa, ua = display(units.get(pa, ""))
@@ -379,13 +381,19 @@ def _fig_heatmaps(df, metric, params, units, variants, path: Path) -> Path:
             ia = int(np.searchsorted(xa, r[pa]))
             ib = int(np.searchsorted(xb, r[pb]))
             grid[ib, ia] = r[metric] * f if r["status"] == "ok" else np.nan
-        im = ax.imshow(grid, origin="lower", aspect="auto", cmap="viridis", vmin=vmin, vmax=vmax)
+        cmap = matplotlib.colormaps["viridis"].with_extremes(bad="#d0d0d0")
+        im = ax.imshow(np.ma.masked_invalid(grid), origin="lower", aspect="auto", cmap=cmap, vmin=vmin, vmax=vmax)
         ax.set_xticks(range(len(xa)), [f"{x * fa:.3g}" for x in xa], fontsize=7, rotation=45)
         ax.set_yticks(range(len(xb)), [f"{x * fb:.3g}" for x in xb], fontsize=7)
         for ib in range(len(xb)):
             for ia in range(len(xa)):
-                text = "x" if np.isnan(grid[ib, ia]) else f"{grid[ib, ia]:.3g}"
-                ax.text(ia, ib, text, ha="center", va="center", fontsize=6, color="white")
+                value = grid[ib, ia]
+                if np.isnan(value):
+                    ax.text(ia, ib, "x", ha="center", va="center", fontsize=9, color="black")
+                    continue
+                bright = (value - vmin) / (vmax - vmin) > 0.6 if vmax > vmin else False
+                ax.text(ia, ib, f"{value:.3g}", ha="center", va="center", fontsize=7,
+                        color="black" if bright else "white")  # fmt: skip
         ax.set_xlabel(f"{pa} [{ua}]" if ua and ua != "1" else pa, fontsize=8)
         ax.set_ylabel(f"{pb} [{ub}]" if ub and ub != "1" else pb, fontsize=8)
         ax.set_title(v, fontsize=9)
@@ -393,7 +401,7 @@ def _fig_heatmaps(df, metric, params, units, variants, path: Path) -> Path:
         axes[j // ncols][j % ncols].set_visible(False)
     if im is not None:
         fig.colorbar(im, ax=[a for row in axes for a in row if a.get_visible()], label=_label(metric, u), shrink=0.9)
-    fig.suptitle(f"{LABELS.get(metric, metric)} over the grid (x: run not ok)", fontsize=10)
+    fig.suptitle(f"{LABELS.get(metric, metric)} over the grid (grey x: run not ok)", fontsize=10)
     return _save(fig, path)
 
 
@@ -461,7 +469,7 @@ def _describe(name: str, dist: dict, unit: str) -> str:
     f, u = display(unit)
     rel = dist.get("relative", False)
     if rel:
-        f, u = 1.0, "x nominal"
+        f = 1.0
     kind = dist["distribution"]
 
     def s(x):
@@ -477,9 +485,13 @@ def _describe(name: str, dist: dict, unit: str) -> str:
     else:
         vals = dist["values"]
         text = "levels " + ", ".join(str(v) if isinstance(v, bool) else s(v) for v in vals)
+    if u and u != "1" and not rel:
+        text += f" {u}"
+    elif rel:
+        text += " (x nominal)"
     if "points" in dist:
         text += f", {dist['points']} grid points"
-    return f"`{name}`: {text}" + (f" {u}" if u and u != "1" and not rel else (" (x nominal)" if rel else ""))
+    return f"`{name}`: {text}"
 
 
 def write_report(folder, out=None, log=print) -> list[Path]:

@@ -155,7 +155,8 @@ class ResultStore:
             if spec_text is not None:
                 _atomic_write(self.folder / "spec.toml", lambda p: Path(p).write_text(spec_text, "utf-8"))
             _atomic_write(
-                existing, lambda p: Path(p).write_text(json.dumps(self.manifest, indent=1, sort_keys=True), "utf-8")
+                existing,
+                lambda p: Path(p).write_text(json.dumps(self.manifest, indent=1), "utf-8"),  # keeps spec order
             )
         self.results.mkdir(exist_ok=True)
         self._recover()
@@ -299,7 +300,7 @@ def read_results(folder: str | os.PathLike):
     table = pa.concat_tables(tables) if tables else schema.empty_table()
     df = table.to_pandas()
     df = df.drop_duplicates(["sample", "variant"], keep="first")
-    order = {v: i for i, v in enumerate(manifest["spec"]["variants"])}
+    order = {v: i for i, v in enumerate(manifest.get("variants") or manifest["spec"]["variants"])}
     df = df.assign(_v=df["variant"].map(order)).sort_values(["sample", "_v"], kind="stable").drop(columns="_v")
     return df.reset_index(drop=True)
 
