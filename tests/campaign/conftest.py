@@ -1,6 +1,18 @@
+import json
+import os
+import signal
+import subprocess
+import sys
 import textwrap
+import time
+from pathlib import Path
 
 import pytest
+
+from auvcosim.build import ROOT
+
+HERE = Path(__file__).resolve().parent
+DELAY = 0.15  # s of wall time per run of the behaving runner (makes "mid-campaign" last a few seconds)
 
 BASE = """
 name = "t"
@@ -49,3 +61,83 @@ def write_spec(tmp_path, heading_ssp):
         return path
 
     return write
+
+
+def campaign_env():
+    path = os.pathsep.join([str(ROOT / "src"), str(HERE), os.environ.get("PYTHONPATH", "")])
+    return dict(os.environ, PYTHONPATH=path.rstrip(os.pathsep), AUVCOSIM_TEST_DELAY=str(DELAY))
+
+
+def _dask():
+    return str(Path(sys.executable).with_name("dask"))
+
+
+@pytest.fixture(scope="module")
+def cluster(tmp_path_factory):
+    """A scheduler and two single-threaded workers (each with its nanny), all on 127.0.0.1."""
+    from distributed import Client
+
+    tmp = tmp_path_factory.mktemp("dask")
+    sched_file = tmp / "scheduler.json"
+    log = open(tmp / "cluster.log", "wb")  # noqa: SIM115
+    procs = [
+        subprocess.Popen(
+            [
+                _dask(),
+                "scheduler",
+                "--host",
+                "127.0.0.1",
+                "--port",
+                "0",
+                "--no-dashboard",
+                "--scheduler-file",
+                str(sched_file),
+            ],
+            env=campaign_env(),
+            stdout=log,
+            stderr=log,
+        )  # fmt: skip
+    ]
+    deadline = time.monotonic() + 60
+    while not sched_file.exists() and time.monotonic() < deadline:
+        time.sleep(0.1)
+    address = json.loads(sched_file.read_text())["address"]
+    for i in range(2):
+        procs.append(
+            subprocess.Popen(
+                [
+                    _dask(),
+                    "worker",
+                    address,
+                    "--nthreads",
+                    "1",
+                    "--nworkers",
+                    "1",
+                    "--host",
+                    "127.0.0.1",
+                    "--no-dashboard",
+                    "--name",
+                    f"w{i}",
+                    "--local-directory",
+                    str(tmp / f"w{i}"),
+                ],
+                env=campaign_env(),
+                stdout=log,
+                stderr=log,
+            )  # fmt: skip
+        )
+    client = Client(address, timeout="30s")
+    client.wait_for_workers(2, timeout=60)
+    try:
+        yield {"address": address, "client": client, "tmp": tmp}
+    finally:
+        client.close()
+        for p in reversed(procs):
+            p.send_signal(signal.SIGTERM)
+        for p in reversed(procs):
+            try:
+                p.wait(timeout=20)
+            except subprocess.TimeoutExpired:
+                p.kill()
+                p.wait()
+        log.close()

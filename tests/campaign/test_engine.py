@@ -6,7 +6,6 @@ each row can be compared exactly with a serial evaluation; the co-simulation its
 the same engine in ``test_campaign_e2e.py``.
 """
 
-import json
 import os
 import signal
 import subprocess
@@ -15,95 +14,14 @@ import threading
 import time
 from pathlib import Path
 
-import pytest
 import runners
+from conftest import DELAY, HERE  # noqa: F401  (the cluster fixture lives there)
+from conftest import campaign_env as _env
 
 from auvcosim.build import ROOT
 from auvcosim.campaign import read_manifest, read_results, run_campaign
 
-HERE = Path(__file__).resolve().parent
-DELAY = 0.15  # s of wall time per run of the behaving runner (makes "mid-campaign" last a few seconds)
 PI = 3.141592653589793
-
-
-def _env():
-    path = os.pathsep.join([str(ROOT / "src"), str(HERE), os.environ.get("PYTHONPATH", "")])
-    return dict(os.environ, PYTHONPATH=path.rstrip(os.pathsep), AUVCOSIM_TEST_DELAY=str(DELAY))
-
-
-def _dask():
-    return str(Path(sys.executable).with_name("dask"))
-
-
-@pytest.fixture(scope="module")
-def cluster(tmp_path_factory):
-    """A scheduler and two single-threaded workers (each with its nanny), all on 127.0.0.1."""
-    from distributed import Client
-
-    tmp = tmp_path_factory.mktemp("dask")
-    sched_file = tmp / "scheduler.json"
-    log = open(tmp / "cluster.log", "wb")  # noqa: SIM115
-    procs = [
-        subprocess.Popen(
-            [
-                _dask(),
-                "scheduler",
-                "--host",
-                "127.0.0.1",
-                "--port",
-                "0",
-                "--no-dashboard",
-                "--scheduler-file",
-                str(sched_file),
-            ],
-            env=_env(),
-            stdout=log,
-            stderr=log,
-        )  # fmt: skip
-    ]
-    deadline = time.monotonic() + 60
-    while not sched_file.exists() and time.monotonic() < deadline:
-        time.sleep(0.1)
-    address = json.loads(sched_file.read_text())["address"]
-    for i in range(2):
-        procs.append(
-            subprocess.Popen(
-                [
-                    _dask(),
-                    "worker",
-                    address,
-                    "--nthreads",
-                    "1",
-                    "--nworkers",
-                    "1",
-                    "--host",
-                    "127.0.0.1",
-                    "--no-dashboard",
-                    "--name",
-                    f"w{i}",
-                    "--local-directory",
-                    str(tmp / f"w{i}"),
-                ],
-                env=_env(),
-                stdout=log,
-                stderr=log,
-            )  # fmt: skip
-        )
-    client = Client(address, timeout="30s")
-    client.wait_for_workers(2, timeout=60)
-    try:
-        yield {"address": address, "client": client, "tmp": tmp}
-    finally:
-        client.close()
-        for p in reversed(procs):
-            p.send_signal(signal.SIGTERM)
-        for p in reversed(procs):
-            try:
-                p.wait(timeout=20)
-            except subprocess.TimeoutExpired:
-                p.kill()
-                p.wait()
-        log.close()
 
 
 def _spec(tmp_path, ssp, body, name="spec.toml"):
