@@ -136,6 +136,7 @@ class ResultStore:
         self.results = self.folder / "results"
         self.part_rows = int(part_rows)
         self.schema = row_schema(manifest["parameters"], manifest["metrics"])
+        self._names = list(self.schema.names)
         existing = self.folder / MANIFEST
         if existing.exists():
             old = read_manifest(self.folder)
@@ -204,7 +205,7 @@ class ResultStore:
             raise StoreError(f"sample {key[0]}, variant {key[1]!r}: already has a row")
         if row.get("status") not in STATUS:
             raise ValueError(f"status {row.get('status')!r} is not one of {', '.join(STATUS)}")
-        clean = {f.name: _plain(row.get(f.name)) for f in self.schema}
+        clean = {n: _plain(row.get(n)) for n in self._names}
         if self._journal is None:
             self._journal = open(self._journal_path(self._seq), "a", encoding="utf-8")  # noqa: SIM115
         self._journal.write(json.dumps(clean) + "\n")

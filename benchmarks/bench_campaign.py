@@ -1,0 +1,259 @@
+#!/usr/bin/env python3
+"""Benchmark: the campaign engine (Dask, run hosts, results store). Prints figures, asserts nothing.
+
+    python benchmarks/bench_campaign.py [--skip engine|real|memory ...] [--run-seconds 20]
+                                        [--runs 16] [--memory-runs 1000]
+
+Sections
+--------
+engine   the engine's own cost per run, with a run function that does nothing (no FMU): run host
+         round trip, run host start, store append, and whole campaigns through the embedded
+         cluster with 1 and 2 workers (scheduling + round trip + storing per run).
+real     the heading system (needs the master API v2): runs of ``--run-seconds`` simulated seconds
+         with 1 and 2 workers (runs per second and their ratio, target >= 1.8 on an idle 2-core
+         machine), and the per-run overhead against the same run made directly with one
+         ``Simulator`` in this process (target <= 5 % of a 20 s run).
+memory   RSS of a worker and its run host every 100 runs over ``--memory-runs`` short runs (needs
+         the master API v2; flat means no leak per run).
+
+The machine is shared: compare ratios within one invocation; the 1- and 2-worker campaigns are
+run in alternation (``--rounds``).
+"""
+
+import argparse
+import os
+import shutil
+import statistics
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT / "src"))
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+
+# --------------------------------------------------------------------------- run functions
+
+
+def make_noop(init):
+    """A run function that returns at once: what remains is the engine's cost."""
+
+    def runner(task, progress=None):
+        return {"metrics": {}, "status": "ok", "message": ""}
+
+    return runner
+
+
+def spec_text(ssp, method="lhs", samples=8, stop=20.0, variants=("C-asmc-do-aw-robust-bl",)):
+    body = f"""
+name = "bench"
+[system]
+path = "{ssp}"
+[run]
+stop_time = {stop}
+step = 0.001
+[design]
+method = "{method}"
+samples = {samples}
+seed = 1
+[parameters."plant.c3"]
+distribution = "uniform"
+relative = true
+low = 0.5
+high = 1.5
+[metrics]
+error = ["plant.psi", "controller.psi_d"]
+settle_time = 0.0
+actuator = "actuator.delta_r"
+actuator_limit = 0.20943951023931956
+final = ["controller.b_hat"]
+"""
+    for i, v in enumerate(variants):
+        body += f'[variants.v{i}]\nparameter_set = "{v}"\n'
+    return body
+
+
+def build_ssp(tmp):
+    from auvcosim.build import build_all, build_systems
+
+    build_all(tmp / "fmus", log=lambda *a: None)
+    return build_systems(tmp / "fmus", tmp / "ssp", log=lambda *a: None, ssd_folder=None)["heading"]
+
+
+def campaign(tmp, ssp, name, workers, runner, samples, stop=20.0, rounds_tag=""):
+    from auvcosim.campaign import read_results, run_campaign
+
+    spec = tmp / f"{name}.toml"
+    spec.write_text(spec_text(ssp, samples=samples, stop=stop))
+    out = tmp / f"{name}{rounds_tag}-out"
+    shutil.rmtree(out, ignore_errors=True)
+    t0 = time.perf_counter()
+    summary = run_campaign(spec, out, workers=workers, runner=runner, progress=False, log=lambda s: None)
+    wall = time.perf_counter() - t0
+    return wall, summary, read_results(out)
+
+
+# --------------------------------------------------------------------------- sections
+
+
+def bench_engine(tmp, ssp, rounds):
+    from auvcosim.campaign.runhost import RunHost
+    from auvcosim.campaign.store import ResultStore
+
+    print("engine (a run function that does nothing)")
+    host = RunHost("bench_campaign:make_noop", {})
+    t0 = time.perf_counter()
+    host.run({"stop_time": 1.0}, 60)
+    print(f"  run host start + first task      {1000 * (time.perf_counter() - t0):8.1f} ms")
+    n = 2000
+    t0 = time.perf_counter()
+    for _ in range(n):
+        host.run({"stop_time": 1.0, "parameters": {"plant.c3": 1.0}}, 60)
+    print(f"  run host round trip              {1e6 * (time.perf_counter() - t0) / n:8.1f} us per run")
+    host.close()
+    manifest = {
+        "spec": {"name": "b"},
+        "spec_sha256": "0" * 64,
+        "system_sha256": "0" * 64,
+        "parameters": {f"p{i}": "float64" for i in range(10)},
+        "metrics": [f"m{i}" for i in range(12)],
+        "variants": ["a"],
+    }
+    row = {"variant": "a", "status": "ok", "message": "", "worker": "w", "wall_s": 1.0, "attempts": 1}
+    row.update({f"p{i}": 0.5 for i in range(10)})
+    row.update({f"m{i}": 1.5 for i in range(12)})
+    with ResultStore(tmp / "store-bench", manifest) as store:
+        t0 = time.perf_counter()
+        for s in range(n):
+            store.append(dict(row, sample=s))
+        dt = time.perf_counter() - t0
+    print(f"  store append (journal + parts)   {1e6 * dt / n:8.1f} us per row")
+    walls = {(w, n): [] for w in (1, 2) for n in (100, 400)}
+    for r in range(rounds):
+        for w in (1, 2):
+            for n in (100, 400):
+                wall, _, _ = campaign(tmp, ssp, "noop", w, "bench_campaign:make_noop", n, rounds_tag=f"{w}-{n}-{r}")
+                walls[(w, n)].append(wall)
+    for w in (1, 2):
+        t100, t400 = min(walls[(w, 100)]), min(walls[(w, 400)])
+        print(f"  no-op campaigns, {w} worker(s): 100 runs {t100:6.2f} s, 400 runs {t400:6.2f} s (wall, cluster "
+              f"start and stop included): {1000 * (t400 - t100) / 300:.2f} ms per added run")  # fmt: skip
+
+
+def bench_real(tmp, ssp, runs, run_seconds, rounds):
+    import auvcosim.master as master
+
+    print(f"real runs (heading system, {run_seconds:g} s simulated each)")
+    if not hasattr(master, "Simulator"):
+        print("  skipped: needs the master API v2 (auvcosim.master.Simulator, Metrics)")
+        return
+    from auvcosim.campaign import load_spec
+
+    spec_path = tmp / "direct.toml"
+    spec_path.write_text(spec_text(ssp, samples=2, stop=run_seconds))
+    spec = load_spec(spec_path)
+    direct = []
+    with master.Simulator(ssp) as sim:
+        for i in range(2 * rounds):
+            m = master.Metrics(**spec.metrics.observer_kwargs())
+            t0 = time.perf_counter()
+            sim.run(parameter_set="C-asmc-do-aw-robust-bl", parameters={"plant.c3": 104.3 * (0.9 + 0.1 * i)},
+                    stop_time=run_seconds, step_size=0.001, record=[], observers=[m])  # fmt: skip
+            direct.append(time.perf_counter() - t0)
+    bare = statistics.median(direct)
+    print(f"  direct Simulator.run in this process   {bare:8.2f} s per run (median of {len(direct)})")
+    rates = {1: [], 2: []}
+    per_run = {1: [], 2: []}
+    for r in range(rounds):
+        for w in (1, 2):
+            wall, summary, df = campaign(tmp, ssp, "real", w, "auvcosim.campaign.worker:make_runner", runs,
+                                         stop=run_seconds, rounds_tag=f"{w}-{r}")  # fmt: skip
+            rates[w].append(summary["ran"] / wall)
+            per_run[w].append(float(df["wall_s"].iloc[w:].median()))  # the first run of each worker loads the system
+    r1, r2 = max(rates[1]), max(rates[2])
+    print(f"  {runs} runs, 1 worker                    {r1:8.3f} runs/s")
+    print(f"  {runs} runs, 2 workers                   {r2:8.3f} runs/s   ratio {r2 / r1:.2f} (target >= 1.8)")
+    worker_run = min(per_run[1])
+    print(f"  one run inside a worker (median)       {worker_run:8.2f} s")
+    wall_per_run = runs / r1
+    print(
+        f"  overhead per run (1 worker, campaign wall / runs - direct run): {wall_per_run - bare:+.3f} s "
+        f"= {100 * (wall_per_run - bare) / bare:+.1f} % of the run (target <= 5 %; includes cluster start "
+        f"and the system's first load, spread over {runs} runs)"
+    )
+    print(f"  overhead inside the worker (run host + metrics + reset): {100 * (worker_run - bare) / bare:+.1f} %")
+
+
+def bench_memory(tmp, ssp, n_runs):
+    import auvcosim.master as master
+
+    print(f"memory ({n_runs} runs of 0.2 s simulated on one worker)")
+    if not hasattr(master, "Simulator"):
+        print("  skipped: needs the master API v2 (auvcosim.master.Simulator, Metrics)")
+        return
+    import threading
+
+    import psutil
+    from distributed import Client
+
+    from auvcosim.campaign import run_campaign
+
+    spec = tmp / "mem.toml"
+    spec.write_text(spec_text(ssp, method="montecarlo", samples=n_runs, stop=0.2))
+    samples = []
+    done = threading.Event()
+
+    def watch(address):
+        c = Client(address)
+        pid = next(iter(c.run(os.getpid).values()))
+        proc = psutil.Process(pid)
+        start = time.monotonic()
+        while not done.is_set():
+            kids = proc.children()
+            rss = [proc.memory_info().rss] + [k.memory_info().rss for k in kids]
+            stored = sum(f.read_text().count("\n") for f in (tmp / "mem-out" / "results").glob("_journal-*"))
+            samples.append((time.monotonic() - start, stored, rss))
+            time.sleep(2.0)
+        c.close()
+
+    from distributed import LocalCluster
+
+    with LocalCluster(n_workers=1, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
+        t = threading.Thread(target=watch, args=(cluster.scheduler_address,), daemon=True)
+        t.start()
+        run_campaign(spec, tmp / "mem-out", scheduler=cluster.scheduler_address, progress=False, log=lambda s: None)
+        done.set()
+        t.join(timeout=10)
+    for when, stored, rss in samples[:: max(1, len(samples) // 12)]:
+        print(f"  t = {when:6.0f} s, ~{stored:5d} rows in the journal: worker {rss[0] / 2**20:7.1f} MiB, "
+              f"run host {(rss[1] if len(rss) > 1 else 0) / 2**20:7.1f} MiB")  # fmt: skip
+
+
+def main():
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--skip", nargs="*", default=[], choices=("engine", "real", "memory"))
+    parser.add_argument("--run-seconds", type=float, default=20.0)
+    parser.add_argument("--runs", type=int, default=16)
+    parser.add_argument("--memory-runs", type=int, default=1000)
+    parser.add_argument("--rounds", type=int, default=2)
+    args = parser.parse_args()
+    os.environ["PYTHONPATH"] = os.pathsep.join([str(ROOT / "src"), str(Path(__file__).resolve().parent)])
+    tmp = Path(tempfile.mkdtemp(prefix="bench-campaign-"))
+    try:
+        ssp = build_ssp(tmp)
+        if "engine" not in args.skip:
+            bench_engine(tmp, ssp, args.rounds)
+        if "real" not in args.skip:
+            bench_real(tmp, ssp, args.runs, args.run_seconds, args.rounds)
+        if "memory" not in args.skip:
+            bench_memory(tmp, ssp, args.memory_runs)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+    sys.stdout.flush()
+    os._exit(0)  # pythonfmu's exit handler (see auvcosim.cli.entry)
+
+
+if __name__ == "__main__":
+    main()
