@@ -139,7 +139,8 @@ def test_real_cluster_with_a_worker_killed_equals_serial_runs(cluster, write_spe
             assert params["actuator.b_l"] == table.row(int(r["sample"]))["actuator.b_l"]
             sim.run(parameter_set=pset, parameters=params, stop_time=STOP, step_size=0.001, record=[], observers=[m])
             for key in spec.metrics.columns():
-                got, want = r[key], m.values.get(key, math.nan)
+                got, want = r[key], m.values.get(key)
+                want = math.nan if want is None else want  # failure_time of a run that did not fail
                 assert (got == want) or (math.isnan(got) and math.isnan(want)), (r["sample"], r["variant"], key)
 
 

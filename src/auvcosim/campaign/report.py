@@ -530,7 +530,8 @@ def write_report(folder, out=None, log=print) -> list[Path]:
     pairs = pairwise_rows(df, lower, units, variants)
     written += [_write_csv(out / "summary.csv", summary), _write_csv(out / "failures.csv", failures)]
     written.append(_write_csv(out / "pairwise.csv", pairs))
-    sob, notes = ([], [])
+    sob: list[dict] = []
+    notes: list[str] = []
     mor: list[dict] = []
     if method == "saltelli":
         sob, notes = sobol_rows(df, manifest, lower, variants)
