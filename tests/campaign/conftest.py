@@ -1,52 +1,11 @@
 import json
-import os
 import signal
 import subprocess
-import sys
 import textwrap
 import time
-from pathlib import Path
 
 import pytest
-
-from auvcosim.build import ROOT
-
-HERE = Path(__file__).resolve().parent
-DELAY = 0.15  # s of wall time per run of the behaving runner (makes "mid-campaign" last a few seconds)
-
-BASE = """
-name = "t"
-[system]
-path = "{ssp}"
-parameter_set = "C-asmc-robust-bl"
-[run]
-stop_time = 2.0
-[design]
-method = "lhs"
-samples = 8
-seed = 7
-[parameters."plant.c3"]
-distribution = "uniform"
-low = 0.7
-high = 1.3
-relative = true
-[parameters."actuator.b_l"]
-distribution = "truncnormal"
-mean = 0.0227
-std = 0.01
-low = 0.0087
-high = 0.0524
-[variants.pid]
-parameter_set = "C-pid"
-[variants.robust]
-parameter_set = "C-asmc-robust-bl"
-[metrics]
-error = ["plant.psi", "controller.psi_d"]
-settle_time = 1.0
-actuator = "actuator.delta_r"
-actuator_limit = 0.20943951023931956
-final = ["controller.b_hat"]
-"""
+from campaign_support import BASE, _dask, campaign_env
 
 
 @pytest.fixture
@@ -61,15 +20,6 @@ def write_spec(tmp_path, heading_ssp):
         return path
 
     return write
-
-
-def campaign_env():
-    path = os.pathsep.join([str(ROOT / "src"), str(HERE), os.environ.get("PYTHONPATH", "")])
-    return dict(os.environ, PYTHONPATH=path.rstrip(os.pathsep), AUVCOSIM_TEST_DELAY=str(DELAY))
-
-
-def _dask():
-    return str(Path(sys.executable).with_name("dask"))
 
 
 @pytest.fixture(scope="module")

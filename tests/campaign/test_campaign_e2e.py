@@ -117,15 +117,21 @@ def test_real_cluster_with_a_worker_killed_equals_serial_runs(cluster, write_spe
     spec_path = write_spec(SPEC.format(ssp=heading_ssp, stop=STOP, samples=6, limit=LIMIT))
     out = tmp_path / "c"
     done = {}
-    t = threading.Thread(
-        target=lambda: done.setdefault("s", run_campaign(spec_path, out, scheduler=cluster["address"], log=print))
-    )
+
+    def go():
+        try:
+            done["s"] = run_campaign(spec_path, out, scheduler=cluster["address"], log=print)
+        except BaseException as exc:  # shown by the assertion below
+            done["error"] = repr(exc)
+
+    t = threading.Thread(target=go)
     t.start()
     deadline = time.monotonic() + 300
     while not list((out / "results").glob("_journal-*")) and time.monotonic() < deadline:
         time.sleep(0.05)
     os.kill(sorted(cluster["client"].run(os.getpid).values())[0], signal.SIGKILL)
     t.join(timeout=600)
+    assert not t.is_alive() and "error" not in done, done
     df = read_results(out)
     assert sorted(zip(df["sample"], df["variant"])) == sorted((s, v) for s in range(6) for v in ("pid", "robust"))
     # serial: one Simulator in this process, same parameters, same metrics bit for bit

@@ -67,6 +67,8 @@ __all__ = [
 
 DEFAULT_RUNNER = "auvcosim.campaign.worker:make_runner"
 WINDOW_PER_THREAD = 4  # tasks queued per worker thread; assumed: keeps workers busy, client and scheduler light
+POLL_SECONDS = 10.0  # s between checks for lost tasks while nothing finishes
+STALL_MARGIN = 120.0  # s; assumed: scheduling and transfer delays of a loaded cluster stay far below
 _HOSTS: dict[str, Any] = {}  # per worker process: system hash -> RunHost
 _SYSTEMS: dict[str, Path] = {}  # per worker process: system hash -> local .ssp copy
 
@@ -453,9 +455,9 @@ def run_campaign(
     StoreError
         For an output folder that holds another campaign.
     """
-    from distributed import as_completed
+    from distributed import wait
 
-    from .runhost import RunHostDied, RunHostError
+    from .runhost import START_TIMEOUT, RunHostDied, RunHostError
 
     if workers is not None and scheduler is not None:
         raise ValueError("give either workers (embedded cluster) or scheduler (existing cluster), not both")
@@ -504,56 +506,96 @@ def run_campaign(
         log(f"Dask dashboard: {dash}" if dash else "Dask dashboard: not available")
         plugin = SystemPlugin(prep["bytes"], prep["system_sha256"], runner)
         client.register_plugin(plugin, name=plugin.name)
-        starts: dict[str, int] = {}
+        starts: dict[str, int] = {}  # base task key -> run starts reported by workers
+        last_start: dict[str, float] = {}  # base task key -> when it last started (client clock)
 
         def on_start(event):
             _, msg = event
             starts[msg["key"]] = starts.get(msg["key"], 0) + 1
+            last_start[msg["key"]] = time.monotonic()
 
         client.subscribe_topic("auvcosim-run-start", on_start)
         pending = deque(tasks)
-        in_flight: dict[str, tuple[Any, dict]] = {}
-        ac = as_completed()
+        in_flight: dict[str, tuple[Any, dict]] = {}  # Dask key -> (future, task)
+        resubmitted: dict[str, int] = {}
         nthreads = max(1, sum(client.nthreads().values()))
+        stall_after = spec.run.timeout + START_TIMEOUT + STALL_MARGIN
+
+        def submit(task, dask_key):
+            fut = client.submit(execute_task, task, runner, key=dask_key, pure=False, retries=spec.run.retries)
+            in_flight[dask_key] = (fut, task)
 
         def submit_more():
             while pending and len(in_flight) < WINDOW_PER_THREAD * nthreads + 2:
                 task = pending.popleft()
-                fut = client.submit(
-                    execute_task, task, runner, key=task["key"], pure=False, retries=spec.run.retries
-                )  # fmt: skip
-                in_flight[task["key"]] = (fut, task)
-                ac.add(fut)
+                submit(task, task["key"])
+
+        def store_row(task, out_row, attempts):
+            store.append(_row(task, out_row, attempts))
+            summary["ran"] += 1
+            summary[out_row["status"]] += 1
+            bar.update(1)
+            bar.set_postfix(failed=summary["failed"], diverged=summary["diverged"], refresh=False)
+
+        def collect(fut, task):
+            attempts = max(1, starts.get(task["key"], 1))
+            try:
+                out_row = fut.result()
+            except RunHostDied as exc:
+                out_row = {"status": "failed", "message": f"{exc} ({attempts} attempts; run.retries)"}
+            except RunHostError as exc:
+                out_row = {"status": "failed", "message": str(exc)}
+            except (KeyboardInterrupt, SystemExit):
+                raise
+            except BaseException as exc:  # KilledWorker, a cancelled future, anything the scheduler reports
+                name = type(exc).__name__
+                if name == "KilledWorker":
+                    message = f"the worker processes running it died {attempts} times ({name}: {exc})"
+                else:
+                    message = f"{name}: {exc}"
+                out_row = {"status": "failed", "message": message}
+            store_row(task, out_row, attempts)
+            fut.release()
+
+        def check_stalls():
+            # A run host ends every run within run.timeout (+ its start); a task that started longer ago than
+            # that and has no result is lost somewhere in the cluster: submit it once more, then give up on it.
+            now = time.monotonic()
+            for dask_key, (fut, task) in list(in_flight.items()):
+                began = last_start.get(task["key"])
+                if began is None or now - began <= stall_after or fut.done():
+                    continue
+                del in_flight[dask_key]
+                fut.cancel()
+                n = resubmitted.get(task["key"], 0)
+                last_start.pop(task["key"], None)
+                if n < 1:
+                    resubmitted[task["key"]] = n + 1
+                    submit(task, f"{task['key']}-resubmitted{n + 1}")
+                else:
+                    attempts = max(1, starts.get(task["key"], 1))
+                    message = (
+                        f"no result from the cluster {stall_after:g} s after the run last started "
+                        f"(run.timeout + run host start + margin), also after one resubmission"
+                    )
+                    store_row(task, {"status": "failed", "message": message}, attempts)
 
         bar = _progress(total, len(done), enabled)
         try:
             submit_more()
-            for fut in ac:
-                entry = in_flight.pop(fut.key, None)
-                if entry is None:
-                    continue
-                _, task = entry
-                attempts = max(1, starts.get(task["key"], 1))
+            while in_flight:
+                futures = [f for f, _ in in_flight.values()]
                 try:
-                    out_row = fut.result()
-                except RunHostDied as exc:
-                    out_row = {"status": "failed", "message": f"{exc} ({attempts} attempts; run.retries)"}
-                except RunHostError as exc:
-                    out_row = {"status": "failed", "message": str(exc)}
-                except Exception as exc:  # KilledWorker and anything the scheduler reports
-                    name = type(exc).__name__
-                    if name == "KilledWorker":
-                        message = f"the worker processes running it died {attempts} times ({name}: {exc})"
-                    else:
-                        message = f"{name}: {exc}"
-                    out_row = {"status": "failed", "message": message}
-                store.append(_row(task, out_row, attempts))
-                summary["ran"] += 1
-                summary[out_row["status"]] += 1
-                bar.update(1)
-                bar.set_postfix(failed=summary["failed"], diverged=summary["diverged"], refresh=False)
-                fut.release()
-                if summary["ran"] % 50 == 0:
+                    finished = wait(futures, timeout=POLL_SECONDS, return_when="FIRST_COMPLETED").done
+                except TimeoutError:
+                    finished = set()
+                for fut in finished:
+                    entry = in_flight.pop(fut.key, None)
+                    if entry is not None:
+                        collect(fut, entry[1])
+                if not finished:
+                    check_stalls()
+                if summary["ran"] and summary["ran"] % 50 == 0:
                     nthreads = max(1, sum(client.nthreads().values()))
                 submit_more()
         except BaseException:

@@ -39,7 +39,7 @@ def make_behaving(init):
 
 def make_faulty(init):
     """Behaviour chosen by plant.c1: 1 hangs, 2 segfaults every time, 3 segfaults once per worker, else ok."""
-    marker = Path(init["temp_dir"]) / "crashed-once"
+    marker = Path(init["temp_dir"]) / "crashed-once"  # per worker: its local directory
 
     def runner(task, progress=None):
         c1 = task["parameters"]["plant.c1"]
@@ -48,8 +48,10 @@ def make_faulty(init):
                 time.sleep(0.05)
                 if progress:
                     progress(0.25)
-        if c1 == 2 or (c1 == 3 and not marker.exists()):
+        if c1 == 3 and not marker.exists():
             marker.touch()
+            os.kill(os.getpid(), signal.SIGSEGV)
+        if c1 == 2:
             os.kill(os.getpid(), signal.SIGSEGV)
         return {"metrics": {"IAE": float(c1)}, "status": "ok", "message": ""}
 

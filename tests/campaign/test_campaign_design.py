@@ -10,7 +10,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from scipy import stats
-from test_spec import RAW
+from test_campaign_spec import RAW
 
 from auvcosim.build import ROOT
 from auvcosim.campaign import load_spec, sample_table, table_sha256

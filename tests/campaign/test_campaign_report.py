@@ -3,9 +3,9 @@
 import csv
 import math
 
+import campaign_runners as runners
 import numpy as np
 import pytest
-import runners
 
 from auvcosim.campaign import ResultStore, load_spec, sample_table, write_report
 from auvcosim.campaign.design import applied_parameters

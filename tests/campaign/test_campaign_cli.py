@@ -5,7 +5,7 @@ import subprocess
 import sys
 
 import pytest
-from test_report import GRID, grid_metrics, make_folder
+from test_campaign_report import GRID, grid_metrics, make_folder
 
 from auvcosim.build import ROOT
 

@@ -4,7 +4,7 @@ import copy
 import sys
 
 import pytest
-from conftest import BASE
+from campaign_support import BASE
 
 from auvcosim.campaign import SpecError, check_against_system, load_spec
 from auvcosim.campaign.spec import parse_spec

@@ -1,7 +1,7 @@
 """The campaign engine on real Dask clusters: scheduling, worker deaths, hangs, crashes, resume.
 
 The cluster is started as a user would (``dask scheduler`` and two ``dask worker`` processes on
-127.0.0.1). The run function is swapped for models with closed-form answers (``runners.py``), so
+127.0.0.1). The run function is swapped for models with closed-form answers (``campaign_runners.py``), so
 each row can be compared exactly with a serial evaluation; the co-simulation itself goes through
 the same engine in ``test_campaign_e2e.py``.
 """
@@ -14,9 +14,9 @@ import threading
 import time
 from pathlib import Path
 
-import runners
-from conftest import DELAY, HERE  # noqa: F401  (the cluster fixture lives there)
-from conftest import campaign_env as _env
+import campaign_runners as runners
+from campaign_support import HERE
+from campaign_support import campaign_env as _env
 
 from auvcosim.build import ROOT
 from auvcosim.campaign import read_manifest, read_results, run_campaign
@@ -91,7 +91,7 @@ def test_a_worker_killed_mid_campaign_loses_nothing(cluster, tmp_path, heading_s
 
     def go():
         result["summary"] = run_campaign(
-            spec, out, scheduler=cluster["address"], runner="runners:make_behaving", log=lambda s: None
+            spec, out, scheduler=cluster["address"], runner="campaign_runners:make_behaving", log=lambda s: None
         )
 
     t = threading.Thread(target=go)
@@ -131,7 +131,7 @@ def test_hangs_and_crashes_become_failed_rows_and_transient_crashes_are_retried(
     spec = _spec(tmp_path, heading_ssp, FAULTY)
     t0 = time.monotonic()
     summary = run_campaign(
-        spec, tmp_path / "out", scheduler=cluster["address"], runner="runners:make_faulty", log=lambda s: None
+        spec, tmp_path / "out", scheduler=cluster["address"], runner="campaign_runners:make_faulty", log=lambda s: None
     )
     assert time.monotonic() - t0 < 60
     df = read_results(tmp_path / "out").set_index("plant.c1")
@@ -151,7 +151,7 @@ def test_hangs_and_crashes_become_failed_rows_and_transient_crashes_are_retried(
 def test_a_run_host_that_cannot_start_gives_failed_rows_with_the_reason(cluster, tmp_path, heading_ssp):
     spec = _spec(tmp_path, heading_ssp, FAULTY.replace("retries = 2", "retries = 0").replace(", 3.0, 4.0", ""))
     summary = run_campaign(
-        spec, tmp_path / "out", scheduler=cluster["address"], runner="runners:make_broken", log=lambda s: None
+        spec, tmp_path / "out", scheduler=cluster["address"], runner="campaign_runners:make_broken", log=lambda s: None
     )
     df = read_results(tmp_path / "out")
     assert summary["failed"] == 3 and len(df) == 3
@@ -162,7 +162,7 @@ CLIENT = """
 import sys
 sys.path[:0] = [{src!r}, {tests!r}]
 from auvcosim.campaign import run_campaign
-run_campaign({spec!r}, {out!r}, scheduler={address!r}, runner="runners:make_behaving", log=print)
+run_campaign({spec!r}, {out!r}, scheduler={address!r}, runner="campaign_runners:make_behaving", log=print)
 """
 
 
@@ -182,10 +182,14 @@ def test_resume_after_the_client_is_interrupted(cluster, tmp_path, heading_ssp):
     assert not list((out / "results").glob("_journal-*"))  # the interrupted client stored what it had
     stored = len(read_results(out))
     assert 6 <= stored < 40
-    summary = run_campaign(spec, out, scheduler=cluster["address"], runner="runners:make_behaving", log=lambda s: None)
+    summary = run_campaign(
+        spec, out, scheduler=cluster["address"], runner="campaign_runners:make_behaving", log=lambda s: None
+    )
     assert summary["already"] == stored and summary["ran"] == 40 - stored
     _check_complete_and_exact(out, 20, ["a", "b"])
-    again = run_campaign(spec, out, scheduler=cluster["address"], runner="runners:make_behaving", log=lambda s: None)
+    again = run_campaign(
+        spec, out, scheduler=cluster["address"], runner="campaign_runners:make_behaving", log=lambda s: None
+    )
     assert again["ran"] == 0 and again["already"] == 40
 
 
@@ -196,7 +200,7 @@ def test_embedded_local_cluster_runs_and_prints_the_dashboard(tmp_path, heading_
     for key, value in _env().items():  # the local cluster's workers import the test runners too
         monkeypatch.setenv(key, value)
     monkeypatch.setenv("AUVCOSIM_TEST_DELAY", "0")
-    summary = run_campaign(spec, tmp_path / "out", workers=2, runner="runners:make_behaving", log=lines.append)
+    summary = run_campaign(spec, tmp_path / "out", workers=2, runner="campaign_runners:make_behaving", log=lines.append)
     assert summary["ran"] == 8 and summary["ok"] == 8, read_results(tmp_path / "out")["message"].tolist()
     assert any(line.startswith("Dask dashboard: http://") for line in lines), lines
     _check_complete_and_exact(tmp_path / "out", 4, ["a", "b"])

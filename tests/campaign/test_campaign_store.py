@@ -70,7 +70,7 @@ def test_duckdb_reads_the_parts(tmp_path):
 CRASH = """
 import os, sys
 sys.path[:0] = [{src!r}, {tests!r}]
-from test_store import MANIFEST, row
+from test_campaign_store import MANIFEST, row
 from auvcosim.campaign import ResultStore
 store = ResultStore({folder!r}, MANIFEST, part_rows=100)
 for s in range(3):
