@@ -1,16 +1,24 @@
 """Reproduce Sections 5 and 6 of the paper: the canonical Section 5 scenario of paper notes §5
 (every variant) and the Section 6 climb (every climb variant).
 
-``reproduce(out_dir)`` builds the FMUs and the heading SSP inside ``out_dir/build``, runs every
-variant with the project's master (Gauss-Seidel, 1 ms) or, with ``engine="monolithic"``, with the
-pure models, writes one CSV per variant (10 ms grid) under ``out_dir/runs``, figures like the
-paper's Figs. 5-9 for each comparison group and the metrics table (Markdown and CSV); then the
-climb system (``out_dir/climb``: one CSV per variant, Figs. 11-15, ``climb_metrics.md``/``.csv``).
-Nothing is written outside ``out_dir``.
+``reproduce(out_dir)`` builds the FMUs and the SSP systems inside ``out_dir/build`` and runs every
+variant as a grid campaign of :mod:`auvcosim.campaign` (one sample, one run per variant, on an
+embedded Dask cluster of ``jobs`` process workers; the campaign folders are ``out_dir/campaign`` and
+``out_dir/climb/campaign``), or, with ``engine="monolithic"``, the pure models one after the other.
+It writes one CSV per variant (10 ms grid) under ``out_dir/runs``, figures like the paper's
+Figs. 5-9 for each comparison group and the metrics table (Markdown and CSV); then the climb
+(``out_dir/climb``: one CSV per variant, Figs. 11-15, ``climb_metrics.md``/``.csv``). Nothing is
+written outside ``out_dir``.
+
+Metrics of the co-simulation come from the master's streaming ``Metrics`` observer at every 1 ms
+communication step: IAE, ISE, the time at the stop, the rudder's total variation per second at
+every step (``TV_delta_step_deg_per_s``) and on the 10 ms grid (``TV_delta_deg_per_s``, the
+chattering measure of paper notes §2, comparable with earlier tables), max |e| over the second
+half of the run, |e| at the end. ``max_abs_delta_deg`` is read from the 10 ms record.
 """
 
 import math
-import multiprocessing
+import shutil
 from pathlib import Path
 
 from .models import params as P
@@ -53,71 +61,87 @@ def _variant_table():
     return {v[0]: v for v in P.variants()}
 
 
-def _run_one(job):
-    """Run one variant; returns (name, structured array, units). Top level for multiprocessing."""
-    name, engine, ssp, stop_time, csv_path = job
-    if engine == "monolithic":
-        from .monolithic import simulate_heading
-        from .systems.heading import variant_parameters
+def _monolithic(name, stop_time):
+    """One variant with the pure models; returns (structured array or None, failure or None)."""
+    from .monolithic import simulate_heading
+    from .systems.heading import variant_parameters
 
-        _, reading, law, mode, sw = _variant_table()[name]
-        every = int(round(OUTPUT_INTERVAL / P.SAMPLE_PERIOD))
-        try:
-            data = simulate_heading(
-                variant_parameters(reading, law, mode, sw),
-                stop_time=stop_time,
-                step=P.SAMPLE_PERIOD,
-                record_every=every,
-            )
-        except ValueError as exc:
-            return name, None, {}, f"{type(exc).__name__}: {exc}"
-        return name, data, {n: "" for n in data.dtype.names}, None
-    from .master import SimulationError, simulate
-
+    _, reading, law, mode, sw = _variant_table()[name]
+    every = int(round(OUTPUT_INTERVAL / P.SAMPLE_PERIOD))
     try:
-        result = simulate(
-            ssp,
-            parameter_set=name,
-            stop_time=stop_time,
-            output_interval=OUTPUT_INTERVAL,
-            record=list(RECORD),
-            output_csv=csv_path,
+        data = simulate_heading(
+            variant_parameters(reading, law, mode, sw), stop_time=stop_time, step=P.SAMPLE_PERIOD, record_every=every
         )
-    except SimulationError as exc:  # a diverging law is a result too: keep what ran, say why
-        return name, exc.result.data, exc.result.units, str(exc)
-    return name, result.data, result.units, None
+    except ValueError as exc:
+        return None, f"{type(exc).__name__}: {exc}"
+    return data, None
 
 
-def _run_climb(job):
-    """Run one climb variant with the master; returns (name, data, failure or None)."""
-    name, ssp, csv_path = job
+def _grid_campaign(name, ssp, variants, stop_time, record, metrics):
+    """The spec of a grid campaign without uncertain parameters: one run per variant (its parameter set)."""
+    from .campaign.spec import parse_spec
+
+    run = {"timeout": 7200.0}
+    if stop_time is not None:
+        run["stop_time"] = float(stop_time)
+    raw = {
+        "name": name,
+        "system": {"path": str(Path(ssp).resolve())},
+        "run": run,
+        "design": {"method": "grid"},
+        "variants": {v: {"parameter_set": v} for v in variants},
+        "metrics": metrics,
+        "record": {"signals": list(record), "interval": OUTPUT_INTERVAL},
+    }
+    return parse_spec(raw, base_dir=None, source=name)
+
+
+def _run_campaign(spec, folder, runs_dir, jobs, log):
+    """Run a grid campaign afresh into ``folder``; move each run's CSV to ``runs_dir/<variant>.csv``.
+
+    Returns {variant: (Result or None, row)}.
+    """
+    from .campaign import read_results, run_campaign
+    from .master import Result
+
+    shutil.rmtree(folder, ignore_errors=True)  # a reproduction starts from nothing, like the files it writes
+    run_campaign(spec, folder, workers=jobs, log=log)
+    runs_dir.mkdir(parents=True, exist_ok=True)
+    out = {}
+    for _, row in read_results(folder).iterrows():
+        src = folder / "runs" / row["variant"] / "0.csv"
+        dst = runs_dir / f"{row['variant']}.csv"
+        result = None
+        if src.is_file():
+            src.replace(dst)
+            result = Result.from_csv(dst)
+        out[row["variant"]] = (result, row)
+    return out
+
+
+def _failure(row):
+    return None if row["status"] == "ok" else f"{row['status']}: {row['message']}"
+
+
+def reproduce_climb(out_dir, ssp, variants=None, log=print, jobs=1):
+    """The Section 6 climb: every variant through the campaign engine, figures and table in ``out_dir``."""
     from .climb_report import RECORD as CLIMB_RECORD
-    from .master import SimulationError, simulate
-
-    try:
-        result = simulate(
-            ssp, parameter_set=name, output_interval=OUTPUT_INTERVAL, record=list(CLIMB_RECORD), output_csv=csv_path
-        )
-    except SimulationError as exc:
-        return name, exc.result.data, str(exc)
-    return name, result.data, None
-
-
-def reproduce_climb(out_dir, ssp, variants=None, log=print):
-    """The Section 6 climb: every variant through the master, figures and table in ``out_dir``."""
     from .climb_report import climb_metrics, climb_table, write_climb_report
     from .systems.climb import VARIANTS
 
     out = Path(out_dir)
-    (out / "runs").mkdir(parents=True, exist_ok=True)
     names = list(VARIANTS) if not variants else list(variants)
+    metrics = {"error": ["plant.theta", "guidance.theta_setpoint"]}  # the table is computed from the records
+    spec = _grid_campaign("climb", ssp, names, None, CLIMB_RECORD, metrics)
+    runs = _run_campaign(spec, out / "campaign", out / "runs", jobs, log)
     results, rows, notes = {}, [], []
     for name in names:
-        name, data, failure = _run_climb((name, ssp, out / "runs" / f"{name}.csv"))
+        result, row = runs[name]
+        failure = _failure(row)
         log(f"ran climb {name}" + (f": FAILED: {failure}" if failure else ""))
-        if data is not None and len(data) > 1:
-            results[name] = data
-            rows.append((name, climb_metrics(data, DELTA_MAX)))
+        if result is not None and len(result.data) > 1:
+            results[name] = result.data
+            rows.append((name, climb_metrics(result.data, DELTA_MAX)))
         if failure:
             notes.append(f"- `{name}`: {failure}\n")
     md, csv = climb_table(rows)
@@ -129,6 +153,27 @@ def reproduce_climb(out_dir, ssp, variants=None, log=print):
     if results:
         written += write_climb_report(results, out / "figures", DELTA_MAX)
     return written
+
+
+def _cosim_metrics(row, result, stop_time):
+    """The metrics table row of one co-simulated variant (full-rate metrics; max |delta| from the 10 ms record)."""
+    import numpy as np
+
+    deg = 180.0 / math.pi
+    m = {
+        "IAE_deg_s": row["IAE"] * deg,
+        "ISE_deg2_s": row["ISE"] * deg * deg,
+        "sat_fraction": row["sat_fraction"],
+        "TV_delta_deg_per_s": row["tv_grid_per_s"] * deg,
+        "TV_delta_step_deg_per_s": row["tv_per_s"] * deg,
+        "max_abs_e_tail_deg": row["max_abs_e_after"] * deg,
+        "final_abs_e_deg": abs(row["final.plant.psi"] - row["final.controller.psi_d"]) * deg,
+        "tail_start_s": 0.5 * stop_time,
+        "completed_s": row["completed_time"],
+    }
+    if result is not None and len(result.data):
+        m["max_abs_delta_deg"] = float(np.max(np.abs(result.data["actuator.delta_r"]))) * deg
+    return m
 
 
 def reproduce(out_dir, stop_time=None, variants=None, jobs=1, engine="cosim", log=print, climb=True):
@@ -151,44 +196,53 @@ def reproduce(out_dir, stop_time=None, variants=None, jobs=1, engine="cosim", lo
     if jobs < 1:
         raise ValueError(f"jobs = {jobs} is not allowed: it must be >= 1")
     out.mkdir(parents=True, exist_ok=True)
-    ssp = None
+    packed = None
     if engine == "cosim" or climb:
         build = out / "build"
         build_all(build / "fmus", log=lambda *a: None)
         packed = build_systems(build / "fmus", build / "ssp", log=lambda *a: None, ssd_folder=None)
-        ssp = packed["heading"]
         log(f"built FMUs and {', '.join(str(p) for p in packed.values())}")
     runs = out / "runs"
     runs.mkdir(exist_ok=True)
-    work = [(n, engine, ssp, stop_time, runs / f"{n}.csv") for n in names]
-    results, failures = {}, {}
-
-    def collect(item):
-        name, data, _, failure = item
-        if data is not None and len(data) > 1:
-            results[name] = data
-        if failure:
-            failures[name] = failure
-            log(f"ran {name}: FAILED: {failure}")
-        else:
-            log(f"ran {name}")
-
-    if jobs > 1 and len(work) > 1:
-        ctx = multiprocessing.get_context("spawn")
-        with ctx.Pool(min(jobs, len(work))) as pool:
-            for item in pool.imap(_run_one, work):
-                collect(item)
+    results, failures, rows = {}, {}, []
+    if engine == "cosim":
+        metrics = {
+            "error": ["plant.psi", "controller.psi_d"],
+            "settle_time": 0.5 * stop_time,  # max |e| over the second half, after the first transient
+            "actuator": "actuator.delta_r",
+            "actuator_limit": DELTA_MAX,
+            "final": ["plant.psi", "controller.psi_d"],
+            "grid": OUTPUT_INTERVAL,
+        }
+        spec = _grid_campaign("reproduce-paper", packed["heading"], names, stop_time, RECORD, metrics)
+        done = _run_campaign(spec, out / "campaign", runs, jobs, log)
+        for n in names:
+            result, row = done[n]
+            failure = _failure(row)
+            log(f"ran {n}" + (f": FAILED: {failure}" if failure else ""))
+            if failure:
+                failures[n] = failure
+            if result is not None and len(result.data) > 1:
+                results[n] = result.data
+                rows.append((n, _cosim_metrics(row, result, stop_time)))
     else:
-        for job in work:
-            collect(_run_one(job))
-    written = [runs / f"{n}.csv" for n in names if engine == "cosim"]
-    rows = []
-    for n in names:
-        if n in results:
-            m = report.metrics(results[n], DELTA_MAX)
-            m["completed_s"] = float(results[n]["time"][-1])
-            rows.append((n, m))
+        for n in names:
+            data, failure = _monolithic(n, stop_time)
+            log(f"ran {n}" + (f": FAILED: {failure}" if failure else ""))
+            if failure:
+                failures[n] = failure
+            if data is not None and len(data) > 1:
+                results[n] = data
+                m = report.metrics(data, DELTA_MAX)
+                m["completed_s"] = float(data["time"][-1])
+                rows.append((n, m))
+    written = [runs / f"{n}.csv" for n in names if engine == "cosim" and (runs / f"{n}.csv").is_file()]
     md, csv = report.metrics_table(rows)
+    if engine == "cosim":
+        md += (
+            "\nIAE, ISE, time at the stop and `TV_delta_step_deg_per_s` at every 1 ms communication step; "
+            "`TV(delta_r)` on the 10 ms grid; max |delta_r| from the 10 ms record.\n"
+        )
     if failures:
         md += "\nRuns that stopped before the horizon (metrics over the completed part):\n\n"
         md += "".join(f"- `{n}`: {msg}\n" for n, msg in failures.items())
@@ -200,6 +254,6 @@ def reproduce(out_dir, stop_time=None, variants=None, jobs=1, engine="cosim", lo
         if len(present) >= 1:
             written += report.write_report(present, out / "figures", DELTA_MAX, prefix=f"{group}_")
     if climb:
-        written += reproduce_climb(out / "climb", packed["climb"], log=log)
+        written += reproduce_climb(out / "climb", packed["climb"], log=log, jobs=jobs)
     log(f"wrote {len(written)} files into {out}")
     return written

@@ -306,8 +306,13 @@ def _table_from_store(folder: Path, spec: Spec) -> SampleTable:
     return SampleTable(names, unit, [df[n].to_numpy() for n in names])
 
 
-def make_tasks(spec: Spec, prep: dict, table: SampleTable, missing: list[tuple[int, str]]) -> list[dict]:
-    """One task per missing (sample, variant): everything the worker needs, nothing more."""
+def make_tasks(
+    spec: Spec, prep: dict, table: SampleTable, missing: list[tuple[int, str]], runs_dir: Path | None = None
+) -> list[dict]:
+    """One task per missing (sample, variant): everything the worker needs, nothing more.
+
+    With ``spec.record``, each task also asks for a CSV ``runs_dir/<variant>/<sample>.csv``.
+    """
     settings = prep["manifest"]["settings"]
     columns = spec.metrics.columns()
     kwargs = spec.metrics.observer_kwargs()
@@ -338,6 +343,12 @@ def make_tasks(spec: Spec, prep: dict, table: SampleTable, missing: list[tuple[i
                 },
             }
         )
+        if spec.record is not None and runs_dir is not None:
+            tasks[-1]["run"].update(
+                record=list(spec.record.signals),
+                output_interval=spec.record.interval,
+                output_csv=str((runs_dir / vname / f"{s}.csv").resolve()),
+            )
     return tasks
 
 
@@ -497,7 +508,11 @@ def run_campaign(
         f"campaign '{spec.name}': {len(table)} samples x {len(variants)} variants = {total} runs"
         + (f", {len(done)} already done, {len(missing)} to run" if done else "")
     )
-    tasks = make_tasks(spec, prep, table, missing)
+    runs_dir = folder / "runs"
+    if spec.record is not None:
+        for v in variants:
+            (runs_dir / v).mkdir(parents=True, exist_ok=True)
+    tasks = make_tasks(spec, prep, table, missing, runs_dir)
     t0 = time.monotonic()
     enabled = sys.stderr.isatty() if progress is None else progress
     with _client(workers, scheduler, spec.run.retries, log) as client:

@@ -38,6 +38,7 @@ __all__ = [
     "Design",
     "RunSettings",
     "MetricSpec",
+    "RecordSpec",
     "Spec",
     "load_spec",
     "parse_spec",
@@ -339,6 +340,33 @@ class MetricSpec:
 
 
 @dataclass(frozen=True)
+class RecordSpec:
+    """Time series kept per run (``[record]``): CSV files ``DIR/runs/<variant>/<sample>.csv``.
+
+    Attributes
+    ----------
+    signals : tuple of str
+        ``component.variable`` columns.
+    interval : float or None
+        [s] output interval, a multiple of the step (None: every step).
+
+    Notes
+    -----
+    The workers write the files, so they must see the campaign folder (always true for the
+    embedded cluster; on a cluster, a shared file system).
+    """
+
+    signals: tuple[str, ...]
+    interval: float | None = None
+
+    def to_dict(self) -> dict:
+        d: dict[str, Any] = {"signals": list(self.signals)}
+        if self.interval is not None:
+            d["interval"] = self.interval
+        return d
+
+
+@dataclass(frozen=True)
 class Spec:
     """A validated campaign spec.
 
@@ -370,6 +398,7 @@ class Spec:
     parameter_set: str | None = None
     description: str = ""
     source: Path | None = None
+    record: RecordSpec | None = None
 
     def parameter_names(self) -> list[str]:
         return [p.name for p in self.parameters]
@@ -382,7 +411,7 @@ class Spec:
 
     def to_dict(self) -> dict:
         """The normalized spec (defaults filled in); what is hashed, without the system's path."""
-        return {
+        d = {
             "format": SPEC_FORMAT,
             "name": self.name,
             "description": self.description,
@@ -393,6 +422,9 @@ class Spec:
             "run": self.run.to_dict(),
             "metrics": self.metrics.to_dict(),
         }
+        if self.record is not None:
+            d["record"] = self.record.to_dict()
+        return d
 
     def canonical_json(self) -> str:
         return json.dumps(self.to_dict(), sort_keys=True, separators=(",", ":"), allow_nan=False)
@@ -502,7 +534,8 @@ def _q(key: str) -> str:
 
 # --------------------------------------------------------------------------- sections
 
-TOP_KEYS = ("name", "description", "system", "run", "design", "parameters", "variants", "metrics")
+TOP_KEYS = ("name", "description", "system", "run", "design", "parameters", "variants", "metrics", "record")
+RECORD_KEYS = ("signals", "interval")
 SYSTEM_KEYS = ("path", "parameter_set")
 RUN_KEYS = ("start_time", "stop_time", "step", "algorithm", "timeout", "retries")
 DESIGN_KEYS = ("method", "samples", "seed", "second_order", "levels", "trajectories")
@@ -812,6 +845,19 @@ def parse_spec(raw: dict, *, base_dir: Path | None, source: str | None = None) -
     if metrics.grid is not None and actuator is None:
         c.add("metrics.grid", "needs metrics.actuator (the grid is for its total variation)")
 
+    record = None
+    if "record" in raw:
+        rec_raw = c.table(raw, "record", "record")
+        c.keys(rec_raw, RECORD_KEYS, "record")
+        sig_raw = rec_raw.get("signals")
+        if not isinstance(sig_raw, list) or not sig_raw:
+            c.add("record.signals", f"must be a non-empty list of signals, got {sig_raw!r}")
+        else:
+            sigs = [s for i, s in enumerate(sig_raw) if c.signal(s, f"record.signals[{i}]") is not None]
+            if len(set(sigs)) != len(sigs):
+                c.add("record.signals", "names a signal twice")
+            record = RecordSpec(tuple(sigs), c.number(rec_raw, "interval", "record.interval", positive=True))
+
     if c.problems:
         raise SpecError(c.problems, source)
     assert method is not None and samples is not None
@@ -826,6 +872,7 @@ def parse_spec(raw: dict, *, base_dir: Path | None, source: str | None = None) -
         design=Design(method, samples, seed, second_order, levels),
         run=run,
         metrics=metrics,
+        record=record,
     )
 
 
@@ -1020,5 +1067,7 @@ def check_against_system(spec: Spec, system) -> None:
                 in_range(variable, float(value), float(value), where, "the value")
     for where, signal in spec.metrics.signals():
         lookup(signal, where, settable=False)
+    for i, signal in enumerate(spec.record.signals if spec.record else ()):
+        lookup(signal, f"record.signals[{i}]", settable=False)
     if c.problems:
         raise SpecError(c.problems, str(spec.source) if spec.source else None)

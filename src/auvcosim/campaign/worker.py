@@ -48,7 +48,8 @@ def run_task(sim, task: dict, progress=None) -> dict:
         ``parameter_set``, ``parameters`` (``component.variable`` -> value,
         the sample's values and the variant's overrides), ``start_time``,
         ``stop_time``, ``step``, ``algorithm``, ``metrics`` (keyword arguments
-        of ``Metrics``), ``columns`` (metric column names).
+        of ``Metrics``), ``columns`` (metric column names); optionally ``record``,
+        ``output_interval`` and ``output_csv`` (a CSV of those columns, written by the master).
     progress : callable, optional
         Called with the completed fraction.
     """
@@ -65,7 +66,9 @@ def run_task(sim, task: dict, progress=None) -> dict:
             stop_time=task.get("stop_time"),
             step_size=task.get("step"),
             algorithm=task.get("algorithm") or "gauss-seidel",
-            record=[],
+            record=list(task.get("record") or ()),
+            output_interval=task.get("output_interval"),
+            output_csv=task.get("output_csv"),
             observers=[observer],
             progress=progress,
         )
