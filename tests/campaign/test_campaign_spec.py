@@ -119,6 +119,9 @@ def test_hash_ignores_where_the_files_are_but_not_what_they_say(tmp_path, write_
         ({"metrics/actuator_limit": DELETE}, "metrics.actuator_limit", "is required with metrics.actuator"),
         ({"metrics/final": ["controller.b_hat", "controller.b_hat"]}, "metrics.final[1]", "duplicate signal"),
         ({"metrics": DELETE}, "metrics", "is required"),
+        ({"record": {"signals": []}}, "record.signals", "non-empty list"),
+        ({"record": {"signals": ["plant.psi"], "every": 2}}, "record.every", "unknown key"),
+        ({"record": {"signals": ["plant.psi"], "interval": 0}}, "record.interval", "must be > 0"),
     ],
 )
 def test_static_problems_name_the_field(changes, field, phrase):
@@ -191,6 +194,7 @@ def heading_system(heading_ssp):
         ),  # fmt: skip
         ({"metrics/error": ["plant.psi", "controller.psi_dd"]}, "metrics.error[1]", "unknown variable 'psi_dd'"),
         ({"metrics/actuator": "rudder.delta_r"}, "metrics.actuator", "unknown component 'rudder'"),
+        ({"record": {"signals": ["plant.psi", "plant.omega"]}}, "record.signals[1]", "unknown variable 'omega'"),
     ],
 )
 def test_system_problems_name_the_field(heading_system, changes, field, phrase):
