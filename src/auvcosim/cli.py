@@ -298,7 +298,9 @@ def make_parser():
     p.add_argument("--out", default="paper-results", type=Path, help="output folder (default: paper-results)")
     p.add_argument("--stop-time", type=_positive("--stop-time"), default=None, help="[s], default 200")
     p.add_argument("--variants", nargs="+", help="variant names (default: all)")
-    p.add_argument("--jobs", type=int, default=min(2, os.cpu_count() or 1), help="parallel runs")
+    p.add_argument(
+        "--jobs", type=int, default=min(2, os.cpu_count() or 1), help="process workers of the embedded Dask cluster"
+    )
     p.add_argument(
         "--engine",
         choices=("cosim", "monolithic"),
