@@ -14,13 +14,22 @@ For each FMU under ``fmus/``:
    state the real direct feedthrough, InitialUnknowns, a GUID derived from the content, no
    timestamp;
 4. add ``documentation/index.html`` (equations from the FMU folder's readme, variable table);
-5. repack the archive deterministically (sorted entries, fixed dates and permissions) so two
-   builds of the same source are byte-identical;
-6. validate with ``fmpy.validation.validate_fmu``; any problem stops the build naming the FMU.
+5. put the checking C layer (:mod:`auvcosim.fmi.shim`) in place of pythonfmu's library: pythonfmu's
+   ``binaries/<platform>/<id>.{so,dll}`` moves to ``<id>_pythonfmu.{so,dll}`` and the shim, compiled
+   for this FMU (GUID, value-reference table, state identity), takes its name;
+6. repack the archive deterministically (sorted entries, fixed dates and permissions) so two
+   builds of the same source with the same compilers are byte-identical;
+7. validate with ``fmpy.validation.validate_fmu``; any problem stops the build naming the FMU.
+
+The GUID is a hash of every entry of the archive in name order (independent of the order in
+which pythonfmu or the interpreter lists them) and of the shim's C source, computed before the
+shim is compiled and then compiled into it: it depends on the content, never on the compiler's
+output, so an FMU built with another gcc has the same GUID and another binary.
 """
 
 import hashlib
 import html
+import os
 import re
 import shutil
 import sys
@@ -28,8 +37,10 @@ import tempfile
 import uuid
 import xml.etree.ElementTree as ET
 import zipfile
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
+
+from .fmi import shim as _shim
 
 ROOT = Path(__file__).resolve().parents[2]
 PACKAGE = Path(__file__).resolve().parent
@@ -42,6 +53,9 @@ FMU_SOURCES = {  # model identifier -> script, relative to the repository root
 }
 BUNDLE_DIRS = ("models", "fmi")
 ZIP_DATE = (1980, 1, 1, 0, 0, 0)
+#: platforms whose pythonfmu library the build wraps in the shim (others are left out of the FMU);
+#: AUVCOSIM_FMU_PLATFORMS (comma-separated) or build_fmus.py --platforms chooses fewer
+PLATFORMS = ("linux64", "win64")
 
 
 class BuildError(RuntimeError):
@@ -54,6 +68,9 @@ class BuiltFmu:
     path: Path
     guid: str
     problems: list
+    platforms: tuple = ()
+    state_check: bool = False  # the shim checks serialized states (the FMU's encoder writes AUVS)
+    shim: dict = field(default_factory=dict)  # platform -> SHA-256 (hex) of the shim binary
 
 
 BUNDLE = "auvcosim_bundle"  # placeholder root of the bundled files until the hash is known
@@ -213,12 +230,73 @@ def documentation_html(cls, name, readme_text):
     ).encode("utf-8")
 
 
-def _guid(entries):
+def _guid(entries, extra=b""):
+    """GUID from the archive entries, taken in name order (the order pythonfmu's zip lists them
+    in differs between interpreters), and ``extra`` bytes (the shim's source digest)."""
     h = hashlib.sha256()
-    for name, data in entries:
+    for name, data in sorted(entries):
         h.update(name.encode())
         h.update(hashlib.sha256(data).digest())
+    h.update(extra)
     return "{" + str(uuid.UUID(bytes=h.digest()[:16], version=4)) + "}"
+
+
+def platforms_from_env():
+    """The platforms to build: AUVCOSIM_FMU_PLATFORMS (comma-separated) or :data:`PLATFORMS`."""
+    raw = os.environ.get("AUVCOSIM_FMU_PLATFORMS", "").strip()
+    if not raw:
+        return PLATFORMS
+    chosen = tuple(p.strip() for p in raw.split(",") if p.strip())
+    bad = [p for p in chosen if p not in _shim.PLATFORMS]
+    if bad or not chosen:
+        raise BuildError(
+            f"AUVCOSIM_FMU_PLATFORMS={raw!r}: {', '.join(bad) or 'nothing'} is not a platform "
+            f"(choose from {', '.join(_shim.PLATFORMS)})"
+        )
+    return chosen
+
+
+def _wrap_binaries(name, entries, platforms):
+    """Move pythonfmu's libraries aside (``<id>_pythonfmu.*``) and drop platforms not built."""
+    out = []
+    found = set()
+    for rel, data in entries:
+        parts = rel.split("/")
+        if parts[0] == "binaries" and len(parts) == 3:
+            platform = parts[1]
+            if platform not in platforms:
+                continue
+            _, _, shim_name, inner_name = _shim.PLATFORMS[platform]
+            if parts[2] != shim_name.format(name):
+                raise BuildError(f"{name}: unexpected file {rel} in pythonfmu's binaries")
+            found.add(platform)
+            out.append((f"binaries/{platform}/{inner_name.format(name)}", data))
+        else:
+            out.append((rel, data))
+    missing = [p for p in platforms if p not in found]
+    if missing:
+        raise BuildError(f"{name}: pythonfmu ships no library for {', '.join(missing)}")
+    return out
+
+
+def _state_check(cls, module_dir, identity):
+    """Whether the FMU class's state encoder writes the AUVS format the shim checks.
+
+    A probe instance (as pythonfmu's builder makes one) encodes its initial state; bytes that
+    start with the magic must then pass every check the shim makes, or the build stops (the
+    encoder and the C checker disagree).
+    """
+    try:
+        probe = cls(instance_name="build-probe", resources=str(module_dir))
+        blob = cls._fmu_state_to_bytes(probe._get_fmu_state())
+    except Exception as exc:
+        raise BuildError(f"{identity}: encoding a probe state failed: {type(exc).__name__}: {exc}") from exc
+    if bytes(blob[:4]) != _shim.STATE_MAGIC:
+        return False
+    problem = _shim.state_problem(bytes(blob), identity)
+    if problem:
+        raise BuildError(f"{identity}: the FMU's state encoder writes bytes the shim would refuse: {problem}")
+    return True
 
 
 def _write_zip(path, entries):
@@ -233,13 +311,24 @@ def _write_zip(path, entries):
     tmp.replace(path)
 
 
-def build_fmu(name, out_dir, validate=True, patch=None, script=None):
+def build_fmu(name, out_dir, validate=True, patch=None, script=None, platforms=None):
     """Build one FMU into ``out_dir``; returns a BuiltFmu. Raises BuildError on any problem.
 
     ``patch(relative_path, data) -> data`` may rewrite bundled files (tests use it to build an
-    "older version" of the package beside the current one).
+    "older version" of the package beside the current one). ``platforms``: binaries to build
+    (default :func:`platforms_from_env`).
     """
     from pythonfmu.builder import FmuBuilder
+
+    platforms = tuple(platforms) if platforms is not None else platforms_from_env()
+    try:
+        for platform in platforms:  # before any work: a missing compiler is named at once
+            _shim.compiler_for(platform)
+    except _shim.ShimBuildError as exc:
+        raise BuildError(
+            f"{name}: {exc}; or build fewer platforms (build_fmus.py --platforms linux64, or "
+            "AUVCOSIM_FMU_PLATFORMS=linux64)"
+        ) from None
 
     if script is None:
         if name not in FMU_SOURCES:
@@ -289,21 +378,33 @@ def build_fmu(name, out_dir, validate=True, patch=None, script=None):
             if str(stage) in sys.path:
                 sys.path.remove(str(stage))
         cls = getattr(sys.modules[module], name)
+        identity = f"{name}:{shash[:12]}"
+        state_check = _state_check(cls, stage, identity)
         with zipfile.ZipFile(built) as z:
             entries = [
                 (i.filename, z.read(i.filename))
                 for i in z.infolist()
                 if not i.is_dir() and i.filename != "modelDescription.xml" and "__pycache__" not in i.filename
             ]
+    entries = _wrap_binaries(name, entries, platforms)
     readme = script.parent / "readme.md"
     if not readme.is_file():
         raise BuildError(f"{name}: {readme} is missing (each FMU folder documents its equations)")
     entries.append(("documentation/index.html", documentation_html(cls, name, readme.read_text("utf-8"))))
     placeholder = "{00000000-0000-0000-0000-000000000000}"
     md0 = ET.tostring(model_description(cls, name, placeholder, shash), encoding="utf-8", xml_declaration=True)
-    guid = _guid(entries + [("modelDescription.xml", md0)])
+    guid = _guid(entries + [("modelDescription.xml", md0)], _shim.source_digest())
     md = md0.replace(placeholder.encode(), guid.encode())
     entries.append(("modelDescription.xml", md + b"\n"))
+    spec = _shim.spec_from_model_description(md, identity, state_check)
+    shims = {}
+    for platform in platforms:
+        try:
+            lib = _shim.compile_shim(spec, platform)
+        except _shim.ShimBuildError as exc:
+            raise BuildError(f"{name}: {exc}") from None
+        entries.append((f"binaries/{platform}/{_shim.PLATFORMS[platform][2].format(name)}", lib))
+        shims[platform] = hashlib.sha256(lib).hexdigest()
     path = out_dir / f"{name}.fmu"
     _write_zip(path, entries)
     problems = []
@@ -317,15 +418,18 @@ def build_fmu(name, out_dir, validate=True, patch=None, script=None):
                 f"{name}: fmpy.validation.validate_fmu reports {len(problems)} problem(s): "
                 + "; ".join(str(p) for p in problems)
             )
-    return BuiltFmu(name, path, guid, problems)
+    return BuiltFmu(name, path, guid, problems, platforms, state_check, shims)
 
 
-def build_all(out_dir, names=None, validate=True, log=print):
+def build_all(out_dir, names=None, validate=True, log=print, platforms=None):
     """Build every FMU (or ``names``) into ``out_dir``; returns {name: BuiltFmu}."""
     result = {}
     for name in names or FMU_SOURCES:
-        fmu = build_fmu(name, out_dir, validate=validate)
-        log(f"{name}: {fmu.path} guid {fmu.guid}, validate_fmu: {len(fmu.problems)} problems")
+        fmu = build_fmu(name, out_dir, validate=validate, platforms=platforms)
+        log(
+            f"{name}: {fmu.path} guid {fmu.guid}, validate_fmu: {len(fmu.problems)} problems, "
+            f"shim: {'+'.join(fmu.platforms)}, state format check: {'on' if fmu.state_check else 'off'}"
+        )
         result[name] = fmu
     return result
 

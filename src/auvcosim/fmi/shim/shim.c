@@ -1,0 +1,1405 @@
+/*
+ * auvcosim checking layer under a pythonfmu FMU (FMI 2.0 Co-Simulation).
+ *
+ * This library *is* binaries/<platform>/<modelIdentifier>.{so,dll} of the FMU. It exports the
+ * complete FMI 2.0 Co-Simulation API, loads pythonfmu's library (shipped beside it as
+ * <modelIdentifier>_pythonfmu.{so,dll}) privately (RTLD_LOCAL) by its own path and forwards every
+ * call after checking in C what pythonfmu 0.7.0 does not check or cannot report:
+ *
+ *   - fmi2Instantiate: the GUID (compiled in, see SHIM_GUID), fmuType (Co-Simulation only), the
+ *     callbacks and logger, the instance name, the resource location (a file URI or a path to a
+ *     folder holding pythonfmu's slavemodule.txt);
+ *   - every fmi2Get / fmi2Set of every type: each value reference against the model description's
+ *     variables of that type (SHIM_VARS, generated at build time), NULL arrays, NULL strings, and
+ *     for fmi2Set the FMI 2.0 rules on which variables may be set in which mode; a bad call
+ *     fails with fmi2Error and a log message and nothing is forwarded (nothing changes);
+ *   - fmi2DeSerializeFMUstate: the serialized-state format (magic, version, lengths, CRC-32,
+ *     identity of the FMU build) before any byte reaches Python;
+ *   - FMU states: only states this instance handed out are accepted;
+ *   - lifecycle: NULL / freed components, calls out of order, and every call after pythonfmu
+ *     returned fmi2Fatal (pythonfmu has then already released the instance's Python objects: a
+ *     further call, even fmi2FreeInstance, would release them again and corrupt the interpreter),
+ *     all answered here without calling into Python.
+ *
+ * pythonfmu can report only fmi2OK or (when a Python exception escapes) fmi2Fatal, so these
+ * refusals could not come from the FMU's Python code. The layer also keeps freed pythonfmu
+ * instances for reuse through pythonfmu's fmi2Reset (pythonfmu leaks memory and grows sys.path on
+ * every fmi2Instantiate), keeps the logging switches and the status queries itself, and at exit
+ * finalizes pythonfmu before pythonfmu's own static destructors run (pythonfmu 0.7.0's exit
+ * handler otherwise reads its freed interpreter state). See docs/interop.md.
+ *
+ * Standard C plus dlfcn/pthreads (Linux) or the Win32 API; no Python API. The per-FMU data
+ * (GUID, identity, variable table) comes from a generated model.c linked with this file.
+ */
+
+#ifdef _WIN32
+#define __USE_MINGW_ANSI_STDIO 1 /* C99 printf formats (%zu) */
+#else
+#define _GNU_SOURCE /* dladdr */
+#endif
+#include <stdarg.h>
+#include <stddef.h>
+#include <stdint.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#ifdef _WIN32
+#include <windows.h>
+#define SHIM_EXPORT __declspec(dllexport)
+#else
+#include <dlfcn.h>
+#include <pthread.h>
+#define SHIM_EXPORT __attribute__((visibility("default")))
+#endif
+
+/* ---------------------------------------------------------------- FMI 2.0 types (ABI) */
+
+typedef void *fmi2Component;
+typedef void *fmi2ComponentEnvironment;
+typedef void *fmi2FMUstate;
+typedef unsigned int fmi2ValueReference;
+typedef double fmi2Real;
+typedef int fmi2Integer;
+typedef int fmi2Boolean;
+typedef char fmi2Char;
+typedef const fmi2Char *fmi2String;
+typedef char fmi2Byte;
+
+#define fmi2True 1
+#define fmi2False 0
+
+typedef enum { fmi2OK, fmi2Warning, fmi2Discard, fmi2Error, fmi2Fatal, fmi2Pending } fmi2Status;
+typedef enum { fmi2ModelExchange, fmi2CoSimulation } fmi2Type;
+typedef enum { fmi2DoStepStatus, fmi2PendingStatus, fmi2LastSuccessfulTime, fmi2Terminated } fmi2StatusKind;
+
+typedef void (*fmi2CallbackLogger)(fmi2ComponentEnvironment, fmi2String, fmi2Status, fmi2String, fmi2String, ...);
+typedef void *(*fmi2CallbackAllocateMemory)(size_t, size_t);
+typedef void (*fmi2CallbackFreeMemory)(void *);
+typedef void (*fmi2StepFinished)(fmi2ComponentEnvironment, fmi2Status);
+
+typedef struct {
+    const fmi2CallbackLogger logger;
+    const fmi2CallbackAllocateMemory allocateMemory;
+    const fmi2CallbackFreeMemory freeMemory;
+    const fmi2StepFinished stepFinished;
+    const fmi2ComponentEnvironment componentEnvironment;
+} fmi2CallbackFunctions;
+
+/* the same layout with writable members, for the copies this layer owns */
+typedef struct {
+    fmi2CallbackLogger logger;
+    fmi2CallbackAllocateMemory allocateMemory;
+    fmi2CallbackFreeMemory freeMemory;
+    fmi2StepFinished stepFinished;
+    fmi2ComponentEnvironment componentEnvironment;
+} shim_callbacks;
+
+/* ---------------------------------------------------------------- generated model data */
+
+#include "shim.h"
+
+/* ---------------------------------------------------------------- pythonfmu's library */
+
+typedef fmi2Component (*f_instantiate)(fmi2String, fmi2Type, fmi2String, fmi2String, const fmi2CallbackFunctions *,
+                                       fmi2Boolean, fmi2Boolean);
+typedef void (*f_free)(fmi2Component);
+typedef fmi2Status (*f_debug)(fmi2Component, fmi2Boolean, size_t, const fmi2String[]);
+typedef fmi2Status (*f_setup)(fmi2Component, fmi2Boolean, fmi2Real, fmi2Real, fmi2Boolean, fmi2Real);
+typedef fmi2Status (*f_c)(fmi2Component);
+typedef fmi2Status (*f_get_r)(fmi2Component, const fmi2ValueReference[], size_t, fmi2Real[]);
+typedef fmi2Status (*f_get_i)(fmi2Component, const fmi2ValueReference[], size_t, fmi2Integer[]);
+typedef fmi2Status (*f_get_s)(fmi2Component, const fmi2ValueReference[], size_t, fmi2String[]);
+typedef fmi2Status (*f_set_r)(fmi2Component, const fmi2ValueReference[], size_t, const fmi2Real[]);
+typedef fmi2Status (*f_set_i)(fmi2Component, const fmi2ValueReference[], size_t, const fmi2Integer[]);
+typedef fmi2Status (*f_set_s)(fmi2Component, const fmi2ValueReference[], size_t, const fmi2String[]);
+typedef fmi2Status (*f_state)(fmi2Component, fmi2FMUstate *);
+typedef fmi2Status (*f_set_state)(fmi2Component, fmi2FMUstate);
+typedef fmi2Status (*f_state_size)(fmi2Component, fmi2FMUstate, size_t *);
+typedef fmi2Status (*f_serialize)(fmi2Component, fmi2FMUstate, fmi2Byte[], size_t);
+typedef fmi2Status (*f_deserialize)(fmi2Component, const fmi2Byte[], size_t, fmi2FMUstate *);
+typedef fmi2Status (*f_step)(fmi2Component, fmi2Real, fmi2Real, fmi2Boolean);
+typedef void (*f_void)(void);
+
+static struct {
+    f_instantiate Instantiate;
+    f_free FreeInstance;
+    f_debug SetDebugLogging;
+    f_setup SetupExperiment;
+    f_c EnterInitializationMode, ExitInitializationMode, Terminate, Reset;
+    f_get_r GetReal;
+    f_get_i GetInteger, GetBoolean;
+    f_get_s GetString;
+    f_set_r SetReal;
+    f_set_i SetInteger, SetBoolean;
+    f_set_s SetString;
+    f_state GetFMUstate, FreeFMUstate;
+    f_set_state SetFMUstate;
+    f_state_size SerializedFMUstateSize;
+    f_serialize SerializeFMUstate;
+    f_deserialize DeSerializeFMUstate;
+    f_step DoStep;
+    f_void finalize; /* pythonfmu's finalizePythonInterpreter (may be absent) */
+} inner;
+
+static int inner_loaded;  /* 1 once every function above is resolved */
+static int shim_exiting;  /* set by the exit handler: pythonfmu's interpreter state is gone */
+static char inner_error[1024];
+
+#ifdef _WIN32
+static SRWLOCK shim_mutex = SRWLOCK_INIT;
+static void lock(void) { AcquireSRWLockExclusive(&shim_mutex); }
+static void unlock(void) { ReleaseSRWLockExclusive(&shim_mutex); }
+#else
+static pthread_mutex_t shim_mutex = PTHREAD_MUTEX_INITIALIZER;
+static void lock(void) { pthread_mutex_lock(&shim_mutex); }
+static void unlock(void) { pthread_mutex_unlock(&shim_mutex); }
+#endif
+
+#ifndef _WIN32
+/* Runs before pythonfmu's static destructors (registered later than them, atexit is LIFO):
+ * pythonfmu 0.7.0 destroys its interpreter holder in a static destructor and then, from an ELF
+ * destructor, assigns to the destroyed holder (reads freed memory, sometimes aborting the
+ * process). Releasing the holder first through pythonfmu's own finalizePythonInterpreter leaves
+ * both later steps with an empty holder. */
+static void shim_at_exit(void)
+{
+    lock();
+    shim_exiting = 1;
+    unlock();
+    if (inner.finalize)
+        inner.finalize();
+}
+#endif
+
+static void *sym(void *lib, const char *name)
+{
+#ifdef _WIN32
+    return (void *)GetProcAddress((HMODULE)lib, name);
+#else
+    return dlsym(lib, name);
+#endif
+}
+
+/* Load pythonfmu's library from this library's folder; 0 on success, else inner_error says why. */
+static int load_inner(void)
+{
+    int rc = 0;
+    lock();
+    if (inner_loaded) {
+        unlock();
+        return 0;
+    }
+    void *lib = NULL;
+#ifdef _WIN32
+    {
+        HMODULE self = NULL;
+        wchar_t path[32768];
+        if (!GetModuleHandleExW(GET_MODULE_HANDLE_EX_FLAG_FROM_ADDRESS | GET_MODULE_HANDLE_EX_FLAG_UNCHANGED_REFCOUNT,
+                                (LPCWSTR)(void *)&load_inner, &self)) {
+            snprintf(inner_error, sizeof inner_error, "cannot find this library's own path (error %lu)",
+                     (unsigned long)GetLastError());
+            unlock();
+            return -1;
+        }
+        DWORD n = GetModuleFileNameW(self, path, 32768);
+        if (n == 0 || n >= 32768 - 200) {
+            snprintf(inner_error, sizeof inner_error, "cannot read this library's own path");
+            unlock();
+            return -1;
+        }
+        while (n > 0 && path[n - 1] != L'\\' && path[n - 1] != L'/')
+            n--;
+        const char *tail = SHIM_INNER_LIBRARY;
+        for (size_t i = 0; tail[i]; i++)
+            path[n++] = (wchar_t)(unsigned char)tail[i];
+        path[n] = 0;
+        lib = (void *)LoadLibraryExW(path, NULL, LOAD_WITH_ALTERED_SEARCH_PATH);
+        if (!lib) {
+            snprintf(inner_error, sizeof inner_error, "cannot load pythonfmu's library %s beside this one (error %lu)",
+                     tail, (unsigned long)GetLastError());
+            unlock();
+            return -1;
+        }
+    }
+#else
+    {
+        Dl_info info;
+        char path[4096];
+        if (!dladdr((void *)&load_inner, &info) || !info.dli_fname) {
+            snprintf(inner_error, sizeof inner_error, "dladdr cannot find this library's own path");
+            unlock();
+            return -1;
+        }
+        const char *slash = strrchr(info.dli_fname, '/');
+        size_t dir = slash ? (size_t)(slash - info.dli_fname + 1) : 0;
+        const char *tail = SHIM_INNER_LIBRARY;
+        if (dir + strlen(tail) + 3 > sizeof path) {
+            snprintf(inner_error, sizeof inner_error, "path of this library is too long");
+            unlock();
+            return -1;
+        }
+        memcpy(path, info.dli_fname, dir);
+        strcpy(path + dir, tail);
+        if (dir == 0) { /* loaded by a bare name: pythonfmu's library is beside it in the cwd */
+            memmove(path + 2, path, strlen(path) + 1);
+            memcpy(path, "./", 2);
+        }
+        lib = dlopen(path, RTLD_NOW | RTLD_LOCAL);
+        if (!lib) {
+            snprintf(inner_error, sizeof inner_error, "cannot load pythonfmu's library: %s", dlerror());
+            unlock();
+            return -1;
+        }
+    }
+#endif
+#define RESOLVE(field, name)                                                                                        \
+    do {                                                                                                            \
+        *(void **)(&inner.field) = sym(lib, name);                                                                  \
+        if (!inner.field) {                                                                                         \
+            snprintf(inner_error, sizeof inner_error, "pythonfmu's library lacks %s", name);                        \
+            rc = -1;                                                                                                \
+        }                                                                                                           \
+    } while (0)
+    RESOLVE(Instantiate, "fmi2Instantiate");
+    RESOLVE(FreeInstance, "fmi2FreeInstance");
+    RESOLVE(SetDebugLogging, "fmi2SetDebugLogging");
+    RESOLVE(SetupExperiment, "fmi2SetupExperiment");
+    RESOLVE(EnterInitializationMode, "fmi2EnterInitializationMode");
+    RESOLVE(ExitInitializationMode, "fmi2ExitInitializationMode");
+    RESOLVE(Terminate, "fmi2Terminate");
+    RESOLVE(Reset, "fmi2Reset");
+    RESOLVE(GetReal, "fmi2GetReal");
+    RESOLVE(GetInteger, "fmi2GetInteger");
+    RESOLVE(GetBoolean, "fmi2GetBoolean");
+    RESOLVE(GetString, "fmi2GetString");
+    RESOLVE(SetReal, "fmi2SetReal");
+    RESOLVE(SetInteger, "fmi2SetInteger");
+    RESOLVE(SetBoolean, "fmi2SetBoolean");
+    RESOLVE(SetString, "fmi2SetString");
+    RESOLVE(GetFMUstate, "fmi2GetFMUstate");
+    RESOLVE(SetFMUstate, "fmi2SetFMUstate");
+    RESOLVE(FreeFMUstate, "fmi2FreeFMUstate");
+    RESOLVE(SerializedFMUstateSize, "fmi2SerializedFMUstateSize");
+    RESOLVE(SerializeFMUstate, "fmi2SerializeFMUstate");
+    RESOLVE(DeSerializeFMUstate, "fmi2DeSerializeFMUstate");
+    RESOLVE(DoStep, "fmi2DoStep");
+#undef RESOLVE
+    *(void **)(&inner.finalize) = sym(lib, "finalizePythonInterpreter");
+    if (rc == 0) {
+        inner_loaded = 1;
+#ifndef _WIN32
+        /* pythonfmu's static constructors have run (dlopen returned): registered now, the
+         * handler runs before pythonfmu's static destructors at exit */
+        atexit(shim_at_exit);
+#endif
+    }
+    unlock();
+    return rc;
+}
+
+/* ---------------------------------------------------------------- instances */
+
+#define SHIM_LIVE 0x41555653u   /* "AUVS" */
+#define SHIM_POOLED 0x504f4f4cu /* "POOL": freed by the host, kept for reuse */
+#define SHIM_DEAD 0x44454144u   /* "DEAD" */
+
+enum phase { INSTANTIATED, INIT_MODE, STEP_MODE, TERMINATED, FATAL };
+static const char *const phase_name[] = {"instantiated", "initialization mode", "step mode", "terminated", "fatal"};
+
+typedef struct shim_instance {
+    uint32_t magic;
+    enum phase phase;
+    fmi2Component inner;  /* pythonfmu's component */
+    shim_callbacks host;  /* copy of the host's callbacks */
+    shim_callbacks own;   /* given to pythonfmu: logger -> shim_logger, environment -> this */
+    char *name;           /* instance name */
+    char *resources;      /* resource folder as a plain path */
+    int visible;
+    int logging_on;
+    char **categories;    /* NULL: every category (when logging is on) */
+    size_t ncategories;
+    double last_successful_time;
+    int wants_to_terminate;
+    fmi2FMUstate *states; /* FMU states handed out by this instance */
+    size_t nstates, cap_states;
+    struct shim_instance *next; /* pool link */
+} shim_instance;
+
+static shim_instance *pool;
+static int pool_size;
+static int pool_max = -1; /* from AUVCOSIM_SHIM_POOL, default 16; 0 disables reuse */
+
+static char *dup_str(const char *s)
+{
+    size_t n = strlen(s) + 1;
+    char *d = (char *)malloc(n);
+    if (d)
+        memcpy(d, s, n);
+    return d;
+}
+
+/* FMI 2.0 logger messages are printf formats: a '%' from data must be doubled. */
+static void escape_percent(char *out, size_t cap, const char *in)
+{
+    size_t j = 0;
+    for (size_t i = 0; in[i] && j + 2 < cap; i++) {
+        out[j++] = in[i];
+        if (in[i] == '%')
+            out[j++] = '%';
+    }
+    out[j] = 0;
+}
+
+/* A printable, bounded rendering of untrusted text (a GUID, a path, an identity) for messages:
+ * non-printable bytes as \xNN, cut with "..." when longer than the buffer. */
+static void quote(char *out, size_t cap, const char *in, size_t len)
+{
+    static const char hex[] = "0123456789abcdef";
+    size_t j = 0;
+    for (size_t i = 0; i < len; i++) {
+        unsigned char ch = (unsigned char)in[i];
+        if (j + 4 + 4 >= cap) { /* room for one escape, "..." and the terminator */
+            memcpy(out + j, "...", 3);
+            j += 3;
+            break;
+        }
+        if (ch >= 0x20 && ch < 0x7f && ch != '\\') {
+            out[j++] = (char)ch;
+        } else {
+            out[j++] = '\\';
+            out[j++] = 'x';
+            out[j++] = hex[ch >> 4];
+            out[j++] = hex[ch & 15];
+        }
+    }
+    out[j] = 0;
+}
+
+static const char *status_category(fmi2Status s)
+{
+    switch (s) {
+    case fmi2Warning: return "logStatusWarning";
+    case fmi2Discard: return "logStatusDiscard";
+    case fmi2Error: return "logStatusError";
+    case fmi2Fatal: return "logStatusFatal";
+    default: return "logAll";
+    }
+}
+
+/* Report a refusal of this layer; errors are logged whether or not debug logging is on. */
+static void report(const shim_callbacks *cb, const char *instance, fmi2Status status, const char *fmt, ...)
+{
+    char raw[2048], msg[4096];
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(raw, sizeof raw, fmt, ap);
+    va_end(ap);
+    if (cb && cb->logger) {
+        escape_percent(msg, sizeof msg, raw);
+        cb->logger(cb->componentEnvironment, instance ? instance : "", status, status_category(status), msg);
+    } else {
+        fprintf(stderr, "%s: %s\n", SHIM_MODEL_IDENTIFIER, raw);
+    }
+}
+
+#define REPORT(inst, status, ...) report(&(inst)->host, (inst)->name, status, __VA_ARGS__)
+
+static int category_enabled(const shim_instance *inst, fmi2String category)
+{
+    if (!inst->categories)
+        return 1;
+    for (size_t i = 0; i < inst->ncategories; i++)
+        if (category && strcmp(inst->categories[i], category) == 0)
+            return 1;
+    return 0;
+}
+
+/* pythonfmu's messages arrive here (pythonfmu's own logging is always on); they go to the host's
+ * logger with the host's environment, unchanged, when the host's logging switches allow it:
+ * with logging on, the enabled categories; with logging off, errors and fatal errors only. */
+static void shim_logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status, fmi2String category,
+                        fmi2String message, ...)
+{
+    shim_instance *inst = (shim_instance *)env;
+    (void)name;
+    if (!inst || !inst->host.logger || !message)
+        return;
+    if (inst->logging_on ? category_enabled(inst, category) : status >= fmi2Error)
+        inst->host.logger(inst->host.componentEnvironment, inst->name, status, category, message);
+}
+
+static void clear_categories(shim_instance *inst)
+{
+    for (size_t i = 0; i < inst->ncategories; i++)
+        free(inst->categories[i]);
+    free(inst->categories);
+    inst->categories = NULL;
+    inst->ncategories = 0;
+}
+
+static void release_struct(shim_instance *inst)
+{
+    inst->magic = SHIM_DEAD;
+    clear_categories(inst);
+    free(inst->states);
+    free(inst->name);
+    free(inst->resources);
+    free(inst);
+}
+
+/* The instance behind a component handle, or NULL (reported) when the handle is not a live one. */
+static shim_instance *live(fmi2Component c, const char *fn)
+{
+    shim_instance *inst = (shim_instance *)c;
+    if (!inst) {
+        fprintf(stderr, "%s: %s called with a NULL component\n", SHIM_MODEL_IDENTIFIER, fn);
+        return NULL;
+    }
+    if (inst->magic != SHIM_LIVE) {
+        fprintf(stderr, "%s: %s called with a component that is not a live instance of this FMU (freed?)\n",
+                SHIM_MODEL_IDENTIFIER, fn);
+        return NULL;
+    }
+    return inst;
+}
+
+/* Common entry check: a live instance not after fmi2Fatal and not after the process began to exit. */
+#define ENTER(fn)                                                                                                  \
+    shim_instance *inst = live(c, fn);                                                                             \
+    if (!inst)                                                                                                     \
+        return fmi2Error;                                                                                          \
+    if (inst->phase == FATAL) {                                                                                    \
+        REPORT(inst, fmi2Fatal, "%s refused: this instance returned fmi2Fatal earlier; only fmi2FreeInstance is "  \
+                                "allowed",                                                                         \
+               fn);                                                                                                \
+        return fmi2Fatal;                                                                                          \
+    }                                                                                                              \
+    if (shim_exiting) {                                                                                            \
+        REPORT(inst, fmi2Error, "%s refused: the process is exiting", fn);                                         \
+        return fmi2Error;                                                                                          \
+    }
+
+/* Every status pythonfmu returns passes here: fmi2Fatal makes the instance unusable. */
+static fmi2Status track(shim_instance *inst, fmi2Status s)
+{
+    if (s == fmi2Fatal)
+        inst->phase = FATAL;
+    return s;
+}
+
+/* ---------------------------------------------------------------- resource location */
+
+static int hexval(char ch)
+{
+    if (ch >= '0' && ch <= '9')
+        return ch - '0';
+    if (ch >= 'a' && ch <= 'f')
+        return ch - 'a' + 10;
+    if (ch >= 'A' && ch <= 'F')
+        return ch - 'A' + 10;
+    return -1;
+}
+
+/* The resource folder as a plain path (malloc'd), or NULL with *why set. Accepts file URIs
+ * (file:///p, file://localhost/p, file:/p; percent-decoded) and plain paths. */
+static char *resource_path(const char *loc, const char **why)
+{
+    size_t n = strlen(loc);
+    char *out;
+    if (n == 0) {
+        *why = "it is empty";
+        return NULL;
+    }
+    if (strncmp(loc, "file:", 5) == 0) {
+        const char *p = loc + 5;
+        if (strncmp(p, "//", 2) == 0) {
+            p += 2;
+            if (strncmp(p, "localhost/", 10) == 0)
+                p += 9;
+            else if (*p != '/') {
+                *why = "a file URI with a host other than localhost is not a local folder";
+                return NULL;
+            }
+        }
+#ifdef _WIN32
+        if (p[0] == '/' && p[1] && p[2] == ':') /* file:///C:/x -> C:/x */
+            p++;
+#endif
+        out = (char *)malloc(strlen(p) + 1);
+        if (!out) {
+            *why = "out of memory";
+            return NULL;
+        }
+        size_t j = 0;
+        for (size_t i = 0; p[i]; i++) {
+            if (p[i] == '%') {
+                int hi = hexval(p[i + 1]), lo = hi < 0 ? -1 : hexval(p[i + 2]);
+                if (hi < 0 || lo < 0 || (hi == 0 && lo == 0)) {
+                    free(out);
+                    *why = "it has a malformed percent escape";
+                    return NULL;
+                }
+                out[j++] = (char)(hi * 16 + lo);
+                i += 2;
+            } else {
+                out[j++] = p[i];
+            }
+        }
+        out[j] = 0;
+    } else {
+        /* a scheme other than file: ("http://...", "ftp:...") is not a path */
+        size_t k = 0;
+        while (loc[k] && ((loc[k] >= 'a' && loc[k] <= 'z') || (loc[k] >= 'A' && loc[k] <= 'Z') ||
+                          (k > 0 && ((loc[k] >= '0' && loc[k] <= '9') || loc[k] == '+' || loc[k] == '-' ||
+                                     loc[k] == '.'))))
+            k++;
+#ifdef _WIN32
+        int drive = (k == 1 && loc[1] == ':');
+#else
+        int drive = 0;
+#endif
+        if (k > 0 && loc[k] == ':' && !drive) {
+            *why = "it is a URI of a scheme other than file";
+            return NULL;
+        }
+        out = dup_str(loc);
+        if (!out) {
+            *why = "out of memory";
+            return NULL;
+        }
+    }
+    n = strlen(out);
+    while (n > 1 && (out[n - 1] == '/' || out[n - 1] == '\\'))
+        out[--n] = 0;
+    if (n == 0) {
+        free(out);
+        *why = "it names no folder";
+        return NULL;
+    }
+    if (strstr(out, "%20")) { /* pythonfmu turns every "%20" of the path into a space */
+        free(out);
+        *why = "the folder's path contains \"%20\", which pythonfmu would misread as a space";
+        return NULL;
+    }
+    return out;
+}
+
+/* 0 when <folder>/slavemodule.txt names a module <folder>/<module>.py that exists, as pythonfmu
+ * needs (it would crash on a folder without them). */
+static int check_resources(const char *folder, char *why, size_t cap)
+{
+    size_t n = strlen(folder);
+    char *path = (char *)malloc(n + 300);
+    char module[256];
+    if (!path) {
+        snprintf(why, cap, "out of memory");
+        return -1;
+    }
+    snprintf(path, n + 300, "%s/slavemodule.txt", folder);
+    FILE *f = fopen(path, "rb");
+    if (!f) {
+        snprintf(why, cap, "it has no readable slavemodule.txt (is it this FMU's resources folder?)");
+        free(path);
+        return -1;
+    }
+    size_t got = fread(module, 1, sizeof module - 1, f);
+    fclose(f);
+    module[got] = 0;
+    module[strcspn(module, "\r\n")] = 0;
+    if (module[0] == 0 || strlen(module) > 200 || strpbrk(module, "/\\")) {
+        snprintf(why, cap, "its slavemodule.txt does not name a module");
+        free(path);
+        return -1;
+    }
+    snprintf(path, n + 300, "%s/%s.py", folder, module);
+    f = fopen(path, "rb");
+    if (!f) {
+        snprintf(why, cap, "the module %s.py named by its slavemodule.txt is missing", module);
+        free(path);
+        return -1;
+    }
+    fclose(f);
+    free(path);
+    return 0;
+}
+
+/* ---------------------------------------------------------------- instantiate / free */
+
+static int pool_limit(void)
+{
+    if (pool_max < 0) {
+        const char *env = getenv("AUVCOSIM_SHIM_POOL");
+        long v = 16;
+        if (env && *env) {
+            char *end;
+            v = strtol(env, &end, 10);
+            if (*end || v < 0)
+                v = 16;
+        }
+        pool_max = v > 1024 ? 1024 : (int)v;
+    }
+    return pool_max;
+}
+
+static shim_instance *pool_take(const char *name, const char *resources, int visible)
+{
+    shim_instance **p = &pool, *found = NULL;
+    for (; *p; p = &(*p)->next) {
+        if ((*p)->visible == visible && strcmp((*p)->name, name) == 0 && strcmp((*p)->resources, resources) == 0) {
+            found = *p;
+            *p = found->next;
+            found->next = NULL;
+            pool_size--;
+            break;
+        }
+    }
+    return found;
+}
+
+SHIM_EXPORT const char *fmi2GetTypesPlatform(void) { return "default"; }
+
+SHIM_EXPORT const char *fmi2GetVersion(void) { return "2.0"; }
+
+SHIM_EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2String fmuGUID,
+                                          fmi2String fmuResourceLocation, const fmi2CallbackFunctions *functions,
+                                          fmi2Boolean visible, fmi2Boolean loggingOn)
+{
+    shim_callbacks host;
+    char q1[600], q2[600];
+    const char *why = NULL;
+    if (!functions || !functions->logger) {
+        fprintf(stderr, "%s: fmi2Instantiate refused: %s\n", SHIM_MODEL_IDENTIFIER,
+                functions ? "the callback functions have no logger (NULL)" : "the callback functions are NULL");
+        return NULL;
+    }
+    memcpy(&host, functions, sizeof host);
+    if (!instanceName || !*instanceName || strspn(instanceName, " \t\r\n") == strlen(instanceName)) {
+        report(&host, "", fmi2Error, "fmi2Instantiate refused: the instance name is %s (FMI 2.0 requires a "
+               "non-empty name)", instanceName ? "blank" : "NULL");
+        return NULL;
+    }
+    if (fmuType != fmi2CoSimulation) {
+        report(&host, instanceName, fmi2Error, "fmi2Instantiate refused: fmuType %d (%s) is not supported; %s "
+               "implements FMI 2.0 Co-Simulation only (fmi2CoSimulation = 1)", (int)fmuType,
+               fmuType == fmi2ModelExchange ? "fmi2ModelExchange" : "unknown", SHIM_MODEL_IDENTIFIER);
+        return NULL;
+    }
+    if (!fmuGUID || strcmp(fmuGUID, SHIM_GUID) != 0) {
+        if (fmuGUID)
+            quote(q1, sizeof q1, fmuGUID, strlen(fmuGUID));
+        report(&host, instanceName, fmi2Error, "fmi2Instantiate refused: GUID %s%s%s given, this binary of %s has "
+               "GUID %s (the modelDescription.xml the importer read does not belong to this binary)",
+               fmuGUID ? "'" : "", fmuGUID ? q1 : "NULL", fmuGUID ? "'" : "", SHIM_MODEL_IDENTIFIER, SHIM_GUID);
+        return NULL;
+    }
+    if (!fmuResourceLocation) {
+        report(&host, instanceName, fmi2Error, "fmi2Instantiate refused: the resource location is NULL; %s needs "
+               "its resources folder (a file URI or a path)", SHIM_MODEL_IDENTIFIER);
+        return NULL;
+    }
+    char *resources = resource_path(fmuResourceLocation, &why);
+    quote(q2, sizeof q2, fmuResourceLocation, strlen(fmuResourceLocation));
+    if (!resources) {
+        report(&host, instanceName, fmi2Error, "fmi2Instantiate refused: resource location '%s' is not usable: %s "
+               "(expected a file URI such as file:///path/to/resources, or a path)", q2, why);
+        return NULL;
+    }
+    {
+        char reason[400];
+        if (check_resources(resources, reason, sizeof reason) != 0) {
+            report(&host, instanceName, fmi2Error, "fmi2Instantiate refused: resource location '%s': %s", q2, reason);
+            free(resources);
+            return NULL;
+        }
+    }
+    if (load_inner() != 0) {
+        report(&host, instanceName, fmi2Fatal, "fmi2Instantiate failed: %s", inner_error);
+        free(resources);
+        return NULL;
+    }
+    if (shim_exiting) {
+        report(&host, instanceName, fmi2Error, "fmi2Instantiate refused: the process is exiting");
+        free(resources);
+        return NULL;
+    }
+
+    lock();
+    shim_instance *inst = pool_take(instanceName, resources, visible ? 1 : 0);
+    unlock();
+    if (inst) {
+        free(resources);
+        memcpy(&inst->host, &host, sizeof host);
+    } else {
+        inst = (shim_instance *)calloc(1, sizeof *inst);
+        if (!inst || !(inst->name = dup_str(instanceName))) {
+            report(&host, instanceName, fmi2Fatal, "fmi2Instantiate failed: out of memory");
+            if (inst)
+                free(inst);
+            free(resources);
+            return NULL;
+        }
+        inst->resources = resources;
+        inst->visible = visible ? 1 : 0;
+        memcpy(&inst->host, &host, sizeof host);
+        inst->own.logger = shim_logger;
+        inst->own.allocateMemory = host.allocateMemory;
+        inst->own.freeMemory = host.freeMemory;
+        inst->own.stepFinished = NULL;
+        inst->own.componentEnvironment = inst;
+        inst->magic = SHIM_LIVE; /* messages during pythonfmu's instantiation pass shim_logger */
+        inst->logging_on = loggingOn ? 1 : 0;
+        inst->inner = inner.Instantiate(instanceName, fmi2CoSimulation, SHIM_GUID, inst->resources,
+                                        (const fmi2CallbackFunctions *)&inst->own, inst->visible, fmi2True);
+        if (!inst->inner) {
+            report(&host, instanceName, fmi2Fatal, "fmi2Instantiate failed: pythonfmu could not create the "
+                   "instance from %s (see its message above)", inst->resources);
+            release_struct(inst);
+            return NULL;
+        }
+    }
+    inst->magic = SHIM_LIVE;
+    inst->phase = INSTANTIATED;
+    inst->logging_on = loggingOn ? 1 : 0;
+    clear_categories(inst);
+    inst->last_successful_time = 0.0;
+    inst->wants_to_terminate = 0;
+    inst->nstates = 0;
+    return (fmi2Component)inst;
+}
+
+static void free_states(shim_instance *inst)
+{
+    for (size_t i = 0; i < inst->nstates; i++) {
+        fmi2FMUstate s = inst->states[i];
+        if (track(inst, inner.FreeFMUstate(inst->inner, &s)) == fmi2Fatal)
+            break;
+    }
+    inst->nstates = 0;
+}
+
+SHIM_EXPORT void fmi2FreeInstance(fmi2Component c)
+{
+    shim_instance *inst = (shim_instance *)c;
+    if (!inst)
+        return;
+    if (inst->magic != SHIM_LIVE) {
+        fprintf(stderr, "%s: fmi2FreeInstance called with a component that is not a live instance (freed twice?)\n",
+                SHIM_MODEL_IDENTIFIER);
+        return;
+    }
+    if (shim_exiting) { /* the interpreter is gone: nothing may call into pythonfmu now */
+        release_struct(inst);
+        return;
+    }
+    if (inst->phase != FATAL)
+        free_states(inst);
+    if (inst->phase == FATAL) {
+        /* pythonfmu released this instance's Python objects when it returned fmi2Fatal; its
+         * fmi2FreeInstance would release them a second time. Its C++ object is left allocated. */
+        release_struct(inst);
+        return;
+    }
+    int limit = pool_limit();
+    lock();
+    int room = pool_size < limit;
+    if (room)
+        pool_size++; /* reserve the slot */
+    unlock();
+    if (room) {
+        inst->magic = SHIM_POOLED;
+        /* a fresh Python instance of the same class, exactly what fmi2Instantiate would create */
+        if (inner.Reset(inst->inner) == fmi2OK) {
+            inst->logging_on = 0;
+            clear_categories(inst);
+            memset(&inst->host, 0, sizeof inst->host);
+            lock();
+            inst->next = pool;
+            pool = inst;
+            unlock();
+            return;
+        }
+        lock();
+        pool_size--;
+        unlock();
+        /* pythonfmu failed to reset it (fmi2Fatal: objects released already): do not free it */
+        inst->magic = SHIM_DEAD;
+        free(inst->name);
+        free(inst->resources);
+        free(inst->states);
+        clear_categories(inst);
+        free(inst);
+        return;
+    }
+    inner.FreeInstance(inst->inner);
+    release_struct(inst);
+}
+
+/* ---------------------------------------------------------------- logging, setup, modes */
+
+static int known_category(const char *cat)
+{
+    for (size_t i = 0; SHIM_LOG_CATEGORIES[i]; i++)
+        if (strcmp(SHIM_LOG_CATEGORIES[i], cat) == 0)
+            return 1;
+    return 0;
+}
+
+SHIM_EXPORT fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nCategories,
+                                           const fmi2String categories[])
+{
+    ENTER("fmi2SetDebugLogging");
+    if (nCategories > 0 && !categories) {
+        REPORT(inst, fmi2Error, "fmi2SetDebugLogging refused: nCategories = %zu with a NULL categories array",
+               nCategories);
+        return fmi2Error;
+    }
+    for (size_t i = 0; i < nCategories; i++) {
+        if (!categories[i] || !known_category(categories[i])) {
+            char q[300];
+            if (categories[i])
+                quote(q, sizeof q, categories[i], strlen(categories[i]));
+            REPORT(inst, fmi2Error, "fmi2SetDebugLogging refused: category %s%s%s is not one of this FMU's log "
+                   "categories (modelDescription.xml LogCategories)", categories[i] ? "'" : "",
+                   categories[i] ? q : "NULL", categories[i] ? "'" : "");
+            return fmi2Error;
+        }
+    }
+    char **copy = NULL;
+    if (nCategories > 0) {
+        copy = (char **)calloc(nCategories, sizeof *copy);
+        for (size_t i = 0; copy && i < nCategories; i++)
+            if (!(copy[i] = dup_str(categories[i]))) {
+                for (size_t k = 0; k < i; k++)
+                    free(copy[k]);
+                free(copy);
+                copy = NULL;
+            }
+        if (!copy) {
+            REPORT(inst, fmi2Error, "fmi2SetDebugLogging failed: out of memory");
+            return fmi2Error;
+        }
+    }
+    clear_categories(inst);
+    inst->categories = copy;
+    inst->ncategories = nCategories;
+    inst->logging_on = loggingOn ? 1 : 0;
+    return fmi2OK;
+}
+
+static int require_phase(shim_instance *inst, const char *fn, unsigned allowed, const char *need)
+{
+    if (allowed & (1u << inst->phase))
+        return 1;
+    REPORT(inst, fmi2Error, "%s refused: the instance is in %s; it must be %s", fn, phase_name[inst->phase], need);
+    return 0;
+}
+#define P(x) (1u << (x))
+
+SHIM_EXPORT fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fmi2Real tolerance,
+                                           fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime)
+{
+    ENTER("fmi2SetupExperiment");
+    if (!require_phase(inst, "fmi2SetupExperiment", P(INSTANTIATED), "instantiated (before initialization)"))
+        return fmi2Error;
+    fmi2Status s = track(inst, inner.SetupExperiment(inst->inner, toleranceDefined, tolerance, startTime,
+                                                     stopTimeDefined, stopTime));
+    if (s <= fmi2Warning)
+        inst->last_successful_time = startTime;
+    return s;
+}
+
+SHIM_EXPORT fmi2Status fmi2EnterInitializationMode(fmi2Component c)
+{
+    ENTER("fmi2EnterInitializationMode");
+    if (!require_phase(inst, "fmi2EnterInitializationMode", P(INSTANTIATED), "instantiated"))
+        return fmi2Error;
+    fmi2Status s = track(inst, inner.EnterInitializationMode(inst->inner));
+    if (s <= fmi2Warning)
+        inst->phase = INIT_MODE;
+    return s;
+}
+
+SHIM_EXPORT fmi2Status fmi2ExitInitializationMode(fmi2Component c)
+{
+    ENTER("fmi2ExitInitializationMode");
+    if (!require_phase(inst, "fmi2ExitInitializationMode", P(INIT_MODE),
+                       "in initialization mode (after fmi2EnterInitializationMode)"))
+        return fmi2Error;
+    fmi2Status s = track(inst, inner.ExitInitializationMode(inst->inner));
+    if (s <= fmi2Warning)
+        inst->phase = STEP_MODE;
+    return s;
+}
+
+SHIM_EXPORT fmi2Status fmi2Terminate(fmi2Component c)
+{
+    ENTER("fmi2Terminate");
+    if (!require_phase(inst, "fmi2Terminate", P(INIT_MODE) | P(STEP_MODE), "initialized"))
+        return fmi2Error;
+    fmi2Status s = track(inst, inner.Terminate(inst->inner));
+    if (s <= fmi2Warning)
+        inst->phase = TERMINATED;
+    return s;
+}
+
+SHIM_EXPORT fmi2Status fmi2Reset(fmi2Component c)
+{
+    ENTER("fmi2Reset");
+    fmi2Status s = track(inst, inner.Reset(inst->inner));
+    if (s <= fmi2Warning) {
+        inst->phase = INSTANTIATED;
+        inst->last_successful_time = 0.0;
+        inst->wants_to_terminate = 0;
+    }
+    return s;
+}
+
+/* ---------------------------------------------------------------- get / set */
+
+static const char *const type_name[] = {"?", "Real", "Integer", "Boolean", "String"};
+
+/* 1 when every reference is a variable of `type` (and, for set, settable in the current phase);
+ * else 0 with a message naming the first bad reference. */
+static int check_refs(shim_instance *inst, const char *fn, const fmi2ValueReference vr[], size_t nvr,
+                      const void *values, int type, int set)
+{
+    if (!vr || !values) {
+        REPORT(inst, fmi2Error, "%s refused: nvr = %zu with a NULL %s array", fn, nvr,
+               !vr ? "value reference" : "value");
+        return 0;
+    }
+    unsigned need = 0;
+    if (set && inst->phase == TERMINATED) {
+        REPORT(inst, fmi2Error, "%s refused: the instance is terminated; nothing may be set (fmi2Reset first)", fn);
+        return 0;
+    }
+    if (set)
+        need = (inst->phase == STEP_MODE) ? SHIM_SET_IN_STEP : SHIM_SET_BEFORE_STEP;
+    for (size_t i = 0; i < nvr; i++) {
+        fmi2ValueReference r = vr[i];
+        if (r < SHIM_NVR && SHIM_VARS[r].type == type) {
+            if (!set || (SHIM_VARS[r].set & need))
+                continue;
+            REPORT(inst, fmi2Error, "%s refused: value reference %u (%s variable '%s') may not be set in %s (FMI 2.0: "
+                   "%s); nothing was set", fn, r, type_name[type], SHIM_VARS[r].name, phase_name[inst->phase],
+                   inst->phase == STEP_MODE ? "after initialization only inputs and tunable parameters"
+                                            : "before and during initialization only inputs and variables with a "
+                                              "start value (initial exact or approx)");
+            return 0;
+        }
+        if (r < SHIM_NVR && SHIM_VARS[r].name) {
+            REPORT(inst, fmi2Error, "%s refused: value reference %u is the %s variable '%s', not a %s variable of %s; "
+                   "nothing was %s", fn, r, type_name[SHIM_VARS[r].type], SHIM_VARS[r].name, type_name[type],
+                   SHIM_MODEL_IDENTIFIER, set ? "set" : "read");
+        } else {
+            REPORT(inst, fmi2Error, "%s refused: value reference %u is not a %s variable of %s (no variable has this "
+                   "value reference); nothing was %s", fn, r, type_name[type], SHIM_MODEL_IDENTIFIER,
+                   set ? "set" : "read");
+        }
+        return 0;
+    }
+    return 1;
+}
+
+#define GETTER(FN, CTYPE, TYPE, CALL)                                                                              \
+    SHIM_EXPORT fmi2Status FN(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, CTYPE value[])           \
+    {                                                                                                              \
+        ENTER(#FN);                                                                                                \
+        if (nvr == 0)                                                                                              \
+            return fmi2OK;                                                                                         \
+        if (!check_refs(inst, #FN, vr, nvr, value, TYPE, 0))                                                       \
+            return fmi2Error;                                                                                      \
+        return track(inst, inner.CALL(inst->inner, vr, nvr, value));                                              \
+    }
+
+#define SETTER(FN, CTYPE, TYPE, CALL)                                                                              \
+    SHIM_EXPORT fmi2Status FN(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const CTYPE value[])     \
+    {                                                                                                              \
+        ENTER(#FN);                                                                                                \
+        if (nvr == 0)                                                                                              \
+            return fmi2OK;                                                                                         \
+        if (!check_refs(inst, #FN, vr, nvr, value, TYPE, 1))                                                       \
+            return fmi2Error;                                                                                      \
+        return track(inst, inner.CALL(inst->inner, vr, nvr, value));                                              \
+    }
+
+GETTER(fmi2GetReal, fmi2Real, SHIM_REAL, GetReal)
+GETTER(fmi2GetInteger, fmi2Integer, SHIM_INTEGER, GetInteger)
+GETTER(fmi2GetBoolean, fmi2Boolean, SHIM_BOOLEAN, GetBoolean)
+GETTER(fmi2GetString, fmi2String, SHIM_STRING, GetString)
+SETTER(fmi2SetReal, fmi2Real, SHIM_REAL, SetReal)
+SETTER(fmi2SetInteger, fmi2Integer, SHIM_INTEGER, SetInteger)
+SETTER(fmi2SetBoolean, fmi2Boolean, SHIM_BOOLEAN, SetBoolean)
+
+SHIM_EXPORT fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                                     const fmi2String value[])
+{
+    ENTER("fmi2SetString");
+    if (nvr == 0)
+        return fmi2OK;
+    if (!check_refs(inst, "fmi2SetString", vr, nvr, value, SHIM_STRING, 1))
+        return fmi2Error;
+    for (size_t i = 0; i < nvr; i++)
+        if (!value[i]) {
+            REPORT(inst, fmi2Error, "fmi2SetString refused: value %zu (value reference %u) is a NULL string; nothing "
+                   "was set", i, vr[i]);
+            return fmi2Error;
+        }
+    return track(inst, inner.SetString(inst->inner, vr, nvr, value));
+}
+
+/* ---------------------------------------------------------------- stepping and status */
+
+SHIM_EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2Real communicationStepSize,
+                                  fmi2Boolean noSetFMUStatePriorToCurrentPoint)
+{
+    ENTER("fmi2DoStep");
+    if (inst->phase != STEP_MODE) {
+        REPORT(inst, fmi2Error, "fmi2DoStep refused: the instance is in %s; it must be initialized "
+               "(fmi2ExitInitializationMode) and not terminated", phase_name[inst->phase]);
+        return fmi2Error;
+    }
+    fmi2Status s = track(inst, inner.DoStep(inst->inner, currentCommunicationPoint, communicationStepSize,
+                                            noSetFMUStatePriorToCurrentPoint));
+    if (s <= fmi2Warning) {
+        inst->last_successful_time = currentCommunicationPoint + communicationStepSize;
+    } else if (s == fmi2Discard) { /* pythonfmu's meaning of a refused step */
+        inst->last_successful_time = currentCommunicationPoint;
+        inst->wants_to_terminate = 1;
+    }
+    return s;
+}
+
+SHIM_EXPORT fmi2Status fmi2CancelStep(fmi2Component c)
+{
+    ENTER("fmi2CancelStep");
+    REPORT(inst, fmi2Error, "fmi2CancelStep refused: %s never returns fmi2Pending (no asynchronous steps)",
+           SHIM_MODEL_IDENTIFIER);
+    return fmi2Error;
+}
+
+SHIM_EXPORT fmi2Status fmi2GetStatus(fmi2Component c, const fmi2StatusKind s, fmi2Status *value)
+{
+    ENTER("fmi2GetStatus");
+    (void)s;
+    (void)value;
+    REPORT(inst, fmi2Discard, "fmi2GetStatus: %s never returns fmi2Pending, so no step status is available",
+           SHIM_MODEL_IDENTIFIER);
+    return fmi2Discard;
+}
+
+SHIM_EXPORT fmi2Status fmi2GetRealStatus(fmi2Component c, const fmi2StatusKind s, fmi2Real *value)
+{
+    ENTER("fmi2GetRealStatus");
+    if (s != fmi2LastSuccessfulTime || !value) {
+        REPORT(inst, fmi2Discard, "fmi2GetRealStatus: only fmi2LastSuccessfulTime (2) with a non-NULL value "
+               "pointer is available (kind %d given)", (int)s);
+        return fmi2Discard;
+    }
+    *value = inst->last_successful_time;
+    return fmi2OK;
+}
+
+SHIM_EXPORT fmi2Status fmi2GetIntegerStatus(fmi2Component c, const fmi2StatusKind s, fmi2Integer *value)
+{
+    ENTER("fmi2GetIntegerStatus");
+    (void)value;
+    REPORT(inst, fmi2Discard, "fmi2GetIntegerStatus: no integer status (kind %d) is available", (int)s);
+    return fmi2Discard;
+}
+
+SHIM_EXPORT fmi2Status fmi2GetBooleanStatus(fmi2Component c, const fmi2StatusKind s, fmi2Boolean *value)
+{
+    ENTER("fmi2GetBooleanStatus");
+    if (s != fmi2Terminated || !value) {
+        REPORT(inst, fmi2Discard, "fmi2GetBooleanStatus: only fmi2Terminated (3) with a non-NULL value pointer is "
+               "available (kind %d given)", (int)s);
+        return fmi2Discard;
+    }
+    *value = inst->wants_to_terminate ? fmi2True : fmi2False;
+    return fmi2OK;
+}
+
+SHIM_EXPORT fmi2Status fmi2GetStringStatus(fmi2Component c, const fmi2StatusKind s, fmi2String *value)
+{
+    ENTER("fmi2GetStringStatus");
+    (void)value;
+    REPORT(inst, fmi2Discard, "fmi2GetStringStatus: no string status (kind %d) is available", (int)s);
+    return fmi2Discard;
+}
+
+SHIM_EXPORT fmi2Status fmi2GetDirectionalDerivative(fmi2Component c, const fmi2ValueReference vUnknown_ref[],
+                                                    size_t nUnknown, const fmi2ValueReference vKnown_ref[],
+                                                    size_t nKnown, const fmi2Real dvKnown[], fmi2Real dvUnknown[])
+{
+    ENTER("fmi2GetDirectionalDerivative");
+    (void)vUnknown_ref, (void)nUnknown, (void)vKnown_ref, (void)nKnown, (void)dvKnown, (void)dvUnknown;
+    REPORT(inst, fmi2Error, "fmi2GetDirectionalDerivative refused: %s does not provide directional derivatives "
+           "(providesDirectionalDerivative=\"false\")", SHIM_MODEL_IDENTIFIER);
+    return fmi2Error;
+}
+
+SHIM_EXPORT fmi2Status fmi2SetRealInputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                                                   const fmi2Integer order[], const fmi2Real value[])
+{
+    ENTER("fmi2SetRealInputDerivatives");
+    (void)vr, (void)nvr, (void)order, (void)value;
+    REPORT(inst, fmi2Error, "fmi2SetRealInputDerivatives refused: %s cannot interpolate inputs "
+           "(canInterpolateInputs=\"false\")", SHIM_MODEL_IDENTIFIER);
+    return fmi2Error;
+}
+
+SHIM_EXPORT fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
+                                                    const fmi2Integer order[], fmi2Real value[])
+{
+    ENTER("fmi2GetRealOutputDerivatives");
+    (void)vr, (void)nvr, (void)order, (void)value;
+    REPORT(inst, fmi2Error, "fmi2GetRealOutputDerivatives refused: %s provides no output derivatives "
+           "(maxOutputDerivativeOrder=\"0\")", SHIM_MODEL_IDENTIFIER);
+    return fmi2Error;
+}
+
+/* ---------------------------------------------------------------- FMU states */
+
+static long find_state(const shim_instance *inst, fmi2FMUstate s)
+{
+    for (size_t i = 0; i < inst->nstates; i++)
+        if (inst->states[i] == s)
+            return (long)i;
+    return -1;
+}
+
+static int add_state(shim_instance *inst, fmi2FMUstate s)
+{
+    if (inst->nstates == inst->cap_states) {
+        size_t cap = inst->cap_states ? 2 * inst->cap_states : 8;
+        fmi2FMUstate *n = (fmi2FMUstate *)realloc(inst->states, cap * sizeof *n);
+        if (!n)
+            return -1;
+        inst->states = n;
+        inst->cap_states = cap;
+    }
+    inst->states[inst->nstates++] = s;
+    return 0;
+}
+
+static void drop_state(shim_instance *inst, long i)
+{
+    inst->states[i] = inst->states[--inst->nstates];
+}
+
+/* A state argument must be one this instance handed out and did not free. */
+static int known_state(shim_instance *inst, const char *fn, fmi2FMUstate s)
+{
+    if (s && find_state(inst, s) >= 0)
+        return 1;
+    REPORT(inst, fmi2Error, "%s refused: the FMU state %s is not one this instance created (or it was freed)", fn,
+           s ? "given" : "pointer is NULL and");
+    return 0;
+}
+
+/* Store a new state from pythonfmu into *state: replaces *state when it is one of ours (FMI 2.0
+ * allows updating a state in place), else adds it. */
+static fmi2Status keep_state(shim_instance *inst, const char *fn, fmi2FMUstate fresh, fmi2FMUstate *state)
+{
+    long old = *state ? find_state(inst, *state) : -1;
+    if (old >= 0) {
+        fmi2FMUstate prev = inst->states[old];
+        inst->states[old] = fresh;
+        if (track(inst, inner.FreeFMUstate(inst->inner, &prev)) == fmi2Fatal) {
+            *state = fresh;
+            return fmi2Fatal;
+        }
+    } else if (add_state(inst, fresh) != 0) {
+        inner.FreeFMUstate(inst->inner, &fresh);
+        REPORT(inst, fmi2Error, "%s failed: out of memory", fn);
+        return fmi2Error;
+    }
+    *state = fresh;
+    return fmi2OK;
+}
+
+SHIM_EXPORT fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state)
+{
+    ENTER("fmi2GetFMUstate");
+    if (!state) {
+        REPORT(inst, fmi2Error, "fmi2GetFMUstate refused: the FMUstate pointer is NULL");
+        return fmi2Error;
+    }
+    if (*state && find_state(inst, *state) < 0) {
+        REPORT(inst, fmi2Error, "fmi2GetFMUstate refused: *FMUstate is neither NULL nor a state of this instance "
+               "(initialize it to NULL for a new state)");
+        return fmi2Error;
+    }
+    fmi2FMUstate fresh = NULL;
+    fmi2Status s = track(inst, inner.GetFMUstate(inst->inner, &fresh));
+    if (s > fmi2Warning)
+        return s;
+    fmi2Status k = keep_state(inst, "fmi2GetFMUstate", fresh, state);
+    return k != fmi2OK ? k : s;
+}
+
+SHIM_EXPORT fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state)
+{
+    ENTER("fmi2SetFMUstate");
+    if (!known_state(inst, "fmi2SetFMUstate", state))
+        return fmi2Error;
+    return track(inst, inner.SetFMUstate(inst->inner, state));
+}
+
+SHIM_EXPORT fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state)
+{
+    ENTER("fmi2FreeFMUstate");
+    if (!state) {
+        REPORT(inst, fmi2Error, "fmi2FreeFMUstate refused: the FMUstate pointer is NULL");
+        return fmi2Error;
+    }
+    if (!*state)
+        return fmi2OK; /* FMI 2.0: ignored */
+    long i = find_state(inst, *state);
+    if (i < 0) {
+        REPORT(inst, fmi2Error, "fmi2FreeFMUstate refused: the FMU state is not one this instance created (freed "
+               "twice?)");
+        return fmi2Error;
+    }
+    drop_state(inst, i);
+    fmi2Status s = track(inst, inner.FreeFMUstate(inst->inner, state));
+    *state = NULL;
+    return s;
+}
+
+SHIM_EXPORT fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state, size_t *size)
+{
+    ENTER("fmi2SerializedFMUstateSize");
+    if (!known_state(inst, "fmi2SerializedFMUstateSize", state))
+        return fmi2Error;
+    if (!size) {
+        REPORT(inst, fmi2Error, "fmi2SerializedFMUstateSize refused: the size pointer is NULL");
+        return fmi2Error;
+    }
+    return track(inst, inner.SerializedFMUstateSize(inst->inner, state, size));
+}
+
+SHIM_EXPORT fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte serializedState[],
+                                             size_t size)
+{
+    ENTER("fmi2SerializeFMUstate");
+    if (!known_state(inst, "fmi2SerializeFMUstate", state))
+        return fmi2Error;
+    if (!serializedState) {
+        REPORT(inst, fmi2Error, "fmi2SerializeFMUstate refused: the byte array is NULL");
+        return fmi2Error;
+    }
+    size_t need = 0;
+    fmi2Status s = track(inst, inner.SerializedFMUstateSize(inst->inner, state, &need));
+    if (s > fmi2Warning)
+        return s;
+    if (size < need) {
+        REPORT(inst, fmi2Error, "fmi2SerializeFMUstate refused: the array has %zu bytes, the state needs %zu "
+               "(fmi2SerializedFMUstateSize)", size, need);
+        return fmi2Error;
+    }
+    /* exactly `need` bytes: pythonfmu copies `size` bytes from a buffer of `need` */
+    return track(inst, inner.SerializeFMUstate(inst->inner, state, serializedState, need));
+}
+
+static uint32_t crc_table[256];
+static int crc_ready;
+
+static uint32_t crc32_of(const unsigned char *p, size_t n)
+{
+    if (!crc_ready) { /* idempotent: concurrent first calls write the same values */
+        for (uint32_t i = 0; i < 256; i++) {
+            uint32_t v = i;
+            for (int k = 0; k < 8; k++)
+                v = (v & 1u) ? 0xEDB88320u ^ (v >> 1) : v >> 1; /* zlib's reflected polynomial */
+            crc_table[i] = v;
+        }
+        crc_ready = 1;
+    }
+    uint32_t crc = 0xFFFFFFFFu;
+    for (size_t i = 0; i < n; i++)
+        crc = crc_table[(crc ^ p[i]) & 0xFFu] ^ (crc >> 8);
+    return crc ^ 0xFFFFFFFFu;
+}
+
+static uint32_t le32(const unsigned char *p)
+{
+    return (uint32_t)p[0] | (uint32_t)p[1] << 8 | (uint32_t)p[2] << 16 | (uint32_t)p[3] << 24;
+}
+
+/* Check serialized bytes against the format of docs/interop.md; NULL when valid, else why not
+ * (in buf). */
+static const char *bad_state(const unsigned char *b, size_t size, char *buf, size_t cap)
+{
+    const char *identity = SHIM_STATE_IDENTITY;
+    if (size < 16) {
+        snprintf(buf, cap, "too short: %zu bytes, the header alone has 16", size);
+        return buf;
+    }
+    if (memcmp(b, "AUVS", 4) != 0) {
+        char q[40];
+        quote(q, sizeof q, (const char *)b, 4);
+        snprintf(buf, cap, "bad magic '%s' (expected 'AUVS'): not a serialized state of an auvcosim FMU", q);
+        return buf;
+    }
+    unsigned version = (unsigned)b[4] | (unsigned)b[5] << 8;
+    if (version != 1) {
+        snprintf(buf, cap, "format version %u, this FMU reads version 1 only", version);
+        return buf;
+    }
+    size_t lid = (size_t)b[6] | (size_t)b[7] << 8;
+    uint32_t crc = le32(b + 8);
+    size_t lp = le32(b + 12);
+    if (16 + lid + lp != size) {
+        snprintf(buf, cap, "length mismatch: the header announces 16 + %zu + %zu = %zu bytes, %zu given", lid, lp,
+                 16 + lid + lp, size);
+        return buf;
+    }
+    uint32_t got = crc32_of(b + 16, size - 16);
+    if (got != crc) {
+        snprintf(buf, cap, "checksum mismatch: CRC-32 of bytes 16..%zu is 0x%08x, the header says 0x%08x (the "
+                 "bytes were altered)", size, (unsigned)got, (unsigned)crc);
+        return buf;
+    }
+    if (lid != strlen(identity) || memcmp(b + 16, identity, lid) != 0) {
+        char q[200];
+        quote(q, sizeof q, (const char *)b + 16, lid);
+        snprintf(buf, cap, "the state belongs to '%s', this FMU is '%s' (another FMU or another build)", q, identity);
+        return buf;
+    }
+    return NULL;
+}
+
+SHIM_EXPORT fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedState[], size_t size,
+                                               fmi2FMUstate *state)
+{
+    ENTER("fmi2DeSerializeFMUstate");
+    if (!state) {
+        REPORT(inst, fmi2Error, "fmi2DeSerializeFMUstate refused: the FMUstate pointer is NULL");
+        return fmi2Error;
+    }
+    if (!serializedState) {
+        REPORT(inst, fmi2Error, "fmi2DeSerializeFMUstate refused: the byte array is NULL");
+        return fmi2Error;
+    }
+    if (*state && find_state(inst, *state) < 0) {
+        REPORT(inst, fmi2Error, "fmi2DeSerializeFMUstate refused: *FMUstate is neither NULL nor a state of this "
+               "instance (initialize it to NULL for a new state)");
+        return fmi2Error;
+    }
+    if (SHIM_STATE_CHECK) {
+        char why[600];
+        if (bad_state((const unsigned char *)serializedState, size, why, sizeof why)) {
+            REPORT(inst, fmi2Error, "fmi2DeSerializeFMUstate refused: %s; the instance is unchanged", why);
+            return fmi2Error;
+        }
+    }
+    fmi2FMUstate fresh = NULL;
+    fmi2Status s = track(inst, inner.DeSerializeFMUstate(inst->inner, serializedState, size, &fresh));
+    if (s > fmi2Warning)
+        return s;
+    fmi2Status k = keep_state(inst, "fmi2DeSerializeFMUstate", fresh, state);
+    return k != fmi2OK ? k : s;
+}
