@@ -305,7 +305,8 @@ static int load_inner(void)
 #define SHIM_DEAD 0x44454144u   /* "DEAD" */
 
 enum phase { INSTANTIATED, INIT_MODE, STEP_MODE, TERMINATED, FATAL };
-static const char *const phase_name[] = {"instantiated", "initialization mode", "step mode", "terminated", "fatal"};
+static const char *const phase_name[] = {"the instantiated state", "initialization mode", "step mode",
+                                         "the terminated state", "the fatal state"};
 
 typedef struct shim_instance {
     uint32_t magic;
@@ -935,7 +936,7 @@ SHIM_EXPORT fmi2Status fmi2ExitInitializationMode(fmi2Component c)
 SHIM_EXPORT fmi2Status fmi2Terminate(fmi2Component c)
 {
     ENTER("fmi2Terminate");
-    if (!require_phase(inst, "fmi2Terminate", P(INIT_MODE) | P(STEP_MODE), "initialized"))
+    if (!require_phase(inst, "fmi2Terminate", P(INIT_MODE) | P(STEP_MODE), "in initialization or step mode"))
         return fmi2Error;
     fmi2Status s = track(inst, inner.Terminate(inst->inner));
     if (s <= fmi2Warning)
@@ -958,6 +959,7 @@ SHIM_EXPORT fmi2Status fmi2Reset(fmi2Component c)
 /* ---------------------------------------------------------------- get / set */
 
 static const char *const type_name[] = {"?", "Real", "Integer", "Boolean", "String"};
+static const char *const a_type[] = {"?", "a Real", "an Integer", "a Boolean", "a String"};
 
 /* 1 when every reference is a variable of `type` (and, for set, settable in the current phase);
  * else 0 with a message naming the first bad reference. */
@@ -989,12 +991,12 @@ static int check_refs(shim_instance *inst, const char *fn, const fmi2ValueRefere
             return 0;
         }
         if (r < SHIM_NVR && SHIM_VARS[r].name) {
-            REPORT(inst, fmi2Error, "%s refused: value reference %u is the %s variable '%s', not a %s variable of %s; "
-                   "nothing was %s", fn, r, type_name[SHIM_VARS[r].type], SHIM_VARS[r].name, type_name[type],
+            REPORT(inst, fmi2Error, "%s refused: value reference %u is the %s variable '%s', not %s variable of %s; "
+                   "nothing was %s", fn, r, type_name[SHIM_VARS[r].type], SHIM_VARS[r].name, a_type[type],
                    SHIM_MODEL_IDENTIFIER, set ? "set" : "read");
         } else {
-            REPORT(inst, fmi2Error, "%s refused: value reference %u is not a %s variable of %s (no variable has this "
-                   "value reference); nothing was %s", fn, r, type_name[type], SHIM_MODEL_IDENTIFIER,
+            REPORT(inst, fmi2Error, "%s refused: value reference %u is not %s variable of %s (no variable has this "
+                   "value reference); nothing was %s", fn, r, a_type[type], SHIM_MODEL_IDENTIFIER,
                    set ? "set" : "read");
         }
         return 0;
@@ -1038,14 +1040,14 @@ SHIM_EXPORT fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference v
     ENTER("fmi2SetString");
     if (nvr == 0)
         return fmi2OK;
-    if (!check_refs(inst, "fmi2SetString", vr, nvr, value, SHIM_STRING, 1))
-        return fmi2Error;
-    for (size_t i = 0; i < nvr; i++)
+    for (size_t i = 0; value && vr && i < nvr; i++)
         if (!value[i]) {
             REPORT(inst, fmi2Error, "fmi2SetString refused: value %zu (value reference %u) is a NULL string; nothing "
                    "was set", i, vr[i]);
             return fmi2Error;
         }
+    if (!check_refs(inst, "fmi2SetString", vr, nvr, value, SHIM_STRING, 1))
+        return fmi2Error;
     return track(inst, inner.SetString(inst->inner, vr, nvr, value));
 }
 
@@ -1194,8 +1196,11 @@ static int known_state(shim_instance *inst, const char *fn, fmi2FMUstate s)
 {
     if (s && find_state(inst, s) >= 0)
         return 1;
-    REPORT(inst, fmi2Error, "%s refused: the FMU state %s is not one this instance created (or it was freed)", fn,
-           s ? "given" : "pointer is NULL and");
+    if (!s)
+        REPORT(inst, fmi2Error, "%s refused: the FMU state is NULL", fn);
+    else
+        REPORT(inst, fmi2Error, "%s refused: the FMU state given is not one this instance created (or it was freed)",
+               fn);
     return 0;
 }
 
