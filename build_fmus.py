@@ -1,13 +1,17 @@
 #!/usr/bin/env python3
 """Build every FMU and the SSP archives into one output folder.
 
-    python build_fmus.py [--out build]
+    python build_fmus.py [--out build] [--platforms linux64,win64]
 
 writes ``build/fmus/*.fmu`` and ``build/ssp/heading.ssp`` and refreshes the SSD folders under
 ``ssp/`` (the system descriptions without the FMUs, kept in the repository for reading).
 
-Two builds of the same source are byte-identical; any problem stops the build with a message
-naming the FMU and the problem (exit status 1).
+Each FMU's binaries/<platform>/<id> library is a C checking layer compiled here (gcc for linux64,
+MinGW-w64's x86_64-w64-mingw32-gcc for win64); ``--platforms linux64`` builds FMUs without the
+win64 binaries where MinGW-w64 is not installed.
+
+Two builds of the same source with the same compilers are byte-identical, under any supported
+CPython; any problem stops the build with a message naming the FMU and the problem (exit status 1).
 """
 
 import argparse
@@ -16,15 +20,26 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent / "src"))
 
-from auvcosim.build import BuildError, build_all, build_systems  # noqa: E402
+from auvcosim.build import PLATFORMS, BuildError, build_all, build_systems  # noqa: E402
 
 
 def main(argv=None):
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", default="build", help="output folder (default: build)")
+    parser.add_argument(
+        "--platforms",
+        default=None,
+        help="comma-separated binaries to build: linux64, win64 (default: AUVCOSIM_FMU_PLATFORMS or both)",
+    )
     args = parser.parse_args(argv)
+    platforms = None
+    if args.platforms is not None:
+        platforms = tuple(p.strip() for p in args.platforms.split(",") if p.strip())
+        bad = [p for p in platforms if p not in PLATFORMS] or ([] if platforms else ["(none)"])
+        if bad:
+            parser.error(f"--platforms {args.platforms!r}: {', '.join(bad)} is not one of {', '.join(PLATFORMS)}")
     try:
-        build_all(Path(args.out) / "fmus")
+        build_all(Path(args.out) / "fmus", platforms=platforms)
         build_systems(Path(args.out) / "fmus", Path(args.out) / "ssp")
     except BuildError as exc:
         print(f"build_fmus.py: error: {exc}", file=sys.stderr)

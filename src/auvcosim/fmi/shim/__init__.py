@@ -250,7 +250,8 @@ def compile_shim(spec: ShimSpec, platform: str) -> bytes:
     cc = compiler_for(platform)
     _, flags, pattern, _ = PLATFORMS[platform]
     out_name = pattern.format(spec.model_identifier)
-    libs = ["-ldl", "-lpthread"] if platform == "linux64" else []
+    # libdl.so.2 stays NEEDED: before glibc 2.34 dlopen & co. live there (shim.c binds their old versions)
+    libs = ["-Wl,--no-as-needed", "-l:libdl.so.2"] if platform == "linux64" else []
     key = (platform, cc, source_digest())
     with tempfile.TemporaryDirectory(prefix="auvcosim_shim_") as tmp:
         work = Path(tmp)

@@ -51,6 +51,14 @@
 #include <dlfcn.h>
 #include <pthread.h>
 #define SHIM_EXPORT __attribute__((visibility("default")))
+#if defined(__GLIBC__) && defined(__x86_64__)
+/* glibc 2.34 moved dlopen & co. into libc under new symbol versions; binding the original ones
+ * keeps the shim loadable wherever pythonfmu's own library loads (it needs glibc 2.32). */
+__asm__(".symver dlopen,dlopen@GLIBC_2.2.5");
+__asm__(".symver dlsym,dlsym@GLIBC_2.2.5");
+__asm__(".symver dladdr,dladdr@GLIBC_2.2.5");
+__asm__(".symver dlerror,dlerror@GLIBC_2.2.5");
+#endif
 #endif
 
 /* ---------------------------------------------------------------- FMI 2.0 types (ABI) */
