@@ -17,7 +17,7 @@ from auvcosim import build
 from auvcosim.build import FMU_SOURCES, ROOT, BuildError, build_fmu
 from auvcosim.fmi import shim
 
-PYENV = Path("/root/.pyenv/versions")
+PYENV = Path(os.environ.get("PYENV_ROOT") or Path.home() / ".pyenv") / "versions"
 FMI2_CS = set(
     "fmi2GetTypesPlatform fmi2GetVersion fmi2SetDebugLogging fmi2Instantiate fmi2FreeInstance fmi2SetupExperiment "
     "fmi2EnterInitializationMode fmi2ExitInitializationMode fmi2Terminate fmi2Reset fmi2GetReal fmi2GetInteger "

@@ -36,8 +36,8 @@ import struct as _auvs_struct
 import zlib as _auvs_zlib
 
 
-def _auvs_identity(cls):
-    return cls.__name__ + ":" + cls.__module__.rsplit("_", 1)[1]
+def _auvs_identity(cls):  # the model identifier and the hash in the bundle package's name auvcosim_<hash>
+    return cls.__name__ + ":" + __name__.split(".")[0].split("_")[1]
 
 
 def _auvs_to_bytes(cls, state):
@@ -225,13 +225,15 @@ def test_fifty_bad_calls_then_a_good_run(auvs_fmus):
     assert r["after_ok"]
 
 
-def test_freed_instances_are_reused(unzipped):
+def test_freed_instances_are_reused_and_sys_path_does_not_grow(unzipped):
     r = run_case("pool", unzipped["AuvHeadingPlant"])
     assert r["all_equal"]
-    assert r["sys_path_growth"] == 1  # one pythonfmu instance for 10 instantiate/free cycles
-    assert r["sys_path_growth_two_names"] == 3  # two more names alive at once: two more
+    assert r["pythonfmu_instances"] == 1  # one pythonfmu instance for 10 instantiate/free cycles
+    assert r["pythonfmu_instances_two_names"] == 3  # two more names alive at once: two more
+    assert r["sys_path_growth"] == 1  # the resources folder, once
     r0 = run_case("pool", unzipped["AuvHeadingPlant"], env={"AUVCOSIM_SHIM_POOL": "0"})
-    assert r0["all_equal"] and r0["sys_path_growth"] == 10 and r0["pool_env"] == "0"
+    assert r0["all_equal"] and r0["pool_env"] == "0"
+    assert r0["pythonfmu_instances"] == 10 and r0["sys_path_growth"] == 1  # the stub drops the duplicates
 
 
 def test_errors_reach_the_host_with_logging_off_and_categories_are_checked(unzipped):

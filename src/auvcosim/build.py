@@ -2,10 +2,12 @@
 
 For each FMU under ``fmus/``:
 
-1. stage the FMU script under a module name unique to its content
-   (``<class>_<hash>.py``) next to a copy of the bundled code (the pure models and the FMI glue,
-   standard library plus pythonfmu only) as the package ``auvcosim_<hash>``, and rewrite the
-   script's ``from auvcosim.... import`` lines to that package. All pythonfmu FMUs of a process
+1. stage the FMU script as ``auvcosim_<hash>/<class>.py`` in a copy of the bundled code (the
+   pure models and the FMI glue, standard library plus pythonfmu only), the package
+   ``auvcosim_<hash>`` unique to the content, rewrite the script's ``from auvcosim.... import``
+   lines to that package, and give pythonfmu a stub slave module ``<class>_<hash>.py`` that
+   imports the class (:func:`slave_module`: pythonfmu re-executes its slave module at every
+   instantiation and leaks what it defines). All pythonfmu FMUs of a process
    share one interpreter and ``sys.modules``; with these names an FMU built from other sources
    never picks up another build's code (pythonfmu issue #228);
 2. build it with ``pythonfmu.builder.FmuBuilder``;
@@ -94,6 +96,30 @@ def _bundle_files():
 def rewrite_imports(script_bytes, package):
     """The FMU script with ``from auvcosim.x import y`` / ``import auvcosim.x`` aimed at ``package``."""
     return _IMPORT.sub(lambda m: m.group(1) + m.group(2) + m.group(3) + package.encode(), script_bytes)
+
+
+def slave_module(name, package):
+    """pythonfmu's slave module (``resources/<module>.py``): a stub importing the FMU class.
+
+    pythonfmu 0.7.0 executes this file again at every fmi2Instantiate (its findClass) and keeps
+    every class that execution defines alive for good (it leaks the list of each class's MRO),
+    about 14 KiB per instance for a script that defines the FMU class; it also releases one
+    reference to this module's dict that it never took, and inserts the resources folder into
+    sys.path once more. So the FMU script itself lives in the bundled package and this stub only
+    imports its class (nothing new is defined per execution), takes the reference pythonfmu will
+    release (``_KEEP``, 8 bytes per instantiation) and drops the duplicate sys.path entry.
+    """
+    return (
+        f'"""pythonfmu\'s slave module of {name}: imports the FMU class (see auvcosim.build.slave_module)."""\n\n'
+        "import sys as _sys\n\n"
+        "# pythonfmu runs this file at every fmi2Instantiate and then releases a reference to its\n"
+        "# globals that it never took: each run takes one\n"
+        '_sys.modules[__name__].__dict__.setdefault("_KEEP", []).append(globals())\n'
+        "# ... and inserts the resources folder into sys.path again\n"
+        "if _sys.path and _sys.path[0] in _sys.path[1:]:\n"
+        "    del _sys.path[0]\n\n"
+        f"from {package}.{name} import {name}  # noqa: E402,F401\n"
+    ).encode("ascii")
 
 
 def _source_hash(script_bytes, bundle):
@@ -357,7 +383,8 @@ def build_fmu(name, out_dir, validate=True, patch=None, script=None, platforms=N
         tmp = Path(tmp)
         stage = tmp / "stage"
         (stage / package).mkdir(parents=True)
-        (stage / f"{module}.py").write_bytes(staged_script)
+        (stage / package / f"{name}.py").write_bytes(staged_script)
+        (stage / f"{module}.py").write_bytes(slave_module(name, package))
         for rel, data in bundle:
             f = stage / rel
             f.parent.mkdir(parents=True, exist_ok=True)

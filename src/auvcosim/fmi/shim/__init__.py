@@ -56,7 +56,7 @@ SET_IN_STEP = 2  # settable after initialization
 PLATFORMS = {
     "linux64": (
         "gcc",
-        ["-fPIC", "-fvisibility=hidden", "-Wl,-z,nodelete", "-Wl,--build-id=none", "-Wl,--hash-style=gnu"],
+        ["-fPIC", "-fvisibility=hidden", "-Wl,--build-id=none", "-Wl,--hash-style=gnu"],
         "{}.so",
         "{}_pythonfmu.so",
     ),

@@ -58,6 +58,7 @@ __asm__(".symver dlopen,dlopen@GLIBC_2.2.5");
 __asm__(".symver dlsym,dlsym@GLIBC_2.2.5");
 __asm__(".symver dladdr,dladdr@GLIBC_2.2.5");
 __asm__(".symver dlerror,dlerror@GLIBC_2.2.5");
+__asm__(".symver dlclose,dlclose@GLIBC_2.2.5");
 #endif
 #endif
 
@@ -150,8 +151,9 @@ static struct {
     f_void finalize; /* pythonfmu's finalizePythonInterpreter (may be absent) */
 } inner;
 
-static int inner_loaded;  /* 1 once every function above is resolved */
-static int shim_exiting;  /* set by the exit handler: pythonfmu's interpreter state is gone */
+static void *inner_handle; /* pythonfmu's library */
+static int inner_loaded;   /* 1 once every function above is resolved */
+static int shim_exiting;   /* set by the teardown: nothing may call into pythonfmu any more */
 static char inner_error[1024];
 
 #ifdef _WIN32
@@ -165,19 +167,7 @@ static void unlock(void) { pthread_mutex_unlock(&shim_mutex); }
 #endif
 
 #ifndef _WIN32
-/* Runs before pythonfmu's static destructors (registered later than them, atexit is LIFO):
- * pythonfmu 0.7.0 destroys its interpreter holder in a static destructor and then, from an ELF
- * destructor, assigns to the destroyed holder (reads freed memory, sometimes aborting the
- * process). Releasing the holder first through pythonfmu's own finalizePythonInterpreter leaves
- * both later steps with an empty holder. */
-static void shim_at_exit(void)
-{
-    lock();
-    shim_exiting = 1;
-    unlock();
-    if (inner.finalize)
-        inner.finalize();
-}
+static void shim_teardown(void); /* at exit and when this library is unloaded, see below */
 #endif
 
 static void *sym(void *lib, const char *name)
@@ -295,11 +285,12 @@ static int load_inner(void)
 #undef RESOLVE
     *(void **)(&inner.finalize) = sym(lib, "finalizePythonInterpreter");
     if (rc == 0) {
+        inner_handle = lib;
         inner_loaded = 1;
 #ifndef _WIN32
         /* pythonfmu's static constructors have run (dlopen returned): registered now, the
-         * handler runs before pythonfmu's static destructors at exit */
-        atexit(shim_at_exit);
+         * teardown runs before pythonfmu's static destructors at exit (atexit is LIFO) */
+        atexit(shim_teardown);
 #endif
     }
     unlock();
@@ -637,6 +628,11 @@ static int check_resources(const char *folder, char *why, size_t cap)
 
 static int pool_limit(void)
 {
+#ifdef _WIN32
+    /* no reuse on Windows: freeing kept instances would need Python and FreeLibrary inside
+     * DllMain (under the loader lock) when the host unloads this library */
+    pool_max = 0;
+#endif
     if (pool_max < 0) {
         const char *env = getenv("AUVCOSIM_SHIM_POOL");
         long v = 16;
@@ -737,8 +733,24 @@ SHIM_EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuT
     shim_instance *inst = pool_take(instanceName, resources, visible ? 1 : 0);
     unlock();
     if (inst) {
-        free(resources);
+        /* a kept pythonfmu instance: fmi2Reset gives it a fresh Python instance of the same
+         * class, exactly what pythonfmu's fmi2Instantiate would create */
         memcpy(&inst->host, &host, sizeof host);
+        inst->magic = SHIM_LIVE;
+        inst->logging_on = loggingOn ? 1 : 0;
+        clear_categories(inst);
+        if (inner.Reset(inst->inner) != fmi2OK) {
+            /* fmi2Fatal: pythonfmu released its objects already, do not free it; start afresh */
+            inst->magic = SHIM_DEAD;
+            free(inst->name);
+            free(inst->resources);
+            free(inst->states);
+            free(inst);
+            inst = NULL;
+        }
+    }
+    if (inst) {
+        free(resources);
     } else {
         inst = (shim_instance *)calloc(1, sizeof *inst);
         if (!inst || !(inst->name = dup_str(instanceName))) {
@@ -811,38 +823,65 @@ SHIM_EXPORT void fmi2FreeInstance(fmi2Component c)
     }
     int limit = pool_limit();
     lock();
-    int room = pool_size < limit;
-    if (room)
-        pool_size++; /* reserve the slot */
-    unlock();
-    if (room) {
+    if (pool_size < limit && !shim_exiting) {
+        /* kept for reuse by the next fmi2Instantiate of the same name and folder (reset then):
+         * pythonfmu's own fmi2Instantiate leaks and recompiles at every call */
         inst->magic = SHIM_POOLED;
-        /* a fresh Python instance of the same class, exactly what fmi2Instantiate would create */
-        if (inner.Reset(inst->inner) == fmi2OK) {
-            inst->logging_on = 0;
-            clear_categories(inst);
-            memset(&inst->host, 0, sizeof inst->host);
-            lock();
-            inst->next = pool;
-            pool = inst;
-            unlock();
-            return;
-        }
-        lock();
-        pool_size--;
-        unlock();
-        /* pythonfmu failed to reset it (fmi2Fatal: objects released already): do not free it */
-        inst->magic = SHIM_DEAD;
-        free(inst->name);
-        free(inst->resources);
-        free(inst->states);
+        inst->logging_on = 0;
         clear_categories(inst);
-        free(inst);
+        memset(&inst->host, 0, sizeof inst->host); /* messages of a kept instance go nowhere */
+        inst->next = pool;
+        pool = inst;
+        pool_size++;
+        unlock();
         return;
     }
+    unlock();
     inner.FreeInstance(inst->inner);
     release_struct(inst);
 }
+
+#ifndef _WIN32
+/* At process exit and when the host unloads this library (once, whichever comes first).
+ *
+ * Registered with atexit right after pythonfmu's library was loaded, so at exit it runs before
+ * pythonfmu's static destructors: pythonfmu 0.7.0 destroys its interpreter holder in a static
+ * destructor and then, from an ELF destructor, assigns to the destroyed holder (reads freed
+ * memory; now and then the process aborts with "corrupted double-linked list"). Releasing the
+ * holder first with pythonfmu's own finalizePythonInterpreter leaves both later steps an empty
+ * holder. Kept instances are freed while the interpreter still runs (Py_IsInitialized; at exit
+ * of a Python host it is already finalized and they are left to the process's end), then
+ * pythonfmu's library is closed. */
+static void shim_teardown(void)
+{
+    lock();
+    if (shim_exiting || !inner_loaded) {
+        shim_exiting = 1;
+        unlock();
+        return;
+    }
+    shim_exiting = 1;
+    shim_instance *kept = pool;
+    pool = NULL;
+    pool_size = 0;
+    unlock();
+    int (*py_is_initialized)(void) = NULL;
+    *(void **)(&py_is_initialized) = dlsym(RTLD_DEFAULT, "Py_IsInitialized");
+    int python_alive = py_is_initialized && py_is_initialized();
+    while (kept) {
+        shim_instance *next = kept->next;
+        if (python_alive)
+            inner.FreeInstance(kept->inner);
+        release_struct(kept);
+        kept = next;
+    }
+    if (inner.finalize)
+        inner.finalize();
+    dlclose(inner_handle);
+}
+
+__attribute__((destructor)) static void shim_unload(void) { shim_teardown(); }
+#endif
 
 /* ---------------------------------------------------------------- logging, setup, modes */
 
