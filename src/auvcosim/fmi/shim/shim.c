@@ -245,7 +245,13 @@ static int load_inner(void)
         }
         lib = dlopen(path, RTLD_NOW | RTLD_LOCAL);
         if (!lib) {
-            snprintf(inner_error, sizeof inner_error, "cannot load pythonfmu's library: %s", dlerror());
+            const char *err = dlerror();
+            int no_python = err && strstr(err, "undefined symbol: Py") != NULL;
+            no_python = no_python || (err && strstr(err, "undefined symbol: _Py") != NULL);
+            snprintf(inner_error, sizeof inner_error, "cannot load pythonfmu's library: %s%s", err ? err : "?",
+                     no_python ? " (the host process has no Python interpreter: run it with "
+                                 "LD_PRELOAD=<path to libpython3.X.so>, see the FMU's documentation)"
+                               : "");
             unlock();
             return -1;
         }
