@@ -61,13 +61,14 @@ def fmpy_cycle(folder):
     s.doStep(0.0, 1e-3)
     s.terminate()
     s.freeInstance()
-lib = ctypes.CDLL(os.path.join(unzip, "binaries", "linux64", ident + ".so"))
-lib.fmi2Instantiate.restype = c_void_p
-lib.fmi2Instantiate.argtypes = [c_char_p, c_int, c_char_p, c_char_p, c_void_p, c_int, c_int]
-for f in ("FreeInstance", "EnterInitializationMode", "ExitInitializationMode", "Terminate", "Reset"):
-    getattr(lib, "fmi2" + f).argtypes = [c_void_p]
-lib.fmi2SetupExperiment.argtypes = [c_void_p, c_int, c_double, c_double, c_int, c_double]
-lib.fmi2DoStep.argtypes = [c_void_p, c_double, c_double, c_int]
+if kind.startswith("ctypes"):  # only then: a handle held here would keep the library loaded for fmpy too
+    lib = ctypes.CDLL(os.path.join(unzip, "binaries", "linux64", ident + ".so"))
+    lib.fmi2Instantiate.restype = c_void_p
+    lib.fmi2Instantiate.argtypes = [c_char_p, c_int, c_char_p, c_char_p, c_void_p, c_int, c_int]
+    for f in ("FreeInstance", "EnterInitializationMode", "ExitInitializationMode", "Terminate", "Reset"):
+        getattr(lib, "fmi2" + f).argtypes = [c_void_p]
+    lib.fmi2SetupExperiment.argtypes = [c_void_p, c_int, c_double, c_double, c_int, c_double]
+    lib.fmi2DoStep.argtypes = [c_void_p, c_double, c_double, c_int]
 cb = fmi2CallbackFunctions()
 cb.logger = fmi2CallbackLoggerTYPE(lambda *a: None)
 uri = ("file://" + os.path.join(unzip, "resources")).encode()
