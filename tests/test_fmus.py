@@ -25,9 +25,9 @@ def test_every_fmu_validates_with_no_problem(fmu_dir):
         assert validate_fmu(str(fmu_dir / f"{name}.fmu")) == []
 
 
-def test_two_builds_are_byte_identical(fmu_dir, tmp_path):
+def test_two_builds_are_byte_identical(fmu_dir, fmu_platforms, tmp_path):
     for name in FMU_SOURCES:
-        again = build_fmu(name, tmp_path, validate=False)
+        again = build_fmu(name, tmp_path, validate=False, platforms=fmu_platforms)
         assert again.path.read_bytes() == (fmu_dir / f"{name}.fmu").read_bytes(), name
 
 
