@@ -234,7 +234,8 @@ def test_old_and_new_builds_load_side_by_side(unzipped, tmp_path):
 
     def older(rel, data):
         if rel.endswith("models/heading.py"):
-            return data.replace(b"p.c3 * delta_r + d_total", b"2.0 * p.c3 * delta_r + d_total")
+            assert b"c3d = p.c3 * delta_r" in data
+            return data.replace(b"c3d = p.c3 * delta_r", b"c3d = 2.0 * p.c3 * delta_r")
         return data
 
     old = build_fmu("AuvHeadingPlant", tmp_path / "old", patch=older)

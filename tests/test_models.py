@@ -213,3 +213,36 @@ def test_reference_filter_exact_step_matches_the_ode():
         x = list(filter_step_exact(x, r, wn, 0.1))
         peak = max(peak, x[0])
     assert peak <= r and abs(x[0] - r) < 1e-4  # (1 + wn t) exp(-wn t) r at t = 40 s: 4.0e-5 rad
+
+
+@pytest.mark.parametrize("substeps", [1, 3])
+@pytest.mark.parametrize("disturbance", [False, True])
+def test_unrolled_plant_rk4_is_bit_identical_to_the_generic_rk4(substeps, disturbance):
+    """HeadingPlant.step writes RK4 out for three states; it must equal rk4_integrate(rhs) exactly."""
+    p = H.HeadingParams(disturbance=disturbance, disturbance_scale=0.7)
+    plant = H.HeadingPlant(p, 0.1, 0.02, -0.01, substeps=substeps, t0=0.25)
+    x = list(plant.x)
+    for k in range(2000):
+        t = 0.25 + k * 2e-3
+        u = (0.05 * math.sin(3 * t), 0.1 * math.cos(t))
+        plant.step(t, 2e-3, *u)
+        x = rk4_integrate(H.rhs, t, x, u, p, 2e-3, substeps)
+        assert plant.x == x, k  # bit-identical, not merely close
+    d = plant.outputs()["d"]
+    assert d == (H.disturbance(plant.t, 0.7) if disturbance else 0.0)
+
+
+@pytest.mark.parametrize("layout", [A.LAYOUT_X, A.LAYOUT_PLUS])
+def test_written_out_actuator_chain_is_bit_identical_to_the_generic_one(layout):
+    """Actuator.output_values writes the clip chain out per fin; it must equal static_fins + matvec."""
+    rng = random.Random(7)
+    act = A.Actuator(A.ActuatorParams(layout=layout))
+    m, pinv = A.mixing_matrix(layout)
+    for _ in range(3000):
+        cmd = [rng.choice([0.0, -0.0, rng.uniform(-0.5, 0.5)]) for _ in range(3)]
+        fins, dz = A.static_fins(act.params, cmd[2], cmd[1], cmd[0], m)
+        d, e, r = A.matvec(pinv, fins)
+        du_d, du_e, du_r = A.matvec(pinv, [a - b for a, b in zip(fins, dz)])
+        want = fins + [r, e, d, du_r, du_e, du_d]
+        got = act.output_values(*cmd)
+        assert [repr(v) for v in got] == [repr(v) for v in want]  # signs of zeros included

@@ -91,24 +91,18 @@ class RudderActuator(_base.ModelSlave):
         )
     )
 
-    def make_model(self):
-        p = _act.ActuatorParams(
-            layout=self.layout,
-            allocation=self.allocation,
-            m_l=self.m_l,
-            m_r=self.m_r,
-            b_l=self.b_l,
-            b_r=self.b_r,
-            delta_max=self.delta_max,
-            tau_servo=self.tau_servo,
-            rate_max=self.rate_max,
-        )
+    MODEL_STATE = _act.Actuator.STATE_SCHEMA
+
+    def make_model(self, v, t0):
+        p = _act.ActuatorParams(**{n: v[n] for n in _act.ActuatorParams.__dataclass_fields__})
         model = _act.Actuator(p)
-        model.initialize(self.delta_r_cmd, self.delta_e_cmd, self.delta_d_cmd)
+        model.initialize(v["delta_r_cmd"], v["delta_e_cmd"], v["delta_d_cmd"])
         return model
 
-    def compute_outputs(self):
-        return self._model.outputs(self.delta_r_cmd, self.delta_e_cmd, self.delta_d_cmd)
+    def output_functions(self, model):
+        values = model.output_values
+        return (lambda inputs: values(inputs[0], inputs[1], inputs[2]),)
 
-    def advance(self, t, h):
-        self._model.step(t, h, self.delta_r_cmd, self.delta_e_cmd, self.delta_d_cmd)
+    def stepper(self, model):
+        advance = model.advance
+        return lambda t, h, inputs: advance(t, h, inputs[0], inputs[1], inputs[2])

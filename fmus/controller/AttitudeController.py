@@ -144,15 +144,13 @@ class AttitudeController(_base.ModelSlave):
         )
     )
 
-    def make_model(self):
-        p = _ctl.ControllerParams(**{n: getattr(self, n) for n in _ctl.param_names()})
-        return _ctl.Controller(p, t0=self._t0)
+    MODEL_STATE = _ctl.Controller.STATE_SCHEMA
 
-    def _input_values(self):
-        return (self.angle, self.rate, self.regressor, self.delta, self.du, self.setpoint)
+    def make_model(self, v, t0):
+        return _ctl.Controller(_ctl.ControllerParams(**{n: v[n] for n in _ctl.param_names()}), t0=t0)
 
-    def compute_outputs(self):
-        return self._model.outputs(self._input_values())
+    def output_functions(self, model):
+        return (model.output_values,)
 
-    def advance(self, t, h):
-        self._model.step(t, h, self._input_values())
+    def stepper(self, model):
+        return model.advance

@@ -96,15 +96,13 @@ class ClimbGuidance(_base.ModelSlave):
         )
     )
 
-    def make_model(self):
-        p = _gd.GuidanceParams(**{n: getattr(self, n) for n in _gd.param_names()})
-        return _gd.ClimbGuidance(p, t0=self._t0)
+    MODEL_STATE = _gd.ClimbGuidance.STATE_SCHEMA
 
-    def _input_values(self):
-        return tuple(getattr(self, n) for n in _gd.INPUT_NAMES)
+    def make_model(self, v, t0):
+        return _gd.ClimbGuidance(_gd.GuidanceParams(**{n: v[n] for n in _gd.param_names()}), t0=t0)
 
-    def compute_outputs(self):
-        return self._model.outputs(self._input_values())
+    def output_functions(self, model):
+        return (model.output_values,)
 
-    def advance(self, t, h):
-        self._model.step(t, h, self._input_values())
+    def stepper(self, model):
+        return model.advance

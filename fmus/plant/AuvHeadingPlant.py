@@ -11,8 +11,6 @@ from auvcosim.models import heading as _heading
 
 Var = _spec.Var
 
-_STATE = ("psi0", "w0", "beta0")
-
 
 class AuvHeadingPlant(_base.ModelSlave):
     """Reduced AUV heading model, eqs. (4)-(5) and the sideslip row (paper notes §1), fixed-step RK4."""
@@ -64,23 +62,25 @@ class AuvHeadingPlant(_base.ModelSlave):
         ),
     )
 
-    def make_model(self):
+    OUTPUT_GROUPS = (("psi", "w", "beta"), ("d",))
+    MODEL_STATE = _heading.HeadingPlant.STATE_SCHEMA
+
+    def make_model(self, v, t0):
         p = _heading.HeadingParams(
-            c1=self.c1,
-            c2=self.c2,
-            c3=self.c3,
-            c4=self.c4,
-            c5=self.c5,
-            c6=self.c6,
-            disturbance=bool(self.disturbance),
-            disturbance_scale=self.disturbance_scale,
+            c1=v["c1"],
+            c2=v["c2"],
+            c3=v["c3"],
+            c4=v["c4"],
+            c5=v["c5"],
+            c6=v["c6"],
+            disturbance=bool(v["disturbance"]),
+            disturbance_scale=v["disturbance_scale"],
         )
-        return _heading.HeadingPlant(
-            p, psi0=self.psi0, w0=self.w0, beta0=self.beta0, substeps=self.n_substeps, t0=self._t0
-        )
+        return _heading.HeadingPlant(p, psi0=v["psi0"], w0=v["w0"], beta0=v["beta0"], substeps=v["n_substeps"], t0=t0)
 
-    def compute_outputs(self):
-        return self._model.outputs()
+    def output_functions(self, model):
+        return (lambda inputs: model.x, lambda inputs: (model.disturbance_now(),))
 
-    def advance(self, t, h):
-        self._model.step(t, h, self.delta_r, self.D)
+    def stepper(self, model):
+        advance = model.advance
+        return lambda t, h, inputs: advance(t, h, inputs[0], inputs[1])

@@ -172,13 +172,16 @@ class Auv6DofPlant(_base.ModelSlave):
         + tuple(Var(n, "output", d, u, 0.0, init_depends=deps) for n, (u, d, deps) in _OUTS.items())
     )
 
-    def make_model(self):
-        p = _prm.SixDofParams(**{f: getattr(self, f) for f in _prm.SixDofParams.__dataclass_fields__})
-        x0 = [getattr(self, n) for n in _INIT_NAMES]
-        return _six.SixDofPlant(p, x0, substeps=self.n_substeps, t0=self._t0)
+    MODEL_STATE = _six.SixDofPlant.STATE_SCHEMA
 
-    def compute_outputs(self):
-        return self._model.outputs()
+    def make_model(self, v, t0):
+        p = _prm.SixDofParams(**{f: v[f] for f in _prm.SixDofParams.__dataclass_fields__})
+        x0 = [v[n] for n in _INIT_NAMES]
+        return _six.SixDofPlant(p, x0, substeps=v["n_substeps"], t0=t0)
 
-    def advance(self, t, h):
-        self._model.step(t, h, self.delta_r, self.delta_e, self.delta_d, self.T)
+    def output_functions(self, model):
+        values = model.output_values
+        return (lambda inputs: values(),)
+
+    def stepper(self, model):
+        return model.advance

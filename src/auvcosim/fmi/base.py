@@ -1,10 +1,27 @@
 """The Fmi2Slave subclass shared by all FMUs of this project.
 
-A subclass sets ``VARIABLES`` (a tuple of :class:`~.spec.Var`) and implements
-``make_model()`` (build the pure model from the parameter attributes, raising
-ParameterError for a bad value), ``compute_outputs()`` (return a dict of every output from the
-model and the current inputs; the getters read it; or set the output attributes and return None)
-and ``advance(t, h)`` (step the model).
+A subclass sets ``VARIABLES`` (a tuple of :class:`~.spec.Var`: inputs first, then parameters,
+then outputs, each kind contiguous) and implements
+
+* ``make_model(v, t0)``: the pure model built from ``v`` (a dict of every input and parameter by
+  name) starting at time ``t0``, raising ParameterError for a bad value;
+* ``output_functions(model)``: one function per output group (``OUTPUT_GROUPS``, a tuple of
+  tuples of consecutive output names; default: one group of all outputs), each called with the
+  list of current input values and returning the group's values in order;
+* ``stepper(model)``: a function ``(t, h, inputs)`` that advances the model from ``t`` to
+  ``t + h`` (inputs already checked);
+
+and sets ``MODEL_STATE``, the schema of ``model.get_state()`` (see :mod:`.state`).
+
+Hot path. Every variable's value lives in one list indexed by value reference. A set or get call
+is checked once per distinct list of value references (the check's result, a *plan*, is kept
+per call signature): every reference must exist, be of the call's type and, for a set, be an
+input, or a parameter before the end of initialization; a bad one is logged with its number
+and type and the whole call changes nothing (a get returns zeros). Outputs are computed lazily,
+by group, only when read, and at most once per change: a doStep marks every group stale, a set
+marks stale only the groups with an output that depends on a set input (the declared
+dependencies). Inputs are checked once per doStep (one float sum; the culprit is looked up only
+when it is not finite); the model's step then runs without checking them again.
 
 Error policy. pythonfmu 0.7 turns every Python exception escaping an FMI call into fmi2Fatal,
 and its exception handler corrupts reference counts: after about eight such exceptions in one
@@ -18,14 +35,16 @@ leaves an FMI call of these FMUs; instead:
 * a NaN or infinite input, or a non-positive communication step: the message is logged with
   status error and fmi2DoStep returns fmi2Discard without changing the state, so the importer
   may fix the input and retry, or stop;
+* a value reference that does not exist or is of another type or causality: logged with status
+  error, nothing changed (the C library that forwards to pythonfmu's returns fmi2Error);
+* a state that does not fit this FMU: ``fmi2SetFMUstate`` logs why and leaves the instance
+  exactly as it was;
 * any unexpected error inside a call: logged with status fatal, instance marked unusable,
   fmi2DoStep returns fmi2Discard.
 
-State: ``_get_fmu_state`` saves every registered variable and the model's complete internal
+State: ``_get_fmu_state`` saves every input and parameter and the model's complete internal
 state (integrator states, estimates, filter states, sample clock) as JSON-compatible data, so a
-restored instance continues bit-identically. Outputs are computed lazily (after an input has
-been set or a step taken) so that an output read right after setting inputs reflects them where
-the variable's dependencies say so.
+restored instance continues bit-identically.
 """
 
 import math
@@ -37,54 +56,149 @@ from pythonfmu.variables import Boolean, Integer, Real
 from ..models.errors import ParameterError
 
 _TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean}
+_CONVERT = {"Real": float, "Integer": int, "Boolean": bool}
+_SCHEMA = {"Real": float, "Integer": int, "Boolean": bool}
+_MAX_PLANS = 256  # call signatures remembered per type and phase (more: the cache starts over)
+
+
+class _Tables:
+    """Everything about a class's variables that the hot path needs, computed once per class."""
+
+    def __init__(self, cls):
+        variables = cls.VARIABLES
+        self.n = len(variables)
+        self.names = tuple(v.name for v in variables)
+        self.vr = {v.name: i for i, v in enumerate(variables)}
+        self.types = tuple(v.type for v in variables)
+        self.kinds = tuple(v.kind for v in variables)
+        self.starts = tuple(_CONVERT[v.type](v.start) for v in variables)
+        ins = [i for i, v in enumerate(variables) if v.kind == "input"]
+        outs = [i for i, v in enumerate(variables) if v.kind == "output"]
+        for what, vrs in (("inputs", ins), ("outputs", outs)):
+            if vrs and vrs != list(range(vrs[0], vrs[-1] + 1)):
+                raise TypeError(f"{cls.__name__}: the {what} must be declared one after the other")
+        self.in_lo, self.in_hi = (ins[0], ins[-1] + 1) if ins else (0, 0)
+        self.input_names = tuple(variables[i].name for i in ins)
+        self.settable = tuple(i for i, v in enumerate(variables) if v.kind != "output")
+        groups = cls.OUTPUT_GROUPS if cls.OUTPUT_GROUPS is not None else (tuple(variables[i].name for i in outs),)
+        self.ranges = []
+        self.group_of = {}
+        for g, names in enumerate(groups):
+            idx = [self.vr[n] for n in names]
+            if idx != list(range(idx[0], idx[0] + len(idx))):
+                raise TypeError(f"{cls.__name__}: output group {names} is not a run of consecutive outputs")
+            self.ranges.append((idx[0], idx[-1] + 1))
+            for i in idx:
+                self.group_of[i] = g
+        if sorted(self.group_of) != outs:
+            raise TypeError(f"{cls.__name__}: OUTPUT_GROUPS must list every output once")
+        self.ranges = tuple(self.ranges)
+        self.slices = tuple(slice(lo, hi) for lo, hi in self.ranges)
+        self.inputs = slice(self.in_lo, self.in_hi)
+        self.n_groups = len(self.ranges)
+        # input value reference -> the groups with an output that depends on it (feedthrough)
+        self.invalidates = {i: set() for i in ins}
+        for i in outs:
+            for dep in variables[i].depends:
+                self.invalidates[self.vr[dep]].add(self.group_of[i])
+        self.schema = {
+            "vars": {variables[i].name: _SCHEMA[variables[i].type] for i in self.settable},
+            "t0": float,
+            "error": (None, str),
+            "initialized": bool,
+            "model": (None, cls.MODEL_STATE),
+        }
+        # plans: [phase][type] -> {tuple(vrs): plan}; phase 0 = until initialization ends, 1 after
+        self.set_plans = ({t: {} for t in _TYPES}, {t: {} for t in _TYPES})
+        self.get_plans = {t: {} for t in _TYPES}
+
+    def describe(self, vr):
+        if 0 <= vr < self.n:
+            return f"the {self.types[vr]} {self.kinds[vr]} {self.names[vr]!r}"
+        return "no variable of this FMU"
+
+    def set_plan(self, typ, key, initialized):
+        """(plan, None) or (None, reason) for setting the references ``key`` with fmi2Set<typ>."""
+        groups = set()
+        for vr in key:
+            if not 0 <= vr < self.n:
+                return None, self._unknown(vr)
+            if self.types[vr] != typ:
+                return None, f"value reference {vr} is {self.describe(vr)}, not of type {typ}"
+            kind = self.kinds[vr]
+            if kind == "output":
+                return None, f"value reference {vr} is {self.describe(vr)}, which cannot be set"
+            if kind == "parameter" and initialized:
+                return None, (
+                    f"value reference {vr} is {self.describe(vr)} (variability fixed), "
+                    "which cannot be set after initialization"
+                )
+            groups |= self.invalidates.get(vr, set())
+        return tuple(sorted(groups)), None
+
+    def get_plan(self, typ, key):
+        groups = set()
+        for vr in key:
+            if not 0 <= vr < self.n:
+                return None, self._unknown(vr)
+            if self.types[vr] != typ:
+                return None, f"value reference {vr} is {self.describe(vr)}, not of type {typ}"
+            if vr in self.group_of:
+                groups.add(self.group_of[vr])
+        return tuple(sorted(groups)), None
+
+    def _unknown(self, vr):
+        # pythonfmu passes references as C int: 2^31 and above arrive negative
+        shown = vr if vr >= 0 else f"{vr & 0xFFFFFFFF} (received as {vr})"
+        return f"value reference {shown} does not exist (this FMU has 0 to {self.n - 1})"
 
 
 class ModelSlave(Fmi2Slave):
     """Base class of the project's FMUs (see module docstring)."""
 
     VARIABLES = ()
+    OUTPUT_GROUPS = None
+    MODEL_STATE = None
     author = "auvcosim contributors"
     license = "MIT"
     version = "0.1.0"
 
+    @classmethod
+    def _tables(cls):
+        t = cls.__dict__.get("_TABLES")
+        if t is None:
+            t = _Tables(cls)
+            cls._TABLES = t
+        return t
+
     def __init__(self, **kwargs):
         super().__init__(**kwargs)
+        t = self._tables()
+        self._tab = t
+        self._vals = list(t.starts)  # every variable's current value, by value reference
         self._model = None
-        self._out = {}  # current outputs, as returned by compute_outputs()
         self._error = None  # message that makes this instance unusable
-        self._dirty = True
+        self._initialized = False
         self._t0 = 0.0
-        self._inputs = [v.name for v in self.VARIABLES if v.kind == "input"]
-        self._outputs = [v.name for v in self.VARIABLES if v.kind == "output"]
-        # value reference -> attribute name, per type (None where the type differs): the hot
-        # get/set path is one list comprehension, no per-variable getter lambdas
-        self._names = {
-            t: [v.name if v.type == t else None for v in self.VARIABLES] for t in ("Real", "Integer", "Boolean")
-        }
-        for v in self.VARIABLES:
-            setattr(self, v.name, v.start)
+        self._compute = ()  # one function per output group, set with the model
+        self._stale = [False] * t.n_groups  # outputs show their start values until a model exists
+        self._step = None
+        self._set_plans = t.set_plans[0]
         for v in self.VARIABLES:
             cls = _TYPES[v.type]
-            if v.kind == "input":
-                var = cls(
-                    v.name,
-                    causality=Fmi2Causality.input,
-                    variability=Fmi2Variability.continuous if v.type == "Real" else Fmi2Variability.discrete,
-                    description=v.description,
-                )
-            elif v.kind == "output":
-                var = cls(
-                    v.name,
-                    causality=Fmi2Causality.output,
-                    variability=Fmi2Variability.continuous if v.type == "Real" else Fmi2Variability.discrete,
-                    description=v.description,
-                )
-            else:
+            if v.kind == "parameter":
                 var = cls(
                     v.name,
                     causality=Fmi2Causality.parameter,
                     variability=Fmi2Variability.fixed,
                     initial=Fmi2Initial.exact,
+                    description=v.description,
+                )
+            else:
+                var = cls(
+                    v.name,
+                    causality=Fmi2Causality.input if v.kind == "input" else Fmi2Causality.output,
+                    variability=Fmi2Variability.continuous if v.type == "Real" else Fmi2Variability.discrete,
                     description=v.description,
                 )
             self.register_variable(var)
@@ -94,37 +208,82 @@ class ModelSlave(Fmi2Slave):
         """Log ``message``; '%' is doubled because importers treat it as a printf format."""
         self.log(f"{self.instance_name}: {message}".replace("%", "%%"), status)
 
-    # -- FMI calls ---------------------------------------------------------------------------
-    def setup_experiment(self, start_time, stop_time=None, tolerance=None):
-        self._t0 = float(start_time)
-
     def _fail(self, message, status=Fmi2Status.error):
         self._error = message
         self._model = None
+        self._compute = ()
+        self._step = None
+        self._stale = [False] * self._tab.n_groups  # outputs keep their last values
         self.report(message, status)
+
+    # -- model life cycle --------------------------------------------------------------------
+    def values(self):
+        """{name: value} of every input and parameter (what ``make_model`` is given)."""
+        names, vals = self._tab.names, self._vals
+        return {names[i]: vals[i] for i in self._tab.settable}
+
+    def _install(self, model):
+        self._model = model
+        self._compute = tuple(self.output_functions(model))
+        self._step = self.stepper(model)
+        self._stale = [True] * self._tab.n_groups
+
+    def setup_experiment(self, start_time, stop_time=None, tolerance=None):
+        try:
+            self._t0 = float(start_time)
+        except Exception as exc:
+            self.report(f"setupExperiment: start time {start_time!r} not usable ({type(exc).__name__}: {exc})")
 
     def exit_initialization_mode(self):
         try:
-            self._model = self.make_model()
+            self._initialized = True
+            self._set_plans = self._tab.set_plans[1]
+            self._install(self.make_model(self.values(), self._t0))
         except ParameterError as exc:
             self._fail(f"parameter error: {exc}; the instance cannot be used")
         except Exception as exc:  # never let an exception reach pythonfmu (see module docstring)
             self._fail(f"internal error at initialization: {type(exc).__name__}: {exc}", Fmi2Status.fatal)
-        self._dirty = True
 
-    def _set(self, kind, vrs, values):
-        self._dirty = True
-        names = self._names[kind]
+    # -- set / get ---------------------------------------------------------------------------
+    def _set(self, typ, vrs, values):
         try:
-            for vr, value in zip(vrs, values):
-                setattr(self, names[vr], value)
-        except Exception as exc:
-            self.report(
-                f"set failed for value references {list(vrs)}: no {kind} variable ({type(exc).__name__}: {exc})"
-            )
+            key = tuple(vrs)
+            plans = self._set_plans[typ]
+            plan = plans.get(key)
+            if plan is None:
+                plan, reason = self._tab.set_plan(typ, key, self._initialized)
+                if plan is None:
+                    self.report(f"fmi2Set{typ} refused, nothing was set: {reason}")
+                    return
+                if len(plans) >= _MAX_PLANS:
+                    plans.clear()
+                plans[key] = plan
+            vals = self._vals
+            for vr, value in zip(key, values):
+                vals[vr] = value
+            if plan:
+                stale = self._stale
+                for g in plan:
+                    stale[g] = True
+        except Exception as exc:  # never let an exception reach pythonfmu
+            self._fail(f"internal error in fmi2Set{typ}: {type(exc).__name__}: {exc}", Fmi2Status.fatal)
 
-    def set_real(self, vrs, values):
-        self._set("Real", vrs, values)
+    def set_real(self, vrs, values):  # the hot path: _set("Real", ...) written out
+        try:
+            key = tuple(vrs)
+            plan = self._set_plans["Real"].get(key)
+            if plan is None:
+                self._set("Real", key, values)
+                return
+            vals = self._vals
+            for vr, value in zip(key, values):
+                vals[vr] = value
+            if plan:
+                stale = self._stale
+                for g in plan:
+                    stale[g] = True
+        except Exception as exc:  # never let an exception reach pythonfmu
+            self._fail(f"internal error in fmi2SetReal: {type(exc).__name__}: {exc}", Fmi2Status.fatal)
 
     def set_integer(self, vrs, values):
         self._set("Integer", vrs, values)
@@ -132,110 +291,195 @@ class ModelSlave(Fmi2Slave):
     def set_boolean(self, vrs, values):
         self._set("Boolean", vrs, values)
 
-    def _refresh(self):
-        if self._dirty and self._model is not None:
-            if self._inputs_finite():
-                try:
-                    self._out = self.compute_outputs() or {}  # None: the outputs are attributes
-                except Exception as exc:
-                    self._fail(f"internal error computing outputs: {type(exc).__name__}: {exc}", Fmi2Status.fatal)
-            self._dirty = False
+    def set_string(self, vrs, values):
+        self.report(f"fmi2SetString refused, nothing was set: this FMU has no String variable (references {list(vrs)})")
 
-    def _get(self, kind, convert, vrs):
-        if self._dirty:
-            self._refresh()
-        names = self._names[kind]
-        out = self._out
+    def _get(self, typ, vrs):
         try:
-            return [convert(out[n]) if n in out else convert(getattr(self, n)) for n in [names[vr] for vr in vrs]]
-        except Exception as exc:
-            self.report(
-                f"get failed for value references {list(vrs)}: no {kind} variable ({type(exc).__name__}: {exc})"
-            )
-            return [convert() for _ in vrs]
+            key = tuple(vrs)
+            plans = self._tab.get_plans[typ]
+            plan = plans.get(key)
+            if plan is None:
+                plan, reason = self._tab.get_plan(typ, key)
+                if plan is None:
+                    self.report(f"fmi2Get{typ} refused, zeros returned: {reason}")
+                    return [_CONVERT[typ]()] * len(key)
+                if len(plans) >= _MAX_PLANS:
+                    plans.clear()
+                plans[key] = plan
+            if plan:
+                stale = self._stale
+                for g in plan:
+                    if stale[g]:
+                        self._refresh(g)
+            vals = self._vals
+            return [vals[vr] for vr in key]
+        except Exception as exc:  # never let an exception reach pythonfmu
+            self._fail(f"internal error in fmi2Get{typ}: {type(exc).__name__}: {exc}", Fmi2Status.fatal)
+            return [_CONVERT[typ]()] * len(vrs)
 
-    def get_real(self, vrs):
-        return self._get("Real", float, vrs)
+    def _refresh(self, g):
+        """Compute output group ``g`` from the model and the current inputs (without a model, before
+        initialization ends or after a failure, the outputs keep their start or last values)."""
+        self._stale[g] = False
+        if self._compute:
+            vals = self._vals
+            vals[self._tab.slices[g]] = self._compute[g](vals[self._tab.inputs])
+
+    def get_real(self, vrs):  # the hot path: _get("Real", ...) written out
+        try:
+            key = tuple(vrs)
+            plan = self._tab.get_plans["Real"].get(key)
+            if plan is None:
+                return self._get("Real", key)
+            if plan:
+                stale = self._stale
+                for g in plan:
+                    if stale[g]:
+                        self._refresh(g)
+            vals = self._vals
+            return [vals[vr] for vr in key]
+        except Exception as exc:  # never let an exception reach pythonfmu
+            self._fail(f"internal error in fmi2GetReal: {type(exc).__name__}: {exc}", Fmi2Status.fatal)
+            return [0.0] * len(vrs)
 
     def get_integer(self, vrs):
-        return self._get("Integer", int, vrs)
+        return self._get("Integer", vrs)
 
     def get_boolean(self, vrs):
-        return self._get("Boolean", bool, vrs)
+        return self._get("Boolean", vrs)
 
-    def _inputs_finite(self):
-        try:
-            return math.isfinite(sum([getattr(self, name) for name in self._inputs]))
-        except TypeError:
-            return False
+    def get_string(self, vrs):
+        self.report(f"fmi2GetString refused: this FMU has no String variable (references {list(vrs)})")
+        return [""] * len(vrs)
 
+    # -- step --------------------------------------------------------------------------------
     def do_step(self, current_time, step_size):
-        if self._error is not None:
-            self.report(self._error)
-            return False
-        if self._model is None:
-            self.report("doStep called before initialization")
-            return False
-        if not (math.isfinite(step_size) and step_size > 0.0):
-            self.report(f"communication step size = {step_size!r} s is not allowed: it must be > 0 and finite")
-            return False
-        if not self._inputs_finite():
-            for name in self._inputs:
-                value = getattr(self, name)
-                if not math.isfinite(value):
-                    self.report(
-                        f"input {name} = {value!r} at t = {current_time!r} s is not allowed: "
-                        "it must be a finite real number; step not taken"
-                    )
-                    return False
         try:
-            self.advance(current_time, step_size)
+            step = self._step
+            if step is None:
+                self.report(self._error if self._error is not None else "doStep called before initialization")
+                return False
+            if not (step_size > 0.0 and math.isfinite(step_size)):
+                self.report(f"communication step size = {step_size!r} s is not allowed: it must be > 0 and finite")
+                return False
+            inputs = self._vals[self._tab.inputs]
+            if not math.isfinite(sum(inputs)):
+                for name, value in zip(self._tab.input_names, inputs):
+                    if not math.isfinite(value):
+                        self.report(
+                            f"input {name} = {value!r} at t = {current_time!r} s is not allowed: "
+                            "it must be a finite real number; step not taken"
+                        )
+                        return False
+            step(current_time, step_size, inputs)
         except ParameterError as exc:
             self.report(f"at t = {current_time!r} s: {exc}; step not taken")
             return False
-        except Exception as exc:
+        except Exception as exc:  # never let an exception reach pythonfmu
             self._fail(f"internal error at t = {current_time!r} s: {type(exc).__name__}: {exc}", Fmi2Status.fatal)
             return False
-        self._dirty = True
+        stale = self._stale
+        for g in range(len(stale)):
+            stale[g] = True
         return True
 
     # -- state -------------------------------------------------------------------------------
     def _get_fmu_state(self):
-        return {
-            "vars": {v.name: getattr(self, v.name) for v in self.VARIABLES if v.kind != "output"},
-            "t0": self._t0,
-            "error": self._error,
-            "model": None if self._model is None else self._model_state(),
-        }
+        try:
+            return {
+                "vars": self.values(),
+                "t0": self._t0,
+                "error": self._error,
+                "initialized": self._initialized,
+                "model": None if self._model is None else self._model.get_state(),
+            }
+        except Exception as exc:  # never let an exception reach pythonfmu
+            self.report(f"the state could not be saved: {type(exc).__name__}: {exc}", Fmi2Status.fatal)
+            return None
 
     def _set_fmu_state(self, state):
         try:
-            for name, value in state["vars"].items():
-                setattr(self, name, value)
-            self._t0 = state["t0"]
-            self._error = state["error"]
-            self._out = {}
-            if state["model"] is None:
-                self._model = None
-            else:
-                self._model = self.make_model()
-                self._restore_model_state(state["model"])
-        except Exception as exc:
-            self._fail(f"cannot restore FMU state: {type(exc).__name__}: {exc}")
-        self._dirty = True
+            reason = self._restore(state)
+        except Exception as exc:  # never let an exception reach pythonfmu
+            reason = f"internal error: {type(exc).__name__}: {exc}"
+        if reason is not None:
+            self.report(f"fmi2SetFMUstate refused, the instance is unchanged: {reason}")
 
-    def _model_state(self):
-        return self._model.get_state()
-
-    def _restore_model_state(self, state):
-        self._model.set_state(state)
+    def _restore(self, payload):
+        """Restore ``payload`` completely or not at all; returns None or the reason for refusing."""
+        t = self._tab
+        problem = _check(payload, t.schema)
+        if problem is not None:
+            return f"the state is not one of this model: {problem}"
+        error, model_state = payload["error"], payload["model"]
+        if error is not None and model_state is not None:
+            return "inconsistent state: an unusable instance with a model state"
+        v = payload["vars"]
+        model = None
+        if model_state is not None:
+            try:
+                model = self.make_model(v, float(payload["t0"]))
+                model.set_state(model_state)
+            except Exception as exc:
+                return f"the saved values do not make a model: {type(exc).__name__}: {exc}"
+        vals = list(t.starts)
+        for i in t.settable:
+            vals[i] = v[t.names[i]]
+        # everything checked: commit
+        self._vals = vals
+        self._t0 = float(payload["t0"])
+        self._error = error
+        self._initialized = payload["initialized"]
+        self._set_plans = t.set_plans[1 if self._initialized else 0]
+        if model is None:
+            self._model, self._compute, self._step = None, (), None
+            self._stale = [False] * t.n_groups
+        else:
+            self._install(model)
+        return None
 
     # -- to implement ------------------------------------------------------------------------
-    def make_model(self):
+    def make_model(self, v, t0):
         raise NotImplementedError
 
-    def compute_outputs(self):
+    def output_functions(self, model):
         raise NotImplementedError
 
-    def advance(self, t, h):
+    def stepper(self, model):
         raise NotImplementedError
+
+
+def _check(value, schema, path="state"):
+    """None if ``value`` has the structure ``schema`` describes, else the first mismatch.
+
+    ``float`` a number, ``int``, ``bool``, ``str``, ``None``; ``{key: schema}`` exactly these
+    keys; ``[schema, n]`` a list of ``n`` items; a tuple of schemas: any one of them.
+    """
+    if schema is None:
+        return None if value is None else f"{path} must be null"
+    if schema is float:
+        ok = isinstance(value, (int, float)) and not isinstance(value, bool)
+        return None if ok else f"{path} must be a number"
+    if schema in (int, bool, str):
+        ok = isinstance(value, schema) and (schema is bool or not isinstance(value, bool))
+        return None if ok else f"{path} must be of type {schema.__name__}"
+    if isinstance(schema, tuple):
+        problems = [_check(value, alt, path) for alt in schema]
+        return None if None in problems else " or ".join(problems)
+    if isinstance(schema, dict):
+        if not isinstance(value, dict) or set(value) != set(schema):
+            return f"{path} must be an object with the keys {sorted(schema)}"
+        for key, sub in schema.items():
+            problem = _check(value[key], sub, f"{path}.{key}")
+            if problem is not None:
+                return problem
+        return None
+    item, n = schema
+    if not isinstance(value, list) or (n is not None and len(value) != n):
+        return f"{path} must be a list of {n} entries"
+    for i, v in enumerate(value):
+        problem = _check(v, item, f"{path}[{i}]")
+        if problem is not None:
+            return problem
+    return None

@@ -75,8 +75,16 @@ def mixing_matrix(layout):
 
 
 def matvec(m, v):
-    """Plain matrix-vector product for tuples of rows."""
-    return [sum(a * b for a, b in zip(row, v)) for row in m]
+    """Plain matrix-vector product for tuples of rows, summed left to right from 0.0 (not with
+    ``sum()``, whose float rounding changed in CPython 3.12: results must not depend on the
+    interpreter)."""
+    out = []
+    for row in m:
+        acc = 0.0
+        for a, b in zip(row, v):
+            acc = acc + a * b
+        out.append(acc)
+    return out
 
 
 def dead_zone(u, m_l, m_r, b_l, b_r):
@@ -166,40 +174,80 @@ class Actuator:
     """Stateful actuator (the object the RudderActuator FMU wraps).
 
     Inputs: commanded equivalent deflections (delta_r, delta_e, delta_d) in rad.
-    Outputs: ``fin1..fin4`` (rad), realised ``delta_r, delta_e, delta_d`` (rad) and the saturation
-    deficits ``du_r, du_e, du_d`` (rad).
+    Outputs (:attr:`OUTPUT_NAMES`): ``fin1..fin4`` (rad), realised ``delta_r, delta_e, delta_d``
+    (rad) and the saturation deficits ``du_r, du_e, du_d`` (rad).
 
     With servo dynamics off (default) the outputs are a static function of the current inputs
     (direct feedthrough). With ``tau_servo > 0`` or ``rate_max > 0`` the fin angles are states
     that follow the static target over each communication step (no feedthrough).
+
+    :meth:`output_values` is the static servo chain of :func:`static_fins` and the pseudo-inverse
+    written out for four fins (the same operations in the same order, hence the same numbers,
+    without per-fin function calls and lists).
     """
+
+    OUTPUT_NAMES = ("fin1", "fin2", "fin3", "fin4", "delta_r", "delta_e", "delta_d", "du_r", "du_e", "du_d")
+    STATE_SCHEMA = {"fins": [float, 4]}
 
     def __init__(self, params=None):
         self.params = params if params is not None else ActuatorParams()
         self.params.check()
-        self.dynamic = self.params.tau_servo > 0.0 or self.params.rate_max > 0.0
+        p = self.params
+        self.dynamic = p.tau_servo > 0.0 or p.rate_max > 0.0
         self.fins = [0.0, 0.0, 0.0, 0.0]  # servo states (used when dynamic)
-        self._m, self._pinv = mixing_matrix(self.params.layout)
+        self._m, self._pinv = mixing_matrix(p.layout)
+        self._flat_m = tuple(a for row in self._m for a in row)
+        self._flat_pinv = tuple(a for row in self._pinv for a in row)
+        self._clip = p.allocation == ALLOC_CLIP
+
+    def output_values(self, cmd_r, cmd_e, cmd_d):
+        """All outputs at the current time for the current commands, as a list in OUTPUT_NAMES order."""
+        if not self._clip:
+            target, dz = static_fins(self.params, cmd_d, cmd_e, cmd_r, self._m)
+            t1, t2, t3, t4 = target
+            z1, z2, z3, z4 = dz
+        else:
+            p = self.params
+            m_l, m_r, b_r, lim = p.m_l, p.m_r, p.b_r, p.delta_max
+            nb_l, nlim = -p.b_l, -lim
+            b_l = p.b_l
+            a1, a2, a3, a4, a5, a6, a7, a8, a9, a10, a11, a12 = self._flat_m
+            # fin commands f = M [d, e, r]' (paper notes §3)
+            f1 = a1 * cmd_d + a2 * cmd_e + a3 * cmd_r
+            f2 = a4 * cmd_d + a5 * cmd_e + a6 * cmd_r
+            f3 = a7 * cmd_d + a8 * cmd_e + a9 * cmd_r
+            f4 = a10 * cmd_d + a11 * cmd_e + a12 * cmd_r
+            # dead-zone (20)-(22) corrected, per fin
+            z1 = m_r * (f1 - b_r) if f1 >= b_r else (m_l * (f1 + b_l) if f1 <= nb_l else 0.0)
+            z2 = m_r * (f2 - b_r) if f2 >= b_r else (m_l * (f2 + b_l) if f2 <= nb_l else 0.0)
+            z3 = m_r * (f3 - b_r) if f3 >= b_r else (m_l * (f3 + b_l) if f3 <= nb_l else 0.0)
+            z4 = m_r * (f4 - b_r) if f4 >= b_r else (m_l * (f4 + b_l) if f4 <= nb_l else 0.0)
+            # saturation (35), per fin
+            t1 = lim if z1 > lim else (nlim if z1 < nlim else z1)
+            t2 = lim if z2 > lim else (nlim if z2 < nlim else z2)
+            t3 = lim if z3 > lim else (nlim if z3 < nlim else z3)
+            t4 = lim if z4 > lim else (nlim if z4 < nlim else z4)
+        if self.dynamic:
+            t1, t2, t3, t4 = self.fins
+        q1, q2, q3, q4, q5, q6, q7, q8, q9, q10, q11, q12 = self._flat_pinv
+        # equivalent deflections M+ delta and deficits M+ (delta - DZ(f)) (rows: d, e, r)
+        e1, e2, e3, e4 = t1 - z1, t2 - z2, t3 - z3, t4 - z4
+        return [
+            t1,
+            t2,
+            t3,
+            t4,
+            0.0 + q9 * t1 + q10 * t2 + q11 * t3 + q12 * t4,
+            0.0 + q5 * t1 + q6 * t2 + q7 * t3 + q8 * t4,
+            0.0 + q1 * t1 + q2 * t2 + q3 * t3 + q4 * t4,
+            0.0 + q9 * e1 + q10 * e2 + q11 * e3 + q12 * e4,
+            0.0 + q5 * e1 + q6 * e2 + q7 * e3 + q8 * e4,
+            0.0 + q1 * e1 + q2 * e2 + q3 * e3 + q4 * e4,
+        ]
 
     def outputs(self, cmd_r, cmd_e, cmd_d):
-        """All outputs at the current time for the current commanded inputs."""
-        target, dz = static_fins(self.params, cmd_d, cmd_e, cmd_r, self._m)
-        fins = list(self.fins) if self.dynamic else target
-        pinv = self._pinv
-        d, e, r = matvec(pinv, fins)
-        deficit = matvec(pinv, [fins[0] - dz[0], fins[1] - dz[1], fins[2] - dz[2], fins[3] - dz[3]])
-        return {
-            "fin1": fins[0],
-            "fin2": fins[1],
-            "fin3": fins[2],
-            "fin4": fins[3],
-            "delta_r": r,
-            "delta_e": e,
-            "delta_d": d,
-            "du_r": deficit[2],
-            "du_e": deficit[1],
-            "du_d": deficit[0],
-        }
+        """All outputs at the current time for the current commanded inputs, as a dict."""
+        return dict(zip(self.OUTPUT_NAMES, self.output_values(cmd_r, cmd_e, cmd_d)))
 
     def initialize(self, cmd_r, cmd_e, cmd_d):
         """Start the servo states at the static target of the initial command."""
@@ -210,6 +258,10 @@ class Actuator:
         if not h > 0.0:
             require_range("step size", h, low=0.0, low_open=True, unit="s")
         require_all_finite(("delta_r_cmd", "delta_e_cmd", "delta_d_cmd"), (cmd_r, cmd_e, cmd_d))
+        self.advance(t, h, cmd_r, cmd_e, cmd_d)
+
+    def advance(self, t, h, cmd_r, cmd_e, cmd_d):
+        """:meth:`step` without checking ``h`` and the commands."""
         if not self.dynamic:
             return
         p = self.params

@@ -61,8 +61,8 @@ See ``fmus/controller/readme.md`` for how this maps onto FMI communication steps
 import math
 from dataclasses import dataclass, fields
 
-from .errors import DivergenceError, require_choice, require_finite, require_range
-from .reference import filter_accel, filter_step_exact, square_wave
+from .errors import DivergenceError, ParameterError, require_choice, require_finite, require_range
+from .reference import filter_step_exact, square_wave
 from .sampling import SampledSystem
 
 LAW_PID, LAW_ASMC, LAW_ASMC_DO, LAW_ASMC_DO_AW = 0, 1, 2, 3
@@ -226,17 +226,6 @@ def param_names():
     return [f.name for f in fields(ControllerParams)]
 
 
-def _switch(s, p):
-    if p.switching == SWITCH_BOUNDARY:
-        v = s / p.phi
-        return v if -1.0 <= v <= 1.0 else (1.0 if v > 0.0 else -1.0)
-    return 1.0 if s > 0.0 else (-1.0 if s < 0.0 else 0.0)
-
-
-def _clamp(v, lo, hi):
-    return lo if v < lo else (hi if v > hi else v)
-
-
 def initial_state(p):
     """The internal state at the start (reference filter at 0, Section 5 initial estimates)."""
     x = [0.0] * len(STATE_NAMES)
@@ -249,26 +238,34 @@ def initial_state(p):
 def evaluate_outputs(x, psi, w, beta, r, p, enabled=True):
     """Outputs and the part of the state derivative that does not depend on delta and du.
 
-    Returns ``(out, xdot)``: ``out`` a dict with OUTPUT_NAMES, ``xdot`` a list (the
+    Returns ``(out, xdot)``: ``out`` a tuple in OUTPUT_NAMES order, ``xdot`` a list (the
     reference-filter entries are unused: that filter is discretised exactly). Complete ``xdot``
     with :func:`feedback_rates`. ``u`` never depends on delta or du (no algebraic loop through
     the actuator).
     """
     psi_d, psi_d_dot = x[I_PSI_D], x[I_PSI_D_DOT]
-    psi_d_ddot = filter_accel(x, r, p.wn_ref)
+    wn = p.wn_ref
+    psi_d_ddot = wn * wn * (r - psi_d) - 2.0 * wn * psi_d_dot  # reference filter (paper notes §5)
     e = psi - psi_d
     e_dot = w - psi_d_dot
-    s = e_dot + p.lam * e
+    lam = p.lam
+    s = e_dot + lam * e  # sliding surface (7)-(8)
     h1, h2, b_hat, rho = x[I_H1], x[I_H2], x[I_B], x[I_RHO]
-    xdot = [0.0] * len(STATE_NAMES)
+    xdot = [0.0] * 13
     xdot[I_INT] = e
     law = p.law
     if law == LAW_PID:
-        u = -p.kp * e - p.ki * x[I_INT] - p.kd * e_dot
+        u = -p.kp * e - p.ki * x[I_INT] - p.kd * e_dot  # Section 5 PID baseline
     else:
-        sw = _switch(s, p)
+        # switching function: sgn(s) or the boundary layer (19), sat(s/phi)
+        if p.switching == SWITCH_BOUNDARY:
+            sw = s / p.phi
+            if not -1.0 <= sw <= 1.0:
+                sw = 1.0 if sw > 0.0 else -1.0
+        else:
+            sw = 1.0 if s > 0.0 else (-1.0 if s < 0.0 else 0.0)
         hphi = h1 * w + h2 * beta
-        common = psi_d_ddot - p.lam * e_dot
+        common = psi_d_ddot - lam * e_dot
         if law == LAW_ASMC:
             big_l = -p.tau * s - (p.k + rho) * sw - hphi + common  # (13)
             u = b_hat * big_l
@@ -299,32 +296,15 @@ def evaluate_outputs(x, psi, w, beta, r, p, enabled=True):
             xdot[I_RHO] -= p.sigma_rho * (rho - p.rho_0)
     if not enabled:
         u = 0.0
-    out = {
-        "u": u,
-        "s": s,
-        "e": e,
-        "r": r,
-        "psi_d": psi_d,
-        "psi_d_dot": psi_d_dot,
-        "psi_d_ddot": psi_d_ddot,
-        "h_hat1": h1,
-        "h_hat2": h2,
-        "b_hat": b_hat,
-        "rho_hat": rho,
-        "D_hat": x[I_D],
-        "g_hat": x[I_G],
-        "mu_hat": x[I_MU],
-        "c3_hat": x[I_C3],
-        "w_hat": x[I_WHAT],
-        "w_aw": x[I_WAW],
-    }
+    out = (u, s, e, r, psi_d, psi_d_dot, psi_d_ddot, h1, h2, b_hat, rho)
+    out += (x[I_D], x[I_G], x[I_MU], x[I_C3], x[I_WHAT], x[I_WAW])
     return out, xdot
 
 
-def feedback_rates(x, xdot, w, s, delta, du, p):
+def feedback_rates(x, xdot, w, s, u, delta, du, p):
     """Add the terms driven by the realised deflection ``delta`` and the deficit ``du`` to ``xdot``
     (in place): (38) c3_hat*delta, (39) c3_hat_dot, (36) or the linear anti-windup, and the
-    robust-mode freezing of b_hat and rho_hat during saturation."""
+    robust-mode freezing of b_hat and rho_hat during saturation. ``u`` is this sample's command."""
     robust = p.mode == MODE_ROBUST
     if p.law == LAW_ASMC_DO_AW:
         w_tilde = x[I_WHAT] - w
@@ -342,22 +322,27 @@ def feedback_rates(x, xdot, w, s, delta, du, p):
 
 
 def evaluate(x, psi, w, beta, delta, du, r, p, enabled=True):
-    """Outputs and the complete state derivative at one sample instant: ``(out, xdot)``."""
+    """Outputs and the complete state derivative at one sample instant: ``(out, xdot)``, ``out`` a
+    dict with OUTPUT_NAMES."""
     out, xdot = evaluate_outputs(x, psi, w, beta, r, p, enabled)
-    return out, feedback_rates(x, xdot, w, out["s"], delta, du, p)
+    return dict(zip(OUTPUT_NAMES, out)), feedback_rates(x, xdot, w, out[1], out[0], delta, du, p)
 
 
-def advance(x, xdot, r, p):
+def advance(x, xdot, r, p, decay=None):
     """New state after one sample period: the exact reference-filter step, Euler for the rest,
-    then the robust-mode projections."""
+    then the robust-mode projections. ``decay`` is exp(-wn_ref*T) when the caller has it."""
     T = p.sample_period
     new = [xi + T * di for xi, di in zip(x, xdot)]
-    new[I_PSI_D], new[I_PSI_D_DOT] = filter_step_exact(x, r, p.wn_ref, T)
-    if p.mode == MODE_ROBUST:
-        new[I_B] = _clamp(new[I_B], p.b_min, p.b_max)
-        new[I_C3] = _clamp(new[I_C3], p.c3_min, p.c3bar)
-        new[I_MU] = _clamp(new[I_MU], 0.0, p.c3bar)
-        new[I_RHO] = _clamp(new[I_RHO], 0.0, p.rho_max)
+    new[I_PSI_D], new[I_PSI_D_DOT] = filter_step_exact(x, r, p.wn_ref, T, decay)
+    if p.mode == MODE_ROBUST:  # projections: clamp(v, lo, hi) = lo if v < lo else (hi if v > hi else v)
+        v, lo, hi = new[I_B], p.b_min, p.b_max
+        new[I_B] = lo if v < lo else (hi if v > hi else v)
+        v, lo, hi = new[I_C3], p.c3_min, p.c3bar
+        new[I_C3] = lo if v < lo else (hi if v > hi else v)
+        v, hi = new[I_MU], p.c3bar
+        new[I_MU] = 0.0 if v < 0.0 else (hi if v > hi else v)
+        v, hi = new[I_RHO], p.rho_max
+        new[I_RHO] = 0.0 if v < 0.0 else (hi if v > hi else v)
     return new
 
 
@@ -367,65 +352,73 @@ INPUT_NAMES = ("angle", "rate", "regressor", "delta", "du", "setpoint")
 class Controller(SampledSystem):
     """Sampled-data controller stepped in communication steps (the object the FMU wraps).
 
-    Sample-and-hold semantics of :class:`~.sampling.SampledSystem`: ``outputs(inputs)`` at the
-    current time, ``step(t, h, inputs)`` over every sample instant in ``[t, t + h)``.
-    ``inputs`` is a sequence in INPUT_NAMES order: angle, rate, regressor, delta, du, setpoint.
+    Sample-and-hold semantics of :class:`~.sampling.SampledSystem`: ``outputs(inputs)`` (a dict)
+    or ``output_values(inputs)`` (a tuple in OUTPUT_NAMES order) at the current time,
+    ``step(t, h, inputs)`` over every sample instant in ``[t, t + h)``. ``inputs`` is a sequence
+    in INPUT_NAMES order: angle, rate, regressor, delta, du, setpoint.
+
+    The law is evaluated once per sample: reading the outputs at a sample instant and then
+    stepping over it reuses that evaluation (keyed by the sample index and the inputs it used).
     """
 
     INPUT_NAMES = INPUT_NAMES
+    OUTPUT_NAMES = OUTPUT_NAMES
+    STATE_SCHEMA = dict(SampledSystem.clock_schema(len(OUTPUT_NAMES)), x=[float, len(STATE_NAMES)])
 
     def __init__(self, params=None, t0=0.0):
         self.params = params if params is not None else ControllerParams()
         self.params.check()
-        super().__init__(self.params.sample_period, t0)
-        self.x = initial_state(self.params)
-        self._cache = None  # (key, out, xdot) of the pending sample, reused by step()
-
-    def _enabled(self, ts):
-        return ts >= self.params.t_enable - self._tol()
-
-    def _resolve(self, ts, inputs):
         p = self.params
-        if p.setpoint_source == SETPOINT_SQUARE:
-            inputs = tuple(inputs[:5]) + (square_wave(ts, p.square_amplitude, p.square_period, self.t0),)
-        return inputs
+        super().__init__(p.sample_period, t0, len(OUTPUT_NAMES))
+        self.x = initial_state(p)
+        self._cache = None  # (key, out, xdot) of the pending sample, reused by step()
+        self._decay = math.exp(-p.wn_ref * p.sample_period)  # reference filter over one period
+        self._enable_from = p.t_enable - self._tol  # samples at or after this time are enabled
+        self._square = p.setpoint_source == SETPOINT_SQUARE
 
     def _evaluate(self, ts, inputs):
-        """(inputs with the setpoint resolved, outputs, xdot without the delta/du terms);
-        cached per sample, so reading outputs and then stepping evaluates the law once."""
-        inputs = self._resolve(ts, tuple(inputs))
-        key = (self.n, inputs[0], inputs[1], inputs[2], inputs[5])
+        """(setpoint used, outputs, xdot without the delta/du terms) at the sample ``ts``; cached
+        per sample, so reading outputs and then stepping evaluates the law once."""
+        psi, w, beta = inputs[0], inputs[1], inputs[2]
+        key = (self.n, psi, w, beta, None if self._square else inputs[5])
         c = self._cache
         if c is not None and c[0] == key:
-            return inputs, c[1], c[2]
-        out, xdot = evaluate_outputs(
-            self.x, inputs[0], inputs[1], inputs[2], inputs[5], self.params, enabled=self._enabled(ts)
-        )
-        self._cache = (key, out, xdot)
-        return inputs, out, xdot
+            return c[1], c[2], c[3]
+        if self._square:
+            p = self.params
+            r = square_wave(ts, p.square_amplitude, p.square_period, self.t0)
+        else:
+            r = inputs[5]
+        out, xdot = evaluate_outputs(self.x, psi, w, beta, r, self.params, ts >= self._enable_from)
+        self._cache = (key, r, out, xdot)
+        return r, out, xdot
 
     def _compute(self, ts, inputs):
         return self._evaluate(ts, inputs)[1]
 
     def _process(self, ts, inputs):
-        inputs, out, xdot = self._evaluate(ts, inputs)
-        if self._enabled(ts):
-            xdot = feedback_rates(self.x, list(xdot), inputs[1], out["s"], inputs[3], inputs[4], self.params)
-            new = advance(self.x, xdot, inputs[5], self.params)
-            if not math.isfinite(out["u"] + sum(new)):
+        r, out, xdot = self._evaluate(ts, inputs)
+        self._cache = None
+        if ts >= self._enable_from:
+            p = self.params
+            feedback_rates(self.x, xdot, inputs[1], out[1], out[0], inputs[3], inputs[4], p)
+            new = advance(self.x, xdot, r, p, self._decay)
+            if not math.isfinite(out[0] + sum(new)):
                 bad = [n for n, v in zip(STATE_NAMES, new) if not math.isfinite(v)]
                 raise DivergenceError(
-                    f"the control law diverged at the sample t = {ts!r} s: u = {out['u']!r}"
+                    f"the control law diverged at the sample t = {ts!r} s: u = {out[0]!r}"
                     + (f", non-finite states {', '.join(bad)}" if bad else "")
                 )
             self.x = new
-        self._cache = None
         return out
 
     def get_state(self):
         return dict(self.clock_state(), x=list(self.x))
 
     def set_state(self, state):
+        x = [float(v) for v in state["x"]]
+        if len(x) != len(STATE_NAMES):
+            raise ParameterError(f"controller state has {len(x)} entries, expected {len(STATE_NAMES)}")
         self.set_clock_state(state)
-        self.x = [float(v) for v in state["x"]]
+        self.x = x
         self._cache = None

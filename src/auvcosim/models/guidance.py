@@ -148,8 +148,8 @@ def phase_at(ts, p, tol=0.0):
     return PHASE_CLIMB if ts >= p.t_switch - tol else PHASE_DEPTH
 
 
-def evaluate(ts, inputs, p, tol=0.0):
-    """Outputs (dict, OUTPUT_NAMES) at the sample instant ``ts`` for ``inputs`` (INPUT_NAMES order)."""
+def evaluate_values(ts, inputs, p, tol=0.0):
+    """Outputs (tuple in OUTPUT_NAMES order) at the sample instant ``ts`` for ``inputs`` (INPUT_NAMES order)."""
     phase = phase_at(ts, p, tol)
     climb = phase == PHASE_CLIMB
     if climb:
@@ -160,14 +160,12 @@ def evaluate(ts, inputs, p, tol=0.0):
         theta_sp = p.theta_d
     else:
         theta_sp = inputs[I_THETA]
-    return {
-        "delta_e_cmd": d_e,
-        "delta_r_cmd": inputs[I_U_YAW],
-        "delta_d_cmd": roll_law(inputs[I_PHI], inputs[I_WX], p),
-        "theta_setpoint": theta_sp,
-        "psi_setpoint": p.psi_d,
-        "phase": float(phase),
-    }
+    return (d_e, inputs[I_U_YAW], roll_law(inputs[I_PHI], inputs[I_WX], p), theta_sp, p.psi_d, float(phase))
+
+
+def evaluate(ts, inputs, p, tol=0.0):
+    """Outputs (dict, OUTPUT_NAMES) at the sample instant ``ts`` for ``inputs`` (INPUT_NAMES order)."""
+    return dict(zip(OUTPUT_NAMES, evaluate_values(ts, inputs, p, tol)))
 
 
 class ClimbGuidance(SampledSystem):
@@ -178,6 +176,8 @@ class ClimbGuidance(SampledSystem):
     """
 
     INPUT_NAMES = INPUT_NAMES
+    OUTPUT_NAMES = OUTPUT_NAMES
+    STATE_SCHEMA = SampledSystem.clock_schema(len(OUTPUT_NAMES))
 
     def __init__(self, params=None, t0=0.0):
         self.params = params if params is not None else GuidanceParams()
@@ -185,7 +185,7 @@ class ClimbGuidance(SampledSystem):
         super().__init__(self.params.sample_period, t0)
 
     def _compute(self, ts, inputs):
-        return evaluate(ts, inputs, self.params, self._tol())
+        return evaluate_values(ts, inputs, self.params, self._tol)
 
     _process = _compute
 

@@ -14,8 +14,7 @@ Reading C (SI) is the default: c3 and c6 are the printed per-degree values times
 import math
 from dataclasses import dataclass
 
-from .errors import require_all_finite, require_finite, require_range
-from .integrators import rk4_integrate
+from .errors import ParameterError, require_all_finite, require_finite, require_range
 
 PSI, W, BETA = 0, 1, 2
 DELTA_R, D_IN = 0, 1
@@ -52,12 +51,8 @@ def disturbance(t, scale=1.0):
 
     d(t) = 0.55 sin(0.01 t) + 0.33 sin(0.1 t) + 0.25 cos(0.02 t) + 0.3 sin(0.1 t) cos(0.2 t)
     """
-    return scale * (
-        0.55 * math.sin(0.01 * t)
-        + 0.33 * math.sin(0.1 * t)
-        + 0.25 * math.cos(0.02 * t)
-        + 0.3 * math.sin(0.1 * t) * math.cos(0.2 * t)
-    )
+    s01 = math.sin(0.1 * t)  # appears twice; one evaluation gives the same number
+    return scale * (0.55 * math.sin(0.01 * t) + 0.33 * s01 + 0.25 * math.cos(0.02 * t) + 0.3 * s01 * math.cos(0.2 * t))
 
 
 def rhs(t, x, u, p):
@@ -88,9 +83,17 @@ class HeadingPlant:
         Initial state (rad, rad/s, rad).
     substeps : int
         RK4 sub-steps per communication step (>= 1).
+
+    ``step`` integrates (4)-(5) with the classical RK4 of :mod:`.integrators`, written out for
+    the three states (no per-stage lists) with the same operations in the same order as
+    ``rk4_step(rhs, ...)``, so the result is the same to the last bit. The disturbance d(t) is
+    evaluated once per distinct stage time: RK4's two middle stages share t + h/2, and the end
+    of a step is the start of the next whenever the two times are the same number.
     """
 
     STATE_NAMES = ("psi", "w", "beta")
+    OUTPUT_NAMES = ("psi", "w", "beta", "d")
+    STATE_SCHEMA = {"x": [float, 3], "t": float}
 
     def __init__(self, params=None, psi0=0.0, w0=0.0, beta0=0.0, substeps=1, t0=0.0):
         self.params = params if params is not None else HeadingParams()
@@ -101,24 +104,79 @@ class HeadingPlant:
         self.substeps = int(substeps)
         self.x = [float(psi0), float(w0), float(beta0)]
         self.t = float(t0)
+        self._d_time = None  # the last time d(t) was evaluated at, and its value
+        self._d_value = 0.0
+
+    def _disturbance(self, t):
+        """d(t) of the parameters' scale, remembered for the last time asked (an exact cache)."""
+        if t != self._d_time:
+            self._d_value = disturbance(t, self.params.disturbance_scale)
+            self._d_time = t
+        return self._d_value
+
+    def disturbance_now(self):
+        """The disturbance output d at the current time (0 when off) [rad/s^2]."""
+        return self._disturbance(self.t) if self.params.disturbance else 0.0
 
     def outputs(self):
         """Outputs at the current time: psi, w, beta and the disturbance d(t) (no feedthrough)."""
-        p = self.params
-        d = disturbance(self.t, p.disturbance_scale) if p.disturbance else 0.0
-        return {"psi": self.x[PSI], "w": self.x[W], "beta": self.x[BETA], "d": d}
+        return {"psi": self.x[PSI], "w": self.x[W], "beta": self.x[BETA], "d": self.disturbance_now()}
 
     def step(self, t, h, delta_r, d_in):
         """Advance from ``t`` to ``t + h`` with inputs held; returns nothing."""
         if not h > 0.0:
             require_range("step size", h, low=0.0, low_open=True, unit="s")
         require_all_finite(("delta_r", "D"), (delta_r, d_in))
-        self.x = rk4_integrate(rhs, t, self.x, (delta_r, d_in), self.params, h, self.substeps)
+        self.advance(t, h, delta_r, d_in)
+
+    def advance(self, t, h, delta_r, d_in):
+        """:meth:`step` without checking ``h`` and the inputs (RK4, see the class docstring)."""
+        p = self.params
+        c1, c2, c4, c5 = p.c1, p.c2, p.c4, p.c5
+        c3d = p.c3 * delta_r  # rudder terms of (5) and the sideslip row, constant over the step
+        c6d = p.c6 * delta_r
+        dist = self._disturbance if p.disturbance else None
+        psi, w, beta = self.x
+        n = self.substeps
+        dt = h / n
+        half = 0.5 * dt
+        sixth = dt / 6.0
+        for i in range(n):
+            ts = t + i * dt
+            if dist is None:
+                d1 = d2 = d4 = d_in
+            else:  # D = f + d(t), f = 0 in Section 5: eq. (5)
+                d1 = d_in + dist(ts)
+                d2 = d_in + dist(ts + half)
+                d4 = d_in + dist(ts + dt)
+            # k1 = rhs(ts, x): psi_dot = w (4), w_dot (5), beta_dot (sideslip row)
+            w1 = c1 * w + c2 * beta + c3d + d1
+            b1 = c4 * w + c5 * beta + c6d
+            # k2 = rhs(ts + dt/2, x + dt/2 k1)
+            wa, ba = w + half * w1, beta + half * b1
+            w2 = c1 * wa + c2 * ba + c3d + d2
+            b2 = c4 * wa + c5 * ba + c6d
+            # k3 = rhs(ts + dt/2, x + dt/2 k2)
+            wb, bb = w + half * w2, beta + half * b2
+            w3 = c1 * wb + c2 * bb + c3d + d2
+            b3 = c4 * wb + c5 * bb + c6d
+            # k4 = rhs(ts + dt, x + dt k3)
+            wc, bc = w + dt * w3, beta + dt * b3
+            w4 = c1 * wc + c2 * bc + c3d + d4
+            b4 = c4 * wc + c5 * bc + c6d
+            # the psi stages of k1..k4 are w, wa, wb, wc
+            psi = psi + sixth * (w + 2.0 * wa + 2.0 * wb + wc)
+            w = w + sixth * (w1 + 2.0 * w2 + 2.0 * w3 + w4)
+            beta = beta + sixth * (b1 + 2.0 * b2 + 2.0 * b3 + b4)
+        self.x = [psi, w, beta]
         self.t = t + h
 
     def get_state(self):
         return {"x": list(self.x), "t": self.t}
 
     def set_state(self, state):
-        self.x = [float(v) for v in state["x"]]
+        x = [float(v) for v in state["x"]]
+        if len(x) != 3:
+            raise ParameterError(f"heading plant state has {len(x)} entries, expected 3")
+        self.x = x
         self.t = float(state["t"])

@@ -6,16 +6,18 @@ The classical fourth-order Runge-Kutta tableau (Butcher 1/2, 1/2, 1; weights 1/6
 
 
 def rk4_step(rhs, t, x, u, p, h):
-    """One classical RK4 step of size ``h`` (s) from state ``x`` at time ``t``; returns a new list."""
-    n = len(x)
+    """One classical RK4 step of size ``h`` (s) from state ``x`` at time ``t``; returns a new list.
+
+    Stage states ``x + (h/2)*k1``, ``x + (h/2)*k2``, ``x + h*k3`` and the update
+    ``x + (h/6)*(k1 + 2*k2 + 2*k3 + k4)``, element by element in this order.
+    """
+    half = 0.5 * h
     k1 = rhs(t, x, u, p)
-    x2 = [x[i] + 0.5 * h * k1[i] for i in range(n)]
-    k2 = rhs(t + 0.5 * h, x2, u, p)
-    x3 = [x[i] + 0.5 * h * k2[i] for i in range(n)]
-    k3 = rhs(t + 0.5 * h, x3, u, p)
-    x4 = [x[i] + h * k3[i] for i in range(n)]
-    k4 = rhs(t + h, x4, u, p)
-    return [x[i] + (h / 6.0) * (k1[i] + 2.0 * k2[i] + 2.0 * k3[i] + k4[i]) for i in range(n)]
+    k2 = rhs(t + half, [xi + half * ki for xi, ki in zip(x, k1)], u, p)
+    k3 = rhs(t + half, [xi + half * ki for xi, ki in zip(x, k2)], u, p)
+    k4 = rhs(t + h, [xi + h * ki for xi, ki in zip(x, k3)], u, p)
+    sixth = h / 6.0
+    return [xi + sixth * (a + 2.0 * b + 2.0 * c + d) for xi, a, b, c, d in zip(x, k1, k2, k3, k4)]
 
 
 def rk4_integrate(rhs, t, x, u, p, h, substeps):

@@ -10,15 +10,17 @@ and the square-wave command: +-amplitude, given period, high for the first half 
 import math
 
 
-def filter_step_exact(x, r, wn, T):
+def filter_step_exact(x, r, wn, T, decay=None):
     """State after T with ``r`` held: the exact solution of the critically damped filter.
 
     With e = psi_d - r, B = psi_d_dot + wn*e0:  e(T) = (e0 + B*T)*exp(-wn*T),
-    psi_d_dot(T) = (psi_d_dot0 - wn*B*T)*exp(-wn*T).
+    psi_d_dot(T) = (psi_d_dot0 - wn*B*T)*exp(-wn*T). ``decay`` = exp(-wn*T) when the caller
+    has computed it once for a fixed T (the same number, so the same result).
     """
     e0 = x[0] - r
     b = x[1] + wn * e0
-    decay = math.exp(-wn * T)
+    if decay is None:
+        decay = math.exp(-wn * T)
     return r + (e0 + b * T) * decay, (x[1] - wn * b * T) * decay
 
 

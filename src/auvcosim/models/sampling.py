@@ -7,57 +7,81 @@ leaves a sample instant that falls on ``t + h`` pending, to be computed from the
 then. Between sample instants every output holds its value from the last sample.
 """
 
-from .errors import require_all_finite, require_finite, require_range
+from .errors import ParameterError, require_all_finite, require_finite, require_range
 
 
 class SampledSystem:
-    """Base class: subclasses set INPUT_NAMES and implement ``_compute(ts, inputs) -> outputs``
-    (no state change) and ``_process(ts, inputs) -> outputs`` (one sample: outputs, and the state
-    advanced over one period)."""
+    """Base class: subclasses set INPUT_NAMES and OUTPUT_NAMES and implement
+    ``_compute(ts, inputs) -> tuple`` (the outputs at the sample instant ``ts``, no state change)
+    and ``_process(ts, inputs) -> tuple`` (one sample: the outputs, and the state advanced over
+    one period). Output tuples are in OUTPUT_NAMES order.
 
-    INPUT_NAMES = ()
+    ``step`` checks its arguments; ``advance`` is the same without the checks, for a caller that
+    has checked them already (the FMU glue checks every input once per communication step).
+    """
 
-    def __init__(self, sample_period, t0=0.0):
+    INPUT_NAMES: tuple[str, ...] = ()
+    OUTPUT_NAMES: tuple[str, ...] = ()
+
+    @staticmethod
+    def clock_schema(n_outputs):
+        """Schema of :meth:`clock_state` (see ``auvcosim.fmi.state.check``)."""
+        return {"n": int, "t": float, "t0": float, "held": (None, [float, n_outputs])}
+
+    def __init__(self, sample_period, t0=0.0, n_outputs=None):
         require_finite("start time", t0)
         self.period = sample_period
         self.t0 = float(t0)
         self.t = float(t0)
         self.n = 0  # index of the next sample instant t0 + n*T
-        self.held = None  # outputs of the last processed sample
-
-    def _tol(self):
-        return 1e-6 * self.period
+        self.held = None  # outputs (tuple) of the last processed sample
+        self._tol = 1e-6 * sample_period  # s: a time within this of a sample instant is on it
+        self._n_outputs = len(self.OUTPUT_NAMES) if n_outputs is None else n_outputs
 
     def sample_time(self, n):
         return self.t0 + n * self.period
 
-    def outputs(self, inputs):
-        """Outputs at the current time for the current inputs (see module docstring)."""
-        ts = self.sample_time(self.n)
-        if ts <= self.t + self._tol() or self.held is None:
+    def output_values(self, inputs):
+        """Outputs (tuple in OUTPUT_NAMES order) at the current time for the current inputs."""
+        ts = self.t0 + self.n * self.period
+        if ts <= self.t + self._tol or self.held is None:
             return self._compute(ts, inputs)
         return self.held
+
+    def outputs(self, inputs):
+        """Outputs as a dict {name: value} at the current time (see :meth:`output_values`)."""
+        return dict(zip(self.OUTPUT_NAMES, self.output_values(inputs)))
 
     def step(self, t, h, inputs):
         """Advance from ``t`` to ``t + h`` (inputs held); returns nothing."""
         if not h > 0.0:
             require_range("step size", h, low=0.0, low_open=True, unit="s")
         require_all_finite(self.INPUT_NAMES, inputs)
+        self.advance(t, h, inputs)
+
+    def advance(self, t, h, inputs):
+        """:meth:`step` without checking ``h`` and ``inputs``."""
         end = t + h
-        tol = self._tol()
+        limit = end - self._tol
+        t0, period = self.t0, self.period
         while True:
-            ts = self.sample_time(self.n)
-            if ts > end - tol:
+            ts = t0 + self.n * period
+            if ts > limit:
                 break
             self.held = self._process(ts, inputs)
             self.n += 1
         self.t = end
 
     def clock_state(self):
-        return {"n": self.n, "t": self.t, "t0": self.t0, "held": None if self.held is None else dict(self.held)}
+        return {"n": self.n, "t": self.t, "t0": self.t0, "held": None if self.held is None else list(self.held)}
 
     def set_clock_state(self, state):
+        held = state["held"]
+        if held is not None:
+            held = tuple(float(v) for v in held)
+            if len(held) != self._n_outputs:
+                raise ParameterError(f"held outputs: {len(held)} values, expected {self._n_outputs}")
         self.n = int(state["n"])
         self.t = float(state["t"])
         self.t0 = float(state["t0"])
-        self.held = None if state["held"] is None else {k: float(v) for k, v in state["held"].items()}
+        self.held = held

@@ -44,7 +44,7 @@ import math
 from dataclasses import dataclass, fields
 
 from .errors import DivergenceError
-from .integrators import rk4_step  # noqa: F401  (re-exported)
+from .integrators import rk4_step
 from .sixdof_params import SixDofParameterError, SixDofParams, cruise_speed, mass_block_horizontal, mass_block_vertical
 
 __all__ = [
@@ -115,6 +115,59 @@ def _flow_angles(vx, vy, vz):
     return v, alpha, beta
 
 
+def coefficients(p):
+    """The parameters of ``p`` that :func:`rhs` uses, with the parameter-only products of eq. (3)
+    computed once (S, G, the two mass blocks and their determinants): a tuple for :func:`rhs_k`.
+
+    Every entry is the very operation :func:`rhs` would otherwise repeat at each call, so the
+    results are the same to the last bit.
+    """
+    a11, a12, a22 = mass_block_vertical(p)
+    b11, b12, b22 = mass_block_horizontal(p)
+    return (
+        0.5 * p.rho,  # 0.5*rho of q = rho*v^2/2
+        p.S,
+        p.L,
+        p.m,
+        -p.m,
+        p.m * p.g,  # weight G [N]
+        p.delta_G,
+        p.m + p.lambda11,
+        p.C_xs,
+        p.C_y_alpha,
+        p.C_y_delta_e,
+        p.C_y_omega_z,
+        p.C_z_beta,
+        p.C_z_delta_r,
+        p.C_z_omega_y,
+        p.m_x_beta,
+        p.m_x_delta_r,
+        p.m_x_delta_d,
+        p.m_x_omega_x,
+        p.m_x_omega_y,
+        p.m_y_beta,
+        p.m_y_delta_r,
+        p.m_y_omega_x,
+        p.m_y_omega_y,
+        p.m_z_alpha,
+        p.m_z_delta_e,
+        p.m_z_omega_z,
+        p.x_c,
+        p.y_c,
+        p.z_c,
+        p.M_xp,
+        p.J_x + p.lambda44,
+        a11,
+        a12,
+        a22,
+        a11 * a22 - a12 * a12,
+        b11,
+        b12,
+        b22,
+        b11 * b22 - b12 * b12,
+    )
+
+
 def rhs(t, x, u, p):
     """Right-hand side of the kinematics (1)-(2) and the dynamics (3).
 
@@ -144,6 +197,53 @@ def rhs(t, x, u, p):
     >>> rhs(0.0, [0.0] * 12, [0.0, 0.0, 0.0, 0.0], p) == [0.0] * 12
     True
     """
+    return rhs_k(t, x, u, coefficients(p))
+
+
+def rhs_k(t, x, u, k):
+    """:func:`rhs` with the parameters given as ``k = coefficients(p)`` (what a plant computes once)."""
+    (
+        half_rho,
+        area,
+        length,
+        m,
+        neg_m,
+        g_w,
+        dg,
+        m11,
+        c_xs,
+        c_y_alpha,
+        c_y_delta_e,
+        c_y_omega_z,
+        c_z_beta,
+        c_z_delta_r,
+        c_z_omega_y,
+        m_x_beta,
+        m_x_delta_r,
+        m_x_delta_d,
+        m_x_omega_x,
+        m_x_omega_y,
+        m_y_beta,
+        m_y_delta_r,
+        m_y_omega_x,
+        m_y_omega_y,
+        m_z_alpha,
+        m_z_delta_e,
+        m_z_omega_z,
+        x_c,
+        y_c,
+        z_c,
+        m_xp,
+        j44,
+        a11,
+        a12,
+        a22,
+        det_a,
+        b11,
+        b12,
+        b22,
+        det_b,
+    ) = k
     psi, theta, phi = x[PSI], x[THETA], x[PHI]
     vx, vy, vz = x[VX], x[VY], x[VZ]
     wx, wy, wz = x[WX], x[WY], x[WZ]
@@ -156,65 +256,60 @@ def rhs(t, x, u, p):
             f"theta = {theta!r} rad is at the Euler-angle singularity of eq. (2): allowed |theta| < pi/2"
         )
 
-    # kinematics (1): inertial velocity = R * body velocity
-    r = rotation_matrix(psi, theta, phi)
-    dx = r[0][0] * vx + r[0][1] * vy + r[0][2] * vz
-    dy = r[1][0] * vx + r[1][1] * vy + r[1][2] * vz
-    dz = r[2][0] * vx + r[2][1] * vy + r[2][2] * vz
+    # kinematics (1): inertial velocity = R * body velocity, R of rotation_matrix()
+    cps, sps = math.cos(psi), math.sin(psi)
+    dx = cth * cps * vx + (sps * sph - sth * cps * cph) * vy + (sps * cph + sth * cps * sph) * vz
+    dy = sth * vx + cth * cph * vy + -cth * sph * vz
+    dz = -cth * sps * vx + (cps * sph + sth * sps * cph) * vy + (cps * cph - sth * sps * sph) * vz
     # kinematics (2)
     w_h = wy * cph - wz * sph
     dpsi = w_h / cth
     dtheta = wy * sph + wz * cph
     dphi = wx - sth / cth * w_h
 
-    # flow and dynamic pressure (no division by v: everything vanishes smoothly at rest)
-    v, alpha, beta = _flow_angles(vx, vy, vz)
-    q_s = 0.5 * p.rho * v * v * p.S  # q*S [N]
-    r_s = 0.5 * p.rho * v * p.S * p.L  # q*S*(L/v) [N s]
-    length = p.L
-    m = p.m
-    g_w = p.m * p.g  # weight G [N]
-    dg = p.delta_G
+    # flow and dynamic pressure (no division by v: everything vanishes smoothly at rest), as _flow_angles()
+    vxy = math.sqrt(vx * vx + vy * vy)
+    v = math.sqrt(vxy * vxy + vz * vz)
+    alpha = -math.atan2(vy, abs(vx))
+    beta = math.atan2(vz, vxy)
+    q_s = half_rho * v * v * area  # q*S [N]
+    r_s = half_rho * v * area * length  # q*S*(L/v) [N s]
 
     # surge: (m + l11) vx' = T + q S C_xs vx/v - dG sin(theta)
-    f_x = thrust + 0.5 * p.rho * v * vx * p.S * p.C_xs - dg * sth
-    dvx = f_x / (m + p.lambda11)
+    f_x = thrust + half_rho * v * vx * area * c_xs - dg * sth
+    dvx = f_x / m11
 
     # vertical plane: (v_y, omega_z)
-    f_y = -m * vx * wz + q_s * (p.C_y_alpha * alpha + p.C_y_delta_e * d_e) + r_s * p.C_y_omega_z * wz - dg * cth * cph
+    f_y = neg_m * vx * wz + q_s * (c_y_alpha * alpha + c_y_delta_e * d_e) + r_s * c_y_omega_z * wz - dg * cth * cph
     m_z = (
-        -m * vx * p.x_c * wz
-        + q_s * length * (p.m_z_alpha * alpha + p.m_z_delta_e * d_e)
-        + r_s * length * p.m_z_omega_z * wz
-        + g_w * (p.y_c * sth - p.x_c * cth * cph)
+        neg_m * vx * x_c * wz
+        + q_s * length * (m_z_alpha * alpha + m_z_delta_e * d_e)
+        + r_s * length * m_z_omega_z * wz
+        + g_w * (y_c * sth - x_c * cth * cph)
     )
-    a11, a12, a22 = mass_block_vertical(p)
-    det_a = a11 * a22 - a12 * a12
     dvy = (a22 * f_y - a12 * m_z) / det_a
     dwz = (a11 * m_z - a12 * f_y) / det_a
 
     # horizontal plane: (v_z, omega_y)
-    f_z = m * vx * wy + q_s * (p.C_z_beta * beta + p.C_z_delta_r * d_r) + r_s * p.C_z_omega_y * wy + dg * cth * sph
+    f_z = m * vx * wy + q_s * (c_z_beta * beta + c_z_delta_r * d_r) + r_s * c_z_omega_y * wy + dg * cth * sph
     m_y = (
-        -m * vx * p.x_c * wy
-        + q_s * length * (p.m_y_beta * beta + p.m_y_delta_r * d_r)
-        + r_s * length * (p.m_y_omega_x * wx + p.m_y_omega_y * wy)
-        - g_w * (p.x_c * cth * sph + p.z_c * sth)
+        neg_m * vx * x_c * wy
+        + q_s * length * (m_y_beta * beta + m_y_delta_r * d_r)
+        + r_s * length * (m_y_omega_x * wx + m_y_omega_y * wy)
+        - g_w * (x_c * cth * sph + z_c * sth)
     )
-    b11, b12, b22 = mass_block_horizontal(p)
-    det_b = b11 * b22 - b12 * b12
     dvz = (b22 * f_z - b12 * m_y) / det_b
     dwy = (b11 * m_y - b12 * f_z) / det_b
 
     # roll
     m_x = (
-        m * vx * (p.y_c * wy + p.z_c * wz)
-        + q_s * length * (p.m_x_beta * beta + p.m_x_delta_r * d_r + p.m_x_delta_d * d_d)
-        + r_s * length * (p.m_x_omega_x * wx + p.m_x_omega_y * wy)
-        + g_w * cth * (p.y_c * sph + p.z_c * cph)
-        + p.M_xp
+        m * vx * (y_c * wy + z_c * wz)
+        + q_s * length * (m_x_beta * beta + m_x_delta_r * d_r + m_x_delta_d * d_d)
+        + r_s * length * (m_x_omega_x * wx + m_x_omega_y * wy)
+        + g_w * cth * (y_c * sph + z_c * cph)
+        + m_xp
     )
-    dwx = m_x / (p.J_x + p.lambda44)
+    dwx = m_x / j44
 
     return [dx, dy, dz, dpsi, dtheta, dphi, dvx, dvy, dvz, dwx, dwy, dwz]
 
@@ -296,10 +391,14 @@ def step(t, x, u, p, h, substeps=1):
         raise SixDofParameterError(f"len(x) = {len(x)} is not allowed: the state has {NX} entries")
     if len(u) != NU:
         raise SixDofParameterError(f"len(u) = {len(u)} is not allowed: the input has {NU} entries {INPUT_NAMES}")
+    return _integrate(t, x, u, coefficients(p), h, substeps)
+
+
+def _integrate(t, x, u, k, h, substeps):
     dt = h / substeps
     x = list(x)
     for i in range(substeps):
-        x = rk4_step(rhs, t + i * dt, x, u, p, dt)
+        x = rk4_step(rhs_k, t + i * dt, x, u, k, dt)
     return x
 
 
@@ -407,7 +506,13 @@ def mechanical_energy(x, p):
 # Stateful plant stepped in communication steps (the object the Auv6DofPlant FMU wraps)
 # ---------------------------------------------------------------------------------------------
 
-__all__ += ["SixDofPlant", "SixDofDivergenceError", "SECTION6_DEPTH", "SECTION6_PSI0", "SECTION6_PHI0"]
+__all__ += [
+    "SixDofPlant",
+    "SixDofDivergenceError",
+    "SECTION6_DEPTH",
+    "SECTION6_PSI0",
+    "SECTION6_PHI0",
+]
 
 SECTION6_DEPTH = 30.0
 """m. Section 6: the AUV starts at a depth of 30 m (y0 = -30 m) and keeps it for 4 s."""
@@ -473,6 +578,7 @@ class SixDofPlant:
         "beta",
         "y_dot",
     )
+    STATE_SCHEMA = {"x": [float, NX], "t": float}
 
     def __init__(self, params=None, x0=None, substeps=1, t0=0.0):
         self.params = params if params is not None else SixDofParams()
@@ -492,6 +598,7 @@ class SixDofPlant:
         self.substeps = substeps
         self.x = [float(v) for v in x]
         self.t = float(t0)
+        self._k = coefficients(self.params)
 
     @staticmethod
     def section6_state(p):
@@ -500,22 +607,48 @@ class SixDofPlant:
         x[PHI] = SECTION6_PHI0
         return x
 
-    def outputs(self):
-        """Outputs of the current state as a dict (names :attr:`OUTPUT_NAMES`, SI).
+    def output_values(self):
+        """Outputs of the current state as a list in :attr:`OUTPUT_NAMES` order (SI).
 
         ``y_dot`` is the inertial vertical speed dY/dt of the kinematics (1), from the state
         only: ``sin(th)*v_x + cos(th)*cos(ph)*v_y - cos(th)*sin(ph)*v_z``.
         """
-        out = outputs(self.x, self.params).as_dict()
-        r = rotation_matrix(self.x[PSI], self.x[THETA], self.x[PHI])
-        out["y_dot"] = r[1][0] * self.x[VX] + r[1][1] * self.x[VY] + r[1][2] * self.x[VZ]
-        return out
+        x = self.x
+        theta, phi = x[THETA], x[PHI]
+        vx, vy, vz = x[VX], x[VY], x[VZ]
+        v, alpha, beta = _flow_angles(vx, vy, vz)
+        cth = math.cos(theta)
+        y_dot = math.sin(theta) * vx + cth * math.cos(phi) * vy + -cth * math.sin(phi) * vz
+        y = x[Y]
+        return [
+            x[X],
+            y,
+            x[Z],
+            -y,
+            x[PSI],
+            theta,
+            phi,
+            x[WX],
+            x[WY],
+            x[WZ],
+            vx,
+            vy,
+            vz,
+            v,
+            alpha,
+            beta,
+            y_dot,
+        ]
+
+    def outputs(self):
+        """Outputs of the current state as a dict (names :attr:`OUTPUT_NAMES`, SI); see :meth:`output_values`."""
+        return dict(zip(self.OUTPUT_NAMES, self.output_values()))
 
     def step(self, t, h, delta_r, delta_e, delta_d, thrust):
         """Advance from ``t`` to ``t + h`` [s] with the inputs held (rad, rad, rad, N).
 
         Raises :class:`SixDofParameterError` (a ParameterError, hence a ValueError) for a
-        non-positive or non-finite ``h``, a non-finite input or the Euler-angle singularity, and
+        non-positive or non-finite ``h``, a non-finite input or the Euler-angle singularity,
         :class:`SixDofDivergenceError` (also a DivergenceError) for a state that becomes
         non-finite; the state is then left unchanged.
         """
@@ -524,12 +657,17 @@ class SixDofPlant:
         u = (delta_r, delta_e, delta_d, thrust)
         for name, value in zip(INPUT_NAMES, u):
             _require_finite(name, value)
-        new = step(t, self.x, u, self.params, h, self.substeps)
-        for name, value in zip(STATE_NAMES, new):
-            if not math.isfinite(value):
-                raise SixDofDivergenceError(
-                    f"state {name} = {value!r} became non-finite over [{t!r}, {t + h!r}] s; step not taken"
-                )
+        self.advance(t, h, u)
+
+    def advance(self, t, h, u):
+        """:meth:`step` without checking ``h`` and the inputs ``u = (delta_r, delta_e, delta_d, T)``."""
+        new = _integrate(t, self.x, u, self._k, h, self.substeps)
+        if not math.isfinite(sum(new)):
+            for name, value in zip(STATE_NAMES, new):
+                if not math.isfinite(value):
+                    raise SixDofDivergenceError(
+                        f"state {name} = {value!r} became non-finite over [{t!r}, {t + h!r}] s; step not taken"
+                    )
         self.x = new
         self.t = t + h
 
