@@ -37,14 +37,19 @@ leaves an FMI call of these FMUs; instead:
   may fix the input and retry, or stop;
 * a value reference that does not exist or is of another type or causality: logged with status
   error, nothing changed (the C library that forwards to pythonfmu's returns fmi2Error);
-* a state that does not fit this FMU: ``fmi2SetFMUstate`` logs why and leaves the instance
-  exactly as it was;
+* a state that is not one of this FMU's (garbage, truncated, another FMU's, corrupted, another
+  format version; see :mod:`.state`): :meth:`ModelSlave._fmu_state_from_bytes` returns a marker
+  that carries the reason, and ``fmi2SetFMUstate`` logs it and leaves the instance exactly as it
+  was (the C library in front of pythonfmu's refuses such bytes with fmi2Error already);
 * any unexpected error inside a call: logged with status fatal, instance marked unusable,
   fmi2DoStep returns fmi2Discard.
 
 State: ``_get_fmu_state`` saves every input and parameter and the model's complete internal
 state (integrator states, estimates, filter states, sample clock) as JSON-compatible data, so a
-restored instance continues bit-identically.
+restored instance continues bit-identically; :mod:`.state` gives its serialized form (a header
+with magic, version, lengths, CRC-32 and the FMU's identity, then the JSON). Restoring checks
+everything (identity, every key and type against the model's schema, that the values make a
+model) before it changes anything.
 """
 
 import math
@@ -54,11 +59,32 @@ from pythonfmu.enums import Fmi2Causality, Fmi2Initial, Fmi2Status, Fmi2Variabil
 from pythonfmu.variables import Boolean, Integer, Real
 
 from ..models.errors import ParameterError
+from . import state as _state
 
 _TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean}
 _CONVERT = {"Real": float, "Integer": int, "Boolean": bool}
 _SCHEMA = {"Real": float, "Integer": int, "Boolean": bool}
 _MAX_PLANS = 256  # call signatures remembered per type and phase (more: the cache starts over)
+
+
+class SavedState:
+    """An FMU state in memory: the identity of the FMU that saved it and the JSON-compatible payload."""
+
+    __slots__ = ("identity", "payload")
+
+    def __init__(self, identity, payload):
+        self.identity = identity
+        self.payload = payload
+
+
+class InvalidState:
+    """What ``fmi2DeSerializeFMUstate`` gives for bytes that are not a state of this FMU; restoring
+    it logs ``reason`` and changes nothing."""
+
+    __slots__ = ("reason",)
+
+    def __init__(self, reason):
+        self.reason = reason
 
 
 class _Tables:
@@ -101,6 +127,7 @@ class _Tables:
         for i in outs:
             for dep in variables[i].depends:
                 self.invalidates[self.vr[dep]].add(self.group_of[i])
+        self.identity = _state.identity(cls.__name__, __name__)  # class name = model identifier
         self.schema = {
             "vars": {variables[i].name: _SCHEMA[variables[i].type] for i in self.settable},
             "t0": float,
@@ -387,16 +414,18 @@ class ModelSlave(Fmi2Slave):
     # -- state -------------------------------------------------------------------------------
     def _get_fmu_state(self):
         try:
-            return {
+            payload = {
                 "vars": self.values(),
                 "t0": self._t0,
                 "error": self._error,
                 "initialized": self._initialized,
                 "model": None if self._model is None else self._model.get_state(),
             }
+            return SavedState(self._tab.identity, payload)
         except Exception as exc:  # never let an exception reach pythonfmu
-            self.report(f"the state could not be saved: {type(exc).__name__}: {exc}", Fmi2Status.fatal)
-            return None
+            reason = f"the state could not be saved: {type(exc).__name__}: {exc}"
+            self.report(reason, Fmi2Status.fatal)
+            return InvalidState(reason)
 
     def _set_fmu_state(self, state):
         try:
@@ -406,12 +435,22 @@ class ModelSlave(Fmi2Slave):
         if reason is not None:
             self.report(f"fmi2SetFMUstate refused, the instance is unchanged: {reason}")
 
-    def _restore(self, payload):
-        """Restore ``payload`` completely or not at all; returns None or the reason for refusing."""
+    def _restore(self, state):
+        """Restore ``state`` completely or not at all; returns None or the reason for refusing."""
+        if isinstance(state, InvalidState):
+            return state.reason
         t = self._tab
-        problem = _check(payload, t.schema)
+        if not isinstance(state, SavedState):  # another FMU's SavedState is another class (its own bundle)
+            other = getattr(state, "identity", None)
+            if isinstance(other, str):
+                return f"state of {other!r}, this FMU is {t.identity!r}"
+            return f"not a state of this FMU (a {type(state).__name__})"
+        if state.identity != t.identity:
+            return f"state of {state.identity!r}, this FMU is {t.identity!r}"
+        payload = state.payload
+        problem = _state.check(payload, t.schema)
         if problem is not None:
-            return f"the state is not one of this model: {problem}"
+            return f"the payload is not a state of this model: {problem}"
         error, model_state = payload["error"], payload["model"]
         if error is not None and model_state is not None:
             return "inconsistent state: an unusable instance with a model state"
@@ -439,6 +478,28 @@ class ModelSlave(Fmi2Slave):
             self._install(model)
         return None
 
+    # pythonfmu calls these two on the class (PyObject_CallMethod(pClass_, ...)); classmethods, so
+    # that they know which FMU they serve. Neither may raise.
+    @classmethod
+    def _fmu_state_to_bytes(cls, state):
+        try:
+            if isinstance(state, SavedState):
+                return _state.encode(state.identity, state.payload)
+        except Exception:  # never let an exception reach pythonfmu; empty bytes fail to decode
+            pass
+        return b""
+
+    @classmethod
+    def _fmu_state_from_bytes(cls, data):
+        try:
+            t = cls._tables()
+            payload, reason = _state.decode(data, t.identity, t.schema)
+            if reason is not None:
+                return InvalidState(f"bad serialized state: {reason}")
+            return SavedState(t.identity, payload)
+        except Exception as exc:  # never let an exception reach pythonfmu
+            return InvalidState(f"bad serialized state: {type(exc).__name__}: {exc}")
+
     # -- to implement ------------------------------------------------------------------------
     def make_model(self, v, t0):
         raise NotImplementedError
@@ -448,38 +509,3 @@ class ModelSlave(Fmi2Slave):
 
     def stepper(self, model):
         raise NotImplementedError
-
-
-def _check(value, schema, path="state"):
-    """None if ``value`` has the structure ``schema`` describes, else the first mismatch.
-
-    ``float`` a number, ``int``, ``bool``, ``str``, ``None``; ``{key: schema}`` exactly these
-    keys; ``[schema, n]`` a list of ``n`` items; a tuple of schemas: any one of them.
-    """
-    if schema is None:
-        return None if value is None else f"{path} must be null"
-    if schema is float:
-        ok = isinstance(value, (int, float)) and not isinstance(value, bool)
-        return None if ok else f"{path} must be a number"
-    if schema in (int, bool, str):
-        ok = isinstance(value, schema) and (schema is bool or not isinstance(value, bool))
-        return None if ok else f"{path} must be of type {schema.__name__}"
-    if isinstance(schema, tuple):
-        problems = [_check(value, alt, path) for alt in schema]
-        return None if None in problems else " or ".join(problems)
-    if isinstance(schema, dict):
-        if not isinstance(value, dict) or set(value) != set(schema):
-            return f"{path} must be an object with the keys {sorted(schema)}"
-        for key, sub in schema.items():
-            problem = _check(value[key], sub, f"{path}.{key}")
-            if problem is not None:
-                return problem
-        return None
-    item, n = schema
-    if not isinstance(value, list) or (n is not None and len(value) != n):
-        return f"{path} must be a list of {n} entries"
-    for i, v in enumerate(value):
-        problem = _check(v, item, f"{path}[{i}]")
-        if problem is not None:
-            return problem
-    return None
