@@ -44,3 +44,29 @@ def test_an_output_is_recomputed_after_an_input_it_depends_on_changes_and_only_t
     model = C.Controller(C.ControllerParams(setpoint_source=0, law=0))
     assert u2 == model.outputs((0.2, 0.0, 0.0, 0.05, 0.0, 0.0))["u"] != u1
     inst.free()
+
+
+def _direct(name):
+    """An FMU class instantiated in this process without FMI (its glue is the same code)."""
+    from auvcosim.build import FMU_SOURCES, ROOT
+    from auvcosim.readme_tables import load_class
+
+    cls = load_class(ROOT / FMU_SOURCES[name], name)
+    return cls(instance_name="direct")
+
+
+def test_reference_checks_hold_for_any_number_of_call_signatures():
+    """Checked plans are kept per call signature (bounded); every signature is checked, however many."""
+    inst = _direct("AuvHeadingPlant")
+    vr = inst._tab.vr
+    good = [vr["delta_r"], vr["D"]]
+    for i in range(1000):  # 1000 distinct signatures: the plan cache starts over, checks do not
+        refs = [good[i % 2]] * (1 + i % 400)
+        inst.set_real(refs, [float(i)] * len(refs))
+        assert inst.get_real([good[i % 2]]) == [float(i)]
+        inst.set_real([good[i % 2], 17 + i], [-1.0, -1.0])  # one bad reference: the call changes nothing
+        assert inst.get_real([good[i % 2]]) == [float(i)]
+    assert all(len(p) <= 256 for p in inst._tab.set_plans[0].values())
+    refused = [m.msg for m in inst.log_queue]
+    assert len(refused) == 1000 and all("refused, nothing was set" in m for m in refused)
+    assert "value reference 1016 does not exist (this FMU has 0 to 17)" in refused[-1]
