@@ -11,7 +11,11 @@ model's own work for the same inputs (no FMI at all) is timed too, so that
 
     ours - empty - model  =  what our glue (src/auvcosim/fmi/base.py) adds per step.
 
-    python benchmarks/bench_fmu_step.py [--steps 4000] [--rounds 7] [--fmus NAME ...]
+    python benchmarks/bench_fmu_step.py [--steps 4000] [--rounds 7] [--fmus NAME ...] [--baseline DIR]
+
+``--baseline DIR`` also times the FMUs built in DIR (e.g. from an older commit: ``git worktree`` or
+``git archive`` it, then ``python build_fmus.py --out X`` there and pass ``X/fmus``) in the same
+interleaved rounds, so a before/after comparison shares one machine load.
 
 Measured as process CPU time (``time.process_time``) in interleaved rounds: each round runs every
 FMU, its empty twin and its model loop once, so a busy neighbour on the shared machine slows all
@@ -253,6 +257,7 @@ def main():
     ap.add_argument("--rounds", type=int, default=7, help="interleaved rounds")
     ap.add_argument("--fmus", nargs="*", default=None, help="FMU names (default: all five)")
     ap.add_argument("--fmu-dir", default=None, help="use FMUs already built there (default: build them)")
+    ap.add_argument("--baseline", default=None, help="folder of another build of the same FMUs to time alongside")
     args = ap.parse_args()
     from fmpy import extract
 
@@ -266,6 +271,7 @@ def main():
         all_cases = cases()
         names = args.fmus or list(all_cases)
         runners = {}
+        baselines = {}
         for name in names:
             params, step, calls = all_cases[name]
             n_in = sum(len(n) for kind, n in calls if kind == "set")
@@ -284,16 +290,23 @@ def main():
 
             empty = Runner(str(tmp / f"e{n_in}x{n_out}"), f"empty_{name}", {}, step, calls, vr_of=vr_of)
             runners[name] = (ours, empty, model_loop(name, params, step, calls), n_in, n_out, len(calls) + 1)
-        times = {name: ([], [], []) for name in names}
-        for ours, empty, model, *_rest in runners.values():  # warm-up
+            if args.baseline:
+                unz = extract(str(Path(args.baseline) / f"{name}.fmu"), unzipdir=str(tmp / f"base_{name}"))
+                baselines[name] = Runner(unz, f"base_{name}", params, step, calls)
+        times = {name: ([], [], [], []) for name in names}
+        for name, (ours, empty, model, *_rest) in runners.items():  # warm-up
             ours.run(200)
             empty.run(200)
             model(200)
+            if name in baselines:
+                baselines[name].run(200)
         for _ in range(args.rounds):
             for name, (ours, empty, model, *_rest) in runners.items():
                 times[name][0].append(ours.run(args.steps))
                 times[name][1].append(empty.run(args.steps))
                 times[name][2].append(model(args.steps))
+                if name in baselines:
+                    times[name][3].append(baselines[name].run(args.steps))
         us = 1e6 / args.steps
         print(
             f"per FMU step (us, process CPU time, {args.rounds} interleaved rounds x {args.steps} steps; "
@@ -313,6 +326,15 @@ def main():
             )
         print("ratio = ours median / empty median (issue 8 target <= 2x); model = the pure model's own work;")
         print("glue = ours - empty - model (what src/auvcosim/fmi/base.py and the FMU class add per step)")
+        if baselines:
+            print(f"baseline {args.baseline}: the same calls on its FMUs, same rounds")
+            print(f"{'FMU':<20s}{'base min':>10s}{'median':>8s}{'ratio':>7s}{'base/ours':>11s}")
+            for name in baselines:
+                b, o, e = ([x * us for x in times[name][i]] for i in (3, 0, 1))
+                bm, em, om = statistics.median(b), statistics.median(e), statistics.median(o)
+                print(f"{name:<20s}{min(b):10.2f}{bm:8.2f}{bm / em:6.2f}x{bm / om:10.2f}x")
+            for runner in baselines.values():
+                runner.free()
         for ours, empty, *_rest in runners.values():
             ours.free()
             empty.free()
