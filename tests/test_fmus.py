@@ -15,6 +15,7 @@ from auvcosim.build import FMU_SOURCES, ROOT, build_fmu
 from auvcosim.models import actuator as A
 from auvcosim.models import controller as C
 from auvcosim.models import heading as H
+from auvcosim.models.params import fmu_defaults
 
 DEG = math.pi / 180
 H_STEP = 1e-3
@@ -113,10 +114,10 @@ def _controller_run(inst, model, n_steps, start=0):
     "law,mode,switching,period", [(0, 0, 0, 1e-3), (1, 0, 1, 1e-3), (2, 1, 0, 2e-3), (3, 0, 0, 1e-3), (3, 1, 1, 5e-3)]
 )
 def test_controller_fmu_equals_model(unzipped, law, mode, switching, period):
-    params = dict(law=law, mode=mode, switching=switching, sample_period=period)
+    params = dict(law=law, mode=mode, switching=switching, sample_period=period, setpoint_source=int(period > 2e-3))
     inst = Instance(unzipped["AttitudeController"], params=params)
     inst.exit_init()
-    model = C.Controller(C.ControllerParams(**params))
+    model = C.Controller(C.ControllerParams(**dict(fmu_defaults()["controller"], **params)))
     worst = _controller_run(inst, model, 400)
     inst.free()
     assert worst <= 1e-12
@@ -145,11 +146,12 @@ def test_state_round_trip_continues_bit_identically(unzipped):
 
 def test_two_instances_do_not_interfere(unzipped):
     a = Instance(unzipped["AuvHeadingPlant"], "a", params=dict(psi0=0.1))
-    b = Instance(unzipped["AuvHeadingPlant"], "b", params=dict(psi0=-0.2, c3=50.0))
+    b = Instance(unzipped["AuvHeadingPlant"], "b", params=dict(psi0=-0.2, c3=50.0, disturbance=False))
     a.exit_init()
     b.exit_init()
-    ma = H.HeadingPlant(H.HeadingParams(), psi0=0.1)
-    mb = H.HeadingPlant(H.HeadingParams(c3=50.0), psi0=-0.2)
+    w0 = fmu_defaults()["plant"]["w0"]
+    ma = H.HeadingPlant(H.HeadingParams(disturbance=True), psi0=0.1, w0=w0)
+    mb = H.HeadingPlant(H.HeadingParams(c3=50.0), psi0=-0.2, w0=w0)
     for k in range(200):
         t = k * H_STEP
         a.set("delta_r", 0.01)
@@ -241,8 +243,9 @@ def test_old_and_new_builds_load_side_by_side(unzipped, tmp_path):
     old = build_fmu("AuvHeadingPlant", tmp_path / "old", patch=older)
     from fmpy import extract
 
-    new_i = Instance(unzipped["AuvHeadingPlant"], "new")
-    old_i = Instance(extract(str(old.path), unzipdir=str(tmp_path / "old_unz")), "old")
+    at_rest = dict(psi0=0.0, w0=0.0, disturbance=False)
+    new_i = Instance(unzipped["AuvHeadingPlant"], "new", params=at_rest)
+    old_i = Instance(extract(str(old.path), unzipdir=str(tmp_path / "old_unz")), "old", params=at_rest)
     for i in (new_i, old_i):
         i.exit_init()
         i.set("delta_r", 0.01)

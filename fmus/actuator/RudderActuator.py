@@ -6,9 +6,11 @@ The build points the ``auvcosim`` imports below at the FMU's bundled copy (src/a
 from auvcosim.fmi import base as _base
 from auvcosim.fmi import spec as _spec
 from auvcosim.models import actuator as _act
+from auvcosim.models import params as _params
 
 Var = _spec.Var
-_DEG = _act.DEG
+# Start values: the Section 5 actuator (paper notes §3 and §5), '+' layout, per-fin clipping
+_D = _params.fmu_defaults()["actuator"]
 _CMD = ("delta_r_cmd", "delta_e_cmd", "delta_d_cmd")
 
 
@@ -29,7 +31,7 @@ class RudderActuator(_base.ModelSlave):
             "parameter",
             "Fin layout: 0 = '+' (rudder pair, elevator pair), 1 = 'x' (four fins)",
             "1",
-            0,
+            _D["layout"],
             type="Integer",
             min=0,
             max=1,
@@ -39,19 +41,33 @@ class RudderActuator(_base.ModelSlave):
             "parameter",
             "Allocation: 0 = per-fin clipping, 1 = common scale factor (keeps the command direction)",
             "1",
-            0,
+            _D["allocation"],
             type="Integer",
             min=0,
             max=1,
         ),
-        Var("m_l", "parameter", "Dead-zone slope left of the dead band m_l > 0 (Section 5: 0.3)", "1", 0.3, min=0.0),
-        Var("m_r", "parameter", "Dead-zone slope right of the dead band m_r > 0 (Section 5: 0.12)", "1", 0.12, min=0.0),
+        Var(
+            "m_l",
+            "parameter",
+            "Dead-zone slope left of the dead band m_l > 0 (Section 5: 0.3)",
+            "1",
+            _D["m_l"],
+            min=0.0,
+        ),
+        Var(
+            "m_r",
+            "parameter",
+            "Dead-zone slope right of the dead band m_r > 0 (Section 5: 0.12)",
+            "1",
+            _D["m_r"],
+            min=0.0,
+        ),
         Var(
             "b_l",
             "parameter",
             "Dead-zone width left b_l >= 0 (Section 5: 1.3 deg)",
             "rad",
-            1.3 * _DEG,
+            _D["b_l"],
             min=0.0,
             max=1.5707963267948966,
         ),
@@ -60,7 +76,7 @@ class RudderActuator(_base.ModelSlave):
             "parameter",
             "Dead-zone width right b_r >= 0 (Section 5: 1 deg)",
             "rad",
-            1.0 * _DEG,
+            _D["b_r"],
             min=0.0,
             max=1.5707963267948966,
         ),
@@ -69,12 +85,12 @@ class RudderActuator(_base.ModelSlave):
             "parameter",
             "Fin saturation limit > 0, eq. (35) (Section 5: 12 deg)",
             "rad",
-            12.0 * _DEG,
+            _D["delta_max"],
             min=0.0,
             max=1.5707963267948966,
         ),
-        Var("tau_servo", "parameter", "Servo first-order lag time constant, 0 = off", "s", 0.0, min=0.0),
-        Var("rate_max", "parameter", "Fin rate limit, 0 = off", "rad/s", 0.0, min=0.0),
+        Var("tau_servo", "parameter", "Servo first-order lag time constant, 0 = off", "s", _D["tau_servo"], min=0.0),
+        Var("rate_max", "parameter", "Fin rate limit, 0 = off", "rad/s", _D["rate_max"], min=0.0),
     ) + tuple(
         Var(n, "output", d, "rad", 0.0, depends=_CMD, init_depends=_CMD)
         for n, d in (

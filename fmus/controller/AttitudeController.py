@@ -6,9 +6,12 @@ The build points the ``auvcosim`` imports below at the FMU's bundled copy (src/a
 from auvcosim.fmi import base as _base
 from auvcosim.fmi import spec as _spec
 from auvcosim.models import controller as _ctl
+from auvcosim.models import params as _params
 
 Var = _spec.Var
-_P = _ctl.ControllerParams()
+# Start values: the law of the heading system's default parameter set (C-asmc-do-aw-robust-bl) with
+# the internal square-wave setpoint on, i.e. the canonical Section 5 case (paper notes §5)
+_D = _params.fmu_defaults()["controller"]
 
 # parameter name -> (unit, description, type, min, max)
 _PARAMS = {
@@ -103,7 +106,7 @@ _OUTS = {
 
 def _param_var(name):
     unit, desc, typ, lo, hi = _PARAMS[name]
-    start = getattr(_P, name)
+    start = _D[name]
     return Var(name, "parameter", desc, unit, start, type=typ, min=lo, max=hi)
 
 

@@ -8,8 +8,11 @@ so FMUs of different builds never share code (see src/auvcosim/build.py).
 from auvcosim.fmi import base as _base
 from auvcosim.fmi import spec as _spec
 from auvcosim.models import heading as _heading
+from auvcosim.models import params as _params
 
 Var = _spec.Var
+# Start values: the canonical Section 5 case (paper notes §5), reading C (paper notes §4)
+_D = _params.fmu_defaults()["plant"]
 
 
 class AuvHeadingPlant(_base.ModelSlave):
@@ -22,32 +25,52 @@ class AuvHeadingPlant(_base.ModelSlave):
     VARIABLES = (
         Var("delta_r", "input", "Realised equivalent rudder deflection delta_r", "rad"),
         Var("D", "input", "Lumped term D = f + d of eq. (5), added to d(t) when disturbance is on", "rad/s2"),
-        Var("c1", "parameter", "Yaw damping coefficient c1, eq. (5) (Section 5: -4.695)", "1/s", -4.695),
-        Var("c2", "parameter", "Sideslip coupling c2, eq. (5) (Section 5: 10.735)", "1/s2", 10.735),
+        Var("c1", "parameter", "Yaw damping coefficient c1, eq. (5) (Section 5: -4.695)", "1/s", _D["c1"]),
+        Var("c2", "parameter", "Sideslip coupling c2, eq. (5) (Section 5: 10.735)", "1/s2", _D["c2"]),
         Var(
             "c3",
             "parameter",
             "Control gain c3 > 0 per rad of rudder, eq. (5) (reading C: 1.8207*180/pi)",
             "1/s2",
-            _heading.HeadingParams().c3,
+            _D["c3"],
             min=0.0,
         ),
-        Var("c4", "parameter", "Sideslip row coefficient c4 (Section 5: 0.2623)", "1", 0.2623),
-        Var("c5", "parameter", "Sideslip row coefficient c5 (Section 5: -1.274)", "1/s", -1.274),
+        Var("c4", "parameter", "Sideslip row coefficient c4 (Section 5: 0.2623)", "1", _D["c4"]),
+        Var("c5", "parameter", "Sideslip row coefficient c5 (Section 5: -1.274)", "1/s", _D["c5"]),
         Var(
             "c6",
             "parameter",
             "Sideslip row rudder coefficient c6 per rad (reading C: -0.102*180/pi)",
             "1/s",
-            _heading.HeadingParams().c6,
+            _D["c6"],
         ),
-        Var("disturbance", "parameter", "Add the Section 5 disturbance d(t) to D", "1", False, type="Boolean"),
-        Var("disturbance_scale", "parameter", "Multiplier of d(t): 1 in reading C, pi/180 in reading U1", "1", 1.0),
-        Var("psi0", "parameter", "Initial heading psi(t0)", "rad", 0.0),
-        Var("w0", "parameter", "Initial yaw rate w(t0)", "rad/s", 0.0),
-        Var("beta0", "parameter", "Initial sideslip beta(t0)", "rad", 0.0),
         Var(
-            "n_substeps", "parameter", "RK4 sub-steps per communication step", "1", 1, type="Integer", min=1, max=100000
+            "disturbance",
+            "parameter",
+            "Add the Section 5 disturbance d(t) to D (default: on, Section 5)",
+            "1",
+            _D["disturbance"],
+            type="Boolean",
+        ),
+        Var(
+            "disturbance_scale",
+            "parameter",
+            "Multiplier of d(t): 1 in reading C, pi/180 in reading U1",
+            "1",
+            _D["disturbance_scale"],
+        ),
+        Var("psi0", "parameter", "Initial heading psi(t0) (Section 5: 10 deg)", "rad", _D["psi0"]),
+        Var("w0", "parameter", "Initial yaw rate w(t0) (Section 5: 3 deg/s)", "rad/s", _D["w0"]),
+        Var("beta0", "parameter", "Initial sideslip beta(t0) (Section 5: 0)", "rad", _D["beta0"]),
+        Var(
+            "n_substeps",
+            "parameter",
+            "RK4 sub-steps per communication step",
+            "1",
+            _D["n_substeps"],
+            type="Integer",
+            min=1,
+            max=100000,
         ),
         Var("psi", "output", "Heading (yaw) angle psi", "rad", 0.0, init_depends=("psi0",)),
         Var("w", "output", "Yaw rate w = omega_y", "rad/s", 0.0, init_depends=("w0",)),

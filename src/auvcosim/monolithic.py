@@ -23,7 +23,7 @@ from .models.heading import HeadingParams, HeadingPlant
 PLANT_PARAMS = ("c1", "c2", "c3", "c4", "c5", "c6", "disturbance", "disturbance_scale")
 
 
-def simulate_heading(params, stop_time=200.0, step=1e-3, start_time=0.0, substeps=1, setpoint=None, record_every=1):
+def simulate_heading(params, stop_time=200.0, step=1e-3, start_time=0.0, substeps=None, setpoint=None, record_every=1):
     """Run the Section 5 heading loop monolithically.
 
     Parameters
@@ -33,6 +33,8 @@ def simulate_heading(params, stop_time=200.0, step=1e-3, start_time=0.0, substep
         :func:`auvcosim.models.params.section5` (FMU parameter names).
     stop_time, step, start_time : float
         Horizon (s), macro step (s), start (s). The number of steps is round((stop-start)/step).
+    substeps : int or None
+        RK4 sub-steps of the plant per step; None: the plant's ``n_substeps`` in ``params`` (or 1).
     setpoint : callable or None
         ``r(t)`` in rad for the controller's setpoint input (ignored with the internal square wave).
     record_every : int
@@ -49,7 +51,7 @@ def simulate_heading(params, stop_time=200.0, step=1e-3, start_time=0.0, substep
         psi0=pp.get("psi0", 0.0),
         w0=pp.get("w0", 0.0),
         beta0=pp.get("beta0", 0.0),
-        substeps=pp.get("n_substeps", substeps),
+        substeps=pp.get("n_substeps", 1) if substeps is None else substeps,
         t0=start_time,
     )
     act = Actuator(ActuatorParams(**params["actuator"]))

@@ -21,6 +21,7 @@ from .controller import (
     LAW_PID,
     MODE_LITERAL,
     MODE_ROBUST,
+    SETPOINT_SQUARE,
     SWITCH_BOUNDARY,
     SWITCH_SGN,
     ControllerParams,
@@ -39,6 +40,10 @@ SQUARE_PERIOD = 100.0  # s, paper notes §5 (the paper gives none)
 HORIZON = 200.0  # s, paper notes §5
 SAMPLE_PERIOD = 1e-3  # s, paper notes §5 controller period
 
+# The law of the heading system's default parameter set C-asmc-do-aw-robust-bl (src/auvcosim/systems/
+# heading.py): reading C, ASMC + observer + anti-windup, robust mode, boundary layer.
+DEFAULT_VARIANT = ("C", LAW_ASMC_DO_AW, MODE_ROBUST, SWITCH_BOUNDARY)
+
 
 def plant_params(reading="C"):
     """Heading-plant FMU parameters for a reading."""
@@ -56,6 +61,7 @@ def plant_params(reading="C"):
         "psi0": PSI0,
         "w0": W0,
         "beta0": 0.0,
+        "n_substeps": 1,  # RK4 over the 1 ms communication step (paper notes §5)
     }
 
 
@@ -98,6 +104,22 @@ def section5(reading="C", law=LAW_ASMC_DO_AW, mode=MODE_LITERAL, switching=SWITC
         "actuator": actuator_params(reading),
         "controller": controller_params(reading, law, mode, switching),
     }
+
+
+def fmu_defaults():
+    """Start values of the three heading FMUs: the canonical Section 5 case (paper notes §5).
+
+    The plant with the Section 5 initial state and disturbance on, the actuator with the Section 5
+    dead-zone and stop, the controller with the law of the heading system's default parameter
+    set (:data:`DEFAULT_VARIANT`) and its internal square-wave setpoint on. So an importer that
+    ignores SSP parameter sets (fmpy's ``simulate_ssp``, ``fmucontainer``) runs the canonical
+    scenario, and one FMU loaded with its defaults does what it does there.
+    """
+    prm = section5(*DEFAULT_VARIANT)
+    prm["controller"].update(
+        setpoint_source=SETPOINT_SQUARE, square_amplitude=SQUARE_AMPLITUDE, square_period=SQUARE_PERIOD
+    )
+    return prm
 
 
 LAW_KEYS = {LAW_PID: "pid", LAW_ASMC: "asmc", LAW_ASMC_DO: "asmc-do", LAW_ASMC_DO_AW: "asmc-do-aw"}
