@@ -220,7 +220,10 @@ def test_fmu_state_round_trip_continues_bit_identically(unz):
     [
         ({"m": -51.6}, r"m = -51.6 kg is out of range: allowed \(0, \+inf\)"),
         ({"lambda22": -1.0}, r"lambda22 = -1.0 kg is out of range: allowed \[0, \+inf\)"),
-        ({"theta0": math.pi / 2}, r"theta0 = 1.57\d* rad is at the Euler-angle singularity"),
+        (
+            {"theta0": math.pi / 2},
+            r"theta0 = 1.57\d* rad is out of range: allowed \(-pi/2, pi/2\) rad, away from the Euler-angle singularity",
+        ),
         ({"lambda26": 1e3}, r"makes the \(v_y, omega_z\) mass matrix singular"),
     ],
 )

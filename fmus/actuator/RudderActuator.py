@@ -12,6 +12,7 @@ Var = _spec.Var
 # Start values: the Section 5 actuator (paper notes §3 and §5), '+' layout, per-fin clipping
 _D = _params.fmu_defaults()["actuator"]
 _CMD = ("delta_r_cmd", "delta_e_cmd", "delta_d_cmd")
+_STOP = {"min": -1.5707963267948966, "max": 1.5707963267948966}  # rad, the largest allowed delta_max
 
 
 class RudderActuator(_base.ModelSlave):
@@ -49,23 +50,23 @@ class RudderActuator(_base.ModelSlave):
         Var(
             "m_l",
             "parameter",
-            "Dead-zone slope left of the dead band m_l > 0 (Section 5: 0.3)",
+            "Dead-zone slope left of the dead band m_l > 0 (Section 5: 0.3; 0 is refused, an open bound)",
             "1",
             _D["m_l"],
-            min=0.0,
+            exclusive_min=0.0,
         ),
         Var(
             "m_r",
             "parameter",
-            "Dead-zone slope right of the dead band m_r > 0 (Section 5: 0.12)",
+            "Dead-zone slope right of the dead band m_r > 0 (Section 5: 0.12; 0 is refused, an open bound)",
             "1",
             _D["m_r"],
-            min=0.0,
+            exclusive_min=0.0,
         ),
         Var(
             "b_l",
             "parameter",
-            "Dead-zone width left b_l >= 0 (Section 5: 1.3 deg)",
+            "Dead-zone width left, 0 <= b_l <= 90 deg (Section 5: 1.3 deg)",
             "rad",
             _D["b_l"],
             min=0.0,
@@ -74,7 +75,7 @@ class RudderActuator(_base.ModelSlave):
         Var(
             "b_r",
             "parameter",
-            "Dead-zone width right b_r >= 0 (Section 5: 1 deg)",
+            "Dead-zone width right, 0 <= b_r <= 90 deg (Section 5: 1 deg)",
             "rad",
             _D["b_r"],
             min=0.0,
@@ -83,16 +84,19 @@ class RudderActuator(_base.ModelSlave):
         Var(
             "delta_max",
             "parameter",
-            "Fin saturation limit > 0, eq. (35) (Section 5: 12 deg)",
+            "Fin saturation limit, 0 < delta_max <= 90 deg, eq. (35) (Section 5: 12 deg; 0 is refused, an open bound)",
             "rad",
             _D["delta_max"],
-            min=0.0,
+            exclusive_min=0.0,
             max=1.5707963267948966,
         ),
-        Var("tau_servo", "parameter", "Servo first-order lag time constant, 0 = off", "s", _D["tau_servo"], min=0.0),
-        Var("rate_max", "parameter", "Fin rate limit, 0 = off", "rad/s", _D["rate_max"], min=0.0),
+        Var(
+            "tau_servo", "parameter", "Servo first-order lag time constant >= 0, 0 = off", "s", _D["tau_servo"], min=0.0
+        ),
+        Var("rate_max", "parameter", "Fin rate limit >= 0, 0 = off", "rad/s", _D["rate_max"], min=0.0),
     ) + tuple(
-        Var(n, "output", d, "rad", 0.0, depends=_CMD, init_depends=_CMD)
+        # fins and realised deflections never pass the stop delta_max <= pi/2; the deficits are unbounded
+        Var(n, "output", d, "rad", 0.0, depends=_CMD, init_depends=_CMD, **({} if n.startswith("du") else _STOP))
         for n, d in (
             ("fin1", "Fin 1 deflection (see the fin table in the documentation)"),
             ("fin2", "Fin 2 deflection"),

@@ -13,7 +13,12 @@ Var = _spec.Var
 # the internal square-wave setpoint on, i.e. the canonical Section 5 case (paper notes §5)
 _D = _params.fmu_defaults()["controller"]
 
-# parameter name -> (unit, description, type, min, max)
+# open lower bound 0 (the value must be > 0): FMI 2.0 cannot declare it; the description says
+# so and the model checks it (src/auvcosim/fmi/spec.py)
+_GT0 = ("exclusive", 0.0)
+_QUAD = "; quadratic in the angle (reading U1 scales it by (180/pi)^2, paper notes §4)"
+
+# parameter name -> (unit, description, type, min, max); min may be _GT0
 _PARAMS = {
     "law": (
         "1",
@@ -31,39 +36,65 @@ _PARAMS = {
         1,
     ),
     "switching": ("1", "0 = sgn(s), 1 = boundary layer sat(s/phi), eq. (19)", "Integer", 0, 1),
-    "sample_period": ("s", "Controller sample period T > 0 (zero-order hold between samples)", "Real", 0.0, None),
-    "t_enable": ("s", "Output held at 0 and states frozen before this time", "Real", 0.0, None),
+    "sample_period": (
+        "s",
+        "Controller sample period T > 0 (zero-order hold between samples; 0 is refused, an open bound "
+        "FMI cannot declare)",
+        "Real",
+        _GT0,
+        None,
+    ),
+    "t_enable": ("s", "Output held at 0 and states frozen before this time, >= 0", "Real", 0.0, None),
     "wn_ref": (
         "1/s",
-        "Natural frequency of the critically damped reference filter (paper notes §5)",
+        "Natural frequency > 0 of the critically damped reference filter (paper notes §5)",
+        "Real",
+        _GT0,
+        None,
+    ),
+    "lam": ("1/s", "Sliding-surface slope lambda > 0, eq. (7)", "Real", _GT0, None),
+    "tau": ("1/s", "Reaching-law gain tau > 0", "Real", _GT0, None),
+    "k": ("rad/s2", "Switching gain k >= 0", "Real", 0.0, None),
+    "phi": ("rad/s", "Boundary-layer width phi > 0, eq. (19)", "Real", _GT0, None),
+    "k1": (
+        "1/rad2",
+        "Adaptation gain of h_hat, eq. (14), >= 0 (unit of the h_hat1 row; Phi = [w, beta] mixes rad/s and rad, "
+        "so the h_hat2 row implies a further 1/s2)" + _QUAD,
         "Real",
         0.0,
         None,
     ),
-    "lam": ("1/s", "Sliding-surface slope lambda > 0, eq. (7)", "Real", 0.0, None),
-    "tau": ("1/s", "Reaching-law gain tau > 0", "Real", 0.0, None),
-    "k": ("rad/s2", "Switching gain k >= 0", "Real", 0.0, None),
-    "phi": ("rad/s", "Boundary-layer width phi > 0, eq. (19)", "Real", 0.0, None),
-    "k1": ("1", "Adaptation gain of h_hat, eq. (14)", "Real", 0.0, None),
-    "k2": ("s4", "Adaptation gain of b_hat, eq. (14)", "Real", 0.0, None),
-    "k3": ("1/s2", "Adaptation gain of rho_hat, eq. (14)", "Real", 0.0, None),
-    "k01": ("1", "Adaptation gain of h_hat, eqs. (30)/(39)", "Real", 0.0, None),
-    "k02": ("s4", "Adaptation gain of b1_hat / b_hat, eqs. (30)/(39)", "Real", 0.0, None),
-    "k03": ("1/s2", "Adaptation gain of rho_hat, eqs. (30)/(39)", "Real", 0.0, None),
-    "k04": ("1/s2", "Adaptation gain of g_hat, eq. (30)", "Real", 0.0, None),
-    "k05": ("1/s2", "Adaptation gain of mu_hat, eq. (30)", "Real", 0.0, None),
-    "k06": ("1/s2", "Observer gain of D_hat, eqs. (26)/(38)", "Real", 0.0, None),
-    "k07": ("1/s", "Observer gain of w_hat, eqs. (26)/(38)", "Real", 0.0, None),
-    "k08": ("1/s2", "Adaptation gain of c3_hat (implicit 1 in eq. 39)", "Real", 0.0, None),
-    "kstar": ("1/s", "Anti-windup gain k* > 0, eq. (36)", "Real", 0.0, None),
-    "iota": ("rad/s", "Dead band iota > 0 of the literal anti-windup law (36)", "Real", 0.0, None),
-    "c3bar": ("1/s2", "Known upper bound of c3 (Assumption 2)", "Real", 0.0, None),
-    "kp": ("1", "PID proportional gain", "Real", 0.0, None),
-    "ki": ("1/s", "PID integral gain", "Real", 0.0, None),
-    "kd": ("s", "PID derivative gain", "Real", 0.0, None),
+    "k2": ("s4/rad2", "Adaptation gain of b_hat, eq. (14), >= 0" + _QUAD, "Real", 0.0, None),
+    "k3": ("1/s2", "Adaptation gain of rho_hat, eq. (14), >= 0", "Real", 0.0, None),
+    "k01": (
+        "1/rad2",
+        "Adaptation gain of h_hat, eqs. (30)/(39), >= 0 (unit of the h_hat1 row, as k1)" + _QUAD,
+        "Real",
+        0.0,
+        None,
+    ),
+    "k02": ("s4/rad2", "Adaptation gain of b1_hat / b_hat, eqs. (30)/(39), >= 0" + _QUAD, "Real", 0.0, None),
+    "k03": ("1/s2", "Adaptation gain of rho_hat, eqs. (30)/(39), >= 0", "Real", 0.0, None),
+    "k04": ("1/s2", "Adaptation gain of g_hat, eq. (30), >= 0", "Real", 0.0, None),
+    "k05": ("1/(rad2.s2)", "Adaptation gain of mu_hat, eq. (30), >= 0" + _QUAD, "Real", 0.0, None),
+    "k06": ("1/s2", "Observer gain of D_hat, eqs. (26)/(38), >= 0", "Real", 0.0, None),
+    "k07": ("1/s", "Observer gain of w_hat, eqs. (26)/(38), >= 0", "Real", 0.0, None),
+    "k08": (
+        "1/(rad2.s2)",
+        "Adaptation gain of c3_hat (implicit 1 in eq. 39), >= 0" + _QUAD,
+        "Real",
+        0.0,
+        None,
+    ),
+    "kstar": ("1/s", "Anti-windup gain k* > 0, eq. (36)", "Real", _GT0, None),
+    "iota": ("rad/s", "Dead band iota > 0 of the literal anti-windup law (36)", "Real", _GT0, None),
+    "c3bar": ("1/s2", "Known upper bound c3bar > 0 of c3 (Assumption 2)", "Real", _GT0, None),
+    "kp": ("1", "PID proportional gain, >= 0", "Real", 0.0, None),
+    "ki": ("1/s", "PID integral gain, >= 0", "Real", 0.0, None),
+    "kd": ("s", "PID derivative gain, >= 0", "Real", 0.0, None),
     "h1_0": ("1/s", "Initial estimate of c1", "Real", None, None),
     "h2_0": ("1/s2", "Initial estimate of c2", "Real", None, None),
-    "rho_0": ("rad/s2", "Initial rho_hat (also the leakage target in robust mode)", "Real", 0.0, None),
+    "rho_0": ("rad/s2", "Initial rho_hat >= 0 (also the leakage target in robust mode)", "Real", 0.0, None),
     "b_0": ("s2", "Initial b_hat (b1_hat for law 2)", "Real", None, None),
     "g_0": ("rad/s2", "Initial g_hat", "Real", None, None),
     "mu_0": ("1/s2", "Initial mu_hat", "Real", None, None),
@@ -71,15 +102,27 @@ _PARAMS = {
     "D_hat_0": ("rad/s2", "Initial disturbance estimate D_hat", "Real", None, None),
     "c3_hat_0": ("1/s2", "Initial c3_hat", "Real", None, None),
     "w_aw_0": ("rad/s", "Initial anti-windup state w_aw", "Real", None, None),
-    "b_min": ("s2", "Robust mode: lower projection bound of b_hat", "Real", 0.0, None),
-    "b_max": ("s2", "Robust mode: upper projection bound of b_hat", "Real", 0.0, None),
-    "c3_min": ("1/s2", "Robust mode: lower projection bound of c3_hat", "Real", 0.0, None),
-    "rho_max": ("rad/s2", "Robust mode: upper bound of rho_hat", "Real", 0.0, None),
-    "sigma_rho": ("1/s", "Robust mode: leakage rate of rho_hat towards rho_0", "Real", 0.0, None),
+    "b_min": ("s2", "Robust mode: lower projection bound of b_hat, >= 0", "Real", 0.0, None),
+    "b_max": (
+        "s2",
+        "Robust mode: upper projection bound of b_hat, b_max > b_min >= 0 (open bound, checked)",
+        "Real",
+        _GT0,
+        None,
+    ),
+    "c3_min": (
+        "1/s2",
+        "Robust mode: lower projection bound of c3_hat, 0 <= c3_min < c3bar (checked)",
+        "Real",
+        0.0,
+        None,
+    ),
+    "rho_max": ("rad/s2", "Robust mode: upper bound of rho_hat, >= 0", "Real", 0.0, None),
+    "sigma_rho": ("1/s", "Robust mode: leakage rate of rho_hat towards rho_0, >= 0", "Real", 0.0, None),
     "freeze_on_saturation": ("1", "Robust mode: 1 = freeze b_hat and rho_hat while |du| > 0", "Integer", 0, 1),
     "setpoint_source": ("1", "0 = the setpoint input, 1 = internal square wave (paper notes §5)", "Integer", 0, 1),
     "square_amplitude": ("rad", "Internal square wave amplitude (paper notes §5: 28.7 deg)", "Real", None, None),
-    "square_period": ("s", "Internal square wave period (paper notes §5: 100 s)", "Real", 0.0, None),
+    "square_period": ("s", "Internal square wave period > 0 (paper notes §5: 100 s)", "Real", _GT0, None),
 }
 _IN = ("angle", "rate", "regressor", "delta", "du", "setpoint")
 # output -> (unit, description, inputs it depends on at a sample instant)
@@ -106,8 +149,9 @@ _OUTS = {
 
 def _param_var(name):
     unit, desc, typ, lo, hi = _PARAMS[name]
-    start = _D[name]
-    return Var(name, "parameter", desc, unit, start, type=typ, min=lo, max=hi)
+    if lo is _GT0:
+        return Var(name, "parameter", desc, unit, _D[name], type=typ, exclusive_min=0.0, max=hi)
+    return Var(name, "parameter", desc, unit, _D[name], type=typ, min=lo, max=hi)
 
 
 class AttitudeController(_base.ModelSlave):

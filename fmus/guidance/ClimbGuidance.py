@@ -10,8 +10,15 @@ from auvcosim.models import guidance as _gd
 Var = _spec.Var
 _P = _gd.GuidanceParams()
 
-# parameter name -> (unit, description, type, min, max). The table has no rad/m or rad.s/m:
-# k_y and k_ydot are declared "1" with their unit in the description.
+_HALF_PI = 1.5707963267948966  # rad
+
+
+def _open(value):
+    """An open bound (the value must differ from it): stated in the description, not declarable."""
+    return ("exclusive", value)
+
+
+# parameter name -> (unit, description, type, min, max); min and max may be _open(...)
 _PARAMS = {
     "t_switch": (
         "s",
@@ -21,7 +28,13 @@ _PARAMS = {
         None,
     ),
     "y_d": ("m", "Height to keep before t_switch; depth = -y_d (Section 6: depth 30 m)", "Real", None, None),
-    "theta_d": ("rad", "Pitch setpoint of the climb, abs(theta_d) < pi/2 (Section 6: 40 deg)", "Real", None, None),
+    "theta_d": (
+        "rad",
+        "Pitch setpoint of the climb, -90 deg < theta_d < 90 deg (Section 6: 40 deg; open bounds, not declarable)",
+        "Real",
+        _open(-_HALF_PI),
+        _open(_HALF_PI),
+    ),
     "psi_d": ("rad", "Yaw setpoint, whole run (Section 6: 0)", "Real", None, None),
     "k_y": ("rad/m", "Depth law gain on (y - y_d) (Section 6: 0.25)", "Real", None, None),
     "k_ydot": ("rad.s/m", "Depth law gain on y_dot (Section 6: 0.1)", "Real", None, None),
@@ -29,7 +42,7 @@ _PARAMS = {
     "depth_law_sign": (
         "1",
         "Sign factor of the depth law: +1 as printed, -1 reversed (default: stabilises "
-        "our 6-DOF frame, where +delta_e pitches the bow up)",
+        "our 6-DOF frame, where +delta_e pitches the bow up); 0 is refused",
         "Integer",
         -1,
         1,
@@ -39,7 +52,7 @@ _PARAMS = {
     "roll_law_sign": (
         "1",
         "Sign factor of the roll PD: +1 as printed, -1 reversed (default: stabilises "
-        "our 6-DOF frame, where +delta_d rolls to port)",
+        "our 6-DOF frame, where +delta_d rolls to port); 0 is refused",
         "Integer",
         -1,
         1,
@@ -52,7 +65,13 @@ _PARAMS = {
         0,
         1,
     ),
-    "sample_period": ("s", "Sample period T > 0 of the laws, zero-order hold (Section 6: 0.1 s)", "Real", 0.0, None),
+    "sample_period": (
+        "s",
+        "Sample period T > 0 of the laws, zero-order hold (Section 6: 0.1 s; 0 is refused, an open bound)",
+        "Real",
+        _open(0.0),
+        None,
+    ),
 }
 _IN = {
     "y": ("m", "Height y of the vehicle (up; depth = -y)"),
@@ -70,13 +89,19 @@ _OUTS = {
     "delta_d_cmd": ("rad", "Commanded differential deflection: roll PD"),
     "theta_setpoint": ("rad", "Setpoint for the pitch controller"),
     "psi_setpoint": ("rad", "Setpoint for the yaw controller = psi_d"),
-    "phase": ("1", "0 = depth keeping, 1 = climb (phase of the last sample)"),
+    "phase": ("1", "0 = depth keeping, 1 = climb (phase of the last sample)", {"min": 0.0, "max": 1.0}),
 }
 
 
 def _param_var(name):
     unit, desc, typ, lo, hi = _PARAMS[name]
-    return Var(name, "parameter", desc, unit, getattr(_P, name), type=typ, min=lo, max=hi)
+    bounds = {}
+    for key, value in (("min", lo), ("max", hi)):
+        if isinstance(value, tuple):
+            bounds[f"exclusive_{key}"] = value[1]
+        elif value is not None:
+            bounds[key] = value
+    return Var(name, "parameter", desc, unit, getattr(_P, name), type=typ, **bounds)
 
 
 class ClimbGuidance(_base.ModelSlave):
@@ -91,8 +116,9 @@ class ClimbGuidance(_base.ModelSlave):
         tuple(Var(n, "input", d, u) for n, (u, d) in _IN.items())
         + tuple(_param_var(n) for n in _gd.param_names())
         + tuple(
-            Var(n, "output", d, u, 0.0, depends=_gd.DEPENDS[n], init_depends=_gd.DEPENDS[n] + tuple(_PARAMS))
-            for n, (u, d) in _OUTS.items()
+            Var(n, "output", d, u, 0.0, depends=_gd.DEPENDS[n], init_depends=_gd.DEPENDS[n] + tuple(_PARAMS), **b)
+            for n, (u, d, *extra) in _OUTS.items()
+            for b in (extra[0] if extra else {},)
         )
     )
 

@@ -30,10 +30,11 @@ class AuvHeadingPlant(_base.ModelSlave):
         Var(
             "c3",
             "parameter",
-            "Control gain c3 > 0 per rad of rudder, eq. (5) (reading C: 1.8207*180/pi)",
+            "Control gain c3 > 0 per rad of rudder, eq. (5) (reading C: 1.8207*180/pi; Assumption 2: "
+            "0 is refused, an open bound FMI cannot declare)",
             "1/s2",
             _D["c3"],
-            min=0.0,
+            exclusive_min=0.0,
         ),
         Var("c4", "parameter", "Sideslip row coefficient c4 (Section 5: 0.2623)", "1", _D["c4"]),
         Var("c5", "parameter", "Sideslip row coefficient c5 (Section 5: -1.274)", "1/s", _D["c5"]),

@@ -72,30 +72,23 @@ _MEANING = {
     "m_z_omega_z": ("Pitch-damping coefficient per omega_z*L/v", "assumed: = m_y^omega_y"),
 }
 
-_POSITIVE = (
-    "rho",
-    "g",
-    "L",
-    "D",
-    "m",
-    "J_x",
-    "J_y",
-    "J_z",
-    "lambda11",
-    "lambda22",
-    "lambda33",
-    "lambda44",
-    "lambda55",
-    "lambda66",
-)
+# the bounds of validate_params() (sixdof_params.py): > 0 (open: stated, checked, not declarable) and >= 0
+_POSITIVE = ("rho", "g", "L", "D", "m", "J_x", "J_y", "J_z")
+_NON_NEGATIVE = ("lambda11", "lambda22", "lambda33", "lambda44", "lambda55", "lambda66")
+_HALF_PI = 1.5707963267948966  # rad
 
 
 def _param_var(name):
     unit = _prm.SIXDOF_UNITS[name]
     meaning, source = _MEANING[name]
     fmu_unit = _UNIT[unit]
-    desc = f"{meaning} [{unit}] ({source})"
-    return Var(name, "parameter", desc, fmu_unit, getattr(_P, name), min=0.0 if name in _POSITIVE else None)
+    if name in _POSITIVE:
+        return Var(
+            name, "parameter", f"{meaning} > 0 [{unit}] ({source})", fmu_unit, getattr(_P, name), exclusive_min=0.0
+        )
+    bound = {"min": 0.0} if name in _NON_NEGATIVE else {}
+    desc = f"{meaning}{' >= 0' if bound else ''} [{unit}] ({source})"
+    return Var(name, "parameter", desc, fmu_unit, getattr(_P, name), **bound)
 
 
 # initial-state parameter -> (unit, description); defaults: Section 6 experiment
@@ -104,7 +97,7 @@ _INIT = {
     "y0": ("m", "Initial height Y (depth = -Y; Section 6: depth 30 m)"),
     "z0": ("m", "Initial inertial Z position"),
     "psi0": ("rad", "Initial yaw psi (Section 6: 2.4 deg)"),
-    "theta0": ("rad", "Initial pitch theta, abs(theta0) < pi/2 (Section 6: 0)"),
+    "theta0": ("rad", "Initial pitch theta, -90 deg < theta0 < 90 deg (Section 6: 0; open bounds, not declarable)"),
     "phi0": ("rad", "Initial roll phi (Section 6: -2.2 deg)"),
     "vx0": ("m/s", "Initial body surge velocity (default: thrust-drag balance speed at 540 N)"),
     "vy0": ("m/s", "Initial body velocity along y (up)"),
@@ -114,6 +107,7 @@ _INIT = {
     "wz0": ("rad/s", "Initial pitch rate omega_z"),
 }
 _INIT_NAMES = tuple(n + "0" for n in _six.STATE_NAMES)
+_INIT_BOUNDS = {"theta0": {"exclusive_min": -_HALF_PI, "exclusive_max": _HALF_PI}}
 
 # output -> (unit, description, initial-state parameters its initial value depends on)
 _OUTS = {
@@ -140,6 +134,14 @@ _OUTS = {
     ),
 }
 
+# bounds the outputs keep by construction: v >= 0, alpha = -atan2(v_y, abs(v_x)) and
+# beta = atan2(v_z, sqrt(v_x^2 + v_y^2)) within [-90 deg, 90 deg]
+_OUT_BOUNDS = {
+    "v": {"min": 0.0},
+    "alpha": {"min": -_HALF_PI, "max": _HALF_PI},
+    "beta": {"min": -_HALF_PI, "max": _HALF_PI},
+}
+
 
 class Auv6DofPlant(_base.ModelSlave):
     """6-DOF AUV plant, kinematics (1)-(2) and simplified dynamics (3), fixed-step RK4."""
@@ -156,7 +158,10 @@ class Auv6DofPlant(_base.ModelSlave):
             Var("T", "input", "Thrust T (Table 1: 540 N)", "N", _P.thrust_default),
         )
         + tuple(_param_var(f) for f in _prm.SixDofParams.__dataclass_fields__)
-        + tuple(Var(n, "parameter", _INIT[n][1], _INIT[n][0], x) for n, x in zip(_INIT_NAMES, _X0))
+        + tuple(
+            Var(n, "parameter", _INIT[n][1], _INIT[n][0], x, **_INIT_BOUNDS.get(n, {}))
+            for n, x in zip(_INIT_NAMES, _X0)
+        )
         + (
             Var(
                 "n_substeps",
@@ -169,7 +174,10 @@ class Auv6DofPlant(_base.ModelSlave):
                 max=100000,
             ),
         )
-        + tuple(Var(n, "output", d, u, 0.0, init_depends=deps) for n, (u, d, deps) in _OUTS.items())
+        + tuple(
+            Var(n, "output", d, u, 0.0, init_depends=deps, **_OUT_BOUNDS.get(n, {}))
+            for n, (u, d, deps) in _OUTS.items()
+        )
     )
 
     MODEL_STATE = _six.SixDofPlant.STATE_SCHEMA

@@ -131,7 +131,7 @@ def model_description(cls, name, guid, source_hash):
             "providesDirectionalDerivative": "false",
         },
     )
-    used = sorted({v.unit for v in variables if v.type == "Real" and v.unit != "1"})
+    used = sorted({v.unit for v in variables if v.type == "Real"})
     units = ET.SubElement(root, "UnitDefinitions")
     for u in used:
         base, displays = UNITS[u]
@@ -152,8 +152,8 @@ def model_description(cls, name, guid, source_hash):
             attrs.update(causality=v.kind, variability="continuous" if v.type == "Real" else "discrete")
         sv = ET.SubElement(mv, "ScalarVariable", attrs)
         tattrs = {}
-        if v.type == "Real" and v.unit != "1":
-            tattrs["unit"] = v.unit
+        if v.type == "Real":
+            tattrs["unit"] = v.unit  # "1" for a dimensionless quantity (defined in UnitDefinitions)
             if v.unit in DISPLAY:
                 tattrs["displayUnit"] = DISPLAY[v.unit]
         if v.type != "Boolean":
@@ -184,11 +184,7 @@ def documentation_html(cls, name, readme_text):
     """documentation/index.html: the readme (equations) and the variable table."""
     rows = []
     for vr, v in enumerate(cls.VARIABLES):
-        rng = (
-            ""
-            if v.min is None and v.max is None
-            else f"[{v.min if v.min is not None else '-inf'}, {v.max if v.max is not None else '+inf'}]"
-        )
+        rng = v.bounds_text()  # open bounds in parentheses: stated here, checked by the FMU, not declared
         start = "" if v.kind == "output" else html.escape(_fmt(v.start, v.type))
         rows.append(
             f"<tr><td>{html.escape(v.name)}</td><td>{vr}</td><td>{v.kind}</td><td>{v.type}</td>"

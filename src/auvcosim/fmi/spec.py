@@ -3,6 +3,15 @@
 The FMU classes declare their interface as a tuple of :class:`Var`; the same tuple drives the
 pythonfmu registration at run time and the modelDescription.xml that ``build_fmus.py`` writes
 (units, display units, min/max, descriptions, output dependencies).
+
+Units: the SI unit of every Real variable, ``"1"`` for a dimensionless one; the radian is kept
+as a base unit (``rad``), so a gain of a law quadratic in an angle carries ``rad`` to the power
+-2 (reading U1 of paper notes §4 scales exactly those by (180/pi)^2).
+
+Bounds: ``min``/``max`` are closed bounds, declared in the model description; FMI 2.0 cannot
+express an open bound, so ``exclusive_min``/``exclusive_max`` (the value must be strictly
+greater/less) are stated in the description and the documentation, not declared, and checked
+by the model. The model's own checks and these bounds agree (a test tries every bound).
 """
 
 from dataclasses import dataclass
@@ -20,6 +29,8 @@ UNITS = {
     "1/s": ({"s": -1}, {}),
     "1/s2": ({"s": -2}, {}),
     "1/rad2": ({"rad": -2}, {}),
+    "s4/rad2": ({"s": 4, "rad": -2}, {}),
+    "1/(rad2.s2)": ({"rad": -2, "s": -2}, {}),
     "m": ({"m": 1}, {}),
     "m/s": ({"m": 1, "s": -1}, {}),
     "m/s2": ({"m": 1, "s": -2}, {}),
@@ -47,6 +58,8 @@ class Var:
     (direct feedthrough); ``()`` means none.
     init_depends: for outputs, the parameters (initial="exact") and inputs its initial value
     depends on.
+    min, max: closed bounds (declared); exclusive_min, exclusive_max: open bounds (stated in
+    the description, checked by the model; FMI 2.0 has no open bounds).
     """
 
     name: str
@@ -59,6 +72,8 @@ class Var:
     max: object = None
     depends: tuple = ()
     init_depends: tuple = ()
+    exclusive_min: object = None
+    exclusive_max: object = None
 
     def __post_init__(self):
         if self.kind not in ("input", "output", "parameter"):
@@ -67,3 +82,29 @@ class Var:
             raise ValueError(f"variable {self.name}: type {self.type!r} not allowed (Real, Integer, Boolean)")
         if self.type == "Real" and self.unit not in UNITS:
             raise ValueError(f"variable {self.name}: unit {self.unit!r} is not in the unit table")
+        if (
+            self.min is not None
+            and self.exclusive_min is not None
+            or self.max is not None
+            and self.exclusive_max is not None
+        ):
+            raise ValueError(f"variable {self.name}: a bound is either closed (min/max) or open (exclusive_*)")
+        if self.kind != "output" and self.type != "Boolean":
+            low_ok = (self.min is None or self.start >= self.min) and (
+                self.exclusive_min is None or self.start > self.exclusive_min
+            )
+            high_ok = (self.max is None or self.start <= self.max) and (
+                self.exclusive_max is None or self.start < self.exclusive_max
+            )
+            if not (low_ok and high_ok):
+                raise ValueError(f"variable {self.name}: start {self.start!r} is outside its bounds")
+
+    def bounds_text(self):
+        """The allowed range as text, open ends with parentheses, e.g. ``(0.0, +inf)``; '' if none."""
+        lo = self.min if self.min is not None else self.exclusive_min
+        hi = self.max if self.max is not None else self.exclusive_max
+        if lo is None and hi is None:
+            return ""
+        left = "[" if self.min is not None else "("
+        right = "]" if self.max is not None else ")"
+        return f"{left}{'-inf' if lo is None else lo}, {'+inf' if hi is None else hi}{right}"

@@ -588,9 +588,10 @@ class SixDofPlant:
             raise SixDofParameterError(f"len(x0) = {len(x)} is not allowed: the state has {NX} entries {STATE_NAMES}")
         for name, value in zip(STATE_NAMES, x):
             _require_finite(f"{name}0", value)
-        if abs(math.cos(x[THETA])) < _COS_THETA_MIN:
+        if not -0.5 * math.pi < x[THETA] < 0.5 * math.pi or abs(math.cos(x[THETA])) < _COS_THETA_MIN:
             raise SixDofParameterError(
-                f"theta0 = {x[THETA]!r} rad is at the Euler-angle singularity of eq. (2): allowed |theta| < pi/2"
+                f"theta0 = {x[THETA]!r} rad is out of range: allowed (-pi/2, pi/2) rad, away from the "
+                "Euler-angle singularity of eq. (2)"
             )
         _require_finite("t0", t0)
         if isinstance(substeps, bool) or not isinstance(substeps, int) or not 1 <= substeps <= 100000:
