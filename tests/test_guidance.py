@@ -232,6 +232,10 @@ def test_roll_law_needs_its_sign_reversed_in_our_frame():
 
     assert slow_pole(1) == pytest.approx(0.431, abs=1e-3)  # printed: unstable
     assert slow_pole(-1) == pytest.approx(-0.750, abs=1e-3)  # reversed: stable
+    # reversed, the D term feeds omega_x back positively (m_x^delta_d < 0): slightly anti-damping,
+    # about 11 % of the hull's roll damping at cruise (fmus/guidance/readme.md)
+    d_term = q_sl * p.m_x_delta_d * -1 * P.k_wx
+    assert d_term > 0.0 and d_term / -damping == pytest.approx(0.114, abs=0.002)
     no_depth = dataclasses.replace(P, k_y=0.0, k_ydot=0.0, k_wz=0.0)
     for sign in (1, -1):
         rows = _fixed_laws(dataclasses.replace(no_depth, roll_law_sign=sign), 4.0, plant_params=p)

@@ -246,3 +246,48 @@ def test_written_out_actuator_chain_is_bit_identical_to_the_generic_one(layout):
         want = fins + [r, e, d, du_r, du_e, du_d]
         got = act.output_values(*cmd)
         assert [repr(v) for v in got] == [repr(v) for v in want]  # signs of zeros included
+
+
+def _aw_rate(mode, du_source, delta, du_input, w_aw_0=0.01):
+    """w_aw_dot at the first sample, inputs (angle, rate, regressor, delta, du, setpoint)."""
+    p = C.ControllerParams(law=C.LAW_ASMC_DO_AW, mode=mode, du_source=du_source, w_aw_0=w_aw_0, b_0=0.01)
+    ctl = C.Controller(p)
+    inputs = (0.1, 0.02, 0.0, delta, du_input, 0.5)
+    u = ctl.outputs(inputs)["u"]
+    ctl.step(0.0, 1e-3, inputs)
+    return (ctl.x[C.I_WAW] - w_aw_0) / 1e-3, u, p
+
+
+def test_literal_anti_windup_input_is_delta_minus_u_robust_takes_the_deficit_by_default():
+    delta, deficit = 2 * DEG, -0.03  # a realised deflection and an unrelated stop deficit
+    rate, u, p = _aw_rate(C.MODE_LITERAL, C.DU_DEFICIT, delta, deficit)
+    d_u = delta - u  # the paper's Delta u, dead-zone and stop included
+    s = C.Controller(p).outputs((0.1, 0.02, 0.0, delta, deficit, 0.5))["s"]
+    w = 0.01
+    expected = -p.kstar * w - (abs(p.c3bar * s * d_u) + 0.5 * d_u * d_u) * w / (w * w) + d_u  # (36)
+    assert rate == pytest.approx(expected, rel=1e-9)  # du_source does not matter in literal mode
+    assert _aw_rate(C.MODE_LITERAL, C.DU_PAPER, delta, deficit)[0] == rate
+    rate_r, _, _ = _aw_rate(C.MODE_ROBUST, C.DU_DEFICIT, delta, deficit)
+    assert rate_r == pytest.approx(-p.kstar * w + deficit, rel=1e-9)  # linear compensator, the stop deficit
+    rate_p, u_p, _ = _aw_rate(C.MODE_ROBUST, C.DU_PAPER, delta, deficit)
+    assert rate_p == pytest.approx(-p.kstar * w + (delta - u_p), rel=1e-9)
+
+
+def test_literal_36_is_not_monotone_above_iota_at_1_ms():
+    """In continuous time w_aw*w_aw_dot < 0 above iota, so |w_aw| can only shrink (paper notes §2).
+    Explicit Euler at T = 1 ms overshoots: in the canonical loop started at w_aw = 1 deg/s, |w_aw|
+    passes 20 deg/s within 4 ms while w_aw*w_aw_dot < 0 holds at every sample."""
+    from auvcosim.monolithic import simulate_heading
+    from auvcosim.systems.heading import variant_parameters
+
+    prm = variant_parameters("C", C.LAW_ASMC_DO_AW, C.MODE_LITERAL, C.SWITCH_SGN)
+    prm["controller"]["w_aw_0"] = 1 * DEG
+    run = simulate_heading(prm, stop_time=0.004, step=1e-3)
+    w = run["controller.w_aw"]
+    assert w[0] == 1 * DEG and max(abs(w)) > 20 * DEG
+    p = C.ControllerParams(**prm["controller"])
+    for k in range(4):  # the decay condition holds at each sample, the Euler step still grows |w_aw|
+        rate = (w[k + 1] - w[k]) / 1e-3
+        assert w[k] * rate < 0.0 and abs(w[k]) >= p.iota
+    grew = [k for k in range(4) if abs(w[k + 1]) > abs(w[k])]
+    assert grew  # not monotone

@@ -157,7 +157,7 @@ def test_model_description_units_and_no_feedthrough(unz):
     fields = set(SixDofParams.__dataclass_fields__)
     params = {v.name for v in md.modelVariables if v.causality == "parameter"}
     assert fields <= params
-    assert params - fields == {n + "0" for n in sixdof.STATE_NAMES} | {"n_substeps"}
+    assert params - fields == {n + "0" for n in sixdof.STATE_NAMES} | {"n_substeps", "on_surface"}
 
 
 def test_fmu_equals_model(unz):
@@ -268,3 +268,65 @@ def test_euler_singularity_during_a_step_gives_discard(unz, capsys):
     assert info.value.status == 2
     inst.free()
     assert "Euler-angle singularity" in capsys.readouterr().out
+
+
+# ------------------------------------------------------------------------ the free surface
+
+NEAR_SURFACE = {"y0": -0.02, "vy0": 1.0}  # 2 cm below the surface, rising at 1 m/s
+
+
+def _near_surface_state():
+    x = SixDofPlant.section6_state(SixDofParams())
+    x[Y], x[sixdof.VY] = NEAR_SURFACE["y0"], NEAR_SURFACE["vy0"]
+    return x
+
+
+def test_surface_flag_mode_keeps_running_and_flags():
+    plant = SixDofPlant(x0=_near_surface_state())
+    assert plant.outputs()["surfaced"] == 0.0 and plant.surfaced_at is None
+    for k in range(100):
+        plant.step(k * H_STEP, H_STEP, 0.0, 0.0, 0.0, 540.0)
+    assert plant.surfaced_at is not None and 0.0 < plant.surfaced_at < 0.05
+    assert plant.outputs()["surfaced"] == 1.0 and plant.outputs()["depth"] < 0.0
+    first = plant.surfaced_at
+    restored = SixDofPlant(x0=_near_surface_state())
+    restored.set_state(plant.get_state())
+    assert restored.surfaced_at == first  # part of the state
+
+
+def test_surface_stop_mode_refuses_the_step_that_surfaces_and_keeps_the_state():
+    plant = SixDofPlant(x0=_near_surface_state(), on_surface=sixdof.SURFACE_STOP)
+    k = 0
+    with pytest.raises(sixdof.SixDofSurfaceError, match="free surface .* step not taken"):
+        while True:
+            before = list(plant.x)
+            plant.step(k * H_STEP, H_STEP, 0.0, 0.0, 0.0, 540.0)
+            k += 1
+    assert plant.x == before and before[Y] < 0.0  # the last state below the surface
+    with pytest.raises(SixDofParameterError, match="on_surface = 2 is not allowed"):
+        SixDofPlant(on_surface=2)
+
+
+def test_fmu_at_the_surface_warns_once_by_default(unz, capsys):
+    inst = Instance(unz, params=NEAR_SURFACE)
+    inst.exit_init()
+    flags = []
+    for k in range(100):
+        inst.step(k * H_STEP, H_STEP)
+        flags.append(inst.get(["surfaced"])[0])
+    inst.free()
+    out = capsys.readouterr().out
+    assert out.count("reached the free surface") == 1 and "outside its validity" in out
+    assert flags[0] == 0.0 and flags[-1] == 1.0
+
+
+def test_fmu_at_the_surface_stops_with_discard_when_asked(unz, capsys):
+    inst = Instance(unz, params=dict(NEAR_SURFACE, on_surface=1))
+    inst.exit_init()
+    with pytest.raises(FMICallException) as info:
+        for k in range(100):
+            inst.step(k * H_STEP, H_STEP)
+    assert info.value.status == 2  # fmi2Discard
+    assert inst.get(["depth"])[0] > 0.0  # the state stayed below the surface
+    inst.free()
+    assert "no free surface (on_surface = 1: stop); step not taken" in capsys.readouterr().out

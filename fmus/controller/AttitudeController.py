@@ -123,6 +123,14 @@ _PARAMS = {
     "setpoint_source": ("1", "0 = the setpoint input, 1 = internal square wave (paper notes §5)", "Integer", 0, 1),
     "square_amplitude": ("rad", "Internal square wave amplitude (paper notes §5: 28.7 deg)", "Real", None, None),
     "square_period": ("s", "Internal square wave period > 0 (paper notes §5: 100 s)", "Real", _GT0, None),
+    "du_source": (
+        "1",
+        "Robust mode: input error of the anti-windup law, 0 = delta - u (the paper's, dead-zone and stop), "
+        "1 = the du input (the actuator's stop deficit); literal mode always uses delta - u",
+        "Integer",
+        0,
+        1,
+    ),
 }
 _IN = ("angle", "rate", "regressor", "delta", "du", "setpoint")
 # output -> (unit, description, inputs it depends on at a sample instant)
@@ -173,7 +181,13 @@ class AttitudeController(_base.ModelSlave):
                 "rad",
             ),
             Var("delta", "input", "Realised deflection of this channel (observer, eq. 38)", "rad"),
-            Var("du", "input", "Saturation deficit of this channel from the actuator (anti-windup, eq. 36)", "rad"),
+            Var(
+                "du",
+                "input",
+                "Stop deficit of this channel from the actuator: the anti-windup input in robust mode "
+                "(du_source = 1) and the freeze condition; literal mode uses delta - u (eq. 36)",
+                "rad",
+            ),
             Var("setpoint", "input", "Commanded angle r before the reference filter", "rad"),
         )
         + tuple(_param_var(n) for n in _ctl.param_names())

@@ -132,6 +132,11 @@ _OUTS = {
         "Vertical speed dY/dt of the kinematics (1), from the state",
         ("theta0", "phi0", "vx0", "vy0", "vz0"),
     ),
+    "surfaced": (
+        "1",
+        "1 while depth <= 0 (the model has no free surface: outside its validity), else 0",
+        ("y0",),
+    ),
 }
 
 # bounds the outputs keep by construction: v >= 0, alpha = -atan2(v_y, abs(v_x)) and
@@ -140,6 +145,7 @@ _OUT_BOUNDS = {
     "v": {"min": 0.0},
     "alpha": {"min": -_HALF_PI, "max": _HALF_PI},
     "beta": {"min": -_HALF_PI, "max": _HALF_PI},
+    "surfaced": {"min": 0.0, "max": 1.0},
 }
 
 
@@ -173,6 +179,17 @@ class Auv6DofPlant(_base.ModelSlave):
                 min=1,
                 max=100000,
             ),
+            Var(
+                "on_surface",
+                "parameter",
+                "At depth <= 0 (the model has no free surface): 0 = flag (output surfaced = 1, one warning in "
+                "the log, the run goes on; default), 1 = stop (the step is refused with fmi2Discard and a message)",
+                "1",
+                _six.SURFACE_FLAG,
+                type="Integer",
+                min=0,
+                max=1,
+            ),
         )
         + tuple(
             Var(n, "output", d, u, 0.0, init_depends=deps, **_OUT_BOUNDS.get(n, {}))
@@ -185,11 +202,24 @@ class Auv6DofPlant(_base.ModelSlave):
     def make_model(self, v, t0):
         p = _prm.SixDofParams(**{f: v[f] for f in _prm.SixDofParams.__dataclass_fields__})
         x0 = [v[n] for n in _INIT_NAMES]
-        return _six.SixDofPlant(p, x0, substeps=v["n_substeps"], t0=t0)
+        return _six.SixDofPlant(p, x0, substeps=v["n_substeps"], t0=t0, on_surface=v["on_surface"])
 
     def output_functions(self, model):
         values = model.output_values
         return (lambda inputs: values(),)
 
     def stepper(self, model):
-        return model.advance
+        advance = model.advance
+
+        def step(t, h, inputs):
+            first = model.surfaced_at is None
+            advance(t, h, inputs)
+            if first and model.surfaced_at is not None:
+                self.report(
+                    f"the vehicle reached the free surface at t = {model.surfaced_at!r} s (depth "
+                    f"{-model.x[_six.Y]!r} m); the 6-DOF model has no free surface, so what follows is "
+                    "outside its validity (output surfaced = 1; on_surface = 1 stops the run instead)",
+                    _base.Fmi2Status.warning,
+                )
+
+        return step

@@ -36,15 +36,25 @@ Laws (parameter ``law``):
                               = 0                                                         otherwise
       robust:        w_aw_dot = -kstar*w_aw + du     (the linear auxiliary system)
 
-  ``du`` is the saturation deficit delivered by the actuator (its ``du_*`` output) and ``delta``
-  the realised deflection. As printed, (36) never activates from w_aw = 0 (paper notes §2): for
-  |w_aw| >= iota, w_aw*w_aw_dot <= -(kstar - 1/2)*w_aw^2 < 0.
+  ``delta`` is the realised deflection. ``du`` is the input error Delta u: in literal mode the
+  paper's ``delta - u`` (realised deflection minus this sample's command, so it contains the
+  dead-zone as well as the stop, paper notes §2); in robust mode, by default (``du_source = 1``),
+  the ``du`` input, i.e. the actuator's stop deficit ``sat(DZ(u)) - DZ(u)`` (paper notes §3):
+  a compensator meant to react to the stop must not also integrate the dead-zone's offset,
+  which the observer already estimates (D_hat, g_hat); ``du_source = 0`` gives ``delta - u`` in
+  robust mode too. As printed, (36) never activates from w_aw = 0 (paper notes §2): for
+  |w_aw| >= iota, w_aw*w_aw_dot <= -(kstar - 1/2)*w_aw^2 < 0, so from w_aw_0 = 0 the choice of
+  Delta u changes nothing in literal mode. That decay holds in continuous time only: explicit
+  Euler over T = 1 ms is not monotone above iota, because the term
+  (|c3bar*s*du| + du^2/2)*w_aw/|w_aw|^2 is stiff near the band: from |w_aw| = 1 deg/s with the
+  rudder at its stop one Euler step overshoots to the other sign with a larger magnitude, and
+  |w_aw| grows past 20 deg/s within 4 ms (tests/test_models.py, fmus/controller/readme.md).
 
 Modes (parameter ``mode``): ``MODE_LITERAL`` (0) follows the paper exactly. ``MODE_ROBUST`` (1)
 adds: projection of b_hat (and b1_hat) onto [b_min, b_max], of c3_hat onto [c3_min, c3bar] and
 mu_hat onto [0, c3bar]; leakage ``-sigma_rho*(rho_hat - rho0)`` and the bound [0, rho_max] on
 rho_hat; optionally (``freeze_on_saturation``) no update of b_hat and rho_hat while the actuator
-reports a saturation deficit; and the linear anti-windup compensator above.
+reports a stop deficit (the ``du`` input is not 0); and the linear anti-windup compensator above.
 
 Sampled data. The controller is a digital controller with period ``T = sample_period``. Sample
 instants are ``t_n = t0 + n*T`` (integer counter, no accumulated time). At a sample instant the
@@ -81,6 +91,11 @@ SWITCH_SGN, SWITCH_BOUNDARY = 0, 1
 SWITCHINGS = {SWITCH_SGN: "sgn(s)", SWITCH_BOUNDARY: "boundary layer sat(s/phi), eq. (19)"}
 SETPOINT_INPUT, SETPOINT_SQUARE = 0, 1
 SETPOINT_SOURCES = {SETPOINT_INPUT: "the setpoint input", SETPOINT_SQUARE: "internal square wave (paper notes §5)"}
+DU_PAPER, DU_DEFICIT = 0, 1
+DU_SOURCES = {
+    DU_PAPER: "delta - u, the paper's input error (dead-zone and stop)",
+    DU_DEFICIT: "the du input, the actuator's stop deficit sat(DZ(u)) - DZ(u)",
+}
 
 C3_NOMINAL = 1.8207 * 180.0 / math.pi  # 1/s^2, Section 5 in reading C (paper notes §4)
 
@@ -178,6 +193,7 @@ class ControllerParams:
     setpoint_source: int = 0  # 0: the setpoint input; 1: internal square wave (paper notes §5)
     square_amplitude: float = 0.5009  # rad, paper notes §5 (28.7 deg)
     square_period: float = 100.0  # s, paper notes §5
+    du_source: int = DU_DEFICIT  # robust mode: input error of the anti-windup law (literal: always delta - u)
 
     def check(self):
         """Raise ParameterError naming the first parameter out of its allowed range."""
@@ -186,6 +202,7 @@ class ControllerParams:
         require_choice("switching", self.switching, SWITCHINGS)
         require_choice("freeze_on_saturation", self.freeze_on_saturation, {0: "off", 1: "on"})
         require_choice("setpoint_source", self.setpoint_source, SETPOINT_SOURCES)
+        require_choice("du_source", self.du_source, DU_SOURCES)
         require_finite("square_amplitude", self.square_amplitude)
         require_range("square_period", self.square_period, low=0.0, low_open=True, unit="s")
         require_range("sample_period", self.sample_period, low=0.0, low_open=True, unit="s")
@@ -302,19 +319,27 @@ def evaluate_outputs(x, psi, w, beta, r, p, enabled=True):
 
 
 def feedback_rates(x, xdot, w, s, u, delta, du, p):
-    """Add the terms driven by the realised deflection ``delta`` and the deficit ``du`` to ``xdot``
+    """Add the terms driven by the realised deflection ``delta`` and the input error to ``xdot``
     (in place): (38) c3_hat*delta, (39) c3_hat_dot, (36) or the linear anti-windup, and the
-    robust-mode freezing of b_hat and rho_hat during saturation. ``u`` is this sample's command."""
+    robust-mode freezing of b_hat and rho_hat during saturation.
+
+    The input error Delta u of the anti-windup law: in literal mode the paper's ``delta - u``
+    (realised deflection minus ``u``, this sample's command: dead-zone and stop); in robust mode
+    the ``du`` input (the actuator's stop deficit) when ``du_source = 1`` (default), else
+    ``delta - u`` too. The freezing always looks at ``du`` (the stop deficit): the dead-zone
+    alone does not freeze the adaptation.
+    """
     robust = p.mode == MODE_ROBUST
     if p.law == LAW_ASMC_DO_AW:
         w_tilde = x[I_WHAT] - w
         w_aw = x[I_WAW]
         xdot[I_WHAT] += x[I_C3] * delta  # (38)
         xdot[I_C3] = -p.k08 * w_tilde * delta  # (39)
+        d_u = du if robust and p.du_source == DU_DEFICIT else delta - u  # Delta u of (34)-(36)
         if robust:
-            xdot[I_WAW] = -p.kstar * w_aw + du
+            xdot[I_WAW] = -p.kstar * w_aw + d_u
         elif abs(w_aw) >= p.iota:  # (36)
-            xdot[I_WAW] = -p.kstar * w_aw - (abs(p.c3bar * s * du) + 0.5 * du * du) * w_aw / (w_aw * w_aw) + du
+            xdot[I_WAW] = -p.kstar * w_aw - (abs(p.c3bar * s * d_u) + 0.5 * d_u * d_u) * w_aw / (w_aw * w_aw) + d_u
     if robust and p.law != LAW_PID and p.freeze_on_saturation and du != 0.0:
         xdot[I_B] = 0.0
         xdot[I_RHO] = 0.0

@@ -31,8 +31,11 @@ positively. Reversed (``depth_law_sign = -1``, the default) all three terms act 
 opposite effect for either sign of m_x^delta_d (docs/sixdof-parameters.md 4.3): with our
 m_x^delta_d < 0 the printed P term -0.5*phi is anti-restoring (about six times the hydrostatic
 restoring moment G*abs(y_c) at cruise speed) and the D term damping, which is unstable (a real pole
-near +0.4 1/s). Reversed (``roll_law_sign = -1``, the default) P restores and D slightly
-reduces the large hydrodynamic roll damping (m_x^omega_x), which is stable; tested too.
+near +0.4 1/s). Reversed (``roll_law_sign = -1``, the default) P restores and D is slightly
+anti-damping: it removes about 11 % of the large hydrodynamic roll damping (m_x^omega_x) at
+cruise, which keeps the loop stable; tested too. The paper does not state the elevator's or the
+differential's sign: +delta_e pitching the bow up is Assumption 2 (a positive control gain)
+applied to pitch.
 
 Pitch setpoint before the switch (``pre_switch_setpoint``): the pitch controller runs, with its
 reference filter and adaptation, from its own ``t_enable`` on, although its output is not used

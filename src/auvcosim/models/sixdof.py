@@ -509,6 +509,9 @@ def mechanical_energy(x, p):
 __all__ += [
     "SixDofPlant",
     "SixDofDivergenceError",
+    "SixDofSurfaceError",
+    "SURFACE_FLAG",
+    "SURFACE_STOP",
     "SECTION6_DEPTH",
     "SECTION6_PSI0",
     "SECTION6_PHI0",
@@ -526,6 +529,17 @@ class SixDofDivergenceError(SixDofParameterError, DivergenceError):
     """The 6-DOF state became NaN or infinite over a step (a ParameterError, hence a ValueError)."""
 
 
+class SixDofSurfaceError(SixDofParameterError):
+    """The vehicle reached the free surface (depth <= 0), which the model does not have."""
+
+
+SURFACE_FLAG, SURFACE_STOP = 0, 1
+SURFACE_ACTIONS = {
+    SURFACE_FLAG: "flag: output surfaced = 1 and a warning, the run goes on",
+    SURFACE_STOP: "stop: the step that reaches depth <= 0 is refused",
+}
+
+
 class SixDofPlant:
     """The 6-DOF plant of eqs. (1)-(3) as a stateful object, stepped in communication steps.
 
@@ -533,6 +547,13 @@ class SixDofPlant:
     outputs of the current state (no direct feedthrough), ``step(t, h, ...)`` integrates from
     ``t`` to ``t + h`` with ``substeps`` equal RK4 steps and the inputs held, ``get_state()`` and
     ``set_state()`` save and restore everything as JSON-compatible data.
+
+    The model has no free surface: eq. (3) knows no air, waves, wave drag or loss of buoyancy,
+    so a state with depth <= 0 is outside its validity. ``on_surface`` says what happens when a
+    step ends there: :data:`SURFACE_FLAG` (default) lets the run go on, records the first such
+    time in :attr:`surfaced_at` and sets the output ``surfaced`` to 1 while depth <= 0;
+    :data:`SURFACE_STOP` refuses the step with :class:`SixDofSurfaceError` (the state stays at
+    the last point below the surface).
 
     Parameters
     ----------
@@ -547,6 +568,8 @@ class SixDofPlant:
         (roll-damping pole about -150 1/s at cruise, see :func:`step`).
     t0 : float
         Start time [s].
+    on_surface : int
+        :data:`SURFACE_FLAG` (0, default) or :data:`SURFACE_STOP` (1).
 
     Examples
     --------
@@ -577,10 +600,11 @@ class SixDofPlant:
         "alpha",
         "beta",
         "y_dot",
+        "surfaced",
     )
-    STATE_SCHEMA = {"x": [float, NX], "t": float}
+    STATE_SCHEMA = {"x": [float, NX], "t": float, "surfaced_at": (None, float)}
 
-    def __init__(self, params=None, x0=None, substeps=1, t0=0.0):
+    def __init__(self, params=None, x0=None, substeps=1, t0=0.0, on_surface=SURFACE_FLAG):
         self.params = params if params is not None else SixDofParams()
         self.params.check()
         x = self.section6_state(self.params) if x0 is None else list(x0)
@@ -596,7 +620,12 @@ class SixDofPlant:
         _require_finite("t0", t0)
         if isinstance(substeps, bool) or not isinstance(substeps, int) or not 1 <= substeps <= 100000:
             raise SixDofParameterError(f"n_substeps = {substeps!r} is out of range: allowed integers [1, 100000]")
+        if on_surface not in SURFACE_ACTIONS:
+            allowed = ", ".join(f"{k} ({v})" for k, v in SURFACE_ACTIONS.items())
+            raise SixDofParameterError(f"on_surface = {on_surface!r} is not allowed: allowed values are {allowed}")
         self.substeps = substeps
+        self.on_surface = on_surface
+        self.surfaced_at = None  # first time a step ended with depth <= 0 (flag mode)
         self.x = [float(v) for v in x]
         self.t = float(t0)
         self._k = coefficients(self.params)
@@ -612,7 +641,8 @@ class SixDofPlant:
         """Outputs of the current state as a list in :attr:`OUTPUT_NAMES` order (SI).
 
         ``y_dot`` is the inertial vertical speed dY/dt of the kinematics (1), from the state
-        only: ``sin(th)*v_x + cos(th)*cos(ph)*v_y - cos(th)*sin(ph)*v_z``.
+        only: ``sin(th)*v_x + cos(th)*cos(ph)*v_y - cos(th)*sin(ph)*v_z``; ``surfaced`` is 1.0
+        while depth <= 0 (outside the model's validity), else 0.0.
         """
         x = self.x
         theta, phi = x[THETA], x[PHI]
@@ -639,6 +669,7 @@ class SixDofPlant:
             alpha,
             beta,
             y_dot,
+            1.0 if y >= 0.0 else 0.0,
         ]
 
     def outputs(self):
@@ -651,7 +682,8 @@ class SixDofPlant:
         Raises :class:`SixDofParameterError` (a ParameterError, hence a ValueError) for a
         non-positive or non-finite ``h``, a non-finite input or the Euler-angle singularity,
         :class:`SixDofDivergenceError` (also a DivergenceError) for a state that becomes
-        non-finite; the state is then left unchanged.
+        non-finite and, with ``on_surface = SURFACE_STOP``, :class:`SixDofSurfaceError` for a step
+        that ends at depth <= 0; the state is then left unchanged.
         """
         if not (isinstance(h, (int, float)) and math.isfinite(h) and h > 0.0):
             raise SixDofParameterError(f"step size = {h!r} s is out of range: allowed (0, +inf) s")
@@ -669,20 +701,30 @@ class SixDofPlant:
                     raise SixDofDivergenceError(
                         f"state {name} = {value!r} became non-finite over [{t!r}, {t + h!r}] s; step not taken"
                     )
+        if new[Y] >= 0.0:  # depth <= 0: the free surface the model does not have
+            if self.on_surface == SURFACE_STOP:
+                raise SixDofSurfaceError(
+                    f"the vehicle reaches the free surface over [{t!r}, {t + h!r}] s (depth {-new[Y]!r} m): "
+                    "the 6-DOF model has no free surface (on_surface = 1: stop); step not taken"
+                )
+            if self.surfaced_at is None:
+                self.surfaced_at = t + h
         self.x = new
         self.t = t + h
 
     def get_state(self):
         """JSON-compatible copy of the complete state."""
-        return {"x": list(self.x), "t": self.t}
+        return {"x": list(self.x), "t": self.t, "surfaced_at": self.surfaced_at}
 
     def set_state(self, state):
         """Restore a state saved by :meth:`get_state`."""
         x = [float(v) for v in state["x"]]
         if len(x) != NX:
             raise SixDofParameterError(f"plant state has {len(x)} entries, expected {NX}")
+        surfaced_at = state.get("surfaced_at")
         self.x = x
         self.t = float(state["t"])
+        self.surfaced_at = None if surfaced_at is None else float(surfaced_at)
 
 
 def _require_finite(name, value):
