@@ -123,7 +123,7 @@ def _input_value(k, j):
 class Runner:
     """One instantiated FMU and its call sequence as ctypes arrays."""
 
-    def __init__(self, unzipdir, name, params, step, calls, vr_of=None):
+    def __init__(self, unzipdir, name, params, step, calls, vr_of=None, skip_unknown=False):
         from fmpy import read_model_description
         from fmpy.fmi2 import FMU2Slave
 
@@ -136,6 +136,8 @@ class Runner:
         self.fmu.setupExperiment(startTime=0.0)
         self.fmu.enterInitializationMode()
         for k, v in params.items():
+            if skip_unknown and k not in vars_:  # a baseline build older than the parameter
+                continue
             var = vars_[k]
             if var.type == "Real":
                 self.fmu.setReal([var.valueReference], [float(v)])
@@ -292,7 +294,7 @@ def main():
             runners[name] = (ours, empty, model_loop(name, params, step, calls), n_in, n_out, len(calls) + 1)
             if args.baseline:
                 unz = extract(str(Path(args.baseline) / f"{name}.fmu"), unzipdir=str(tmp / f"base_{name}"))
-                baselines[name] = Runner(unz, f"base_{name}", params, step, calls)
+                baselines[name] = Runner(unz, f"base_{name}", params, step, calls, skip_unknown=True)
         times = {name: ([], [], [], []) for name in names}
         for name, (ours, empty, model, *_rest) in runners.items():  # warm-up
             ours.run(200)

@@ -255,24 +255,22 @@ def initial_state(p):
 def evaluate_outputs(x, psi, w, beta, r, p, enabled=True):
     """Outputs and the part of the state derivative that does not depend on delta and du.
 
-    Returns ``(out, xdot)``: ``out`` a tuple in OUTPUT_NAMES order, ``xdot`` a list (the
-    reference-filter entries are unused: that filter is discretised exactly). Complete ``xdot``
-    with :func:`feedback_rates`. ``u`` never depends on delta or du (no algebraic loop through
-    the actuator).
+    Returns ``(out, xdot)``: ``out`` a tuple in OUTPUT_NAMES order, ``xdot`` a list in
+    STATE_NAMES order (the reference-filter entries are unused: that filter is discretised
+    exactly). Complete ``xdot`` with :func:`feedback_rates`. ``u`` never depends on delta or du
+    (no algebraic loop through the actuator).
     """
-    psi_d, psi_d_dot = x[I_PSI_D], x[I_PSI_D_DOT]
+    psi_d, psi_d_dot, h1, h2, b_hat, rho, d_hat, g_hat, mu_hat, c3_hat, w_hat, w_aw, int_e = x
     wn = p.wn_ref
     psi_d_ddot = wn * wn * (r - psi_d) - 2.0 * wn * psi_d_dot  # reference filter (paper notes §5)
     e = psi - psi_d
     e_dot = w - psi_d_dot
     lam = p.lam
     s = e_dot + lam * e  # sliding surface (7)-(8)
-    h1, h2, b_hat, rho = x[I_H1], x[I_H2], x[I_B], x[I_RHO]
-    xdot = [0.0] * 13
-    xdot[I_INT] = e
+    dh1 = dh2 = db = drho = dd = dg = dmu = dwhat = 0.0  # state derivatives (STATE_NAMES)
     law = p.law
     if law == LAW_PID:
-        u = -p.kp * e - p.ki * x[I_INT] - p.kd * e_dot  # Section 5 PID baseline
+        u = -p.kp * e - p.ki * int_e - p.kd * e_dot  # Section 5 PID baseline
     else:
         # switching function: sgn(s) or the boundary layer (19), sat(s/phi)
         if p.switching == SWITCH_BOUNDARY:
@@ -286,36 +284,33 @@ def evaluate_outputs(x, psi, w, beta, r, p, enabled=True):
         if law == LAW_ASMC:
             big_l = -p.tau * s - (p.k + rho) * sw - hphi + common  # (13)
             u = b_hat * big_l
-            xdot[I_H1], xdot[I_H2] = p.k1 * w * s, p.k1 * beta * s  # (14)
-            xdot[I_B] = -p.k2 * big_l * s
-            xdot[I_RHO] = p.k3 * abs(s)
+            dh1, dh2 = p.k1 * w * s, p.k1 * beta * s  # (14)
+            db = -p.k2 * big_l * s
+            drho = p.k3 * abs(s)
         else:
-            w_tilde = x[I_WHAT] - w
-            d_hat = x[I_D]
-            xdot[I_D] = -p.k06 * w_tilde  # (26)/(38)
-            xdot[I_H1] = p.k01 * (w * s - w_tilde * w)  # (30)/(39)
-            xdot[I_H2] = p.k01 * (beta * s - w_tilde * beta)
-            xdot[I_RHO] = p.k03 * abs(s)
+            w_tilde = w_hat - w
+            dd = -p.k06 * w_tilde  # (26)/(38)
+            dh1 = p.k01 * (w * s - w_tilde * w)  # (30)/(39)
+            dh2 = p.k01 * (beta * s - w_tilde * beta)
+            drho = p.k03 * abs(s)
             if law == LAW_ASMC_DO:
-                g_hat, mu_hat = x[I_G], x[I_MU]
                 big_l = -p.tau * s - (p.k + rho) * sw - g_hat - hphi - d_hat + common  # (27)-(29)
                 u = b_hat * big_l
-                xdot[I_WHAT] = d_hat + mu_hat * u + g_hat + hphi - p.k07 * w_tilde  # (26)
-                xdot[I_B] = -p.k02 * big_l * s
-                xdot[I_G] = p.k04 * (s - w_tilde)
-                xdot[I_MU] = -p.k05 * w_tilde * u
+                dwhat = d_hat + mu_hat * u + g_hat + hphi - p.k07 * w_tilde  # (26)
+                db = -p.k02 * big_l * s
+                dg = p.k04 * (s - w_tilde)
+                dmu = -p.k05 * w_tilde * u
             else:
-                big_l = -p.tau * (s - x[I_WAW]) - (p.k + rho) * sw - hphi - d_hat + common  # (37)
+                big_l = -p.tau * (s - w_aw) - (p.k + rho) * sw - hphi - d_hat + common  # (37)
                 u = b_hat * big_l
-                xdot[I_WHAT] = d_hat + hphi - p.k07 * w_tilde  # (38) without c3_hat*delta
-                xdot[I_B] = -p.k02 * big_l * s
+                dwhat = d_hat + hphi - p.k07 * w_tilde  # (38) without c3_hat*delta
+                db = -p.k02 * big_l * s
         if p.mode == MODE_ROBUST:
-            xdot[I_RHO] -= p.sigma_rho * (rho - p.rho_0)
+            drho -= p.sigma_rho * (rho - p.rho_0)
     if not enabled:
         u = 0.0
-    out = (u, s, e, r, psi_d, psi_d_dot, psi_d_ddot, h1, h2, b_hat, rho)
-    out += (x[I_D], x[I_G], x[I_MU], x[I_C3], x[I_WHAT], x[I_WAW])
-    return out, xdot
+    out = (u, s, e, r, psi_d, psi_d_dot, psi_d_ddot, h1, h2, b_hat, rho, d_hat, g_hat, mu_hat, c3_hat, w_hat, w_aw)
+    return out, [0.0, 0.0, dh1, dh2, db, drho, dd, dg, dmu, 0.0, dwhat, 0.0, e]
 
 
 def feedback_rates(x, xdot, w, s, u, delta, du, p):
@@ -354,21 +349,24 @@ def evaluate(x, psi, w, beta, delta, du, r, p, enabled=True):
 
 
 def advance(x, xdot, r, p, decay=None):
-    """New state after one sample period: the exact reference-filter step, Euler for the rest,
-    then the robust-mode projections. ``decay`` is exp(-wn_ref*T) when the caller has it."""
+    """New state after one sample period: the exact reference-filter step, explicit Euler for the
+    rest, then the robust-mode projections. ``decay`` is exp(-wn_ref*T) when the caller has it."""
     T = p.sample_period
-    new = [xi + T * di for xi, di in zip(x, xdot)]
-    new[I_PSI_D], new[I_PSI_D_DOT] = filter_step_exact(x, r, p.wn_ref, T, decay)
+    psi_d, psi_d_dot = filter_step_exact(x, r, p.wn_ref, T, decay)
+    _, _, h1, h2, b_hat, rho, d_hat, g_hat, mu_hat, c3_hat, w_hat, w_aw, int_e = x
+    _, _, dh1, dh2, db, drho, dd, dg, dmu, dc3, dwhat, dwaw, dint = xdot
+    h1, h2, b_hat, rho = h1 + T * dh1, h2 + T * dh2, b_hat + T * db, rho + T * drho
+    d_hat, g_hat, mu_hat, c3_hat = d_hat + T * dd, g_hat + T * dg, mu_hat + T * dmu, c3_hat + T * dc3
+    w_hat, w_aw, int_e = w_hat + T * dwhat, w_aw + T * dwaw, int_e + T * dint
     if p.mode == MODE_ROBUST:  # projections: clamp(v, lo, hi) = lo if v < lo else (hi if v > hi else v)
-        v, lo, hi = new[I_B], p.b_min, p.b_max
-        new[I_B] = lo if v < lo else (hi if v > hi else v)
-        v, lo, hi = new[I_C3], p.c3_min, p.c3bar
-        new[I_C3] = lo if v < lo else (hi if v > hi else v)
-        v, hi = new[I_MU], p.c3bar
-        new[I_MU] = 0.0 if v < 0.0 else (hi if v > hi else v)
-        v, hi = new[I_RHO], p.rho_max
-        new[I_RHO] = 0.0 if v < 0.0 else (hi if v > hi else v)
-    return new
+        lo, hi = p.b_min, p.b_max
+        b_hat = lo if b_hat < lo else (hi if b_hat > hi else b_hat)
+        lo, hi = p.c3_min, p.c3bar
+        c3_hat = lo if c3_hat < lo else (hi if c3_hat > hi else c3_hat)
+        mu_hat = 0.0 if mu_hat < 0.0 else (hi if mu_hat > hi else mu_hat)
+        hi = p.rho_max
+        rho = 0.0 if rho < 0.0 else (hi if rho > hi else rho)
+    return [psi_d, psi_d_dot, h1, h2, b_hat, rho, d_hat, g_hat, mu_hat, c3_hat, w_hat, w_aw, int_e]
 
 
 INPUT_NAMES = ("angle", "rate", "regressor", "delta", "du", "setpoint")
