@@ -90,14 +90,13 @@ class Var:
         ):
             raise ValueError(f"variable {self.name}: a bound is either closed (min/max) or open (exclusive_*)")
         if self.kind != "output" and self.type != "Boolean":
-            low_ok = (self.min is None or self.start >= self.min) and (
-                self.exclusive_min is None or self.start > self.exclusive_min
-            )
-            high_ok = (self.max is None or self.start <= self.max) and (
-                self.exclusive_max is None or self.start < self.exclusive_max
-            )
-            if not (low_ok and high_ok):
-                raise ValueError(f"variable {self.name}: start {self.start!r} is outside its bounds")
+            # a sequence is the start of every element of an array (FMI 3.0 subclass)
+            starts = self.start if isinstance(self.start, (list, tuple)) else (self.start,)
+            for x in starts:
+                low_ok = (self.min is None or x >= self.min) and (self.exclusive_min is None or x > self.exclusive_min)
+                high_ok = (self.max is None or x <= self.max) and (self.exclusive_max is None or x < self.exclusive_max)
+                if not (low_ok and high_ok):
+                    raise ValueError(f"variable {self.name}: start {self.start!r} is outside its bounds")
 
     def bounds_text(self):
         """The allowed range as text, open ends with parentheses, e.g. ``(0.0, +inf)``; '' if none."""
