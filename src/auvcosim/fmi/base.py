@@ -67,14 +67,15 @@ _SCHEMA = {"Real": float, "Integer": int, "Boolean": bool}
 _MAX_PLANS = 256  # call signatures remembered per type and phase (more: the cache starts over)
 
 
-class SavedState:
-    """An FMU state in memory: the identity of the FMU that saved it and the JSON-compatible payload."""
+class SavedState(dict):
+    """An FMU state in memory: the JSON-compatible payload (this dict) and the identity of the FMU
+    that saved it (an attribute). A dict, so that any JSON encoder can write it."""
 
-    __slots__ = ("identity", "payload")
+    __slots__ = ("identity",)
 
     def __init__(self, identity, payload):
+        super().__init__(payload)
         self.identity = identity
-        self.payload = payload
 
 
 class InvalidState:
@@ -440,14 +441,14 @@ class ModelSlave(Fmi2Slave):
         if isinstance(state, InvalidState):
             return state.reason
         t = self._tab
-        if not isinstance(state, SavedState):  # another FMU's SavedState is another class (its own bundle)
-            other = getattr(state, "identity", None)
-            if isinstance(other, str):
-                return f"state of {other!r}, this FMU is {t.identity!r}"
+        other = getattr(state, "identity", None)  # another FMU's SavedState is another class (its own bundle)
+        if isinstance(other, str) and other != t.identity:
+            return f"state of {other!r}, this FMU is {t.identity!r}"
+        if not isinstance(state, dict):
             return f"not a state of this FMU (a {type(state).__name__})"
-        if state.identity != t.identity:
-            return f"state of {state.identity!r}, this FMU is {t.identity!r}"
-        payload = state.payload
+        # a plain dict: decoded by another decoder of the same format (its identity was checked
+        # there, e.g. by the C layer); the schema check below still applies
+        payload = state
         problem = _state.check(payload, t.schema)
         if problem is not None:
             return f"the payload is not a state of this model: {problem}"
@@ -484,7 +485,7 @@ class ModelSlave(Fmi2Slave):
     def _fmu_state_to_bytes(cls, state):
         try:
             if isinstance(state, SavedState):
-                return _state.encode(state.identity, state.payload)
+                return _state.encode(state.identity, dict(state))
         except Exception:  # never let an exception reach pythonfmu; empty bytes fail to decode
             pass
         return b""
