@@ -207,14 +207,22 @@ def test_bad_state_bytes_of_every_kind_are_refused_and_leave_the_instance_unchan
     assert r["identity"] == "AuvHeadingPlant:" + _source_hash(plant[1])  # the build's source hash
 
 
-def test_fatal_instances_are_quarantined_and_the_process_survives(unzipped, auvs_fmus):
-    # project FMU (no AUVS check yet: pythonfmu's decoder raises) and the AUVS one (a well-formed
-    # header around an unreadable payload): 20 fmi2Fatal instances each, then a good run
-    for unzip in (unzipped["AuvHeadingPlant"], auvs_fmus["AuvHeadingPlant"][1]):
-        r = run_case("fatal", unzip)
-        assert r["statuses"] == [[FATAL] * 5] * 20
-        assert r["after_ok"]
-        assert "only fmi2FreeInstance is allowed" in r["last"]
+def test_fatal_instances_are_quarantined_and_the_process_survives(auvs_fmus):
+    # the test-only decoder raises on a well-formed header around an unreadable payload, which
+    # pythonfmu turns into fmi2Fatal: 20 such instances, every later call answered by the shim, then
+    # a good run
+    r = run_case("fatal", auvs_fmus["AuvHeadingPlant"][1])
+    assert r["statuses"] == [[FATAL] * 5] * 20
+    assert r["after_ok"]
+    assert "only fmi2FreeInstance is allowed" in r["last"]
+
+
+def test_the_project_decoder_never_lets_a_bad_payload_go_fatal(unzipped):
+    # the same poisoned state for the project's FMU: its decoder reports it and raises nothing, so
+    # the instance stays usable (doStep, get, terminate, reset all OK) in each of the 20 rounds
+    r = run_case("fatal", unzipped["AuvHeadingPlant"])
+    assert r["statuses"] == [[OK] * 5] * 20
+    assert r["after_ok"]
 
 
 def test_fifty_bad_calls_then_a_good_run(auvs_fmus):
