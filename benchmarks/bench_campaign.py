@@ -154,36 +154,43 @@ def bench_real(tmp, ssp, runs, run_seconds, rounds):
     spec_path = tmp / "direct.toml"
     spec_path.write_text(spec_text(ssp, samples=2, stop=run_seconds))
     spec = load_spec(spec_path)
-    direct = []
+    small, large = max(2, runs // 4), runs
+    direct, in_worker = [], []
+    walls = {(w, n): [] for w in (1, 2) for n in (small, large)}
     with master.Simulator(ssp) as sim:
-        for i in range(2 * rounds):
+
+        def one_direct(i):
             m = master.Metrics(**spec.metrics.observer_kwargs())
             t0 = time.perf_counter()
-            sim.run(parameter_set="C-asmc-do-aw-robust-bl", parameters={"plant.c3": 104.3 * (0.9 + 0.1 * i)},
+            sim.run(parameter_set="C-asmc-do-aw-robust-bl", parameters={"plant.c3": 104.3 * (0.9 + 0.01 * i)},
                     stop_time=run_seconds, step_size=0.001, record=[], observers=[m])  # fmt: skip
             direct.append(time.perf_counter() - t0)
+
+        one_direct(0)  # the first run of a Simulator instantiates the FMUs
+        direct.clear()
+        for r in range(rounds):  # interleaved: direct runs, then campaigns of two sizes on 1 and 2 workers
+            for w in (1, 2):
+                one_direct(len(direct))
+                for n in (small, large):
+                    wall, summary, df = campaign(tmp, ssp, "real", w, "auvcosim.campaign.worker:make_runner", n,
+                                                 stop=run_seconds, rounds_tag=f"{w}-{n}-{r}")  # fmt: skip
+                    walls[(w, n)].append(wall)
+                    in_worker += df["wall_s"].iloc[w:].tolist()  # the first run per worker also loads the system
     bare = statistics.median(direct)
-    print(f"  direct Simulator.run in this process   {bare:8.2f} s per run (median of {len(direct)})")
-    rates = {1: [], 2: []}
-    per_run = {1: [], 2: []}
-    for r in range(rounds):
-        for w in (1, 2):
-            wall, summary, df = campaign(tmp, ssp, "real", w, "auvcosim.campaign.worker:make_runner", runs,
-                                         stop=run_seconds, rounds_tag=f"{w}-{r}")  # fmt: skip
-            rates[w].append(summary["ran"] / wall)
-            per_run[w].append(float(df["wall_s"].iloc[w:].median()))  # the first run of each worker loads the system
-    r1, r2 = max(rates[1]), max(rates[2])
-    print(f"  {runs} runs, 1 worker                    {r1:8.3f} runs/s")
-    print(f"  {runs} runs, 2 workers                   {r2:8.3f} runs/s   ratio {r2 / r1:.2f} (target >= 1.8)")
-    worker_run = min(per_run[1])
-    print(f"  one run inside a worker (median)       {worker_run:8.2f} s")
-    wall_per_run = runs / r1
-    print(
-        f"  overhead per run (1 worker, campaign wall / runs - direct run): {wall_per_run - bare:+.3f} s "
-        f"= {100 * (wall_per_run - bare) / bare:+.1f} % of the run (target <= 5 %; includes cluster start "
-        f"and the system's first load, spread over {runs} runs)"
-    )
-    print(f"  overhead inside the worker (run host + metrics + reset): {100 * (worker_run - bare) / bare:+.1f} %")
+    print(f"  direct Simulator.run in this process   {bare:8.3f} s per run (median of {len(direct)}, interleaved)")
+    rate = {}
+    for w in (1, 2):
+        ts, tl = min(walls[(w, small)]), min(walls[(w, large)])
+        rate[w] = (large - small) / (tl - ts)
+        print(f"  {w} worker(s): {small} runs {ts:6.1f} s, {large} runs {tl:6.1f} s (wall, cluster start included): "
+              f"{rate[w]:.3f} runs/s added")  # fmt: skip
+    print(f"  throughput ratio 2 / 1 workers: {rate[2] / rate[1]:.2f} (target >= 1.8 on an idle 2-core machine)")
+    per_run = 1.0 / rate[1]
+    print(f"  wall per added run on 1 worker {per_run:.3f} s: overhead {per_run - bare:+.3f} s = "
+          f"{100 * (per_run - bare) / bare:+.1f} % of a direct run (target <= 5 %)")  # fmt: skip
+    med = statistics.median(in_worker)
+    print(f"  one run inside a worker (row wall_s, median of {len(in_worker)}): {med:.3f} s = "
+          f"{100 * (med - bare) / bare:+.1f} % against the direct run")  # fmt: skip
 
 
 def bench_memory(tmp, ssp, n_runs):
@@ -196,6 +203,7 @@ def bench_memory(tmp, ssp, n_runs):
     import threading
 
     import psutil
+    import pyarrow.parquet as pq
     from distributed import Client
 
     from auvcosim.campaign import run_campaign
@@ -213,7 +221,9 @@ def bench_memory(tmp, ssp, n_runs):
         while not done.is_set():
             kids = proc.children()
             rss = [proc.memory_info().rss] + [k.memory_info().rss for k in kids]
-            stored = sum(f.read_text().count("\n") for f in (tmp / "mem-out" / "results").glob("_journal-*"))
+            res = tmp / "mem-out" / "results"
+            stored = sum(f.read_text().count("\n") for f in res.glob("_journal-*"))
+            stored += sum(pq.read_metadata(p).num_rows for p in res.glob("part-*.parquet"))
             samples.append((time.monotonic() - start, stored, rss))
             time.sleep(2.0)
         c.close()
@@ -227,7 +237,7 @@ def bench_memory(tmp, ssp, n_runs):
         done.set()
         t.join(timeout=10)
     for when, stored, rss in samples[:: max(1, len(samples) // 12)]:
-        print(f"  t = {when:6.0f} s, ~{stored:5d} rows in the journal: worker {rss[0] / 2**20:7.1f} MiB, "
+        print(f"  t = {when:6.0f} s, {stored:5d} rows stored: worker {rss[0] / 2**20:7.1f} MiB, "
               f"run host {(rss[1] if len(rss) > 1 else 0) / 2**20:7.1f} MiB")  # fmt: skip
 
 

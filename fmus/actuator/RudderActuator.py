@@ -6,10 +6,13 @@ The build points the ``auvcosim`` imports below at the FMU's bundled copy (src/a
 from auvcosim.fmi import base as _base
 from auvcosim.fmi import spec as _spec
 from auvcosim.models import actuator as _act
+from auvcosim.models import params as _params
 
 Var = _spec.Var
-_DEG = _act.DEG
+# Start values: the Section 5 actuator (paper notes §3 and §5), '+' layout, per-fin clipping
+_D = _params.fmu_defaults()["actuator"]
 _CMD = ("delta_r_cmd", "delta_e_cmd", "delta_d_cmd")
+_STOP = {"min": -1.5707963267948966, "max": 1.5707963267948966}  # rad, the largest allowed delta_max
 
 
 class RudderActuator(_base.ModelSlave):
@@ -29,7 +32,7 @@ class RudderActuator(_base.ModelSlave):
             "parameter",
             "Fin layout: 0 = '+' (rudder pair, elevator pair), 1 = 'x' (four fins)",
             "1",
-            0,
+            _D["layout"],
             type="Integer",
             min=0,
             max=1,
@@ -39,44 +42,61 @@ class RudderActuator(_base.ModelSlave):
             "parameter",
             "Allocation: 0 = per-fin clipping, 1 = common scale factor (keeps the command direction)",
             "1",
-            0,
+            _D["allocation"],
             type="Integer",
             min=0,
             max=1,
         ),
-        Var("m_l", "parameter", "Dead-zone slope left of the dead band m_l > 0 (Section 5: 0.3)", "1", 0.3, min=0.0),
-        Var("m_r", "parameter", "Dead-zone slope right of the dead band m_r > 0 (Section 5: 0.12)", "1", 0.12, min=0.0),
+        Var(
+            "m_l",
+            "parameter",
+            "Dead-zone slope left of the dead band m_l > 0 (Section 5: 0.3; 0 is refused, an open bound)",
+            "1",
+            _D["m_l"],
+            exclusive_min=0.0,
+        ),
+        Var(
+            "m_r",
+            "parameter",
+            "Dead-zone slope right of the dead band m_r > 0 (Section 5: 0.12; 0 is refused, an open bound)",
+            "1",
+            _D["m_r"],
+            exclusive_min=0.0,
+        ),
         Var(
             "b_l",
             "parameter",
-            "Dead-zone width left b_l >= 0 (Section 5: 1.3 deg)",
+            "Dead-zone width left, 0 <= b_l <= 90 deg (Section 5: 1.3 deg)",
             "rad",
-            1.3 * _DEG,
+            _D["b_l"],
             min=0.0,
             max=1.5707963267948966,
         ),
         Var(
             "b_r",
             "parameter",
-            "Dead-zone width right b_r >= 0 (Section 5: 1 deg)",
+            "Dead-zone width right, 0 <= b_r <= 90 deg (Section 5: 1 deg)",
             "rad",
-            1.0 * _DEG,
+            _D["b_r"],
             min=0.0,
             max=1.5707963267948966,
         ),
         Var(
             "delta_max",
             "parameter",
-            "Fin saturation limit > 0, eq. (35) (Section 5: 12 deg)",
+            "Fin saturation limit, 0 < delta_max <= 90 deg, eq. (35) (Section 5: 12 deg; 0 is refused, an open bound)",
             "rad",
-            12.0 * _DEG,
-            min=0.0,
+            _D["delta_max"],
+            exclusive_min=0.0,
             max=1.5707963267948966,
         ),
-        Var("tau_servo", "parameter", "Servo first-order lag time constant, 0 = off", "s", 0.0, min=0.0),
-        Var("rate_max", "parameter", "Fin rate limit, 0 = off", "rad/s", 0.0, min=0.0),
+        Var(
+            "tau_servo", "parameter", "Servo first-order lag time constant >= 0, 0 = off", "s", _D["tau_servo"], min=0.0
+        ),
+        Var("rate_max", "parameter", "Fin rate limit >= 0, 0 = off", "rad/s", _D["rate_max"], min=0.0),
     ) + tuple(
-        Var(n, "output", d, "rad", 0.0, depends=_CMD, init_depends=_CMD)
+        # fins and realised deflections never pass the stop delta_max <= pi/2; the deficits are unbounded
+        Var(n, "output", d, "rad", 0.0, depends=_CMD, init_depends=_CMD, **({} if n.startswith("du") else _STOP))
         for n, d in (
             ("fin1", "Fin 1 deflection (see the fin table in the documentation)"),
             ("fin2", "Fin 2 deflection"),
@@ -91,24 +111,18 @@ class RudderActuator(_base.ModelSlave):
         )
     )
 
-    def make_model(self):
-        p = _act.ActuatorParams(
-            layout=self.layout,
-            allocation=self.allocation,
-            m_l=self.m_l,
-            m_r=self.m_r,
-            b_l=self.b_l,
-            b_r=self.b_r,
-            delta_max=self.delta_max,
-            tau_servo=self.tau_servo,
-            rate_max=self.rate_max,
-        )
+    MODEL_STATE = _act.Actuator.STATE_SCHEMA
+
+    def make_model(self, v, t0):
+        p = _act.ActuatorParams(**{n: v[n] for n in _act.ActuatorParams.__dataclass_fields__})
         model = _act.Actuator(p)
-        model.initialize(self.delta_r_cmd, self.delta_e_cmd, self.delta_d_cmd)
+        model.initialize(v["delta_r_cmd"], v["delta_e_cmd"], v["delta_d_cmd"])
         return model
 
-    def compute_outputs(self):
-        return self._model.outputs(self.delta_r_cmd, self.delta_e_cmd, self.delta_d_cmd)
+    def output_functions(self, model):
+        values = model.output_values
+        return (lambda inputs: values(inputs[0], inputs[1], inputs[2]),)
 
-    def advance(self, t, h):
-        self._model.step(t, h, self.delta_r_cmd, self.delta_e_cmd, self.delta_d_cmd)
+    def stepper(self, model):
+        advance = model.advance
+        return lambda t, h, inputs: advance(t, h, inputs[0], inputs[1], inputs[2])

@@ -36,15 +36,25 @@ Laws (parameter ``law``):
                               = 0                                                         otherwise
       robust:        w_aw_dot = -kstar*w_aw + du     (the linear auxiliary system)
 
-  ``du`` is the saturation deficit delivered by the actuator (its ``du_*`` output) and ``delta``
-  the realised deflection. As printed, (36) never activates from w_aw = 0 (paper notes §2): for
-  |w_aw| >= iota, w_aw*w_aw_dot <= -(kstar - 1/2)*w_aw^2 < 0.
+  ``delta`` is the realised deflection. ``du`` is the input error Delta u: in literal mode the
+  paper's ``delta - u`` (realised deflection minus this sample's command, so it contains the
+  dead-zone as well as the stop, paper notes §2); in robust mode, by default (``du_source = 1``),
+  the ``du`` input, i.e. the actuator's stop deficit ``sat(DZ(u)) - DZ(u)`` (paper notes §3):
+  a compensator meant to react to the stop must not also integrate the dead-zone's offset,
+  which the observer already estimates (D_hat, g_hat); ``du_source = 0`` gives ``delta - u`` in
+  robust mode too. As printed, (36) never activates from w_aw = 0 (paper notes §2): for
+  |w_aw| >= iota, w_aw*w_aw_dot <= -(kstar - 1/2)*w_aw^2 < 0, so from w_aw_0 = 0 the choice of
+  Delta u changes nothing in literal mode. That decay holds in continuous time only: explicit
+  Euler over T = 1 ms is not monotone above iota, because the term
+  (|c3bar*s*du| + du^2/2)*w_aw/|w_aw|^2 is stiff near the band: from |w_aw| = 1 deg/s with the
+  rudder at its stop one Euler step overshoots to the other sign with a larger magnitude, and
+  |w_aw| grows past 20 deg/s within 4 ms (tests/test_models.py, fmus/controller/readme.md).
 
 Modes (parameter ``mode``): ``MODE_LITERAL`` (0) follows the paper exactly. ``MODE_ROBUST`` (1)
 adds: projection of b_hat (and b1_hat) onto [b_min, b_max], of c3_hat onto [c3_min, c3bar] and
 mu_hat onto [0, c3bar]; leakage ``-sigma_rho*(rho_hat - rho0)`` and the bound [0, rho_max] on
 rho_hat; optionally (``freeze_on_saturation``) no update of b_hat and rho_hat while the actuator
-reports a saturation deficit; and the linear anti-windup compensator above.
+reports a stop deficit (the ``du`` input is not 0); and the linear anti-windup compensator above.
 
 Sampled data. The controller is a digital controller with period ``T = sample_period``. Sample
 instants are ``t_n = t0 + n*T`` (integer counter, no accumulated time). At a sample instant the
@@ -61,8 +71,8 @@ See ``fmus/controller/readme.md`` for how this maps onto FMI communication steps
 import math
 from dataclasses import dataclass, fields
 
-from .errors import DivergenceError, require_choice, require_finite, require_range
-from .reference import filter_accel, filter_step_exact, square_wave
+from .errors import DivergenceError, ParameterError, require_choice, require_finite, require_range
+from .reference import filter_step_exact, square_wave
 from .sampling import SampledSystem
 
 LAW_PID, LAW_ASMC, LAW_ASMC_DO, LAW_ASMC_DO_AW = 0, 1, 2, 3
@@ -81,6 +91,11 @@ SWITCH_SGN, SWITCH_BOUNDARY = 0, 1
 SWITCHINGS = {SWITCH_SGN: "sgn(s)", SWITCH_BOUNDARY: "boundary layer sat(s/phi), eq. (19)"}
 SETPOINT_INPUT, SETPOINT_SQUARE = 0, 1
 SETPOINT_SOURCES = {SETPOINT_INPUT: "the setpoint input", SETPOINT_SQUARE: "internal square wave (paper notes §5)"}
+DU_PAPER, DU_DEFICIT = 0, 1
+DU_SOURCES = {
+    DU_PAPER: "delta - u, the paper's input error (dead-zone and stop)",
+    DU_DEFICIT: "the du input, the actuator's stop deficit sat(DZ(u)) - DZ(u)",
+}
 
 C3_NOMINAL = 1.8207 * 180.0 / math.pi  # 1/s^2, Section 5 in reading C (paper notes §4)
 
@@ -178,6 +193,7 @@ class ControllerParams:
     setpoint_source: int = 0  # 0: the setpoint input; 1: internal square wave (paper notes §5)
     square_amplitude: float = 0.5009  # rad, paper notes §5 (28.7 deg)
     square_period: float = 100.0  # s, paper notes §5
+    du_source: int = DU_DEFICIT  # robust mode: input error of the anti-windup law (literal: always delta - u)
 
     def check(self):
         """Raise ParameterError naming the first parameter out of its allowed range."""
@@ -186,6 +202,7 @@ class ControllerParams:
         require_choice("switching", self.switching, SWITCHINGS)
         require_choice("freeze_on_saturation", self.freeze_on_saturation, {0: "off", 1: "on"})
         require_choice("setpoint_source", self.setpoint_source, SETPOINT_SOURCES)
+        require_choice("du_source", self.du_source, DU_SOURCES)
         require_finite("square_amplitude", self.square_amplitude)
         require_range("square_period", self.square_period, low=0.0, low_open=True, unit="s")
         require_range("sample_period", self.sample_period, low=0.0, low_open=True, unit="s")
@@ -226,17 +243,6 @@ def param_names():
     return [f.name for f in fields(ControllerParams)]
 
 
-def _switch(s, p):
-    if p.switching == SWITCH_BOUNDARY:
-        v = s / p.phi
-        return v if -1.0 <= v <= 1.0 else (1.0 if v > 0.0 else -1.0)
-    return 1.0 if s > 0.0 else (-1.0 if s < 0.0 else 0.0)
-
-
-def _clamp(v, lo, hi):
-    return lo if v < lo else (hi if v > hi else v)
-
-
 def initial_state(p):
     """The internal state at the start (reference filter at 0, Section 5 initial estimates)."""
     x = [0.0] * len(STATE_NAMES)
@@ -249,92 +255,86 @@ def initial_state(p):
 def evaluate_outputs(x, psi, w, beta, r, p, enabled=True):
     """Outputs and the part of the state derivative that does not depend on delta and du.
 
-    Returns ``(out, xdot)``: ``out`` a dict with OUTPUT_NAMES, ``xdot`` a list (the
-    reference-filter entries are unused: that filter is discretised exactly). Complete ``xdot``
-    with :func:`feedback_rates`. ``u`` never depends on delta or du (no algebraic loop through
-    the actuator).
+    Returns ``(out, xdot)``: ``out`` a tuple in OUTPUT_NAMES order, ``xdot`` a list in
+    STATE_NAMES order (the reference-filter entries are unused: that filter is discretised
+    exactly). Complete ``xdot`` with :func:`feedback_rates`. ``u`` never depends on delta or du
+    (no algebraic loop through the actuator).
     """
-    psi_d, psi_d_dot = x[I_PSI_D], x[I_PSI_D_DOT]
-    psi_d_ddot = filter_accel(x, r, p.wn_ref)
+    psi_d, psi_d_dot, h1, h2, b_hat, rho, d_hat, g_hat, mu_hat, c3_hat, w_hat, w_aw, int_e = x
+    wn = p.wn_ref
+    psi_d_ddot = wn * wn * (r - psi_d) - 2.0 * wn * psi_d_dot  # reference filter (paper notes §5)
     e = psi - psi_d
     e_dot = w - psi_d_dot
-    s = e_dot + p.lam * e
-    h1, h2, b_hat, rho = x[I_H1], x[I_H2], x[I_B], x[I_RHO]
-    xdot = [0.0] * len(STATE_NAMES)
-    xdot[I_INT] = e
+    lam = p.lam
+    s = e_dot + lam * e  # sliding surface (7)-(8)
+    dh1 = dh2 = db = drho = dd = dg = dmu = dwhat = 0.0  # state derivatives (STATE_NAMES)
     law = p.law
     if law == LAW_PID:
-        u = -p.kp * e - p.ki * x[I_INT] - p.kd * e_dot
+        u = -p.kp * e - p.ki * int_e - p.kd * e_dot  # Section 5 PID baseline
     else:
-        sw = _switch(s, p)
+        # switching function: sgn(s) or the boundary layer (19), sat(s/phi)
+        if p.switching == SWITCH_BOUNDARY:
+            sw = s / p.phi
+            if not -1.0 <= sw <= 1.0:
+                sw = 1.0 if sw > 0.0 else -1.0
+        else:
+            sw = 1.0 if s > 0.0 else (-1.0 if s < 0.0 else 0.0)
         hphi = h1 * w + h2 * beta
-        common = psi_d_ddot - p.lam * e_dot
+        common = psi_d_ddot - lam * e_dot
         if law == LAW_ASMC:
             big_l = -p.tau * s - (p.k + rho) * sw - hphi + common  # (13)
             u = b_hat * big_l
-            xdot[I_H1], xdot[I_H2] = p.k1 * w * s, p.k1 * beta * s  # (14)
-            xdot[I_B] = -p.k2 * big_l * s
-            xdot[I_RHO] = p.k3 * abs(s)
+            dh1, dh2 = p.k1 * w * s, p.k1 * beta * s  # (14)
+            db = -p.k2 * big_l * s
+            drho = p.k3 * abs(s)
         else:
-            w_tilde = x[I_WHAT] - w
-            d_hat = x[I_D]
-            xdot[I_D] = -p.k06 * w_tilde  # (26)/(38)
-            xdot[I_H1] = p.k01 * (w * s - w_tilde * w)  # (30)/(39)
-            xdot[I_H2] = p.k01 * (beta * s - w_tilde * beta)
-            xdot[I_RHO] = p.k03 * abs(s)
+            w_tilde = w_hat - w
+            dd = -p.k06 * w_tilde  # (26)/(38)
+            dh1 = p.k01 * (w * s - w_tilde * w)  # (30)/(39)
+            dh2 = p.k01 * (beta * s - w_tilde * beta)
+            drho = p.k03 * abs(s)
             if law == LAW_ASMC_DO:
-                g_hat, mu_hat = x[I_G], x[I_MU]
                 big_l = -p.tau * s - (p.k + rho) * sw - g_hat - hphi - d_hat + common  # (27)-(29)
                 u = b_hat * big_l
-                xdot[I_WHAT] = d_hat + mu_hat * u + g_hat + hphi - p.k07 * w_tilde  # (26)
-                xdot[I_B] = -p.k02 * big_l * s
-                xdot[I_G] = p.k04 * (s - w_tilde)
-                xdot[I_MU] = -p.k05 * w_tilde * u
+                dwhat = d_hat + mu_hat * u + g_hat + hphi - p.k07 * w_tilde  # (26)
+                db = -p.k02 * big_l * s
+                dg = p.k04 * (s - w_tilde)
+                dmu = -p.k05 * w_tilde * u
             else:
-                big_l = -p.tau * (s - x[I_WAW]) - (p.k + rho) * sw - hphi - d_hat + common  # (37)
+                big_l = -p.tau * (s - w_aw) - (p.k + rho) * sw - hphi - d_hat + common  # (37)
                 u = b_hat * big_l
-                xdot[I_WHAT] = d_hat + hphi - p.k07 * w_tilde  # (38) without c3_hat*delta
-                xdot[I_B] = -p.k02 * big_l * s
+                dwhat = d_hat + hphi - p.k07 * w_tilde  # (38) without c3_hat*delta
+                db = -p.k02 * big_l * s
         if p.mode == MODE_ROBUST:
-            xdot[I_RHO] -= p.sigma_rho * (rho - p.rho_0)
+            drho -= p.sigma_rho * (rho - p.rho_0)
     if not enabled:
         u = 0.0
-    out = {
-        "u": u,
-        "s": s,
-        "e": e,
-        "r": r,
-        "psi_d": psi_d,
-        "psi_d_dot": psi_d_dot,
-        "psi_d_ddot": psi_d_ddot,
-        "h_hat1": h1,
-        "h_hat2": h2,
-        "b_hat": b_hat,
-        "rho_hat": rho,
-        "D_hat": x[I_D],
-        "g_hat": x[I_G],
-        "mu_hat": x[I_MU],
-        "c3_hat": x[I_C3],
-        "w_hat": x[I_WHAT],
-        "w_aw": x[I_WAW],
-    }
-    return out, xdot
+    out = (u, s, e, r, psi_d, psi_d_dot, psi_d_ddot, h1, h2, b_hat, rho, d_hat, g_hat, mu_hat, c3_hat, w_hat, w_aw)
+    return out, [0.0, 0.0, dh1, dh2, db, drho, dd, dg, dmu, 0.0, dwhat, 0.0, e]
 
 
-def feedback_rates(x, xdot, w, s, delta, du, p):
-    """Add the terms driven by the realised deflection ``delta`` and the deficit ``du`` to ``xdot``
+def feedback_rates(x, xdot, w, s, u, delta, du, p):
+    """Add the terms driven by the realised deflection ``delta`` and the input error to ``xdot``
     (in place): (38) c3_hat*delta, (39) c3_hat_dot, (36) or the linear anti-windup, and the
-    robust-mode freezing of b_hat and rho_hat during saturation."""
+    robust-mode freezing of b_hat and rho_hat during saturation.
+
+    The input error Delta u of the anti-windup law: in literal mode the paper's ``delta - u``
+    (realised deflection minus ``u``, this sample's command: dead-zone and stop); in robust mode
+    the ``du`` input (the actuator's stop deficit) when ``du_source = 1`` (default), else
+    ``delta - u`` too. The freezing always looks at ``du`` (the stop deficit): the dead-zone
+    alone does not freeze the adaptation.
+    """
     robust = p.mode == MODE_ROBUST
     if p.law == LAW_ASMC_DO_AW:
         w_tilde = x[I_WHAT] - w
         w_aw = x[I_WAW]
         xdot[I_WHAT] += x[I_C3] * delta  # (38)
         xdot[I_C3] = -p.k08 * w_tilde * delta  # (39)
+        d_u = du if robust and p.du_source == DU_DEFICIT else delta - u  # Delta u of (34)-(36)
         if robust:
-            xdot[I_WAW] = -p.kstar * w_aw + du
+            xdot[I_WAW] = -p.kstar * w_aw + d_u
         elif abs(w_aw) >= p.iota:  # (36)
-            xdot[I_WAW] = -p.kstar * w_aw - (abs(p.c3bar * s * du) + 0.5 * du * du) * w_aw / (w_aw * w_aw) + du
+            xdot[I_WAW] = -p.kstar * w_aw - (abs(p.c3bar * s * d_u) + 0.5 * d_u * d_u) * w_aw / (w_aw * w_aw) + d_u
     if robust and p.law != LAW_PID and p.freeze_on_saturation and du != 0.0:
         xdot[I_B] = 0.0
         xdot[I_RHO] = 0.0
@@ -342,23 +342,31 @@ def feedback_rates(x, xdot, w, s, delta, du, p):
 
 
 def evaluate(x, psi, w, beta, delta, du, r, p, enabled=True):
-    """Outputs and the complete state derivative at one sample instant: ``(out, xdot)``."""
+    """Outputs and the complete state derivative at one sample instant: ``(out, xdot)``, ``out`` a
+    dict with OUTPUT_NAMES."""
     out, xdot = evaluate_outputs(x, psi, w, beta, r, p, enabled)
-    return out, feedback_rates(x, xdot, w, out["s"], delta, du, p)
+    return dict(zip(OUTPUT_NAMES, out)), feedback_rates(x, xdot, w, out[1], out[0], delta, du, p)
 
 
-def advance(x, xdot, r, p):
-    """New state after one sample period: the exact reference-filter step, Euler for the rest,
-    then the robust-mode projections."""
+def advance(x, xdot, r, p, decay=None):
+    """New state after one sample period: the exact reference-filter step, explicit Euler for the
+    rest, then the robust-mode projections. ``decay`` is exp(-wn_ref*T) when the caller has it."""
     T = p.sample_period
-    new = [xi + T * di for xi, di in zip(x, xdot)]
-    new[I_PSI_D], new[I_PSI_D_DOT] = filter_step_exact(x, r, p.wn_ref, T)
-    if p.mode == MODE_ROBUST:
-        new[I_B] = _clamp(new[I_B], p.b_min, p.b_max)
-        new[I_C3] = _clamp(new[I_C3], p.c3_min, p.c3bar)
-        new[I_MU] = _clamp(new[I_MU], 0.0, p.c3bar)
-        new[I_RHO] = _clamp(new[I_RHO], 0.0, p.rho_max)
-    return new
+    psi_d, psi_d_dot = filter_step_exact(x, r, p.wn_ref, T, decay)
+    _, _, h1, h2, b_hat, rho, d_hat, g_hat, mu_hat, c3_hat, w_hat, w_aw, int_e = x
+    _, _, dh1, dh2, db, drho, dd, dg, dmu, dc3, dwhat, dwaw, dint = xdot
+    h1, h2, b_hat, rho = h1 + T * dh1, h2 + T * dh2, b_hat + T * db, rho + T * drho
+    d_hat, g_hat, mu_hat, c3_hat = d_hat + T * dd, g_hat + T * dg, mu_hat + T * dmu, c3_hat + T * dc3
+    w_hat, w_aw, int_e = w_hat + T * dwhat, w_aw + T * dwaw, int_e + T * dint
+    if p.mode == MODE_ROBUST:  # projections: clamp(v, lo, hi) = lo if v < lo else (hi if v > hi else v)
+        lo, hi = p.b_min, p.b_max
+        b_hat = lo if b_hat < lo else (hi if b_hat > hi else b_hat)
+        lo, hi = p.c3_min, p.c3bar
+        c3_hat = lo if c3_hat < lo else (hi if c3_hat > hi else c3_hat)
+        mu_hat = 0.0 if mu_hat < 0.0 else (hi if mu_hat > hi else mu_hat)
+        hi = p.rho_max
+        rho = 0.0 if rho < 0.0 else (hi if rho > hi else rho)
+    return [psi_d, psi_d_dot, h1, h2, b_hat, rho, d_hat, g_hat, mu_hat, c3_hat, w_hat, w_aw, int_e]
 
 
 INPUT_NAMES = ("angle", "rate", "regressor", "delta", "du", "setpoint")
@@ -367,65 +375,73 @@ INPUT_NAMES = ("angle", "rate", "regressor", "delta", "du", "setpoint")
 class Controller(SampledSystem):
     """Sampled-data controller stepped in communication steps (the object the FMU wraps).
 
-    Sample-and-hold semantics of :class:`~.sampling.SampledSystem`: ``outputs(inputs)`` at the
-    current time, ``step(t, h, inputs)`` over every sample instant in ``[t, t + h)``.
-    ``inputs`` is a sequence in INPUT_NAMES order: angle, rate, regressor, delta, du, setpoint.
+    Sample-and-hold semantics of :class:`~.sampling.SampledSystem`: ``outputs(inputs)`` (a dict)
+    or ``output_values(inputs)`` (a tuple in OUTPUT_NAMES order) at the current time,
+    ``step(t, h, inputs)`` over every sample instant in ``[t, t + h)``. ``inputs`` is a sequence
+    in INPUT_NAMES order: angle, rate, regressor, delta, du, setpoint.
+
+    The law is evaluated once per sample: reading the outputs at a sample instant and then
+    stepping over it reuses that evaluation (keyed by the sample index and the inputs it used).
     """
 
     INPUT_NAMES = INPUT_NAMES
+    OUTPUT_NAMES = OUTPUT_NAMES
+    STATE_SCHEMA = dict(SampledSystem.clock_schema(len(OUTPUT_NAMES)), x=[float, len(STATE_NAMES)])
 
     def __init__(self, params=None, t0=0.0):
         self.params = params if params is not None else ControllerParams()
         self.params.check()
-        super().__init__(self.params.sample_period, t0)
-        self.x = initial_state(self.params)
-        self._cache = None  # (key, out, xdot) of the pending sample, reused by step()
-
-    def _enabled(self, ts):
-        return ts >= self.params.t_enable - self._tol()
-
-    def _resolve(self, ts, inputs):
         p = self.params
-        if p.setpoint_source == SETPOINT_SQUARE:
-            inputs = tuple(inputs[:5]) + (square_wave(ts, p.square_amplitude, p.square_period, self.t0),)
-        return inputs
+        super().__init__(p.sample_period, t0, len(OUTPUT_NAMES))
+        self.x = initial_state(p)
+        self._cache = None  # (key, out, xdot) of the pending sample, reused by step()
+        self._decay = math.exp(-p.wn_ref * p.sample_period)  # reference filter over one period
+        self._enable_from = p.t_enable - self._tol  # samples at or after this time are enabled
+        self._square = p.setpoint_source == SETPOINT_SQUARE
 
     def _evaluate(self, ts, inputs):
-        """(inputs with the setpoint resolved, outputs, xdot without the delta/du terms);
-        cached per sample, so reading outputs and then stepping evaluates the law once."""
-        inputs = self._resolve(ts, tuple(inputs))
-        key = (self.n, inputs[0], inputs[1], inputs[2], inputs[5])
+        """(setpoint used, outputs, xdot without the delta/du terms) at the sample ``ts``; cached
+        per sample, so reading outputs and then stepping evaluates the law once."""
+        psi, w, beta = inputs[0], inputs[1], inputs[2]
+        key = (self.n, psi, w, beta, None if self._square else inputs[5])
         c = self._cache
         if c is not None and c[0] == key:
-            return inputs, c[1], c[2]
-        out, xdot = evaluate_outputs(
-            self.x, inputs[0], inputs[1], inputs[2], inputs[5], self.params, enabled=self._enabled(ts)
-        )
-        self._cache = (key, out, xdot)
-        return inputs, out, xdot
+            return c[1], c[2], c[3]
+        if self._square:
+            p = self.params
+            r = square_wave(ts, p.square_amplitude, p.square_period, self.t0)
+        else:
+            r = inputs[5]
+        out, xdot = evaluate_outputs(self.x, psi, w, beta, r, self.params, ts >= self._enable_from)
+        self._cache = (key, r, out, xdot)
+        return r, out, xdot
 
     def _compute(self, ts, inputs):
         return self._evaluate(ts, inputs)[1]
 
     def _process(self, ts, inputs):
-        inputs, out, xdot = self._evaluate(ts, inputs)
-        if self._enabled(ts):
-            xdot = feedback_rates(self.x, list(xdot), inputs[1], out["s"], inputs[3], inputs[4], self.params)
-            new = advance(self.x, xdot, inputs[5], self.params)
-            if not math.isfinite(out["u"] + sum(new)):
+        r, out, xdot = self._evaluate(ts, inputs)
+        self._cache = None
+        if ts >= self._enable_from:
+            p = self.params
+            feedback_rates(self.x, xdot, inputs[1], out[1], out[0], inputs[3], inputs[4], p)
+            new = advance(self.x, xdot, r, p, self._decay)
+            if not math.isfinite(out[0] + sum(new)):
                 bad = [n for n, v in zip(STATE_NAMES, new) if not math.isfinite(v)]
                 raise DivergenceError(
-                    f"the control law diverged at the sample t = {ts!r} s: u = {out['u']!r}"
+                    f"the control law diverged at the sample t = {ts!r} s: u = {out[0]!r}"
                     + (f", non-finite states {', '.join(bad)}" if bad else "")
                 )
             self.x = new
-        self._cache = None
         return out
 
     def get_state(self):
         return dict(self.clock_state(), x=list(self.x))
 
     def set_state(self, state):
+        x = [float(v) for v in state["x"]]
+        if len(x) != len(STATE_NAMES):
+            raise ParameterError(f"controller state has {len(x)} entries, expected {len(STATE_NAMES)}")
         self.set_clock_state(state)
-        self.x = [float(v) for v in state["x"]]
+        self.x = x
         self._cache = None
