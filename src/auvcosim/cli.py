@@ -411,7 +411,7 @@ def make_parser():
     p.set_defaults(func=cmd_validate)
 
     p = sub.add_parser("campaign", help="many runs of one system on Dask: robustness, sensitivity, convergence")
-    csub = p.add_subparsers(dest="campaign_command", metavar="ACTION")
+    csub = p.add_subparsers(dest="campaign_command", metavar="ACTION", help="run or report")
     csub.required = True
     c = csub.add_parser("run", help="run (or resume) a campaign spec into a folder")
     c.add_argument("spec", type=_existing, help="campaign spec (.toml); schema in docs/campaigns.md")

@@ -169,11 +169,15 @@ def heading_system(heading_ssp):
             "cannot be tuned (causality 'output'",
         ),  # fmt: skip
         (
-            {"parameters/plant.c3": {"distribution": "uniform", "low": -1.0, "high": 1.0}},
-            'parameters."plant.c3"',
+            {"parameters/actuator.b_l": {"distribution": "uniform", "low": -0.01, "high": 0.02}},
+            'parameters."actuator.b_l"',
             "below the FMU's minimum 0",
-        ),  # fmt: skip
-        ({"parameters/plant.c3/low": -0.5}, 'parameters."plant.c3"', "relative uniform in variant 'pid'"),
+        ),
+        (
+            {"parameters/actuator.b_l": {"distribution": "uniform", "low": 0.5, "high": 80.0, "relative": True}},
+            'parameters."actuator.b_l"',
+            "relative uniform in variant 'pid' (nominal 0.0226893) reaches 1.81514, above the FMU's maximum 1.5708",
+        ),
         (
             {"parameters/plant.n_substeps": {"distribution": "uniform", "low": 1, "high": 3}},
             'parameters."plant.n_substeps"',
