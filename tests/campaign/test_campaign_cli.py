@@ -42,6 +42,15 @@ def test_a_bad_spec_is_refused_before_anything_runs(write_spec, tmp_path):
     assert not (tmp_path / "out").exists()
 
 
+def test_a_settling_time_after_the_stop_is_refused(write_spec, tmp_path):
+    text = GRID.replace('error = ["plant.psi", "controller.psi_d"]', 'error = "plant.psi"\nsettle_time = 5.0')
+    spec = write_spec(text)
+    out = cli("run", spec, "--out", tmp_path / "out")
+    assert out.returncode == 2
+    assert "metrics.settle_time: 5 s is not before the stop time 1 s" in out.stderr
+    assert not (tmp_path / "out").exists()
+
+
 def test_a_missing_system_says_how_to_build_it(write_spec, tmp_path):
     spec = write_spec(GRID.replace("{ssp}", "no/such.ssp"))
     out = cli("run", spec, "--out", tmp_path / "out")

@@ -28,6 +28,7 @@ GOLDEN = {
     "heading-sobol.toml": "e52218b9b0999f779722eaa09ee656caed9fe4ea7d20dc7c1ba47323a1d4f1a2",
     "quick-check.toml": "9fb23aaf3c4ce2ad73a18b07715853684b54aba98027003bb193a9b18493cbcc",
     "boundary-layer-grid.toml": "656cebb974e9f45f752e002bb6c1f2091680b01ad40b77520569cde3958de147",
+    "climb-uncertainty.toml": "e7da24bf4ff9b1497ac7f218d025a4b96836f73ce725d96d80bc4037d98d42d5",
 }
 
 
@@ -141,17 +142,17 @@ def test_relative_parameters_scale_each_variants_nominal():
     assert 0.7 <= row["plant.c3"] <= 1.3
 
 
-def test_shipped_specs_are_valid_for_the_heading_system(heading_ssp):
+def test_shipped_specs_are_valid_for_their_systems(ssp_dir):
     from auvcosim.campaign import check_against_system
     from auvcosim.master import load_system
 
-    system = load_system(heading_ssp)
+    systems = {name: load_system(ssp_dir / name) for name in ("heading.ssp", "climb.ssp")}
     names = sorted(p.name for p in CAMPAIGNS.glob("*.toml"))
     assert set(GOLDEN) <= set(names)
     for name in names:
         spec = load_spec(CAMPAIGNS / name)
-        assert spec.system.name == "heading.ssp"
-        check_against_system(spec, system)
+        assert spec.system.parent.name == "ssp" and spec.system.parent.parent.name == "build"
+        check_against_system(spec, systems[spec.system.name])
         if name in GOLDEN:
             assert table_sha256(sample_table(spec)) == GOLDEN[name], name
 

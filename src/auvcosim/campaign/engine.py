@@ -231,6 +231,11 @@ def prepare(spec: Spec, *, temp_dir=None) -> dict:
     problems = []
     if stop is None:
         problems.append("run.stop_time: is required (the system's ssd:DefaultExperiment gives none)")
+    elif spec.metrics.settle_time >= stop:
+        problems.append(
+            f"metrics.settle_time: {spec.metrics.settle_time:g} s is not before the stop time {stop:g} s; "
+            "max |e| after it would cover nothing"
+        )
     settings = {}
     for v in spec.variants:
         step = v.step if v.step is not None else (spec.run.step if spec.run.step is not None else system.base_step)

@@ -84,6 +84,7 @@ def run_task(sim, task: dict, progress=None) -> dict:
         v = values.get(col)
         metrics[col] = float(v) if isinstance(v, int | float) and not isinstance(v, bool) else math.nan
     if status == "ok":
+        # failure_time is NaN for a run that did not fail; everything else must be a number
         bad = [c for c in task["columns"] if c != "failure_time" and not math.isfinite(metrics[c])]
         if bad:
             status, message = "diverged", f"completed with non-finite {', '.join(bad)}"
