@@ -9,13 +9,33 @@ sys.path.insert(0, str(ROOT / "src"))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 
+def session_platforms():
+    """Every platform whose compiler is installed (CI installs MinGW-w64, so it builds win64 too)."""
+    from auvcosim.build import PLATFORMS
+    from auvcosim.fmi import shim
+
+    found = []
+    for platform in PLATFORMS:
+        try:
+            shim.compiler_for(platform)
+        except shim.ShimBuildError:
+            continue
+        found.append(platform)
+    return tuple(found)
+
+
 @pytest.fixture(scope="session")
-def fmu_dir(tmp_path_factory):
+def fmu_platforms():
+    return session_platforms()
+
+
+@pytest.fixture(scope="session")
+def fmu_dir(tmp_path_factory, fmu_platforms):
     """All FMUs built once per test session (build_fmus.py's code path, with validation)."""
     from auvcosim.build import build_all
 
     out = tmp_path_factory.mktemp("fmus")
-    build_all(out, log=lambda *a: None)
+    build_all(out, log=lambda *a: None, platforms=fmu_platforms)
     return out
 
 

@@ -31,8 +31,11 @@ positively. Reversed (``depth_law_sign = -1``, the default) all three terms act 
 opposite effect for either sign of m_x^delta_d (docs/sixdof-parameters.md 4.3): with our
 m_x^delta_d < 0 the printed P term -0.5*phi is anti-restoring (about six times the hydrostatic
 restoring moment G*abs(y_c) at cruise speed) and the D term damping, which is unstable (a real pole
-near +0.4 1/s). Reversed (``roll_law_sign = -1``, the default) P restores and D slightly
-reduces the large hydrodynamic roll damping (m_x^omega_x), which is stable; tested too.
+near +0.4 1/s). Reversed (``roll_law_sign = -1``, the default) P restores and D is slightly
+anti-damping: it removes about 11 % of the large hydrodynamic roll damping (m_x^omega_x) at
+cruise, which keeps the loop stable; tested too. The paper does not state the elevator's or the
+differential's sign: +delta_e pitching the bow up is Assumption 2 (a positive control gain)
+applied to pitch.
 
 Pitch setpoint before the switch (``pre_switch_setpoint``): the pitch controller runs, with its
 reference filter and adaptation, from its own ``t_enable`` on, although its output is not used
@@ -148,8 +151,8 @@ def phase_at(ts, p, tol=0.0):
     return PHASE_CLIMB if ts >= p.t_switch - tol else PHASE_DEPTH
 
 
-def evaluate(ts, inputs, p, tol=0.0):
-    """Outputs (dict, OUTPUT_NAMES) at the sample instant ``ts`` for ``inputs`` (INPUT_NAMES order)."""
+def evaluate_values(ts, inputs, p, tol=0.0):
+    """Outputs (tuple in OUTPUT_NAMES order) at the sample instant ``ts`` for ``inputs`` (INPUT_NAMES order)."""
     phase = phase_at(ts, p, tol)
     climb = phase == PHASE_CLIMB
     if climb:
@@ -160,14 +163,12 @@ def evaluate(ts, inputs, p, tol=0.0):
         theta_sp = p.theta_d
     else:
         theta_sp = inputs[I_THETA]
-    return {
-        "delta_e_cmd": d_e,
-        "delta_r_cmd": inputs[I_U_YAW],
-        "delta_d_cmd": roll_law(inputs[I_PHI], inputs[I_WX], p),
-        "theta_setpoint": theta_sp,
-        "psi_setpoint": p.psi_d,
-        "phase": float(phase),
-    }
+    return (d_e, inputs[I_U_YAW], roll_law(inputs[I_PHI], inputs[I_WX], p), theta_sp, p.psi_d, float(phase))
+
+
+def evaluate(ts, inputs, p, tol=0.0):
+    """Outputs (dict, OUTPUT_NAMES) at the sample instant ``ts`` for ``inputs`` (INPUT_NAMES order)."""
+    return dict(zip(OUTPUT_NAMES, evaluate_values(ts, inputs, p, tol)))
 
 
 class ClimbGuidance(SampledSystem):
@@ -178,6 +179,8 @@ class ClimbGuidance(SampledSystem):
     """
 
     INPUT_NAMES = INPUT_NAMES
+    OUTPUT_NAMES = OUTPUT_NAMES
+    STATE_SCHEMA = SampledSystem.clock_schema(len(OUTPUT_NAMES))
 
     def __init__(self, params=None, t0=0.0):
         self.params = params if params is not None else GuidanceParams()
@@ -185,7 +188,7 @@ class ClimbGuidance(SampledSystem):
         super().__init__(self.params.sample_period, t0)
 
     def _compute(self, ts, inputs):
-        return evaluate(ts, inputs, self.params, self._tol())
+        return evaluate_values(ts, inputs, self.params, self._tol)
 
     _process = _compute
 
