@@ -1,6 +1,7 @@
 """The command line as a user types it (through ``python -m auvcosim.cli``)."""
 
 import csv
+import json
 import subprocess
 import sys
 
@@ -44,10 +45,12 @@ def test_run_writes_csv_and_plot(heading_ssp, tmp_path):
     assert "501 rows" in out.stdout
     lines = (tmp_path / "r.csv").read_text().splitlines()
     assert lines[0].split(",") == ["time", "plant.psi", "actuator.delta_r"]
-    assert "rad" in lines[1]
+    side = json.loads((tmp_path / "r.json").read_text())
+    assert side["status"] == "complete" and side["rows"] == 501 and side["run"]["parameter_set"] == "C-pid"
+    assert [c["unit"] for c in side["columns"]] == ["s", "rad", "rad"]
     assert (tmp_path / "figures" / "r.png").read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
-    rows = list(csv.reader(lines[2:]))
-    assert float(rows[-1][0]) == 0.5
+    rows = list(csv.reader(lines[1:]))
+    assert len(rows) == 501 and float(rows[-1][0]) == 0.5
 
 
 @pytest.mark.parametrize(
@@ -262,7 +265,7 @@ def test_validate_an_ssd_given_directly_and_an_fmu_that_is_not_one(heading_ssp, 
     assert f"file '{tmp_path / 'renamed.fmu'}': FMU '{tmp_path / 'renamed.fmu'}' is an SSP archive" in out.stdout
 
 
-def test_an_fmi_3_fmu_is_named_as_such(fmu_dir, tmp_path):
+def test_an_fmi_2_description_relabelled_3_0_is_refused_as_such(fmu_dir, tmp_path):
     import zipfile
 
     src = fmu_dir / "RudderActuator.fmu"
@@ -275,7 +278,7 @@ def test_an_fmi_3_fmu_is_named_as_such(fmu_dir, tmp_path):
             zout.writestr(info, data)
     out = run("validate", fmu3)
     assert out.returncode == 1
-    assert "is an FMI 3.0 FMU (fmiVersion='3.0'); this version of the master runs FMI 2.0 FMUs only" in out.stdout
+    assert "modelDescription.xml (FMI 3.0) has no instantiationToken attribute, which FMI 3.0 requires" in out.stdout
     assert len(out.stdout.splitlines()) == 2  # the header and the one problem
 
 

@@ -19,15 +19,19 @@ environment variables of :mod:`auvcosim.master.limits`.
 import argparse
 import math
 import os
+import signal
 import sys
 import tempfile
 import time
 from pathlib import Path
 
+import numpy as np
+
 from . import build3
 
 EXIT_FAILED = 1
 EXIT_USAGE = 2
+EXIT_TIMEOUT = 124  # --timeout reached (as coreutils' timeout); the same when a native call hangs
 
 
 class CliError(Exception):
@@ -167,11 +171,15 @@ def _limits():
         raise CliError(str(exc), EXIT_USAGE) from None
 
 
-def _problems_text(path, problems):
-    """One line per problem: the problem alone if there is one, else a count naming the system first."""
-    if len(problems) == 1:
-        return problems[0]
-    return f"{len(problems)} problems in {path}:\n  " + "\n  ".join(problems)
+def _problems_text(path, problems, details=()):
+    """One line per problem: the problem alone if there is one, else a count naming the system first.
+
+    ``details`` (``--verbose``: e.g. every dependency pair of an algebraic loop) follow, indented.
+    """
+    text = problems[0] if len(problems) == 1 else f"{len(problems)} problems in {path}:\n  " + "\n  ".join(problems)
+    if details:
+        text += "\n  details:\n" + "\n".join(f"    {d}" for d in details)
+    return text
 
 
 def _run_options(args):
@@ -182,11 +190,19 @@ def _run_options(args):
         output_interval=args.output_interval,
         record=args.record or None,
         algorithm=args.algorithm,
+        strict=getattr(args, "strict", False),
     )
 
 
 def cmd_run(args):
-    from .master import InvalidSystemError, SimulationError, simulate
+    """``auvcosim run``: rows stream to ``--output``; nothing per row is kept in memory.
+
+    ``--plot`` draws from a bounded decimated copy (:class:`EnvelopeRecorder`: min and max of
+    each bucket of rows, at most a few thousand buckets), so memory stays flat however long the
+    run is.
+    """
+    from .master import EnvelopeRecorder, InvalidSystemError, SimulationError, Simulator
+    from .master.result import sidecar_path
     from .master.system import validate_system
 
     limits = _limits()
@@ -196,55 +212,123 @@ def cmd_run(args):
     # the master's pre-flight (simulate makes it again): refuse before anything runs, say the warnings
     report = validate_system(args.system, limits=limits, **_run_options(args))
     if report.problems:
-        raise CliError(_problems_text(args.system, report.problems))
+        raise CliError(_problems_text(args.system, report.problems, report.details if args.verbose else ()))
     for warning in report.warnings:
         print(f"auvcosim: warning: {warning}", file=sys.stderr)
     bar = ProgressBar(f"run {args.system.name}")
+    options = dict(
+        stop_time=args.stop_time,
+        step_size=args.step,
+        output_interval=args.output_interval,
+        record=args.record or None,
+        algorithm=args.algorithm,
+        strict=args.strict,
+    )
     try:
-        result = simulate(args.system, output_csv=args.output, progress=bar, **_run_options(args))
+        with Simulator(args.system) as sim:
+            plan = sim.plan(args.parameter_set, **options)
+            names = [e.name for e in plan.columns]
+            envelope = EnvelopeRecorder(names, max_buckets=PLOT_BUCKETS) if args.plot else None
+            result = sim.run(
+                args.parameter_set,
+                **options,
+                output_csv=args.output,
+                keep=False,
+                observers=[envelope] if envelope is not None else [],
+                progress=bar,
+                timeout=args.timeout,
+            )
+    except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM (Terminated)
+        bar.close()
+        signum = getattr(exc, "signum", signal.SIGINT)
+        where = _partial_note(args.output)
+        raise CliError(f"interrupted ({signal.Signals(signum).name}){where}", status=128 + signum) from None
     except InvalidSystemError as exc:
         bar.close()
-        raise CliError(_problems_text(args.system, exc.problems)) from None
+        raise CliError(_problems_text(args.system, exc.problems, exc.details if args.verbose else ())) from None
     except SimulationError as exc:
         bar.close()
-        where = f" (partial results in {args.output})" if args.output else ""
-        raise CliError(f"{exc}{where}") from None
+        where = _partial_note(args.output)
+        status = EXIT_TIMEOUT if exc.status == "timeout" else EXIT_FAILED
+        raise CliError(f"{exc}{where}", status=status) from None
     bar.close()
-    names = [n for n in result.names if n != "time"]
+    meta = result.meta
+    for warning in meta.get("warnings", []):
+        if warning not in report.warnings:  # those were said before the run
+            print(f"auvcosim: warning: {warning}", file=sys.stderr)
+    rows = meta["steps"] // plan.record_every + 1
+    end = meta["start_time"] + meta["steps"] * meta["base_step"]
     print(
-        f"{args.system}: {len(result)} rows, t = {result.time[0]:g} .. {result.time[-1]:g} s, "
-        f"{len(names)} variables, algorithm {result.meta.get('algorithm')}, "
-        f"parameter set {result.meta.get('parameter_set')}"
+        f"{args.system}: {rows} rows, t = {meta['start_time']:g} .. {end:g} s, "
+        f"{len(names)} variables, algorithm {meta.get('algorithm')}, "
+        f"parameter set {meta.get('parameter_set')}"
     )
     if args.output:
-        print(f"wrote {args.output}")
+        print(f"wrote {args.output} and {sidecar_path(args.output)}")
     if args.plot:
         try:
             args.plot.parent.mkdir(parents=True, exist_ok=True)  # as the results CSV does; checked writable
-            plot_result(result, args.plot, args.record)
+            plot_envelope(envelope, result.units, args.plot, args.record)
         except OSError as exc:
             raise CliError(f"--plot '{args.plot}': cannot be written ({exc.strerror or exc})") from None
         print(f"wrote {args.plot}")
     return 0
 
 
-def plot_result(result, path, names=None):
-    """One subplot per recorded variable (angles in degrees), written as PNG."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
+def _partial_note(output):
+    """``; partial results in X.partial.csv (sidecar X.partial.json)`` if the run had an output."""
+    if not output:
+        return ""
+    from .master.result import partial_path, sidecar_path
 
+    partial = partial_path(output)
+    if not partial.exists():
+        return ""
+    return f"; partial results in {partial} (sidecar {sidecar_path(partial)})"
+
+
+PLOT_BUCKETS = 4000  # buckets of rows kept for --plot (min and max each): a few px per bucket at 110 dpi
+
+
+def _degrees(y, unit):
+    if unit.startswith("rad"):
+        return y * 180.0 / math.pi, unit.replace("rad", "deg", 1)
+    return y, unit
+
+
+def plot_envelope(envelope, units, path, names=None):
+    """Plot an :class:`EnvelopeRecorder`'s copy: one subplot per variable (angles in degrees), PNG.
+
+    Where a bucket holds one row the curve is the signal itself; where it holds more, the curve
+    goes through each bucket's min and max, so the band drawn is what the signal spans.
+    """
+    t, lo, hi = envelope.envelope()
+    if not names:  # the first eight recorded variables that change (constants say nothing)
+        names = [n for n in envelope.variables if len(t) and lo[n].min() != hi[n].max()][:8]
+    names = names or list(envelope.variables)[:1]
+    x = np.repeat(t, 2)
+    series = {n: np.column_stack((lo[n], hi[n])).ravel() for n in names}
+    _plot(x, series, units, path)
+
+
+def plot_result(result, path, names=None):
+    """One subplot per recorded variable of a :class:`Result` (angles in degrees), written as PNG."""
     if not names:  # the first eight recorded variables that change (constants say nothing)
         names = [n for n in result.names if n != "time" and len(result[n]) and result[n].min() != result[n].max()][:8]
     names = names or [n for n in result.names if n != "time"][:1]
-    fig = Figure(figsize=(8, 1.8 * len(names) + 0.6))
+    _plot(result.time, {n: result[n] for n in names}, result.units, path)
+
+
+def _plot(x, series, units, path):
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(8, 1.8 * len(series) + 0.6))
     FigureCanvasAgg(fig)
-    for i, name in enumerate(names):
-        ax = fig.add_subplot(len(names), 1, i + 1)
-        unit = result.units.get(name, "")
-        y = result[name]
-        if unit.startswith("rad"):
-            y, unit = y * 180.0 / math.pi, unit.replace("rad", "deg", 1)
-        ax.plot(result.time, y, lw=0.8)
+    for i, (name, y) in enumerate(series.items()):
+        ax = fig.add_subplot(len(series), 1, i + 1)
+        y, unit = _degrees(np.asarray(y, dtype=float), units.get(name, ""))
+        ax.plot(x, y, lw=0.8)
         ax.set_ylabel(f"{name}\n[{unit}]" if unit else name, fontsize=8)
         ax.grid(True, lw=0.3)
     fig.axes[-1].set_xlabel("time [s]")
@@ -372,9 +456,21 @@ def make_parser():
         help="communication scheme: gauss-seidel (default; no delay on acyclic systems) or jacobi "
         "(libcosim's: one step of delay per feedthrough component)",
     )
+    p.add_argument(
+        "--strict",
+        action="store_true",
+        help="Gauss-Seidel: refuse cycles of direct feedthrough instead of delaying connections to break them",
+    )
+    p.add_argument("--verbose", action="store_true", help="print the details of refusals (e.g. dependency pairs)")
     p.add_argument("--record", nargs="+", metavar="COMPONENT.VARIABLE", help="variables to record")
     p.add_argument("--output", type=_out_file((".csv",)), help="results CSV")
     p.add_argument("--plot", type=_out_file((".png",)), help="plot of the recorded variables (PNG)")
+    p.add_argument(
+        "--timeout",
+        type=_positive("--timeout"),
+        metavar="S",
+        help="wall-time limit [s]: stop the run (partial results kept), exit status 124",
+    )
     p.set_defaults(func=cmd_run)
 
     p = sub.add_parser("reproduce-paper", help="Sections 5 and 6 of the paper: figures and metrics tables")
@@ -408,6 +504,7 @@ def make_parser():
         "--algorithm", choices=sorted(ALGORITHMS), default="gauss-seidel", help="communication scheme, as for run"
     )
     p.add_argument("--record", nargs="+", metavar="COMPONENT.VARIABLE", help="variables to record, as for run")
+    p.add_argument("--strict", action="store_true", help="refuse cycles of direct feedthrough, as for run")
     p.set_defaults(func=cmd_validate)
 
     p = sub.add_parser("campaign", help="many runs of one system on Dask: robustness, sensitivity, convergence")
@@ -443,9 +540,9 @@ def main(argv=None):
     except CliError as exc:
         print(f"auvcosim: error: {exc}", file=sys.stderr)
         return exc.status
-    except KeyboardInterrupt:
+    except KeyboardInterrupt as exc:
         print("auvcosim: interrupted", file=sys.stderr)
-        return 130
+        return 128 + getattr(exc, "signum", signal.SIGINT)
 
 
 def entry():

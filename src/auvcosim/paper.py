@@ -103,18 +103,23 @@ def _run_campaign(spec, folder, runs_dir, jobs, log):
     """
     from .campaign import read_results, run_campaign
     from .master import Result
+    from .master.result import sidecar_path
 
     shutil.rmtree(folder, ignore_errors=True)  # a reproduction starts from nothing, like the files it writes
     run_campaign(spec, folder, workers=jobs, log=log)
     runs_dir.mkdir(parents=True, exist_ok=True)
     out = {}
     for _, row in read_results(folder).iterrows():
-        src = folder / "runs" / row["variant"] / "0.csv"
-        dst = runs_dir / f"{row['variant']}.csv"
         result = None
-        if src.is_file():
-            src.replace(dst)
-            result = Result.from_csv(dst)
+        # a run that did not complete left 0.partial.csv (the master never gives it the final name)
+        for name, target in (("0.csv", f"{row['variant']}.csv"), ("0.partial.csv", f"{row['variant']}.partial.csv")):
+            src, dst = folder / "runs" / row["variant"] / name, runs_dir / target
+            if src.is_file():
+                src.replace(dst)
+                if sidecar_path(src).is_file():  # units, status and run metadata travel with it
+                    sidecar_path(src).replace(sidecar_path(dst))
+                result = Result.from_csv(dst)
+                break
         out[row["variant"]] = (result, row)
     return out
 

@@ -136,7 +136,7 @@ def test_the_base_system_validates_with_no_problem_and_runs(base, tmp_path):
     assert out.stderr == ""  # no warning either
     # the positive control of the sentinel: a run instantiates all three components
     assert sorted(os.listdir(dirs["sentinel"])) == ["instantiated-a", "instantiated-b", "instantiated-c"]
-    assert os.listdir(dirs["tmp"]) == [] and os.listdir(dirs["out"]) == ["result.csv"]
+    assert os.listdir(dirs["tmp"]) == [] and sorted(os.listdir(dirs["out"])) == ["result.csv", "result.json"]
     rows = (dirs["out"] / "result.csv").read_text().splitlines()
     last = dict(zip(rows[0].split(","), rows[-1].split(",")))
     # a.y = bias = 1; b.y = gain * a.y = 2; c.u = b.y converted from m to km

@@ -1,6 +1,6 @@
-"""Generic FMI 2.0 co-simulation master for SSP systems, built on fmpy.
+"""Generic co-simulation master for SSP systems, built on fmpy.
 
-It runs any SSP 1.0 system of FMI 2.0 Co-Simulation FMUs with a fixed base
+It runs any SSP 1.0 system of FMI 1.0, 2.0 and 3.0 Co-Simulation FMUs with a fixed base
 step, Gauss-Seidel or Jacobi communication and per-component step sizes; it
 knows nothing about what the FMUs model.
 
@@ -15,9 +15,9 @@ knows nothing about what the FMUs model.
   :class:`SimulationError` reports a failed run with its partial result.
 """
 
-from .engine import simulate
-from .errors import InvalidSystemError, SimulationError
-from .observers import CsvRecorder, MemoryRecorder, Metrics, Observer, RunInfo, RunOutcome
+from .engine import Terminated, simulate
+from .errors import InvalidSystemError, SimulationError, SimulationTimeout
+from .observers import CsvRecorder, EnvelopeRecorder, MemoryRecorder, Metrics, Observer, RunInfo, RunOutcome
 from .result import Result
 from .simulator import Simulator
 from .ssd import System
@@ -25,6 +25,7 @@ from .system import load_system
 
 __all__ = [
     "CsvRecorder",
+    "EnvelopeRecorder",
     "InvalidSystemError",
     "MemoryRecorder",
     "Metrics",
@@ -33,8 +34,10 @@ __all__ = [
     "RunInfo",
     "RunOutcome",
     "SimulationError",
+    "SimulationTimeout",
     "Simulator",
     "System",
+    "Terminated",
     "load_system",
     "simulate",
 ]

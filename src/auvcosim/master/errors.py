@@ -16,7 +16,7 @@ from __future__ import annotations
 from collections.abc import Sequence
 from typing import Any
 
-__all__ = ["InvalidSystemError", "SimulationError"]
+__all__ = ["InvalidSystemError", "SimulationError", "SimulationTimeout"]
 
 
 class InvalidSystemError(ValueError):
@@ -30,15 +30,20 @@ class InvalidSystemError(ValueError):
         ``connection 'a.y -> b.u'``, ``parameter set '...'``, ...).
     source : str, optional
         The SSP/SSD that was checked, for the message.
+    details : sequence of str, optional
+        Longer explanations of some problems (e.g. every dependency pair of
+        an algebraic loop), kept out of the message.
 
     Attributes
     ----------
     problems : list of str
         The problems, in the order they were found.
+    details : list of str
     """
 
-    def __init__(self, problems: Sequence[str], source: str | None = None):
+    def __init__(self, problems: Sequence[str], source: str | None = None, details: Sequence[str] = ()):
         self.problems = list(problems)
+        self.details = list(details)
         self.source = source
         where = f" in {source}" if source else ""
         lines = "\n".join(f"  - {p}" for p in self.problems)
@@ -86,3 +91,11 @@ class SimulationError(RuntimeError):
         self.status = status
         self.fmu_log = list(fmu_log)
         self.result = result
+
+
+class SimulationTimeout(SimulationError, TimeoutError):
+    """A run stopped by its wall-time limit (``timeout``); ``status`` is ``"timeout"``.
+
+    ``component`` names the component whose call was running at the limit (None if the
+    engine or an observer was running then).
+    """

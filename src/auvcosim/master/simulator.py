@@ -23,6 +23,7 @@ from __future__ import annotations
 
 import logging
 import os
+import time
 from collections.abc import Callable, Sequence
 from pathlib import Path
 
@@ -83,6 +84,7 @@ class Simulator:
     ):
         if call not in CALL_CONVENTIONS:
             raise ValueError(f"call = {call!r} is not one of {', '.join(CALL_CONVENTIONS)}")
+        clock = time.perf_counter()
         self.logger = logger
         self._ws = Workspace(temp_dir, limits=limits)
         self._pool: InstancePool | None = None
@@ -104,6 +106,8 @@ class Simulator:
         self.fmus: dict[str, FmuInfo] = {n: f for n, f in fmus.items() if f is not None}
         self._dirs: dict[str, Path] = dirs
         self._call = call
+        self.load_seconds = time.perf_counter() - clock
+        """[s] wall time of opening the system: extracting, reading and checking every FMU."""
 
     # -- context -----------------------------------------------------------------------------
     def __enter__(self) -> Simulator:
@@ -139,6 +143,7 @@ class Simulator:
         record: Sequence[str] | None = None,
         algorithm: str = "gauss-seidel",
         observers: Sequence[Observer] = (),
+        strict: bool = False,
     ) -> Plan:
         """Every pre-run check of one run; returns its plan or raises InvalidSystemError.
 
@@ -162,6 +167,7 @@ class Simulator:
             record=record,
             observe=observe,
             parameters=parameters,
+            strict=strict,
             max_steps=self._ws.limits.max_steps,
         )
 
@@ -182,6 +188,8 @@ class Simulator:
         output_csv: str | os.PathLike | None = None,
         keep: bool = True,
         progress: Callable[[float], None] | None = None,
+        timeout: float | None = None,
+        strict: bool = False,
     ) -> Result:
         """Run the system once (arguments as :func:`auvcosim.master.simulate`).
 
@@ -203,6 +211,7 @@ class Simulator:
             record=record,
             algorithm=algorithm,
             observers=observers,
+            strict=strict,
         )
         if self._pool is None:
             names = [c.name for c in self.system.components]
@@ -216,4 +225,7 @@ class Simulator:
             output_csv=output_csv,
             logger=self.logger,
             progress=progress,
+            load_timing={"load_s": self.load_seconds},
+            timeout=timeout,
+            cleanups=(self._ws.close,),
         )

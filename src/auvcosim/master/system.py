@@ -140,6 +140,7 @@ def preflight(
     output_interval: float | None = None,
     record: Sequence[str] | None = None,
     schema: bool = False,
+    strict: bool = False,
 ) -> Preflight:
     """Every check a run makes before instantiating anything (and, with ``schema``, the schemas too).
 
@@ -150,7 +151,7 @@ def preflight(
         limits (:attr:`Workspace.limits`: extraction and ``max_steps``).
     path_or_system : path-like or System
         As for :func:`open_system`.
-    parameter_set, algorithm, start_time, stop_time, step_size, output_interval, record
+    parameter_set, algorithm, start_time, stop_time, step_size, output_interval, record, strict
         As for :func:`auvcosim.master.simulate`.
     schema : bool
         As for :func:`open_system` (what ``auvcosim validate`` adds).
@@ -182,6 +183,7 @@ def preflight(
         record=record,
         max_steps=ws.limits.max_steps,
         warnings=warnings,
+        strict=strict,
     )
     loaded = {n: f for n, f in fmus.items() if f is not None}
     return Preflight(system=system, fmus=loaded, dirs=dirs, plan=plan, warnings=warnings)
@@ -244,6 +246,7 @@ class Report:
 
     problems: list[str] = field(default_factory=list)
     warnings: list[str] = field(default_factory=list)
+    details: list[str] = field(default_factory=list)  # of the problems (e.g. an algebraic loop's pairs)
 
 
 def check_fmu(
@@ -324,5 +327,5 @@ def validate_system(
         try:
             found = preflight(ws, path_or_system, schema=schema, **options)
         except InvalidSystemError as exc:
-            return Report(problems=list(exc.problems))
+            return Report(problems=list(exc.problems), details=list(exc.details))
     return Report(warnings=list(found.warnings))
