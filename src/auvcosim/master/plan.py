@@ -69,6 +69,7 @@ import itertools
 import math
 from collections.abc import Sequence
 from dataclasses import dataclass
+from typing import Any
 
 from .errors import InvalidSystemError
 from .fmuinfo import FmuInfo, Variable
@@ -292,8 +293,10 @@ def _links(system: System, fmus: dict[str, FmuInfo], problems: list[str]) -> lis
     """One Link per connection; a connection of two FMI 3.0 arrays is one Link per element."""
     links = []
     for conn in system.connections:
-        start_c = system.component(conn.start_element).connector(conn.start_connector)
-        end_c = system.component(conn.end_element).connector(conn.end_connector)
+        start_comp, end_comp = system.component(conn.start_element), system.component(conn.end_element)
+        assert start_comp is not None and end_comp is not None  # checked by check_system before
+        start_c, end_c = start_comp.connector(conn.start_connector), end_comp.connector(conn.end_connector)
+        assert start_c is not None and end_c is not None
         src_var = fmus[conn.start_element].variables[conn.start_connector]
         dst_var = fmus[conn.end_element].variables[conn.end_connector]
         factor, offset = 1.0, 0.0
@@ -428,12 +431,13 @@ def _schedule(
     def readable(n: str, e: Endpoint) -> bool:  # once the ready inputs of n are set
         return all((n, u) in done or source[(n, u)] in got for u in deps[(n, e.variable.name)])
 
-    def emit(n: str, kind: str, items: list) -> None:
+    def emit(n: str, kind: str, items: list[Any]) -> None:
         if not items:
             return
         if ops and ops[-1].component == n and ops[-1].kind == kind:
             last = ops.pop()
-            items = list(last.links if kind == "set" else last.reads) + items
+            earlier: list[Any] = list(last.links) if kind == "set" else list(last.reads)
+            items = earlier + items
         if kind == "set":
             ops.append(Op(n, "set", links=tuple(items)))
         else:

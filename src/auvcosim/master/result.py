@@ -66,7 +66,7 @@ import platform
 import re
 import sys
 import tempfile
-from collections.abc import Iterable, Sequence
+from collections.abc import Callable, Iterable, Sequence
 from pathlib import Path
 from typing import Any
 
@@ -164,7 +164,7 @@ def _bool_text(value) -> str:
     return "1" if value else "0"
 
 
-_FORMAT_BY_KIND = {"f": repr, "i": str, "u": str, "b": _bool_text}
+_FORMAT_BY_KIND: dict[str, Callable[[Any], str]] = {"f": repr, "i": str, "u": str, "b": _bool_text}
 _COLUMN_FORMAT = {"f": float.__repr__, "i": int.__str__, "u": int.__str__, "b": _bool_text}
 
 
@@ -284,7 +284,7 @@ class CsvWriter:
         self._file = os.fdopen(fd, "w", encoding="utf-8", newline="")
         self.names = list(names)
         self.units = list(units)
-        self._fmt = [_FORMAT_BY_KIND[k] for k in kinds]
+        self._fmt: list[Callable[[Any], str]] = [_FORMAT_BY_KIND[k] for k in kinds]
         self._kinds = list(kinds)
         self.rows = 0
         self.written: Path | None = None
@@ -407,7 +407,7 @@ class Result:
     @property
     def names(self) -> list[str]:
         """Field names, ``time`` first."""
-        return list(self.data.dtype.names)
+        return list(self.data.dtype.names or ())
 
     @property
     def time(self) -> np.ndarray:

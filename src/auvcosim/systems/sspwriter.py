@@ -44,7 +44,7 @@ class Connector:
     name: str
     kind: str  # "input" | "output" | "parameter"
     type: str = "Real"  # "Real" | "Integer" | "Boolean" (SSP 1.0) or an SSP2_TYPES name
-    unit: str = None
+    unit: str | None = None
     dims: tuple = ()  # array connector (SSP 2.0): the size of each dimension
 
 
@@ -53,7 +53,7 @@ class ComponentSpec:
     name: str
     fmu: str  # file name of the FMU under resources/
     connectors: list = field(default_factory=list)
-    step_size: float = None  # osp:StepSizeHint (s); None = the base step
+    step_size: float | None = None  # osp:StepSizeHint (s); None = the base step
     fmi: int = 2  # FMI version of the FMU: chooses its folder when pack_ssp gets {version: folder}
 
 
@@ -61,8 +61,8 @@ class ComponentSpec:
 class ConnectionSpec:
     start: str  # "component.connector"
     end: str
-    factor: float = None
-    offset: float = None
+    factor: float | None = None
+    offset: float | None = None
     start_indices: tuple = ()  # element indices (1-based) of an array start connector (SSP 2.0)
     end_indices: tuple = ()  # element indices (1-based) of an array end connector (SSP 2.0)
 
@@ -78,7 +78,7 @@ class SystemSpec:
     stop_time: float = 1.0
     base_step: float = 1e-3
     description: str = ""
-    default_variant: str = None  # first binding; defaults to the first key of parameter_sets
+    default_variant: str | None = None  # first binding; defaults to the first key of parameter_sets
 
 
 def _a(**attrs):
