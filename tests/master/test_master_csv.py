@@ -6,7 +6,7 @@ import json
 import numpy as np
 import pytest
 from master_support import FAULTY, RAMP, write_system
-from numpy.testing import assert_array_equal
+from numpy.testing import assert_allclose, assert_array_equal
 
 from auvcosim.master import Result, SimulationError, simulate
 
@@ -41,8 +41,13 @@ def test_results_load_in_pandas_numpy_and_csv_without_options(mixed, tmp_path):
     for path, r in ((tmp_path / "ok.csv", complete), (tmp_path / "bad.partial.csv", partial)):
         frame = pandas.read_csv(path)
         assert list(frame.columns) == r.names
+        exact = pandas.read_csv(path, float_precision="round_trip")
         for name in r.names:
-            assert_array_equal(frame[name].to_numpy(), r[name], err_msg=name)
+            # pandas' default float parser is fast but not correctly rounded: it may be 1 ulp off
+            # (seen: 0.30000000000000004 read as 0.3); its round-trip parser gives the floats back bit
+            # for bit, as the docs say.
+            assert_allclose(frame[name].to_numpy(), r[name], rtol=2.3e-16, atol=0, err_msg=name)
+            assert_array_equal(exact[name].to_numpy(), r[name], err_msg=name)
         table = np.genfromtxt(path, delimiter=",", names=True)
         assert len(table) == len(r)
         assert_array_equal(table["time"], r.time)
