@@ -27,7 +27,7 @@ GOLDEN = {
     "heading-robustness.toml": "87aefb27a093f3f8d3f20338eb97e34d61c10ed874fa009c1bc563044e9d08e9",
     "heading-sobol.toml": "e52218b9b0999f779722eaa09ee656caed9fe4ea7d20dc7c1ba47323a1d4f1a2",
     "quick-check.toml": "9fb23aaf3c4ce2ad73a18b07715853684b54aba98027003bb193a9b18493cbcc",
-    "boundary-layer-grid.toml": "656cebb974e9f45f752e002bb6c1f2091680b01ad40b77520569cde3958de147",
+    "boundary-layer-grid.toml": "6b57f2bbef813d4f3ad50a222e29e942227486421b4ddcdcd45033025b506941",
     "climb-uncertainty.toml": "e7da24bf4ff9b1497ac7f218d025a4b96836f73ce725d96d80bc4037d98d42d5",
 }
 

@@ -89,6 +89,24 @@ class SampleTable:
         return {n: v[i].item() for n, v in zip(self.names, self.values)}
 
 
+def _grid_points(n: int, low: float, high: float, log: bool) -> np.ndarray:
+    """``n`` grid points from ``low`` to ``high`` (both exact), evenly spaced (in log space if ``log``).
+
+    Computed point by point with Python floats (libm's exp), not with numpy's ``linspace`` and
+    ``exp``, whose results may differ in the last bit between numpy versions and SIMD paths: the
+    sample table must be the same on every machine.
+    """
+    if n == 1:
+        return np.array([low], dtype=np.float64)
+    if log:
+        a, b = math.log(low), math.log(high)
+        inner = [math.exp(a + i / (n - 1) * (b - a)) for i in range(1, n - 1)]
+    else:
+        inner = [low + i / (n - 1) * (high - low) for i in range(1, n - 1)]
+    vals = [low, *inner, high]
+    return np.array(vals, dtype=np.float64)
+
+
 def _grid(spec: Spec) -> tuple[np.ndarray, list[np.ndarray]]:
     axes_unit, axes_vals = [], []
     for p in spec.parameters:
@@ -98,11 +116,10 @@ def _grid(spec: Spec) -> tuple[np.ndarray, list[np.ndarray]]:
             vals = np.asarray(d.values)
         elif d.kind == "uniform":
             n = int(d.points or 0)
-            vals = np.linspace(float(d.low or 0.0), float(d.high or 0.0), n)
+            vals = _grid_points(n, float(d.low or 0.0), float(d.high or 0.0), log=False)
         else:  # loguniform
             n = int(d.points or 0)
-            vals = np.exp(np.linspace(math.log(d.low), math.log(d.high), n))  # type: ignore[arg-type]
-            vals[0], vals[-1] = d.low, d.high
+            vals = _grid_points(n, float(d.low or 0.0), float(d.high or 0.0), log=True)
         axes_unit.append(np.arange(n) / (n - 1) if n > 1 else np.zeros(1))
         axes_vals.append(vals)
     if not axes_unit:
@@ -165,7 +182,10 @@ def transform(dist: Distribution, u: np.ndarray) -> np.ndarray:
         return dist.low + u * (dist.high - dist.low)  # type: ignore[operator]
     if dist.kind == "loguniform":
         a, b = math.log(dist.low), math.log(dist.high)  # type: ignore[arg-type]
-        return np.clip(np.exp(a + u * (b - a)), dist.low, dist.high)
+        # libm's exp point by point: numpy's vectorised exp may differ in the last bit between CPUs
+        x = (a + u * (b - a)).ravel()
+        e = np.array([math.exp(v) for v in x.tolist()], dtype=np.float64).reshape(u.shape)
+        return np.clip(e, dist.low, dist.high)
     if dist.kind == "normal":
         return dist.mean + dist.std * _ndtri(u)  # type: ignore[operator]
     if dist.kind == "truncnormal":
