@@ -30,14 +30,34 @@ from .build import BuildError, rewrite_imports
 
 ROOT = Path(__file__).resolve().parents[2]
 PACKAGE = Path(__file__).resolve().parent
-#: model identifier -> script, relative to the repository root (the five models come in phase 2)
-FMU3_SOURCES: dict = {}
+#: model identifier -> script, relative to the repository root (same identifiers as FMI 2.0)
+FMU3_SOURCES: dict = {
+    "AuvHeadingPlant": "fmus3/plant/AuvHeadingPlant.py",
+    "RudderActuator": "fmus3/actuator/RudderActuator.py",
+    "AttitudeController": "fmus3/controller/AttitudeController.py",
+    "Auv6DofPlant": "fmus3/plant6dof/Auv6DofPlant.py",
+    "ClimbGuidance": "fmus3/guidance/ClimbGuidance.py",
+}
 #: FMUs built only on request: the empty FMU of the controller's width (benchmark, build tests)
 EXTRA_SOURCES = {"EmptyController3": "fmus3/empty/EmptyController3.py"}
 BUNDLE_DIRS = ("models", "fmi", "fmi3")
 BUNDLE = "auvcosim_bundle"
 ZIP_DATE = (1980, 1, 1, 0, 0, 0)
 _CLASS_LINE = re.compile(rb"^class (\w+)\(([^)]*\bFmi3Slave(?:Base)?\b[^)]*)\)\s*:", re.M)
+#: ``from auvcosim.fmus2 import <Id>``: the FMI 2.0 FMU script of the model (auvcosim.build.FMU_SOURCES),
+#: bundled as ``auvcosim_<hash>/fmus2/<Id>.py``; the package exists only inside an FMI 3.0 FMU
+_FMI2_IMPORT = re.compile(rb"^from auvcosim[.]fmus2 import (\w+)", re.M)
+#: the pure-Python modules of pythonfmu that the FMI 2.0 glue (auvcosim.fmi.base) imports at run time;
+#: bundled as ``auvcosim_<hash>/_pythonfmu/`` (pythonfmu is MIT-licensed; its LICENSE goes with them)
+PYTHONFMU_MODULES = ("_version.py", "default_experiment.py", "enums.py", "fmi2slave.py", "logmsg.py", "variables.py")
+_PYTHONFMU_INIT = (
+    b'"""The pure-Python part of pythonfmu that auvcosim.fmi.base needs (bundled by auvcosim.build3)."""\n\n'
+    b"from ._version import __version__  # noqa: F401\n"
+    b"from .enums import Fmi2Causality, Fmi2Initial, Fmi2Status, Fmi2Variability  # noqa: F401\n"
+    b"from .fmi2slave import Fmi2Slave  # noqa: F401\n"
+    b"from .variables import Boolean, Integer, Real, String  # noqa: F401\n"
+)
+_PYTHONFMU_IMPORT = re.compile(rb"^(\s*)from pythonfmu(?=[.\s])", re.M)
 
 
 @dataclass
@@ -48,7 +68,13 @@ class BuiltFmu3:
     problems: list
 
 
-def _bundle_files():
+def _bundle_files(fmi2_models=()):
+    """The bundled package's files [(path under BUNDLE, bytes)]; ``fmi2_models``: FMI 2.0 scripts to add.
+
+    With FMI 2.0 scripts, the bundle also holds pythonfmu's pure-Python modules as ``_pythonfmu``
+    and the bundled ``fmi/*.py`` import it instead of an installed ``pythonfmu``, so that the FMU
+    needs only the standard library (the FMI 2.0 glue's base class is pythonfmu's Fmi2Slave).
+    """
     files = [
         (
             f"{BUNDLE}/__init__.py",
@@ -57,7 +83,32 @@ def _bundle_files():
     ]
     for sub in BUNDLE_DIRS:
         for f in sorted((PACKAGE / sub).glob("*.py")):
-            files.append((f"{BUNDLE}/{sub}/{f.name}", f.read_bytes()))
+            data = f.read_bytes()
+            if fmi2_models and sub == "fmi":
+                data = _PYTHONFMU_IMPORT.sub(lambda m: m.group(1) + b"from " + BUNDLE.encode() + b"._pythonfmu", data)
+            files.append((f"{BUNDLE}/{sub}/{f.name}", data))
+    if fmi2_models:
+        from .build import FMU_SOURCES
+
+        files.append((f"{BUNDLE}/fmus2/__init__.py", b'"""The FMI 2.0 FMU scripts the FMI 3.0 FMU serves."""\n'))
+        for model in fmi2_models:
+            if model not in FMU_SOURCES:
+                known = ", ".join(FMU_SOURCES)
+                raise BuildError(f"auvcosim.fmus2.{model}: no FMI 2.0 FMU of that name; known: {known}")
+            script = (ROOT / FMU_SOURCES[model]).read_bytes()
+            files.append((f"{BUNDLE}/fmus2/{model}.py", rewrite_imports(script, BUNDLE)))
+        import pythonfmu
+
+        src = Path(pythonfmu.__file__).resolve().parent
+        files.append((f"{BUNDLE}/_pythonfmu/__init__.py", _PYTHONFMU_INIT))
+        for name in PYTHONFMU_MODULES:
+            files.append((f"{BUNDLE}/_pythonfmu/{name}", (src / name).read_bytes()))
+        lic = sorted(src.parent.glob("pythonfmu-*.dist-info/licenses/LICENSE")) + sorted(
+            src.parent.glob("pythonfmu-*.dist-info/LICENSE")
+        )
+        if not lic:
+            raise BuildError("pythonfmu's LICENSE was not found beside the installed package")
+        files.append((f"{BUNDLE}/_pythonfmu/LICENSE", lic[0].read_bytes()))
     return files
 
 
@@ -109,6 +160,68 @@ def script_for(name):
     return ROOT / known[name]
 
 
+def _prepare(name, script):
+    """Check the script and compute what its FMU holds: (script, readme, hash, module, package, files)."""
+    script = Path(script) if script is not None else script_for(name)
+    if not script.is_file():
+        raise BuildError(f"{name}: FMU script {script} not found")
+    readme = script.parent / "readme.md"
+    if not readme.is_file():
+        raise BuildError(f"{name}: {readme} is missing (each FMU folder documents its equations)")
+    script_bytes = script.read_bytes()
+    m = _CLASS_LINE.search(script_bytes)
+    if m is None or m.group(1).decode() != name:
+        raise BuildError(
+            f"{name}: {script} must declare 'class {name}(... Fmi3Slave ...):' on one line "
+            "(pythonfmu3 finds the FMU class with that pattern)"
+        )
+    bundle = _bundle_files(tuple(m.decode() for m in _FMI2_IMPORT.findall(script_bytes)))
+    shash = _source_hash(script_bytes, bundle)
+    module = f"{name.lower()}_{shash[:12]}"
+    package = f"auvcosim_{shash[:12]}"
+    bundle = [(package + rel[len(BUNDLE) :], data.replace(BUNDLE.encode(), package.encode())) for rel, data in bundle]
+    staged = rewrite_imports(script_bytes, package)
+    if re.search(rb"\bauvcosim[.]", re.sub(rb"(?m)#.*$|\"\"\"[\s\S]*?\"\"\"", b"", staged)):
+        raise BuildError(
+            f"{name}: {script} refers to auvcosim other than by 'from auvcosim.x import y' lines; "
+            "the FMU would depend on the installed package"
+        )
+    return script, readme, shash, module, package, [(f"{module}.py", staged)] + bundle
+
+
+def _write_stage(stage, files):
+    for rel, data in files:
+        f = stage / rel
+        f.parent.mkdir(parents=True, exist_ok=True)
+        f.write_bytes(data)
+    return stage
+
+
+def _documentation_text(script, readme):
+    """The readme of the FMI 3.0 FMU and, for a model served from an FMI 2.0 script, that FMU's readme
+    (the equations), as documentation/index.html shows them."""
+    text = readme.read_text("utf-8")
+    models = _FMI2_IMPORT.findall(script.read_bytes())
+    if models:
+        from .build import FMU_SOURCES
+
+        for model in models:
+            fmi2_readme = (ROOT / FMU_SOURCES[model.decode()]).parent / "readme.md"
+            text += "\n\n---- the model (the readme of the FMI 2.0 FMU " + model.decode() + ") ----\n\n"
+            text += fmi2_readme.read_text("utf-8")
+    return text
+
+
+def load_class3(name, script=None):
+    """The FMU class of an FMI 3.0 script, imported from a staged bundle as the build sees it."""
+    _, _, _, module, _, files = _prepare(name, script)
+    if module in sys.modules:
+        return getattr(sys.modules[module], name)
+    with tempfile.TemporaryDirectory(prefix=f"auvcosim_load3_{name}_") as tmp:
+        stage = _write_stage(Path(tmp) / "stage", files)
+        return _load_class(stage, module, name)
+
+
 def build_fmu3(name, out_dir, validate=True, script=None):
     """Build one FMI 3.0 FMU into ``out_dir``; returns a :class:`BuiltFmu3`. Raises BuildError.
 
@@ -128,41 +241,12 @@ def build_fmu3(name, out_dir, validate=True, script=None):
 
     from .fmi3.description import PLACEHOLDER, documentation_html, model_description, to_bytes, token
 
-    script = Path(script) if script is not None else script_for(name)
-    if not script.is_file():
-        raise BuildError(f"{name}: FMU script {script} not found")
-    readme = script.parent / "readme.md"
-    if not readme.is_file():
-        raise BuildError(f"{name}: {readme} is missing (each FMU folder documents its equations)")
-    script_bytes = script.read_bytes()
-    m = _CLASS_LINE.search(script_bytes)
-    if m is None or m.group(1).decode() != name:
-        raise BuildError(
-            f"{name}: {script} must declare 'class {name}(... Fmi3Slave ...):' on one line "
-            "(pythonfmu3 finds the FMU class with that pattern)"
-        )
-    bundle = _bundle_files()
-    shash = _source_hash(script_bytes, bundle)
-    module = f"{name.lower()}_{shash[:12]}"
-    package = f"auvcosim_{shash[:12]}"
-    bundle = [(package + rel[len(BUNDLE) :], data) for rel, data in bundle]
-    staged = rewrite_imports(script_bytes, package)
-    if re.search(rb"\bauvcosim[.]", re.sub(rb"(?m)#.*$|\"\"\"[\s\S]*?\"\"\"", b"", staged)):
-        raise BuildError(
-            f"{name}: {script} refers to auvcosim other than by 'from auvcosim.x import y' lines; "
-            "the FMU would depend on the installed package"
-        )
+    script, readme, shash, module, package, files = _prepare(name, script)
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix=f"auvcosim_build3_{name}_") as tmp:
         tmp = Path(tmp)
-        stage = tmp / "stage"
-        (stage / package).mkdir(parents=True)
-        (stage / f"{module}.py").write_bytes(staged)
-        for rel, data in bundle:
-            f = stage / rel
-            f.parent.mkdir(parents=True, exist_ok=True)
-            f.write_bytes(data)
+        stage = _write_stage(tmp / "stage", files)
         raw = tmp / "raw"
         try:
             built = FmuBuilder.build_FMU(stage / f"{module}.py", dest=raw, project_files=[stage / package])
@@ -175,7 +259,7 @@ def build_fmu3(name, out_dir, validate=True, script=None):
                 for i in z.infolist()
                 if not i.is_dir() and i.filename != "modelDescription.xml" and "__pycache__" not in i.filename
             ]
-    entries.append(("documentation/index.html", documentation_html(cls, name, readme.read_text("utf-8"))))
+    entries.append(("documentation/index.html", documentation_html(cls, name, _documentation_text(script, readme))))
     tool = f"auvcosim build_fmus.py (pythonfmu3 {pythonfmu3.__version__}) source {shash[:16]}"
     md0 = to_bytes(model_description(cls, name, PLACEHOLDER, tool))
     tok = token(entries + [("modelDescription.xml", md0)])
@@ -273,3 +357,19 @@ def spec_version(spec):
     from .systems.sspwriter import ssp_version
 
     return ssp_version(spec)
+
+
+def update_readmes3(log=print):
+    """Rewrite the variable tables of ``fmus3/*/readme.md`` from the FMU classes (a test checks them)."""
+    from .fmi3.description import render_readme
+
+    for name, rel in FMU3_SOURCES.items():
+        readme = (ROOT / rel).parent / "readme.md"
+        readme.write_text(render_readme(readme.read_text("utf-8"), load_class3(name)), "utf-8")
+        log(f"updated {readme}")
+
+
+if __name__ == "__main__":
+    if sys.argv[1:] != ["readmes"]:
+        sys.exit("usage: python -m auvcosim.build3 readmes   (rewrites the variable tables of fmus3/*/readme.md)")
+    update_readmes3()

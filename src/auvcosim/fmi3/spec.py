@@ -82,6 +82,8 @@ def as_fmi3(variables):
                     max=v.max,
                     depends=v.depends,
                     init_depends=v.init_depends,
+                    exclusive_min=v.exclusive_min,
+                    exclusive_max=v.exclusive_max,
                 )
             )
     return tuple(out)
