@@ -314,29 +314,38 @@ def wants(args, version):
 def build_requested(args, out, log=print, ssd_folder=None):
     """The FMI 3.0 part of ``build_fmus.py``/``auvcosim build``: FMUs into ``out/fmus3``, systems into ``out/ssp3``.
 
-    Does nothing unless ``--fmi`` is 3 or all. FMI 3.0 and mixed systems need the FMI 2.0 FMUs of
-    ``out/fmus`` for their FMI 2.0 components (built first when ``--fmi all``).
+    Does nothing unless ``--fmi`` is 3 or all. The mixed systems need the FMI 2.0 FMUs of
+    ``out/fmus`` (built first with ``--fmi all``); with ``--fmi 3`` a mixed system whose FMI 2.0
+    FMUs are not there is skipped with a message, the all-FMI 3.0 systems are always packed.
     """
     if not wants(args, 3):
         return {}
     out = Path(out)
-    if not FMU3_SOURCES:
-        log("FMI 3.0: no FMI 3.0 model FMUs are defined yet; nothing to build")
-        return {}
     built = build_all3(out / "fmus3", log=log)
     if built:
-        build_systems3(out, log=log, ssd_folder=ssd_folder)
+        build_systems3(out, log=log, ssd_folder=ssd_folder, skip_missing_fmi2=getattr(args, "fmi", "all") == "3")
     return built
 
 
-def build_systems3(out, log=print, ssd_folder=None):
-    """Pack the FMI 3.0 and mixed systems as ``out/ssp3/<name>.ssp`` (FMUs from out/fmus and out/fmus3)."""
+def build_systems3(out, log=print, ssd_folder=None, skip_missing_fmi2=False):
+    """Pack the FMI 3.0 and mixed systems as ``out/ssp3/<name>.ssp`` (FMUs from out/fmus and out/fmus3).
+
+    ``skip_missing_fmi2``: skip (with a message) a system whose FMI 2.0 FMUs are not in ``out/fmus``
+    instead of stopping the build.
+    """
     from .systems.fmi3 import systems3
     from .systems.sspwriter import pack_ssp, write_ssd_folder
 
     out = Path(out)
     paths = {}
     for name, spec in systems3().items():
+        missing = [c.fmu for c in spec.components if c.fmi != 3 and not (out / "fmus" / c.fmu).is_file()]
+        if skip_missing_fmi2 and missing:
+            log(
+                f"{name}: skipped, it needs the FMI 2.0 FMUs {', '.join(missing)} in {out / 'fmus'} "
+                "(build them with --fmi 2 or --fmi all)"
+            )
+            continue
         try:
             path = pack_ssp(spec, {2: out / "fmus", 3: out / "fmus3"}, out / "ssp3" / f"{name}.ssp")
         except Exception as exc:

@@ -209,16 +209,20 @@ def test_fmu_runs_in_an_interpreter_without_site_packages(unzipped3, tmp_path):
     assert lines[5] == "numpy loaded: False fmpy loaded: False"
 
 
-def test_fmi3_fmus_built_by_three_interpreters_are_byte_identical(fmi3_dir, tmp_path):
+def test_fmi3_fmus_built_by_three_interpreters_are_byte_identical(fmi3_dir, models3_dir, tmp_path):
     """CPython 3.10 and 3.13 (pyenv) build the same bytes as the running interpreter.
 
-    They run the build with PYTHONPATH (the project's src and pythonfmu3, pure Python apart from
-    its shipped binaries) and without validation (fmpy stays with this interpreter).
+    They run the build with PYTHONPATH (the project's src, pythonfmu3, pure Python apart from its
+    shipped binaries, and pythonfmu, whose pure-Python modules the model FMUs bundle) and without
+    validation (fmpy stays with this interpreter). The test FMUs and the five model FMUs.
     """
     import os
     from pathlib import Path
 
+    import pythonfmu
     import pythonfmu3
+
+    from auvcosim.build3 import FMU3_SOURCES
 
     pyenv = Path(os.environ.get("PYENV_ROOT") or Path.home() / ".pyenv") / "versions"
     others = {v: pyenv / v / "bin" / "python" for v in ("3.10.13", "3.13.0")}
@@ -228,6 +232,9 @@ def test_fmi3_fmus_built_by_three_interpreters_are_byte_identical(fmi3_dir, tmp_
     path_dir = tmp_path / "path"
     path_dir.mkdir()
     (path_dir / "pythonfmu3").symlink_to(Path(pythonfmu3.__file__).parent)
+    (path_dir / "pythonfmu").symlink_to(Path(pythonfmu.__file__).parent)
+    for info in Path(pythonfmu.__file__).parent.parent.glob("pythonfmu-*.dist-info"):  # its LICENSE
+        (path_dir / info.name).symlink_to(info)
     root = Path(__file__).resolve().parents[2]
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONHOME", "VIRTUAL_ENV")}
     env["PYTHONPATH"] = os.pathsep.join([str(root / "src"), str(path_dir)])
@@ -235,14 +242,24 @@ def test_fmi3_fmus_built_by_three_interpreters_are_byte_identical(fmi3_dir, tmp_
     code = (
         "import sys; from auvcosim.build3 import build_fmu3; "
         "build_fmu3('EmptyController3', sys.argv[1], validate=False); "
-        "build_fmu3('ArrayProbe3', sys.argv[1], validate=False, script=sys.argv[2])"
+        "build_fmu3('ArrayProbe3', sys.argv[1], validate=False, script=sys.argv[2]); "
+        "[build_fmu3(n, sys.argv[1], validate=False) for n in sys.argv[3:]]"
     )
     for version, exe in others.items():
         out = tmp_path / version
         proc = subprocess.run(
-            [str(exe), "-c", code, str(out), str(PROBE)], env=env, capture_output=True, text=True, timeout=300
+            [str(exe), "-c", code, str(out), str(PROBE), *FMU3_SOURCES],
+            env=env,
+            capture_output=True,
+            text=True,
+            timeout=300,
         )
         assert proc.returncode == 0, f"build under {version} failed: {proc.stderr[-2000:]}"
         for name in ("EmptyController3", "ArrayProbe3"):
             theirs = (out / f"{name}.fmu").read_bytes()
             assert theirs == (fmi3_dir / f"{name}.fmu").read_bytes(), f"{name}.fmu built by CPython {version} differs"
+        for name in FMU3_SOURCES:
+            theirs = (out / f"{name}.fmu").read_bytes()
+            assert theirs == (models3_dir / f"{name}.fmu").read_bytes(), (
+                f"{name}.fmu built by CPython {version} differs"
+            )

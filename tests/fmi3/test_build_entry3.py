@@ -21,9 +21,17 @@ def test_build_fmus_fmi3_builds_only_fmi3_and_says_what(tmp_path):
         timeout=300,
     )
     assert r.returncode == 0, r.stderr
-    if not build3.FMU3_SOURCES:  # phase 1 of issue 11: no FMI 3.0 model FMUs yet
-        assert r.stdout.strip() == "FMI 3.0: no FMI 3.0 model FMUs are defined yet; nothing to build"
-    assert not (tmp_path / "out" / "fmus").exists()  # no FMI 2.0 build asked for
+    out = tmp_path / "out"
+    assert sorted(p.stem for p in (out / "fmus3").glob("*.fmu")) == sorted(build3.FMU3_SOURCES)
+    lines = r.stdout.splitlines()
+    for name in build3.FMU3_SOURCES:
+        assert any(line.startswith(f"{name} (FMI 3.0): ") and "validate_fmu: 0 problems" in line for line in lines)
+    # the all-FMI 3.0 systems are packed; the mixed ones need the FMI 2.0 FMUs and say so
+    assert sorted(p.name for p in (out / "ssp3").glob("*.ssp")) == ["climb3.ssp", "heading3.ssp"]
+    skipped = [line for line in lines if "skipped" in line]
+    assert [line.split(":")[0] for line in skipped] == ["heading-mixed", "climb-mixed"]
+    assert "RudderActuator.fmu" in skipped[0] and "--fmi 2 or --fmi all" in skipped[0]
+    assert not (out / "fmus").exists()  # no FMI 2.0 build asked for
     r = subprocess.run(
         [sys.executable, str(ROOT / "build_fmus.py"), "--fmi", "4"], capture_output=True, text=True, timeout=60
     )
