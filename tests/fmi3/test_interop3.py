@@ -85,3 +85,66 @@ def test_ecos_runs_fmi3_and_fmi2_fmus_together(fmi3_dir, fmu_dir, tmp_path):
     # ecos reads an array variable as its first element and writes one value into it
     assert float(values["probe::fin"]) == 0.1  # fin[0] = k*cmd[0] + offsets[0] = 0.1
     assert float(values["probe::total"]) == 0.0  # the one-value set of cmd was refused
+
+
+_SIM_CASES = {
+    "AuvHeadingPlant": ({"delta_r": 0.01}, ["psi", "w", "beta", "d"]),
+    "RudderActuator": ({"delta_r_cmd": 0.1, "delta_e_cmd": 0.05, "layout": 1}, ["fin", "delta_r"]),
+    "AttitudeController": ({"angle": 0.1}, ["u", "s", "b_hat"]),
+    "Auv6DofPlant": ({"delta_e": -0.02, "T": 540.0}, ["depth", "theta", "v"]),
+    "ClimbGuidance": ({"y": -25.0}, ["delta_e_cmd", "theta_setpoint", "phase"]),
+}
+
+
+@pytest.mark.parametrize("name", sorted(_SIM_CASES))
+def test_fmpy_simulate_fmu_runs_each_model_fmu_as_the_fmi2_one(models3_dir, fmu_dir, name):
+    start, outs = _SIM_CASES[name]
+    kw = dict(stop_time=0.2, step_size=1e-3, output_interval=1e-3, start_values=start)
+    r3 = simulate_fmu(str(models3_dir / f"{name}.fmu"), output=outs, **kw)
+    fins = ["fin1", "fin2", "fin3", "fin4"]
+    outs2 = [o for o in outs if o != "fin"] + (fins if "fin" in outs else [])
+    r2 = simulate_fmu(str(fmu_dir / f"{name}.fmu"), output=outs2, **kw)
+    assert len(r3) == len(r2) == 201
+    for n in outs:
+        if n == "fin":
+            for i, f in enumerate(fins):
+                assert r3["fin"][:, i].tobytes() == r2[f].tobytes(), f
+        else:
+            assert r3[n].tobytes() == r2[n].tobytes(), n
+
+
+_ECOS_SSP = textwrap.dedent(
+    """
+    import os, sys
+    from ecospy import EcosSimulation
+    with EcosSimulation(ssp_path=sys.argv[1], step_size=1e-3) as sim:
+        sim.init(parameter_set=sys.argv[2])
+        sim.step(int(sys.argv[3]))
+        print(repr(sim.get_time()), repr(sim.get_real("plant::psi")))
+        sim.terminate()
+    sys.stdout.flush()
+    os._exit(0)
+    """
+)
+
+
+def test_ecos_runs_the_fmi3_and_mixed_heading_systems_as_the_fmi2_one(ssp_dir, ssp3_dir, tmp_path):
+    pytest.importorskip("ecospy")
+    from auvcosim.master import simulate
+
+    script = tmp_path / "ecos_ssp.py"
+    script.write_text(_ECOS_SSP)
+    variant = "C-asmc-do-aw-robust-bl"
+    finals = {}
+    for ssp in (ssp_dir / "heading.ssp", ssp3_dir / "heading3.ssp", ssp3_dir / "heading-mixed.ssp"):
+        r = subprocess.run(
+            [sys.executable, str(script), str(ssp), variant, "2000"], capture_output=True, text=True, timeout=300
+        )
+        assert r.returncode == 0, r.stdout + r.stderr
+        t, psi = r.stdout.splitlines()[-1].split()
+        finals[ssp.stem] = (float(t), float(psi))
+    assert finals["heading3"] == finals["heading-mixed"] == finals["heading"]  # bit for bit
+    t, psi = finals["heading3"]
+    assert t == pytest.approx(2.0, abs=1e-12)
+    ours = simulate(ssp3_dir / "heading3.ssp", parameter_set=variant, stop_time=2.0, algorithm="jacobi")
+    assert psi == pytest.approx(float(ours["plant.psi"][-1]), rel=0, abs=1e-12)  # ecos is Jacobi

@@ -7,22 +7,10 @@ import sys
 
 import pytest
 
-from auvcosim.build3 import build_systems3
 from auvcosim.master import simulate
 
 HEADING = ["plant.psi", "plant.w", "plant.beta", "controller.u", "controller.b_hat", "actuator.delta_r"]
 CLIMB = ["plant.depth", "plant.theta", "plant.psi", "plant.phi", "guidance.delta_e_cmd", "guidance.phase"]
-
-
-@pytest.fixture(scope="module")
-def ssp3_dir(fmu_dir, models3_dir, tmp_path_factory):
-    """build/ssp3 as the build packs it, from the session's FMI 2.0 and FMI 3.0 FMUs."""
-    out = tmp_path_factory.mktemp("build3")
-    (out / "fmus").symlink_to(fmu_dir)
-    (out / "fmus3").symlink_to(models3_dir)
-    paths = build_systems3(out, log=lambda *a: None)
-    assert sorted(paths) == sorted(["heading3", "climb3", "heading-mixed", "climb-mixed"])
-    return out / "ssp3"
 
 
 def _same(a, b, names):
