@@ -5,15 +5,17 @@ Per FMU: set every Float64/Real input, ``doStep`` and get every Float64/Real out
 raw ctypes functions (what any master pays per component and communication step), with the FMU's
 default parameters and a 1 ms step. The FMUs:
 
-* our FMI 2.0 FMUs (``build_fmus.py --fmi 2``) and our FMI 3.0 FMUs (``--fmi 3``; in phase 1 of
-  issue 11 the FMI 3.0 model FMUs do not exist yet and only the empty one is measured);
+* our five FMI 2.0 FMUs (``build_fmus.py --fmi 2``) and their FMI 3.0 twins (``--fmi 3``, the same
+  models served through ``auvcosim.fmi3.adapter``), each fed the same input sequence;
 * ``EmptyController3``: our FMI 3.0 adapter with the controller's width (6 in, 17 out) and no model;
 * an empty FMU of each kind built by the library alone, same width: pythonfmu (FMI 2.0) and
   pythonfmu3 (FMI 3.0) with their own variable registration (the floor of each library).
 
 Measured as process CPU time (``time.process_time``) in interleaved rounds: each round steps every
 FMU ``--steps`` times, and the figure of an FMU is its median over ``--rounds`` rounds, so a load
-change on the shared machine hits every FMU alike. Prints figures only; asserts nothing.
+change on the shared machine hits every FMU alike. Each line also prints the FMU's first output
+after the last step (the same case for both versions of a model: the two values must agree).
+Prints figures only; asserts nothing.
 
     python benchmarks/bench_fmi3.py [--steps 5000] [--rounds 5]
 """
@@ -206,10 +208,13 @@ def main(argv=None):
         floor2 = per["empty pythonfmu FMU (FMI 2.0)"]
         floor3 = per["empty pythonfmu3 FMU (FMI 3.0)"]
         print("per FMU step: set all Real/Float64 inputs + doStep + get all outputs (median CPU time of the rounds)")
-        print(f"  {'FMU':44s} {'in':>3s} {'out':>3s} {'us/step':>8s} {'x empty of its kind':>20s}")
+        print(f"  {'FMU':44s} {'in':>3s} {'out':>3s} {'us/step':>8s} {'x empty of its kind':>20s}  first output, end")
         for s in steppers:
             floor = floor2 if s.version == "2.0" else floor3
-            print(f"  {s.label:44s} {s.n_in:3d} {s.n_out:3d} {per[s.label]:8.1f} {per[s.label] / floor:20.2f}")
+            print(
+                f"  {s.label:44s} {s.n_in:3d} {s.n_out:3d} {per[s.label]:8.1f} {per[s.label] / floor:20.2f}"
+                f"  {s.bout[0]!r}"
+            )
         print(f"  empty pythonfmu3 / empty pythonfmu: {floor3 / floor2:.2f}x")
         ours = per["EmptyController3 (FMI 3.0, our adapter)"]
         print(f"  our FMI 3.0 adapter (empty) / empty pythonfmu3: {ours / floor3:.2f}x")

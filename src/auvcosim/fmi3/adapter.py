@@ -150,7 +150,8 @@ class _Tables3:
         self.values_schema = {name: _SCHEMA[typ] for _, name, typ, kind in self.fmi2_vars if kind != "output"}
         self.extra_schema = {"time": float, "t0": float, "started": bool, "first": (None, self.values_schema)}
         self.set_plans = ({t: {} for t in _ZERO}, {t: {} for t in _ZERO})  # [initialized][type]
-        self.get_plans = {t: {} for t in _ZERO}
+        self.get_plans = {t: {} for t in _ZERO}  # plans without time
+        self.time_plans = {t: {} for t in _ZERO}  # plans that read time (None in the plan)
 
     def describe(self, vr):
         name, typ, kind, inner = self.entry[vr]
@@ -233,7 +234,14 @@ class Fmi3Slave(_PyFmi3Slave):
         self._started = False
         self._first = None  # {name: value} the model was made from at the end of initialization
         self._initialized = False
-        self._inner = self._make_inner()
+        self._use(self._make_inner())
+
+    def _use(self, inner):
+        """Make ``inner`` the FMI 2.0 instance served; binds the hot-path methods."""
+        self._inner = inner
+        self._get_real, self._set_real, self._inner_step = inner.get_real, inner.set_real, inner.do_step
+        self._real_gets = self._tab.get_plans["Real"]
+        self._real_sets = self._tab.set_plans[self._initialized]["Real"]
 
     def _make_inner(self):
         inner = self.FMI2(instance_name=self.instance_name, resources=self.resources, visible=self.visible)
@@ -264,6 +272,7 @@ class Fmi3Slave(_PyFmi3Slave):
         try:
             self._first = self._inner.values()
             self._initialized = True
+            self._real_sets = self._tab.set_plans[True]["Real"]
             self._inner.exit_initialization_mode()
         except Exception as exc:  # never let an exception reach pythonfmu3
             self._internal("fmi3ExitInitializationMode", exc)
@@ -288,7 +297,7 @@ class Fmi3Slave(_PyFmi3Slave):
         for vr, name, typ, _ in self._tab.fmi2_vars:
             if vr in self._tab.input_vrs:
                 setters[typ]([vr], [now[name]])
-        self._inner = inner
+        self._use(inner)
         self._t0 = t0
 
     def do_step(self, current_time, step_size):
@@ -300,7 +309,7 @@ class Fmi3Slave(_PyFmi3Slave):
                 self._started = True
                 if current_time != self._t0:
                     self._restart(current_time)
-            ok = self._inner.do_step(current_time, step_size)
+            ok = self._inner_step(current_time, step_size)
             if ok:
                 self._time = current_time + step_size
             return bool(ok)
@@ -312,13 +321,13 @@ class Fmi3Slave(_PyFmi3Slave):
     def _get(self, typ, vrs):
         try:
             key = tuple(vrs)
-            plans = self._tab.get_plans[typ]
-            plan = plans.get(key)
+            plan = self._tab.get_plans[typ].get(key) or self._tab.time_plans[typ].get(key)
             if plan is None:
                 plan, reason = self._tab.get_plan(typ, key)
                 if plan is None:
                     self.report(f"fmi3Get{_FMI3[typ]} refused, zeros returned: {reason}")
                     return [_ZERO[typ]] * len(key)
+                plans = (self._tab.time_plans if None in plan else self._tab.get_plans)[typ]
                 if len(plans) >= _MAX_PLANS:
                     plans.clear()
                 plans[key] = plan
@@ -355,7 +364,14 @@ class Fmi3Slave(_PyFmi3Slave):
         except Exception as exc:  # never let an exception reach pythonfmu3
             self._internal(f"fmi3Set{_FMI3[typ]}", exc)
 
-    def get_float64(self, vrs):
+    def get_float64(self, vrs):  # the hot path: a known call signature without time
+        try:
+            plan = self._real_gets.get(tuple(vrs))
+            if plan is not None:
+                return self._get_real(plan)
+        except Exception as exc:  # never let an exception reach pythonfmu3
+            self._internal("fmi3GetFloat64", exc)
+            return [0.0] * len(vrs)
         return self._get("Real", vrs)
 
     def get_int32(self, vrs):
@@ -364,7 +380,15 @@ class Fmi3Slave(_PyFmi3Slave):
     def get_boolean(self, vrs):
         return self._get("Boolean", vrs)
 
-    def set_float64(self, vrs, values):
+    def set_float64(self, vrs, values):  # the hot path: a known call signature, as many values as elements
+        try:
+            plan = self._real_sets.get(tuple(vrs))
+            if plan is not None and len(values) == len(plan):
+                self._set_real(plan, values)
+                return
+        except Exception as exc:  # never let an exception reach pythonfmu3
+            self._internal("fmi3SetFloat64", exc)
+            return
         self._set("Real", vrs, values)
 
     def set_int32(self, vrs, values):
@@ -431,10 +455,10 @@ class Fmi3Slave(_PyFmi3Slave):
         if self._errors != before:  # refused by the FMI 2.0 glue, which logged why
             return "the model's part of the state was refused (see the message before)"
         extra = state.extra
-        self._inner = inner
         self._time, self._t0, self._started = float(extra["time"]), float(extra["t0"]), extra["started"]
         self._first = None if extra["first"] is None else dict(extra["first"])
         self._initialized = self._first is not None or bool(state.inner.get("initialized"))
+        self._use(inner)
         return None
 
     # pythonfmu3 calls these two on the class; classmethods, so that they know which FMU they serve.
