@@ -10,7 +10,8 @@ FMU class of a script with the regular expression ``class (\\w+)\\(([^)]*\\bFmi3
 so the base list on the class line must contain the word ``Fmi3Slave``; an FMU script writes
 ``class Name(_slave.Fmi3Slave):`` on one line.
 
-Phase-1 error policy (the FMI 2.0 glue's policy is adopted in phase 2, see ``docs/fmi3.md``): no
+Used by the empty FMU and the test FMU; the model FMUs use :mod:`.adapter`, which serves the FMI 2.0
+glue's classes with its error policy and state format. The policy here: no
 exception leaves a call (pythonfmu3 turns one into fmi3Fatal and later calls on that instance can
 crash the host); an unknown value reference, a wrong type or a wrong number of values is logged
 with status error, a get then returns zeros and a set changes nothing.
