@@ -297,7 +297,7 @@ def _states_refused(inst, blob):
     return inst.messages[-1]
 
 
-def test_foreign_and_corrupted_states_are_refused_without_change(unzipped_models3, unzipped):
+def test_foreign_and_corrupted_states_are_refused_without_change(unzipped_models3, unzipped, capsys):
     from fmu_util import Instance
 
     params = dict(law=3, sample_period=2e-3)
@@ -308,6 +308,11 @@ def test_foreign_and_corrupted_states_are_refused_without_change(unzipped_models
     fmi2 = Instance(unzipped["AttitudeController"], params=params)
     fmi2.exit_init()
     fmi2_blob = bytes(fmi2.fmu.serializeFMUstate(fmi2.fmu.getFMUstate()))
+    # and the other way round: the FMI 2.0 build refuses the FMI 3.0 state (its C layer: fmi2Error)
+    with pytest.raises(FMICallException, match="status 3"):
+        fmi2.fmu.deSerializeFMUstate(blob)
+    assert "the state belongs to 'AttitudeController@fmi3:" in capsys.readouterr().out
+    fmi2.step(0.0, H_STEP)  # unchanged and usable
     fmi2.free()
     other = Instance3(unzipped_models3["AuvHeadingPlant"])
     other.exit_init()
