@@ -143,3 +143,11 @@ def test_mixed_system_packs_fmi2_and_fmi3_fmus_and_reads_in_fmpy(fmu_dir, fmi3_d
     with pytest.raises(FileNotFoundError, match="component probe is an FMI 3 FMU; no folder given for it"):
         pack_ssp(spec, {2: fmu_dir}, tmp_path / "no.ssp")
     assert not (tmp_path / "no.ssp").exists()
+
+
+def test_committed_ssd3_folders_are_up_to_date():
+    """ssp3/<name>/ is what build_fmus.py writes (the FMI 3.0 and mixed systems without their FMUs)."""
+    for name, spec in systems3().items():
+        for rel, text in system_files(spec).items():
+            path = ROOT / "ssp3" / name / rel
+            assert path.is_file() and path.read_text("utf-8") == text, f"run python build_fmus.py ({path})"
