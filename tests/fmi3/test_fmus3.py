@@ -471,3 +471,33 @@ def test_model_fmu_runs_in_an_interpreter_without_site_packages(unzipped_models3
     fins, _ = A.static_fins(A.ActuatorParams(), 0.0, 0.0, 0.1)  # '+' layout: d, e, r
     assert lines[4] == f"get 0 {list(fins)}"
     assert lines[5] == "loaded: []"
+
+
+def _plant_step(inst, k):
+    t, u, d = _plant_inputs(k)
+    inst.set("delta_r", u)
+    inst.set("D", d)
+    inst.step(t, H_STEP)
+    return get_all(inst, ["psi", "w", "beta", "d"])
+
+
+def test_two_instances_do_not_interfere_and_reset_starts_over(unzipped_models3):
+    a = Instance3(unzipped_models3["AuvHeadingPlant"], "a", params=dict(psi0=0.1))
+    b = Instance3(unzipped_models3["AuvHeadingPlant"], "b", params=dict(psi0=-0.2, c3=50.0, disturbance=False))
+    a.exit_init()
+    b.exit_init()
+    run_a, run_b = [], []
+    for k in range(100):  # interleaved, one process, one interpreter
+        run_a.append(_plant_step(a, k))
+        run_b.append(_plant_step(b, k))
+    alone = Instance3(unzipped_models3["AuvHeadingPlant"], "alone", params=dict(psi0=0.1))
+    alone.exit_init()
+    assert [_plant_step(alone, k) for k in range(100)] == run_a != run_b
+    alone.fmu.reset()  # fmi3Reset: back to the instantiated state (a new Python instance)
+    assert alone.get("psi") == 0.0 and alone.get("time") == 0.0 and alone.get("delta_r") == 0.0
+    alone.fmu.enterInitializationMode()
+    alone.set("psi0", 0.1)
+    alone.exit_init()
+    assert [_plant_step(alone, k) for k in range(100)] == run_a
+    for inst in (a, b, alone):
+        inst.free()
