@@ -339,7 +339,9 @@ def build_systems3(out, log=print, ssd_folder=None, skip_missing_fmi2=False):
     out = Path(out)
     paths = {}
     for name, spec in systems3().items():
-        missing = [c.fmu for c in spec.components if c.fmi != 3 and not (out / "fmus" / c.fmu).is_file()]
+        missing = list(
+            dict.fromkeys(c.fmu for c in spec.components if c.fmi != 3 and not (out / "fmus" / c.fmu).is_file())
+        )
         if skip_missing_fmi2 and missing:
             log(
                 f"{name}: skipped, it needs the FMI 2.0 FMUs {', '.join(missing)} in {out / 'fmus'} "

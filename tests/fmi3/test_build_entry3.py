@@ -31,6 +31,7 @@ def test_build_fmus_fmi3_builds_only_fmi3_and_says_what(tmp_path):
     skipped = [line for line in lines if "skipped" in line]
     assert [line.split(":")[0] for line in skipped] == ["heading-mixed", "climb-mixed"]
     assert "RudderActuator.fmu" in skipped[0] and "--fmi 2 or --fmi all" in skipped[0]
+    assert "the FMI 2.0 FMUs RudderActuator.fmu, AttitudeController.fmu in" in skipped[1]  # each FMU once
     assert not (out / "fmus").exists()  # no FMI 2.0 build asked for
     r = subprocess.run(
         [sys.executable, str(ROOT / "build_fmus.py"), "--fmi", "4"], capture_output=True, text=True, timeout=60
