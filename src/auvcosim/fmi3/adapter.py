@@ -26,8 +26,8 @@ repeated here. What this class adds:
   ``currentCommunicationPoint`` as the start time: if it is not 0, the model is made again from
   the inputs and parameters it was first made from, with that t0, and the current inputs are set
   again. Outputs read between the end of initialization and that first step come from the model
-  made at t0 = 0 (the same for every model here but the plant's disturbance output ``d`` and the
-  sample clocks, which only count from the first step on);
+  made at t0 = 0 (they differ from a start at t0 only where an output depends on time: the
+  plant's disturbance ``d``, the first sample of the controller and the guidance);
 * the FMU state: the FMI 2.0 glue's state plus this adapter's (time, start time, whether the
   first step was taken, the values the model was first made from), serialized in the format of
   :mod:`auvcosim.fmi.state` under an identity ``<modelIdentifier>@fmi3:<hash12>``, so an
