@@ -50,9 +50,23 @@ restored instance continues bit-identically; :mod:`.state` gives its serialized 
 with magic, version, lengths, CRC-32 and the FMU's identity, then the JSON). Restoring checks
 everything (identity, every key and type against the model's schema, that the values make a
 model) before it changes anything.
+
+Fast path. The C layer under each FMU (:mod:`.shim`) may serve fmi2DoStep and fmi2Get/Set of
+inputs and outputs itself through the CPython C API instead of pythonfmu's C++ wrapper (see
+``shim.c``, "fast path"). It finds the instance pythonfmu has just created in a per-process
+registry (every instance registers itself, weakly, per creating thread) and asks it for its
+table (:meth:`ModelSlave._fast_info`); it then reads and writes ``_vals`` and ``_stale`` as they
+are, calls :meth:`ModelSlave.do_step` and, for a stale output group,
+:meth:`ModelSlave._fast_refresh`, and forwards ``log_queue`` to the host as pythonfmu does.
+Everything else (set-up, initialization, parameters, states, reset) still goes through pythonfmu.
+``AUVCOSIM_SHIM_FAST=0`` in the environment at fmi2Instantiate switches it off.
 """
 
 import math
+import sys
+import threading
+import types
+import weakref
 
 from pythonfmu import Fmi2Slave
 from pythonfmu.enums import Fmi2Causality, Fmi2Initial, Fmi2Status, Fmi2Variability
@@ -65,6 +79,24 @@ _TYPES = {"Real": Real, "Integer": Integer, "Boolean": Boolean}
 _CONVERT = {"Real": float, "Integer": int, "Boolean": bool}
 _SCHEMA = {"Real": float, "Integer": int, "Boolean": bool}
 _MAX_PLANS = 256  # call signatures remembered per type and phase (more: the cache starts over)
+_MAX_FAST_GROUPS = 64  # output groups the C layer's fast path tracks (a 64-bit mask per input)
+
+# The C layer's fast path finds the instance pythonfmu has just created here: thread id -> weak
+# reference to the last ModelSlave that thread created. One registry per process, shared by every
+# FMU's bundled copy of this module (a module object in sys.modules, the name versions the protocol).
+_FAST_REGISTRY = "_auvcosim_fast_v1"
+
+
+def _fast_registry():
+    reg = sys.modules.get(_FAST_REGISTRY)
+    if reg is None:
+        reg = types.ModuleType(_FAST_REGISTRY, "auvcosim FMUs: instances for the C layer's fast path")
+        reg.created = {}
+        reg = sys.modules.setdefault(_FAST_REGISTRY, reg)
+    return reg.created
+
+
+_CREATED = _fast_registry()
 
 
 class SavedState(dict):
@@ -139,6 +171,23 @@ class _Tables:
         # plans: [phase][type] -> {tuple(vrs): plan}; phase 0 = until initialization ends, 1 after
         self.set_plans = ({t: {} for t in _TYPES}, {t: {} for t in _TYPES})
         self.get_plans = {t: {} for t in _TYPES}
+        self.fast_table = self._fast_table()
+
+    def _fast_table(self):
+        """What the C layer's fast path needs per value reference, as bytes (None: too many groups).
+
+        10 bytes per value reference 0..n-1: output group + 1 (0: not an output), 1 if an input
+        (the fast path sets inputs only), then the 64-bit little-endian mask of the output groups
+        that setting it makes stale (its declared feedthrough).
+        """
+        if self.n_groups > _MAX_FAST_GROUPS:
+            return None
+        out = bytearray()
+        for vr in range(self.n):
+            mask = sum(1 << g for g in self.invalidates.get(vr, ()))
+            out += bytes((self.group_of.get(vr, -1) + 1, 1 if self.kinds[vr] == "input" else 0))
+            out += mask.to_bytes(8, "little")
+        return bytes(out)
 
     def describe(self, vr):
         if 0 <= vr < self.n:
@@ -212,6 +261,7 @@ class ModelSlave(Fmi2Slave):
         self._stale = [False] * t.n_groups  # outputs show their start values until a model exists
         self._step = None
         self._set_plans = t.set_plans[0]
+        _CREATED[threading.get_ident()] = weakref.ref(self)
         for v in self.VARIABLES:
             cls = _TYPES[v.type]
             if v.kind == "parameter":
@@ -230,6 +280,29 @@ class ModelSlave(Fmi2Slave):
                     description=v.description,
                 )
             self.register_variable(var)
+
+    # -- the C layer's fast path (see module docstring) ------------------------------------------
+    def _fast_info(self, model_identifier):
+        """The fast-path table (bytes, see ``_Tables._fast_table``) if this is an instance of the FMU
+        ``model_identifier``, else None. Called by the C layer right after pythonfmu created this
+        instance (fmi2Instantiate, fmi2Reset) and it took it from the registry; never raises."""
+        try:
+            if type(self).__name__ != model_identifier:
+                return None
+            return self._tab.fast_table
+        except Exception:
+            return None
+
+    def _fast_refresh(self, g, typ):
+        """Refresh output group ``g`` if stale, for a get of type ``typ`` served by the C layer:
+        True, or False after an internal error (logged and handled as ``get_real`` does)."""
+        try:
+            if self._stale[g]:
+                self._refresh(g)
+            return True
+        except Exception as exc:  # never let an exception reach the C layer
+            self._fail(f"internal error in fmi2Get{typ}: {type(exc).__name__}: {exc}", Fmi2Status.fatal)
+            return False
 
     # -- logging -----------------------------------------------------------------------------
     def report(self, message, status=Fmi2Status.error):

@@ -330,6 +330,10 @@ typedef struct shim_instance {
     fmi2FMUstate *states; /* FMU states handed out by this instance */
     size_t nstates, cap_states;
     struct shim_instance *next; /* pool link */
+    /* fast path (see "fast path" below): strong references to the Python instance, its log queue
+     * and two bound methods; NULL: every call is forwarded to pythonfmu */
+    void *fast_slave, *fast_log, *fast_do_step, *fast_refresh;
+    unsigned char *fast_table; /* 10 bytes per value reference (ModelSlave._fast_info) */
 } shim_instance;
 
 static shim_instance *pool;
@@ -444,8 +448,13 @@ static void clear_categories(shim_instance *inst)
     inst->ncategories = 0;
 }
 
+static void fast_drop(shim_instance *inst);
+
 static void release_struct(shim_instance *inst)
 {
+    fast_drop(inst);
+    free(inst->fast_table);
+    inst->fast_table = NULL;
     inst->magic = SHIM_DEAD;
     clear_categories(inst);
     free(inst->states);
@@ -492,6 +501,505 @@ static fmi2Status track(shim_instance *inst, fmi2Status s)
     if (s == fmi2Fatal)
         inst->phase = FATAL;
     return s;
+}
+
+/* ---------------------------------------------------------------- fast path (CPython C API)
+ *
+ * fmi2DoStep and fmi2Get/Set of Reals, Integers and Booleans are served here, past pythonfmu's
+ * C++ wrapper, by calling the instance's Python object (auvcosim.fmi.base.ModelSlave) directly:
+ *
+ *   - after pythonfmu's fmi2Instantiate or fmi2Reset created the Python instance, the layer takes
+ *     it (with its per-value-reference table, ModelSlave._fast_info) from the registry every
+ *     ModelSlave registers itself in (sys.modules["_auvcosim_fast_v1"].created, keyed by the
+ *     creating thread's id: the thread that is calling here);
+ *   - a get reads ModelSlave._vals (the list of every value by value reference) after
+ *     ModelSlave._fast_refresh made each stale output group read current; a set of inputs writes
+ *     _vals and marks stale the groups that depend on them (_stale), exactly what ModelSlave's
+ *     get_real/set_real do; a set of anything else (parameters) is forwarded to pythonfmu;
+ *   - fmi2DoStep calls ModelSlave.do_step (True: fmi2OK, False: fmi2Discard, as pythonfmu);
+ *   - after each call the instance's log_queue goes to the host as pythonfmu sends it.
+ *
+ * The value references are checked above exactly as for the forwarded calls. Any thread may
+ * call (PyGILState_Ensure/Release). The CPython functions (stable ABI only) are looked up at run
+ * time in the running process (dlsym): the library does not link libpython. Without them, without
+ * a running interpreter, for an instance that is not a ModelSlave of this FMU, on Windows, or with
+ * AUVCOSIM_SHIM_FAST=0 in the environment at fmi2Instantiate, every call is forwarded to pythonfmu.
+ */
+
+typedef struct _py_object PyObj; /* opaque: only pointers are handled */
+typedef intptr_t py_ssize;
+
+static struct {
+    int (*IsInitialized)(void);
+    int (*GILState_Ensure)(void);
+    void (*GILState_Release)(int);
+    unsigned long (*ThreadIdent)(void);
+    PyObj *(*ImportGetModuleDict)(void);
+    PyObj *(*DictGetItemString)(PyObj *, const char *);
+    PyObj *(*DictGetItem)(PyObj *, PyObj *);
+    int (*DictDelItem)(PyObj *, PyObj *);
+    PyObj *(*GetAttr)(PyObj *, PyObj *);
+    PyObj *(*InternFromString)(const char *);
+    PyObj *(*CallFunctionObjArgs)(PyObj *, ...);
+    py_ssize (*ListSize)(PyObj *);
+    PyObj *(*ListGetItem)(PyObj *, py_ssize);
+    int (*ListSetItem)(PyObj *, py_ssize, PyObj *);
+    int (*ListSetSlice)(PyObj *, py_ssize, py_ssize, PyObj *);
+    py_ssize (*BytesSize)(PyObj *);
+    char *(*BytesAsString)(PyObj *);
+    PyObj *(*FloatFromDouble)(double);
+    double (*FloatAsDouble)(PyObj *);
+    PyObj *(*LongFromLong)(long);
+    PyObj *(*LongFromUnsignedLong)(unsigned long);
+    long (*LongAsLong)(PyObj *);
+    PyObj *(*BoolFromLong)(long);
+    int (*IsTrue)(PyObj *);
+    PyObj *(*ErrOccurred)(void);
+    void (*ErrFetch)(PyObj **, PyObj **, PyObj **);
+    void (*ErrClear)(void);
+    PyObj *(*Str)(PyObj *);
+    PyObj *(*AsUTF8String)(PyObj *);
+    void (*IncRef)(PyObj *);
+    void (*DecRef)(PyObj *);
+} py;
+
+static int py_state; /* 0: not looked up yet, 1: usable, -1: not available */
+static PyObj *py_true;
+static PyObj *s_vals, *s_stale, *s_log_queue, *s_do_step, *s_fast_refresh, *s_fast_info, *s_created, *s_status,
+    *s_category, *s_msg;
+static PyObj *s_type_name[4]; /* "Real", "Integer", "Boolean" for _fast_refresh */
+
+/* 1 when the CPython functions are found and an interpreter runs; looked up once. */
+static int py_api(void)
+{
+#ifdef _WIN32
+    return 0;
+#else
+    if (py_state)
+        return py_state > 0;
+    /* no lock here: the caller may hold the GIL, and another thread holding the lock would wait
+     * for it below; concurrent look-ups write the same values */
+    int ok = 1;
+#define PYSYM(field, name)                                                                                          \
+    do {                                                                                                            \
+        void *p_ = dlsym(RTLD_DEFAULT, name);                                                                       \
+        if (!p_ && inner_handle)                                                                                    \
+            p_ = dlsym(inner_handle, name);                                                                         \
+        *(void **)(&py.field) = p_;                                                                                 \
+        if (!p_)                                                                                                    \
+            ok = 0;                                                                                                 \
+    } while (0)
+    PYSYM(IsInitialized, "Py_IsInitialized");
+    PYSYM(GILState_Ensure, "PyGILState_Ensure");
+    PYSYM(GILState_Release, "PyGILState_Release");
+    PYSYM(ThreadIdent, "PyThread_get_thread_ident");
+    PYSYM(ImportGetModuleDict, "PyImport_GetModuleDict");
+    PYSYM(DictGetItemString, "PyDict_GetItemString");
+    PYSYM(DictGetItem, "PyDict_GetItem");
+    PYSYM(DictDelItem, "PyDict_DelItem");
+    PYSYM(GetAttr, "PyObject_GetAttr");
+    PYSYM(InternFromString, "PyUnicode_InternFromString");
+    PYSYM(CallFunctionObjArgs, "PyObject_CallFunctionObjArgs");
+    PYSYM(ListSize, "PyList_Size");
+    PYSYM(ListGetItem, "PyList_GetItem");
+    PYSYM(ListSetItem, "PyList_SetItem");
+    PYSYM(ListSetSlice, "PyList_SetSlice");
+    PYSYM(BytesSize, "PyBytes_Size");
+    PYSYM(BytesAsString, "PyBytes_AsString");
+    PYSYM(FloatFromDouble, "PyFloat_FromDouble");
+    PYSYM(FloatAsDouble, "PyFloat_AsDouble");
+    PYSYM(LongFromLong, "PyLong_FromLong");
+    PYSYM(LongFromUnsignedLong, "PyLong_FromUnsignedLong");
+    PYSYM(LongAsLong, "PyLong_AsLong");
+    PYSYM(BoolFromLong, "PyBool_FromLong");
+    PYSYM(IsTrue, "PyObject_IsTrue");
+    PYSYM(ErrOccurred, "PyErr_Occurred");
+    PYSYM(ErrFetch, "PyErr_Fetch");
+    PYSYM(ErrClear, "PyErr_Clear");
+    PYSYM(Str, "PyObject_Str");
+    PYSYM(AsUTF8String, "PyUnicode_AsUTF8String");
+    PYSYM(IncRef, "Py_IncRef");
+    PYSYM(DecRef, "Py_DecRef");
+#undef PYSYM
+    if (!ok || !py.IsInitialized()) {
+        py_state = -1;
+        return 0;
+    }
+    int g = py.GILState_Ensure();
+    if (!py_state) { /* the GIL serializes the first users */
+        PyObj **names[] = {&s_vals,    &s_stale,  &s_log_queue, &s_do_step, &s_fast_refresh,
+                           &s_fast_info, &s_created, &s_status,  &s_category, &s_msg,
+                           &s_type_name[1], &s_type_name[2], &s_type_name[3]};
+        const char *text[] = {"_vals",  "_stale", "log_queue", "do_step", "_fast_refresh", "_fast_info", "created",
+                              "status", "category", "msg", "Real", "Integer", "Boolean"};
+        py_true = py.BoolFromLong(1); /* kept: compared by identity with the stale flags */
+        ok = py_true != NULL;
+        for (size_t i = 0; i < sizeof names / sizeof names[0]; i++)
+            if (!(*names[i] = py.InternFromString(text[i])))
+                ok = 0;
+        if (!ok)
+            py.ErrClear();
+        py_state = ok ? 1 : -1;
+    }
+    py.GILState_Release(g);
+    return py_state > 0;
+#endif
+}
+
+static int fast_wanted(void)
+{
+    const char *env = getenv("AUVCOSIM_SHIM_FAST");
+    return !(env && strcmp(env, "0") == 0);
+}
+
+static void py_clear(PyObj **p)
+{
+    if (*p) {
+        py.DecRef(*p);
+        *p = NULL;
+    }
+}
+
+/* Drop the instance's Python references (the GIL is held). */
+static void fast_drop_locked(shim_instance *inst)
+{
+    py_clear((PyObj **)&inst->fast_slave);
+    py_clear((PyObj **)&inst->fast_log);
+    py_clear((PyObj **)&inst->fast_do_step);
+    py_clear((PyObj **)&inst->fast_refresh);
+}
+
+/* Drop the instance's Python references, when there are any and the interpreter still runs. */
+static void fast_drop(shim_instance *inst)
+{
+    if (!inst->fast_slave || py_state <= 0 || !py.IsInitialized())
+        return;
+    int g = py.GILState_Ensure();
+    fast_drop_locked(inst);
+    py.GILState_Release(g);
+}
+
+/* The registry's dict of created instances (borrowed), or NULL. */
+static PyObj *fast_registry(void)
+{
+    PyObj *reg = py.DictGetItemString(py.ImportGetModuleDict(), "_auvcosim_fast_v1");
+    if (!reg)
+        return NULL;
+    PyObj *created = py.GetAttr(reg, s_created);
+    if (!created) {
+        py.ErrClear();
+        return NULL;
+    }
+    py.DecRef(created); /* the module keeps it */
+    return created;
+}
+
+/* Before pythonfmu creates a Python instance in this thread: forget an older registration of
+ * this thread, so that only the instance about to be created can be taken afterwards. */
+static void fast_before_create(void)
+{
+    if (!fast_wanted() || !py_api())
+        return;
+    int g = py.GILState_Ensure();
+    PyObj *created = fast_registry();
+    if (created) {
+        PyObj *key = py.LongFromUnsignedLong(py.ThreadIdent());
+        if (key && py.DictGetItem(created, key) && py.DictDelItem(created, key) != 0)
+            py.ErrClear();
+        if (key)
+            py.DecRef(key);
+    }
+    py.GILState_Release(g);
+}
+
+/* After pythonfmu created the instance's Python object: take it for the fast path (or leave the
+ * instance on the forwarded path). */
+static void fast_claim(shim_instance *inst)
+{
+    fast_drop(inst);
+    free(inst->fast_table);
+    inst->fast_table = NULL;
+    if (!fast_wanted() || !py_api())
+        return;
+    int g = py.GILState_Ensure();
+    PyObj *created = fast_registry(), *key = NULL, *ref = NULL, *slave = NULL, *info = NULL, *ident = NULL;
+    PyObj *log = NULL, *step = NULL, *refresh = NULL;
+    unsigned char *table = NULL;
+    if (!created || !(key = py.LongFromUnsignedLong(py.ThreadIdent())))
+        goto done;
+    ref = py.DictGetItem(created, key); /* borrowed */
+    if (!ref)
+        goto done;
+    py.IncRef(ref);
+    if (py.DictDelItem(created, key) != 0)
+        goto done;
+    if (!(slave = py.CallFunctionObjArgs(ref, NULL))) /* the weak reference's object (or None) */
+        goto done;
+    if (!(ident = py.InternFromString(SHIM_MODEL_IDENTIFIER)))
+        goto done;
+    PyObj *method = py.GetAttr(slave, s_fast_info); /* fails for None */
+    if (!method)
+        goto done;
+    info = py.CallFunctionObjArgs(method, ident, NULL);
+    py.DecRef(method);
+    if (!info)
+        goto done;
+    py_ssize n = py.BytesSize(info); /* -1 (TypeError) for None */
+    if (n != (py_ssize)(10 * (size_t)SHIM_NVR) || SHIM_NVR == 0)
+        goto done;
+    const unsigned char *b = (const unsigned char *)py.BytesAsString(info);
+    if (!b || !(table = (unsigned char *)malloc((size_t)n)))
+        goto done;
+    memcpy(table, b, (size_t)n);
+    if (!(log = py.GetAttr(slave, s_log_queue)) || py.ListSize(log) < 0)
+        goto done;
+    if (!(step = py.GetAttr(slave, s_do_step)) || !(refresh = py.GetAttr(slave, s_fast_refresh)))
+        goto done;
+    inst->fast_slave = slave;
+    inst->fast_log = log;
+    inst->fast_do_step = step;
+    inst->fast_refresh = refresh;
+    inst->fast_table = table;
+    slave = log = step = refresh = NULL;
+    table = NULL;
+done:
+    if (py.ErrOccurred())
+        py.ErrClear();
+    PyObj *drop[] = {key, ref, slave, info, ident, log, step, refresh};
+    for (size_t i = 0; i < sizeof drop / sizeof drop[0]; i++)
+        if (drop[i])
+            py.DecRef(drop[i]);
+    free(table);
+    py.GILState_Release(g);
+}
+
+/* The table entry of value reference vr (checked: vr < SHIM_NVR). */
+static int fast_group(const shim_instance *inst, fmi2ValueReference vr)
+{
+    return (int)inst->fast_table[10 * (size_t)vr] - 1;
+}
+static int fast_is_input(const shim_instance *inst, fmi2ValueReference vr)
+{
+    return inst->fast_table[10 * (size_t)vr + 1] != 0;
+}
+static uint64_t fast_mask(const shim_instance *inst, fmi2ValueReference vr)
+{
+    const unsigned char *p = inst->fast_table + 10 * (size_t)vr + 2;
+    uint64_t m = 0;
+    for (int i = 7; i >= 0; i--)
+        m = m << 8 | p[i];
+    return m;
+}
+
+/* UTF-8 text of a Python object's attribute (a new bytes object in *keep), or NULL. */
+static const char *attr_text(PyObj *obj, PyObj *name, PyObj **keep)
+{
+    *keep = NULL;
+    PyObj *v = py.GetAttr(obj, name);
+    if (!v)
+        return NULL;
+    *keep = py.AsUTF8String(v); /* fails for None (a category of None: "") */
+    py.DecRef(v);
+    return *keep ? py.BytesAsString(*keep) : NULL;
+}
+
+/* Send the Python instance's queued log messages to the host as pythonfmu would (the GIL is held). */
+static void fast_flush_log(shim_instance *inst)
+{
+    PyObj *queue = (PyObj *)inst->fast_log;
+    py_ssize n = py.ListSize(queue);
+    for (py_ssize i = 0; i < n; i++) {
+        PyObj *m = py.ListGetItem(queue, i), *kc = NULL, *km = NULL;
+        PyObj *st = py.GetAttr(m, s_status);
+        long status = st ? py.LongAsLong(st) : (long)fmi2Error;
+        if (st)
+            py.DecRef(st);
+        const char *cat = attr_text(m, s_category, &kc);
+        const char *msg = attr_text(m, s_msg, &km);
+        if (py.ErrOccurred())
+            py.ErrClear();
+        shim_logger(inst, inst->name, (fmi2Status)status, cat ? cat : "", msg ? msg : "");
+        if (kc)
+            py.DecRef(kc);
+        if (km)
+            py.DecRef(km);
+    }
+    if (n > 0)
+        py.ListSetSlice(queue, 0, n, NULL);
+    if (py.ErrOccurred())
+        py.ErrClear();
+}
+
+/* A Python exception escaped into this layer (cannot happen with ModelSlave's error policy;
+ * pythonfmu would answer fmi2Fatal): logged, the instance becomes unusable. */
+static fmi2Status fast_escaped(shim_instance *inst, const char *fn)
+{
+    PyObj *type = NULL, *value = NULL, *tb = NULL, *text = NULL, *bytes = NULL;
+    py.ErrFetch(&type, &value, &tb);
+    if (value && (text = py.Str(value)) != NULL)
+        bytes = py.AsUTF8String(text);
+    if (py.ErrOccurred())
+        py.ErrClear();
+    REPORT(inst, fmi2Fatal, "%s: a Python exception escaped the FMU's code: %s; the instance is unusable", fn,
+           bytes ? py.BytesAsString(bytes) : "(no message)");
+    PyObj *drop[] = {type, value, tb, text, bytes};
+    for (size_t i = 0; i < sizeof drop / sizeof drop[0]; i++)
+        if (drop[i])
+            py.DecRef(drop[i]);
+    inst->phase = FATAL;
+    return fmi2Fatal;
+}
+
+/* fmi2DoStep on the fast path (GIL taken here). */
+static fmi2Status fast_do_step(shim_instance *inst, double t, double h)
+{
+    int g = py.GILState_Ensure();
+    fmi2Status s;
+    PyObj *pt = py.FloatFromDouble(t), *ph = py.FloatFromDouble(h), *r = NULL;
+    if (pt && ph)
+        r = py.CallFunctionObjArgs((PyObj *)inst->fast_do_step, pt, ph, NULL);
+    if (pt)
+        py.DecRef(pt);
+    if (ph)
+        py.DecRef(ph);
+    if (!r) {
+        s = fast_escaped(inst, "fmi2DoStep");
+    } else {
+        int ok = py.IsTrue(r);
+        py.DecRef(r);
+        s = ok > 0 ? fmi2OK : ok == 0 ? fmi2Discard : fast_escaped(inst, "fmi2DoStep");
+    }
+    if (s != fmi2Fatal)
+        fast_flush_log(inst);
+    py.GILState_Release(g);
+    return s;
+}
+
+/* fmi2Get<type> on the fast path (references checked; GIL taken here). out: double, int. */
+static fmi2Status fast_get(shim_instance *inst, int type, const fmi2ValueReference vr[], size_t nvr, void *out)
+{
+    int g = py.GILState_Ensure();
+    fmi2Status s = fmi2OK;
+    PyObj *slave = (PyObj *)inst->fast_slave, *stale = NULL, *vals = NULL;
+    uint64_t needed = 0;
+    for (size_t i = 0; i < nvr; i++) {
+        int grp = fast_group(inst, vr[i]);
+        if (grp >= 0)
+            needed |= (uint64_t)1 << grp;
+    }
+    int failed = 0;
+    if (needed) {
+        if (!(stale = py.GetAttr(slave, s_stale)))
+            goto escaped;
+        for (int grp = 0; grp < 64 && !failed; grp++) {
+            if (!((needed >> grp) & 1u))
+                continue;
+            PyObj *flag = py.ListGetItem(stale, grp);
+            if (!flag)
+                goto escaped;
+            if (flag != py_true)
+                continue;
+            PyObj *pg = py.LongFromLong(grp);
+            PyObj *r = pg ? py.CallFunctionObjArgs((PyObj *)inst->fast_refresh, pg, s_type_name[type], NULL) : NULL;
+            if (pg)
+                py.DecRef(pg);
+            if (!r)
+                goto escaped;
+            failed = py.IsTrue(r) == 0; /* False: an internal error, logged; zeros are returned */
+            py.DecRef(r);
+        }
+    }
+    if (!failed) {
+        if (!(vals = py.GetAttr(slave, s_vals)))
+            goto escaped;
+        for (size_t i = 0; i < nvr; i++) {
+            PyObj *v = py.ListGetItem(vals, (py_ssize)vr[i]);
+            if (!v)
+                goto escaped;
+            if (type == SHIM_REAL)
+                ((fmi2Real *)out)[i] = py.FloatAsDouble(v);
+            else if (type == SHIM_INTEGER)
+                ((fmi2Integer *)out)[i] = (fmi2Integer)py.LongAsLong(v);
+            else
+                ((fmi2Boolean *)out)[i] = py.IsTrue(v);
+        }
+        if (py.ErrOccurred())
+            goto escaped;
+    } else {
+        for (size_t i = 0; i < nvr; i++) {
+            if (type == SHIM_REAL)
+                ((fmi2Real *)out)[i] = 0.0;
+            else
+                ((int *)out)[i] = 0;
+        }
+    }
+    goto finish;
+escaped:
+    s = fast_escaped(inst, type == SHIM_REAL ? "fmi2GetReal" : type == SHIM_INTEGER ? "fmi2GetInteger"
+                                                                                        : "fmi2GetBoolean");
+finish:
+    if (stale)
+        py.DecRef(stale);
+    if (vals)
+        py.DecRef(vals);
+    if (s != fmi2Fatal)
+        fast_flush_log(inst);
+    py.GILState_Release(g);
+    return s;
+}
+
+/* fmi2Set<type> of inputs on the fast path (references checked; GIL taken here); -1: not served
+ * here (a reference is not an input: forward the call). */
+static int fast_set(shim_instance *inst, int type, const fmi2ValueReference vr[], size_t nvr, const void *in,
+                    fmi2Status *status)
+{
+    uint64_t dirty = 0;
+    for (size_t i = 0; i < nvr; i++) {
+        if (!fast_is_input(inst, vr[i]))
+            return -1;
+        dirty |= fast_mask(inst, vr[i]);
+    }
+    int g = py.GILState_Ensure();
+    fmi2Status s = fmi2OK;
+    PyObj *slave = (PyObj *)inst->fast_slave, *vals = NULL, *stale = NULL;
+    if (!(vals = py.GetAttr(slave, s_vals)))
+        goto escaped;
+    for (size_t i = 0; i < nvr; i++) {
+        PyObj *v;
+        if (type == SHIM_REAL)
+            v = py.FloatFromDouble(((const fmi2Real *)in)[i]);
+        else if (type == SHIM_INTEGER)
+            v = py.LongFromLong(((const fmi2Integer *)in)[i]);
+        else
+            v = py.BoolFromLong(((const fmi2Boolean *)in)[i]);
+        if (!v || py.ListSetItem(vals, (py_ssize)vr[i], v) != 0) /* steals v */
+            goto escaped;
+    }
+    if (dirty) {
+        if (!(stale = py.GetAttr(slave, s_stale)))
+            goto escaped;
+        for (int grp = 0; grp < 64; grp++) {
+            if (!((dirty >> grp) & 1u))
+                continue;
+            py.IncRef(py_true);
+            if (py.ListSetItem(stale, grp, py_true) != 0)
+                goto escaped;
+        }
+    }
+    goto finish;
+escaped:
+    s = fast_escaped(inst, type == SHIM_REAL ? "fmi2SetReal" : type == SHIM_INTEGER ? "fmi2SetInteger"
+                                                                                        : "fmi2SetBoolean");
+finish:
+    if (vals)
+        py.DecRef(vals);
+    if (stale)
+        py.DecRef(stale);
+    if (s != fmi2Fatal)
+        fast_flush_log(inst);
+    py.GILState_Release(g);
+    *status = s;
+    return 0;
 }
 
 /* ---------------------------------------------------------------- resource location */
@@ -745,14 +1253,19 @@ SHIM_EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuT
         inst->magic = SHIM_LIVE;
         inst->logging_on = loggingOn ? 1 : 0;
         clear_categories(inst);
+        fast_before_create();
         if (inner.Reset(inst->inner) != fmi2OK) {
             /* fmi2Fatal: pythonfmu released its objects already, do not free it; start afresh */
+            fast_drop(inst);
+            free(inst->fast_table);
             inst->magic = SHIM_DEAD;
             free(inst->name);
             free(inst->resources);
             free(inst->states);
             free(inst);
             inst = NULL;
+        } else {
+            fast_claim(inst);
         }
     }
     if (inst) {
@@ -776,6 +1289,7 @@ SHIM_EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuT
         inst->own.componentEnvironment = inst;
         inst->magic = SHIM_LIVE; /* messages during pythonfmu's instantiation pass shim_logger */
         inst->logging_on = loggingOn ? 1 : 0;
+        fast_before_create();
         inst->inner = inner.Instantiate(instanceName, fmi2CoSimulation, SHIM_GUID, inst->resources,
                                         (const fmi2CallbackFunctions *)&inst->own, inst->visible, fmi2True);
         if (!inst->inner) {
@@ -784,6 +1298,7 @@ SHIM_EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuT
             release_struct(inst);
             return NULL;
         }
+        fast_claim(inst);
     }
     inst->magic = SHIM_LIVE;
     inst->phase = INSTANTIATED;
@@ -1000,8 +1515,10 @@ SHIM_EXPORT fmi2Status fmi2Terminate(fmi2Component c)
 SHIM_EXPORT fmi2Status fmi2Reset(fmi2Component c)
 {
     ENTER("fmi2Reset");
+    fast_before_create();
     fmi2Status s = track(inst, inner.Reset(inst->inner));
     if (s <= fmi2Warning) {
+        fast_claim(inst); /* pythonfmu created a new Python instance */
         inst->phase = INSTANTIATED;
         inst->last_successful_time = 0.0;
         inst->wants_to_terminate = 0;
@@ -1068,7 +1585,21 @@ static int check_refs(shim_instance *inst, const char *fn, const fmi2ValueRefere
         return track(inst, inner.CALL(inst->inner, vr, nvr, value));                                              \
     }
 
-#define SETTER(FN, CTYPE, TYPE, CALL)                                                                              \
+/* the same, served by the fast path when the instance has one */
+#define FAST_GETTER(FN, CTYPE, TYPE, CALL)                                                                         \
+    SHIM_EXPORT fmi2Status FN(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, CTYPE value[])           \
+    {                                                                                                              \
+        ENTER(#FN);                                                                                                \
+        if (nvr == 0)                                                                                              \
+            return fmi2OK;                                                                                         \
+        if (!check_refs(inst, #FN, vr, nvr, value, TYPE, 0))                                                       \
+            return fmi2Error;                                                                                      \
+        if (inst->fast_slave)                                                                                      \
+            return track(inst, fast_get(inst, TYPE, vr, nvr, value));                                              \
+        return track(inst, inner.CALL(inst->inner, vr, nvr, value));                                              \
+    }
+
+#define FAST_SETTER(FN, CTYPE, TYPE, CALL)                                                                         \
     SHIM_EXPORT fmi2Status FN(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const CTYPE value[])     \
     {                                                                                                              \
         ENTER(#FN);                                                                                                \
@@ -1076,16 +1607,19 @@ static int check_refs(shim_instance *inst, const char *fn, const fmi2ValueRefere
             return fmi2OK;                                                                                         \
         if (!check_refs(inst, #FN, vr, nvr, value, TYPE, 1))                                                       \
             return fmi2Error;                                                                                      \
+        fmi2Status fs;                                                                                             \
+        if (inst->fast_slave && fast_set(inst, TYPE, vr, nvr, value, &fs) == 0)                                   \
+            return track(inst, fs);                                                                                \
         return track(inst, inner.CALL(inst->inner, vr, nvr, value));                                              \
     }
 
-GETTER(fmi2GetReal, fmi2Real, SHIM_REAL, GetReal)
-GETTER(fmi2GetInteger, fmi2Integer, SHIM_INTEGER, GetInteger)
-GETTER(fmi2GetBoolean, fmi2Boolean, SHIM_BOOLEAN, GetBoolean)
+FAST_GETTER(fmi2GetReal, fmi2Real, SHIM_REAL, GetReal)
+FAST_GETTER(fmi2GetInteger, fmi2Integer, SHIM_INTEGER, GetInteger)
+FAST_GETTER(fmi2GetBoolean, fmi2Boolean, SHIM_BOOLEAN, GetBoolean)
 GETTER(fmi2GetString, fmi2String, SHIM_STRING, GetString)
-SETTER(fmi2SetReal, fmi2Real, SHIM_REAL, SetReal)
-SETTER(fmi2SetInteger, fmi2Integer, SHIM_INTEGER, SetInteger)
-SETTER(fmi2SetBoolean, fmi2Boolean, SHIM_BOOLEAN, SetBoolean)
+FAST_SETTER(fmi2SetReal, fmi2Real, SHIM_REAL, SetReal)
+FAST_SETTER(fmi2SetInteger, fmi2Integer, SHIM_INTEGER, SetInteger)
+FAST_SETTER(fmi2SetBoolean, fmi2Boolean, SHIM_BOOLEAN, SetBoolean)
 
 SHIM_EXPORT fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
                                      const fmi2String value[])
@@ -1104,6 +1638,16 @@ SHIM_EXPORT fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference v
     return track(inst, inner.SetString(inst->inner, vr, nvr, value));
 }
 
+/* Not part of FMI: 1 when the instance is served by the fast path, 0 when every call is forwarded
+ * to pythonfmu, -1 when the handle is not a live instance (for tests and benchmarks). */
+SHIM_EXPORT int auvcosimShimFastPath(fmi2Component c)
+{
+    shim_instance *inst = (shim_instance *)c;
+    if (!inst || inst->magic != SHIM_LIVE)
+        return -1;
+    return inst->fast_slave ? 1 : 0;
+}
+
 /* ---------------------------------------------------------------- stepping and status */
 
 SHIM_EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPoint, fmi2Real communicationStepSize,
@@ -1115,8 +1659,9 @@ SHIM_EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunication
                "(fmi2ExitInitializationMode) and not terminated", phase_name[inst->phase]);
         return fmi2Error;
     }
-    fmi2Status s = track(inst, inner.DoStep(inst->inner, currentCommunicationPoint, communicationStepSize,
-                                            noSetFMUStatePriorToCurrentPoint));
+    fmi2Status s = track(inst, inst->fast_slave ? fast_do_step(inst, currentCommunicationPoint, communicationStepSize)
+                                                : inner.DoStep(inst->inner, currentCommunicationPoint,
+                                                               communicationStepSize, noSetFMUStatePriorToCurrentPoint));
     if (s <= fmi2Warning) {
         inst->last_successful_time = currentCommunicationPoint + communicationStepSize;
     } else if (s == fmi2Discard) { /* pythonfmu's meaning of a refused step */
