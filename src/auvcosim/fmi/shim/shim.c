@@ -621,10 +621,12 @@ static int py_api(void)
     PYSYM(IncRef, "Py_IncRef");
     PYSYM(DecRef, "Py_DecRef");
 #undef PYSYM
-    if (!ok || !py.IsInitialized()) {
+    if (!ok) {
         py_state = -1;
         return 0;
     }
+    if (!py.IsInitialized())
+        return 0; /* a host without Python: pythonfmu starts the interpreter in its first fmi2Instantiate */
     int g = py.GILState_Ensure();
     if (!py_state) { /* the GIL serializes the first users */
         PyObj **names[] = {&s_vals,    &s_stale,  &s_log_queue, &s_do_step, &s_fast_refresh,
