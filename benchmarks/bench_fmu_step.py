@@ -11,6 +11,11 @@ model's own work for the same inputs (no FMI at all) is timed too, so that
 
     ours - empty - model  =  what our glue (src/auvcosim/fmi/base.py) adds per step.
 
+Each of our FMUs is timed twice, in the same rounds: on the C layer's fast path (the default:
+fmi2DoStep and fmi2Get/SetReal call the Python instance directly, see src/auvcosim/fmi/shim) and
+with ``AUVCOSIM_SHIM_FAST=0`` at instantiation (every call through pythonfmu's C++ wrapper, as
+before the fast path); "fast" says which path the instance really took.
+
     python benchmarks/bench_fmu_step.py [--steps 4000] [--rounds 7] [--fmus NAME ...] [--baseline DIR]
 
 ``--baseline DIR`` also times the FMUs built in DIR (e.g. from an older commit: ``git worktree`` or
@@ -123,7 +128,7 @@ def _input_value(k, j):
 class Runner:
     """One instantiated FMU and its call sequence as ctypes arrays."""
 
-    def __init__(self, unzipdir, name, params, step, calls, vr_of=None, skip_unknown=False):
+    def __init__(self, unzipdir, name, params, step, calls, vr_of=None, skip_unknown=False, fast=True):
         from fmpy import read_model_description
         from fmpy.fmi2 import FMU2Slave
 
@@ -132,7 +137,21 @@ class Runner:
         self.fmu = FMU2Slave(
             guid=md.guid, unzipDirectory=unzipdir, modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name
         )
-        self.fmu.instantiate()
+        old = os.environ.get("AUVCOSIM_SHIM_FAST")
+        os.environ["AUVCOSIM_SHIM_FAST"] = "1" if fast else "0"  # read by the C layer at fmi2Instantiate
+        try:
+            self.fmu.instantiate()
+        finally:
+            if old is None:
+                del os.environ["AUVCOSIM_SHIM_FAST"]
+            else:
+                os.environ["AUVCOSIM_SHIM_FAST"] = old
+        probe = getattr(self.fmu.dll, "auvcosimShimFastPath", None)  # absent in an empty pythonfmu FMU
+        if probe is not None:
+            probe.argtypes, probe.restype = [ctypes.c_void_p], ctypes.c_int
+            self.fast = probe(self.fmu.component)
+        else:
+            self.fast = -1
         self.fmu.setupExperiment(startTime=0.0)
         self.fmu.enterInitializationMode()
         for k, v in params.items():
@@ -278,7 +297,9 @@ def main():
             params, step, calls = all_cases[name]
             n_in = sum(len(n) for kind, n in calls if kind == "set")
             n_out = sum(len(n) for kind, n in calls if kind == "get")
-            ours = Runner(extract(str(fmu_dir / f"{name}.fmu"), unzipdir=str(tmp / name)), name, params, step, calls)
+            unz = extract(str(fmu_dir / f"{name}.fmu"), unzipdir=str(tmp / name))
+            ours = Runner(unz, name, params, step, calls)
+            slow = Runner(unz, f"slow_{name}", params, step, calls, fast=False)
             empty_fmu = build_empty(tmp, n_in, n_out) if not (tmp / f"e{n_in}x{n_out}").exists() else None
             if empty_fmu is not None:
                 extract(str(empty_fmu), unzipdir=str(tmp / f"e{n_in}x{n_out}"))
@@ -291,20 +312,22 @@ def main():
                 return vr
 
             empty = Runner(str(tmp / f"e{n_in}x{n_out}"), f"empty_{name}", {}, step, calls, vr_of=vr_of)
-            runners[name] = (ours, empty, model_loop(name, params, step, calls), n_in, n_out, len(calls) + 1)
+            runners[name] = (ours, empty, model_loop(name, params, step, calls), n_in, n_out, len(calls) + 1, slow)
             if args.baseline:
                 unz = extract(str(Path(args.baseline) / f"{name}.fmu"), unzipdir=str(tmp / f"base_{name}"))
                 baselines[name] = Runner(unz, f"base_{name}", params, step, calls, skip_unknown=True)
-        times = {name: ([], [], [], []) for name in names}
-        for name, (ours, empty, model, *_rest) in runners.items():  # warm-up
+        times = {name: ([], [], [], [], []) for name in names}
+        for name, (ours, empty, model, *_rest, slow) in runners.items():  # warm-up
             ours.run(200)
+            slow.run(200)
             empty.run(200)
             model(200)
             if name in baselines:
                 baselines[name].run(200)
         for _ in range(args.rounds):
-            for name, (ours, empty, model, *_rest) in runners.items():
+            for name, (ours, empty, model, *_rest, slow) in runners.items():
                 times[name][0].append(ours.run(args.steps))
+                times[name][4].append(slow.run(args.steps))
                 times[name][1].append(empty.run(args.steps))
                 times[name][2].append(model(args.steps))
                 if name in baselines:
@@ -316,18 +339,19 @@ def main():
         )
         hdr = (
             f"{'FMU':<20s}{'in/out':>7s}{'calls':>6s}{'ours min':>10s}{'median':>8s}{'empty min':>10s}"
-            f"{'median':>8s}{'ratio':>7s}{'model':>8s}{'glue':>7s}"
+            f"{'median':>8s}{'ratio':>7s}{'model':>8s}{'glue':>7s}{'fast':>5s}{'off med':>9s}{'ratio':>7s}"
         )
         print(hdr)
-        for name, (_o, _e, _m, n_in, n_out, ncalls) in runners.items():
-            o, e, m = ([x * us for x in times[name][i]] for i in range(3))
-            om, em, mm = statistics.median(o), statistics.median(e), statistics.median(m)
+        for name, (ours, _e, _m, n_in, n_out, ncalls, _slow) in runners.items():
+            o, e, m, _b, sl = ([x * us for x in times[name][i]] for i in range(5))
+            om, em, mm, sm = statistics.median(o), statistics.median(e), statistics.median(m), statistics.median(sl)
             print(
                 f"{name:<20s}{f'{n_in}/{n_out}':>7s}{ncalls:>6d}{min(o):10.2f}{om:8.2f}{min(e):10.2f}{em:8.2f}"
-                f"{om / em:6.2f}x{mm:8.2f}{om - em - mm:7.2f}"
+                f"{om / em:6.2f}x{mm:8.2f}{om - em - mm:7.2f}{ours.fast:5d}{sm:9.2f}{sm / em:6.2f}x"
             )
         print("ratio = ours median / empty median (issue 8 target <= 2x); model = the pure model's own work;")
-        print("glue = ours - empty - model (what src/auvcosim/fmi/base.py and the FMU class add per step)")
+        print("glue = ours - empty - model (what src/auvcosim/fmi/base.py, the FMU class and the C layer add)")
+        print("fast = 1: ours on the C layer's fast path; off = the same FMU with AUVCOSIM_SHIM_FAST=0 (pythonfmu)")
         if baselines:
             print(f"baseline {args.baseline}: the same calls on its FMUs, same rounds")
             print(f"{'FMU':<20s}{'base min':>10s}{'median':>8s}{'ratio':>7s}{'base/ours':>11s}")
@@ -337,8 +361,9 @@ def main():
                 print(f"{name:<20s}{min(b):10.2f}{bm:8.2f}{bm / em:6.2f}x{bm / om:10.2f}x")
             for runner in baselines.values():
                 runner.free()
-        for ours, empty, *_rest in runners.values():
+        for ours, empty, *_rest, slow in runners.values():
             ours.free()
+            slow.free()
             empty.free()
 
 
