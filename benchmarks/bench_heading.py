@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Benchmark: the Section 5 heading system in every engine, on the same case and the same FMUs.
 
-    python benchmarks/bench_heading.py [--stop-time 20] [--rounds 5] [--skip fmpy libcosim ecos jacobi]
+    python benchmarks/bench_heading.py [--stop-time 20] [--rounds 5] [--skip fmpy libcosim ecos jacobi fastoff]
                                        [--replay-steps 20000] [--callgrind]
 
 The case: the heading system (plant, actuator, controller), variant ``C-asmc-do-aw-robust-bl``,
@@ -10,7 +10,9 @@ loads one .ssp packed for this benchmark with that variant as its *only* paramet
 engine's rule for choosing a binding picks it:
 
 - ours: ``Simulator(ssp).run("C-asmc-do-aw-robust-bl", record=["plant.psi"])``, Gauss-Seidel
-  (default) and Jacobi;
+  (default) and Jacobi; and Gauss-Seidel with ``AUVCOSIM_SHIM_FAST=0`` ("fast path off": every FMI
+  call through pythonfmu's C++ wrapper instead of the C layer's fast path, see
+  src/auvcosim/fmi/shim), which must print the same psi;
 - fmpy ``simulate_ssp(ssp, parameter_set=...)``: fmpy applies no ParameterBinding of the SSD itself;
   its documented ``parameter_set`` argument takes an ``fmpy.ssp.ssd.ParameterSet`` whose parameter
   names are hierarchical (``plant.c3``) and whose values fmpy converts with ``float()``, ``int()``
@@ -39,10 +41,15 @@ outputs, making the same calls. And the decomposition of one macro step of our m
 subtracting measured loops that differ by one layer each (same Python loop, other functions):
 
     master loop      = ours - bare FMI loop (the same calls on our FMUs, no master)
-    FMU glue         = bare FMI loop - empty FMUs loop - model equations
-    pythonfmu wrapper = empty FMUs loop - no-op C loop (same ctypes signatures)
+    FMU layer        = bare FMI loop - no-op C loop - model equations (on the fast path: the C
+                       layer's checks and CPython calls plus the glue, src/auvcosim/fmi/base.py)
     ctypes calls     = no-op C loop
     model equations  = monolithic reference (pure models, its own small loop included)
+
+and, for comparison, the same bare loop with the fast path off and the empty FMUs' loop:
+
+    pythonfmu wrapper = empty FMUs loop - no-op C loop (same ctypes signatures)
+    fast path saves  = bare loop, fast path off - bare loop
 
 ``--callgrind`` also counts instructions per macro step (valgrind's callgrind, deterministic unlike
 timings on a shared machine) of our master with the GIL kept across the calls of the pythonfmu FMUs
@@ -105,11 +112,29 @@ def timed(fn):
 # each returns dict(psi=final psi, setup=(wall, cpu), steps=(wall, cpu), n=macro steps)
 
 
-def engine_ours(case, stop, algorithm, call="auto"):
+class fast_path:
+    """``with fast_path(False):`` FMUs instantiated inside forward every call to pythonfmu
+    (``AUVCOSIM_SHIM_FAST=0``, read by the C layer at fmi2Instantiate and fmi2Reset)."""
+
+    def __init__(self, on: bool):
+        self.on = on
+
+    def __enter__(self):
+        self.old = os.environ.get("AUVCOSIM_SHIM_FAST")
+        os.environ["AUVCOSIM_SHIM_FAST"] = "1" if self.on else "0"
+
+    def __exit__(self, *exc):
+        if self.old is None:
+            os.environ.pop("AUVCOSIM_SHIM_FAST", None)
+        else:
+            os.environ["AUVCOSIM_SHIM_FAST"] = self.old
+
+
+def engine_ours(case, stop, algorithm, call="auto", fast=True):
     from auvcosim.master import Simulator
 
     w, c = time.perf_counter(), time.process_time()
-    with Simulator(case["ssp"], call=call) as sim:
+    with fast_path(fast), Simulator(case["ssp"], call=call) as sim:
         r = sim.run(case["variant"], stop_time=stop, record=["plant.psi"], algorithm=algorithm)
     wall, cpu = time.perf_counter() - w, time.process_time() - c
     t = r.meta["timing"]
@@ -250,7 +275,9 @@ FMU_NAMES = {"plant": "AuvHeadingPlant", "actuator": "RudderActuator", "controll
 class Loaded:
     """One FMU instance opened with fmpy, its functions taken the way our master takes them."""
 
-    def __init__(self, fmu_path: Path, name: str, work: Path, hold_gil: bool, values: dict | None = None):
+    def __init__(
+        self, fmu_path: Path, name: str, work: Path, hold_gil: bool, values: dict | None = None, fast: bool = True
+    ):
         from fmpy import extract, read_model_description
         from fmpy.fmi2 import FMU2Slave
 
@@ -262,7 +289,12 @@ class Loaded:
         self.fmu = FMU2Slave(
             guid=md.guid, unzipDirectory=self.unz, modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name
         )
-        self.fmu.instantiate()
+        with fast_path(fast):
+            self.fmu.instantiate()
+        probe = getattr(self.fmu.dll, "auvcosimShimFastPath", None)  # absent in an empty pythonfmu FMU
+        if probe is not None:
+            probe.argtypes, probe.restype = [ctypes.c_void_p], ctypes.c_int
+        self.fast = probe(self.fmu.component) if probe is not None else -1
         self.fmu.setupExperiment(startTime=0.0)
         self.fmu.enterInitializationMode()
         for k, v in (values or {}).items():
@@ -330,10 +362,10 @@ def heading_loop(fns: dict, refs: dict, n: int) -> tuple[float, float, float]:
     return p_out_v[0], wall, cpu
 
 
-def bare_loop(case, work, n, hold_gil=True):
+def bare_loop(case, work, n, hold_gil=True, fast=True):
     """The loop on our three FMUs with the variant's parameters: the floor any master pays for them."""
     loaded = {
-        comp: Loaded(case["fmus"] / f"{name}.fmu", comp, work, hold_gil, case["values"].get(comp))
+        comp: Loaded(case["fmus"] / f"{name}.fmu", comp, work, hold_gil, case["values"].get(comp), fast)
         for comp, name in FMU_NAMES.items()
     }
     try:
@@ -517,7 +549,7 @@ def main():
     ap.add_argument("--stop-time", type=float, default=20.0, help="[s] horizon of each engine run (default 20)")
     ap.add_argument("--rounds", type=int, default=5, help="interleaved rounds (default 5)")
     ap.add_argument("--replay-steps", type=int, default=20000, help="macro steps of the per-FMU and loop figures")
-    ap.add_argument("--skip", nargs="*", default=[], choices=["fmpy", "libcosim", "ecos", "jacobi"])
+    ap.add_argument("--skip", nargs="*", default=[], choices=["fmpy", "libcosim", "ecos", "jacobi", "fastoff"])
     ap.add_argument("--callgrind", action="store_true", help="also count instructions: PyDLL vs CDLL")
     args = ap.parse_args()
     from auvcosim.systems.heading import DEFAULT_VARIANT
@@ -538,6 +570,8 @@ def run(args, tmp: Path, variant: str):
     print(f"machine: {os.cpu_count()} cores, Python {sys.version.split()[0]}, fmpy {fmpy.__version__}")
 
     engines = {"ours, Gauss-Seidel": lambda: engine_ours(case, stop, "gauss-seidel")}
+    if "fastoff" not in args.skip:
+        engines["ours, fast path off"] = lambda: engine_ours(case, stop, "gauss-seidel", fast=False)
     if "jacobi" not in args.skip:
         engines["ours, Jacobi"] = lambda: engine_ours(case, stop, "jacobi")
     if "fmpy" not in args.skip:
@@ -575,7 +609,13 @@ def run(args, tmp: Path, variant: str):
         print(f"  {name:<22s} {us(cmin, k):9.1f} {us(cmed, k):9.1f} {us(wmin, k):9.1f} {us(wmed, k):9.1f} {smed:9.3f}")
     ours_cpu = stat(results["ours, Gauss-Seidel"], "steps", 1)[1] / n
     print("\nratios of the median stepping CPU time per macro step (higher = ours faster)")
-    for name, target in (("fmpy simulate_ssp", 3), ("libcosim", 5), ("Ecos", None), ("ours, Jacobi", None)):
+    for name, target in (
+        ("fmpy simulate_ssp", 3),
+        ("libcosim", 5),
+        ("Ecos", None),
+        ("ours, Jacobi", None),
+        ("ours, fast path off", None),
+    ):
         if name in results:
             theirs = stat(results[name], "steps", 1)[1] / results[name][0]["n"]
             goal = f"   (target >= {target}x)" if target else ""
@@ -602,32 +642,54 @@ def run(args, tmp: Path, variant: str):
     inputs = recorded_inputs(case, m)
     empties = build_empty_fmus(case, work)
     ours_fmu: dict[str, list[float]] = {k: [] for k in FMU_NAMES}
+    off_fmu: dict[str, list[float]] = {k: [] for k in FMU_NAMES}
     empty_fmu: dict[str, list[float]] = {k: [] for k in FMU_NAMES}
+    flags = {}
     for _ in range(args.rounds):
         for comp, name in FMU_NAMES.items():
-            f = Loaded(case["fmus"] / f"{name}.fmu", comp, work, True, case["values"].get(comp))
-            refs = {p: f.refs(v) for p, v in HEADING_PORTS[comp].items()}
-            ours_fmu[comp].append(replay(f, HEADING_PORTS[comp], refs, inputs, comp, m))
-            f.close()
+            for fast, into in ((True, ours_fmu), (False, off_fmu)):
+                f = Loaded(case["fmus"] / f"{name}.fmu", comp, work, True, case["values"].get(comp), fast)
+                flags[(comp, fast)] = f.fast
+                refs = {p: f.refs(v) for p, v in HEADING_PORTS[comp].items()}
+                into[comp].append(replay(f, HEADING_PORTS[comp], refs, inputs, comp, m))
+                f.close()
             path, n_in, _ = empties[comp]
             e = Loaded(path, f"empty-{comp}", work, True)
             empty_fmu[comp].append(replay(e, HEADING_PORTS[comp], empty_refs(n_in, HEADING_PORTS[comp]), None, comp, m))
             e.close()
-    print(f"  {'FMU':<20s} {'calls/step':<22s} {'ours min/med':>14s} {'empty min/med':>14s} {'ratio':>6s}")
+    print(
+        f"  {'FMU':<20s} {'calls/step':<22s} {'ours min/med':>14s} {'empty min/med':>14s} {'ratio':>6s}"
+        f" {'fast':>4s} {'off med':>8s} {'ratio':>6s}"
+    )
     for comp, name in FMU_NAMES.items():
         ports = HEADING_PORTS[comp]
         width = " ".join(f"{'set' if p.startswith('set') else 'get'} {len(v)}" for p, v in ports.items()) + " step"
         o = (us(min(ours_fmu[comp]), m), us(statistics.median(ours_fmu[comp]), m))
         e = (us(min(empty_fmu[comp]), m), us(statistics.median(empty_fmu[comp]), m))
-        print(f"  {name:<20s} {width:<22s} {o[0]:6.1f} /{o[1]:6.1f} {e[0]:6.1f} /{e[1]:6.1f} {o[1] / e[1]:5.2f}x")
-    print("  (empty: a pythonfmu FMU with as many inputs/outputs as ours, get/set indexing a list; target <= 2x)")
+        off = us(statistics.median(off_fmu[comp]), m)
+        print(
+            f"  {name:<20s} {width:<22s} {o[0]:6.1f} /{o[1]:6.1f} {e[0]:6.1f} /{e[1]:6.1f} {o[1] / e[1]:5.2f}x"
+            f" {flags[(comp, True)]:4d} {off:8.1f} {off / e[1]:5.2f}x"
+        )
+    print("  (empty: a pythonfmu FMU with as many inputs/outputs as ours, get/set indexing a list; target <= 2x;")
+    print("   fast = 1: ours on the C layer's fast path; off: the same FMU with AUVCOSIM_SHIM_FAST=0, via pythonfmu)")
 
     noop = noop_functions(work)
-    loops: dict[str, list[float]] = {"bare": [], "empty": [], "noop": [], "ours": [], "mono": [], "bare_cdll": []}
-    psi_bare = None
+    loops: dict[str, list[float]] = {
+        "bare": [],
+        "bare_off": [],
+        "empty": [],
+        "noop": [],
+        "ours": [],
+        "mono": [],
+        "bare_cdll": [],
+    }
+    psi_bare = psi_off = None
     for _ in range(args.rounds):
         psi_bare, _, c = bare_loop(case, work, m, hold_gil=True)
         loops["bare"].append(c)
+        psi_off, _, c = bare_loop(case, work, m, hold_gil=True, fast=False)
+        loops["bare_off"].append(c)
         _, _, c = bare_loop(case, work, m, hold_gil=False)
         loops["bare_cdll"].append(c)
         loops["empty"].append(empty_loop(empties, work, m)[2])
@@ -641,16 +703,24 @@ def run(args, tmp: Path, variant: str):
     )
     parts = [
         ("model equations (monolithic reference)", med["mono"]),
-        ("FMU glue (bare - empty FMUs - model)", med["bare"] - med["empty"] - med["mono"]),
-        ("pythonfmu's wrapper (empty FMUs - no-op C)", med["empty"] - med["noop"]),
+        ("FMU layer: C layer + glue (bare - no-op C - model)", med["bare"] - med["noop"] - med["mono"]),
         ("ctypes calls (10 + 3 doStep, no-op C)", med["noop"]),
         ("master loop (ours - bare FMI loop)", med["ours"] - med["bare"]),
     ]
     for label, value in parts:
-        print(f"  {label:<44s} {value:7.2f}   {100 * value / med['ours']:5.1f} %")
-    print(f"  {'total (ours)':<44s} {med['ours']:7.2f}")
+        print(f"  {label:<50s} {value:7.2f}   {100 * value / med['ours']:5.1f} %")
+    print(f"  {'total (ours)':<50s} {med['ours']:7.2f}")
     same = "identical" if psi_bare == inputs["controller.angle"][-1] else "DIFFERENT"
     print(f"  bare FMI loop, final psi {psi_bare:.17g}: {same} to ours (the same calls on the same FMUs)")
+    same_off = "identical" if psi_off == psi_bare else "DIFFERENT"
+    print(
+        f"  for comparison: bare loop with the fast path off {med['bare_off']:.2f} us (final psi {same_off}), "
+        f"fast path saves {med['bare_off'] - med['bare']:.2f} us per macro step;"
+    )
+    print(
+        f"  pythonfmu's wrapper alone (empty FMUs - no-op C) {med['empty'] - med['noop']:.2f} us, "
+        f"empty FMUs loop {med['empty']:.2f} us"
+    )
     print(f"  master's own share of a step: {100 * (med['ours'] - med['bare']) / med['ours']:.1f} %   (target <= 5 %)")
     print(
         f"  calling convention, bare loop: PyDLL {med['bare']:.2f} us, CDLL {med['bare_cdll']:.2f} us per macro step "
