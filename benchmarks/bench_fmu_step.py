@@ -125,6 +125,13 @@ def _input_value(k, j):
     return 1e-3 * math.sin(1e-3 * k + 0.7 * j)
 
 
+def fast_claims():
+    """Instances the C layer under our FMUs has taken for its fast path in this process (counted in
+    the registry of src/auvcosim/fmi/base.py)."""
+    reg = sys.modules.get("_auvcosim_fast_v1")
+    return getattr(reg, "claims", 0)
+
+
 class Runner:
     """One instantiated FMU and its call sequence as ctypes arrays."""
 
@@ -139,6 +146,7 @@ class Runner:
         )
         old = os.environ.get("AUVCOSIM_SHIM_FAST")
         os.environ["AUVCOSIM_SHIM_FAST"] = "1" if fast else "0"  # read by the C layer at fmi2Instantiate
+        before = fast_claims()
         try:
             self.fmu.instantiate()
         finally:
@@ -146,12 +154,7 @@ class Runner:
                 del os.environ["AUVCOSIM_SHIM_FAST"]
             else:
                 os.environ["AUVCOSIM_SHIM_FAST"] = old
-        probe = getattr(self.fmu.dll, "auvcosimShimFastPath", None)  # absent in an empty pythonfmu FMU
-        if probe is not None:
-            probe.argtypes, probe.restype = [ctypes.c_void_p], ctypes.c_int
-            self.fast = probe(self.fmu.component)
-        else:
-            self.fast = -1
+        self.fast = fast_claims() - before  # 1: the C layer took this instance for its fast path
         self.fmu.setupExperiment(startTime=0.0)
         self.fmu.enterInitializationMode()
         for k, v in params.items():

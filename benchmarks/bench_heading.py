@@ -272,6 +272,13 @@ HEADING_PORTS = {
 FMU_NAMES = {"plant": "AuvHeadingPlant", "actuator": "RudderActuator", "controller": "AttitudeController"}
 
 
+def fast_claims():
+    """Instances the C layer under our FMUs has taken for its fast path in this process (counted in
+    the registry of src/auvcosim/fmi/base.py)."""
+    reg = sys.modules.get("_auvcosim_fast_v1")
+    return getattr(reg, "claims", 0)
+
+
 class Loaded:
     """One FMU instance opened with fmpy, its functions taken the way our master takes them."""
 
@@ -289,12 +296,10 @@ class Loaded:
         self.fmu = FMU2Slave(
             guid=md.guid, unzipDirectory=self.unz, modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name
         )
+        before = fast_claims()
         with fast_path(fast):
             self.fmu.instantiate()
-        probe = getattr(self.fmu.dll, "auvcosimShimFastPath", None)  # absent in an empty pythonfmu FMU
-        if probe is not None:
-            probe.argtypes, probe.restype = [ctypes.c_void_p], ctypes.c_int
-        self.fast = probe(self.fmu.component) if probe is not None else -1
+        self.fast = fast_claims() - before  # 1: the C layer took this instance for its fast path
         self.fmu.setupExperiment(startTime=0.0)
         self.fmu.enterInitializationMode()
         for k, v in (values or {}).items():

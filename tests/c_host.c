@@ -8,7 +8,6 @@
  * instantiates it, sets the parameters, steps STEPS times with the input 0.02 sin(0.3 k) and
  * prints the outputs after each step with 17 significant digits, then terminates, frees,
  * dlcloses and returns from main (a normal exit). Exit status 0 on success, 1 on an FMI error.
- * When the binary exports auvcosimShimFastPath, "fast path: 0|1" goes to stderr after instantiation.
  */
 #define _GNU_SOURCE
 #include <dlfcn.h>
@@ -108,10 +107,6 @@ int main(int argc, char **argv)
         fprintf(stderr, "fmi2Instantiate returned NULL\n");
         return 1;
     }
-    /* the auvcosim layer's report (not FMI): is the instance on its fast path? */
-    int (*fast_path)(fmi2Component) = (int (*)(fmi2Component))dlsym(lib, "auvcosimShimFastPath");
-    if (fast_path)
-        fprintf(stderr, "fast path: %d\n", fast_path(c));
     CHECK(fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0));
     CHECK(fmi2EnterInitializationMode(c));
     for (size_t i = 0; i < npar; i++)

@@ -35,18 +35,25 @@ def fast_env(monkeypatch):
     return set_mode
 
 
-def fast_flag(raw, c):
-    raw.lib.auvcosimShimFastPath.restype = c_int
-    raw.lib.auvcosimShimFastPath.argtypes = [ctypes.c_void_p]
-    return raw.lib.auvcosimShimFastPath(c)
+def claims():
+    """How many instances the C layer has taken for its fast path in this process (it counts them in
+    the registry the bundled glue creates, auvcosim.fmi.base)."""
+    reg = sys.modules.get("_auvcosim_fast_v1")
+    return reg.claims if reg is not None else 0
+
+
+def instantiate(raw, name):
+    """(component, 1 if the instance is on the fast path else 0)."""
+    before = claims()
+    c = raw.instantiate(name)
+    assert c is not None
+    return c, claims() - before
 
 
 def run(raw, name, mode, set_mode, n=N):
     """Instantiate with the fast path on ("1") or off ("0"), initialize, step n times; (flag, rows)."""
     set_mode(mode)
-    c = raw.instantiate(name)
-    assert c is not None
-    flag = fast_flag(raw, c)
+    c, flag = instantiate(raw, name)
     assert set(start(raw, c)) == {OK}
     rows = steps(raw, c, n=n)
     raw.lib.fmi2FreeInstance(c)
@@ -70,7 +77,7 @@ def test_integer_and_boolean_gets_and_parameter_sets_agree(unzipped, fast_env):
     seen = {}
     for mode in ("1", "0"):
         fast_env(mode)
-        c = raw.instantiate(b"p" + mode.encode())
+        c, flag = instantiate(raw, b"p" + mode.encode())
         L = raw.lib
         assert L.fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0) == OK
         assert L.fmi2EnterInitializationMode(c) == OK
@@ -82,7 +89,7 @@ def test_integer_and_boolean_gets_and_parameter_sets_agree(unzipped, fast_env):
         i_out, b_out = (c_int * 1)(), (c_int * 1)(7)
         assert L.fmi2GetInteger(c, ivr, 1, i_out) == OK and L.fmi2GetBoolean(c, bvr, 1, b_out) == OK
         rows = steps(raw, c, n=50)
-        seen[mode] = (fast_flag(raw, c), i_out[0], b_out[0], rows)
+        seen[mode] = (flag, i_out[0], b_out[0], rows)
         L.fmi2FreeInstance(c)
     assert seen["1"][0] == 1 and seen["0"][0] == 0
     assert seen["1"][1:3] == (3, 0) and seen["1"][1:] == seen["0"][1:]
@@ -96,22 +103,22 @@ def test_a_second_python_thread_and_two_threads_at_once(unzipped, fast_env):
 
     def worker(key, name):
         c = raw.instantiate(name)
-        results[key + "_flag"] = fast_flag(raw, c)
         start(raw, c)
         results[key] = steps(raw, c, n=N)
         raw.lib.fmi2FreeInstance(c)
 
+    before = claims()
     t = threading.Thread(target=worker, args=("alone", b"t1"))
     t.start()
     t.join(timeout=120)
-    assert not t.is_alive() and results["alone_flag"] == 1
+    assert not t.is_alive() and claims() == before + 1
     assert results["alone"] == reference
     pair = [threading.Thread(target=worker, args=(k, k.encode())) for k in ("x", "y")]
     for t in pair:
         t.start()
     for t in pair:
         t.join(timeout=120)
-    assert results["x_flag"] == results["y_flag"] == 1
+    assert claims() == before + 3  # each thread took the instance it created
     assert results["x"] == results["y"] == reference
 
 
@@ -122,7 +129,7 @@ def test_a_failing_input_fails_the_same_way_on_both_paths(unzipped, fast_env):
     outcome = {}
     for mode in ("1", "0"):
         fast_env(mode)
-        c = raw.instantiate(b"pct%")  # a "%" in the name: the messages carry it doubled
+        c, flag = instantiate(raw, b"pct%")  # a "%" in the name: the messages carry it doubled
         start(raw, c)
         before = steps(raw, c, n=10)
         n_log = len(raw.log)
@@ -134,7 +141,7 @@ def test_a_failing_input_fails_the_same_way_on_both_paths(unzipped, fast_env):
         s_out = raw.set_real(c, ["delta_r"], [1.0])  # an output: may not be set
         log = [(st, m) for st, _, m in raw.log[n_log:]]
         rest = steps(raw, c, n=20, t0=10 * 1e-3, k0=10)
-        outcome[mode] = (fast_flag(raw, c), s_nan, s_get, s_bad, s_out, before, after_nan, log, rest)
+        outcome[mode] = (flag, s_nan, s_get, s_bad, s_out, before, after_nan, log, rest)
         raw.lib.fmi2FreeInstance(c)
     fast, slow = outcome["1"], outcome["0"]
     assert fast[0] == 1 and slow[0] == 0
@@ -152,23 +159,26 @@ def test_reset_and_reuse_then_run_equal_a_fresh_instance(unzipped, fast_env):
     raw = Raw(unzipped["AuvHeadingPlant"])
     _, fresh = run(raw, b"fresh", "1", fast_env)
     fast_env("1")
-    c = raw.instantiate(b"r")
+    c, flag = instantiate(raw, b"r")
+    assert flag == 1
     start(raw, c, params={"psi0": 0.5, "w0": 0.1})
     steps(raw, c, n=37)
+    before = claims()
     assert raw.lib.fmi2Reset(c) == OK
-    assert fast_flag(raw, c) == 1  # the new Python instance was taken again
+    assert claims() == before + 1  # the new Python instance was taken again
     start(raw, c)
     assert steps(raw, c, n=N) == fresh
     # off at fmi2Reset: the instance goes back to pythonfmu's path, same bits
     fast_env("0")
-    assert raw.lib.fmi2Reset(c) == OK and fast_flag(raw, c) == 0
+    before = claims()
+    assert raw.lib.fmi2Reset(c) == OK and claims() == before
     start(raw, c)
     assert steps(raw, c, n=N) == fresh
     raw.lib.fmi2FreeInstance(c)
     # freed and instantiated again under the same name: the kept instance is reset and taken
     fast_env("1")
-    c = raw.instantiate(b"r")
-    assert fast_flag(raw, c) == 1
+    c, flag = instantiate(raw, b"r")
+    assert flag == 1
     start(raw, c)
     assert steps(raw, c, n=N) == fresh
     raw.lib.fmi2FreeInstance(c)
@@ -178,7 +188,8 @@ def test_fmu_states_on_the_fast_path_round_trip_bit_identically(unzipped, fast_e
     raw = Raw(unzipped["AttitudeController"])
     L = raw.lib
     fast_env("1")
-    c = raw.instantiate(b"s")
+    c, flag = instantiate(raw, b"s")
+    assert flag == 1
     start(raw, c)
     steps(raw, c, n=50)
     state = ctypes.c_void_p()
@@ -187,7 +198,6 @@ def test_fmu_states_on_the_fast_path_round_trip_bit_identically(unzipped, fast_e
     assert L.fmi2SetFMUstate(c, state) == OK
     second = steps(raw, c, n=60, t0=0.05, k0=50)
     assert L.fmi2FreeFMUstate(c, ctypes.byref(state)) == OK
-    assert fast_flag(raw, c) == 1
     L.fmi2FreeInstance(c)
     _, straight = run(raw, b"s2", "0", fast_env, n=110)
     assert first == second == straight[50:]
@@ -203,17 +213,16 @@ def build_c_host(tmp_path_factory):
 
 
 SYSTEMS = r"""
-import ctypes, json, sys
+import json, sys
 import fmpy.fmi2 as f2
 from auvcosim.master import simulate
 flags = []
 orig = f2.FMU2Slave.instantiate
 def instantiate(self, *a, **k):
+    reg = sys.modules.get("_auvcosim_fast_v1")
+    before = reg.claims if reg is not None else 0
     orig(self, *a, **k)
-    fn = getattr(self.dll, "auvcosimShimFastPath", None)
-    if fn is not None:
-        fn.argtypes, fn.restype = [ctypes.c_void_p], ctypes.c_int
-    flags.append(fn(self.component) if fn is not None else -1)
+    flags.append(sys.modules["_auvcosim_fast_v1"].claims - before)
 f2.FMU2Slave.instantiate = instantiate
 heading, climb = sys.argv[1], sys.argv[2]
 rec_h = ["plant.psi", "plant.w", "actuator.delta_r", "controller.u"]
@@ -246,13 +255,14 @@ def test_heading_and_climb_systems_are_bit_identical_on_both_paths(ssp_dir):
 @pytest.mark.parametrize("mode", ["1", "0"])
 def test_a_c_host_without_python_of_its_own_gets_the_same_bits(mode, unzipped, tmp_path_factory):
     """The C host (tests/c_host.c) with LD_PRELOAD of libpython: pythonfmu starts the interpreter
-    inside the FMU; the fast path finds it (or, off, forwards) and the outputs equal a Python host's."""
+    inside the FMU; the fast path finds it (or, off, forwards; AUVCOSIM_SHIM_TRACE=1 makes the
+    layer say which) and the outputs equal a Python host's."""
     lib = libpython()
     if lib is None:
         pytest.skip("this interpreter has no shared libpython: nothing to LD_PRELOAD")
     exe = build_c_host(tmp_path_factory)
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONHOME", "VIRTUAL_ENV")}
-    env.update(LD_PRELOAD=str(lib), AUVCOSIM_SHIM_FAST=mode)
+    env.update(LD_PRELOAD=str(lib), AUVCOSIM_SHIM_FAST=mode, AUVCOSIM_SHIM_TRACE="1")
     name = "AttitudeController"
     unzip = unzipped[name]
     md = read_model_description(unzip)
@@ -271,7 +281,8 @@ def test_a_c_host_without_python_of_its_own_gets_the_same_bits(mode, unzipped, t
     ]
     proc = subprocess.run(args, capture_output=True, text=True, env=env, timeout=120)
     assert proc.returncode == 0, proc.stderr[-2000:]
-    assert f"fast path: {mode}" in proc.stderr
+    said = "fast path on" if mode == "1" else "fast path off: AUVCOSIM_SHIM_FAST=0"
+    assert f"AttitudeController: instance 'chost': {said}" in proc.stderr, proc.stderr
     rows = [[float(x) for x in line.split()] for line in proc.stdout.splitlines()]
     raw = Raw(unzip)
     c = raw.instantiate(b"py")

@@ -92,6 +92,7 @@ def _fast_registry():
     if reg is None:
         reg = types.ModuleType(_FAST_REGISTRY, "auvcosim FMUs: instances for the C layer's fast path")
         reg.created = {}
+        reg.claims = 0  # instances the C layer has taken for its fast path (it counts them here)
         reg = sys.modules.setdefault(_FAST_REGISTRY, reg)
     return reg.created
 

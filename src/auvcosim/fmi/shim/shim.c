@@ -28,8 +28,13 @@
  * finalizes pythonfmu before pythonfmu's own static destructors run (pythonfmu 0.7.0's exit
  * handler otherwise reads its freed interpreter state). See docs/interop.md.
  *
- * Standard C plus dlfcn/pthreads (Linux) or the Win32 API; no Python API. The per-FMU data
- * (GUID, identity, variable table) comes from a generated model.c linked with this file.
+ * On Linux, fmi2DoStep and the Real/Integer/Boolean gets and input sets of an instance whose
+ * Python object is an auvcosim ModelSlave are served past pythonfmu's C++ wrapper through the
+ * CPython stable ABI, found at run time (see "fast path" below; AUVCOSIM_SHIM_FAST=0 forwards
+ * everything); every check above applies to them alike.
+ *
+ * Standard C plus dlfcn/pthreads (Linux) or the Win32 API; the library links no libpython. The
+ * per-FMU data (GUID, identity, variable table) comes from a generated model.c linked with this file.
  */
 
 #ifdef _WIN32
@@ -523,7 +528,14 @@ static fmi2Status track(shim_instance *inst, fmi2Status s)
  * call (PyGILState_Ensure/Release). The CPython functions (stable ABI only) are looked up at run
  * time in the running process (dlsym): the library does not link libpython. Without them, without
  * a running interpreter, for an instance that is not a ModelSlave of this FMU, on Windows, or with
- * AUVCOSIM_SHIM_FAST=0 in the environment at fmi2Instantiate, every call is forwarded to pythonfmu.
+ * AUVCOSIM_SHIM_FAST=0 in the environment at fmi2Instantiate or fmi2Reset, every call of that
+ * instance is forwarded to pythonfmu. AUVCOSIM_SHIM_TRACE=1 prints the path each instance takes.
+ *
+ * Why it is exact: pythonfmu's wrapper does nothing else for these calls than build Python lists,
+ * call the ModelSlave method by name, convert the results (PyFloat_AsDouble, PyLong_AsLong,
+ * PyObject_IsTrue; a set passes Python floats, ints and bools) and pass the log queue to the
+ * logger; ModelSlave's get_real/set_real only index _vals and _stale once the C checks passed,
+ * which is what is done here with the same objects.
  */
 
 typedef struct _py_object PyObj; /* opaque: only pointers are handled */
@@ -539,6 +551,7 @@ static struct {
     PyObj *(*DictGetItem)(PyObj *, PyObj *);
     int (*DictDelItem)(PyObj *, PyObj *);
     PyObj *(*GetAttr)(PyObj *, PyObj *);
+    int (*SetAttr)(PyObj *, PyObj *, PyObj *);
     PyObj *(*InternFromString)(const char *);
     PyObj *(*CallFunctionObjArgs)(PyObj *, ...);
     py_ssize (*ListSize)(PyObj *);
@@ -566,7 +579,7 @@ static struct {
 static int py_state; /* 0: not looked up yet, 1: usable, -1: not available */
 static PyObj *py_true;
 static PyObj *s_vals, *s_stale, *s_log_queue, *s_do_step, *s_fast_refresh, *s_fast_info, *s_created, *s_status,
-    *s_category, *s_msg;
+    *s_category, *s_msg, *s_claims;
 static PyObj *s_type_name[4]; /* "Real", "Integer", "Boolean" for _fast_refresh */
 
 /* 1 when the CPython functions are found and an interpreter runs; looked up once. */
@@ -598,6 +611,7 @@ static int py_api(void)
     PYSYM(DictGetItem, "PyDict_GetItem");
     PYSYM(DictDelItem, "PyDict_DelItem");
     PYSYM(GetAttr, "PyObject_GetAttr");
+    PYSYM(SetAttr, "PyObject_SetAttr");
     PYSYM(InternFromString, "PyUnicode_InternFromString");
     PYSYM(CallFunctionObjArgs, "PyObject_CallFunctionObjArgs");
     PYSYM(ListSize, "PyList_Size");
@@ -631,9 +645,9 @@ static int py_api(void)
     if (!py_state) { /* the GIL serializes the first users */
         PyObj **names[] = {&s_vals,    &s_stale,  &s_log_queue, &s_do_step, &s_fast_refresh,
                            &s_fast_info, &s_created, &s_status,  &s_category, &s_msg,
-                           &s_type_name[1], &s_type_name[2], &s_type_name[3]};
+                           &s_type_name[1], &s_type_name[2], &s_type_name[3], &s_claims};
         const char *text[] = {"_vals",  "_stale", "log_queue", "do_step", "_fast_refresh", "_fast_info", "created",
-                              "status", "category", "msg", "Real", "Integer", "Boolean"};
+                              "status", "category", "msg", "Real", "Integer", "Boolean", "claims"};
         py_true = py.BoolFromLong(1); /* kept: compared by identity with the stale flags */
         ok = py_true != NULL;
         for (size_t i = 0; i < sizeof names / sizeof names[0]; i++)
@@ -681,10 +695,12 @@ static void fast_drop(shim_instance *inst)
     py.GILState_Release(g);
 }
 
-/* The registry's dict of created instances (borrowed), or NULL. */
-static PyObj *fast_registry(void)
+/* The registry's dict of created instances (borrowed), or NULL; *module: the registry (borrowed). */
+static PyObj *fast_registry(PyObj **module)
 {
     PyObj *reg = py.DictGetItemString(py.ImportGetModuleDict(), "_auvcosim_fast_v1");
+    if (module)
+        *module = reg;
     if (!reg)
         return NULL;
     PyObj *created = py.GetAttr(reg, s_created);
@@ -703,7 +719,7 @@ static void fast_before_create(void)
     if (!fast_wanted() || !py_api())
         return;
     int g = py.GILState_Ensure();
-    PyObj *created = fast_registry();
+    PyObj *created = fast_registry(NULL);
     if (created) {
         PyObj *key = py.LongFromUnsignedLong(py.ThreadIdent());
         if (key && py.DictGetItem(created, key) && py.DictDelItem(created, key) != 0)
@@ -714,19 +730,36 @@ static void fast_before_create(void)
     py.GILState_Release(g);
 }
 
+/* With AUVCOSIM_SHIM_TRACE=1: one line on stderr per fmi2Instantiate and fmi2Reset saying which
+ * path the instance takes (and why not the fast one). */
+static void fast_trace(const shim_instance *inst, const char *why_not)
+{
+    const char *env = getenv("AUVCOSIM_SHIM_TRACE");
+    if (env && strcmp(env, "1") == 0)
+        fprintf(stderr, "%s: instance '%s': fast path %s%s\n", SHIM_MODEL_IDENTIFIER, inst->name,
+                why_not ? "off: " : "on", why_not ? why_not : "");
+}
+
 /* After pythonfmu created the instance's Python object: take it for the fast path (or leave the
- * instance on the forwarded path). */
+ * instance on the forwarded path). Each instance taken adds 1 to the registry's `claims`. */
 static void fast_claim(shim_instance *inst)
 {
     fast_drop(inst);
     free(inst->fast_table);
     inst->fast_table = NULL;
-    if (!fast_wanted() || !py_api())
+    if (!fast_wanted()) {
+        fast_trace(inst, "AUVCOSIM_SHIM_FAST=0");
         return;
+    }
+    if (!py_api()) {
+        fast_trace(inst, py_state < 0 ? "the CPython API is not in the process" : "no interpreter is running");
+        return;
+    }
     int g = py.GILState_Ensure();
-    PyObj *created = fast_registry(), *key = NULL, *ref = NULL, *slave = NULL, *info = NULL, *ident = NULL;
-    PyObj *log = NULL, *step = NULL, *refresh = NULL;
+    PyObj *module = NULL, *created = fast_registry(&module), *key = NULL, *ref = NULL, *slave = NULL, *info = NULL;
+    PyObj *ident = NULL, *log = NULL, *step = NULL, *refresh = NULL;
     unsigned char *table = NULL;
+    const char *why_not = "the Python instance is not an auvcosim ModelSlave of this FMU";
     if (!created || !(key = py.LongFromUnsignedLong(py.ThreadIdent())))
         goto done;
     ref = py.DictGetItem(created, key); /* borrowed */
@@ -764,9 +797,18 @@ static void fast_claim(shim_instance *inst)
     inst->fast_table = table;
     slave = log = step = refresh = NULL;
     table = NULL;
+    why_not = NULL;
+    PyObj *count = py.GetAttr(module, s_claims), *next = NULL;
+    if (count && (next = py.LongFromLong(py.LongAsLong(count) + 1)) != NULL)
+        py.SetAttr(module, s_claims, next);
+    if (count)
+        py.DecRef(count);
+    if (next)
+        py.DecRef(next);
 done:
     if (py.ErrOccurred())
         py.ErrClear();
+    fast_trace(inst, why_not);
     PyObj *drop[] = {key, ref, slave, info, ident, log, step, refresh};
     for (size_t i = 0; i < sizeof drop / sizeof drop[0]; i++)
         if (drop[i])
@@ -1638,16 +1680,6 @@ SHIM_EXPORT fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference v
     if (!check_refs(inst, "fmi2SetString", vr, nvr, value, SHIM_STRING, 1))
         return fmi2Error;
     return track(inst, inner.SetString(inst->inner, vr, nvr, value));
-}
-
-/* Not part of FMI: 1 when the instance is served by the fast path, 0 when every call is forwarded
- * to pythonfmu, -1 when the handle is not a live instance (for tests and benchmarks). */
-SHIM_EXPORT int auvcosimShimFastPath(fmi2Component c)
-{
-    shim_instance *inst = (shim_instance *)c;
-    if (!inst || inst->magic != SHIM_LIVE)
-        return -1;
-    return inst->fast_slave ? 1 : 0;
 }
 
 /* ---------------------------------------------------------------- stepping and status */
