@@ -101,3 +101,25 @@ def test_from_zero_as_shipped_the_literal_compensator_never_acts():
     at_stop = abs(run["actuator.delta_r"]) >= 12.0 * DEG - 1e-12
     assert [round(t * 1e3) for t in run["time"][at_stop]] == [2, 3, 4, 5, 6, 7, 8, 9]
     assert max(run["actuator.delta_r"] - run["controller.u"]) > 50.0 * DEG  # a large Delta u
+
+
+@pytest.mark.parametrize(
+    "law, mode, stop_ms",
+    [
+        (C.LAW_ASMC, C.MODE_LITERAL, [3, 4, 5, 6, 7]),
+        (C.LAW_ASMC, C.MODE_ROBUST, [3, 5]),
+        (C.LAW_ASMC_DO, C.MODE_LITERAL, [2, 3, 4, 5, 6, 7, 8, 9]),
+        (C.LAW_ASMC_DO, C.MODE_ROBUST, [2, 4, 5]),
+        (C.LAW_ASMC_DO_AW, C.MODE_LITERAL, [2, 3, 4, 5, 6, 7, 8, 9]),
+        (C.LAW_ASMC_DO_AW, C.MODE_ROBUST, [2, 4, 5]),
+    ],
+)
+def test_boundary_layer_laws_reach_the_stop_only_in_the_first_10_ms(law, mode, stop_ms):
+    """At 1 ms every reading-C boundary-layer law puts the rudder on its 12 deg stop for 2 to 8
+    samples at t = 2 to 9 ms (the 10 ms record, sampled at 0 and 10 ms, shows none of them). With the
+    full-rate time at the stop of docs/section5-metrics.csv (sat_fraction * 200 s / 1 ms = the same
+    counts over the whole run) this places every sample at the stop of those runs."""
+    run = simulate_heading(variant_parameters("C", law, mode, C.SWITCH_BOUNDARY), stop_time=0.05, step=1e-3)
+    at_stop = abs(run["actuator.delta_r"]) >= 12.0 * DEG - 1e-12
+    assert [round(t * 1e3) for t in run["time"][at_stop]] == stop_ms
+    assert (run["actuator.delta_r"][at_stop] < 0.0).all()  # the negative side: b_l + 12 deg/m_l = 41.3 deg of command
