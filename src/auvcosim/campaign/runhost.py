@@ -154,18 +154,24 @@ class RunHost:
         self.load_seconds = float(reply.get("load_seconds", 0.0))
 
     def _wait(self, timeout: float, on_progress=None):
-        """The next non-progress message, or None if ``timeout`` passes; RunHostDied on EOF."""
+        """The next non-progress message, or None if ``timeout`` passes; RunHostDied on EOF.
+
+        Reads the pipe unbuffered: ``select`` sees only what is still in the pipe, so a buffered
+        reader that had taken a progress message and the row in one read would leave the row in
+        its buffer and wait for the whole ``timeout`` (the run then counted as hung).
+        """
         assert self.proc is not None and self.proc.stdout is not None
+        stream = getattr(self.proc.stdout, "raw", self.proc.stdout)  # never read through the buffer
         deadline = time.monotonic() + timeout
         while True:
             remaining = deadline - time.monotonic()
             if remaining <= 0:
                 return None
-            ready, _, _ = select.select([self.proc.stdout], [], [], remaining)
+            ready, _, _ = select.select([stream], [], [], remaining)
             if not ready:
                 return None
             try:
-                msg = _recv(self.proc.stdout)
+                msg = _recv(stream)
             except EOFError:
                 code = self.proc.wait()
                 self.proc = None
