@@ -41,11 +41,12 @@ def test_results_load_in_pandas_numpy_and_csv_without_options(mixed, tmp_path):
     for path, r in ((tmp_path / "ok.csv", complete), (tmp_path / "bad.partial.csv", partial)):
         frame = pandas.read_csv(path)
         assert list(frame.columns) == r.names
-        exact = pandas.read_csv(path, float_precision="round_trip")
+        exact = pandas.read_csv(path, engine="python")
         for name in r.names:
-            # pandas' default float parser is fast but not correctly rounded: it may be 1 ulp off
-            # (seen: 0.30000000000000004 read as 0.3); its round-trip parser gives the floats back bit
-            # for bit, as the docs say.
+            # pandas' default (C) float parser is fast but not correctly rounded: it may be 1 ulp off
+            # (seen: 0.30000000000000004 read as 0.3); its Python engine parses with float(), which
+            # gives the floats back bit for bit (the C engine's float_precision="round_trip" did too,
+            # but pandas 3 deprecates that option).
             assert_allclose(frame[name].to_numpy(), r[name], rtol=2.3e-16, atol=0, err_msg=name)
             assert_array_equal(exact[name].to_numpy(), r[name], err_msg=name)
         table = np.genfromtxt(path, delimiter=",", names=True)

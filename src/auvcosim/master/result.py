@@ -16,7 +16,7 @@ Comma-separated, UTF-8: one header line, then one row per recorded time, nothing
   ``nan``/``inf`` included), Integer values as integers, Boolean values as ``0``/``1``.
 
 pandas' default float parser is not correctly rounded and may read a value 1 ulp off (e.g.
-``0.30000000000000004`` as ``0.3``); ``pandas.read_csv(path, float_precision="round_trip")`` gives
+``0.30000000000000004`` as ``0.3``); ``pandas.read_csv(path, engine="python")`` gives
 every float back bit for bit, as numpy and :mod:`csv` do.
 
 The CSV of a given run is byte-identical from one machine or Python version to another.
