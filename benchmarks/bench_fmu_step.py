@@ -9,7 +9,12 @@ values, where get/set are the leanest Python possible (a list index per value) a
 nothing. The ratio of the two is the figure of issue 8 (target: <= 2x for every FMU). The pure
 model's own work for the same inputs (no FMI at all) is timed too, so that
 
-    ours - empty - model  =  what our glue (src/auvcosim/fmi/base.py) adds per step.
+    ours - model  =  what the FMU interface costs ours per step (ctypes, the C layer, the glue of
+                     src/auvcosim/fmi/base.py), to be read beside "empty", what pythonfmu's interface
+                     costs a model that does nothing (the empty FMU is not ours: no fast path).
+
+The calls are made as our master's compiled phases make them (src/auvcosim/master/engine.py):
+``ctypes.PyDLL`` function objects without argtypes, every argument a ctypes object of its C type.
 
 Each of our FMUs is timed twice, in the same rounds: on the C layer's fast path (the default:
 fmi2DoStep and fmi2Get/SetReal call the Python instance directly, see src/auvcosim/fmi/shim) and
@@ -168,8 +173,10 @@ class Runner:
             else:
                 self.fmu.setBoolean([var.valueReference], [bool(v)])
         self.fmu.exitInitializationMode()
-        dll = self.fmu.dll
-        self.c = self.fmu.component
+        dll = ctypes.PyDLL(None, handle=self.fmu.dll._handle)  # our master's convention (module docstring)
+        for f in ("fmi2DoStep", "fmi2SetReal", "fmi2GetReal"):
+            getattr(dll, f).restype = ctypes.c_int
+        self.c = ctypes.c_void_p(self.fmu.component)
         self.step_size = step
         self.do_step = dll.fmi2DoStep
         self.ops = []
@@ -179,7 +186,7 @@ class Runner:
             vr = (ctypes.c_uint * len(refs))(*refs)
             buf = (ctypes.c_double * len(refs))()
             fn = dll.fmi2SetReal if kind == "set" else dll.fmi2GetReal
-            self.ops.append((kind == "set", fn, vr, len(refs), buf, j))
+            self.ops.append((kind == "set", fn, vr, len(refs), buf, j, ctypes.c_size_t(len(refs))))
             if kind == "set":
                 j += len(refs)
         self.k = 0
@@ -187,15 +194,16 @@ class Runner:
     def run(self, steps):
         """``steps`` communication steps; returns the process CPU time [s]."""
         ops, c, do_step, h = self.ops, self.c, self.do_step, self.step_size
+        double, hc = ctypes.c_double, ctypes.c_double(h)
         k0 = self.k
         t0 = time.process_time()
         for k in range(k0, k0 + steps):
-            for is_set, fn, vr, n, buf, j in ops:
+            for is_set, fn, vr, n, buf, j, nc in ops:
                 if is_set:
                     for i in range(n):
                         buf[i] = _input_value(k, j + i)
-                fn(c, vr, n, buf)
-            if do_step(c, k * h, h, 1) != 0:
+                fn(c, vr, nc, buf)
+            if do_step(c, double(k * h), hc, 1) != 0:
                 raise RuntimeError(f"fmi2DoStep failed at step {k}")
         dt = time.process_time() - t0
         self.k = k0 + steps
@@ -342,7 +350,7 @@ def main():
         )
         hdr = (
             f"{'FMU':<20s}{'in/out':>7s}{'calls':>6s}{'ours min':>10s}{'median':>8s}{'empty min':>10s}"
-            f"{'median':>8s}{'ratio':>7s}{'model':>8s}{'glue':>7s}{'fast':>5s}{'off med':>9s}{'ratio':>7s}"
+            f"{'median':>8s}{'ratio':>7s}{'model':>8s}{'o-m':>7s}{'fast':>5s}{'off med':>9s}{'ratio':>7s}"
         )
         print(hdr)
         for name, (ours, _e, _m, n_in, n_out, ncalls, _slow) in runners.items():
@@ -350,10 +358,10 @@ def main():
             om, em, mm, sm = statistics.median(o), statistics.median(e), statistics.median(m), statistics.median(sl)
             print(
                 f"{name:<20s}{f'{n_in}/{n_out}':>7s}{ncalls:>6d}{min(o):10.2f}{om:8.2f}{min(e):10.2f}{em:8.2f}"
-                f"{om / em:6.2f}x{mm:8.2f}{om - em - mm:7.2f}{ours.fast:5d}{sm:9.2f}{sm / em:6.2f}x"
+                f"{om / em:6.2f}x{mm:8.2f}{om - mm:7.2f}{ours.fast:5d}{sm:9.2f}{sm / em:6.2f}x"
             )
         print("ratio = ours median / empty median (issue 8 target <= 2x); model = the pure model's own work;")
-        print("glue = ours - empty - model (what src/auvcosim/fmi/base.py, the FMU class and the C layer add)")
+        print("o-m = ours - model: what the FMU interface costs ours (ctypes, C layer, glue), beside empty")
         print("fast = 1: ours on the C layer's fast path; off = the same FMU with AUVCOSIM_SHIM_FAST=0 (pythonfmu)")
         if baselines:
             print(f"baseline {args.baseline}: the same calls on its FMUs, same rounds")

@@ -44,7 +44,10 @@ subtracting measured loops that differ by one layer each (same Python loop, othe
     FMU layer        = bare FMI loop - no-op C loop - model equations (on the fast path: the C
                        layer's checks and CPython calls plus the glue, src/auvcosim/fmi/base.py)
     ctypes calls     = no-op C loop
-    model equations  = monolithic reference (pure models, its own small loop included)
+    model equations  = the pure models' work per step as the FMUs do it (the three model loops of
+                       benchmarks/bench_fmu_step.py: ``advance`` and the outputs that are read; not
+                       the monolithic reference, which computes every output into dicts and records
+                       every row, more than the FMUs do)
 
 and, for comparison, the same bare loop with the fast path off and the empty FMUs' loop:
 
@@ -311,13 +314,14 @@ class Loaded:
             else:
                 self.fmu.setBoolean([ref], [bool(v)])
         self.fmu.exitInitializationMode()
-        self.c = self.fmu.component
-        lib = ctypes.PyDLL(None, handle=self.fmu.dll._handle) if hold_gil else self.fmu.dll
+        # called as our master's compiled phases call them: function objects without argtypes, every
+        # argument already a ctypes object of its exact C type (src/auvcosim/master/engine.py)
+        self.c = ctypes.c_void_p(self.fmu.component)
+        lib = (ctypes.PyDLL if hold_gil else ctypes.CDLL)(None, handle=self.fmu.dll._handle)
         self.fn = {}
         for f in ("fmi2SetReal", "fmi2GetReal", "fmi2DoStep"):
-            ref = getattr(self.fmu.dll, f)
             g = getattr(lib, f)
-            g.argtypes, g.restype = ref.argtypes, ref.restype
+            g.restype = ctypes.c_int
             self.fn[f] = g
 
     def refs(self, names):
@@ -342,28 +346,30 @@ def heading_loop(fns: dict, refs: dict, n: int) -> tuple[float, float, float]:
     p_out, p_in = refs["plant"]["get"], refs["plant"]["set"]
     c_in1, c_out, c_in2 = refs["controller"]["set1"], refs["controller"]["get"], refs["controller"]["set2"]
     a_in, a_out = refs["actuator"]["set"], refs["actuator"]["get"]
+    n1, n2, n3 = ctypes.c_size_t(1), ctypes.c_size_t(2), ctypes.c_size_t(3)
+    double, h = ctypes.c_double, ctypes.c_double(H)
     p_out_v, p_in_v = (ctypes.c_double * 3)(), (ctypes.c_double * 1)()
     c_in1_v, c_out_v, c_in2_v = (ctypes.c_double * 3)(), (ctypes.c_double * 1)(), (ctypes.c_double * 2)()
     a_in_v, a_out_v = (ctypes.c_double * 1)(), (ctypes.c_double * 2)()
     w, c = time.perf_counter(), time.process_time()
     for k in range(n):
-        pg(pc, p_out, 3, p_out_v)
+        pg(pc, p_out, n3, p_out_v)
         c_in1_v[0], c_in1_v[1], c_in1_v[2] = p_out_v[0], p_out_v[1], p_out_v[2]
-        cs(cc, c_in1, 3, c_in1_v)
-        cg(cc, c_out, 1, c_out_v)
+        cs(cc, c_in1, n3, c_in1_v)
+        cg(cc, c_out, n1, c_out_v)
         a_in_v[0] = c_out_v[0]
-        as_(ac, a_in, 1, a_in_v)
-        ag(ac, a_out, 2, a_out_v)
+        as_(ac, a_in, n1, a_in_v)
+        ag(ac, a_out, n2, a_out_v)
         p_in_v[0] = a_out_v[0]
-        ps(pc, p_in, 1, p_in_v)
+        ps(pc, p_in, n1, p_in_v)
         c_in2_v[0], c_in2_v[1] = a_out_v[0], a_out_v[1]
-        cs(cc, c_in2, 2, c_in2_v)
+        cs(cc, c_in2, n2, c_in2_v)
         t = k * H
-        pd(pc, t, H, 1)
-        cd(cc, t, H, 1)
-        ad(ac, t, H, 1)
+        pd(pc, double(t), h, 1)
+        cd(cc, double(t), h, 1)
+        ad(ac, double(t), h, 1)
     wall, cpu = time.perf_counter() - w, time.process_time() - c
-    pg(pc, p_out, 3, p_out_v)
+    pg(pc, p_out, n3, p_out_v)
     return p_out_v[0], wall, cpu
 
 
@@ -434,10 +440,8 @@ def noop_functions(work: Path):
     lib_path = work / "libnoop.so"
     subprocess.run([cc, "-O2", "-shared", "-fPIC", "-o", str(lib_path), str(work / "noop.c")], check=True)
     lib = ctypes.PyDLL(str(lib_path))  # the same convention as ours for pythonfmu FMUs
-    vals, step = lib.noop_values, lib.noop_step
-    vals.argtypes = [ctypes.c_void_p, ctypes.POINTER(ctypes.c_uint), ctypes.c_size_t, ctypes.POINTER(ctypes.c_double)]
+    vals, step = lib.noop_values, lib.noop_step  # no argtypes: called as Loaded's functions are
     vals.restype = ctypes.c_int
-    step.argtypes = [ctypes.c_void_p, ctypes.c_double, ctypes.c_double, ctypes.c_int]
     step.restype = ctypes.c_int
     return vals, step
 
@@ -475,17 +479,18 @@ def replay(fmu: Loaded, ports: dict, refs: dict, inputs: dict | None, comp: str,
             else:
                 cols = [inputs[f"{comp}.{v}"] for v in names]
                 per_step = [(ctypes.c_double * width)(*[float(col[k]) for col in cols]) for k in range(n)]
-            plan.append((True, refs[port], width, per_step))
+            plan.append((True, refs[port], ctypes.c_size_t(width), per_step))
         else:
-            plan.append((False, refs[port], width, (ctypes.c_double * width)()))
+            plan.append((False, refs[port], ctypes.c_size_t(width), (ctypes.c_double * width)()))
     calls = []
     for k in range(n):
         calls.append(tuple((set_ if s else get, r, w, v[k] if s else v) for s, r, w, v in plan))
+    double, h = ctypes.c_double, ctypes.c_double(H)
     c0 = time.process_time()
     for k in range(n):
         for f, r, w, v in calls[k]:
             f(c, r, w, v)
-        do_step(c, k * H, H, 1)
+        do_step(c, double(k * H), h, 1)
     return time.process_time() - c0
 
 
@@ -686,9 +691,14 @@ def run(args, tmp: Path, variant: str):
         "empty": [],
         "noop": [],
         "ours": [],
-        "mono": [],
+        "model": [],
         "bare_cdll": [],
     }
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    import bench_fmu_step  # the per-FMU benchmark's pure-model loops
+
+    model_cases = bench_fmu_step.cases()
+    model_runs = [bench_fmu_step.model_loop(name, *model_cases[name]) for name in FMU_NAMES.values()]
     psi_bare = psi_off = None
     for _ in range(args.rounds):
         psi_bare, _, c = bare_loop(case, work, m, hold_gil=True)
@@ -701,14 +711,14 @@ def run(args, tmp: Path, variant: str):
         if noop is not None:
             loops["noop"].append(noop_loop(noop, m)[2])
         loops["ours"].append(engine_ours(case, m * H, "gauss-seidel")["steps"][1])
-        loops["mono"].append(engine_monolithic(case, m * H)["steps"][1])
+        loops["model"].append(sum(run(m) for run in model_runs))
     med = {k: us(statistics.median(v), m) if v else float("nan") for k, v in loops.items()}
     print(
         f"\ndecomposition of one macro step of ours (Gauss-Seidel), CPU us, median of {args.rounds} rounds of {m} steps"
     )
     parts = [
-        ("model equations (monolithic reference)", med["mono"]),
-        ("FMU layer: C layer + glue (bare - no-op C - model)", med["bare"] - med["noop"] - med["mono"]),
+        ("model equations (pure models, the FMUs' calls)", med["model"]),
+        ("FMU layer: C layer + glue (bare - no-op C - model)", med["bare"] - med["noop"] - med["model"]),
         ("ctypes calls (10 + 3 doStep, no-op C)", med["noop"]),
         ("master loop (ours - bare FMI loop)", med["ours"] - med["bare"]),
     ]

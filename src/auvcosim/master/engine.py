@@ -151,6 +151,17 @@ element copies written out, every object a local), so the loop itself does no
 per-call unpacking; on the heading system this cut the master's own share of a
 macro step from about 4 us (7 %) to about 1 us (2 %) (``benchmarks/bench_heading.py``).
 
+In those compiled functions, an FMI 2.0 FMU's get, set and doStep functions are
+called through a second ctypes object of the same symbol declared without
+``argtypes`` (:attr:`Instance.hot`), with every argument already a ctypes
+object of the exact C type (``c_void_p`` instance, ``c_uint``/``c_double``/
+``c_int`` arrays, ``c_size_t`` count, ``c_double`` times): ctypes then passes
+them as they are instead of converting each through the declared types, which
+costs 150-250 ns per call instead of 370-450 ns (13 calls per macro step of
+the heading system). The values passed are the same bits; every other call
+(set-up, initialization, the observers' and the error path's reads) keeps the
+declared types.
+
 Calling convention: a pythonfmu FMU (``resources/slavemodule.txt``) runs
 Python code under the GIL in every call, so its functions are called through
 ``ctypes.PyDLL`` (the GIL is kept across the call instead of released and
@@ -409,6 +420,8 @@ class Instance:
         self.callbacks = None
         self.fn: dict[str, Callable] = {}
         self.raw: dict[str, Callable] = {}  # Get<family>/Set<family> as the FMU exports them
+        # FMI 2.0 only: the hot loop's get/set/doStep, declared without argtypes (module docstring)
+        self.hot: dict[str, Callable] = {}
         self.names: dict[str, str] = {}
         self.log: deque = deque(maxlen=LOG_LIMIT)
         self.state = "none"
@@ -452,6 +465,14 @@ class Instance:
         for family in ("Real", "Integer", "Boolean", "String"):
             self.raw[f"Get{family}"], self.raw[f"Set{family}"] = fns[f"fmi2Get{family}"], fns[f"fmi2Set{family}"]
         self.fn = fns
+        # a separate function object of the same symbol (changing argtypes on one does not touch
+        # the other): called only with arguments of the exact C types, see the module docstring
+        unchecked_lib = (ctypes.PyDLL if self.holds_gil else ctypes.CDLL)(None, handle=self.fmu.dll._handle)
+        self.hot = {}
+        for role in ("fmi2DoStep", *(f"fmi2{op}{f}" for op in ("Get", "Set") for f in ("Real", "Integer", "Boolean"))):
+            f = getattr(unchecked_lib, role)
+            f.restype = c_int
+            self.hot[role] = f
 
     def _bind1(self, lib) -> None:
         mid = self.info.model_identifier + "_fmi"
@@ -809,12 +830,14 @@ class _Channel:
         "endpoints",
         "family",
         "get",
+        "get_hot",
         "ident",
         "labels",
         "n",
         "n_values",
         "pos",
         "set",
+        "set_hot",
         "values",
         "vr",
         "arrays",
@@ -847,6 +870,8 @@ class _Channel:
         self.labels: list[str | None] = [None] * total
         self.get: Any = None  # the bound get/set of this family
         self.set: Any = None
+        self.get_hot: Any = None  # the same without argtypes (FMI 2.0), for the compiled phases
+        self.set_hot: Any = None
 
 
 def _prefill_arrays(ch: _Channel, info: FmuInfo) -> None:
@@ -881,11 +906,15 @@ class _Slot:
     # tuples used by the hot loop
     @staticmethod
     def get_ops(channels: list[_Channel]) -> tuple:
-        return tuple((ch.get, ch.vr, ch.n, ch.values) for ch in channels)
+        return tuple((ch.get, ch.vr, ch.n, ch.values, ch.get_hot) for ch in channels)
 
     @staticmethod
     def set_ops(channels: list[_Channel]) -> tuple:
-        return tuple((ch.set, ch.vr, ch.n, ch.values, tuple(ch.ident), tuple(ch.affine)) for ch in channels)
+        return tuple((ch.set, ch.vr, ch.n, ch.values, tuple(ch.ident), tuple(ch.affine), ch.set_hot) for ch in channels)
+
+    def step_op(self, dt: float) -> tuple:
+        """``(name, c, fmi2DoStep, dt, unchecked doStep or None)`` of one step of this slot."""
+        return (self.name, self.c, self.inst.fn["fmi2DoStep"], dt, self.inst.hot.get("fmi2DoStep"))
 
 
 def _check(slot: _Slot, function: str, status: int) -> None:
@@ -912,7 +941,9 @@ def _compile_phase(comm: tuple, steps: tuple, gets_first: bool) -> tuple[Callabl
     """Straight-line Python functions making one phase's calls: ``comm()`` and ``step(t)``.
 
     ``comm`` entries are ``(name, c, set ops, get ops)`` (for each, the sets then the gets, or the
-    gets first for Jacobi); ``steps`` entries ``(name, c, do_step, dt)``. The generated code makes
+    gets first for Jacobi); ``steps`` entries ``(name, c, do_step, dt, unchecked do_step)``. Where
+    an op carries an unchecked function (FMI 2.0, :attr:`Instance.hot`), it is called instead, with
+    the component, count and times as ctypes objects of the exact C types. The generated code makes
     exactly the calls and element copies the tuples describe, in the same order and with the same
     floating-point operations (``a * x + b`` for linear transformations), with every object a local
     of the function (default arguments): no loops, no tuple unpacking per step. Each returns None,
@@ -937,31 +968,51 @@ def _compile_phase(comm: tuple, steps: tuple, gets_first: bool) -> tuple[Callabl
         body.append(f"    st = {f}({args})  # {component}\t{label}")
         body.append(f"    if st > 1: return ({component!r}, {label!r}, st)")
 
-    def emit_sets(name: str, cn: str, sets: tuple) -> None:
-        for fn, vr, nv, arr, ident, affine in sets:
+    pointers: dict[int, ctypes.c_void_p] = {}
+
+    def pointer(c: Any) -> str:
+        # one c_void_p object per component (fmpy's component is a Python int)
+        if id(c) not in pointers:
+            pointers[id(c)] = ctypes.c_void_p(c)
+        return const(pointers[id(c)])
+
+    def emit_sets(name: str, cn: str, c: Any, sets: tuple) -> None:
+        for fn, vr, nv, arr, ident, affine, hot in sets:
             a = const(arr)
             for di, sa, si in ident:
                 body.append(f"    {a}[{di}] = {const(sa)}[{si}]")
             for di, sa, si, fa, fb in affine:
                 body.append(f"    {a}[{di}] = {const(fa)} * {const(sa)}[{si}] + {const(fb)}")
-            call(name, fn, f"{cn}, {const(vr)}, {nv}, {a}", getattr(fn, "__name__", "set"))
+            label = getattr(fn, "__name__", "set")
+            if hot is None:
+                call(name, fn, f"{cn}, {const(vr)}, {nv}, {a}", label)
+            else:
+                call(name, hot, f"{pointer(c)}, {const(vr)}, {const(ctypes.c_size_t(nv))}, {a}", label)
 
-    def emit_gets(name: str, cn: str, gets: tuple) -> None:
-        for fn, vr, nv, arr in gets:
-            call(name, fn, f"{cn}, {const(vr)}, {nv}, {const(arr)}", getattr(fn, "__name__", "get"))
+    def emit_gets(name: str, cn: str, c: Any, gets: tuple) -> None:
+        for fn, vr, nv, arr, hot in gets:
+            label = getattr(fn, "__name__", "get")
+            if hot is None:
+                call(name, fn, f"{cn}, {const(vr)}, {nv}, {const(arr)}", label)
+            else:
+                call(name, hot, f"{pointer(c)}, {const(vr)}, {const(ctypes.c_size_t(nv))}, {const(arr)}", label)
 
     for name, c, sets, gets in comm:
         cn = const(c)
         if gets_first:
-            emit_gets(name, cn, gets)
-            emit_sets(name, cn, sets)
+            emit_gets(name, cn, c, gets)
+            emit_sets(name, cn, c, sets)
         else:
-            emit_sets(name, cn, sets)
-            emit_gets(name, cn, gets)
+            emit_sets(name, cn, c, sets)
+            emit_gets(name, cn, c, gets)
     comm_body = body[:]
     body.clear()
-    for name, c, do_step, dt in steps:
-        call(name, do_step, f"{const(c)}, t, {const(dt)}, 1", "fmi2DoStep")
+    for name, c, do_step, dt, hot in steps:
+        if hot is None:
+            call(name, do_step, f"{const(c)}, t, {const(dt)}, 1", "fmi2DoStep")
+        else:
+            double = const(ctypes.c_double)
+            call(name, hot, f"{pointer(c)}, {double}(t), {const(ctypes.c_double(dt))}, 1", "fmi2DoStep")
     step_body = body[:]
     files = []
 
@@ -1314,8 +1365,10 @@ class _Run:
             inst = slot.inst
             for ch in slot.gets:
                 ch.get = inst.accessor("Get", ch.family, ch.n_values)
+                ch.get_hot = inst.hot.get(f"fmi2Get{ch.family}")
             for ch in slot.sets:
                 ch.set = inst.accessor("Set", ch.family, ch.n_values)
+                ch.set_hot = inst.hot.get(f"fmi2Set{ch.family}")
 
     # ------------------------------------------------------------------ rows to observers
 
@@ -1484,13 +1537,13 @@ class _Run:
             else:
                 comm.append([slot, chans, []])
         comm_ops = tuple((s.name, s.c, s.set_ops(sets), s.get_ops(gets)) for s, sets, gets in comm)
-        steps = () if k is None else tuple((s.name, s.c, s.inst.fn["fmi2DoStep"], min(s.m, n - k) * h) for s in active)
+        steps = () if k is None else tuple(s.step_op(min(s.m, n - k) * h) for s in active)
         return comm_ops, steps
 
     def _jacobi_phase(self, k: int) -> tuple:
         """(step ops, communication ops) of macro step k (stepping from t_k, communicating at t_{k+1})."""
         n, h = self.plan.n_steps, self.plan.base_step
-        steps = tuple((s.name, s.c, s.inst.fn["fmi2DoStep"], min(s.m, n - k) * h) for s in self.slots if k % s.m == 0)
+        steps = tuple(s.step_op(min(s.m, n - k) * h) for s in self.slots if k % s.m == 0)
         at = k + 1
         due = [s for s in self.slots if at % s.m == 0 or at == n]
         comm = [(s.name, s.c, (), s.get_ops(s.gets)) for s in due if s.gets]
