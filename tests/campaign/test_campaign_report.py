@@ -198,6 +198,9 @@ def test_grid_report_percentiles_pairwise_and_heatmaps(write_spec, tmp_path):
 def test_wilson_interval_and_display_units():
     lo, hi = wilson(0, 320)
     assert lo == 0.0 and hi == pytest.approx(1.959963984540054**2 / (320 + 1.959963984540054**2))
+    for n in range(1, 200):  # no rounding residue at the ends (seen: 1.4e-17 for 0 of 25)
+        assert wilson(0, n)[0] == 0.0 and wilson(n, n)[1] == 1.0
+    assert wilson(25, 25)[0] == pytest.approx(1 - wilson(0, 25)[1])
     lo, hi = wilson(5, 10)
     assert (round(lo, 4), round(hi, 4)) == (0.2366, 0.7634)
     assert display("rad^2*s") == (pytest.approx(DEG**2), "deg^2*s")
