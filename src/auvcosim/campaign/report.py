@@ -290,6 +290,15 @@ def _figure(nrows: int, ncols: int, size):
     return fig, axes
 
 
+def _layout(fig, title: str) -> None:
+    """The suptitle 0.1 in below the top edge and the axes below it, whatever the figure's height
+    (at matplotlib's default position, a fraction of the height, a tall figure's title ran into
+    the first row)."""
+    height = fig.get_figheight()
+    fig.suptitle(title, fontsize=10, y=1.0 - 0.1 / height, va="top")
+    fig.tight_layout(rect=(0.0, 0.0, 1.0, 1.0 - 0.3 / height))
+
+
 def _save(fig, path: Path) -> Path:
     fig.savefig(path, dpi=DPI, format="png", metadata=dict(PNG_METADATA))
     return path
@@ -327,8 +336,7 @@ def _fig_distributions(df, metrics, units, variants, path: Path) -> Path:
         ax.grid(True, axis="x", lw=0.3)
     for j in range(len(metrics), nrows * ncols):
         axes[j // ncols][j % ncols].set_visible(False)
-    fig.suptitle("Metric distributions per variant (ok runs; box 25-75 %, whiskers 5-95 %)", fontsize=10)
-    fig.tight_layout()
+    _layout(fig, "Metric distributions per variant (ok runs; box 25-75 %, whiskers 5-95 %)")
     return _save(fig, path)
 
 
@@ -355,8 +363,7 @@ def _fig_vs_parameters(df, metric, params, units, variants, path: Path) -> Path:
     for j in range(len(params), nrows * ncols):
         axes[j // ncols][j % ncols].set_visible(False)
     axes[0][0].legend(fontsize=7, markerscale=2, loc="best")
-    fig.suptitle(f"{LABELS.get(metric, metric)} against each parameter (dotted: runs that were not ok)", fontsize=10)
-    fig.tight_layout()
+    _layout(fig, f"{LABELS.get(metric, metric)} against each parameter (dotted: runs that were not ok)")
     return _save(fig, path)
 
 
@@ -428,8 +435,7 @@ def _fig_sobol(rows, metric, variants, params, path: Path) -> Path:
         ax.grid(True, axis="y", lw=0.3)
     axes[0][0].set_ylabel(f"Sobol index of {LABELS.get(metric, metric)}", fontsize=9)
     axes[0][0].legend(fontsize=8)
-    fig.suptitle("Sobol indices with 95 % bootstrap intervals", fontsize=10)
-    fig.tight_layout()
+    _layout(fig, "Sobol indices with 95 % bootstrap intervals")
     return _save(fig, path)
 
 
@@ -449,8 +455,7 @@ def _fig_morris(rows, metric, variants, path: Path) -> Path:
         ax.set_ylabel(f"sigma [{unit}]", fontsize=9)
         ax.set_title(v, fontsize=9)
         ax.grid(True, lw=0.3)
-    fig.suptitle(f"Morris screening of {LABELS.get(metric, metric)} (per whole range of each parameter)", fontsize=10)
-    fig.tight_layout()
+    _layout(fig, f"Morris screening of {LABELS.get(metric, metric)} (per whole range of each parameter)")
     return _save(fig, path)
 
 
