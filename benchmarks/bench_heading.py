@@ -33,6 +33,11 @@ Times are process CPU time (``time.process_time``, all threads of the process) b
 measured in interleaved rounds (every engine once per round), reported as min and median. Start-up
 (load, extract, instantiate) is separated from stepping where the engine's API allows it (fmpy: a
 run of one step is its start-up). The ratios use the stepping CPU time per macro step.
+libcosim and Ecos run in a fresh child process per run, which exits before the next engine: both
+start worker threads (Ecos's TBB pool) that outlive their runs and keep using CPU, which in this
+process would be charged to every engine timed after them and, kept alive, compete for the cores
+(measured: our Gauss-Seidel step read 21.2 us instead of 13.6 in the decomposition; the monolithic
+reference 18.0 instead of 11.2 beside a live Ecos child). Their own figures count all their threads.
 
 Then, per FMU: each of our FMUs replays, alone, the calls our master makes on it in this system
 (same value references, same widths, the recorded inputs of the run), beside an empty pythonfmu FMU
@@ -210,6 +215,16 @@ def engine_ecos(case, stop):
     sim.terminate()
     sim.free()
     return dict(psi=float(psi), setup=(w1, c1), steps=(w, c), n=n)
+
+
+def in_child(fn, case, stop):
+    """``fn(case, stop)`` in a fresh child process, which exits (with every thread it started) before
+    the next engine runs."""
+    import concurrent.futures
+    import multiprocessing
+
+    with concurrent.futures.ProcessPoolExecutor(1, mp_context=multiprocessing.get_context("spawn")) as pool:
+        return pool.submit(fn, case, stop).result()
 
 
 def engine_monolithic(case, stop):
@@ -587,11 +602,11 @@ def run(args, tmp: Path, variant: str):
     if "fmpy" not in args.skip:
         engines["fmpy simulate_ssp"] = lambda: engine_fmpy(case, stop)
     if "libcosim" not in args.skip:
-        engines["libcosim"] = lambda: engine_libcosim(case, stop)
+        engines["libcosim"] = lambda: in_child(engine_libcosim, case, stop)
     if "ecos" not in args.skip:
         why = ecos_available()
         if why is None:
-            engines["Ecos"] = lambda: engine_ecos(case, stop)
+            engines["Ecos"] = lambda: in_child(engine_ecos, case, stop)
         else:
             print(f"Ecos: not available ({why}); install with 'pip install ecospy' (needs libtbb12)")
     engines["monolithic reference"] = lambda: engine_monolithic(case, stop)
