@@ -195,6 +195,34 @@ def test_grid_report_percentiles_pairwise_and_heatmaps(write_spec, tmp_path):
         assert (rep / "figures" / name).read_bytes()[:4] == b"\x89PNG"
 
 
+def test_error_bound_counts_completed_runs_that_lost_track(write_spec, tmp_path):
+    # 9 grid samples per variant; max|e| = phi (rad): above the bound 0.5 rad for phi = 1 only
+    # (3 samples); sample 4 of a diverged (phi = 0.316: not lost, but a failure)
+    spec = GRID.replace("[variants.a]", "error_bound = 0.5\n[variants.a]")
+    folder = tmp_path / "c"
+
+    def metrics(v, p):
+        return {**grid_metrics(v, p), "max_abs_e_after": p["controller.phi"]}
+
+    make_folder(write_spec(spec), folder, metrics, status_of=lambda s, v: "diverged" if (s, v) == (4, "a") else "ok")
+    write_report(folder, log=lambda s: None)
+    rep = folder / "report"
+    fail = {r["variant"]: r for r in read_csv(rep / "failures.csv")}
+    assert (fail["a"]["diverged"], fail["a"]["lost"], fail["b"]["lost"]) == ("1", "3", "3")
+    assert float(fail["a"]["p_fail_or_lost"]) == pytest.approx(4 / 9)
+    assert float(fail["b"]["p_fail_or_lost"]) == pytest.approx(3 / 9)
+    lo, hi = wilson(4, 9)
+    assert float(fail["a"]["lost_wilson_low"]) == pytest.approx(lo, rel=1e-5)
+    assert float(fail["a"]["lost_wilson_high"]) == pytest.approx(hi, rel=1e-5)
+    md = (rep / "report.md").read_text()
+    assert "`metrics.error_bound` = 28.65 deg" in md and "P(failure or lost)" in md
+    # without the bound: no such columns
+    plain = tmp_path / "p"
+    make_folder(write_spec(GRID), plain, metrics)
+    write_report(plain, log=lambda s: None)
+    assert "lost" not in read_csv(plain / "report" / "failures.csv")[0]
+
+
 def test_wilson_interval_and_display_units():
     lo, hi = wilson(0, 320)
     assert lo == 0.0 and hi == pytest.approx(1.959963984540054**2 / (320 + 1.959963984540054**2))

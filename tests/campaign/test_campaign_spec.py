@@ -119,6 +119,7 @@ def test_hash_ignores_where_the_files_are_but_not_what_they_say(tmp_path, write_
         ({"metrics/actuator_limit": DELETE}, "metrics.actuator_limit", "is required with metrics.actuator"),
         ({"metrics/final": ["controller.b_hat", "controller.b_hat"]}, "metrics.final[1]", "duplicate signal"),
         ({"metrics": DELETE}, "metrics", "is required"),
+        ({"metrics/error_bound": 0.0}, "metrics.error_bound", "must be > 0"),
         ({"record": {"signals": []}}, "record.signals", "non-empty list"),
         ({"record": {"signals": ["plant.psi"], "every": 2}}, "record.every", "unknown key"),
         ({"record": {"signals": ["plant.psi"], "interval": 0}}, "record.interval", "must be > 0"),

@@ -7,7 +7,10 @@
     per variant and metric: runs that count (status ok), p5, p50, p95, max, mean;
 ``failures.csv``
     per variant: runs, ok, diverged, failed, the failure probability
-    (diverged + failed) / runs with its 95 % Wilson score interval;
+    (diverged + failed) / runs with its 95 % Wilson score interval; with
+    ``metrics.error_bound`` also the ok runs whose max|e| after the settling time
+    exceeds it ("lost": they completed but lost track) and the probability of a
+    failure or a loss, with its interval;
 ``pairwise.csv``
     per metric where lower is better and ordered pair of variants (A, B),
     on the samples where both are ok (common random numbers): the fraction of
@@ -127,7 +130,10 @@ def summary_rows(df, metrics: list[str], units: dict, variants: list[str]) -> li
     return rows
 
 
-def failure_rows(df, variants: list[str]) -> list[dict]:
+def failure_rows(df, variants: list[str], error_bound: float | None = None) -> list[dict]:
+    """Per variant: status counts and P(failure) = (diverged + failed) / runs with its Wilson
+    interval; with ``error_bound``, also ``lost`` (ok runs with max|e| after the settling time
+    above it) and P(failure or lost)."""
     rows = []
     for v in variants:
         d = df[df["variant"] == v]
@@ -135,9 +141,16 @@ def failure_rows(df, variants: list[str]) -> list[dict]:
         counts = {s: int((d["status"] == s).sum()) for s in ("ok", "diverged", "failed")}
         k = counts["diverged"] + counts["failed"]
         lo, hi = wilson(k, n)
-        rows.append(
-            {"variant": v, "runs": n, **counts, "p_fail": k / n if n else math.nan, "wilson_low": lo, "wilson_high": hi}
-        )
+        p_fail = k / n if n else math.nan
+        row = {"variant": v, "runs": n, **counts, "p_fail": p_fail, "wilson_low": lo, "wilson_high": hi}
+        if error_bound is not None:
+            ok = d[d["status"] == "ok"]
+            lost = int((ok["max_abs_e_after"].to_numpy(float) > error_bound).sum())
+            lo2, hi2 = wilson(k + lost, n)
+            row.update(
+                lost=lost, p_fail_or_lost=(k + lost) / n if n else math.nan, lost_wilson_low=lo2, lost_wilson_high=hi2
+            )
+        rows.append(row)
     return rows
 
 
@@ -534,7 +547,8 @@ def write_report(folder, out=None, log=print) -> list[Path]:
     written: list[Path] = []
 
     summary = summary_rows(df, metric_cols, units, variants)
-    failures = failure_rows(df, variants)
+    error_bound = spec["metrics"].get("error_bound")
+    failures = failure_rows(df, variants, error_bound)
     pairs = pairwise_rows(df, lower, units, variants)
     written += [_write_csv(out / "summary.csv", summary), _write_csv(out / "failures.csv", failures)]
     written.append(_write_csv(out / "pairwise.csv", pairs))
@@ -599,22 +613,31 @@ def write_report(folder, out=None, log=print) -> list[Path]:
     if len(df) < total:
         md.append(f"**Incomplete:** {total - len(df)} runs are missing; run the campaign again to finish it.\n\n")
 
-    md.append("## Failures\n\nFailure = diverged or failed; 95 % Wilson score interval.\n\n")
-    md.append(
-        _md_table(
-            failures,
-            [
-                ("variant", "variant"),
-                ("runs", "runs"),
-                ("ok", "ok"),
-                ("diverged", "diverged"),
-                ("failed", "failed"),
-                ("p_fail", "P(failure)"),
-                ("wilson_low", "95 % low"),
-                ("wilson_high", "95 % high"),
-            ],
-        )  # fmt: skip
-    )
+    md.append("## Failures\n\nFailure = diverged or failed; 95 % Wilson score interval.")
+    columns = [
+        ("variant", "variant"),
+        ("runs", "runs"),
+        ("ok", "ok"),
+        ("diverged", "diverged"),
+        ("failed", "failed"),
+        ("p_fail", "P(failure)"),
+        ("wilson_low", "95 % low"),
+        ("wilson_high", "95 % high"),
+    ]
+    if error_bound is not None:
+        scale, unit = display(units.get("max_abs_e_after", ""))
+        md.append(
+            f" Lost = completed (ok) but max |e| after {spec['metrics']['settle_time']:g} s above the bound"
+            f" `metrics.error_bound` = {error_bound * scale:.4g} {unit}."
+        )
+        columns += [
+            ("lost", "lost"),
+            ("p_fail_or_lost", "P(failure or lost)"),
+            ("lost_wilson_low", "95 % low"),
+            ("lost_wilson_high", "95 % high"),
+        ]
+    md.append("\n\n")
+    md.append(_md_table(failures, columns))
     bad = df[df["status"] != "ok"]
     if len(bad):
         md.append("\nFirst runs that were not ok:\n\n")

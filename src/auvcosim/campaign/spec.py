@@ -285,6 +285,9 @@ class MetricSpec:
         Signals whose final values are reported.
     grid : float or None
         [s] total variation also on this fixed grid.
+    error_bound : float or None
+        [unit of e] a run that completes but whose max|e| after ``settle_time`` exceeds it has
+        lost track: the report counts it beside the failures (it changes no run).
     """
 
     error: tuple[str, ...]
@@ -294,6 +297,7 @@ class MetricSpec:
     limit_tol: float = DEFAULT_LIMIT_TOL
     final: tuple[str, ...] = ()
     grid: float | None = None
+    error_bound: float | None = None
 
     def signals(self) -> list[tuple[str, str]]:
         """(field, signal) of every signal named."""
@@ -336,6 +340,8 @@ class MetricSpec:
             d["final"] = list(self.final)
         if self.grid is not None:
             d["grid"] = self.grid
+        if self.error_bound is not None:
+            d["error_bound"] = self.error_bound
         return d
 
 
@@ -541,7 +547,7 @@ RUN_KEYS = ("start_time", "stop_time", "step", "algorithm", "timeout", "retries"
 DESIGN_KEYS = ("method", "samples", "seed", "second_order", "levels", "trajectories")
 PARAM_KEYS = ("distribution", "low", "high", "mean", "std", "values", "relative", "points")
 VARIANT_KEYS = ("parameter_set", "parameters", "step", "algorithm")
-METRIC_KEYS = ("error", "settle_time", "actuator", "actuator_limit", "limit_tol", "final", "grid")
+METRIC_KEYS = ("error", "settle_time", "actuator", "actuator_limit", "limit_tol", "final", "grid", "error_bound")
 _NEEDS = {
     "uniform": ("low", "high"),
     "loguniform": ("low", "high"),
@@ -841,6 +847,7 @@ def parse_spec(raw: dict, *, base_dir: Path | None, source: str | None = None) -
         limit_tol=c.number(metrics_raw, "limit_tol", "metrics.limit_tol", nonneg=True, default=DEFAULT_LIMIT_TOL),
         final=tuple(final),
         grid=c.number(metrics_raw, "grid", "metrics.grid", positive=True),
+        error_bound=c.number(metrics_raw, "error_bound", "metrics.error_bound", positive=True),
     )
     if metrics.grid is not None and actuator is None:
         c.add("metrics.grid", "needs metrics.actuator (the grid is for its total variation)")
