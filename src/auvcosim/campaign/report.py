@@ -358,6 +358,9 @@ def _fig_vs_parameters(df, metric, params, units, variants, path: Path) -> Path:
     nrows = math.ceil(len(params) / ncols)
     fig, axes = _figure(nrows, ncols, (4.2 * ncols, 3.2 * nrows + 0.5))
     f, u = display(units.get(metric, ""))
+    ys = _ok(df)[metric].to_numpy(float) * f
+    ys = ys[np.isfinite(ys)]
+    log_y = bool(len(ys)) and ys.min() > 0 and ys.max() / ys.min() > 100  # as the distributions' axes
     for i, p in enumerate(params):
         ax = axes[i // ncols][i % ncols]
         fp, up = display(units.get(p, ""))
@@ -372,6 +375,8 @@ def _fig_vs_parameters(df, metric, params, units, variants, path: Path) -> Path:
                     ax.axvline(x, color=COLORS[k % len(COLORS)], lw=0.6, ls=":", alpha=0.6)
         ax.set_xlabel(f"{p} [{up}]" if up and up != "1" else p, fontsize=9)
         ax.set_ylabel(_label(metric, u), fontsize=9)
+        if log_y:
+            ax.set_yscale("log")
         ax.grid(True, lw=0.3)
     for j in range(len(params), nrows * ncols):
         axes[j // ncols][j % ncols].set_visible(False)
