@@ -108,6 +108,38 @@ def test_sobol_indices_of_the_ishigami_function(write_spec, tmp_path):
     assert all(p.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" for p in pngs)
 
 
+def test_sobol_of_a_heavy_tailed_metric_also_on_its_logarithm(write_spec, tmp_path):
+    # IAE = 10^(2 c1 / pi) (1 + 0.1 c2) spans 4 decades over c1 in [-pi, pi]; its log10 is additive:
+    # Var(2 c1 / pi) = 4/3, Var(log10(1 + 0.1 c2)) ~ 0.0062, so S1 = ST ~ 0.995 (c1), 0.005 (c2), 0 (c4)
+    folder = tmp_path / "c"
+    make_folder(
+        write_spec(SALTELLI),
+        folder,
+        lambda v, p: {"IAE": 10 ** (2 * p["plant.c1"] / PI) * (1 + 0.1 * p["plant.c2"]), "tv_per_s": 1.0},
+    )
+    written = write_report(folder, log=lambda s: None)
+    rows = read_csv(folder / "report" / "sobol.csv")
+    log = {r["parameter"]: r for r in rows if r["variant"] == "a" and r["metric"] == "log10(IAE)"}
+    v1, v2 = 4 / 3, (0.1 / math.log(10)) ** 2 * PI**2 / 3  # variance of log10(1 + 0.1 x) to first order
+    assert float(log["plant.c1"]["S1"]) == pytest.approx(v1 / (v1 + v2), abs=0.02)
+    assert float(log["plant.c1"]["ST"]) == pytest.approx(v1 / (v1 + v2), abs=0.02)
+    assert abs(float(log["plant.c4"]["ST"])) < 0.01
+    assert any(r["metric"] == "IAE" for r in rows)  # the raw metric's indices stay
+    md = (folder / "report" / "report.md").read_text()
+    assert "IAE of `a` spans 4.3 decades" in md  # 4 from c1, 0.28 from (1 + 0.1 c2) and "### log10 of IAE" in md
+    assert "too wide to rank" not in md  # N = 512: narrow intervals
+    assert "sobol-log10-IAE.png" in {p.name for p in written}
+
+
+def test_sobol_notes_intervals_too_wide_to_rank(write_spec, tmp_path):
+    spec = SALTELLI.replace("samples = 2560         # N = 512, D = 3", "samples = 20")  # N = 4
+    folder = tmp_path / "c"
+    make_folder(write_spec(spec), folder, lambda v, p: {"IAE": runners.expected(p)["IAE"], "tv_per_s": 1.0})
+    write_report(folder, log=lambda s: None)
+    md = (folder / "report" / "report.md").read_text()
+    assert "Sobol indices of IAE for `a`: bootstrap half-widths up to" in md and "at N = 4 base samples" in md
+
+
 MORRIS = (
     HEAD
     + """

@@ -19,7 +19,9 @@
 ``sobol.csv`` (Saltelli designs)
     S1 and ST with 95 % bootstrap confidence half-widths, from
     :func:`SALib.analyze.sobol.analyze`, per variant and metric, when every
-    run of that variant is ok (a failed run has no metric to analyse);
+    run of that variant is ok (a failed run has no metric to analyse); for a
+    positive metric spanning more than three decades also those of its log10
+    (metric ``log10(IAE)``), since a few runs would carry its variance;
 ``morris.csv`` (Morris designs)
     mu*, its 95 % confidence half-width, mu and sigma
     (:func:`SALib.analyze.morris.analyze`, on the unit coordinates);
@@ -215,29 +217,65 @@ def sobol_rows(df, manifest: dict, metrics: list[str], variants: list[str]) -> t
             if np.ptp(y) == 0:
                 notes.append(f"Sobol indices of {m} for `{v}` not computed: {m} is the same in every run.")
                 continue
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                res = sobol.analyze(
-                    _problem(names),
-                    y,
-                    calc_second_order=second,
-                    num_resamples=BOOTSTRAP_RESAMPLES,
-                    conf_level=0.95,
-                    seed=BOOTSTRAP_SEED,
+            targets = [(m, y)]
+            if _heavy_tailed(y):
+                # a few runs (e.g. a lost heading) then carry nearly all of the variance and the
+                # indices of the raw metric say little; those of its logarithm, of relative changes, do
+                targets.append((log_name(m), np.log10(y)))
+                notes.append(
+                    f"{m} of `{v}` spans {math.log10(y.max() / y.min()):.1f} decades, so a few runs carry"
+                    f" most of its variance: the indices of {log_name(m)}, less ruled by those runs, are given too."
                 )
-            for j, p in enumerate(names):
-                rows.append(
-                    {
-                        "variant": v,
-                        "metric": m,
-                        "parameter": p,
-                        "S1": float(res["S1"][j]),
-                        "S1_conf": float(res["S1_conf"][j]),
-                        "ST": float(res["ST"][j]),
-                        "ST_conf": float(res["ST_conf"][j]),
-                    }
-                )
+            for name, values in targets:
+                with warnings.catch_warnings():
+                    warnings.simplefilter("ignore")
+                    res = sobol.analyze(
+                        _problem(names),
+                        values,
+                        calc_second_order=second,
+                        num_resamples=BOOTSTRAP_RESAMPLES,
+                        conf_level=0.95,
+                        seed=BOOTSTRAP_SEED,
+                    )
+                widest = float(np.nanmax(res["ST_conf"]))
+                if not widest <= WIDE_INTERVAL:
+                    base = n // (len(names) + (2 + len(names) if second else 2))
+                    notes.append(
+                        f"Sobol indices of {name} for `{v}`: bootstrap half-widths up to {widest:.3g}, too wide to"
+                        f" rank the parameters at N = {base} base samples; only the indices with narrow intervals"
+                        " (e.g. a parameter whose ST is near 0 within a few hundredths) say something. More samples"
+                        " resolve the rest (the half-widths shrink about as 1/sqrt(N))."
+                    )
+                for j, p in enumerate(names):
+                    rows.append(
+                        {
+                            "variant": v,
+                            "metric": name,
+                            "parameter": p,
+                            "S1": float(res["S1"][j]),
+                            "S1_conf": float(res["S1_conf"][j]),
+                            "ST": float(res["ST"][j]),
+                            "ST_conf": float(res["ST_conf"][j]),
+                        }
+                    )
     return rows, notes
+
+
+WIDE_INTERVAL = 0.25  # a bootstrap half-width of an ST beyond which the indices cannot rank parameters
+
+
+def log_name(metric: str) -> str:
+    """Name of the indices of ``log10(metric)`` in ``sobol.csv``."""
+    return f"log10({metric})"
+
+
+def _heavy_tailed(y) -> bool:
+    """Positive values spanning more than three decades (the axes go logarithmic at two)."""
+    return bool(len(y)) and float(np.min(y)) > 0 and float(np.max(y)) / float(np.min(y)) > 1e3
+
+
+def _base_metric(name: str) -> str:
+    return name[6:-1] if name.startswith("log10(") else name
 
 
 def morris_rows(df, samples, manifest: dict, metrics: list[str], units: dict, variants: list[str]):
@@ -433,6 +471,12 @@ def _fig_heatmaps(df, metric, params, units, variants, path: Path) -> Path:
     return _save(fig, path)
 
 
+def _sobol_label(name: str) -> str:
+    base = _base_metric(name)
+    label = LABELS.get(base, base)
+    return f"log10 of {label}" if base != name else label
+
+
 def _fig_sobol(rows, metric, variants, params, path: Path) -> Path:
     present = [v for v in variants if any(r["variant"] == v and r["metric"] == metric for r in rows)]
     fig, axes = _figure(1, len(present), (max(4.5, 1.1 * len(params) + 1.5) * len(present), 3.8))
@@ -451,7 +495,7 @@ def _fig_sobol(rows, metric, variants, params, path: Path) -> Path:
         ax.axhline(0, color="black", lw=0.5)
         ax.set_title(v, fontsize=9)
         ax.grid(True, axis="y", lw=0.3)
-    axes[0][0].set_ylabel(f"Sobol index of {LABELS.get(metric, metric)}", fontsize=9)
+    axes[0][0].set_ylabel(f"Sobol index of {_sobol_label(metric)}", fontsize=9)
     axes[0][0].legend(fontsize=8)
     _layout(fig, "Sobol indices with 95 % bootstrap intervals")
     return _save(fig, path)
@@ -582,10 +626,11 @@ def write_report(folder, out=None, log=print) -> list[Path]:
             written.append(_fig_heatmaps(df, m, params, units, variants, figs / name))
             fig_links.append((f"{LABELS.get(m, m)} over the grid", f"figures/{name}"))
     for m in [k for k in KEY_METRICS if k in lower]:
-        if sob and any(r["metric"] == m for r in sob):
-            name = f"sobol-{m}.png"
-            written.append(_fig_sobol(sob, m, variants, params, figs / name))
-            fig_links.append((f"Sobol indices of {LABELS.get(m, m)}", f"figures/{name}"))
+        for sm in (m, log_name(m)):
+            if sob and any(r["metric"] == sm for r in sob):
+                name = f"sobol-{sm.replace('(', '-').replace(')', '')}.png"
+                written.append(_fig_sobol(sob, sm, variants, params, figs / name))
+                fig_links.append((f"Sobol indices of {_sobol_label(sm)}", f"figures/{name}"))
         if mor and any(r["metric"] == m for r in mor):
             name = f"morris-{m}.png"
             written.append(_fig_morris(mor, m, variants, figs / name))
@@ -697,8 +742,9 @@ def write_report(folder, out=None, log=print) -> list[Path]:
             )
     if sob:
         md.append("## Sobol indices (Saltelli design)\n\nS1: first order, ST: total; +- 95 % bootstrap half-width.\n\n")
-        for m in sorted({r["metric"] for r in sob}, key=lower.index):
-            md.append(f"### {LABELS.get(m, m)}\n\n")
+        order = {m: (lower.index(_base_metric(m)), m != _base_metric(m)) for m in {r["metric"] for r in sob}}
+        for m in sorted(order, key=order.get):
+            md.append(f"### {_sobol_label(m)}\n\n")
             md.append(
                 _md_table(
                     [r for r in sob if r["metric"] == m],
