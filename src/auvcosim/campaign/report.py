@@ -743,7 +743,7 @@ def write_report(folder, out=None, log=print) -> list[Path]:
     if sob:
         md.append("## Sobol indices (Saltelli design)\n\nS1: first order, ST: total; +- 95 % bootstrap half-width.\n\n")
         order = {m: (lower.index(_base_metric(m)), m != _base_metric(m)) for m in {r["metric"] for r in sob}}
-        for m in sorted(order, key=order.get):
+        for m in sorted(order, key=lambda k: order[k]):
             md.append(f"### {_sobol_label(m)}\n\n")
             md.append(
                 _md_table(
