@@ -159,7 +159,10 @@ def test_a_run_host_that_cannot_start_gives_failed_rows_with_the_reason(cluster,
 
 
 CLIENT = """
-import sys
+import signal, sys
+# Ctrl-C raises KeyboardInterrupt even when this process inherited SIGINT ignored (a background job
+# of a non-interactive shell does: Python then installs no handler of its own)
+signal.signal(signal.SIGINT, signal.default_int_handler)
 sys.path[:0] = [{src!r}, {tests!r}]
 from auvcosim.campaign import run_campaign
 run_campaign({spec!r}, {out!r}, scheduler={address!r}, runner="campaign_runners:make_behaving", log=print)

@@ -41,12 +41,12 @@ def test_results_load_in_pandas_numpy_and_csv_without_options(mixed, tmp_path):
     for path, r in ((tmp_path / "ok.csv", complete), (tmp_path / "bad.partial.csv", partial)):
         frame = pandas.read_csv(path)
         assert list(frame.columns) == r.names
-        exact = pandas.read_csv(path, engine="python")
+        exact = pandas.read_csv(path, converters={name: float for name in r.names})
         for name in r.names:
-            # pandas' default (C) float parser is fast but not correctly rounded: it may be 1 ulp off
-            # (seen: 0.30000000000000004 read as 0.3); its Python engine parses with float(), which
-            # gives the floats back bit for bit (the C engine's float_precision="round_trip" did too,
-            # but pandas 3 deprecates that option).
+            # before pandas 3 the default float parser, and the Python engine too, are not correctly
+            # rounded: 1 ulp off at times (pandas 2.3.3 on CPython 3.10: 0.30000000000000004 read as
+            # 0.3); float() per column gives the floats back bit for bit with any pandas
+            # (float_precision="round_trip" did before pandas 3, which deprecates it).
             assert_allclose(frame[name].to_numpy(), r[name], rtol=2.3e-16, atol=0, err_msg=name)
             assert_array_equal(exact[name].to_numpy(), r[name], err_msg=name)
         table = np.genfromtxt(path, delimiter=",", names=True)

@@ -15,9 +15,10 @@ Comma-separated, UTF-8: one header line, then one row per recorded time, nothing
 - data rows: Real values with :func:`repr` (shortest text that reads back to the same float,
   ``nan``/``inf`` included), Integer values as integers, Boolean values as ``0``/``1``.
 
-pandas' default float parser is not correctly rounded and may read a value 1 ulp off (e.g.
-``0.30000000000000004`` as ``0.3``); ``pandas.read_csv(path, engine="python")`` gives
-every float back bit for bit, as numpy and :mod:`csv` do.
+Before pandas 3, pandas' default float parser (and its Python engine) is not correctly rounded
+and may read a value 1 ulp off (e.g. ``0.30000000000000004`` as ``0.3``);
+``pandas.read_csv(path, converters={name: float for name in names})`` gives every float back
+bit for bit with any pandas, as numpy and :mod:`csv` do.
 
 The CSV of a given run is byte-identical from one machine or Python version to another.
 
