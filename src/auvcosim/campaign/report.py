@@ -246,19 +246,16 @@ def sobol_rows(df, manifest: dict, metrics: list[str], variants: list[str]) -> t
                         " (e.g. a parameter whose ST is near 0 within a few hundredths) say something. More samples"
                         " resolve the rest (the half-widths shrink about as 1/sqrt(N))."
                     )
-                for j, p in enumerate(names):
-                    rows.append(
-                        {
-                            "variant": v,
-                            "metric": name,
-                            "parameter": p,
-                            "S1": float(res["S1"][j]),
-                            "S1_conf": float(res["S1_conf"][j]),
-                            "ST": float(res["ST"][j]),
-                            "ST_conf": float(res["ST_conf"][j]),
-                        }
-                    )
+                rows += _index_rows(v, name, names, res, ("S1", "S1_conf", "ST", "ST_conf"))
     return rows, notes
+
+
+def _index_rows(variant: str, metric: str, names: list[str], res, keys, **extra) -> list[dict]:
+    """One row per parameter of a SALib result: variant, metric, ``extra``, parameter, ``keys``."""
+    return [
+        {"variant": variant, "metric": metric, **extra, "parameter": p, **{k: float(res[k][j]) for k in keys}}
+        for j, p in enumerate(names)
+    ]
 
 
 WIDE_INTERVAL = 0.25  # a bootstrap half-width of an ST beyond which the indices cannot rank parameters
@@ -300,19 +297,7 @@ def morris_rows(df, samples, manifest: dict, metrics: list[str], units: dict, va
                 res = morris.analyze(
                     _problem(names), x, y * f, num_resamples=BOOTSTRAP_RESAMPLES, num_levels=levels, seed=BOOTSTRAP_SEED
                 )
-            for j, p in enumerate(names):
-                rows.append(
-                    {
-                        "variant": v,
-                        "metric": m,
-                        "unit": u,
-                        "parameter": p,
-                        "mu_star": float(res["mu_star"][j]),
-                        "mu_star_conf": float(res["mu_star_conf"][j]),
-                        "mu": float(res["mu"][j]),
-                        "sigma": float(res["sigma"][j]),
-                    }
-                )
+            rows += _index_rows(v, m, names, res, ("mu_star", "mu_star_conf", "mu", "sigma"), unit=u)
     return rows, notes
 
 
