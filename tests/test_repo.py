@@ -7,7 +7,8 @@ from pathlib import Path
 import pytest
 
 ROOT = Path(__file__).resolve().parents[1]
-# file references that point outside the repository (an earlier session cited ../shared/paper/NOTES.md)
+# file references that point outside the repository (an earlier session cited the paper notes of the
+# team's shared folder, which a clone does not have)
 OUTSIDE = re.compile(r"\bNOTES(\.md)?\b|\.\./shared|shared/(paper|INTEROP|STYLE)|/work/|/root/|INTEROP\.md|STYLE\.md")
 
 

@@ -55,7 +55,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .spec import Distribution, Spec
+from .spec import Distribution, Spec, saltelli_rows_per_base
 
 __all__ = ["SampleTable", "sample_table", "unit_design", "transform", "applied_parameters", "table_sha256"]
 
@@ -155,7 +155,7 @@ def unit_design(spec: Spec) -> np.ndarray:
 
         from SALib.sample import sobol
 
-        per = 2 * d + 2 if spec.design.second_order else d + 2
+        per = saltelli_rows_per_base(d, spec.design.second_order)
         with warnings.catch_warnings():  # SALib passes scipy's deprecated `seed` keyword
             warnings.simplefilter("ignore", DeprecationWarning)
             warnings.simplefilter("ignore", FutureWarning)

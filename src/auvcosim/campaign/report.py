@@ -44,6 +44,7 @@ from pathlib import Path
 
 import numpy as np
 
+from .spec import saltelli_rows_per_base
 from .store import read_manifest, read_results, read_samples
 
 __all__ = ["write_report", "wilson", "display", "summary_rows", "failure_rows", "pairwise_rows", "LOWER_IS_BETTER"]
@@ -218,7 +219,7 @@ def sobol_rows(df, manifest: dict, metrics: list[str], variants: list[str]) -> t
                 notes.append(f"Sobol indices of {m} for `{v}` not computed: {m} is the same in every run.")
                 continue
             targets = [(m, y)]
-            if _heavy_tailed(y):
+            if _spans(y, 3):
                 # a few runs (e.g. a lost heading) then carry nearly all of the variance and the
                 # indices of the raw metric say little; those of its logarithm, of relative changes, do
                 targets.append((log_name(m), np.log10(y)))
@@ -239,7 +240,7 @@ def sobol_rows(df, manifest: dict, metrics: list[str], variants: list[str]) -> t
                     )
                 widest = float(np.nanmax(res["ST_conf"]))
                 if not widest <= WIDE_INTERVAL:
-                    base = n // (len(names) + (2 + len(names) if second else 2))
+                    base = n // saltelli_rows_per_base(len(names), second)
                     notes.append(
                         f"Sobol indices of {name} for `{v}`: bootstrap half-widths up to {widest:.3g}, too wide to"
                         f" rank the parameters at N = {base} base samples; only the indices with narrow intervals"
@@ -266,13 +267,15 @@ def log_name(metric: str) -> str:
     return f"log10({metric})"
 
 
-def _heavy_tailed(y) -> bool:
-    """Positive values spanning more than three decades (the axes go logarithmic at two)."""
-    return bool(len(y)) and float(np.min(y)) > 0 and float(np.max(y)) / float(np.min(y)) > 1e3
+def _spans(y, decades: float) -> bool:
+    """Whether ``y`` is non-empty, positive and spans more than ``decades`` decades (figures go
+    logarithmic at 2; Sobol indices of the log10 are added at 3)."""
+    return bool(len(y)) and float(np.min(y)) > 0 and float(np.max(y)) / float(np.min(y)) > 10.0**decades
 
 
 def _base_metric(name: str) -> str:
-    return name[6:-1] if name.startswith("log10(") else name
+    """The metric whose indices ``name`` holds (``log10(IAE)`` -> ``IAE``)."""
+    return name.removeprefix("log10(").removesuffix(")") if name.startswith("log10(") else name
 
 
 def morris_rows(df, samples, manifest: dict, metrics: list[str], units: dict, variants: list[str]):
@@ -366,7 +369,7 @@ def _fig_distributions(df, metrics, units, variants, path: Path) -> Path:
             ax.scatter(x, p + rng.uniform(-0.18, 0.18, len(x)), s=9, alpha=0.5, color=COLORS[k % len(COLORS)], lw=0)
         ax.set_yticks(pos, variants, fontsize=8)
         allx = np.concatenate(data) if data else np.array([])
-        if len(allx) and allx.min() > 0 and allx.max() / allx.min() > 100:
+        if _spans(allx, 2):
             ax.set_xscale("log")
         ax.set_xlabel(_label(m, u), fontsize=9)
         ax.grid(True, axis="x", lw=0.3)
@@ -382,8 +385,7 @@ def _fig_vs_parameters(df, metric, params, units, variants, path: Path) -> Path:
     fig, axes = _figure(nrows, ncols, (4.2 * ncols, 3.2 * nrows + 0.5))
     f, u = display(units.get(metric, ""))
     ys = _ok(df)[metric].to_numpy(float) * f
-    ys = ys[np.isfinite(ys)]
-    log_y = bool(len(ys)) and ys.min() > 0 and ys.max() / ys.min() > 100  # as the distributions' axes
+    log_y = _spans(ys[np.isfinite(ys)], 2)  # as the distributions' axes
     for i, p in enumerate(params):
         ax = axes[i // ncols][i % ncols]
         fp, up = display(units.get(p, ""))

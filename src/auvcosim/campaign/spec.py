@@ -627,11 +627,17 @@ def _is_num(v) -> bool:
     return isinstance(v, int | float) and not isinstance(v, bool)
 
 
+def saltelli_rows_per_base(d: int, second_order: bool) -> int:
+    """Rows of a Saltelli design per base sample with ``d`` parameters: D + 2, or 2D + 2 with the
+    second-order cross matrices."""
+    return 2 * d + 2 if second_order else d + 2
+
+
 def _design_rows(method: str, d: int, design_raw: dict, dists: list[Distribution]) -> str | None:
     """None if ``samples`` fits the design, else the sentence saying what would."""
     n = design_raw["samples"]
     if method == "saltelli":
-        per = 2 * d + 2 if design_raw.get("second_order") else d + 2
+        per = saltelli_rows_per_base(d, bool(design_raw.get("second_order")))
         base, rest = divmod(n, per)
         if d == 0:
             return "the Saltelli design needs at least one parameter"
