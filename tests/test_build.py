@@ -72,13 +72,13 @@ def test_guid_depends_on_content_not_on_entry_order():
     assert build._guid(entries[:-1] + [("resources/f19.py", b"changed")], b"x") != build._guid(entries, b"x")
 
 
-def test_guid_covers_every_entry_except_the_shim_and_is_compiled_into_it(fmu_dir):
+def test_guid_covers_every_entry_except_the_shim_and_is_compiled_into_it(fmu_dir, fmu_platforms):
     placeholder = "{00000000-0000-0000-0000-000000000000}"
     for name in FMU_SOURCES:
         with zipfile.ZipFile(fmu_dir / f"{name}.fmu") as z:
             entries = {i.filename: z.read(i.filename) for i in z.infolist()}
         guid = read_model_description(str(fmu_dir / f"{name}.fmu")).guid
-        shims = {f"binaries/{p}/{shim.PLATFORMS[p][2].format(name)}" for p in build.PLATFORMS}
+        shims = {f"binaries/{p}/{shim.PLATFORMS[p][2].format(name)}" for p in fmu_platforms}
         rest = [
             (k, v.replace(guid.encode(), placeholder.encode()).rstrip(b"\n") if k == "modelDescription.xml" else v)
             for k, v in entries.items()

@@ -5,6 +5,7 @@ import math
 import numpy as np
 import pytest
 from fmpy.ssp.ssd import read_ssd
+from optional import require
 
 from auvcosim.climb_report import RECORD, climb_metrics
 from auvcosim.master import simulate
@@ -61,7 +62,7 @@ def test_shared_fin_authority_clip_versus_scale(climb_ssp):
 
 
 def test_libcosim_climb_equals_our_jacobi_master(climb_ssp):
-    pytest.importorskip("libcosimpy")
+    require("libcosimpy.CosimExecution")
     from libcosimpy.CosimExecution import CosimExecution
     from libcosimpy.CosimObserver import CosimObserver
 

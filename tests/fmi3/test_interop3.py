@@ -10,6 +10,7 @@ import textwrap
 
 import pytest
 from fmpy import simulate_fmu
+from optional import require
 
 
 def test_fmpy_simulate_fmu_runs_an_fmi3_fmu_with_arrays(fmi3_dir):
@@ -55,7 +56,7 @@ _ECOS = textwrap.dedent(
 
 
 def test_ecos_runs_fmi3_and_fmi2_fmus_together(fmi3_dir, fmu_dir, tmp_path):
-    pytest.importorskip("ecospy")
+    require("ecospy")
     script = tmp_path / "ecos_mixed.py"
     script.write_text(_ECOS)
     r = subprocess.run(
@@ -129,7 +130,7 @@ _ECOS_SSP = textwrap.dedent(
 
 
 def test_ecos_runs_the_fmi3_and_mixed_heading_systems_as_the_fmi2_one(ssp_dir, ssp3_dir, tmp_path):
-    pytest.importorskip("ecospy")
+    require("ecospy")
     from auvcosim.master import simulate
 
     script = tmp_path / "ecos_ssp.py"
