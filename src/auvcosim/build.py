@@ -42,9 +42,10 @@ import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from . import sources
 from .fmi import shim as _shim
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = sources.root()  # holds fmus/ and fmus3/ (the repository, or the wheel's copy)
 PACKAGE = Path(__file__).resolve().parent
 FMU_SOURCES = {  # model identifier -> script, relative to the repository root
     "AuvHeadingPlant": "fmus/plant/AuvHeadingPlant.py",

@@ -26,9 +26,10 @@ import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
+from . import sources
 from .build import BuildError, rewrite_imports
 
-ROOT = Path(__file__).resolve().parents[2]
+ROOT = sources.root()  # holds fmus/ and fmus3/ (the repository, or the wheel's copy)
 PACKAGE = Path(__file__).resolve().parent
 #: model identifier -> script, relative to the repository root (same identifiers as FMI 2.0)
 FMU3_SOURCES: dict = {
