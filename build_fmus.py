@@ -3,54 +3,34 @@
 
     python build_fmus.py [--out build] [--fmi 2|3|all] [--platforms linux64,win64]
 
-writes ``build/fmus/*.fmu`` and ``build/ssp/heading.ssp`` and refreshes the SSD folders under
-``ssp/`` (the system descriptions without the FMUs, kept in the repository for reading); the
-FMI 3.0 FMUs and systems go to ``build/fmus3/`` and ``build/ssp3/`` (``src/auvcosim/build3.py``).
-``--fmi`` chooses the FMI versions (default all).
+writes ``build/fmus/*.fmu`` and ``build/ssp/{heading,climb}.ssp``, the FMI 3.0 FMUs and systems
+into ``build/fmus3/`` and ``build/ssp3/``, and refreshes the SSD folders kept in the repository
+under ``ssp/`` and ``ssp3/`` (the system descriptions without the FMUs, for reading). It is
+``auvcosim build`` plus that refresh; ``--fmi`` chooses the FMI versions (default all).
 
-Each FMU's binaries/<platform>/<id> library is a C checking layer compiled here (gcc for linux64,
-MinGW-w64's x86_64-w64-mingw32-gcc for win64); the default is linux64 only, ``--platforms
-linux64,win64`` adds the win64 binaries where MinGW-w64 is installed.
+Each FMI 2.0 FMU's binaries/<platform>/<id> library is a C checking layer compiled here (``$CC``,
+gcc or cc for linux64, MinGW-w64's x86_64-w64-mingw32-gcc for win64); the default is linux64 only,
+``--platforms linux64,win64`` adds the win64 binaries. The FMI 3.0 FMUs need no compiler.
 
 Two builds of the same source with the same compilers are byte-identical, under any supported
-CPython; any problem stops the build with a message naming the FMU and the problem (exit status 1).
+CPython; any problem stops the build with one line naming the FMU and the problem (exit status 1;
+2 for a bad option or an output folder that cannot be written).
 """
 
-import argparse
 import sys
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent / "src"))
 
-from auvcosim import build3  # noqa: E402
-from auvcosim.build import PLATFORMS, BuildError, build_all, build_systems  # noqa: E402
+from auvcosim.cli import main as cli_main  # noqa: E402
 
 
 def main(argv=None):
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--out", default="build", help="output folder (default: build)")
-    build3.add_fmi_option(parser)
-    parser.add_argument(
-        "--platforms",
-        default=None,
-        help="comma-separated binaries to build: linux64, win64 (default: AUVCOSIM_FMU_PLATFORMS or linux64)",
-    )
-    args = parser.parse_args(argv)
-    platforms = None
-    if args.platforms is not None:
-        platforms = tuple(p.strip() for p in args.platforms.split(",") if p.strip())
-        bad = [p for p in platforms if p not in PLATFORMS] or ([] if platforms else ["(none)"])
-        if bad:
-            parser.error(f"--platforms {args.platforms!r}: {', '.join(bad)} is not one of {', '.join(PLATFORMS)}")
-    try:
-        if build3.wants(args, 2):
-            build_all(Path(args.out) / "fmus", platforms=platforms)
-            build_systems(Path(args.out) / "fmus", Path(args.out) / "ssp")
-        build3.build_requested(args, args.out, ssd_folder=build3.SSD3_FOLDER)
-    except BuildError as exc:
-        print(f"build_fmus.py: error: {exc}", file=sys.stderr)
-        return 1
-    return 0
+    args = sys.argv[1:] if argv is None else list(argv)
+    if any(a in ("-h", "--help") for a in args):
+        print(__doc__)
+        return 0
+    return cli_main(["build", "--refresh-ssd-folders", *args])
 
 
 if __name__ == "__main__":

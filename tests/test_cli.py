@@ -73,7 +73,7 @@ def test_bad_arguments_exit_2_with_message(heading_ssp, tmp_path, args, message)
 
 def test_unknown_parameter_set_lists_the_available_ones(heading_ssp, tmp_path):
     out = run("run", heading_ssp, "--parameter-set", "nope", "--stop-time", "0.01", cwd=tmp_path)
-    assert out.returncode == 1
+    assert out.returncode == 2  # a bad argument, refused before anything runs
     assert "nope" in out.stderr and "C-pid" in out.stderr
     assert "Traceback" not in out.stderr
 
@@ -306,13 +306,13 @@ def test_unwritable_outputs_are_refused_before_any_work(heading_ssp, tmp_path, a
 
 
 def test_the_step_limit_gives_the_count_and_how_to_raise_it(heading_ssp, tmp_path):
-    line = _one_line_error(run("run", heading_ssp, "--stop-time", "1e300", cwd=tmp_path), 1)
+    line = _one_line_error(run("run", heading_ssp, "--stop-time", "1e300", cwd=tmp_path), 2)
     assert "0 .. 1e+300 s with a step of 0.001 s is 1e+303 macro steps, more than the limit of 100000000" in line
     assert "AUVCOSIM_MAX_STEPS" in line
-    line = _one_line_error(run("run", heading_ssp, "--step", "1e-300", cwd=tmp_path), 1)
+    line = _one_line_error(run("run", heading_ssp, "--step", "1e-300", cwd=tmp_path), 2)
     assert "is 2e+302 macro steps" in line
     limited = {"AUVCOSIM_MAX_STEPS": "10"}
-    line = _one_line_error(run("run", heading_ssp, "--stop-time", "0.02", cwd=tmp_path, env=limited), 1)
+    line = _one_line_error(run("run", heading_ssp, "--stop-time", "0.02", cwd=tmp_path, env=limited), 2)
     assert "is 20 macro steps, more than the limit of 10" in line
     out = run("run", heading_ssp, "--stop-time", "0.01", cwd=tmp_path, env=limited)
     assert out.returncode == 0 and "11 rows" in out.stdout, out.stderr

@@ -346,14 +346,17 @@ def build_fmu(name, out_dir, validate=True, patch=None, script=None, platforms=N
     from pythonfmu.builder import FmuBuilder
 
     platforms = tuple(platforms) if platforms is not None else platforms_from_env()
-    try:
-        for platform in platforms:  # before any work: a missing compiler is named at once
+    missing = {}
+    for platform in platforms:  # before any work: a missing compiler is named at once, with what works
+        try:
             _shim.compiler_for(platform)
-    except _shim.ShimBuildError as exc:
-        raise BuildError(
-            f"{name}: {exc}; or build fewer platforms (build_fmus.py --platforms linux64, or "
-            "AUVCOSIM_FMU_PLATFORMS=linux64)"
-        ) from None
+        except _shim.ShimBuildError as exc:
+            missing[platform] = exc
+    if missing:
+        others = [p for p in platforms if p not in missing]
+        hint = f"build only {','.join(others)} (--platforms {','.join(others)})" if others else ""
+        hint = hint or "build only the FMI 3.0 FMUs, which need no compiler (--fmi 3)"
+        raise BuildError(f"{name}: {next(iter(missing.values()))}; or {hint}")
 
     if script is None:
         if name not in FMU_SOURCES:

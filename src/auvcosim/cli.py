@@ -161,6 +161,27 @@ def _check_writable(path, option, folder=False):
         raise CliError(f"{option} '{path}': the file exists and cannot be written", EXIT_USAGE)
 
 
+#: optional parts of the install (pyproject.toml's extras) and a module each one brings
+EXTRAS = {"campaign": ("dask", "distributed", "pyarrow", "pandas", "scipy", "SALib", "tqdm"), "plot": ("matplotlib",)}
+
+
+def _require_extras(what, *extras):
+    """Refuse, before any work, a command whose optional dependencies are not installed; name the extra."""
+    import importlib.util
+
+    def absent(module):
+        try:
+            return importlib.util.find_spec(module) is None
+        except (ImportError, ValueError):
+            return True
+
+    missing = [m for e in extras for m in EXTRAS[e] if absent(m)]
+    if missing:
+        spec = f"auvcosim[{','.join(extras)}]"
+        raise CliError(f"{what} needs the optional dependencies of {spec} (missing: {', '.join(missing)}); "
+                       f"install them with: pip install '{spec}'")  # fmt: skip
+
+
 def _limits():
     """The master's limits from the environment; a bad variable gives one line and exit status 2."""
     from .master.limits import Limits
@@ -205,14 +226,16 @@ def cmd_run(args):
     from .master.result import sidecar_path
     from .master.system import validate_system
 
+    if args.plot is not None:
+        _require_extras("--plot", "plot")
     limits = _limits()
     for option, path in (("--output", args.output), ("--plot", args.plot)):
         if path is not None:
             _check_writable(path, option)
     # the master's pre-flight (simulate makes it again): refuse before anything runs, say the warnings
     report = validate_system(args.system, limits=limits, **_run_options(args))
-    if report.problems:
-        raise CliError(_problems_text(args.system, report.problems, report.details if args.verbose else ()))
+    if report.problems:  # refused before anything runs: the system or the options are wrong
+        raise CliError(_problems_text(args.system, report.problems, report.details if args.verbose else ()), EXIT_USAGE)
     for warning in report.warnings:
         print(f"auvcosim: warning: {warning}", file=sys.stderr)
     bar = ProgressBar(f"run {args.system.name}")
@@ -245,7 +268,8 @@ def cmd_run(args):
         raise CliError(f"interrupted ({signal.Signals(signum).name}){where}", status=128 + signum) from None
     except InvalidSystemError as exc:
         bar.close()
-        raise CliError(_problems_text(args.system, exc.problems, exc.details if args.verbose else ())) from None
+        problems = _problems_text(args.system, exc.problems, exc.details if args.verbose else ())
+        raise CliError(problems, EXIT_USAGE) from None
     except SimulationError as exc:
         bar.close()
         where = _partial_note(args.output)
@@ -368,20 +392,33 @@ def validate_path(path, limits=None, **options):
 
 
 def cmd_build(args):
-    from .build import BuildError, build_all, build_systems
+    """``auvcosim build`` (and ``build_fmus.py``, which also refreshes the SSD folders kept in the repository)."""
+    from .build import PLATFORMS, SSD_FOLDER, BuildError, build_all, build_systems
 
+    platforms = None
+    if args.platforms is not None:
+        platforms = tuple(p.strip() for p in args.platforms.split(",") if p.strip())
+        bad = [p for p in platforms if p not in PLATFORMS] or ([] if platforms else ["(none)"])
+        if bad:
+            raise CliError(f"--platforms {args.platforms!r}: {', '.join(bad)} is not one of {', '.join(PLATFORMS)}",
+                           EXIT_USAGE)  # fmt: skip
     _check_writable(args.out, "--out", folder=True)
+    out = Path(args.out)
+    refresh = getattr(args, "refresh_ssd_folders", False)
     try:
         if build3.wants(args, 2):
-            build_all(Path(args.out) / "fmus")
-            build_systems(Path(args.out) / "fmus", Path(args.out) / "ssp", ssd_folder=None)
-        build3.build_requested(args, args.out)
+            build_all(out / "fmus", platforms=platforms)
+            build_systems(out / "fmus", out / "ssp", ssd_folder=SSD_FOLDER if refresh else None)
+        build3.build_requested(args, out, ssd_folder=build3.SSD3_FOLDER if refresh else None)
     except BuildError as exc:
         raise CliError(str(exc)) from None
+    except OSError as exc:
+        raise CliError(f"--out '{out}': cannot be written ({exc.strerror or exc})") from None
     return 0
 
 
 def cmd_reproduce(args):
+    _require_extras("reproduce-paper", "campaign", "plot")
     from .paper import reproduce
 
     _check_writable(args.out, "--out", folder=True)
@@ -401,6 +438,7 @@ def cmd_reproduce(args):
 
 
 def cmd_campaign_run(args):
+    _require_extras("campaign run", "campaign")
     from .campaign import SpecError, StoreError, run_campaign
 
     try:
@@ -426,6 +464,7 @@ def cmd_campaign_run(args):
 
 
 def cmd_campaign_report(args):
+    _require_extras("campaign report", "campaign", "plot")
     from .campaign import StoreError, write_report
 
     try:
@@ -433,6 +472,60 @@ def cmd_campaign_report(args):
     except StoreError as exc:
         raise CliError(str(exc), EXIT_USAGE) from None
     return 0
+
+
+def add_build_options(p):
+    """The options of ``auvcosim build`` and ``build_fmus.py``."""
+    p.add_argument("--out", default="build", help="output folder (default: build)")
+    build3.add_fmi_option(p)
+    p.add_argument(
+        "--platforms",
+        default=None,
+        help="comma-separated binaries of the FMI 2.0 FMUs: linux64, win64 (default: AUVCOSIM_FMU_PLATFORMS or "
+        "linux64; win64 needs MinGW-w64)",
+    )
+    p.add_argument("--refresh-ssd-folders", action="store_true", help=argparse.SUPPRESS)  # build_fmus.py's
+
+
+SYSTEM_SUFFIXES = (".ssp", ".ssd", ".fmu")
+
+
+class RecordAction(argparse.Action):
+    """``--record NAME ...``, repeatable; a trailing system path it took is handed back to the positional.
+
+    ``auvcosim run --record plant.psi build/ssp/heading.ssp`` would otherwise read the system as one
+    more variable (``nargs="+"`` is greedy) and then say the system is missing.
+    """
+
+    def __call__(self, parser, namespace, values, option_string=None):
+        names = list(values)
+        taken = list(getattr(namespace, "systems_after_record", None) or [])
+        while len(names) > 1 and (names[-1].lower().endswith(SYSTEM_SUFFIXES) or os.path.isdir(names[-1])):
+            taken.insert(0, names.pop())
+        namespace.systems_after_record = taken
+        setattr(namespace, self.dest, (getattr(namespace, self.dest, None) or []) + names)
+
+
+def _systems_given(parser, args):
+    """Give ``run``/``validate`` the system paths ``--record`` took; refuse a missing or absent one."""
+    parser = getattr(parser, "commands", {}).get(args.command, parser)  # the command's usage line
+    taken = getattr(args, "systems_after_record", None) or []
+    try:
+        if args.command == "run":
+            if args.system is None and taken:
+                args.system, taken = taken[0], taken[1:]
+            if args.system is None:
+                parser.error("the following argument is required: system")
+            args.system = _existing(args.system)
+        elif args.command == "validate":
+            args.paths = [_existing(p) for p in [*(args.paths or []), *taken]]
+            taken = []
+            if not args.paths:
+                parser.error("the following arguments are required: FMU|SSP")
+    except argparse.ArgumentTypeError as exc:
+        parser.error(str(exc))
+    if taken:
+        parser.error(f"unexpected argument(s) {' '.join(map(str, taken))}")
 
 
 def make_parser():
@@ -444,7 +537,7 @@ def make_parser():
     sub.required = True
 
     p = sub.add_parser("run", help="run an SSP system with the project's master")
-    p.add_argument("system", type=_existing, help=".ssp archive, SSD folder or .ssd file")
+    p.add_argument("system", nargs="?", help=".ssp archive, SSD folder or .ssd file")
     p.add_argument("--parameter-set", help="variant (ssv:ParameterSet name); default: the first")
     p.add_argument("--stop-time", type=_positive("--stop-time"), help="[s], default: the SSD's")
     p.add_argument("--step", type=_positive("--step"), help="base step [s], default: the SSD's")
@@ -462,7 +555,7 @@ def make_parser():
         help="Gauss-Seidel: refuse cycles of direct feedthrough instead of delaying connections to break them",
     )
     p.add_argument("--verbose", action="store_true", help="print the details of refusals (e.g. dependency pairs)")
-    p.add_argument("--record", nargs="+", metavar="COMPONENT.VARIABLE", help="variables to record")
+    p.add_argument("--record", nargs="+", action=RecordAction, metavar="COMPONENT.VARIABLE", help="variables to record")
     p.add_argument("--output", type=_out_file((".csv",)), help="results CSV")
     p.add_argument("--plot", type=_out_file((".png",)), help="plot of the recorded variables (PNG)")
     p.add_argument(
@@ -472,6 +565,7 @@ def make_parser():
         help="wall-time limit [s]: stop the run (partial results kept), exit status 124",
     )
     p.set_defaults(func=cmd_run)
+    commands = {"run": p}
 
     p = sub.add_parser("reproduce-paper", help="Sections 5 and 6 of the paper: figures and metrics tables")
     p.add_argument("--out", default="paper-results", type=Path, help="output folder (default: paper-results)")
@@ -495,7 +589,7 @@ def make_parser():
     p = sub.add_parser(
         "validate", help="check FMUs and SSP systems (every check run makes, plus the schemas); lists every problem"
     )
-    p.add_argument("paths", nargs="+", type=_existing, metavar="FMU|SSP", help=".fmu, .ssp, SSD folder or .ssd")
+    p.add_argument("paths", nargs="*", metavar="FMU|SSP", help=".fmu, .ssp, SSD folder or .ssd")
     p.add_argument("--parameter-set", help="variant to check, as for run; default: the first")
     p.add_argument("--stop-time", type=_positive("--stop-time"), help="[s], as for run")
     p.add_argument("--step", type=_positive("--step"), help="base step [s], as for run")
@@ -503,9 +597,12 @@ def make_parser():
     p.add_argument(
         "--algorithm", choices=sorted(ALGORITHMS), default="gauss-seidel", help="communication scheme, as for run"
     )
-    p.add_argument("--record", nargs="+", metavar="COMPONENT.VARIABLE", help="variables to record, as for run")
+    p.add_argument(
+        "--record", nargs="+", action=RecordAction, metavar="COMPONENT.VARIABLE", help="variables to record, as for run"
+    )
     p.add_argument("--strict", action="store_true", help="refuse cycles of direct feedthrough, as for run")
     p.set_defaults(func=cmd_validate)
+    commands["validate"] = p
 
     p = sub.add_parser("campaign", help="many runs of one system on Dask: robustness, sensitivity, convergence")
     csub = p.add_subparsers(dest="campaign_command", metavar="ACTION", help="run or report")
@@ -525,9 +622,9 @@ def make_parser():
     c.set_defaults(func=cmd_campaign_report)
 
     p = sub.add_parser("build", help="build the FMUs and SSP archives (like build_fmus.py)")
-    p.add_argument("--out", default="build", help="output folder (default: build)")
-    build3.add_fmi_option(p)
+    add_build_options(p)
     p.set_defaults(func=cmd_build)
+    parser.commands = commands
     return parser
 
 
@@ -535,6 +632,7 @@ def main(argv=None):
     """Run the command line; returns the exit status (see :func:`entry` for the process exit)."""
     parser = make_parser()
     args = parser.parse_args(argv)
+    _systems_given(parser, args)
     try:
         return args.func(args)
     except CliError as exc:

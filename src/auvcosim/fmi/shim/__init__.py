@@ -208,17 +208,27 @@ def model_source(spec: ShimSpec, platform: str) -> str:
 
 
 def compiler_for(platform: str) -> str:
-    """The compiler executable for ``platform``; ShimBuildError naming it (and its package) if missing."""
+    """The compiler executable for ``platform``; ShimBuildError naming what was looked for if missing.
+
+    linux64: ``$CC`` if set, else ``gcc``, else ``cc``; win64: MinGW-w64's ``x86_64-w64-mingw32-gcc``.
+    """
     if platform not in PLATFORMS:
         raise ShimBuildError(f"platform {platform!r} is not supported (supported: {', '.join(PLATFORMS)})")
     cc = PLATFORMS[platform][0]
-    path = shutil.which(cc)
-    if path is None:
-        raise ShimBuildError(
-            f"C compiler '{cc}' not found on PATH: the FMUs' binaries/{platform} library is a C layer compiled "
-            f"at build time (Debian: {INSTALL[cc]})"
-        )
-    return path
+    candidates = [cc]
+    if platform == "linux64":
+        env_cc = os.environ.get("CC", "").strip()
+        candidates = [env_cc] if env_cc else [cc, "cc"]
+    for cand in candidates:
+        path = shutil.which(cand)
+        if path is not None:
+            return path
+    looked = "$CC=" + repr(candidates[0]) if platform == "linux64" and os.environ.get("CC", "").strip() else (
+        " or ".join(f"'{c}'" for c in candidates))  # fmt: skip
+    raise ShimBuildError(
+        f"no C compiler for {platform} ({looked} not found on PATH): the FMI 2.0 FMUs' binaries/{platform} "
+        f"library is a C layer compiled at build time (Debian: {INSTALL[cc]})"
+    )
 
 
 _OBJECTS: dict[tuple, bytes] = {}  # (platform, compiler, source digest) -> shim.o, compiled once per process
