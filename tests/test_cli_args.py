@@ -5,6 +5,7 @@ import re
 import subprocess
 import sys
 
+import numpy as np
 import pytest
 
 from auvcosim.build import ROOT
@@ -92,3 +93,31 @@ def test_cc_is_the_linux_compiler(tmp_path):
             shim.compiler_for("linux64")
     finally:
         del os.environ["CC"]
+
+
+def test_plot_puts_reference_and_response_on_one_axis_and_ignores_a_start_spike():
+    import numpy as np
+
+    from auvcosim.cli import _panels, _robust_range
+
+    names = ["plant.psi", "controller.psi_d", "controller.s", "guidance.theta_setpoint", "plant.theta", "x.e_d"]
+    assert _panels(names) == [["plant.psi", "controller.psi_d"], ["controller.s"],
+                              ["guidance.theta_setpoint", "plant.theta"], ["x.e_d"]]  # fmt: skip
+    y = np.concatenate([[50.0], np.sin(np.linspace(0, 10, 2000))])  # one spike at t = 0
+    lo, hi = _robust_range(y, [])
+    assert -1.2 < lo < -0.9 and 0.9 < hi < 1.2
+    lo, hi = _robust_range(y, [(-12.0, 12.0)])  # limit lines stay in view
+    assert lo < -12 and hi > 12
+    assert _robust_range(np.array([np.nan]), []) is None
+
+
+def test_run_plot_draws_the_actuator_limits(heading_ssp):
+    from auvcosim.cli import plot_limits
+    from auvcosim.master import Simulator
+
+    with Simulator(heading_ssp) as sim:
+        plan = sim.plan("C-pid", stop_time=0.01, record=["actuator.delta_r", "plant.psi"])
+    limits = plot_limits(plan)
+    ((lo, hi),) = limits["actuator.delta_r"]
+    assert hi == -lo == pytest.approx(np.radians(12.0), rel=1e-15)  # the actuator's delta_max
+    assert "plant.psi" not in limits

@@ -292,7 +292,8 @@ def cmd_run(args):
     if args.plot:
         try:
             args.plot.parent.mkdir(parents=True, exist_ok=True)  # as the results CSV does; checked writable
-            plot_envelope(envelope, result.units, args.plot, args.record)
+            title = f"{args.system.name}, parameter set {meta.get('parameter_set') or '(none)'}"
+            plot_envelope(envelope, result.units, args.plot, args.record, title=title, limits=plot_limits(plan))
         except OSError as exc:
             raise CliError(f"--plot '{args.plot}': cannot be written ({exc.strerror or exc})") from None
         print(f"wrote {args.plot}")
@@ -320,8 +321,73 @@ def _degrees(y, unit):
     return y, unit
 
 
-def plot_envelope(envelope, units, path, names=None):
-    """Plot an :class:`EnvelopeRecorder`'s copy: one subplot per variable (angles in degrees), PNG.
+#: suffixes that mark a reference (command, set point) of the variable named without them
+REFERENCE_SUFFIXES = ("_d", "_ref", "_setpoint", "_cmd")
+
+
+def _panels(names):
+    """Group recorded names into panels: a reference (``psi_d``, ``theta_setpoint``, ...) joins the
+    panel of the response of the same base name (``psi``) recorded from any component."""
+    base = {n: n.rsplit(".", 1)[-1] for n in names}
+    panels: dict[str, list[str]] = {}
+    for n in names:
+        key = base[n]
+        for suffix in REFERENCE_SUFFIXES:
+            stem = key[: -len(suffix)]
+            if key.endswith(suffix) and any(base[m] == stem for m in names if m != n):
+                key = stem
+                break
+        panels.setdefault(key, []).append(n)
+    return list(panels.values())
+
+
+def _robust_range(values, limits):
+    """y range: the 0.5 to 99.5 percentiles (so a spike at t = 0 does not flatten the rest), widened to
+    the limit lines and to everything when nothing is clipped away but spikes; None if there is no data."""
+    finite = values[np.isfinite(values)]
+    if finite.size == 0:
+        return None
+    lo, hi = np.percentile(finite, [0.5, 99.5])
+    full_lo, full_hi = float(finite.min()), float(finite.max())
+    span = hi - lo
+    if span == 0 or (full_hi - full_lo) <= 4 * span:
+        lo, hi = full_lo, full_hi  # no outliers worth hiding
+    for a, b in limits:
+        lo, hi = min(lo, a), max(hi, b)
+    pad = 0.05 * (hi - lo) if hi > lo else max(abs(hi), 1.0) * 0.05
+    return lo - pad, hi + pad
+
+
+def plot_limits(plan):
+    """Limit lines of the recorded variables of a plan: +-delta_max of an actuator, else declared min/max.
+
+    A component with a ``delta_max`` parameter (the rudder actuator) limits its ``delta_*`` and ``fin*``
+    outputs to +-delta_max (its value in the run: parameter set, else the FMU's start value).
+    """
+    limits = {}
+    for e in plan.record:
+        comp = plan.components[e.component]
+        v = e.variable
+        bounds = [b for b in (v.min, v.max) if b is not None and math.isfinite(b)]
+        found = []
+        if len(bounds) == 2:
+            found.append((float(v.min), float(v.max)))
+        dmax = comp.fmu.variables.get("delta_max")
+        if dmax is not None and v.name.startswith(("delta_", "fin")) and v.causality == "output":
+            value = next((val for var, val in comp.start_values if var.name == "delta_max"), dmax.start)
+            try:
+                d = float(value)
+                if math.isfinite(d) and d > 0:
+                    found.append((-d, d))
+            except (TypeError, ValueError):
+                pass
+        if found:  # the innermost pair: the actuator's stops rather than a declared sanity bound
+            limits[e.name] = [min(found, key=lambda ab: ab[1] - ab[0])]
+    return limits
+
+
+def plot_envelope(envelope, units, path, names=None, title="", limits=None):
+    """Plot an :class:`EnvelopeRecorder`'s copy (angles in degrees) as PNG; see :func:`_plot`.
 
     Where a bucket holds one row the curve is the signal itself; where it holds more, the curve
     goes through each bucket's min and max, so the band drawn is what the signal spans.
@@ -332,30 +398,54 @@ def plot_envelope(envelope, units, path, names=None):
     names = names or list(envelope.variables)[:1]
     x = np.repeat(t, 2)
     series = {n: np.column_stack((lo[n], hi[n])).ravel() for n in names}
-    _plot(x, series, units, path)
+    _plot(x, series, units, path, title=title, limits=limits)
 
 
-def plot_result(result, path, names=None):
-    """One subplot per recorded variable of a :class:`Result` (angles in degrees), written as PNG."""
+def plot_result(result, path, names=None, title="", limits=None):
+    """Plot the recorded variables of a :class:`Result` (angles in degrees) as PNG; see :func:`_plot`."""
     if not names:  # the first eight recorded variables that change (constants say nothing)
         names = [n for n in result.names if n != "time" and len(result[n]) and result[n].min() != result[n].max()][:8]
     names = names or [n for n in result.names if n != "time"][:1]
-    _plot(result.time, {n: result[n] for n in names}, result.units, path)
+    _plot(result.time, {n: result[n] for n in names}, result.units, path, title=title, limits=limits)
 
 
-def _plot(x, series, units, path):
+def _plot(x, series, units, path, title="", limits=None):
+    """One panel per quantity: a reference drawn dashed over its response, limits as dotted lines,
+    a y range that a start-up spike does not set, the title naming the system and parameter set."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    fig = Figure(figsize=(8, 1.8 * len(series) + 0.6))
+    limits = limits or {}
+    panels = _panels(list(series))
+    fig = Figure(figsize=(8, 1.9 * len(panels) + 0.8))
     FigureCanvasAgg(fig)
-    for i, (name, y) in enumerate(series.items()):
-        ax = fig.add_subplot(len(series), 1, i + 1)
-        y, unit = _degrees(np.asarray(y, dtype=float), units.get(name, ""))
-        ax.plot(x, y, lw=0.8)
-        ax.set_ylabel(f"{name}\n[{unit}]" if unit else name, fontsize=8)
+    for i, names in enumerate(panels):
+        ax = fig.add_subplot(len(panels), 1, i + 1)
+        shown, lines, unit = [], set(), ""
+        for j, name in enumerate(names):
+            y, unit = _degrees(np.asarray(series[name], dtype=float), units.get(name, ""))
+            ax.plot(x, y, lw=0.8 if j == 0 else 1.0, ls="-" if j == 0 else "--", label=name)
+            shown.append(y)
+            for a, b in limits.get(name, ()):
+                (a, b), _ = _degrees(np.array([a, b]), units.get(name, ""))
+                lines.add((float(a), float(b)))
+        for a, b in sorted(lines):
+            for level in (a, b):
+                ax.axhline(level, color="0.35", lw=0.7, ls=":")
+            ax.text(1.0, b, f" {b:g}", transform=ax.get_yaxis_transform(), fontsize=7, va="center", color="0.35")
+            ax.text(1.0, a, f" {a:g}", transform=ax.get_yaxis_transform(), fontsize=7, va="center", color="0.35")
+        yr = _robust_range(np.concatenate(shown), sorted(lines))
+        if yr is not None and yr[1] > yr[0]:
+            ax.set_ylim(*yr)
+        label = names[0].rsplit(".", 1)[-1] if len(names) > 1 else names[0]
+        ax.set_ylabel(f"{label}\n[{unit}]" if unit else label, fontsize=8)
+        if len(names) > 1:
+            ax.legend(fontsize=7, loc="best")
         ax.grid(True, lw=0.3)
+        ax.tick_params(labelsize=7)
     fig.axes[-1].set_xlabel("time [s]")
+    if title:
+        fig.suptitle(title, fontsize=9)
     fig.tight_layout()
     fig.savefig(path, dpi=110, metadata={"Software": None})
 
