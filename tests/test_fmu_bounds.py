@@ -1,4 +1,4 @@
-"""Declared bounds and the FMUs' own checks agree (issue 10.5).
+"""Declared bounds and the FMUs' own checks agree.
 
 For every parameter of every FMU: a closed bound (min/max, declared in the model description)
 is accepted at the bound and refused just outside; an open bound (exclusive_*, which FMI 2.0

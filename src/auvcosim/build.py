@@ -9,7 +9,7 @@ For each FMU under ``fmus/``:
    imports the class (:func:`slave_module`: pythonfmu re-executes its slave module at every
    instantiation and leaks what it defines). All pythonfmu FMUs of a process
    share one interpreter and ``sys.modules``; with these names an FMU built from other sources
-   never picks up another build's code (pythonfmu issue #228);
+   never picks up another build's code (https://github.com/NTNU-IHB/PythonFMU/issues/228);
 2. build it with ``pythonfmu.builder.FmuBuilder``;
 3. write a complete modelDescription.xml from the class's variable specification: units and
    display units, min/max, descriptions, ``ModelStructure`` Outputs with ``dependencies`` that
