@@ -158,9 +158,11 @@ def test_a_missing_compiler_stops_the_build_naming_it(tmp_path, monkeypatch):
     empty = tmp_path / "bin"
     empty.mkdir()
     monkeypatch.setenv("PATH", str(empty))
+    monkeypatch.delenv("CC", raising=False)
     with pytest.raises(BuildError) as err:
         build_fmu("AuvHeadingPlant", tmp_path / "out", validate=False, platforms=("linux64",))
-    assert "C compiler 'gcc' not found" in str(err.value) and "apt-get install gcc" in str(err.value)
+    assert "no C compiler for linux64 ('gcc' or 'cc' not found" in str(err.value)
+    assert "apt-get install gcc" in str(err.value) and "--fmi 3" in str(err.value)
     with pytest.raises(BuildError) as err:
         build_fmu("AuvHeadingPlant", tmp_path / "out", validate=False, platforms=("win64",))
     assert "x86_64-w64-mingw32-gcc" in str(err.value) and "gcc-mingw-w64-x86-64" in str(err.value)

@@ -234,8 +234,9 @@ def cmd_run(args):
             _check_writable(path, option)
     # the master's pre-flight (simulate makes it again): refuse before anything runs, say the warnings
     report = validate_system(args.system, limits=limits, **_run_options(args))
-    if report.problems:  # refused before anything runs: the system or the options are wrong
-        raise CliError(_problems_text(args.system, report.problems, report.details if args.verbose else ()), EXIT_USAGE)
+    if report.problems:  # refused before anything runs: exit 2 if the options are wrong, 1 if the system is
+        text = _problems_text(args.system, report.problems, report.details if args.verbose else ())
+        raise CliError(text, EXIT_USAGE if not validate_system(args.system, limits=limits).problems else EXIT_FAILED)
     for warning in report.warnings:
         print(f"auvcosim: warning: {warning}", file=sys.stderr)
     bar = ProgressBar(f"run {args.system.name}")
@@ -268,8 +269,7 @@ def cmd_run(args):
         raise CliError(f"interrupted ({signal.Signals(signum).name}){where}", status=128 + signum) from None
     except InvalidSystemError as exc:
         bar.close()
-        problems = _problems_text(args.system, exc.problems, exc.details if args.verbose else ())
-        raise CliError(problems, EXIT_USAGE) from None
+        raise CliError(_problems_text(args.system, exc.problems, exc.details if args.verbose else ())) from None
     except SimulationError as exc:
         bar.close()
         where = _partial_note(args.output)

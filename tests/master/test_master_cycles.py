@@ -83,10 +83,10 @@ def test_cli_warns_about_the_delay_and_strict_refuses(pair):
     assert ok.returncode == 0, ok.stderr
     assert "auvcosim: warning: connection 'B.y -> A.u': delayed by one step" in ok.stderr
     strict = _cli("run", pair, "--strict")
-    assert strict.returncode == 1 and "algebraic loop: components 'A', 'B'" in strict.stderr
+    assert strict.returncode == 2 and "algebraic loop: components 'A', 'B'" in strict.stderr
     assert "'A.y' on 'A.u'" not in strict.stderr  # the pairs only with --verbose
     verbose = _cli("run", pair, "--strict", "--verbose")
-    assert verbose.returncode == 1 and "details:" in verbose.stderr and "'A.y' on 'A.u'" in verbose.stderr
+    assert verbose.returncode == 2 and "details:" in verbose.stderr and "'A.y' on 'A.u'" in verbose.stderr
 
 
 def test_a_connection_into_assumed_feedthrough_is_preferred_to_a_declared_one(fixture_fmus, undeclared, tmp_path):
