@@ -512,6 +512,7 @@ def cmd_reproduce(args):
     from .paper import reproduce
 
     _check_writable(args.out, "--out", folder=True)
+    wall0, cpu0 = time.monotonic(), _cpu_seconds()
     try:
         reproduce(
             args.out,
@@ -524,7 +525,17 @@ def cmd_reproduce(args):
         )
     except (ValueError, RuntimeError) as exc:
         raise CliError(str(exc)) from None
+    wall, cpu = time.monotonic() - wall0, _cpu_seconds() - cpu0
+    print(f"reproduce-paper: {wall:.1f} s of wall time, {cpu:.1f} s of CPU (this process and its workers)")
     return 0
+
+
+def _cpu_seconds():
+    """User + system CPU of this process and of its finished child processes (the Dask workers) [s]."""
+    import resource
+
+    own, children = resource.getrusage(resource.RUSAGE_SELF), resource.getrusage(resource.RUSAGE_CHILDREN)
+    return own.ru_utime + own.ru_stime + children.ru_utime + children.ru_stime
 
 
 def cmd_campaign_run(args):
