@@ -21,6 +21,36 @@
 /* Bytes a repr of a double can take ("-2.2250738585072014e-308" is 24) plus the NUL. */
 #define SIXDOF_REPR_SIZE 32
 
+/* For sixdof_repr: when x is a power of two its rounding interval reaches twice as far above as
+ * below, so the nearest prec-digit decimal (tmp, "d.ddde+XX") may miss it while the next one up
+ * reads back as x; dtoa then gives that one. Replace tmp by it and return 1 if it reads back. */
+static inline int sixdof_repr_round_up(char *tmp, double x)
+{
+    char up[SIXDOF_REPR_SIZE];
+    char *e = strchr(tmp, 'e');
+    int i, exp10 = atoi(e + 1);
+    size_t len = (size_t)(e - tmp);
+    memcpy(up, tmp, len);
+    for (i = (int)len - 1; i >= 0; --i) { /* add one unit in the last digit, carrying */
+        if (up[i] == '.')
+            continue;
+        if (up[i] != '9') {
+            ++up[i];
+            break;
+        }
+        up[i] = '0';
+    }
+    if (i < 0) { /* 9.99 -> 10.0: 1.00 with the exponent one up */
+        up[0] = '1';
+        ++exp10;
+    }
+    snprintf(up + len, sizeof up - len, "e%+03d", exp10);
+    if (strtod(up, NULL) != x)
+        return 0;
+    strcpy(tmp, up);
+    return 1;
+}
+
 /* Python's repr(float x) into buf (SIXDOF_REPR_SIZE bytes); returns buf.
  *
  * The digits are the shortest that round-trip (the first precision 1..17 whose %.*e reads back
@@ -52,7 +82,7 @@ static inline const char *sixdof_repr(double x, char *buf)
     }
     for (prec = 1; prec <= 17; ++prec) {
         snprintf(tmp, sizeof tmp, "%.*e", prec - 1, x);
-        if (strtod(tmp, NULL) == x)
+        if (strtod(tmp, NULL) == x || sixdof_repr_round_up(tmp, x))
             break;
     }
     /* tmp = "d.ddde[+-]XX": collect the digits and the exponent */

@@ -1,0 +1,434 @@
+"""Back-to-back: the native 6-DOF plant (models/sixdof.c) against the pure model (models/sixdof.py),
+bit for bit: every output and state at every step, every refusal with the same message.
+
+Also here: the Section 6 climb, whose loop compares the plant and the climb guidance together.
+"""
+
+import ctypes
+import dataclasses
+import math
+
+import pytest
+from sixdof_guidance_ctypes import (
+    MSG,
+    PARAM_NAMES,
+    SixdofCoeffs,
+    SixdofParams,
+    assert_same,
+    assert_same_plant_state,
+    bind,
+    bits,
+    c_params,
+    c_plant,
+    check_layout,
+    climb_loop,
+    plant_outputs,
+    plant_step,
+)
+
+from auvcosim.models import sixdof as S
+from auvcosim.models.errors import ParameterError
+from auvcosim.models.sixdof_params import SixDofParams, cruise_speed
+from auvcosim.systems.climb import HORIZON, VARIANTS
+
+try:
+    from hypothesis import HealthCheck, given, settings
+    from hypothesis import strategies as st
+except ImportError:  # pragma: no cover - hypothesis is a test dependency
+    st = None
+
+needs_hypothesis = pytest.mark.skipif(st is None, reason="hypothesis is not installed")
+D = ctypes.c_double
+NAN, INF = math.nan, math.inf
+
+
+@pytest.fixture(scope="module")
+def lib(native_lib):
+    if not hasattr(native_lib, "sixdof_init"):
+        pytest.skip("the native library has no 6-DOF plant")
+    return bind(native_lib)
+
+
+def test_ctypes_mirrors_have_the_c_layout(lib, tmp_path):
+    assert check_layout(tmp_path) == []
+
+
+def test_default_parameters_are_the_python_defaults(lib):
+    p = SixdofParams()
+    lib.sixdof_default_params(ctypes.byref(p))
+    py = SixDofParams()
+    assert_same(PARAM_NAMES, [getattr(p, n) for n in PARAM_NAMES], [getattr(py, n) for n in PARAM_NAMES], "defaults")
+
+
+def test_coefficients_are_the_python_ones(lib):
+    k = SixdofCoeffs()
+    lib.sixdof_coefficients(ctypes.byref(c_params(SixDofParams())), ctypes.byref(k))
+    py = S.coefficients(SixDofParams())
+    assert_same(range(len(py)), [getattr(k, n) for n, _ in SixdofCoeffs._fields_], py, "coefficients")
+
+
+def test_section6_state_is_the_python_one(lib):
+    x = (D * S.NX)()
+    msg = ctypes.create_string_buffer(MSG)
+    assert lib.sixdof_section6_state(ctypes.byref(c_params(SixDofParams())), x, msg, MSG) == 0
+    assert_same(S.STATE_NAMES, list(x), S.SixDofPlant.section6_state(SixDofParams()), "section6_state")
+
+
+@pytest.mark.parametrize("field, value", [("thrust_default", -1.0), ("C_xs", 0.0), ("C_xs", 0.3)])
+def test_cruise_speed_refusals(lib, field, value):
+    p = dataclasses.replace(SixDofParams(), **{field: value})
+    v, msg = D(), ctypes.create_string_buffer(MSG)
+    rc = lib.sixdof_cruise_speed(ctypes.byref(c_params(p)), p.thrust_default, ctypes.byref(v), msg, MSG)
+    with pytest.raises(ParameterError) as exc:
+        cruise_speed(p)
+    assert (rc, msg.value.decode()) == (-1, str(exc.value))
+
+
+@pytest.mark.parametrize(
+    "value",
+    [
+        0.0,
+        -0.0,
+        1.0,
+        0.1,
+        1e-4,
+        1e-5,
+        1.5e-5,
+        123.456,
+        1e15,
+        1e16,
+        1.2345678901234567e16,
+        5e-324,
+        1.7976931348623157e308,
+        2.0**-30,
+        2.0**-24,
+        2.0**60,
+        2.0**-1074 * 3,
+        0.30000000000000004,
+        1 / 3,
+        -2.5,
+        NAN,
+        INF,
+        -INF,
+    ],
+)
+def test_values_in_messages_are_written_as_python_repr(lib, value):
+    buf = ctypes.create_string_buffer(32)
+    assert lib.sixdof_format_real(value, buf).decode() == repr(value)
+
+
+# -- (a) the climb scenario: plant and guidance over the whole horizon ----------------------------
+
+
+@pytest.mark.parametrize("variant", list(VARIANTS))
+def test_climb_plant_and_guidance_bit_for_bit(lib, variant):
+    """Each of the 7 climb parameter sets, 15 s at 1 ms: the C plant and the C guidance stepped beside the
+    pure models with the inputs the closed loop of pure models gives them, equal at every step."""
+    assert climb_loop(variant, lib) == int(round(HORIZON / 1e-3))
+
+
+def test_surfacing_in_stop_mode_is_refused_with_the_same_message(lib):
+    """Straight up from 0.5 m depth: the step that reaches y >= 0 is refused, state unchanged."""
+    x0 = S.SixDofPlant.section6_state(SixDofParams())
+    x0[S.Y], x0[S.THETA], x0[S.PHI] = -0.05, 1.2, 0.0
+    plant = S.SixDofPlant(x0=x0, on_surface=S.SURFACE_STOP)
+    rc, msg, pl = c_plant(lib, plant.params, x0, on_surface=S.SURFACE_STOP)
+    assert rc == 0, msg
+    for k in range(1000):
+        t = k * 1e-3
+        try:
+            plant.step(t, 1e-3, 0.0, 0.0, 0.0, 540.0)
+            expected = (0, "")
+        except S.SixDofSurfaceError as exc:
+            expected = (-3, str(exc))
+        assert plant_step(lib, pl, t, 1e-3, (0.0, 0.0, 0.0, 540.0)) == expected
+        assert_same_plant_state(pl, plant, f"step {k}")
+        if expected[0]:
+            return
+    pytest.fail("the vehicle did not reach the surface")
+
+
+def test_first_surfacing_in_flag_mode_returns_the_fmus_warning(lib):
+    x0 = S.SixDofPlant.section6_state(SixDofParams())
+    x0[S.Y], x0[S.THETA], x0[S.PHI] = -0.05, 1.2, 0.0
+    plant = S.SixDofPlant(x0=x0)
+    rc, msg, pl = c_plant(lib, plant.params, x0)
+    codes = []
+    for k in range(200):
+        t = k * 1e-3
+        plant.step(t, 1e-3, 0.0, 0.0, 0.0, 540.0)
+        rc, msg = plant_step(lib, pl, t, 1e-3, (0.0, 0.0, 0.0, 540.0))
+        assert_same_plant_state(pl, plant, f"step {k}")
+        codes.append(rc)
+        if rc == 1:
+            assert msg == (
+                f"the vehicle reached the free surface at t = {plant.surfaced_at!r} s (depth {-plant.x[S.Y]!r} m); "
+                "the 6-DOF model has no free surface, so what follows is outside its validity (output surfaced = 1; "
+                "on_surface = 1 stops the run instead)"
+            )
+    assert codes.count(1) == 1 and set(codes) == {0, 1}  # the warning once, the run goes on
+    assert plant_outputs(lib, pl)[-1] == 1.0
+
+
+def test_divergence_is_refused_with_the_same_message(lib):
+    """A huge state overflows within one step: refused, naming the first non-finite state variable."""
+    x0 = S.SixDofPlant.section6_state(SixDofParams())
+    x0[S.VX] = 1e154
+    plant = S.SixDofPlant(x0=x0)
+    rc, msg, pl = c_plant(lib, plant.params, x0)
+    with pytest.raises(S.SixDofDivergenceError) as exc:
+        plant.step(0.0, 0.01, 0.0, 0.0, 0.0, 540.0)
+    assert plant_step(lib, pl, 0.0, 0.01, (0.0, 0.0, 0.0, 540.0)) == (-2, str(exc.value))
+    assert_same_plant_state(pl, plant, "after the refused step")
+
+
+def test_euler_singularity_inside_a_step_is_refused_with_the_same_message(lib):
+    """theta0 just inside pi/2 with a pitch rate: an RK4 stage lands on |cos(theta)| < 1e-9."""
+    x0 = [0.0] * S.NX
+    x0[S.Y], x0[S.THETA], x0[S.WZ], x0[S.VX] = -30.0, math.pi / 2 - 2e-9, 2e-9 / 0.5e-3, 5.0
+    plant = S.SixDofPlant(x0=x0)
+    rc, msg, pl = c_plant(lib, plant.params, x0)
+    assert rc == 0, msg
+    with pytest.raises(ParameterError) as exc:
+        plant.step(0.0, 1e-3, 0.0, 0.0, 0.0, 540.0)
+    assert "singularity" in str(exc.value)
+    assert plant_step(lib, pl, 0.0, 1e-3, (0.0, 0.0, 0.0, 540.0)) == (-1, str(exc.value))
+    assert_same_plant_state(pl, plant, "after the refused step")
+
+
+# -- (c) every parameter refusal -------------------------------------------------------------------
+
+
+def _py_init_error(p, x0, substeps=1, t0=0.0, on_surface=0):
+    try:
+        S.SixDofPlant(p, x0, substeps=substeps, t0=t0, on_surface=on_surface)
+    except ParameterError as exc:
+        return str(exc)
+    return None
+
+
+def _assert_same_init(lib, p, x0, substeps=1, t0=0.0, on_surface=0):
+    expected = _py_init_error(p, x0, substeps, t0, on_surface)
+    rc, msg, _ = c_plant(lib, p, x0, substeps, t0, on_surface)
+    assert (rc, msg) == ((0, "") if expected is None else (-1, expected))
+    return expected
+
+
+BAD = {
+    **{n: [NAN, INF, -INF] for n in PARAM_NAMES},
+    **{n: [0.0, -0.0, -1.0] for n in ("rho", "g", "L", "D", "m", "J_x", "J_y", "J_z")},
+    **{n: [-1e-9, -5.0] for n in ("lambda11", "lambda22", "lambda33", "lambda44", "lambda55", "lambda66")},
+    "x_c": [2.0, -2.0, 10.0],  # with lambda26 = lambda35 = 0: m*x_c beyond sqrt((m + l22)(J + l66)) = 70.3 kg m
+    "lambda26": [80.0, -80.0],
+    "lambda35": [80.0, -80.0],
+}
+
+
+@pytest.mark.parametrize("field, value", [(f, v) for f, vs in BAD.items() for v in vs])
+def test_each_bad_parameter_is_refused_with_the_same_message(lib, field, value):
+    p = dataclasses.replace(SixDofParams(), **{field: value})
+    x0 = S.SixDofPlant.section6_state(SixDofParams())
+    expected = _assert_same_init(lib, p, x0)
+    assert expected is not None
+    assert (f"{field} = " if field not in ("x_c", "lambda26", "lambda35") else "mass matrix singular") in expected
+    msg = ctypes.create_string_buffer(MSG)
+    assert lib.sixdof_check_params(ctypes.byref(c_params(p)), msg, MSG) == -1
+    assert msg.value.decode() == "SixDofParams: " + "; ".join(p.problems())
+
+
+def test_every_problem_is_listed_like_python(lib):
+    p = dataclasses.replace(SixDofParams(), rho=NAN, m=INF, C_xs=-INF, lambda11=NAN)
+    _assert_same_init(lib, p, S.SixDofPlant.section6_state(SixDofParams()))
+    p = dataclasses.replace(SixDofParams(), rho=-1.0, g=0.0, J_z=-2.0, lambda22=-1.0, lambda66=-3.0)
+    _assert_same_init(lib, p, S.SixDofPlant.section6_state(SixDofParams()))
+
+
+def test_a_long_message_is_truncated_not_overrun(lib):
+    p = SixdofParams(**{n: NAN for n in PARAM_NAMES})
+    buf = ctypes.create_string_buffer(b"\xff" * 80)
+    assert lib.sixdof_check_params(ctypes.byref(p), buf, 64) == -1
+    assert len(buf.value) == 63 and buf.raw[64:80] == b"\xff" * 16
+
+
+@pytest.mark.parametrize(
+    "index, value",
+    [(i, v) for i in range(S.NX) for v in (NAN, INF)]
+    + [(S.THETA, v) for v in (math.pi / 2, -math.pi / 2, 1.5707963267948966 - 5e-10, 2.0, -3.0, math.pi)],
+)
+def test_each_bad_initial_state_is_refused_with_the_same_message(lib, index, value):
+    x0 = S.SixDofPlant.section6_state(SixDofParams())
+    x0[index] = value
+    assert _assert_same_init(lib, SixDofParams(), x0) is not None
+
+
+@pytest.mark.parametrize(
+    "kw",
+    [
+        {"t0": NAN},
+        {"t0": INF},
+        {"t0": -INF},
+        {"substeps": 0},
+        {"substeps": -3},
+        {"substeps": 100001},
+        {"on_surface": 2},
+        {"on_surface": -1},
+        {"substeps": 100000},
+        {"on_surface": 1},
+        {"t0": -5.0},
+    ],
+)
+def test_start_time_substeps_and_surface_action_like_python(lib, kw):
+    _assert_same_init(lib, SixDofParams(), S.SixDofPlant.section6_state(SixDofParams()), **kw)
+
+
+@pytest.mark.parametrize("h", [0.0, -0.0, -1e-3, NAN, INF, -INF])
+def test_bad_step_size_is_refused_with_the_same_message(lib, h):
+    plant = S.SixDofPlant()
+    _, _, pl = c_plant(lib, plant.params, plant.x)
+    with pytest.raises(ParameterError) as exc:
+        plant.step(0.0, h, 0.0, 0.0, 0.0, 540.0)
+    assert plant_step(lib, pl, 0.0, h, (0.0, 0.0, 0.0, 540.0)) == (-1, str(exc.value))
+
+
+@pytest.mark.parametrize("index, value", [(i, v) for i in range(S.NU) for v in (NAN, INF, -INF)])
+def test_non_finite_input_is_refused_with_the_same_message(lib, index, value):
+    plant = S.SixDofPlant()
+    _, _, pl = c_plant(lib, plant.params, plant.x)
+    u = [0.01, -0.02, 0.003, 540.0]
+    u[index] = value
+    with pytest.raises(ParameterError) as exc:
+        plant.step(0.0, 1e-3, *u)
+    assert plant_step(lib, pl, 0.0, 1e-3, u) == (-1, str(exc.value))
+    assert_same_plant_state(pl, plant, "after the refused step")
+
+
+# -- (b) property-based: random parameters, states, inputs and step sizes --------------------------
+
+if st is not None:
+    SCALED = [n for n in PARAM_NAMES if n not in ("x_c", "z_c", "lambda26", "lambda35", "M_xp", "lambda44")]
+
+    @st.composite
+    def parameter_sets(draw):
+        """Every parameter of the defaults scaled by [0.5, 1.5] (signs kept), plus CG offsets,
+        couplings and propeller torque within the bounds the checks accept."""
+        base = SixDofParams()
+        kw = {n: getattr(base, n) * draw(st.floats(0.5, 1.5)) for n in SCALED}
+        kw["x_c"] = draw(st.floats(-0.2, 0.2))
+        kw["z_c"] = draw(st.floats(-0.02, 0.02))
+        kw["lambda26"] = draw(st.floats(-5.0, 5.0))
+        kw["lambda35"] = draw(st.floats(-5.0, 5.0))
+        kw["lambda44"] = draw(st.floats(0.0, 0.5))
+        kw["M_xp"] = draw(st.floats(-2.0, 2.0))
+        return SixDofParams(**kw)
+
+    def _state(draw):
+        x = [
+            draw(st.floats(-100.0, 100.0)),
+            draw(st.floats(-100.0, -1.0)),
+            draw(st.floats(-100.0, 100.0)),
+            draw(st.floats(-math.pi, math.pi)),
+            draw(st.floats(-1.3, 1.3)),
+            draw(st.floats(-math.pi, math.pi)),
+            draw(st.floats(-2.0, 12.0)),
+            draw(st.floats(-2.0, 2.0)),
+            draw(st.floats(-2.0, 2.0)),
+            draw(st.floats(-1.0, 1.0)),
+            draw(st.floats(-1.0, 1.0)),
+            draw(st.floats(-1.0, 1.0)),
+        ]
+        return x
+
+    states = st.composite(lambda draw: _state(draw))()
+    fins = st.floats(-0.4, 0.4)
+    inputs = st.tuples(fins, fins, fins, st.floats(0.0, 1000.0))
+
+    @needs_hypothesis
+    @settings(max_examples=150, deadline=None, derandomize=True, suppress_health_check=[HealthCheck.too_slow])
+    @given(
+        p=parameter_sets(),
+        x0=states,
+        substeps=st.integers(1, 4),
+        t0=st.floats(-10.0, 10.0),
+        on_surface=st.sampled_from([S.SURFACE_FLAG, S.SURFACE_STOP]),
+        steps=st.lists(
+            st.tuples(st.one_of(st.just(1e-3), st.floats(1e-5, 0.03)), inputs, st.booleans()), min_size=1, max_size=12
+        ),
+    )
+    def test_random_runs_bit_for_bit(lib, p, x0, substeps, t0, on_surface, steps):
+        """Fixed (1 ms) and variable step sizes, inputs changing at every step; each step checked
+        (sixdof_step) or not (sixdof_advance, what the FMU calls after its own checks)."""
+        expected = _assert_same_init(lib, p, x0, substeps, t0, on_surface)
+        if expected is not None:
+            return
+        plant = S.SixDofPlant(p, x0, substeps=substeps, t0=t0, on_surface=on_surface)
+        _, _, pl = c_plant(lib, p, x0, substeps, t0, on_surface)
+        t = t0
+        for k, (h, u, checked) in enumerate(steps):
+            where = f"step {k} (t = {t!r} s, h = {h!r} s)"
+            assert_same(S.SixDofPlant.OUTPUT_NAMES, plant_outputs(lib, pl), plant.output_values(), where + " outputs")
+            before = plant.surfaced_at is None
+            try:
+                (plant.step if checked else lambda t, h, *u: plant.advance(t, h, u))(t, h, *u)
+                py = (1 if before and plant.surfaced_at is not None else 0, None)
+            except S.SixDofDivergenceError as exc:
+                py = (-2, str(exc))
+            except S.SixDofSurfaceError as exc:
+                py = (-3, str(exc))
+            except ParameterError as exc:
+                py = (-1, str(exc))
+            rc, msg = plant_step(lib, pl, t, h, u, checked)
+            assert rc == py[0], f"{where}: C {rc} ({msg}), Python {py}"
+            if py[1] is not None:
+                assert msg == py[1]
+            assert_same_plant_state(pl, plant, where + " state")
+            if rc < 0:
+                return
+            t = plant.t
+
+    @needs_hypothesis
+    @settings(max_examples=300, deadline=None, derandomize=True)
+    @given(
+        p=parameter_sets(),
+        x=st.lists(st.floats(-20.0, 20.0), min_size=S.NX, max_size=S.NX),
+        u=st.tuples(st.floats(-1.0, 1.0), st.floats(-1.0, 1.0), st.floats(-1.0, 1.0), st.floats(-2000.0, 2000.0)),
+    )
+    def test_random_right_hand_sides_bit_for_bit(lib, p, x, u):
+        """rhs over a wide box (any angle, backwards and sideways flow, the singularity refused alike)."""
+        k = SixdofCoeffs()
+        lib.sixdof_coefficients(ctypes.byref(c_params(p)), ctypes.byref(k))
+        dx, msg = (D * S.NX)(), ctypes.create_string_buffer(MSG)
+        rc = lib.sixdof_rhs(0.0, (D * S.NX)(*x), (D * S.NU)(*u), ctypes.byref(k), dx, msg, MSG)
+        try:
+            py = S.rhs(0.0, x, u, p)
+        except ParameterError as exc:
+            assert (rc, msg.value.decode()) == (-1, str(exc))
+            return
+        assert rc == 0
+        assert_same(S.STATE_NAMES, list(dx), py, "rhs")
+
+    @needs_hypothesis
+    @settings(max_examples=300, deadline=None, derandomize=True)
+    @given(
+        field=st.sampled_from(PARAM_NAMES),
+        value=st.one_of(st.floats(allow_nan=True, allow_infinity=True), st.sampled_from([0.0, -0.0, -1.0, 1e308])),
+        field2=st.sampled_from(PARAM_NAMES),
+        value2=st.floats(-100.0, 100.0),
+    )
+    def test_random_parameter_refusals_like_python(lib, field, value, field2, value2):
+        p = dataclasses.replace(SixDofParams(), **{field2: value2})
+        p = dataclasses.replace(p, **{field: value})
+        msg = ctypes.create_string_buffer(MSG)
+        rc = lib.sixdof_check_params(ctypes.byref(c_params(p)), msg, MSG)
+        problems = p.problems()
+        assert (rc, msg.value.decode()) == ((-1, "SixDofParams: " + "; ".join(problems)) if problems else (0, ""))
+
+    @needs_hypothesis
+    @settings(max_examples=500, deadline=None, derandomize=True)
+    @given(value=st.floats(allow_nan=False))
+    def test_random_values_written_as_python_repr(lib, value):
+        buf = ctypes.create_string_buffer(32)
+        assert lib.sixdof_format_real(value, buf).decode() == repr(value)
+
+
+def test_bits_distinguish_signed_zeros():
+    assert bits(0.0) != bits(-0.0)
