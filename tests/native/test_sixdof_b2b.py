@@ -64,7 +64,8 @@ def test_coefficients_are_the_python_ones(lib):
     k = SixdofCoeffs()
     lib.sixdof_coefficients(ctypes.byref(c_params(SixDofParams())), ctypes.byref(k))
     py = S.coefficients(SixDofParams())
-    assert_same(range(len(py)), [getattr(k, n) for n, _ in SixdofCoeffs._fields_], py, "coefficients")
+    names = [n for n, _ in SixdofCoeffs._fields_]
+    assert_same(names, [getattr(k, n) for n in names], py, "coefficients")
 
 
 def test_section6_state_is_the_python_one(lib):
@@ -396,6 +397,12 @@ if st is not None:
         """rhs over a wide box (any angle, backwards and sideways flow, the singularity refused alike)."""
         k = SixdofCoeffs()
         lib.sixdof_coefficients(ctypes.byref(c_params(p)), ctypes.byref(k))
+        assert_same(
+            [n for n, _ in SixdofCoeffs._fields_],
+            [getattr(k, n) for n, _ in SixdofCoeffs._fields_],
+            S.coefficients(p),
+            "coefficients",
+        )
         dx, msg = (D * S.NX)(), ctypes.create_string_buffer(MSG)
         rc = lib.sixdof_rhs(0.0, (D * S.NX)(*x), (D * S.NU)(*u), ctypes.byref(k), dx, msg, MSG)
         try:

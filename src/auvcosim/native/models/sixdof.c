@@ -11,6 +11,24 @@
  * y up, z starboard; R = R_y(psi) R_z(theta) R_x(phi); rates omega_x (roll), omega_y (yaw),
  * omega_z (pitch); alpha = -atan2(v_y, |v_x|), beta = atan2(v_z, sqrt(v_x^2 + v_y^2)).
  * Inputs u = [delta_r, delta_e, delta_d, T] (rad, rad, rad, N).
+ *
+ * Equations (3) as implemented (sixdof.py), q = rho*v^2/2, rates made dimensionless as omega*L/v:
+ *
+ *   (m + l11) vx'              = T + q*S*C_xs*(vx/v) - dG*sin(th)
+ *   (m + l22) vy' + (m*xc + l26) wz' = -m*vx*wz + q*S*(C_y^a*a + C_y^de*de + C_y^wz*wz*L/v)
+ *                                      - dG*cos(th)*cos(ph)
+ *   (m + l33) vz' - (m*xc - l35) wy' =  m*vx*wy + q*S*(C_z^b*b + C_z^dr*dr + C_z^wy*wy*L/v)
+ *                                      + dG*cos(th)*sin(ph)
+ *   (Jx + l44) wx'             = m*vx*(yc*wy + zc*wz) + q*S*L*(m_x^b*b + m_x^dr*dr + m_x^dd*dd
+ *                                 + (m_x^wx*wx + m_x^wy*wy)*L/v) + G*cos(th)*(yc*sin(ph) + zc*cos(ph))
+ *                                 + M_xp
+ *   (Jy + l55) wy' - (m*xc - l35) vz' = -m*vx*xc*wy + q*S*L*(m_y^b*b + m_y^dr*dr
+ *                                 + (m_y^wx*wx + m_y^wy*wy)*L/v) - G*(xc*cos(th)*sin(ph) + zc*sin(th))
+ *   (Jz + l66) wz' + (m*xc + l26) vy' = -m*vx*xc*wz + q*S*L*(m_z^a*a + m_z^de*de + m_z^wz*wz*L/v)
+ *                                 + G*(yc*sin(th) - xc*cos(th)*cos(ph))
+ *
+ * The coupled pairs (v_y, omega_z) and (v_z, omega_y) are solved by Cramer's rule; the drag uses
+ * v*v_x for v^2*(v_x/v) and no term divides by v, so the forces vanish smoothly at rest.
  */
 #include "sixdof.h"
 
