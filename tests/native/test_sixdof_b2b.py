@@ -7,6 +7,11 @@ Also here: the Section 6 climb, whose loop compares the plant and the climb guid
 import ctypes
 import dataclasses
 import math
+import os
+import random
+import re
+import shutil
+import subprocess
 
 import pytest
 from sixdof_guidance_ctypes import (
@@ -73,6 +78,39 @@ def test_section6_state_is_the_python_one(lib):
     msg = ctypes.create_string_buffer(MSG)
     assert lib.sixdof_section6_state(ctypes.byref(c_params(SixDofParams())), x, msg, MSG) == 0
     assert_same(S.STATE_NAMES, list(x), S.SixDofPlant.section6_state(SixDofParams()), "section6_state")
+
+
+def _diameters_where_pow_is_not_a_product(count=40):
+    """Diameters D whose D**2 (libm pow, what CPython's ** calls) differs from D*D in the last bit."""
+    rng, found = random.Random(7), []
+    while len(found) < count:
+        d = rng.uniform(0.05, 2.0)
+        if d**2 != d * d:
+            found.append(d)
+    return found
+
+
+def test_area_is_pow_not_a_product(lib):
+    """S = pi*D**2/4 with the pow() CPython calls: a compiler that rewrote pow(D, 2) as D*D would differ."""
+    for d in _diameters_where_pow_is_not_a_product():
+        p = dataclasses.replace(SixDofParams(), D=d)
+        k = SixdofCoeffs()
+        lib.sixdof_coefficients(ctypes.byref(c_params(p)), ctypes.byref(k))
+        assert bits(k.area) == bits(S.coefficients(p)[1]), f"D = {d!r}: C {k.area.hex()}, Python {p.S.hex()}"
+
+
+def test_the_models_need_no_glibc_newer_than_2_17(tmp_path):
+    """The plant and the guidance alone, compiled as the FMUs will be: every versioned libc/libm symbol
+    they import is from GLIBC_2.17 or older (pow is bound to its oldest version, see sixdof.c)."""
+    from auvcosim.native import MODELS, compile_library
+
+    if os.uname().machine != "x86_64" or not shutil.which("objdump"):
+        pytest.skip("needs x86-64 and objdump")
+    lib = compile_library(tmp_path / "libsixdof.so", [MODELS / "sixdof.c", MODELS / "guidance.c"])
+    table = subprocess.run(["objdump", "-T", str(lib)], capture_output=True, text=True, check=True).stdout
+    versions = {tuple(int(v) for v in m.split(".")) for m in re.findall(r"GLIBC_([0-9.]+)\)", table)}
+    assert versions and max(versions) <= (2, 17), sorted(versions)
+    assert re.search(r"GLIBC_2\.2\.5\)\s+pow\b", table), "pow is not bound to its oldest version"
 
 
 @pytest.mark.parametrize("field, value", [("thrust_default", -1.0), ("C_xs", 0.0), ("C_xs", 0.3)])

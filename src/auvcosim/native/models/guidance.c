@@ -87,7 +87,7 @@ int guidance_check_params(const guidance_params *p, char *msg, size_t n)
     const double values[] = {p->y_d, p->theta_d, p->psi_d, p->k_y, p->k_ydot, p->k_wz, p->k_phi, p->k_wx};
     int i, rc;
     sixdof_msg_clear(msg, n);
-    if ((rc = require_open_range("sample_period", p->sample_period, 0.0, INFINITY, "s", msg, n)) != GUIDANCE_OK)
+    if ((rc = require_open_range("sample_period", p->sample_period, 0.0, HUGE_VAL, "s", msg, n)) != GUIDANCE_OK)
         return rc;
     if ((rc = require_finite("t_switch", p->t_switch, msg, n)) != GUIDANCE_OK)
         return rc;
@@ -192,12 +192,12 @@ int guidance_step(guidance_model *g, double t, double h, char *msg, size_t n)
     char r1[SIXDOF_REPR_SIZE], r2[SIXDOF_REPR_SIZE];
     int i, rc;
     sixdof_msg_clear(msg, n);
-    if (!(h > 0.0) && (rc = require_open_range("step size", h, 0.0, INFINITY, "s", msg, n)) != GUIDANCE_OK)
+    if (!(h > 0.0) && (rc = require_open_range("step size", h, 0.0, HUGE_VAL, "s", msg, n)) != GUIDANCE_OK)
         return rc;
     for (i = 0; i < GUIDANCE_NU; ++i)
         if ((rc = require_finite(guidance_input_names[i], g->u[i], msg, n)) != GUIDANCE_OK)
             return rc;
-    if (!(t + h - g->tol < INFINITY)) {
+    if (!(t + h - g->tol < HUGE_VAL)) {
         sixdof_msg(msg, n, "step from t = %s s by h = %s s does not end at a finite time: refused",
                    sixdof_repr(t, r1), sixdof_repr(h, r2));
         return GUIDANCE_ERR_PARAM;

@@ -34,6 +34,15 @@
 
 #include "sixdof_common.h"
 
+/* x ** 2 in Python is libm's pow() (CPython's float ** calls it), so S = pi*D**2/4 calls pow()
+ * too (glibc's pow is not x*x to the last bit in every case). On x86-64 glibc binds the oldest
+ * version of pow, as the other libm functions here are: pow@GLIBC_2.29 is the same function
+ * without the SVID error handling, which changes no finite result, and binding it would make the
+ * library need glibc 2.29 where everything else needs 2.14. */
+#if defined(__GLIBC__) && defined(__x86_64__) && defined(__GNUC__)
+__asm__(".symver pow,pow@GLIBC_2.2.5");
+#endif
+
 #define PI 3.141592653589793 /* math.pi */
 #define COS_THETA_MIN 1e-9   /* |cos(theta)| below this is the Euler singularity of eq. (2) (sixdof.py) */
 #define THRUST_START 540.0   /* N, start value of the FMU's input T (Table 1: T = 540 N) */
@@ -150,8 +159,14 @@ static void mass_block_horizontal(const sixdof_params *p, double *b11, double *b
     *b22 = p->J_y + p->lambda55;
 }
 
-/* S = pi*D^2/4 [m^2], reference area of eq. (3); D**2 is pow() as CPython's float ** is */
-static double area(const sixdof_params *p) { return PI * pow(p->D, 2.0) / 4.0; }
+/* S = pi*D^2/4 [m^2], reference area of eq. (3). D**2 is pow(D, 2.0) as CPython's float ** is;
+ * the exponent is read through a volatile so that the compiler cannot replace the call by D*D,
+ * which differs from glibc's pow(D, 2.0) in the last bit for about 1 D in 1000. */
+static double area(const sixdof_params *p)
+{
+    volatile double two = 2.0;
+    return PI * pow(p->D, two) / 4.0;
+}
 
 /* validate_params() / SixDofParams.check(): every field finite; rho, g, L, D, m, J positive;
  * diagonal added masses non-negative; both mass blocks of eq. (3) positive definite.
