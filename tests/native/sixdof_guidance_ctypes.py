@@ -7,6 +7,7 @@ The structs here must have the C layout: :func:`check_layout` compiles a probe t
 
 import ctypes
 import dataclasses
+import math
 import struct
 import subprocess
 
@@ -155,16 +156,21 @@ def hexf(x):
     return float(x).hex()
 
 
-def first_difference(names, c_values, py_values, where):
-    """None when every value is bit-for-bit equal, else a message naming the first differing one."""
+def first_difference(names, c_values, py_values, where, nan_equal=False):
+    """None when every value is bit-for-bit equal, else a message naming the first differing one.
+
+    ``nan_equal``: any NaN equals any NaN (CPython's math.atan2 returns its own NaN where C's passes the
+    argument's on, so sign and payload of a NaN may differ; no state or output of a run is ever NaN)."""
     for name, c, py in zip(names, c_values, py_values, strict=True):
+        if nan_equal and math.isnan(c) and math.isnan(py):
+            continue
         if bits(c) != bits(py):
             return f"{where}: first differing variable {name}: C {hexf(c)} ({c!r}), Python {hexf(py)} ({py!r})"
     return None
 
 
-def assert_same(names, c_values, py_values, where):
-    diff = first_difference(names, list(c_values), list(py_values), where)
+def assert_same(names, c_values, py_values, where, nan_equal=False):
+    diff = first_difference(names, list(c_values), list(py_values), where, nan_equal)
     assert diff is None, diff
 
 

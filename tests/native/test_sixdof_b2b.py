@@ -113,14 +113,33 @@ def test_the_models_need_no_glibc_newer_than_2_17(tmp_path):
     assert re.search(r"GLIBC_2\.2\.5\)\s+pow\b", table), "pow is not bound to its oldest version"
 
 
-@pytest.mark.parametrize("field, value", [("thrust_default", -1.0), ("C_xs", 0.0), ("C_xs", 0.3)])
-def test_cruise_speed_refusals(lib, field, value):
+@pytest.mark.parametrize(
+    "field, value, code",
+    [
+        ("thrust_default", -1.0, -1),
+        ("C_xs", 0.0, -1),
+        ("C_xs", 0.3, -1),
+        ("rho", -1.0, -4),
+        ("rho", 0.0, -4),
+        ("D", 0.0, -4),
+        ("thrust_default", NAN, 0),
+        ("thrust_default", INF, 0),
+        ("thrust_default", 0.0, 0),
+    ],
+)
+def test_cruise_speed_and_its_refusals(lib, field, value, code):
+    """Refused as Python refuses: its ParameterError (-1), ValueError of math.sqrt and ZeroDivisionError (-4)."""
     p = dataclasses.replace(SixDofParams(), **{field: value})
     v, msg = D(), ctypes.create_string_buffer(MSG)
     rc = lib.sixdof_cruise_speed(ctypes.byref(c_params(p)), p.thrust_default, ctypes.byref(v), msg, MSG)
-    with pytest.raises(ParameterError) as exc:
-        cruise_speed(p)
-    assert (rc, msg.value.decode()) == (-1, str(exc.value))
+    try:
+        expected = (0, "", cruise_speed(p))
+    except (ValueError, ZeroDivisionError) as exc:
+        expected = (-1 if isinstance(exc, ParameterError) else -4, str(exc), None)
+    assert expected[0] == code
+    assert (rc, msg.value.decode()) == expected[:2]
+    if code == 0:
+        assert_same(["v"], [v.value], [expected[2]], "cruise speed", nan_equal=True)
 
 
 @pytest.mark.parametrize(
@@ -232,6 +251,42 @@ def test_euler_singularity_inside_a_step_is_refused_with_the_same_message(lib):
         plant.step(0.0, 1e-3, 0.0, 0.0, 0.0, 540.0)
     assert "singularity" in str(exc.value)
     assert plant_step(lib, pl, 0.0, 1e-3, (0.0, 0.0, 0.0, 540.0)) == (-1, str(exc.value))
+    assert_same_plant_state(pl, plant, "after the refused step")
+
+
+@pytest.mark.parametrize(
+    "index, value",
+    [(i, v) for i in (S.PSI, S.THETA, S.PHI) for v in (INF, -INF, NAN)] + [(S.VX, INF), (S.WX, NAN), (S.Y, -INF)],
+)
+def test_right_hand_side_at_non_finite_values_like_python(lib, index, value):
+    """CPython's math.cos raises ValueError on an infinite angle where C's returns NaN: refused alike (-4)."""
+    x = S.SixDofPlant.section6_state(SixDofParams())
+    x[index] = value
+    u = [0.01, 0.02, 0.03, 540.0]
+    k = SixdofCoeffs()
+    lib.sixdof_coefficients(ctypes.byref(c_params(SixDofParams())), ctypes.byref(k))
+    dx, msg = (D * S.NX)(), ctypes.create_string_buffer(MSG)
+    rc = lib.sixdof_rhs(0.0, (D * S.NX)(*x), (D * S.NU)(*u), ctypes.byref(k), dx, msg, MSG)
+    try:
+        py = S.rhs(0.0, x, u, SixDofParams())
+    except ValueError as exc:
+        assert (rc, msg.value.decode()) == (-4, str(exc)) == (-4, "math domain error")
+        return
+    assert rc == 0
+    assert_same(S.STATE_NAMES, list(dx), py, "rhs", nan_equal=True)
+
+
+def test_a_stage_that_overflows_an_angle_is_refused_like_python(lib):
+    """Rates of 1.5e308 rad/s overflow theta' to inf, so the next RK4 stage calls cos(inf): Python raises
+    ValueError (math domain error, not a DivergenceError), the C plant returns SIXDOF_ERR_DOMAIN."""
+    x0 = S.SixDofPlant.section6_state(SixDofParams())
+    x0[S.WY] = x0[S.WZ] = 1.5e308
+    x0[S.PHI] = math.pi / 4
+    plant = S.SixDofPlant(x0=x0)
+    _, _, pl = c_plant(lib, plant.params, x0)
+    with pytest.raises(ValueError) as exc:
+        plant.step(0.0, 1e-3, 0.0, 0.0, 0.0, 540.0)
+    assert plant_step(lib, pl, 0.0, 1e-3, (0.0, 0.0, 0.0, 540.0)) == (-4, str(exc.value))
     assert_same_plant_state(pl, plant, "after the refused step")
 
 
@@ -415,6 +470,8 @@ if st is not None:
                 py = (-3, str(exc))
             except ParameterError as exc:
                 py = (-1, str(exc))
+            except ValueError as exc:  # math domain error of an overflowed stage
+                py = (-4, str(exc))
             rc, msg = plant_step(lib, pl, t, h, u, checked)
             assert rc == py[0], f"{where}: C {rc} ({msg}), Python {py}"
             if py[1] is not None:
@@ -450,6 +507,27 @@ if st is not None:
             return
         assert rc == 0
         assert_same(S.STATE_NAMES, list(dx), py, "rhs")
+
+    @needs_hypothesis
+    @settings(max_examples=300, deadline=None, derandomize=True)
+    @given(
+        x=st.lists(st.floats() | st.sampled_from([INF, -INF, NAN, 1e308, -1e308]), min_size=S.NX, max_size=S.NX),
+        u=st.lists(st.floats(), min_size=S.NU, max_size=S.NU),
+    )
+    def test_right_hand_sides_at_any_double_like_python(lib, x, u):
+        """Any doubles, infinities and NaNs: the same refusal (domain error, singularity) or the same
+        derivatives (a NaN equal to any NaN)."""
+        k = SixdofCoeffs()
+        lib.sixdof_coefficients(ctypes.byref(c_params(SixDofParams())), ctypes.byref(k))
+        dx, msg = (D * S.NX)(), ctypes.create_string_buffer(MSG)
+        rc = lib.sixdof_rhs(0.0, (D * S.NX)(*x), (D * S.NU)(*u), ctypes.byref(k), dx, msg, MSG)
+        try:
+            py = S.rhs(0.0, x, u, SixDofParams())
+        except ValueError as exc:
+            assert (rc, msg.value.decode()) == (-1 if isinstance(exc, ParameterError) else -4, str(exc))
+            return
+        assert rc == 0
+        assert_same(S.STATE_NAMES, list(dx), py, "rhs", nan_equal=True)
 
     @needs_hypothesis
     @settings(max_examples=300, deadline=None, derandomize=True)

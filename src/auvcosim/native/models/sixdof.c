@@ -264,10 +264,19 @@ void sixdof_coefficients(const sixdof_params *p, sixdof_coeffs *k)
     k->det_b = b11 * b22 - b12 * b12;
 }
 
+/* What CPython's math functions raise as ValueError for an argument outside their domain */
+static int domain_error(char *msg, size_t n)
+{
+    sixdof_msg_clear(msg, n);
+    sixdof_msg(msg, n, "math domain error");
+    return SIXDOF_ERR_DOMAIN;
+}
+
 /* cruise_speed(): thrust-drag balance of the surge row of eq. (3), v* = sqrt(2*T/(rho*S*|C_xs|)) */
 int sixdof_cruise_speed(const sixdof_params *p, double thrust, double *v, char *msg, size_t n)
 {
     char r[SIXDOF_REPR_SIZE];
+    double den, arg;
     sixdof_msg_clear(msg, n);
     if (thrust < 0.0) {
         sixdof_msg(msg, n, "thrust = %s N is out of range: allowed [0, +inf) N", sixdof_repr(thrust, r));
@@ -279,7 +288,17 @@ int sixdof_cruise_speed(const sixdof_params *p, double thrust, double *v, char *
                    sixdof_repr(p->C_xs, r));
         return SIXDOF_ERR_PARAM;
     }
-    *v = sqrt(2.0 * thrust / (p->rho * area(p) * -p->C_xs));
+    /* rho and D are not checked here (as in Python): a zero divisor raises ZeroDivisionError and
+     * math.sqrt of a negative number ValueError there */
+    den = p->rho * area(p) * -p->C_xs;
+    if (den == 0.0) {
+        sixdof_msg(msg, n, "float division by zero");
+        return SIXDOF_ERR_DOMAIN;
+    }
+    arg = 2.0 * thrust / den;
+    if (arg < 0.0)
+        return domain_error(msg, n);
+    *v = sqrt(arg);
     return SIXDOF_OK;
 }
 
@@ -318,6 +337,8 @@ int sixdof_rhs(double t, const double x[SIXDOF_NX], const double u[SIXDOF_NU], c
     char r[SIXDOF_REPR_SIZE];
     (void)t; /* autonomous; kept for the common signature */
 
+    if (isinf(theta) || isinf(phi)) /* math.cos raises ValueError on +-inf (C's gives NaN) */
+        return domain_error(msg, n);
     cth = cos(theta);
     sth = sin(theta);
     cph = cos(phi);
@@ -330,6 +351,8 @@ int sixdof_rhs(double t, const double x[SIXDOF_NX], const double u[SIXDOF_NU], c
     }
 
     /* kinematics (1): inertial velocity = R * body velocity, R = R_y(psi) R_z(theta) R_x(phi) */
+    if (isinf(psi))
+        return domain_error(msg, n);
     cps = cos(psi);
     sps = sin(psi);
     dx[SIXDOF_X] = cth * cps * vx + (sps * sph - sth * cps * cph) * vy + (sps * cph + sth * cps * sph) * vz;

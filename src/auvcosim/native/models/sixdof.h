@@ -21,7 +21,11 @@
  * (the FMU layer adds its own prefix): SIXDOF_ERR_PARAM (SixDofParameterError: a bad parameter,
  * initial state, step size or input, or the Euler-angle singularity of eq. (2) inside a step),
  * SIXDOF_ERR_DIVERGED (SixDofDivergenceError), SIXDOF_ERR_SURFACE (SixDofSurfaceError,
- * on_surface = SIXDOF_SURFACE_STOP). A refused step leaves the plant unchanged.
+ * on_surface = SIXDOF_SURFACE_STOP), SIXDOF_ERR_DOMAIN ("math domain error", the ValueError the
+ * Python model raises where it calls math.sin/cos on an infinite angle, i.e. when an RK4 stage
+ * overflowed one, or math.sqrt on a negative number, i.e. cruise_speed of non-physical
+ * parameters; there also "float division by zero", Python's ZeroDivisionError). sixdof_rhs and
+ * the integrators expect the coefficients of parameters sixdof_check_params accepts. A refused step leaves the plant unchanged.
  * msg (size n, may be NULL) is always NUL-terminated and truncated to n bytes.
  */
 #ifndef AUV_SIXDOF_H
@@ -50,6 +54,7 @@ enum {
 #define SIXDOF_ERR_PARAM (-1)
 #define SIXDOF_ERR_DIVERGED (-2)
 #define SIXDOF_ERR_SURFACE (-3)
+#define SIXDOF_ERR_DOMAIN (-4)
 
 #define SIXDOF_SURFACE_FLAG 0 /* output surfaced = 1 and a warning, the run goes on */
 #define SIXDOF_SURFACE_STOP 1 /* the step that reaches depth <= 0 is refused */
