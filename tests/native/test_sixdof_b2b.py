@@ -12,6 +12,7 @@ import random
 import re
 import shutil
 import subprocess
+import threading
 
 import pytest
 from sixdof_guidance_ctypes import (
@@ -288,6 +289,39 @@ def test_a_stage_that_overflows_an_angle_is_refused_like_python(lib):
         plant.step(0.0, 1e-3, 0.0, 0.0, 0.0, 540.0)
     assert plant_step(lib, pl, 0.0, 1e-3, (0.0, 0.0, 0.0, 540.0)) == (-4, str(exc.value))
     assert_same_plant_state(pl, plant, "after the refused step")
+
+
+def test_instances_share_nothing_across_threads(lib):
+    """Four plants stepped at once in four threads (ctypes releases the GIL in every call) end exactly where
+    the same runs end one after the other: no state outside the plant struct."""
+
+    def run(j, out):
+        x0 = S.SixDofPlant.section6_state(SixDofParams())
+        _, _, pl = c_plant(lib, SixDofParams(), x0)
+        for k in range(3000):
+            t = k * 1e-3
+            plant_step(lib, pl, t, 1e-3, (0.01 * j * math.sin(t), 0.002 * j, -0.001 * j, 540.0 - j), checked=j % 2 == 0)
+        out[j] = bytes(pl.s)
+
+    serial, parallel = {}, {}
+    for j in range(4):
+        run(j, serial)
+    threads = [threading.Thread(target=run, args=(j, parallel)) for j in range(4)]
+    for th in threads:
+        th.start()
+    for th in threads:
+        th.join()
+    assert parallel == serial and len(set(serial.values())) == 4
+
+
+def test_messages_are_optional(lib):
+    """A NULL message buffer: the same codes, nothing written."""
+    plant = S.SixDofPlant()
+    _, _, pl = c_plant(lib, plant.params, plant.x)
+    assert lib.sixdof_step(ctypes.byref(pl), 0.0, -1.0, None, 0) == -1
+    assert lib.sixdof_step(ctypes.byref(pl), 0.0, 1e-3, None, 0) == 0
+    bad = c_params(dataclasses.replace(SixDofParams(), rho=NAN))
+    assert lib.sixdof_check_params(ctypes.byref(bad), None, 0) == -1
 
 
 # -- (c) every parameter refusal -------------------------------------------------------------------

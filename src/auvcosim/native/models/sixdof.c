@@ -555,6 +555,7 @@ int sixdof_step(sixdof_plant *pl, double t, double h, char *msg, size_t n)
 {
     char r[SIXDOF_REPR_SIZE];
     int i, rc;
+    sixdof_msg_clear(msg, n);
     if (!(isfinite(h) && h > 0.0)) {
         sixdof_msg_clear(msg, n);
         sixdof_msg(msg, n, "step size = %s s is out of range: allowed (0, +inf) s", sixdof_repr(h, r));
@@ -574,6 +575,7 @@ int sixdof_advance(sixdof_plant *pl, double t, double h, char *msg, size_t n)
     double x[SIXDOF_NX];
     char r1[SIXDOF_REPR_SIZE], r2[SIXDOF_REPR_SIZE], r3[SIXDOF_REPR_SIZE];
     int i, rc, first;
+    sixdof_msg_clear(msg, n);
     if ((rc = sixdof_integrate(t, pl->s.x, pl->u, &pl->k, h, pl->substeps, x, msg, n)) != SIXDOF_OK)
         return rc;
     for (i = 0; i < SIXDOF_NX; ++i)
