@@ -121,7 +121,7 @@ def bind(lib):
     sig = {
         "sixdof_default_params": (None, [P(SixdofParams)]),
         "sixdof_check_params": (INT, [P(SixdofParams), CP, SZ]),
-        "sixdof_coefficients": (None, [P(SixdofParams), P(SixdofCoeffs)]),
+        "sixdof_coefficients": (INT, [P(SixdofParams), P(SixdofCoeffs), CP, SZ]),
         "sixdof_cruise_speed": (INT, [P(SixdofParams), D, P(D), CP, SZ]),
         "sixdof_section6_state": (INT, [P(SixdofParams), P(D), CP, SZ]),
         "sixdof_rhs": (INT, [D, P(D), P(D), P(SixdofCoeffs), P(D), CP, SZ]),

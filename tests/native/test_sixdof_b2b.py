@@ -68,7 +68,7 @@ def test_default_parameters_are_the_python_defaults(lib):
 
 def test_coefficients_are_the_python_ones(lib):
     k = SixdofCoeffs()
-    lib.sixdof_coefficients(ctypes.byref(c_params(SixDofParams())), ctypes.byref(k))
+    assert lib.sixdof_coefficients(ctypes.byref(c_params(SixDofParams())), ctypes.byref(k), None, 0) == 0
     py = S.coefficients(SixDofParams())
     names = [n for n, _ in SixdofCoeffs._fields_]
     assert_same(names, [getattr(k, n) for n in names], py, "coefficients")
@@ -96,7 +96,7 @@ def test_area_is_pow_not_a_product(lib):
     for d in _diameters_where_pow_is_not_a_product():
         p = dataclasses.replace(SixDofParams(), D=d)
         k = SixdofCoeffs()
-        lib.sixdof_coefficients(ctypes.byref(c_params(p)), ctypes.byref(k))
+        assert lib.sixdof_coefficients(ctypes.byref(c_params(p)), ctypes.byref(k), None, 0) == 0
         assert bits(k.area) == bits(S.coefficients(p)[1]), f"D = {d!r}: C {k.area.hex()}, Python {p.S.hex()}"
 
 
@@ -135,7 +135,7 @@ def test_cruise_speed_and_its_refusals(lib, field, value, code):
     rc = lib.sixdof_cruise_speed(ctypes.byref(c_params(p)), p.thrust_default, ctypes.byref(v), msg, MSG)
     try:
         expected = (0, "", cruise_speed(p))
-    except (ValueError, ZeroDivisionError) as exc:
+    except (ValueError, ArithmeticError) as exc:
         expected = (-1 if isinstance(exc, ParameterError) else -4, str(exc), None)
     assert expected[0] == code
     assert (rc, msg.value.decode()) == expected[:2]
@@ -265,7 +265,7 @@ def test_right_hand_side_at_non_finite_values_like_python(lib, index, value):
     x[index] = value
     u = [0.01, 0.02, 0.03, 540.0]
     k = SixdofCoeffs()
-    lib.sixdof_coefficients(ctypes.byref(c_params(SixDofParams())), ctypes.byref(k))
+    assert lib.sixdof_coefficients(ctypes.byref(c_params(SixDofParams())), ctypes.byref(k), None, 0) == 0
     dx, msg = (D * S.NX)(), ctypes.create_string_buffer(MSG)
     rc = lib.sixdof_rhs(0.0, (D * S.NX)(*x), (D * S.NU)(*u), ctypes.byref(k), dx, msg, MSG)
     try:
@@ -327,19 +327,46 @@ def test_messages_are_optional(lib):
 # -- (c) every parameter refusal -------------------------------------------------------------------
 
 
-def _py_init_error(p, x0, substeps=1, t0=0.0, on_surface=0):
+def _py_init(p, x0, substeps=1, t0=0.0, on_surface=0):
+    """(code, message) of SixDofPlant(...): 0, -1 for its ParameterError, -4 for an OverflowError of D**2."""
     try:
         S.SixDofPlant(p, x0, substeps=substeps, t0=t0, on_surface=on_surface)
     except ParameterError as exc:
-        return str(exc)
-    return None
+        return -1, str(exc)
+    except OverflowError as exc:
+        return -4, str(exc)
+    return 0, ""
 
 
 def _assert_same_init(lib, p, x0, substeps=1, t0=0.0, on_surface=0):
-    expected = _py_init_error(p, x0, substeps, t0, on_surface)
+    """Both refuse with the same message or both accept; returns Python's message (None: accepted)."""
+    expected = _py_init(p, x0, substeps, t0, on_surface)
     rc, msg, _ = c_plant(lib, p, x0, substeps, t0, on_surface)
-    assert (rc, msg) == ((0, "") if expected is None else (-1, expected))
-    return expected
+    assert (rc, msg) == expected
+    return expected[1] or None
+
+
+@pytest.mark.parametrize(
+    "d, refusal",
+    [
+        (1e200, "(34, 'Numerical result out of range')"),
+        (1.4e154, "(34, 'Numerical result out of range')"),
+        (-1e200, "SixDofParams: D = -1e+200 m is out of range: allowed (0, +inf)"),
+        (1e-200, None),
+    ],
+)
+def test_an_overflowing_diameter_is_refused_like_python(lib, d, refusal):
+    """D**2 overflows for |D| > 1.3e154 m: CPython raises OverflowError (the parameter check lets such a D
+    through), the C plant returns SIXDOF_ERR_DOMAIN with the same message; a tiny D underflows silently."""
+    p = dataclasses.replace(SixDofParams(), D=d)
+    assert _assert_same_init(lib, p, S.SixDofPlant.section6_state(SixDofParams())) == refusal
+    v, msg = D(), ctypes.create_string_buffer(MSG)
+    rc = lib.sixdof_cruise_speed(ctypes.byref(c_params(p)), 540.0, ctypes.byref(v), msg, MSG)
+    try:
+        cruise_speed(p)
+        assert rc == 0
+    except (ValueError, ArithmeticError) as exc:
+        assert (rc, msg.value.decode()) == (-1 if isinstance(exc, ParameterError) else -4, str(exc))
 
 
 BAD = {
@@ -525,7 +552,7 @@ if st is not None:
     def test_random_right_hand_sides_bit_for_bit(lib, p, x, u):
         """rhs over a wide box (any angle, backwards and sideways flow, the singularity refused alike)."""
         k = SixdofCoeffs()
-        lib.sixdof_coefficients(ctypes.byref(c_params(p)), ctypes.byref(k))
+        assert lib.sixdof_coefficients(ctypes.byref(c_params(p)), ctypes.byref(k), None, 0) == 0
         assert_same(
             [n for n, _ in SixdofCoeffs._fields_],
             [getattr(k, n) for n, _ in SixdofCoeffs._fields_],
@@ -552,7 +579,7 @@ if st is not None:
         """Any doubles, infinities and NaNs: the same refusal (domain error, singularity) or the same
         derivatives (a NaN equal to any NaN)."""
         k = SixdofCoeffs()
-        lib.sixdof_coefficients(ctypes.byref(c_params(SixDofParams())), ctypes.byref(k))
+        assert lib.sixdof_coefficients(ctypes.byref(c_params(SixDofParams())), ctypes.byref(k), None, 0) == 0
         dx, msg = (D * S.NX)(), ctypes.create_string_buffer(MSG)
         rc = lib.sixdof_rhs(0.0, (D * S.NX)(*x), (D * S.NU)(*u), ctypes.byref(k), dx, msg, MSG)
         try:

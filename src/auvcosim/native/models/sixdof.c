@@ -162,10 +162,17 @@ static void mass_block_horizontal(const sixdof_params *p, double *b11, double *b
 /* S = pi*D^2/4 [m^2], reference area of eq. (3). D**2 is pow(D, 2.0) as CPython's float ** is;
  * the exponent is read through a volatile so that the compiler cannot replace the call by D*D,
  * which differs from glibc's pow(D, 2.0) in the last bit for about 1 D in 1000. */
-static double area(const sixdof_params *p)
+static int area(const sixdof_params *p, double *s, char *msg, size_t n)
 {
     volatile double two = 2.0;
-    return PI * pow(p->D, two) / 4.0;
+    const double d2 = pow(p->D, two);
+    if (isinf(d2) && isfinite(p->D)) { /* CPython's float ** raises OverflowError(ERANGE) here */
+        sixdof_msg_clear(msg, n);
+        sixdof_msg(msg, n, "(34, 'Numerical result out of range')");
+        return SIXDOF_ERR_DOMAIN;
+    }
+    *s = PI * d2 / 4.0;
+    return SIXDOF_OK;
 }
 
 /* validate_params() / SixDofParams.check(): every field finite; rho, g, L, D, m, J positive;
@@ -216,14 +223,17 @@ int sixdof_check_params(const sixdof_params *p, char *msg, size_t n)
     return found ? SIXDOF_ERR_PARAM : SIXDOF_OK;
 }
 
-/* coefficients(): the parameters rhs uses, with the parameter-only products of eq. (3) once */
-void sixdof_coefficients(const sixdof_params *p, sixdof_coeffs *k)
+/* coefficients(): the parameters rhs uses, with the parameter-only products of eq. (3) once.
+ * SIXDOF_ERR_DOMAIN where Python's D**2 overflows (|D| > 1.3e154 m); k is then incomplete. */
+int sixdof_coefficients(const sixdof_params *p, sixdof_coeffs *k, char *msg, size_t n)
 {
     double a11, a12, a22, b11, b12, b22;
+    int rc;
     mass_block_vertical(p, &a11, &a12, &a22);
     mass_block_horizontal(p, &b11, &b12, &b22);
     k->half_rho = 0.5 * p->rho; /* 0.5*rho of q = rho*v^2/2 */
-    k->area = area(p);
+    if ((rc = area(p, &k->area, msg, n)) != SIXDOF_OK)
+        return rc;
     k->length = p->L;
     k->m = p->m;
     k->neg_m = -p->m;
@@ -262,6 +272,7 @@ void sixdof_coefficients(const sixdof_params *p, sixdof_coeffs *k)
     k->b12 = b12;
     k->b22 = b22;
     k->det_b = b11 * b22 - b12 * b12;
+    return SIXDOF_OK;
 }
 
 /* What CPython's math functions raise as ValueError for an argument outside their domain */
@@ -276,7 +287,8 @@ static int domain_error(char *msg, size_t n)
 int sixdof_cruise_speed(const sixdof_params *p, double thrust, double *v, char *msg, size_t n)
 {
     char r[SIXDOF_REPR_SIZE];
-    double den, arg;
+    double s, den, arg;
+    int rc;
     sixdof_msg_clear(msg, n);
     if (thrust < 0.0) {
         sixdof_msg(msg, n, "thrust = %s N is out of range: allowed [0, +inf) N", sixdof_repr(thrust, r));
@@ -290,7 +302,9 @@ int sixdof_cruise_speed(const sixdof_params *p, double thrust, double *v, char *
     }
     /* rho and D are not checked here (as in Python): a zero divisor raises ZeroDivisionError and
      * math.sqrt of a negative number ValueError there */
-    den = p->rho * area(p) * -p->C_xs;
+    if ((rc = area(p, &s, msg, n)) != SIXDOF_OK)
+        return rc;
+    den = p->rho * s * -p->C_xs;
     if (den == 0.0) {
         sixdof_msg(msg, n, "float division by zero");
         return SIXDOF_ERR_DOMAIN;
@@ -469,6 +483,7 @@ int sixdof_init(sixdof_plant *pl, const sixdof_params *p, const double x0[SIXDOF
                 int on_surface, char *msg, size_t n)
 {
     char r[SIXDOF_REPR_SIZE];
+    sixdof_coeffs k;
     int i, rc;
     if ((rc = sixdof_check_params(p, msg, n)) != SIXDOF_OK)
         return rc;
@@ -495,8 +510,10 @@ int sixdof_init(sixdof_plant *pl, const sixdof_params *p, const double x0[SIXDOF
                    on_surface);
         return SIXDOF_ERR_PARAM;
     }
+    if ((rc = sixdof_coefficients(p, &k, msg, n)) != SIXDOF_OK)
+        return rc;
     pl->params = *p;
-    sixdof_coefficients(p, &pl->k);
+    pl->k = k;
     pl->substeps = substeps;
     pl->on_surface = on_surface;
     pl->u[SIXDOF_DELTA_R] = 0.0;

@@ -24,7 +24,10 @@
  * on_surface = SIXDOF_SURFACE_STOP), SIXDOF_ERR_DOMAIN ("math domain error", the ValueError the
  * Python model raises where it calls math.sin/cos on an infinite angle, i.e. when an RK4 stage
  * overflowed one, or math.sqrt on a negative number, i.e. cruise_speed of non-physical
- * parameters; there also "float division by zero", Python's ZeroDivisionError). sixdof_rhs and
+ * parameters; there also "float division by zero", Python's ZeroDivisionError), or Python's
+ * OverflowError of D**2 ("(34, 'Numerical result out of range')", |D| > 1.3e154 m, which the
+ * parameter check accepts; sixdof_init returns it after every check, as the Python plant raises
+ * it when it computes its coefficients). sixdof_rhs and
  * the integrators expect the coefficients of parameters sixdof_check_params accepts. A refused step leaves the plant unchanged.
  * msg (size n, may be NULL) is always NUL-terminated and truncated to n bytes.
  */
@@ -114,7 +117,7 @@ extern const char *const sixdof_output_names[SIXDOF_NY];
 
 void sixdof_default_params(sixdof_params *p);
 int sixdof_check_params(const sixdof_params *p, char *msg, size_t n);
-void sixdof_coefficients(const sixdof_params *p, sixdof_coeffs *k);
+int sixdof_coefficients(const sixdof_params *p, sixdof_coeffs *k, char *msg, size_t n);
 int sixdof_cruise_speed(const sixdof_params *p, double thrust, double *v, char *msg, size_t n);
 int sixdof_section6_state(const sixdof_params *p, double x[SIXDOF_NX], char *msg, size_t n);
 int sixdof_rhs(double t, const double x[SIXDOF_NX], const double u[SIXDOF_NU], const sixdof_coeffs *k,
