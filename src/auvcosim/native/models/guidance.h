@@ -12,6 +12,8 @@
  *   guidance_outputs(&g, y);                            y[GUIDANCE_NY] at the current time for the
  *                                                       current inputs (direct feedthrough at a sample)
  *   rc = guidance_step(&g, t, h, msg, n);               checks h and the inputs, then advances
+ *   guidance_advance(&g, t, h);                         the same without checks (the caller checked
+ *                                                       h > 0, t + h finite and the inputs)
  *   saved = g.s;  ...  g.s = saved;                     FMU state save / restore: a plain struct
  *
  * Return codes: GUIDANCE_OK (0) or GUIDANCE_ERR_PARAM (-1: ParameterError, msg the Python model's

@@ -13,6 +13,8 @@
  *   pl.u[SIXDOF_DELTA_R] = ...;  (or sixdof_set_inputs)    inputs, held over a step
  *   sixdof_outputs(&pl, y);                           y[SIXDOF_NY], SIXDOF_OUTPUT_NAMES order
  *   rc = sixdof_step(&pl, t, h, msg, n);              checks h and the inputs, then advances
+ *   rc = sixdof_advance(&pl, t, h, msg, n);           the same without those checks (for a caller
+ *                                                     that made them, as the FMU layer does)
  *   saved = pl.s;  ...  pl.s = saved;                 FMU state save / restore: a plain struct
  *
  * Return codes: SIXDOF_OK (0); SIXDOF_SURFACED (1, not an error: the step was taken and ended
