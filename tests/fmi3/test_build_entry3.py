@@ -67,7 +67,7 @@ def test_build_systems3_packs_into_ssp3_and_writes_the_ssd_folder(monkeypatch, f
     with zipfile.ZipFile(paths["small-mixed"]) as z:
         assert "resources/fmi3/ArrayProbe3.fmu" in z.namelist()
     assert (tmp_path / "ssd" / "small-mixed" / "SystemStructure.ssd").is_file()
-    assert (tmp_path / "ssd" / "small-mixed" / "resources" / "v" / "probe.ssv").is_file()
+    assert (tmp_path / "ssd" / "small-mixed" / "resources" / "probe.ssv").is_file()  # its one variant, bound
 
 
 def test_build_systems3_names_the_missing_fmu(monkeypatch, tmp_path):

@@ -98,7 +98,7 @@ def test_array_connectors_make_an_ssp_2_0_document():
     )
     assert 'startConnector="fin" startIndices="1 2 3" endElement="b" endConnector="cmd"/>' in text
     assert 'startConnector="fin" startIndices="4" endElement="e" endConnector="in0"/>' in text
-    assert 'version="2.0" name="v"' in system_files(spec)["resources/v/a.ssv"]
+    assert 'version="2.0" name="v"' in system_files(spec)["resources/a.ssv"]
     # one scalar FMI 3.0 type name is enough to need SSP 2.0 as well
     scalar = dataclasses.replace(spec, components=spec.components[2:], connections=[])
     assert ssp_version(scalar) == "2.0"

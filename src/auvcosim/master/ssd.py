@@ -24,6 +24,8 @@ Supported subset of SSP 1.0
   hierarchical names ``component.variable``), each with ``source`` pointing
   to an ``.ssv`` file or with inline ``ssd:ParameterValues``, and an optional
   ``prefix`` prepended to the parameter names.
+- Variants declared in a component's annotation of type :data:`VARIANTS_ANNOTATION_TYPE`
+  (namespace :data:`VARIANTS_NS`; see "Parameter sets" below).
 - OSP annotations (namespace :data:`OSP_NS`) inside
   ``ssc:Annotation type="com.opensimulationplatform"``:
   ``osp:FixedStepAlgorithm baseStepSize`` in the ``ssd:DefaultExperiment``
@@ -32,13 +34,33 @@ Supported subset of SSP 1.0
 
 Parameter sets (variants)
 -------------------------
-SSP 1.0 merges all bindings of a component. This project instead treats the
-``name`` of each ``ssv:ParameterSet`` as a *variant* name: a component may have
-several bindings, one per variant, and a run applies only the bindings whose
-set has the selected name (later bindings of the same name override earlier
-ones; system-level bindings override component-level ones, as in SSP). With an
-SSP that has a single variant this is the same as SSP's rule. Units given on
-parameter values are not converted (they are recorded in
+The ``name`` of each ``ssv:ParameterSet`` is a *variant* name, and a run
+applies one variant: the bindings whose set has the selected name (later
+bindings of the same name override earlier ones; system-level bindings override
+component-level ones, as in SSP). Where each component has one binding, or all
+bindings of a component carry one name, this is exactly SSP 1.0's rule (all
+bindings of a component merged in order), which is the form this project's
+systems use: one binding per component, the canonical variant.
+
+Further variants are complete parameter sets that an SSP 1.0 importer does not
+see: a component lists their ``.ssv`` files in an annotation of type
+:data:`VARIANTS_ANNOTATION_TYPE`::
+
+    <ssd:Annotations>
+      <ssc:Annotation type="auvcosim.variants">
+        <auv:Variants xmlns:auv="urn:auvcosim:ssp:variants">
+          <auv:Variant source="resources/variants/C-pid/plant.ssv"/>
+        </auv:Variants>
+      </ssc:Annotation>
+    </ssd:Annotations>
+
+Each file is read as a parameter binding of that component (same format, set
+name from the file); selecting its name applies these files *instead of* the
+bound sets (a variant is complete: a component it gives no file runs with its
+FMU's start values). A variant name that is also the name of a bound set is a
+problem (which values are meant is ambiguous). The bound sets come first in
+:attr:`System.parameter_sets`, so the default is the bound (canonical) one.
+Units given on parameter values are not converted (they are recorded in
 :class:`ParameterValue`).
 
 Values refused while parsing
@@ -77,6 +99,8 @@ __all__ = [
     "SSM_NS",
     "OSP_NS",
     "OSP_ANNOTATION_TYPE",
+    "VARIANTS_NS",
+    "VARIANTS_ANNOTATION_TYPE",
     "BASE_UNITS",
     "Unit",
     "Connector",
@@ -97,6 +121,8 @@ SSV_NS = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
 SSM_NS = "http://ssp-standard.org/SSP1/SystemStructureParameterMapping"
 OSP_NS = "http://opensimulationplatform.com/SSP/OSPAnnotations"
 OSP_ANNOTATION_TYPE = "com.opensimulationplatform"
+VARIANTS_NS = "urn:auvcosim:ssp:variants"
+VARIANTS_ANNOTATION_TYPE = "auvcosim.variants"
 
 BASE_UNITS = ("kg", "m", "s", "A", "K", "mol", "cd", "rad")
 """SI base units of ``ssc:BaseUnit``, in the order of :attr:`Unit.exponents`."""
@@ -196,6 +222,8 @@ class Component:
     step_size_hint : float or None
         ``osp:StepSizeHint`` [s]; must be an integer multiple of the base step.
     parameter_bindings : tuple of ParameterBinding
+    variant_bindings : tuple of ParameterBinding
+        The files of the ``auvcosim.variants`` annotation (variants not bound in the SSD).
     """
 
     name: str
@@ -203,6 +231,7 @@ class Component:
     connectors: tuple[Connector, ...] = ()
     step_size_hint: float | None = None
     parameter_bindings: tuple[ParameterBinding, ...] = ()
+    variant_bindings: tuple[ParameterBinding, ...] = ()
 
     def connector(self, name: str) -> Connector | None:
         """The connector called ``name``, or None."""
@@ -250,10 +279,14 @@ class Connection:
 
 @dataclass
 class ParameterSet:
-    """All values of one variant: ``values[component][variable] -> ParameterValue``."""
+    """All values of one variant: ``values[component][variable] -> ParameterValue``.
+
+    ``bound`` is False for a variant of the ``auvcosim.variants`` annotation (not a ParameterBinding).
+    """
 
     name: str
     values: dict[str, dict[str, ParameterValue]] = field(default_factory=dict)
+    bound: bool = True
 
 
 @dataclass(frozen=True)
@@ -276,7 +309,8 @@ class System:
     connections : tuple of Connection
     units : dict of str to Unit
     parameter_sets : dict of str to ParameterSet
-        In order of first appearance; the first is the default variant.
+        The bound sets in order of first appearance (the first is the
+        default variant), then the annotated variants.
     default_experiment : DefaultExperiment
     base_step : float or None
         ``osp:FixedStepAlgorithm baseStepSize`` [s].
@@ -425,12 +459,39 @@ def _parse_bindings(
     owner: etree._Element, label: str, files: SystemFiles, problems: list[str], schema: bool = False
 ) -> list[ParameterBinding]:
     bindings_node = owner.find(_q(SSD_NS, "ParameterBindings"))
-    result: list[ParameterBinding] = []
     if bindings_node is None:
-        return result
-    for i, b in enumerate(bindings_node.findall(_q(SSD_NS, "ParameterBinding")), start=1):
+        return []
+    return _read_bindings(bindings_node.findall(_q(SSD_NS, "ParameterBinding")), label, files, problems, schema)
+
+
+def _parse_variants(
+    owner: etree._Element, label: str, files: SystemFiles, problems: list[str], schema: bool = False
+) -> list[ParameterBinding]:
+    """The ``auv:Variant`` files of ``owner``'s ``auvcosim.variants`` annotations, read as bindings."""
+    nodes = []
+    anns = owner.find(_q(SSD_NS, "Annotations"))
+    for ann in [] if anns is None else anns.findall(_q(SSC_NS, "Annotation")):
+        if ann.get("type") != VARIANTS_ANNOTATION_TYPE:
+            continue
+        listing = ann.find(_q(VARIANTS_NS, "Variants"))
+        if listing is None:
+            problems.append(f"{label}: annotation '{VARIANTS_ANNOTATION_TYPE}' has no auv:Variants ({VARIANTS_NS})")
+            continue
+        for v in listing.findall(_q(VARIANTS_NS, "Variant")):
+            if not v.get("source"):
+                problems.append(f"{label}: an auv:Variant of annotation '{VARIANTS_ANNOTATION_TYPE}' has no source")
+                continue
+            nodes.append(v)
+    return _read_bindings(nodes, label, files, problems, schema, what="variant")
+
+
+def _read_bindings(
+    nodes, label: str, files: SystemFiles, problems: list[str], schema: bool = False, what: str = "parameter binding"
+) -> list[ParameterBinding]:
+    result: list[ParameterBinding] = []
+    for i, b in enumerate(nodes, start=1):
         source = b.get("source")
-        blabel = f"{label}, parameter binding #{i}" + (f" ('{source}')" if source else "")
+        blabel = f"{label}, {what} #{i}" + (f" ('{source}')" if source else "")
         btype = b.get("type", "application/x-ssp-parameter-set")
         if btype != "application/x-ssp-parameter-set":
             problems.append(f"{blabel}: type '{btype}' is not supported")
@@ -567,7 +628,8 @@ def _parse_component(
         problems.append(f"{label}: osp:StepSizeHint value={hint:g} s must be positive")
         hint = None
     bindings = _parse_bindings(node, label, files, problems, schema)
-    return Component(name, source, tuple(connectors), hint, tuple(bindings))
+    variants = _parse_variants(node, label, files, problems, schema)
+    return Component(name, source, tuple(connectors), hint, tuple(bindings), tuple(variants))
 
 
 def _parse_connection(node: etree._Element, index: int, problems: list[str]) -> Connection | None:
@@ -715,6 +777,20 @@ def _parse_ssd(files: SystemFiles, problems: list[str], schema: bool) -> System:
                 )
                 continue
             ps.values.setdefault(comp_name, {})[var] = ParameterValue(var, v.type, v.value, v.unit)
+    bound = set(sets)
+    for comp in components:
+        for b in comp.variant_bindings:
+            if b.set_name in bound:
+                problems.append(
+                    f"parameter set '{b.set_name}': component '{comp.name}' lists it in annotation "
+                    f"'{VARIANTS_ANNOTATION_TYPE}' ('{b.source}') but it is also a bound parameter set; "
+                    "which values are meant is ambiguous"
+                )
+                continue
+            ps = sets.setdefault(b.set_name, ParameterSet(b.set_name, bound=False))
+            target = ps.values.setdefault(comp.name, {})
+            for v in b.values:
+                target[v.name] = v
 
     start = 0.0
     stop: float | None = None

@@ -17,7 +17,9 @@ Parameter sets: the laws (PID, ASMC, ASMC + observer + anti-windup) with the fin
 'clip' (per-fin saturation) and 'scale' (direction-keeping). The adaptive laws use gains retuned
 for the 0.1 s sample period (tau = 2, adaptation gains 1, b_max = 0.3 s^2, pitch wn_ref
 0.6 rad/s; the Section 5 gains give tau*T = 2 and run away at T = 0.1 s); the set
-``paper-gains-asmc-do-aw-literal-sgn-clip`` keeps the Section 5 gains to show that.
+``paper-gains-asmc-do-aw-literal-sgn-clip`` keeps the Section 5 gains to show that. The canonical
+set, bound in the SSD (what every SSP 1.0 importer runs), is ``asmc-do-aw-robust-bl-clip``; the
+others are listed per component for our master (:mod:`.sspwriter`).
 """
 
 import math

@@ -8,8 +8,10 @@ period 100 s, high first), so the system needs no extra source component. Connec
     actuator.delta_r -> plant.delta_r     actuator.delta_r -> controller.delta
     actuator.du_r    -> controller.du
 
-Variants (parameter sets): see :func:`auvcosim.models.params.variants`; the default (first
-binding, applied by libcosim) is ``C-asmc-do-aw-robust-bl``.
+Variants (parameter sets): see :func:`auvcosim.models.params.variants`. The canonical one,
+``C-asmc-do-aw-robust-bl`` (the paper's proposed law, reading C), is the one ParameterBinding of
+each component, so every SSP 1.0 importer runs it; the others are listed per component for our
+master (:mod:`.sspwriter`).
 """
 
 from ..fmi.spec import UNITS

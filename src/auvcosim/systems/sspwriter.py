@@ -6,8 +6,29 @@ component-to-component connections only; every connector typed; parameter bindin
 ``source="resources/..."`` and a ParameterSet name equal to the variant name in every .ssv;
 linear transformations with both factor and offset; ``ssd:DefaultExperiment`` with start/stop
 time and ``osp:Algorithm/osp:FixedStepAlgorithm`` (libcosim requires the ``osp:Algorithm``
-wrapper); per-component ``osp:StepSizeHint``. The first parameter
-binding of a component is the default variant (libcosim applies the first binding only).
+wrapper); per-component ``osp:StepSizeHint``.
+
+Parameter sets (variants)
+-------------------------
+SSP 1.0 merges all ParameterBindings of a component, so several complete bindings per component
+(one per variant) are read differently by every importer (a conforming one ends with the last,
+libcosim applies the first, Ecos the one named). The writer therefore binds exactly one
+parameter set per component, the *canonical* variant (``SystemSpec.default_variant``, else the
+first): ``resources/<component>.ssv``. Every other variant is a complete parameter set of its
+own, one file per component, ``resources/variants/<variant>/<component>.ssv`` (the same format
+as the bound file: ``ssv:ParameterSet name="<variant>"``, names relative to the component),
+listed in the component's annotation of type :data:`VARIANTS_ANNOTATION`::
+
+    <ssd:Annotations>
+      <ssc:Annotation type="auvcosim.variants">
+        <auv:Variants><auv:Variant source="resources/variants/C-pid/plant.ssv"/> ...</auv:Variants>
+      </ssc:Annotation>
+    </ssd:Annotations>
+
+Any SSP 1.0 importer runs the canonical variant; this project's master also applies a listed
+variant by name (``--parameter-set``), in place of the bound set; :func:`rebind_ssp` writes a copy
+of an archive whose one binding per component is another variant, for importers that know only
+the bindings (libcosim, Ecos, fmpy).
 
 FMI 3.0 components (``docs/fmi3.md``): SSP 1.0 describes systems of FMI 1.0/2.0 FMUs with scalar
 connectors; SSP 2.0 adds FMI 3.0 (its types Float64, Int32, ..., array connectors with
@@ -29,8 +50,10 @@ NS = {
     "ssc": "http://ssp-standard.org/SSP1/SystemStructureCommon",
     "ssv": "http://ssp-standard.org/SSP1/SystemStructureParameterValues",
     "osp": "http://opensimulationplatform.com/SSP/OSPAnnotations",
+    "auv": "urn:auvcosim:ssp:variants",
 }
 OSP_ANNOTATION = "com.opensimulationplatform"
+VARIANTS_ANNOTATION = "auvcosim.variants"  # ssc:Annotation type listing a component's other variants
 ZIP_DATE = (1980, 1, 1, 0, 0, 0)
 
 
@@ -78,7 +101,7 @@ class SystemSpec:
     stop_time: float = 1.0
     base_step: float = 1e-3
     description: str = ""
-    default_variant: str | None = None  # first binding; defaults to the first key of parameter_sets
+    default_variant: str | None = None  # the bound (canonical) variant; defaults to the first key of parameter_sets
 
 
 def _a(**attrs):
@@ -122,17 +145,43 @@ def ssv_text(set_name, values, version="1.0"):
     return "\n".join(lines)
 
 
-def binding_source(variant, component):
-    return f"resources/{variant}/{component}.ssv"
+def canonical_variant(spec):
+    """The variant bound in the SSD: ``spec.default_variant``, else the first parameter set (None if none)."""
+    if spec.default_variant is not None:
+        if spec.default_variant not in spec.parameter_sets:
+            raise ValueError(f"system {spec.name}: default variant {spec.default_variant!r} is not a parameter set")
+        return spec.default_variant
+    return next(iter(spec.parameter_sets), None)
+
+
+def binding_source(component):
+    """The .ssv of the one ParameterBinding of ``component`` (the canonical variant)."""
+    return f"resources/{component}.ssv"
+
+
+def variant_source(variant, component):
+    """The .ssv of ``component`` in a variant other than the canonical one."""
+    return f"resources/variants/{variant}/{component}.ssv"
+
+
+def _parameter_files(spec):
+    """[(component, variant, source)] of every .ssv: the canonical variant's bindings first."""
+    canonical = canonical_variant(spec)
+    out = []
+    for c in spec.components:
+        if canonical is not None and c.name in spec.parameter_sets[canonical]:
+            out.append((c.name, canonical, binding_source(c.name)))
+        for v, comps in spec.parameter_sets.items():
+            if v != canonical and c.name in comps:
+                out.append((c.name, v, variant_source(v, c.name)))
+    return out
 
 
 def ssd_text(spec):
     """SystemStructure.ssd of a SystemSpec."""
     version = ssp_version(spec)
-    variants = list(spec.parameter_sets)
-    if spec.default_variant is not None:
-        variants.remove(spec.default_variant)
-        variants.insert(0, spec.default_variant)
+    canonical = canonical_variant(spec)
+    files = _parameter_files(spec)
     out = [
         '<?xml version="1.0" encoding="UTF-8"?>',
         "<ssd:SystemStructureDescription "
@@ -150,17 +199,26 @@ def ssd_text(spec):
             t += "".join(f'<ssc:Dimension size="{int(d)}"/>' for d in k.dims)
             out.append(f"          <ssd:Connector{_a(name=k.name, kind=k.kind)}>{t}</ssd:Connector>")
         out.append("        </ssd:Connectors>")
-        bound = [v for v in variants if c.name in spec.parameter_sets[v]]
-        if bound:
+        if canonical is not None and c.name in spec.parameter_sets[canonical]:
             out.append("        <ssd:ParameterBindings>")
-            for v in bound:
-                out.append(f"          <ssd:ParameterBinding{_a(source=binding_source(v, c.name))}/>")
+            out.append(f"          <ssd:ParameterBinding{_a(source=binding_source(c.name))}/>")
             out.append("        </ssd:ParameterBindings>")
+        others = [src for comp, v, src in files if comp == c.name and v != canonical]
+        hint = None
         if c.step_size is not None:
-            out.append(
-                f'        <ssd:Annotations><ssc:Annotation type="{OSP_ANNOTATION}">'
-                f'<osp:StepSizeHint value="{_num(c.step_size)}"/></ssc:Annotation></ssd:Annotations>'
+            hint = (
+                f'<ssc:Annotation type="{OSP_ANNOTATION}"><osp:StepSizeHint value="{_num(c.step_size)}"/>'
+                "</ssc:Annotation>"
             )
+        if hint and not others:
+            out.append(f"        <ssd:Annotations>{hint}</ssd:Annotations>")
+        elif others:
+            out.append("        <ssd:Annotations>")
+            if hint:
+                out.append(f"          {hint}")
+            out += [f'          <ssc:Annotation type="{VARIANTS_ANNOTATION}">', "            <auv:Variants>"]
+            out += [f"              <auv:Variant{_a(source=src)}/>" for src in others]
+            out += ["            </auv:Variants>", "          </ssc:Annotation>", "        </ssd:Annotations>"]
         out.append("      </ssd:Component>")
     out += ["    </ssd:Elements>", "    <ssd:Connections>"]
     for con in spec.connections:
@@ -206,9 +264,8 @@ def system_files(spec):
     """{relative path: text} of the SSD and every .ssv of a system (FMUs not included)."""
     files = {"SystemStructure.ssd": ssd_text(spec)}
     version = ssp_version(spec)
-    for variant, comps in spec.parameter_sets.items():
-        for comp, values in comps.items():
-            files[binding_source(variant, comp)] = ssv_text(variant, values, version)
+    for comp, variant, source in _parameter_files(spec):
+        files[source] = ssv_text(variant, spec.parameter_sets[variant][comp], version)
     return files
 
 
@@ -245,6 +302,12 @@ def pack_ssp(spec, fmu_dir, out_path):
         if not fmu.is_file():
             raise FileNotFoundError(f"system {spec.name}: component {c.name} needs {fmu}, which does not exist")
         entries[f"resources/{c.fmu}"] = fmu.read_bytes()
+    return _write_archive(entries, out_path)
+
+
+def _write_archive(entries, out_path):
+    """Write {name: bytes} as a deterministic zip (sorted entries, fixed dates) via a temporary name."""
+    out_path = Path(out_path)
     tmp = out_path.with_name(out_path.name + ".partial")
     out_path.parent.mkdir(parents=True, exist_ok=True)
     with zipfile.ZipFile(tmp, "w") as z:
@@ -256,3 +319,77 @@ def pack_ssp(spec, fmu_dir, out_path):
             z.writestr(info, entries[name])
     tmp.replace(out_path)
     return out_path
+
+
+def _q(prefix, tag):
+    return f"{{{NS[prefix]}}}{tag}"
+
+
+def rebind_ssp(ssp_path, variant, out_path):
+    """Copy an .ssp written by this module with ``variant`` as its one bound parameter set.
+
+    For importers that apply only the SSD's ParameterBindings (libcosim, Ecos, fmpy): each component
+    is bound to its file of ``variant`` (no binding if the variant gives it none), and the files
+    bound before join the component's ``auvcosim.variants`` list, so this project's master still
+    offers every variant by name. Only ``SystemStructure.ssd`` changes; the archive is written to a
+    temporary name and renamed.
+
+    Raises
+    ------
+    ValueError
+        If no component has a parameter file of ``variant`` (the message lists the known ones).
+    """
+    from lxml import etree
+
+    parser = etree.XMLParser(resolve_entities=False, no_network=True)
+    with zipfile.ZipFile(ssp_path) as z:
+        entries = {i.filename: z.read(i.filename) for i in z.infolist() if not i.is_dir()}
+    root = etree.fromstring(entries["SystemStructure.ssd"], parser)
+
+    def set_name(source):
+        return etree.fromstring(entries[source], parser).get("name")
+
+    known, found = [], False
+    for comp in root.iter(_q("ssd", "Component")):
+        bindings = comp.find(_q("ssd", "ParameterBindings"))
+        bound = [b.get("source") for b in ([] if bindings is None else bindings)]
+        anns = comp.find(_q("ssd", "Annotations"))
+        listing = None
+        for ann in [] if anns is None else anns.findall(_q("ssc", "Annotation")):
+            if ann.get("type") == VARIANTS_ANNOTATION:
+                listing = ann
+        listed = [] if listing is None else [v.get("source") for v in listing.iter(_q("auv", "Variant"))]
+        names = {src: set_name(src) for src in bound + listed}
+        known += [n for n in names.values() if n not in known]
+        chosen = [src for src in bound + listed if names[src] == variant]
+        found = found or bool(chosen)
+        rest = [src for src in bound + listed if src not in chosen]
+        if bindings is not None:
+            comp.remove(bindings)
+        if listing is not None:
+            anns.remove(listing)
+            if len(anns) == 0:
+                comp.remove(anns)
+                anns = None
+        if chosen:
+            bindings = etree.Element(_q("ssd", "ParameterBindings"))
+            for src in chosen:
+                etree.SubElement(bindings, _q("ssd", "ParameterBinding"), source=src)
+            anchor = comp.find(_q("ssd", "ParameterMappings"))
+            anchor = anchor if anchor is not None else anns
+            if anchor is not None:
+                anchor.addprevious(bindings)
+            else:
+                comp.append(bindings)
+        if rest:
+            if anns is None:
+                anns = etree.SubElement(comp, _q("ssd", "Annotations"))
+            ann = etree.SubElement(anns, _q("ssc", "Annotation"), type=VARIANTS_ANNOTATION)
+            listing_el = etree.SubElement(ann, _q("auv", "Variants"))
+            for src in rest:
+                etree.SubElement(listing_el, _q("auv", "Variant"), source=src)
+    if not found:
+        raise ValueError(f"{ssp_path}: no variant {variant!r}; known: {', '.join(known)}")
+    etree.indent(root, space="  ")
+    entries["SystemStructure.ssd"] = etree.tostring(root, xml_declaration=True, encoding="UTF-8") + b"\n"
+    return _write_archive(entries, out_path)
