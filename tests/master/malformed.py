@@ -1120,6 +1120,76 @@ def parameter_set_not_found(base, folder):
     return base.ssp
 
 
+# --- variants listed in the auvcosim.variants annotation (complete parameter sets, applied by name)
+
+_B_BINDING = '<ssd:ParameterBindings><ssd:ParameterBinding source="resources/b.ssv"/></ssd:ParameterBindings>'
+VARIANTS_NS = "urn:auvcosim:ssp:variants"
+
+
+def _variants_annotation(*sources: str, listing: bool = True) -> str:
+    items = "".join(f'<auv:Variant source="{s}"/>' for s in sources)
+    body = f'<auv:Variants xmlns:auv="{VARIANTS_NS}">{items}</auv:Variants>' if listing else ""
+    return f'<ssd:Annotations><ssc:Annotation type="auvcosim.variants">{body}</ssc:Annotation></ssd:Annotations>'
+
+
+def variant_case(category: str, expect: str, annotation: str, files: dict[str, str], *, name: str, args=()):
+    """A case whose component b lists variants (``annotation``) with the files ``files`` (under resources/)."""
+
+    def make(base: Base, folder: Path) -> Path:
+        ssd = _sub(BASE_SSD, _B_BINDING, _B_BINDING + annotation)
+        return write_zip(folder / f"{name}.ssp", base.entries(ssd=ssd, ssvs={**BASE_SSV, **files}))
+
+    CASES.append(Case(name, category, expect, make, tuple(args)))
+
+
+_FAST = {"gain": ("Real", "4.0"), "count": ("Integer", "3"), "flag": ("Boolean", "true")}
+variant_case(
+    "values",
+    "component 'b', variant #1 ('resources/variants/fast/b.ssv'): file 'resources/variants/fast/b.ssv' not found",
+    _variants_annotation("resources/variants/fast/b.ssv"),
+    {},
+    name="variant_file_missing",
+)
+variant_case(
+    "values",
+    "parameter set 'base': component 'b' lists it in annotation 'auvcosim.variants' ('resources/variants/base/b.ssv') "
+    "but it is also a bound parameter set",
+    _variants_annotation("resources/variants/base/b.ssv"),
+    {"variants/base/b.ssv": ssv(_FAST, "base")},
+    name="variant_named_like_the_bound_set",
+)
+variant_case(
+    "values",
+    f"component 'b': annotation 'auvcosim.variants' has no auv:Variants ({VARIANTS_NS})",
+    _variants_annotation(listing=False),
+    {},
+    name="variant_annotation_without_listing",
+)
+variant_case(
+    "values",
+    "parameter set 'fast', component 'b', parameter 'gain': value 40.0 is outside the variable's range [0, 10]",
+    _variants_annotation("resources/variants/fast/b.ssv"),
+    {"variants/fast/b.ssv": ssv({**_FAST, "gain": ("Real", "40.0")}, "fast")},
+    name="variant_value_out_of_range",
+)
+variant_case(
+    "values",
+    "parameter set 'fast', component 'b', parameter 'nope': the FMU 'sentinel.fmu' has no such variable",
+    _variants_annotation("resources/variants/fast/b.ssv"),
+    {"variants/fast/b.ssv": ssv({**_FAST, "nope": ("Real", "1.0")}, "fast")},
+    name="variant_unknown_parameter",
+    args=("--parameter-set", "fast"),
+)
+variant_case(
+    "values",
+    "parameter set 'slow': not found; available: 'base', 'fast'",
+    _variants_annotation("resources/variants/fast/b.ssv"),
+    {"variants/fast/b.ssv": ssv(_FAST, "fast")},
+    name="variant_not_found_lists_the_listed_ones",
+    args=("--parameter-set", "slow"),
+)
+
+
 # --- experiment ----------------------------------------------------------------------------
 
 
@@ -1134,6 +1204,27 @@ ssd_case(
     "experiment: stop time 1 s is before the start time 2 s",
     _experiment(_DE, '<ssd:DefaultExperiment startTime="2" stopTime="1">'),
     name="start_after_stop",
+)
+ssd_case(
+    "experiment",
+    "experiment: stop time 1 s is before the start time 2 s",
+    _experiment(_DE, '<ssd:DefaultExperiment startTime="2" stopTime="3">'),
+    args=("--stop-time", "1"),
+    name="stop_time_option_before_the_start",
+)
+ssd_case(
+    "experiment",
+    "experiment: stop time 1 s is before the start time 2 s",
+    _experiment(_DE, '<ssd:DefaultExperiment startTime="2" stopTime="1">'),
+    name="start_after_stop_in_folder",
+    as_="folder",
+)
+ssd_case(
+    "experiment",
+    "experiment: stop time 1 s is before the start time 2 s",
+    _experiment(_DE, '<ssd:DefaultExperiment startTime="2" stopTime="1">'),
+    args=("--step", "0.05", "--algorithm", "jacobi"),
+    name="start_after_stop_with_run_options",
 )
 ssd_case(
     "experiment",

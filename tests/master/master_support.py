@@ -32,6 +32,7 @@ SSD = "http://ssp-standard.org/SSP1/SystemStructureDescription"
 SSC = "http://ssp-standard.org/SSP1/SystemStructureCommon"
 SSV = "http://ssp-standard.org/SSP1/SystemStructureParameterValues"
 OSP = "http://opensimulationplatform.com/SSP/OSPAnnotations"
+VARIANTS = "urn:auvcosim:ssp:variants"
 
 
 def declare_dependencies(fmu: Path, deps: dict[str, Sequence[str]]) -> None:
@@ -117,7 +118,8 @@ def write_system(
     """Write a system folder (SystemStructure.ssd + resources/), optionally zipped to ``<folder>.ssp``.
 
     ``components`` items: ``{"name", "fmu" (fixture stem), "connectors": [(name, kind, type, unit?)],
-    "hint": float, "bindings": [(set_name, {param: value})], "source": override}``.
+    "hint": float, "bindings": [(set_name, {param: value})], "variants": [(set_name, {param: value})]
+    (files listed in the component's auvcosim.variants annotation), "source": override}``.
     ``connections`` items: ``("a.y", "b.u")`` or ``("a.y", "b.u", {"factor": 2, "offset": 1,
     "suppress": True})``. ``units``: ``{"deg": {"rad": 1, "factor": 0.0174...}}``.
     Returns the folder, or the .ssp path if ``ssp``.
@@ -142,14 +144,23 @@ def write_system(
             bindings.append(f'<ssd:ParameterBinding source="resources/{ssv}"/>')
         binding_xml = f"<ssd:ParameterBindings>{''.join(bindings)}</ssd:ParameterBindings>" if bindings else ""
         hint = comp.get("hint")
-        ann = (
-            (
-                f'<ssd:Annotations><ssc:Annotation type="com.opensimulationplatform">'
-                f'<osp:StepSizeHint value="{hint!r}"/></ssc:Annotation></ssd:Annotations>'
+        anns = []
+        if hint:
+            anns.append(
+                '<ssc:Annotation type="com.opensimulationplatform">'
+                f'<osp:StepSizeHint value="{hint!r}"/></ssc:Annotation>'
             )
-            if hint
-            else ""
-        )
+        listed = []
+        for set_name, values in comp.get("variants", ()):
+            (res / "variants" / set_name).mkdir(parents=True, exist_ok=True)
+            (res / "variants" / set_name / f"{name}.ssv").write_text(ssv_xml(set_name, values))
+            listed.append(f'<auv:Variant source="resources/variants/{set_name}/{name}.ssv"/>')
+        if listed:
+            anns.append(
+                f'<ssc:Annotation type="auvcosim.variants"><auv:Variants xmlns:auv="{VARIANTS}">{"".join(listed)}'
+                "</auv:Variants></ssc:Annotation>"
+            )
+        ann = f"<ssd:Annotations>{''.join(anns)}</ssd:Annotations>" if anns else ""
         elements.append(
             f'<ssd:Component name="{name}" source="{source}">'
             f"<ssd:Connectors>{connectors}</ssd:Connectors>{binding_xml}{ann}</ssd:Component>"

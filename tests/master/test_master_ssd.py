@@ -38,6 +38,55 @@ def test_variants_are_selected_by_parameter_set_name(fixture_fmus, tmp_path):
     assert fast["g.y"][-1] == pytest.approx(8.0)
 
 
+def test_listed_variants_are_applied_by_name_in_place_of_the_bound_set(fixture_fmus, tmp_path):
+    comps = [
+        dict(
+            name="src",
+            fmu="mfx_ramp",
+            connectors=RAMP,
+            bindings=[("slow", {"slope": 1.0})],
+            variants=[("fast", {"slope": 4.0}), ("offset", {"slope": 1.0, "offset": 0.5})],
+        ),
+        dict(
+            name="g", fmu="mfx_gain", connectors=GAIN, bindings=[("slow", {"k": 1.0})], variants=[("fast", {"k": 3.0})]
+        ),
+    ]
+    folder = write_system(tmp_path / "v", fixture_fmus, comps, [("src.y", "g.u")])
+    system = load_system(folder, schema=True)  # the annotation passes the SSP 1.0 schema
+    assert list(system.parameter_sets) == ["slow", "fast", "offset"]
+    assert [ps.bound for ps in system.parameter_sets.values()] == [True, False, False]
+    assert [b.source for b in system.component("src").variant_bindings] == [
+        "resources/variants/fast/src.ssv",
+        "resources/variants/offset/src.ssv",
+    ]
+    default, fast = simulate(folder), simulate(folder, parameter_set="fast")
+    assert default.meta["parameter_set"] == "slow" and fast.meta["parameter_set"] == "fast"
+    assert default["g.y"][-1] == 1.0 and fast["g.y"][-1] == 12.0  # slope 4, k 3
+    # a variant is complete: 'offset' gives g no file, so g runs with its FMU's k = 2, not the bound 1
+    offset = simulate(folder, parameter_set="offset")
+    assert offset["g.y"][-1] == 2.0 * (0.5 + 1.0)
+    assert any("gives no values to component 'g'" in w for w in offset.meta["warnings"])
+
+
+def test_a_listed_variant_named_like_a_bound_set_is_refused(fixture_fmus, tmp_path):
+    comps = [
+        dict(
+            name="src",
+            fmu="mfx_ramp",
+            connectors=RAMP,
+            bindings=[("slow", {"slope": 1.0})],
+            variants=[("slow", {"slope": 4.0})],
+        )
+    ]
+    folder = write_system(tmp_path / "v", fixture_fmus, comps)
+    with pytest.raises(
+        InvalidSystemError,
+        match=r"parameter set 'slow': component 'src' lists it in annotation "
+        r"'auvcosim.variants' \('resources/variants/slow/src.ssv'\) but it is also a bound parameter set",
+    ):
+        load_system(folder)
+
+
 def _ssd(body_components, extra=""):
     return (
         f'<?xml version="1.0"?>\n<ssd:SystemStructureDescription xmlns:ssd="{SSD}" xmlns:ssc="{SSC}" '
