@@ -7,7 +7,7 @@ from auvcosim.master import simulate
 from auvcosim.models import params as P
 from auvcosim.monolithic import simulate_heading
 from auvcosim.systems.heading import heading_system, variant_parameters
-from auvcosim.systems.sspwriter import pack_ssp
+from auvcosim.systems.sspwriter import pack_ssp, rebind_ssp
 
 VARIANTS = {v[0]: v for v in P.variants()}
 
@@ -49,15 +49,22 @@ def _libcosim_psi(ssp, n_steps, step=1e-3):
     return np.array(out)
 
 
-@pytest.mark.parametrize("variant", [None, "C-pid"])
-def test_libcosim_trajectory_equals_our_jacobi_master(heading_ssp, fmu_dir, tmp_path, variant):
-    """libcosim applies the first ParameterBinding: the default variant, or a one-variant SSP."""
+@pytest.mark.parametrize("variant,how", [(None, None), ("C-pid", "packed"), ("U1-asmc-literal-bl", "rebound")])
+def test_libcosim_trajectory_equals_our_jacobi_master(heading_ssp, fmu_dir, tmp_path, variant, how):
+    """libcosim applies the one ParameterBinding per component: the canonical variant, or another one
+    when the .ssp is packed for it alone or rebound to it (rebind_ssp)."""
     pytest.importorskip("libcosimpy")
     ssp = heading_ssp
-    if variant is not None:
+    if how == "packed":
         ssp = pack_ssp(heading_system(variants=[variant]), fmu_dir, tmp_path / f"{variant}.ssp")
+    elif how == "rebound":
+        ssp = rebind_ssp(heading_ssp, variant, tmp_path / f"{variant}.ssp")
     n = 1500
     theirs = _libcosim_psi(ssp, n)
     ours = simulate(ssp, stop_time=n * 1e-3, algorithm="jacobi", record=["plant.psi"])
     # row 0 of ours is t0; libcosim's observer reports after each step: compare t1..tN
     assert np.max(np.abs(ours["plant.psi"][1:] - theirs)) <= 1e-9
+    if variant is not None:  # the variant bound is the variant our master applies by name on the shipped .ssp
+        assert ours.meta["parameter_set"] == variant
+        named = simulate(heading_ssp, variant, stop_time=n * 1e-3, algorithm="jacobi", record=["plant.psi"])
+        assert named["plant.psi"].tobytes() == ours["plant.psi"].tobytes()
