@@ -16,6 +16,7 @@ from auvcosim.build import ROOT, systems
 from auvcosim.master import Simulator
 from auvcosim.master.archive import Workspace
 from auvcosim.master.ssd import parse_ssd
+from auvcosim.master.system import validate_path
 from auvcosim.models import params as P
 from auvcosim.systems import climb as C
 from auvcosim.systems import heading as H
@@ -81,6 +82,15 @@ def test_committed_ssd_folders_are_up_to_date():
             assert path.is_file() and path.read_text("utf-8") == text, f"run python build_fmus.py ({path})"
         written = {p.relative_to(ROOT / "ssp" / name).as_posix() for p in (ROOT / "ssp" / name).rglob("*.s*")}
         assert written == set(system_files(spec)), f"stale files in ssp/{name}: run python build_fmus.py"
+
+
+@pytest.mark.parametrize("system", ["heading", "climb"])
+def test_auvcosim_validate_finds_no_problem_in_the_shipped_systems(ssp_dir, system):
+    report = validate_path(ssp_dir / f"{system}.ssp")  # with the SSP 1.0 schema of every file and fmpy's FMU checks
+    assert report.problems == []
+    assert not [w for w in report.warnings if "ParameterBindings" in w]  # nothing another importer reads differently
+    for name in model_variants(system):
+        assert validate_path(ssp_dir / f"{system}.ssp", schema=False, parameter_set=name).problems == [], name
 
 
 def test_heading_ssp_is_valid_and_portable(heading_ssp):

@@ -5,6 +5,7 @@ import pytest
 from master_support import GAIN, RAMP, SSC, SSD, SSV, chain_system, write_system
 
 from auvcosim.master import InvalidSystemError, load_system, simulate
+from auvcosim.master.system import validate_system
 
 
 def test_load_system_reads_components_connections_and_fmus(fixture_fmus, tmp_path, temp_root):
@@ -36,6 +37,9 @@ def test_variants_are_selected_by_parameter_set_name(fixture_fmus, tmp_path):
     assert fast.meta["parameter_set"] == "fast"
     assert default["g.y"][-1] == pytest.approx(1.0)
     assert fast["g.y"][-1] == pytest.approx(8.0)
+    # other importers read these bindings differently: the run says so
+    merged = [w for w in fast.meta["warnings"] if "ParameterBindings of different parameter sets" in w]
+    assert len(merged) == 1 and merged[0].startswith("components 'src', 'g': ")
 
 
 def test_listed_variants_are_applied_by_name_in_place_of_the_bound_set(fixture_fmus, tmp_path):
@@ -52,7 +56,9 @@ def test_listed_variants_are_applied_by_name_in_place_of_the_bound_set(fixture_f
         ),
     ]
     folder = write_system(tmp_path / "v", fixture_fmus, comps, [("src.y", "g.u")])
-    system = load_system(folder, schema=True)  # the annotation passes the SSP 1.0 schema
+    report = validate_system(folder, schema=True)  # the annotation passes the SSP 1.0 schema
+    assert report.problems == [] and not [w for w in report.warnings if "ParameterBindings" in w]
+    system = load_system(folder)
     assert list(system.parameter_sets) == ["slow", "fast", "offset"]
     assert [ps.bound for ps in system.parameter_sets.values()] == [True, False, False]
     assert [b.source for b in system.component("src").variant_bindings] == [

@@ -23,7 +23,9 @@ Connectors
     keeps its start value.)
 Parameter sets
     the selected name does not exist (the problem lists the available
-    names); in *every* set, a parameter the FMU does not have, one that the
+    names, bound and listed variants alike); in *every* set (the bound ones
+    and the variants listed in ``auvcosim.variants`` annotations, see
+    :mod:`auvcosim.master.ssd`), a parameter the FMU does not have, one that the
     master may not set (settable: causality ``parameter`` with variability
     ``fixed`` or ``tunable``, set before ``fmi2EnterInitializationMode``;
     causality ``input``, not constant, set in initialization mode, where
@@ -40,7 +42,9 @@ Warnings (the run goes on)
     an input declared in the SSD that is not connected (it keeps its start
     value); the selected parameter set gives values to some components but
     none to others that have parameters (those run with their FMUs' start
-    values).
+    values); a component with ParameterBindings of different parameter sets
+    (an SSP 1.0 importer merges them all, libcosim applies the first, so other
+    tools do not run the set selected here).
 
 Consequences are not reported twice: an element, unit or experiment value that
 :mod:`auvcosim.master.ssd` refused (:attr:`System.refused
@@ -359,10 +363,24 @@ def check_system(
                         f"connector '{comp.name}.{c.name}': input declared in the SSD but not connected; "
                         "it keeps the FMU's start value"
                     )
-        warning = _coverage_warning(system, fmus, selected)
-        if warning:
-            warnings.append(warning)
+        for warning in (_coverage_warning(system, fmus, selected), _merge_warning(system)):
+            if warning:
+                warnings.append(warning)
     return selected
+
+
+def _merge_warning(system: System) -> str | None:
+    """The warning for components bound to several parameter sets, which other importers read differently."""
+    mixed = [c.name for c in system.components if len({b.set_name for b in c.parameter_bindings}) > 1]
+    if not mixed:
+        return None
+    names = ", ".join(f"'{n}'" for n in mixed)
+    return (
+        f"component{'s' if len(mixed) > 1 else ''} {names}: ParameterBindings of different parameter sets; an SSP 1.0 "
+        "importer merges all bindings of a component (the last values win) and libcosim applies the first, so "
+        "other tools do not run the set selected here (portable: one binding per component, the other sets listed "
+        "in an 'auvcosim.variants' annotation)"
+    )
 
 
 def _a(kind: str) -> str:
