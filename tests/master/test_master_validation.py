@@ -230,3 +230,45 @@ def test_not_an_ssp(tmp_path):
         load_system(tmp_path / "x.txt")
     with pytest.raises(InvalidSystemError, match="not found"):
         load_system(tmp_path / "nothing.ssp")
+
+
+@pytest.mark.parametrize(
+    "extra",
+    [(), ("--stop-time", "0.5"), ("--parameter-set", "base", "--step", "0.05", "--algorithm", "jacobi", "--strict")],
+)
+def test_validate_and_the_pre_flight_of_run_are_one_function(fixture_fmus, tmp_path, monkeypatch, capsys, extra):
+    """``auvcosim run`` refuses a system through the same :func:`preflight` call as ``auvcosim validate``,
+    with the same options (validate adds only the schemas), so validate reports what run refuses."""
+    from auvcosim import cli
+    from auvcosim.master import system as S
+
+    folder = write_system(
+        tmp_path / "late",
+        fixture_fmus,
+        [
+            dict(name="src", fmu="mfx_ramp", connectors=RAMP, bindings=[("base", {"slope": 1.0})]),
+            dict(name="g", fmu="mfx_gain", connectors=GAIN, bindings=[("base", {"k": 1.0})]),
+        ],
+        [("src.y", "g.u")],
+        start=2.0,
+        stop=1.0,
+    )
+    calls = []
+    real = S.preflight
+
+    def spy(ws, path, **options):
+        calls.append(options)
+        return real(ws, path, **options)
+
+    monkeypatch.setattr(S, "preflight", spy)
+    assert cli.main(["validate", str(folder), *extra]) == 1
+    said = capsys.readouterr()
+    assert cli.main(["run", str(folder), "--output", str(tmp_path / "out" / "r.csv"), *extra]) == 1
+    refused = capsys.readouterr()
+    stop = extra[1] if extra[:1] == ("--stop-time",) else "1"
+    problem = f"experiment: stop time {stop} s is before the start time 2 s"
+    assert said.out.splitlines() == [f"{folder}: 1 problem", f"  {problem}"]
+    assert refused.err.strip() == f"auvcosim: error: {problem}" and refused.out == ""
+    assert len(calls) == 2 and calls[0].pop("schema") is True and calls[1].pop("schema") is False
+    assert calls[0] == calls[1]  # the same options reach the same checks
+    assert not (tmp_path / "out").exists()
