@@ -186,3 +186,16 @@ def test_rebind_ssp_binds_another_variant_for_importers_that_read_only_bindings(
     with pytest.raises(ValueError, match="no variant 'nope'; known: C-asmc-do-aw-robust-bl, "):
         rebind_ssp(source, "nope", tmp_path / "nope.ssp")
     assert not (tmp_path / "nope.ssp").exists()
+
+
+def test_rebind_ssp_names_what_is_wrong_with_its_input(ssp_dir, tmp_path):
+    (tmp_path / "text.ssp").write_text("not a zip")
+    with pytest.raises(ValueError, match="text.ssp: cannot be read as an .ssp archive"):
+        rebind_ssp(tmp_path / "text.ssp", "C-pid", tmp_path / "o.ssp")
+    with zipfile.ZipFile(ssp_dir / "heading.ssp") as z, zipfile.ZipFile(tmp_path / "cut.ssp", "w") as cut:
+        for name in z.namelist():
+            if name != "resources/variants/C-pid/plant.ssv":
+                cut.writestr(name, z.read(name))
+    with pytest.raises(ValueError, match="cut.ssp: has no entry 'resources/variants/C-pid/plant.ssv'"):
+        rebind_ssp(tmp_path / "cut.ssp", "C-pid", tmp_path / "o.ssp")
+    assert not (tmp_path / "o.ssp").exists() and not (tmp_path / "o.ssp.partial").exists()

@@ -337,17 +337,30 @@ def rebind_ssp(ssp_path, variant, out_path):
     Raises
     ------
     ValueError
-        If no component has a parameter file of ``variant`` (the message lists the known ones).
+        If no component has a parameter file of ``variant`` (the message lists the known ones), or
+        the archive is not one this module writes (not a zip, no SSD, a listed file missing or not XML).
     """
     from lxml import etree
 
     parser = etree.XMLParser(resolve_entities=False, no_network=True)
-    with zipfile.ZipFile(ssp_path) as z:
-        entries = {i.filename: z.read(i.filename) for i in z.infolist() if not i.is_dir()}
-    root = etree.fromstring(entries["SystemStructure.ssd"], parser)
+    try:
+        with zipfile.ZipFile(ssp_path) as z:
+            entries = {i.filename: z.read(i.filename) for i in z.infolist() if not i.is_dir()}
+    except (zipfile.BadZipFile, OSError) as exc:
+        raise ValueError(f"{ssp_path}: cannot be read as an .ssp archive ({exc})") from None
+
+    def xml(name):
+        if name not in entries:
+            raise ValueError(f"{ssp_path}: has no entry '{name}'")
+        try:
+            return etree.fromstring(entries[name], parser)
+        except etree.XMLSyntaxError as exc:
+            raise ValueError(f"{ssp_path}: entry '{name}' is not well-formed XML ({exc})") from None
+
+    root = xml("SystemStructure.ssd")
 
     def set_name(source):
-        return etree.fromstring(entries[source], parser).get("name")
+        return xml(source).get("name")
 
     known, found = [], False
     for comp in root.iter(_q("ssd", "Component")):
