@@ -13,7 +13,7 @@ from fmpy.ssp.ssd import read_ssd
 from lxml import etree
 
 from auvcosim.build import ROOT, systems
-from auvcosim.master import Simulator
+from auvcosim.master import Simulator, simulate
 from auvcosim.master.archive import Workspace
 from auvcosim.master.ssd import parse_ssd
 from auvcosim.master.system import validate_path
@@ -199,3 +199,49 @@ def test_rebind_ssp_names_what_is_wrong_with_its_input(ssp_dir, tmp_path):
     with pytest.raises(ValueError, match="cut.ssp: has no entry 'resources/variants/C-pid/plant.ssv'"):
         rebind_ssp(tmp_path / "cut.ssp", "C-pid", tmp_path / "o.ssp")
     assert not (tmp_path / "o.ssp").exists() and not (tmp_path / "o.ssp.partial").exists()
+
+
+_ECOS = """
+import os, sys
+from ecospy import EcosSimulation
+with EcosSimulation(ssp_path=sys.argv[1], step_size=1e-3) as sim:
+    sim.init(parameter_set=None if sys.argv[2] == "-" else sys.argv[2])
+    sim.step(int(sys.argv[3]))
+    print("psi", repr(sim.get_real("plant::psi")))
+    sim.terminate()
+sys.stdout.flush()
+os._exit(0)
+"""
+
+
+def test_ecos_applies_the_bound_variant_by_name_and_a_rebound_one(ssp_dir, tmp_path):
+    """Ecos (a subprocess each: ecos prints to stdout, and a host failure must not end the session)."""
+    import subprocess
+    import sys
+
+    probe = subprocess.run([sys.executable, "-c", "import ecospy"], capture_output=True, text=True, timeout=120)
+    if probe.returncode != 0:
+        pytest.skip(f"ecospy cannot be loaded: {(probe.stderr.strip().splitlines() or ['?'])[-1]}")
+    script = tmp_path / "ecos_run.py"
+    script.write_text(_ECOS)
+    heading = ssp_dir / "heading.ssp"
+    pid = rebind_ssp(heading, "C-pid", tmp_path / "heading-C-pid.ssp")
+
+    def ecos(ssp, name):
+        r = subprocess.run(
+            [sys.executable, str(script), str(ssp), name, "2000"], capture_output=True, text=True, timeout=300
+        )
+        assert r.returncode == 0, r.stdout[-2000:] + r.stderr[-2000:]
+        return float([line for line in r.stdout.splitlines() if line.startswith("psi ")][-1].split()[1])
+
+    def ours(name):
+        r = simulate(heading, name, stop_time=2.0, algorithm="jacobi", record=["plant.psi"])  # ecos is Jacobi
+        return float(r["plant.psi"][-1])
+
+    canonical = ecos(heading, "C-asmc-do-aw-robust-bl")
+    assert canonical == pytest.approx(ours("C-asmc-do-aw-robust-bl"), rel=0, abs=1e-12)
+    rebound = ecos(pid, "C-pid")
+    assert rebound == pytest.approx(ours("C-pid"), rel=0, abs=1e-12)
+    assert abs(rebound - canonical) > 1e-3  # the two variants differ: the name reached the FMUs
+    # Ecos sees only bound sets: an unbound variant's name applies nothing, as no name does
+    assert ecos(heading, "C-pid") == ecos(heading, "-")
