@@ -9,9 +9,9 @@ period 100 s, high first), so the system needs no extra source component. Connec
     actuator.du_r    -> controller.du
 
 Variants (parameter sets): see :func:`auvcosim.models.params.variants`. The canonical one,
-``C-asmc-do-aw-robust-bl`` (the paper's proposed law, reading C), is the one ParameterBinding of
-each component, so every SSP 1.0 importer runs it; the others are listed per component for our
-master (:mod:`.sspwriter`).
+``C-asmc-do-aw-robust-bl`` (ASMC + observer + anti-windup, robust mode, boundary layer, reading C;
+the default of ``auvcosim run``), is the one ParameterBinding of each component, so every SSP 1.0
+importer runs it; the others are listed per component for our master (:mod:`.sspwriter`).
 """
 
 from ..fmi.spec import UNITS
