@@ -312,8 +312,7 @@ def test_the_step_limit_gives_the_count_and_how_to_raise_it(heading_ssp, tmp_pat
     line = _one_line_error(run("run", heading_ssp, "--step", "1e-300", cwd=tmp_path), 2)
     assert "is 2e+302 macro steps" in line
     limited = {"AUVCOSIM_MAX_STEPS": "10"}
-    # the system's own 200 s exceed the limit too: the system, not the option, is refused (exit 1)
-    line = _one_line_error(run("run", heading_ssp, "--stop-time", "0.02", cwd=tmp_path, env=limited), 1)
+    line = _one_line_error(run("run", heading_ssp, "--stop-time", "0.02", cwd=tmp_path, env=limited), 2)
     assert "is 20 macro steps, more than the limit of 10" in line
     out = run("run", heading_ssp, "--stop-time", "0.01", cwd=tmp_path, env=limited)
     assert out.returncode == 0 and "11 rows" in out.stdout, out.stderr

@@ -8,8 +8,10 @@
     auvcosim campaign run SPEC --out DIR [--samples N] [--stop-time T] [--workers N | --scheduler ADDRESS]
     auvcosim campaign report DIR [--out REPORT_DIR]
 
-Every error is a message on stderr and a non-zero exit status (2 for bad arguments, 1 for a
-system or run that fails); no traceback is shown for expected errors. Output paths are checked
+Every error is a message on stderr and a non-zero exit status: 2 for bad arguments and for a
+system or options refused before anything runs, 1 for a run or build that fails (and for
+``validate`` finding problems), 124 for ``--timeout``, 130/143 for SIGINT/SIGTERM; no traceback
+is shown for expected errors. Output paths are checked
 before any work starts. ``run`` makes the master's whole pre-flight first (the same checks as
 ``validate`` without the schemas) and prints its warnings on stderr as ``auvcosim: warning: ...``.
 The master's limits (extraction size, compression ratio, macro steps) are set through the
@@ -234,9 +236,8 @@ def cmd_run(args):
             _check_writable(path, option)
     # the master's pre-flight (simulate makes it again): refuse before anything runs, say the warnings
     report = validate_system(args.system, limits=limits, **_run_options(args))
-    if report.problems:  # refused before anything runs: exit 2 if the options are wrong, 1 if the system is
-        text = _problems_text(args.system, report.problems, report.details if args.verbose else ())
-        raise CliError(text, EXIT_USAGE if not validate_system(args.system, limits=limits).problems else EXIT_FAILED)
+    if report.problems:  # refused before anything runs (the system or the options): a bad argument
+        raise CliError(_problems_text(args.system, report.problems, report.details if args.verbose else ()), EXIT_USAGE)
     for warning in report.warnings:
         print(f"auvcosim: warning: {warning}", file=sys.stderr)
     bar = ProgressBar(f"run {args.system.name}")
@@ -269,7 +270,8 @@ def cmd_run(args):
         raise CliError(f"interrupted ({signal.Signals(signum).name}){where}", status=128 + signum) from None
     except InvalidSystemError as exc:
         bar.close()
-        raise CliError(_problems_text(args.system, exc.problems, exc.details if args.verbose else ())) from None
+        problems = _problems_text(args.system, exc.problems, exc.details if args.verbose else ())
+        raise CliError(problems, EXIT_USAGE) from None
     except SimulationError as exc:
         bar.close()
         where = _partial_note(args.output)

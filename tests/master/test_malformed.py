@@ -2,7 +2,7 @@
 
 For each case, ``auvcosim run INPUT --output out/result.csv [ARGS]`` is typed in a folder of
 its own, with ``TMPDIR`` pointed at an empty folder and ``MFX_SENTINEL_DIR`` at another (the
-fixture FMU leaves a file there when it is instantiated). Asserted for each: exit status 1,
+fixture FMU leaves a file there when it is instantiated). Asserted for each: exit status 2,
 exactly one line on stderr, ``auvcosim: error: `` and a message containing the case's
 fragment (naming the element), no traceback, nothing instantiated, nothing left in TMPDIR,
 nothing written anywhere (the output folder stays empty, every other file unchanged, no
@@ -110,7 +110,7 @@ def _refusal_problems(case, result, dirs) -> list[str]:
     """What is wrong with how ``auvcosim run`` refused ``case`` (empty if all is well)."""
     lines = [line for line in result["stderr"].splitlines() if line.strip()]
     why = []
-    if result["status"] != 1:
+    if result["status"] != 2:  # refused before anything runs
         why.append(f"exit status {result['status']}")
     if result.get("traceback") or "Traceback" in result["stderr"] + result["stdout"]:
         why.append(f"traceback: {(result.get('traceback') or '')[-800:]}")
@@ -220,7 +220,7 @@ def test_every_malformed_input_is_refused_before_any_fmu_runs(base, tmp_path_fac
     counts = Counter(case.category for case in M.CASES)
     summary = (
         f"{len(M.CASES)} malformed inputs ({', '.join(f'{k} {v}' for k, v in counts.items())}): "
-        f"{len(messages)} refused by 'auvcosim run' with exit status 1 and one message naming the element, "
+        f"{len(messages)} refused by 'auvcosim run' with exit status 2 and one message naming the element, "
         f"before any FMU was instantiated, nothing left in TMPDIR or written; {len(failures)} failures"
     )
     print(summary)

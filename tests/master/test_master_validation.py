@@ -263,7 +263,7 @@ def test_validate_and_the_pre_flight_of_run_are_one_function(fixture_fmus, tmp_p
     monkeypatch.setattr(S, "preflight", spy)
     assert cli.main(["validate", str(folder), *extra]) == 1
     said = capsys.readouterr()
-    assert cli.main(["run", str(folder), "--output", str(tmp_path / "out" / "r.csv"), *extra]) == 1
+    assert cli.main(["run", str(folder), "--output", str(tmp_path / "out" / "r.csv"), *extra]) == 2
     refused = capsys.readouterr()
     stop = extra[1] if extra[:1] == ("--stop-time",) else "1"
     problem = f"experiment: stop time {stop} s is before the start time 2 s"
