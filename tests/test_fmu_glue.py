@@ -20,13 +20,14 @@ def test_cosimulation_logs_no_error_or_fatal(heading_ssp, algorithm):
     assert r.meta["steps"] == 200
 
 
-def test_outputs_read_before_initialization_ends_are_the_start_values(unzipped):
+def test_outputs_read_before_initialization_ends_are_computed_from_the_values_set_so_far(unzipped):
     inst = Instance(unzipped["AttitudeController"])
-    inst.set("angle", 0.3)  # an input with feedthrough to u, before any model exists
-    assert inst.get(["u", "s", "b_hat"]) == [0.0, 0.0, 0.0]
+    inst.set("angle", 0.3)  # an input with feedthrough to u, before the instance's model exists
+    during = inst.get(["u", "s", "b_hat"])
+    assert during[1] == 0.3 * C.ControllerParams().lam  # s = (w - psi_d_dot) + lam*e, e = psi - 0
     inst.exit_init()
-    u, s = inst.get(["u", "s"])
-    assert s != 0.0 and math.isfinite(u)
+    assert inst.get(["u", "s", "b_hat"]) == during
+    assert math.isfinite(during[0])
     inst.free()
 
 

@@ -13,6 +13,9 @@ Var = _spec.Var
 _D = _params.fmu_defaults()["actuator"]
 _CMD = ("delta_r_cmd", "delta_e_cmd", "delta_d_cmd")
 _STOP = {"min": -1.5707963267948966, "max": 1.5707963267948966}  # rad, the largest allowed delta_max
+# at initialization every output is the static map of the commands (the servo states start at its
+# target, so tau_servo and rate_max do not matter there): mixing, dead-zone, saturation, allocation
+_INIT = _CMD + ("layout", "allocation", "m_l", "m_r", "b_l", "b_r", "delta_max")
 
 
 class RudderActuator(_base.ModelSlave):
@@ -96,7 +99,7 @@ class RudderActuator(_base.ModelSlave):
         Var("rate_max", "parameter", "Fin rate limit >= 0, 0 = off", "rad/s", _D["rate_max"], min=0.0),
     ) + tuple(
         # fins and realised deflections never pass the stop delta_max <= pi/2; the deficits are unbounded
-        Var(n, "output", d, "rad", 0.0, depends=_CMD, init_depends=_CMD, **({} if n.startswith("du") else _STOP))
+        Var(n, "output", d, "rad", 0.0, depends=_CMD, init_depends=_INIT, **({} if n.startswith("du") else _STOP))
         for n, d in (
             ("fin1", "Fin 1 deflection (see the fin table in the documentation)"),
             ("fin2", "Fin 2 deflection"),

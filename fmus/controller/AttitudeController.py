@@ -154,6 +154,49 @@ _OUTS = {
     "w_aw": ("rad/s", "Anti-windup compensator state w_aw", ()),
 }
 
+# output -> the parameters its initial value depends on (with the inputs above): the outputs at t0
+# are the law evaluated at the first sample with the initial estimates, so u depends on the gains
+# of every law and on the reference filter; each estimate on its own initial value only
+_INIT_PARAMS = {
+    "u": (
+        "law",
+        "switching",
+        "t_enable",
+        "wn_ref",
+        "lam",
+        "tau",
+        "k",
+        "phi",
+        "kp",
+        "kd",
+        "h1_0",
+        "h2_0",
+        "rho_0",
+        "b_0",
+        "g_0",
+        "D_hat_0",
+        "w_aw_0",
+        "setpoint_source",
+        "square_amplitude",
+    ),
+    "s": ("lam",),
+    "e": (),
+    "r": ("setpoint_source", "square_amplitude"),
+    "psi_d": (),
+    "psi_d_dot": (),
+    "psi_d_ddot": ("wn_ref", "setpoint_source", "square_amplitude"),
+    "h_hat1": ("h1_0",),
+    "h_hat2": ("h2_0",),
+    "b_hat": ("b_0",),
+    "rho_hat": ("rho_0",),
+    "D_hat": ("D_hat_0",),
+    "g_hat": ("g_0",),
+    "mu_hat": ("mu_0",),
+    "c3_hat": ("c3_hat_0",),
+    "w_hat": ("w_hat_0",),
+    "w_aw": ("w_aw_0",),
+}
+
 
 def _param_var(name):
     unit, desc, typ, lo, hi = _PARAMS[name]
@@ -199,7 +242,7 @@ class AttitudeController(_base.ModelSlave):
                 _OUTS[n][0],
                 0.0,
                 depends=_OUTS[n][2],
-                init_depends=_OUTS[n][2] + tuple(_PARAMS),
+                init_depends=_OUTS[n][2] + _INIT_PARAMS[n],
             )
             for n in _ctl.OUTPUT_NAMES
         )

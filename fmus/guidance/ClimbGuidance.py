@@ -92,6 +92,17 @@ _OUTS = {
     "phase": ("1", "0 = depth keeping, 1 = climb (phase of the last sample)", {"min": 0.0, "max": 1.0}),
 }
 
+# output -> the parameters its initial value depends on (with its inputs, _gd.DEPENDS): the first
+# sample at t0 is in the climb phase when t_switch <= t0
+_INIT_PARAMS = {
+    "delta_e_cmd": ("t_switch", "y_d", "k_y", "k_ydot", "k_wz", "depth_law_sign"),
+    "delta_r_cmd": (),
+    "delta_d_cmd": ("k_phi", "k_wx", "roll_law_sign"),
+    "theta_setpoint": ("t_switch", "theta_d", "pre_switch_setpoint"),
+    "psi_setpoint": ("psi_d",),
+    "phase": ("t_switch",),
+}
+
 
 def _param_var(name):
     unit, desc, typ, lo, hi = _PARAMS[name]
@@ -116,7 +127,7 @@ class ClimbGuidance(_base.ModelSlave):
         tuple(Var(n, "input", d, u) for n, (u, d) in _IN.items())
         + tuple(_param_var(n) for n in _gd.param_names())
         + tuple(
-            Var(n, "output", d, u, 0.0, depends=_gd.DEPENDS[n], init_depends=_gd.DEPENDS[n] + tuple(_PARAMS), **b)
+            Var(n, "output", d, u, 0.0, depends=_gd.DEPENDS[n], init_depends=_gd.DEPENDS[n] + _INIT_PARAMS[n], **b)
             for n, (u, d, *extra) in _OUTS.items()
             for b in (extra[0] if extra else {},)
         )

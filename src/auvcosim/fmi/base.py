@@ -20,7 +20,10 @@ input, or a parameter before the end of initialization; a bad one is logged with
 and type and the whole call changes nothing (a get returns zeros). Outputs are computed lazily,
 by group, only when read, and at most once per change: a doStep marks every group stale, a set
 marks stale only the groups with an output that depends on a set input (the declared
-dependencies). Inputs are checked once per doStep (one float sum; the culprit is looked up only
+dependencies). Before initialization ends, an output read is computed from a model made for
+that read from the start values, parameters and inputs set so far (FMI 2.0 makes the initial
+unknowns readable in Initialization Mode; see :meth:`ModelSlave._refresh`). Inputs are checked once
+per doStep (one float sum; the culprit is looked up only
 when it is not finite); the model's step then runs without checking them again.
 
 Error policy. pythonfmu 0.7 turns every Python exception escaping an FMI call into fmi2Fatal,
@@ -259,7 +262,9 @@ class ModelSlave(Fmi2Slave):
         self._initialized = False
         self._t0 = 0.0
         self._compute = ()  # one function per output group, set with the model
-        self._stale = [False] * t.n_groups  # outputs show their start values until a model exists
+        # until initialization ends every group stays stale: each read computes it afresh from the
+        # values set so far (see _refresh), whichever path (pythonfmu or the C layer) set them
+        self._stale = [True] * t.n_groups
         self._step = None
         self._set_plans = t.set_plans[0]
         _CREATED[threading.get_ident()] = weakref.ref(self)
@@ -421,12 +426,32 @@ class ModelSlave(Fmi2Slave):
             return [_CONVERT[typ]()] * len(vrs)
 
     def _refresh(self, g):
-        """Compute output group ``g`` from the model and the current inputs (without a model, before
-        initialization ends or after a failure, the outputs keep their start or last values)."""
-        self._stale[g] = False
+        """Compute output group ``g`` from the model and the current inputs.
+
+        Before initialization ends (instantiated state, Initialization Mode) there is no model
+        yet: the group is computed from a model made for this read only from the start values,
+        parameters and inputs set so far, at the start time of setupExperiment, exactly the model
+        fmi2ExitInitializationMode will make from the same values, and the group stays stale (a
+        set through the C layer's fast path marks only the groups with declared feedthrough).
+        The throw-away model changes nothing: the run starts from the model made at the end of
+        initialization. While the values set so far do not make a model (a parameter out of its
+        range, reported when initialization ends), the group shows its start values. After a
+        failure the outputs keep their last values.
+        """
         if self._compute:
+            self._stale[g] = False
             vals = self._vals
             vals[self._tab.slices[g]] = self._compute[g](vals[self._tab.inputs])
+        elif not self._initialized and self._error is None:
+            vals = self._vals
+            try:
+                model = self.make_model(self.values(), self._t0)
+            except ParameterError:
+                vals[self._tab.slices[g]] = self._tab.starts[self._tab.slices[g]]
+                return
+            vals[self._tab.slices[g]] = self.output_functions(model)[g](vals[self._tab.inputs])
+        else:
+            self._stale[g] = False
 
     def get_real(self, vrs):  # the hot path: _get("Real", ...) written out
         try:
@@ -548,7 +573,8 @@ class ModelSlave(Fmi2Slave):
         self._set_plans = t.set_plans[1 if self._initialized else 0]
         if model is None:
             self._model, self._compute, self._step = None, (), None
-            self._stale = [False] * t.n_groups
+            # not initialized yet: outputs computed at each read (see _refresh); unusable: kept
+            self._stale = [error is None and not self._initialized] * t.n_groups
         else:
             self._install(model)
         return None
