@@ -494,7 +494,9 @@ def test_two_instances_do_not_interfere_and_reset_starts_over(unzipped_models3):
     alone.exit_init()
     assert [_plant_step(alone, k) for k in range(100)] == run_a != run_b
     alone.fmu.reset()  # fmi3Reset: back to the instantiated state (a new Python instance)
-    assert alone.get("psi") == 0.0 and alone.get("time") == 0.0 and alone.get("delta_r") == 0.0
+    # a fresh instance: the start values (the output psi is computed from the start value of psi0)
+    start = fmu_defaults()["plant"]["psi0"]
+    assert alone.get("psi") == start and alone.get("time") == 0.0 and alone.get("delta_r") == 0.0
     alone.fmu.enterInitializationMode()
     alone.set("psi0", 0.1)
     alone.exit_init()
