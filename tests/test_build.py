@@ -48,6 +48,8 @@ def test_fmus_built_by_three_interpreters_are_byte_identical(fmu_dir, fmu_platfo
     path_dir = tmp_path / "path"
     path_dir.mkdir()
     (path_dir / "pythonfmu").symlink_to(Path(pythonfmu.__file__).parent)
+    for info in Path(pythonfmu.__file__).parent.parent.glob("pythonfmu-*.dist-info"):  # its LICENSE, bundled
+        (path_dir / info.name).symlink_to(info)
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONHOME", "VIRTUAL_ENV")}
     env["PYTHONPATH"] = os.pathsep.join([str(ROOT / "src"), str(path_dir)])
     env["PYTHONDONTWRITEBYTECODE"] = "1"

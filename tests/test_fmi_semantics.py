@@ -89,3 +89,15 @@ def test_declared_dependencies_equal_the_measured_ones(unzipped, name):
         extra = JUSTIFIED.get((name, out), {"init": set(), "outputs": set()})
         assert dfeed[out] == feed[out] | extra["outputs"], f"{name}.{out}: Outputs dependencies"
         assert dinit[out] == init[out] | extra["init"], f"{name}.{out}: InitialUnknowns dependencies"
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_sample_and_hold_outputs_are_declared_discrete(unzipped, name):
+    """The controller and the guidance hold every output between samples: variability discrete,
+    which FMI 2.0 allows for Real outputs in Co-Simulation (a master must not extrapolate them);
+    the plants and the actuator are continuous."""
+    from fmpy import read_model_description
+
+    md = read_model_description(str(unzipped[name]))
+    outs = {v.variability for v in md.modelVariables if v.causality == "output"}
+    assert outs == ({"discrete"} if name in ("AttitudeController", "ClimbGuidance") else {"continuous"})

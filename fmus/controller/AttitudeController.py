@@ -213,6 +213,7 @@ class AttitudeController(_base.ModelSlave):
         "disturbance observer (26)-(30), ASMC + observer + anti-windup (36)-(39); literal or "
         "robust; sampled with zero-order hold"
     )
+    SAMPLED = True  # every output is held between samples (sample-and-hold, zero-order hold)
     VARIABLES = (
         (
             Var("angle", "input", "Measured angle (psi for yaw, theta for pitch)", "rad"),

@@ -123,6 +123,7 @@ class ClimbGuidance(_base.ModelSlave):
         "0.2 omega_z) before t_switch, the pitch controller's u after; roll PD delta_d = "
         "s_phi*(-0.5 phi + 0.1 omega_x); pitch and yaw setpoints; sampled with zero-order hold"
     )
+    SAMPLED = True  # every output is held between samples (sample-and-hold, zero-order hold)
     VARIABLES = (
         tuple(Var(n, "input", d, u) for n, (u, d) in _IN.items())
         + tuple(_param_var(n) for n in _gd.param_names())

@@ -30,7 +30,6 @@ output, so an FMU built with another gcc has the same GUID and another binary.
 """
 
 import hashlib
-import html
 import os
 import re
 import shutil
@@ -194,7 +193,8 @@ def model_description(cls, name, guid, source_hash):
         if v.kind == "parameter":
             attrs.update(causality="parameter", variability="fixed", initial="exact")
         else:
-            attrs.update(causality=v.kind, variability="continuous" if v.type == "Real" else "discrete")
+            continuous = v.type == "Real" and not (getattr(cls, "SAMPLED", False) and v.kind == "output")
+            attrs.update(causality=v.kind, variability="continuous" if continuous else "discrete")
         sv = ET.SubElement(mv, "ScalarVariable", attrs)
         tattrs = {}
         if v.type == "Real":
@@ -225,33 +225,60 @@ def model_description(cls, name, guid, source_hash):
     return root
 
 
-def documentation_html(cls, name, readme_text):
-    """documentation/index.html: the readme (equations) and the variable table."""
-    rows = []
-    for vr, v in enumerate(cls.VARIABLES):
-        rng = v.bounds_text()  # open bounds in parentheses: stated here, checked by the FMU, not declared
-        start = "" if v.kind == "output" else html.escape(_fmt(v.start, v.type))
-        rows.append(
-            f"<tr><td>{html.escape(v.name)}</td><td>{vr}</td><td>{v.kind}</td><td>{v.type}</td>"
-            f"<td>{html.escape(v.unit)}</td><td>{start}</td><td>{html.escape(rng)}</td>"
-            f"<td>{html.escape(v.description)}</td></tr>"
-        )
-    return (
-        '<!DOCTYPE html>\n<html><head><meta charset="utf-8"><title>'
-        + html.escape(name)
-        + "</title><style>body{font-family:sans-serif;max-width:60em}td,th{border:1px solid #ccc;"
-        "padding:2px 6px}table{border-collapse:collapse}pre{background:#f6f6f6;padding:8px}</style>"
-        "</head><body>\n<h1>"
-        + html.escape(name)
-        + "</h1>\n<p>"
-        + html.escape(cls.description)
-        + "</p>\n<h2>Readme (equations by the paper's numbers)</h2>\n<pre>"
-        + html.escape(readme_text)
-        + "</pre>\n<h2>Variables</h2>\n<table><tr><th>name</th><th>vr</th><th>causality</th><th>type</th>"
-        "<th>unit</th><th>start</th><th>range</th><th>description</th></tr>\n"
-        + "\n".join(rows)
-        + "\n</table>\n</body></html>\n"
-    ).encode("utf-8")
+def documentation_html(cls, name, readme_text, md_bytes):
+    """documentation/index.html: title, description, the readme's equations, and the variables and
+    units of the model description ``md_bytes`` (:mod:`auvcosim.fmudoc`)."""
+    from .fmudoc import index_html
+
+    return index_html(name, "2.0", cls.description, readme_text, md_bytes)
+
+
+LICENSES = "documentation/licenses"  # the FMI 3.0 folder of licence texts (FMI 2.0 FMUs use the same)
+#: the licence attribute of the FMI 2.0 model descriptions (the FMI 3.0 ones: auvcosim.fmi3.adapter)
+LICENSE_FMI2 = "MIT (model); bundled: pythonfmu MIT, cppfmu MPL-2.0; see documentation/licenses"
+CPPFMU_NOTICE = """cppfmu - Mozilla Public License, version 2.0 (MPL-2.0)
+
+The library in this FMU's binaries/<platform>/ folder that {wrapper} built (its C++ FMI
+export layer, shipped as {shipped}) contains cppfmu, a C++ wrapper of the FMI C API by
+the cppfmu authors (SINTEF Ocean and others), distributed under the Mozilla Public License,
+version 2.0.
+
+  Licence text: https://mozilla.org/MPL/2.0/
+  Source of cppfmu: https://github.com/viproma/cppfmu
+  Source of the export layer that includes it: {wrapper_source}
+
+cppfmu is used unmodified as the wrapper ships it; its source files carry the MPL-2.0 notice
+"This Source Code Form is subject to the terms of the Mozilla Public License, v. 2.0. If a copy
+of the MPL was not distributed with this file, You can obtain one at https://mozilla.org/MPL/2.0/."
+The rest of this FMU is under the licences of the other files in this folder.
+"""
+
+
+def _license_text(dist_name):
+    """The licence file of the installed distribution ``dist_name`` (its dist-info), as bytes."""
+    from importlib import metadata
+
+    try:
+        dist = metadata.distribution(dist_name)
+    except metadata.PackageNotFoundError:
+        raise BuildError(f"{dist_name} is not installed; its licence text cannot be bundled") from None
+    files = sorted(str(f) for f in (dist.files or ()) if Path(str(f)).name.upper().startswith(("LICENSE", "LICENCE")))
+    if not files:
+        raise BuildError(f"{dist_name}: no LICENSE file in its installed metadata")
+    return Path(dist.locate_file(files[0])).read_bytes()
+
+
+def license_entries(bundled, wrapper, wrapper_source, shipped):
+    """(archive path, bytes) of ``documentation/licenses/``: this project's licence (MIT), the
+    licence of every bundled distribution (``bundled``, names as installed, from their dist-info)
+    and the MPL-2.0 notice of cppfmu, which the C++ export layer of ``wrapper`` contains."""
+    ours = ROOT / "LICENSE"
+    out = [(f"{LICENSES}/LICENSE-auvcosim.txt", ours.read_bytes() if ours.is_file() else _license_text("auvcosim"))]
+    for dist_name in bundled:
+        out.append((f"{LICENSES}/LICENSE-{dist_name}.txt", _license_text(dist_name)))
+    notice = CPPFMU_NOTICE.format(wrapper=wrapper, wrapper_source=wrapper_source, shipped=shipped)
+    out.append((f"{LICENSES}/NOTICE-cppfmu-MPL-2.0.txt", notice.encode("utf-8")))
+    return out
 
 
 def _guid(entries, extra=b""):
@@ -415,9 +442,12 @@ def build_fmu(name, out_dir, validate=True, patch=None, script=None, platforms=N
     readme = script.parent / "readme.md"
     if not readme.is_file():
         raise BuildError(f"{name}: {readme} is missing (each FMU folder documents its equations)")
-    entries.append(("documentation/index.html", documentation_html(cls, name, readme.read_text("utf-8"))))
     placeholder = "{00000000-0000-0000-0000-000000000000}"
     md0 = ET.tostring(model_description(cls, name, placeholder, shash), encoding="utf-8", xml_declaration=True)
+    entries.append(("documentation/index.html", documentation_html(cls, name, readme.read_text("utf-8"), md0)))
+    entries += license_entries(
+        ("pythonfmu",), "pythonfmu", "https://github.com/NTNU-IHB/PythonFMU", f"binaries/<platform>/{name}_pythonfmu.*"
+    )
     guid = _guid(entries + [("modelDescription.xml", md0)], _shim.source_digest())
     md = md0.replace(placeholder.encode(), guid.encode())
     entries.append(("modelDescription.xml", md + b"\n"))

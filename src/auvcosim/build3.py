@@ -26,7 +26,7 @@ import zipfile
 from dataclasses import dataclass
 from pathlib import Path
 
-from .build import BuildError, rewrite_imports
+from .build import BuildError, license_entries, rewrite_imports
 
 ROOT = Path(__file__).resolve().parents[2]
 PACKAGE = Path(__file__).resolve().parent
@@ -207,8 +207,8 @@ def _documentation_text(script, readme):
 
         for model in models:
             fmi2_readme = (ROOT / FMU_SOURCES[model.decode()]).parent / "readme.md"
-            text += "\n\n---- the model (the readme of the FMI 2.0 FMU " + model.decode() + ") ----\n\n"
-            text += fmi2_readme.read_text("utf-8")
+            body = fmi2_readme.read_text("utf-8").split("\n", 1)[-1]  # without its title line
+            text += "\n\n## The model (as in the FMI 2.0 FMU " + model.decode() + ")\n\n" + body
     return text
 
 
@@ -259,9 +259,16 @@ def build_fmu3(name, out_dir, validate=True, script=None):
                 for i in z.infolist()
                 if not i.is_dir() and i.filename != "modelDescription.xml" and "__pycache__" not in i.filename
             ]
-    entries.append(("documentation/index.html", documentation_html(cls, name, _documentation_text(script, readme))))
     tool = f"auvcosim build_fmus.py (pythonfmu3 {pythonfmu3.__version__}) source {shash[:16]}"
     md0 = to_bytes(model_description(cls, name, PLACEHOLDER, tool))
+    doc = documentation_html(cls, name, _documentation_text(script, readme), md0)
+    entries.append(("documentation/index.html", doc))
+    entries += license_entries(
+        ("pythonfmu3", "pythonfmu"),
+        "pythonfmu3",
+        "https://github.com/stephensmith25/PythonFMU3",
+        "binaries/<platform>/" + name + ".*",
+    )
     tok = token(entries + [("modelDescription.xml", md0)])
     entries.append(("modelDescription.xml", md0.replace(PLACEHOLDER.encode(), tok.encode())))
     path = out_dir / f"{name}.fmu"

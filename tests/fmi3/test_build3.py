@@ -77,7 +77,7 @@ def test_archive_has_documentation_and_no_timestamps(fmi3_dir):
         doc = z.read("documentation/index.html").decode()
         xml = z.read("modelDescription.xml").decode()
     assert "binaries/x86_64-linux/ArrayProbe3.so" in names
-    assert "<td>fin</td><td>5</td><td>output</td><td>Float64</td><td>4</td>" in doc
+    assert "<tr><td>fin</td><td>output</td><td>continuous</td><td>Float64[4]</td>" in doc
     assert "generationDateAndTime" not in xml
 
 
@@ -233,8 +233,9 @@ def test_fmi3_fmus_built_by_three_interpreters_are_byte_identical(fmi3_dir, mode
     path_dir.mkdir()
     (path_dir / "pythonfmu3").symlink_to(Path(pythonfmu3.__file__).parent)
     (path_dir / "pythonfmu").symlink_to(Path(pythonfmu.__file__).parent)
-    for info in Path(pythonfmu.__file__).parent.parent.glob("pythonfmu-*.dist-info"):  # its LICENSE
-        (path_dir / info.name).symlink_to(info)
+    for pkg, dist in ((pythonfmu, "pythonfmu"), (pythonfmu3, "pythonfmu3")):  # their metadata and LICENSE
+        for info in Path(pkg.__file__).parent.parent.glob(f"{dist}-*.dist-info"):
+            (path_dir / info.name).symlink_to(info)
     root = Path(__file__).resolve().parents[2]
     env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONHOME", "VIRTUAL_ENV")}
     env["PYTHONPATH"] = os.pathsep.join([str(root / "src"), str(path_dir)])

@@ -59,3 +59,12 @@ def test_declared_dependencies_equal_the_measured_ones(unzipped_models3, name):
         extra = JUSTIFIED.get((name, out), {"init": set(), "outputs": set()})
         assert dfeed[out] == feed[out] | extra["outputs"], f"{name}.{out}: Output dependencies"
         assert dinit[out] == init[out] | extra["init"], f"{name}.{out}: InitialUnknown dependencies"
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_sample_and_hold_outputs_are_declared_discrete(unzipped_models3, name):
+    from fmpy import read_model_description
+
+    md = read_model_description(str(unzipped_models3[name]))
+    outs = {v.variability for v in md.modelVariables if v.causality == "output"}
+    assert outs == ({"discrete"} if name in ("AttitudeController", "ClimbGuidance") else {"continuous"})

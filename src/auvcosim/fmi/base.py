@@ -240,8 +240,13 @@ class ModelSlave(Fmi2Slave):
     VARIABLES = ()
     OUTPUT_GROUPS = None
     MODEL_STATE = None
+    #: True for a sample-and-hold model: its outputs change only at communication points (at its
+    #: sample instants), so the Real outputs are declared variability="discrete" (FMI 2.0 allows
+    #: discrete Real outputs in Co-Simulation) and a master does not extrapolate them
+    SAMPLED = False
     author = "auvcosim contributors"
-    license = "MIT"
+    # the texts are in the FMU's documentation/licenses/ (src/auvcosim/build.py)
+    license = "MIT (model); bundled: pythonfmu MIT, cppfmu MPL-2.0; see documentation/licenses"
     version = "0.1.0"
 
     @classmethod
@@ -282,7 +287,9 @@ class ModelSlave(Fmi2Slave):
                 var = cls(
                     v.name,
                     causality=Fmi2Causality.input if v.kind == "input" else Fmi2Causality.output,
-                    variability=Fmi2Variability.continuous if v.type == "Real" else Fmi2Variability.discrete,
+                    variability=Fmi2Variability.continuous
+                    if v.type == "Real" and not (self.SAMPLED and v.kind == "output")
+                    else Fmi2Variability.discrete,
                     description=v.description,
                 )
             self.register_variable(var)

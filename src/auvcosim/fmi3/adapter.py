@@ -210,7 +210,8 @@ class Fmi3Slave(_PyFmi3Slave):
     ARRAYS: tuple = ()
     VARIABLES: tuple = ()
     author = "auvcosim contributors"
-    license = "MIT"
+    # the texts are in the FMU's documentation/licenses/ (src/auvcosim/build3.py)
+    license = "MIT (model); bundled: pythonfmu3 MIT, pythonfmu MIT, cppfmu MPL-2.0; see documentation/licenses"
     version = "0.1.0"
     description = ""
 

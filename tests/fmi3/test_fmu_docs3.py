@@ -1,0 +1,18 @@
+"""documentation/index.html and documentation/licenses/ of the five FMI 3.0 FMUs."""
+
+import pytest
+from fmu_docs import check_documentation, check_licenses
+
+NAMES = ("AuvHeadingPlant", "RudderActuator", "AttitudeController", "Auv6DofPlant", "ClimbGuidance")
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_documentation_is_html_with_the_model_descriptions_variables(models3_dir, name):
+    check_documentation(models3_dir / f"{name}.fmu", name)
+
+
+@pytest.mark.parametrize("name", NAMES)
+def test_licence_texts_of_everything_bundled(models3_dir, name):
+    # pythonfmu3 (its Python package, binaries with cppfmu, sources/) and the pythonfmu modules the
+    # FMI 2.0 glue imports
+    check_licenses(models3_dir / f"{name}.fmu", ("pythonfmu3", "pythonfmu"))
