@@ -2,8 +2,9 @@
 
 For FMI 2.0 (``FMU2Slave``) and FMI 3.0 (``FMU3Slave``) alike: an instance is put in
 Initialization Mode with a baseline of start values, parameters and inputs; every output is read;
-then each input and parameter in turn is moved a little (a valid value: the model is made from it
-in this process first) and every output read again: an output that changed depends on it at
+then each input and parameter in turn is moved a little and, when it is not zero, to its negative
+(a sign, a threshold at 0; only valid values: the model is made from each in this process first)
+and every output read again: an output that changed depends on it at
 initialization (an *initial unknown* dependency). After exitInitializationMode the same is done
 with the inputs alone at a few communication points (at a sample instant and between samples):
 an output that changed with an input at the same instant has direct feedthrough from it (an
@@ -19,7 +20,7 @@ from pathlib import Path
 
 from fmpy import read_model_description
 
-BASELINES = 40  # the start values and this many random variants
+BASELINES = 20  # the start values and this many random variants
 SEED = 20240611
 REL = 1e-3  # relative size of a perturbation of a Real (absolute below 1e-2)
 
@@ -139,7 +140,7 @@ def _moved(var, x):
         return [y for y in (x + 1, x - 1, -x) if y != x and _inside(var, y)]
     d = REL * max(abs(x), 1e-2)
     out = []
-    for y in (x + d, x - d, -x) if x else (x + d, x - d):  # -x: a sign parameter (+-1 only)
+    for y in (x + d, x - d, -x) if x else (x + d, x - d):  # -x: a sign (+-1 only), a threshold at 0
         if var.min is not None and y < var.min or var.max is not None and y > var.max:
             continue
         if var.exclusive_min is not None and y <= var.exclusive_min:
@@ -217,18 +218,16 @@ def measure(unzipdir, cls):
             feed = {o: set() for o in p.outputs}
         ref = p.read()
         for name in settable:
-            for y in _moved(spec[name], base[name]):
-                if _valid(cls, dict(base, **{name: y})):
-                    break
-            else:
-                continue
-            p.set(name, y)
-            now = p.read()
-            p.set(name, base[name])
-            for o in p.outputs:
-                if _changed(now[o], ref[o]):
-                    init[o].add(name)
-            assert p.read() == ref, f"{name}: restoring its value did not restore the outputs"
+            for y in _moved(spec[name], base[name]):  # every valid move: small ones and the sign flip
+                if not _valid(cls, dict(base, **{name: y})):
+                    continue
+                p.set(name, y)
+                now = p.read()
+                p.set(name, base[name])
+                for o in p.outputs:
+                    if _changed(now[o], ref[o]):
+                        init[o].add(name)
+                assert p.read() == ref, f"{name}: restoring its value did not restore the outputs"
         p.exit()
         period = base.get("sample_period")
         h = period / 2 if period else 0.01

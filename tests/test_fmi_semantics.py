@@ -12,11 +12,7 @@ NAMES = ("AuvHeadingPlant", "RudderActuator", "AttitudeController", "Auv6DofPlan
 
 # declared dependencies that the perturbation cannot show, each with the reason it is declared:
 # (FMU, output) -> {"init": names, "outputs": names}
-JUSTIFIED = {
-    # surfaced is 1 only when the initial height y0 is at or above the surface (y0 >= 0); the
-    # perturbation around valid submerged starts never crosses it
-    ("Auv6DofPlant", "surfaced"): {"init": {"y0"}, "outputs": set()},
-}
+JUSTIFIED: dict = {}  # none: every declared dependency is measured
 
 
 @pytest.fixture(params=["fast", "forwarded"])

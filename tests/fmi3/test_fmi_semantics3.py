@@ -11,11 +11,7 @@ from auvcosim.models import params as P
 NAMES = ("AuvHeadingPlant", "RudderActuator", "AttitudeController", "Auv6DofPlant", "ClimbGuidance")
 
 # declared dependencies the perturbation cannot show (the same as FMI 2.0's, tests/test_fmi_semantics.py)
-JUSTIFIED = {
-    # surfaced is 1 only when the initial height y0 is at or above the surface; the perturbation
-    # around valid submerged starts never crosses it
-    ("Auv6DofPlant", "surfaced"): {"init": {"y0"}, "outputs": set()},
-}
+JUSTIFIED: dict = {}  # none: every declared dependency is measured
 
 
 def test_plant_reads_its_initial_state_in_initialization_mode(unzipped_models3):

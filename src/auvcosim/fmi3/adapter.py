@@ -25,9 +25,10 @@ repeated here. What this class adds:
   so the model is first made at t0 = 0 s, and the first ``fmi3DoStep`` takes its
   ``currentCommunicationPoint`` as the start time: if it is not 0, the model is made again from
   the inputs and parameters it was first made from, with that t0, and the current inputs are set
-  again. Outputs read between the end of initialization and that first step come from the model
-  made at t0 = 0 (they differ from a start at t0 only where an output depends on time: the
-  plant's disturbance ``d``, the first sample of the controller and the guidance);
+  again. Outputs read in Initialization Mode (computed by the FMI 2.0 glue from the values set so
+  far) and between the end of initialization and that first step come from a model made at
+  t0 = 0 (they differ from a start at t0 only where an output depends on time: the plant's
+  disturbance ``d``, the first sample of the controller and the guidance);
 * the FMU state: the FMI 2.0 glue's state plus this adapter's (time, start time, whether the
   first step was taken, the values the model was first made from), serialized in the format of
   :mod:`auvcosim.fmi.state` under an identity ``<modelIdentifier>@fmi3:<hash12>``, so an
