@@ -72,7 +72,19 @@ def test_a_parameter_the_model_refuses_shows_start_values_until_it_is_fixed(unzi
     p.set("c3", 1.0)
     assert p.read()["psi"] == (0.3,)
     p.exit()
-    assert p.messages == [] or all("Error" not in str(m) for m in p.messages)
+    p.step(0.0, 0.001)  # fmpy raises on fmi2Discard: the instance is usable
+    assert p.read()["psi"][0] != 0.3  # it moved (w0 = 3 deg/s)
+    p.free()
+
+
+def test_a_state_saved_in_initialization_mode_restores_what_the_outputs_show(unzipped, path):
+    p = Probe(unzipped["AuvHeadingPlant"], {"psi0": 0.3})
+    saved = p.fmu.getFMUstate()
+    p.set("psi0", -0.1)
+    assert p.read()["psi"] == (-0.1,)
+    p.fmu.setFMUstate(saved)
+    assert p.read()["psi"] == (0.3,)
+    p.fmu.freeFMUstate(saved)
     p.free()
 
 

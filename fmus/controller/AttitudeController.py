@@ -155,8 +155,10 @@ _OUTS = {
 }
 
 # output -> the parameters its initial value depends on (with the inputs above): the outputs at t0
-# are the law evaluated at the first sample with the initial estimates, so u depends on the gains
-# of every law and on the reference filter; each estimate on its own initial value only
+# are the law evaluated at the first sample with the initial estimates, so u depends on the law's
+# static gains (PID kp, kd; ASMC lam, tau, k, phi, switching), the initial estimates the law uses,
+# the enable time and the reference, not on the adaptation, observer and anti-windup gains or the
+# projection bounds (they act from the first step on); each estimate on its own initial value only
 _INIT_PARAMS = {
     "u": (
         "law",
