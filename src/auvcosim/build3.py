@@ -263,8 +263,13 @@ def build_fmu3(name, out_dir, validate=True, script=None):
     md0 = to_bytes(model_description(cls, name, PLACEHOLDER, tool))
     doc = documentation_html(cls, name, _documentation_text(script, readme), md0)
     entries.append(("documentation/index.html", doc))
+    # pythonfmu3 always; pythonfmu when its modules are bundled (the model FMUs' FMI 2.0 glue imports them)
+    bundled = ("pythonfmu3", "pythonfmu") if any("/_pythonfmu/" in rel for rel, _ in files) else ("pythonfmu3",)
+    missing = [d for d in bundled if f"{d} MIT" not in (cls.license or "")]
+    if missing:
+        raise BuildError(f"{name}: the license attribute {cls.license!r} does not name {', '.join(missing)}")
     entries += license_entries(
-        ("pythonfmu3", "pythonfmu"),
+        bundled,
         "pythonfmu3",
         "https://github.com/stephensmith25/PythonFMU3",
         "binaries/<platform>/" + name + ".*",
