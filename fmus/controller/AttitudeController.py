@@ -154,6 +154,51 @@ _OUTS = {
     "w_aw": ("rad/s", "Anti-windup compensator state w_aw", ()),
 }
 
+# output -> the parameters its initial value depends on (with the inputs above): the outputs at t0
+# are the law evaluated at the first sample with the initial estimates, so u depends on the law's
+# static gains (PID kp, kd; ASMC lam, tau, k, phi, switching), the initial estimates the law uses,
+# the enable time and the reference, not on the adaptation, observer and anti-windup gains or the
+# projection bounds (they act from the first step on); each estimate on its own initial value only
+_INIT_PARAMS = {
+    "u": (
+        "law",
+        "switching",
+        "t_enable",
+        "wn_ref",
+        "lam",
+        "tau",
+        "k",
+        "phi",
+        "kp",
+        "kd",
+        "h1_0",
+        "h2_0",
+        "rho_0",
+        "b_0",
+        "g_0",
+        "D_hat_0",
+        "w_aw_0",
+        "setpoint_source",
+        "square_amplitude",
+    ),
+    "s": ("lam",),
+    "e": (),
+    "r": ("setpoint_source", "square_amplitude"),
+    "psi_d": (),
+    "psi_d_dot": (),
+    "psi_d_ddot": ("wn_ref", "setpoint_source", "square_amplitude"),
+    "h_hat1": ("h1_0",),
+    "h_hat2": ("h2_0",),
+    "b_hat": ("b_0",),
+    "rho_hat": ("rho_0",),
+    "D_hat": ("D_hat_0",),
+    "g_hat": ("g_0",),
+    "mu_hat": ("mu_0",),
+    "c3_hat": ("c3_hat_0",),
+    "w_hat": ("w_hat_0",),
+    "w_aw": ("w_aw_0",),
+}
+
 
 def _param_var(name):
     unit, desc, typ, lo, hi = _PARAMS[name]
@@ -170,6 +215,7 @@ class AttitudeController(_base.ModelSlave):
         "disturbance observer (26)-(30), ASMC + observer + anti-windup (36)-(39); literal or "
         "robust; sampled with zero-order hold"
     )
+    SAMPLED = True  # every output is held between samples (sample-and-hold, zero-order hold)
     VARIABLES = (
         (
             Var("angle", "input", "Measured angle (psi for yaw, theta for pitch)", "rad"),
@@ -199,7 +245,7 @@ class AttitudeController(_base.ModelSlave):
                 _OUTS[n][0],
                 0.0,
                 depends=_OUTS[n][2],
-                init_depends=_OUTS[n][2] + tuple(_PARAMS),
+                init_depends=_OUTS[n][2] + _INIT_PARAMS[n],
             )
             for n in _ctl.OUTPUT_NAMES
         )

@@ -27,7 +27,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from . import sources
-from .build import BuildError, rewrite_imports
+from .build import BuildError, license_entries, rewrite_imports
 
 ROOT = sources.root()  # holds fmus/ and fmus3/ (the repository, or the wheel's copy)
 PACKAGE = Path(__file__).resolve().parent
@@ -208,8 +208,8 @@ def _documentation_text(script, readme):
 
         for model in models:
             fmi2_readme = (ROOT / FMU_SOURCES[model.decode()]).parent / "readme.md"
-            text += "\n\n---- the model (the readme of the FMI 2.0 FMU " + model.decode() + ") ----\n\n"
-            text += fmi2_readme.read_text("utf-8")
+            body = fmi2_readme.read_text("utf-8").split("\n", 1)[-1]  # without its title line
+            text += "\n\n## The model (as in the FMI 2.0 FMU " + model.decode() + ")\n\n" + body
     return text
 
 
@@ -260,9 +260,21 @@ def build_fmu3(name, out_dir, validate=True, script=None):
                 for i in z.infolist()
                 if not i.is_dir() and i.filename != "modelDescription.xml" and "__pycache__" not in i.filename
             ]
-    entries.append(("documentation/index.html", documentation_html(cls, name, _documentation_text(script, readme))))
     tool = f"auvcosim build_fmus.py (pythonfmu3 {pythonfmu3.__version__}) source {shash[:16]}"
     md0 = to_bytes(model_description(cls, name, PLACEHOLDER, tool))
+    doc = documentation_html(cls, name, _documentation_text(script, readme), md0)
+    entries.append(("documentation/index.html", doc))
+    # pythonfmu3 always; pythonfmu when its modules are bundled (the model FMUs' FMI 2.0 glue imports them)
+    bundled = ("pythonfmu3", "pythonfmu") if any("/_pythonfmu/" in rel for rel, _ in files) else ("pythonfmu3",)
+    missing = [d for d in bundled if f"{d} MIT" not in (cls.license or "")]
+    if missing:
+        raise BuildError(f"{name}: the license attribute {cls.license!r} does not name {', '.join(missing)}")
+    entries += license_entries(
+        bundled,
+        "pythonfmu3",
+        "https://github.com/stephensmith25/PythonFMU3",
+        "binaries/<platform>/" + name + ".*",
+    )
     tok = token(entries + [("modelDescription.xml", md0)])
     entries.append(("modelDescription.xml", md0.replace(PLACEHOLDER.encode(), tok.encode())))
     path = out_dir / f"{name}.fmu"
