@@ -36,6 +36,7 @@ from ..models.controller import (
     SWITCH_BOUNDARY,
     SWITCH_SGN,
 )
+from ..models.sixdof import SECTION6_DEPTH, SECTION6_PHI0, SECTION6_PSI0
 from .sspwriter import ComponentSpec, ConnectionSpec, Connector, SystemSpec
 
 DEG = math.pi / 180.0
@@ -193,7 +194,16 @@ def variant_parameters(name):
     if retuned:
         ctl.update(RETUNED)
     pitch = dict(ctl, wn_ref=0.6) if retuned else dict(ctl)
-    return {"actuator": actuator, "yaw": dict(ctl), "pitch": pitch, "guidance": {"sample_period": CONTROL_PERIOD}}
+    # the Section 6 initial attitude and depth, stated in every variant (the FMU's start values, so
+    # the numbers do not change; a variant that named no plant value left readers to guess them)
+    plant = {"y0": -SECTION6_DEPTH, "psi0": SECTION6_PSI0, "theta0": 0.0, "phi0": SECTION6_PHI0}
+    return {
+        "plant": plant,
+        "actuator": actuator,
+        "yaw": dict(ctl),
+        "pitch": pitch,
+        "guidance": {"sample_period": CONTROL_PERIOD},
+    }
 
 
 def climb_system(variants=None, stop_time=HORIZON):
