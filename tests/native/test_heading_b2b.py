@@ -1,0 +1,380 @@
+"""Back-to-back tests: the C heading plant (native/models/heading.c) against the Python model
+(auvcosim.models.heading), bit for bit.
+
+(a) the Section 5 closed loop of every parameter variant, driven by the Python models: the C plant
+    gets the very inputs the Python plant gets at every step and must give the same outputs;
+(b) property-based: random parameters, initial states, inputs, fixed and variable step sizes;
+(c) every refusal: the C check refuses exactly what the Python check refuses, with the same message.
+
+A difference is reported with the first differing variable, the step and both values as hex floats.
+"""
+
+import ctypes
+import math
+from array import array
+
+import pytest
+
+from auvcosim.models import params as P
+from auvcosim.models.actuator import Actuator, ActuatorParams
+from auvcosim.models.controller import Controller, ControllerParams
+from auvcosim.models.errors import DivergenceError, ParameterError
+from auvcosim.models.heading import HeadingParams, HeadingPlant
+
+try:
+    from hypothesis import HealthCheck, given, settings
+    from hypothesis import strategies as st
+except ImportError:  # the property-based tests need hypothesis (pip install hypothesis)
+    given = None
+
+OUTPUTS = ("psi", "w", "beta", "d")
+PLANT_PARAMS = ("c1", "c2", "c3", "c4", "c5", "c6", "disturbance", "disturbance_scale")
+MSG_LEN = 1024
+
+
+class Params(ctypes.Structure):
+    _fields_ = [
+        ("c1", ctypes.c_double),
+        ("c2", ctypes.c_double),
+        ("c3", ctypes.c_double),
+        ("c4", ctypes.c_double),
+        ("c5", ctypes.c_double),
+        ("c6", ctypes.c_double),
+        ("disturbance", ctypes.c_int),
+        ("disturbance_scale", ctypes.c_double),
+        ("psi0", ctypes.c_double),
+        ("w0", ctypes.c_double),
+        ("beta0", ctypes.c_double),
+        ("n_substeps", ctypes.c_int),
+    ]
+
+
+class State(ctypes.Structure):
+    _fields_ = [
+        ("x", ctypes.c_double * 3),
+        ("t", ctypes.c_double),
+        ("d_valid", ctypes.c_int),
+        ("d_time", ctypes.c_double),
+        ("d_value", ctypes.c_double),
+    ]
+
+
+class Model(ctypes.Structure):
+    _fields_ = [("p", Params), ("s", State)]
+
+
+@pytest.fixture(scope="module")
+def lib(native_lib):
+    lib = native_lib
+    m = ctypes.POINTER(Model)
+    d = ctypes.c_double
+    lib.heading_default_params.argtypes = [ctypes.POINTER(Params)]
+    lib.heading_init.argtypes = [m, ctypes.POINTER(Params), d, ctypes.c_char_p, ctypes.c_size_t]
+    lib.heading_outputs.argtypes = [m, ctypes.POINTER(d)]
+    lib.heading_step.argtypes = [m, d, d, d, d, ctypes.c_char_p, ctypes.c_size_t]
+    lib.heading_disturbance.argtypes = [d, d]
+    lib.heading_disturbance.restype = d
+    lib.heading_model_size.restype = ctypes.c_size_t
+    return lib
+
+
+class CPlant:
+    """The C plant behind the methods of HeadingPlant that the FMU uses."""
+
+    def __init__(self, lib, values, t0=0.0):
+        self.lib = lib
+        self.m = Model()
+        self.out = (ctypes.c_double * 4)()
+        self.msg = ctypes.create_string_buffer(MSG_LEN)
+        p = Params()
+        lib.heading_default_params(ctypes.byref(p))
+        for name, value in values.items():
+            setattr(p, name, value)
+        self.rc = lib.heading_init(ctypes.byref(self.m), ctypes.byref(p), t0, self.msg, MSG_LEN)
+        self.message = self.msg.value.decode()
+
+    def outputs(self):
+        self.lib.heading_outputs(ctypes.byref(self.m), self.out)
+        return list(self.out)
+
+    def step(self, t, h, delta_r, d_in):
+        rc = self.lib.heading_step(ctypes.byref(self.m), t, h, delta_r, d_in, self.msg, MSG_LEN)
+        return rc, self.msg.value.decode() if rc else ""
+
+
+def hexes(values):
+    return ", ".join(float(v).hex() for v in values)
+
+
+def assert_same_bits(names, c_vals, py_vals, what):
+    """c_vals, py_vals: flat arrays of len(names) values per step; the first difference is reported."""
+    a, b = array("d", c_vals), array("d", py_vals)
+    if a.tobytes() == b.tobytes():
+        return
+    assert len(a) == len(b), f"{what}: {len(a)} C values, {len(b)} Python values"
+    n = len(names)
+    for i in range(len(a)):
+        if array("d", [a[i]]).tobytes() != array("d", [b[i]]).tobytes():
+            pytest.fail(
+                f"{what}: first difference in {names[i % n]} at step {i // n}: "
+                f"C {a[i].hex()} ({a[i]!r}), Python {b[i].hex()} ({b[i]!r})"
+            )
+
+
+def python_plant(values, t0=0.0):
+    return HeadingPlant(
+        HeadingParams(**{k: values[k] for k in PLANT_PARAMS}),
+        psi0=values["psi0"],
+        w0=values["w0"],
+        beta0=values["beta0"],
+        substeps=values["n_substeps"],
+        t0=t0,
+    )
+
+
+def test_struct_layout_matches_the_header(lib):
+    assert ctypes.sizeof(Model) == lib.heading_model_size()
+
+
+def test_default_params_are_the_python_defaults(lib):
+    p = Params()
+    lib.heading_default_params(ctypes.byref(p))
+    py = HeadingParams()
+    for name in PLANT_PARAMS:
+        assert float(getattr(p, name)).hex() == float(getattr(py, name)).hex(), name
+    assert (p.psi0, p.w0, p.beta0, p.n_substeps) == (0.0, 0.0, 0.0, 1)
+
+
+def run_section5(lib, reading, law, mode, switching, horizon, substeps=None):
+    """The Section 5 loop of auvcosim.monolithic with Python models; the C plant shadows the Python one."""
+    prm = P.section5(reading, law, mode, switching)
+    prm["controller"].update(setpoint_source=1, square_amplitude=P.SQUARE_AMPLITUDE, square_period=P.SQUARE_PERIOD)
+    pv = dict(prm["plant"])
+    if substeps is not None:
+        pv["n_substeps"] = substeps
+    plant, cplant = python_plant(pv), CPlant(lib, pv)
+    assert cplant.rc == 0, cplant.message
+    act = Actuator(ActuatorParams(**prm["actuator"]))
+    ctrl = Controller(ControllerParams(**prm["controller"]))
+    act.initialize(0.0, 0.0, 0.0)
+    h = P.SAMPLE_PERIOD
+    n_steps = int(round(horizon / h))
+    py_vals, c_vals = [], []
+    delta = du = 0.0
+    for k in range(n_steps + 1):
+        t = k * h
+        y = plant.outputs()
+        py_vals += (y["psi"], y["w"], y["beta"], y["d"])
+        c_vals += cplant.outputs()
+        if k == n_steps:
+            break
+        inputs = (y["psi"], y["w"], y["beta"], delta, du, 0.0)
+        u = ctrl.output_values(inputs)[0]
+        aout = act.output_values(u, 0.0, 0.0)
+        delta, du = aout[4], aout[7]
+        inputs = (y["psi"], y["w"], y["beta"], delta, du, 0.0)
+        plant.step(t, h, delta, 0.0)
+        assert cplant.step(t, h, delta, 0.0) == (0, "")
+        try:
+            ctrl.step(t, h, inputs)
+        except DivergenceError:  # U1-asmc-do-literal-bl: the law as printed diverges within 10 ms
+            py_vals += plant.outputs().values()
+            c_vals += cplant.outputs()
+            break
+        act.step(t, h, u, 0.0, 0.0)
+    assert_same_bits(OUTPUTS, c_vals, py_vals, f"Section 5 {P.variant_name(reading, law, mode, switching)}")
+    return py_vals
+
+
+@pytest.mark.parametrize("name,reading,law,mode,switching", P.variants(), ids=[v[0] for v in P.variants()])
+def test_section5_every_variant_5s(lib, name, reading, law, mode, switching):
+    vals = run_section5(lib, reading, law, mode, switching, horizon=5.0)
+    assert len(vals) == 4 * 5001 or name == "U1-asmc-do-literal-bl"
+
+
+@pytest.mark.parametrize("variant", ["C-asmc-do-aw-robust-bl", "U1-asmc-do-aw-literal-bl"])
+def test_section5_full_horizon(lib, variant):
+    v = next(v for v in P.variants() if v[0] == variant)
+    vals = run_section5(lib, *v[1:], horizon=P.HORIZON)
+    assert len(vals) == 4 * 200001
+    assert all(math.isfinite(x) for x in vals[-4:])
+
+
+def test_section5_with_substeps(lib):
+    run_section5(lib, "C", 3, 1, 1, horizon=2.0, substeps=7)
+
+
+def test_disturbance_function(lib):
+    for i in range(-2000, 2000):
+        t = i * 0.173
+        for scale in (1.0, math.pi / 180.0, -2.5):
+            c = lib.heading_disturbance(t, scale)
+            from auvcosim.models.heading import disturbance
+
+            assert c.hex() == disturbance(t, scale).hex(), (t, scale)
+
+
+# -- refusals --------------------------------------------------------------------------------------
+def python_refusal(values, t0=0.0):
+    try:
+        python_plant(values, t0)
+    except ParameterError as exc:
+        return str(exc)
+    return None
+
+
+def assert_same_refusal(lib, values, t0=0.0):
+    c = CPlant(lib, values, t0)
+    py = python_refusal(values, t0)
+    if py is None:
+        assert c.rc == 0, f"C refuses what Python accepts: {c.message}"
+    else:
+        assert c.rc == 1, f"C accepts what Python refuses: {py}"
+        assert c.message == py
+    return py
+
+
+def section5_plant():
+    return dict(P.plant_params("C"))
+
+
+BAD_FLOATS = (math.nan, math.inf, -math.inf)
+
+
+@pytest.mark.parametrize("name", ["c1", "c2", "c3", "c4", "c5", "c6", "disturbance_scale", "psi0", "w0", "beta0"])
+@pytest.mark.parametrize("bad", BAD_FLOATS)
+def test_every_non_finite_parameter_refused_with_its_name(lib, name, bad):
+    values = section5_plant()
+    values[name] = bad
+    py = assert_same_refusal(lib, values)
+    assert py is not None and py.startswith(f"{name} = ")
+
+
+@pytest.mark.parametrize("c3", [0.0, -0.0, -1e-300, -5.0, 5e-324])
+def test_c3_must_be_positive(lib, c3):
+    values = section5_plant()
+    values["c3"] = c3
+    py = assert_same_refusal(lib, values)
+    assert (py is None) == (c3 > 0.0)
+
+
+@pytest.mark.parametrize("n", [-1, 0, 1, 2, 100000, 100001, 2**31 - 1])
+def test_n_substeps_range(lib, n):
+    values = section5_plant()
+    values["n_substeps"] = n
+    py = assert_same_refusal(lib, values)
+    assert (py is None) == (1 <= n <= 100000)
+
+
+@pytest.mark.parametrize("t0", [math.nan, math.inf, -math.inf])
+def test_start_time_refused(lib, t0):
+    py = assert_same_refusal(lib, section5_plant(), t0)
+    assert py is not None and py.startswith("t0 = ")
+
+
+@pytest.mark.parametrize(
+    "h,delta_r,d_in",
+    [
+        (0.0, 0.0, 0.0),
+        (-0.0, 0.0, 0.0),
+        (-1e-3, 0.0, 0.0),
+        (math.nan, 0.0, 0.0),
+        (-math.inf, 0.0, 0.0),
+        (1e-3, math.nan, 0.0),
+        (1e-3, 0.0, math.inf),
+        (1e-3, -math.inf, math.nan),
+    ],
+)
+def test_step_refusals_change_nothing(lib, h, delta_r, d_in):
+    values = section5_plant()
+    py, c = python_plant(values), CPlant(lib, values)
+    py.step(0.0, 1e-3, 0.01, 0.0)
+    c.step(0.0, 1e-3, 0.01, 0.0)
+    before = c.outputs()
+    with pytest.raises(ParameterError) as exc:
+        py.step(1e-3, h, delta_r, d_in)
+    assert c.step(1e-3, h, delta_r, d_in) == (1, str(exc.value))
+    assert hexes(c.outputs()) == hexes(before)
+    assert hexes(c.outputs()) == hexes(py.outputs().values())
+
+
+# -- property-based --------------------------------------------------------------------------------
+if given is not None:
+    SETTINGS = settings(
+        max_examples=150, deadline=None, derandomize=True, database=None, suppress_health_check=[HealthCheck.too_slow]
+    )
+    coef = st.floats(-50.0, 50.0, allow_nan=False)
+    plant_values = st.fixed_dictionaries(
+        {
+            "c1": coef,
+            "c2": coef,
+            "c3": st.floats(1e-3, 500.0),
+            "c4": coef,
+            "c5": coef,
+            "c6": coef,
+            "disturbance": st.booleans(),
+            "disturbance_scale": st.floats(-10.0, 10.0),
+            "psi0": st.floats(-4.0, 4.0),
+            "w0": st.floats(-2.0, 2.0),
+            "beta0": st.floats(-1.0, 1.0),
+            "n_substeps": st.integers(1, 12),
+        }
+    )
+    step_inputs = st.tuples(st.floats(-0.3, 0.3), st.floats(-5.0, 5.0))
+
+    @SETTINGS
+    @given(
+        values=plant_values,
+        t0=st.floats(-1e3, 1e3),
+        h=st.floats(1e-5, 0.2),
+        inputs=st.lists(step_inputs, min_size=1, max_size=60),
+    )
+    def test_random_fixed_step(lib, values, t0, h, inputs):
+        check_trajectory(lib, values, t0, [(h, *u) for u in inputs])
+
+    @SETTINGS
+    @given(
+        values=plant_values,
+        t0=st.floats(-1e3, 1e3),
+        steps=st.lists(st.tuples(st.floats(1e-6, 0.5), st.floats(-0.3, 0.3), st.floats(-5.0, 5.0)), max_size=60),
+    )
+    def test_random_variable_step(lib, values, t0, steps):
+        check_trajectory(lib, values, t0, steps)
+
+    @SETTINGS
+    @given(
+        values=st.fixed_dictionaries(
+            {
+                name: st.one_of(
+                    st.floats(),
+                    st.sampled_from([0.0, -0.0, 5e-324, -5e-324, 1e308, math.pi, -1.5]),
+                )
+                for name in ("c1", "c2", "c3", "c4", "c5", "c6", "disturbance_scale", "psi0", "w0", "beta0")
+            }
+        ),
+        n=st.integers(-3, 100003),
+        disturbance=st.booleans(),
+        t0=st.one_of(st.floats(), st.just(0.0)),
+    )
+    def test_random_refusals(lib, values, n, disturbance, t0):
+        values = dict(values, n_substeps=n, disturbance=disturbance)
+        assert_same_refusal(lib, values, t0)
+
+else:
+
+    def test_property_based_needs_hypothesis():
+        pytest.skip("hypothesis is not installed (pip install hypothesis)")
+
+
+def check_trajectory(lib, values, t0, steps):
+    py, c = python_plant(values, t0), CPlant(lib, values, t0)
+    assert c.rc == 0, c.message
+    py_vals, c_vals = list(py.outputs().values()), c.outputs()
+    t = t0
+    for h, delta_r, d_in in steps:
+        py.step(t, h, delta_r, d_in)
+        assert c.step(t, h, delta_r, d_in) == (0, "")
+        py_vals += py.outputs().values()
+        c_vals += c.outputs()
+        t = t + h
+    assert_same_bits(OUTPUTS, c_vals, py_vals, f"random plant {values}, t0 = {t0!r}")
