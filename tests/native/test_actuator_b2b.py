@@ -1,0 +1,324 @@
+"""Back-to-back tests: the C rudder actuator (native/models/actuator.c) against the Python model
+(auvcosim.models.actuator), bit for bit.
+
+(a) the Section 5 closed loop of every parameter variant, driven by the Python models: the C
+    actuator gets the very commands the Python actuator gets at every step and must give the same
+    ten outputs;
+(b) property-based: random layouts, allocations, dead-zones, stops, servo lag and rate limit,
+    commands beyond the stops, fixed and variable step sizes;
+(c) every refusal: the C check refuses exactly what the Python check refuses, with the same message.
+
+A difference is reported with the first differing variable, the step and both values as hex floats.
+"""
+
+import ctypes
+import math
+from array import array
+
+import pytest
+
+from auvcosim.models import params as P
+from auvcosim.models.actuator import Actuator, ActuatorParams
+from auvcosim.models.controller import Controller, ControllerParams
+from auvcosim.models.errors import DivergenceError, ParameterError
+from auvcosim.models.heading import HeadingParams, HeadingPlant
+
+try:
+    from hypothesis import HealthCheck, given, settings
+    from hypothesis import strategies as st
+except ImportError:  # the property-based tests need hypothesis (pip install hypothesis)
+    given = None
+
+OUTPUTS = Actuator.OUTPUT_NAMES
+PARAMS = tuple(ActuatorParams.__dataclass_fields__)
+MSG_LEN = 1024
+
+
+class Params(ctypes.Structure):
+    _fields_ = [
+        ("layout", ctypes.c_int),
+        ("allocation", ctypes.c_int),
+        ("m_l", ctypes.c_double),
+        ("m_r", ctypes.c_double),
+        ("b_l", ctypes.c_double),
+        ("b_r", ctypes.c_double),
+        ("delta_max", ctypes.c_double),
+        ("tau_servo", ctypes.c_double),
+        ("rate_max", ctypes.c_double),
+    ]
+
+
+class Model(ctypes.Structure):
+    _fields_ = [
+        ("p", Params),
+        ("fins", ctypes.c_double * 4),  # actuator_state
+        ("dynamic", ctypes.c_int),
+        ("m", (ctypes.c_double * 3) * 4),
+        ("pinv", (ctypes.c_double * 4) * 3),
+    ]
+
+
+@pytest.fixture(scope="module")
+def lib(native_lib):
+    lib = native_lib
+    m = ctypes.POINTER(Model)
+    d = ctypes.c_double
+    lib.actuator_default_params.argtypes = [ctypes.POINTER(Params)]
+    lib.actuator_init.argtypes = [m, ctypes.POINTER(Params), ctypes.c_char_p, ctypes.c_size_t]
+    lib.actuator_initialize.argtypes = [m, d, d, d]
+    lib.actuator_outputs.argtypes = [m, d, d, d, ctypes.POINTER(d)]
+    lib.actuator_step.argtypes = [m, d, d, d, d, d, ctypes.c_char_p, ctypes.c_size_t]
+    lib.actuator_model_size.restype = ctypes.c_size_t
+    return lib
+
+
+class CActuator:
+    """The C actuator behind the methods of Actuator that the FMU uses."""
+
+    def __init__(self, lib, values):
+        self.lib = lib
+        self.m = Model()
+        self.out = (ctypes.c_double * 10)()
+        self.msg = ctypes.create_string_buffer(MSG_LEN)
+        p = Params()
+        lib.actuator_default_params(ctypes.byref(p))
+        for name, value in values.items():
+            setattr(p, name, value)
+        self.rc = lib.actuator_init(ctypes.byref(self.m), ctypes.byref(p), self.msg, MSG_LEN)
+        self.message = self.msg.value.decode()
+
+    def initialize(self, cmd_r, cmd_e, cmd_d):
+        self.lib.actuator_initialize(ctypes.byref(self.m), cmd_r, cmd_e, cmd_d)
+
+    def output_values(self, cmd_r, cmd_e, cmd_d):
+        self.lib.actuator_outputs(ctypes.byref(self.m), cmd_r, cmd_e, cmd_d, self.out)
+        return list(self.out)
+
+    def step(self, t, h, cmd_r, cmd_e, cmd_d):
+        rc = self.lib.actuator_step(ctypes.byref(self.m), t, h, cmd_r, cmd_e, cmd_d, self.msg, MSG_LEN)
+        return rc, self.msg.value.decode() if rc else ""
+
+    @property
+    def fins(self):
+        return list(self.m.fins)
+
+
+def assert_same_bits(names, c_vals, py_vals, what):
+    """c_vals, py_vals: flat arrays of len(names) values per step; the first difference is reported."""
+    a, b = array("d", c_vals), array("d", py_vals)
+    if a.tobytes() == b.tobytes():
+        return
+    assert len(a) == len(b), f"{what}: {len(a)} C values, {len(b)} Python values"
+    n = len(names)
+    for i in range(len(a)):
+        if array("d", [a[i]]).tobytes() != array("d", [b[i]]).tobytes():
+            pytest.fail(
+                f"{what}: first difference in {names[i % n]} at step {i // n}: "
+                f"C {a[i].hex()} ({a[i]!r}), Python {b[i].hex()} ({b[i]!r})"
+            )
+
+
+def test_struct_layout_matches_the_header(lib):
+    assert ctypes.sizeof(Model) == lib.actuator_model_size()
+
+
+def test_default_params_are_the_python_defaults(lib):
+    p = Params()
+    lib.actuator_default_params(ctypes.byref(p))
+    py = ActuatorParams()
+    for name in PARAMS:
+        assert float(getattr(p, name)).hex() == float(getattr(py, name)).hex(), name
+
+
+@pytest.mark.parametrize("layout", [0, 1])
+def test_mixing_matrices_are_the_python_ones(lib, layout):
+    c, py = CActuator(lib, {"layout": layout}), Actuator(ActuatorParams(layout=layout))
+    assert [list(r) for r in c.m.m] == [list(r) for r in py._m]
+    assert [list(r) for r in c.m.pinv] == [list(r) for r in py._pinv]
+
+
+def run_section5(lib, reading, law, mode, switching, horizon):
+    """The Section 5 loop of auvcosim.monolithic with Python models; the C actuator shadows the Python one."""
+    prm = P.section5(reading, law, mode, switching)
+    prm["controller"].update(setpoint_source=1, square_amplitude=P.SQUARE_AMPLITUDE, square_period=P.SQUARE_PERIOD)
+    pv = prm["plant"]
+    plant = HeadingPlant(
+        HeadingParams(**{k: pv[k] for k in ("c1", "c2", "c3", "c4", "c5", "c6", "disturbance", "disturbance_scale")}),
+        psi0=pv["psi0"],
+        w0=pv["w0"],
+        beta0=pv["beta0"],
+        substeps=pv["n_substeps"],
+    )
+    act, cact = Actuator(ActuatorParams(**prm["actuator"])), CActuator(lib, prm["actuator"])
+    assert cact.rc == 0, cact.message
+    ctrl = Controller(ControllerParams(**prm["controller"]))
+    act.initialize(0.0, 0.0, 0.0)
+    cact.initialize(0.0, 0.0, 0.0)
+    h = P.SAMPLE_PERIOD
+    n_steps = int(round(horizon / h))
+    py_vals, c_vals = [], []
+    delta = du = 0.0
+    for k in range(n_steps):
+        t = k * h
+        y = plant.outputs()
+        inputs = (y["psi"], y["w"], y["beta"], delta, du, 0.0)
+        u = ctrl.output_values(inputs)[0]
+        aout = act.output_values(u, 0.0, 0.0)
+        py_vals += aout
+        c_vals += cact.output_values(u, 0.0, 0.0)
+        delta, du = aout[4], aout[7]
+        inputs = (y["psi"], y["w"], y["beta"], delta, du, 0.0)
+        plant.step(t, h, delta, 0.0)
+        try:
+            ctrl.step(t, h, inputs)
+        except DivergenceError:  # U1-asmc-do-literal-bl: the law as printed diverges within 10 ms
+            break
+        act.step(t, h, u, 0.0, 0.0)
+        assert cact.step(t, h, u, 0.0, 0.0) == (0, "")
+    assert_same_bits(OUTPUTS, c_vals, py_vals, f"Section 5 {P.variant_name(reading, law, mode, switching)}")
+    return py_vals
+
+
+@pytest.mark.parametrize("name,reading,law,mode,switching", P.variants(), ids=[v[0] for v in P.variants()])
+def test_section5_every_variant_5s(lib, name, reading, law, mode, switching):
+    vals = run_section5(lib, reading, law, mode, switching, horizon=5.0)
+    assert len(vals) == 10 * 5000 or name == "U1-asmc-do-literal-bl"
+
+
+def test_section5_full_horizon(lib):
+    vals = run_section5(lib, "C", 3, 1, 1, horizon=P.HORIZON)
+    assert len(vals) == 10 * 200000
+    # the loop drives the rudder into its stop (12 deg) and through the dead-zone: both are exercised
+    assert max(abs(v) for v in vals[0::10]) == pytest.approx(12.0 * math.pi / 180.0, abs=1e-12)
+    assert any(v == 0.0 for v in vals[0::10])
+
+
+# -- refusals --------------------------------------------------------------------------------------
+def python_refusal(values):
+    try:
+        Actuator(ActuatorParams(**values))
+    except ParameterError as exc:
+        return str(exc)
+    return None
+
+
+def assert_same_refusal(lib, values):
+    c = CActuator(lib, values)
+    py = python_refusal(values)
+    if py is None:
+        assert c.rc == 0, f"C refuses what Python accepts: {c.message}"
+    else:
+        assert c.rc == 1, f"C accepts what Python refuses: {py}"
+        assert c.message == py
+    return py
+
+
+FLOATS = ("m_l", "m_r", "b_l", "b_r", "delta_max", "tau_servo", "rate_max")
+
+
+@pytest.mark.parametrize("name", FLOATS)
+@pytest.mark.parametrize("bad", [math.nan, math.inf, -math.inf, -1e-300, -0.0, 0.0, math.pi / 2, 1.5707963267948968])
+def test_every_float_parameter_bound(lib, name, bad):
+    py = assert_same_refusal(lib, {name: bad})
+    if py is not None:
+        assert py.startswith(f"{name} = ")
+
+
+@pytest.mark.parametrize("name", ["layout", "allocation"])
+@pytest.mark.parametrize("value", [-1, 0, 1, 2, 7])
+def test_choices(lib, name, value):
+    py = assert_same_refusal(lib, {name: value})
+    assert (py is None) == (value in (0, 1))
+
+
+@pytest.mark.parametrize(
+    "h,cmd",
+    [(0.0, (0.0, 0.0, 0.0)), (-1.0, (0.0, 0.0, 0.0)), (math.nan, (0.0, 0.0, 0.0)), (1e-3, (0.0, math.inf, 0.0))],
+)
+@pytest.mark.parametrize("servo", [{}, {"tau_servo": 0.05, "rate_max": 1.0}])
+def test_step_refusals_change_nothing(lib, h, cmd, servo):
+    py, c = Actuator(ActuatorParams(**servo)), CActuator(lib, servo)
+    py.step(0.0, 1e-3, 0.1, 0.0, 0.0)
+    c.step(0.0, 1e-3, 0.1, 0.0, 0.0)
+    with pytest.raises(ParameterError) as exc:
+        py.step(1e-3, h, *cmd)
+    assert c.step(1e-3, h, *cmd) == (1, str(exc.value))
+    assert [v.hex() for v in c.fins] == [v.hex() for v in py.fins]
+
+
+# -- property-based --------------------------------------------------------------------------------
+if given is not None:
+    SETTINGS = settings(
+        max_examples=200, deadline=None, derandomize=True, database=None, suppress_health_check=[HealthCheck.too_slow]
+    )
+    angle = st.floats(0.0, math.pi / 2)
+    actuator_values = st.fixed_dictionaries(
+        {
+            "layout": st.sampled_from([0, 1]),
+            "allocation": st.sampled_from([0, 1]),
+            "m_l": st.floats(1e-3, 5.0),
+            "m_r": st.floats(1e-3, 5.0),
+            "b_l": angle,
+            "b_r": angle,
+            "delta_max": st.floats(1e-4, math.pi / 2),
+            "tau_servo": st.one_of(st.just(0.0), st.floats(1e-4, 2.0)),
+            "rate_max": st.one_of(st.just(0.0), st.floats(1e-3, 20.0)),
+        }
+    )
+    command = st.floats(-2.0, 2.0)
+    commands = st.tuples(command, command, command)
+
+    @SETTINGS
+    @given(values=actuator_values, init=commands, h=st.floats(1e-5, 0.2), cmds=st.lists(commands, max_size=40))
+    def test_random_fixed_step(lib, values, init, h, cmds):
+        check_trajectory(lib, values, init, [(h, *c) for c in cmds])
+
+    @SETTINGS
+    @given(
+        values=actuator_values,
+        init=commands,
+        steps=st.lists(st.tuples(st.floats(1e-6, 0.5), command, command, command), max_size=40),
+    )
+    def test_random_variable_step(lib, values, init, steps):
+        check_trajectory(lib, values, init, steps)
+
+    @SETTINGS
+    @given(
+        values=st.fixed_dictionaries(
+            {
+                name: st.one_of(st.floats(), st.sampled_from([0.0, -0.0, 5e-324, math.pi / 2, 1.5707963267948968, 0.3]))
+                for name in FLOATS
+            }
+        ),
+        layout=st.integers(-1, 2),
+        allocation=st.integers(-1, 2),
+    )
+    def test_random_refusals(lib, values, layout, allocation):
+        assert_same_refusal(lib, dict(values, layout=layout, allocation=allocation))
+
+else:
+
+    def test_property_based_needs_hypothesis():
+        pytest.skip("hypothesis is not installed (pip install hypothesis)")
+
+
+def check_trajectory(lib, values, init, steps):
+    py, c = Actuator(ActuatorParams(**values)), CActuator(lib, values)
+    assert c.rc == 0, c.message
+    py.initialize(*init)
+    c.initialize(*init)
+    py_vals, c_vals = list(py.fins), c.fins
+    t = 0.0
+    for h, *cmd in steps:
+        # outputs for the command (feedthrough) and for a probe command, then the servo states after the step
+        py_vals += py.output_values(*cmd) + py.output_values(cmd[1], cmd[2], cmd[0])
+        c_vals += c.output_values(*cmd) + c.output_values(cmd[1], cmd[2], cmd[0])
+        py.step(t, h, *cmd)
+        assert c.step(t, h, *cmd) == (0, "")
+        py_vals += py.fins
+        c_vals += c.fins
+        t = t + h
+    fins = ["fin1", "fin2", "fin3", "fin4"]
+    names = list(OUTPUTS) + [f"{n} (probe command)" for n in OUTPUTS] + [f"{n} state after the step" for n in fins]
+    assert_same_bits(fins, c_vals[:4], py_vals[:4], f"initialized actuator {values}")
+    assert_same_bits(names, c_vals[4:], py_vals[4:], f"random actuator {values}, initial command {init}")
