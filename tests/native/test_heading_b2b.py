@@ -19,7 +19,7 @@ from auvcosim.models import params as P
 from auvcosim.models.actuator import Actuator, ActuatorParams
 from auvcosim.models.controller import Controller, ControllerParams
 from auvcosim.models.errors import DivergenceError, ParameterError
-from auvcosim.models.heading import HeadingParams, HeadingPlant
+from auvcosim.models.heading import HeadingParams, HeadingPlant, disturbance
 
 try:
     from hypothesis import HealthCheck, given, settings
@@ -208,10 +208,16 @@ def test_disturbance_function(lib):
     for i in range(-2000, 2000):
         t = i * 0.173
         for scale in (1.0, math.pi / 180.0, -2.5):
-            c = lib.heading_disturbance(t, scale)
-            from auvcosim.models.heading import disturbance
+            assert lib.heading_disturbance(t, scale).hex() == disturbance(t, scale).hex(), (t, scale)
 
-            assert c.hex() == disturbance(t, scale).hex(), (t, scale)
+
+def test_messages_print_numbers_as_python_repr(lib):
+    """Every power of two (where the shortest decimal that reads back is not the correctly rounded
+    one at each length) and the extremes, through the refusal of c3 <= 0."""
+    values = [-math.ldexp(1.0, e) for e in range(-1074, 1024)] + [-5e-324, -1.7976931348623157e308, -0.1, -1e16]
+    values += [-1e-5, -1e-4, -123456789012345.6, -1234567890123456.7, -0.0, 0.0]
+    for v in values:
+        assert CPlant(lib, {"c3": v}).message == f"c3 = {v!r} 1/s2 is out of range: allowed (0.0, +inf) 1/s2"
 
 
 # -- refusals --------------------------------------------------------------------------------------
@@ -353,12 +359,17 @@ if given is not None:
             }
         ),
         n=st.integers(-3, 100003),
-        disturbance=st.booleans(),
+        dist_on=st.booleans(),
         t0=st.one_of(st.floats(), st.just(0.0)),
     )
-    def test_random_refusals(lib, values, n, disturbance, t0):
-        values = dict(values, n_substeps=n, disturbance=disturbance)
+    def test_random_refusals(lib, values, n, dist_on, t0):
+        values = dict(values, n_substeps=n, disturbance=dist_on)
         assert_same_refusal(lib, values, t0)
+
+    @SETTINGS
+    @given(value=st.floats(max_value=0.0))
+    def test_random_repr_in_messages(lib, value):
+        assert CPlant(lib, {"c3": value}).message == f"c3 = {value!r} 1/s2 is out of range: allowed (0.0, +inf) 1/s2"
 
 else:
 

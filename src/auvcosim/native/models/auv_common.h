@@ -29,10 +29,14 @@
 /* Python's min(a, b) for two floats. */
 static inline double py_min(double a, double b) { return b < a ? b : a; }
 
-/* Python's repr() of a float into buf (at least AUV_REPR_LEN bytes); returns buf. */
+/* Python's repr() of a float into buf (at least AUV_REPR_LEN bytes); returns buf.
+ * The digits are the shortest that read back as x and, of those, the closest to x (David Gay's
+ * mode 0, what CPython uses): at each length the correctly rounded decimal is tried, then its
+ * neighbour on the other side of x (needed where x is a power of two: the gap below x is half
+ * the gap above it). */
 static inline char *py_repr(double x, char *buf) {
-    char tmp[40], digits[24];
-    int p, e, nd, i, k;
+    char tmp[48], digits[24];
+    int p, e = 0, nd = 0, i, k, found = 0;
     const char *q;
     char *o = buf;
     if (isnan(x)) return strcpy(buf, "nan");
@@ -43,14 +47,29 @@ static inline char *py_repr(double x, char *buf) {
         strcpy(o, "0.0");
         return buf;
     }
-    for (p = 0; p < 17; p++) { /* shortest correctly rounded digits that read back as x */
+    for (p = 0; p < 17 && !found; p++) {
+        unsigned long long mant = 0, other;
         snprintf(tmp, sizeof tmp, "%.*e", p, x);
-        if (strtod(tmp, NULL) == x) break;
+        nd = 0;
+        for (q = tmp; *q && *q != 'e'; q++)
+            if (*q >= '0' && *q <= '9') {
+                digits[nd++] = *q;
+                mant = 10 * mant + (unsigned long long)(*q - '0');
+            }
+        digits[nd] = '\0';
+        e = atoi(q + 1);
+        if (strtod(tmp, NULL) == x) {
+            found = 1;
+            break;
+        }
+        other = strtod(tmp, NULL) > x ? mant - 1 : mant + 1; /* the neighbour on the other side of x */
+        snprintf(tmp, sizeof tmp, "%llue%d", other, e - p);
+        if (strtod(tmp, NULL) == x) {
+            nd = snprintf(digits, sizeof digits, "%llu", other);
+            e = e - p + nd - 1;
+            found = 1;
+        }
     }
-    nd = 0;
-    for (q = tmp; *q && *q != 'e'; q++)
-        if (*q >= '0' && *q <= '9') digits[nd++] = *q;
-    e = atoi(q + 1);
     while (nd > 1 && digits[nd - 1] == '0') nd--;
     digits[nd] = '\0';
     k = e + 1; /* position of the decimal point after the first k digits */
