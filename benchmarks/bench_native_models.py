@@ -83,12 +83,14 @@ C_LOOPS = r"""
 #include "actuator.h"
 #include "controller.h"
 
-void bench_heading_loop(heading_model *m, long n, double h, const double *delta_r, double *out) {
+int bench_heading_loop(heading_model *m, long n, double h, const double *delta_r, double *out) {
+    char msg[AUV_MSG_LEN];
     long k;
     for (k = 0; k < n; k++) {
-        heading_outputs(m, out + 4 * k);
-        heading_advance(m, (double)k * h, h, delta_r[k], 0.0);
+        if (heading_outputs(m, out + 4 * k, msg, sizeof msg)) return 1;
+        if (heading_advance(m, (double)k * h, h, delta_r[k], 0.0, msg, sizeof msg)) return 1;
     }
+    return 0;
 }
 
 void bench_actuator_loop(actuator_model *m, long n, double h, const double *cmd, double *out) {
@@ -124,8 +126,8 @@ def build(tmp):
     hm, am, cm = (ctypes.POINTER(s) for s in (HeadingM, ActuatorM, ControllerM))
     vec, msg = ctypes.POINTER(d), ctypes.c_char_p
     lib.heading_init.argtypes = [hm, ctypes.POINTER(HeadingP), d, msg, ctypes.c_size_t]
-    lib.heading_outputs.argtypes = [hm, vec]
-    lib.heading_advance.argtypes = [hm, d, d, d, d]
+    lib.heading_outputs.argtypes = [hm, vec, msg, ctypes.c_size_t]
+    lib.heading_advance.argtypes = [hm, d, d, d, d, msg, ctypes.c_size_t]
     lib.actuator_init.argtypes = [am, ctypes.POINTER(ActuatorP), msg, ctypes.c_size_t]
     lib.actuator_initialize.argtypes = [am, d, d, d]
     lib.actuator_outputs.argtypes = [am, d, d, d, vec]
@@ -252,11 +254,12 @@ def ct_heading(lib, prm, h, n, rec):
         rec["delta_r"],
     )
     rows = [ctypes.cast(ctypes.byref(out, 8 * 4 * k), ctypes.POINTER(d)) for k in range(n)]
+    buf = ctypes.create_string_buffer(1024)
 
     def run():
         for k in range(n):
-            outputs(m, rows[k])
-            adv(m, k * h, h, dr[k], 0.0)
+            if outputs(m, rows[k], buf, 1024) or adv(m, k * h, h, dr[k], 0.0, buf, 1024):
+                raise SystemExit(buf.value.decode())
         return array("d", out)
 
     return run
@@ -310,7 +313,8 @@ def c_loop(lib, name, prm, h, n, rec):
 
     def run():
         if name == "heading":
-            lib.bench_heading_loop(ctypes.byref(hm), n, h, arr(rec["delta_r"]), out)
+            if lib.bench_heading_loop(ctypes.byref(hm), n, h, arr(rec["delta_r"]), out):
+                raise SystemExit("the C heading loop stopped with an error")
         elif name == "actuator":
             lib.bench_actuator_loop(ctypes.byref(am), n, h, arr(rec["cmd"]), out)
         elif lib.bench_controller_loop(ctypes.byref(cm), n, h, arr(rec["read"]), arr(rec["step"]), out):

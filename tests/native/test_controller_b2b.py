@@ -269,6 +269,18 @@ def test_state_save_and_restore_mid_run(lib):
     assert_same_bits(ROW, again[1], again[0], "after restore")
 
 
+def test_antiwindup_division_by_an_underflowed_square(lib):
+    """(36) divides by |w_aw|^2, which is 0 for |w_aw| < 1.5e-162: Python raises ZeroDivisionError
+    (iota below that lets it happen); C returns AUV_E_INTERNAL with the same text, nothing taken."""
+    values = {"law": 3, "mode": 0, "iota": 1e-200, "w_aw_0": 1e-170}
+    py, c = Controller(ControllerParams(**values)), CController(lib, values)
+    inputs = [0.1, 0.0, 0.0, 0.2, 0.0, 0.0]
+    with pytest.raises(ZeroDivisionError) as exc:
+        py.step(0.0, 1e-3, inputs)
+    assert c.step(0.0, 1e-3, inputs) == (3, f"ZeroDivisionError: {exc.value}")
+    assert c.clock() == py_clock(py) and c.x == py.x
+
+
 def test_square_wave_phase_overflow_is_an_error_not_a_crash(lib):
     values = {"setpoint_source": 1, "square_period": 5e-324}
     py, c = Controller(ControllerParams(**values)), CController(lib, values)
@@ -282,6 +294,17 @@ def test_square_wave_phase_overflow_is_an_error_not_a_crash(lib):
         py.step(1e-3, 1e-3, inputs)
     assert c.step(1e-3, 1e-3, inputs) == (3, f"OverflowError: {exc.value}")
     assert c.clock() == py_clock(py)
+
+
+@pytest.mark.parametrize("t,h", [(math.nan, 1e-3), (math.inf, 1e-3), (0.0, math.inf), (1e308, 1e308)])
+def test_step_with_no_finite_end_is_refused_not_endless(lib, t, h):
+    """Python's sample loop never ends for these (the FMU layer refuses them first); C refuses them."""
+    c = CController(lib, {})
+    inputs = [0.1, 0.0, 0.0, 0.0, 0.0, 0.2]
+    before = (c.clock(), c.x)
+    rc, message = c.step(t, h, inputs)
+    assert rc == 1 and message.endswith("is not allowed: its end must be a finite time")
+    assert (c.clock(), c.x) == before
 
 
 # -- refusals --------------------------------------------------------------------------------------

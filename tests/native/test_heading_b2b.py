@@ -70,7 +70,7 @@ def lib(native_lib):
     d = ctypes.c_double
     lib.heading_default_params.argtypes = [ctypes.POINTER(Params)]
     lib.heading_init.argtypes = [m, ctypes.POINTER(Params), d, ctypes.c_char_p, ctypes.c_size_t]
-    lib.heading_outputs.argtypes = [m, ctypes.POINTER(d)]
+    lib.heading_outputs.argtypes = [m, ctypes.POINTER(d), ctypes.c_char_p, ctypes.c_size_t]
     lib.heading_step.argtypes = [m, d, d, d, d, ctypes.c_char_p, ctypes.c_size_t]
     lib.heading_disturbance.argtypes = [d, d]
     lib.heading_disturbance.restype = d
@@ -94,8 +94,8 @@ class CPlant:
         self.message = self.msg.value.decode()
 
     def outputs(self):
-        self.lib.heading_outputs(ctypes.byref(self.m), self.out)
-        return list(self.out)
+        rc = self.lib.heading_outputs(ctypes.byref(self.m), self.out, self.msg, MSG_LEN)
+        return (rc, self.msg.value.decode()) if rc else list(self.out)
 
     def step(self, t, h, delta_r, d_in):
         rc = self.lib.heading_step(ctypes.byref(self.m), t, h, delta_r, d_in, self.msg, MSG_LEN)
@@ -218,6 +218,33 @@ def test_messages_print_numbers_as_python_repr(lib):
     values += [-1e-5, -1e-4, -123456789012345.6, -1234567890123456.7, -0.0, 0.0]
     for v in values:
         assert CPlant(lib, {"c3": v}).message == f"c3 = {v!r} 1/s2 is out of range: allowed (0.0, +inf) 1/s2"
+
+
+@pytest.mark.parametrize("disturbance_on", [False, True])
+@pytest.mark.parametrize("t,h", [(0.0, math.inf), (math.nan, 1e-3), (math.inf, 1e-3), (1e308, 1e308)])
+def test_steps_that_end_nowhere(lib, t, h, disturbance_on):
+    """An infinite h passes Python's check (``not h > 0.0``), t is not checked: without d(t) both twins
+    step and give the same (NaN) numbers; with d(t) at an infinite time math.sin raises ValueError
+    ("math domain error") in Python and C returns AUV_E_INTERNAL with that message, the state unchanged."""
+    values = dict(section5_plant(), disturbance=disturbance_on)
+    py, c = python_plant(values), CPlant(lib, values)
+    x0 = list(c.m.s.x)
+    rc = c.step(t, h, 0.01, 0.0)
+    try:
+        py.step(t, h, 0.01, 0.0)
+    except ValueError as exc:
+        assert not isinstance(exc, ParameterError)
+        assert rc == (3, f"ValueError: {exc}")
+        assert list(c.m.s.x) == x0 == py.x and c.m.s.t == py.t == 0.0
+        return
+    assert rc == (0, "")
+    py_out = list(py.outputs().values()) if not (disturbance_on and math.isinf(py.t)) else None
+    c_out = c.outputs()
+    if py_out is None:
+        assert c_out == (3, "ValueError: math domain error")
+    else:
+        assert_same_bits(OUTPUTS, c_out, py_out, f"step from {t!r} over {h!r}")
+    assert_same_bits(["t"], [c.m.s.t], [py.t], f"step from {t!r} over {h!r}")
 
 
 # -- refusals --------------------------------------------------------------------------------------

@@ -256,8 +256,9 @@ void controller_evaluate_outputs(const double x[CONTROLLER_N_STATES], double psi
 /* controller.feedback_rates: the terms driven by the realised deflection delta and the input
  * error: (38) c3_hat*delta, (39) c3_hat_dot, (36) or the linear anti-windup, and the robust-mode
  * freezing of b_hat and rho_hat during saturation (du != 0). */
-void controller_feedback_rates(const double x[CONTROLLER_N_STATES], double xdot[CONTROLLER_N_STATES], double w,
-                               double s, double u, double delta, double du, const controller_params *p) {
+int controller_feedback_rates(const double x[CONTROLLER_N_STATES], double xdot[CONTROLLER_N_STATES], double w,
+                              double s, double u, double delta, double du, const controller_params *p, char *msg,
+                              size_t n) {
     int robust = p->mode == CONTROLLER_MODE_ROBUST;
     if (p->law == CONTROLLER_LAW_ASMC_DO_AW) {
         double w_tilde = x[CONTROLLER_I_WHAT] - w;
@@ -268,14 +269,20 @@ void controller_feedback_rates(const double x[CONTROLLER_N_STATES], double xdot[
         d_u = (robust && p->du_source == CONTROLLER_DU_DEFICIT) ? du : delta - u; /* Delta u of (34)-(36) */
         if (robust)
             xdot[CONTROLLER_I_WAW] = -p->kstar * w_aw + d_u;
-        else if (fabs(w_aw) >= p->iota) /* (36) */
+        else if (fabs(w_aw) >= p->iota) { /* (36) */
+            if (w_aw * w_aw == 0.0) { /* |w_aw|^2 underflows (iota < 1.5e-162): Python raises */
+                if (msg && n) snprintf(msg, n, "ZeroDivisionError: float division by zero");
+                return AUV_E_INTERNAL;
+            }
             xdot[CONTROLLER_I_WAW] =
                 -p->kstar * w_aw - (fabs(p->c3bar * s * d_u) + 0.5 * d_u * d_u) * w_aw / (w_aw * w_aw) + d_u;
+        }
     }
     if (robust && p->law != CONTROLLER_LAW_PID && p->freeze_on_saturation && du != 0.0) {
         xdot[CONTROLLER_I_B] = 0.0;
         xdot[CONTROLLER_I_RHO] = 0.0;
     }
+    return AUV_OK;
 }
 
 /* controller.advance: the exact reference-filter step, explicit Euler for the rest, then the
@@ -358,7 +365,8 @@ static int process(controller_model *m, double ts, const double in[CONTROLLER_N_
     r = st->cache_r;
     st->cache_valid = 0;
     if (ts >= m->enable_from) {
-        controller_feedback_rates(st->x, xdot, in[1], out[1], out[0], in[3], in[4], &m->p);
+        if (controller_feedback_rates(st->x, xdot, in[1], out[1], out[0], in[3], in[4], &m->p, msg, n))
+            return AUV_E_INTERNAL;
         controller_advance_state(st->x, xdot, r, &m->p, m->decay, nx);
         sum = 0.0; /* Python: math.isfinite(u + sum(new)); the partial sums decide finiteness */
         for (i = 0; i < CONTROLLER_N_STATES; i++) sum += nx[i];
@@ -393,13 +401,21 @@ int controller_step(controller_model *m, double t, double h, const double in[CON
 }
 
 /* SampledSystem.advance: every sample instant in [t, t + h) with the inputs held; one that falls
- * on t + h (within tol) stays pending. */
+ * on t + h (within tol) stays pending. Where t + h is not finite (t NaN or infinite, h infinite)
+ * the Python loop never ends; here the step is refused (AUV_E_PARAM), nothing changed. */
 int controller_advance(controller_model *m, double t, double h, const double in[CONTROLLER_N_INPUTS], char *msg,
                        size_t n) {
     controller_state *st = &m->s;
     double end = t + h;
     double limit = end - m->tol;
     double t0 = st->t0, period = m->period;
+    if (!isfinite(end)) {
+        char rt[AUV_REPR_LEN], rh[AUV_REPR_LEN];
+        if (msg && n)
+            snprintf(msg, n, "a step from t = %s s over h = %s s is not allowed: its end must be a finite time",
+                     py_repr(t, rt), py_repr(h, rh));
+        return AUV_E_PARAM;
+    }
     for (;;) {
         double ts = t0 + (double)st->n * period;
         int rc;

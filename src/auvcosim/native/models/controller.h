@@ -30,9 +30,16 @@
  *                                         then controller_advance
  *     controller_advance(&m, t, h, in, msg, n)  every sample instant in [t, t + h), no input checks;
  *                                         AUV_E_DIVERGED (a state or u not finite: that sample is not
- *                                         taken, the samples before it are, m.s.t is not moved)
+ *                                         taken, the samples before it are, m.s.t is not moved);
+ *                                         AUV_E_PARAM if t + h is not finite (Python's loop would never
+ *                                         end there; the FMU layer refuses such steps before)
  *     controller_set_state(&m, &saved)    restore a saved m.s (clears the evaluation cache, as
  *                                         Controller.set_state does)
+ *
+ * Every int function returns AUV_OK or an error code of auv_common.h with a one-line message in
+ * msg; AUV_E_INTERNAL stands where Python raises another exception than ParameterError (the
+ * square-wave phase overflowing math.floor; (36) dividing by |w_aw|^2 = 0 when iota < 1.5e-162),
+ * with Python's "<Exception>: <text>".
  *
  * The state m.s (controller_state) is a plain struct: copy it to save an FMU state; restore it with
  * controller_set_state. It holds the sample clock (n, t, t0, held outputs), the 13 internal states
@@ -137,8 +144,9 @@ void controller_filter_step_exact(const double x[2], double r, double wn, double
 void controller_evaluate_outputs(const double x[CONTROLLER_N_STATES], double psi, double w, double beta, double r,
                                  const controller_params *p, int enabled, double out[CONTROLLER_N_OUTPUTS],
                                  double xdot[CONTROLLER_N_STATES]);
-void controller_feedback_rates(const double x[CONTROLLER_N_STATES], double xdot[CONTROLLER_N_STATES], double w,
-                               double s, double u, double delta, double du, const controller_params *p);
+int controller_feedback_rates(const double x[CONTROLLER_N_STATES], double xdot[CONTROLLER_N_STATES], double w,
+                              double s, double u, double delta, double du, const controller_params *p, char *msg,
+                              size_t n);
 void controller_advance_state(const double x[CONTROLLER_N_STATES], const double xdot[CONTROLLER_N_STATES], double r,
                               const controller_params *p, double decay, double out[CONTROLLER_N_STATES]);
 int controller_outputs(controller_model *m, const double in[CONTROLLER_N_INPUTS], double out[CONTROLLER_N_OUTPUTS],

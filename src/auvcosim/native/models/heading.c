@@ -57,31 +57,49 @@ double heading_disturbance(double t, double scale) {
     return scale * (0.55 * sin(0.01 * t) + 0.33 * s01 + 0.25 * cos(0.02 * t) + 0.3 * s01 * cos(0.2 * t));
 }
 
+/* math.sin and math.cos raise ValueError for an infinite argument (C returns NaN): d(t) at an
+ * infinite t is that error, AUV_E_INTERNAL with Python's message. */
+static int disturbance_domain(double t, char *msg, size_t n) {
+    if (!isinf(t)) return AUV_OK;
+    if (msg && n) snprintf(msg, n, "ValueError: math domain error");
+    return AUV_E_INTERNAL;
+}
+
 /* Right-hand side of (4)-(5) and the sideslip row (heading.rhs). */
-void heading_rhs(const heading_params *p, double t, const double x[3], double delta_r, double d_in, double xdot[3]) {
+int heading_rhs(const heading_params *p, double t, const double x[3], double delta_r, double d_in, double xdot[3],
+                char *msg, size_t n) {
     double w = x[HEADING_W], beta = x[HEADING_BETA], d_total = d_in;
-    if (p->disturbance) d_total += heading_disturbance(t, p->disturbance_scale);
+    if (p->disturbance) {
+        if (disturbance_domain(t, msg, n)) return AUV_E_INTERNAL;
+        d_total += heading_disturbance(t, p->disturbance_scale);
+    }
     xdot[0] = w;                                                        /* (4) */
     xdot[1] = p->c1 * w + p->c2 * beta + p->c3 * delta_r + d_total;     /* (5) */
     xdot[2] = p->c4 * w + p->c5 * beta + p->c6 * delta_r;               /* sideslip row */
+    return AUV_OK;
 }
 
 /* d(t) remembered for the last time asked (HeadingPlant._disturbance, an exact cache). */
-static double disturbance_cached(heading_model *m, double t) {
+static int disturbance_cached(heading_model *m, double t, double *d, char *msg, size_t n) {
     if (!m->s.d_valid || t != m->s.d_time) {
+        if (disturbance_domain(t, msg, n)) return AUV_E_INTERNAL;
         m->s.d_value = heading_disturbance(t, m->p.disturbance_scale);
         m->s.d_time = t;
         m->s.d_valid = 1;
     }
-    return m->s.d_value;
+    *d = m->s.d_value;
+    return AUV_OK;
 }
 
 /* Outputs at the current time: psi, w, beta and d(t) (0 when off); no feedthrough. */
-void heading_outputs(heading_model *m, double out[HEADING_N_OUTPUTS]) {
+int heading_outputs(heading_model *m, double out[HEADING_N_OUTPUTS], char *msg, size_t n) {
+    double d = 0.0;
+    if (m->p.disturbance && disturbance_cached(m, m->s.t, &d, msg, n)) return AUV_E_INTERNAL;
     out[0] = m->s.x[HEADING_PSI];
     out[1] = m->s.x[HEADING_W];
     out[2] = m->s.x[HEADING_BETA];
-    out[3] = m->p.disturbance ? disturbance_cached(m, m->s.t) : 0.0;
+    out[3] = d;
+    return AUV_OK;
 }
 
 /* HeadingPlant.step: h > 0 and finite inputs, then advance; a refusal changes nothing. */
@@ -91,13 +109,12 @@ int heading_step(heading_model *m, double t, double h, double delta_r, double d_
     u[0] = delta_r;
     u[1] = d_in;
     if (auv_check_step_size(h, msg, n) || auv_require_all_finite(names, u, 2, msg, n)) return AUV_E_PARAM;
-    heading_advance(m, t, h, delta_r, d_in);
-    return AUV_OK;
+    return heading_advance(m, t, h, delta_r, d_in, msg, n);
 }
 
 /* HeadingPlant.advance: classical RK4 (integrators.rk4_step) over n equal sub-steps at the times
  * t + i*dt, written out for the three states. d(t) is evaluated once per distinct stage time. */
-void heading_advance(heading_model *m, double t, double h, double delta_r, double d_in) {
+int heading_advance(heading_model *m, double t, double h, double delta_r, double d_in, char *msg, size_t n) {
     const heading_params *p = &m->p;
     double c1 = p->c1, c2 = p->c2, c4 = p->c4, c5 = p->c5;
     double c3d = p->c3 * delta_r; /* rudder terms of (5) and the sideslip row, constant over the step */
@@ -114,9 +131,13 @@ void heading_advance(heading_model *m, double t, double h, double delta_r, doubl
         if (!dist) {
             d1 = d2 = d4 = d_in;
         } else { /* D = f + d(t), f = 0 in Section 5: eq. (5) */
-            d1 = d_in + disturbance_cached(m, ts);
-            d2 = d_in + disturbance_cached(m, ts + half);
-            d4 = d_in + disturbance_cached(m, ts + dt);
+            double da, db, dc;
+            if (disturbance_cached(m, ts, &da, msg, n) || disturbance_cached(m, ts + half, &db, msg, n) ||
+                disturbance_cached(m, ts + dt, &dc, msg, n))
+                return AUV_E_INTERNAL; /* state unchanged, as when Python raises in the loop */
+            d1 = d_in + da;
+            d2 = d_in + db;
+            d4 = d_in + dc;
         }
         /* k1 = rhs(ts, x): psi_dot = w (4), w_dot (5), beta_dot (sideslip row) */
         w1 = c1 * w + c2 * beta + c3d + d1;
@@ -145,6 +166,7 @@ void heading_advance(heading_model *m, double t, double h, double delta_r, doubl
     m->s.x[HEADING_W] = w;
     m->s.x[HEADING_BETA] = beta;
     m->s.t = t + h;
+    return AUV_OK;
 }
 
 size_t heading_model_size(void) { return sizeof(heading_model); }

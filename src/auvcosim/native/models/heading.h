@@ -14,10 +14,15 @@
  *     heading_params p;  heading_default_params(&p);   then set fields from FMU parameters
  *     heading_check(&p, msg, n)          AUV_OK, or AUV_E_PARAM and a message naming the parameter
  *     heading_init(&m, &p, t0, msg, n)   heading_check + initial state checks; m ready at t0
- *     heading_outputs(&m, out)           out[HEADING_N_OUTPUTS] = psi, w, beta, d at m.s.t
+ *     heading_outputs(&m, out, msg, n)   out[HEADING_N_OUTPUTS] = psi, w, beta, d at m.s.t
  *     heading_step(&m, t, h, delta_r, D, msg, n)   checks h and the inputs (state unchanged if refused),
  *                                                  then heading_advance
- *     heading_advance(&m, t, h, delta_r, D)        RK4 over [t, t + h], no checks
+ *     heading_advance(&m, t, h, delta_r, D, msg, n)   RK4 over [t, t + h], no checks
+ *
+ * Every int function returns AUV_OK or an error code of auv_common.h with a one-line message in
+ * msg: AUV_E_PARAM for a refused parameter or input, AUV_E_INTERNAL where Python raises another
+ * exception (d(t) at an infinite time: math.sin raises "math domain error"); the state is then
+ * unchanged.
  *
  * The state m.s (heading_state) is a plain struct: copy it to save an FMU state, copy it back to
  * restore; it holds everything the model needs to continue bit-identically (the d(t) cache is
@@ -66,10 +71,11 @@ void heading_default_params(heading_params *p);
 int heading_check(const heading_params *p, char *msg, size_t n);
 int heading_init(heading_model *m, const heading_params *p, double t0, char *msg, size_t n);
 double heading_disturbance(double t, double scale);
-void heading_rhs(const heading_params *p, double t, const double x[3], double delta_r, double d_in, double xdot[3]);
-void heading_outputs(heading_model *m, double out[HEADING_N_OUTPUTS]);
+int heading_rhs(const heading_params *p, double t, const double x[3], double delta_r, double d_in, double xdot[3],
+                char *msg, size_t n);
+int heading_outputs(heading_model *m, double out[HEADING_N_OUTPUTS], char *msg, size_t n);
 int heading_step(heading_model *m, double t, double h, double delta_r, double d_in, char *msg, size_t n);
-void heading_advance(heading_model *m, double t, double h, double delta_r, double d_in);
+int heading_advance(heading_model *m, double t, double h, double delta_r, double d_in, char *msg, size_t n);
 size_t heading_model_size(void);
 
 #endif
