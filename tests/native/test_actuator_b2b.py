@@ -48,10 +48,14 @@ class Params(ctypes.Structure):
     ]
 
 
+class State(ctypes.Structure):
+    _fields_ = [("fins", ctypes.c_double * 4)]
+
+
 class Model(ctypes.Structure):
     _fields_ = [
         ("p", Params),
-        ("fins", ctypes.c_double * 4),  # actuator_state
+        ("s", State),
         ("dynamic", ctypes.c_int),
         ("m", (ctypes.c_double * 3) * 4),
         ("pinv", (ctypes.c_double * 4) * 3),
@@ -100,7 +104,7 @@ class CActuator:
 
     @property
     def fins(self):
-        return list(self.m.fins)
+        return list(self.m.s.fins)
 
 
 def assert_same_bits(names, c_vals, py_vals, what):
@@ -191,6 +195,31 @@ def test_section5_full_horizon(lib):
     # the loop drives the rudder into its stop (12 deg) and through the dead-zone: both are exercised
     assert max(abs(v) for v in vals[0::10]) == pytest.approx(12.0 * math.pi / 180.0, abs=1e-12)
     assert any(v == 0.0 for v in vals[0::10])
+
+
+def test_state_copy_saves_and_restores(lib):
+    """actuator_state is the FMU state: a copy taken mid-run, put back, continues as Python's restore."""
+    values = {"layout": 1, "allocation": 1, "tau_servo": 0.03, "rate_max": 2.0}
+    py, c = Actuator(ActuatorParams(**values)), CActuator(lib, values)
+
+    def run(k0, k1):
+        py_vals, c_vals = [], []
+        for k in range(k0, k1):
+            cmd = (0.3 * math.sin(0.05 * k), -0.2, 0.1 * math.cos(0.03 * k))
+            py_vals += py.output_values(*cmd)
+            c_vals += c.output_values(*cmd)
+            py.step(k * 2e-3, 2e-3, *cmd)
+            c.step(k * 2e-3, 2e-3, *cmd)
+        return py_vals, c_vals
+
+    run(0, 40)
+    py_saved, c_saved = py.get_state(), State.from_buffer_copy(c.m.s)
+    first = run(40, 90)
+    py.set_state(py_saved)
+    c.m.s = c_saved
+    again = run(40, 90)
+    assert_same_bits(OUTPUTS, again[1], first[0], "after restore, against the Python run before it")
+    assert_same_bits(OUTPUTS, again[1], again[0], "after restore")
 
 
 # -- refusals --------------------------------------------------------------------------------------

@@ -247,6 +247,30 @@ def test_steps_that_end_nowhere(lib, t, h, disturbance_on):
     assert_same_bits(["t"], [c.m.s.t], [py.t], f"step from {t!r} over {h!r}")
 
 
+def test_state_copy_saves_and_restores(lib):
+    """heading_state is the FMU state: a copy taken mid-run, put back, continues as Python's restore."""
+    values = dict(section5_plant(), n_substeps=3)
+    py, c = python_plant(values), CPlant(lib, values)
+
+    def run(k0, k1):
+        py_vals, c_vals = [], []
+        for k in range(k0, k1):
+            py.step(k * 1e-2, 1e-2, 0.05 * math.sin(0.1 * k), 0.01)
+            c.step(k * 1e-2, 1e-2, 0.05 * math.sin(0.1 * k), 0.01)
+            py_vals += py.outputs().values()
+            c_vals += c.outputs()
+        return py_vals, c_vals
+
+    run(0, 30)
+    py_saved, c_saved = py.get_state(), State.from_buffer_copy(c.m.s)
+    first = run(30, 80)
+    py.set_state(py_saved)
+    c.m.s = c_saved
+    again = run(30, 80)
+    assert_same_bits(OUTPUTS, again[1], first[0], "after restore, against the Python run before it")
+    assert_same_bits(OUTPUTS, again[1], again[0], "after restore")
+
+
 # -- refusals --------------------------------------------------------------------------------------
 def python_refusal(values, t0=0.0):
     try:
