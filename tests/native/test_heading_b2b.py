@@ -358,7 +358,7 @@ def test_step_refusals_change_nothing(lib, h, delta_r, d_in):
 # -- property-based --------------------------------------------------------------------------------
 if given is not None:
     SETTINGS = settings(
-        max_examples=150, deadline=None, derandomize=True, database=None, suppress_health_check=[HealthCheck.too_slow]
+        max_examples=200, deadline=None, derandomize=True, database=None, suppress_health_check=[HealthCheck.too_slow]
     )
     coef = st.floats(-50.0, 50.0, allow_nan=False)
     plant_values = st.fixed_dictionaries(
@@ -418,9 +418,10 @@ if given is not None:
         assert_same_refusal(lib, values, t0)
 
     @SETTINGS
-    @given(value=st.floats(max_value=0.0))
+    @given(value=st.floats(max_value=0.0) | st.floats())
     def test_random_repr_in_messages(lib, value):
-        assert CPlant(lib, {"c3": value}).message == f"c3 = {value!r} 1/s2 is out of range: allowed (0.0, +inf) 1/s2"
+        """Any float as c3: refused (c3 <= 0, non-finite) with Python's message, repr() of the value in it."""
+        assert (assert_same_refusal(lib, dict(section5_plant(), c3=value)) is None) == (0.0 < value < math.inf)
 
 else:
 
