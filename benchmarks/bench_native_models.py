@@ -16,8 +16,10 @@ then advance over the step (``advance``: the inputs are checked once by the FMU 
   the time is the model's alone.
 
 Times are process CPU time (``time.process_time``), min and median over ``--rounds`` interleaved
-rounds, per step. Each way prints the final outputs as hex floats and whether every output at every
-step was bit-identical to the Python model's.
+rounds, per step. Every way writes every output of every step into a preallocated array (for the
+identity check) inside the timed loop; building the models and the arrays is not timed. Each way
+prints the final outputs as hex floats and whether every output at every step was bit-identical to
+the Python model's.
 """
 
 import argparse
