@@ -7,12 +7,11 @@ import pytest
 
 @pytest.fixture(scope="session")
 def native_lib(tmp_path_factory):
-    from auvcosim.native import NativeBuildError, compile_library, model_sources
+    from auvcosim.native import NativeBuildError, compile_library, compiler
 
-    if not model_sources():
-        pytest.skip("no native model sources")
     try:
-        path = compile_library(tmp_path_factory.mktemp("native") / "libauvnative.so")
-    except NativeBuildError as exc:
+        compiler()
+    except NativeBuildError as exc:  # no compiler: nothing to test; a compile error must fail, not skip
         pytest.skip(str(exc))
+    path = compile_library(tmp_path_factory.mktemp("native") / "libauvnative.so")
     return ctypes.CDLL(str(path))
