@@ -6,14 +6,14 @@ communication step (the set and get calls of our master's Gauss-Seidel schedule 
 or the climb system, then fmi2DoStep), with inputs that change at every step. Beside it runs an
 *empty* pythonfmu FMU of the same width: the same sequence of calls with the same numbers of
 values, where get/set are the leanest Python possible (a list index per value) and doStep does
-nothing. The ratio of the two is the figure of issue 8 (target: <= 2x for every FMU). The pure
+nothing. The ratio of the two is the figure that matters (target: <= 2x for every FMU). The pure
 model's own work for the same inputs (no FMI at all) is timed too, so that
 
     ours - model  =  what the FMU interface costs ours per step (ctypes, the C layer, the glue of
                      src/auvcosim/fmi/base.py), to be read beside "empty", what pythonfmu's interface
                      costs a model that does nothing (the empty FMU is not ours: no fast path).
 
-The calls are made as our master's compiled phases make them (src/auvcosim/master/engine.py):
+The calls are made as our master's compiled phases make them (src/auvcosim/master/phases.py):
 ``ctypes.PyDLL`` function objects without argtypes, every argument a ctypes object of its C type.
 
 Each of our FMUs is timed twice, in the same rounds: on the C layer's fast path (the default:
@@ -360,7 +360,7 @@ def main():
                 f"{name:<20s}{f'{n_in}/{n_out}':>7s}{ncalls:>6d}{min(o):10.2f}{om:8.2f}{min(e):10.2f}{em:8.2f}"
                 f"{om / em:6.2f}x{mm:8.2f}{om - mm:7.2f}{ours.fast:5d}{sm:9.2f}{sm / em:6.2f}x"
             )
-        print("ratio = ours median / empty median (issue 8 target <= 2x); model = the pure model's own work;")
+        print("ratio = ours median / empty median (target <= 2x); model = the pure model's own work;")
         print("o-m = ours - model: what the FMU interface costs ours (ctypes, C layer, glue), beside empty")
         print("fast = 1: ours on the C layer's fast path; off = the same FMU with AUVCOSIM_SHIM_FAST=0 (pythonfmu)")
         if baselines:

@@ -64,7 +64,7 @@ timings on a shared machine) of our master with the GIL kept across the calls of
 (``ctypes.PyDLL``, the default for them) and released (``ctypes.CDLL``), from two run lengths.
 
 Prints figures only; asserts nothing (the machines are shared and noisy: compare the ratios of one
-run). Targets (issue 8): ours >= 3x faster than simulate_ssp and >= 5x than libcosim; each FMU
+run). Targets: ours >= 3x faster than simulate_ssp and >= 5x than libcosim; each FMU
 <= 2x the empty FMU of its width; the master's own share <= 5 % of a step.
 """
 
@@ -330,7 +330,7 @@ class Loaded:
                 self.fmu.setBoolean([ref], [bool(v)])
         self.fmu.exitInitializationMode()
         # called as our master's compiled phases call them: function objects without argtypes, every
-        # argument already a ctypes object of its exact C type (src/auvcosim/master/engine.py)
+        # argument already a ctypes object of its exact C type (src/auvcosim/master/phases.py)
         self.c = ctypes.c_void_p(self.fmu.component)
         lib = (ctypes.PyDLL if hold_gil else ctypes.CDLL)(None, handle=self.fmu.dll._handle)
         self.fn = {}

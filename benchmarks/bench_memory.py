@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Benchmark: memory over a long run stays flat (issue 9.5).
+"""Benchmark: memory over a long run stays flat (target: the resident size does not grow with the run).
 
     python benchmarks/bench_memory.py [--steps 10000000] [--skip cli api]
 

@@ -1,6 +1,6 @@
 """Measure the master's cost per FMU step (not a test; run by hand).
 
-    /tmp/venv/bin/python tests/master/bench_master.py [n_steps]
+    python tests/master/bench_master.py [n_steps]
 
 Runs the 3-FMU chain ramp -> gain -> integrator for n_steps (default 10^5)
 with each algorithm and prints microseconds per FMU step, next to the cost
@@ -28,7 +28,7 @@ from fmpy import extract, read_model_description  # noqa: E402
 from fmpy.fmi2 import FMU2Slave  # noqa: E402
 from master_support import build_fixture_fmus, chain_system  # noqa: E402
 
-from auvcosim.master import engine, simulate  # noqa: E402
+from auvcosim.master import loops, phases, simulate  # noqa: E402
 
 
 def bare_calls(fmu_path: Path, n: int) -> dict:
@@ -88,7 +88,7 @@ int noop_step(void *c, double t, double h, int flag) { return 0; }
 
 
 def stubbed(ssp: Path, n_steps: int, work: Path) -> None:
-    """Master overhead with no-op FMI calls (patches private engine methods: a measurement only)."""
+    """Master overhead with no-op FMI calls (patches the loops and phases: a measurement only)."""
     cc = shutil.which("cc") or shutil.which("gcc")
     if cc is None:
         print("no C compiler: skipping the no-op measurement")
@@ -106,24 +106,26 @@ def stubbed(ssp: Path, n_steps: int, work: Path) -> None:
     }
     step = F(ctypes.c_int, vp, ctypes.c_double, ctypes.c_double, ctypes.c_int)(ctypes.cast(noop.noop_step, vp).value)
 
-    run_cls = engine._Run
-    originals = {
-        name: getattr(run_cls, name) for name in ("_run_gauss_seidel", "_run_jacobi", "_gs_phase", "_jacobi_phase")
-    }
+    phases_cls = phases.Phases
+    originals = {"loops": (loops.gauss_seidel, loops.jacobi), "phases": (phases_cls.gauss_seidel, phases_cls.jacobi)}
 
-    def patch(self):
-        for slot in self.slots:
-            for ch in slot.gets + slot.sets:
-                ch.get = ch.set = stubs[ch.family]
+    def with_stubs(loop):
+        def run(plan, run_phases, *rest):
+            for slot in run_phases.slots:
+                for ch in slot.gets + slot.sets:
+                    ch.get = ch.set = stubs[ch.family]
+                    ch.get_hot = ch.set_hot = None  # the stubs take the declared types
+            return loop(plan, run_phases, *rest)
 
-    run_cls._run_gauss_seidel = lambda self: (patch(self), originals["_run_gauss_seidel"](self))[1]
-    run_cls._run_jacobi = lambda self: (patch(self), originals["_run_jacobi"](self))[1]
-    run_cls._gs_phase = lambda self, k: (lambda c, s: (c, tuple((n, h, step, dt) for n, h, _, dt in s)))(
-        *originals["_gs_phase"](self, k)
-    )
-    run_cls._jacobi_phase = lambda self, k: (lambda s, c: (tuple((n, h, step, dt) for n, h, _, dt in s), c))(
-        *originals["_jacobi_phase"](self, k)
-    )
+        return run
+
+    def stub_steps(ops):
+        return tuple((name, c, step, dt, None) for name, c, _, dt, _hot in ops)
+
+    gs_phase, jacobi_phase = originals["phases"]
+    loops.gauss_seidel, loops.jacobi = (with_stubs(f) for f in originals["loops"])
+    phases_cls.gauss_seidel = lambda self, k: (lambda c, s: (c, stub_steps(s)))(*gs_phase(self, k))
+    phases_cls.jacobi = lambda self, k: (lambda s, c: (stub_steps(s), c))(*jacobi_phase(self, k))
     try:
         for algorithm in ("gauss-seidel", "jacobi"):
             t0 = time.perf_counter()
@@ -131,8 +133,8 @@ def stubbed(ssp: Path, n_steps: int, work: Path) -> None:
             elapsed = time.perf_counter() - t0
             print(f"{algorithm:12s} with no-op FMI calls: {elapsed / n_steps / 3 * 1e6:.2f} us per FMU step")
     finally:
-        for name, fn in originals.items():
-            setattr(run_cls, name, fn)
+        loops.gauss_seidel, loops.jacobi = originals["loops"]
+        phases_cls.gauss_seidel, phases_cls.jacobi = originals["phases"]
     vr, val = (ctypes.c_uint * 1)(1), (ctypes.c_double * 1)()
     real = stubs["Real"]
     t0 = time.perf_counter()
