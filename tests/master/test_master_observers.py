@@ -6,7 +6,7 @@ from master_support import FAULTY, chain_system, write_system
 from numpy.testing import assert_allclose, assert_array_equal
 
 from auvcosim.master import Metrics, Observer, SimulationError, simulate
-from auvcosim.master import engine as engine_module
+from auvcosim.master import capture as capture_module
 
 H = 0.1
 K = 3.0  # gain
@@ -50,7 +50,7 @@ def chain(fixture_fmus, tmp_path_factory):
 
 
 def test_chunks_are_bounded_consecutive_and_cover_every_point(chain, monkeypatch):
-    monkeypatch.setattr(engine_module, "CHUNK_ROWS", 7)
+    monkeypatch.setattr(capture_module, "CHUNK_ROWS", 7)
     every = Collect(["gain.y", "int.x"], interval=1)
     third = Collect(["int.x"], interval=3)
     r = simulate(chain, output_interval=0.2, record=["int.x"], observers=[every, third])
@@ -148,7 +148,7 @@ def test_metrics_error_as_a_difference_and_chunk_independence(chain, monkeypatch
     """e = gain.y - gain.u = (K-1)*A*t; results do not depend on how rows are chunked."""
     values = []
     for chunk in (4096, 3, 1):
-        monkeypatch.setattr(engine_module, "CHUNK_ROWS", chunk)
+        monkeypatch.setattr(capture_module, "CHUNK_ROWS", chunk)
         m = Metrics(("gain.y", "gain.u"), actuator="gain.u", grid=0.3)
         simulate(chain, record=[], observers=[m])
         values.append(m.values)

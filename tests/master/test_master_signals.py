@@ -144,7 +144,7 @@ def test_timeout_ends_a_run_hung_in_native_code(native_fmus, tmp_path):
     elapsed = time.monotonic() - start
     assert status == 124, err
     assert elapsed < 30
-    assert "component 'gain': fmi2DoStep had not returned at the time limit of 1 s (t=0.3 s)" in err
+    assert "component 'gain': fmi2DoStep had not returned 2 s after the time limit of 1 s (t=0.3 s)" in err
     assert "Traceback" not in err
     side = json.loads((out_dir / "run.partial.json").read_text())
     assert side["outcome"] == "timeout" and side["component"] == "gain" and "component 'gain'" in side["reason"]
@@ -206,11 +206,17 @@ def test_timeout_interrupts_python_code(fixture_fmus, tmp_path, kind):
     report = json.loads(proc.stdout.splitlines()[-1])
     assert report["status"] == "timeout" and report["outcome"] == "timeout"
     if kind == "observer":
-        assert report["component"] is None and "observer Spin.rows was still running" in report["message"]
+        assert (
+            report["component"] is None
+            and "observer Spin.rows was still running 2 s after the time limit of 1 s" in report["message"]
+        )
         assert report["usable"] and report["again"] == 4  # the instances are fine
     else:
         assert report["component"] == "pump"
-        assert "component 'pump': fmi2DoStep had not returned at the time limit of 1 s (t=0.5 s)" in report["message"]
+        assert (
+            "component 'pump': fmi2DoStep had not returned 2 s after the time limit of 1 s (t=0.5 s)"
+            in report["message"]
+        )
         assert report["rows"] == 6  # t = 0 .. 0.5
         assert not report["usable"]  # pythonfmu turned the interruption into fmi2Fatal
     assert ours(tmp) == []

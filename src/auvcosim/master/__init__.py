@@ -7,7 +7,8 @@ knows nothing about what the FMUs model.
 - :func:`load_system` reads and checks a system (:mod:`.system`);
 - :class:`Simulator` opens it once and runs it many times, reusing the FMU
   instances (:mod:`.simulator`); :func:`simulate` is one Simulator, one run
-  (:mod:`.engine`, timing semantics there);
+  (:mod:`.engine`; what a run does, its timing semantics and the layout of this
+  package: docs/master.md);
 - observers watch a run while it goes (:mod:`.observers`): :class:`Metrics`,
   :class:`MemoryRecorder`, :class:`CsvRecorder`, or your own :class:`Observer`;
 - :class:`Result` holds the recorded values (:mod:`.result`, CSV format there);
@@ -15,17 +16,18 @@ knows nothing about what the FMUs model.
   :class:`SimulationError` reports a failed run with its partial result.
 """
 
-from .engine import Terminated, simulate
 from .errors import InvalidSystemError, SimulationError, SimulationTimeout
 from .observers import CsvRecorder, EnvelopeRecorder, MemoryRecorder, Metrics, Observer, RunInfo, RunOutcome
 from .result import Result
-from .simulator import Simulator
+from .signals import Interrupted, Terminated
+from .simulator import Simulator, simulate
 from .ssd import System
 from .system import load_system
 
 __all__ = [
     "CsvRecorder",
     "EnvelopeRecorder",
+    "Interrupted",
     "InvalidSystemError",
     "MemoryRecorder",
     "Metrics",

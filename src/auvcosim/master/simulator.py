@@ -1,12 +1,12 @@
-"""Load a system once, run it many times: the :class:`Simulator`.
+"""Load a system once, run it many times: the :class:`Simulator`; :func:`simulate` is one Simulator, one run.
 
 A Simulator opens an ``.ssp`` (or SSD folder, or ``.ssd``) once, extracts each
 FMU once and reads every model description; each :meth:`Simulator.run` then
 resolves a plan (:mod:`.plan`) and executes it (:mod:`.engine`). The FMU
-instances are created by the first run and kept: later runs reset them with
+instances are created by the first run and kept (:mod:`.pool`): later runs reset them with
 ``fmi2Reset`` instead of freeing and instantiating again, which is what a
 campaign of thousands of runs of one system needs. A reset instance gives
-bit-identical results to a fresh one (tested).
+bit-identical results to a fresh one (tested). What a run does: docs/master.md.
 
 Examples
 --------
@@ -28,17 +28,18 @@ from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from .archive import Workspace
-from .engine import CALL_CONVENTIONS, InstancePool, run_plan
+from .engine import run_plan
 from .errors import InvalidSystemError
 from .fmuinfo import FmuInfo
 from .limits import Limits
 from .observers import Observer
 from .plan import ALGORITHMS, Plan, build_plan
+from .pool import CALL_CONVENTIONS, InstancePool
 from .result import Result
 from .ssd import System
 from .system import open_system
 
-__all__ = ["Simulator"]
+__all__ = ["Simulator", "simulate"]
 
 
 class Simulator:
@@ -56,7 +57,7 @@ class Simulator:
     call : {"auto", "release", "hold"}
         Calling convention: "auto" keeps the GIL during the calls of pythonfmu
         FMUs and releases it for native FMUs; "release" releases it for all;
-        "hold" keeps it for all (see :mod:`auvcosim.master.engine`).
+        "hold" keeps it for all (docs/master.md, "Calling convention").
     limits : Limits, optional
         Extraction and step-count limits (default: :meth:`Limits.from_env`).
 
@@ -228,4 +229,121 @@ class Simulator:
             load_timing={"load_s": self.load_seconds},
             timeout=timeout,
             cleanups=(self._ws.close,),
+        )
+
+
+def simulate(
+    path_or_system,
+    parameter_set: str | None = None,
+    start_time: float | None = None,
+    stop_time: float | None = None,
+    step_size: float | None = None,
+    output_interval: float | None = None,
+    record: Sequence[str] | None = None,
+    algorithm: str = "gauss-seidel",
+    output_csv: str | os.PathLike | None = None,
+    progress: Callable[[float], None] | None = None,
+    logger: logging.Logger | None = None,
+    *,
+    parameters: dict | None = None,
+    observers: Sequence[Observer] = (),
+    keep: bool = True,
+    temp_dir: str | os.PathLike | None = None,
+    call: str = "auto",
+    timeout: float | None = None,
+    strict: bool = False,
+) -> Result:
+    """Run an FMI 2.0 Co-Simulation SSP with a fixed base step: one :class:`Simulator`, one run.
+
+    Parameters
+    ----------
+    path_or_system : path-like or System
+        An ``.ssp``, a folder with ``SystemStructure.ssd``, an ``.ssd``, or a
+        :class:`System` from :func:`auvcosim.master.load_system`.
+    parameter_set : str, optional
+        Variant (``ssv:ParameterSet`` name) to apply; default the first one.
+    start_time, stop_time : float, optional
+        [s]; default the SSD's ``ssd:DefaultExperiment``.
+    step_size : float, optional
+        Base step ``h`` [s]; default ``osp:FixedStepAlgorithm baseStepSize``.
+    output_interval : float, optional
+        [s], a multiple of ``h``; default ``h``. Rows are recorded at
+        ``t0 + j*output_interval`` (the stop time is recorded only if it is
+        such a point).
+    record : sequence of str, optional
+        ``component.variable`` names to record; default every input and
+        output (Real, Integer, Boolean, Enumeration) of every component;
+        ``[]`` records nothing (observers still get what they ask for).
+    algorithm : {"gauss-seidel", "jacobi"}
+        Communication scheme (docs/master.md: "Gauss-Seidel", "Jacobi", and their delays).
+    output_csv : path-like, optional
+        CSV of the recorded columns, streamed while the run goes (format in
+        :mod:`auvcosim.master.result`) with a JSON sidecar; a run that does
+        not complete leaves ``<stem>.partial.csv`` (and ``.partial.json``).
+    progress : callable, optional
+        Called with the completed fraction (0..1), at most about 100 times.
+    logger : logging.Logger, optional
+        Receives the FMUs' log messages (prefixed with the component name) and
+        a summary line.
+    parameters : dict, optional
+        ``component.variable -> value`` applied after the parameter set.
+    observers : sequence of Observer
+        Watch the run (:mod:`auvcosim.master.observers`).
+    keep : bool
+        Keep the recorded rows in memory (``Result.data``); False keeps
+        nothing, e.g. when they stream to ``output_csv``.
+    temp_dir : path-like, optional
+        Parent of the temporary folders (all removed before returning).
+    call : {"auto", "release", "hold"}
+        Calling convention (docs/master.md, "Calling convention").
+    timeout : float, optional
+        [s] wall-time limit of the run (docs/master.md, "Time limit");
+        None: no limit.
+    strict : bool
+        Gauss-Seidel: refuse cycles of direct feedthrough instead of
+        delaying connections to break them (see :mod:`.plan`).
+
+    Returns
+    -------
+    Result
+
+    Raises
+    ------
+    InvalidSystemError
+        Before anything runs, with every problem of the system and options.
+    SimulationError
+        If an FMU fails or initialization does not converge; ``.result``
+        holds the partial result. :class:`SimulationTimeout` (also a
+        ``TimeoutError``) when the time limit stopped the run.
+    Interrupted
+        (a ``KeyboardInterrupt``; :class:`Terminated` for SIGTERM) when SIGINT
+        or SIGTERM arrives during the run: the master takes it between FMU
+        calls, observers are finished first with status "interrupted".
+    ValueError
+        For an unknown ``algorithm`` or a bad ``timeout``.
+
+    Examples
+    --------
+    >>> r = simulate("build/ssp/heading.ssp", stop_time=10.0, record=["plant.psi"])   # doctest: +SKIP
+    >>> r.time[-1]                                                                   # doctest: +SKIP
+    10.0
+    """
+    if algorithm not in ALGORITHMS:
+        raise ValueError(f"algorithm '{algorithm}' is not one of {', '.join(ALGORITHMS)}")
+    with Simulator(path_or_system, temp_dir=temp_dir, logger=logger, call=call) as sim:
+        return sim.run(
+            parameter_set,
+            parameters,
+            start_time=start_time,
+            stop_time=stop_time,
+            step_size=step_size,
+            output_interval=output_interval,
+            record=record,
+            algorithm=algorithm,
+            output_csv=output_csv,
+            progress=progress,
+            observers=observers,
+            keep=keep,
+            timeout=timeout,
+            strict=strict,
         )
