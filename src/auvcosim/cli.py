@@ -203,6 +203,7 @@ def cmd_run(args):
     """
     from .master import EnvelopeRecorder, InvalidSystemError, SimulationError, Simulator
     from .master.result import sidecar_path
+    from .master.signals import taking_signals
     from .master.system import validate_system
 
     limits = _limits()
@@ -225,7 +226,9 @@ def cmd_run(args):
         strict=args.strict,
     )
     try:
-        with Simulator(args.system) as sim:
+        # from here on SIGINT and SIGTERM are only recorded: the master takes them between FMU calls,
+        # so an interruption is always reported as one (exit 130, 143), never as an FMU failure
+        with taking_signals(), Simulator(args.system) as sim:
             plan = sim.plan(args.parameter_set, **options)
             names = [e.name for e in plan.columns]
             envelope = EnvelopeRecorder(names, max_buckets=PLOT_BUCKETS) if args.plot else None
@@ -238,7 +241,7 @@ def cmd_run(args):
                 progress=bar,
                 timeout=args.timeout,
             )
-    except KeyboardInterrupt as exc:  # Ctrl-C, or SIGTERM (Terminated)
+    except KeyboardInterrupt as exc:  # Interrupted: SIGINT (Ctrl-C) or SIGTERM, with its number
         bar.close()
         signum = getattr(exc, "signum", signal.SIGINT)
         where = _partial_note(args.output)
