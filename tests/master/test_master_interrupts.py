@@ -10,6 +10,7 @@ fmi2Fatal.
 
 import json
 import os
+import pickle
 import random
 import signal
 import subprocess
@@ -212,6 +213,8 @@ def test_a_signal_in_the_api_raises_interrupted_after_the_observers_finish(fixtu
                 finally:
                     capture.CHUNK_ROWS = old
             assert info.value.signum == signum
+            again = pickle.loads(pickle.dumps(info.value))  # as a worker process would send it back
+            assert type(again) is type(info.value) and again.signum == signum
             assert isinstance(info.value, Terminated) == (signum == signal.SIGTERM)
             assert ob.outcome.status == "interrupted" and ob.outcome.component is None
             assert f"interrupted ({signal.Signals(signum).name})" in ob.outcome.reason
@@ -224,3 +227,32 @@ def test_a_signal_in_the_api_raises_interrupted_after_the_observers_finish(fixtu
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
+
+
+def test_a_second_signal_ends_a_run_whose_fmu_never_returns(fixture_fmus, tmp_path):
+    """A pythonfmu FMU looping for ever in doStep: the first SIGINT cannot be taken (no call
+    returns), the second interrupts at once, inside the FMU; the run is still an interruption."""
+    sys.path.insert(0, str(HERE))
+    from master_support import FAULTY, RAMP, write_system
+
+    comps = [
+        dict(name="src", fmu="mfx_ramp", connectors=RAMP),
+        dict(name="pump", fmu="mfx_faulty", connectors=FAULTY, bindings=[("base", {"fail_at": 0.5, "mode": 2})]),
+    ]
+    ssp = write_system(tmp_path / "sys", fixture_fmus, comps, [("src.y", "pump.u")], stop=100.0, ssp=True)
+    proc = start_run(ssp, tmp_path)
+    out = tmp_path / "out"
+    end = time.monotonic() + 60
+    while not run_started(out) and time.monotonic() < end and proc.poll() is None:
+        time.sleep(0.01)
+    time.sleep(1.0)  # the pump spins from t = 0.5 s, after 5 steps
+    proc.send_signal(signal.SIGINT)
+    time.sleep(1.0)
+    assert proc.poll() is None  # the first signal waits for a call to return
+    proc.send_signal(signal.SIGINT)
+    _, err = proc.communicate(timeout=60)
+    assert proc.returncode == 130, err
+    assert "auvcosim: error: interrupted (SIGINT); partial results in" in err and "Traceback" not in err
+    side = json.loads((out / "run.partial.json").read_text())
+    assert side["outcome"] == "interrupted" and side["component"] is None
+    assert side["rows"] == 6  # t = 0 .. 0.5 s

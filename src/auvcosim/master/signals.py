@@ -30,6 +30,9 @@ class Interrupted(KeyboardInterrupt):
         super().__init__(f"received {signal.Signals(signum).name}")
         self.signum = signum
 
+    def __reduce__(self):  # pickled by the number (a campaign's worker process may send it back)
+        return (type(self), (self.signum,))
+
 
 class Terminated(Interrupted):
     """SIGTERM received during a run: handled like Ctrl-C (an interrupted run)."""
