@@ -12,7 +12,7 @@ from master_support import build_fixture_fmus  # noqa: E402
 
 @pytest.fixture(scope="session")
 def fixture_fmus(tmp_path_factory):
-    """The fixture FMUs of tests/master/fixtures, built once per session."""
+    """The fixture FMUs of tests/master/fixtures, built once per test run."""
     return build_fixture_fmus(tmp_path_factory.mktemp("master_fmus"))
 
 

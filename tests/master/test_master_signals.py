@@ -1,7 +1,7 @@
 """SIGTERM, killed and aborting processes, hung FMUs: partial results, clean-up, exit status.
 
 Every run here is a child process (``python -m auvcosim.cli`` or a small script), so that a
-crash or a hang fails one test instead of the whole session. Each child gets a private TMPDIR.
+crash or a hang fails one test instead of the whole test run. Each child gets a private TMPDIR.
 """
 
 import json

@@ -69,7 +69,7 @@ class SimulationError(RuntimeError):
         does not converge).
     fmu_log : list of str
         The log messages of ``component`` received during the run, oldest
-        first (bounded, see :mod:`auvcosim.master.engine`).
+        first (bounded, see :data:`auvcosim.master.instance.LOG_LIMIT`).
     result : Result or None
         The partial result, recorded up to the last completed step
         (``result.meta["partial"]`` is True).
@@ -96,6 +96,7 @@ class SimulationError(RuntimeError):
 class SimulationTimeout(SimulationError, TimeoutError):
     """A run stopped by its wall-time limit (``timeout``); ``status`` is ``"timeout"``.
 
-    ``component`` names the component whose call was running at the limit (None if the
-    engine or an observer was running then).
+    ``component`` names the component whose call had still not returned a grace period after
+    the limit (None when the run stopped between FMU calls, as a healthy run does, or an
+    observer was running; docs/master.md, "Time limit").
     """
