@@ -51,7 +51,7 @@ class StopFlag:
     """Why a run should stop, set by a signal handler or the watchdog thread, read by the loop.
 
     ``cell[0]`` is 0 while the run may go on, else the first request: a signal number or
-    :data:`TIME_LIMIT`. The loop tests ``cell[0]`` once per macro step (a list item: a few ns).
+    :data:`TIME_LIMIT`. The loop tests ``cell[0]`` once per macro step.
     ``forced`` is True when a second signal came before the first was taken (see
     :func:`taking_signals`).
     """
