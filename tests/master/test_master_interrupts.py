@@ -256,3 +256,55 @@ def test_a_second_signal_ends_a_run_whose_fmu_never_returns(fixture_fmus, tmp_pa
     side = json.loads((out / "run.partial.json").read_text())
     assert side["outcome"] == "interrupted" and side["component"] is None
     assert side["rows"] == 6  # t = 0 .. 0.5 s
+
+
+@pytest.fixture
+def python_handlers():
+    """Python's own handlers while the test runs (the master installs over those only)."""
+    previous = {sig: signal.getsignal(sig) for sig in (signal.SIGINT, signal.SIGTERM)}
+    signal.signal(signal.SIGINT, signal.default_int_handler)
+    signal.signal(signal.SIGTERM, signal.SIG_DFL)
+    yield
+    for sig, handler in previous.items():
+        signal.signal(sig, handler)
+
+
+def test_taking_signals_records_passes_on_and_raises_what_was_not_taken(python_handlers):
+    from auvcosim.master.signals import Interrupted, StopFlag, Terminated, taking_signals
+
+    # a signal during a block is only recorded; not taken by the end of the block, it is raised there
+    with pytest.raises(Terminated) as info:
+        with taking_signals():
+            os.kill(os.getpid(), signal.SIGTERM)
+            time.sleep(0.01)  # the handler has run: nothing was raised
+            recorded = True
+    assert recorded and info.value.signum == signal.SIGTERM
+    assert signal.getsignal(signal.SIGTERM) == signal.SIG_DFL
+
+    # one that came before an inner block (a run) is passed on to its flag, and taking it ends it
+    flag = StopFlag()
+    with taking_signals():
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(0.01)
+        with pytest.raises(Interrupted) as inner:
+            with taking_signals(flag):
+                assert flag.signum == signal.SIGINT
+                flag.take()
+        assert type(inner.value) is Interrupted and inner.value.signum == signal.SIGINT
+    # taken: the outer block ends without raising it again
+    assert signal.getsignal(signal.SIGINT) == signal.default_int_handler
+
+
+def test_taking_signals_leaves_a_program_s_own_handler_alone(python_handlers):
+    from auvcosim.master.signals import StopFlag, taking_signals
+
+    seen = []
+    signal.signal(signal.SIGTERM, lambda signum, frame: seen.append(signum))
+    signal.signal(signal.SIGINT, signal.SIG_IGN)
+    flag = StopFlag()
+    with taking_signals(flag):
+        os.kill(os.getpid(), signal.SIGTERM)
+        os.kill(os.getpid(), signal.SIGINT)
+        time.sleep(0.01)
+    assert seen == [signal.SIGTERM] and flag.signum is None
+    assert signal.getsignal(signal.SIGINT) == signal.SIG_IGN
