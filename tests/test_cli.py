@@ -194,11 +194,8 @@ def test_the_climb_runs_from_the_cli(ssp_dir, tmp_path):
     )
     assert out.returncode == 0, out.stderr
     assert "1001 rows" in out.stdout and "asmc-do-aw-robust-bl-scale" in out.stdout
-    # the climb's parameter sets leave the plant at its FMU's start values: said on stderr, once
-    assert out.stderr.splitlines() == [
-        "auvcosim: warning: parameter set 'asmc-do-aw-robust-bl-scale': gives no values to component 'plant', "
-        "which runs with the start values of its FMU's parameters"
-    ]
+    # every climb variant states the plant's initial state: nothing to warn about
+    assert out.stderr == ""
 
 
 # ----------------------------------------------------------------------------- pre-flight and limits
