@@ -272,3 +272,25 @@ def test_validate_and_the_pre_flight_of_run_are_one_function(fixture_fmus, tmp_p
     assert len(calls) == 2 and calls[0].pop("schema") is True and calls[1].pop("schema") is False
     assert calls[0] == calls[1]  # the same options reach the same checks
     assert not (tmp_path / "out").exists()
+
+
+def test_simulate_lists_the_problems_of_its_own_options_for_a_broken_system(fixture_fmus, tmp_path):
+    """A system the Simulator cannot open is reported with the run's options, as ``auvcosim validate``
+    with those options reports it: here the missing FMU and the unknown parameter set, and no
+    'no stop time' (the run gives one)."""
+    folder = write_system(
+        tmp_path / "broken",
+        fixture_fmus,
+        [
+            dict(name="src", fmu="mfx_ramp", connectors=RAMP, bindings=[("base", {"slope": 1.0})],
+                 source="resources/missing.fmu"),
+            dict(name="g", fmu="mfx_gain", connectors=GAIN, bindings=[("base", {"k": 1.0})]),
+        ],
+        [("src.y", "g.u")],
+        stop=None,
+    )  # fmt: skip
+    with pytest.raises(InvalidSystemError) as err:
+        simulate(folder, parameter_set="nope", stop_time=1.0)
+    text = "\n".join(err.value.problems)
+    assert "missing.fmu" in text and "parameter set 'nope'" in text, text
+    assert "no stop time" not in text, text

@@ -330,7 +330,19 @@ def simulate(
     """
     if algorithm not in ALGORITHMS:
         raise ValueError(f"algorithm '{algorithm}' is not one of {', '.join(ALGORITHMS)}")
-    with Simulator(path_or_system, temp_dir=temp_dir, logger=logger, call=call) as sim:
+    try:
+        sim = Simulator(path_or_system, temp_dir=temp_dir, logger=logger, call=call)
+    except InvalidSystemError as exc:
+        # the Simulator checked the system with its own defaults; list the problems with this run's options
+        from .system import validate_system
+
+        options = dict(parameter_set=parameter_set, algorithm=algorithm, start_time=start_time, stop_time=stop_time,
+                       step_size=step_size, output_interval=output_interval, record=record, strict=strict)  # fmt: skip
+        report = validate_system(path_or_system, temp_dir=temp_dir, **options)
+        if report.problems:
+            raise InvalidSystemError(report.problems, details=report.details, source=exc.source) from None
+        raise
+    with sim:
         return sim.run(
             parameter_set,
             parameters,
