@@ -336,9 +336,18 @@ def simulate(
         # the Simulator checked the system with its own defaults; list the problems with this run's options
         from .system import validate_system
 
-        options = dict(parameter_set=parameter_set, algorithm=algorithm, start_time=start_time, stop_time=stop_time,
-                       step_size=step_size, output_interval=output_interval, record=record, strict=strict)  # fmt: skip
-        report = validate_system(path_or_system, temp_dir=temp_dir, **options)
+        report = validate_system(
+            path_or_system,
+            temp_dir=temp_dir,
+            parameter_set=parameter_set,
+            algorithm=algorithm,
+            start_time=start_time,
+            stop_time=stop_time,
+            step_size=step_size,
+            output_interval=output_interval,
+            record=record,
+            strict=strict,
+        )
         if report.problems:
             raise InvalidSystemError(report.problems, details=report.details, source=exc.source) from None
         raise
