@@ -517,7 +517,81 @@ def case_logging(raw):
     return out
 
 
+def case_foreign_resources(raw, *other_dirs):
+    """This FMU's GUID with the resources folder of another FMU, or of another build of this FMU: NULL
+    and the message, nothing instantiated; this FMU's own folder still works."""
+    out = {}
+    for d in other_dirs:
+        n = len(raw.log)
+        c = raw.instantiate(b"foreign", resources=("file://" + os.path.join(d, "resources")).encode())
+        out[d] = {"null": c is None, "messages": [m for _, _, m in raw.log[n:]]}
+        if c is not None:
+            raw.lib.fmi2FreeInstance(c)
+    own = raw.instantiate(b"own")
+    out["own_ok"] = own is not None
+    if own is not None:
+        start(raw, own)
+        out["own_rows"] = len(steps(raw, own, n=3))
+        raw.lib.fmi2FreeInstance(own)
+    return out
+
+
+def _altered_state(blob, change):
+    """The serialized state with its JSON payload changed by ``change`` and a correct CRC-32."""
+    ident_len = struct.unpack_from("<H", blob, 6)[0]
+    ident = blob[16 : 16 + ident_len]
+    payload = json.loads(blob[16 + ident_len :])
+    change(payload)
+    body = ident + json.dumps(payload).encode()
+    return struct.pack("<4sHHII", b"AUVS", 1, len(ident), zlib.crc32(body), len(body) - len(ident)) + body
+
+
+def case_refusals(raw):
+    """Refusals the model decides (pythonfmu says fmi2OK): the statuses the layer answers, and the
+    messages; a refused state leaves the instance unchanged."""
+    L = raw.lib
+    out = {}
+    for label, params in (("out_of_range", {"c3": -1.0}), ("nan", {"psi0": float("nan")})):
+        c = raw.instantiate(label.encode())
+        n = len(raw.log)
+        out[label] = {
+            "statuses": start(raw, c, params=params),
+            "step": L.fmi2DoStep(c, 0.0, H, 1),
+            "step_again": L.fmi2DoStep(c, 0.0, H, 1),
+            "get": raw.get_real(c, [SCENARIOS[raw.ident][2][0]])[0],
+            "terminate": L.fmi2Terminate(c),
+            "messages": [(st, m) for st, _, m in raw.log[n:]],
+        }
+        L.fmi2FreeInstance(c)
+    # a state whose bytes are well formed (magic, CRC, identity) but whose content is not this model's
+    c = raw.instantiate(b"state")
+    start(raw, c)
+    first = steps(raw, c, n=5)
+    saved, blob = _state_blob(raw, c)
+    out["format"] = blob[:4].decode("latin-1")
+    cont = steps(raw, c, n=10, t0=5 * H, k0=5)
+    assert L.fmi2SetFMUstate(c, saved) == OK
+    results = {}
+    for label, change in (
+        ("wrong_type", lambda p: p["vars"].update(c3="fast")),
+        ("missing_key", lambda p: p.pop("model")),
+    ):
+        bad = _altered_state(blob, change) if blob[:4] == b"AUVS" else json.dumps(change(json.loads(blob)) or {})
+        n = len(raw.log)
+        status, state = _deserialize(raw, c, bad)
+        set_status = L.fmi2SetFMUstate(c, state) if status == OK else None
+        results[label] = {"deserialize": status, "set": set_status, "messages": [(st, m) for st, _, m in raw.log[n:]]}
+        if state.value:
+            L.fmi2FreeFMUstate(c, byref(state))
+    out["states"] = results
+    out["unchanged"] = steps(raw, c, n=10, t0=5 * H, k0=5) == cont and len(first) == 5
+    L.fmi2FreeInstance(c)
+    return out
+
+
 CASES = {
+    "foreign_resources": case_foreign_resources,
+    "refusals": case_refusals,
     "instantiate": case_instantiate,
     "value_references": case_value_references,
     "lifecycle": case_lifecycle,

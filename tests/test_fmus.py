@@ -182,7 +182,9 @@ def test_bad_parameter_gives_error_status_and_message(unzipped, capsys, fmu, par
     import re
 
     inst = Instance(unzipped[fmu], params=params)
-    inst.exit_init()  # logs the error (pythonfmu cannot fail this call without crashing later)
+    with pytest.raises(FMICallException) as info:
+        inst.exit_init()  # the model refuses the parameter: the C layer answers fmi2Error
+    assert info.value.status == 3
     assert re.search("ERROR.*" + match, capsys.readouterr().out)
     with pytest.raises(FMICallException) as info:
         inst.step(0.0, H_STEP)
@@ -271,7 +273,8 @@ def test_many_errors_in_one_process_do_not_crash_the_host(unzipped, capsys):
 
     for _i in range(40):
         inst = Instance(unzipped["RudderActuator"], params={"b_l": -1.0})
-        inst.exit_init()
+        with pytest.raises(FMICallException):
+            inst.exit_init()
         with pytest.raises(FMICallException):
             inst.step(0.0, H_STEP)
         inst.set("delta_r_cmd", float("nan"))

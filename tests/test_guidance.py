@@ -316,7 +316,9 @@ def test_fmu_state_round_trip_continues_bit_identically(unz):
 )
 def test_bad_parameter_gives_message_and_discard(unz, capsys, params, match):
     inst = Instance(unz, params=params)
-    inst.exit_init()
+    with pytest.raises(FMICallException) as info:
+        inst.exit_init()  # the model refuses the parameter: the C layer answers fmi2Error
+    assert info.value.status == 3
     assert re.search("ERROR.*" + match, capsys.readouterr().out)
     with pytest.raises(FMICallException) as info:
         inst.step(0.0, H_PLANT)

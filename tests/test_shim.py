@@ -305,3 +305,34 @@ def test_state_format_reference_implementation():
     assert "length mismatch" in shim.state_problem(good + b"!", ident)
     assert "checksum" in shim.state_problem(good[:-1] + b"2", ident)
     assert "belongs to" in shim.state_problem(shim.pack_state("RudderActuator:" + "0" * 12, b"{}"), ident)
+
+
+def test_resources_of_another_fmu_or_build_are_refused_at_instantiation(unzipped, auvs_fmus):
+    # this GUID with RudderActuator's folder, or with the folder of another build of AuvHeadingPlant
+    # (other bundled sources: another slave module), would have pythonfmu serve that other model
+    others = [str(unzipped["RudderActuator"]), str(auvs_fmus["AuvHeadingPlant"][1])]
+    r = run_case("foreign_resources", unzipped["AuvHeadingPlant"], *others)
+    for d in others:
+        assert r[d]["null"], d
+        (msg,) = r[d]["messages"]
+        assert "resources folder of another FMU or another build" in msg and "auvheadingplant_" in msg, msg
+    assert "rudderactuator_" in r[others[0]]["messages"][0]
+    assert r["own_ok"] and r["own_rows"] == 3
+
+
+@pytest.mark.parametrize("fast", ["1", "0"])
+def test_refusals_decided_by_the_model_are_answered_fmi2error(unzipped, fast):
+    # pythonfmu answers fmi2OK for them; the model logs them with status fmi2Error during the call
+    r = run_case("refusals", unzipped["AuvHeadingPlant"], env={"AUVCOSIM_SHIM_FAST": fast})
+    for label, words in (("out_of_range", "c3 = -1.0 1/s2 is out of range"), ("nan", "psi0 = nan is not allowed")):
+        res = r[label]
+        assert res["statuses"] == [OK, OK, OK, ERROR], label  # setup, enter, set, exit: exit refuses
+        # then, as documented, every step is refused with fmi2Discard and the message again
+        assert res["step"] == res["step_again"] == DISCARD and res["get"] == OK and res["terminate"] == OK
+        assert [st for st, _ in res["messages"]] == [ERROR] * 3 and all(words in m for _, m in res["messages"])
+    assert r["format"] == "AUVS"
+    for label, res in r["states"].items():
+        assert res["deserialize"] == OK and res["set"] == ERROR, label  # the content is checked at set
+        ((status, msg),) = res["messages"]
+        assert status == ERROR and "fmi2SetFMUstate refused, the instance is unchanged" in msg
+    assert r["unchanged"]

@@ -229,7 +229,9 @@ def test_fmu_state_round_trip_continues_bit_identically(unz):
 )
 def test_bad_parameter_gives_message_and_discard(unz, capsys, params, match):
     inst = Instance(unz, params=params)
-    inst.exit_init()
+    with pytest.raises(FMICallException) as info:
+        inst.exit_init()  # the model refuses the parameter: the C layer answers fmi2Error
+    assert info.value.status == 3
     assert re.search("ERROR.*" + match, capsys.readouterr().out)
     with pytest.raises(FMICallException) as info:
         inst.step(0.0, H_STEP)
@@ -262,7 +264,9 @@ def test_non_finite_input_gives_discard_and_message(unz, capsys, var, bad):
 
 def test_euler_singularity_during_a_step_gives_discard(unz, capsys):
     inst = Instance(unz, params={"theta0": math.pi / 2 - 1e-10, "wz0": 1.0})
-    inst.exit_init()
+    with pytest.raises(FMICallException) as info:
+        inst.exit_init()  # so close to the singularity, theta0 itself is refused (fmi2Error)
+    assert info.value.status == 3
     with pytest.raises(FMICallException) as info:
         inst.step(0.0, 0.01)
     assert info.value.status == 2

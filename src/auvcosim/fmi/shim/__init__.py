@@ -31,6 +31,7 @@ from __future__ import annotations
 
 import hashlib
 import os
+import re
 import shutil
 import struct
 import subprocess
@@ -100,6 +101,8 @@ class ShimSpec:
     log_categories: tuple[str, ...]
     state_identity: str
     state_check: bool
+    slave_module: str = ""
+    bundle_script: str = ""
 
 
 def _initial_default(causality: str, variability: str) -> str:
@@ -111,6 +114,21 @@ def _initial_default(causality: str, variability: str) -> str:
     if causality == "calculatedParameter":
         return "calculated"
     return ""  # input, independent: no initial
+
+
+def resources_identity(state_identity: str) -> tuple[str, str]:
+    """What fmi2Instantiate requires of the resources folder of the build ``state_identity``.
+
+    ``(slave module, script)``: the module its ``slavemodule.txt`` names and the FMU script that
+    must be there, as :func:`auvcosim.build.build_fmu` lays them out for ``"<Name>:<hash12>"``
+    (``<name>_<hash12>`` and ``auvcosim_<hash12>/<Name>.py``); ``("", "")`` (nothing checked
+    beyond pythonfmu's needs) for an identity of another form.
+    """
+    m = re.fullmatch(r"([A-Za-z_][A-Za-z0-9_]*):([0-9a-f]{12})", state_identity)
+    if m is None:
+        return "", ""
+    name, digest = m.groups()
+    return f"{name.lower()}_{digest}", f"auvcosim_{digest}/{name}.py"
 
 
 def spec_from_model_description(md: bytes, state_identity: str, state_check: bool) -> ShimSpec:
@@ -159,7 +177,9 @@ def spec_from_model_description(md: bytes, state_identity: str, state_check: boo
         else:
             by_vr[vr] = ShimVar(vr, name, family, flags)
     categories = tuple(c.get("name", "") for c in root.iter("Category"))
-    return ShimSpec(ident, guid, tuple(by_vr[k] for k in sorted(by_vr)), categories, state_identity, state_check)
+    module, script = resources_identity(state_identity)
+    variables = tuple(by_vr[k] for k in sorted(by_vr))
+    return ShimSpec(ident, guid, variables, categories, state_identity, state_check, module, script)
 
 
 def _c_string(text: str) -> str:
@@ -188,6 +208,8 @@ def model_source(spec: ShimSpec, platform: str) -> str:
         f"const char SHIM_INNER_LIBRARY[] = {_c_string(inner)};",
         f"const int SHIM_STATE_CHECK = {1 if spec.state_check else 0};",
         f"const char SHIM_STATE_IDENTITY[] = {_c_string(spec.state_identity)};",
+        f"const char SHIM_SLAVE_MODULE[] = {_c_string(spec.slave_module)};",
+        f"const char SHIM_BUNDLE_SCRIPT[] = {_c_string(spec.bundle_script)};",
         f"const unsigned SHIM_NVR = {nvr}u;",
         f"const shim_var SHIM_VARS[{max(nvr, 1)}] = {{",
     ]

@@ -160,6 +160,9 @@ static void *inner_handle; /* pythonfmu's library */
 static int inner_loaded;   /* 1 once every function above is resolved */
 static int shim_exiting;   /* set by the teardown: nothing may call into pythonfmu any more */
 static char inner_error[1024];
+#ifndef _WIN32
+static char inner_path[4096]; /* the name pythonfmu's library was loaded under */
+#endif
 
 #ifdef _WIN32
 static SRWLOCK shim_mutex = SRWLOCK_INIT;
@@ -249,6 +252,8 @@ static int load_inner(void)
             memcpy(path, "./", 2);
         }
         lib = dlopen(path, RTLD_NOW | RTLD_LOCAL);
+        if (lib)
+            memcpy(inner_path, path, sizeof path);
         if (!lib) {
             const char *err = dlerror();
             int no_python = err && strstr(err, "undefined symbol: Py") != NULL;
@@ -310,17 +315,14 @@ static int load_inner(void)
 
 /* ---------------------------------------------------------------- instances */
 
-#define SHIM_LIVE 0x41555653u   /* "AUVS" */
-#define SHIM_POOLED 0x504f4f4cu /* "POOL": freed by the host, kept for reuse */
-#define SHIM_DEAD 0x44454144u   /* "DEAD" */
-
 enum phase { INSTANTIATED, INIT_MODE, STEP_MODE, TERMINATED, FATAL };
 static const char *const phase_name[] = {"the instantiated state", "initialization mode", "step mode",
                                          "the terminated state", "the fatal state"};
 
 typedef struct shim_instance {
-    uint32_t magic;
+    uintptr_t token;      /* the handle the host holds (see "instance registry"); 0: not registered */
     enum phase phase;
+    fmi2Status worst;     /* the worst status the model logged during the current call */
     fmi2Component inner;  /* pythonfmu's component */
     shim_callbacks host;  /* copy of the host's callbacks */
     shim_callbacks own;   /* given to pythonfmu: logger -> shim_logger, environment -> this */
@@ -438,7 +440,11 @@ static void shim_logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Statu
 {
     shim_instance *inst = (shim_instance *)env;
     (void)name;
-    if (!inst || !inst->host.logger || !message)
+    if (!inst)
+        return;
+    if (status > inst->worst && status <= fmi2Fatal)
+        inst->worst = status;
+    if (!inst->host.logger || !message)
         return;
     if (inst->logging_on ? category_enabled(inst, category) : status >= fmi2Error)
         inst->host.logger(inst->host.componentEnvironment, inst->name, status, category, message);
@@ -460,7 +466,6 @@ static void release_struct(shim_instance *inst)
     fast_drop(inst);
     free(inst->fast_table);
     inst->fast_table = NULL;
-    inst->magic = SHIM_DEAD;
     clear_categories(inst);
     free(inst->states);
     free(inst->name);
@@ -468,19 +473,89 @@ static void release_struct(shim_instance *inst)
     free(inst);
 }
 
+/* ---------------------------------------------------------------- instance registry
+ *
+ * The handle (fmi2Component) a host holds is not the instance's address but a token: a serial
+ * number, never reused in the life of the process, times 2^16, plus the index of the instance's
+ * slot in this table. Every entry point looks the handle up here, under the lock, before it
+ * touches anything: a NULL, freed, foreign or made-up handle is not found and is answered without
+ * reading any memory it points to, whatever the host's allocator does with freed blocks, and a
+ * stale copy of a freed handle can never name a later instance (a reused slot, or an instance
+ * taken back from the reuse pool, gets a new serial). At most 2^16 instances live at once. */
+
+#define REG_SLOT_BITS 16u
+#define REG_SLOT_MASK (((uintptr_t)1 << REG_SLOT_BITS) - 1u)
+
+typedef struct {
+    uintptr_t token;     /* 0: free slot */
+    shim_instance *inst;
+} reg_entry;
+
+static reg_entry *reg_table;
+static size_t reg_cap;
+static uintptr_t reg_serial;
+
+/* Register an instance: its new handle in inst->token, or 0 (out of slots or memory). */
+static uintptr_t reg_add(shim_instance *inst)
+{
+    uintptr_t token = 0;
+    lock();
+    size_t slot = reg_cap;
+    for (size_t i = 0; i < reg_cap; i++)
+        if (!reg_table[i].token) {
+            slot = i;
+            break;
+        }
+    if (slot == reg_cap && reg_cap <= REG_SLOT_MASK) {
+        size_t cap = reg_cap ? 2 * reg_cap : 16;
+        if (cap > REG_SLOT_MASK + 1u)
+            cap = REG_SLOT_MASK + 1u;
+        reg_entry *t = (reg_entry *)realloc(reg_table, cap * sizeof *t);
+        if (t) {
+            memset(t + reg_cap, 0, (cap - reg_cap) * sizeof *t);
+            reg_table = t;
+            reg_cap = cap;
+        }
+    }
+    if (slot < reg_cap && reg_serial < (UINTPTR_MAX >> REG_SLOT_BITS)) {
+        token = (++reg_serial << REG_SLOT_BITS) | (uintptr_t)slot;
+        reg_table[slot].token = token;
+        reg_table[slot].inst = inst;
+    }
+    inst->token = token;
+    unlock();
+    return token;
+}
+
+/* The live instance of a handle (NULL if none); with remove, its entry is removed in the same
+ * locked step, so two threads freeing one handle cannot both get it. */
+static shim_instance *reg_find(fmi2Component c, int remove)
+{
+    uintptr_t token = (uintptr_t)c;
+    size_t slot = (size_t)(token & REG_SLOT_MASK);
+    shim_instance *inst = NULL;
+    lock();
+    if (token && slot < reg_cap && reg_table[slot].token == token) {
+        inst = reg_table[slot].inst;
+        if (remove) {
+            reg_table[slot].token = 0;
+            reg_table[slot].inst = NULL;
+            inst->token = 0;
+        }
+    }
+    unlock();
+    return inst;
+}
+
 /* The instance behind a component handle, or NULL (reported) when the handle is not a live one. */
 static shim_instance *live(fmi2Component c, const char *fn)
 {
-    shim_instance *inst = (shim_instance *)c;
-    if (!inst) {
+    shim_instance *inst = c ? reg_find(c, 0) : NULL;
+    if (!c)
         fprintf(stderr, "%s: %s called with a NULL component\n", SHIM_MODEL_IDENTIFIER, fn);
-        return NULL;
-    }
-    if (inst->magic != SHIM_LIVE) {
-        fprintf(stderr, "%s: %s called with a component that is not a live instance of this FMU (freed?)\n",
-                SHIM_MODEL_IDENTIFIER, fn);
-        return NULL;
-    }
+    else if (!inst)
+        fprintf(stderr, "%s: %s called with a component that is not a live instance of this FMU (freed, or never "
+                "returned by this library's fmi2Instantiate)\n", SHIM_MODEL_IDENTIFIER, fn);
     return inst;
 }
 
@@ -489,6 +564,7 @@ static shim_instance *live(fmi2Component c, const char *fn)
     shim_instance *inst = live(c, fn);                                                                             \
     if (!inst)                                                                                                     \
         return fmi2Error;                                                                                          \
+    inst->worst = fmi2OK;                                                                                          \
     if (inst->phase == FATAL) {                                                                                    \
         REPORT(inst, fmi2Fatal, "%s refused: this instance returned fmi2Fatal earlier; only fmi2FreeInstance is "  \
                                 "allowed",                                                                         \
@@ -506,6 +582,18 @@ static fmi2Status track(shim_instance *inst, fmi2Status s)
     if (s == fmi2Fatal)
         inst->phase = FATAL;
     return s;
+}
+
+/* The status a forwarded call answers. pythonfmu can return only fmi2OK or fmi2Fatal, so the
+ * model's refusals (a parameter out of range at the end of initialization, a state whose content
+ * is not one of this model's, a set or get it rejects) reach the host as messages of status
+ * fmi2Error or fmi2Fatal logged during the call, while pythonfmu says fmi2OK. Such a call answers
+ * fmi2Error (the model's fatal messages too: it has handled the failure and keeps the instance
+ * safe to call, with every fmi2DoStep then fmi2Discard). A status worse than fmi2Warning from
+ * pythonfmu or the model (fmi2Discard of a refused step) is answered as it is. */
+static fmi2Status decided(const shim_instance *inst, fmi2Status s)
+{
+    return (s <= fmi2Warning && inst->worst >= fmi2Error) ? fmi2Error : s;
 }
 
 /* ---------------------------------------------------------------- fast path (CPython C API)
@@ -576,7 +664,16 @@ static struct {
     void (*DecRef)(PyObj *);
 } py;
 
-static int py_state; /* 0: not looked up yet, 1: usable, -1: not available */
+static int py_state; /* 0: not looked up yet, 1: usable, -1: not available (under the lock) */
+static int py_syms;  /* 0: not looked up yet, 1: found, -1: missing (under the lock) */
+
+static int py_state_now(void)
+{
+    lock();
+    int state = py_state;
+    unlock();
+    return state;
+}
 static PyObj *py_true;
 static PyObj *s_vals, *s_stale, *s_log_queue, *s_do_step, *s_fast_refresh, *s_fast_info, *s_created, *s_status,
     *s_category, *s_msg, *s_claims;
@@ -588,11 +685,12 @@ static int py_api(void)
 #ifdef _WIN32
     return 0;
 #else
-    if (py_state)
-        return py_state > 0;
-    /* no lock here: the caller may hold the GIL, and another thread holding the lock would wait
-     * for it below; concurrent look-ups write the same values */
-    int ok = 1;
+    /* The caller may hold the GIL: the lock is taken here with it, but never held while the GIL
+     * is awaited, and no holder of the lock waits for the GIL, so this cannot deadlock. */
+    lock();
+    int state = py_state;
+    if (!state && !py_syms) {
+        int ok = 1;
 #define PYSYM(field, name)                                                                                          \
     do {                                                                                                            \
         void *p_ = dlsym(RTLD_DEFAULT, name);                                                                       \
@@ -635,14 +733,18 @@ static int py_api(void)
     PYSYM(IncRef, "Py_IncRef");
     PYSYM(DecRef, "Py_DecRef");
 #undef PYSYM
-    if (!ok) {
-        py_state = -1;
-        return 0;
+        py_syms = ok ? 1 : -1;
+        if (!ok)
+            py_state = state = -1;
     }
+    unlock();
+    if (state)
+        return state > 0;
     if (!py.IsInitialized())
         return 0; /* a host without Python: pythonfmu starts the interpreter in its first fmi2Instantiate */
     int g = py.GILState_Ensure();
-    if (!py_state) { /* the GIL serializes the first users */
+    if (py_state_now() == 0) { /* the GIL serializes the first users */
+        int ok;
         PyObj **names[] = {&s_vals,    &s_stale,  &s_log_queue, &s_do_step, &s_fast_refresh,
                            &s_fast_info, &s_created, &s_status,  &s_category, &s_msg,
                            &s_type_name[1], &s_type_name[2], &s_type_name[3], &s_claims};
@@ -655,10 +757,12 @@ static int py_api(void)
                 ok = 0;
         if (!ok)
             py.ErrClear();
+        lock();
         py_state = ok ? 1 : -1;
+        unlock();
     }
     py.GILState_Release(g);
-    return py_state > 0;
+    return py_state_now() > 0;
 #endif
 }
 
@@ -688,7 +792,7 @@ static void fast_drop_locked(shim_instance *inst)
 /* Drop the instance's Python references, when there are any and the interpreter still runs. */
 static void fast_drop(shim_instance *inst)
 {
-    if (!inst->fast_slave || py_state <= 0 || !py.IsInitialized())
+    if (!inst->fast_slave || py_state_now() <= 0 || !py.IsInitialized())
         return;
     int g = py.GILState_Ensure();
     fast_drop_locked(inst);
@@ -752,7 +856,7 @@ static void fast_claim(shim_instance *inst)
         return;
     }
     if (!py_api()) {
-        fast_trace(inst, py_state < 0 ? "the CPython API is not in the process" : "no interpreter is running");
+        fast_trace(inst, py_state_now() < 0 ? "the CPython API is not in the process" : "no interpreter is running");
         return;
     }
     int g = py.GILState_Ensure();
@@ -1144,7 +1248,10 @@ static char *resource_path(const char *loc, const char **why)
 }
 
 /* 0 when <folder>/slavemodule.txt names a module <folder>/<module>.py that exists, as pythonfmu
- * needs (it would crash on a folder without them). */
+ * needs (it would crash on a folder without them), and the folder is this FMU's: the module is
+ * this build's (SHIM_SLAVE_MODULE, "<modelidentifier>_<source hash>") and this build's script
+ * (SHIM_BUNDLE_SCRIPT) is there. Another FMU's folder, or another build's of this FMU, would
+ * otherwise have pythonfmu serve that other model under this FMU's GUID. */
 static int check_resources(const char *folder, char *why, size_t cap)
 {
     size_t n = strlen(folder);
@@ -1170,6 +1277,24 @@ static int check_resources(const char *folder, char *why, size_t cap)
         free(path);
         return -1;
     }
+    if (SHIM_SLAVE_MODULE[0] && strcmp(module, SHIM_SLAVE_MODULE) != 0) {
+        char q[220];
+        quote(q, sizeof q, module, strlen(module));
+        snprintf(why, cap, "it is the resources folder of another FMU or another build (its slavemodule.txt names "
+                 "'%s', this binary of %s serves '%s')", q, SHIM_MODEL_IDENTIFIER, SHIM_SLAVE_MODULE);
+        free(path);
+        return -1;
+    }
+    if (SHIM_BUNDLE_SCRIPT[0]) {
+        snprintf(path, n + 300, "%s/%s", folder, SHIM_BUNDLE_SCRIPT);
+        f = fopen(path, "rb");
+        if (!f) {
+            snprintf(why, cap, "this FMU's script %s is missing from it", SHIM_BUNDLE_SCRIPT);
+            free(path);
+            return -1;
+        }
+        fclose(f);
+    }
     snprintf(path, n + 300, "%s/%s.py", folder, module);
     f = fopen(path, "rb");
     if (!f) {
@@ -1180,6 +1305,46 @@ static int check_resources(const char *folder, char *why, size_t cap)
     fclose(f);
     free(path);
     return 0;
+}
+
+/* ---------------------------------------------------------------- pinning
+ *
+ * Once an instance exists, this library and pythonfmu's stay loaded until the process ends,
+ * whatever the host unloads: a host may close the FMU's library while instances made through it
+ * live (the Ecos engine closes and reopens it between two instantiations of one FMU) and then
+ * call them through the reopened library. Unloading would also run the teardown below, which
+ * finalizes pythonfmu's interpreter under the live instances. Pinned, the reopened library is
+ * the same copy, with the same instances, registry and interpreter. Linux: dlopen of both
+ * already loaded libraries with RTLD_NOLOAD | RTLD_NODELETE (by the names they were loaded
+ * under); Windows: GetModuleHandleEx with GET_MODULE_HANDLE_EX_FLAG_PIN. */
+
+static int pinned;
+
+static void pin_libraries(void)
+{
+    lock();
+    if (pinned) {
+        unlock();
+        return;
+    }
+    pinned = 1;
+#ifdef _WIN32
+    HMODULE h = NULL;
+    GetModuleHandleExW(GET_MODULE_HANDLE_EX_FLAG_FROM_ADDRESS | GET_MODULE_HANDLE_EX_FLAG_PIN,
+                       (LPCWSTR)(void *)&pin_libraries, &h);
+    /* a module's handle is its base address, an address inside it */
+    GetModuleHandleExW(GET_MODULE_HANDLE_EX_FLAG_FROM_ADDRESS | GET_MODULE_HANDLE_EX_FLAG_PIN, (LPCWSTR)inner_handle,
+                       &h);
+#else
+    Dl_info info;
+    if (dladdr((void *)&pin_libraries, &info) && info.dli_fname && !dlopen(info.dli_fname, RTLD_NOW | RTLD_NOLOAD |
+                                                                             RTLD_NODELETE))
+        fprintf(stderr, "%s: cannot keep this library loaded (%s); the host must not unload it while instances "
+                "live\n", SHIM_MODEL_IDENTIFIER, dlerror());
+    if (!dlopen(inner_path, RTLD_NOW | RTLD_NOLOAD | RTLD_NODELETE))
+        fprintf(stderr, "%s: cannot keep pythonfmu's library loaded (%s)\n", SHIM_MODEL_IDENTIFIER, dlerror());
+#endif
+    unlock();
 }
 
 /* ---------------------------------------------------------------- instantiate / free */
@@ -1269,7 +1434,7 @@ SHIM_EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuT
         return NULL;
     }
     {
-        char reason[400];
+        char reason[1024];
         if (check_resources(resources, reason, sizeof reason) != 0) {
             report(&host, instanceName, fmi2Error, "fmi2Instantiate refused: resource location '%s': %s", q2, reason);
             free(resources);
@@ -1294,7 +1459,6 @@ SHIM_EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuT
         /* a kept pythonfmu instance: fmi2Reset gives it a fresh Python instance of the same
          * class, exactly what pythonfmu's fmi2Instantiate would create */
         memcpy(&inst->host, &host, sizeof host);
-        inst->magic = SHIM_LIVE;
         inst->logging_on = loggingOn ? 1 : 0;
         clear_categories(inst);
         fast_before_create();
@@ -1302,7 +1466,6 @@ SHIM_EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuT
             /* fmi2Fatal: pythonfmu released its objects already, do not free it; start afresh */
             fast_drop(inst);
             free(inst->fast_table);
-            inst->magic = SHIM_DEAD;
             free(inst->name);
             free(inst->resources);
             free(inst->states);
@@ -1330,8 +1493,7 @@ SHIM_EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuT
         inst->own.allocateMemory = host.allocateMemory;
         inst->own.freeMemory = host.freeMemory;
         inst->own.stepFinished = NULL;
-        inst->own.componentEnvironment = inst;
-        inst->magic = SHIM_LIVE; /* messages during pythonfmu's instantiation pass shim_logger */
+        inst->own.componentEnvironment = inst; /* messages during pythonfmu's instantiation pass shim_logger */
         inst->logging_on = loggingOn ? 1 : 0;
         fast_before_create();
         inst->inner = inner.Instantiate(instanceName, fmi2CoSimulation, SHIM_GUID, inst->resources,
@@ -1344,14 +1506,21 @@ SHIM_EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuT
         }
         fast_claim(inst);
     }
-    inst->magic = SHIM_LIVE;
     inst->phase = INSTANTIATED;
     inst->logging_on = loggingOn ? 1 : 0;
     clear_categories(inst);
     inst->last_successful_time = 0.0;
     inst->wants_to_terminate = 0;
     inst->nstates = 0;
-    return (fmi2Component)inst;
+    if (!reg_add(inst)) {
+        report(&host, instanceName, fmi2Error, "fmi2Instantiate refused: %u instances of %s are alive, no more can "
+               "be registered", (unsigned)(REG_SLOT_MASK + 1u), SHIM_MODEL_IDENTIFIER);
+        inner.FreeInstance(inst->inner);
+        release_struct(inst);
+        return NULL;
+    }
+    pin_libraries();
+    return (fmi2Component)inst->token;
 }
 
 static void free_states(shim_instance *inst)
@@ -1366,12 +1535,12 @@ static void free_states(shim_instance *inst)
 
 SHIM_EXPORT void fmi2FreeInstance(fmi2Component c)
 {
-    shim_instance *inst = (shim_instance *)c;
-    if (!inst)
+    if (!c)
         return;
-    if (inst->magic != SHIM_LIVE) {
-        fprintf(stderr, "%s: fmi2FreeInstance called with a component that is not a live instance (freed twice?)\n",
-                SHIM_MODEL_IDENTIFIER);
+    shim_instance *inst = reg_find(c, 1); /* unregistered here: no other call can find it any more */
+    if (!inst) {
+        fprintf(stderr, "%s: fmi2FreeInstance called with a component that is not a live instance (freed twice?); "
+                "nothing done\n", SHIM_MODEL_IDENTIFIER);
         return;
     }
     if (shim_exiting) { /* the interpreter is gone: nothing may call into pythonfmu now */
@@ -1386,12 +1555,10 @@ SHIM_EXPORT void fmi2FreeInstance(fmi2Component c)
         release_struct(inst);
         return;
     }
-    int limit = pool_limit();
     lock();
-    if (pool_size < limit && !shim_exiting) {
+    if (pool_size < pool_limit() && !shim_exiting) {
         /* kept for reuse by the next fmi2Instantiate of the same name and folder (reset then):
          * pythonfmu's own fmi2Instantiate leaks and recompiles at every call */
-        inst->magic = SHIM_POOLED;
         inst->logging_on = 0;
         clear_categories(inst);
         memset(&inst->host, 0, sizeof inst->host); /* messages of a kept instance go nowhere */
@@ -1519,7 +1686,7 @@ SHIM_EXPORT fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranc
                                                      stopTimeDefined, stopTime));
     if (s <= fmi2Warning)
         inst->last_successful_time = startTime;
-    return s;
+    return decided(inst, s);
 }
 
 SHIM_EXPORT fmi2Status fmi2EnterInitializationMode(fmi2Component c)
@@ -1530,7 +1697,7 @@ SHIM_EXPORT fmi2Status fmi2EnterInitializationMode(fmi2Component c)
     fmi2Status s = track(inst, inner.EnterInitializationMode(inst->inner));
     if (s <= fmi2Warning)
         inst->phase = INIT_MODE;
-    return s;
+    return decided(inst, s);
 }
 
 SHIM_EXPORT fmi2Status fmi2ExitInitializationMode(fmi2Component c)
@@ -1542,7 +1709,7 @@ SHIM_EXPORT fmi2Status fmi2ExitInitializationMode(fmi2Component c)
     fmi2Status s = track(inst, inner.ExitInitializationMode(inst->inner));
     if (s <= fmi2Warning)
         inst->phase = STEP_MODE;
-    return s;
+    return decided(inst, s);
 }
 
 SHIM_EXPORT fmi2Status fmi2Terminate(fmi2Component c)
@@ -1553,7 +1720,7 @@ SHIM_EXPORT fmi2Status fmi2Terminate(fmi2Component c)
     fmi2Status s = track(inst, inner.Terminate(inst->inner));
     if (s <= fmi2Warning)
         inst->phase = TERMINATED;
-    return s;
+    return decided(inst, s);
 }
 
 SHIM_EXPORT fmi2Status fmi2Reset(fmi2Component c)
@@ -1567,7 +1734,7 @@ SHIM_EXPORT fmi2Status fmi2Reset(fmi2Component c)
         inst->last_successful_time = 0.0;
         inst->wants_to_terminate = 0;
     }
-    return s;
+    return decided(inst, s);
 }
 
 /* ---------------------------------------------------------------- get / set */
@@ -1626,7 +1793,7 @@ static int check_refs(shim_instance *inst, const char *fn, const fmi2ValueRefere
             return fmi2OK;                                                                                         \
         if (!check_refs(inst, #FN, vr, nvr, value, TYPE, 0))                                                       \
             return fmi2Error;                                                                                      \
-        return track(inst, inner.CALL(inst->inner, vr, nvr, value));                                              \
+        return decided(inst, track(inst, inner.CALL(inst->inner, vr, nvr, value)));                               \
     }
 
 /* the same, served by the fast path when the instance has one */
@@ -1639,8 +1806,8 @@ static int check_refs(shim_instance *inst, const char *fn, const fmi2ValueRefere
         if (!check_refs(inst, #FN, vr, nvr, value, TYPE, 0))                                                       \
             return fmi2Error;                                                                                      \
         if (inst->fast_slave)                                                                                      \
-            return track(inst, fast_get(inst, TYPE, vr, nvr, value));                                              \
-        return track(inst, inner.CALL(inst->inner, vr, nvr, value));                                              \
+            return decided(inst, track(inst, fast_get(inst, TYPE, vr, nvr, value)));                               \
+        return decided(inst, track(inst, inner.CALL(inst->inner, vr, nvr, value)));                               \
     }
 
 #define FAST_SETTER(FN, CTYPE, TYPE, CALL)                                                                         \
@@ -1653,8 +1820,8 @@ static int check_refs(shim_instance *inst, const char *fn, const fmi2ValueRefere
             return fmi2Error;                                                                                      \
         fmi2Status fs;                                                                                             \
         if (inst->fast_slave && fast_set(inst, TYPE, vr, nvr, value, &fs) == 0)                                   \
-            return track(inst, fs);                                                                                \
-        return track(inst, inner.CALL(inst->inner, vr, nvr, value));                                              \
+            return decided(inst, track(inst, fs));                                                                 \
+        return decided(inst, track(inst, inner.CALL(inst->inner, vr, nvr, value)));                               \
     }
 
 FAST_GETTER(fmi2GetReal, fmi2Real, SHIM_REAL, GetReal)
@@ -1679,7 +1846,7 @@ SHIM_EXPORT fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference v
         }
     if (!check_refs(inst, "fmi2SetString", vr, nvr, value, SHIM_STRING, 1))
         return fmi2Error;
-    return track(inst, inner.SetString(inst->inner, vr, nvr, value));
+    return decided(inst, track(inst, inner.SetString(inst->inner, vr, nvr, value)));
 }
 
 /* ---------------------------------------------------------------- stepping and status */
@@ -1702,7 +1869,7 @@ SHIM_EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunication
         inst->last_successful_time = currentCommunicationPoint;
         inst->wants_to_terminate = 1;
     }
-    return s;
+    return decided(inst, s);
 }
 
 SHIM_EXPORT fmi2Status fmi2CancelStep(fmi2Component c)
@@ -1874,7 +2041,7 @@ SHIM_EXPORT fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state)
     if (s > fmi2Warning)
         return s;
     fmi2Status k = keep_state(inst, "fmi2GetFMUstate", fresh, state);
-    return k != fmi2OK ? k : s;
+    return k != fmi2OK ? k : decided(inst, s);
 }
 
 SHIM_EXPORT fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state)
@@ -1882,7 +2049,7 @@ SHIM_EXPORT fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state)
     ENTER("fmi2SetFMUstate");
     if (!known_state(inst, "fmi2SetFMUstate", state))
         return fmi2Error;
-    return track(inst, inner.SetFMUstate(inst->inner, state));
+    return decided(inst, track(inst, inner.SetFMUstate(inst->inner, state)));
 }
 
 SHIM_EXPORT fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state)
@@ -1903,7 +2070,7 @@ SHIM_EXPORT fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state)
     drop_state(inst, i);
     fmi2Status s = track(inst, inner.FreeFMUstate(inst->inner, state));
     *state = NULL;
-    return s;
+    return decided(inst, s);
 }
 
 SHIM_EXPORT fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state, size_t *size)
@@ -1915,7 +2082,7 @@ SHIM_EXPORT fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate 
         REPORT(inst, fmi2Error, "fmi2SerializedFMUstateSize refused: the size pointer is NULL");
         return fmi2Error;
     }
-    return track(inst, inner.SerializedFMUstateSize(inst->inner, state, size));
+    return decided(inst, track(inst, inner.SerializedFMUstateSize(inst->inner, state, size)));
 }
 
 SHIM_EXPORT fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte serializedState[],
@@ -1938,7 +2105,7 @@ SHIM_EXPORT fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state
         return fmi2Error;
     }
     /* exactly `need` bytes: pythonfmu copies `size` bytes from a buffer of `need` */
-    return track(inst, inner.SerializeFMUstate(inst->inner, state, serializedState, need));
+    return decided(inst, track(inst, inner.SerializeFMUstate(inst->inner, state, serializedState, need)));
 }
 
 static uint32_t crc_table[256];
@@ -1946,7 +2113,8 @@ static int crc_ready;
 
 static uint32_t crc32_of(const unsigned char *p, size_t n)
 {
-    if (!crc_ready) { /* idempotent: concurrent first calls write the same values */
+    lock(); /* the table is complete before any thread reads it */
+    if (!crc_ready) {
         for (uint32_t i = 0; i < 256; i++) {
             uint32_t v = i;
             for (int k = 0; k < 8; k++)
@@ -1955,6 +2123,7 @@ static uint32_t crc32_of(const unsigned char *p, size_t n)
         }
         crc_ready = 1;
     }
+    unlock();
     uint32_t crc = 0xFFFFFFFFu;
     for (size_t i = 0; i < n; i++)
         crc = crc_table[(crc ^ p[i]) & 0xFFu] ^ (crc >> 8);
@@ -2038,5 +2207,5 @@ SHIM_EXPORT fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte s
     if (s > fmi2Warning)
         return s;
     fmi2Status k = keep_state(inst, "fmi2DeSerializeFMUstate", fresh, state);
-    return k != fmi2OK ? k : s;
+    return k != fmi2OK ? k : decided(inst, s);
 }

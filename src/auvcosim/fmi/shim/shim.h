@@ -23,6 +23,8 @@ extern const char SHIM_GUID[];             /* the GUID of the FMU's modelDescrip
 extern const char SHIM_INNER_LIBRARY[];    /* file name of pythonfmu's library beside the shim */
 extern const int SHIM_STATE_CHECK;         /* 1: fmi2DeSerializeFMUstate checks the AUVS format */
 extern const char SHIM_STATE_IDENTITY[];   /* "<modelIdentifier>:<12-hex source hash>" */
+extern const char SHIM_SLAVE_MODULE[];     /* the module this build's slavemodule.txt names ("": not checked) */
+extern const char SHIM_BUNDLE_SCRIPT[];    /* this build's FMU script, relative to resources ("": not checked) */
 extern const unsigned SHIM_NVR;            /* entries of SHIM_VARS: value references 0..SHIM_NVR-1 */
 extern const shim_var SHIM_VARS[];
 extern const char *const SHIM_LOG_CATEGORIES[]; /* NULL-terminated */
