@@ -19,7 +19,10 @@
  *            "thread i".
  *   reload   instantiates "a" and initializes it, dlcloses the library, dlopens it again,
  *            instantiates "b", and steps both through the second dlopen's functions: the rows of
- *            a, then of b.
+ *            b, a line "a", then the rows of a.
+ *   unload   whether the library (and pythonfmu's beside it) is still loaded after the host's
+ *            dlclose with an instance alive, and after that instance is freed and the library
+ *            closed again: "key 0|1" lines.
  *
  * Exit status 0 when every call answered as expected (the output says what was answered), 1 on
  * an FMI failure, 2 on bad usage.
@@ -376,6 +379,46 @@ static int mode_reload(const char *path)
     return 0;
 }
 
+/* 1 if the library at path is loaded in the process (asked without loading it) */
+static int is_loaded(const char *path)
+{
+    void *h = dlopen(path, RTLD_NOW | RTLD_LOCAL | RTLD_NOLOAD);
+    if (h)
+        dlclose(h);
+    return h != NULL;
+}
+
+static int mode_unload(const char *path)
+{
+    char inner[4096];
+    size_t n = strlen(path);
+    if (n < 4 || n + 20 > sizeof inner || strcmp(path + n - 3, ".so") != 0)
+        return 2;
+    memcpy(inner, path, n - 3);
+    strcpy(inner + n - 3, "_pythonfmu.so");
+    api f;
+    void *lib = dlopen(path, RTLD_NOW | RTLD_LOCAL);
+    if (!lib || resolve(lib, &f) != 0)
+        return 1;
+    fmi2Component a = make(&f, "a");
+    if (!a || init(&f, a) != 0)
+        return 1;
+    dlclose(lib);
+    printf("loaded_with_instance %d\n", is_loaded(path));
+    printf("inner_loaded_with_instance %d\n", is_loaded(inner));
+    lib = dlopen(path, RTLD_NOW | RTLD_LOCAL);
+    if (!lib || resolve(lib, &f) != 0)
+        return 1;
+    double row[64];
+    if (step(&f, a, 0, row) != 0 || f.Terminate(a) != 0)
+        return 1;
+    f.Free(a);
+    dlclose(lib);
+    printf("loaded_after_free %d\n", is_loaded(path));
+    printf("inner_loaded_after_free %d\n", is_loaded(inner));
+    return 0;
+}
+
 int main(int argc, char **argv)
 {
     if (argc != 10 && argc != 11) {
@@ -395,6 +438,8 @@ int main(int argc, char **argv)
         return 2;
     if (strcmp(mode, "reload") == 0)
         return mode_reload(argv[2]);
+    if (strcmp(mode, "unload") == 0)
+        return mode_unload(argv[2]);
     void *lib = dlopen(argv[2], RTLD_NOW | RTLD_LOCAL);
     api f;
     if (!lib) {

@@ -11,8 +11,9 @@
   stand-in (tests/standin_pythonfmu.c) so that only the layer runs, at full speed.
 * A host that dlcloses the FMU's library with an instance alive and dlopens it again (the Ecos
   engine does, between two instantiations of one FMU) calls the old instance through the new
-  library's functions: the layer pinned itself and pythonfmu's library at the first instance, so
-  the reopened library is the same copy and both instances give the scenario's results.
+  library's functions: each instance holds a reference to the layer's library (which holds
+  pythonfmu's), so the reopened library is the same copy and both instances give the scenario's
+  results; once the last instance is freed the host's dlclose unloads both libraries.
 """
 
 import os
@@ -203,6 +204,19 @@ def test_an_instance_made_before_the_host_reloads_the_library_runs_through_the_n
         b, _, a = proc.stdout.partition("a\n")
         ref = reference(unzip, 30)
         assert rows_of(a.splitlines()) == ref and rows_of(b.splitlines()) == ref, fmu
+
+
+@pytest.mark.parametrize("python", [True, False])
+def test_the_libraries_stay_loaded_while_an_instance_lives_and_unload_after(host, unzipped, standin, python):
+    unzip, env = (unzipped["AuvHeadingPlant"], python_env()) if python else (standin, None)
+    proc = run([host, "unload", *scenario_args(unzip, "AuvHeadingPlant", 1, params=python)], env=env)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    seen = dict(line.split() for line in proc.stdout.splitlines())
+    assert seen["loaded_with_instance"] == seen["inner_loaded_with_instance"] == "1"
+    assert seen["loaded_after_free"] == "0"  # nothing accumulates when a host reloads copies of the FMU
+    # the layer closed pythonfmu's library; the stand-in goes, pythonfmu's own C++ library stays (it
+    # has STB_GNU_UNIQUE symbols, which make glibc keep it: the first copy stays mapped, as ever)
+    assert seen["inner_loaded_after_free"] == ("1" if python else "0")
 
 
 def test_the_ecos_cli_runs_climb_with_two_attitude_controllers(ssp_dir, tmp_path):

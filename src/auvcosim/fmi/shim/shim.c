@@ -160,18 +160,22 @@ static void *inner_handle; /* pythonfmu's library */
 static int inner_loaded;   /* 1 once every function above is resolved */
 static int shim_exiting;   /* set by the teardown: nothing may call into pythonfmu any more */
 static char inner_error[1024];
-#ifndef _WIN32
-static char inner_path[4096]; /* the name pythonfmu's library was loaded under */
-#endif
 
+/* shim_mutex guards the layer's shared data and is held only briefly, never while calling the
+ * dynamic loader (whose lock is held when this library's destructor takes shim_mutex) nor while
+ * waiting for Python's GIL; load_mutex serializes the loading of pythonfmu's library. */
 #ifdef _WIN32
-static SRWLOCK shim_mutex = SRWLOCK_INIT;
+static SRWLOCK shim_mutex = SRWLOCK_INIT, load_mutex = SRWLOCK_INIT;
 static void lock(void) { AcquireSRWLockExclusive(&shim_mutex); }
 static void unlock(void) { ReleaseSRWLockExclusive(&shim_mutex); }
+static void load_lock(void) { AcquireSRWLockExclusive(&load_mutex); }
+static void load_unlock(void) { ReleaseSRWLockExclusive(&load_mutex); }
 #else
-static pthread_mutex_t shim_mutex = PTHREAD_MUTEX_INITIALIZER;
+static pthread_mutex_t shim_mutex = PTHREAD_MUTEX_INITIALIZER, load_mutex = PTHREAD_MUTEX_INITIALIZER;
 static void lock(void) { pthread_mutex_lock(&shim_mutex); }
 static void unlock(void) { pthread_mutex_unlock(&shim_mutex); }
+static void load_lock(void) { pthread_mutex_lock(&load_mutex); }
+static void load_unlock(void) { pthread_mutex_unlock(&load_mutex); }
 #endif
 
 #ifndef _WIN32
@@ -191,9 +195,9 @@ static void *sym(void *lib, const char *name)
 static int load_inner(void)
 {
     int rc = 0;
-    lock();
+    load_lock();
     if (inner_loaded) {
-        unlock();
+        load_unlock();
         return 0;
     }
     void *lib = NULL;
@@ -205,13 +209,13 @@ static int load_inner(void)
                                 (LPCWSTR)(void *)&load_inner, &self)) {
             snprintf(inner_error, sizeof inner_error, "cannot find this library's own path (error %lu)",
                      (unsigned long)GetLastError());
-            unlock();
+            load_unlock();
             return -1;
         }
         DWORD n = GetModuleFileNameW(self, path, 32768);
         if (n == 0 || n >= 32768 - 200) {
             snprintf(inner_error, sizeof inner_error, "cannot read this library's own path");
-            unlock();
+            load_unlock();
             return -1;
         }
         while (n > 0 && path[n - 1] != L'\\' && path[n - 1] != L'/')
@@ -224,7 +228,7 @@ static int load_inner(void)
         if (!lib) {
             snprintf(inner_error, sizeof inner_error, "cannot load pythonfmu's library %s beside this one (error %lu)",
                      tail, (unsigned long)GetLastError());
-            unlock();
+            load_unlock();
             return -1;
         }
     }
@@ -234,7 +238,7 @@ static int load_inner(void)
         char path[4096];
         if (!dladdr((void *)&load_inner, &info) || !info.dli_fname) {
             snprintf(inner_error, sizeof inner_error, "dladdr cannot find this library's own path");
-            unlock();
+            load_unlock();
             return -1;
         }
         const char *slash = strrchr(info.dli_fname, '/');
@@ -242,7 +246,7 @@ static int load_inner(void)
         const char *tail = SHIM_INNER_LIBRARY;
         if (dir + strlen(tail) + 3 > sizeof path) {
             snprintf(inner_error, sizeof inner_error, "path of this library is too long");
-            unlock();
+            load_unlock();
             return -1;
         }
         memcpy(path, info.dli_fname, dir);
@@ -252,8 +256,6 @@ static int load_inner(void)
             memcpy(path, "./", 2);
         }
         lib = dlopen(path, RTLD_NOW | RTLD_LOCAL);
-        if (lib)
-            memcpy(inner_path, path, sizeof path);
         if (!lib) {
             const char *err = dlerror();
             int no_python = err && strstr(err, "undefined symbol: Py") != NULL;
@@ -262,7 +264,7 @@ static int load_inner(void)
                      no_python ? " (the host process has no Python interpreter: run it with "
                                  "LD_PRELOAD=<path to libpython3.X.so>, see the FMU's documentation)"
                                : "");
-            unlock();
+            load_unlock();
             return -1;
         }
     }
@@ -309,7 +311,7 @@ static int load_inner(void)
         atexit(shim_teardown);
 #endif
     }
-    unlock();
+    load_unlock();
     return rc;
 }
 
@@ -328,6 +330,7 @@ typedef struct shim_instance {
     shim_callbacks own;   /* given to pythonfmu: logger -> shim_logger, environment -> this */
     char *name;           /* instance name */
     char *resources;      /* resource folder as a plain path */
+    void *pin;            /* this instance's reference to this library (see "pinning") */
     int visible;
     int logging_on;
     char **categories;    /* NULL: every category (when logging is on) */
@@ -664,14 +667,14 @@ static struct {
     void (*DecRef)(PyObj *);
 } py;
 
-static int py_state; /* 0: not looked up yet, 1: usable, -1: not available (under the lock) */
-static int py_syms;  /* 0: not looked up yet, 1: found, -1: missing (under the lock) */
+static int py_state; /* 0: not looked up yet, 1: usable, -1: not available (under load_mutex) */
+static int py_syms;  /* 0: not looked up yet, 1: found, -1: missing (under load_mutex) */
 
 static int py_state_now(void)
 {
-    lock();
+    load_lock();
     int state = py_state;
-    unlock();
+    load_unlock();
     return state;
 }
 static PyObj *py_true;
@@ -685,9 +688,9 @@ static int py_api(void)
 #ifdef _WIN32
     return 0;
 #else
-    /* The caller may hold the GIL: the lock is taken here with it, but never held while the GIL
-     * is awaited, and no holder of the lock waits for the GIL, so this cannot deadlock. */
-    lock();
+    /* The caller may hold the GIL: load_mutex is taken here with it, but never held while the GIL
+     * is awaited, and no holder of it waits for the GIL, so this cannot deadlock. */
+    load_lock();
     int state = py_state;
     if (!state && !py_syms) {
         int ok = 1;
@@ -737,7 +740,7 @@ static int py_api(void)
         if (!ok)
             py_state = state = -1;
     }
-    unlock();
+    load_unlock();
     if (state)
         return state > 0;
     if (!py.IsInitialized())
@@ -757,9 +760,9 @@ static int py_api(void)
                 ok = 0;
         if (!ok)
             py.ErrClear();
-        lock();
+        load_lock();
         py_state = ok ? 1 : -1;
-        unlock();
+        load_unlock();
     }
     py.GILState_Release(g);
     return py_state_now() > 0;
@@ -1309,42 +1312,36 @@ static int check_resources(const char *folder, char *why, size_t cap)
 
 /* ---------------------------------------------------------------- pinning
  *
- * Once an instance exists, this library and pythonfmu's stay loaded until the process ends,
- * whatever the host unloads: a host may close the FMU's library while instances made through it
- * live (the Ecos engine closes and reopens it between two instantiations of one FMU) and then
- * call them through the reopened library. Unloading would also run the teardown below, which
- * finalizes pythonfmu's interpreter under the live instances. Pinned, the reopened library is
- * the same copy, with the same instances, registry and interpreter. Linux: dlopen of both
- * already loaded libraries with RTLD_NOLOAD | RTLD_NODELETE (by the names they were loaded
- * under); Windows: GetModuleHandleEx with GET_MODULE_HANDLE_EX_FLAG_PIN. */
+ * While an instance exists, this library stays loaded whatever the host unloads: a host may
+ * close the FMU's library while instances made through it live (the Ecos engine closes and
+ * reopens it between two instantiations of one FMU) and then call them through the reopened
+ * library. Unloading would run the teardown below, which finalizes pythonfmu's interpreter and
+ * closes pythonfmu's library under the live instances, and the reopened library would be another
+ * copy that knows none of them. So each instance holds a reference to this library (Linux: dlopen
+ * of the name it was loaded under with RTLD_NOLOAD; Windows: GetModuleHandleEx, which counts one
+ * more reference), released by fmi2FreeInstance; this library holds pythonfmu's. A reopened
+ * library is then the same copy, with the same instances, registry and interpreter, and once the
+ * last instance is freed the host's dlclose / FreeLibrary unloads both as before (a host that
+ * extracts the FMU anew for each run does not accumulate copies). */
 
-static int pinned;
-
-static void pin_libraries(void)
+/* A new reference to this library, or NULL (reported: the host must then keep it loaded). */
+static void *pin_self(void)
 {
-    lock();
-    if (pinned) {
-        unlock();
-        return;
-    }
-    pinned = 1;
 #ifdef _WIN32
     HMODULE h = NULL;
-    GetModuleHandleExW(GET_MODULE_HANDLE_EX_FLAG_FROM_ADDRESS | GET_MODULE_HANDLE_EX_FLAG_PIN,
-                       (LPCWSTR)(void *)&pin_libraries, &h);
-    /* a module's handle is its base address, an address inside it */
-    GetModuleHandleExW(GET_MODULE_HANDLE_EX_FLAG_FROM_ADDRESS | GET_MODULE_HANDLE_EX_FLAG_PIN, (LPCWSTR)inner_handle,
-                       &h);
+    if (!GetModuleHandleExW(GET_MODULE_HANDLE_EX_FLAG_FROM_ADDRESS, (LPCWSTR)(void *)&pin_self, &h))
+        h = NULL;
+    void *pin = (void *)h;
 #else
     Dl_info info;
-    if (dladdr((void *)&pin_libraries, &info) && info.dli_fname && !dlopen(info.dli_fname, RTLD_NOW | RTLD_NOLOAD |
-                                                                             RTLD_NODELETE))
-        fprintf(stderr, "%s: cannot keep this library loaded (%s); the host must not unload it while instances "
-                "live\n", SHIM_MODEL_IDENTIFIER, dlerror());
-    if (!dlopen(inner_path, RTLD_NOW | RTLD_NOLOAD | RTLD_NODELETE))
-        fprintf(stderr, "%s: cannot keep pythonfmu's library loaded (%s)\n", SHIM_MODEL_IDENTIFIER, dlerror());
+    void *pin = NULL;
+    if (dladdr((void *)&pin_self, &info) && info.dli_fname)
+        pin = dlopen(info.dli_fname, RTLD_NOW | RTLD_NOLOAD);
 #endif
-    unlock();
+    if (!pin)
+        fprintf(stderr, "%s: cannot hold a reference to this library; the host must not unload it while instances "
+                "live\n", SHIM_MODEL_IDENTIFIER);
+    return pin;
 }
 
 /* ---------------------------------------------------------------- instantiate / free */
@@ -1519,7 +1516,7 @@ SHIM_EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuT
         release_struct(inst);
         return NULL;
     }
-    pin_libraries();
+    inst->pin = pin_self();
     return (fmi2Component)inst->token;
 }
 
@@ -1533,19 +1530,22 @@ static void free_states(shim_instance *inst)
     inst->nstates = 0;
 }
 
-SHIM_EXPORT void fmi2FreeInstance(fmi2Component c)
+/* fmi2FreeInstance but for the reference to this library: returned, to be released last. */
+static void *free_instance(fmi2Component c)
 {
     if (!c)
-        return;
+        return NULL;
     shim_instance *inst = reg_find(c, 1); /* unregistered here: no other call can find it any more */
     if (!inst) {
         fprintf(stderr, "%s: fmi2FreeInstance called with a component that is not a live instance (freed twice?); "
                 "nothing done\n", SHIM_MODEL_IDENTIFIER);
-        return;
+        return NULL;
     }
+    void *pin = inst->pin;
+    inst->pin = NULL;
     if (shim_exiting) { /* the interpreter is gone: nothing may call into pythonfmu now */
         release_struct(inst);
-        return;
+        return NULL; /* and nothing is unloaded while the process exits */
     }
     if (inst->phase != FATAL)
         free_states(inst);
@@ -1553,7 +1553,7 @@ SHIM_EXPORT void fmi2FreeInstance(fmi2Component c)
         /* pythonfmu released this instance's Python objects when it returned fmi2Fatal; its
          * fmi2FreeInstance would release them a second time. Its C++ object is left allocated. */
         release_struct(inst);
-        return;
+        return pin;
     }
     lock();
     if (pool_size < pool_limit() && !shim_exiting) {
@@ -1566,11 +1566,25 @@ SHIM_EXPORT void fmi2FreeInstance(fmi2Component c)
         pool = inst;
         pool_size++;
         unlock();
-        return;
+        return pin;
     }
     unlock();
     inner.FreeInstance(inst->inner);
     release_struct(inst);
+    return pin;
+}
+
+SHIM_EXPORT void fmi2FreeInstance(fmi2Component c)
+{
+    void *pin = free_instance(c);
+    /* The last statement, a tail call: when the host closed its own reference already, this may
+     * unload the library, and nothing of it runs after the call. */
+    if (pin)
+#ifdef _WIN32
+        FreeLibrary((HMODULE)pin);
+#else
+        dlclose(pin);
+#endif
 }
 
 #ifndef _WIN32
