@@ -1,16 +1,20 @@
 """The C checking layer under every pythonfmu FMU of this project: generator and compiler driver.
 
-``shim.c`` (beside this file) is the FMU's ``binaries/<platform>/<modelIdentifier>.{so,dll}``. It
-loads pythonfmu's library, shipped beside it as ``<modelIdentifier>_pythonfmu.{so,dll}``, and
-forwards every FMI 2.0 call after checking the GUID, the fmuType, value references and their
-types, FMU states and the serialized-state format, and the call sequence (see its header comment
-and ``docs/interop.md``). This module builds it for one FMU:
+The C files beside this one (:data:`SOURCES`, :data:`HEADERS`) are the FMU's
+``binaries/<platform>/<modelIdentifier>.{so,dll}``: ``shim.c`` the FMI entry points,
+``shim_checks.c`` the checks and messages, ``shim_state.c`` FMU states and the serialized-state
+format, ``shim_registry.c`` the instance registry, reuse and pinning, ``shim_forward.c``
+pythonfmu's library, ``shim_fast.c`` the fast path. The layer loads pythonfmu's library, shipped
+beside it as ``<modelIdentifier>_pythonfmu.{so,dll}``, and forwards every FMI 2.0 call after
+checking the GUID, the fmuType, the resources folder, value references and their types, FMU states
+and the serialized-state format, and the call sequence (see ``shim.c``'s header comment and
+``docs/interop.md``). This module builds it for one FMU:
 
 * :func:`spec_from_model_description` reads what the shim checks from the FMU's final
   modelDescription.xml (the GUID, every variable's value reference, type and the modes in which
   FMI 2.0 lets it be set, the log categories);
 * :func:`model_source` writes that as the C file ``model.c`` (the data ``shim.h`` declares);
-* :func:`compile_shim` compiles ``shim.c`` (once per process) and links it with ``model.c`` (gcc
+* :func:`compile_shim` compiles the C files (once per process) and links them with ``model.c`` (gcc
   for linux64, MinGW-w64 for win64) with fixed flags, no debug information and stripped symbols,
   so the same sources and compiler give the same bytes.
 
@@ -42,8 +46,13 @@ from dataclasses import dataclass
 from pathlib import Path
 
 HERE = Path(__file__).resolve().parent
-SOURCE = HERE / "shim.c"
-HEADER = HERE / "shim.h"
+#: the layer's C files, in link order
+SOURCES = tuple(
+    HERE / name
+    for name in ("shim.c", "shim_checks.c", "shim_state.c", "shim_registry.c", "shim_forward.c", "shim_fast.c")
+)
+#: shim.h declares the per-FMU data of the generated model.c; shim_internal.h what the files share
+HEADERS = (HERE / "shim.h", HERE / "shim_internal.h")
 
 STATE_MAGIC = b"AUVS"
 STATE_VERSION = 1
@@ -253,7 +262,7 @@ def compiler_for(platform: str) -> str:
     )
 
 
-_OBJECTS: dict[tuple, bytes] = {}  # (platform, compiler, source digest) -> shim.o, compiled once per process
+_OBJECTS: dict[tuple, dict[str, bytes]] = {}  # (platform, compiler, source digest) -> {object name: bytes}
 
 
 def _run(cmd: list[str], cwd: Path, what: str) -> None:
@@ -268,15 +277,15 @@ def _run(cmd: list[str], cwd: Path, what: str) -> None:
 
 
 def _write_sources(work: Path) -> None:
-    (work / "shim.c").write_bytes(SOURCE.read_bytes())
-    (work / "shim.h").write_bytes(HEADER.read_bytes())
+    for path in (*SOURCES, *HEADERS):
+        (work / path.name).write_bytes(path.read_bytes())
 
 
 def compile_shim(spec: ShimSpec, platform: str) -> bytes:
     """Compile the shim of one FMU for ``platform``; returns the library's bytes.
 
-    ``shim.c`` is compiled once per process and platform; each FMU adds its generated ``model.c``
-    and a link. Everything runs in fresh temporary folders with relative file names, fixed flags,
+    The layer's C files are compiled once per process and platform; each FMU adds its generated
+    ``model.c`` and a link. Everything runs in fresh temporary folders with relative file names, fixed flags,
     ``-g0`` and ``-s``: the same source, spec and compiler give byte-identical output.
     """
     cc = compiler_for(platform)
@@ -288,15 +297,19 @@ def compile_shim(spec: ShimSpec, platform: str) -> bytes:
     with tempfile.TemporaryDirectory(prefix="auvcosim_shim_") as tmp:
         work = Path(tmp)
         _write_sources(work)
+        objects = [path.with_suffix(".o").name for path in SOURCES]
         if key not in _OBJECTS:
-            _run([cc, *COMMON_FLAGS, *flags, "-c", "-o", "shim.o", "shim.c"], work, f"compile shim.c for {platform}")
-            _OBJECTS[key] = (work / "shim.o").read_bytes()
+            for path, obj in zip(SOURCES, objects):
+                cmd = [cc, *COMMON_FLAGS, *flags, "-c", "-o", obj, path.name]
+                _run(cmd, work, f"compile {path.name} for {platform}")
+            _OBJECTS[key] = {obj: (work / obj).read_bytes() for obj in objects}
         else:
-            (work / "shim.o").write_bytes(_OBJECTS[key])
+            for obj, data in _OBJECTS[key].items():
+                (work / obj).write_bytes(data)
         (work / "model.c").write_text(model_source(spec, platform), encoding="ascii")
         try:
             _run(
-                [cc, *COMMON_FLAGS, *flags, "-shared", "-s", "-o", out_name, "shim.o", "model.c", *libs],
+                [cc, *COMMON_FLAGS, *flags, "-shared", "-s", "-o", out_name, *objects, "model.c", *libs],
                 work,
                 f"build the {platform} shim",
             )
@@ -307,7 +320,10 @@ def compile_shim(spec: ShimSpec, platform: str) -> bytes:
 
 def source_digest() -> bytes:
     """SHA-256 of the shim's C sources (part of each FMU's GUID: its behaviour, not its compiler output)."""
-    return hashlib.sha256(SOURCE.read_bytes() + b"\0" + HEADER.read_bytes()).digest()
+    h = hashlib.sha256()
+    for path in (*SOURCES, *HEADERS):
+        h.update(path.name.encode() + b"\0" + path.read_bytes() + b"\0")
+    return h.digest()
 
 
 # ---------------------------------------------------------------- serialized state format
