@@ -1,4 +1,4 @@
-"""The C layer's fast path (src/auvcosim/fmi/shim/shim.c, "fast path"): fmi2DoStep and fmi2Get/Set
+"""The C layer's fast path (src/auvcosim/fmi/shim/shim_fast.c): fmi2DoStep and fmi2Get/Set
 of inputs and outputs served by calling the ModelSlave through the CPython C API instead of
 pythonfmu's C++ wrapper. Whatever it serves must be exactly what pythonfmu's path gives: the same
 bits, statuses and log messages. ``AUVCOSIM_SHIM_FAST=0`` (read at fmi2Instantiate and fmi2Reset)

@@ -30,7 +30,7 @@
  *
  * On Linux, fmi2DoStep and the Real/Integer/Boolean gets and input sets of an instance whose
  * Python object is an auvcosim ModelSlave are served past pythonfmu's C++ wrapper through the
- * CPython stable ABI, found at run time (see "fast path" below; AUVCOSIM_SHIM_FAST=0 forwards
+ * CPython stable ABI, found at run time (see shim_fast.c; AUVCOSIM_SHIM_FAST=0 forwards
  * everything); every check above applies to them alike.
  *
  * Standard C plus dlfcn/pthreads (Linux) or the Win32 API; the library links no libpython. The

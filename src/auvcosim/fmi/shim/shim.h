@@ -1,5 +1,5 @@
 /*
- * The per-FMU data of the auvcosim checking layer (shim.c): declared here, defined by the model.c
+ * The per-FMU data of the auvcosim checking layer (shim.c and the files beside it): declared here, defined by the model.c
  * that auvcosim.fmi.shim generates for each FMU from its modelDescription.xml.
  */
 #ifndef AUVCOSIM_SHIM_H

@@ -173,7 +173,7 @@ typedef struct shim_instance {
     fmi2FMUstate *states; /* FMU states handed out by this instance */
     size_t nstates, cap_states;
     struct shim_instance *next; /* pool link */
-    /* fast path (see "fast path" below): strong references to the Python instance, its log queue
+    /* fast path (see shim_fast.c): strong references to the Python instance, its log queue
      * and two bound methods; NULL: every call is forwarded to pythonfmu */
     void *fast_slave, *fast_log, *fast_do_step, *fast_refresh;
     unsigned char *fast_table; /* 10 bytes per value reference (ModelSlave._fast_info) */

@@ -217,7 +217,7 @@ shim_instance *pool_drain_locked(void)
  * While an instance exists, this library stays loaded whatever the host unloads: a host may
  * close the FMU's library while instances made through it live (the Ecos engine closes and
  * reopens it between two instantiations of one FMU) and then call them through the reopened
- * library. Unloading would run the teardown below, which finalizes pythonfmu's interpreter and
+ * library. Unloading would run the teardown (shim_forward.c), which finalizes pythonfmu's interpreter and
  * closes pythonfmu's library under the live instances, and the reopened library would be another
  * copy that knows none of them. So each instance holds a reference to this library (Linux: dlopen
  * of the name it was loaded under with RTLD_NOLOAD; Windows: GetModuleHandleEx, which counts one
