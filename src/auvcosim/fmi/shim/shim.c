@@ -8,7 +8,8 @@
  *
  *   - fmi2Instantiate: the GUID (compiled in, see SHIM_GUID), fmuType (Co-Simulation only), the
  *     callbacks and logger, the instance name, the resource location (a file URI or a path to a
- *     folder holding pythonfmu's slavemodule.txt);
+ *     folder holding pythonfmu's slavemodule.txt, and this build's: SHIM_SLAVE_MODULE,
+ *     SHIM_BUNDLE_SCRIPT);
  *   - every fmi2Get / fmi2Set of every type: each value reference against the model description's
  *     variables of that type (SHIM_VARS, generated at build time), NULL arrays, NULL strings, and
  *     for fmi2Set the FMI 2.0 rules on which variables may be set in which mode; a bad call
@@ -16,17 +17,22 @@
  *   - fmi2DeSerializeFMUstate: the serialized-state format (magic, version, lengths, CRC-32,
  *     identity of the FMU build) before any byte reaches Python;
  *   - FMU states: only states this instance handed out are accepted;
- *   - lifecycle: NULL / freed components, calls out of order, and every call after pythonfmu
- *     returned fmi2Fatal (pythonfmu has then already released the instance's Python objects: a
- *     further call, even fmi2FreeInstance, would release them again and corrupt the interpreter),
- *     all answered here without calling into Python.
+ *   - lifecycle: NULL, freed, stale or made-up components (handles are registry tokens, never
+ *     reused, looked up before anything is read: shim_registry.c), calls out of order, and every
+ *     call after pythonfmu returned fmi2Fatal (pythonfmu has then already released the
+ *     instance's Python objects: a further call, even fmi2FreeInstance, would release them again
+ *     and corrupt the interpreter), all answered here without calling into Python;
+ *   - the model's own refusals, which pythonfmu answers fmi2OK: a call during which the model
+ *     logged an error answers fmi2Error (decided(), shim_internal.h).
  *
  * pythonfmu can report only fmi2OK or (when a Python exception escapes) fmi2Fatal, so these
  * refusals could not come from the FMU's Python code. The layer also keeps freed pythonfmu
  * instances for reuse through pythonfmu's fmi2Reset (pythonfmu leaks memory and grows sys.path on
- * every fmi2Instantiate), keeps the logging switches and the status queries itself, and at exit
- * finalizes pythonfmu before pythonfmu's own static destructors run (pythonfmu 0.7.0's exit
- * handler otherwise reads its freed interpreter state). See docs/interop.md.
+ * every fmi2Instantiate), keeps the logging switches and the status queries itself, stays loaded
+ * while an instance lives (a host may unload and reload it meanwhile), may be called for
+ * different instances from different threads, and at exit finalizes pythonfmu before pythonfmu's
+ * own static destructors run (pythonfmu 0.7.0's exit handler otherwise reads its freed
+ * interpreter state). See docs/interop.md.
  *
  * On Linux, fmi2DoStep and the Real/Integer/Boolean gets and input sets of an instance whose
  * Python object is an auvcosim ModelSlave are served past pythonfmu's C++ wrapper through the

@@ -20,7 +20,7 @@
  *   - fmi2DoStep calls ModelSlave.do_step (True: fmi2OK, False: fmi2Discard, as pythonfmu);
  *   - after each call the instance's log_queue goes to the host as pythonfmu sends it.
  *
- * The value references are checked above exactly as for the forwarded calls. Any thread may
+ * The value references are checked (shim_checks.c) exactly as for the forwarded calls. Any thread may
  * call (PyGILState_Ensure/Release). The CPython functions (stable ABI only) are looked up at run
  * time in the running process (dlsym): the library does not link libpython. Without them, without
  * a running interpreter, for an instance that is not a ModelSlave of this FMU, on Windows, or with

@@ -7,9 +7,9 @@
 /* ---------------------------------------------------------------- pythonfmu's library */
 
 inner_api inner;
-void *inner_handle; /* pythonfmu's library */
-static int inner_loaded;   /* 1 once every function above is resolved */
-int shim_exiting;   /* set by the teardown: nothing may call into pythonfmu any more */
+void *inner_handle;      /* pythonfmu's library */
+static int inner_loaded; /* 1 once every function of `inner` is resolved */
+int shim_exiting;        /* set by the teardown: nothing may call into pythonfmu any more */
 char inner_error[1024];
 
 #ifdef _WIN32
