@@ -589,7 +589,69 @@ def case_refusals(raw):
     return out
 
 
+def case_stale_handles(raw):
+    """Every entry point that takes a component, given a freed handle, the freed handle of an instance
+    whose memory a new one reuses, and made-up ones: fmi2Error (fmi2FreeInstance: nothing), and the
+    live instance is untouched."""
+    L = raw.lib
+    d, i, b = (c_double * 4)(), (c_int * 4)(), (c_char * 64)()
+    vr = (c_uint * 1)(0)
+    s = c_void_p()
+    size = c_size_t()
+    for name in ("GetStatus", "GetIntegerStatus", "GetStringStatus"):
+        getattr(L, "fmi2" + name).argtypes = [c_void_p, c_int, c_void_p]
+    L.fmi2SetRealInputDerivatives.argtypes = [c_void_p, POINTER(c_uint), c_size_t, POINTER(c_int), POINTER(c_double)]
+    L.fmi2GetRealOutputDerivatives.argtypes = [c_void_p, POINTER(c_uint), c_size_t, POINTER(c_int), POINTER(c_double)]
+    calls = {
+        "SetDebugLogging": lambda c: L.fmi2SetDebugLogging(c, 1, 0, None),
+        "SetupExperiment": lambda c: L.fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0),
+        "EnterInitializationMode": lambda c: L.fmi2EnterInitializationMode(c),
+        "ExitInitializationMode": lambda c: L.fmi2ExitInitializationMode(c),
+        "Terminate": lambda c: L.fmi2Terminate(c),
+        "Reset": lambda c: L.fmi2Reset(c),
+        "GetReal": lambda c: L.fmi2GetReal(c, vr, 1, d),
+        "GetInteger": lambda c: L.fmi2GetInteger(c, vr, 1, i),
+        "GetBoolean": lambda c: L.fmi2GetBoolean(c, vr, 1, i),
+        "GetString": lambda c: L.fmi2GetString(c, vr, 1, (c_char_p * 1)()),
+        "SetReal": lambda c: L.fmi2SetReal(c, vr, 1, d),
+        "SetInteger": lambda c: L.fmi2SetInteger(c, vr, 1, i),
+        "SetBoolean": lambda c: L.fmi2SetBoolean(c, vr, 1, i),
+        "SetString": lambda c: L.fmi2SetString(c, vr, 1, (c_char_p * 1)(b"x")),
+        "GetFMUstate": lambda c: L.fmi2GetFMUstate(c, byref(s)),
+        "SetFMUstate": lambda c: L.fmi2SetFMUstate(c, c_void_p(1)),
+        "FreeFMUstate": lambda c: L.fmi2FreeFMUstate(c, byref(c_void_p(1))),
+        "SerializedFMUstateSize": lambda c: L.fmi2SerializedFMUstateSize(c, c_void_p(1), byref(size)),
+        "SerializeFMUstate": lambda c: L.fmi2SerializeFMUstate(c, c_void_p(1), b, 64),
+        "DeSerializeFMUstate": lambda c: L.fmi2DeSerializeFMUstate(c, b, 64, byref(c_void_p())),
+        "GetDirectionalDerivative": lambda c: L.fmi2GetDirectionalDerivative(c, None, 0, None, 0, None, None),
+        "SetRealInputDerivatives": lambda c: L.fmi2SetRealInputDerivatives(c, vr, 1, i, d),
+        "GetRealOutputDerivatives": lambda c: L.fmi2GetRealOutputDerivatives(c, vr, 1, i, d),
+        "DoStep": lambda c: L.fmi2DoStep(c, 0.0, H, 1),
+        "CancelStep": lambda c: L.fmi2CancelStep(c),
+        "GetStatus": lambda c: L.fmi2GetStatus(c, 0, byref(c_int())),
+        "GetRealStatus": lambda c: L.fmi2GetRealStatus(c, 2, byref(c_double())),
+        "GetIntegerStatus": lambda c: L.fmi2GetIntegerStatus(c, 0, byref(c_int())),
+        "GetBooleanStatus": lambda c: L.fmi2GetBooleanStatus(c, 3, byref(c_int())),
+        "GetStringStatus": lambda c: L.fmi2GetStringStatus(c, 0, byref(c_char_p())),
+    }
+    ref = fresh_reference(raw)
+    old = raw.instantiate(b"same")
+    L.fmi2FreeInstance(old)
+    new = raw.instantiate(b"same")  # the reuse pool hands the freed instance's memory back
+    start(raw, new)
+    handles = {"freed": old, "one": 1, "small": 0x10000, "huge": 2**64 - 1, "neighbour": new ^ 0x10000}
+    out = {"handles_differ": old != new, "calls": {}}
+    for label, h in handles.items():
+        out["calls"][label] = {name: call(h) for name, call in calls.items()}
+        L.fmi2FreeInstance(h)
+    out["new_runs"] = steps(raw, new) == ref
+    L.fmi2FreeInstance(new)
+    out["names"] = sorted(calls)
+    return out
+
+
 CASES = {
+    "stale_handles": case_stale_handles,
     "foreign_resources": case_foreign_resources,
     "refusals": case_refusals,
     "instantiate": case_instantiate,

@@ -336,3 +336,12 @@ def test_refusals_decided_by_the_model_are_answered_fmi2error(unzipped, fast):
         ((status, msg),) = res["messages"]
         assert status == ERROR and "fmi2SetFMUstate refused, the instance is unchanged" in msg
     assert r["unchanged"]
+
+
+def test_every_entry_point_refuses_freed_stale_and_made_up_handles(unzipped):
+    r = run_case("stale_handles", unzipped["AuvHeadingPlant"])
+    assert len(r["names"]) == 30  # the 34 FMI functions but Instantiate, FreeInstance and the two without a component
+    assert r["handles_differ"]
+    for label, calls in r["calls"].items():
+        assert calls == dict.fromkeys(r["names"], ERROR), label
+    assert r["new_runs"]  # the instance that reuses the freed one's memory was not touched
