@@ -206,6 +206,18 @@ def test_an_instance_made_before_the_host_reloads_the_library_runs_through_the_n
         assert rows_of(a.splitlines()) == ref and rows_of(b.splitlines()) == ref, fmu
 
 
+@pytest.mark.skipif(VALGRIND is None, reason="valgrind is not installed")
+def test_the_reload_reads_no_freed_or_unmapped_memory_under_valgrind(host, unzipped):
+    unzip = unzipped["AttitudeController"]
+    env = {**python_env(), "PYTHONMALLOC": "malloc"}
+    proc = run([VALGRIND, "-q", host, "reload", *scenario_args(unzip, "AttitudeController", 10)], env=env, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    b, _, a = proc.stdout.partition("a\n")
+    ref = reference(unzip, 10)
+    assert rows_of(a.splitlines()) == ref and rows_of(b.splitlines()) == ref
+    assert valgrind_problems(proc.stderr, "AttitudeController.so") == []
+
+
 @pytest.mark.parametrize("python", [True, False])
 def test_the_libraries_stay_loaded_while_an_instance_lives_and_unload_after(host, unzipped, standin, python):
     unzip, env = (unzipped["AuvHeadingPlant"], python_env()) if python else (standin, None)
