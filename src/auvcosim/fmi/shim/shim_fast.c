@@ -507,7 +507,7 @@ finish:
 /* fmi2Set<type> of inputs on the fast path (references checked; GIL taken here); -1: not served
  * here (a reference is not an input: forward the call). */
 int fast_set(shim_instance *inst, int type, const fmi2ValueReference vr[], size_t nvr, const void *in,
-                    fmi2Status *status)
+             fmi2Status *status)
 {
     uint64_t dirty = 0;
     for (size_t i = 0; i < nvr; i++) {

@@ -179,7 +179,7 @@ static int category_enabled(const shim_instance *inst, fmi2String category)
  * logger with the host's environment, unchanged, when the host's logging switches allow it:
  * with logging on, the enabled categories; with logging off, errors and fatal errors only. */
 void shim_logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status, fmi2String category,
-                        fmi2String message, ...)
+                 fmi2String message, ...)
 {
     shim_instance *inst = (shim_instance *)env;
     (void)name;
