@@ -73,7 +73,9 @@ static struct {
 } py;
 
 static int py_state; /* 0: not looked up yet, 1: usable, -1: not available (under load_mutex) */
-static int py_syms;  /* 0: not looked up yet, 1: found, -1: missing (under load_mutex) */
+#ifndef _WIN32
+static int py_syms; /* 0: not looked up yet, 1: found, -1: missing (under load_mutex) */
+#endif
 
 static int py_state_now(void)
 {
