@@ -517,7 +517,143 @@ def case_logging(raw):
     return out
 
 
+def case_foreign_resources(raw, *other_dirs):
+    """This FMU's GUID with the resources folder of another FMU, or of another build of this FMU: NULL
+    and the message, nothing instantiated; this FMU's own folder still works."""
+    out = {}
+    for d in other_dirs:
+        n = len(raw.log)
+        c = raw.instantiate(b"foreign", resources=("file://" + os.path.join(d, "resources")).encode())
+        out[d] = {"null": c is None, "messages": [m for _, _, m in raw.log[n:]]}
+        if c is not None:
+            raw.lib.fmi2FreeInstance(c)
+    own = raw.instantiate(b"own")
+    out["own_ok"] = own is not None
+    if own is not None:
+        start(raw, own)
+        out["own_rows"] = len(steps(raw, own, n=3))
+        raw.lib.fmi2FreeInstance(own)
+    return out
+
+
+def _altered_state(blob, change):
+    """The serialized state with its JSON payload changed by ``change`` and a correct CRC-32."""
+    ident_len = struct.unpack_from("<H", blob, 6)[0]
+    ident = blob[16 : 16 + ident_len]
+    payload = json.loads(blob[16 + ident_len :])
+    change(payload)
+    body = ident + json.dumps(payload).encode()
+    return struct.pack("<4sHHII", b"AUVS", 1, len(ident), zlib.crc32(body), len(body) - len(ident)) + body
+
+
+def case_refusals(raw):
+    """Refusals the model decides (pythonfmu says fmi2OK): the statuses the layer answers, and the
+    messages; a refused state leaves the instance unchanged."""
+    L = raw.lib
+    out = {}
+    for label, params in (("out_of_range", {"c3": -1.0}), ("nan", {"psi0": float("nan")})):
+        c = raw.instantiate(label.encode())
+        n = len(raw.log)
+        out[label] = {
+            "statuses": start(raw, c, params=params),
+            "step": L.fmi2DoStep(c, 0.0, H, 1),
+            "step_again": L.fmi2DoStep(c, 0.0, H, 1),
+            "get": raw.get_real(c, [SCENARIOS[raw.ident][2][0]])[0],
+            "terminate": L.fmi2Terminate(c),
+            "messages": [(st, m) for st, _, m in raw.log[n:]],
+        }
+        L.fmi2FreeInstance(c)
+    # a state whose bytes are well formed (magic, CRC, identity) but whose content is not this model's
+    c = raw.instantiate(b"state")
+    start(raw, c)
+    first = steps(raw, c, n=5)
+    saved, blob = _state_blob(raw, c)
+    out["format"] = blob[:4].decode("latin-1")
+    cont = steps(raw, c, n=10, t0=5 * H, k0=5)
+    assert L.fmi2SetFMUstate(c, saved) == OK
+    results = {}
+    for label, change in (
+        ("wrong_type", lambda p: p["vars"].update(c3="fast")),
+        ("missing_key", lambda p: p.pop("model")),
+    ):
+        bad = _altered_state(blob, change) if blob[:4] == b"AUVS" else json.dumps(change(json.loads(blob)) or {})
+        n = len(raw.log)
+        status, state = _deserialize(raw, c, bad)
+        set_status = L.fmi2SetFMUstate(c, state) if status == OK else None
+        results[label] = {"deserialize": status, "set": set_status, "messages": [(st, m) for st, _, m in raw.log[n:]]}
+        if state.value:
+            L.fmi2FreeFMUstate(c, byref(state))
+    out["states"] = results
+    out["unchanged"] = steps(raw, c, n=10, t0=5 * H, k0=5) == cont and len(first) == 5
+    L.fmi2FreeInstance(c)
+    return out
+
+
+def case_stale_handles(raw):
+    """Every entry point that takes a component, given a freed handle, the freed handle of an instance
+    whose memory a new one reuses, and made-up ones: fmi2Error (fmi2FreeInstance: nothing), and the
+    live instance is untouched."""
+    L = raw.lib
+    d, i, b = (c_double * 4)(), (c_int * 4)(), (c_char * 64)()
+    vr = (c_uint * 1)(0)
+    s = c_void_p()
+    size = c_size_t()
+    for name in ("GetStatus", "GetIntegerStatus", "GetStringStatus"):
+        getattr(L, "fmi2" + name).argtypes = [c_void_p, c_int, c_void_p]
+    L.fmi2SetRealInputDerivatives.argtypes = [c_void_p, POINTER(c_uint), c_size_t, POINTER(c_int), POINTER(c_double)]
+    L.fmi2GetRealOutputDerivatives.argtypes = [c_void_p, POINTER(c_uint), c_size_t, POINTER(c_int), POINTER(c_double)]
+    calls = {
+        "SetDebugLogging": lambda c: L.fmi2SetDebugLogging(c, 1, 0, None),
+        "SetupExperiment": lambda c: L.fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0),
+        "EnterInitializationMode": lambda c: L.fmi2EnterInitializationMode(c),
+        "ExitInitializationMode": lambda c: L.fmi2ExitInitializationMode(c),
+        "Terminate": lambda c: L.fmi2Terminate(c),
+        "Reset": lambda c: L.fmi2Reset(c),
+        "GetReal": lambda c: L.fmi2GetReal(c, vr, 1, d),
+        "GetInteger": lambda c: L.fmi2GetInteger(c, vr, 1, i),
+        "GetBoolean": lambda c: L.fmi2GetBoolean(c, vr, 1, i),
+        "GetString": lambda c: L.fmi2GetString(c, vr, 1, (c_char_p * 1)()),
+        "SetReal": lambda c: L.fmi2SetReal(c, vr, 1, d),
+        "SetInteger": lambda c: L.fmi2SetInteger(c, vr, 1, i),
+        "SetBoolean": lambda c: L.fmi2SetBoolean(c, vr, 1, i),
+        "SetString": lambda c: L.fmi2SetString(c, vr, 1, (c_char_p * 1)(b"x")),
+        "GetFMUstate": lambda c: L.fmi2GetFMUstate(c, byref(s)),
+        "SetFMUstate": lambda c: L.fmi2SetFMUstate(c, c_void_p(1)),
+        "FreeFMUstate": lambda c: L.fmi2FreeFMUstate(c, byref(c_void_p(1))),
+        "SerializedFMUstateSize": lambda c: L.fmi2SerializedFMUstateSize(c, c_void_p(1), byref(size)),
+        "SerializeFMUstate": lambda c: L.fmi2SerializeFMUstate(c, c_void_p(1), b, 64),
+        "DeSerializeFMUstate": lambda c: L.fmi2DeSerializeFMUstate(c, b, 64, byref(c_void_p())),
+        "GetDirectionalDerivative": lambda c: L.fmi2GetDirectionalDerivative(c, None, 0, None, 0, None, None),
+        "SetRealInputDerivatives": lambda c: L.fmi2SetRealInputDerivatives(c, vr, 1, i, d),
+        "GetRealOutputDerivatives": lambda c: L.fmi2GetRealOutputDerivatives(c, vr, 1, i, d),
+        "DoStep": lambda c: L.fmi2DoStep(c, 0.0, H, 1),
+        "CancelStep": lambda c: L.fmi2CancelStep(c),
+        "GetStatus": lambda c: L.fmi2GetStatus(c, 0, byref(c_int())),
+        "GetRealStatus": lambda c: L.fmi2GetRealStatus(c, 2, byref(c_double())),
+        "GetIntegerStatus": lambda c: L.fmi2GetIntegerStatus(c, 0, byref(c_int())),
+        "GetBooleanStatus": lambda c: L.fmi2GetBooleanStatus(c, 3, byref(c_int())),
+        "GetStringStatus": lambda c: L.fmi2GetStringStatus(c, 0, byref(c_char_p())),
+    }
+    ref = fresh_reference(raw)
+    old = raw.instantiate(b"same")
+    L.fmi2FreeInstance(old)
+    new = raw.instantiate(b"same")  # the reuse pool hands the freed instance's memory back
+    start(raw, new)
+    handles = {"freed": old, "one": 1, "small": 0x10000, "huge": 2**64 - 1, "neighbour": new ^ 0x10000}
+    out = {"handles_differ": old != new, "calls": {}}
+    for label, h in handles.items():
+        out["calls"][label] = {name: call(h) for name, call in calls.items()}
+        L.fmi2FreeInstance(h)
+    out["new_runs"] = steps(raw, new) == ref
+    L.fmi2FreeInstance(new)
+    out["names"] = sorted(calls)
+    return out
+
+
 CASES = {
+    "stale_handles": case_stale_handles,
+    "foreign_resources": case_foreign_resources,
+    "refusals": case_refusals,
     "instantiate": case_instantiate,
     "value_references": case_value_references,
     "lifecycle": case_lifecycle,

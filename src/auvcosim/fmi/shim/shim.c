@@ -8,7 +8,8 @@
  *
  *   - fmi2Instantiate: the GUID (compiled in, see SHIM_GUID), fmuType (Co-Simulation only), the
  *     callbacks and logger, the instance name, the resource location (a file URI or a path to a
- *     folder holding pythonfmu's slavemodule.txt);
+ *     folder holding pythonfmu's slavemodule.txt, and this build's: SHIM_SLAVE_MODULE,
+ *     SHIM_BUNDLE_SCRIPT);
  *   - every fmi2Get / fmi2Set of every type: each value reference against the model description's
  *     variables of that type (SHIM_VARS, generated at build time), NULL arrays, NULL strings, and
  *     for fmi2Set the FMI 2.0 rules on which variables may be set in which mode; a bad call
@@ -16,479 +17,41 @@
  *   - fmi2DeSerializeFMUstate: the serialized-state format (magic, version, lengths, CRC-32,
  *     identity of the FMU build) before any byte reaches Python;
  *   - FMU states: only states this instance handed out are accepted;
- *   - lifecycle: NULL / freed components, calls out of order, and every call after pythonfmu
- *     returned fmi2Fatal (pythonfmu has then already released the instance's Python objects: a
- *     further call, even fmi2FreeInstance, would release them again and corrupt the interpreter),
- *     all answered here without calling into Python.
+ *   - lifecycle: NULL, freed, stale or made-up components (handles are registry tokens, never
+ *     reused, looked up before anything is read: shim_registry.c), calls out of order, and every
+ *     call after pythonfmu returned fmi2Fatal (pythonfmu has then already released the
+ *     instance's Python objects: a further call, even fmi2FreeInstance, would release them again
+ *     and corrupt the interpreter), all answered here without calling into Python;
+ *   - the model's own refusals, which pythonfmu answers fmi2OK: a call during which the model
+ *     logged an error answers fmi2Error (decided(), shim_internal.h).
  *
  * pythonfmu can report only fmi2OK or (when a Python exception escapes) fmi2Fatal, so these
  * refusals could not come from the FMU's Python code. The layer also keeps freed pythonfmu
  * instances for reuse through pythonfmu's fmi2Reset (pythonfmu leaks memory and grows sys.path on
- * every fmi2Instantiate), keeps the logging switches and the status queries itself, and at exit
- * finalizes pythonfmu before pythonfmu's own static destructors run (pythonfmu 0.7.0's exit
- * handler otherwise reads its freed interpreter state). See docs/interop.md.
+ * every fmi2Instantiate), keeps the logging switches and the status queries itself, stays loaded
+ * while an instance lives (a host may unload and reload it meanwhile), may be called for
+ * different instances from different threads, and at exit finalizes pythonfmu before pythonfmu's
+ * own static destructors run (pythonfmu 0.7.0's exit handler otherwise reads its freed
+ * interpreter state). See docs/interop.md.
  *
  * On Linux, fmi2DoStep and the Real/Integer/Boolean gets and input sets of an instance whose
  * Python object is an auvcosim ModelSlave are served past pythonfmu's C++ wrapper through the
- * CPython stable ABI, found at run time (see "fast path" below; AUVCOSIM_SHIM_FAST=0 forwards
+ * CPython stable ABI, found at run time (see shim_fast.c; AUVCOSIM_SHIM_FAST=0 forwards
  * everything); every check above applies to them alike.
  *
  * Standard C plus dlfcn/pthreads (Linux) or the Win32 API; the library links no libpython. The
- * per-FMU data (GUID, identity, variable table) comes from a generated model.c linked with this file.
+ * per-FMU data (GUID, identity, variable table) comes from a generated model.c linked with the
+ * layer's files (shim_internal.h lists them); this one holds the FMI entry points.
  */
 
-#ifdef _WIN32
-#define __USE_MINGW_ANSI_STDIO 1 /* C99 printf formats (%zu) */
-#else
-#define _GNU_SOURCE /* dladdr */
-#endif
-#include <stdarg.h>
-#include <stddef.h>
-#include <stdint.h>
-#include <stdio.h>
-#include <stdlib.h>
-#include <string.h>
-
-#ifdef _WIN32
-#include <windows.h>
-#define SHIM_EXPORT __declspec(dllexport)
-#else
-#include <dlfcn.h>
-#include <pthread.h>
-#define SHIM_EXPORT __attribute__((visibility("default")))
-#if defined(__GLIBC__) && defined(__x86_64__)
-/* glibc 2.34 moved dlopen & co. into libc under new symbol versions; binding the original ones
- * keeps the shim loadable wherever pythonfmu's own library loads (it needs glibc 2.32). */
-__asm__(".symver dlopen,dlopen@GLIBC_2.2.5");
-__asm__(".symver dlsym,dlsym@GLIBC_2.2.5");
-__asm__(".symver dladdr,dladdr@GLIBC_2.2.5");
-__asm__(".symver dlerror,dlerror@GLIBC_2.2.5");
-__asm__(".symver dlclose,dlclose@GLIBC_2.2.5");
-#endif
-#endif
-
-/* ---------------------------------------------------------------- FMI 2.0 types (ABI) */
-
-typedef void *fmi2Component;
-typedef void *fmi2ComponentEnvironment;
-typedef void *fmi2FMUstate;
-typedef unsigned int fmi2ValueReference;
-typedef double fmi2Real;
-typedef int fmi2Integer;
-typedef int fmi2Boolean;
-typedef char fmi2Char;
-typedef const fmi2Char *fmi2String;
-typedef char fmi2Byte;
-
-#define fmi2True 1
-#define fmi2False 0
-
-typedef enum { fmi2OK, fmi2Warning, fmi2Discard, fmi2Error, fmi2Fatal, fmi2Pending } fmi2Status;
-typedef enum { fmi2ModelExchange, fmi2CoSimulation } fmi2Type;
-typedef enum { fmi2DoStepStatus, fmi2PendingStatus, fmi2LastSuccessfulTime, fmi2Terminated } fmi2StatusKind;
-
-typedef void (*fmi2CallbackLogger)(fmi2ComponentEnvironment, fmi2String, fmi2Status, fmi2String, fmi2String, ...);
-typedef void *(*fmi2CallbackAllocateMemory)(size_t, size_t);
-typedef void (*fmi2CallbackFreeMemory)(void *);
-typedef void (*fmi2StepFinished)(fmi2ComponentEnvironment, fmi2Status);
-
-typedef struct {
-    const fmi2CallbackLogger logger;
-    const fmi2CallbackAllocateMemory allocateMemory;
-    const fmi2CallbackFreeMemory freeMemory;
-    const fmi2StepFinished stepFinished;
-    const fmi2ComponentEnvironment componentEnvironment;
-} fmi2CallbackFunctions;
-
-/* the same layout with writable members, for the copies this layer owns */
-typedef struct {
-    fmi2CallbackLogger logger;
-    fmi2CallbackAllocateMemory allocateMemory;
-    fmi2CallbackFreeMemory freeMemory;
-    fmi2StepFinished stepFinished;
-    fmi2ComponentEnvironment componentEnvironment;
-} shim_callbacks;
-
-/* ---------------------------------------------------------------- generated model data */
-
-#include "shim.h"
-
-/* ---------------------------------------------------------------- pythonfmu's library */
-
-typedef fmi2Component (*f_instantiate)(fmi2String, fmi2Type, fmi2String, fmi2String, const fmi2CallbackFunctions *,
-                                       fmi2Boolean, fmi2Boolean);
-typedef void (*f_free)(fmi2Component);
-typedef fmi2Status (*f_debug)(fmi2Component, fmi2Boolean, size_t, const fmi2String[]);
-typedef fmi2Status (*f_setup)(fmi2Component, fmi2Boolean, fmi2Real, fmi2Real, fmi2Boolean, fmi2Real);
-typedef fmi2Status (*f_c)(fmi2Component);
-typedef fmi2Status (*f_get_r)(fmi2Component, const fmi2ValueReference[], size_t, fmi2Real[]);
-typedef fmi2Status (*f_get_i)(fmi2Component, const fmi2ValueReference[], size_t, fmi2Integer[]);
-typedef fmi2Status (*f_get_s)(fmi2Component, const fmi2ValueReference[], size_t, fmi2String[]);
-typedef fmi2Status (*f_set_r)(fmi2Component, const fmi2ValueReference[], size_t, const fmi2Real[]);
-typedef fmi2Status (*f_set_i)(fmi2Component, const fmi2ValueReference[], size_t, const fmi2Integer[]);
-typedef fmi2Status (*f_set_s)(fmi2Component, const fmi2ValueReference[], size_t, const fmi2String[]);
-typedef fmi2Status (*f_state)(fmi2Component, fmi2FMUstate *);
-typedef fmi2Status (*f_set_state)(fmi2Component, fmi2FMUstate);
-typedef fmi2Status (*f_state_size)(fmi2Component, fmi2FMUstate, size_t *);
-typedef fmi2Status (*f_serialize)(fmi2Component, fmi2FMUstate, fmi2Byte[], size_t);
-typedef fmi2Status (*f_deserialize)(fmi2Component, const fmi2Byte[], size_t, fmi2FMUstate *);
-typedef fmi2Status (*f_step)(fmi2Component, fmi2Real, fmi2Real, fmi2Boolean);
-typedef void (*f_void)(void);
-
-static struct {
-    f_instantiate Instantiate;
-    f_free FreeInstance;
-    f_debug SetDebugLogging;
-    f_setup SetupExperiment;
-    f_c EnterInitializationMode, ExitInitializationMode, Terminate, Reset;
-    f_get_r GetReal;
-    f_get_i GetInteger, GetBoolean;
-    f_get_s GetString;
-    f_set_r SetReal;
-    f_set_i SetInteger, SetBoolean;
-    f_set_s SetString;
-    f_state GetFMUstate, FreeFMUstate;
-    f_set_state SetFMUstate;
-    f_state_size SerializedFMUstateSize;
-    f_serialize SerializeFMUstate;
-    f_deserialize DeSerializeFMUstate;
-    f_step DoStep;
-    f_void finalize; /* pythonfmu's finalizePythonInterpreter (may be absent) */
-} inner;
-
-static void *inner_handle; /* pythonfmu's library */
-static int inner_loaded;   /* 1 once every function above is resolved */
-static int shim_exiting;   /* set by the teardown: nothing may call into pythonfmu any more */
-static char inner_error[1024];
-
-#ifdef _WIN32
-static SRWLOCK shim_mutex = SRWLOCK_INIT;
-static void lock(void) { AcquireSRWLockExclusive(&shim_mutex); }
-static void unlock(void) { ReleaseSRWLockExclusive(&shim_mutex); }
-#else
-static pthread_mutex_t shim_mutex = PTHREAD_MUTEX_INITIALIZER;
-static void lock(void) { pthread_mutex_lock(&shim_mutex); }
-static void unlock(void) { pthread_mutex_unlock(&shim_mutex); }
-#endif
-
-#ifndef _WIN32
-static void shim_teardown(void); /* at exit and when this library is unloaded, see below */
-#endif
-
-static void *sym(void *lib, const char *name)
-{
-#ifdef _WIN32
-    return (void *)GetProcAddress((HMODULE)lib, name);
-#else
-    return dlsym(lib, name);
-#endif
-}
-
-/* Load pythonfmu's library from this library's folder; 0 on success, else inner_error says why. */
-static int load_inner(void)
-{
-    int rc = 0;
-    lock();
-    if (inner_loaded) {
-        unlock();
-        return 0;
-    }
-    void *lib = NULL;
-#ifdef _WIN32
-    {
-        HMODULE self = NULL;
-        wchar_t path[32768];
-        if (!GetModuleHandleExW(GET_MODULE_HANDLE_EX_FLAG_FROM_ADDRESS | GET_MODULE_HANDLE_EX_FLAG_UNCHANGED_REFCOUNT,
-                                (LPCWSTR)(void *)&load_inner, &self)) {
-            snprintf(inner_error, sizeof inner_error, "cannot find this library's own path (error %lu)",
-                     (unsigned long)GetLastError());
-            unlock();
-            return -1;
-        }
-        DWORD n = GetModuleFileNameW(self, path, 32768);
-        if (n == 0 || n >= 32768 - 200) {
-            snprintf(inner_error, sizeof inner_error, "cannot read this library's own path");
-            unlock();
-            return -1;
-        }
-        while (n > 0 && path[n - 1] != L'\\' && path[n - 1] != L'/')
-            n--;
-        const char *tail = SHIM_INNER_LIBRARY;
-        for (size_t i = 0; tail[i]; i++)
-            path[n++] = (wchar_t)(unsigned char)tail[i];
-        path[n] = 0;
-        lib = (void *)LoadLibraryExW(path, NULL, LOAD_WITH_ALTERED_SEARCH_PATH);
-        if (!lib) {
-            snprintf(inner_error, sizeof inner_error, "cannot load pythonfmu's library %s beside this one (error %lu)",
-                     tail, (unsigned long)GetLastError());
-            unlock();
-            return -1;
-        }
-    }
-#else
-    {
-        Dl_info info;
-        char path[4096];
-        if (!dladdr((void *)&load_inner, &info) || !info.dli_fname) {
-            snprintf(inner_error, sizeof inner_error, "dladdr cannot find this library's own path");
-            unlock();
-            return -1;
-        }
-        const char *slash = strrchr(info.dli_fname, '/');
-        size_t dir = slash ? (size_t)(slash - info.dli_fname + 1) : 0;
-        const char *tail = SHIM_INNER_LIBRARY;
-        if (dir + strlen(tail) + 3 > sizeof path) {
-            snprintf(inner_error, sizeof inner_error, "path of this library is too long");
-            unlock();
-            return -1;
-        }
-        memcpy(path, info.dli_fname, dir);
-        strcpy(path + dir, tail);
-        if (dir == 0) { /* loaded by a bare name: pythonfmu's library is beside it in the cwd */
-            memmove(path + 2, path, strlen(path) + 1);
-            memcpy(path, "./", 2);
-        }
-        lib = dlopen(path, RTLD_NOW | RTLD_LOCAL);
-        if (!lib) {
-            const char *err = dlerror();
-            int no_python = err && strstr(err, "undefined symbol: Py") != NULL;
-            no_python = no_python || (err && strstr(err, "undefined symbol: _Py") != NULL);
-            snprintf(inner_error, sizeof inner_error, "cannot load pythonfmu's library: %s%s", err ? err : "?",
-                     no_python ? " (the host process has no Python interpreter: run it with "
-                                 "LD_PRELOAD=<path to libpython3.X.so>, see the FMU's documentation)"
-                               : "");
-            unlock();
-            return -1;
-        }
-    }
-#endif
-#define RESOLVE(field, name)                                                                                        \
-    do {                                                                                                            \
-        *(void **)(&inner.field) = sym(lib, name);                                                                  \
-        if (!inner.field) {                                                                                         \
-            snprintf(inner_error, sizeof inner_error, "pythonfmu's library lacks %s", name);                        \
-            rc = -1;                                                                                                \
-        }                                                                                                           \
-    } while (0)
-    RESOLVE(Instantiate, "fmi2Instantiate");
-    RESOLVE(FreeInstance, "fmi2FreeInstance");
-    RESOLVE(SetDebugLogging, "fmi2SetDebugLogging");
-    RESOLVE(SetupExperiment, "fmi2SetupExperiment");
-    RESOLVE(EnterInitializationMode, "fmi2EnterInitializationMode");
-    RESOLVE(ExitInitializationMode, "fmi2ExitInitializationMode");
-    RESOLVE(Terminate, "fmi2Terminate");
-    RESOLVE(Reset, "fmi2Reset");
-    RESOLVE(GetReal, "fmi2GetReal");
-    RESOLVE(GetInteger, "fmi2GetInteger");
-    RESOLVE(GetBoolean, "fmi2GetBoolean");
-    RESOLVE(GetString, "fmi2GetString");
-    RESOLVE(SetReal, "fmi2SetReal");
-    RESOLVE(SetInteger, "fmi2SetInteger");
-    RESOLVE(SetBoolean, "fmi2SetBoolean");
-    RESOLVE(SetString, "fmi2SetString");
-    RESOLVE(GetFMUstate, "fmi2GetFMUstate");
-    RESOLVE(SetFMUstate, "fmi2SetFMUstate");
-    RESOLVE(FreeFMUstate, "fmi2FreeFMUstate");
-    RESOLVE(SerializedFMUstateSize, "fmi2SerializedFMUstateSize");
-    RESOLVE(SerializeFMUstate, "fmi2SerializeFMUstate");
-    RESOLVE(DeSerializeFMUstate, "fmi2DeSerializeFMUstate");
-    RESOLVE(DoStep, "fmi2DoStep");
-#undef RESOLVE
-    *(void **)(&inner.finalize) = sym(lib, "finalizePythonInterpreter");
-    if (rc == 0) {
-        inner_handle = lib;
-        inner_loaded = 1;
-#ifndef _WIN32
-        /* pythonfmu's static constructors have run (dlopen returned): registered now, the
-         * teardown runs before pythonfmu's static destructors at exit (atexit is LIFO) */
-        atexit(shim_teardown);
-#endif
-    }
-    unlock();
-    return rc;
-}
-
-/* ---------------------------------------------------------------- instances */
-
-#define SHIM_LIVE 0x41555653u   /* "AUVS" */
-#define SHIM_POOLED 0x504f4f4cu /* "POOL": freed by the host, kept for reuse */
-#define SHIM_DEAD 0x44454144u   /* "DEAD" */
-
-enum phase { INSTANTIATED, INIT_MODE, STEP_MODE, TERMINATED, FATAL };
-static const char *const phase_name[] = {"the instantiated state", "initialization mode", "step mode",
-                                         "the terminated state", "the fatal state"};
-
-typedef struct shim_instance {
-    uint32_t magic;
-    enum phase phase;
-    fmi2Component inner;  /* pythonfmu's component */
-    shim_callbacks host;  /* copy of the host's callbacks */
-    shim_callbacks own;   /* given to pythonfmu: logger -> shim_logger, environment -> this */
-    char *name;           /* instance name */
-    char *resources;      /* resource folder as a plain path */
-    int visible;
-    int logging_on;
-    char **categories;    /* NULL: every category (when logging is on) */
-    size_t ncategories;
-    double last_successful_time;
-    int wants_to_terminate;
-    fmi2FMUstate *states; /* FMU states handed out by this instance */
-    size_t nstates, cap_states;
-    struct shim_instance *next; /* pool link */
-    /* fast path (see "fast path" below): strong references to the Python instance, its log queue
-     * and two bound methods; NULL: every call is forwarded to pythonfmu */
-    void *fast_slave, *fast_log, *fast_do_step, *fast_refresh;
-    unsigned char *fast_table; /* 10 bytes per value reference (ModelSlave._fast_info) */
-} shim_instance;
-
-static shim_instance *pool;
-static int pool_size;
-static int pool_max = -1; /* from AUVCOSIM_SHIM_POOL, default 16; 0 disables reuse */
-
-static char *dup_str(const char *s)
-{
-    size_t n = strlen(s) + 1;
-    char *d = (char *)malloc(n);
-    if (d)
-        memcpy(d, s, n);
-    return d;
-}
-
-/* FMI 2.0 logger messages are printf formats: a '%' from data must be doubled. */
-static void escape_percent(char *out, size_t cap, const char *in)
-{
-    size_t j = 0;
-    for (size_t i = 0; in[i] && j + 2 < cap; i++) {
-        out[j++] = in[i];
-        if (in[i] == '%')
-            out[j++] = '%';
-    }
-    out[j] = 0;
-}
-
-/* A printable, bounded rendering of untrusted text (a GUID, a path, an identity) for messages:
- * non-printable bytes as \xNN, cut with "..." when longer than the buffer. */
-static void quote(char *out, size_t cap, const char *in, size_t len)
-{
-    static const char hex[] = "0123456789abcdef";
-    size_t j = 0;
-    for (size_t i = 0; i < len; i++) {
-        unsigned char ch = (unsigned char)in[i];
-        if (j + 4 + 4 >= cap) { /* room for one escape, "..." and the terminator */
-            memcpy(out + j, "...", 3);
-            j += 3;
-            break;
-        }
-        if (ch >= 0x20 && ch < 0x7f && ch != '\\') {
-            out[j++] = (char)ch;
-        } else {
-            out[j++] = '\\';
-            out[j++] = 'x';
-            out[j++] = hex[ch >> 4];
-            out[j++] = hex[ch & 15];
-        }
-    }
-    out[j] = 0;
-}
-
-static const char *status_category(fmi2Status s)
-{
-    switch (s) {
-    case fmi2Warning: return "logStatusWarning";
-    case fmi2Discard: return "logStatusDiscard";
-    case fmi2Error: return "logStatusError";
-    case fmi2Fatal: return "logStatusFatal";
-    default: return "logAll";
-    }
-}
-
-/* Report a refusal of this layer; errors are logged whether or not debug logging is on. */
-static void report(const shim_callbacks *cb, const char *instance, fmi2Status status, const char *fmt, ...)
-{
-    char raw[2048], msg[4096];
-    va_list ap;
-    va_start(ap, fmt);
-    vsnprintf(raw, sizeof raw, fmt, ap);
-    va_end(ap);
-    if (cb && cb->logger) {
-        escape_percent(msg, sizeof msg, raw);
-        cb->logger(cb->componentEnvironment, instance ? instance : "", status, status_category(status), msg);
-    } else {
-        fprintf(stderr, "%s: %s\n", SHIM_MODEL_IDENTIFIER, raw);
-    }
-}
-
-#define REPORT(inst, status, ...) report(&(inst)->host, (inst)->name, status, __VA_ARGS__)
-
-static int category_enabled(const shim_instance *inst, fmi2String category)
-{
-    if (!inst->categories)
-        return 1;
-    for (size_t i = 0; i < inst->ncategories; i++)
-        if (category && strcmp(inst->categories[i], category) == 0)
-            return 1;
-    return 0;
-}
-
-/* pythonfmu's messages arrive here (pythonfmu's own logging is always on); they go to the host's
- * logger with the host's environment, unchanged, when the host's logging switches allow it:
- * with logging on, the enabled categories; with logging off, errors and fatal errors only. */
-static void shim_logger(fmi2ComponentEnvironment env, fmi2String name, fmi2Status status, fmi2String category,
-                        fmi2String message, ...)
-{
-    shim_instance *inst = (shim_instance *)env;
-    (void)name;
-    if (!inst || !inst->host.logger || !message)
-        return;
-    if (inst->logging_on ? category_enabled(inst, category) : status >= fmi2Error)
-        inst->host.logger(inst->host.componentEnvironment, inst->name, status, category, message);
-}
-
-static void clear_categories(shim_instance *inst)
-{
-    for (size_t i = 0; i < inst->ncategories; i++)
-        free(inst->categories[i]);
-    free(inst->categories);
-    inst->categories = NULL;
-    inst->ncategories = 0;
-}
-
-static void fast_drop(shim_instance *inst);
-
-static void release_struct(shim_instance *inst)
-{
-    fast_drop(inst);
-    free(inst->fast_table);
-    inst->fast_table = NULL;
-    inst->magic = SHIM_DEAD;
-    clear_categories(inst);
-    free(inst->states);
-    free(inst->name);
-    free(inst->resources);
-    free(inst);
-}
-
-/* The instance behind a component handle, or NULL (reported) when the handle is not a live one. */
-static shim_instance *live(fmi2Component c, const char *fn)
-{
-    shim_instance *inst = (shim_instance *)c;
-    if (!inst) {
-        fprintf(stderr, "%s: %s called with a NULL component\n", SHIM_MODEL_IDENTIFIER, fn);
-        return NULL;
-    }
-    if (inst->magic != SHIM_LIVE) {
-        fprintf(stderr, "%s: %s called with a component that is not a live instance of this FMU (freed?)\n",
-                SHIM_MODEL_IDENTIFIER, fn);
-        return NULL;
-    }
-    return inst;
-}
+#include "shim_internal.h"
 
 /* Common entry check: a live instance not after fmi2Fatal and not after the process began to exit. */
 #define ENTER(fn)                                                                                                  \
     shim_instance *inst = live(c, fn);                                                                             \
     if (!inst)                                                                                                     \
         return fmi2Error;                                                                                          \
+    inst->worst = fmi2OK;                                                                                          \
     if (inst->phase == FATAL) {                                                                                    \
         REPORT(inst, fmi2Fatal, "%s refused: this instance returned fmi2Fatal earlier; only fmi2FreeInstance is "  \
                                 "allowed",                                                                         \
@@ -500,725 +63,7 @@ static shim_instance *live(fmi2Component c, const char *fn)
         return fmi2Error;                                                                                          \
     }
 
-/* Every status pythonfmu returns passes here: fmi2Fatal makes the instance unusable. */
-static fmi2Status track(shim_instance *inst, fmi2Status s)
-{
-    if (s == fmi2Fatal)
-        inst->phase = FATAL;
-    return s;
-}
-
-/* ---------------------------------------------------------------- fast path (CPython C API)
- *
- * fmi2DoStep and fmi2Get/Set of Reals, Integers and Booleans are served here, past pythonfmu's
- * C++ wrapper, by calling the instance's Python object (auvcosim.fmi.base.ModelSlave) directly:
- *
- *   - after pythonfmu's fmi2Instantiate or fmi2Reset created the Python instance, the layer takes
- *     it (with its per-value-reference table, ModelSlave._fast_info) from the registry every
- *     ModelSlave registers itself in (sys.modules["_auvcosim_fast_v1"].created, keyed by the
- *     creating thread's id: the thread that is calling here);
- *   - a get reads ModelSlave._vals (the list of every value by value reference) after
- *     ModelSlave._fast_refresh made each stale output group read current; a set of inputs writes
- *     _vals and marks stale the groups that depend on them (_stale), exactly what ModelSlave's
- *     get_real/set_real do; a set of anything else (parameters) is forwarded to pythonfmu;
- *   - fmi2DoStep calls ModelSlave.do_step (True: fmi2OK, False: fmi2Discard, as pythonfmu);
- *   - after each call the instance's log_queue goes to the host as pythonfmu sends it.
- *
- * The value references are checked above exactly as for the forwarded calls. Any thread may
- * call (PyGILState_Ensure/Release). The CPython functions (stable ABI only) are looked up at run
- * time in the running process (dlsym): the library does not link libpython. Without them, without
- * a running interpreter, for an instance that is not a ModelSlave of this FMU, on Windows, or with
- * AUVCOSIM_SHIM_FAST=0 in the environment at fmi2Instantiate or fmi2Reset, every call of that
- * instance is forwarded to pythonfmu. AUVCOSIM_SHIM_TRACE=1 prints the path each instance takes.
- *
- * Why it is exact: pythonfmu's wrapper does nothing else for these calls than build Python lists,
- * call the ModelSlave method by name, convert the results (PyFloat_AsDouble, PyLong_AsLong,
- * PyObject_IsTrue; a set passes Python floats, ints and bools) and pass the log queue to the
- * logger; ModelSlave's get_real/set_real only index _vals and _stale once the C checks passed,
- * which is what is done here with the same objects.
- */
-
-typedef struct _py_object PyObj; /* opaque: only pointers are handled */
-typedef intptr_t py_ssize;
-
-static struct {
-    int (*IsInitialized)(void);
-    int (*GILState_Ensure)(void);
-    void (*GILState_Release)(int);
-    unsigned long (*ThreadIdent)(void);
-    PyObj *(*ImportGetModuleDict)(void);
-    PyObj *(*DictGetItemString)(PyObj *, const char *);
-    PyObj *(*DictGetItem)(PyObj *, PyObj *);
-    int (*DictDelItem)(PyObj *, PyObj *);
-    PyObj *(*GetAttr)(PyObj *, PyObj *);
-    int (*SetAttr)(PyObj *, PyObj *, PyObj *);
-    PyObj *(*InternFromString)(const char *);
-    PyObj *(*CallFunctionObjArgs)(PyObj *, ...);
-    py_ssize (*ListSize)(PyObj *);
-    PyObj *(*ListGetItem)(PyObj *, py_ssize);
-    int (*ListSetItem)(PyObj *, py_ssize, PyObj *);
-    int (*ListSetSlice)(PyObj *, py_ssize, py_ssize, PyObj *);
-    py_ssize (*BytesSize)(PyObj *);
-    char *(*BytesAsString)(PyObj *);
-    PyObj *(*FloatFromDouble)(double);
-    double (*FloatAsDouble)(PyObj *);
-    PyObj *(*LongFromLong)(long);
-    PyObj *(*LongFromUnsignedLong)(unsigned long);
-    long (*LongAsLong)(PyObj *);
-    PyObj *(*BoolFromLong)(long);
-    int (*IsTrue)(PyObj *);
-    PyObj *(*ErrOccurred)(void);
-    void (*ErrFetch)(PyObj **, PyObj **, PyObj **);
-    void (*ErrClear)(void);
-    PyObj *(*Str)(PyObj *);
-    PyObj *(*AsUTF8String)(PyObj *);
-    void (*IncRef)(PyObj *);
-    void (*DecRef)(PyObj *);
-} py;
-
-static int py_state; /* 0: not looked up yet, 1: usable, -1: not available */
-static PyObj *py_true;
-static PyObj *s_vals, *s_stale, *s_log_queue, *s_do_step, *s_fast_refresh, *s_fast_info, *s_created, *s_status,
-    *s_category, *s_msg, *s_claims;
-static PyObj *s_type_name[4]; /* "Real", "Integer", "Boolean" for _fast_refresh */
-
-/* 1 when the CPython functions are found and an interpreter runs; looked up once. */
-static int py_api(void)
-{
-#ifdef _WIN32
-    return 0;
-#else
-    if (py_state)
-        return py_state > 0;
-    /* no lock here: the caller may hold the GIL, and another thread holding the lock would wait
-     * for it below; concurrent look-ups write the same values */
-    int ok = 1;
-#define PYSYM(field, name)                                                                                          \
-    do {                                                                                                            \
-        void *p_ = dlsym(RTLD_DEFAULT, name);                                                                       \
-        if (!p_ && inner_handle)                                                                                    \
-            p_ = dlsym(inner_handle, name);                                                                         \
-        *(void **)(&py.field) = p_;                                                                                 \
-        if (!p_)                                                                                                    \
-            ok = 0;                                                                                                 \
-    } while (0)
-    PYSYM(IsInitialized, "Py_IsInitialized");
-    PYSYM(GILState_Ensure, "PyGILState_Ensure");
-    PYSYM(GILState_Release, "PyGILState_Release");
-    PYSYM(ThreadIdent, "PyThread_get_thread_ident");
-    PYSYM(ImportGetModuleDict, "PyImport_GetModuleDict");
-    PYSYM(DictGetItemString, "PyDict_GetItemString");
-    PYSYM(DictGetItem, "PyDict_GetItem");
-    PYSYM(DictDelItem, "PyDict_DelItem");
-    PYSYM(GetAttr, "PyObject_GetAttr");
-    PYSYM(SetAttr, "PyObject_SetAttr");
-    PYSYM(InternFromString, "PyUnicode_InternFromString");
-    PYSYM(CallFunctionObjArgs, "PyObject_CallFunctionObjArgs");
-    PYSYM(ListSize, "PyList_Size");
-    PYSYM(ListGetItem, "PyList_GetItem");
-    PYSYM(ListSetItem, "PyList_SetItem");
-    PYSYM(ListSetSlice, "PyList_SetSlice");
-    PYSYM(BytesSize, "PyBytes_Size");
-    PYSYM(BytesAsString, "PyBytes_AsString");
-    PYSYM(FloatFromDouble, "PyFloat_FromDouble");
-    PYSYM(FloatAsDouble, "PyFloat_AsDouble");
-    PYSYM(LongFromLong, "PyLong_FromLong");
-    PYSYM(LongFromUnsignedLong, "PyLong_FromUnsignedLong");
-    PYSYM(LongAsLong, "PyLong_AsLong");
-    PYSYM(BoolFromLong, "PyBool_FromLong");
-    PYSYM(IsTrue, "PyObject_IsTrue");
-    PYSYM(ErrOccurred, "PyErr_Occurred");
-    PYSYM(ErrFetch, "PyErr_Fetch");
-    PYSYM(ErrClear, "PyErr_Clear");
-    PYSYM(Str, "PyObject_Str");
-    PYSYM(AsUTF8String, "PyUnicode_AsUTF8String");
-    PYSYM(IncRef, "Py_IncRef");
-    PYSYM(DecRef, "Py_DecRef");
-#undef PYSYM
-    if (!ok) {
-        py_state = -1;
-        return 0;
-    }
-    if (!py.IsInitialized())
-        return 0; /* a host without Python: pythonfmu starts the interpreter in its first fmi2Instantiate */
-    int g = py.GILState_Ensure();
-    if (!py_state) { /* the GIL serializes the first users */
-        PyObj **names[] = {&s_vals,    &s_stale,  &s_log_queue, &s_do_step, &s_fast_refresh,
-                           &s_fast_info, &s_created, &s_status,  &s_category, &s_msg,
-                           &s_type_name[1], &s_type_name[2], &s_type_name[3], &s_claims};
-        const char *text[] = {"_vals",  "_stale", "log_queue", "do_step", "_fast_refresh", "_fast_info", "created",
-                              "status", "category", "msg", "Real", "Integer", "Boolean", "claims"};
-        py_true = py.BoolFromLong(1); /* kept: compared by identity with the stale flags */
-        ok = py_true != NULL;
-        for (size_t i = 0; i < sizeof names / sizeof names[0]; i++)
-            if (!(*names[i] = py.InternFromString(text[i])))
-                ok = 0;
-        if (!ok)
-            py.ErrClear();
-        py_state = ok ? 1 : -1;
-    }
-    py.GILState_Release(g);
-    return py_state > 0;
-#endif
-}
-
-static int fast_wanted(void)
-{
-    const char *env = getenv("AUVCOSIM_SHIM_FAST");
-    return !(env && strcmp(env, "0") == 0);
-}
-
-static void py_clear(PyObj **p)
-{
-    if (*p) {
-        py.DecRef(*p);
-        *p = NULL;
-    }
-}
-
-/* Drop the instance's Python references (the GIL is held). */
-static void fast_drop_locked(shim_instance *inst)
-{
-    py_clear((PyObj **)&inst->fast_slave);
-    py_clear((PyObj **)&inst->fast_log);
-    py_clear((PyObj **)&inst->fast_do_step);
-    py_clear((PyObj **)&inst->fast_refresh);
-}
-
-/* Drop the instance's Python references, when there are any and the interpreter still runs. */
-static void fast_drop(shim_instance *inst)
-{
-    if (!inst->fast_slave || py_state <= 0 || !py.IsInitialized())
-        return;
-    int g = py.GILState_Ensure();
-    fast_drop_locked(inst);
-    py.GILState_Release(g);
-}
-
-/* The registry's dict of created instances (borrowed), or NULL; *module: the registry (borrowed). */
-static PyObj *fast_registry(PyObj **module)
-{
-    PyObj *reg = py.DictGetItemString(py.ImportGetModuleDict(), "_auvcosim_fast_v1");
-    if (module)
-        *module = reg;
-    if (!reg)
-        return NULL;
-    PyObj *created = py.GetAttr(reg, s_created);
-    if (!created) {
-        py.ErrClear();
-        return NULL;
-    }
-    py.DecRef(created); /* the module keeps it */
-    return created;
-}
-
-/* Before pythonfmu creates a Python instance in this thread: forget an older registration of
- * this thread, so that only the instance about to be created can be taken afterwards. */
-static void fast_before_create(void)
-{
-    if (!fast_wanted() || !py_api())
-        return;
-    int g = py.GILState_Ensure();
-    PyObj *created = fast_registry(NULL);
-    if (created) {
-        PyObj *key = py.LongFromUnsignedLong(py.ThreadIdent());
-        if (key && py.DictGetItem(created, key) && py.DictDelItem(created, key) != 0)
-            py.ErrClear();
-        if (key)
-            py.DecRef(key);
-    }
-    py.GILState_Release(g);
-}
-
-/* With AUVCOSIM_SHIM_TRACE=1: one line on stderr per fmi2Instantiate and fmi2Reset saying which
- * path the instance takes (and why not the fast one). */
-static void fast_trace(const shim_instance *inst, const char *why_not)
-{
-    const char *env = getenv("AUVCOSIM_SHIM_TRACE");
-    if (env && strcmp(env, "1") == 0)
-        fprintf(stderr, "%s: instance '%s': fast path %s%s\n", SHIM_MODEL_IDENTIFIER, inst->name,
-                why_not ? "off: " : "on", why_not ? why_not : "");
-}
-
-/* After pythonfmu created the instance's Python object: take it for the fast path (or leave the
- * instance on the forwarded path). Each instance taken adds 1 to the registry's `claims`. */
-static void fast_claim(shim_instance *inst)
-{
-    fast_drop(inst);
-    free(inst->fast_table);
-    inst->fast_table = NULL;
-    if (!fast_wanted()) {
-        fast_trace(inst, "AUVCOSIM_SHIM_FAST=0");
-        return;
-    }
-    if (!py_api()) {
-        fast_trace(inst, py_state < 0 ? "the CPython API is not in the process" : "no interpreter is running");
-        return;
-    }
-    int g = py.GILState_Ensure();
-    PyObj *module = NULL, *created = fast_registry(&module), *key = NULL, *ref = NULL, *slave = NULL, *info = NULL;
-    PyObj *ident = NULL, *log = NULL, *step = NULL, *refresh = NULL;
-    unsigned char *table = NULL;
-    const char *why_not = "the Python instance is not an auvcosim ModelSlave of this FMU";
-    if (!created || !(key = py.LongFromUnsignedLong(py.ThreadIdent())))
-        goto done;
-    ref = py.DictGetItem(created, key); /* borrowed */
-    if (!ref)
-        goto done;
-    py.IncRef(ref);
-    if (py.DictDelItem(created, key) != 0)
-        goto done;
-    if (!(slave = py.CallFunctionObjArgs(ref, NULL))) /* the weak reference's object (or None) */
-        goto done;
-    if (!(ident = py.InternFromString(SHIM_MODEL_IDENTIFIER)))
-        goto done;
-    PyObj *method = py.GetAttr(slave, s_fast_info); /* fails for None */
-    if (!method)
-        goto done;
-    info = py.CallFunctionObjArgs(method, ident, NULL);
-    py.DecRef(method);
-    if (!info)
-        goto done;
-    py_ssize n = py.BytesSize(info); /* -1 (TypeError) for None */
-    if (n != (py_ssize)(10 * (size_t)SHIM_NVR) || SHIM_NVR == 0)
-        goto done;
-    const unsigned char *b = (const unsigned char *)py.BytesAsString(info);
-    if (!b || !(table = (unsigned char *)malloc((size_t)n)))
-        goto done;
-    memcpy(table, b, (size_t)n);
-    if (!(log = py.GetAttr(slave, s_log_queue)) || py.ListSize(log) < 0)
-        goto done;
-    if (!(step = py.GetAttr(slave, s_do_step)) || !(refresh = py.GetAttr(slave, s_fast_refresh)))
-        goto done;
-    inst->fast_slave = slave;
-    inst->fast_log = log;
-    inst->fast_do_step = step;
-    inst->fast_refresh = refresh;
-    inst->fast_table = table;
-    slave = log = step = refresh = NULL;
-    table = NULL;
-    why_not = NULL;
-    PyObj *count = py.GetAttr(module, s_claims), *next = NULL;
-    if (count && (next = py.LongFromLong(py.LongAsLong(count) + 1)) != NULL)
-        py.SetAttr(module, s_claims, next);
-    if (count)
-        py.DecRef(count);
-    if (next)
-        py.DecRef(next);
-done:
-    if (py.ErrOccurred())
-        py.ErrClear();
-    fast_trace(inst, why_not);
-    PyObj *drop[] = {key, ref, slave, info, ident, log, step, refresh};
-    for (size_t i = 0; i < sizeof drop / sizeof drop[0]; i++)
-        if (drop[i])
-            py.DecRef(drop[i]);
-    free(table);
-    py.GILState_Release(g);
-}
-
-/* The table entry of value reference vr (checked: vr < SHIM_NVR). */
-static int fast_group(const shim_instance *inst, fmi2ValueReference vr)
-{
-    return (int)inst->fast_table[10 * (size_t)vr] - 1;
-}
-static int fast_is_input(const shim_instance *inst, fmi2ValueReference vr)
-{
-    return inst->fast_table[10 * (size_t)vr + 1] != 0;
-}
-static uint64_t fast_mask(const shim_instance *inst, fmi2ValueReference vr)
-{
-    const unsigned char *p = inst->fast_table + 10 * (size_t)vr + 2;
-    uint64_t m = 0;
-    for (int i = 7; i >= 0; i--)
-        m = m << 8 | p[i];
-    return m;
-}
-
-/* UTF-8 text of a Python object's attribute (a new bytes object in *keep), or NULL. */
-static const char *attr_text(PyObj *obj, PyObj *name, PyObj **keep)
-{
-    *keep = NULL;
-    PyObj *v = py.GetAttr(obj, name);
-    if (!v)
-        return NULL;
-    *keep = py.AsUTF8String(v); /* fails for None (a category of None: "") */
-    py.DecRef(v);
-    return *keep ? py.BytesAsString(*keep) : NULL;
-}
-
-/* Send the Python instance's queued log messages to the host as pythonfmu would (the GIL is held). */
-static void fast_flush_log(shim_instance *inst)
-{
-    PyObj *queue = (PyObj *)inst->fast_log;
-    py_ssize n = py.ListSize(queue);
-    for (py_ssize i = 0; i < n; i++) {
-        PyObj *m = py.ListGetItem(queue, i), *kc = NULL, *km = NULL;
-        PyObj *st = py.GetAttr(m, s_status);
-        long status = st ? py.LongAsLong(st) : (long)fmi2Error;
-        if (st)
-            py.DecRef(st);
-        const char *cat = attr_text(m, s_category, &kc);
-        const char *msg = attr_text(m, s_msg, &km);
-        if (py.ErrOccurred())
-            py.ErrClear();
-        shim_logger(inst, inst->name, (fmi2Status)status, cat ? cat : "", msg ? msg : "");
-        if (kc)
-            py.DecRef(kc);
-        if (km)
-            py.DecRef(km);
-    }
-    if (n > 0)
-        py.ListSetSlice(queue, 0, n, NULL);
-    if (py.ErrOccurred())
-        py.ErrClear();
-}
-
-/* A Python exception escaped into this layer (cannot happen with ModelSlave's error policy;
- * pythonfmu would answer fmi2Fatal): logged, the instance becomes unusable. */
-static fmi2Status fast_escaped(shim_instance *inst, const char *fn)
-{
-    PyObj *type = NULL, *value = NULL, *tb = NULL, *text = NULL, *bytes = NULL;
-    py.ErrFetch(&type, &value, &tb);
-    if (value && (text = py.Str(value)) != NULL)
-        bytes = py.AsUTF8String(text);
-    if (py.ErrOccurred())
-        py.ErrClear();
-    REPORT(inst, fmi2Fatal, "%s: a Python exception escaped the FMU's code: %s; the instance is unusable", fn,
-           bytes ? py.BytesAsString(bytes) : "(no message)");
-    PyObj *drop[] = {type, value, tb, text, bytes};
-    for (size_t i = 0; i < sizeof drop / sizeof drop[0]; i++)
-        if (drop[i])
-            py.DecRef(drop[i]);
-    inst->phase = FATAL;
-    return fmi2Fatal;
-}
-
-/* fmi2DoStep on the fast path (GIL taken here). */
-static fmi2Status fast_do_step(shim_instance *inst, double t, double h)
-{
-    int g = py.GILState_Ensure();
-    fmi2Status s;
-    PyObj *pt = py.FloatFromDouble(t), *ph = py.FloatFromDouble(h), *r = NULL;
-    if (pt && ph)
-        r = py.CallFunctionObjArgs((PyObj *)inst->fast_do_step, pt, ph, NULL);
-    if (pt)
-        py.DecRef(pt);
-    if (ph)
-        py.DecRef(ph);
-    if (!r) {
-        s = fast_escaped(inst, "fmi2DoStep");
-    } else {
-        int ok = py.IsTrue(r);
-        py.DecRef(r);
-        s = ok > 0 ? fmi2OK : ok == 0 ? fmi2Discard : fast_escaped(inst, "fmi2DoStep");
-    }
-    if (s != fmi2Fatal)
-        fast_flush_log(inst);
-    py.GILState_Release(g);
-    return s;
-}
-
-/* fmi2Get<type> on the fast path (references checked; GIL taken here). out: double, int. */
-static fmi2Status fast_get(shim_instance *inst, int type, const fmi2ValueReference vr[], size_t nvr, void *out)
-{
-    int g = py.GILState_Ensure();
-    fmi2Status s = fmi2OK;
-    PyObj *slave = (PyObj *)inst->fast_slave, *stale = NULL, *vals = NULL;
-    uint64_t needed = 0;
-    for (size_t i = 0; i < nvr; i++) {
-        int grp = fast_group(inst, vr[i]);
-        if (grp >= 0)
-            needed |= (uint64_t)1 << grp;
-    }
-    int failed = 0;
-    if (needed) {
-        if (!(stale = py.GetAttr(slave, s_stale)))
-            goto escaped;
-        for (int grp = 0; grp < 64 && !failed; grp++) {
-            if (!((needed >> grp) & 1u))
-                continue;
-            PyObj *flag = py.ListGetItem(stale, grp);
-            if (!flag)
-                goto escaped;
-            if (flag != py_true)
-                continue;
-            PyObj *pg = py.LongFromLong(grp);
-            PyObj *r = pg ? py.CallFunctionObjArgs((PyObj *)inst->fast_refresh, pg, s_type_name[type], NULL) : NULL;
-            if (pg)
-                py.DecRef(pg);
-            if (!r)
-                goto escaped;
-            failed = py.IsTrue(r) == 0; /* False: an internal error, logged; zeros are returned */
-            py.DecRef(r);
-        }
-    }
-    if (!failed) {
-        if (!(vals = py.GetAttr(slave, s_vals)))
-            goto escaped;
-        for (size_t i = 0; i < nvr; i++) {
-            PyObj *v = py.ListGetItem(vals, (py_ssize)vr[i]);
-            if (!v)
-                goto escaped;
-            if (type == SHIM_REAL)
-                ((fmi2Real *)out)[i] = py.FloatAsDouble(v);
-            else if (type == SHIM_INTEGER)
-                ((fmi2Integer *)out)[i] = (fmi2Integer)py.LongAsLong(v);
-            else
-                ((fmi2Boolean *)out)[i] = py.IsTrue(v);
-        }
-        if (py.ErrOccurred())
-            goto escaped;
-    } else {
-        for (size_t i = 0; i < nvr; i++) {
-            if (type == SHIM_REAL)
-                ((fmi2Real *)out)[i] = 0.0;
-            else
-                ((int *)out)[i] = 0;
-        }
-    }
-    goto finish;
-escaped:
-    s = fast_escaped(inst, type == SHIM_REAL ? "fmi2GetReal" : type == SHIM_INTEGER ? "fmi2GetInteger"
-                                                                                        : "fmi2GetBoolean");
-finish:
-    if (stale)
-        py.DecRef(stale);
-    if (vals)
-        py.DecRef(vals);
-    if (s != fmi2Fatal)
-        fast_flush_log(inst);
-    py.GILState_Release(g);
-    return s;
-}
-
-/* fmi2Set<type> of inputs on the fast path (references checked; GIL taken here); -1: not served
- * here (a reference is not an input: forward the call). */
-static int fast_set(shim_instance *inst, int type, const fmi2ValueReference vr[], size_t nvr, const void *in,
-                    fmi2Status *status)
-{
-    uint64_t dirty = 0;
-    for (size_t i = 0; i < nvr; i++) {
-        if (!fast_is_input(inst, vr[i]))
-            return -1;
-        dirty |= fast_mask(inst, vr[i]);
-    }
-    int g = py.GILState_Ensure();
-    fmi2Status s = fmi2OK;
-    PyObj *slave = (PyObj *)inst->fast_slave, *vals = NULL, *stale = NULL;
-    if (!(vals = py.GetAttr(slave, s_vals)))
-        goto escaped;
-    for (size_t i = 0; i < nvr; i++) {
-        PyObj *v;
-        if (type == SHIM_REAL)
-            v = py.FloatFromDouble(((const fmi2Real *)in)[i]);
-        else if (type == SHIM_INTEGER)
-            v = py.LongFromLong(((const fmi2Integer *)in)[i]);
-        else
-            v = py.BoolFromLong(((const fmi2Boolean *)in)[i]);
-        if (!v || py.ListSetItem(vals, (py_ssize)vr[i], v) != 0) /* steals v */
-            goto escaped;
-    }
-    if (dirty) {
-        if (!(stale = py.GetAttr(slave, s_stale)))
-            goto escaped;
-        for (int grp = 0; grp < 64; grp++) {
-            if (!((dirty >> grp) & 1u))
-                continue;
-            py.IncRef(py_true);
-            if (py.ListSetItem(stale, grp, py_true) != 0)
-                goto escaped;
-        }
-    }
-    goto finish;
-escaped:
-    s = fast_escaped(inst, type == SHIM_REAL ? "fmi2SetReal" : type == SHIM_INTEGER ? "fmi2SetInteger"
-                                                                                        : "fmi2SetBoolean");
-finish:
-    if (vals)
-        py.DecRef(vals);
-    if (stale)
-        py.DecRef(stale);
-    if (s != fmi2Fatal)
-        fast_flush_log(inst);
-    py.GILState_Release(g);
-    *status = s;
-    return 0;
-}
-
-/* ---------------------------------------------------------------- resource location */
-
-static int hexval(char ch)
-{
-    if (ch >= '0' && ch <= '9')
-        return ch - '0';
-    if (ch >= 'a' && ch <= 'f')
-        return ch - 'a' + 10;
-    if (ch >= 'A' && ch <= 'F')
-        return ch - 'A' + 10;
-    return -1;
-}
-
-/* The resource folder as a plain path (malloc'd), or NULL with *why set. Accepts file URIs
- * (file:///p, file://localhost/p, file:/p; percent-decoded) and plain paths. */
-static char *resource_path(const char *loc, const char **why)
-{
-    size_t n = strlen(loc);
-    char *out;
-    if (n == 0) {
-        *why = "it is empty";
-        return NULL;
-    }
-    if (strncmp(loc, "file:", 5) == 0) {
-        const char *p = loc + 5;
-        if (strncmp(p, "//", 2) == 0) {
-            p += 2;
-            if (strncmp(p, "localhost/", 10) == 0)
-                p += 9;
-            else if (*p != '/') {
-                *why = "a file URI with a host other than localhost is not a local folder";
-                return NULL;
-            }
-        }
-#ifdef _WIN32
-        if (p[0] == '/' && p[1] && p[2] == ':') /* file:///C:/x -> C:/x */
-            p++;
-#endif
-        out = (char *)malloc(strlen(p) + 1);
-        if (!out) {
-            *why = "out of memory";
-            return NULL;
-        }
-        size_t j = 0;
-        for (size_t i = 0; p[i]; i++) {
-            if (p[i] == '%') {
-                int hi = hexval(p[i + 1]), lo = hi < 0 ? -1 : hexval(p[i + 2]);
-                if (hi < 0 || lo < 0 || (hi == 0 && lo == 0)) {
-                    free(out);
-                    *why = "it has a malformed percent escape";
-                    return NULL;
-                }
-                out[j++] = (char)(hi * 16 + lo);
-                i += 2;
-            } else {
-                out[j++] = p[i];
-            }
-        }
-        out[j] = 0;
-    } else {
-        /* a scheme other than file: ("http://...", "ftp:...") is not a path */
-        size_t k = 0;
-        while (loc[k] && ((loc[k] >= 'a' && loc[k] <= 'z') || (loc[k] >= 'A' && loc[k] <= 'Z') ||
-                          (k > 0 && ((loc[k] >= '0' && loc[k] <= '9') || loc[k] == '+' || loc[k] == '-' ||
-                                     loc[k] == '.'))))
-            k++;
-#ifdef _WIN32
-        int drive = (k == 1 && loc[1] == ':');
-#else
-        int drive = 0;
-#endif
-        if (k > 0 && loc[k] == ':' && !drive) {
-            *why = "it is a URI of a scheme other than file";
-            return NULL;
-        }
-        out = dup_str(loc);
-        if (!out) {
-            *why = "out of memory";
-            return NULL;
-        }
-    }
-    n = strlen(out);
-    while (n > 1 && (out[n - 1] == '/' || out[n - 1] == '\\'))
-        out[--n] = 0;
-    if (n == 0) {
-        free(out);
-        *why = "it names no folder";
-        return NULL;
-    }
-    if (strstr(out, "%20")) { /* pythonfmu turns every "%20" of the path into a space */
-        free(out);
-        *why = "the folder's path contains \"%20\", which pythonfmu would misread as a space";
-        return NULL;
-    }
-    return out;
-}
-
-/* 0 when <folder>/slavemodule.txt names a module <folder>/<module>.py that exists, as pythonfmu
- * needs (it would crash on a folder without them). */
-static int check_resources(const char *folder, char *why, size_t cap)
-{
-    size_t n = strlen(folder);
-    char *path = (char *)malloc(n + 300);
-    char module[256];
-    if (!path) {
-        snprintf(why, cap, "out of memory");
-        return -1;
-    }
-    snprintf(path, n + 300, "%s/slavemodule.txt", folder);
-    FILE *f = fopen(path, "rb");
-    if (!f) {
-        snprintf(why, cap, "it has no readable slavemodule.txt (is it this FMU's resources folder?)");
-        free(path);
-        return -1;
-    }
-    size_t got = fread(module, 1, sizeof module - 1, f);
-    fclose(f);
-    module[got] = 0;
-    module[strcspn(module, "\r\n")] = 0;
-    if (module[0] == 0 || strlen(module) > 200 || strpbrk(module, "/\\")) {
-        snprintf(why, cap, "its slavemodule.txt does not name a module");
-        free(path);
-        return -1;
-    }
-    snprintf(path, n + 300, "%s/%s.py", folder, module);
-    f = fopen(path, "rb");
-    if (!f) {
-        snprintf(why, cap, "the module %s.py named by its slavemodule.txt is missing", module);
-        free(path);
-        return -1;
-    }
-    fclose(f);
-    free(path);
-    return 0;
-}
-
 /* ---------------------------------------------------------------- instantiate / free */
-
-static int pool_limit(void)
-{
-#ifdef _WIN32
-    /* no reuse on Windows: freeing kept instances would need Python and FreeLibrary inside
-     * DllMain (under the loader lock) when the host unloads this library */
-    pool_max = 0;
-#endif
-    if (pool_max < 0) {
-        const char *env = getenv("AUVCOSIM_SHIM_POOL");
-        long v = 16;
-        if (env && *env) {
-            char *end;
-            v = strtol(env, &end, 10);
-            if (*end || v < 0)
-                v = 16;
-        }
-        pool_max = v > 1024 ? 1024 : (int)v;
-    }
-    return pool_max;
-}
-
-static shim_instance *pool_take(const char *name, const char *resources, int visible)
-{
-    shim_instance **p = &pool, *found = NULL;
-    for (; *p; p = &(*p)->next) {
-        if ((*p)->visible == visible && strcmp((*p)->name, name) == 0 && strcmp((*p)->resources, resources) == 0) {
-            found = *p;
-            *p = found->next;
-            found->next = NULL;
-            pool_size--;
-            break;
-        }
-    }
-    return found;
-}
 
 SHIM_EXPORT const char *fmi2GetTypesPlatform(void) { return "default"; }
 
@@ -1269,7 +114,7 @@ SHIM_EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuT
         return NULL;
     }
     {
-        char reason[400];
+        char reason[1024];
         if (check_resources(resources, reason, sizeof reason) != 0) {
             report(&host, instanceName, fmi2Error, "fmi2Instantiate refused: resource location '%s': %s", q2, reason);
             free(resources);
@@ -1287,14 +132,11 @@ SHIM_EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuT
         return NULL;
     }
 
-    lock();
     shim_instance *inst = pool_take(instanceName, resources, visible ? 1 : 0);
-    unlock();
     if (inst) {
         /* a kept pythonfmu instance: fmi2Reset gives it a fresh Python instance of the same
          * class, exactly what pythonfmu's fmi2Instantiate would create */
         memcpy(&inst->host, &host, sizeof host);
-        inst->magic = SHIM_LIVE;
         inst->logging_on = loggingOn ? 1 : 0;
         clear_categories(inst);
         fast_before_create();
@@ -1302,7 +144,6 @@ SHIM_EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuT
             /* fmi2Fatal: pythonfmu released its objects already, do not free it; start afresh */
             fast_drop(inst);
             free(inst->fast_table);
-            inst->magic = SHIM_DEAD;
             free(inst->name);
             free(inst->resources);
             free(inst->states);
@@ -1330,8 +171,7 @@ SHIM_EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuT
         inst->own.allocateMemory = host.allocateMemory;
         inst->own.freeMemory = host.freeMemory;
         inst->own.stepFinished = NULL;
-        inst->own.componentEnvironment = inst;
-        inst->magic = SHIM_LIVE; /* messages during pythonfmu's instantiation pass shim_logger */
+        inst->own.componentEnvironment = inst; /* messages during pythonfmu's instantiation pass shim_logger */
         inst->logging_on = loggingOn ? 1 : 0;
         fast_before_create();
         inst->inner = inner.Instantiate(instanceName, fmi2CoSimulation, SHIM_GUID, inst->resources,
@@ -1344,39 +184,39 @@ SHIM_EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuT
         }
         fast_claim(inst);
     }
-    inst->magic = SHIM_LIVE;
     inst->phase = INSTANTIATED;
     inst->logging_on = loggingOn ? 1 : 0;
     clear_categories(inst);
     inst->last_successful_time = 0.0;
     inst->wants_to_terminate = 0;
     inst->nstates = 0;
-    return (fmi2Component)inst;
+    if (!reg_add(inst)) {
+        report(&host, instanceName, fmi2Error, "fmi2Instantiate refused: %u instances of %s are alive, no more can "
+               "be registered", REG_LIMIT, SHIM_MODEL_IDENTIFIER);
+        inner.FreeInstance(inst->inner);
+        release_struct(inst);
+        return NULL;
+    }
+    inst->pin = pin_self();
+    return (fmi2Component)inst->token;
 }
 
-static void free_states(shim_instance *inst)
+/* fmi2FreeInstance but for the reference to this library: returned, to be released last. */
+static void *free_instance(fmi2Component c)
 {
-    for (size_t i = 0; i < inst->nstates; i++) {
-        fmi2FMUstate s = inst->states[i];
-        if (track(inst, inner.FreeFMUstate(inst->inner, &s)) == fmi2Fatal)
-            break;
+    if (!c)
+        return NULL;
+    shim_instance *inst = reg_find(c, 1); /* unregistered here: no other call can find it any more */
+    if (!inst) {
+        fprintf(stderr, "%s: fmi2FreeInstance called with a component that is not a live instance (freed twice?); "
+                "nothing done\n", SHIM_MODEL_IDENTIFIER);
+        return NULL;
     }
-    inst->nstates = 0;
-}
-
-SHIM_EXPORT void fmi2FreeInstance(fmi2Component c)
-{
-    shim_instance *inst = (shim_instance *)c;
-    if (!inst)
-        return;
-    if (inst->magic != SHIM_LIVE) {
-        fprintf(stderr, "%s: fmi2FreeInstance called with a component that is not a live instance (freed twice?)\n",
-                SHIM_MODEL_IDENTIFIER);
-        return;
-    }
+    void *pin = inst->pin;
+    inst->pin = NULL;
     if (shim_exiting) { /* the interpreter is gone: nothing may call into pythonfmu now */
         release_struct(inst);
-        return;
+        return NULL; /* and nothing is unloaded while the process exits */
     }
     if (inst->phase != FATAL)
         free_states(inst);
@@ -1384,79 +224,29 @@ SHIM_EXPORT void fmi2FreeInstance(fmi2Component c)
         /* pythonfmu released this instance's Python objects when it returned fmi2Fatal; its
          * fmi2FreeInstance would release them a second time. Its C++ object is left allocated. */
         release_struct(inst);
-        return;
+        return pin;
     }
-    int limit = pool_limit();
-    lock();
-    if (pool_size < limit && !shim_exiting) {
-        /* kept for reuse by the next fmi2Instantiate of the same name and folder (reset then):
-         * pythonfmu's own fmi2Instantiate leaks and recompiles at every call */
-        inst->magic = SHIM_POOLED;
-        inst->logging_on = 0;
-        clear_categories(inst);
-        memset(&inst->host, 0, sizeof inst->host); /* messages of a kept instance go nowhere */
-        inst->next = pool;
-        pool = inst;
-        pool_size++;
-        unlock();
-        return;
-    }
-    unlock();
+    if (pool_keep(inst))
+        return pin;
     inner.FreeInstance(inst->inner);
     release_struct(inst);
+    return pin;
 }
 
-#ifndef _WIN32
-/* At process exit and when the host unloads this library (once, whichever comes first).
- *
- * Registered with atexit right after pythonfmu's library was loaded, so at exit it runs before
- * pythonfmu's static destructors: pythonfmu 0.7.0 destroys its interpreter holder in a static
- * destructor and then, from an ELF destructor, assigns to the destroyed holder (reads freed
- * memory; now and then the process aborts with "corrupted double-linked list"). Releasing the
- * holder first with pythonfmu's own finalizePythonInterpreter leaves both later steps an empty
- * holder. Kept instances are freed while the interpreter still runs (Py_IsInitialized; at exit
- * of a Python host it is already finalized and they are left to the process's end), then
- * pythonfmu's library is closed. */
-static void shim_teardown(void)
+SHIM_EXPORT void fmi2FreeInstance(fmi2Component c)
 {
-    lock();
-    if (shim_exiting || !inner_loaded) {
-        shim_exiting = 1;
-        unlock();
-        return;
-    }
-    shim_exiting = 1;
-    shim_instance *kept = pool;
-    pool = NULL;
-    pool_size = 0;
-    unlock();
-    int (*py_is_initialized)(void) = NULL;
-    *(void **)(&py_is_initialized) = dlsym(RTLD_DEFAULT, "Py_IsInitialized");
-    int python_alive = py_is_initialized && py_is_initialized();
-    while (kept) {
-        shim_instance *next = kept->next;
-        if (python_alive)
-            inner.FreeInstance(kept->inner);
-        release_struct(kept);
-        kept = next;
-    }
-    if (inner.finalize)
-        inner.finalize();
-    dlclose(inner_handle);
-}
-
-__attribute__((destructor)) static void shim_unload(void) { shim_teardown(); }
+    void *pin = free_instance(c);
+    /* The last statement, a tail call: when the host closed its own reference already, this may
+     * unload the library, and nothing of it runs after the call. */
+    if (pin)
+#ifdef _WIN32
+        FreeLibrary((HMODULE)pin);
+#else
+        dlclose(pin);
 #endif
+}
 
 /* ---------------------------------------------------------------- logging, setup, modes */
-
-static int known_category(const char *cat)
-{
-    for (size_t i = 0; SHIM_LOG_CATEGORIES[i]; i++)
-        if (strcmp(SHIM_LOG_CATEGORIES[i], cat) == 0)
-            return 1;
-    return 0;
-}
 
 SHIM_EXPORT fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingOn, size_t nCategories,
                                            const fmi2String categories[])
@@ -1500,15 +290,6 @@ SHIM_EXPORT fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean loggingO
     return fmi2OK;
 }
 
-static int require_phase(shim_instance *inst, const char *fn, unsigned allowed, const char *need)
-{
-    if (allowed & (1u << inst->phase))
-        return 1;
-    REPORT(inst, fmi2Error, "%s refused: the instance is in %s; it must be %s", fn, phase_name[inst->phase], need);
-    return 0;
-}
-#define P(x) (1u << (x))
-
 SHIM_EXPORT fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceDefined, fmi2Real tolerance,
                                            fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime)
 {
@@ -1519,7 +300,7 @@ SHIM_EXPORT fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranc
                                                      stopTimeDefined, stopTime));
     if (s <= fmi2Warning)
         inst->last_successful_time = startTime;
-    return s;
+    return decided(inst, s);
 }
 
 SHIM_EXPORT fmi2Status fmi2EnterInitializationMode(fmi2Component c)
@@ -1530,7 +311,7 @@ SHIM_EXPORT fmi2Status fmi2EnterInitializationMode(fmi2Component c)
     fmi2Status s = track(inst, inner.EnterInitializationMode(inst->inner));
     if (s <= fmi2Warning)
         inst->phase = INIT_MODE;
-    return s;
+    return decided(inst, s);
 }
 
 SHIM_EXPORT fmi2Status fmi2ExitInitializationMode(fmi2Component c)
@@ -1542,7 +323,7 @@ SHIM_EXPORT fmi2Status fmi2ExitInitializationMode(fmi2Component c)
     fmi2Status s = track(inst, inner.ExitInitializationMode(inst->inner));
     if (s <= fmi2Warning)
         inst->phase = STEP_MODE;
-    return s;
+    return decided(inst, s);
 }
 
 SHIM_EXPORT fmi2Status fmi2Terminate(fmi2Component c)
@@ -1553,7 +334,7 @@ SHIM_EXPORT fmi2Status fmi2Terminate(fmi2Component c)
     fmi2Status s = track(inst, inner.Terminate(inst->inner));
     if (s <= fmi2Warning)
         inst->phase = TERMINATED;
-    return s;
+    return decided(inst, s);
 }
 
 SHIM_EXPORT fmi2Status fmi2Reset(fmi2Component c)
@@ -1567,56 +348,10 @@ SHIM_EXPORT fmi2Status fmi2Reset(fmi2Component c)
         inst->last_successful_time = 0.0;
         inst->wants_to_terminate = 0;
     }
-    return s;
+    return decided(inst, s);
 }
 
 /* ---------------------------------------------------------------- get / set */
-
-static const char *const type_name[] = {"?", "Real", "Integer", "Boolean", "String"};
-static const char *const a_type[] = {"?", "a Real", "an Integer", "a Boolean", "a String"};
-
-/* 1 when every reference is a variable of `type` (and, for set, settable in the current phase);
- * else 0 with a message naming the first bad reference. */
-static int check_refs(shim_instance *inst, const char *fn, const fmi2ValueReference vr[], size_t nvr,
-                      const void *values, int type, int set)
-{
-    if (!vr || !values) {
-        REPORT(inst, fmi2Error, "%s refused: nvr = %zu with a NULL %s array", fn, nvr,
-               !vr ? "value reference" : "value");
-        return 0;
-    }
-    unsigned need = 0;
-    if (set && inst->phase == TERMINATED) {
-        REPORT(inst, fmi2Error, "%s refused: the instance is terminated; nothing may be set (fmi2Reset first)", fn);
-        return 0;
-    }
-    if (set)
-        need = (inst->phase == STEP_MODE) ? SHIM_SET_IN_STEP : SHIM_SET_BEFORE_STEP;
-    for (size_t i = 0; i < nvr; i++) {
-        fmi2ValueReference r = vr[i];
-        if (r < SHIM_NVR && SHIM_VARS[r].type == type) {
-            if (!set || (SHIM_VARS[r].set & need))
-                continue;
-            REPORT(inst, fmi2Error, "%s refused: value reference %u (%s variable '%s') may not be set in %s (FMI 2.0: "
-                   "%s); nothing was set", fn, r, type_name[type], SHIM_VARS[r].name, phase_name[inst->phase],
-                   inst->phase == STEP_MODE ? "after initialization only inputs and tunable parameters"
-                                            : "before and during initialization only inputs and variables with a "
-                                              "start value (initial exact or approx)");
-            return 0;
-        }
-        if (r < SHIM_NVR && SHIM_VARS[r].name) {
-            REPORT(inst, fmi2Error, "%s refused: value reference %u is the %s variable '%s', not %s variable of %s; "
-                   "nothing was %s", fn, r, type_name[SHIM_VARS[r].type], SHIM_VARS[r].name, a_type[type],
-                   SHIM_MODEL_IDENTIFIER, set ? "set" : "read");
-        } else {
-            REPORT(inst, fmi2Error, "%s refused: value reference %u is not %s variable of %s (no variable has this "
-                   "value reference); nothing was %s", fn, r, a_type[type], SHIM_MODEL_IDENTIFIER,
-                   set ? "set" : "read");
-        }
-        return 0;
-    }
-    return 1;
-}
 
 #define GETTER(FN, CTYPE, TYPE, CALL)                                                                              \
     SHIM_EXPORT fmi2Status FN(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, CTYPE value[])           \
@@ -1626,7 +361,7 @@ static int check_refs(shim_instance *inst, const char *fn, const fmi2ValueRefere
             return fmi2OK;                                                                                         \
         if (!check_refs(inst, #FN, vr, nvr, value, TYPE, 0))                                                       \
             return fmi2Error;                                                                                      \
-        return track(inst, inner.CALL(inst->inner, vr, nvr, value));                                              \
+        return decided(inst, track(inst, inner.CALL(inst->inner, vr, nvr, value)));                               \
     }
 
 /* the same, served by the fast path when the instance has one */
@@ -1639,8 +374,8 @@ static int check_refs(shim_instance *inst, const char *fn, const fmi2ValueRefere
         if (!check_refs(inst, #FN, vr, nvr, value, TYPE, 0))                                                       \
             return fmi2Error;                                                                                      \
         if (inst->fast_slave)                                                                                      \
-            return track(inst, fast_get(inst, TYPE, vr, nvr, value));                                              \
-        return track(inst, inner.CALL(inst->inner, vr, nvr, value));                                              \
+            return decided(inst, track(inst, fast_get(inst, TYPE, vr, nvr, value)));                               \
+        return decided(inst, track(inst, inner.CALL(inst->inner, vr, nvr, value)));                               \
     }
 
 #define FAST_SETTER(FN, CTYPE, TYPE, CALL)                                                                         \
@@ -1653,8 +388,8 @@ static int check_refs(shim_instance *inst, const char *fn, const fmi2ValueRefere
             return fmi2Error;                                                                                      \
         fmi2Status fs;                                                                                             \
         if (inst->fast_slave && fast_set(inst, TYPE, vr, nvr, value, &fs) == 0)                                   \
-            return track(inst, fs);                                                                                \
-        return track(inst, inner.CALL(inst->inner, vr, nvr, value));                                              \
+            return decided(inst, track(inst, fs));                                                                 \
+        return decided(inst, track(inst, inner.CALL(inst->inner, vr, nvr, value)));                               \
     }
 
 FAST_GETTER(fmi2GetReal, fmi2Real, SHIM_REAL, GetReal)
@@ -1679,7 +414,7 @@ SHIM_EXPORT fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference v
         }
     if (!check_refs(inst, "fmi2SetString", vr, nvr, value, SHIM_STRING, 1))
         return fmi2Error;
-    return track(inst, inner.SetString(inst->inner, vr, nvr, value));
+    return decided(inst, track(inst, inner.SetString(inst->inner, vr, nvr, value)));
 }
 
 /* ---------------------------------------------------------------- stepping and status */
@@ -1702,7 +437,7 @@ SHIM_EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunication
         inst->last_successful_time = currentCommunicationPoint;
         inst->wants_to_terminate = 1;
     }
-    return s;
+    return decided(inst, s);
 }
 
 SHIM_EXPORT fmi2Status fmi2CancelStep(fmi2Component c)
@@ -1796,67 +531,6 @@ SHIM_EXPORT fmi2Status fmi2GetRealOutputDerivatives(fmi2Component c, const fmi2V
 
 /* ---------------------------------------------------------------- FMU states */
 
-static long find_state(const shim_instance *inst, fmi2FMUstate s)
-{
-    for (size_t i = 0; i < inst->nstates; i++)
-        if (inst->states[i] == s)
-            return (long)i;
-    return -1;
-}
-
-static int add_state(shim_instance *inst, fmi2FMUstate s)
-{
-    if (inst->nstates == inst->cap_states) {
-        size_t cap = inst->cap_states ? 2 * inst->cap_states : 8;
-        fmi2FMUstate *n = (fmi2FMUstate *)realloc(inst->states, cap * sizeof *n);
-        if (!n)
-            return -1;
-        inst->states = n;
-        inst->cap_states = cap;
-    }
-    inst->states[inst->nstates++] = s;
-    return 0;
-}
-
-static void drop_state(shim_instance *inst, long i)
-{
-    inst->states[i] = inst->states[--inst->nstates];
-}
-
-/* A state argument must be one this instance handed out and did not free. */
-static int known_state(shim_instance *inst, const char *fn, fmi2FMUstate s)
-{
-    if (s && find_state(inst, s) >= 0)
-        return 1;
-    if (!s)
-        REPORT(inst, fmi2Error, "%s refused: the FMU state is NULL", fn);
-    else
-        REPORT(inst, fmi2Error, "%s refused: the FMU state given is not one this instance created (or it was freed)",
-               fn);
-    return 0;
-}
-
-/* Store a new state from pythonfmu into *state: replaces *state when it is one of ours (FMI 2.0
- * allows updating a state in place), else adds it. */
-static fmi2Status keep_state(shim_instance *inst, const char *fn, fmi2FMUstate fresh, fmi2FMUstate *state)
-{
-    long old = *state ? find_state(inst, *state) : -1;
-    if (old >= 0) {
-        fmi2FMUstate prev = inst->states[old];
-        inst->states[old] = fresh;
-        if (track(inst, inner.FreeFMUstate(inst->inner, &prev)) == fmi2Fatal) {
-            *state = fresh;
-            return fmi2Fatal;
-        }
-    } else if (add_state(inst, fresh) != 0) {
-        inner.FreeFMUstate(inst->inner, &fresh);
-        REPORT(inst, fmi2Error, "%s failed: out of memory", fn);
-        return fmi2Error;
-    }
-    *state = fresh;
-    return fmi2OK;
-}
-
 SHIM_EXPORT fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state)
 {
     ENTER("fmi2GetFMUstate");
@@ -1874,7 +548,7 @@ SHIM_EXPORT fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state)
     if (s > fmi2Warning)
         return s;
     fmi2Status k = keep_state(inst, "fmi2GetFMUstate", fresh, state);
-    return k != fmi2OK ? k : s;
+    return k != fmi2OK ? k : decided(inst, s);
 }
 
 SHIM_EXPORT fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state)
@@ -1882,7 +556,7 @@ SHIM_EXPORT fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state)
     ENTER("fmi2SetFMUstate");
     if (!known_state(inst, "fmi2SetFMUstate", state))
         return fmi2Error;
-    return track(inst, inner.SetFMUstate(inst->inner, state));
+    return decided(inst, track(inst, inner.SetFMUstate(inst->inner, state)));
 }
 
 SHIM_EXPORT fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state)
@@ -1903,7 +577,7 @@ SHIM_EXPORT fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state)
     drop_state(inst, i);
     fmi2Status s = track(inst, inner.FreeFMUstate(inst->inner, state));
     *state = NULL;
-    return s;
+    return decided(inst, s);
 }
 
 SHIM_EXPORT fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate state, size_t *size)
@@ -1915,7 +589,7 @@ SHIM_EXPORT fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate 
         REPORT(inst, fmi2Error, "fmi2SerializedFMUstateSize refused: the size pointer is NULL");
         return fmi2Error;
     }
-    return track(inst, inner.SerializedFMUstateSize(inst->inner, state, size));
+    return decided(inst, track(inst, inner.SerializedFMUstateSize(inst->inner, state, size)));
 }
 
 SHIM_EXPORT fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte serializedState[],
@@ -1938,75 +612,7 @@ SHIM_EXPORT fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state
         return fmi2Error;
     }
     /* exactly `need` bytes: pythonfmu copies `size` bytes from a buffer of `need` */
-    return track(inst, inner.SerializeFMUstate(inst->inner, state, serializedState, need));
-}
-
-static uint32_t crc_table[256];
-static int crc_ready;
-
-static uint32_t crc32_of(const unsigned char *p, size_t n)
-{
-    if (!crc_ready) { /* idempotent: concurrent first calls write the same values */
-        for (uint32_t i = 0; i < 256; i++) {
-            uint32_t v = i;
-            for (int k = 0; k < 8; k++)
-                v = (v & 1u) ? 0xEDB88320u ^ (v >> 1) : v >> 1; /* zlib's reflected polynomial */
-            crc_table[i] = v;
-        }
-        crc_ready = 1;
-    }
-    uint32_t crc = 0xFFFFFFFFu;
-    for (size_t i = 0; i < n; i++)
-        crc = crc_table[(crc ^ p[i]) & 0xFFu] ^ (crc >> 8);
-    return crc ^ 0xFFFFFFFFu;
-}
-
-static uint32_t le32(const unsigned char *p)
-{
-    return (uint32_t)p[0] | (uint32_t)p[1] << 8 | (uint32_t)p[2] << 16 | (uint32_t)p[3] << 24;
-}
-
-/* Check serialized bytes against the format of docs/interop.md; NULL when valid, else why not
- * (in buf). */
-static const char *bad_state(const unsigned char *b, size_t size, char *buf, size_t cap)
-{
-    const char *identity = SHIM_STATE_IDENTITY;
-    if (size < 16) {
-        snprintf(buf, cap, "too short: %zu bytes, the header alone has 16", size);
-        return buf;
-    }
-    if (memcmp(b, "AUVS", 4) != 0) {
-        char q[40];
-        quote(q, sizeof q, (const char *)b, 4);
-        snprintf(buf, cap, "bad magic '%s' (expected 'AUVS'): not a serialized state of an auvcosim FMU", q);
-        return buf;
-    }
-    unsigned version = (unsigned)b[4] | (unsigned)b[5] << 8;
-    if (version != 1) {
-        snprintf(buf, cap, "format version %u, this FMU reads version 1 only", version);
-        return buf;
-    }
-    size_t lid = (size_t)b[6] | (size_t)b[7] << 8;
-    uint32_t crc = le32(b + 8);
-    size_t lp = le32(b + 12);
-    if (16 + lid + lp != size) {
-        snprintf(buf, cap, "length mismatch: the header announces 16 + %zu + %zu = %zu bytes, %zu given", lid, lp,
-                 16 + lid + lp, size);
-        return buf;
-    }
-    uint32_t got = crc32_of(b + 16, size - 16);
-    if (got != crc) {
-        snprintf(buf, cap, "checksum mismatch: CRC-32 of bytes 16..%zu is 0x%08x, the header says 0x%08x (the "
-                 "bytes were altered)", size, (unsigned)got, (unsigned)crc);
-        return buf;
-    }
-    if (lid != strlen(identity) || memcmp(b + 16, identity, lid) != 0) {
-        char q[200];
-        quote(q, sizeof q, (const char *)b + 16, lid);
-        snprintf(buf, cap, "the state belongs to '%s', this FMU is '%s' (another FMU or another build)", q, identity);
-        return buf;
-    }
-    return NULL;
+    return decided(inst, track(inst, inner.SerializeFMUstate(inst->inner, state, serializedState, need)));
 }
 
 SHIM_EXPORT fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedState[], size_t size,
@@ -2038,5 +644,5 @@ SHIM_EXPORT fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte s
     if (s > fmi2Warning)
         return s;
     fmi2Status k = keep_state(inst, "fmi2DeSerializeFMUstate", fresh, state);
-    return k != fmi2OK ? k : s;
+    return k != fmi2OK ? k : decided(inst, s);
 }
