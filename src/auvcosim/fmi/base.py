@@ -34,7 +34,7 @@ leaves an FMI call of these FMUs; instead:
 * a parameter out of range: the message (variable, value, allowed range) is logged with status
   fmi2Error when initialization ends, the instance is marked unusable, and every later
   fmi2DoStep returns fmi2Discard with the message again (pythonfmu cannot return fmi2Error
-  without an exception);
+  without an exception; the C layer sees the logged status and answers the call fmi2Error);
 * a NaN or infinite input, or a non-positive communication step: the message is logged with
   status error and fmi2DoStep returns fmi2Discard without changing the state, so the importer
   may fix the input and retry, or stop;
@@ -56,7 +56,7 @@ model) before it changes anything.
 
 Fast path. The C layer under each FMU (:mod:`.shim`) may serve fmi2DoStep and fmi2Get/Set of
 inputs and outputs itself through the CPython C API instead of pythonfmu's C++ wrapper (see
-``shim.c``, "fast path"). It finds the instance pythonfmu has just created in a per-process
+``shim_fast.c``). It finds the instance pythonfmu has just created in a per-process
 registry (every instance registers itself, weakly, per creating thread) and asks it for its
 table (:meth:`ModelSlave._fast_info`); it then reads and writes ``_vals`` and ``_stale`` as they
 are, calls :meth:`ModelSlave.do_step` and, for a stale output group,
