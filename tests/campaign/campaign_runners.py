@@ -6,6 +6,7 @@ models whose answers are known in closed form, so the tests can check scheduling
 timeouts, the store and the analysis against exact values.
 """
 
+import errno
 import math
 import os
 import signal
@@ -60,3 +61,25 @@ def make_faulty(init):
 
 def make_broken(init):
     raise RuntimeError("cannot load the system (test)")
+
+
+def make_full_disk_on_w0(init):
+    """Behaving, except on the worker named w0, whose every run fails writing its files (ENOSPC)."""
+    behaving = make_behaving(init)
+    full = "/w0/" in init["temp_dir"].replace(os.sep, "/")
+
+    def runner(task, progress=None):
+        if full:
+            raise OSError(errno.ENOSPC, "No space left on device", task.get("output_csv") or "run.csv")
+        return behaving(task, progress)
+
+    return runner
+
+
+def make_full_disk(init):
+    """Every run fails writing its files (ENOSPC): a full disk on every worker."""
+
+    def runner(task, progress=None):
+        raise OSError(errno.ENOSPC, "No space left on device", "run.csv")
+
+    return runner

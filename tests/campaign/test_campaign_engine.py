@@ -15,11 +15,13 @@ import time
 from pathlib import Path
 
 import campaign_runners as runners
+import pytest
 from campaign_support import HERE
 from campaign_support import campaign_env as _env
 
 from auvcosim.build import ROOT
 from auvcosim.campaign import read_manifest, read_results, run_campaign
+from auvcosim.campaign.engine import EnvironmentFault
 
 PI = 3.141592653589793
 
@@ -148,14 +150,45 @@ def test_hangs_and_crashes_become_failed_rows_and_transient_crashes_are_retried(
     assert len(cluster["client"].scheduler_info()["workers"]) == 2
 
 
-def test_a_run_host_that_cannot_start_gives_failed_rows_with_the_reason(cluster, tmp_path, heading_ssp):
+def test_a_run_host_that_cannot_start_stops_the_campaign_without_rows(cluster, tmp_path, heading_ssp):
+    # the client loaded the system: a worker that cannot is at fault, not the run
     spec = _spec(tmp_path, heading_ssp, FAULTY.replace("retries = 2", "retries = 0").replace(", 3.0, 4.0", ""))
+    with pytest.raises(EnvironmentFault, match=r"cannot load the system \(test\).*run the same command"):
+        run_campaign(
+            spec,
+            tmp_path / "out",
+            scheduler=cluster["address"],
+            runner="campaign_runners:make_broken",
+            log=lambda s: None,
+        )
+    assert len(read_results(tmp_path / "out")) == 0
+
+
+def test_a_full_disk_on_one_worker_sends_its_runs_to_the_other(cluster, tmp_path, heading_ssp):
+    _wait_workers(cluster["client"])
+    spec = _spec(tmp_path, heading_ssp, ISHIGAMI.replace("samples = 20", "samples = 6"))
+    notes = []
     summary = run_campaign(
-        spec, tmp_path / "out", scheduler=cluster["address"], runner="campaign_runners:make_broken", log=lambda s: None
+        spec, tmp_path / "out", scheduler=cluster["address"], runner="campaign_runners:make_full_disk_on_w0",
+        log=notes.append,
+    )  # fmt: skip
+    assert summary["failed"] == 0 and summary["ok"] == 12
+    _check_complete_and_exact(tmp_path / "out", 6, ["a", "b"])
+    assert any("No space left on device" in n and "another worker" in n for n in notes)
+
+
+def test_a_full_disk_everywhere_stops_with_no_failed_rows_and_the_same_command_resumes(cluster, tmp_path, heading_ssp):
+    _wait_workers(cluster["client"])
+    spec = _spec(tmp_path, heading_ssp, ISHIGAMI.replace("samples = 20", "samples = 3"))
+    out = tmp_path / "out"
+    with pytest.raises(EnvironmentFault, match="No space left on device.*nothing was recorded"):
+        run_campaign(spec, out, scheduler=cluster["address"], runner="campaign_runners:make_full_disk", log=lambda s: 0)
+    assert (read_results(out)["status"] != "failed").all()
+    summary = run_campaign(
+        spec, out, scheduler=cluster["address"], runner="campaign_runners:make_behaving", log=lambda s: 0
     )
-    df = read_results(tmp_path / "out")
-    assert summary["failed"] == 3 and len(df) == 3
-    assert df["message"].str.contains("cannot load the system \\(test\\)").all()
+    assert summary["failed"] == 0
+    _check_complete_and_exact(out, 3, ["a", "b"])
 
 
 CLIENT = """

@@ -5,6 +5,7 @@ import subprocess
 import sys
 
 import pandas as pd
+import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
 
@@ -19,7 +20,10 @@ MANIFEST = {
     "parameters": {"plant.c3": "float64", "controller.law": "int64"},
     "metrics": ["IAE", "tv_per_s"],
     "variants": ["a", "b"],
+    "n_samples": 4,
 }
+
+SAMPLES = pa.table({"sample": pa.array(range(4), pa.int64()), "u:plant.c3": [0.1, 0.3, 0.6, 0.9]})
 
 
 def row(sample, variant, iae=1.5, status="ok"):
@@ -39,13 +43,13 @@ def row(sample, variant, iae=1.5, status="ok"):
 
 
 def test_rows_persist_across_reopen_and_read_back_in_order(tmp_path):
-    with ResultStore(tmp_path / "c", MANIFEST, part_rows=3) as store:
+    with ResultStore(tmp_path / "c", MANIFEST, samples=SAMPLES, part_rows=3) as store:
         for s, v in [(1, "b"), (0, "b"), (1, "a"), (0, "a"), (2, "a")]:
             store.append(row(s, v, iae=10 * s + (v == "b")))
     parts = sorted((tmp_path / "c" / "results").glob("part-*.parquet"))
     assert len(parts) == 2  # 3 rows, then the 2 flushed at close
     assert not list((tmp_path / "c" / "results").glob("_journal-*"))
-    store = ResultStore(tmp_path / "c", MANIFEST)
+    store = ResultStore(tmp_path / "c", MANIFEST, samples=SAMPLES)
     assert store.done() == {(1, "b"), (0, "b"), (1, "a"), (0, "a"), (2, "a")}
     with pytest.raises(StoreError, match="already has a row"):
         store.append(row(0, "a"))
@@ -59,7 +63,7 @@ def test_rows_persist_across_reopen_and_read_back_in_order(tmp_path):
 
 def test_duckdb_reads_the_parts(tmp_path):
     duckdb = pytest.importorskip("duckdb")
-    with ResultStore(tmp_path / "c", MANIFEST) as store:
+    with ResultStore(tmp_path / "c", MANIFEST, samples=SAMPLES) as store:
         store.append(row(0, "a", iae=2.0))
         store.append(row(0, "b", iae=3.0, status="failed"))
     glob = str(tmp_path / "c" / "results" / "*.parquet")
@@ -70,9 +74,9 @@ def test_duckdb_reads_the_parts(tmp_path):
 CRASH = """
 import os, sys
 sys.path[:0] = [{src!r}, {tests!r}]
-from test_campaign_store import MANIFEST, row
+from test_campaign_store import MANIFEST, SAMPLES, row
 from auvcosim.campaign import ResultStore
-store = ResultStore({folder!r}, MANIFEST, part_rows=100)
+store = ResultStore({folder!r}, MANIFEST, samples=SAMPLES, part_rows=100)
 for s in range(3):
     store.append(row(s, "a"))
 with open(store._journal_path(0), "a") as f:
@@ -88,14 +92,14 @@ def test_a_crashed_writer_loses_nothing_it_had_stored(tmp_path):
     assert out.returncode == 1, out.stderr
     assert list((folder / "results").glob("_journal-*.jsonl"))
     assert len(read_results(folder)) == 3  # readable before recovery too
-    store = ResultStore(folder, MANIFEST)  # recovery: the journal becomes a part
+    store = ResultStore(folder, MANIFEST, samples=SAMPLES)  # recovery: the journal becomes a part
     assert store.done() == {(0, "a"), (1, "a"), (2, "a")}
     assert not list((folder / "results").glob("_journal-*.jsonl"))
     assert pq.read_table(next((folder / "results").glob("part-*.parquet"))).num_rows == 3
 
 
 def test_another_spec_or_system_is_refused_naming_the_difference(tmp_path):
-    ResultStore(tmp_path / "c", MANIFEST).close()
+    ResultStore(tmp_path / "c", MANIFEST, samples=SAMPLES).close()
     other = dict(MANIFEST, spec_sha256="3" * 64, spec=dict(MANIFEST["spec"], design={"samples": 8}))
     with pytest.raises(StoreError, match=r"differs in: design.samples \(4 there, 8 here\)"):
         ResultStore(tmp_path / "c", other)
@@ -104,10 +108,11 @@ def test_another_spec_or_system_is_refused_naming_the_difference(tmp_path):
     (tmp_path / "d").mkdir()
     (tmp_path / "d" / "notes.txt").write_text("mine")
     with pytest.raises(StoreError, match="not empty but holds no campaign"):
-        ResultStore(tmp_path / "d", MANIFEST)
+        ResultStore(tmp_path / "d", MANIFEST, samples=SAMPLES)
     assert (tmp_path / "d" / "notes.txt").read_text() == "mine"
 
 
 def test_bad_status_is_refused(tmp_path):
-    with ResultStore(tmp_path / "c", MANIFEST) as store, pytest.raises(ValueError, match="status 'great'"):
+    store = ResultStore(tmp_path / "c", MANIFEST, samples=SAMPLES)
+    with store, pytest.raises(ValueError, match="status 'great'"):
         store.append(row(0, "a", status="great"))

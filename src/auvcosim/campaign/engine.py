@@ -44,7 +44,7 @@ import sys
 import time
 import zipfile
 from collections import deque
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -52,13 +52,15 @@ from distributed import WorkerPlugin
 
 from .design import SampleTable, applied_parameters, sample_table, table_sha256
 from .spec import Spec, SpecError, check_against_system, load_spec, nominal_value, variant_set
-from .store import ResultStore, read_manifest, read_samples
+from .store import DamagedStore, ResultStore, StoreError, read_samples
 
 __all__ = [
     "run_campaign",
     "CampaignSummary",
     "prepare",
     "make_tasks",
+    "iter_tasks",
+    "EnvironmentFault",
     "system_bytes",
     "SystemPlugin",
     "execute_task",
@@ -68,6 +70,7 @@ __all__ = [
 DEFAULT_RUNNER = "auvcosim.campaign.worker:make_runner"
 WINDOW_PER_THREAD = 4  # tasks queued per worker thread; assumed: keeps workers busy, client and scheduler light
 POLL_SECONDS = 10.0  # s between checks for lost tasks while nothing finishes
+ENV_RETRIES = 3  # workers a run may go to after faults of their environment before the campaign stops
 STALL_MARGIN = 120.0  # s; assumed: scheduling and transfer delays of a loaded cluster stay far below
 _HOSTS: dict[str, Any] = {}  # per worker process: system hash -> RunHost
 _SYSTEMS: dict[str, Path] = {}  # per worker process: system hash -> local .ssp copy
@@ -141,6 +144,15 @@ def _worker_label() -> str:
         return f"{socket.gethostname()} (pid {os.getpid()})"
 
 
+def _worker_address() -> str:
+    try:
+        from distributed import get_worker
+
+        return str(get_worker().address)
+    except (ImportError, ValueError):
+        return f"{socket.gethostname()} (pid {os.getpid()})"
+
+
 def execute_task(task: dict, runner: str = DEFAULT_RUNNER) -> dict:
     """Run one task in this worker's run host; the result row (without sample/variant columns filled by the client).
 
@@ -149,7 +161,7 @@ def execute_task(task: dict, runner: str = DEFAULT_RUNNER) -> dict:
     RunHostDied
         If the run host died during the run (Dask retries the task).
     """
-    from .runhost import RunHost
+    from .runhost import RunEnvironmentError, RunHost, RunHostError
 
     t0 = time.perf_counter()
     sha = task["system_sha256"]
@@ -162,12 +174,20 @@ def execute_task(task: dict, runner: str = DEFAULT_RUNNER) -> dict:
     host = _HOSTS.get(sha)
     if host is None:
         path = _SYSTEMS.get(sha)
-        if path is None:
-            raise RuntimeError(f"the system {sha[:12]} has not reached this worker (plugin missing)")
+        if path is None or not path.is_file():
+            lost = f"the system {sha[:12]} is not on this worker (its local folder was lost)"
+            raise RunEnvironmentError(lost, _worker_address())
         log = path.parent / f"runhost-{os.getpid()}.log"
         host = RunHost(runner, {"system": str(path), "temp_dir": str(path.parent)}, log_path=log)
         _HOSTS[sha] = host
-    out = host.run(task["run"], task["timeout"])
+    try:
+        out = host.run(task["run"], task["timeout"])
+    except RunEnvironmentError as exc:
+        raise RunEnvironmentError(str(exc.args[0]), _worker_address()) from None
+    except RunHostError as exc:  # the system was checked by the client: a worker that cannot load it is at fault
+        raise RunEnvironmentError(str(exc), _worker_address()) from None
+    except OSError as exc:  # starting the run host, its log file
+        raise RunEnvironmentError(f"{type(exc).__name__}: {exc}", _worker_address()) from None
     return {
         "metrics": out.get("metrics", {}),
         "status": out["status"],
@@ -288,7 +308,7 @@ def _versions() -> dict:
 
 
 def samples_arrow(spec: Spec, table: SampleTable):
-    """The sample table as an Arrow table (``sample``, values, ``unit:<name>``)."""
+    """The sample table as an Arrow table (``sample``, values, ``u:<name>``: the design's coordinate in [0, 1])."""
     import numpy as np
     import pyarrow as pa
 
@@ -296,7 +316,7 @@ def samples_arrow(spec: Spec, table: SampleTable):
     for n, v in zip(table.names, table.values):
         cols[n] = pa.array(v)
     for j, n in enumerate(table.names):
-        cols[f"unit:{n}"] = pa.array(table.unit[:, j])
+        cols[f"u:{n}"] = pa.array(table.unit[:, j])
     return pa.table(cols)
 
 
@@ -305,56 +325,57 @@ def _table_from_store(folder: Path, spec: Spec) -> SampleTable:
 
     df = read_samples(folder)
     names = spec.parameter_names()
-    unit = np.ascontiguousarray(df[[f"unit:{n}" for n in names]].to_numpy(dtype=np.float64)).reshape(
+    prefix = "u:" if all(f"u:{n}" in df.columns for n in names) else "unit:"  # "unit:" of earlier versions
+    unit = np.ascontiguousarray(df[[f"{prefix}{n}" for n in names]].to_numpy(dtype=np.float64)).reshape(
         len(df), len(names)
     )
     return SampleTable(names, unit, [df[n].to_numpy() for n in names])
 
 
-def make_tasks(
-    spec: Spec, prep: dict, table: SampleTable, missing: list[tuple[int, str]], runs_dir: Path | None = None
-) -> list[dict]:
-    """One task per missing (sample, variant): everything the worker needs, nothing more.
+def make_tasks(spec: Spec, prep: dict, table: SampleTable, missing, runs_dir: Path | None = None) -> list[dict]:
+    """The list of :func:`iter_tasks`."""
+    return list(iter_tasks(spec, prep, table, missing, runs_dir))
+
+
+def iter_tasks(spec: Spec, prep: dict, table: SampleTable, missing, runs_dir: Path | None = None) -> Iterator[dict]:
+    """One task per missing (sample, variant), made when asked for: everything the worker needs, nothing more.
 
     With ``spec.record``, each task also asks for a CSV ``runs_dir/<variant>/<sample>.csv``.
     """
     settings = prep["manifest"]["settings"]
     columns = spec.metrics.columns()
     kwargs = spec.metrics.observer_kwargs()
-    tasks = []
     for s, vname in missing:
         variant = spec.variant(vname)
         st = settings[vname]
         sampled = applied_parameters(spec, table.row(s), st["nominals"])
         params = dict(variant.parameters)
         params.update(sampled)
-        tasks.append(
-            {
-                "key": f"auvcosim-{prep['manifest']['spec_sha256'][:8]}-s{s}-{vname}",
-                "sample": s,
-                "variant": vname,
-                "sampled": sampled,
-                "system_sha256": prep["system_sha256"],
-                "timeout": spec.run.timeout,
-                "run": {
-                    "parameter_set": st["parameter_set"],
-                    "parameters": params,
-                    "start_time": st["start_time"],
-                    "stop_time": st["stop_time"],
-                    "step": st["step"],
-                    "algorithm": st["algorithm"],
-                    "metrics": kwargs,
-                    "columns": columns,
-                },
-            }
-        )
+        task = {
+            "key": f"auvcosim-{prep['manifest']['spec_sha256'][:8]}-s{s}-{vname}",
+            "sample": s,
+            "variant": vname,
+            "sampled": sampled,
+            "system_sha256": prep["system_sha256"],
+            "timeout": spec.run.timeout,
+            "run": {
+                "parameter_set": st["parameter_set"],
+                "parameters": params,
+                "start_time": st["start_time"],
+                "stop_time": st["stop_time"],
+                "step": st["step"],
+                "algorithm": st["algorithm"],
+                "metrics": kwargs,
+                "columns": columns,
+            },
+        }
         if spec.record is not None and runs_dir is not None:
-            tasks[-1]["run"].update(
+            task["run"].update(
                 record=list(spec.record.signals),
                 output_interval=spec.record.interval,
                 output_csv=str((runs_dir / vname / f"{s}.csv").resolve()),
             )
-    return tasks
+        yield task
 
 
 def _row(task: dict, out: dict, attempts: int) -> dict:
@@ -469,55 +490,101 @@ def run_campaign(
     SpecError
         For a bad spec (before anything runs).
     StoreError
-        For an output folder that holds another campaign.
+        For an output folder that holds another campaign, or is a file.
+    DamagedStore
+        For a folder whose files fail verification (``auvcosim campaign repair DIR``).
+    FolderLocked
+        If another client is using the folder.
+    EnvironmentFault
+        If the workers' environment keeps failing runs (nothing is recorded for those runs).
     """
-    from distributed import wait
-
-    from .runhost import START_TIMEOUT, RunHostDied, RunHostError
+    from .lock import FolderLock
 
     if workers is not None and scheduler is not None:
         raise ValueError("give either workers (embedded cluster) or scheduler (existing cluster), not both")
     if workers is not None and workers < 1:
         raise ValueError(f"workers = {workers}: must be >= 1")
+    if scheduler is not None:
+        _check_scheduler_address(scheduler)
+    folder = Path(out)
+    if folder.exists() and not folder.is_dir():
+        raise StoreError(f"{folder}: exists and is not a folder; give a new or empty folder, or a campaign folder")
     text = None
     if not isinstance(spec, Spec):
-        text = Path(spec).read_text("utf-8") if Path(spec).is_file() else None
-        spec = load_spec(spec, samples=samples, stop_time=stop_time)
+        path = Path(spec)
+        spec = load_spec(path, samples=samples, stop_time=stop_time)
+        text = path.read_text("utf-8")  # checked (size, encoding) by load_spec
     elif samples is not None or stop_time is not None:
         raise ValueError("samples/stop_time overrides need a spec file; pass them to load_spec")
-    folder = Path(out)
-    prep = prepare(spec)
+    prep = prepare(spec)  # every check before anything is made
     kwargs = {} if part_rows is None else {"part_rows": part_rows}
-    fresh = not (folder / "campaign.json").exists()
-    store = ResultStore(
-        folder,
-        prep["manifest"],
-        spec_text=text,
-        samples=samples_arrow(spec, prep["table"]) if fresh else None,
-        **kwargs,
-    )
-    table = prep["table"] if fresh else _table_from_store(folder, spec)
-    if not fresh and read_manifest(folder).get("samples_sha256") != table_sha256(table):
-        raise RuntimeError(f"{folder}: samples.parquet does not match the manifest's hash; the folder is damaged")
+    made = not folder.exists()
+    folder.mkdir(parents=True, exist_ok=True)
+    try:
+        lock = FolderLock(folder, "campaign run")
+    except BaseException:
+        if made:
+            with contextlib.suppress(OSError):
+                (folder / ".lock").unlink(missing_ok=True)
+                folder.rmdir()
+        raise
+    with lock:
+        fresh = not (folder / "campaign.json").exists()
+        store = ResultStore(
+            folder, prep["manifest"], spec_text=text, samples=samples_arrow(spec, prep["table"]), log=log, **kwargs
+        )
+        table = prep["table"] if fresh else _table_from_store(folder, spec)
+        if not fresh and store.manifest.get("samples_sha256") != table_sha256(table):
+            raise DamagedStore(
+                f"{folder / 'samples.parquet'}: does not match the manifest's sample-table hash; the folder is damaged"
+            )
+        return _run(spec, prep, table, store, folder, workers=workers, scheduler=scheduler, runner=runner,
+                    progress=progress, log=log)  # fmt: skip
+
+
+class EnvironmentFault(RuntimeError):
+    """The workers' environment keeps failing runs (full disk, I/O errors, permissions): the campaign stopped."""
+
+
+def _check_scheduler_address(address: str) -> None:
+    from distributed.comm import parse_address
+
+    try:
+        scheme, loc = parse_address(address)
+        from distributed.comm.registry import get_backend
+
+        get_backend(scheme)
+    except (ValueError, TypeError) as exc:
+        raise ValueError(
+            f"--scheduler {address!r}: not a Dask scheduler address ({exc}); e.g. tcp://host:8786"
+        ) from None  # noqa: E501
+    if not loc or (scheme in ("tcp", "tls") and ":" not in loc):
+        raise ValueError(f"--scheduler {address!r}: not a Dask scheduler address; e.g. tcp://host:8786")
+
+
+def _run(spec, prep, table, store, folder, *, workers, scheduler, runner, progress, log) -> CampaignSummary:
+    from distributed import wait
+
+    from .runhost import START_TIMEOUT, RunEnvironmentError, RunHostDied
+
     variants = [v.name for v in spec.variants]
-    done = store.done()
-    missing = [(s, v) for s in range(len(table)) for v in variants if (s, v) not in done]
+    n_done = store.n_done()
     total = len(table) * len(variants)
-    summary = CampaignSummary(folder=str(folder), total=total, already=len(done), ran=0, ok=0, diverged=0, failed=0)
-    if not missing:
+    summary = CampaignSummary(folder=str(folder), total=total, already=n_done, ran=0, ok=0, diverged=0, failed=0)
+    if n_done == total:
         log(f"{folder}: all {total} runs are already there")
         store.close()
         summary.update(seconds=0.0, dashboard=None)
         return summary
     log(
         f"campaign '{spec.name}': {len(table)} samples x {len(variants)} variants = {total} runs"
-        + (f", {len(done)} already done, {len(missing)} to run" if done else "")
+        + (f", {n_done} already done, {total - n_done} to run" if n_done else "")
     )
     runs_dir = folder / "runs"
     if spec.record is not None:
         for v in variants:
             (runs_dir / v).mkdir(parents=True, exist_ok=True)
-    tasks = make_tasks(spec, prep, table, missing, runs_dir)
+    pending = iter_tasks(spec, prep, table, store.missing(), runs_dir)  # lazily: memory flat in the runs
     t0 = time.monotonic()
     enabled = sys.stderr.isatty() if progress is None else progress
     with _client(workers, scheduler, spec.run.retries, log) as client:
@@ -526,45 +593,95 @@ def run_campaign(
         log(f"Dask dashboard: {dash}" if dash else "Dask dashboard: not available")
         plugin = SystemPlugin(prep["bytes"], prep["system_sha256"], runner)
         client.register_plugin(plugin, name=plugin.name)
-        starts: dict[str, int] = {}  # base task key -> run starts reported by workers
-        last_start: dict[str, float] = {}  # base task key -> when it last started (client clock)
-
-        def on_start(event):
-            _, msg = event
-            starts[msg["key"]] = starts.get(msg["key"], 0) + 1
-            last_start[msg["key"]] = time.monotonic()
-
-        client.subscribe_topic("auvcosim-run-start", on_start)
-        pending = deque(tasks)
+        starts: dict[str, int] = {}  # base task key in flight -> run starts reported by workers
+        last_start: dict[str, float] = {}  # base task key in flight -> when it last started (client clock)
         in_flight: dict[str, tuple[Any, dict]] = {}  # Dask key -> (future, task)
-        resubmitted: dict[str, int] = {}
+        flying: set[str] = set()  # base keys of in_flight
+        resubmitted: dict[str, int] = {}  # base key in flight -> resubmissions
+        bad_workers: set[str] = set()  # workers whose environment failed a run
+        retry: deque = deque()  # tasks to submit again (environment faults), before new ones
         nthreads = max(1, sum(client.nthreads().values()))
         stall_after = spec.run.timeout + START_TIMEOUT + STALL_MARGIN
 
+        def on_start(event):
+            _, msg = event
+            key = msg.get("key") if isinstance(msg, dict) else None
+            if key in flying:  # late events of finished runs are ignored (nothing grows per finished run)
+                starts[key] = starts.get(key, 0) + 1
+                last_start[key] = time.monotonic()
+
+        client.subscribe_topic("auvcosim-run-start", on_start)
+
         def submit(task, dask_key):
-            fut = client.submit(execute_task, task, runner, key=dask_key, pure=False, retries=spec.run.retries)
+            restrict = {}
+            if bad_workers:
+                good = [w for w in client.nthreads() if w not in bad_workers]
+                if not good:
+                    raise EnvironmentFault(
+                        f"every worker's environment failed a run (last: {task['env_error']}); nothing was recorded "
+                        f"for those runs. Fix the workers (free disk space, permissions) and run the same command: "
+                        f"it resumes"
+                    )
+                restrict = {"workers": good, "allow_other_workers": False}
+            fut = client.submit(
+                execute_task, task, runner, key=dask_key, pure=False, retries=spec.run.retries, **restrict
+            )
             in_flight[dask_key] = (fut, task)
+            flying.add(task["key"])
 
         def submit_more():
-            while pending and len(in_flight) < WINDOW_PER_THREAD * nthreads + 2:
-                task = pending.popleft()
-                submit(task, task["key"])
+            while len(in_flight) < WINDOW_PER_THREAD * nthreads + 2:
+                if retry:
+                    task, dask_key = retry.popleft()
+                else:
+                    task = next(pending, None)
+                    if task is None:
+                        return
+                    dask_key = task["key"]
+                submit(task, dask_key)
+
+        def forget(task):
+            key = task["key"]
+            flying.discard(key)
+            starts.pop(key, None)
+            last_start.pop(key, None)
+            resubmitted.pop(key, None)
 
         def store_row(task, out_row, attempts):
             store.append(_row(task, out_row, attempts))
+            forget(task)
             summary["ran"] += 1
             summary[out_row["status"]] += 1
             bar.update(1)
             bar.set_postfix(failed=summary["failed"], diverged=summary["diverged"], refresh=False)
 
+        def environment_fault(task, exc):
+            # not a result: the run goes to another worker; a run failed so by ENV_RETRIES workers stops it all
+            where = str(exc.args[1]) if len(exc.args) > 1 else ""
+            if where:
+                bad_workers.add(where)
+            n = task.get("env_faults", 0) + 1
+            task = dict(task, env_faults=n, env_error=f"{exc.args[0]} on {where or 'a worker'}")
+            if n > ENV_RETRIES:
+                raise EnvironmentFault(
+                    f"the run (sample {task['sample']}, variant {task['variant']}) failed {n} times for faults of the "
+                    f"workers' environment, not of the run (last: {task['env_error']}); nothing was recorded for it. "
+                    "Fix the workers (free disk space, permissions) and run the same command: it resumes"
+                )
+            log(f"auvcosim: warning: {task['env_error']}; the run goes to another worker")
+            retry.append((task, f"{task['key']}-env{n}"))
+
         def collect(fut, task):
             attempts = max(1, starts.get(task["key"], 1))
             try:
                 out_row = fut.result()
+            except RunEnvironmentError as exc:
+                fut.release()
+                flying.discard(task["key"])
+                environment_fault(task, exc)
+                return
             except RunHostDied as exc:
                 out_row = {"status": "failed", "message": f"{exc} ({attempts} attempts; run.retries)"}
-            except RunHostError as exc:
-                out_row = {"status": "failed", "message": str(exc)}
             except (KeyboardInterrupt, SystemExit):
                 raise
             except BaseException as exc:  # KilledWorker, a cancelled future, anything the scheduler reports
@@ -600,10 +717,10 @@ def run_campaign(
                     )
                     store_row(task, {"status": "failed", "message": message}, attempts)
 
-        bar = _progress(total, len(done), enabled)
+        bar = _progress(total, n_done, enabled)
         try:
             submit_more()
-            while in_flight:
+            while in_flight or retry:
                 futures = [f for f, _ in in_flight.values()]
                 try:
                     finished = wait(futures, timeout=POLL_SECONDS, return_when="FIRST_COMPLETED").done

@@ -284,7 +284,8 @@ def morris_rows(df, samples, manifest: dict, metrics: list[str], units: dict, va
     names = list(manifest["parameters"])
     n = manifest["n_samples"]
     levels = int(manifest["spec"]["design"].get("levels", 4))
-    x = samples[[f"unit:{p}" for p in names]].to_numpy(dtype=float)
+    prefix = "u:" if all(f"u:{p}" in samples.columns for p in names) else "unit:"  # "unit:" of earlier versions
+    x = samples[[f"{prefix}{p}" for p in names]].to_numpy(dtype=float)
     rows, notes = [], []
     for v in variants:
         d = df[df["variant"] == v].set_index("sample").reindex(range(n))

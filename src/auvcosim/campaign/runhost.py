@@ -34,7 +34,9 @@ Cost: one pickle round trip per run (well under a millisecond, see
 
 from __future__ import annotations
 
+import contextlib
 import importlib
+import math
 import os
 import pickle
 import select
@@ -47,11 +49,11 @@ import time
 from pathlib import Path
 from typing import Any
 
-__all__ = ["RunHost", "RunHostDied", "RunHostError", "main"]
+__all__ = ["RunHost", "RunHostDied", "RunHostError", "RunEnvironmentError", "main"]
 
 PARENT_POLL = 1.0  # s between checks that the worker that started the host is still there
 START_TIMEOUT = 300.0  # s; assumed: loading and extracting a system takes seconds, not minutes
-PROGRESS_EVERY = 1.0  # s of wall time between progress reports of a running run
+PROGRESS_EVERY = 0.25  # s of wall time between progress reports of a running run (the first is sent at once)
 _HEADER = struct.Struct(">Q")
 
 
@@ -61,6 +63,13 @@ class RunHostError(RuntimeError):
 
 class RunHostDied(RuntimeError):
     """The run host process ended while it was running a task."""
+
+
+class RunEnvironmentError(RuntimeError):
+    """The worker's environment failed the run (an OSError: full disk, I/O error, permissions, a lost folder).
+
+    Not a result of the run: the engine retries the task elsewhere or stops the campaign.
+    """
 
 
 def _send(stream, obj) -> None:
@@ -204,8 +213,11 @@ class RunHost:
             self.proc = None
             raise RunHostDied(f"the run host process {_signal_name(code)} before the run started") from None
         reply = self._wait(timeout, on_progress=lambda t: reached.__setitem__(0, t))
+        if reply is None:  # read what was sent just before the limit (progress, or the row itself)
+            with contextlib.suppress(RunHostDied, OSError, EOFError):
+                reply = self._wait(0.05, on_progress=lambda t: reached.__setitem__(0, t))
         if reply is None:
-            pid = self.proc.pid
+            pid = self.pid
             self.kill()
             return {
                 "metrics": {},
@@ -215,6 +227,8 @@ class RunHost:
                     f"at simulated time {reached[0]:g} s (run host {pid} killed after {time.monotonic() - t0:.1f} s)"
                 ),
             }
+        if "environment" in reply:  # an OSError of the worker's files: not a result of the run
+            raise RunEnvironmentError(reply["environment"])
         if "crash" in reply:  # the run function raised: a bug, not a result; the host is still usable
             return {"metrics": {}, "status": "failed", "message": f"the run function raised {reply['crash']}"}
         return reply["row"]
@@ -296,7 +310,7 @@ def main(argv=None) -> None:
             break
         task = msg["task"]
         start, stop = task.get("start_time") or 0.0, task.get("stop_time")
-        last = [time.monotonic()]
+        last = [-math.inf]
 
         def progress(fraction, start=start, stop=stop, last=last):
             now = time.monotonic()
@@ -306,6 +320,9 @@ def main(argv=None) -> None:
 
         try:
             row = runner(task, progress)
+        except OSError as exc:  # writing the run's files (ENOSPC, EIO, EACCES): the environment, not the run
+            send({"environment": f"{type(exc).__name__}: {exc}"})
+            continue
         except Exception as exc:  # a bug of the run function: say so, keep serving
             send({"crash": f"{type(exc).__name__}: {exc}"})
             continue
