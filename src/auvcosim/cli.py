@@ -7,6 +7,7 @@
     auvcosim build [--out DIR] [--fmi 2|3|all]
     auvcosim campaign run SPEC --out DIR [--samples N] [--stop-time T] [--workers N | --scheduler ADDRESS]
     auvcosim campaign report DIR [--out REPORT_DIR]
+    auvcosim campaign repair DIR
 
 Every error is a message on stderr and a non-zero exit status (2 for bad arguments, 1 for a
 system or run that fails); no traceback is shown for expected errors. Output paths are checked
@@ -400,9 +401,45 @@ def cmd_reproduce(args):
     return 0
 
 
-def cmd_campaign_run(args):
-    from .campaign import SpecError, StoreError, run_campaign
+def _campaign_errors(exc, folder):
+    """The CLI error of an expected failure of a campaign command (None: not one of them)."""
+    from .campaign import SpecError, StoreError
+    from .campaign.engine import EnvironmentFault
+    from .campaign.lock import FolderLocked
+    from .campaign.store import DamagedStore
 
+    if isinstance(exc, SpecError):
+        return CliError("the campaign spec is invalid:\n  " + "\n  ".join(exc.problems), EXIT_USAGE)
+    if isinstance(exc, DamagedStore | EnvironmentFault):
+        return CliError(str(exc), EXIT_FAILED)
+    if isinstance(exc, StoreError | FolderLocked):
+        return CliError(str(exc), EXIT_USAGE)
+    if isinstance(exc, OSError):
+        where = f" ({exc.filename})" if exc.filename else ""
+        return CliError(f"{folder}: {exc.strerror or exc}{where}", EXIT_FAILED)
+    if isinstance(exc, ValueError):
+        return CliError(str(exc), EXIT_USAGE)
+    return None
+
+
+class _Terminated(Exception):
+    """SIGTERM, raised in the main thread to stop a campaign as Ctrl-C does."""
+
+
+def _sigterm_as_interrupt():
+    def handler(signum, frame):
+        raise _Terminated()
+
+    try:
+        return signal.signal(signal.SIGTERM, handler)
+    except ValueError:  # not the main thread
+        return None
+
+
+def cmd_campaign_run(args):
+    from .campaign import run_campaign
+
+    previous = _sigterm_as_interrupt()
     try:
         summary = run_campaign(
             args.spec,
@@ -411,27 +448,49 @@ def cmd_campaign_run(args):
             stop_time=args.stop_time,
             workers=args.workers,
             scheduler=args.scheduler,
+            max_runs=args.max_runs,
             log=print,
         )
-    except SpecError as exc:
-        raise CliError("the campaign spec is invalid:\n  " + "\n  ".join(exc.problems), EXIT_USAGE) from None
-    except StoreError as exc:
-        raise CliError(str(exc), EXIT_USAGE) from None
-    except KeyboardInterrupt:
+    except (KeyboardInterrupt, _Terminated) as exc:
+        status = 143 if isinstance(exc, _Terminated) else 130
         print(f"auvcosim: interrupted; the finished runs are in {args.out}; the same command resumes", file=sys.stderr)
-        return 130
-    except OSError as exc:
-        raise CliError(f"cannot reach the Dask cluster or write the results: {exc}") from None
+        return status
+    except Exception as exc:
+        err = _campaign_errors(exc, args.out)
+        if err is None:
+            raise
+        raise err from None
+    finally:
+        if previous is not None:
+            signal.signal(signal.SIGTERM, previous)
     return 0 if summary["ran"] or summary["already"] else EXIT_FAILED
 
 
 def cmd_campaign_report(args):
-    from .campaign import StoreError, write_report
+    from .campaign import write_report
 
     try:
         write_report(args.folder, out=args.out, log=print)
-    except StoreError as exc:
-        raise CliError(str(exc), EXIT_USAGE) from None
+    except Exception as exc:
+        err = _campaign_errors(exc, args.out or args.folder)
+        if err is None:
+            raise
+        raise err from None
+    return 0
+
+
+def cmd_campaign_repair(args):
+    from .campaign.lock import FolderLock
+    from .campaign.store import repair
+
+    try:
+        with FolderLock(args.folder, "campaign repair"):
+            repair(args.folder, log=print)
+    except Exception as exc:
+        err = _campaign_errors(exc, args.folder)
+        if err is None:
+            raise
+        raise err from None
     return 0
 
 
@@ -508,7 +567,7 @@ def make_parser():
     p.set_defaults(func=cmd_validate)
 
     p = sub.add_parser("campaign", help="many runs of one system on Dask: robustness, sensitivity, convergence")
-    csub = p.add_subparsers(dest="campaign_command", metavar="ACTION", help="run or report")
+    csub = p.add_subparsers(dest="campaign_command", metavar="ACTION", help="run, report or repair")
     csub.required = True
     c = csub.add_parser("run", help="run (or resume) a campaign spec into a folder")
     c.add_argument("spec", type=_existing, help="campaign spec (.toml); schema in docs/campaigns.md")
@@ -518,11 +577,19 @@ def make_parser():
     where = c.add_mutually_exclusive_group()
     where.add_argument("--workers", type=_count("--workers"), help="process workers of the embedded cluster")
     where.add_argument("--scheduler", metavar="ADDRESS", help="join an existing Dask cluster, e.g. tcp://host:8786")
+    c.add_argument(
+        "--max-runs",
+        type=_count("--max-runs"),
+        help="refuse a campaign of more runs (samples x variants) than this (default 1000000)",
+    )
     c.set_defaults(func=cmd_campaign_run)
     c = csub.add_parser("report", help="report.md, CSV summaries and figures of a campaign folder")
     c.add_argument("folder", type=_existing, metavar="DIR", help="campaign folder")
     c.add_argument("--out", type=Path, help="report folder (default DIR/report)")
     c.set_defaults(func=cmd_campaign_report)
+    c = csub.add_parser("repair", help="move damaged results files into DIR/quarantine so their runs are redone")
+    c.add_argument("folder", type=_existing, metavar="DIR", help="campaign folder")
+    c.set_defaults(func=cmd_campaign_repair)
 
     p = sub.add_parser("build", help="build the FMUs and SSP archives (like build_fmus.py)")
     p.add_argument("--out", default="build", help="output folder (default: build)")

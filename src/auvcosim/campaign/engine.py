@@ -51,7 +51,17 @@ from typing import Any
 from distributed import WorkerPlugin
 
 from .design import SampleTable, applied_parameters, sample_table, table_sha256
-from .spec import Spec, SpecError, check_against_system, load_spec, nominal_value, variant_set
+from .spec import (
+    MAX_RUNS,
+    Spec,
+    SpecError,
+    _q,
+    check_against_system,
+    load_spec,
+    nominal_value,
+    read_spec_text,
+    variant_set,
+)
 from .store import DamagedStore, ResultStore, StoreError, read_samples
 
 __all__ = [
@@ -81,13 +91,30 @@ _SYSTEMS: dict[str, Path] = {}  # per worker process: system hash -> local .ssp 
 
 def system_bytes(path: Path) -> bytes:
     """The .ssp's bytes, or a deterministic .ssp zipped from an SSD folder."""
+    from auvcosim.master.limits import ENV_MAX_EXTRACT_BYTES, Limits
+
     path = Path(path)
+    cap = Limits.from_env().max_extract_bytes
+
+    def too_large(size: int) -> SpecError:
+        return SpecError(
+            [
+                f"system.path: {str(path)!r} is {size} bytes, over the {cap}-byte limit of a system "
+                f"({ENV_MAX_EXTRACT_BYTES}); not read"
+            ]  # fmt: skip
+        )
+
     if path.is_file() and path.suffix.lower() == ".ssp":
+        if path.stat().st_size > cap:
+            raise too_large(path.stat().st_size)
         return path.read_bytes()
     if path.is_dir() and (path / "SystemStructure.ssd").is_file():
+        files = sorted(p for p in path.rglob("*") if p.is_file())
+        if sum(f.stat().st_size for f in files) > cap:
+            raise too_large(sum(f.stat().st_size for f in files))
         buf = io.BytesIO()
         with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as z:
-            for f in sorted(p for p in path.rglob("*") if p.is_file()):
+            for f in files:
                 info = zipfile.ZipInfo(f.relative_to(path).as_posix(), date_time=(1980, 1, 1, 0, 0, 0))
                 info.external_attr = 0o644 << 16
                 z.writestr(info, f.read_bytes(), zipfile.ZIP_DEFLATED)
@@ -245,10 +272,13 @@ def prepare(spec: Spec, *, temp_dir=None) -> dict:
         raise SpecError(
             [f"system.path: {p}" for p in exc.problems], str(spec.source) if spec.source else None
         ) from None
-    check_against_system(spec, system)
+    problems: list[str] = []
+    try:
+        check_against_system(spec, system)
+    except SpecError as exc:
+        problems += exc.problems
     start = spec.run.start_time if spec.run.start_time is not None else system.default_experiment.start
     stop = spec.run.stop_time if spec.run.stop_time is not None else system.default_experiment.stop
-    problems = []
     if stop is None:
         problems.append("run.stop_time: is required (the system's ssd:DefaultExperiment gives none)")
     elif spec.metrics.settle_time >= stop:
@@ -257,21 +287,41 @@ def prepare(spec: Spec, *, temp_dir=None) -> dict:
             "max |e| after it would cover nothing"
         )
     settings = {}
+    checked: dict[tuple, list[str]] = {}
     for v in spec.variants:
         step = v.step if v.step is not None else (spec.run.step if spec.run.step is not None else system.base_step)
         if step is None:
             problems.append(f"variants.{v.name}.step: is required (neither run.step nor the system gives a step)")
         vset = variant_set(spec, v, system)
+        algorithm = v.algorithm or spec.run.algorithm
         settings[v.name] = {
             "start_time": start,
             "stop_time": stop,
             "step": step,
-            "algorithm": v.algorithm or spec.run.algorithm,
+            "algorithm": algorithm,
             "parameter_set": vset,
             "nominals": {
                 p.name: nominal_value(system, vset, p.name) for p in spec.parameters if p.distribution.relative
             },
         }
+        if stop is None or step is None or (vset is not None and vset not in system.parameter_sets):
+            continue
+        # the master's own pre-flight of this variant's run (steps, horizon, output interval, max steps)
+        options: dict[str, Any] = dict(
+            parameter_set=vset, algorithm=algorithm, start_time=start, stop_time=stop, step_size=step
+        )
+        if spec.record is not None:
+            options.update(output_interval=spec.record.interval, record=list(spec.record.signals))
+        key = tuple(sorted((k, repr(x)) for k, x in options.items()))
+        if key not in checked:
+            try:
+                load_system(spec.system, temp_dir=temp_dir, **options)
+                checked[key] = []
+            except InvalidSystemError as exc:
+                checked[key] = list(exc.problems)
+            except ValueError as exc:
+                checked[key] = [str(exc)]
+        problems += [f"variants.{_q(v.name)}: the run is refused: {p}" for p in checked[key]]
     if problems:
         raise SpecError(problems, str(spec.source) if spec.source else None)
     table = sample_table(spec)
@@ -455,6 +505,7 @@ def run_campaign(
     progress: bool | None = None,
     log: Callable[[str], None] = print,
     part_rows: int | None = None,
+    max_runs: int | None = None,
 ) -> CampaignSummary:
     """Run (or resume) a campaign into ``out``.
 
@@ -480,6 +531,8 @@ def run_campaign(
         Receives status lines (dashboard address, counts).
     part_rows : int, optional
         Rows per Parquet part.
+    max_runs : int, optional
+        Largest number of runs (samples x variants) accepted (default :data:`auvcosim.campaign.spec.MAX_RUNS`).
 
     Returns
     -------
@@ -512,10 +565,16 @@ def run_campaign(
     text = None
     if not isinstance(spec, Spec):
         path = Path(spec)
-        spec = load_spec(path, samples=samples, stop_time=stop_time)
-        text = path.read_text("utf-8")  # checked (size, encoding) by load_spec
+        spec = load_spec(path, samples=samples, stop_time=stop_time, max_runs=max_runs or MAX_RUNS)
+        text = read_spec_text(path)
     elif samples is not None or stop_time is not None:
         raise ValueError("samples/stop_time overrides need a spec file; pass them to load_spec")
+    elif len(spec.variants) * spec.design.samples > (max_runs or MAX_RUNS):
+        n = spec.design.samples * len(spec.variants)
+        raise SpecError(
+            [f"design.samples: {n} runs, over the limit of {max_runs or MAX_RUNS} runs of a campaign (max_runs=)"],
+            str(spec.source) if spec.source else None,
+        )
     prep = prepare(spec)  # every check before anything is made
     kwargs = {} if part_rows is None else {"part_rows": part_rows}
     made = not folder.exists()

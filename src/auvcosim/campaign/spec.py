@@ -15,11 +15,13 @@ Field names in messages are TOML paths as a user would write them, e.g.
 
 from __future__ import annotations
 
+import difflib
 import hashlib
 import json
 import math
 import os
 import re
+import stat
 import sys
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -59,8 +61,12 @@ DEFAULT_MORRIS_LEVELS = 4  # SALib's default number of grid levels p
 DEFAULT_SETTLE_TIME = 0.0  # s; max|e| over the whole run unless the spec says otherwise
 DEFAULT_LIMIT_TOL = 1e-9  # same unit as the actuator limit; assumed: far below any real margin
 
-_NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9._+-]*$")
-_SIGNAL = re.compile(r"^[A-Za-z_][A-Za-z0-9_\[\]]*\.[A-Za-z_][A-Za-z0-9_.\[\]]*$")
+_NAME = re.compile(r"[A-Za-z0-9][A-Za-z0-9._+-]*")  # always with fullmatch: "$" would let "pid\n" through
+_SIGNAL = re.compile(r"[A-Za-z_][A-Za-z0-9_\[\]]*\.[A-Za-z_][A-Za-z0-9_.\[\]]*")
+MAX_NAME = 64  # characters of a variant name (a folder name of runs/); assumed: far below any file system's 255
+MAX_SIGNAL = 256  # characters of component.variable
+MAX_RUN_TIMEOUT = 7 * 86400.0  # s; assumed: a single run longer than a week is a mistake, not a campaign
+MAX_RUNS = 10**6  # runs (samples x variants) of a campaign unless raised (--max-runs): 10^6 rows, ~0.3 GB of store
 
 
 class SpecError(ValueError):
@@ -466,7 +472,10 @@ class _Checker:
     def keys(self, raw: dict, allowed: tuple[str, ...], where: str) -> None:
         for key in raw:
             if key not in allowed:
-                self.add(f"{where}.{_q(key)}" if where else _q(key), f"unknown key; allowed: {', '.join(allowed)}")
+                self.add(
+                    f"{where}.{_q(key)}" if where else _q(key),
+                    f"unknown key{did_you_mean(key, allowed)}; allowed: {', '.join(allowed)}",
+                )
 
     def number(self, raw, key, where, *, required=False, positive=False, nonneg=False, default=None):
         if key not in raw:
@@ -527,10 +536,19 @@ class _Checker:
         return value
 
     def signal(self, value, where) -> str | None:
-        if not isinstance(value, str) or not _SIGNAL.match(value):
-            self.add(where, f"must be a signal named component.variable, got {value!r}")
+        if not isinstance(value, str) or not _SIGNAL.fullmatch(value) or len(value) > MAX_SIGNAL:
+            shown = value if not isinstance(value, str) or len(value) <= 80 else value[:80] + "..."
+            self.add(
+                where, f"must be a signal named component.variable (at most {MAX_SIGNAL} characters), got {shown!r}"
+            )
             return None
         return value
+
+
+def did_you_mean(word: str, options) -> str:
+    """ " (did you mean 'x'?)" for the closest of ``options``, or "" if none is close."""
+    close = difflib.get_close_matches(str(word), [str(o) for o in options], n=1, cutoff=0.6)
+    return f" (did you mean {close[0]!r}?)" if close else ""
 
 
 def _q(key: str) -> str:
@@ -580,6 +598,8 @@ def _parse_distribution(c: _Checker, raw: Any, where: str, method: str | None) -
         high = c.number(raw, "high", f"{where}.high", required=True)
         if low is not None and high is not None and not low < high:
             c.add(f"{where}.high", f"must be greater than low ({low!r}), got {high!r}")
+        if low is not None and high is not None and low < high and not math.isfinite(high - low):
+            c.add(where, f"the interval [{low!r}, {high!r}] is too wide to sample (high - low overflows)")
         if kind == "loguniform" and low is not None and low <= 0:
             c.add(f"{where}.low", f"must be > 0 for a log-uniform distribution, got {low!r}")
     if kind in ("normal", "truncnormal"):
@@ -668,7 +688,7 @@ def _design_rows(method: str, d: int, design_raw: dict, dists: list[Distribution
     return None
 
 
-def parse_spec(raw: dict, *, base_dir: Path | None, source: str | None = None) -> Spec:
+def parse_spec(raw: dict, *, base_dir: Path | None, source: str | None = None, max_runs: int = MAX_RUNS) -> Spec:
     """Validate a spec given as a dict (the parsed TOML) and return the normalized :class:`Spec`.
 
     Parameters
@@ -679,6 +699,8 @@ def parse_spec(raw: dict, *, base_dir: Path | None, source: str | None = None) -
         file's folder); None leaves it as it is.
     source : str, optional
         For messages.
+    max_runs : int
+        Largest number of runs (samples x variants) accepted.
 
     Raises
     ------
@@ -715,6 +737,8 @@ def parse_spec(raw: dict, *, base_dir: Path | None, source: str | None = None) -
         timeout=c.number(run_raw, "timeout", "run.timeout", positive=True, default=DEFAULT_RUN_TIMEOUT),
         retries=c.integer(run_raw, "retries", "run.retries", minimum=0, default=DEFAULT_RETRIES),
     )
+    if run.timeout is not None and run.timeout > MAX_RUN_TIMEOUT:
+        c.add("run.timeout", f"{run.timeout!r} s is over the limit of {MAX_RUN_TIMEOUT:g} s (a week) per run")
     if run.start_time is not None and run.stop_time is not None and not run.stop_time > run.start_time:
         c.add("run.stop_time", f"must be after run.start_time ({run.start_time!r}), got {run.stop_time!r}")
 
@@ -787,8 +811,11 @@ def parse_spec(raw: dict, *, base_dir: Path | None, source: str | None = None) -
     sampled = {p.name for p in parameters}
     for vname, vraw in variants_raw.items():
         where = f"variants.{_q(vname)}"
-        if not _NAME.match(vname):
-            c.add(where, "a variant name may contain letters, digits and . _ + - only")
+        if not _NAME.fullmatch(vname) or len(vname) > MAX_NAME:
+            c.add(
+                where,
+                f"a variant name is 1 to {MAX_NAME} letters, digits and . _ + - (starting with a letter or digit)",
+            )
             continue
         if not isinstance(vraw, dict):
             c.add(where, f"must be a table, got {vraw!r}")
@@ -815,6 +842,13 @@ def parse_spec(raw: dict, *, base_dir: Path | None, source: str | None = None) -
         variants.append(Variant(vname, pset, clean, step, algorithm))
     if not variants_raw:
         variants.append(Variant("base"))
+    if samples is not None and samples * max(1, len(variants_raw)) > max_runs:
+        c.add(
+            "design.samples",
+            f"{samples} samples x {max(1, len(variants_raw))} variants = {samples * max(1, len(variants_raw))} runs, "
+            f"over the limit of {max_runs} runs of a campaign (raise it with --max-runs, or max_runs= of "
+            "run_campaign and load_spec)",
+        )
 
     metrics_raw = c.table(raw, "metrics", "metrics", required=True)
     c.keys(metrics_raw, METRIC_KEYS, "metrics")
@@ -889,7 +923,9 @@ def parse_spec(raw: dict, *, base_dir: Path | None, source: str | None = None) -
     )
 
 
-def load_spec(path: str | os.PathLike, *, samples: int | None = None, stop_time: float | None = None) -> Spec:
+def load_spec(
+    path: str | os.PathLike, *, samples: int | None = None, stop_time: float | None = None, max_runs: int = MAX_RUNS
+) -> Spec:
     """Read a spec file and run every static check.
 
     Parameters
@@ -899,6 +935,8 @@ def load_spec(path: str | os.PathLike, *, samples: int | None = None, stop_time:
     samples, stop_time : optional
         Overrides of ``design.samples`` and ``run.stop_time`` [s] (the command
         line's ``--samples`` and ``--stop-time``), checked like the file's.
+    max_runs : int
+        Largest number of runs (samples x variants) accepted (``--max-runs``).
 
     Raises
     ------
@@ -906,16 +944,13 @@ def load_spec(path: str | os.PathLike, *, samples: int | None = None, stop_time:
         For a file that cannot be read or parsed, and every problem of the spec.
     """
     p = Path(path)
-    try:
-        text = p.read_text("utf-8")
-    except OSError as exc:
-        raise SpecError([f"spec file: cannot be read ({exc.strerror or exc})"], str(p)) from None
-    except UnicodeDecodeError:
-        raise SpecError(["spec file: is not UTF-8 text"], str(p)) from None
+    text = read_spec_text(p)
     try:
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as exc:
         raise SpecError([f"spec file: is not valid TOML ({exc})"], str(p)) from None
+    except RecursionError:
+        raise SpecError(["spec file: is nested too deeply to be a campaign spec"], str(p)) from None
     if samples is not None:
         raw.setdefault("design", {})
         if isinstance(raw["design"], dict):
@@ -925,7 +960,35 @@ def load_spec(path: str | os.PathLike, *, samples: int | None = None, stop_time:
         raw.setdefault("run", {})
         if isinstance(raw["run"], dict):
             raw["run"]["stop_time"] = stop_time
-    return parse_spec(raw, base_dir=p.resolve().parent, source=str(p))
+    try:
+        return parse_spec(raw, base_dir=p.resolve().parent, source=str(p), max_runs=max_runs)
+    except RecursionError:
+        raise SpecError(["spec file: is nested too deeply to be a campaign spec"], str(p)) from None
+
+
+MAX_SPEC_BYTES = 1 << 20  # assumed: the largest spec in campaigns/ is 4 KB; 1 MiB leaves room for long lists
+
+
+def read_spec_text(path: Path) -> str:
+    """The text of a spec file: a regular file of at most :data:`MAX_SPEC_BYTES`, UTF-8 (:class:`SpecError`)."""
+    try:
+        info = path.stat()
+        if not stat.S_ISREG(info.st_mode):
+            raise SpecError(["spec file: is not a regular file"], str(path))
+        if info.st_size > MAX_SPEC_BYTES:
+            raise SpecError(
+                [f"spec file: is {info.st_size} bytes; a spec is at most {MAX_SPEC_BYTES} bytes"], str(path)
+            )
+        with open(path, "rb") as f:
+            data = f.read(MAX_SPEC_BYTES + 1)
+    except OSError as exc:
+        raise SpecError([f"spec file: cannot be read ({exc.strerror or exc})"], str(path)) from None
+    if len(data) > MAX_SPEC_BYTES:
+        raise SpecError([f"spec file: is over {MAX_SPEC_BYTES} bytes; a spec is at most that"], str(path))
+    try:
+        return data.decode("utf-8")
+    except UnicodeDecodeError as exc:
+        raise SpecError([f"spec file: is not UTF-8 text (byte {exc.start})"], str(path)) from None
 
 
 # --------------------------------------------------------------------------- against the system
@@ -989,19 +1052,24 @@ def check_against_system(spec: Spec, system) -> None:
     sets = list(system.parameter_sets)
     listed = ", ".join(repr(s) for s in sets) or "none"
     if spec.parameter_set is not None and spec.parameter_set not in system.parameter_sets:
-        c.add("system.parameter_set", f"the system has no parameter set {spec.parameter_set!r}; available: {listed}")
+        hint = did_you_mean(spec.parameter_set, sets)
+        c.add(
+            "system.parameter_set", f"the system has no parameter set {spec.parameter_set!r}{hint}; available: {listed}"
+        )
     for v in spec.variants:
         if v.parameter_set is not None and v.parameter_set not in system.parameter_sets:
             c.add(
                 f"variants.{_q(v.name)}.parameter_set",
-                f"unknown variant: the system has no parameter set {v.parameter_set!r}; available: {listed}",
+                f"unknown variant: the system has no parameter set {v.parameter_set!r}"
+                f"{did_you_mean(v.parameter_set, sets)}; available: {listed}",
             )
 
     def lookup(name: str, where: str, *, settable: bool):
         comp, var = name.split(".", 1)
         if system.component(comp) is None:
             comps = ", ".join(repr(x.name) for x in system.components)
-            c.add(where, f"unknown component {comp!r} in {name!r}; components: {comps}")
+            hint = did_you_mean(comp, [x.name for x in system.components])
+            c.add(where, f"unknown component {comp!r} in {name!r}{hint}; components: {comps}")
             return None
         fmu = system.fmus.get(comp)
         if fmu is None:
@@ -1009,7 +1077,8 @@ def check_against_system(spec: Spec, system) -> None:
             return None
         variable = fmu.variables.get(var)
         if variable is None:
-            c.add(where, f"unknown variable {var!r} of component {comp!r} (FMU {fmu.path.name})")
+            hint = did_you_mean(name, [f"{comp}.{n}" for n in fmu.variables])
+            c.add(where, f"unknown variable {var!r} of component {comp!r} (FMU {fmu.path.name}){hint}")
             return None
         if settable and not _settable(variable):
             c.add(
@@ -1059,6 +1128,9 @@ def check_against_system(spec: Spec, system) -> None:
                 c.add(where, f"relative to the nominal value, but variant {v.name!r} has {nominal!r} for {p.name!r}")
                 continue
             a, b = sorted((lo * nominal, hi * nominal))
+            if not (math.isfinite(a) and math.isfinite(b)):
+                c.add(where, f"relative {d.kind} in variant {v.name!r} (nominal {nominal:g}) reaches an infinite value")
+                continue
             in_range(variable, a, b, where, f"relative {d.kind} in variant {v.name!r} (nominal {nominal:g})")
     for v in spec.variants:
         for oname, value in v.parameters.items():
