@@ -354,8 +354,10 @@ def inspect(folder: Path, manifest: dict, *, columns: list[str] | None = None) -
             continue
         out.sources.append(_Source(j, "journal", table.select(columns) if columns else table))
         out.journals_to_parts.append(j)
-    for p in results.glob(".part-*.tmp") if results.is_dir() else []:
-        out.leftovers.append(p)  # a part whose write never reached the manifest
+    listed_pending = {_pending(results / name).name for name in entries}
+    for p in results.glob(".*") if results.is_dir() else []:
+        if p.name not in listed_pending:
+            out.leftovers.append(p)  # a part whose write never reached the manifest (its journal is still there)
     _check_rows(out, manifest)
     return out
 
@@ -489,7 +491,8 @@ class ResultStore:
                 _atomic_write(self.folder / "spec.toml", lambda p: Path(p).write_text(spec_text, "utf-8"))
             _write_manifest(self.folder, self.manifest)
         self.results.mkdir(exist_ok=True)
-        self._tag = f"{time.strftime('%Y%m%dT%H%M%S', time.gmtime())}-{os.getpid()}"
+        # unique per opening: two openings in one second by one process never share a part's name
+        self._tag = f"{time.strftime('%Y%m%dT%H%M%S', time.gmtime())}-{os.getpid()}-{os.urandom(3).hex()}"
         self._seq = 0
         self._buffer: list[dict] = []
         self._journal: Any = None
