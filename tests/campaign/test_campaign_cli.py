@@ -96,3 +96,102 @@ def test_the_same_folder_refuses_another_spec(write_spec, tmp_path):
     out = cli("run", write_spec(GRID.replace("points = 3", "points = 4")), "--out", folder)
     assert out.returncode == 2
     assert "the output folder holds another campaign" in out.stderr and "parameters.controller.phi.points" in out.stderr
+
+
+def _one_line(out):
+    lines = [ln for ln in out.stderr.splitlines() if ln.strip()]
+    assert "Traceback" not in out.stderr
+    assert len(lines) == 1 and lines[0].startswith("auvcosim: error: "), out.stderr
+    return lines[0]
+
+
+def test_a_damaged_part_stops_run_and_report_with_one_line_and_repair_fixes_it(write_spec, tmp_path):
+    folder = tmp_path / "c"
+    spec = write_spec(GRID)
+    make_folder(spec, folder, grid_metrics)
+    part = next((folder / "results").glob("part-*.parquet"))
+    data = bytearray(part.read_bytes())
+    data[100] ^= 0x10
+    part.write_bytes(bytes(data))
+    for args in (("report", folder), ("run", spec, "--out", folder)):
+        out = cli(*args)
+        assert out.returncode == 1
+        line = _one_line(out)
+        assert f"results/{part.name} does not match its SHA-256" in line and "campaign repair" in line
+    assert not (folder / "report").exists()
+    out = cli("repair", folder)
+    assert out.returncode == 0 and "moved to quarantine" in out.stdout, out.stderr
+    out = cli("report", folder)
+    assert out.returncode == 0, out.stderr
+
+
+def test_a_second_client_is_refused_naming_the_holder(write_spec, tmp_path):
+    import socket
+
+    from auvcosim.campaign.lock import FolderLock
+
+    folder = tmp_path / "c"
+    spec = write_spec(GRID)
+    make_folder(spec, folder, grid_metrics)
+    with FolderLock(folder, "campaign run"):
+        out = cli("run", spec, "--out", folder)
+        assert out.returncode == 2
+        line = _one_line(out)
+        assert f"another client is using this campaign folder (host {socket.gethostname()}, PID {os.getpid()}" in line
+        out = cli("repair", folder)
+        assert out.returncode == 2 and f"PID {os.getpid()}" in out.stderr
+
+
+def test_a_scheduler_that_is_no_address_and_an_out_that_is_a_file_are_refused_first(write_spec, tmp_path):
+    out = cli("run", write_spec(GRID), "--out", tmp_path / "out", "--scheduler", "not a url")
+    assert out.returncode == 2 and "--scheduler 'not a url': not a Dask scheduler address" in _one_line(out)
+    assert not (tmp_path / "out").exists()
+    (tmp_path / "file").write_text("mine")
+    out = cli("run", write_spec(GRID), "--out", tmp_path / "file")
+    assert out.returncode == 2 and "exists and is not a folder" in _one_line(out)
+    assert (tmp_path / "file").read_text() == "mine"
+
+
+def test_report_writes_atomically_never_through_a_symlink_and_refuses_unwritable_folders(write_spec, tmp_path):
+    folder = tmp_path / "c"
+    make_folder(write_spec(GRID), folder, grid_metrics)
+    (folder / "report").mkdir()
+    target = tmp_path / "precious.txt"
+    target.write_text("keep me")
+    (folder / "report" / "summary.csv").symlink_to(target)
+    out = cli("report", folder)
+    assert out.returncode == 0, out.stderr
+    assert target.read_text() == "keep me" and not (folder / "report" / "summary.csv").is_symlink()
+    assert not [p for p in (folder / "report").rglob(".*")]  # no temporary file left
+    out = cli("report", folder, "--out", "/proc/auvcosim-report")
+    assert out.returncode == 2 and "cannot write the report there" in _one_line(out)
+    locked = tmp_path / "ro"
+    locked.mkdir()
+    locked.chmod(0o500)
+    try:
+        if os.access(locked, os.W_OK):
+            pytest.skip("running as a user that writes anywhere (root)")
+        out = cli("report", folder, "--out", locked / "r")
+        assert out.returncode == 2 and "cannot write the report there" in _one_line(out)
+    finally:
+        locked.chmod(0o700)
+
+
+@pytest.mark.parametrize("kind", ["latin-1", "nested", "zero-device", "huge"])
+def test_a_spec_file_that_cannot_be_a_spec_is_one_line(tmp_path, kind):
+    path = tmp_path / "spec.toml"
+    if kind == "latin-1":
+        path.write_bytes('name = "caf\xe9"\n'.encode("latin-1"))
+        want = "spec file: is not UTF-8 text"
+    elif kind == "nested":
+        path.write_text("x = " + "[" * 100000 + "]" * 100000 + "\n")
+        want = "nested too deeply"
+    elif kind == "zero-device":
+        path.symlink_to("/dev/zero")
+        want = "spec file: is not a regular file"
+    else:
+        path.write_text("# " + "x" * (2 << 20) + "\n")
+        want = "a spec is at most 1048576 bytes"
+    out = cli("run", path, "--out", tmp_path / "out")
+    assert out.returncode == 2 and want in out.stderr and "Traceback" not in out.stderr
+    assert not (tmp_path / "out").exists()

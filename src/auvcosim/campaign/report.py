@@ -39,13 +39,14 @@ from __future__ import annotations
 
 import math
 import re
+import tempfile
 import warnings
 from pathlib import Path
 
 import numpy as np
 
 from .spec import saltelli_rows_per_base
-from .store import read_manifest, read_results, read_samples
+from .store import _atomic_write, read_manifest, read_results, read_samples
 
 __all__ = ["write_report", "wilson", "display", "summary_rows", "failure_rows", "pairwise_rows", "LOWER_IS_BETTER"]
 
@@ -308,12 +309,15 @@ def morris_rows(df, samples, manifest: dict, metrics: list[str], units: dict, va
 def _write_csv(path: Path, rows: list[dict]) -> Path:
     import csv
 
-    with open(path, "w", newline="", encoding="utf-8") as f:
-        if rows:
-            w = csv.DictWriter(f, fieldnames=list(rows[0]), lineterminator="\n")
-            w.writeheader()
-            for r in rows:
-                w.writerow({k: (f"{v:.10g}" if isinstance(v, float) else v) for k, v in r.items()})
+    def write(tmp):
+        with open(tmp, "w", newline="", encoding="utf-8") as f:
+            if rows:
+                w = csv.DictWriter(f, fieldnames=list(rows[0]), lineterminator="\n")
+                w.writeheader()
+                for r in rows:
+                    w.writerow({k: (f"{v:.10g}" if isinstance(v, float) else v) for k, v in r.items()})
+
+    _atomic_write(path, write)  # complete or absent; a symlink at path is replaced, never written through
     return path
 
 
@@ -340,7 +344,7 @@ def _layout(fig, title: str) -> None:
 
 
 def _save(fig, path: Path) -> Path:
-    fig.savefig(path, dpi=DPI, format="png", metadata=dict(PNG_METADATA))
+    _atomic_write(path, lambda tmp: fig.savefig(tmp, dpi=DPI, format="png", metadata=dict(PNG_METADATA)))
     return path
 
 
@@ -552,6 +556,10 @@ def _describe(name: str, dist: dict, unit: str) -> str:
     return f"`{name}`: {text}"
 
 
+class ReportError(ValueError):
+    """The report cannot be written where asked."""
+
+
 def write_report(folder, out=None, log=print) -> list[Path]:
     """Write the report of the campaign in ``folder``; returns the written paths.
 
@@ -570,7 +578,15 @@ def write_report(folder, out=None, log=print) -> list[Path]:
     samples = read_samples(folder)
     out = Path(out) if out is not None else folder / "report"
     figs = out / "figures"
-    figs.mkdir(parents=True, exist_ok=True)
+    for d in (out, figs):
+        if d.is_symlink() or (d.exists() and not d.is_dir()):
+            raise ReportError(f"{d}: exists and is not a folder (or is a symlink); give another --out")
+    try:
+        figs.mkdir(parents=True, exist_ok=True)
+        probe = tempfile.NamedTemporaryFile(dir=figs, prefix=".probe-")  # noqa: SIM115
+        probe.close()
+    except OSError as exc:
+        raise ReportError(f"{out}: cannot write the report there ({exc.strerror or exc})") from None
     spec = manifest["spec"]
     units = manifest["units"]
     variants = list(manifest["variants"])
@@ -777,7 +793,7 @@ def write_report(folder, out=None, log=print) -> list[Path]:
         + (", `morris.csv`" if method == "morris" else "")
         + "; the rows themselves: `results/*.parquet` in the campaign folder.\n"
     )
-    (out / "report.md").write_text("".join(md), "utf-8")
+    _atomic_write(out / "report.md", lambda tmp: Path(tmp).write_text("".join(md), "utf-8"))
     written.insert(0, out / "report.md")
     log(f"wrote {len(written)} files into {out}")
     return written
