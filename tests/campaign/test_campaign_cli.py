@@ -195,3 +195,65 @@ def test_a_spec_file_that_cannot_be_a_spec_is_one_line(tmp_path, kind):
     out = cli("run", path, "--out", tmp_path / "out")
     assert out.returncode == 2 and want in out.stderr and "Traceback" not in out.stderr
     assert not (tmp_path / "out").exists()
+
+
+INTERRUPTIBLE = """
+name = "i"
+[system]
+path = "{ssp}"
+parameter_set = "C-asmc-robust-bl"
+[run]
+stop_time = 2.0
+[design]
+method = "lhs"
+samples = 60
+seed = 3
+[parameters."plant.c3"]
+distribution = "uniform"
+low = 0.7
+high = 1.3
+relative = true
+[metrics]
+error = ["plant.psi", "controller.psi_d"]
+"""
+
+DRIVE = (
+    "import signal, sys; signal.signal(signal.SIGINT, signal.default_int_handler); "  # as in a terminal
+    "sys.argv = ['auvcosim', 'campaign', 'run', {spec!r}, '--out', {out!r}, '--workers', '1']; "
+    "from auvcosim.cli import entry; entry()"
+)
+
+
+@pytest.mark.parametrize("how", ["ctrl-c", "sigterm"])
+def test_ctrl_c_and_sigterm_stop_with_one_line_and_keep_the_finished_runs(write_spec, tmp_path, how):
+    import signal
+    import time
+
+    spec, out = write_spec(INTERRUPTIBLE), tmp_path / "out"
+    env = dict(os.environ, PYTHONPATH=str(ROOT / "src") + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    proc = subprocess.Popen(
+        [sys.executable, "-c", DRIVE.format(spec=str(spec), out=str(out))],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        env=env,
+        start_new_session=True,
+    )
+    deadline = time.monotonic() + 180
+    while time.monotonic() < deadline and proc.poll() is None:
+        journals = list((out / "results").glob("_journal-*.jsonl")) if (out / "results").exists() else []
+        if any(j.read_text().count("\n") >= 2 for j in journals):
+            break
+        time.sleep(0.1)
+    if how == "ctrl-c":
+        os.killpg(proc.pid, signal.SIGINT)  # a terminal sends Ctrl-C to the whole foreground group
+    else:
+        os.kill(proc.pid, signal.SIGTERM)
+    _, err = proc.communicate(timeout=120)
+    assert proc.returncode == (130 if how == "ctrl-c" else 143), err
+    assert err.strip().splitlines() == [
+        f"auvcosim: interrupted; the finished runs are in {out}; the same command resumes"
+    ]
+    from auvcosim.campaign import read_results
+
+    assert 2 <= len(read_results(out)) < 60

@@ -137,15 +137,23 @@ class SystemPlugin(WorkerPlugin):
         Its hash (names the plugin and the worker's copy).
     runner : str
         ``module:function`` building the run function in the run host.
+    embedded : bool
+        The workers are the client's own (embedded cluster): they ignore Ctrl-C, which is the client's to handle.
     """
 
-    def __init__(self, data: bytes, sha256: str, runner: str = DEFAULT_RUNNER):
+    def __init__(self, data: bytes, sha256: str, runner: str = DEFAULT_RUNNER, embedded: bool = False):
         self.data = data
         self.sha256 = sha256
         self.runner = runner
+        self.embedded = embedded
         self.name = f"auvcosim-system-{sha256[:16]}"
 
     def setup(self, worker) -> None:
+        if self.embedded:  # a worker of the embedded cluster restarted by its nanny: Ctrl-C is the client's
+            import signal
+
+            with contextlib.suppress(ValueError):  # only possible in the process's main thread
+                signal.signal(signal.SIGINT, signal.SIG_IGN)
         folder = Path(worker.local_directory) / self.name
         folder.mkdir(parents=True, exist_ok=True)
         path = folder / "system.ssp"
@@ -463,7 +471,9 @@ def _client(workers: int | None, scheduler: str | None, retries: int, log):
             client.close()
         return
     n = workers or os.cpu_count() or 1
-    with dask.config.set({"distributed.scheduler.allowed-failures": retries}):
+    with dask.config.set({"distributed.scheduler.allowed-failures": retries}), _quiet_interrupts():
+        # the worker processes start with Ctrl-C ignored: the terminal sends it to the whole process group,
+        # and the client alone stops the campaign (each worker would print its KeyboardInterrupt traceback)
         cluster = LocalCluster(
             n_workers=n,
             threads_per_worker=1,
@@ -471,12 +481,28 @@ def _client(workers: int | None, scheduler: str | None, retries: int, log):
             dashboard_address=":0",
             silence_logs=logging.CRITICAL,  # a retried run host is logged as an error; rows say it all
         )
+    with dask.config.set({"distributed.scheduler.allowed-failures": retries}):
         client = Client(cluster)
         try:
             yield client
         finally:
             client.close()
             cluster.close()
+
+
+@contextlib.contextmanager
+def _quiet_interrupts():
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def _progress(total: int, initial: int, enabled: bool):
@@ -650,7 +676,7 @@ def _run(spec, prep, table, store, folder, *, workers, scheduler, runner, progre
         dash = getattr(client, "dashboard_link", None)
         summary["dashboard"] = dash
         log(f"Dask dashboard: {dash}" if dash else "Dask dashboard: not available")
-        plugin = SystemPlugin(prep["bytes"], prep["system_sha256"], runner)
+        plugin = SystemPlugin(prep["bytes"], prep["system_sha256"], runner, embedded=scheduler is None)
         client.register_plugin(plugin, name=plugin.name)
         starts: dict[str, int] = {}  # base task key in flight -> run starts reported by workers
         last_start: dict[str, float] = {}  # base task key in flight -> when it last started (client clock)
