@@ -277,9 +277,15 @@ def prepare(spec: Spec, *, temp_dir=None) -> dict:
     try:
         system = load_system(spec.system, spec.parameter_set, temp_dir=temp_dir)
     except InvalidSystemError as exc:
-        raise SpecError(
-            [f"system.path: {p}" for p in exc.problems], str(spec.source) if spec.source else None
-        ) from None
+        system = None
+        if spec.parameter_set is not None:  # perhaps only the set is wrong: the checks below say so, with a hint
+            with contextlib.suppress(InvalidSystemError):
+                system = load_system(spec.system, None, temp_dir=temp_dir)
+        if system is None:
+            raise SpecError(
+                [f"system.path: {p}" for p in exc.problems], str(spec.source) if spec.source else None
+            ) from None
+    assert system is not None
     problems: list[str] = []
     try:
         check_against_system(spec, system)

@@ -553,7 +553,7 @@ def did_you_mean(word: str, options) -> str:
 
 def _q(key: str) -> str:
     """A TOML key as it is written in a path (quoted if it is not bare)."""
-    return key if re.match(r"^[A-Za-z0-9_-]+$", key) else json.dumps(key)
+    return key if re.fullmatch(r"[A-Za-z0-9_-]+", key) else json.dumps(key)  # "$" would pass "pid\n"
 
 
 # --------------------------------------------------------------------------- sections
