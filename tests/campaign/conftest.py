@@ -10,7 +10,7 @@ from campaign_support import BASE, _dask, campaign_env
 
 @pytest.fixture
 def write_spec(tmp_path, heading_ssp):
-    """Write a spec file (BASE by default) with the session's heading.ssp; returns its path."""
+    """Write a spec file (BASE by default) with the heading.ssp built for the tests; returns its path."""
     counter = [0]
 
     def write(text=BASE, **fmt):

@@ -1,4 +1,4 @@
-"""Campaigns of the real heading system through the master (issue 7, item 10).
+"""Campaigns of the real heading system through the master.
 
 These need the master's run-many API (``Simulator`` with instance reuse, the streaming ``Metrics``
 observer); until it is on this branch they are skipped with that reason.

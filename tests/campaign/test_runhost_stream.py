@@ -4,7 +4,7 @@ The run host sends progress messages while a run goes and the row at its end. Wh
 process is slow to be scheduled (a loaded machine, niced workers), a progress message and the row
 can sit in the pipe together; a buffered read of the first then takes both, and a ``select`` on
 the pipe would not see the second: the row waited for the whole wall-time limit and the run was
-recorded as a timeout. Found in the boundary-layer grid study (2 of 50 runs stalled).
+recorded as a timeout. Seen in the boundary-layer grid campaign (2 of 50 runs stalled).
 """
 
 import os
