@@ -1,8 +1,8 @@
 #!/usr/bin/env python3
 """Benchmark: the campaign engine (Dask, run hosts, results store). Prints figures, asserts nothing.
 
-    python benchmarks/bench_campaign.py [--skip engine|real|memory ...] [--run-seconds 20]
-                                        [--runs 16] [--memory-runs 1000]
+    python benchmarks/bench_campaign.py [--skip engine|real|memory|client ...] [--run-seconds 20]
+                                        [--runs 16] [--memory-runs 1000] [--client-runs 1000 10000 100000]
 
 Sections
 --------
@@ -15,6 +15,11 @@ real     the heading system (needs the master API v2): runs of ``--run-seconds``
          ``Simulator`` in this process (target <= 5 % of a 20 s run).
 memory   RSS of a worker and its run host every 100 runs over ``--memory-runs`` short runs (needs
          the master API v2; flat means no leak per run).
+client   RSS of the client (the process that calls ``run_campaign``) for campaigns of 10^3, 10^4 and
+         10^5 planned runs of a run function that does nothing, each in a fresh process: before the
+         call, after the first 200 stored rows and after 900 (then the campaign is interrupted).
+         Flat across the sizes means tasks are made lazily; flat between 200 and 900 rows means
+         nothing grows per finished run.
 
 The machine is shared: compare ratios within one invocation; the 1- and 2-worker campaigns are
 run in alternation (``--rounds``).
@@ -120,6 +125,7 @@ def bench_engine(tmp, ssp, rounds):
         "parameters": {f"p{i}": "float64" for i in range(10)},
         "metrics": [f"m{i}" for i in range(12)],
         "variants": ["a"],
+        "n_samples": n,
     }
     row = {"variant": "a", "status": "ok", "message": "", "worker": "w", "wall_s": 1.0, "attempts": 1}
     row.update({f"p{i}": 0.5 for i in range(10)})
@@ -241,13 +247,70 @@ def bench_memory(tmp, ssp, n_runs):
               f"run host {(rss[1] if len(rss) > 1 else 0) / 2**20:7.1f} MiB")  # fmt: skip
 
 
+CLIENT = """
+import _thread, glob, os, sys, threading, time
+sys.path[:0] = [{src!r}, {here!r}]
+from auvcosim.campaign import run_campaign
+
+def rss():
+    with open("/proc/self/status") as f:
+        return next(int(line.split()[1]) for line in f if line.startswith("VmRSS")) / 1024
+
+marks = {{"before": rss()}}
+
+def watch():
+    while True:
+        rows = sum(open(j).read().count("\\n") for j in glob.glob({out!r} + "/results/_journal-*.jsonl"))
+        rows += 500 * len(glob.glob({out!r} + "/results/part-*.parquet"))
+        if rows >= 200 and "200" not in marks:
+            marks["200"] = rss()
+        if rows >= 900:
+            marks["900"] = rss()
+            _thread.interrupt_main()
+            return
+        time.sleep(0.05)
+
+threading.Thread(target=watch, daemon=True).start()
+try:
+    run_campaign({spec!r}, {out!r}, workers=1, runner="bench_campaign:make_noop", progress=False, log=lambda s: None)
+except KeyboardInterrupt:
+    pass
+print(marks["before"], marks.get("200", float("nan")), marks.get("900", float("nan")))
+sys.stdout.flush()
+os._exit(0)
+"""
+
+
+def bench_client(tmp, ssp, sizes):
+    import subprocess
+
+    print("client (RSS of the process calling run_campaign; a run function that does nothing, 1 worker)")
+    for n in sizes:
+        spec = tmp / f"client-{n}.toml"
+        spec.write_text(spec_text(ssp, samples=n, stop=1.0))
+        out = tmp / f"client-{n}-out"
+        code = CLIENT.format(src=str(ROOT / "src"), here=str(Path(__file__).resolve().parent), spec=str(spec),
+                             out=str(out))  # fmt: skip
+        res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=3600)
+        try:
+            before, early, late = (float(x) for x in res.stdout.split()[-3:])
+        except ValueError:
+            print(f"  {n:>7} planned runs: failed ({res.stderr.strip().splitlines()[-1:]})")
+            continue
+        per_run = 1024 * (late - early) / 700
+        print(f"  {n:>7} planned runs: RSS {before:6.1f} MiB before, {early:6.1f} MiB after 200 rows, "
+              f"{late:6.1f} MiB after 900 rows ({per_run:+.2f} KiB per finished run)")  # fmt: skip
+        shutil.rmtree(out, ignore_errors=True)
+
+
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--skip", nargs="*", default=[], choices=("engine", "real", "memory"))
+    parser.add_argument("--skip", nargs="*", default=[], choices=("engine", "real", "memory", "client"))
     parser.add_argument("--run-seconds", type=float, default=20.0)
     parser.add_argument("--runs", type=int, default=16)
     parser.add_argument("--memory-runs", type=int, default=1000)
     parser.add_argument("--rounds", type=int, default=2)
+    parser.add_argument("--client-runs", type=int, nargs="+", default=[1000, 10000, 100000])
     args = parser.parse_args()
     os.environ["PYTHONPATH"] = os.pathsep.join([str(ROOT / "src"), str(Path(__file__).resolve().parent)])
     tmp = Path(tempfile.mkdtemp(prefix="bench-campaign-"))
@@ -259,6 +322,8 @@ def main():
             bench_real(tmp, ssp, args.runs, args.run_seconds, args.rounds)
         if "memory" not in args.skip:
             bench_memory(tmp, ssp, args.memory_runs)
+        if "client" not in args.skip:
+            bench_client(tmp, ssp, args.client_runs)
     finally:
         shutil.rmtree(tmp, ignore_errors=True)
     sys.stdout.flush()
