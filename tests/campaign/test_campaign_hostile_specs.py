@@ -185,6 +185,16 @@ CASES = [
         ("design.samples", "design.seed", "did you mean 'samples'?"),
     ),
     (
+        "field-and-system-problems-together",
+        [("samples = 8", "samples = 0"), ('[parameters."plant.c3"]', '[parameters."plant.c33"]')],
+        ("design.samples: must be >= 1", "did you mean 'plant.c3'?"),
+    ),
+    (
+        "field-problem-and-unknown-set-together",
+        [("seed = 7", "seed = -7"), ('parameter_set = "C-pid"', 'parameter_set = "C-pdi"')],
+        ("design.seed", "did you mean 'C-pid'?"),
+    ),
+    (
         "three-sections-at-once",
         ("samples = 8", "samples = 0\n[metrics.typo]"),
         ("design.samples", "design.seed: is required", "metrics.typo: unknown key"),

@@ -597,7 +597,7 @@ def run_campaign(
     text = None
     if not isinstance(spec, Spec):
         path = Path(spec)
-        spec = load_spec(path, samples=samples, stop_time=stop_time, max_runs=max_runs or MAX_RUNS)
+        spec = load_checked_spec(path, samples=samples, stop_time=stop_time, max_runs=max_runs or MAX_RUNS)
         text = read_spec_text(path)
     elif samples is not None or stop_time is not None:
         raise ValueError("samples/stop_time overrides need a spec file; pass them to load_spec")
@@ -631,6 +631,35 @@ def run_campaign(
             )
         return _run(spec, prep, table, store, folder, workers=workers, scheduler=scheduler, runner=runner,
                     progress=progress, log=log)  # fmt: skip
+
+
+def load_checked_spec(path, **kwargs) -> Spec:
+    """:func:`load_spec`; when it refuses the spec, what could be read is checked against the system too.
+
+    So a spec's problems of both kinds (its fields, their meaning for the system) come in one list.
+    """
+    try:
+        return load_spec(path, **kwargs)
+    except SpecError as exc:
+        partial = exc.partial
+        if partial is None:
+            raise
+        extra: list[str] = []
+        try:
+            system_bytes(partial.system)  # its size is checked before anything reads it
+            from auvcosim.master import InvalidSystemError, load_system
+
+            try:
+                system = load_system(partial.system, None)
+            except InvalidSystemError as err:
+                extra = [f"system.path: {p}" for p in err.problems]
+            else:
+                check_against_system(partial, system)
+        except SpecError as err:
+            extra = err.problems
+        except (OSError, ValueError) as err:
+            extra = [f"system.path: cannot be checked ({err})"]
+        raise SpecError(exc.problems + [p for p in extra if p not in exc.problems], exc.source) from None
 
 
 class EnvironmentFault(RuntimeError):

@@ -80,14 +80,19 @@ class SpecError(ValueError):
     source : str, optional
         The spec file, for the message.
 
+    partial : Spec, optional
+        What of the spec could be read (the fields without problems), so that it can still be checked
+        against its system: every problem is then listed in one pass.
+
     Attributes
     ----------
     problems : list of str
     """
 
-    def __init__(self, problems, source: str | None = None):
+    def __init__(self, problems, source: str | None = None, partial=None):
         self.problems = list(problems)
         self.source = source
+        self.partial = partial
         where = f" in {source}" if source else ""
         lines = "\n".join(f"  - {p}" for p in self.problems)
         super().__init__(f"{len(self.problems)} problem(s){where}:\n{lines}")
@@ -905,10 +910,7 @@ def parse_spec(raw: dict, *, base_dir: Path | None, source: str | None = None, m
                 c.add("record.signals", "names a signal twice")
             record = RecordSpec(tuple(sigs), c.number(rec_raw, "interval", "record.interval", positive=True))
 
-    if c.problems:
-        raise SpecError(c.problems, source)
-    assert method is not None and samples is not None
-    return Spec(
+    spec = Spec(
         name=name or "campaign",
         description=description,
         source=Path(source) if source else None,
@@ -916,11 +918,14 @@ def parse_spec(raw: dict, *, base_dir: Path | None, source: str | None = None, m
         parameter_set=base_set,
         variants=tuple(variants),
         parameters=tuple(parameters),
-        design=Design(method, samples, seed, second_order, levels),
+        design=Design(method or "montecarlo", samples or 1, seed, second_order, levels),
         run=run,
         metrics=metrics,
         record=record,
     )
+    if c.problems:  # what could be read is still checked against the system (all problems in one pass)
+        raise SpecError(c.problems, source, partial=spec if path_text else None)
+    return spec
 
 
 def load_spec(
