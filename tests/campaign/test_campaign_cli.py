@@ -257,3 +257,24 @@ def test_ctrl_c_and_sigterm_stop_with_one_line_and_keep_the_finished_runs(write_
     from auvcosim.campaign import read_results
 
     assert 2 <= len(read_results(out)) < 60
+
+
+def test_the_python_example_of_the_docs_runs_as_a_script(write_spec, tmp_path):
+    docs = (ROOT / "docs" / "campaigns.md").read_text("utf-8").splitlines()
+    at = next(i for i, line in enumerate(docs) if "as a script" in line)
+    at = next(i for i in range(at, len(docs)) if docs[i].startswith("    "))
+    block = []
+    for line in docs[at:]:
+        if line.strip() and not line.startswith("    "):
+            break
+        block.append(line[4:])
+    code = "\n".join(block)
+    assert 'if __name__ == "__main__":' in code
+    spec = write_spec(GRID.replace("points = 3", "points = 2").replace("[0.0, 0.02, 0.5]", "[0.0, 0.5]"))
+    code = code.replace("campaigns/quick-check.toml", str(spec)).replace("out/quick", str(tmp_path / "quick"))
+    script = tmp_path / "example.py"
+    script.write_text(code.replace("workers=2", "workers=1"), "utf-8")
+    env = dict(os.environ, PYTHONPATH=str(ROOT / "src") + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    out = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, env=env, timeout=600)
+    assert out.returncode == 0, out.stderr
+    assert (tmp_path / "quick" / "report" / "report.md").exists()
