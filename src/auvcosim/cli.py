@@ -404,13 +404,13 @@ def cmd_reproduce(args):
 def _campaign_errors(exc, folder):
     """The CLI error of an expected failure of a campaign command (None: not one of them)."""
     from .campaign import SpecError, StoreError
-    from .campaign.engine import EnvironmentFault
+    from .campaign.engine import ClusterError, EnvironmentFault
     from .campaign.lock import FolderLocked
     from .campaign.store import DamagedStore
 
     if isinstance(exc, SpecError):
         return CliError("the campaign spec is invalid:\n  " + "\n  ".join(exc.problems), EXIT_USAGE)
-    if isinstance(exc, DamagedStore | EnvironmentFault):
+    if isinstance(exc, DamagedStore | EnvironmentFault | ClusterError):
         return CliError(str(exc), EXIT_FAILED)
     if isinstance(exc, StoreError | FolderLocked):
         return CliError(str(exc), EXIT_USAGE)

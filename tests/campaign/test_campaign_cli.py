@@ -278,3 +278,14 @@ def test_the_python_example_of_the_docs_runs_as_a_script(write_spec, tmp_path):
     out = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, env=env, timeout=600)
     assert out.returncode == 0, out.stderr
     assert (tmp_path / "quick" / "report" / "report.md").exists()
+
+
+def test_an_unreachable_scheduler_is_one_line_and_makes_no_folder(write_spec, tmp_path):
+    import socket
+
+    with socket.socket() as s:  # a port where nothing listens
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    out = cli("run", write_spec(GRID), "--out", tmp_path / "out", "--scheduler", f"tcp://127.0.0.1:{port}")
+    assert out.returncode == 1 and f"cannot reach the Dask scheduler at tcp://127.0.0.1:{port}" in _one_line(out)
+    assert not (tmp_path / "out").exists()

@@ -233,3 +233,24 @@ def test_one_client_per_folder_and_a_dead_clients_lock_is_taken_over(tmp_path):
             FolderLock(folder)
     with FolderLock(folder):
         pass
+
+
+def test_a_zombie_clients_lock_is_free(tmp_path):
+    import time
+
+    folder = tmp_path / "c"
+    folder.mkdir()
+    code = HOLDER.format(src=str(ROOT / "src"), folder=str(folder)).replace("time.sleep(600)", "os._exit(0)")
+    code = code.replace("import sys, time", "import os, sys, time")
+    proc = subprocess.Popen([sys.executable, "-c", code], stdout=subprocess.PIPE, text=True)
+    try:
+        assert proc.stdout.readline().strip() == "locked"
+        stat = f"/proc/{proc.pid}/stat"
+        deadline = time.monotonic() + 30
+        while open(stat).read().rsplit(")", 1)[1].split()[0] != "Z" and time.monotonic() < deadline:
+            time.sleep(0.05)  # not reaped: a zombie, its PID still taken
+        assert open(stat).read().rsplit(")", 1)[1].split()[0] == "Z"
+        with FolderLock(folder):
+            assert json.loads((folder / ".lock").read_text())["pid"] == os.getpid()
+    finally:
+        proc.wait()

@@ -9,12 +9,14 @@ the same samples (common random numbers).
 - :func:`sample_table` computes its samples (:mod:`.design`);
 - :func:`run_campaign` runs it on Dask, resuming what a folder already holds (:mod:`.engine`,
   :mod:`.runhost`, :mod:`.worker`);
-- :func:`read_results` reads the rows back as a DataFrame (:mod:`.store`);
+- :func:`read_results` reads the rows back, verified, as a DataFrame; :func:`repair` quarantines
+  damaged files (:mod:`.store`);
 - :func:`write_report` writes ``report.md``, CSV summaries and figures (:mod:`.report`).
 
 Examples
 --------
 >>> from auvcosim.campaign import load_spec, run_campaign, write_report   # doctest: +SKIP
+>>> # in a script, under if __name__ == "__main__": (the embedded cluster's workers import it)
 >>> run_campaign("campaigns/heading-robustness.toml", "out/robustness", workers=2)  # doctest: +SKIP
 >>> write_report("out/robustness")                                        # doctest: +SKIP
 """
@@ -32,6 +34,8 @@ _EXPORTS = {
     "load_spec": ".spec",
     "ResultStore": ".store",
     "StoreError": ".store",
+    "DamagedStore": ".store",
+    "repair": ".store",
     "read_manifest": ".store",
     "read_results": ".store",
     "read_samples": ".store",
@@ -51,6 +55,7 @@ __all__ = [
     "Spec",
     "SpecError",
     "StoreError",
+    "DamagedStore",
     "SampleTable",
     "ResultStore",
     "load_spec",
@@ -61,5 +66,6 @@ __all__ = [
     "read_results",
     "read_samples",
     "read_manifest",
+    "repair",
     "write_report",
 ]

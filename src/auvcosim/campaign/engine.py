@@ -71,6 +71,7 @@ __all__ = [
     "make_tasks",
     "iter_tasks",
     "EnvironmentFault",
+    "ClusterError",
     "system_bytes",
     "SystemPlugin",
     "execute_task",
@@ -470,11 +471,8 @@ def _client(workers: int | None, scheduler: str | None, retries: int, log):
     from distributed import Client, LocalCluster
 
     if scheduler:
-        client = Client(scheduler, timeout="30s")
-        try:
+        with _connect(scheduler) as client:
             yield client
-        finally:
-            client.close()
         return
     n = workers or os.cpu_count() or 1
     with dask.config.set({"distributed.scheduler.allowed-failures": retries}), _quiet_interrupts():
@@ -609,6 +607,9 @@ def run_campaign(
         )
     prep = prepare(spec)  # every check before anything is made
     kwargs = {} if part_rows is None else {"part_rows": part_rows}
+    if scheduler is not None and not (folder / "campaign.json").exists():
+        with _connect(scheduler):  # reachable before a new folder is made
+            pass
     made = not folder.exists()
     folder.mkdir(parents=True, exist_ok=True)
     try:
@@ -660,6 +661,24 @@ def load_checked_spec(path, **kwargs) -> Spec:
         except (OSError, ValueError) as err:
             extra = [f"system.path: cannot be checked ({err})"]
         raise SpecError(exc.problems + [p for p in extra if p not in exc.problems], exc.source) from None
+
+
+class ClusterError(RuntimeError):
+    """The Dask scheduler given cannot be reached."""
+
+
+@contextlib.contextmanager
+def _connect(scheduler: str):
+    from distributed import Client
+
+    try:
+        client = Client(scheduler, timeout="30s")
+    except (OSError, TimeoutError) as exc:
+        raise ClusterError(f"cannot reach the Dask scheduler at {scheduler} ({type(exc).__name__}: {exc})") from None
+    try:
+        yield client
+    finally:
+        client.close()
 
 
 class EnvironmentFault(RuntimeError):
