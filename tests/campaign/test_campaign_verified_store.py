@@ -254,3 +254,32 @@ def test_a_zombie_clients_lock_is_free(tmp_path):
             assert json.loads((folder / ".lock").read_text())["pid"] == os.getpid()
     finally:
         proc.wait()
+
+
+def test_a_reader_during_a_run_never_sees_damage_nor_loses_rows(tmp_path):
+    import threading
+
+    many = dict(MANIFEST, n_samples=400)
+    folder = tmp_path / "c"
+    folder.mkdir()
+    seen, errors = [], []
+    with FolderLock(folder, "campaign run"):
+        store = ResultStore(folder, many, samples=SAMPLES, part_rows=7)
+        done = threading.Event()
+
+        def read():
+            while not done.is_set():
+                try:
+                    seen.append(len(read_results(folder)))
+                except StoreError as exc:
+                    errors.append(str(exc))
+
+        reader = threading.Thread(target=read)
+        reader.start()
+        for s in range(400):
+            store.append(row(s, "a"))
+        store.close()
+        done.set()
+        reader.join()
+    assert not errors, errors[:3]
+    assert len(seen) > 5 and seen == sorted(seen) and len(read_results(folder)) == 400

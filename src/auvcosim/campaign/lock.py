@@ -26,7 +26,7 @@ import socket
 import time
 from pathlib import Path
 
-__all__ = ["FolderLock", "FolderLocked", "LOCK_NAME"]
+__all__ = ["FolderLock", "FolderLocked", "LOCK_NAME", "in_use"]
 
 LOCK_NAME = ".lock"
 
@@ -105,3 +105,20 @@ class FolderLock:
 
     def __exit__(self, *exc):
         self.release()
+
+
+def in_use(folder) -> bool:
+    """True if a client holds the lock of ``folder`` now (readers use it to tell a write in progress)."""
+    import fcntl
+
+    try:
+        fd = os.open(Path(folder) / LOCK_NAME, os.O_RDONLY | getattr(os, "O_NOFOLLOW", 0) | getattr(os, "O_CLOEXEC", 0))
+    except OSError:
+        return False
+    try:
+        fcntl.flock(fd, fcntl.LOCK_SH | fcntl.LOCK_NB)
+    except OSError:
+        return True
+    finally:
+        os.close(fd)
+    return False

@@ -57,6 +57,8 @@ import pyarrow as pa
 import pyarrow.compute
 import pyarrow.parquet as pq
 
+from .lock import in_use
+
 __all__ = [
     "ResultStore",
     "StoreError",
@@ -693,11 +695,16 @@ def read_results(folder: str | os.PathLike):
         If any file fails verification (nothing is returned from unverified data).
     """
     folder = Path(folder)
-    manifest = read_manifest(folder)
-    schema = row_schema(manifest["parameters"], manifest["metrics"])
-    found = inspect(folder, manifest)
+    for attempt in range(3):
+        manifest = read_manifest(folder)
+        found = inspect(folder, manifest)
+        if not found.damaged or not in_use(folder):
+            break
+        # a client writing the folder may have committed a part between reading the manifest and the folder
+        time.sleep(0.2 * (attempt + 1))
     if found.damaged:
         raise DamagedStore(damage_message(folder, found.damaged))
+    schema = row_schema(manifest["parameters"], manifest["metrics"])
     tables = [s.table for s in found.sources]
     table = pa.concat_tables(tables) if tables else schema.empty_table()
     df = table.to_pandas()
