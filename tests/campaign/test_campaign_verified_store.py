@@ -258,6 +258,7 @@ def test_a_zombie_clients_lock_is_free(tmp_path):
 
 def test_a_reader_during_a_run_never_sees_damage_nor_loses_rows(tmp_path):
     import threading
+    import time
 
     many = dict(MANIFEST, n_samples=400)
     folder = tmp_path / "c"
@@ -278,6 +279,7 @@ def test_a_reader_during_a_run_never_sees_damage_nor_loses_rows(tmp_path):
         reader.start()
         for s in range(400):
             store.append(row(s, "a"))
+            time.sleep(0.002)  # a run's time: lets the reader in
         store.close()
         done.set()
         reader.join()

@@ -306,7 +306,12 @@ def inspect(folder: Path, manifest: dict, *, columns: list[str] | None = None) -
             if not path.exists():
                 continue
             found = True
-            if file_sha256(path) != entry.get("sha256"):
+            try:
+                digest = file_sha256(path)
+            except FileNotFoundError:  # renamed from its hidden name just now
+                out.damaged.append((path, "vanished while it was read (a client is writing the folder)"))
+                break
+            if digest != entry.get("sha256"):
                 if tag in journals:  # written again from its journal below
                     out.leftovers.append(path)
                 else:
@@ -343,6 +348,9 @@ def inspect(folder: Path, manifest: dict, *, columns: list[str] | None = None) -
             continue
         try:
             rows, problem = _journal_rows(j, legacy=legacy)
+        except FileNotFoundError:  # its rows just became a part, which the manifest read above did not list
+            out.damaged.append((j, "vanished while it was read (a client is writing the folder)"))
+            continue
         except OSError as exc:
             out.damaged.append((j, f"cannot be read ({exc.strerror})"))
             continue
@@ -695,13 +703,13 @@ def read_results(folder: str | os.PathLike):
         If any file fails verification (nothing is returned from unverified data).
     """
     folder = Path(folder)
-    for attempt in range(3):
+    for _attempt in range(20):
         manifest = read_manifest(folder)
         found = inspect(folder, manifest)
         if not found.damaged or not in_use(folder):
             break
         # a client writing the folder may have committed a part between reading the manifest and the folder
-        time.sleep(0.2 * (attempt + 1))
+        time.sleep(0.05)
     if found.damaged:
         raise DamagedStore(damage_message(folder, found.damaged))
     schema = row_schema(manifest["parameters"], manifest["metrics"])
