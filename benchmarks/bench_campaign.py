@@ -17,9 +17,10 @@ memory   RSS of a worker and its run host every 100 runs over ``--memory-runs`` 
          the master API v2; flat means no leak per run).
 client   RSS of the client (the process that calls ``run_campaign``) for campaigns of 10^3, 10^4 and
          10^5 planned runs of a run function that does nothing, each in a fresh process: before the
-         call, after the first 200 stored rows and after 900 (then the campaign is interrupted).
-         Flat across the sizes means tasks are made lazily; flat between 200 and 900 rows means
-         nothing grows per finished run.
+         call, after the first 200 stored rows, after 900, 2400 and 6000 (then the campaign is
+         interrupted). Flat across the sizes means tasks are made lazily; flat from 2400 to 6000 rows
+         (past the first Parquet parts and the embedded scheduler's bounded logs) means nothing grows
+         per finished run.
 
 The machine is shared: compare ratios within one invocation; the 1- and 2-worker campaigns are
 run in alternation (``--rounds``).
@@ -264,8 +265,12 @@ def watch():
         rows += 500 * len(glob.glob({out!r} + "/results/part-*.parquet"))
         if rows >= 200 and "200" not in marks:
             marks["200"] = rss()
-        if rows >= 900:
+        if rows >= 900 and "900" not in marks:
             marks["900"] = rss()
+        if rows >= 2400 and "2400" not in marks:
+            marks["2400"] = rss()
+        if rows >= 6000:
+            marks["6000"] = rss()
             _thread.interrupt_main()
             return
         time.sleep(0.05)
@@ -275,7 +280,7 @@ try:
     run_campaign({spec!r}, {out!r}, workers=1, runner="bench_campaign:make_noop", progress=False, log=lambda s: None)
 except KeyboardInterrupt:
     pass
-print(marks["before"], marks.get("200", float("nan")), marks.get("900", float("nan")))
+print(marks["before"], *(marks.get(k, float("nan")) for k in ("200", "900", "2400", "6000")))
 sys.stdout.flush()
 os._exit(0)
 """
@@ -293,13 +298,15 @@ def bench_client(tmp, ssp, sizes):
                              out=str(out))  # fmt: skip
         res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=3600)
         try:
-            before, early, late = (float(x) for x in res.stdout.split()[-3:])
+            before, early, late, later, last = (float(x) for x in res.stdout.split()[-5:])
         except ValueError:
             print(f"  {n:>7} planned runs: failed ({res.stderr.strip().splitlines()[-1:]})")
             continue
-        per_run = 1024 * (late - early) / 700
+        tail = "".join(f", {x:6.1f} MiB after {k}" for k, x in (("2400", later), ("6000", last)) if x == x)
+        if last == last:
+            tail += f" ({1024 * (last - later) / 3600:+.2f} KiB per finished run from 2400 to 6000)"
         print(f"  {n:>7} planned runs: RSS {before:6.1f} MiB before, {early:6.1f} MiB after 200 rows, "
-              f"{late:6.1f} MiB after 900 rows ({per_run:+.2f} KiB per finished run)")  # fmt: skip
+              f"{late:6.1f} MiB after 900{tail}")  # fmt: skip
         shutil.rmtree(out, ignore_errors=True)
 
 

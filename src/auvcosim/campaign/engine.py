@@ -81,6 +81,7 @@ __all__ = [
 DEFAULT_RUNNER = "auvcosim.campaign.worker:make_runner"
 WINDOW_PER_THREAD = 4  # tasks queued per worker thread; assumed: keeps workers busy, client and scheduler light
 POLL_SECONDS = 10.0  # s between checks for lost tasks while nothing finishes
+EVENT_LOG_LENGTH = 1000  # events kept per topic by the embedded scheduler (Dask's default 10000: ~14 MB of run starts)
 ENV_RETRIES = 3  # workers a run may go to after faults of their environment before the campaign stops
 STALL_MARGIN = 120.0  # s; assumed: scheduling and transfer delays of a loaded cluster stay far below
 _HOSTS: dict[str, Any] = {}  # per worker process: system hash -> RunHost
@@ -475,7 +476,9 @@ def _client(workers: int | None, scheduler: str | None, retries: int, log):
             yield client
         return
     n = workers or os.cpu_count() or 1
-    with dask.config.set({"distributed.scheduler.allowed-failures": retries}), _quiet_interrupts():
+    # the scheduler lives in this process: its per-topic event logs (one run-start event per run) are kept short
+    config = {"distributed.scheduler.allowed-failures": retries, "distributed.admin.log-length": EVENT_LOG_LENGTH}
+    with dask.config.set(config), _quiet_interrupts():
         # the worker processes start with Ctrl-C ignored: the terminal sends it to the whole process group,
         # and the client alone stops the campaign (each worker would print its KeyboardInterrupt traceback)
         cluster = LocalCluster(
