@@ -289,3 +289,22 @@ def test_an_unreachable_scheduler_is_one_line_and_makes_no_folder(write_spec, tm
     out = cli("run", write_spec(GRID), "--out", tmp_path / "out", "--scheduler", f"tcp://127.0.0.1:{port}")
     assert out.returncode == 1 and f"cannot reach the Dask scheduler at tcp://127.0.0.1:{port}" in _one_line(out)
     assert not (tmp_path / "out").exists()
+
+
+def test_a_script_without_its_main_guard_is_told_so_and_leaves_no_folder(write_spec, tmp_path):
+    spec = write_spec(GRID.replace("points = 3", "points = 2").replace("[0.0, 0.02, 0.5]", "[0.0, 0.5]"))
+    script = tmp_path / "unguarded.py"
+    script.write_text(
+        "from auvcosim.campaign import run_campaign\n"
+        "from auvcosim.campaign.engine import ClusterError\n"
+        "try:\n"
+        f"    run_campaign({str(spec)!r}, {str(tmp_path / 'out')!r}, workers=1)\n"
+        "except ClusterError as exc:\n"
+        "    print('refused:', exc)\n",
+        "utf-8",
+    )
+    env = dict(os.environ, PYTHONPATH=str(ROOT / "src") + os.pathsep + os.environ.get("PYTHONPATH", ""))
+    out = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, env=env, timeout=600)
+    assert "refused: the embedded cluster's worker processes did not start" in out.stdout, out.stdout + out.stderr
+    assert 'if __name__ == "__main__":' in out.stdout
+    assert not (tmp_path / "out").exists()

@@ -481,13 +481,19 @@ def _client(workers: int | None, scheduler: str | None, retries: int, log):
     with dask.config.set(config), _quiet_interrupts():
         # the worker processes start with Ctrl-C ignored: the terminal sends it to the whole process group,
         # and the client alone stops the campaign (each worker would print its KeyboardInterrupt traceback)
-        cluster = LocalCluster(
-            n_workers=n,
-            threads_per_worker=1,
-            processes=True,
-            dashboard_address=":0",
-            silence_logs=logging.CRITICAL,  # a retried run host is logged as an error; rows say it all
-        )
+        try:
+            cluster = LocalCluster(
+                n_workers=n,
+                threads_per_worker=1,
+                processes=True,
+                dashboard_address=":0",
+                silence_logs=logging.CRITICAL,  # a retried run host is logged as an error; rows say it all
+            )
+        except RuntimeError as exc:  # "Nanny failed to start": mostly a script without its __main__ guard
+            raise ClusterError(
+                f"the embedded cluster's worker processes did not start ({exc}); a script that calls run_campaign "
+                'needs `if __name__ == "__main__":` around it, since each worker process imports the script again'
+            ) from None
     with dask.config.set({"distributed.scheduler.allowed-failures": retries}):
         client = Client(cluster)
         try:
@@ -610,9 +616,6 @@ def run_campaign(
         )
     prep = prepare(spec)  # every check before anything is made
     kwargs = {} if part_rows is None else {"part_rows": part_rows}
-    if scheduler is not None and not (folder / "campaign.json").exists():
-        with _connect(scheduler):  # reachable before a new folder is made
-            pass
     made = not folder.exists()
     folder.mkdir(parents=True, exist_ok=True)
     try:
@@ -623,18 +626,34 @@ def run_campaign(
                 (folder / ".lock").unlink(missing_ok=True)
                 folder.rmdir()
         raise
-    with lock:
-        fresh = not (folder / "campaign.json").exists()
-        store = ResultStore(
-            folder, prep["manifest"], spec_text=text, samples=samples_arrow(spec, prep["table"]), log=log, **kwargs
-        )
-        table = prep["table"] if fresh else _table_from_store(folder, spec)
-        if not fresh and store.manifest.get("samples_sha256") != table_sha256(table):
-            raise DamagedStore(
-                f"{folder / 'samples.parquet'}: does not match the manifest's sample-table hash; the folder is damaged"
+    try:
+        with lock:
+            if not (folder / "campaign.json").exists():
+                # a new folder: the cluster first, so that one whose workers cannot start leaves no folder behind
+                with _client(workers, scheduler, spec.run.retries, log) as client:
+                    store = ResultStore(
+                        folder, prep["manifest"], spec_text=text, samples=samples_arrow(spec, prep["table"]), log=log,
+                        **kwargs,
+                    )  # fmt: skip
+                    return _run(spec, prep, prep["table"], store, folder, contextlib.nullcontext(client), scheduler,
+                                runner, progress, log)  # fmt: skip
+            store = ResultStore(
+                folder, prep["manifest"], spec_text=text, samples=samples_arrow(spec, prep["table"]), log=log, **kwargs
             )
-        return _run(spec, prep, table, store, folder, workers=workers, scheduler=scheduler, runner=runner,
-                    progress=progress, log=log)  # fmt: skip
+            table = _table_from_store(folder, spec)
+            if store.manifest.get("samples_sha256") != table_sha256(table):
+                raise DamagedStore(
+                    f"{folder / 'samples.parquet'}: does not match the manifest's sample-table hash; the folder is "
+                    "damaged"
+                )
+            return _run(spec, prep, table, store, folder, _client(workers, scheduler, spec.run.retries, log),
+                        scheduler, runner, progress, log)  # fmt: skip
+    except BaseException:
+        if made and not (folder / "campaign.json").exists():  # nothing of the campaign was made: leave no folder
+            with contextlib.suppress(OSError):
+                (folder / ".lock").unlink(missing_ok=True)
+                folder.rmdir()
+        raise
 
 
 def load_checked_spec(path, **kwargs) -> Spec:
@@ -704,7 +723,8 @@ def _check_scheduler_address(address: str) -> None:
         raise ValueError(f"--scheduler {address!r}: not a Dask scheduler address; e.g. tcp://host:8786")
 
 
-def _run(spec, prep, table, store, folder, *, workers, scheduler, runner, progress, log) -> CampaignSummary:
+def _run(spec, prep, table, store, folder, connect, scheduler, runner, progress, log) -> CampaignSummary:
+    """Run the missing pairs of ``store`` on the cluster ``connect`` (a context manager giving a Dask client)."""
     from distributed import wait
 
     from .runhost import START_TIMEOUT, RunEnvironmentError, RunHostDied
@@ -729,7 +749,7 @@ def _run(spec, prep, table, store, folder, *, workers, scheduler, runner, progre
     pending = iter_tasks(spec, prep, table, store.missing(), runs_dir)  # lazily: memory flat in the runs
     t0 = time.monotonic()
     enabled = sys.stderr.isatty() if progress is None else progress
-    with _client(workers, scheduler, spec.run.retries, log) as client:
+    with connect as client:
         dash = getattr(client, "dashboard_link", None)
         summary["dashboard"] = dash
         log(f"Dask dashboard: {dash}" if dash else "Dask dashboard: not available")
