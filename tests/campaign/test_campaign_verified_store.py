@@ -285,3 +285,26 @@ def test_a_reader_during_a_run_never_sees_damage_nor_loses_rows(tmp_path):
         reader.join()
     assert not errors, errors[:3]
     assert len(seen) > 5 and seen == sorted(seen) and len(read_results(folder)) == 400
+
+
+def test_a_folder_of_an_earlier_version_is_read_and_its_parts_get_checksums(tmp_path):
+    folder = tmp_path / "old"
+    (folder / "results").mkdir(parents=True)
+    old = {k: v for k, v in MANIFEST.items()}
+    (folder / "campaign.json").write_text(json.dumps(dict(old, store_format=1)))  # no checksums at all
+    pq.write_table(SAMPLES, folder / "samples.parquet")
+    pq.write_table(_rows((0, "a"), (1, "b")), folder / "results" / "part-20240101T000000-1-00000.parquet")
+    (folder / "results" / "_journal-20240101T000000-1-00001.jsonl").write_text(json.dumps(row(2, "a")) + "\n")
+    assert len(read_results(folder)) == 3 and len(read_samples(folder)) == 4
+    notes = []
+    ResultStore(folder, MANIFEST, samples=SAMPLES, log=notes.append).close()
+    assert any("earlier version" in n for n in notes)
+    manifest = json.loads((folder / "campaign.json").read_text())
+    assert manifest["store_format"] == 2 and len(manifest["parts"]) == 2 and "samples.parquet" in manifest["files"]
+    assert len(read_results(folder)) == 3
+    part = parts(folder)[0]
+    data = bytearray(part.read_bytes())
+    data[50] ^= 0x04
+    part.write_bytes(bytes(data))
+    with pytest.raises(DamagedStore, match="does not match its SHA-256"):
+        read_results(folder)
