@@ -308,3 +308,11 @@ def test_a_folder_of_an_earlier_version_is_read_and_its_parts_get_checksums(tmp_
     part.write_bytes(bytes(data))
     with pytest.raises(DamagedStore, match="does not match its SHA-256"):
         read_results(folder)
+
+
+def test_repair_says_what_to_do_with_a_damaged_samples_table(tmp_path):
+    folder = filled(tmp_path / "c")
+    (folder / "samples.parquet").write_bytes(b"PAR1 not really")
+    with pytest.raises(DamagedStore, match="samples.parquet: does not match .*writes it again from the design"):
+        repair(folder, log=lambda s: None)
+    assert (folder / "samples.parquet").exists() and len(read_results(folder)) == 7  # the rows are untouched

@@ -743,7 +743,7 @@ def repair(folder: str | os.PathLike, log=print) -> list[Path]:
     """Move every damaged part and journal of ``folder`` into ``folder/quarantine`` (the caller holds the lock).
 
     Their (sample, variant) pairs have no row afterwards, so the next ``campaign run`` redoes them.
-    A damaged manifest or ``samples.parquet`` is not moved: the message says what to do.
+    A damaged manifest or ``samples.parquet`` is not moved: :class:`DamagedStore` says what to do.
 
     Returns
     -------
@@ -768,14 +768,11 @@ def repair(folder: str | os.PathLike, log=print) -> list[Path]:
             log(f"{path.relative_to(folder)}: {reason}; moved to {dest.relative_to(folder)}")
             moved.append(dest)
         _write_manifest(folder, manifest)
-    try:
-        read_samples(folder)
-    except DamagedStore as exc:
-        log(str(exc))
     if not moved:
         log(f"{folder}: every results file verified; nothing to repair")
     else:
         log(f"{folder}: {len(moved)} files quarantined; the next `auvcosim campaign run` redoes their runs")
+    read_samples(folder)  # DamagedStore if the sample table is damaged too: not a file to quarantine
     return moved
 
 
