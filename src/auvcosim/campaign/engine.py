@@ -762,6 +762,7 @@ def _run(spec, prep, table, store, folder, connect, scheduler, runner, progress,
         resubmitted: dict[str, int] = {}  # base key in flight -> resubmissions
         bad_workers: set[str] = set()  # workers whose environment failed a run
         retry: deque = deque()  # tasks to submit again (environment faults), before new ones
+        restricted: dict[str, list[str]] = {}  # Dask key in flight -> the workers it may run on
         nthreads = max(1, sum(client.nthreads().values()))
         stall_after = spec.run.timeout + START_TIMEOUT + STALL_MARGIN
 
@@ -790,6 +791,21 @@ def _run(spec, prep, table, store, folder, connect, scheduler, runner, progress,
             )
             in_flight[dask_key] = (fut, task)
             flying.add(task["key"])
+            if restrict:
+                restricted[dask_key] = list(restrict["workers"])
+
+        def resubmit_orphans():
+            # a task kept off the faulty workers waits for the ones it may use: if they are all gone, it goes
+            # to those left (or the campaign stops when only faulty ones are left)
+            alive = set(client.nthreads())
+            for dask_key, allowed in list(restricted.items()):
+                entry = in_flight.get(dask_key)
+                if entry is None:
+                    del restricted[dask_key]
+                elif not alive.intersection(allowed) and not entry[0].done():
+                    del restricted[dask_key], in_flight[dask_key]
+                    entry[0].cancel()
+                    submit(entry[1], f"{dask_key}-moved")
 
         def submit_more():
             while len(in_flight) < WINDOW_PER_THREAD * nthreads + 2:
@@ -894,6 +910,7 @@ def _run(spec, prep, table, store, folder, connect, scheduler, runner, progress,
                         collect(fut, entry[1])
                 if not finished:
                     check_stalls()
+                    resubmit_orphans()
                 if summary["ran"] and summary["ran"] % 50 == 0:
                     nthreads = max(1, sum(client.nthreads().values()))
                 submit_more()
