@@ -422,8 +422,9 @@ def _campaign_errors(exc, folder):
     return None
 
 
-class _Terminated(Exception):
-    """SIGTERM, raised in the main thread to stop a campaign as Ctrl-C does."""
+class _Terminated(KeyboardInterrupt):
+    """SIGTERM, raised in the main thread to stop a campaign exactly as Ctrl-C does (a KeyboardInterrupt:
+    code that handles other exceptions lets it through)."""
 
 
 def _sigterm_as_interrupt():
@@ -451,7 +452,7 @@ def cmd_campaign_run(args):
             max_runs=args.max_runs,
             log=print,
         )
-    except (KeyboardInterrupt, _Terminated) as exc:
+    except KeyboardInterrupt as exc:
         status = 143 if isinstance(exc, _Terminated) else 130
         print(f"auvcosim: interrupted; the finished runs are in {args.out}; the same command resumes", file=sys.stderr)
         return status
