@@ -44,21 +44,34 @@ import sys
 import time
 import zipfile
 from collections import deque
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
 from distributed import WorkerPlugin
 
 from .design import SampleTable, applied_parameters, sample_table, table_sha256
-from .spec import Spec, SpecError, check_against_system, load_spec, nominal_value, variant_set
-from .store import ResultStore, read_manifest, read_samples
+from .spec import (
+    MAX_RUNS,
+    Spec,
+    SpecError,
+    _q,
+    check_against_system,
+    load_spec,
+    nominal_value,
+    read_spec_text,
+    variant_set,
+)
+from .store import DamagedStore, ResultStore, StoreError, read_samples
 
 __all__ = [
     "run_campaign",
     "CampaignSummary",
     "prepare",
     "make_tasks",
+    "iter_tasks",
+    "EnvironmentFault",
+    "ClusterError",
     "system_bytes",
     "SystemPlugin",
     "execute_task",
@@ -68,6 +81,8 @@ __all__ = [
 DEFAULT_RUNNER = "auvcosim.campaign.worker:make_runner"
 WINDOW_PER_THREAD = 4  # tasks queued per worker thread; assumed: keeps workers busy, client and scheduler light
 POLL_SECONDS = 10.0  # s between checks for lost tasks while nothing finishes
+EVENT_LOG_LENGTH = 1000  # events kept per topic by the embedded scheduler (Dask's default 10000: ~14 MB of run starts)
+ENV_RETRIES = 3  # workers a run may go to after faults of their environment before the campaign stops
 STALL_MARGIN = 120.0  # s; assumed: scheduling and transfer delays of a loaded cluster stay far below
 _HOSTS: dict[str, Any] = {}  # per worker process: system hash -> RunHost
 _SYSTEMS: dict[str, Path] = {}  # per worker process: system hash -> local .ssp copy
@@ -78,13 +93,30 @@ _SYSTEMS: dict[str, Path] = {}  # per worker process: system hash -> local .ssp 
 
 def system_bytes(path: Path) -> bytes:
     """The .ssp's bytes, or a deterministic .ssp zipped from an SSD folder."""
+    from auvcosim.master.limits import ENV_MAX_EXTRACT_BYTES, Limits
+
     path = Path(path)
+    cap = Limits.from_env().max_extract_bytes
+
+    def too_large(size: int) -> SpecError:
+        return SpecError(
+            [
+                f"system.path: {str(path)!r} is {size} bytes, over the {cap}-byte limit of a system "
+                f"({ENV_MAX_EXTRACT_BYTES}); not read"
+            ]  # fmt: skip
+        )
+
     if path.is_file() and path.suffix.lower() == ".ssp":
+        if path.stat().st_size > cap:
+            raise too_large(path.stat().st_size)
         return path.read_bytes()
     if path.is_dir() and (path / "SystemStructure.ssd").is_file():
+        files = sorted(p for p in path.rglob("*") if p.is_file())
+        if sum(f.stat().st_size for f in files) > cap:
+            raise too_large(sum(f.stat().st_size for f in files))
         buf = io.BytesIO()
         with zipfile.ZipFile(buf, "w", zipfile.ZIP_DEFLATED) as z:
-            for f in sorted(p for p in path.rglob("*") if p.is_file()):
+            for f in files:
                 info = zipfile.ZipInfo(f.relative_to(path).as_posix(), date_time=(1980, 1, 1, 0, 0, 0))
                 info.external_attr = 0o644 << 16
                 z.writestr(info, f.read_bytes(), zipfile.ZIP_DEFLATED)
@@ -107,15 +139,23 @@ class SystemPlugin(WorkerPlugin):
         Its hash (names the plugin and the worker's copy).
     runner : str
         ``module:function`` building the run function in the run host.
+    embedded : bool
+        The workers are the client's own (embedded cluster): they ignore Ctrl-C, which is the client's to handle.
     """
 
-    def __init__(self, data: bytes, sha256: str, runner: str = DEFAULT_RUNNER):
+    def __init__(self, data: bytes, sha256: str, runner: str = DEFAULT_RUNNER, embedded: bool = False):
         self.data = data
         self.sha256 = sha256
         self.runner = runner
+        self.embedded = embedded
         self.name = f"auvcosim-system-{sha256[:16]}"
 
     def setup(self, worker) -> None:
+        if self.embedded:  # a worker of the embedded cluster restarted by its nanny: Ctrl-C is the client's
+            import signal
+
+            with contextlib.suppress(ValueError):  # only possible in the process's main thread
+                signal.signal(signal.SIGINT, signal.SIG_IGN)
         folder = Path(worker.local_directory) / self.name
         folder.mkdir(parents=True, exist_ok=True)
         path = folder / "system.ssp"
@@ -141,6 +181,15 @@ def _worker_label() -> str:
         return f"{socket.gethostname()} (pid {os.getpid()})"
 
 
+def _worker_address() -> str:
+    try:
+        from distributed import get_worker
+
+        return str(get_worker().address)
+    except (ImportError, ValueError):
+        return f"{socket.gethostname()} (pid {os.getpid()})"
+
+
 def execute_task(task: dict, runner: str = DEFAULT_RUNNER) -> dict:
     """Run one task in this worker's run host; the result row (without sample/variant columns filled by the client).
 
@@ -149,7 +198,7 @@ def execute_task(task: dict, runner: str = DEFAULT_RUNNER) -> dict:
     RunHostDied
         If the run host died during the run (Dask retries the task).
     """
-    from .runhost import RunHost
+    from .runhost import RunEnvironmentError, RunHost, RunHostError
 
     t0 = time.perf_counter()
     sha = task["system_sha256"]
@@ -162,12 +211,20 @@ def execute_task(task: dict, runner: str = DEFAULT_RUNNER) -> dict:
     host = _HOSTS.get(sha)
     if host is None:
         path = _SYSTEMS.get(sha)
-        if path is None:
-            raise RuntimeError(f"the system {sha[:12]} has not reached this worker (plugin missing)")
+        if path is None or not path.is_file():
+            lost = f"the system {sha[:12]} is not on this worker (its local folder was lost)"
+            raise RunEnvironmentError(lost, _worker_address())
         log = path.parent / f"runhost-{os.getpid()}.log"
         host = RunHost(runner, {"system": str(path), "temp_dir": str(path.parent)}, log_path=log)
         _HOSTS[sha] = host
-    out = host.run(task["run"], task["timeout"])
+    try:
+        out = host.run(task["run"], task["timeout"])
+    except RunEnvironmentError as exc:
+        raise RunEnvironmentError(str(exc.args[0]), _worker_address()) from None
+    except RunHostError as exc:  # the system was checked by the client: a worker that cannot load it is at fault
+        raise RunEnvironmentError(str(exc), _worker_address()) from None
+    except OSError as exc:  # starting the run host, its log file
+        raise RunEnvironmentError(f"{type(exc).__name__}: {exc}", _worker_address()) from None
     return {
         "metrics": out.get("metrics", {}),
         "status": out["status"],
@@ -222,13 +279,22 @@ def prepare(spec: Spec, *, temp_dir=None) -> dict:
     try:
         system = load_system(spec.system, spec.parameter_set, temp_dir=temp_dir)
     except InvalidSystemError as exc:
-        raise SpecError(
-            [f"system.path: {p}" for p in exc.problems], str(spec.source) if spec.source else None
-        ) from None
-    check_against_system(spec, system)
+        system = None
+        if spec.parameter_set is not None:  # perhaps only the set is wrong: the checks below say so, with a hint
+            with contextlib.suppress(InvalidSystemError):
+                system = load_system(spec.system, None, temp_dir=temp_dir)
+        if system is None:
+            raise SpecError(
+                [f"system.path: {p}" for p in exc.problems], str(spec.source) if spec.source else None
+            ) from None
+    assert system is not None
+    problems: list[str] = []
+    try:
+        check_against_system(spec, system)
+    except SpecError as exc:
+        problems += exc.problems
     start = spec.run.start_time if spec.run.start_time is not None else system.default_experiment.start
     stop = spec.run.stop_time if spec.run.stop_time is not None else system.default_experiment.stop
-    problems = []
     if stop is None:
         problems.append("run.stop_time: is required (the system's ssd:DefaultExperiment gives none)")
     elif spec.metrics.settle_time >= stop:
@@ -237,21 +303,41 @@ def prepare(spec: Spec, *, temp_dir=None) -> dict:
             "max |e| after it would cover nothing"
         )
     settings = {}
+    checked: dict[tuple, list[str]] = {}
     for v in spec.variants:
         step = v.step if v.step is not None else (spec.run.step if spec.run.step is not None else system.base_step)
         if step is None:
             problems.append(f"variants.{v.name}.step: is required (neither run.step nor the system gives a step)")
         vset = variant_set(spec, v, system)
+        algorithm = v.algorithm or spec.run.algorithm
         settings[v.name] = {
             "start_time": start,
             "stop_time": stop,
             "step": step,
-            "algorithm": v.algorithm or spec.run.algorithm,
+            "algorithm": algorithm,
             "parameter_set": vset,
             "nominals": {
                 p.name: nominal_value(system, vset, p.name) for p in spec.parameters if p.distribution.relative
             },
         }
+        if stop is None or step is None or (vset is not None and vset not in system.parameter_sets):
+            continue
+        # the master's own pre-flight of this variant's run (steps, horizon, output interval, max steps)
+        options: dict[str, Any] = dict(
+            parameter_set=vset, algorithm=algorithm, start_time=start, stop_time=stop, step_size=step
+        )
+        if spec.record is not None:
+            options.update(output_interval=spec.record.interval, record=list(spec.record.signals))
+        key = tuple(sorted((k, repr(x)) for k, x in options.items()))
+        if key not in checked:
+            try:
+                load_system(spec.system, temp_dir=temp_dir, **options)
+                checked[key] = []
+            except InvalidSystemError as exc:
+                checked[key] = list(exc.problems)
+            except ValueError as exc:
+                checked[key] = [str(exc)]
+        problems += [f"variants.{_q(v.name)}: the run is refused: {p}" for p in checked[key]]
     if problems:
         raise SpecError(problems, str(spec.source) if spec.source else None)
     table = sample_table(spec)
@@ -288,7 +374,7 @@ def _versions() -> dict:
 
 
 def samples_arrow(spec: Spec, table: SampleTable):
-    """The sample table as an Arrow table (``sample``, values, ``unit:<name>``)."""
+    """The sample table as an Arrow table (``sample``, values, ``u:<name>``: the design's coordinate in [0, 1])."""
     import numpy as np
     import pyarrow as pa
 
@@ -296,7 +382,7 @@ def samples_arrow(spec: Spec, table: SampleTable):
     for n, v in zip(table.names, table.values):
         cols[n] = pa.array(v)
     for j, n in enumerate(table.names):
-        cols[f"unit:{n}"] = pa.array(table.unit[:, j])
+        cols[f"u:{n}"] = pa.array(table.unit[:, j])
     return pa.table(cols)
 
 
@@ -305,56 +391,57 @@ def _table_from_store(folder: Path, spec: Spec) -> SampleTable:
 
     df = read_samples(folder)
     names = spec.parameter_names()
-    unit = np.ascontiguousarray(df[[f"unit:{n}" for n in names]].to_numpy(dtype=np.float64)).reshape(
+    prefix = "u:" if all(f"u:{n}" in df.columns for n in names) else "unit:"  # "unit:" of earlier versions
+    unit = np.ascontiguousarray(df[[f"{prefix}{n}" for n in names]].to_numpy(dtype=np.float64)).reshape(
         len(df), len(names)
     )
     return SampleTable(names, unit, [df[n].to_numpy() for n in names])
 
 
-def make_tasks(
-    spec: Spec, prep: dict, table: SampleTable, missing: list[tuple[int, str]], runs_dir: Path | None = None
-) -> list[dict]:
-    """One task per missing (sample, variant): everything the worker needs, nothing more.
+def make_tasks(spec: Spec, prep: dict, table: SampleTable, missing, runs_dir: Path | None = None) -> list[dict]:
+    """The list of :func:`iter_tasks`."""
+    return list(iter_tasks(spec, prep, table, missing, runs_dir))
+
+
+def iter_tasks(spec: Spec, prep: dict, table: SampleTable, missing, runs_dir: Path | None = None) -> Iterator[dict]:
+    """One task per missing (sample, variant), made when asked for: everything the worker needs, nothing more.
 
     With ``spec.record``, each task also asks for a CSV ``runs_dir/<variant>/<sample>.csv``.
     """
     settings = prep["manifest"]["settings"]
     columns = spec.metrics.columns()
     kwargs = spec.metrics.observer_kwargs()
-    tasks = []
     for s, vname in missing:
         variant = spec.variant(vname)
         st = settings[vname]
         sampled = applied_parameters(spec, table.row(s), st["nominals"])
         params = dict(variant.parameters)
         params.update(sampled)
-        tasks.append(
-            {
-                "key": f"auvcosim-{prep['manifest']['spec_sha256'][:8]}-s{s}-{vname}",
-                "sample": s,
-                "variant": vname,
-                "sampled": sampled,
-                "system_sha256": prep["system_sha256"],
-                "timeout": spec.run.timeout,
-                "run": {
-                    "parameter_set": st["parameter_set"],
-                    "parameters": params,
-                    "start_time": st["start_time"],
-                    "stop_time": st["stop_time"],
-                    "step": st["step"],
-                    "algorithm": st["algorithm"],
-                    "metrics": kwargs,
-                    "columns": columns,
-                },
-            }
-        )
+        task = {
+            "key": f"auvcosim-{prep['manifest']['spec_sha256'][:8]}-s{s}-{vname}",
+            "sample": s,
+            "variant": vname,
+            "sampled": sampled,
+            "system_sha256": prep["system_sha256"],
+            "timeout": spec.run.timeout,
+            "run": {
+                "parameter_set": st["parameter_set"],
+                "parameters": params,
+                "start_time": st["start_time"],
+                "stop_time": st["stop_time"],
+                "step": st["step"],
+                "algorithm": st["algorithm"],
+                "metrics": kwargs,
+                "columns": columns,
+            },
+        }
         if spec.record is not None and runs_dir is not None:
-            tasks[-1]["run"].update(
+            task["run"].update(
                 record=list(spec.record.signals),
                 output_interval=spec.record.interval,
                 output_csv=str((runs_dir / vname / f"{s}.csv").resolve()),
             )
-    return tasks
+        yield task
 
 
 def _row(task: dict, out: dict, attempts: int) -> dict:
@@ -385,27 +472,50 @@ def _client(workers: int | None, scheduler: str | None, retries: int, log):
     from distributed import Client, LocalCluster
 
     if scheduler:
-        client = Client(scheduler, timeout="30s")
-        try:
+        with _connect(scheduler) as client:
             yield client
-        finally:
-            client.close()
         return
     n = workers or os.cpu_count() or 1
+    # the scheduler lives in this process: its per-topic event logs (one run-start event per run) are kept short
+    config = {"distributed.scheduler.allowed-failures": retries, "distributed.admin.log-length": EVENT_LOG_LENGTH}
+    with dask.config.set(config), _quiet_interrupts():
+        # the worker processes start with Ctrl-C ignored: the terminal sends it to the whole process group,
+        # and the client alone stops the campaign (each worker would print its KeyboardInterrupt traceback)
+        try:
+            cluster = LocalCluster(
+                n_workers=n,
+                threads_per_worker=1,
+                processes=True,
+                dashboard_address=":0",
+                silence_logs=logging.CRITICAL,  # a retried run host is logged as an error; rows say it all
+            )
+        except RuntimeError as exc:  # "Nanny failed to start": mostly a script without its __main__ guard
+            raise ClusterError(
+                f"the embedded cluster's worker processes did not start ({exc}); a script that calls run_campaign "
+                'needs `if __name__ == "__main__":` around it, since each worker process imports the script again'
+            ) from None
     with dask.config.set({"distributed.scheduler.allowed-failures": retries}):
-        cluster = LocalCluster(
-            n_workers=n,
-            threads_per_worker=1,
-            processes=True,
-            dashboard_address=":0",
-            silence_logs=logging.CRITICAL,  # a retried run host is logged as an error; rows say it all
-        )
         client = Client(cluster)
         try:
             yield client
         finally:
             client.close()
             cluster.close()
+
+
+@contextlib.contextmanager
+def _quiet_interrupts():
+    import signal
+    import threading
+
+    if threading.current_thread() is not threading.main_thread():
+        yield
+        return
+    previous = signal.signal(signal.SIGINT, signal.SIG_IGN)
+    try:
+        yield
+    finally:
+        signal.signal(signal.SIGINT, previous)
 
 
 def _progress(total: int, initial: int, enabled: bool):
@@ -434,6 +544,7 @@ def run_campaign(
     progress: bool | None = None,
     log: Callable[[str], None] = print,
     part_rows: int | None = None,
+    max_runs: int | None = None,
 ) -> CampaignSummary:
     """Run (or resume) a campaign into ``out``.
 
@@ -459,6 +570,8 @@ def run_campaign(
         Receives status lines (dashboard address, counts).
     part_rows : int, optional
         Rows per Parquet part.
+    max_runs : int, optional
+        Largest number of runs (samples x variants) accepted (default :data:`auvcosim.campaign.spec.MAX_RUNS`).
 
     Returns
     -------
@@ -469,102 +582,284 @@ def run_campaign(
     SpecError
         For a bad spec (before anything runs).
     StoreError
-        For an output folder that holds another campaign.
+        For an output folder that holds another campaign, or is a file.
+    DamagedStore
+        For a folder whose files fail verification (``auvcosim campaign repair DIR``).
+    FolderLocked
+        If another client is using the folder.
+    EnvironmentFault
+        If the workers' environment keeps failing runs (nothing is recorded for those runs).
     """
-    from distributed import wait
-
-    from .runhost import START_TIMEOUT, RunHostDied, RunHostError
+    from .lock import FolderLock
 
     if workers is not None and scheduler is not None:
         raise ValueError("give either workers (embedded cluster) or scheduler (existing cluster), not both")
     if workers is not None and workers < 1:
         raise ValueError(f"workers = {workers}: must be >= 1")
+    if scheduler is not None:
+        _check_scheduler_address(scheduler)
+    folder = Path(out)
+    if folder.exists() and not folder.is_dir():
+        raise StoreError(f"{folder}: exists and is not a folder; give a new or empty folder, or a campaign folder")
     text = None
     if not isinstance(spec, Spec):
-        text = Path(spec).read_text("utf-8") if Path(spec).is_file() else None
-        spec = load_spec(spec, samples=samples, stop_time=stop_time)
+        path = Path(spec)
+        spec = load_checked_spec(path, samples=samples, stop_time=stop_time, max_runs=max_runs or MAX_RUNS)
+        text = read_spec_text(path)
     elif samples is not None or stop_time is not None:
         raise ValueError("samples/stop_time overrides need a spec file; pass them to load_spec")
-    folder = Path(out)
-    prep = prepare(spec)
+    elif len(spec.variants) * spec.design.samples > (max_runs or MAX_RUNS):
+        n = spec.design.samples * len(spec.variants)
+        raise SpecError(
+            [f"design.samples: {n} runs, over the limit of {max_runs or MAX_RUNS} runs of a campaign (max_runs=)"],
+            str(spec.source) if spec.source else None,
+        )
+    prep = prepare(spec)  # every check before anything is made
     kwargs = {} if part_rows is None else {"part_rows": part_rows}
-    fresh = not (folder / "campaign.json").exists()
-    store = ResultStore(
-        folder,
-        prep["manifest"],
-        spec_text=text,
-        samples=samples_arrow(spec, prep["table"]) if fresh else None,
-        **kwargs,
-    )
-    table = prep["table"] if fresh else _table_from_store(folder, spec)
-    if not fresh and read_manifest(folder).get("samples_sha256") != table_sha256(table):
-        raise RuntimeError(f"{folder}: samples.parquet does not match the manifest's hash; the folder is damaged")
+    made = not folder.exists()
+    folder.mkdir(parents=True, exist_ok=True)
+    try:
+        lock = FolderLock(folder, "campaign run")
+    except BaseException:
+        if made:
+            with contextlib.suppress(OSError):
+                (folder / ".lock").unlink(missing_ok=True)
+                folder.rmdir()
+        raise
+    try:
+        with lock:
+            if not (folder / "campaign.json").exists():
+                # a new folder: the cluster first, so that one whose workers cannot start leaves no folder behind
+                with _client(workers, scheduler, spec.run.retries, log) as client:
+                    store = ResultStore(
+                        folder, prep["manifest"], spec_text=text, samples=samples_arrow(spec, prep["table"]), log=log,
+                        **kwargs,
+                    )  # fmt: skip
+                    return _run(spec, prep, prep["table"], store, folder, contextlib.nullcontext(client), scheduler,
+                                runner, progress, log)  # fmt: skip
+            store = ResultStore(
+                folder, prep["manifest"], spec_text=text, samples=samples_arrow(spec, prep["table"]), log=log, **kwargs
+            )
+            table = _table_from_store(folder, spec)
+            if store.manifest.get("samples_sha256") != table_sha256(table):
+                raise DamagedStore(
+                    f"{folder / 'samples.parquet'}: does not match the manifest's sample-table hash; the folder is "
+                    "damaged"
+                )
+            return _run(spec, prep, table, store, folder, _client(workers, scheduler, spec.run.retries, log),
+                        scheduler, runner, progress, log)  # fmt: skip
+    except BaseException:
+        if made and not (folder / "campaign.json").exists():  # nothing of the campaign was made: leave no folder
+            with contextlib.suppress(OSError):
+                (folder / ".lock").unlink(missing_ok=True)
+                folder.rmdir()
+        raise
+
+
+def load_checked_spec(path, **kwargs) -> Spec:
+    """:func:`load_spec`; when it refuses the spec, what could be read is checked against the system too.
+
+    So a spec's problems of both kinds (its fields, their meaning for the system) come in one list.
+    """
+    try:
+        return load_spec(path, **kwargs)
+    except SpecError as exc:
+        partial = exc.partial
+        if partial is None:
+            raise
+        extra: list[str] = []
+        try:
+            system_bytes(partial.system)  # its size is checked before anything reads it
+            from auvcosim.master import InvalidSystemError, load_system
+
+            try:
+                system = load_system(partial.system, None)
+            except InvalidSystemError as err:
+                extra = [f"system.path: {p}" for p in err.problems]
+            else:
+                check_against_system(partial, system)
+        except SpecError as err:
+            extra = err.problems
+        except (OSError, ValueError) as err:
+            extra = [f"system.path: cannot be checked ({err})"]
+        raise SpecError(exc.problems + [p for p in extra if p not in exc.problems], exc.source) from None
+
+
+class ClusterError(RuntimeError):
+    """The Dask scheduler given cannot be reached."""
+
+
+@contextlib.contextmanager
+def _connect(scheduler: str):
+    from distributed import Client
+
+    try:
+        client = Client(scheduler, timeout="30s")
+    except (OSError, TimeoutError) as exc:
+        raise ClusterError(f"cannot reach the Dask scheduler at {scheduler} ({type(exc).__name__}: {exc})") from None
+    try:
+        yield client
+    finally:
+        client.close()
+
+
+class EnvironmentFault(RuntimeError):
+    """The workers' environment keeps failing runs (full disk, I/O errors, permissions): the campaign stopped."""
+
+
+def _check_scheduler_address(address: str) -> None:
+    from distributed.comm import parse_address
+
+    try:
+        scheme, loc = parse_address(address)
+        from distributed.comm.registry import get_backend
+
+        get_backend(scheme)
+    except (ValueError, TypeError) as exc:
+        raise ValueError(
+            f"--scheduler {address!r}: not a Dask scheduler address ({exc}); e.g. tcp://host:8786"
+        ) from None  # noqa: E501
+    if not loc or (scheme in ("tcp", "tls") and ":" not in loc):
+        raise ValueError(f"--scheduler {address!r}: not a Dask scheduler address; e.g. tcp://host:8786")
+
+
+def _run(spec, prep, table, store, folder, connect, scheduler, runner, progress, log) -> CampaignSummary:
+    """Run the missing pairs of ``store`` on the cluster ``connect`` (a context manager giving a Dask client)."""
+    from distributed import wait
+
+    from .runhost import START_TIMEOUT, RunEnvironmentError, RunHostDied
+
     variants = [v.name for v in spec.variants]
-    done = store.done()
-    missing = [(s, v) for s in range(len(table)) for v in variants if (s, v) not in done]
+    n_done = store.n_done()
     total = len(table) * len(variants)
-    summary = CampaignSummary(folder=str(folder), total=total, already=len(done), ran=0, ok=0, diverged=0, failed=0)
-    if not missing:
+    summary = CampaignSummary(folder=str(folder), total=total, already=n_done, ran=0, ok=0, diverged=0, failed=0)
+    if n_done == total:
         log(f"{folder}: all {total} runs are already there")
         store.close()
         summary.update(seconds=0.0, dashboard=None)
         return summary
     log(
         f"campaign '{spec.name}': {len(table)} samples x {len(variants)} variants = {total} runs"
-        + (f", {len(done)} already done, {len(missing)} to run" if done else "")
+        + (f", {n_done} already done, {total - n_done} to run" if n_done else "")
     )
     runs_dir = folder / "runs"
     if spec.record is not None:
         for v in variants:
             (runs_dir / v).mkdir(parents=True, exist_ok=True)
-    tasks = make_tasks(spec, prep, table, missing, runs_dir)
+    pending = iter_tasks(spec, prep, table, store.missing(), runs_dir)  # lazily: memory flat in the runs
     t0 = time.monotonic()
     enabled = sys.stderr.isatty() if progress is None else progress
-    with _client(workers, scheduler, spec.run.retries, log) as client:
+    with connect as client:
         dash = getattr(client, "dashboard_link", None)
         summary["dashboard"] = dash
         log(f"Dask dashboard: {dash}" if dash else "Dask dashboard: not available")
-        plugin = SystemPlugin(prep["bytes"], prep["system_sha256"], runner)
+        plugin = SystemPlugin(prep["bytes"], prep["system_sha256"], runner, embedded=scheduler is None)
         client.register_plugin(plugin, name=plugin.name)
-        starts: dict[str, int] = {}  # base task key -> run starts reported by workers
-        last_start: dict[str, float] = {}  # base task key -> when it last started (client clock)
-
-        def on_start(event):
-            _, msg = event
-            starts[msg["key"]] = starts.get(msg["key"], 0) + 1
-            last_start[msg["key"]] = time.monotonic()
-
-        client.subscribe_topic("auvcosim-run-start", on_start)
-        pending = deque(tasks)
+        starts: dict[str, int] = {}  # base task key in flight -> run starts reported by workers
+        last_start: dict[str, float] = {}  # base task key in flight -> when it last started (client clock)
         in_flight: dict[str, tuple[Any, dict]] = {}  # Dask key -> (future, task)
-        resubmitted: dict[str, int] = {}
+        flying: set[str] = set()  # base keys of in_flight
+        resubmitted: dict[str, int] = {}  # base key in flight -> resubmissions
+        bad_workers: set[str] = set()  # workers whose environment failed a run
+        retry: deque = deque()  # tasks to submit again (environment faults), before new ones
+        restricted: dict[str, list[str]] = {}  # Dask key in flight -> the workers it may run on
         nthreads = max(1, sum(client.nthreads().values()))
         stall_after = spec.run.timeout + START_TIMEOUT + STALL_MARGIN
 
+        def on_start(event):
+            _, msg = event
+            key = msg.get("key") if isinstance(msg, dict) else None
+            if key in flying:  # late events of finished runs are ignored (nothing grows per finished run)
+                starts[key] = starts.get(key, 0) + 1
+                last_start[key] = time.monotonic()
+
+        client.subscribe_topic("auvcosim-run-start", on_start)
+
         def submit(task, dask_key):
-            fut = client.submit(execute_task, task, runner, key=dask_key, pure=False, retries=spec.run.retries)
+            restrict = {}
+            if bad_workers:
+                good = [w for w in client.nthreads() if w not in bad_workers]
+                if not good:
+                    raise EnvironmentFault(
+                        f"every worker's environment failed a run (last: {task['env_error']}); nothing was recorded "
+                        f"for those runs. Fix the workers (free disk space, permissions) and run the same command: "
+                        f"it resumes"
+                    )
+                restrict = {"workers": good, "allow_other_workers": False}
+            fut = client.submit(
+                execute_task, task, runner, key=dask_key, pure=False, retries=spec.run.retries, **restrict
+            )
             in_flight[dask_key] = (fut, task)
+            flying.add(task["key"])
+            if restrict:
+                restricted[dask_key] = list(restrict["workers"])
+
+        def resubmit_orphans():
+            # a task kept off the faulty workers waits for the ones it may use: if they are all gone, it goes
+            # to those left (or the campaign stops when only faulty ones are left)
+            alive = set(client.nthreads())
+            for dask_key, allowed in list(restricted.items()):
+                entry = in_flight.get(dask_key)
+                if entry is None:
+                    del restricted[dask_key]
+                elif not alive.intersection(allowed) and not entry[0].done():
+                    del restricted[dask_key], in_flight[dask_key]
+                    entry[0].cancel()
+                    submit(entry[1], f"{dask_key}-moved")
 
         def submit_more():
-            while pending and len(in_flight) < WINDOW_PER_THREAD * nthreads + 2:
-                task = pending.popleft()
-                submit(task, task["key"])
+            while len(in_flight) < WINDOW_PER_THREAD * nthreads + 2:
+                if retry:
+                    task, dask_key = retry.popleft()
+                else:
+                    task = next(pending, None)
+                    if task is None:
+                        return
+                    dask_key = task["key"]
+                submit(task, dask_key)
+
+        def forget(task):
+            key = task["key"]
+            flying.discard(key)
+            starts.pop(key, None)
+            last_start.pop(key, None)
+            resubmitted.pop(key, None)
 
         def store_row(task, out_row, attempts):
             store.append(_row(task, out_row, attempts))
+            forget(task)
             summary["ran"] += 1
             summary[out_row["status"]] += 1
             bar.update(1)
             bar.set_postfix(failed=summary["failed"], diverged=summary["diverged"], refresh=False)
 
+        def environment_fault(task, exc):
+            # not a result: the run goes to another worker; a run failed so by ENV_RETRIES workers stops it all
+            where = str(exc.args[1]) if len(exc.args) > 1 else ""
+            if where:
+                bad_workers.add(where)
+            n = task.get("env_faults", 0) + 1
+            task = dict(task, env_faults=n, env_error=f"{exc.args[0]} on {where or 'a worker'}")
+            if n > ENV_RETRIES:
+                raise EnvironmentFault(
+                    f"the run (sample {task['sample']}, variant {task['variant']}) failed {n} times for faults of the "
+                    f"workers' environment, not of the run (last: {task['env_error']}); nothing was recorded for it. "
+                    "Fix the workers (free disk space, permissions) and run the same command: it resumes"
+                )
+            log(f"auvcosim: warning: {task['env_error']}; the run goes to another worker")
+            retry.append((task, f"{task['key']}-env{n}"))
+
         def collect(fut, task):
             attempts = max(1, starts.get(task["key"], 1))
             try:
                 out_row = fut.result()
+            except RunEnvironmentError as exc:
+                fut.release()
+                flying.discard(task["key"])
+                environment_fault(task, exc)
+                return
             except RunHostDied as exc:
                 out_row = {"status": "failed", "message": f"{exc} ({attempts} attempts; run.retries)"}
-            except RunHostError as exc:
-                out_row = {"status": "failed", "message": str(exc)}
             except (KeyboardInterrupt, SystemExit):
                 raise
             except BaseException as exc:  # KilledWorker, a cancelled future, anything the scheduler reports
@@ -600,10 +895,10 @@ def run_campaign(
                     )
                     store_row(task, {"status": "failed", "message": message}, attempts)
 
-        bar = _progress(total, len(done), enabled)
+        bar = _progress(total, n_done, enabled)
         try:
             submit_more()
-            while in_flight:
+            while in_flight or retry:
                 futures = [f for f, _ in in_flight.values()]
                 try:
                     finished = wait(futures, timeout=POLL_SECONDS, return_when="FIRST_COMPLETED").done
@@ -615,6 +910,7 @@ def run_campaign(
                         collect(fut, entry[1])
                 if not finished:
                     check_stalls()
+                    resubmit_orphans()
                 if summary["ran"] and summary["ran"] % 50 == 0:
                     nthreads = max(1, sum(client.nthreads().values()))
                 submit_more()
