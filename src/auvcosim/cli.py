@@ -484,6 +484,7 @@ def validate_path(path, limits=None, **options):
 def cmd_build(args):
     """``auvcosim build`` (and ``build_fmus.py``, which also refreshes the SSD folders kept in the repository)."""
     from .build import PLATFORMS, SSD_FOLDER, BuildError, build_all, build_systems
+    from .native import NativeBuildError
 
     platforms = None
     if args.platforms is not None:
@@ -500,7 +501,10 @@ def cmd_build(args):
             build_all(out / "fmus", platforms=platforms)
             build_systems(out / "fmus", out / "ssp", ssd_folder=SSD_FOLDER if refresh else None)
         build3.build_requested(args, out, ssd_folder=build3.SSD3_FOLDER if refresh else None)
-    except BuildError as exc:
+        from .native.build import build_native  # native/fmus, native/fmus3, native/ssp beside them
+
+        build_native(out, platforms=platforms)
+    except (BuildError, NativeBuildError) as exc:
         raise CliError(str(exc)) from None
     except OSError as exc:
         raise CliError(f"--out '{out}': cannot be written ({exc.strerror or exc})") from None

@@ -1,0 +1,28 @@
+/*
+ * The per-FMU data of a native FMU: declared here, defined by the fmu_table.c that
+ * auvcosim/native/build.py generates from the FMU's modelDescription.xml (start values, output
+ * groups and feedthrough, GUID and instantiation token, state identity, log categories).
+ */
+#ifndef NB_FMU_TABLE_H
+#define NB_FMU_TABLE_H
+
+#include <stdint.h>
+
+#include "backend.h"
+
+typedef struct {
+    double start;      /* start value (Real; Integer and Boolean as an exact double) */
+    int group;         /* output group of an output, -1 otherwise */
+    uint64_t stale;    /* input: the output groups its value feeds through to (declared dependencies) */
+} nb_table_entry;
+
+extern const char NB_MODEL_IDENTIFIER[];       /* modelIdentifier, e.g. "AuvHeadingPlantNative" */
+extern const char NB_GUID[];                   /* FMI 2.0 guid of modelDescription.xml */
+extern const char NB_TOKEN[];                  /* FMI 3.0 instantiationToken */
+extern const char NB_IDENTITY[];               /* serialized-state identity "<modelIdentifier>:<hash12>" */
+extern const unsigned NB_NGROUPS;              /* output groups (at most 64) */
+extern const nb_table_entry NB_TABLE[];        /* one entry per value reference */
+extern const char *const NB_LOG_CATEGORIES[];  /* NULL-terminated */
+extern const nb_backend *const NB_BACKEND;
+
+#endif

@@ -1,0 +1,346 @@
+/* The model-facing half of the native FMI layer: see instance.h. */
+#include "instance.h"
+
+#include <math.h>
+#include <stdarg.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+#include "auv_common.h"
+#include "fmu_table.h"
+
+const char *nb_repr(double x, char *buf) { return py_repr(x, buf); }
+
+static char *dup_str(const char *s)
+{
+    size_t n = strlen(s) + 1;
+    char *d = (char *)malloc(n);
+    if (d)
+        memcpy(d, s, n);
+    return d;
+}
+
+nb_instance *nb_create(const char *name, int fmi)
+{
+    const nb_backend *be = NB_BACKEND;
+    nb_instance *inst = (nb_instance *)calloc(1, sizeof *inst);
+    if (!inst)
+        return NULL;
+    inst->be = be;
+    inst->fmi = fmi;
+    inst->name = dup_str(name);
+    inst->r = (double *)calloc(be->nvars, sizeof(double));
+    inst->iv = (int *)calloc(be->nvars, sizeof(int));
+    inst->model = calloc(1, be->model_size);
+    inst->scratch = calloc(1, be->model_size);
+    inst->out_tmp = (double *)calloc(be->n_outputs ? be->n_outputs : 1, sizeof(double));
+    if (!inst->name || !inst->r || !inst->iv || !inst->model || !inst->scratch || !inst->out_tmp) {
+        nb_destroy(inst);
+        return NULL;
+    }
+    nb_restart(inst);
+    return inst;
+}
+
+static void clear_categories(nb_instance *inst)
+{
+    for (size_t i = 0; i < inst->ncategories; i++)
+        free(inst->categories[i]);
+    free(inst->categories);
+    inst->categories = NULL;
+    inst->ncategories = 0;
+}
+
+void nb_destroy(nb_instance *inst)
+{
+    if (!inst)
+        return;
+    for (size_t i = 0; i < inst->nstates; i++) {
+        free(inst->states[i]->bytes);
+        free(inst->states[i]);
+    }
+    free(inst->states);
+    clear_categories(inst);
+    free(inst->error);
+    free(inst->name);
+    free(inst->r);
+    free(inst->iv);
+    free(inst->model);
+    free(inst->scratch);
+    free(inst->out_tmp);
+    free(inst);
+}
+
+void nb_restart(nb_instance *inst)
+{
+    const nb_backend *be = inst->be;
+    for (unsigned vr = 0; vr < be->nvars; vr++) {
+        double s = NB_TABLE[vr].start;
+        inst->r[vr] = be->vars[vr].type == NB_REAL ? s : 0.0;
+        inst->iv[vr] = be->vars[vr].type == NB_REAL ? 0 : (int)s;
+    }
+    /* before initialization ends every group is computed afresh at each read (refresh below) */
+    memset(inst->stale, 1, sizeof inst->stale);
+    inst->t0 = 0.0;
+    inst->initialized = 0;
+    free(inst->error);
+    inst->error = NULL;
+    inst->has_model = 0;
+    memset(inst->model, 0, be->model_size);
+    inst->phase = NB_INSTANTIATED;
+    inst->last_successful_time = 0.0;
+    inst->wants_to_terminate = 0;
+}
+
+/* ---------------------------------------------------------------- logging */
+
+static const char *status_category(nb_status s)
+{
+    switch (s) {
+    case NB_WARNING: return "logStatusWarning";
+    case NB_DISCARD: return "logStatusDiscard";
+    case NB_ERROR: return "logStatusError";
+    case NB_FATAL: return "logStatusFatal";
+    default: return "logAll";
+    }
+}
+
+static int category_enabled(const nb_instance *inst, const char *category)
+{
+    if (!inst->categories)
+        return 1;
+    for (size_t i = 0; i < inst->ncategories; i++)
+        if (strcmp(inst->categories[i], category) == 0)
+            return 1;
+    return 0;
+}
+
+static void emit(nb_instance *inst, nb_status status, const char *text)
+{
+    const char *cat = status_category(status);
+    if (inst->logging_on ? category_enabled(inst, cat) : status >= NB_ERROR) {
+        if (inst->log && inst->host_logger)
+            inst->log(inst, status, cat, text);
+    }
+}
+
+void nb_layer_report(nb_instance *inst, nb_status status, const char *fmt, ...)
+{
+    char text[NB_MSG];
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(text, sizeof text, fmt, ap);
+    va_end(ap);
+    emit(inst, status, text);
+}
+
+static void model_vreport(nb_instance *inst, nb_status status, const char *fmt, va_list ap)
+{
+    char text[NB_MSG + 256];
+    int k = snprintf(text, sizeof text, "%s: ", inst->name);
+    if (k < 0)
+        k = 0;
+    vsnprintf(text + k, sizeof text - (size_t)k, fmt, ap);
+    emit(inst, status, text);
+}
+
+void nb_model_report(nb_instance *inst, nb_status status, const char *fmt, ...)
+{
+    va_list ap;
+    va_start(ap, fmt);
+    model_vreport(inst, status, fmt, ap);
+    va_end(ap);
+}
+
+/* ModelSlave._fail: the instance becomes unusable, the outputs keep their last values */
+void nb_fail(nb_instance *inst, nb_status status, const char *fmt, ...)
+{
+    char text[NB_MSG + 256];
+    va_list ap;
+    va_start(ap, fmt);
+    vsnprintf(text, sizeof text, fmt, ap);
+    va_end(ap);
+    free(inst->error);
+    inst->error = dup_str(text);
+    inst->has_model = 0;
+    memset(inst->stale, 0, sizeof inst->stale);
+    nb_model_report(inst, status, "%s", text);
+}
+
+int nb_set_categories(nb_instance *inst, int on, size_t n, const char *const categories[])
+{
+    char **copy = NULL;
+    if (n > 0) {
+        copy = (char **)calloc(n, sizeof *copy);
+        if (!copy)
+            return -1;
+        for (size_t i = 0; i < n; i++) {
+            if (!(copy[i] = dup_str(categories[i]))) {
+                for (size_t k = 0; k < i; k++)
+                    free(copy[k]);
+                free(copy);
+                return -1;
+            }
+        }
+    }
+    clear_categories(inst);
+    inst->categories = copy;
+    inst->ncategories = n;
+    inst->logging_on = on ? 1 : 0;
+    return 0;
+}
+
+/* ---------------------------------------------------------------- values */
+
+static void mark_stale(nb_instance *inst, unsigned vr)
+{
+    uint64_t m = NB_TABLE[vr].stale;
+    for (unsigned g = 0; m && g < NB_NGROUPS; g++, m >>= 1)
+        if (m & 1u)
+            inst->stale[g] = 1;
+}
+
+void nb_write_reals(nb_instance *inst, const unsigned vr[], size_t n, const double values[])
+{
+    for (size_t i = 0; i < n; i++) {
+        inst->r[vr[i]] = values[i];
+        mark_stale(inst, vr[i]);
+    }
+}
+
+void nb_write_ints(nb_instance *inst, const unsigned vr[], size_t n, const int values[])
+{
+    for (size_t i = 0; i < n; i++) {
+        inst->iv[vr[i]] = values[i];
+        mark_stale(inst, vr[i]);
+    }
+}
+
+static void copy_group(nb_instance *inst, unsigned g, const double *from_outputs, int starts)
+{
+    const nb_backend *be = inst->be;
+    for (unsigned k = 0; k < be->n_outputs; k++) {
+        unsigned vr = be->out_lo + k;
+        if (NB_TABLE[vr].group == (int)g)
+            inst->r[vr] = starts ? NB_TABLE[vr].start : from_outputs[k];
+    }
+}
+
+/* ModelSlave._refresh(g) */
+static nb_status refresh(nb_instance *inst, unsigned g, const char *fn)
+{
+    const nb_backend *be = inst->be;
+    const double *in = inst->r + be->in_lo;
+    int rc;
+    if (inst->has_model) {
+        inst->stale[g] = 0;
+        inst->msg[0] = 0;
+        rc = be->outputs(inst->model, in, inst->out_tmp, inst->msg, sizeof inst->msg);
+        if (rc != NB_RC_OK) {
+            nb_fail(inst, NB_FATAL, "internal error in %s: %s", fn, inst->msg);
+            return NB_ERROR;
+        }
+        copy_group(inst, g, inst->out_tmp, 0);
+    } else if (!inst->initialized && !inst->error) {
+        /* a model made for this read only, from the values set so far (stays stale) */
+        memset(inst->scratch, 0, be->model_size);
+        inst->msg[0] = 0;
+        rc = be->make(inst->scratch, inst->r, inst->iv, inst->t0, inst->msg, sizeof inst->msg);
+        if (rc == NB_RC_PARAM) {
+            copy_group(inst, g, NULL, 1);
+            return NB_OK;
+        }
+        if (rc == NB_RC_OK)
+            rc = be->outputs(inst->scratch, in, inst->out_tmp, inst->msg, sizeof inst->msg);
+        if (rc != NB_RC_OK) {
+            nb_fail(inst, NB_FATAL, "internal error in %s: %s", fn, inst->msg);
+            return NB_ERROR;
+        }
+        copy_group(inst, g, inst->out_tmp, 0);
+    } else {
+        inst->stale[g] = 0;
+    }
+    return NB_OK;
+}
+
+nb_status nb_refresh_for(nb_instance *inst, const unsigned vr[], size_t n, const char *fn)
+{
+    uint64_t needed = 0;
+    for (size_t i = 0; i < n; i++) {
+        int g = NB_TABLE[vr[i]].group;
+        if (g >= 0)
+            needed |= (uint64_t)1 << g;
+    }
+    for (unsigned g = 0; needed && g < NB_NGROUPS; g++) {
+        if (!((needed >> g) & 1u) || !inst->stale[g])
+            continue;
+        if (refresh(inst, g, fn) != NB_OK)
+            return NB_ERROR;
+    }
+    return NB_OK;
+}
+
+/* ---------------------------------------------------------------- initialization, step */
+
+/* ModelSlave.exit_initialization_mode */
+nb_status nb_exit_initialization(nb_instance *inst)
+{
+    const nb_backend *be = inst->be;
+    inst->initialized = 1;
+    memset(inst->model, 0, be->model_size);
+    inst->msg[0] = 0;
+    int rc = be->make(inst->model, inst->r, inst->iv, inst->t0, inst->msg, sizeof inst->msg);
+    if (rc == NB_RC_PARAM) {
+        nb_fail(inst, NB_ERROR, "parameter error: %s; the instance cannot be used", inst->msg);
+        return NB_ERROR;
+    }
+    if (rc != NB_RC_OK) {
+        nb_fail(inst, NB_FATAL, "internal error at initialization: %s", inst->msg);
+        return NB_ERROR;
+    }
+    inst->has_model = 1;
+    memset(inst->stale, 1, sizeof inst->stale);
+    return NB_OK;
+}
+
+/* ModelSlave.do_step: NB_OK, NB_WARNING (step taken, a warning logged) or NB_DISCARD */
+nb_status nb_do_step(nb_instance *inst, double t, double h)
+{
+    const nb_backend *be = inst->be;
+    char r1[AUV_REPR_LEN], r2[AUV_REPR_LEN];
+    if (!inst->has_model) {
+        nb_model_report(inst, NB_ERROR, "%s", inst->error ? inst->error : "doStep called before initialization");
+        return NB_DISCARD;
+    }
+    if (!(h > 0.0 && isfinite(h))) {
+        nb_model_report(inst, NB_ERROR, "communication step size = %s s is not allowed: it must be > 0 and finite",
+                        py_repr(h, r1));
+        return NB_DISCARD;
+    }
+    const double *in = inst->r + be->in_lo;
+    for (unsigned k = 0; k < be->n_inputs; k++) {
+        if (!isfinite(in[k])) {
+            nb_model_report(inst, NB_ERROR,
+                            "input %s = %s at t = %s s is not allowed: it must be a finite real number; step not taken",
+                            be->vars[be->in_lo + k].name, py_repr(in[k], r1), py_repr(t, r2));
+            return NB_DISCARD;
+        }
+    }
+    inst->msg[0] = 0;
+    int rc = be->advance(inst->model, t, h, in, inst->msg, sizeof inst->msg);
+    if (rc == NB_RC_PARAM) {
+        nb_model_report(inst, NB_ERROR, "at t = %s s: %s; step not taken", py_repr(t, r1), inst->msg);
+        return NB_DISCARD;
+    }
+    if (rc == NB_RC_INTERNAL) {
+        nb_fail(inst, NB_FATAL, "internal error at t = %s s: %s", py_repr(t, r1), inst->msg);
+        return NB_DISCARD;
+    }
+    memset(inst->stale, 1, sizeof inst->stale);
+    if (rc == NB_RC_WARNING) {
+        nb_model_report(inst, NB_WARNING, "%s", inst->msg);
+        return NB_OK; /* the Python FMU logs the warning and returns fmi2OK */
+    }
+    return NB_OK;
+}
