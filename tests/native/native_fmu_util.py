@@ -33,3 +33,81 @@ def first_difference(names, a, b, time=None):
             at = f" (t = {time[i]!r} s)" if time is not None else ""
             return f"{name} differs first at step {i}{at}: {x[i]!r} against {y[i]!r} (hex {x[i].hex()} / {y[i].hex()})"
     return None
+
+
+# ---------------------------------------------------------------------------- one FMU, call by call
+
+
+class Driver:
+    """One FMI 2.0 instance through fmpy's FMU2Slave that records, for every call, its status and the
+    messages the FMU logged during it (status, text), and never raises for an FMI status."""
+
+    def __init__(self, unzipdir, name="inst", logging_on=True):
+        from fmpy import read_model_description
+        from fmpy.fmi2 import (
+            FMU2Slave,
+            calloc,
+            fmi2CallbackAllocateMemoryTYPE,
+            fmi2CallbackFreeMemoryTYPE,
+            fmi2CallbackFunctions,
+            fmi2CallbackLoggerTYPE,
+            fmi2StepFinishedTYPE,
+            free,
+        )
+
+        self.md = read_model_description(unzipdir)
+        self.vars = {v.name: v for v in self.md.modelVariables}
+        self.log = []
+
+        def logger(env, instance, status, category, message):
+            self.log.append((int(status), message.decode("utf-8", "replace").replace("%%", "%")))
+
+        self._logger = fmi2CallbackLoggerTYPE(logger)  # kept alive as long as the instance
+        self._callbacks = fmi2CallbackFunctions()
+        self._callbacks.logger = self._logger
+        self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        self._callbacks.stepFinished = fmi2StepFinishedTYPE()
+        self._callbacks.componentEnvironment = None
+        self.fmu = FMU2Slave(
+            guid=self.md.guid,
+            unzipDirectory=unzipdir,
+            modelIdentifier=self.md.coSimulation.modelIdentifier,
+            instanceName=name,
+        )
+        self.fmu.instantiate(loggingOn=logging_on, callbacks=self._callbacks)
+
+    def call(self, fn, *args):
+        """(status, value, messages logged during the call)."""
+        from fmpy.fmi1 import FMICallException
+
+        start = len(self.log)
+        try:
+            value, status = getattr(self.fmu, fn)(*args), 0
+        except FMICallException as exc:
+            value, status = None, exc.status
+        return status, value, self.log[start:]
+
+    def set(self, name, value):
+        var = self.vars[name]
+        fn = {"Real": "setReal", "Integer": "setInteger", "Boolean": "setBoolean"}[var.type]
+        conv = {"Real": float, "Integer": int, "Boolean": bool}[var.type]
+        return self.call(fn, [var.valueReference], [conv(value)])
+
+    def get_reals(self, names):
+        return self.call("getReal", [self.vars[n].valueReference for n in names])
+
+    def free(self):
+        try:
+            self.fmu.freeInstance()
+        except Exception:
+            pass
+
+
+def effective(status, messages):
+    """The status a call of a pythonfmu FMU means: pythonfmu can only return fmi2OK for a refusal its
+    Python code logs with status Error (the C layer under it is being taught to pass it on as fmi2Error),
+    so an fmi2OK call that logged an error counts as fmi2Error; any other status is taken as returned."""
+    if status == 0 and any(s >= 3 for s, _ in messages):
+        return 3
+    return status

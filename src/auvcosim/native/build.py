@@ -146,7 +146,7 @@ def check_backend(name: str, root, fmi: int = 2) -> list[tuple[int, str, str, st
     return theirs
 
 
-def _fmu_class(name: str):
+def fmu_class(name: str):
     """The pythonfmu FMU class (for its output groups), imported from its script."""
     from .. import sources
 
@@ -160,7 +160,7 @@ def _fmu_class(name: str):
 
 
 def output_groups(name: str) -> tuple[tuple[str, ...], ...]:
-    cls = _fmu_class(name)
+    cls = fmu_class(name)
     if cls.OUTPUT_GROUPS is not None:
         return tuple(tuple(g) for g in cls.OUTPUT_GROUPS)
     return (tuple(v.name for v in cls.VARIABLES if v.kind == "output"),)

@@ -41,15 +41,12 @@ int nb_check_refs(nb_instance *inst, const char *fn, const unsigned vr[], size_t
             int ok = !set || kind == NB_INPUT || (kind == NB_PARAMETER && inst->phase != NB_STEP_MODE);
             if (ok)
                 continue;
-            if (kind == NB_OUTPUT)
-                nb_layer_report(inst, NB_ERROR, "%s refused: value reference %u (%s variable '%s') is an output, "
-                                "which cannot be set; nothing was set", fn, r, type_name(inst->fmi, type),
-                                be->vars[r].name);
-            else
-                nb_layer_report(inst, NB_ERROR, "%s refused: value reference %u (%s variable '%s') may not be set in %s "
-                                "(FMI %s: after initialization only inputs and tunable parameters); nothing was set",
-                                fn, r, type_name(inst->fmi, type), be->vars[r].name, nb_phase_name[inst->phase],
-                                inst->fmi == 3 ? "3.0" : "2.0");
+            nb_layer_report(inst, NB_ERROR, "%s refused: value reference %u (%s variable '%s') may not be set in %s (FMI "
+                            "%s: %s); nothing was set", fn, r, type_name(inst->fmi, type), be->vars[r].name,
+                            nb_phase_name[inst->phase], inst->fmi == 3 ? "3.0" : "2.0",
+                            inst->phase == NB_STEP_MODE ? "after initialization only inputs and tunable parameters"
+                                                        : "before and during initialization only inputs and variables "
+                                                          "with a start value (initial exact or approx)");
             return 0;
         }
         if (r < be->nvars)
