@@ -9,12 +9,15 @@ NATIVE = ("AuvHeadingPlant", "RudderActuator", "AttitudeController", "Auv6DofPla
 
 
 def build_native_tree(fmu_dir, ssp_dir, out):
-    """``out/{fmus,ssp,fmus3}`` copied from the session's build, ``out/native/...`` built from them."""
+    """``out/{fmus,ssp}`` copied from the session's build, ``out/fmus3`` built (pythonfmu3), and
+    ``out/native/...`` built from them as ``build_fmus.py`` does."""
+    from auvcosim.build3 import build_all3
     from auvcosim.native.build import build_native
 
     out = Path(out)
     shutil.copytree(fmu_dir, out / "fmus")
     shutil.copytree(ssp_dir, out / "ssp")
+    build_all3(out / "fmus3", log=lambda *a: None)
     build_native(out, log=lambda *a: None)
     return out
 
@@ -111,3 +114,34 @@ def effective(status, messages):
     if status == 0 and any(s >= 3 for s, _ in messages):
         return 3
     return status
+
+
+def pack_system(native_dir, system, fmi3=None, native=None, out_name=None):
+    """Pack ``system`` (heading or climb) with the components ``native`` (None: all) taken from the
+    native FMUs and ``fmi3`` (None: none, "all": all) as FMI 3.0 FMUs; the path of the .ssp."""
+    import dataclasses
+
+    from auvcosim.build import systems
+    from auvcosim.native.build import native_id
+    from auvcosim.systems.fmi3 import with_fmi3
+    from auvcosim.systems.sspwriter import pack_ssp
+
+    spec = systems()[system]
+    chosen = {c.name for c in spec.components} if native is None else set(native)
+    comps = [
+        dataclasses.replace(c, fmu=f"{native_id(Path(c.fmu).stem)}.fmu") if c.name in chosen else c
+        for c in spec.components
+    ]
+    spec = dataclasses.replace(spec, components=comps)
+    if fmi3 is not None:
+        spec = with_fmi3(spec, spec.name, None if fmi3 == "all" else fmi3)
+    folder = Path(native_dir) / "mixed"
+    folder.mkdir(exist_ok=True)
+    fmus = {2: folder / "fmus2", 3: folder / "fmus3"}
+    for version, sub in ((2, "fmus"), (3, "fmus3")):
+        fmus[version].mkdir(exist_ok=True)
+        for src in (Path(native_dir) / sub, Path(native_dir) / "native" / sub):
+            for f in src.glob("*.fmu") if src.is_dir() else ():
+                if not (fmus[version] / f.name).exists():
+                    shutil.copy(f, fmus[version] / f.name)
+    return pack_ssp(spec, fmus, folder / f"{out_name or system}.ssp")

@@ -8,7 +8,7 @@ AUVCOSIM_NATIVE_B2B_FULL=1 runs all 20 over the whole horizon (about 75 s more).
 import os
 
 import pytest
-from native_fmu_util import first_difference
+from native_fmu_util import first_difference, pack_system
 
 from auvcosim.master import SimulationError, load_system, simulate
 
@@ -71,3 +71,27 @@ def test_climb_every_parameter_set_whole_horizon(native_dir):
     for ps in sets:
         r, stopped = _compare(native_dir, "climb", ps)
         assert stopped is None and r.time[-1] == 15.0
+
+
+def _compare_paths(a_path, b_path, stop_time=None, parameter_set=None):
+    a, stop_a = _run(a_path, parameter_set, stop_time)
+    b, stop_b = _run(b_path, parameter_set, stop_time)
+    assert stop_a is None and stop_b is None, (stop_a, stop_b)
+    assert a.names == b.names and len(a) == len(b) > 1
+    problem = first_difference(["time", *a.names], {"time": a.time, **{n: a[n] for n in a.names}},
+                               {"time": b.time, **{n: b[n] for n in b.names}}, a.time)  # fmt: skip
+    assert problem is None, problem
+
+
+@pytest.mark.parametrize("system, stop", [("heading", 20.0), ("climb", None)])
+def test_fmi3_native_systems_equal_the_pythonfmu3_ones(native_dir, system, stop):
+    """All components FMI 3.0: the native FMI 3.0 FMUs against the pythonfmu3 ones."""
+    py = pack_system(native_dir, system, fmi3="all", native=(), out_name=f"{system}-py3")
+    nat = pack_system(native_dir, system, fmi3="all", out_name=f"{system}-native3")
+    _compare_paths(py, nat, stop)
+
+
+def test_a_system_mixing_native_and_pythonfmu_fmus_of_both_versions(native_dir):
+    """heading: the native FMI 3.0 plant, the pythonfmu FMI 2.0 actuator, the native FMI 2.0 controller."""
+    mixed = pack_system(native_dir, "heading", fmi3=("plant",), native=("plant", "controller"), out_name="mixed")
+    _compare_paths(native_dir / "ssp" / "heading.ssp", mixed, 20.0)

@@ -58,7 +58,10 @@ NATIVE_FMUS = {
 LAYER_SOURCES = ("fmi2.c", "fmi3.c", "instance.c", "checks.c", "state.c", "registry.c", "resources.c")
 
 #: (FMI version, folder of the pythonfmu FMUs and of the native ones under native/)
-FMI_FOLDERS = ((2, "fmus"),)
+FMI_FOLDERS = ((2, "fmus"), (3, "fmus3"))
+
+#: FMI 2.0 platform folder -> FMI 3.0 platform tuple
+FMI3_PLATFORM = {"linux64": "x86_64-linux", "win64": "x86_64-windows"}
 
 #: platform -> (compiler, library file name pattern, extra flags)
 PLATFORMS = {
@@ -108,34 +111,36 @@ def backend_variables(backend: str) -> list[tuple[str, str, str]]:
 
 
 def _description_variables(root, fmi: int) -> list[tuple[int, str, str, str, str | None]]:
-    """``[(value reference, name, causality, FMI 2.0 type, start)]`` of a model description."""
+    """``[(value reference, name, causality, FMI 2.0 type, start)]`` of a model description; an FMI 3.0
+    array ``n`` of k elements is listed as its elements ``n1`` ... ``nk`` (one value reference)."""
     out = []
     if fmi == 2:
         for sv in root.find("ModelVariables"):
             (typ,) = list(sv)
             out.append((int(sv.get("valueReference")), sv.get("name"), sv.get("causality"), typ.tag, typ.get("start")))
-    else:
-        names = {"Float64": "Real", "Int32": "Integer", "Boolean": "Boolean"}
-        for v in root.find("ModelVariables"):
-            out.append(
-                (
-                    int(v.get("valueReference")),
-                    v.get("name"),
-                    v.get("causality"),
-                    names.get(v.tag, v.tag),
-                    v.get("start"),
-                )
-            )
+        return out
+    names = {"Float64": "Real", "Int32": "Integer", "Boolean": "Boolean"}
+    for v in root.find("ModelVariables"):
+        vr, name, causality, typ = int(v.get("valueReference")), v.get("name"), v.get("causality"), names[v.tag]
+        dims = [int(d.get("start")) for d in v.findall("Dimension")]
+        if not dims:
+            out.append((vr, name, causality, typ, v.get("start")))
+            continue
+        starts = (v.get("start") or "").split()
+        for i in range(dims[0]):
+            out.append((vr, f"{name}{i + 1}", causality, typ, starts[i] if i < len(starts) else None))
     return out
 
 
 def check_backend(name: str, root, fmi: int = 2) -> list[tuple[int, str, str, str, str | None]]:
-    """The pythonfmu FMU's variables after checking that the backend maps exactly these (NativeBuildError)."""
+    """The pythonfmu FMU's variables after checking that the backend maps exactly these (NativeBuildError).
+
+    FMI 2.0: the same names, causalities and types at the same value references; FMI 3.0: the same
+    after listing an array's elements in order (``fin`` of 4 elements: ``fin1`` ... ``fin4``)."""
     backend = NATIVE_FMUS[name][0]
     mine = backend_variables(backend)
     theirs = [v for v in _description_variables(root, fmi) if v[2] != "independent"]
-    offset = theirs[0][0] if theirs else 0  # FMI 3.0 FMUs number from 1 (time is 0)
-    want = [(vr - offset, n, c, t) for vr, n, c, t, _ in theirs]
+    want = [(vr if fmi == 2 else i, n, c, t) for i, (vr, n, c, t, _) in enumerate(theirs)]
     got = [(i, n, c, t) for i, (n, c, t) in enumerate(mine)]
     if want != got:
         diff = next((w, g) for w, g in zip(want + [None] * len(got), got + [None] * len(want)) if w != g)
@@ -144,6 +149,24 @@ def check_backend(name: str, root, fmi: int = 2) -> list[tuple[int, str, str, st
             f"first difference (value reference, name, causality, type): FMU {diff[0]}, backend {diff[1]}"
         )
     return theirs
+
+
+def fmi3_map(root) -> list[tuple[int, int]]:
+    """``[(first backend index, count)]`` per FMI 3.0 value reference (0, 0 for the independent variable)."""
+    rows: dict[int, tuple[int, int]] = {}
+    index = 0
+    for v in root.find("ModelVariables"):
+        vr = int(v.get("valueReference"))
+        if v.get("causality") == "independent":
+            rows[vr] = (0, 0)
+            continue
+        dims = [int(d.get("start")) for d in v.findall("Dimension")]
+        count = dims[0] if dims else 1
+        rows[vr] = (index, count)
+        index += count
+    if sorted(rows) != list(range(len(rows))):
+        raise NativeBuildError("the FMI 3.0 value references are not 0 .. n-1")
+    return [rows[i] for i in range(len(rows))]
 
 
 def fmu_class(name: str):
@@ -180,7 +203,16 @@ def _c_double(x: float) -> str:
 
 
 def table_source(
-    name: str, backend: str, variables, groups, depends: dict[str, tuple[str, ...]], guid, token, identity, categories
+    name: str,
+    backend: str,
+    variables,
+    groups,
+    depends: dict[str, tuple[str, ...]],
+    guid,
+    token,
+    identity,
+    categories,
+    fmi3_rows=(),
 ) -> str:
     """``fmu_table.c`` of one native FMU (see fmi/fmu_table.h)."""
     group_of = {n: g for g, names in enumerate(groups) for n in names}
@@ -214,6 +246,8 @@ def table_source(
         "const nb_table_entry NB_TABLE[] = {\n" + "\n".join(rows) + "\n};\n"
         f"const char *const NB_LOG_CATEGORIES[] = {{{cats}NULL}};\n"
         f"const nb_backend *const NB_BACKEND = &nb_backend_{backend};\n"
+        f"const unsigned NB3_NVR = {len(fmi3_rows)};\n"
+        "const nb_fmi3_var NB3_VARS[] = {" + (", ".join(f"{{{a}, {b}}}" for a, b in fmi3_rows) or "{0, 0}") + "};\n"
     )
 
 
@@ -332,9 +366,7 @@ def build_native_fmu(name: str, pythonfmu_fmu: Path, out_dir: Path, fmi: int = 2
         docs = [(i.filename, z.read(i.filename)) for i in z.infolist() if i.filename == "documentation/index.html"]
     root = ET.fromstring(md)
     variables = check_backend(name, root, fmi)
-    offset = variables[0][0] if variables else 0
     depends: dict[str, tuple[str, ...]] = {}
-    by_index = {}
     if fmi == 2:
         by_index = {i + 1: v[1] for i, v in enumerate(_description_variables(root, 2))}
         outs = root.find("ModelStructure/Outputs")
@@ -342,10 +374,13 @@ def build_native_fmu(name: str, pythonfmu_fmu: Path, out_dir: Path, fmi: int = 2
             deps = u.get("dependencies", "").split()
             depends[by_index[int(u.get("index", "0"))]] = tuple(by_index[int(d)] for d in deps)
     else:
-        by_vr = {v[0]: v[1] for v in _description_variables(root, 3)}
+        by_vr: dict[int, list[str]] = {}
+        for vr, n, *_ in _description_variables(root, 3):
+            by_vr.setdefault(vr, []).append(n)
         for u in root.findall("ModelStructure/Output"):
-            deps = u.get("dependencies", "").split()
-            depends[by_vr[int(u.get("valueReference", "0"))]] = tuple(by_vr[int(d)] for d in deps)
+            deps = tuple(n for d in u.get("dependencies", "").split() for n in by_vr[int(d)])
+            for out_name in by_vr[int(u.get("valueReference", "0"))]:
+                depends[out_name] = deps
     groups = output_groups(name)
     categories = [c.get("name") for c in root.findall("LogCategories/Category")]
     files = source_files(name)
@@ -367,20 +402,22 @@ def build_native_fmu(name: str, pythonfmu_fmu: Path, out_dir: Path, fmi: int = 2
     table = table_source(
         name,
         NATIVE_FMUS[name][0],
-        [(vr - offset, n, c, t, s) for vr, n, c, t, s in variables],
+        [(i, n, c, t, st) for i, (_, n, c, t, st) in enumerate(variables)],
         groups,
         depends,
         guid if fmi == 2 else "",
         guid if fmi == 3 else "",
         identity,
         categories,
+        fmi3_map(root) if fmi == 3 else (),
     )
     files_t = [*files, ("fmu_table.c", table.encode())]
     entries.append(("sources/fmu_table.c", table.encode()))
     entries.append(("modelDescription.xml", md0.replace(placeholder.encode(), guid.encode())))
     for platform in platforms:
         lib = compile_binary(name, files_t, platform)
-        entries.append((f"binaries/{platform}/{PLATFORMS[platform][1].format(nid)}", lib))
+        folder = platform if fmi == 2 else FMI3_PLATFORM[platform]
+        entries.append((f"binaries/{folder}/{PLATFORMS[platform][1].format(nid)}", lib))
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     path = out_dir / f"{nid}.fmu"

@@ -25,4 +25,13 @@ extern const nb_table_entry NB_TABLE[];        /* one entry per value reference 
 extern const char *const NB_LOG_CATEGORIES[];  /* NULL-terminated */
 extern const nb_backend *const NB_BACKEND;
 
+/* FMI 3.0 value references: variable i is the backend's variables first .. first + count - 1 (an
+ * array has count > 1); count 0 is the independent variable time (read only) */
+typedef struct {
+    unsigned first, count;
+} nb_fmi3_var;
+
+extern const unsigned NB3_NVR; /* 0 in an FMI 2.0 FMU */
+extern const nb_fmi3_var NB3_VARS[];
+
 #endif
