@@ -378,9 +378,9 @@ def build_native_fmu(name: str, pythonfmu_fmu: Path, out_dir: Path, fmi: int = 2
         for vr, n, *_ in _description_variables(root, 3):
             by_vr.setdefault(vr, []).append(n)
         for u in root.findall("ModelStructure/Output"):
-            deps = tuple(n for d in u.get("dependencies", "").split() for n in by_vr[int(d)])
+            deps3 = tuple(n for d in u.get("dependencies", "").split() for n in by_vr[int(d)])
             for out_name in by_vr[int(u.get("valueReference", "0"))]:
-                depends[out_name] = deps
+                depends[out_name] = deps3
     groups = output_groups(name)
     categories = [c.get("name") for c in root.findall("LogCategories/Category")]
     files = source_files(name)
