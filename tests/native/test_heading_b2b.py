@@ -19,7 +19,7 @@ from auvcosim.models import params as P
 from auvcosim.models.actuator import Actuator, ActuatorParams
 from auvcosim.models.controller import Controller, ControllerParams
 from auvcosim.models.errors import DivergenceError, ParameterError
-from auvcosim.models.heading import HeadingParams, HeadingPlant
+from auvcosim.models.heading import HeadingParams, HeadingPlant, disturbance
 
 try:
     from hypothesis import HealthCheck, given, settings
@@ -70,7 +70,7 @@ def lib(native_lib):
     d = ctypes.c_double
     lib.heading_default_params.argtypes = [ctypes.POINTER(Params)]
     lib.heading_init.argtypes = [m, ctypes.POINTER(Params), d, ctypes.c_char_p, ctypes.c_size_t]
-    lib.heading_outputs.argtypes = [m, ctypes.POINTER(d)]
+    lib.heading_outputs.argtypes = [m, ctypes.POINTER(d), ctypes.c_char_p, ctypes.c_size_t]
     lib.heading_step.argtypes = [m, d, d, d, d, ctypes.c_char_p, ctypes.c_size_t]
     lib.heading_disturbance.argtypes = [d, d]
     lib.heading_disturbance.restype = d
@@ -94,8 +94,8 @@ class CPlant:
         self.message = self.msg.value.decode()
 
     def outputs(self):
-        self.lib.heading_outputs(ctypes.byref(self.m), self.out)
-        return list(self.out)
+        rc = self.lib.heading_outputs(ctypes.byref(self.m), self.out, self.msg, MSG_LEN)
+        return (rc, self.msg.value.decode()) if rc else list(self.out)
 
     def step(self, t, h, delta_r, d_in):
         rc = self.lib.heading_step(ctypes.byref(self.m), t, h, delta_r, d_in, self.msg, MSG_LEN)
@@ -208,10 +208,100 @@ def test_disturbance_function(lib):
     for i in range(-2000, 2000):
         t = i * 0.173
         for scale in (1.0, math.pi / 180.0, -2.5):
-            c = lib.heading_disturbance(t, scale)
-            from auvcosim.models.heading import disturbance
+            assert lib.heading_disturbance(t, scale).hex() == disturbance(t, scale).hex(), (t, scale)
 
-            assert c.hex() == disturbance(t, scale).hex(), (t, scale)
+
+def test_messages_print_numbers_as_python_repr(lib):
+    """Every power of two (where the shortest decimal that reads back is not the correctly rounded
+    one at each length) and the extremes, through the refusal of c3 <= 0."""
+    values = [-math.ldexp(1.0, e) for e in range(-1074, 1024)] + [-5e-324, -1.7976931348623157e308, -0.1, -1e16]
+    values += [-1e-5, -1e-4, -123456789012345.6, -1234567890123456.7, -0.0, 0.0]
+    for v in values:
+        assert CPlant(lib, {"c3": v}).message == f"c3 = {v!r} 1/s2 is out of range: allowed (0.0, +inf) 1/s2"
+
+
+@pytest.mark.parametrize("disturbance_on", [False, True])
+@pytest.mark.parametrize("t,h", [(0.0, math.inf), (math.nan, 1e-3), (math.inf, 1e-3), (1e308, 1e308)])
+def test_steps_that_end_nowhere(lib, t, h, disturbance_on):
+    """An infinite h passes Python's check (``not h > 0.0``), t is not checked: without d(t) both twins
+    step and give the same (NaN) numbers; with d(t) at an infinite time math.sin raises ValueError
+    ("math domain error") in Python and C returns AUV_E_INTERNAL with that message, the state unchanged."""
+    values = dict(section5_plant(), disturbance=disturbance_on)
+    py, c = python_plant(values), CPlant(lib, values)
+    x0 = list(c.m.s.x)
+    rc = c.step(t, h, 0.01, 0.0)
+    try:
+        py.step(t, h, 0.01, 0.0)
+    except ValueError as exc:
+        assert not isinstance(exc, ParameterError)
+        assert rc == (3, f"ValueError: {exc}")
+        assert list(c.m.s.x) == x0 == py.x and c.m.s.t == py.t == 0.0
+        return
+    assert rc == (0, "")
+    py_out = list(py.outputs().values()) if not (disturbance_on and math.isinf(py.t)) else None
+    c_out = c.outputs()
+    if py_out is None:
+        assert c_out == (3, "ValueError: math domain error")
+    else:
+        assert_same_bits(OUTPUTS, c_out, py_out, f"step from {t!r} over {h!r}")
+    assert_same_bits(["t"], [c.m.s.t], [py.t], f"step from {t!r} over {h!r}")
+
+
+def test_state_copy_saves_and_restores(lib):
+    """heading_state is the FMU state: a copy taken mid-run, put back, continues as Python's restore."""
+    values = dict(section5_plant(), n_substeps=3)
+    py, c = python_plant(values), CPlant(lib, values)
+
+    def run(k0, k1):
+        py_vals, c_vals = [], []
+        for k in range(k0, k1):
+            py.step(k * 1e-2, 1e-2, 0.05 * math.sin(0.1 * k), 0.01)
+            c.step(k * 1e-2, 1e-2, 0.05 * math.sin(0.1 * k), 0.01)
+            py_vals += py.outputs().values()
+            c_vals += c.outputs()
+        return py_vals, c_vals
+
+    run(0, 30)
+    py_saved, c_saved = py.get_state(), State.from_buffer_copy(c.m.s)
+    first = run(30, 80)
+    py.set_state(py_saved)
+    c.m.s = c_saved
+    again = run(30, 80)
+    assert_same_bits(OUTPUTS, again[1], first[0], "after restore, against the Python run before it")
+    assert_same_bits(OUTPUTS, again[1], again[0], "after restore")
+
+
+def test_heading_c_compiles_alone_without_warnings_and_keeps_no_state_in_globals(tmp_path):
+    """heading.c alone, C99, -Wall -Wextra -pedantic -Werror; no object in a writable section (.data,
+    .bss: the model is reentrant, one struct per instance); every global symbol is heading_*."""
+    import shutil
+    import subprocess
+
+    from auvcosim.native import IEEE_FLAGS, MODELS, NativeBuildError, compiler
+
+    try:
+        cc = compiler()
+    except NativeBuildError as exc:
+        pytest.skip(str(exc))
+    if shutil.which("objdump") is None:
+        pytest.skip("objdump (binutils) is not installed")
+    obj = tmp_path / "heading.o"
+    warn = ["-Wall", "-Wextra", "-pedantic", "-Werror", "-fPIC"]
+    subprocess.run([cc, *IEEE_FLAGS, *warn, "-c", str(MODELS / "heading.c"), "-o", str(obj)], check=True)
+    table = subprocess.run(["objdump", "-t", str(obj)], capture_output=True, text=True, check=True).stdout
+    writable, foreign = [], []
+    for line in table.splitlines():
+        left, _, right = line.partition("\t")
+        cols, name = left.split(), right.split()[-1] if right.split() else ""
+        if len(cols) < 3 or not name:
+            continue
+        section = cols[-1]
+        if "O" in cols[1:-1] and section.startswith((".data", ".bss")) and not section.startswith(".data.rel.ro"):
+            writable.append(f"{name} ({section})")
+        if cols[1] == "g" and section != "*UND*" and not name.startswith("heading_"):
+            foreign.append(name)
+    assert not writable, f"objects in writable sections: {writable}"
+    assert not foreign, f"global symbols without the heading_ prefix: {foreign}"
 
 
 # -- refusals --------------------------------------------------------------------------------------
@@ -301,7 +391,7 @@ def test_step_refusals_change_nothing(lib, h, delta_r, d_in):
 # -- property-based --------------------------------------------------------------------------------
 if given is not None:
     SETTINGS = settings(
-        max_examples=150, deadline=None, derandomize=True, database=None, suppress_health_check=[HealthCheck.too_slow]
+        max_examples=200, deadline=None, derandomize=True, database=None, suppress_health_check=[HealthCheck.too_slow]
     )
     coef = st.floats(-50.0, 50.0, allow_nan=False)
     plant_values = st.fixed_dictionaries(
@@ -353,12 +443,18 @@ if given is not None:
             }
         ),
         n=st.integers(-3, 100003),
-        disturbance=st.booleans(),
+        dist_on=st.booleans(),
         t0=st.one_of(st.floats(), st.just(0.0)),
     )
-    def test_random_refusals(lib, values, n, disturbance, t0):
-        values = dict(values, n_substeps=n, disturbance=disturbance)
+    def test_random_refusals(lib, values, n, dist_on, t0):
+        values = dict(values, n_substeps=n, disturbance=dist_on)
         assert_same_refusal(lib, values, t0)
+
+    @SETTINGS
+    @given(value=st.floats(max_value=0.0) | st.floats())
+    def test_random_repr_in_messages(lib, value):
+        """Any float as c3: refused (c3 <= 0, non-finite) with Python's message, repr() of the value in it."""
+        assert (assert_same_refusal(lib, dict(section5_plant(), c3=value)) is None) == (0.0 < value < math.inf)
 
 else:
 
