@@ -25,19 +25,17 @@ static int make(void *model, const double *r, const int *iv, double t0, char *ms
     return rc_of(heading_init((heading_model *)model, &p, t0, msg, n));
 }
 
-/* groups (psi, w, beta) = model.x and (d,) = model.disturbance_now() */
+/* groups (psi, w, beta) = model.x and (d,) = model.disturbance_now(); AUV_E_INTERNAL messages
+ * already name Python's exception type */
 static int outputs(void *model, const double *in, double *out, char *msg, size_t n)
 {
-    (void)in, (void)msg, (void)n;
-    heading_outputs((heading_model *)model, out);
-    return NB_RC_OK;
+    (void)in;
+    return rc_of(heading_outputs((heading_model *)model, out, msg, n));
 }
 
 static int advance(void *model, double t, double h, const double *in, char *msg, size_t n)
 {
-    (void)msg, (void)n;
-    heading_advance((heading_model *)model, t, h, in[0], in[1]);
-    return NB_RC_OK;
+    return rc_of(heading_advance((heading_model *)model, t, h, in[0], in[1], msg, n));
 }
 
 static void save(const void *model, void *state) { memcpy(state, &((const heading_model *)model)->s, sizeof(heading_state)); }

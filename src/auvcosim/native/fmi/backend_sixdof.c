@@ -36,8 +36,10 @@ static int rc_of(int rc, char *msg, size_t n)
         return NB_RC_WARNING;
     if (rc == SIXDOF_ERR_DOMAIN && msg && n) {
         char text[1024];
-        snprintf(text, sizeof text, "%s: %s", strcmp(msg, "float division by zero") == 0 ? "ZeroDivisionError"
-                                                                                          : "ValueError", msg);
+        const char *type = strcmp(msg, "float division by zero") == 0                   ? "ZeroDivisionError"
+                           : strcmp(msg, "(34, 'Numerical result out of range')") == 0 ? "OverflowError"
+                                                                                        : "ValueError";
+        snprintf(text, sizeof text, "%s: %s", type, msg);
         snprintf(msg, n, "%s", text);
         return NB_RC_INTERNAL;
     }

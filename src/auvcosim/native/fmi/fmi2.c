@@ -158,7 +158,7 @@ NB_EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuTyp
         return NULL;
     }
     inst->log = host_log2;
-    inst->host_logger = (void *)functions->logger;
+    inst->host_logger = (void (*)(void))functions->logger;
     inst->host_env = functions->componentEnvironment;
     inst->logging_on = loggingOn ? 1 : 0;
     return (fmi2Component)handle;

@@ -44,7 +44,7 @@ typedef struct nb_instance {
     char *name;
     int fmi;                 /* 2 or 3 */
     nb_log_fn log;
-    void *host_logger;       /* the host's callback, called by `log` */
+    void (*host_logger)(void); /* the host's callback (cast back to its type by `log`) */
     void *host_env;          /* the host's environment pointer */
     int logging_on;
     char **categories;       /* NULL: every category (when logging is on) */
