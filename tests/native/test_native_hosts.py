@@ -238,3 +238,39 @@ def test_a_c_host_without_python_steps_every_native_fmu_like_the_pythonfmu_one(n
         expected = steps(raw, c, n=30)
         raw.lib.fmi2FreeInstance(c)
         assert len(rows) == 30 and rows == expected, f"{nid}: the C host's outputs differ from the pythonfmu FMU's"
+
+
+@pytest.mark.parametrize("name, param, value", [("AuvHeadingPlant", "c3", -1.0), ("AttitudeController", "law", 7)])
+def test_fmi3_native_refuses_a_parameter_as_the_fmi2_one(native_dir, tmp_path, name, param, value):
+    """FMI 3.0: the same refusal as FMI 2.0 (fmi3Error when initialization ends, the model's message naming
+    the parameter, then fmi3Discard for each step), through fmpy's FMU3Slave."""
+    from fmpy import extract, read_model_description
+    from fmpy.fmi1 import FMICallException
+    from fmpy.fmi3 import FMU3Slave, fmi3LogMessageCallback
+    from native_fmu_util import Driver
+
+    log = []
+    callback = fmi3LogMessageCallback(lambda env, status, cat, msg: log.append((status, msg.decode())))
+    nid = native_id(name)
+    unz = extract(str(native_dir / "native" / "fmus3" / f"{nid}.fmu"), unzipdir=str(tmp_path / "n3"))
+    md = read_model_description(unz)
+    var = {v.name: v for v in md.modelVariables}[param]
+    fmu = FMU3Slave(guid=md.guid, unzipDirectory=unz, modelIdentifier=nid, instanceName="inst")
+    fmu.instantiate(logMessage=callback)
+    fmu.enterInitializationMode(startTime=0.0)
+    (fmu.setFloat64 if var.type == "Float64" else fmu.setInt32)([var.valueReference], [value])
+    with pytest.raises(FMICallException) as exit_info:
+        fmu.exitInitializationMode()
+    with pytest.raises(FMICallException) as step_info:
+        fmu.doStep(0.0, 1e-3)
+    fmu.freeInstance()
+    assert (exit_info.value.status, step_info.value.status) == (3, 2)
+    # the FMI 2.0 pythonfmu FMU's message, word for word
+    py = Driver(extract(str(native_dir / "fmus" / f"{name}.fmu"), unzipdir=str(tmp_path / "p2")))
+    py.call("setupExperiment", None, 0.0)
+    py.call("enterInitializationMode")
+    py.set(param, value)
+    _, _, messages = py.call("exitInitializationMode")
+    py.free()
+    assert [m for _, m in messages] == [log[0][1]] == [log[1][1]]
+    assert f"{param} = " in log[0][1] and log[0][0] == 3
