@@ -66,7 +66,11 @@ FMI3_PLATFORM = {"linux64": "x86_64-linux", "win64": "x86_64-windows"}
 #: platform -> (compiler, library file name pattern, extra flags)
 PLATFORMS = {
     "linux64": ("gcc", "{}.so", ["-fPIC", "-fvisibility=hidden", "-Wl,-z,nodelete", "-Wl,--build-id=none", "-s"]),
-    "win64": ("x86_64-w64-mingw32-gcc", "{}.dll", ["-static-libgcc", "-Wl,--no-insert-timestamp", "-s"]),
+    "win64": (
+        "x86_64-w64-mingw32-gcc",
+        "{}.dll",
+        ["-D__USE_MINGW_ANSI_STDIO=1", "-static-libgcc", "-Wl,--no-insert-timestamp", "-s"],
+    ),
 }
 
 
