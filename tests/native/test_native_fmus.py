@@ -128,15 +128,20 @@ def scenarios(draw, name):
     steps = [h0 if fixed else draw(st.sampled_from(STEPS)) for _ in range(n)]
     values = [{i: draw(_input_strategy(i)) for i in inputs} for _ in range(n + 1)]
     t0 = draw(st.sampled_from([0.0, 0.25, 3.9]))
-    return changed, steps, values, t0
+    # now and then, before a step: a NaN input, a parameter set after initialization (refused), an FMU
+    # state saved, restored or serialized and restored
+    extra = [draw(st.sampled_from(("",) * 8 + ("nan", "param", "save", "restore", "blob"))) for _ in range(n)]
+    return changed, steps, values, t0, extra
 
 
 def _script(name, scenario):
-    changed, steps, values, t0 = scenario
+    changed, steps, values, t0, extra = scenario
     cls = fmu_class(name)
     outputs = [v.name for v in cls.VARIABLES if v.kind == "output"]
+    param = next(v for v in cls.VARIABLES if v.kind == "parameter")
 
     def script(d):
+        saved = []
         yield "setupExperiment", d.call("setupExperiment", None, t0)
         yield "enterInitializationMode", d.call("enterInitializationMode")
         for k, v in changed.items():
@@ -150,6 +155,24 @@ def _script(name, scenario):
         for i, h in enumerate(steps):
             for k, v in values[i + 1].items():
                 yield f"step {i}: set {k}", d.set(k, v)
+            what = extra[i]
+            if what == "nan":
+                first = next(iter(values[i + 1]))
+                yield f"step {i}: set {first} = nan", d.set(first, math.nan)
+                yield f"step {i}: doStep with nan", d.call("doStep", t, h)
+                yield f"step {i}: set {first} again", d.set(first, values[i + 1][first])
+            elif what == "param":
+                yield f"step {i}: set {param.name} after initialization", d.set(param.name, param.start)
+            elif what == "save":
+                status, state, log = d.call("getFMUstate")
+                saved[:] = [state] if status == 0 else []
+                yield f"step {i}: getFMUstate", (status, None, log)
+            elif what in ("restore", "blob") and saved:
+                state = saved[0]
+                if what == "blob":
+                    state = d.fmu.deSerializeFMUstate(d.fmu.serializeFMUstate(state))
+                yield f"step {i}: setFMUstate ({what})", d.call("setFMUstate", state)
+                yield f"step {i}: get outputs after restoring", d.get_reals(outputs)
             yield f"step {i}: doStep({t!r}, {h!r})", d.call("doStep", t, h)
             yield f"step {i}: get outputs", d.get_reals(outputs)
             t += h
