@@ -503,7 +503,7 @@ def cmd_build(args):
         build3.build_requested(args, out, ssd_folder=build3.SSD3_FOLDER if refresh else None)
         from .native.build import build_native  # native/fmus, native/fmus3, native/ssp beside them
 
-        build_native(out, platforms=platforms)
+        build_native(out, platforms=platforms, versions=[v for v in (2, 3) if build3.wants(args, v)])
     except (BuildError, NativeBuildError) as exc:
         raise CliError(str(exc)) from None
     except OSError as exc:

@@ -271,3 +271,19 @@ def test_model_descriptions_differ_only_where_they_must(native_dir):
         assert nat.find("CoSimulation").get("modelIdentifier") == native_id(name)
         assert nat.find("CoSimulation").get("needsExecutionTool") == "false"
         assert nat.get("guid") != py.get("guid")
+
+
+def test_build_fmus_writes_the_native_fmus_and_systems(tmp_path):
+    """``auvcosim build --out DIR`` (what ``python build_fmus.py --out DIR`` runs): DIR/native/fmus with the
+    five native FMUs and DIR/native/ssp with both systems; ``--fmi 2`` builds no FMI 3.0 native FMU."""
+    from auvcosim.cli import main
+
+    assert main(["build", "--out", str(tmp_path), "--fmi", "2"]) == 0
+    assert sorted(p.name for p in (tmp_path / "native" / "fmus").iterdir()) == sorted(
+        f"{native_id(n)}.fmu" for n in NATIVE
+    )
+    assert sorted(p.name for p in (tmp_path / "native" / "ssp").iterdir()) == ["climb.ssp", "heading.ssp"]
+    assert not (tmp_path / "native" / "fmus3").exists()
+    with zipfile.ZipFile(tmp_path / "native" / "ssp" / "heading.ssp") as z:
+        assert "resources/AuvHeadingPlantNative.fmu" in z.namelist()
+        assert not [n for n in z.namelist() if n.endswith(".fmu") and "Native" not in n]

@@ -460,14 +460,17 @@ def build_native_systems(native_fmus: Path, out_dir: Path, log=print) -> dict[st
     return out
 
 
-def build_native(out: Path, log=print, platforms=None) -> dict[str, Path]:
+def build_native(out: Path, log=print, platforms=None, versions=(2, 3)) -> dict[str, Path]:
     """Write ``out/native/{fmus,fmus3,ssp}`` from the pythonfmu FMUs in ``out/fmus`` and ``out/fmus3``.
 
-    The FMI 3.0 native FMUs are built when ``out/fmus3`` holds the pythonfmu3 FMUs.
+    ``versions``: the FMI versions to build (those whose pythonfmu FMUs were just built); a version's
+    native FMUs are built when its folder holds the pythonfmu FMUs, the systems with the FMI 2.0 ones.
     """
     out = Path(out)
     written = {}
     for fmi, folder in FMI_FOLDERS:
+        if fmi not in versions:
+            continue
         src = out / folder
         if not src.is_dir():
             continue
@@ -478,7 +481,7 @@ def build_native(out: Path, log=print, platforms=None) -> dict[str, Path]:
             path = build_native_fmu(name, fmu, out / "native" / folder, fmi=fmi, platforms=platforms)
             log(f"{native_id(name)} (FMI {fmi}.0): {path}")
             written[f"{folder}/{native_id(name)}"] = path
-    if (out / "native" / "fmus").is_dir():
+    if 2 in versions and (out / "native" / "fmus").is_dir():
         for sname, path in build_native_systems(out / "native" / "fmus", out / "native" / "ssp", log=log).items():
             written[f"ssp/{sname}"] = path
     return written
