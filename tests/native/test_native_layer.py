@@ -231,15 +231,16 @@ def _needed_and_versions(lib_path):
 
 
 @pytest.mark.parametrize("name", NATIVE)
-def test_binaries_need_only_libc_and_libm_of_glibc_2_17(native_dir, tmp_path, name):
+@pytest.mark.parametrize("folder, platform", [("fmus", "linux64"), ("fmus3", "x86_64-linux")])
+def test_binaries_need_only_libc_and_libm_of_glibc_2_17(native_dir, tmp_path, name, folder, platform):
     nid = native_id(name)
-    with zipfile.ZipFile(native_dir / "native" / "fmus" / f"{nid}.fmu") as z:
+    with zipfile.ZipFile(native_dir / "native" / folder / f"{nid}.fmu") as z:
         names = z.namelist()
         z.extractall(tmp_path)
     assert not [n for n in names if n.startswith("resources/") and n.endswith(".py")]
-    assert "sources/fmi2.c" in names and "sources/fmu_table.c" in names
+    assert "sources/fmi2.c" in names and "sources/fmi3.c" in names and "sources/fmu_table.c" in names
     assert not [n for n in names if "pythonfmu" in n]
-    needed, versions, syms = _needed_and_versions(tmp_path / "binaries" / "linux64" / f"{nid}.so")
+    needed, versions, syms = _needed_and_versions(tmp_path / "binaries" / platform / f"{nid}.so")
     assert set(needed) <= {"libc.so.6", "libm.so.6"}, needed
     assert versions and max(versions) <= (2, 17), f"symbol versions {sorted(versions)[-3:]}"
     assert "Py" not in syms and "GLIBCXX" not in syms
@@ -249,13 +250,17 @@ def test_two_builds_are_byte_identical(native_dir, tmp_path):
     for name in NATIVE:
         fmu = build_native_fmu(name, native_dir / "fmus" / f"{name}.fmu", tmp_path / name)
         assert fmu.read_bytes() == (native_dir / "native" / "fmus" / fmu.name).read_bytes(), name
+    name = "RudderActuator"  # FMI 3.0 (an array variable)
+    fmu = build_native_fmu(name, native_dir / "fmus3" / f"{name}.fmu", tmp_path / "fmi3", fmi=3)
+    assert fmu.read_bytes() == (native_dir / "native" / "fmus3" / fmu.name).read_bytes()
 
 
 def test_validate_fmu_finds_no_problem(native_dir):
     from fmpy.validation import validate_fmu
 
     for name in NATIVE:
-        assert validate_fmu(str(native_dir / "native" / "fmus" / f"{native_id(name)}.fmu")) == []
+        for folder in ("fmus", "fmus3"):
+            assert validate_fmu(str(native_dir / "native" / folder / f"{native_id(name)}.fmu")) == [], (folder, name)
 
 
 def test_model_descriptions_differ_only_where_they_must(native_dir):
