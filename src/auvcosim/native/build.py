@@ -261,6 +261,13 @@ def table_source(
 def source_files(name: str) -> list[tuple[str, bytes]]:
     """``[(file name, bytes)]`` of every C source and header a native FMU is compiled from (no table)."""
     backend, model_sources, _ = NATIVE_FMUS[name]
+    wanted = [LAYER / n for n in (*LAYER_SOURCES, f"backend_{backend}.c", "fmu_table.h")]
+    missing = [str(p) for p in wanted + [MODELS / n for n in model_sources] if not p.is_file()]
+    if missing:
+        raise NativeBuildError(
+            f"{native_id(name)}: the C sources {', '.join(missing)} are missing (an installation without the "
+            "package's C files: reinstall it from a wheel or source tree that has them)"
+        )
     files = {}
     for p in sorted(LAYER.glob("*.h")):
         files[p.name] = p.read_bytes()
