@@ -326,6 +326,7 @@ def native_description(md: bytes, name: str, fmi: int, guid: str, sources: list[
     nid = native_id(name)
     root.set("modelName", nid)
     root.set("guid" if fmi == 2 else "instantiationToken", guid)
+    root.set("license", "MIT")  # the models' and the C layer's licence; nothing of pythonfmu is inside
     tool = root.get("generationTool", "")
     root.set("generationTool", "auvcosim native build (C, no Python) from " + tool)
     cs = root.find("CoSimulation")
@@ -341,6 +342,21 @@ def native_description(md: bytes, name: str, fmi: int, guid: str, sources: list[
             ET.SubElement(sf, "File", {"name": s})
     ET.indent(root, space="  ")
     return ET.tostring(root, encoding="utf-8", xml_declaration=True) + b"\n"
+
+
+def native_documentation(html: bytes, name: str) -> bytes:
+    """The pythonfmu FMU's documentation/index.html, titled and introduced as the native FMU's."""
+    nid = native_id(name)
+    note = (
+        f"<p>{nid} is the native build of {name}: the same model in C (no Python needed in the host), "
+        "the same variables, value references, start values, units and bounds; its results equal the "
+        f"pythonfmu FMU's bit for bit. The C sources are in the FMU's <code>sources/</code> folder.</p>"
+    ).encode()
+    text = html.replace(f"<title>{name}</title>".encode(), f"<title>{nid}</title>".encode())
+    head = f"<h1>{name}</h1>".encode()
+    if head in text:
+        return text.replace(head, f"<h1>{nid}</h1>\n".encode() + note, 1)
+    return text.replace(b"<body>", b"<body>\n" + note, 1)
 
 
 def _write_zip(path: Path, entries: list[tuple[str, bytes]]) -> None:
@@ -374,7 +390,11 @@ def build_native_fmu(name: str, pythonfmu_fmu: Path, out_dir: Path, fmi: int = 2
     platforms = available_platforms() if platforms is None else tuple(platforms)
     with zipfile.ZipFile(pythonfmu_fmu) as z:
         md = z.read("modelDescription.xml")
-        docs = [(i.filename, z.read(i.filename)) for i in z.infolist() if i.filename == "documentation/index.html"]
+        docs = [
+            (i.filename, native_documentation(z.read(i.filename), name))
+            for i in z.infolist()
+            if i.filename == "documentation/index.html"
+        ]
     root = ET.fromstring(md)
     variables = check_backend(name, root, fmi)
     depends: dict[str, tuple[str, ...]] = {}
