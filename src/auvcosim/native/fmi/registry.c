@@ -1,4 +1,10 @@
-/* Live instances by handle: see registry.h. */
+/* Live instances by handle: see registry.h.
+ *
+ * The table is a fixed array of chunk pointers; a chunk of slots, once allocated, never moves or
+ * goes away, so a lookup (every FMI call) reads its slot without the lock (atomic loads). Adding
+ * and removing take the lock. A slot's generation is stored before its instance pointer (release),
+ * and a lookup loads the pointer before the generation (acquire): a lookup that sees a new instance
+ * in a slot also sees its new generation, so a stale handle never matches it. */
 #include "registry.h"
 
 #include <stdint.h>
@@ -19,14 +25,18 @@ static void unlock(void) { pthread_mutex_unlock(&registry_lock); }
 /* handle = generation << SLOT_BITS | (slot + 1); never 0 (NULL) */
 #define SLOT_BITS 20
 #define MAX_SLOTS ((1u << SLOT_BITS) - 1u)
+#define CHUNK_BITS 8
+#define CHUNK_SIZE (1u << CHUNK_BITS)
+#define MAX_CHUNKS ((MAX_SLOTS >> CHUNK_BITS) + 1u)
+#define GEN_MASK ((UINT64_C(1) << (64 - SLOT_BITS)) - 1u)
 
 typedef struct {
     nb_instance *inst; /* NULL: free */
     uint64_t generation;
 } slot;
 
-static slot *slots;     /* guarded by registry_lock */
-static size_t nslots, cap_slots;
+static slot *chunks[MAX_CHUNKS]; /* written under the lock, read with atomic loads */
+static size_t nslots;            /* slots in use or used before; guarded by the lock */
 
 static int decode(const void *handle, size_t *index, uint64_t *generation)
 {
@@ -39,49 +49,60 @@ static int decode(const void *handle, size_t *index, uint64_t *generation)
     return 1;
 }
 
+static slot *slot_at(size_t i)
+{
+    slot *chunk = __atomic_load_n(&chunks[i >> CHUNK_BITS], __ATOMIC_ACQUIRE);
+    return chunk ? &chunk[i & (CHUNK_SIZE - 1u)] : NULL;
+}
+
 void *nb_registry_add(nb_instance *inst)
 {
-    void *handle = NULL;
     lock();
     size_t i = 0;
-    while (i < nslots && slots[i].inst)
-        i++;
+    slot *s = NULL;
+    for (; i < nslots; i++) {
+        s = slot_at(i);
+        if (!__atomic_load_n(&s->inst, __ATOMIC_RELAXED))
+            break;
+    }
     if (i == nslots) {
-        if (nslots == cap_slots) {
-            size_t cap = cap_slots ? 2 * cap_slots : 16;
-            slot *n = cap <= MAX_SLOTS ? (slot *)realloc(slots, cap * sizeof *n) : NULL;
-            if (!n) {
+        if (nslots >= MAX_SLOTS) {
+            unlock();
+            return NULL;
+        }
+        if (!chunks[i >> CHUNK_BITS]) {
+            slot *chunk = (slot *)calloc(CHUNK_SIZE, sizeof(slot));
+            if (!chunk) {
                 unlock();
                 return NULL;
             }
-            slots = n;
-            cap_slots = cap;
+            __atomic_store_n(&chunks[i >> CHUNK_BITS], chunk, __ATOMIC_RELEASE);
         }
-        slots[nslots].inst = NULL;
-        slots[nslots].generation = 0;
         nslots++;
+        s = slot_at(i);
     }
-    slots[i].generation = (slots[i].generation + 1) & ((UINT64_C(1) << (64 - SLOT_BITS)) - 1);
-    if (slots[i].generation == 0)
-        slots[i].generation = 1;
-    slots[i].inst = inst;
-    handle = (void *)(uintptr_t)(slots[i].generation << SLOT_BITS | (uint64_t)(i + 1));
+    uint64_t gen = (s->generation + 1u) & GEN_MASK;
+    if (gen == 0)
+        gen = 1;
+    __atomic_store_n(&s->generation, gen, __ATOMIC_RELEASE);
+    __atomic_store_n(&s->inst, inst, __ATOMIC_RELEASE);
     unlock();
-    return handle;
+    return (void *)(uintptr_t)(gen << SLOT_BITS | (uint64_t)(i + 1));
 }
 
 nb_instance *nb_registry_get(const void *handle)
 {
     size_t i;
     uint64_t gen;
-    nb_instance *inst = NULL;
-    if (!decode(handle, &i, &gen))
+    if (!decode(handle, &i, &gen) || (i >> CHUNK_BITS) >= MAX_CHUNKS)
         return NULL;
-    lock();
-    if (i < nslots && slots[i].inst && slots[i].generation == gen)
-        inst = slots[i].inst;
-    unlock();
-    return inst;
+    slot *s = slot_at(i);
+    if (!s)
+        return NULL;
+    nb_instance *inst = __atomic_load_n(&s->inst, __ATOMIC_ACQUIRE);
+    if (inst && __atomic_load_n(&s->generation, __ATOMIC_ACQUIRE) == gen)
+        return inst;
+    return NULL;
 }
 
 nb_instance *nb_registry_remove(const void *handle)
@@ -89,12 +110,13 @@ nb_instance *nb_registry_remove(const void *handle)
     size_t i;
     uint64_t gen;
     nb_instance *inst = NULL;
-    if (!decode(handle, &i, &gen))
+    if (!decode(handle, &i, &gen) || (i >> CHUNK_BITS) >= MAX_CHUNKS)
         return NULL;
     lock();
-    if (i < nslots && slots[i].inst && slots[i].generation == gen) {
-        inst = slots[i].inst;
-        slots[i].inst = NULL; /* the generation moves on at the slot's next use */
+    slot *s = i < nslots ? slot_at(i) : NULL;
+    if (s && s->inst && s->generation == gen) {
+        inst = s->inst;
+        __atomic_store_n(&s->inst, (nb_instance *)NULL, __ATOMIC_RELEASE); /* its generation moves on at reuse */
     }
     unlock();
     return inst;

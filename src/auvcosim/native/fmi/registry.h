@@ -2,7 +2,8 @@
  * Live instances of a native FMU: the handle a host holds is not a pointer to memory but a slot
  * number and a generation, so a freed handle is recognised without relying on the allocator
  * (whatever it does with freed memory), a freed handle never aliases a later instance (its slot's
- * generation has moved on), and freeing twice is harmless. One lock guards the table.
+ * generation has moved on), and freeing twice is harmless. Adding and removing take a lock; a lookup
+ * (every FMI call) does not (see registry.c).
  */
 #ifndef NB_REGISTRY_H
 #define NB_REGISTRY_H
