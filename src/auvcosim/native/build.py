@@ -27,6 +27,7 @@ entries, fixed dates, content-derived GUIDs, no paths or build ids that vary.
 from __future__ import annotations
 
 import dataclasses
+import functools
 import hashlib
 import importlib.util
 import os
@@ -173,8 +174,9 @@ def fmi3_map(root) -> list[tuple[int, int]]:
     return [rows[i] for i in range(len(rows))]
 
 
+@functools.cache
 def fmu_class(name: str):
-    """The pythonfmu FMU class (for its output groups), imported from its script."""
+    """The pythonfmu FMU class (for its output groups), imported from its script (once per process)."""
     from .. import sources
 
     script = sources.root() / NATIVE_FMUS[name][2]
