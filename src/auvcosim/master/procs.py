@@ -24,17 +24,24 @@ TAG_PATTERN = r"p(\d+)s(\d+)"
 _TAG = re.compile(TAG_PATTERN)
 
 
-def _start_time(pid: int) -> int | None:
-    """Start time of ``pid`` in clock ticks since boot; None if there is no such process; 0 if unknown."""
+def _stat_fields(pid: int) -> list[str] | None:
+    """Fields 3.. of ``/proc/<pid>/stat`` (state first); None if there is no such process, [] if unknown."""
     try:
         with open(f"/proc/{pid}/stat", "rb") as f:
             stat = f.read().decode("ascii", "replace")
     except FileNotFoundError:
         return None
     except OSError:
-        return 0
+        return []
     # the command name (field 2) is in parentheses and may contain spaces: split after the last ')'
-    fields = stat[stat.rfind(")") + 2 :].split()
+    return stat[stat.rfind(")") + 2 :].split()
+
+
+def _start_time(pid: int) -> int | None:
+    """Start time of ``pid`` in clock ticks since boot; None if there is no such process; 0 if unknown."""
+    fields = _stat_fields(pid)
+    if fields is None:
+        return None
     try:
         return int(fields[19])  # field 22 of the whole line
     except (IndexError, ValueError):
@@ -63,6 +70,9 @@ def is_alive(pid: int, start: int) -> bool:
         return False
     except PermissionError:
         pass  # exists, owned by someone else
+    fields = _stat_fields(pid)
+    if fields is None or fields[:1] in (["Z"], ["X"]):  # gone, or a zombie (dead, not yet reaped)
+        return False
     now = _start_time(pid)
     if now is None:
         return False
