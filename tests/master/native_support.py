@@ -32,6 +32,8 @@ VARIABLES = (
     ("abort_at", 9, "parameter", "Real", "1e300"),
     ("hang_at", 10, "parameter", "Real", "1e300"),
     ("u2", 11, "input", "Real", "0.0"),
+    ("warn_at", 12, "parameter", "Real", "1e300"),
+    ("fail_status", 13, "parameter", "Integer", "3"),
 )
 
 

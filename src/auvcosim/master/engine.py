@@ -22,7 +22,7 @@ from typing import Any
 
 import numpy as np
 
-from . import channels, fmi1, fmi2, fmi3, instance, loops, pool
+from . import channels, fmi1, fmi2, fmi3, instance, kernel, loops, pool
 from .capture import CHUNK_ROWS, Capture
 from .channels import Slot, check, wire
 from .errors import SimulationError, SimulationTimeout
@@ -54,9 +54,13 @@ class Run:
         progress: Callable[[float], None] | None,
         timeout: float | None = None,
         cleanups: Sequence[Callable[[], object]] = (),
+        use_kernel: bool = True,
     ):
         self.plan = plan
         self.pool = pool
+        self.use_kernel = use_kernel
+        self.kernel: kernel.Kernel | None = None
+        self.loop = "python"  # or "kernel": which loop ran the steps
         self.timeout = timeout
         self.cleanups = list(cleanups)  # called before the process ends on a native hang
         self.watchdog: Watchdog | None = None
@@ -209,6 +213,26 @@ class Run:
             self._set_all()
         self.timing["initialize_s"] = time.perf_counter() - clock
 
+    def _choose_loop(self) -> Callable[[Callable | None, Any, Any], None]:
+        """The compiled kernel where this run can use it, else the Python loop (docs/master.md, "Kernel")."""
+        if self.use_kernel and os.environ.get(kernel.KERNEL_ENV, "").strip() != "0":
+            if kernel.refusal(self.slots) is None:
+                run_c, note = kernel.library(any(s.inst.holds_gil for s in self.slots))
+                if run_c is None:
+                    self.warnings.append(f"the steps ran on the Python loop: {note}")
+                else:
+                    try:
+                        self.kernel = kernel.Kernel(run_c, self.plan, self.phases, self.capture)
+                    except kernel.NotCompilable:
+                        self.kernel = None
+                    else:
+                        self.loop = "kernel"
+                        return self.kernel.run
+        python_loop = loops.jacobi if self.plan.algorithm == "jacobi" else loops.gauss_seidel
+        return lambda progress, stop, position: python_loop(
+            self.plan, self.phases, self.capture, progress, stop, position
+        )
+
     def _info(self) -> RunInfo:
         plan = self.plan
         return RunInfo(
@@ -256,10 +280,12 @@ class Run:
                 try:
                     try:
                         self._initialize()
+                        clock = time.perf_counter()
+                        loop = self._choose_loop()
+                        self.timing["kernel_s"] = time.perf_counter() - clock
                         clock, cpu = time.perf_counter(), time.process_time()
                         try:
-                            loop = loops.jacobi if self.plan.algorithm == "jacobi" else loops.gauss_seidel
-                            loop(self.plan, self.phases, self.capture, self.progress, self.stop, self.position)
+                            loop(self.progress, self.stop, self.position)
                             self.capture.flush()  # the last rows, under the time limit too
                             self.stop.take()  # a request that came during the last rows: not complete
                         finally:
@@ -352,6 +378,8 @@ class Run:
         if where.step is not None:
             self.position.steps_done = where.step
             self.position.time = self.plan.start_time + where.step * self.plan.base_step
+        if self.kernel is not None:
+            self.kernel.salvage()  # the rows of the chunk being run
         reason = timeout_reason(self.timeout, where, where.component, self.current_time)
         outcome = self._outcome("timeout", reason, where.component)
         try:
@@ -407,11 +435,13 @@ def run_plan(
     load_timing: dict[str, float] | None = None,
     timeout: float | None = None,
     cleanups: Sequence[Callable[[], object]] = (),
+    use_kernel: bool = True,
 ) -> Result:
     """Execute a plan on a pool's instances; the Simulator's ``run`` in one function.
 
     ``load_timing`` (the Simulator's ``load_s``) is copied into ``meta["timing"]``;
-    ``cleanups`` are called if a native hang ends the process (see :mod:`.watchdog`).
+    ``cleanups`` are called if a native hang ends the process (see :mod:`.watchdog`);
+    ``use_kernel`` False keeps the steps on the Python loop (see :mod:`.kernel`).
     """
     if timeout is not None and not (isinstance(timeout, (int, float)) and math.isfinite(timeout) and timeout > 0):
         raise ValueError(f"timeout = {timeout!r} s must be a positive finite number of seconds")
@@ -426,7 +456,7 @@ def run_plan(
     if csv_recorder is not None:
         attached.append(csv_recorder)
     attached += list(observers)
-    run = Run(plan, pool, attached, logger, progress, timeout, cleanups)
+    run = Run(plan, pool, attached, logger, progress, timeout, cleanups, use_kernel)
 
     wall, cpu = time.perf_counter(), time.process_time()
     try:
@@ -458,6 +488,7 @@ def run_plan(
         "decimation": {s.name: s.m for s in run.slots},
         "order": list(plan.order),
         "delayed": list(plan.delayed),
+        "loop": run.loop,
         "calls": {s.name: ("PyDLL (GIL held)" if s.inst.holds_gil else "CDLL (GIL released)") for s in run.slots},
         "warnings": list(plan.warnings) + list(run.warnings),
         "timing": timing,

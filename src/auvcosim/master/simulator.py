@@ -60,6 +60,11 @@ class Simulator:
         "hold" keeps it for all (docs/master.md, "Calling convention").
     limits : Limits, optional
         Extraction and step-count limits (default: :meth:`Limits.from_env`).
+    kernel : bool
+        Step systems whose FMUs are all native FMI 2.0 ones in the compiled
+        kernel (bit for bit the results of the Python loop); False, or the
+        environment variable ``AUVCOSIM_KERNEL=0``, keeps every run on the
+        Python loop (docs/master.md, "Kernel").
 
     Raises
     ------
@@ -82,6 +87,7 @@ class Simulator:
         logger: logging.Logger | None = None,
         call: str = "auto",
         limits: Limits | None = None,
+        kernel: bool = True,
     ):
         if call not in CALL_CONVENTIONS:
             raise ValueError(f"call = {call!r} is not one of {', '.join(CALL_CONVENTIONS)}")
@@ -107,6 +113,7 @@ class Simulator:
         self.fmus: dict[str, FmuInfo] = {n: f for n, f in fmus.items() if f is not None}
         self._dirs: dict[str, Path] = dirs
         self._call = call
+        self._kernel = bool(kernel)
         self.load_seconds = time.perf_counter() - clock
         """[s] wall time of opening the system: extracting, reading and checking every FMU."""
 
@@ -229,6 +236,7 @@ class Simulator:
             load_timing={"load_s": self.load_seconds},
             timeout=timeout,
             cleanups=(self._ws.close,),
+            use_kernel=self._kernel,
         )
 
 
@@ -252,6 +260,7 @@ def simulate(
     call: str = "auto",
     timeout: float | None = None,
     strict: bool = False,
+    kernel: bool = True,
 ) -> Result:
     """Run an FMI 2.0 Co-Simulation SSP with a fixed base step: one :class:`Simulator`, one run.
 
@@ -302,6 +311,9 @@ def simulate(
     strict : bool
         Gauss-Seidel: refuse cycles of direct feedthrough instead of
         delaying connections to break them (see :mod:`.plan`).
+    kernel : bool
+        False keeps the steps on the Python loop even where every FMU is
+        native (docs/master.md, "Kernel"; also ``AUVCOSIM_KERNEL=0``).
 
     Returns
     -------
@@ -331,7 +343,7 @@ def simulate(
     if algorithm not in ALGORITHMS:
         raise ValueError(f"algorithm '{algorithm}' is not one of {', '.join(ALGORITHMS)}")
     try:
-        sim = Simulator(path_or_system, temp_dir=temp_dir, logger=logger, call=call)
+        sim = Simulator(path_or_system, temp_dir=temp_dir, logger=logger, call=call, kernel=kernel)
     except InvalidSystemError as exc:
         # the Simulator checked the system with its own defaults; list the problems with this run's options
         from .system import validate_system

@@ -17,7 +17,7 @@ import threading
 from collections.abc import Callable, Collection
 from dataclasses import dataclass
 
-from . import loops
+from . import kernel, loops
 from .observers import Observer
 from .phases import PHASE_FILE_PREFIX
 from .signals import TIME_LIMIT, StopFlag
@@ -38,6 +38,7 @@ for a call stuck in native code that also holds the GIL (the watchdog thread can
 
 _LOOPS = ("gauss_seidel", "jacobi")
 _LOOPS_FILE = loops.__file__
+_KERNEL_FILE = kernel.__file__
 
 
 class Hung(BaseException):
@@ -60,7 +61,8 @@ def locate(frame, files: Collection[str]) -> Where:
     Walks from the innermost frame outwards: an observer method on the way is named; a compiled
     phase (:func:`auvcosim.master.phases.compile_phase`) gives the component and FMI function
     from the comment of its current line; a stepping loop (:mod:`.loops`) gives the step index
-    ``k``; during initialization, the first frame of the master's ``files`` holding ``slot`` or
+    ``k``, the compiled kernel (:mod:`.kernel`) the step and the call it is making; during
+    initialization, the first frame of the master's ``files`` holding ``slot`` or
     ``inst`` gives the component and the function.
     """
     where = Where()
@@ -78,6 +80,10 @@ def locate(frame, files: Collection[str]) -> Where:
             if "#" in line:
                 component, _, function = line.rsplit("#", 1)[1].strip().partition("\t")
                 where.component, where.function = component, function
+        elif code.co_filename == _KERNEL_FILE and code.co_name == "run" and isinstance(me, kernel.Kernel):
+            # the compiled kernel keeps the step and operation it is at in memory
+            where.component, where.function, where.step = me.locate()
+            return where
         elif code.co_filename == _LOOPS_FILE and code.co_name in _LOOPS:
             k = local.get("k")
             where.step = k if isinstance(k, int) else None

@@ -13,6 +13,8 @@
  *   vr 9  abort_at   parameter Real     doStep calls abort() once t >= abort_at (a crashing FMU), start 1e300
  *   vr 10 hang_at    parameter Real     doStep sleeps for ever once t >= hang_at (a hung FMU), start 1e300
  *   vr 11 u2         input     Real     second input, added to y, start 0
+ *   vr 12 warn_at    parameter Real     doStep logs a warning and returns fmi2Warning once t >= warn_at, start 1e300
+ *   vr 13 fail_status parameter Integer the status doStep returns at fail_at (2 Discard, 3 Error, 4 Fatal), start 3
  *
  * The FMI types are declared here from the standard's specification (FMI 2.0, section 2.1.2).
  */
@@ -45,11 +47,11 @@ typedef struct {
 } fmi2CallbackFunctions;
 
 #define EXPORT __attribute__((visibility("default")))
-#define NREAL 12
+#define NREAL 13
 
 typedef struct {
     double r[NREAL];
-    int thread_log, sleep_ms, steps;
+    int thread_log, sleep_ms, steps, fail_status;
     fmi2CallbackFunctions cb;
     char name[128];
 } Model;
@@ -70,6 +72,8 @@ static void reset_model(Model *m) {
     m->r[7] = 1e300;
     m->r[9] = 1e300;
     m->r[10] = 1e300;
+    m->r[12] = 1e300;
+    m->fail_status = 3;
     m->thread_log = 0;
     m->sleep_ms = 0;
     m->steps = 0;
@@ -131,6 +135,7 @@ EXPORT fmi2Status fmi2GetInteger(fmi2Component c, const fmi2ValueReference vr[],
         if (vr[i] == 5) v[i] = m->thread_log;
         else if (vr[i] == 6) v[i] = m->sleep_ms;
         else if (vr[i] == 8) v[i] = m->steps;
+        else if (vr[i] == 13) v[i] = m->fail_status;
         else return fmi2Error;
     }
     return fmi2OK;
@@ -140,6 +145,7 @@ EXPORT fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[],
     for (size_t i = 0; i < n; i++) {
         if (vr[i] == 5) m->thread_log = v[i];
         else if (vr[i] == 6) m->sleep_ms = v[i];
+        else if (vr[i] == 13 && v[i] >= 2 && v[i] <= 4) m->fail_status = v[i];
         else return fmi2Error;
     }
     return fmi2OK;
@@ -165,8 +171,8 @@ EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolea
     (void)flag;
     Model *m = c;
     if (t >= m->r[7]) {
-        logmsg(m, fmi2Error, "native FMU: failing as asked (t >= fail_at)");
-        return fmi2Error;
+        logmsg(m, (fmi2Status)m->fail_status, "native FMU: failing as asked (t >= fail_at)");
+        return (fmi2Status)m->fail_status;
     }
     if (t >= m->r[9]) {
         logmsg(m, fmi2Error, "native FMU: calling abort() as asked (t >= abort_at)");
@@ -190,6 +196,10 @@ EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolea
     }
     m->r[4] += h * m->r[2];
     m->steps += 1;
+    if (t >= m->r[12]) {
+        logmsg(m, fmi2Warning, "native FMU: a warning as asked (t >= warn_at)");
+        return fmi2Warning;
+    }
     return fmi2OK;
 }
 
