@@ -322,6 +322,8 @@ def test_no_compiler_falls_back_with_one_line(gain_fmu, tmp_path, monkeypatch):
     path = native_chain(tmp_path / "sys", gain_fmu)
     reference = simulate(path)
     monkeypatch.setattr(kernel, "compiler", lambda: None)
+    monkeypatch.setattr(kernel, "_READY", {})
+    monkeypatch.setattr(kernel, "_BUILT", {})
     r = simulate(path)
     assert r.meta["loop"] == "python"
     notes = [w for w in r.meta["warnings"] if "Python loop" in w]
@@ -335,12 +337,14 @@ def test_no_compiler_falls_back_with_one_line(gain_fmu, tmp_path, monkeypatch):
 def test_the_library_is_built_once_into_the_cache(tmp_path, monkeypatch):
     monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
     monkeypatch.setattr(kernel, "_BUILT", {})
+    monkeypatch.setattr(kernel, "_READY", {})
     fn, note = kernel.library()
     assert fn is not None and note is None
     built = sorted((tmp_path / "cache" / "auvcosim").iterdir())
     assert len(built) == 1 and built[0].name.startswith("kernel-") and built[0].suffix == ".so"
     stamp = built[0].stat().st_mtime_ns
     monkeypatch.setattr(kernel, "_BUILT", {})
+    monkeypatch.setattr(kernel, "_READY", {})
     assert kernel.library()[0] is not None
     assert built[0].stat().st_mtime_ns == stamp  # loaded, not built again
 
@@ -350,6 +354,7 @@ def test_an_unwritable_cache_builds_in_a_temporary_folder(tmp_path, monkeypatch)
     blocker.write_text("not a folder")
     monkeypatch.setenv("XDG_CACHE_HOME", str(blocker))
     monkeypatch.setattr(kernel, "_BUILT", {})
+    monkeypatch.setattr(kernel, "_READY", {})
     fn, note = kernel.library()
     assert fn is not None and note is None
     assert blocker.read_text() == "not a folder"

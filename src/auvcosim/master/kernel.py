@@ -116,6 +116,8 @@ def cache_dir() -> Path:
 
 _LOADED: dict[tuple[str, bool], Any] = {}  # (library path, holds GIL) -> the function
 _BUILT: dict[str, str] = {}  # source hash -> library path, once per process
+_READY: dict[bool, Any] = {}  # holds GIL -> the function, once found (no file system access per run)
+_NATIVE: dict[str, bool] = {}  # unzip folder -> is_native
 
 
 def _compile(cc: str, out: Path) -> str | None:
@@ -138,7 +140,18 @@ def library(holds_gil: bool = False) -> tuple[Callable | None, str | None]:
     hash; written under a temporary name and renamed, so concurrent processes never load a half
     written file); where that folder cannot be written, into a temporary folder removed once the
     library is loaded. ``holds_gil``: called through ``ctypes.PyDLL`` (``call="hold"``).
+    Found once per process.
     """
+    ready = _READY.get(holds_gil)
+    if ready is not None:
+        return ready, None
+    fn, note = _find(holds_gil)
+    if fn is not None:
+        _READY[holds_gil] = fn
+    return fn, note
+
+
+def _find(holds_gil: bool) -> tuple[Callable | None, str | None]:
     cc = compiler()
     if cc is None:
         return None, "no C compiler ($CC, cc or gcc on PATH) to build the compiled kernel"
@@ -195,12 +208,17 @@ def _load(path: str, holds_gil: bool, key: str) -> tuple[Callable | None, str | 
 
 def is_native(unzip_dir: Path) -> bool:
     """True unless the FMU is a pythonfmu one: ``resources/slavemodule.txt``, or a ``*pythonfmu*``
-    library in ``binaries/`` (its calls run Python code)."""
-    root = Path(unzip_dir)
-    if (root / "resources" / "slavemodule.txt").is_file():
-        return False
-    binaries = root / "binaries"
-    return not (binaries.is_dir() and any("pythonfmu" in p.name.lower() for p in binaries.rglob("*")))
+    library in ``binaries/`` (its calls run Python code). Looked at once per folder."""
+    key = str(unzip_dir)
+    known = _NATIVE.get(key)
+    if known is None:
+        root = Path(unzip_dir)
+        binaries = root / "binaries"
+        python = (root / "resources" / "slavemodule.txt").is_file() or (
+            binaries.is_dir() and any("pythonfmu" in p.name.lower() for p in binaries.rglob("*"))
+        )
+        known = _NATIVE[key] = not python
+    return known
 
 
 def refusal(slots: list) -> str | None:
