@@ -8,9 +8,11 @@ the Python loop. The heading sets run the first 50 s (50 001 steps, a dozen chun
 default set its whole horizon; AUVCOSIM_KERNEL_FULL=1 runs every set over the whole horizon.
 """
 
+import json
 import math
 import os
 import signal
+import subprocess
 import sys
 import threading
 from pathlib import Path
@@ -291,6 +293,32 @@ def test_ctrl_c_is_taken_between_chunks(gain_fmu, tmp_path):
     finally:
         timer.cancel()
     assert info.value.signum == signal.SIGINT
+
+
+def test_a_call_hung_in_the_kernel_is_named_and_the_rows_kept(gain_fmu, tmp_path):
+    """The watchdog reads the step and call the kernel is at: the same outcome as on the Python loop."""
+    path = native_chain(tmp_path / "sys", gain_fmu, a={"hang_at": 0.3}, stop=100.0, step=0.1, hint_b=0.3)
+    out = tmp_path / "out"
+    root = Path(__file__).resolve().parents[2]
+    env = dict(os.environ, TMPDIR=str(tmp_path), PYTHONPATH=str(root / "src"))
+    cmd = [sys.executable, "-m", "auvcosim.cli", "run", str(path), "--timeout", "1", "--output", str(out / "run.csv")]
+    proc = subprocess.run(cmd, capture_output=True, text=True, env=env, timeout=60)
+    assert proc.returncode == 124, proc.stderr
+    assert "component 'a': fmi2DoStep had not returned 2 s after the time limit of 1 s (t=0.3 s)" in proc.stderr
+    assert "Traceback" not in proc.stderr
+    side = json.loads((out / "run.partial.json").read_text())
+    assert side["outcome"] == "timeout" and side["component"] == "a"
+    lines = (out / "run.partial.csv").read_text().splitlines()
+    assert [float(r.split(",")[0]) for r in lines[1:]] == pytest.approx([0.0, 0.1, 0.2, 0.3])
+
+
+def test_hold_calls_the_kernel_with_the_gil_kept(gain_fmu, tmp_path):
+    path = native_chain(tmp_path / "sys", gain_fmu)
+    with Simulator(path, call="hold") as held, Simulator(path, kernel=False) as slow:
+        a, b = held.run(), slow.run()
+    assert a.meta["loop"] == "kernel" and a.meta["calls"]["a"] == "PyDLL (GIL held)"
+    a.meta["calls"] = b.meta["calls"]
+    assert_same(a, b, "call=hold")
 
 
 # ------------------------------------------------------------------------------------------ which loop
