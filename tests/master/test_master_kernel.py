@@ -20,7 +20,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 from master_support import write_system
-from native_support import build_native_fmu
+from native_support import build_native_fmi3, build_native_fmu
 
 from auvcosim.master import Metrics, Observer, SimulationError, SimulationTimeout, Simulator, kernel, simulate
 from auvcosim.master.signals import Interrupted
@@ -162,6 +162,39 @@ def test_chain_with_transformations_and_multirate(gain_fmu, tmp_path, algorithm,
     assert_same(a, b, f"chain ({algorithm}, every {interval})")
     if interval is None:
         assert a["b.steps"][-1] == 34  # 33 steps of 3h and the shortened last one
+
+
+@pytest.fixture(scope="module")
+def mixed_versions(gain_fmu, tmp_path_factory):
+    """Native FMI 3.0 a, b and native FMI 2.0 c: a.y (array) -> b.v whole, a.y[2] -> c.u scaled,
+    c.x -> a.u, b.s -> c.u2; b at half the rate."""
+    folder = tmp_path_factory.mktemp("kernel_fmi3")
+    fmus = dict(gain_fmu, fmi3=build_native_fmi3(folder / "fmus"))
+    three = [("u", "input", "Real"), ("y", "output", "Real"), ("y[2]", "output", "Real"), ("z", "output", "Real")]
+    three += [("v", "input", "Real"), ("s", "output", "Real"), ("n", "output", "Integer")]
+    return write_system(
+        folder / "sys",
+        fmus,
+        [
+            dict(name="a", fmu="fmi3", connectors=three, bindings=[("base", {"k": 1.5})]),
+            dict(name="b", fmu="fmi3", connectors=three, hint=0.02),
+            dict(name="c", fmu="native", connectors=NATIVE_CONNECTORS, bindings=[("base", {"k": 0.25, "x0": 1.0})]),
+        ],
+        [("a.y", "b.v"), ("a.y[2]", "c.u", {"factor": 0.5}), ("c.x", "a.u"), ("b.s", "c.u2")],
+        stop=1.0,
+        step=0.01,
+        ssp=True,
+    )
+
+
+@pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
+def test_native_fmi3_and_fmi2_components_together(mixed_versions, algorithm):
+    (a, stop_a), (b, stop_b) = both(mixed_versions, algorithm=algorithm)
+    assert stop_a is None and stop_b is None
+    assert a.meta["loop"] == "kernel" and b.meta["loop"] == "python"
+    assert a.meta["decimation"] == {"a": 1, "b": 2, "c": 1}
+    assert_same(a, b, f"FMI 3.0 and 2.0 ({algorithm})")
+    assert a["b.n"][-1] == 50 and np.ptp(a["a.y[2]"]) > 0
 
 
 class Chunks(Observer):
@@ -386,3 +419,11 @@ def test_an_unwritable_cache_builds_in_a_temporary_folder(tmp_path, monkeypatch)
     fn, note = kernel.library()
     assert fn is not None and note is None
     assert blocker.read_text() == "not a folder"
+
+
+def test_a_library_whose_structures_differ_is_not_called(monkeypatch):
+    monkeypatch.setattr(kernel, "_LAYOUT", 0)
+    monkeypatch.setattr(kernel, "_READY", {})
+    monkeypatch.setattr(kernel, "_LOADED", {})
+    fn, note = kernel.library()
+    assert fn is None and "does not match kernel.py (structure sizes differ)" in note

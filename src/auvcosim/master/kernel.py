@@ -1,4 +1,4 @@
-"""The compiled stepping loop for systems whose FMUs are all native FMI 2.0 ones (``kernel.c``).
+"""The compiled stepping loop for systems whose FMUs are all native FMI 2.0 or 3.0 ones (``kernel.c``).
 
 :func:`library` compiles ``kernel.c`` once per source and compiler (cached on disk) and loads it;
 :func:`refusal` says why a run cannot use it; :class:`Kernel` turns the run's phases
@@ -34,6 +34,7 @@ KERNEL_ENV = "AUVCOSIM_KERNEL"
 """Environment variable: ``0`` runs every system on the Python loop (as ``kernel=False`` does)."""
 
 SOURCE = Path(__file__).with_name("kernel.c")
+_SOURCE_BYTES = SOURCE.read_bytes()  # read with this module, so that its structures match the library's
 FLAGS = ("-std=c99", "-O2", "-g0", "-fno-fast-math", "-ffp-contract=off", "-fno-strict-aliasing", "-fPIC", "-shared")
 X86_64_FLAGS = ("-msse2", "-mfpmath=sse")
 MAX_PERIOD = 65536
@@ -44,8 +45,8 @@ FIRST_CHUNK = 16
 """Macro steps of the first chunk (then doubled or halved towards :data:`CHUNK_SECONDS`)."""
 MAX_CHUNK = 1 << 20
 
-_SET, _GET, _STEP, _RECORD = 0, 1, 2, 3
-_COPY_F64, _COPY_I32, _AFFINE_F64 = 0, 1, 2
+_SET, _GET, _STEP, _RECORD, _SET3, _GET3, _STEP3 = 0, 1, 2, 3, 4, 5, 6
+_COPY_F64, _COPY_I32, _AFFINE_F64, _COPY_I64 = 0, 1, 2, 3
 _DONE, _STATUS, _FULL = 0, 1, 2
 
 
@@ -64,6 +65,7 @@ class _Op(Structure):
         ("copies", c_void_p),
         ("n_copies", c_int64),
         ("dt", c_double),
+        ("n_values", c_size_t),
     ]
 
 
@@ -93,6 +95,13 @@ class _Where(Structure):
     _fields_ = [("k", c_int64), ("op", c_int64), ("rows", c_int64), ("status", c_int64)]
 
 
+_LAYOUT = (
+    ctypes.sizeof(_Copy)
+    + 1000 * ctypes.sizeof(_Op)
+    + 1000000 * ctypes.sizeof(_Phase)
+    + 1000000000 * (ctypes.sizeof(_Program) + 1000 * ctypes.sizeof(_Where))
+)
+
 # ---------------------------------------------------------------------------------------- the library
 
 
@@ -121,10 +130,14 @@ _NATIVE: dict[str, bool] = {}  # unzip folder -> is_native
 
 
 def _compile(cc: str, out: Path) -> str | None:
-    """Compile kernel.c into ``out``; None, or the compiler's complaint in one line."""
-    cmd = [cc, *_flags(), str(SOURCE), "-o", str(out)]
+    """Compile kernel.c (as read with this module) into ``out``; None, or the compiler's complaint in one line."""
     try:
-        proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120, env={**os.environ, "LC_ALL": "C"})
+        with tempfile.TemporaryDirectory(prefix="auvcosim_kernel_src_") as scratch:
+            source = Path(scratch) / "kernel.c"
+            source.write_bytes(_SOURCE_BYTES)
+            cmd = [cc, *_flags(), str(source), "-o", str(out)]
+            env = {**os.environ, "LC_ALL": "C"}
+            proc = subprocess.run(cmd, capture_output=True, text=True, timeout=120, env=env)
     except (OSError, subprocess.SubprocessError) as exc:
         return f"{Path(cc).name} could not be run ({exc})"
     if proc.returncode != 0:
@@ -155,8 +168,9 @@ def _find(holds_gil: bool) -> tuple[Callable | None, str | None]:
     cc = compiler()
     if cc is None:
         return None, "no C compiler ($CC, cc or gcc on PATH) to build the compiled kernel"
-    source = SOURCE.read_bytes()
-    digest = hashlib.sha256(b"\0".join([source, " ".join(_flags()).encode(), cc.encode(), platform.machine().encode()]))
+    digest = hashlib.sha256(
+        b"\0".join([_SOURCE_BYTES, " ".join(_flags()).encode(), cc.encode(), platform.machine().encode()])
+    )
     key = digest.hexdigest()[:20]
     path = _BUILT.get(key)
     if path is None:
@@ -195,6 +209,10 @@ def _load(path: str, holds_gil: bool, key: str) -> tuple[Callable | None, str | 
             lib = (ctypes.PyDLL if holds_gil else ctypes.CDLL)(path)
         except OSError as exc:
             return None, f"the compiled kernel could not be loaded ({exc})"
+        layout = lib.auv_kernel_layout
+        layout.restype = c_int64
+        if layout() != _LAYOUT:
+            return None, f"the compiled kernel {path} does not match kernel.py (structure sizes differ)"
         fn = lib.auv_kernel_run
         fn.argtypes = (POINTER(_Program), c_int64, c_int64, c_int64, c_int64, POINTER(_Where))
         fn.restype = c_int64
@@ -223,10 +241,10 @@ def is_native(unzip_dir: Path) -> bool:
 
 def refusal(slots: list) -> str | None:
     """Why these components cannot run in the kernel (None: they can): every one must be a native
-    FMI 2.0 FMU. Other conditions on the calls are checked when the program is built."""
+    FMI 2.0 or 3.0 FMU. Other conditions on the calls are checked when the program is built."""
     for slot in slots:
         inst = slot.inst
-        if inst.version != "2.0":
+        if inst.version not in ("2.0", "3.0"):
             return f"component '{slot.name}' is an FMI {inst.version} FMU"
         if not is_native(inst.unzip_dir):
             return f"component '{slot.name}' is a pythonfmu FMU"
@@ -239,6 +257,19 @@ class NotCompilable(Exception):
 
 def _code(arr: Any) -> str:
     return getattr(arr._type_, "_type_", "?")
+
+
+def _copy_kind(dst: Any, src: Any) -> int | None:
+    """How an element of ``src`` is copied into ``dst`` as Python's ``dst[i] = src[j]`` does; None:
+    not by the kernel (a conversion between types, or a Boolean that Python would normalize)."""
+    code = _code(dst)
+    if code != _code(src):
+        return None
+    if code == "d":
+        return _COPY_F64
+    if code in "iIlLqQ" and ctypes.sizeof(dst._type_) in (4, 8):
+        return _COPY_I32 if ctypes.sizeof(dst._type_) == 4 else _COPY_I64
+    return None
 
 
 def _element(arr: Any, index: int) -> int:
@@ -269,6 +300,8 @@ class Kernel:
         self.regular_until = max(0, n - max(s.m for s in slots))
         self.k_stop = n if self.jacobi else n + 1
         self._keep: list[Any] = []  # every ctypes object the C program points into
+        self._channels = {id(ch.values): (slot, ch) for slot in slots for ch in slot.gets + slot.sets}
+        self._slots = {slot.name: slot for slot in slots}
         self.labels: list[list[tuple[str, str] | None]] = []
         tables = []
         for k in range(min(self.period, self.regular_until)):
@@ -310,16 +343,29 @@ class Kernel:
         ops: list[_Op] = []
         labels: list[tuple[str, str] | None] = []
 
+        def entry(op: str, fn: Any, arr: Any, hot: Any) -> tuple[int, int, int]:
+            """(kind, function address, nValues) of a get or set: FMI 2.0's unchecked function, or
+            FMI 3.0's raw one with the channel's number of values."""
+            slot, ch = self._channels[id(arr)]
+            if ch.family in ("String", "fmi3String"):
+                raise NotCompilable(f"component '{slot.name}': String values are passed on the Python loop")
+            if slot.inst.version == "3.0":
+                raw = slot.inst.raw.get(f"{op}{ch.family}")
+                if raw is None:
+                    raise NotCompilable(f"component '{slot.name}': {getattr(fn, '__name__', op)} has no C entry")
+                return (_SET3 if op == "Set" else _GET3), _address(raw), ch.n_values
+            if hot is None:
+                raise NotCompilable(f"component '{slot.name}': {getattr(fn, '__name__', op)} has no C entry")
+            return (_SET if op == "Set" else _GET), _address(hot), 0
+
         def sets(name: str, c: Any, items: tuple) -> None:
             for fn, vr, nv, arr, ident, affine, hot in items:
-                if hot is None:
-                    raise NotCompilable(f"component '{name}': {getattr(fn, '__name__', 'set')} has no C entry")
+                kind_of_call, address_of_call, n_values = entry("Set", fn, arr, hot)
                 copies = []
                 for di, sa, si in ident:
-                    code = _code(arr)
-                    if code != _code(sa) or code not in ("d", "i"):
+                    kind = _copy_kind(arr, sa)
+                    if kind is None:
                         raise NotCompilable(f"component '{name}': a connection converts between types")
-                    kind = _COPY_F64 if code == "d" else _COPY_I32
                     copies.append(_Copy(kind, _element(arr, di), _element(sa, si), 0.0, 0.0))
                 for di, sa, si, fa, fb in affine:
                     if _code(arr) != "d" or _code(sa) != "d":
@@ -328,14 +374,17 @@ class Kernel:
                 table = (_Copy * max(1, len(copies)))(*copies)
                 self._keep.append(table)
                 address = ctypes.addressof
-                ops.append(_Op(_SET, _address(hot), c, address(vr), nv, address(arr), address(table), len(copies)))
+                ops.append(
+                    _Op(kind_of_call, address_of_call, c, address(vr), nv, address(arr), address(table), len(copies))
+                )
+                ops[-1].n_values = n_values
                 labels.append((name, getattr(fn, "__name__", "set")))
 
         def gets(name: str, c: Any, items: tuple) -> None:
             for fn, vr, nv, arr, hot in items:
-                if hot is None:
-                    raise NotCompilable(f"component '{name}': {getattr(fn, '__name__', 'get')} has no C entry")
-                ops.append(_Op(_GET, _address(hot), c, ctypes.addressof(vr), nv, ctypes.addressof(arr), None))
+                kind_of_call, address_of_call, n_values = entry("Get", fn, arr, hot)
+                ops.append(_Op(kind_of_call, address_of_call, c, ctypes.addressof(vr), nv, ctypes.addressof(arr)))
+                ops[-1].n_values = n_values
                 labels.append((name, getattr(fn, "__name__", "get")))
 
         def communicate(comm: tuple, gets_first: bool) -> None:
@@ -349,9 +398,13 @@ class Kernel:
 
         def step(steps: tuple) -> None:
             for name, c, _do_step, dt, hot in steps:
-                if hot is None:
+                inst = self._slots[name].inst
+                if inst.version == "3.0":
+                    ops.append(_Op(_STEP3, _address(inst.fmu.dll.fmi3DoStep), c, None, 0, None, None, 0, float(dt)))
+                elif hot is None:
                     raise NotCompilable(f"component '{name}': fmi2DoStep has no C entry")
-                ops.append(_Op(_STEP, _address(hot), c, None, 0, None, None, 0, float(dt)))
+                else:
+                    ops.append(_Op(_STEP, _address(hot), c, None, 0, None, None, 0, float(dt)))
                 labels.append((name, "fmi2DoStep"))
 
         def record() -> None:

@@ -61,7 +61,7 @@ class Simulator:
     limits : Limits, optional
         Extraction and step-count limits (default: :meth:`Limits.from_env`).
     kernel : bool
-        Step systems whose FMUs are all native FMI 2.0 ones in the compiled
+        Step systems whose FMUs are all native (FMI 2.0, 3.0) in the compiled
         kernel (bit for bit the results of the Python loop); False, or the
         environment variable ``AUVCOSIM_KERNEL=0``, keeps every run on the
         Python loop (docs/master.md, "Kernel").
