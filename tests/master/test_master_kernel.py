@@ -34,7 +34,7 @@ HEADING_STOP = None if os.environ.get("AUVCOSIM_KERNEL_FULL") == "1" else 50.0
 
 @pytest.fixture(scope="module")
 def native_ssp(fmu_dir, tmp_path_factory):
-    """The native FMI 2.0 systems (heading.ssp, climb.ssp) built from the session's pythonfmu FMUs."""
+    """The native FMI 2.0 systems (heading.ssp, climb.ssp) built from the pythonfmu FMUs of this test run."""
     from auvcosim.native.build import build_native_fmu as build_fmu
     from auvcosim.native.build import build_native_systems
 
