@@ -66,7 +66,11 @@ FMI3_PLATFORM = {"linux64": "x86_64-linux", "win64": "x86_64-windows"}
 #: platform -> (compiler, library file name pattern, extra flags)
 PLATFORMS = {
     "linux64": ("gcc", "{}.so", ["-fPIC", "-fvisibility=hidden", "-Wl,-z,nodelete", "-Wl,--build-id=none", "-s"]),
-    "win64": ("x86_64-w64-mingw32-gcc", "{}.dll", ["-static-libgcc", "-Wl,--no-insert-timestamp", "-s"]),
+    "win64": (
+        "x86_64-w64-mingw32-gcc",
+        "{}.dll",
+        ["-D__USE_MINGW_ANSI_STDIO=1", "-static-libgcc", "-Wl,--no-insert-timestamp", "-s"],
+    ),
 }
 
 
@@ -257,6 +261,13 @@ def table_source(
 def source_files(name: str) -> list[tuple[str, bytes]]:
     """``[(file name, bytes)]`` of every C source and header a native FMU is compiled from (no table)."""
     backend, model_sources, _ = NATIVE_FMUS[name]
+    wanted = [LAYER / n for n in (*LAYER_SOURCES, f"backend_{backend}.c", "fmu_table.h")]
+    missing = [str(p) for p in wanted + [MODELS / n for n in model_sources] if not p.is_file()]
+    if missing:
+        raise NativeBuildError(
+            f"{native_id(name)}: the C sources {', '.join(missing)} are missing (an installation without the "
+            "package's C files: reinstall it from a wheel or source tree that has them)"
+        )
     files = {}
     for p in sorted(LAYER.glob("*.h")):
         files[p.name] = p.read_bytes()
@@ -315,6 +326,7 @@ def native_description(md: bytes, name: str, fmi: int, guid: str, sources: list[
     nid = native_id(name)
     root.set("modelName", nid)
     root.set("guid" if fmi == 2 else "instantiationToken", guid)
+    root.set("license", "MIT")  # the models' and the C layer's licence; nothing of pythonfmu is inside
     tool = root.get("generationTool", "")
     root.set("generationTool", "auvcosim native build (C, no Python) from " + tool)
     cs = root.find("CoSimulation")
@@ -330,6 +342,21 @@ def native_description(md: bytes, name: str, fmi: int, guid: str, sources: list[
             ET.SubElement(sf, "File", {"name": s})
     ET.indent(root, space="  ")
     return ET.tostring(root, encoding="utf-8", xml_declaration=True) + b"\n"
+
+
+def native_documentation(html: bytes, name: str) -> bytes:
+    """The pythonfmu FMU's documentation/index.html, titled and introduced as the native FMU's."""
+    nid = native_id(name)
+    note = (
+        f"<p>{nid} is the native build of {name}: the same model in C (no Python needed in the host), "
+        "the same variables, value references, start values, units and bounds; its results equal the "
+        f"pythonfmu FMU's bit for bit. The C sources are in the FMU's <code>sources/</code> folder.</p>"
+    ).encode()
+    text = html.replace(f"<title>{name}</title>".encode(), f"<title>{nid}</title>".encode())
+    head = f"<h1>{name}</h1>".encode()
+    if head in text:
+        return text.replace(head, f"<h1>{nid}</h1>\n".encode() + note, 1)
+    return text.replace(b"<body>", b"<body>\n" + note, 1)
 
 
 def _write_zip(path: Path, entries: list[tuple[str, bytes]]) -> None:
@@ -363,7 +390,11 @@ def build_native_fmu(name: str, pythonfmu_fmu: Path, out_dir: Path, fmi: int = 2
     platforms = available_platforms() if platforms is None else tuple(platforms)
     with zipfile.ZipFile(pythonfmu_fmu) as z:
         md = z.read("modelDescription.xml")
-        docs = [(i.filename, z.read(i.filename)) for i in z.infolist() if i.filename == "documentation/index.html"]
+        docs = [
+            (i.filename, native_documentation(z.read(i.filename), name))
+            for i in z.infolist()
+            if i.filename == "documentation/index.html"
+        ]
     root = ET.fromstring(md)
     variables = check_backend(name, root, fmi)
     depends: dict[str, tuple[str, ...]] = {}
@@ -456,14 +487,17 @@ def build_native_systems(native_fmus: Path, out_dir: Path, log=print) -> dict[st
     return out
 
 
-def build_native(out: Path, log=print, platforms=None) -> dict[str, Path]:
+def build_native(out: Path, log=print, platforms=None, versions=(2, 3)) -> dict[str, Path]:
     """Write ``out/native/{fmus,fmus3,ssp}`` from the pythonfmu FMUs in ``out/fmus`` and ``out/fmus3``.
 
-    The FMI 3.0 native FMUs are built when ``out/fmus3`` holds the pythonfmu3 FMUs.
+    ``versions``: the FMI versions to build (those whose pythonfmu FMUs were just built); a version's
+    native FMUs are built when its folder holds the pythonfmu FMUs, the systems with the FMI 2.0 ones.
     """
     out = Path(out)
     written = {}
     for fmi, folder in FMI_FOLDERS:
+        if fmi not in versions:
+            continue
         src = out / folder
         if not src.is_dir():
             continue
@@ -474,7 +508,7 @@ def build_native(out: Path, log=print, platforms=None) -> dict[str, Path]:
             path = build_native_fmu(name, fmu, out / "native" / folder, fmi=fmi, platforms=platforms)
             log(f"{native_id(name)} (FMI {fmi}.0): {path}")
             written[f"{folder}/{native_id(name)}"] = path
-    if (out / "native" / "fmus").is_dir():
+    if 2 in versions and (out / "native" / "fmus").is_dir():
         for sname, path in build_native_systems(out / "native" / "fmus", out / "native" / "ssp", log=log).items():
             written[f"ssp/{sname}"] = path
     return written
