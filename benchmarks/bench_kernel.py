@@ -22,6 +22,9 @@
 3. Start-up: opening the system (extracting, reading, checking), per run the plan, instantiating
    (first run) or resetting (later runs), initialization and building the kernel's program; wall
    seconds from ``meta["timing"]`` and a timed ``Simulator.plan``.
+4. Where opening and closing a Simulator of the native system go (cProfile, 5 times).
+5. The mechanism: building ``kernel.c`` with the C compiler, and, where numba is installed, its
+   import and the compilation of one loop calling a ctypes function (a child process).
 
 Interleaved rounds (every engine once per round), min and median of process CPU
 (``time.process_time``). Every engine prints its final psi in hex: they agree bit for bit.
@@ -298,7 +301,82 @@ def main(argv=None) -> int:
             for what, got in (("first run", first), ("later run", later)):
                 parts = "  ".join(f"{k.removesuffix('_s')} {min(v):.4f}" for k, v in got.items())
                 print(f"   {label:9s} {what}: {parts}")
+        open_split(native)
+    mechanism()
     return 0
+
+
+NUMBA_PROBE = """
+import ctypes, ctypes.util, time
+cpu = time.process_time()
+from numba import njit
+imported = time.process_time() - cpu
+cos = ctypes.CDLL(ctypes.util.find_library("m")).cos
+cos.restype, cos.argtypes = ctypes.c_double, (ctypes.c_double,)
+
+@njit
+def loop(n):
+    s = 0.0
+    for k in range(n):
+        s += cos(k * 1e-3)
+    return s
+
+cpu = time.process_time()
+loop(10)
+print(imported, time.process_time() - cpu)
+"""
+
+
+def mechanism() -> None:
+    """What each way of compiling the loop costs: building kernel.c, and numba where it is installed."""
+    from auvcosim.master import kernel
+
+    cc = kernel.compiler()
+    print("5. the mechanism")
+    if cc is not None:
+        with tempfile.TemporaryDirectory(prefix="bench_kernel_cc_") as tmp:
+            clock = time.perf_counter()
+            problem = kernel._compile(cc, Path(tmp) / "kernel.so")
+            built = time.perf_counter() - clock
+            size = (Path(tmp) / "kernel.so").stat().st_size if problem is None else 0
+        print(f"   {Path(cc).name} building kernel.c: {built:.3f} s wall, {size / 1024:.0f} KiB (once per machine)")
+    proc = subprocess.run([sys.executable, "-c", NUMBA_PROBE], capture_output=True, text=True)
+    if proc.returncode != 0:
+        print("   numba: not installed here (pip install numba to measure it)")
+    else:
+        imported, compiled = (float(x) for x in proc.stdout.split())
+        print(f"   numba: import {imported:.3f} s CPU (every process), one loop calling a ctypes function", end="")
+        print(f" compiled in {compiled:.3f} s CPU")
+
+
+def open_split(path: Path, opens: int = 5) -> None:
+    """Where opening and closing a Simulator go: cProfile's cumulative time of the master's parts."""
+    import cProfile
+    import pstats
+
+    Simulator(path).close()  # imports and caches out of the way
+    prof = cProfile.Profile()
+    prof.enable()
+    for _ in range(opens):
+        Simulator(path).close()
+    prof.disable()
+    stats: dict = pstats.Stats(prof).stats  # type: ignore[attr-defined]
+
+    def cumulative(name: str) -> float:
+        return sum(v[3] for k, v in stats.items() if k[2] == name)
+
+    parts = {
+        "extracting the SSP and its FMUs": cumulative("_extract_zip"),
+        "parsing the SSD and its variants' .ssv files": cumulative("parse_ssd"),
+        "reading the model descriptions": cumulative("read_fmu_info"),
+        "removing the extracted files (close)": cumulative("rmtree"),
+    }
+    total = sum(parts.values())
+    print(
+        f"4. opening and closing {path.parent.parent.name}/{path.parent.name}/{path.name}, {opens} times under cProfile"
+    )
+    for name, seconds in parts.items():
+        print(f"   {name:46s} {seconds / opens:.4f} s per Simulator ({100 * seconds / total:4.1f} %)")
 
 
 if __name__ == "__main__":
