@@ -34,6 +34,7 @@ VARIABLES = (
     ("u2", 11, "input", "Real", "0.0"),
     ("warn_at", 12, "parameter", "Real", "1e300"),
     ("fail_status", 13, "parameter", "Integer", "3"),
+    ("get_fail_at", 14, "parameter", "Real", "1e300"),
 )
 
 

@@ -279,6 +279,16 @@ def test_a_failing_fmu_is_reported_as_by_the_python_loop(gain_fmu, tmp_path, sta
     assert a.meta["partial"] and a.meta["steps"] == 45
 
 
+@pytest.mark.parametrize("algorithm", ["gauss-seidel", "jacobi"])
+def test_a_failing_get_is_reported_as_by_the_python_loop(gain_fmu, tmp_path, algorithm):
+    """A get call in the middle of a phase: the same function, time, partial rows and log."""
+    path = native_chain(tmp_path / "sys", gain_fmu, b={"get_fail_at": 0.5})
+    (a, stop_a), (b, stop_b) = both(path, algorithm=algorithm)
+    assert stop_a is not None and stop_a == stop_b
+    assert "component 'b': fmi2GetReal returned fmi2Error" in stop_a[0] and "get_fail_at" in stop_a[0]
+    assert_same(a, b, f"a failing get ({algorithm})")
+
+
 def test_a_warning_lets_the_run_go_on(gain_fmu, tmp_path):
     path = native_chain(tmp_path / "sys", gain_fmu, a={"warn_at": 0.5})
     (a, stop_a), (b, stop_b) = both(path)

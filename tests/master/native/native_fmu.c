@@ -15,6 +15,8 @@
  *   vr 11 u2         input     Real     second input, added to y, start 0
  *   vr 12 warn_at    parameter Real     doStep logs a warning and returns fmi2Warning once t >= warn_at, start 1e300
  *   vr 13 fail_status parameter Integer the status doStep returns at fail_at (2 Discard, 3 Error, 4 Fatal), start 3
+ *   vr 14 get_fail_at parameter Real    fmi2GetReal logs and returns fmi2Error once a step has ended at t >= get_fail_at,
+ *                                       start 1e300
  *
  * The FMI types are declared here from the standard's specification (FMI 2.0, section 2.1.2).
  */
@@ -47,11 +49,12 @@ typedef struct {
 } fmi2CallbackFunctions;
 
 #define EXPORT __attribute__((visibility("default")))
-#define NREAL 13
+#define NREAL 15
 
 typedef struct {
     double r[NREAL];
     int thread_log, sleep_ms, steps, fail_status;
+    double t; /* the end of the last step */
     fmi2CallbackFunctions cb;
     char name[128];
 } Model;
@@ -73,6 +76,8 @@ static void reset_model(Model *m) {
     m->r[9] = 1e300;
     m->r[10] = 1e300;
     m->r[12] = 1e300;
+    m->r[14] = 1e300;
+    m->t = 0.0;
     m->fail_status = 3;
     m->thread_log = 0;
     m->sleep_ms = 0;
@@ -101,7 +106,8 @@ EXPORT fmi2Status fmi2SetDebugLogging(fmi2Component c, fmi2Boolean on, size_t n,
 }
 EXPORT fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean td, fmi2Real tol, fmi2Real t0, fmi2Boolean sd,
                                       fmi2Real stop) {
-    (void)c; (void)td; (void)tol; (void)t0; (void)sd; (void)stop;
+    (void)td; (void)tol; (void)sd; (void)stop;
+    ((Model *)c)->t = t0;
     return fmi2OK;
 }
 EXPORT fmi2Status fmi2EnterInitializationMode(fmi2Component c) { (void)c; return fmi2OK; }
@@ -116,7 +122,11 @@ EXPORT fmi2Status fmi2Reset(fmi2Component c) { reset_model(c); return fmi2OK; }
 EXPORT fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, fmi2Real v[]) {
     Model *m = c;
     for (size_t i = 0; i < n; i++) {
-        if (vr[i] >= NREAL || vr[i] == 5 || vr[i] == 6 || vr[i] == 8) return fmi2Error;
+        if (vr[i] >= NREAL || vr[i] == 5 || vr[i] == 6 || vr[i] == 8 || vr[i] == 13) return fmi2Error;
+        if (m->steps > 0 && m->t >= m->r[14]) {
+            logmsg(m, fmi2Error, "native FMU: fmi2GetReal failing as asked (t >= get_fail_at)");
+            return fmi2Error;
+        }
         v[i] = vr[i] == 3 ? m->r[0] * m->r[2] + m->r[11] : m->r[vr[i]];
     }
     return fmi2OK;
@@ -124,7 +134,8 @@ EXPORT fmi2Status fmi2GetReal(fmi2Component c, const fmi2ValueReference vr[], si
 EXPORT fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t n, const fmi2Real v[]) {
     Model *m = c;
     for (size_t i = 0; i < n; i++) {
-        if (vr[i] >= NREAL || vr[i] == 3 || vr[i] == 4 || vr[i] == 5 || vr[i] == 6 || vr[i] == 8) return fmi2Error;
+        if (vr[i] >= NREAL || vr[i] == 3 || vr[i] == 4 || vr[i] == 5 || vr[i] == 6 || vr[i] == 8 || vr[i] == 13)
+            return fmi2Error;
         m->r[vr[i]] = v[i];
     }
     return fmi2OK;
@@ -196,6 +207,7 @@ EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real t, fmi2Real h, fmi2Boolea
     }
     m->r[4] += h * m->r[2];
     m->steps += 1;
+    m->t = t + h;
     if (t >= m->r[12]) {
         logmsg(m, fmi2Warning, "native FMU: a warning as asked (t >= warn_at)");
         return fmi2Warning;
