@@ -7,6 +7,7 @@ wheel carries everything ``auvcosim build`` and ``auvcosim run`` read (FMU scrip
 layer's sources) and that nothing reaches back into the repository.
 """
 
+import json
 import os
 import subprocess
 import sys
@@ -61,3 +62,9 @@ def test_wheel_builds_the_fmus_and_runs_heading_from_an_empty_folder(wheel_venv,
           "--record", "plant.psi"], tmp_path, env)  # fmt: skip
     lines = (tmp_path / "r.csv").read_text().splitlines()
     assert lines[0] == "time,plant.psi" and len(lines) == 1 + 1001
+    # the native FMUs are built from the wheel's C sources and step in the master's compiled kernel
+    env = {**env, "XDG_CACHE_HOME": str(tmp_path / "cache")}
+    _run([str(python), "-m", "auvcosim", "run", "b/native/ssp/heading.ssp", "--stop-time", "1", "--output", "n.csv",
+          "--record", "plant.psi"], tmp_path, env)  # fmt: skip
+    assert (tmp_path / "n.csv").read_text() == (tmp_path / "r.csv").read_text()  # bit for bit the pythonfmu run
+    assert json.loads((tmp_path / "n.json").read_text())["run"]["loop"] == "kernel"
