@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """Benchmark: the campaign engine (Dask, run hosts, results store). Prints figures, asserts nothing.
 
-    python benchmarks/bench_campaign.py [--skip engine|real|memory|client ...] [--run-seconds 20]
+    python benchmarks/bench_campaign.py [--skip engine|real|memory|native|client ...] [--run-seconds 20]
                                         [--runs 16] [--memory-runs 1000] [--client-runs 1000 10000 100000]
 
 Sections
@@ -15,6 +15,11 @@ real     the heading system (needs the master API v2): runs of ``--run-seconds``
          ``Simulator`` in this process (target <= 5 % of a 20 s run).
 memory   RSS of a worker and its run host every 100 runs over ``--memory-runs`` short runs (needs
          the master API v2; flat means no leak per run).
+native   the same campaign (``--native-runs`` runs of ``--native-seconds`` simulated seconds, Metrics on, one
+         worker) on the pythonfmu and on the native heading system, interleaved: runs per core-second
+         (one worker is one core), the per-run overhead against the same run made directly with one
+         ``Simulator`` (targets: native >= 15x the pythonfmu throughput, overhead <= 10 % of a run),
+         and the final psi of one sample in both, to show they are the same case.
 client   RSS of the client (the process that calls ``run_campaign``) for campaigns of 10^3, 10^4 and
          10^5 planned runs of a run function that does nothing, each in a fresh process: before the
          call, after the first 200 stored rows, after 900, 2400 and 6000 (then the campaign is
@@ -52,7 +57,7 @@ def make_noop(init):
     return runner
 
 
-def spec_text(ssp, method="lhs", samples=8, stop=20.0, variants=("C-asmc-do-aw-robust-bl",)):
+def spec_text(ssp, method="lhs", samples=8, stop=20.0, variants=("C-asmc-do-aw-robust-bl",), final="controller.b_hat"):
     body = f"""
 name = "bench"
 [system]
@@ -74,7 +79,7 @@ error = ["plant.psi", "controller.psi_d"]
 settle_time = 0.0
 actuator = "actuator.delta_r"
 actuator_limit = 0.20943951023931956
-final = ["controller.b_hat"]
+final = ["{final}"]
 """
     for i, v in enumerate(variants):
         body += f'[variants.v{i}]\nparameter_set = "{v}"\n'
@@ -88,11 +93,19 @@ def build_ssp(tmp):
     return build_systems(tmp / "fmus", tmp / "ssp", log=lambda *a: None, ssd_folder=None)["heading"]
 
 
-def campaign(tmp, ssp, name, workers, runner, samples, stop=20.0, rounds_tag=""):
+def build_native_ssp(tmp):
+    """The native heading system beside the pythonfmu one of :func:`build_ssp` (built from its FMUs)."""
+    from auvcosim.native.build import build_native
+
+    build_native(tmp, log=lambda *a: None, versions=(2,))
+    return tmp / "native" / "ssp" / "heading.ssp"
+
+
+def campaign(tmp, ssp, name, workers, runner, samples, stop=20.0, rounds_tag="", final="controller.b_hat"):
     from auvcosim.campaign import read_results, run_campaign
 
     spec = tmp / f"{name}.toml"
-    spec.write_text(spec_text(ssp, samples=samples, stop=stop))
+    spec.write_text(spec_text(ssp, samples=samples, stop=stop, final=final))
     out = tmp / f"{name}{rounds_tag}-out"
     shutil.rmtree(out, ignore_errors=True)
     t0 = time.perf_counter()
@@ -198,6 +211,48 @@ def bench_real(tmp, ssp, runs, run_seconds, rounds):
     med = statistics.median(in_worker)
     print(f"  one run inside a worker (row wall_s, median of {len(in_worker)}): {med:.3f} s = "
           f"{100 * (med - bare) / bare:+.1f} % against the direct run")  # fmt: skip
+
+
+def bench_native(tmp, ssps, runs, run_seconds, rounds):
+    import auvcosim.master as master
+    from auvcosim.campaign import load_spec
+
+    print(f"native against pythonfmu FMUs ({runs} runs of {run_seconds:g} s simulated, Metrics on, 1 worker)")
+    small = max(2, runs // 4)
+    direct = {k: [] for k in ssps}
+    walls = {(k, n): [] for k in ssps for n in (small, runs)}
+    psi = {}
+    for kind, ssp in ssps.items():  # warm-up: the kernel's build, the first cluster, the file caches
+        campaign(tmp, ssp, f"warm-{kind}", 1, "auvcosim.campaign.worker:make_runner", 2, stop=1.0)
+    for r in range(rounds):
+        for kind, ssp in ssps.items():  # interleaved kinds
+            spec_path = tmp / f"direct-{kind}.toml"
+            spec_path.write_text(spec_text(ssp, samples=2, stop=run_seconds))
+            spec = load_spec(spec_path)
+            with master.Simulator(ssp) as sim:
+                for i in range(2):  # the first run of a Simulator instantiates the FMUs
+                    m = master.Metrics(**spec.metrics.observer_kwargs())
+                    c0 = time.process_time()
+                    sim.run(parameter_set="C-asmc-do-aw-robust-bl", stop_time=run_seconds, step_size=0.001, record=[],
+                            observers=[m])  # fmt: skip
+                    if i:
+                        direct[kind].append(time.process_time() - c0)
+            for n in (small, runs):
+                wall, _, df = campaign(tmp, ssp, f"native-{kind}", 1, "auvcosim.campaign.worker:make_runner", n,
+                                       stop=run_seconds, rounds_tag=f"{n}-{r}", final="plant.psi")  # fmt: skip
+                walls[(kind, n)].append(wall)
+                psi[kind] = float(df.sort_values("sample")["final.plant.psi"].iloc[0])
+    rate = {}
+    for kind in ssps:
+        ts, tl = min(walls[(kind, small)]), min(walls[(kind, runs)])
+        rate[kind] = (runs - small) / (tl - ts)
+        bare = min(direct[kind])
+        per_run = 1.0 / rate[kind]
+        print(f"  {kind:9s}: direct run {bare:7.4f} s CPU; campaign {rate[kind]:8.2f} runs per core-second "
+              f"({small} runs {ts:5.1f} s, {runs} runs {tl:5.1f} s wall); overhead per run {per_run - bare:+.4f} s = "
+              f"{100 * (per_run - bare) / bare:+.1f} % of the run; final psi of sample 0 {psi[kind]!r}")  # fmt: skip
+    if "native" in rate and "pythonfmu" in rate:
+        print(f"  throughput native / pythonfmu: {rate['native'] / rate['pythonfmu']:.1f}x (target >= 15x)")
 
 
 def bench_memory(tmp, ssp, n_runs):
@@ -312,7 +367,9 @@ def bench_client(tmp, ssp, sizes):
 
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--skip", nargs="*", default=[], choices=("engine", "real", "memory", "client"))
+    parser.add_argument("--skip", nargs="*", default=[], choices=("engine", "real", "memory", "native", "client"))
+    parser.add_argument("--native-runs", type=int, default=16)
+    parser.add_argument("--native-seconds", type=float, default=200.0)
     parser.add_argument("--run-seconds", type=float, default=20.0)
     parser.add_argument("--runs", type=int, default=16)
     parser.add_argument("--memory-runs", type=int, default=1000)
@@ -329,6 +386,9 @@ def main():
             bench_real(tmp, ssp, args.runs, args.run_seconds, args.rounds)
         if "memory" not in args.skip:
             bench_memory(tmp, ssp, args.memory_runs)
+        if "native" not in args.skip:
+            ssps = {"pythonfmu": ssp, "native": build_native_ssp(tmp)}
+            bench_native(tmp, ssps, args.native_runs, args.native_seconds, args.rounds)
         if "client" not in args.skip:
             bench_client(tmp, ssp, args.client_runs)
     finally:
