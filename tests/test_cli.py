@@ -120,6 +120,11 @@ def test_reproduce_paper_short(tmp_path):
     assert "C-pid" in md and "C-asmc-do-aw-robust-bl" in md and "IAE" in md
     assert (tmp_path / "rp" / "figures" / "C-robust-bl_fig5_heading.png").is_file()
     assert (tmp_path / "rp" / "runs" / "C-pid.csv").is_file()
+    native = run("reproduce-paper", "--out", tmp_path / "rpn", "--stop-time", "1", "--variants", "C-pid",
+                 "C-asmc-do-aw-robust-bl", "--jobs", "1", "--no-climb", "--fmus", "native")  # fmt: skip
+    assert native.returncode == 0, native.stderr
+    for name in ("metrics.csv", "runs/C-pid.csv", "runs/C-asmc-do-aw-robust-bl.csv"):  # the same numbers
+        assert (tmp_path / "rpn" / name).read_bytes() == (tmp_path / "rp" / name).read_bytes(), name
     bad = run("reproduce-paper", "--out", tmp_path / "rp2", "--variants", "C-nope")
     assert bad.returncode == 1 and "unknown variant" in bad.stderr
 

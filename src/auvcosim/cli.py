@@ -532,6 +532,7 @@ def cmd_reproduce(args):
             engine=args.engine,
             log=print,
             climb=not args.no_climb,
+            fmus=args.fmus,
         )
     except (ValueError, RuntimeError) as exc:
         raise CliError(str(exc)) from None
@@ -753,6 +754,12 @@ def make_parser():
         choices=("cosim", "monolithic"),
         default="cosim",
         help="co-simulate the FMUs (default) or run the pure models without FMI",
+    )
+    p.add_argument(
+        "--fmus",
+        choices=("pythonfmu", "native"),
+        default="pythonfmu",
+        help="co-simulate the pythonfmu FMUs (default) or their native C twins (the same numbers, faster)",
     )
     p.add_argument("--no-climb", action="store_true", help="skip the Section 6 climb")
     p.set_defaults(func=cmd_reproduce)

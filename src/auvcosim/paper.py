@@ -185,10 +185,11 @@ def _drawn_union(drawn):
     return set().union(*drawn) if drawn else set()
 
 
-def reproduce(out_dir, stop_time=None, variants=None, jobs=1, engine="cosim", log=print, climb=True):
+def reproduce(out_dir, stop_time=None, variants=None, jobs=1, engine="cosim", log=print, climb=True, fmus="pythonfmu"):
     """Run the Section 5 variants and write figures, CSVs and the metrics table into ``out_dir``.
 
-    Returns the list of written paths.
+    ``fmus``: co-simulate the pythonfmu FMUs (default) or their native C twins (``"native"``; the
+    same numbers bit for bit, in the master's compiled kernel). Returns the list of written paths.
     """
     from . import report
     from .build import build_all, build_systems
@@ -204,13 +205,20 @@ def reproduce(out_dir, stop_time=None, variants=None, jobs=1, engine="cosim", lo
         raise ValueError(f"engine = {engine!r} is not allowed: cosim or monolithic")
     if jobs < 1:
         raise ValueError(f"jobs = {jobs} is not allowed: it must be >= 1")
+    if fmus not in ("pythonfmu", "native"):
+        raise ValueError(f"fmus = {fmus!r} is not allowed: pythonfmu or native")
     out.mkdir(parents=True, exist_ok=True)
     packed = None
     if engine == "cosim" or climb:
         build = out / "build"
         build_all(build / "fmus", log=lambda *a: None)
         packed = build_systems(build / "fmus", build / "ssp", log=lambda *a: None, ssd_folder=None)
-        log(f"built FMUs and {', '.join(str(p) for p in packed.values())}")
+        if fmus == "native":
+            from .native.build import build_native
+
+            build_native(build, log=lambda *a: None, versions=(2,))
+            packed = {name: build / "native" / "ssp" / path.name for name, path in packed.items()}
+        log(f"built {fmus} FMUs and {', '.join(str(p) for p in packed.values())}")
     runs = out / "runs"
     runs.mkdir(exist_ok=True)
     results, failures, rows = {}, {}, []
