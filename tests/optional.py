@@ -22,3 +22,29 @@ def require(module: str):
     except OSError as exc:
         hint = HINTS.get(module.split(".")[0])
         pytest.skip(f"{module} cannot load its native library ({exc})" + (f"; it needs {hint}" if hint else ""))
+
+
+def ecos_cli(tmp_path):
+    """The Ecos command-line engine of the ecospy wheel, runnable: the wheel installs ``binaries/ecos``
+    without its execute bit, so the folder (the engine and its libraries) is copied to ``tmp_path`` and
+    made executable there. Skips where ecospy cannot load or ships no engine."""
+    import os
+    import shutil
+    from pathlib import Path
+
+    ecospy = require("ecospy")
+    folder = Path(ecospy.__file__).resolve().parent / "binaries"
+    exe = folder / "ecos"
+    if not exe.is_file():
+        found = shutil.which("ecos")
+        if found is None:
+            pytest.skip(f"no ecos executable in {folder}")
+        return Path(found)
+    if os.access(exe, os.X_OK):
+        return exe
+    copy = Path(tmp_path) / "ecos-binaries"
+    shutil.copytree(folder, copy, dirs_exist_ok=True)
+    for name in ("ecos", "proxyfmu"):
+        if (copy / name).is_file():
+            (copy / name).chmod(0o755)
+    return copy / "ecos"

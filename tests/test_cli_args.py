@@ -2,6 +2,7 @@
 
 import os
 import re
+import shutil
 import subprocess
 import sys
 
@@ -75,10 +76,14 @@ def test_missing_compiler_names_what_works(tmp_path):
     assert not (tmp_path / "b" / "fmus").exists() or not any((tmp_path / "b" / "fmus").iterdir())
     out = cli("build", "--out", "b3", "--fmi", "3", cwd=tmp_path, env={"CC": "no-such-cc"})
     assert out.returncode == 0, out.stderr  # the FMI 3.0 FMUs need no compiler
+    # a PATH with gcc and without MinGW-w64 (installed or not on this machine): the linux64 build alone is offered
+    bin_dir = tmp_path / "bin"
+    bin_dir.mkdir()
+    (bin_dir / "gcc").symlink_to(shutil.which("gcc"))
+    path = os.path.dirname(sys.executable) + os.pathsep + str(bin_dir)
     line = _one_line(cli("build", "--out", "b", "--fmi", "2", "--platforms", "linux64,win64", cwd=tmp_path,
-                         env={"PATH": os.path.dirname(sys.executable) + os.pathsep + "/usr/bin"}), 1)  # fmt: skip
-    if "win64" in line:  # MinGW-w64 absent: the linux64 build alone is offered
-        assert "(--platforms linux64)" in line
+                         env={"PATH": path, "CC": ""}), 1)  # fmt: skip
+    assert "'x86_64-w64-mingw32-gcc' not found" in line and "(--platforms linux64)" in line
 
 
 def test_cc_is_the_linux_compiler(tmp_path):

@@ -23,7 +23,7 @@ from pathlib import Path
 
 import pytest
 from fmpy import extract, read_model_description
-from optional import require
+from optional import ecos_cli
 from shim_cases import SCENARIOS, Raw, start, steps
 from test_c_host import libpython
 from test_shim import _with_encoder
@@ -233,13 +233,7 @@ def test_the_libraries_stay_loaded_while_an_instance_lives_and_unload_after(host
 
 def test_the_ecos_cli_runs_climb_with_two_attitude_controllers(ssp_dir, tmp_path):
     """The Ecos command-line engine reloads AttitudeController's library between its two instances."""
-    ecospy = require("ecospy")
-    exe = Path(ecospy.__file__).parent / "binaries" / "ecos"
-    if not exe.is_file():
-        found = shutil.which("ecos")
-        if found is None:
-            pytest.skip("the ecos executable of the ecospy wheel is not found")
-        exe = Path(found)
+    exe = ecos_cli(tmp_path)
     proc = run(
         [exe, "simulate", "--path", ssp_dir / "climb.ssp", "--stopTime", "1", "--stepSize", "0.001", "--noParallel"],
         env=python_env(),

@@ -12,7 +12,7 @@ from pathlib import Path
 
 import pytest
 from native_fmu_util import NATIVE, pack_system
-from optional import require
+from optional import ecos_cli, require
 
 from auvcosim.native.build import native_id
 
@@ -140,17 +140,8 @@ def test_libcosim_runs_the_native_systems_as_the_pythonfmu_ones(native_dir, tmp_
     assert finals["py"] == finals["native"] and len(finals["py"]) == 3
 
 
-def _ecos_cli():
-    ecospy = require("ecospy")
-    root = Path(ecospy.__file__).resolve().parent
-    found = [p for p in root.rglob("ecos") if p.is_file() and os.access(p, os.X_OK)]
-    if not found:
-        pytest.skip(f"no ecos executable in {root}")
-    return found[0]
-
-
 def test_ecos_cli_runs_the_native_climb_system_without_libpython(native_dir, tmp_path):
-    ecos = _ecos_cli()
+    ecos = ecos_cli(tmp_path)
     env = {k: v for k, v in os.environ.items() if k not in ("LD_PRELOAD", "PYTHONPATH", "PYTHONHOME")}
     for system in ("climb", "heading"):
         ssp = native_dir / "native" / "ssp" / f"{system}.ssp"
