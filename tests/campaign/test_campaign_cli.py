@@ -305,6 +305,6 @@ def test_a_script_without_its_main_guard_is_told_so_and_leaves_no_folder(write_s
     )
     env = dict(os.environ, PYTHONPATH=str(ROOT / "src") + os.pathsep + os.environ.get("PYTHONPATH", ""))
     out = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, env=env, timeout=600)
-    assert "refused: the embedded cluster's worker processes did not start" in out.stdout, out.stdout + out.stderr
+    assert "calls run_campaign at the top level of the script" in out.stdout, out.stdout + out.stderr
     assert 'if __name__ == "__main__":' in out.stdout
     assert not (tmp_path / "out").exists()

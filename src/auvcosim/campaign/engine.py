@@ -475,6 +475,7 @@ def _client(workers: int | None, scheduler: str | None, retries: int, log):
         with _connect(scheduler) as client:
             yield client
         return
+    _refuse_unguarded_script()
     n = workers or os.cpu_count() or 1
     # the scheduler lives in this process: its per-topic event logs (one run-start event per run) are kept short
     config = {"distributed.scheduler.allowed-failures": retries, "distributed.admin.log-length": EVENT_LOG_LENGTH}
@@ -501,6 +502,48 @@ def _client(workers: int | None, scheduler: str | None, retries: int, log):
         finally:
             client.close()
             cluster.close()
+
+
+def _is_main_test(test) -> bool:
+    """``__name__ == "__main__"`` (either way round)."""
+    import ast
+
+    if not (isinstance(test, ast.Compare) and len(test.ops) == 1 and isinstance(test.ops[0], ast.Eq)):
+        return False
+    sides = [test.left, test.comparators[0]]
+    names = [s.id for s in sides if isinstance(s, ast.Name)]
+    values = [s.value for s in sides if isinstance(s, ast.Constant)]
+    return names == ["__name__"] and values == ["__main__"]
+
+
+def _refuse_unguarded_script() -> None:
+    """Refuse, before any worker process starts, a call of ``run_campaign`` at the top level of the
+    program's script outside ``if __name__ == "__main__":``: each worker process of the embedded
+    cluster imports that script again (multiprocessing's spawn), which would call run_campaign again
+    in the worker (some Dask releases then restart the worker for ever)."""
+    import ast
+
+    main = sys.modules.get("__main__")
+    path = getattr(main, "__file__", None)
+    if main is None or not path:
+        return  # python -c, an interactive session: nothing is imported again
+    frame = sys._getframe()
+    while frame is not None and not (frame.f_code.co_name == "<module>" and frame.f_globals is vars(main)):
+        frame = frame.f_back
+    if frame is None:
+        return  # not called from the script's top level (a thread, a callback)
+    line = frame.f_lineno
+    try:
+        tree = ast.parse(Path(path).read_bytes(), filename=str(path))
+    except (OSError, SyntaxError, ValueError):
+        return
+    for node in tree.body:
+        if isinstance(node, ast.If) and _is_main_test(node.test) and node.lineno <= line <= (node.end_lineno or line):
+            return
+    raise ClusterError(
+        f"{path}:{line} calls run_campaign at the top level of the script: the embedded cluster's worker processes "
+        'import the script again, so put `if __name__ == "__main__":` around the call'
+    )
 
 
 @contextlib.contextmanager
