@@ -109,35 +109,66 @@ def _ok(df, variant: str | None = None):
     return df[sel]
 
 
+def held_mask(df, error_bound: float | None):
+    """Runs that hold: status ok and, with ``error_bound``, max |e| after the settling time not above it
+    (a run above it is ``lost``: the rule of :func:`failure_rows`)."""
+    held = (df["status"] == "ok").to_numpy().copy()
+    if error_bound is not None and "max_abs_e_after" in df:
+        held &= ~(df["max_abs_e_after"].to_numpy(float) > error_bound)
+    return held
+
+
+def _stats(x) -> dict:
+    """n, p5/p50/p95 each with its 95 % order-statistic interval, max and mean of the finite ``x``."""
+    from .stats import quantile_interval
+
+    x = np.asarray(x, dtype=float)
+    x = x[np.isfinite(x)]
+    q = np.percentile(x, [5, 50, 95]) if len(x) else [math.nan] * 3
+    row: dict = {"n_ok": len(x), "p5": float(q[0]), "p50": float(q[1]), "p95": float(q[2])}
+    row["max"] = float(x.max()) if len(x) else math.nan
+    row["mean"] = float(x.mean()) if len(x) else math.nan
+    for name, level in (("p5", 0.05), ("p50", 0.5), ("p95", 0.95)):
+        qi = quantile_interval(x, level)
+        row[f"{name}_low"], row[f"{name}_high"] = (qi.low, qi.high) if len(x) else (math.nan, math.nan)
+    return row
+
+
 def summary_rows(df, metrics: list[str], units: dict, variants: list[str]) -> list[dict]:
-    """p5/p50/p95/max/mean per variant and metric over the ok runs, in display units."""
+    """p5/p50/p95/max/mean per variant and metric over the ok runs, in display units, with the 95 %
+    order-statistic interval of each percentile (``p95_high`` = inf: the sample does not bound p95)."""
     rows = []
     for m in metrics:
         f, u = display(units.get(m, ""))
         for v in variants:
-            x = _ok(df, v)[m].to_numpy(dtype=float) * f
-            x = x[np.isfinite(x)]
-            q = np.percentile(x, [5, 50, 95]) if len(x) else [math.nan] * 3
-            rows.append(
-                {
-                    "metric": m,
-                    "unit": u,
-                    "variant": v,
-                    "n_ok": len(x),
-                    "p5": float(q[0]),
-                    "p50": float(q[1]),
-                    "p95": float(q[2]),
-                    "max": float(x.max()) if len(x) else math.nan,
-                    "mean": float(x.mean()) if len(x) else math.nan,
-                }
-            )
+            rows.append({"metric": m, "unit": u, "variant": v, **_stats(_ok(df, v)[m].to_numpy(dtype=float) * f)})
+    return rows
+
+
+def performance_rows(df, metrics: list[str], units: dict, variants: list[str], error_bound: float | None):
+    """Statistics of :func:`_stats` over the runs that hold (:func:`held_mask`): ``over`` =
+    ``common held`` (the samples that every variant holds: the same plants for every law) and
+    ``own held`` (each variant's own held runs)."""
+    held = df.assign(_held=held_mask(df, error_bound))
+    wide = held.pivot(index="sample", columns="variant", values="_held").reindex(columns=variants)
+    common = set(wide.index[wide.fillna(False).astype(bool).all(axis=1)])
+    rows = []
+    for m in metrics:
+        f, u = display(units.get(m, ""))
+        for over in ("common held", "own held"):
+            for v in variants:
+                d = held[(held["variant"] == v) & held["_held"]]
+                if over == "common held":
+                    d = d[d["sample"].isin(common)]
+                rows.append({"metric": m, "unit": u, "over": over, "variant": v,
+                             **_stats(d[m].to_numpy(float) * f)})  # fmt: skip
     return rows
 
 
 def failure_rows(df, variants: list[str], error_bound: float | None = None) -> list[dict]:
     """Per variant: status counts and P(failure) = (diverged + failed) / runs with its Wilson
     interval; with ``error_bound``, also ``lost`` (ok runs with max|e| after the settling time
-    above it) and P(failure or lost)."""
+    above it), P(lost) = lost / runs and P(failure or lost), each with its Wilson interval."""
     rows = []
     for v in variants:
         d = df[df["variant"] == v]
@@ -151,17 +182,26 @@ def failure_rows(df, variants: list[str], error_bound: float | None = None) -> l
             ok = d[d["status"] == "ok"]
             lost = int((ok["max_abs_e_after"].to_numpy(float) > error_bound).sum())
             lo2, hi2 = wilson(k + lost, n)
+            lo3, hi3 = wilson(lost, n)
             row.update(
                 lost=lost, p_fail_or_lost=(k + lost) / n if n else math.nan, lost_wilson_low=lo2, lost_wilson_high=hi2
             )
+            row.update(p_lost=lost / n if n else math.nan, p_lost_low=lo3, p_lost_high=hi3)
         rows.append(row)
     return rows
 
 
-def pairwise_rows(df, metrics: list[str], units: dict, variants: list[str]) -> list[dict]:
-    """A against B on common samples, for every metric where lower is better."""
+def pairwise_rows(df, metrics: list[str], units: dict, variants: list[str], error_bound: float | None = None):
+    """A against B on common samples, for every metric where lower is better: over the samples both
+    hold (:func:`held_mask`; both ok without ``error_bound``), with the Wilson interval of the
+    fraction A < B and the median of A - B with its order-statistic interval
+    (:func:`auvcosim.campaign.stats.paired_comparison`)."""
+    from .stats import paired_comparison
+
     rows = []
     wide_status = df.pivot(index="sample", columns="variant", values="status")
+    wide_held = df.assign(_held=held_mask(df, error_bound)).pivot(index="sample", columns="variant", values="_held")
+    wide_held = wide_held.fillna(False).astype(bool)
     for m in metrics:
         if m not in LOWER_IS_BETTER:
             continue
@@ -171,12 +211,11 @@ def pairwise_rows(df, metrics: list[str], units: dict, variants: list[str]) -> l
             for b in variants:
                 if a == b or a not in wide or b not in wide:
                     continue
-                both = (wide_status[a] == "ok") & (wide_status[b] == "ok")
+                both = wide_held[a] & wide_held[b]
                 xa, xb = wide.loc[both, a].to_numpy(float), wide.loc[both, b].to_numpy(float)
-                n = len(xa)
-                better = int((xa < xb).sum())
-                ties = int((xa == xb).sum())
-                lo, hi = wilson(better, n)
+                pc = paired_comparison(xa, xb)
+                n = pc.n
+                med = pc.median_difference  # of B - A
                 rows.append(
                     {
                         "metric": m,
@@ -184,13 +223,17 @@ def pairwise_rows(df, metrics: list[str], units: dict, variants: list[str]) -> l
                         "A": a,
                         "B": b,
                         "n_common": n,
-                        "frac_A_better": better / n if n else math.nan,
-                        "wilson_low": lo,
-                        "wilson_high": hi,
-                        "frac_ties": ties / n if n else math.nan,
-                        "median_A_minus_B": float(np.median(xa - xb) * f) if n else math.nan,
+                        "frac_A_better": pc.fraction,
+                        "wilson_low": pc.low,
+                        "wilson_high": pc.high,
+                        "frac_ties": pc.ties / n if n else math.nan,
+                        "median_A_minus_B": -med.value * f if n else math.nan,
+                        "median_low": -med.high * f if n else math.nan,
+                        "median_high": -med.low * f if n else math.nan,
                         "A_ok_B_not": int(((wide_status[a] == "ok") & (wide_status[b] != "ok")).sum()),
                         "B_ok_A_not": int(((wide_status[b] == "ok") & (wide_status[a] != "ok")).sum()),
+                        "A_holds_B_not": int((wide_held[a] & ~wide_held[b]).sum()),
+                        "B_holds_A_not": int((wide_held[b] & ~wide_held[a]).sum()),
                     }
                 )
     return rows
@@ -463,6 +506,47 @@ def _fig_heatmaps(df, metric, params, units, variants, path: Path) -> Path:
     return _save(fig, path)
 
 
+def _fig_authority(rows_by_variant: dict, nominal: dict, dmax: float, units: dict, path: Path) -> Path:
+    """One panel per variant: every sample on the c2-c3 plane, the lost (or not ok) ones marked, and
+    the boundary (c3 - c2 c6 / c5) delta_max = scale max|d| at the smallest and largest scale sampled."""
+    from .authority import boundary_c3
+
+    present = list(rows_by_variant)
+    ncols = min(3, len(present))
+    nrows = math.ceil(len(present) / ncols)
+    fig, axes = _figure(nrows, ncols, (4.6 * ncols, 3.8 * nrows + 0.6))
+    f2, u2 = display(units.get("plant.c2", ""))
+    f3, u3 = display(units.get("plant.c3", ""))
+    c5, c6, dm = (float(nominal[k]) for k in ("plant.c5", "plant.c6", "actuator.delta_max"))
+    for i, v in enumerate(present):
+        ax = axes[i // ncols][i % ncols]
+        rs = rows_by_variant[v]
+        c2 = np.array([r["plant.c2"] for r in rs])
+        c3 = np.array([r["plant.c3"] for r in rs])
+        lost = np.array([r["lost"] or r["not_ok"] for r in rs])
+        pred = np.array([r["predicted_lost"] for r in rs])
+        ax.scatter(c2[~lost] * f2, c3[~lost] * f3, s=9, color="#7f7f7f", lw=0, alpha=0.7, label="held")
+        ax.scatter(c2[lost] * f2, c3[lost] * f3, s=28, marker="x", color="#d62728", lw=1.2, label="lost or not ok")
+        ax.scatter(c2[pred] * f2, c3[pred] * f3, s=60, facecolors="none", edgecolors="black", lw=0.7,
+                   label="below the boundary")  # fmt: skip
+        line = np.linspace(c2.min(), c2.max(), 50) if len(c2) else np.array([])
+        needs = sorted({round(r["scale_max_d"], 12) for r in rs})
+        for need, ls in ((needs[0], "--"), (needs[-1], "-")) if needs else ():
+            ax.plot(line * f2, boundary_c3(line, c5, c6, dm, need) * f3, color="black", ls=ls, lw=1.0,
+                    label=f"boundary, scale*max|d| = {need:.3g} rad/s^2")  # fmt: skip
+            if needs[0] == needs[-1]:
+                break
+        ax.set_xlabel(f"plant.c2 [{u2}]" if u2 and u2 != "1" else "plant.c2", fontsize=9)
+        ax.set_ylabel(f"plant.c3 [{u3}]" if u3 and u3 != "1" else "plant.c3", fontsize=9)
+        ax.set_title(f"{v}: {int(lost.sum())} lost, {int(pred.sum())} below the boundary", fontsize=9)
+        ax.grid(True, lw=0.3)
+        ax.legend(fontsize=6, loc="best")
+    for j in range(len(present), nrows * ncols):
+        axes[j // ncols][j % ncols].set_visible(False)
+    _layout(fig, "Lost samples against the rudder-authority boundary (c3 - c2*c6/c5)*delta_max = scale*max|d|")
+    return _save(fig, path)
+
+
 def _sobol_label(name: str) -> str:
     base = _base_metric(name)
     label = LABELS.get(base, base)
@@ -514,6 +598,19 @@ def _fig_morris(rows, metric, variants, path: Path) -> Path:
 
 
 # --------------------------------------------------------------------------- report
+
+
+def _with_intervals(row: dict) -> dict:
+    """A copy of a statistics row whose p5/p50/p95 read ``value [low, high]``."""
+
+    def g(x):
+        return "" if isinstance(x, float) and math.isnan(x) else f"{x:.4g}"
+
+    out = dict(row)
+    for k in ("p5", "p50", "p95"):
+        if not math.isnan(row[k]):
+            out[k] = f"{g(row[k])} [{g(row[k + '_low'])}, {g(row[k + '_high'])}]"
+    return out
 
 
 def _md_table(rows: list[dict], columns: list[tuple[str, str]]) -> str:
@@ -602,9 +699,34 @@ def write_report(folder, out=None, log=print) -> list[Path]:
     summary = summary_rows(df, metric_cols, units, variants)
     error_bound = spec["metrics"].get("error_bound")
     failures = failure_rows(df, variants, error_bound)
-    pairs = pairwise_rows(df, lower, units, variants)
+    pairs = pairwise_rows(df, lower, units, variants, error_bound)
     written += [_write_csv(out / "summary.csv", summary), _write_csv(out / "failures.csv", failures)]
     written.append(_write_csv(out / "pairwise.csv", pairs))
+    perf: list[dict] = []
+    if error_bound is not None:
+        perf = performance_rows(df, metric_cols, units, variants, error_bound)
+        written.append(_write_csv(out / "performance.csv", perf))
+    authority_rows: dict[str, list[dict]] = {}
+    authority_text = ""
+    authority_notes: list[str] = []
+    if error_bound is not None and {"plant.c2", "plant.c3"} <= set(params) and len(df):
+        from .authority import boundary_rows, describe, max_disturbance, plant_constants
+
+        for v in variants:
+            rows_v, why = boundary_rows(df, manifest, v, error_bound)
+            if why:
+                authority_notes.append(f"Rudder-authority boundary for `{v}` not drawn: {why}.")
+                continue
+            authority_rows[v] = rows_v
+        if authority_rows:
+            first = next(iter(authority_rows))
+            nominal, _ = plant_constants(manifest, first)
+            st = manifest["settings"][first]
+            dmax = max_disturbance(float(st["start_time"] or 0.0), float(st["stop_time"]), float(st["step"]))
+            authority_text = describe(nominal, dmax)
+            flat = [{"variant": v, **r} for v, rs in authority_rows.items() for r in rs]
+            written.append(_write_csv(out / "authority.csv", flat))
+            written.append(_fig_authority(authority_rows, nominal, dmax, units, figs / "authority-c2-c3.png"))
     sob: list[dict] = []
     notes: list[str] = []
     mor: list[dict] = []
@@ -616,6 +738,10 @@ def write_report(folder, out=None, log=print) -> list[Path]:
         written.append(_write_csv(out / "morris.csv", mor))
 
     fig_links = []
+    if authority_rows:
+        fig_links.append(
+            ("Lost samples on the c2-c3 plane and the rudder-authority boundary", "figures/authority-c2-c3.png")
+        )
     if lower and len(df):
         written.append(_fig_distributions(df, lower, units, variants, figs / "distributions.png"))
         fig_links.append(("Metric distributions per variant", "figures/distributions.png"))
@@ -686,6 +812,9 @@ def write_report(folder, out=None, log=print) -> list[Path]:
         )
         columns += [
             ("lost", "lost"),
+            ("p_lost", "P(lost)"),
+            ("p_lost_low", "95 % low"),
+            ("p_lost_high", "95 % high"),
             ("p_fail_or_lost", "P(failure or lost)"),
             ("lost_wilson_low", "95 % low"),
             ("lost_wilson_high", "95 % high"),
@@ -697,32 +826,48 @@ def write_report(folder, out=None, log=print) -> list[Path]:
         md.append("\nFirst runs that were not ok:\n\n")
         for _, r in bad.head(10).iterrows():
             md.append(f"- sample {r['sample']}, `{r['variant']}`: {r['status']}: {str(r['message'])[:300]}\n")
-    md.append("\n## Metrics per variant (ok runs)\n\n")
+    if authority_rows:
+        md.append(
+            "\nRudder authority: a plant with (c3 - c2*c6/c5) * delta_max below scale * max|d| cannot hold a"
+            " heading against d(t) whatever the law (the static balance of the heading and sideslip rows; see"
+            f" docs/robustness.md). Here {authority_text}. Per sample: `authority.csv`.\n\n"
+        )
+        for v, rs in authority_rows.items():
+            pred = {r["sample"] for r in rs if r["predicted_lost"]}
+            lost = {r["sample"] for r in rs if r["lost"] or r["not_ok"]}
+            md.append(
+                f"- `{v}`: {len(pred)} samples below the boundary, {len(lost)} lost or not ok;"
+                f" {len(pred & lost)} in both, {len(lost - pred)} lost above it, {len(pred - lost)} held below it\n"
+            )
+    notes = notes + authority_notes
+    pct = [("variant", "variant"), ("n_ok", "n"), ("p5", "p5 [95 % interval]"), ("p50", "p50 [95 % interval]"),
+           ("p95", "p95 [95 % interval]"), ("max", "max"), ("mean", "mean")]  # fmt: skip
+    md.append(
+        "\n## Metrics per variant (ok runs)\n\nEach percentile with its 95 % distribution-free interval from"
+        " order statistics (inf: the sample is too small to bound it on that side).\n\n"
+    )
     for m in metric_cols:
         rows = [r for r in summary if r["metric"] == m]
         if not rows:
             continue
         md.append(f"### {_label(m, rows[0]['unit'])}\n\n")
+        md.append(_md_table([_with_intervals(r) for r in rows], pct) + "\n")
+    if perf:
         md.append(
-            _md_table(
-                rows,
-                [
-                    ("variant", "variant"),
-                    ("n_ok", "n"),
-                    ("p5", "p5"),
-                    ("p50", "p50"),
-                    ("p95", "p95"),
-                    ("max", "max"),
-                    ("mean", "mean"),
-                ],
-            )  # fmt: skip
-            + "\n"
+            "## Performance over the runs that hold\n\nRuns that are ok and not lost. *common held*: the samples"
+            " that every variant holds (the same plants for every law); *own held*: each variant's held runs."
+            " All metrics: `performance.csv`.\n\n"
         )
+        for m in [k for k in KEY_METRICS if k in metric_cols]:
+            rows = [r for r in perf if r["metric"] == m]
+            md.append(f"### {_label(m, rows[0]['unit'])}\n\n")
+            md.append(_md_table([_with_intervals(r) for r in rows], [("over", "over"), *pct]) + "\n")
     if pairs and len(variants) > 1:
         md.append(
-            "## Pairwise comparison on common samples\n\nFraction of samples (both runs ok) where A's metric "
-            "is lower than B's, with its 95 % Wilson interval, and the median of A - B. "
-            "All metrics: `pairwise.csv`.\n\n"
+            "## Pairwise comparison on common samples\n\nFraction of samples "
+            + ("that both variants hold (ok and not lost)" if error_bound is not None else "(both runs ok)")
+            + " where A's metric is lower than B's, with its 95 % Wilson interval, and the median of A - B"
+            " with its 95 % order-statistic interval. All metrics: `pairwise.csv`.\n\n"
         )
         for m in [k for k in ("IAE", "tv_per_s") if k in lower]:
             rows = [r for r in pairs if r["metric"] == m and variants.index(r["A"]) < variants.index(r["B"])]
@@ -738,8 +883,10 @@ def write_report(folder, out=None, log=print) -> list[Path]:
                         ("wilson_low", "95 % low"),
                         ("wilson_high", "95 % high"),
                         ("median_A_minus_B", "median A - B"),
-                        ("A_ok_B_not", "A ok, B not"),
-                        ("B_ok_A_not", "B ok, A not"),
+                        ("median_low", "95 % low"),
+                        ("median_high", "95 % high"),
+                        ("A_holds_B_not", "A holds, B not"),
+                        ("B_holds_A_not", "B holds, A not"),
                     ],
                 )  # fmt: skip
                 + "\n"
@@ -789,6 +936,8 @@ def write_report(folder, out=None, log=print) -> list[Path]:
         md.append("## Figures\n\n" + "".join(f"![{t}]({p})\n\n" for t, p in fig_links))
     md.append(
         "Files: `summary.csv`, `failures.csv`, `pairwise.csv`"
+        + (", `performance.csv`" if perf else "")
+        + (", `authority.csv`" if authority_rows else "")
         + (", `sobol.csv`" if method == "saltelli" else "")
         + (", `morris.csv`" if method == "morris" else "")
         + "; the rows themselves: `results/*.parquet` in the campaign folder.\n"

@@ -299,6 +299,8 @@ class MetricSpec:
     error_bound : float or None
         [unit of e] a run that completes but whose max|e| after ``settle_time`` exceeds it has
         lost track: the report counts it beside the failures (it changes no run).
+    wrap_error : bool
+        ``e`` mapped to (-pi, pi] before every metric (an angle error in rad).
     """
 
     error: tuple[str, ...]
@@ -309,6 +311,7 @@ class MetricSpec:
     final: tuple[str, ...] = ()
     grid: float | None = None
     error_bound: float | None = None
+    wrap_error: bool = False
 
     def signals(self) -> list[tuple[str, str]]:
         """(field, signal) of every signal named."""
@@ -339,6 +342,7 @@ class MetricSpec:
             "limit_tol": self.limit_tol,
             "final": tuple(self.final),
             "grid": self.grid,
+            "wrap_error": self.wrap_error,
         }
 
     def to_dict(self) -> dict:
@@ -353,6 +357,8 @@ class MetricSpec:
             d["grid"] = self.grid
         if self.error_bound is not None:
             d["error_bound"] = self.error_bound
+        if self.wrap_error:  # only when on: the hash of a spec without it is unchanged
+            d["wrap_error"] = True
         return d
 
 
@@ -570,7 +576,17 @@ RUN_KEYS = ("start_time", "stop_time", "step", "algorithm", "timeout", "retries"
 DESIGN_KEYS = ("method", "samples", "seed", "second_order", "levels", "trajectories")
 PARAM_KEYS = ("distribution", "low", "high", "mean", "std", "values", "relative", "points")
 VARIANT_KEYS = ("parameter_set", "parameters", "step", "algorithm")
-METRIC_KEYS = ("error", "settle_time", "actuator", "actuator_limit", "limit_tol", "final", "grid", "error_bound")
+METRIC_KEYS = (
+    "error",
+    "settle_time",
+    "actuator",
+    "actuator_limit",
+    "limit_tol",
+    "final",
+    "grid",
+    "error_bound",
+    "wrap_error",
+)
 _NEEDS = {
     "uniform": ("low", "high"),
     "loguniform": ("low", "high"),
@@ -893,6 +909,7 @@ def parse_spec(raw: dict, *, base_dir: Path | None, source: str | None = None, m
         final=tuple(final),
         grid=c.number(metrics_raw, "grid", "metrics.grid", positive=True),
         error_bound=c.number(metrics_raw, "error_bound", "metrics.error_bound", positive=True),
+        wrap_error=c.boolean(metrics_raw, "wrap_error", "metrics.wrap_error"),
     )
     if metrics.grid is not None and actuator is None:
         c.add("metrics.grid", "needs metrics.actuator (the grid is for its total variation)")

@@ -62,8 +62,9 @@ def quantile_interval(values, q: float, confidence: float = 0.95) -> QuantileInt
 
     The number of values below the true quantile is Binomial(n, q); the interval [X_(l), X_(u)]
     (1-based ranks) is the narrowest near-symmetric pair with
-    P(l <= B < u) >= confidence, B ~ Binomial(n, q). With n = 96 and q = 0.95 no rank above the
-    sample's largest value exists at 95 %, so ``high`` is ``inf``: the data do not bound p95 from above.
+    P(l <= B < u) >= confidence, B ~ Binomial(n, q). For q = 0.95 the upper end needs n >= 72
+    (0.95^72 < 0.025); below that ``high`` is ``inf`` (the data do not bound p95 from above), and
+    with n = 96 it is the sample's largest value.
     NaN values are dropped.
     """
     if not 0.0 < q < 1.0:

@@ -418,6 +418,10 @@ class Metrics(Observer):
         [s] also compute the actuator's total variation on the fixed grid
         ``t0 + n*grid`` (a multiple of the base step), e.g. 0.01 to compare with
         results recorded every 10 ms.
+    wrap_error : bool
+        Map ``e`` to (-pi, pi] before every metric (an angle error in rad): a run
+        that turns the long way round to the same heading is not scored as lost by
+        2*pi per turn. Default off (the error as it is).
 
     Notes
     -----
@@ -458,6 +462,7 @@ class Metrics(Observer):
         limit_tol: float = 1e-9,
         final: Sequence[str] = (),
         grid: float | None = None,
+        wrap_error: bool = False,
     ):
         if isinstance(error, str):
             self._error: tuple[str, ...] = (error,)
@@ -477,6 +482,7 @@ class Metrics(Observer):
         self.limit_tol = float(limit_tol)
         self.final = tuple(final)
         self.grid = grid
+        self.wrap_error = bool(wrap_error)
         names = list(self._error)
         for n in ([actuator] if actuator else []) + list(self.final):
             if n not in names:
@@ -533,6 +539,12 @@ class Metrics(Observer):
         e = values[self._error[0]]
         if len(self._error) == 2:
             e = e - values[self._error[1]]
+        if self.wrap_error:
+            e = np.asarray(e, dtype=float)
+            far = np.abs(e) > math.pi  # |e| <= pi is kept exactly as it is
+            if far.any():
+                e = np.where(far, np.mod(e + math.pi, 2.0 * math.pi) - math.pi, e)
+                e = np.where(e == -math.pi, math.pi, e)  # the half-open end
         x = values[self.actuator] if self.actuator else None
         if self._last is not None:  # join with the previous chunk
             t = np.concatenate(([self._last[0]], t))

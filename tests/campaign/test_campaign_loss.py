@@ -1,0 +1,174 @@
+"""Loss separated from performance: the wrapped heading error, the rule for a lost run, the
+statistics over held runs and the rudder-authority boundary."""
+
+import math
+
+import numpy as np
+import pytest
+
+from auvcosim.campaign.stats import wrap_angle
+from auvcosim.master.observers import Metrics, RunInfo, RunOutcome
+
+PI = math.pi
+
+
+def trapezoid(y, t):
+    return float(np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(t)))
+
+
+def drive(metrics, t, values):
+    """Feed rows to a Metrics observer in two chunks, as the master does; returns its values."""
+    h = float(t[1] - t[0])
+    metrics.start(RunInfo(float(t[0]), float(t[-1]), h, len(t) - 1, "gauss-seidel", None, units={"a.e": "rad"}))
+    k = np.arange(len(t))
+    cut = len(t) // 3
+    for sl in (slice(0, cut), slice(cut, None)):
+        metrics.rows(k[sl], t[sl], {n: v[sl] for n, v in values.items()})
+    metrics.finish(RunOutcome("complete", time=float(t[-1]), steps=len(t) - 1))
+    return metrics.values
+
+
+def test_wrapped_error_scores_a_turn_the_long_way_round_as_the_short_one():
+    # e(t) = 2*pi*t/10 + 0.1: the heading ran once round; wrapped, |e| is a sawtooth of mean pi/2
+    t = np.linspace(0.0, 10.0, 10001)
+    e = 2 * PI * t / 10 + 0.1
+    raw = drive(Metrics("a.e", settle_time=5.0), t, {"a.e": e})
+    wrapped = drive(Metrics("a.e", settle_time=5.0, wrap_error=True), t, {"a.e": e})
+    assert raw["IAE"] == pytest.approx(trapezoid(np.abs(e), t), rel=1e-12)
+    we = np.abs(wrap_angle(e))
+    assert np.all(we <= PI) and wrapped["IAE"] == pytest.approx(trapezoid(we, t), rel=1e-12)
+    assert wrapped["IAE"] == pytest.approx(10 * PI / 2, rel=2e-3)  # the trapezoid cuts the corner at the jump
+    assert raw["max_abs_e_after"] == pytest.approx(2 * PI + 0.1) and wrapped["max_abs_e_after"] <= PI
+    # within (-pi, pi] the error is left exactly as it is
+    small = 0.3 * np.sin(t)
+    assert drive(Metrics("a.e", wrap_error=True), t, {"a.e": small}) == drive(Metrics("a.e"), t, {"a.e": small})
+
+
+LOSS = """
+name = "loss"
+[system]
+path = "{ssp}"
+[run]
+stop_time = 200.0
+step = 0.001
+[design]
+method = "lhs"
+samples = 60
+seed = 3
+[parameters."plant.c2"]
+distribution = "uniform"
+relative = true
+low = 0.7
+high = 1.3
+[parameters."plant.c3"]
+distribution = "uniform"
+relative = true
+low = 0.02
+high = 1.5
+[parameters."plant.disturbance_scale"]
+distribution = "uniform"
+relative = true
+low = 0.0
+high = 2.0
+[metrics]
+error = ["plant.psi", "controller.psi_d"]
+wrap_error = true
+settle_time = 100.0
+error_bound = 0.5
+actuator = "actuator.delta_r"
+actuator_limit = 0.2
+[variants.a]
+parameter_set = "C-pid"
+[variants.b]
+parameter_set = "C-asmc-robust-bl"
+"""
+
+C5, C6, DELTA_MAX = -1.274, -0.102 * 180 / PI, 12 * PI / 180  # Section 5 (reading C), eq. (35)
+
+
+def section5_max_d():
+    """max |d(t)| of the Section 5 d(t) on the 1 ms grid of 0 .. 200 s, evaluated with numpy."""
+    t = np.arange(200001) * 1e-3
+    d = 0.55 * np.sin(0.01 * t) + 0.33 * np.sin(0.1 * t) + 0.25 * np.cos(0.02 * t)
+    return float(np.max(np.abs(d + 0.3 * np.sin(0.1 * t) * np.cos(0.2 * t))))
+
+
+def test_lost_runs_apart_from_performance_and_the_authority_boundary(write_spec, tmp_path):
+    from test_campaign_report import make_folder, read_csv
+
+    from auvcosim.campaign import write_report
+    from auvcosim.campaign.report import wilson
+
+    need_of = section5_max_d()
+    assert 0.5 < need_of < 0.7  # the value the docs quote (0.646 rad/s^2), to the bound of this check
+
+    def below(p):
+        return (p["plant.c3"] - p["plant.c2"] * C6 / C5) * DELTA_MAX < p["plant.disturbance_scale"] * need_of
+
+    def metrics(v, p):
+        # a loses exactly the plants below the boundary; b those and every plant with c2 > 1.2 x nominal
+        lost = below(p) or (v == "b" and p["plant.c2"] > 1.2 * 10.735)
+        iae = p["plant.c3"] + (0.5 if v == "b" else 0.0)  # b is worse by 0.5 rad*s on every plant
+        return {"IAE": iae, "max_abs_e_after": 1.0 if lost else 0.1, "tv_per_s": 1.0}
+
+    folder = tmp_path / "c"
+    make_folder(write_spec(LOSS), folder, metrics)
+    written = write_report(folder, log=lambda s: None)
+    rep = folder / "report"
+    auth = read_csv(rep / "authority.csv")
+    rows_a = [r for r in auth if r["variant"] == "a"]
+    assert len(rows_a) == 60
+    n_below = sum(r["predicted_lost"] == "True" for r in rows_a)
+    assert 5 <= n_below <= 55  # the box straddles the boundary
+    for r in rows_a:  # the boundary recomputed here from the Section 5 constants
+        a = (float(r["plant.c3"]) - float(r["plant.c2"]) * C6 / C5) * DELTA_MAX
+        assert float(r["authority"]) == pytest.approx(a, rel=1e-6, abs=1e-9)
+        assert (r["predicted_lost"] == "True") == (r["lost"] == "True")  # the metric above was built so
+    lost_b = sum(r["lost"] == "True" for r in auth if r["variant"] == "b")
+    fail = {r["variant"]: r for r in read_csv(rep / "failures.csv")}
+    assert int(fail["a"]["lost"]) == n_below and int(fail["b"]["lost"]) == lost_b > n_below
+    assert float(fail["a"]["p_lost"]) == pytest.approx(n_below / 60)
+    lo, hi = wilson(n_below, 60)
+    assert float(fail["a"]["p_lost_low"]) == pytest.approx(lo, rel=1e-6)
+    assert float(fail["a"]["p_lost_high"]) == pytest.approx(hi, rel=1e-6)
+    perf = {(r["metric"], r["over"], r["variant"]): r for r in read_csv(rep / "performance.csv")}
+    assert perf[("IAE", "own held", "a")]["n_ok"] == str(60 - n_below)
+    assert perf[("IAE", "own held", "b")]["n_ok"] == str(60 - lost_b)
+    assert perf[("IAE", "common held", "a")]["n_ok"] == perf[("IAE", "common held", "b")]["n_ok"] == str(60 - lost_b)
+    # on the common held samples b's IAE is a's + 0.5 rad*s: every percentile moves by that much
+    for q in ("p5", "p50", "p95"):
+        diff = float(perf[("IAE", "common held", "b")][q]) - float(perf[("IAE", "common held", "a")][q])
+        assert diff == pytest.approx(0.5 * 180 / PI, rel=1e-6)
+    pairs = {(r["metric"], r["A"], r["B"]): r for r in read_csv(rep / "pairwise.csv")}
+    ab = pairs[("IAE", "a", "b")]
+    assert ab["n_common"] == str(60 - lost_b) and float(ab["frac_A_better"]) == 1.0
+    assert float(ab["wilson_low"]) == pytest.approx(wilson(60 - lost_b, 60 - lost_b)[0], rel=1e-6)
+    assert ab["A_holds_B_not"] == str(lost_b - n_below) and ab["B_holds_A_not"] == "0"
+    assert float(ab["median_A_minus_B"]) == pytest.approx(-0.5 * 180 / PI, rel=1e-6)
+    md = (rep / "report.md").read_text()
+    assert "P(lost)" in md and "common held" in md and "max|d| = 0.64" in md
+    assert any(p.name == "authority-c2-c3.png" for p in written)
+    assert (rep / "figures" / "authority-c2-c3.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_the_p95_interval_is_bounded_from_72_runs_and_the_disturbance_maximum_is_computed():
+    from auvcosim.campaign.authority import max_disturbance
+    from auvcosim.campaign.stats import quantile_interval
+
+    assert quantile_interval(np.arange(71.0), 0.95).high == math.inf  # 0.95^71 > 0.025
+    assert quantile_interval(np.arange(72.0), 0.95).high == 71.0  # 0.95^72 < 0.025: the maximum bounds it
+    assert quantile_interval(np.arange(96.0), 0.95).high == 95.0
+    assert max_disturbance(0.0, 200.0, 1e-3) == pytest.approx(section5_max_d(), rel=1e-12)
+    assert round(section5_max_d(), 4) == 0.6459  # the value docs/robustness.md quotes
+
+
+def test_wrap_error_in_the_spec(write_spec):
+    from auvcosim.campaign import load_spec
+    from auvcosim.campaign.spec import SpecError
+
+    spec = load_spec(write_spec(LOSS))
+    assert spec.metrics.wrap_error is True and spec.metrics.observer_kwargs()["wrap_error"] is True
+    off = load_spec(write_spec(LOSS.replace("wrap_error = true\n", "")))
+    assert off.metrics.wrap_error is False and "wrap_error" not in off.metrics.to_dict()  # hashes of older specs kept
+    with pytest.raises(SpecError, match="metrics.wrap_error: must be true or false"):
+        load_spec(write_spec(LOSS.replace("wrap_error = true", 'wrap_error = "yes"')))
