@@ -172,3 +172,55 @@ def test_wrap_error_in_the_spec(write_spec):
     assert off.metrics.wrap_error is False and "wrap_error" not in off.metrics.to_dict()  # hashes of older specs kept
     with pytest.raises(SpecError, match="metrics.wrap_error: must be true or false"):
         load_spec(write_spec(LOSS.replace("wrap_error = true", 'wrap_error = "yes"')))
+
+
+def test_given_data_sensitivity_ranks_the_parameter_the_metric_depends_on(write_spec, tmp_path):
+    from test_campaign_report import make_folder, read_csv
+
+    from auvcosim.campaign import write_report
+
+    spec = LOSS.replace("samples = 60", "samples = 120").replace("error_bound = 0.5\n", "")
+    folder = tmp_path / "c"
+
+    # IAE = c3 / nominal + 0.05 c2 / nominal: c3 explains ~99 % of the variance (c3 range 1.48 x, c2 0.6 x 0.05)
+    def metrics(v, p):
+        return {"IAE": p["plant.c3"] / 104.32 + 0.05 * p["plant.c2"] / 10.735, "tv_per_s": 1.0}
+
+    make_folder(write_spec(spec), folder, metrics)
+    write_report(folder, log=lambda s: None)
+    rows = read_csv(folder / "report" / "sensitivity.csv")
+    got = {(r["variant"], r["index"], r["parameter"]): float(r["value"]) for r in rows if r["metric"] == "IAE"}
+    for v in ("a", "b"):
+        assert got[(v, "S1 (RBD-FAST)", "plant.c3")] > 0.9
+        assert abs(got[(v, "S1 (RBD-FAST)", "plant.disturbance_scale")]) < 0.15
+        assert got[(v, "delta", "plant.c3")] > 3 * max(got[(v, "delta", "plant.c2")],
+                                                       got[(v, "delta", "plant.disturbance_scale")])  # fmt: skip
+    assert all(float(r["conf"]) > 0 for r in rows)  # every index with its bootstrap interval
+    md = (folder / "report" / "report.md").read_text()
+    assert "## Given-data sensitivity" in md and "sensitivity-IAE.png" in md
+
+
+def test_sobol_convergence_recomputes_on_the_first_base_samples(write_spec, tmp_path):
+    import campaign_runners as runners
+    from test_campaign_report import SALTELLI, make_folder, read_csv
+
+    from auvcosim.campaign import write_report
+
+    folder = tmp_path / "c"
+    make_folder(write_spec(SALTELLI), folder, lambda v, p: {"IAE": runners.expected(p)["IAE"], "tv_per_s": 1.0})
+    write_report(folder, log=lambda s: None)
+    conv = read_csv(folder / "report" / "sobol-convergence.csv")
+    full = {
+        (r["variant"], r["parameter"]): r for r in read_csv(folder / "report" / "sobol.csv") if r["metric"] == "IAE"
+    }
+    assert sorted({int(r["N"]) for r in conv}) == [8, 16, 32, 64, 128, 256, 512]
+    for r in conv:
+        if r["metric"] == "IAE" and r["N"] == "512":  # the whole design: the indices of sobol.csv
+            assert r["ST"] == full[(r["variant"], r["parameter"])]["ST"]
+    width = {
+        int(r["N"]): float(r["ST_conf"])
+        for r in conv
+        if (r["variant"], r["metric"], r["parameter"]) == ("a", "IAE", "plant.c1")
+    }
+    assert width[512] < width[8] / 3  # about 1/sqrt(N): 8 x fewer base samples, ~2.8 x wider at least
+    assert (folder / "report" / "figures" / "sobol-convergence-IAE.png").read_bytes()[:4] == b"\x89PNG"

@@ -37,6 +37,8 @@ gives the same report.
 
 from __future__ import annotations
 
+import contextlib
+import io
 import math
 import re
 import tempfile
@@ -292,6 +294,96 @@ def sobol_rows(df, manifest: dict, metrics: list[str], variants: list[str]) -> t
                         " resolve the rest (the half-widths shrink about as 1/sqrt(N))."
                     )
                 rows += _index_rows(v, name, names, res, ("S1", "S1_conf", "ST", "ST_conf"))
+    return rows, notes
+
+
+def sobol_convergence_rows(df, manifest: dict, metrics: list[str], variants: list[str]) -> list[dict]:
+    """Sobol indices recomputed on the first 2^k base samples of the Saltelli design (k = 3 .. log2 N;
+    the design's rows come in blocks of one base sample), with their bootstrap half-widths: how the
+    indices and their intervals move with N. Only where :func:`sobol_rows` analyses the metric."""
+    from SALib.analyze import sobol
+
+    names = list(manifest["parameters"])
+    second = bool(manifest["spec"]["design"].get("second_order", False))
+    n = manifest["n_samples"]
+    per = saltelli_rows_per_base(len(names), second)
+    base = n // per
+    rows: list[dict] = []
+    sizes = [2**k for k in range(3, int(math.log2(base)) + 1)] if base >= 8 else []
+    if sizes and sizes[-1] != base:
+        sizes.append(base)
+    for v in variants:
+        d = df[df["variant"] == v].set_index("sample").reindex(range(n))
+        if (d["status"] != "ok").any():
+            continue
+        for m in metrics:
+            y = d[m].to_numpy(dtype=float)
+            if not np.all(np.isfinite(y)) or np.ptp(y) == 0:
+                continue
+            targets = [(m, y)] + ([(log_name(m), np.log10(y))] if _spans(y, 3) else [])
+            for name, values in targets:
+                for size in sizes:
+                    part = values[: size * per]
+                    if np.ptp(part) == 0:
+                        continue
+                    with warnings.catch_warnings():
+                        warnings.simplefilter("ignore")
+                        res = sobol.analyze(_problem(names), part, calc_second_order=second,
+                                            num_resamples=BOOTSTRAP_RESAMPLES, conf_level=0.95,
+                                            seed=BOOTSTRAP_SEED)  # fmt: skip
+                    rows += _index_rows(v, name, names, res, ("S1", "S1_conf", "ST", "ST_conf"), N=size)
+    return rows
+
+
+MIN_GIVEN_DATA = 20  # held runs below which no given-data index is computed
+# RBD-FAST (SALib, M = 10 harmonics) bootstraps on halves of the sample: below ~2 x (2M + 1) runs a half
+# cannot resolve the harmonics and every resample gives the same value (a half-width of 0, seen at n = 43)
+MIN_RBD_FAST = 50
+
+
+def given_data_rows(df, samples, manifest: dict, metrics: list[str], variants: list[str], error_bound):
+    """Given-data sensitivity (:func:`auvcosim.campaign.stats.given_data_sensitivity`: Borgonovo's delta
+    with S1, and RBD-FAST's S1, with 95 % bootstrap half-widths) of each metric per variant over its
+    runs that hold (:func:`held_mask`), on the design's unit coordinates of each parameter; and notes."""
+    from .stats import given_data_sensitivity
+
+    names = list(manifest["parameters"])
+    prefix = "u:" if all(f"u:{p}" in samples.columns for p in names) else "unit:"
+    coords = samples.set_index("sample")[[f"{prefix}{p}" for p in names]]
+    held = held_mask(df, error_bound)
+    rows: list[dict] = []
+    notes: list[str] = []
+    for v in variants:
+        d = df[(df["variant"] == v) & held]
+        if len(d) < MIN_GIVEN_DATA:
+            notes.append(f"Given-data sensitivity for `{v}` not computed: {len(d)} held runs (at least"
+                         f" {MIN_GIVEN_DATA} needed).")  # fmt: skip
+            continue
+        x = coords.loc[d["sample"].to_numpy()].to_numpy(float)
+        for m in metrics:
+            y = d[m].to_numpy(float)
+            if np.ptp(y[np.isfinite(y)]) == 0 if np.isfinite(y).any() else True:
+                continue
+            for method, label in (("delta", "delta"), ("rbd_fast", "RBD-FAST")):
+                if method == "rbd_fast" and len(d) < MIN_RBD_FAST:
+                    notes.append(f"RBD-FAST indices of {m} for `{v}` not computed: {len(d)} held runs (at least"
+                                 f" {MIN_RBD_FAST} needed for its bootstrap).")  # fmt: skip
+                    continue
+                try:
+                    with warnings.catch_warnings(), contextlib.redirect_stdout(io.StringIO()):
+                        warnings.simplefilter("ignore")  # SALib's delta prints its bin merges: kept out of the log
+                        got = given_data_sensitivity(x, y, names, [[0.0, 1.0]] * len(names), method=method,
+                                                     seed=BOOTSTRAP_SEED, resamples=100)  # fmt: skip
+                except (ValueError, ZeroDivisionError, np.linalg.LinAlgError) as exc:
+                    notes.append(f"{label} indices of {m} for `{v}` not computed: {exc}")
+                    continue
+                if not all(math.isfinite(r["value"]) for r in got):
+                    notes.append(f"{label} indices of {m} for `{v}` not computed: SALib gave NaN on {len(d)} runs.")
+                    continue
+                for r in got:
+                    index = "delta" if r["index"] == "delta" else f"S1 ({label})"
+                    rows.append({"variant": v, "metric": m, "n": len(d), "method": label, "parameter": r["parameter"],
+                                 "index": index, "value": r["value"], "conf": r["conf"]})  # fmt: skip
     return rows, notes
 
 
@@ -565,15 +657,84 @@ def _fig_sobol(rows, metric, variants, params, path: Path) -> Path:
         ax.bar(x - 0.2, s1, 0.4, yerr=[rs[p]["S1_conf"] for p in params], capsize=3, label="S1 (first order)")
         ax.bar(x + 0.2, st, 0.4, yerr=[rs[p]["ST_conf"] for p in params], capsize=3, label="ST (total)")
         ax.set_xticks(x, params, rotation=30, ha="right", fontsize=8)
-        top = max(s + c for s, c in zip(st, [rs[p]["ST_conf"] for p in params]))
-        low = min(s - c for s, c in zip(s1, [rs[p]["S1_conf"] for p in params]))
-        ax.set_ylim(min(0.0, low - 0.05), max(1.05, top + 0.05))
+        _clip_index_axis(ax, s1 + st, [rs[p]["S1_conf"] for p in params] + [rs[p]["ST_conf"] for p in params])
         ax.axhline(0, color="black", lw=0.5)
         ax.set_title(v, fontsize=9)
         ax.grid(True, axis="y", lw=0.3)
     axes[0][0].set_ylabel(f"Sobol index of {_sobol_label(metric)}", fontsize=9)
     axes[0][0].legend(fontsize=8)
     _layout(fig, "Sobol indices with 95 % bootstrap intervals")
+    return _save(fig, path)
+
+
+INDEX_AXIS = (-0.1, 1.1)  # the axis of an index in [0, 1], whatever its interval; wider bars are clipped
+
+
+def _clip_index_axis(ax, values, conf) -> None:
+    """Index axis fixed to :data:`INDEX_AXIS` (an estimate outside shows the axis it needs); an
+    interval reaching beyond it is marked with a note of how far."""
+    lo, hi = INDEX_AXIS
+    values = np.asarray(values, float)
+    conf = np.asarray(conf, float)
+    ax.set_ylim(min(lo, float(np.nanmin(values)) - 0.05), max(hi, float(np.nanmax(values)) + 0.05))
+    widest = float(np.nanmax(conf)) if len(conf) else 0.0
+    if widest > 0.5:
+        ax.text(0.02, 0.98, f"intervals clipped: half-widths up to {widest:.2g}", transform=ax.transAxes,
+                fontsize=7, va="top", color="#d62728")  # fmt: skip
+    ax.axhline(0, color="black", lw=0.5)
+
+
+def _fig_sobol_convergence(rows, metric, variants, params, path: Path) -> Path:
+    """ST (and S1) of each parameter against the number N of base samples, with 95 % bootstrap intervals."""
+    present = [v for v in variants if any(r["variant"] == v and r["metric"] == metric for r in rows)]
+    fig, axes = _figure(2, len(present), (4.8 * len(present), 6.6))
+    for i, v in enumerate(present):
+        for j, key in enumerate(("ST", "S1")):
+            ax = axes[j][i]
+            for k, p in enumerate(params):
+                rs = sorted((r for r in rows if r["variant"] == v and r["metric"] == metric and r["parameter"] == p),
+                            key=lambda r: r["N"])  # fmt: skip
+                n = np.array([r["N"] for r in rs], float) * (1.0 + 0.03 * (k - len(params) / 2))  # dodge
+                ax.errorbar(n, [r[key] for r in rs], yerr=[r[f"{key}_conf"] for r in rs], fmt="o-", ms=3, lw=0.8,
+                            capsize=2, color=COLORS[k % len(COLORS)], label=p)  # fmt: skip
+            ax.set_xscale("log", base=2)
+            ax.set_ylim(*INDEX_AXIS)
+            ax.axhline(0, color="black", lw=0.5)
+            ax.set_xlabel("N (base samples of the Saltelli design) [1]", fontsize=9)
+            ax.set_ylabel(f"{key} of {_sobol_label(metric)} [1]", fontsize=9)
+            ax.set_title(v, fontsize=9)
+            ax.grid(True, lw=0.3)
+    axes[0][0].legend(fontsize=7, loc="best")
+    _layout(fig, "Sobol indices against N with 95 % bootstrap intervals (axis clipped to the index range)")
+    return _save(fig, path)
+
+
+def _fig_given_data(rows, metric, variants, params, path: Path) -> Path:
+    """delta and the first-order S1 (delta's and RBD-FAST's) per parameter, with 95 % bootstrap intervals."""
+    present = [v for v in variants if any(r["variant"] == v and r["metric"] == metric for r in rows)]
+    fig, axes = _figure(1, len(present), (max(4.5, 1.1 * len(params) + 1.5) * len(present), 3.8))
+    kinds = ("delta", "S1 (delta)", "S1 (RBD-FAST)")
+    for i, v in enumerate(present):
+        ax = axes[0][i]
+        x = np.arange(len(params))
+        vals, confs = [], []
+        for k, kind in enumerate(kinds):
+            rs = {r["parameter"]: r for r in rows if r["variant"] == v and r["metric"] == metric and r["index"] == kind}
+            if not rs:
+                continue
+            y = [rs[p]["value"] if p in rs else math.nan for p in params]
+            c = [rs[p]["conf"] if p in rs else math.nan for p in params]
+            ax.bar(x + (k - 1) * 0.27, y, 0.27, yerr=c, capsize=2, label=kind, color=COLORS[k])
+            vals += y
+            confs += c
+        ax.set_xticks(x, params, rotation=30, ha="right", fontsize=8)
+        _clip_index_axis(ax, vals, confs)
+        n = next((r["n"] for r in rows if r["variant"] == v and r["metric"] == metric), 0)
+        ax.set_title(f"{v} (n = {n} held runs)", fontsize=9)
+        ax.set_ylabel(f"index of {LABELS.get(metric, metric)} [1]", fontsize=9)
+        ax.grid(True, axis="y", lw=0.3)
+    axes[0][0].legend(fontsize=7)
+    _layout(fig, "Given-data sensitivity (delta moment-independent, first order S1) with 95 % bootstrap intervals")
     return _save(fig, path)
 
 
@@ -736,6 +897,18 @@ def write_report(folder, out=None, log=print) -> list[Path]:
     if method == "morris":
         mor, notes = morris_rows(df, samples, manifest, lower, units, variants)
         written.append(_write_csv(out / "morris.csv", mor))
+    conv: list[dict] = []
+    if sob:
+        conv = sobol_convergence_rows(df, manifest, [m for m in KEY_METRICS if m in lower], variants)
+        if conv:
+            written.append(_write_csv(out / "sobol-convergence.csv", conv))
+    given: list[dict] = []
+    if method in ("lhs", "montecarlo") and params and len(df):
+        given, given_notes = given_data_rows(df, samples, manifest, [m for m in KEY_METRICS if m in lower], variants,
+                                             error_bound)  # fmt: skip
+        notes = notes + given_notes
+        if given:
+            written.append(_write_csv(out / "sensitivity.csv", given))
 
     fig_links = []
     if authority_rows:
@@ -761,6 +934,15 @@ def write_report(folder, out=None, log=print) -> list[Path]:
                 name = f"sobol-{sm.replace('(', '-').replace(')', '')}.png"
                 written.append(_fig_sobol(sob, sm, variants, params, figs / name))
                 fig_links.append((f"Sobol indices of {_sobol_label(sm)}", f"figures/{name}"))
+        for sm in (m, log_name(m)):
+            if conv and any(r["metric"] == sm for r in conv):
+                name = f"sobol-convergence-{sm.replace('(', '-').replace(')', '')}.png"
+                written.append(_fig_sobol_convergence(conv, sm, variants, params, figs / name))
+                fig_links.append((f"Sobol indices of {_sobol_label(sm)} against N", f"figures/{name}"))
+        if given and any(r["metric"] == m for r in given):
+            name = f"sensitivity-{m}.png"
+            written.append(_fig_given_data(given, m, variants, params, figs / name))
+            fig_links.append((f"Given-data sensitivity of {LABELS.get(m, m)}", f"figures/{name}"))
         if mor and any(r["metric"] == m for r in mor):
             name = f"morris-{m}.png"
             written.append(_fig_morris(mor, m, variants, figs / name))
@@ -910,6 +1092,41 @@ def write_report(folder, out=None, log=print) -> list[Path]:
                 )  # fmt: skip
                 + "\n"
             )
+    if conv:
+        md.append(
+            "## Convergence of the Sobol indices\n\nThe indices recomputed on the first N base samples of the"
+            " design (N = 8, 16, ...), each with its 95 % bootstrap half-width: `sobol-convergence.csv` and the"
+            " figures. A ranking holds only where the intervals at the largest N separate.\n\n"
+        )
+        last = max(r["N"] for r in conv)
+        widest: dict[tuple, float] = {}
+        for r in conv:
+            if r["N"] == last:
+                key = (r["variant"], r["metric"])
+                widest[key] = max(widest.get(key, 0.0), r["ST_conf"])
+        md += [
+            f"- `{v}`, {_sobol_label(m)}: largest ST half-width {w:.3g} at N = {last}\n" for (v, m), w in widest.items()
+        ]
+        md.append("\n")
+    if given:
+        md.append(
+            "## Given-data sensitivity\n\nFrom the robustness sample itself (no Saltelli design), over each"
+            " variant's held runs, on the design's unit coordinates: Borgonovo's moment-independent delta and"
+            " first-order S1 (SALib delta) and RBD-FAST's S1, +- 95 % bootstrap half-width (100 resamples)."
+            " All rows: `sensitivity.csv`.\n\n"
+        )
+        for m in [k for k in KEY_METRICS if any(r["metric"] == k for r in given)]:
+            md.append(f"### {LABELS.get(m, m)}\n\n")
+            table: dict[tuple, dict] = {}
+            for r in given:
+                if r["metric"] == m:
+                    t = table.setdefault(
+                        (r["variant"], r["parameter"]), {"variant": r["variant"], "parameter": r["parameter"]}
+                    )
+                    t[r["index"]] = f"{r['value']:.3f} +- {r['conf']:.3f}"
+            cols = [("variant", "variant"), ("parameter", "parameter")]
+            cols += [(k, k) for k in ("delta", "S1 (delta)", "S1 (RBD-FAST)")]
+            md.append(_md_table([{k: t.get(k, "") for k, _ in cols} for t in table.values()], cols) + "\n")
     if mor:
         md.append(
             "## Morris screening\n\nmu*: mean |elementary effect| per whole range of a parameter (quantile scale).\n\n"
@@ -940,6 +1157,8 @@ def write_report(folder, out=None, log=print) -> list[Path]:
         + (", `authority.csv`" if authority_rows else "")
         + (", `sobol.csv`" if method == "saltelli" else "")
         + (", `morris.csv`" if method == "morris" else "")
+        + (", `sobol-convergence.csv`" if conv else "")
+        + (", `sensitivity.csv`" if given else "")
         + "; the rows themselves: `results/*.parquet` in the campaign folder.\n"
     )
     _atomic_write(out / "report.md", lambda tmp: Path(tmp).write_text("".join(md), "utf-8"))
