@@ -224,3 +224,55 @@ def test_sobol_convergence_recomputes_on_the_first_base_samples(write_spec, tmp_
     }
     assert width[512] < width[8] / 3  # about 1/sqrt(N): 8 x fewer base samples, ~2.8 x wider at least
     assert (folder / "report" / "figures" / "sobol-convergence-IAE.png").read_bytes()[:4] == b"\x89PNG"
+
+
+def test_steady_windows_and_per_fin_saturation_and_rate():
+    # e = 1 rad in the 1 s after each step at 0, 5 s, else 0.1 rad: only the steady part counts
+    t = np.round(np.arange(10001) * 1e-3, 12)
+    e = np.where(((t % 5.0) < 1.0) & (t < 9.5), 1.0, 0.1)
+    fin1 = np.clip(2.0 * t, 0.0, 3.0)  # ramps at 2 units/s to the stop 3 at t = 1.5 s
+    fin2 = 0.5 * np.sin(t)  # never at the stop, never faster than 0.5 units/s
+    m = Metrics("a.e", steady_windows=[(2.0, 4.5), (7.0, math.inf)], fins=("a.f1", "a.f2"), fin_limit=3.0,
+                fin_rate_limit=1.0)  # fmt: skip
+    v = drive(m, t, {"a.e": e, "a.f1": fin1, "a.f2": fin2})
+    assert v["max_abs_e_steady"] == pytest.approx(0.1) and v["max_abs_e_after"] == pytest.approx(1.0)
+    # each point holds over its step: fin1 at the stop on [1.5, 10) s, 8.5 s of 10
+    assert v["sat_fraction.a.f1"] == pytest.approx(8.5 / 10, abs=2e-4) and v["sat_fraction.a.f2"] == 0.0
+    assert v["max_rate.a.f1"] == pytest.approx(2.0, rel=1e-9) and v["max_rate.a.f2"] == pytest.approx(0.5, rel=1e-6)
+    assert v["rate_over_fraction.a.f1"] == pytest.approx(1.5 / 10, abs=2e-4) and v["rate_over_fraction.a.f2"] == 0.0
+    assert m.units["max_rate.a.f1"] == "1/s"
+    with pytest.raises(ValueError, match="fins need fin_limit"):
+        Metrics("a.e", fins=("a.f1",))
+
+
+def test_steady_windows_from_command_steps_rule_the_loss(write_spec, tmp_path):
+    from test_campaign_report import make_folder, read_csv
+
+    from auvcosim.campaign import load_spec, write_report
+    from auvcosim.campaign.spec import SpecError
+
+    steps = LOSS.replace("settle_time = 100.0\n", "command_steps = [0.0, 50.0, 100.0, 150.0]\nsettling_time = 25.0\n")
+    spec = load_spec(write_spec(steps))
+    assert spec.metrics.windows() == ((25.0, 50.0), (75.0, 100.0), (125.0, 150.0), (175.0, math.inf))
+    assert "max_abs_e_steady" in spec.metrics.columns()
+    with pytest.raises(SpecError, match="metrics.settling_time: is required"):
+        load_spec(write_spec(steps.replace("settling_time = 25.0\n", "")))
+    with pytest.raises(SpecError, match=r"metrics.steady_windows\[0\]: must be \[t0, t1\] with t0 < t1"):
+        load_spec(write_spec(LOSS.replace("settle_time = 100.0\n", "steady_windows = [[5.0, 1.0]]\n")))
+    with pytest.raises(SpecError, match="metrics.fin_limit: is required with metrics.fins"):
+        load_spec(write_spec(LOSS.replace("wrap_error = true\n", 'fins = ["actuator.delta_r"]\n')))
+    folder = tmp_path / "c"
+
+    # max|e| after settling is large everywhere (a command step), in the steady windows only for c3 < nominal
+    def metrics(v, p):
+        steady = 1.0 if p["plant.c3"] < 104.32 else 0.1
+        return {"IAE": 1.0, "max_abs_e_after": 1.0, "max_abs_e_steady": steady, "tv_per_s": 1.0}
+
+    make_folder(write_spec(steps), folder, metrics)
+    write_report(folder, log=lambda s: None)
+    rows = {r["variant"]: r for r in read_csv(folder / "report" / "failures.csv")}
+    samples = read_csv(folder / "report" / "authority.csv")
+    expected = sum(float(r["plant.c3"]) < 104.32 for r in samples if r["variant"] == "a")
+    assert 0 < expected < 60 and rows["a"]["lost"] == str(expected)
+    md = (folder / "report" / "report.md").read_text()
+    assert "max |e| in the steady windows (from 25 s after each command step at 0, 50, 100, 150 s" in md

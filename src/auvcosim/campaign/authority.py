@@ -106,7 +106,9 @@ def boundary_rows(df, manifest: dict, variant: str, error_bound: float) -> tuple
     need = np.where(on, np.abs(scale) * dmax, 0.0)
     auth = authority(*(column(n) for n in CONSTANTS))
     ok = (d["status"] == "ok").to_numpy()
-    lost = ok & (d["max_abs_e_after"].to_numpy(float) > error_bound)
+    from .report import loss_metric
+
+    lost = ok & (d[loss_metric(d)].to_numpy(float) > error_bound)
     rows = [
         {
             "sample": int(s),

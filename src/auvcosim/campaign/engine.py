@@ -249,6 +249,10 @@ def _column_units(spec: Spec, system) -> dict[str, str]:
     if spec.metrics.actuator:
         au = unit(spec.metrics.actuator)
         units.update(sat_fraction="1", tv_per_s=f"{au}/s", tv_grid_per_s=f"{au}/s")
+    if spec.metrics.windows():
+        units["max_abs_e_steady"] = eu
+    for f in spec.metrics.fins:
+        units.update({f"sat_fraction.{f}": "1", f"max_rate.{f}": f"{unit(f)}/s", f"rate_over_fraction.{f}": "1"})
     for s in spec.metrics.final:
         units[f"final.{s}"] = unit(s)
     units.update(completed_time="s", failure_time="s")

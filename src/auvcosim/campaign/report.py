@@ -57,13 +57,24 @@ BOOTSTRAP_SEED = 12345  # fixed seed of SALib's bootstrap confidence intervals (
 BOOTSTRAP_RESAMPLES = 1000  # SALib's resamples for the confidence intervals; assumed: stable to 2 digits
 DPI = 120
 PNG_METADATA = {"Software": None}
-LOWER_IS_BETTER = ("IAE", "ISE", "ITAE", "max_abs_e_after", "sat_fraction", "tv_per_s", "tv_grid_per_s")
-KEY_METRICS = ("IAE", "max_abs_e_after", "tv_per_s")  # figures against every parameter
+LOWER_IS_BETTER = (
+    "IAE",
+    "ISE",
+    "ITAE",
+    "max_abs_e_after",
+    "max_abs_e_steady",
+    "sat_fraction",
+    "tv_per_s",
+    "tv_grid_per_s",
+)
+PER_FIN = ("sat_fraction.", "max_rate.", "rate_over_fraction.")  # prefixes of per-fin metrics (lower is better)
+KEY_METRICS = ("IAE", "max_abs_e_after", "max_abs_e_steady", "tv_per_s")  # figures against every parameter
 LABELS = {
     "IAE": "IAE",
     "ISE": "ISE",
     "ITAE": "ITAE",
     "max_abs_e_after": "max |e| after settling",
+    "max_abs_e_steady": "max |e| in the steady windows",
     "sat_fraction": "time at the stop",
     "tv_per_s": "actuator TV per second",
     "tv_grid_per_s": "actuator TV per second (grid)",
@@ -96,6 +107,16 @@ def display(unit: str) -> tuple[float, str]:
     return factor, unit.replace("rad", "deg")
 
 
+def _lower_is_better(metric: str) -> bool:
+    return metric in LOWER_IS_BETTER or metric.startswith(PER_FIN)
+
+
+def loss_metric(df) -> str:
+    """The metric of the rule for a lost run: max |e| in the steady windows where the campaign has
+    them (``metrics.steady_windows`` or ``command_steps``), else max |e| after the settling time."""
+    return "max_abs_e_steady" if "max_abs_e_steady" in df else "max_abs_e_after"
+
+
 def _label(metric: str, unit: str) -> str:
     name = LABELS.get(metric, metric)
     return f"{name} [{unit}]" if unit and unit != "1" else name
@@ -115,8 +136,8 @@ def held_mask(df, error_bound: float | None):
     """Runs that hold: status ok and, with ``error_bound``, max |e| after the settling time not above it
     (a run above it is ``lost``: the rule of :func:`failure_rows`)."""
     held = (df["status"] == "ok").to_numpy().copy()
-    if error_bound is not None and "max_abs_e_after" in df:
-        held &= ~(df["max_abs_e_after"].to_numpy(float) > error_bound)
+    if error_bound is not None and loss_metric(df) in df:
+        held &= ~(df[loss_metric(df)].to_numpy(float) > error_bound)
     return held
 
 
@@ -182,7 +203,7 @@ def failure_rows(df, variants: list[str], error_bound: float | None = None) -> l
         row = {"variant": v, "runs": n, **counts, "p_fail": p_fail, "wilson_low": lo, "wilson_high": hi}
         if error_bound is not None:
             ok = d[d["status"] == "ok"]
-            lost = int((ok["max_abs_e_after"].to_numpy(float) > error_bound).sum())
+            lost = int((ok[loss_metric(df)].to_numpy(float) > error_bound).sum())
             lo2, hi2 = wilson(k + lost, n)
             lo3, hi3 = wilson(lost, n)
             row.update(
@@ -205,7 +226,7 @@ def pairwise_rows(df, metrics: list[str], units: dict, variants: list[str], erro
     wide_held = df.assign(_held=held_mask(df, error_bound)).pivot(index="sample", columns="variant", values="_held")
     wide_held = wide_held.fillna(False).astype(bool)
     for m in metrics:
-        if m not in LOWER_IS_BETTER:
+        if not _lower_is_better(m):
             continue
         f, u = display(units.get(m, ""))
         wide = df.pivot(index="sample", columns="variant", values=m)
@@ -761,6 +782,14 @@ def _fig_morris(rows, metric, variants, path: Path) -> Path:
 # --------------------------------------------------------------------------- report
 
 
+def _windows_text(metrics: dict) -> str:
+    """The steady windows of a spec's ``[metrics]`` in words."""
+    if metrics.get("steady_windows"):
+        return ", ".join(f"[{a:g}, {b:g}] s" for a, b in metrics["steady_windows"])
+    steps = ", ".join(f"{t:g}" for t in metrics.get("command_steps", []))
+    return f"(from {metrics.get('settling_time', 0):g} s after each command step at {steps} s to the next)"
+
+
 def _with_intervals(row: dict) -> dict:
     """A copy of a statistics row whose p5/p50/p95 read ``value [low, high]``."""
 
@@ -852,7 +881,7 @@ def write_report(folder, out=None, log=print) -> list[Path]:
     ok = df[df["status"] == "ok"]
     # metrics that no ok run has (e.g. failure_time) say nothing per variant
     metric_cols = [m for m in manifest["metrics"] if m in ok and np.isfinite(ok[m].to_numpy(float)).any()]
-    lower = [m for m in metric_cols if m in LOWER_IS_BETTER]
+    lower = [m for m in metric_cols if _lower_is_better(m)]
     method = spec["design"]["method"]
     total = manifest["n_samples"] * len(variants)
     written: list[Path] = []
@@ -988,8 +1017,12 @@ def write_report(folder, out=None, log=print) -> list[Path]:
     ]
     if error_bound is not None:
         scale, unit = display(units.get("max_abs_e_after", ""))
+        if loss_metric(df) == "max_abs_e_steady":
+            where = "in the steady windows " + _windows_text(spec["metrics"])
+        else:
+            where = f"after {spec['metrics']['settle_time']:g} s"
         md.append(
-            f" Lost = completed (ok) but max |e| after {spec['metrics']['settle_time']:g} s above the bound"
+            f" Lost = completed (ok) but max |e| {where} above the bound"
             f" `metrics.error_bound` = {error_bound * scale:.4g} {unit}."
         )
         columns += [

@@ -301,6 +301,17 @@ class MetricSpec:
         lost track: the report counts it beside the failures (it changes no run).
     wrap_error : bool
         ``e`` mapped to (-pi, pi] before every metric (an angle error in rad).
+    steady_windows : tuple of (float, float)
+        [s] windows of ``max_abs_e_steady`` as given (``metrics.steady_windows``).
+    command_steps : tuple of float
+        [s] times of the command steps; with ``settling_time`` they give the windows
+        ``[step_i + settling_time, step_{i+1}]`` (the last open to the stop).
+    settling_time : float or None
+        [s] time after each command step before the error counts as steady.
+    fins : tuple of str
+        Signals measured one by one (time at ``fin_limit``, max rate, time over ``fin_rate_limit``).
+    fin_limit, fin_rate_limit : float or None
+        The fins' stop [fin unit] and servo rate limit [fin unit/s].
     """
 
     error: tuple[str, ...]
@@ -312,6 +323,22 @@ class MetricSpec:
     grid: float | None = None
     error_bound: float | None = None
     wrap_error: bool = False
+    steady_windows: tuple[tuple[float, float], ...] = ()
+    command_steps: tuple[float, ...] = ()
+    settling_time: float | None = None
+    fins: tuple[str, ...] = ()
+    fin_limit: float | None = None
+    fin_rate_limit: float | None = None
+
+    def windows(self) -> tuple[tuple[float, float], ...]:
+        """The steady windows: as given, or after each command step has settled, up to the next step."""
+        if self.steady_windows:
+            return self.steady_windows
+        if self.command_steps and self.settling_time is not None:
+            steps = sorted(self.command_steps)
+            ends = [*steps[1:], math.inf]
+            return tuple((a + self.settling_time, b) for a, b in zip(steps, ends) if a + self.settling_time <= b)
+        return ()
 
     def signals(self) -> list[tuple[str, str]]:
         """(field, signal) of every signal named."""
@@ -319,6 +346,7 @@ class MetricSpec:
         if self.actuator:
             out.append(("metrics.actuator", self.actuator))
         out += [(f"metrics.final[{i}]", s) for i, s in enumerate(self.final)]
+        out += [(f"metrics.fins[{i}]", s) for i, s in enumerate(self.fins)]
         return out
 
     def columns(self) -> list[str]:
@@ -328,6 +356,12 @@ class MetricSpec:
             cols += ["sat_fraction", "tv_per_s"]
             if self.grid is not None:
                 cols.append("tv_grid_per_s")
+        if self.windows():
+            cols.append("max_abs_e_steady")
+        for f in self.fins:
+            cols += [f"sat_fraction.{f}", f"max_rate.{f}"]
+            if self.fin_rate_limit is not None:
+                cols.append(f"rate_over_fraction.{f}")
         cols += [f"final.{s}" for s in self.final]
         cols += ["completed_time", "failure_time"]
         return cols
@@ -343,6 +377,10 @@ class MetricSpec:
             "final": tuple(self.final),
             "grid": self.grid,
             "wrap_error": self.wrap_error,
+            "steady_windows": self.windows(),
+            "fins": tuple(self.fins),
+            "fin_limit": self.fin_limit,
+            "fin_rate_limit": self.fin_rate_limit,
         }
 
     def to_dict(self) -> dict:
@@ -359,6 +397,17 @@ class MetricSpec:
             d["error_bound"] = self.error_bound
         if self.wrap_error:  # only when on: the hash of a spec without it is unchanged
             d["wrap_error"] = True
+        if self.steady_windows:
+            d["steady_windows"] = [list(w) for w in self.steady_windows]
+        if self.command_steps:
+            d["command_steps"] = list(self.command_steps)
+        if self.settling_time is not None:
+            d["settling_time"] = self.settling_time
+        if self.fins:
+            d["fins"] = list(self.fins)
+        for key in ("fin_limit", "fin_rate_limit"):
+            if getattr(self, key) is not None:
+                d[key] = getattr(self, key)
         return d
 
 
@@ -586,6 +635,12 @@ METRIC_KEYS = (
     "grid",
     "error_bound",
     "wrap_error",
+    "steady_windows",
+    "command_steps",
+    "settling_time",
+    "fins",
+    "fin_limit",
+    "fin_rate_limit",
 )
 _NEEDS = {
     "uniform": ("low", "high"),
@@ -910,6 +965,7 @@ def parse_spec(raw: dict, *, base_dir: Path | None, source: str | None = None, m
         grid=c.number(metrics_raw, "grid", "metrics.grid", positive=True),
         error_bound=c.number(metrics_raw, "error_bound", "metrics.error_bound", positive=True),
         wrap_error=c.boolean(metrics_raw, "wrap_error", "metrics.wrap_error"),
+        **_steady_and_fins(c, metrics_raw),
     )
     if metrics.grid is not None and actuator is None:
         c.add("metrics.grid", "needs metrics.actuator (the grid is for its total variation)")
@@ -1014,6 +1070,65 @@ def read_spec_text(path: Path) -> str:
 
 
 # --------------------------------------------------------------------------- against the system
+
+
+def _number_list(c, value, where: str) -> list[float] | None:
+    if not isinstance(value, list) or not all(isinstance(x, int | float) and not isinstance(x, bool) for x in value):
+        c.add(where, f"must be a list of numbers, got {value!r}")
+        return None
+    if not all(math.isfinite(float(x)) and float(x) >= 0 for x in value):
+        c.add(where, f"must hold finite times >= 0 s, got {value!r}")
+        return None
+    return [float(x) for x in value]
+
+
+def _steady_and_fins(c, raw: dict) -> dict:
+    """The steady windows (given, or from command steps and a settling time) and the fins of ``[metrics]``."""
+    out: dict[str, Any] = {}
+    if "steady_windows" in raw:
+        if "command_steps" in raw or "settling_time" in raw:
+            c.add("metrics.steady_windows", "give either steady_windows or command_steps with settling_time, not both")
+        windows = raw["steady_windows"]
+        if not isinstance(windows, list) or not windows:
+            c.add("metrics.steady_windows", f"must be a non-empty list of [t0, t1] windows in s, got {windows!r}")
+        else:
+            got = []
+            for i, w in enumerate(windows):
+                pair = _number_list(c, w, f"metrics.steady_windows[{i}]")
+                if pair is None:
+                    continue
+                if len(pair) != 2 or not pair[0] < pair[1]:
+                    c.add(f"metrics.steady_windows[{i}]", f"must be [t0, t1] with t0 < t1 (s), got {w!r}")
+                    continue
+                got.append((pair[0], pair[1]))
+            out["steady_windows"] = tuple(got)
+    if "command_steps" in raw or "settling_time" in raw:
+        steps = _number_list(c, raw.get("command_steps"), "metrics.command_steps")
+        settling = c.number(raw, "settling_time", "metrics.settling_time", nonneg=True, required=True)
+        if steps is not None:
+            if not steps:
+                c.add("metrics.command_steps", "must name at least one step time")
+            out["command_steps"] = tuple(steps)
+        out["settling_time"] = settling
+    fins_raw = raw.get("fins", [])
+    fins: list[str] = []
+    if not isinstance(fins_raw, list):
+        c.add("metrics.fins", f"must be a list of signals, got {fins_raw!r}")
+    else:
+        for i, s in enumerate(fins_raw):
+            if c.signal(s, f"metrics.fins[{i}]") is not None:
+                if s in fins:
+                    c.add(f"metrics.fins[{i}]", f"duplicate signal {s!r}")
+                else:
+                    fins.append(s)
+    limit = c.number(raw, "fin_limit", "metrics.fin_limit", positive=True)
+    rate = c.number(raw, "fin_rate_limit", "metrics.fin_rate_limit", positive=True)
+    if fins and limit is None and "fin_limit" not in raw:
+        c.add("metrics.fin_limit", "is required with metrics.fins (the fins' stop, in their unit)")
+    if not fins and (limit is not None or rate is not None):
+        c.add("metrics.fins", "is required with metrics.fin_limit and metrics.fin_rate_limit")
+    out.update(fins=tuple(fins), fin_limit=limit, fin_rate_limit=rate)
+    return out
 
 
 def nominal_value(system, variant_set: str | None, name: str):

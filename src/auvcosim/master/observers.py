@@ -422,6 +422,16 @@ class Metrics(Observer):
         Map ``e`` to (-pi, pi] before every metric (an angle error in rad): a run
         that turns the long way round to the same heading is not scored as lost by
         2*pi per turn. Default off (the error as it is).
+    steady_windows : sequence of (float, float)
+        [s] closed windows ``t0 <= t <= t1`` (``t1`` may be ``inf``) of
+        :data:`max_abs_e_steady`, e.g. from each command step's settling to the next step.
+    fins : sequence of str
+        Signals (e.g. the four fins of an X tail) each measured on its own: time at
+        ``fin_limit`` and rate.
+    fin_limit : float, optional
+        The stop of each of ``fins`` (required with ``fins``), in their unit.
+    fin_rate_limit : float, optional
+        [fin unit/s] a servo's rate limit: the time each fin moves faster is measured.
 
     Notes
     -----
@@ -440,6 +450,12 @@ class Metrics(Observer):
         ``sum |x_{k+1} - x_k| / (t_K - t_0)`` over every communication step.
     ``tv_grid_per_s``
         the same on the fixed grid (only with ``grid``).
+    ``max_abs_e_steady``
+        max ``|e|`` over the points inside ``steady_windows`` (only with them).
+    ``sat_fraction.<fin>``, ``max_rate.<fin>``, ``rate_over_fraction.<fin>``
+        per fin: time at ``fin_limit`` over ``t_K - t_0`` (as ``sat_fraction``),
+        max ``|x_{k+1} - x_k| / dt_k``, and the time moving faster than
+        ``fin_rate_limit`` over ``t_K - t_0`` (only with it).
     ``final.<name>``
         the last value of each ``final`` variable.
     ``status``, ``failed``, ``message``, ``failure_time``, ``completed_time``
@@ -463,6 +479,10 @@ class Metrics(Observer):
         final: Sequence[str] = (),
         grid: float | None = None,
         wrap_error: bool = False,
+        steady_windows: Sequence[Sequence[float]] = (),
+        fins: Sequence[str] = (),
+        fin_limit: float | None = None,
+        fin_rate_limit: float | None = None,
     ):
         if isinstance(error, str):
             self._error: tuple[str, ...] = (error,)
@@ -483,8 +503,19 @@ class Metrics(Observer):
         self.final = tuple(final)
         self.grid = grid
         self.wrap_error = bool(wrap_error)
+        self.steady_windows = tuple((float(a), float(b)) for a, b in steady_windows)
+        for a, b in self.steady_windows:
+            if not (math.isfinite(a) and a <= b):
+                raise ValueError(f"Metrics: steady window ({a!r}, {b!r}) must have a finite start <= its end")
+        self.fins = tuple(fins)
+        if self.fins and not (fin_limit is not None and math.isfinite(fin_limit) and fin_limit > 0):
+            raise ValueError(f"Metrics: fins need fin_limit > 0 and finite, got {fin_limit!r}")
+        if fin_rate_limit is not None and not (self.fins and math.isfinite(fin_rate_limit) and fin_rate_limit > 0):
+            raise ValueError(f"Metrics: fin_rate_limit = {fin_rate_limit!r} needs fins and must be > 0 and finite")
+        self.fin_limit = fin_limit
+        self.fin_rate_limit = fin_rate_limit
         names = list(self._error)
-        for n in ([actuator] if actuator else []) + list(self.final):
+        for n in ([actuator] if actuator else []) + list(self.final) + list(self.fins):
             if n not in names:
                 names.append(n)
         self.variables = tuple(names)
@@ -512,6 +543,11 @@ class Metrics(Observer):
         self._tv: list[float] = []
         self._tvg: list[float] = []
         self._max_after = -math.inf
+        self._max_steady = -math.inf
+        self._fin_sat: dict[str, list[float]] = {f: [] for f in self.fins}
+        self._fin_over: dict[str, list[float]] = {f: [] for f in self.fins}
+        self._fin_rate: dict[str, float] = {f: 0.0 for f in self.fins}
+        self._fin_last: dict[str, float] = {}
         self._last: tuple | None = None  # (t, e, x) of the previous row
         self._last_grid: float | None = None
         self._t_first: float | None = None
@@ -531,6 +567,14 @@ class Metrics(Observer):
         }
         if self._grid_every is not None:
             self.units["tv_grid_per_s"] = self.units["tv_per_s"]
+        if self.steady_windows:
+            self.units["max_abs_e_steady"] = eu
+        for f in self.fins:
+            fu = info.units.get(f, "")
+            self.units[f"sat_fraction.{f}"] = "1"
+            self.units[f"max_rate.{f}"] = f"{fu}/s" if fu else "1/s"
+            if self.fin_rate_limit is not None:
+                self.units[f"rate_over_fraction.{f}"] = "1"
         for n in self.final:
             self.units[f"final.{n}"] = info.units.get(n, "")
         self.values = {}
@@ -583,6 +627,32 @@ class Metrics(Observer):
                 self._max_after = m
             elif self._max_after == self._max_after:
                 self._max_after = max(self._max_after, m)
+        if self.steady_windows:
+            tn = t[first_new:]
+            inside = np.zeros(len(tn), dtype=bool)
+            for a, b in self.steady_windows:
+                tol = 1e-9 * max(1.0, abs(a))
+                inside |= (tn >= a - tol) & (tn <= b + 1e-9 * max(1.0, abs(b) if math.isfinite(b) else 1.0))
+            if inside.any():
+                m = float(np.max(ae[first_new:][inside]))
+                if m != m:
+                    self._max_steady = m
+                elif self._max_steady == self._max_steady:
+                    self._max_steady = max(self._max_steady, m)
+        fin_stop = math.inf if self.fin_limit is None else float(self.fin_limit) - self.limit_tol
+        for f in self.fins:
+            xf = np.asarray(values[f], dtype=float)
+            if f in self._fin_last:
+                xf = np.concatenate(([self._fin_last[f]], xf))
+            if len(xf) > 1 and len(t) == len(xf):
+                dtf = np.diff(t)
+                at_stop = np.abs(xf[:-1]) >= fin_stop
+                self._fin_sat[f].append(_fsum(dtf[at_stop]))
+                rate = np.abs(np.diff(xf)) / dtf
+                self._fin_rate[f] = max(self._fin_rate[f], float(np.max(rate)))
+                if self.fin_rate_limit is not None:
+                    self._fin_over[f].append(_fsum(dtf[rate > self.fin_rate_limit]))
+            self._fin_last[f] = float(xf[-1])
         self._last = (float(t[-1]), float(e[-1]), None if x is None else float(x[-1]), int(k[-1]))
         self._t_last = float(t[-1])
         for n in self.final:
@@ -604,6 +674,13 @@ class Metrics(Observer):
         if self._grid_every is not None:
             first_grid = self._grid_span()
             v["tv_grid_per_s"] = math.fsum(self._tvg) / first_grid if first_grid else nan
+        if self.steady_windows:
+            v["max_abs_e_steady"] = self._max_steady if self._max_steady != -math.inf else nan
+        for f in self.fins:
+            v[f"sat_fraction.{f}"] = math.fsum(self._fin_sat[f]) / span if span else nan
+            v[f"max_rate.{f}"] = self._fin_rate[f] if span else nan
+            if self.fin_rate_limit is not None:
+                v[f"rate_over_fraction.{f}"] = math.fsum(self._fin_over[f]) / span if span else nan
         for n in self.final:
             v[f"final.{n}"] = self._final.get(n, nan)
         v["status"] = outcome.status
