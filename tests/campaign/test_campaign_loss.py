@@ -276,3 +276,14 @@ def test_steady_windows_from_command_steps_rule_the_loss(write_spec, tmp_path):
     assert 0 < expected < 60 and rows["a"]["lost"] == str(expected)
     md = (folder / "report" / "report.md").read_text()
     assert "max |e| in the steady windows (from 25 s after each command step at 0, 50, 100, 150 s" in md
+
+
+def test_heatmap_colours_go_logarithmic_over_a_decade():
+    import matplotlib.colors
+
+    from auvcosim.campaign.report import color_norm
+
+    assert isinstance(color_norm([0.5, 1.0, 60.0]), matplotlib.colors.LogNorm)  # one cell 120 x the smallest
+    assert float(color_norm([0.5, 1.0, 60.0])(1.0)) == pytest.approx(math.log(2) / math.log(120))
+    assert not isinstance(color_norm([1.0, 5.0, 9.0]), matplotlib.colors.LogNorm)
+    assert not isinstance(color_norm([-1.0, 50.0]), matplotlib.colors.LogNorm)  # not positive: linear

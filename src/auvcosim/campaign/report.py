@@ -505,6 +505,15 @@ def _save(fig, path: Path) -> Path:
 
 
 def _fig_distributions(df, metrics, units, variants, path: Path) -> Path:
+    """Box and dots per variant for every metric that varies (a metric equal in every ok run, e.g. a
+    time at the stop that is 0 everywhere, would be an empty panel: it is named in the title instead)."""
+    constant = []
+    for m in list(metrics):
+        x = _ok(df)[m].to_numpy(float)
+        x = x[np.isfinite(x)]
+        if len(x) and np.ptp(x) == 0:
+            constant.append(f"{LABELS.get(m, m)} = {x[0] * display(units.get(m, ''))[0]:.3g}")
+    metrics = [m for m in metrics if not any(c.startswith(LABELS.get(m, m) + " =") for c in constant)] or metrics
     ncols = 2 if len(metrics) > 1 else 1
     nrows = math.ceil(len(metrics) / ncols)
     fig, axes = _figure(nrows, ncols, (6.0 * ncols, 0.45 * len(variants) * nrows + 1.4 * nrows + 0.6))
@@ -536,7 +545,49 @@ def _fig_distributions(df, metrics, units, variants, path: Path) -> Path:
         ax.grid(True, axis="x", lw=0.3)
     for j in range(len(metrics), nrows * ncols):
         axes[j // ncols][j % ncols].set_visible(False)
-    _layout(fig, "Metric distributions per variant (ok runs; box 25-75 %, whiskers 5-95 %)")
+    title = "Metric distributions per variant (ok runs; box 25-75 %, whiskers 5-95 %)"
+    if constant:
+        title += "\nthe same in every run: " + ", ".join(constant)
+    _layout(fig, title)
+    return _save(fig, path)
+
+
+def _fig_paired(df, metric, units, variants, error_bound, path: Path) -> Path:
+    """Per sample that both hold, B - A of ``metric`` for A = the first variant and each other B:
+    sorted, with the median, the zero line and the fraction of samples where B is lower (one panel per B)."""
+    from .stats import paired_comparison
+
+    f, u = display(units.get(metric, ""))
+    ref = variants[0]
+    others = variants[1:]
+    held = df.assign(_held=held_mask(df, error_bound))
+    wide = held.pivot(index="sample", columns="variant", values=metric)
+    hold = held.pivot(index="sample", columns="variant", values="_held").fillna(False).astype(bool)
+    ncols = min(2, len(others))
+    nrows = math.ceil(len(others) / ncols)
+    fig, axes = _figure(nrows, ncols, (5.4 * ncols, 3.4 * nrows + 0.6))
+    for i, b in enumerate(others):
+        ax = axes[i // ncols][i % ncols]
+        both = hold[ref] & hold[b]
+        d = (wide.loc[both, b] - wide.loc[both, ref]).to_numpy(float) * f
+        order = np.sort(d)
+        ax.plot(np.arange(1, len(order) + 1), order, "o", ms=3, color=COLORS[(i + 1) % len(COLORS)])
+        ax.axhline(0, color="black", lw=0.6)
+        if len(order):
+            ax.axhline(
+                float(np.median(order)), color="#7f7f7f", ls="--", lw=0.8, label=f"median {np.median(order):.3g}"
+            )
+            pc = paired_comparison(wide.loc[both, b].to_numpy(float), wide.loc[both, ref].to_numpy(float))
+            ax.set_title(f"{b} - {ref}: {b} lower on {pc.wins}/{pc.n} (95 % {pc.low:.2f} to {pc.high:.2f})", fontsize=8)
+            if float(np.min(np.abs(order[order != 0]), initial=np.inf)) > 0 and _spans(np.abs(order[order != 0]), 2):
+                ax.set_yscale("symlog", linthresh=float(np.percentile(np.abs(order[order != 0]), 10)))
+            ax.legend(fontsize=7, loc="upper left")
+        ax.set_xlabel("sample, sorted by the difference [rank]", fontsize=9)
+        ax.set_ylabel(f"delta {_label(metric, u)}", fontsize=9)
+        ax.grid(True, lw=0.3)
+    for j in range(len(others), nrows * ncols):
+        axes[j // ncols][j % ncols].set_visible(False)
+    _layout(fig, f"Paired difference of {LABELS.get(metric, metric)} per sample (samples both hold; below 0: B better)")
     return _save(fig, path)
 
 
@@ -571,6 +622,17 @@ def _fig_vs_parameters(df, metric, params, units, variants, path: Path) -> Path:
     return _save(fig, path)
 
 
+def color_norm(values):
+    """Colour scale of a heatmap: logarithmic for a positive metric over more than a decade (e.g. a
+    TV that one cell drives up, which would saturate the colours of all the others), else linear."""
+    import matplotlib.colors
+
+    vals = np.asarray(values, float)
+    vals = vals[np.isfinite(vals)]
+    vmin, vmax = (float(vals.min()), float(vals.max())) if len(vals) else (0.0, 1.0)
+    return matplotlib.colors.LogNorm(vmin, vmax) if _spans(vals, 1) else matplotlib.colors.Normalize(vmin, vmax)
+
+
 def _fig_heatmaps(df, metric, params, units, variants, path: Path) -> Path:
     import matplotlib
 
@@ -586,6 +648,7 @@ def _fig_heatmaps(df, metric, params, units, variants, path: Path) -> Path:
     vals = df[df["status"] == "ok"][metric].to_numpy(float) * f
     vals = vals[np.isfinite(vals)]
     vmin, vmax = (float(vals.min()), float(vals.max())) if len(vals) else (0.0, 1.0)
+    norm = color_norm(vals)
     im = None
     for i, v in enumerate(variants):
         ax = axes[i // ncols][i % ncols]
@@ -596,7 +659,7 @@ def _fig_heatmaps(df, metric, params, units, variants, path: Path) -> Path:
             ib = int(np.searchsorted(xb, r[pb]))
             grid[ib, ia] = r[metric] * f if r["status"] == "ok" else np.nan
         cmap = matplotlib.colormaps["viridis"].with_extremes(bad="#d0d0d0")
-        im = ax.imshow(np.ma.masked_invalid(grid), origin="lower", aspect="auto", cmap=cmap, vmin=vmin, vmax=vmax)
+        im = ax.imshow(np.ma.masked_invalid(grid), origin="lower", aspect="auto", cmap=cmap, norm=norm)
         ax.set_xticks(range(len(xa)), [f"{x * fa:.3g}" for x in xa], fontsize=7, rotation=45)
         ax.set_yticks(range(len(xb)), [f"{x * fb:.3g}" for x in xb], fontsize=7)
         for ib in range(len(xb)):
@@ -605,7 +668,7 @@ def _fig_heatmaps(df, metric, params, units, variants, path: Path) -> Path:
                 if np.isnan(value):
                     ax.text(ia, ib, "x", ha="center", va="center", fontsize=9, color="black")
                     continue
-                bright = (value - vmin) / (vmax - vmin) > 0.6 if vmax > vmin else False
+                bright = float(norm(value)) > 0.6 if vmax > vmin else False
                 ax.text(ia, ib, f"{value:.3g}", ha="center", va="center", fontsize=7,
                         color="black" if bright else "white")  # fmt: skip
         ax.set_xlabel(f"{pa} [{ua}]" if ua and ua != "1" else pa, fontsize=8)
@@ -614,7 +677,9 @@ def _fig_heatmaps(df, metric, params, units, variants, path: Path) -> Path:
     for j in range(len(variants), nrows * ncols):
         axes[j // ncols][j % ncols].set_visible(False)
     if im is not None:
-        fig.colorbar(im, ax=[a for row in axes for a in row if a.get_visible()], label=_label(metric, u), shrink=0.9)
+        scale = " (log scale)" if isinstance(norm, matplotlib.colors.LogNorm) else ""
+        fig.colorbar(im, ax=[a for row in axes for a in row if a.get_visible()], label=_label(metric, u) + scale,
+                     shrink=0.9)  # fmt: skip
     fig.suptitle(f"{LABELS.get(metric, metric)} over the grid (grey x: run not ok)", fontsize=10)
     return _save(fig, path)
 
@@ -947,6 +1012,9 @@ def write_report(folder, out=None, log=print) -> list[Path]:
     if lower and len(df):
         written.append(_fig_distributions(df, lower, units, variants, figs / "distributions.png"))
         fig_links.append(("Metric distributions per variant", "figures/distributions.png"))
+    if len(variants) > 1 and "IAE" in lower and len(df):
+        written.append(_fig_paired(df, "IAE", units, variants, error_bound, figs / "paired-IAE.png"))
+        fig_links.append((f"Paired IAE difference per sample against `{variants[0]}`", "figures/paired-IAE.png"))
     if params and len(df):
         for m in [k for k in KEY_METRICS if k in lower]:
             name = f"vs-parameters-{m}.png"
