@@ -151,7 +151,10 @@ def test_shipped_specs_are_valid_for_their_systems(ssp_dir):
     assert set(GOLDEN) <= set(names)
     for name in names:
         spec = load_spec(CAMPAIGNS / name)
-        assert spec.system.parent.name == "ssp" and spec.system.parent.parent.name == "build"
+        # a built system: build/ssp (pythonfmu FMUs) or build/native/ssp (the native C FMUs, equal bit for bit)
+        assert spec.system.parent.name == "ssp" and spec.system.parent.parent.name in ("build", "native"), name
+        if spec.system.parent.parent.name == "native":
+            assert spec.system.parent.parent.parent.name == "build", name
         check_against_system(spec, systems[spec.system.name])
         if name in GOLDEN:
             assert table_sha256(sample_table(spec)) == GOLDEN[name], name

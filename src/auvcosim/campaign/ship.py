@@ -1,0 +1,176 @@
+"""Ship a study's data beside its docs: the result table, the report tables and what produced them.
+
+``python -m auvcosim.campaign.ship DIR DEST`` reads the campaign folder ``DIR`` (verified, as every
+reader of the store) and writes into ``DEST``:
+
+``results.parquet``
+    one row per (sample, variant): sample, variant, the sampled parameters (SI), every metric, status
+    and message, ordered by sample then variant (the run host, worker and wall time are left out: they
+    say where and how fast a run ran, not what it computed, and would change the file at every run);
+``summary.csv``, ``failures.csv``, ``pairwise.csv`` (and ``performance.csv`` with an error bound)
+    the report's tables recomputed from that table (:mod:`auvcosim.campaign.report`);
+``study.json``
+    the spec's name and SHA-256, the system's file name and SHA-256, the sample table's SHA-256, the
+    kind of each FMU of the system (``native`` C or ``pythonfmu``, from its modelDescription's
+    generationTool) and the library versions of the run;
+``README.md``
+    the key numbers in a table generated from the CSVs (:func:`key_numbers`).
+
+A test recomputes every table and the README from ``results.parquet`` and ``study.json``, so no number
+in them is copied by hand.
+"""
+
+from __future__ import annotations
+
+import json
+import re
+import sys
+import zipfile
+from pathlib import Path
+
+import numpy as np
+
+DROP = ("worker", "wall_s", "attempts")  # where and how fast, not what: left out of the shipped table
+
+
+def fmu_kinds(system_path: Path) -> dict[str, str]:
+    """``{fmu file: "native" | "pythonfmu" | generationTool}`` of the FMUs in an SSP archive."""
+    kinds: dict[str, str] = {}
+    with zipfile.ZipFile(system_path) as ssp:
+        for name in sorted(n for n in ssp.namelist() if n.endswith(".fmu")):
+            with ssp.open(name) as raw, zipfile.ZipFile(raw) as fmu:
+                md = fmu.read("modelDescription.xml").decode("utf-8", "replace")
+            m = re.search(r'generationTool="([^"]*)"', md)
+            tool = m.group(1) if m else ""
+            kinds[Path(name).name] = (
+                "native" if "native build" in tool else "pythonfmu" if "pythonfmu" in tool.lower() else tool
+            )
+    return kinds
+
+
+def tables(df, manifest: dict) -> dict[str, list[dict]]:
+    """The report's tables of a result table (the shipped one or a campaign folder's)."""
+    from .report import failure_rows, pairwise_rows, performance_rows, summary_rows
+
+    units = manifest["units"]
+    variants = list(manifest["variants"])
+    ok = df[df["status"] == "ok"]
+    metric_cols = [m for m in manifest["metrics"] if m in ok and np.isfinite(ok[m].to_numpy(float)).any()]
+    from .report import _lower_is_better
+
+    lower = [m for m in metric_cols if _lower_is_better(m)]
+    bound = manifest["spec"]["metrics"].get("error_bound")
+    out = {
+        "summary.csv": summary_rows(df, metric_cols, units, variants),
+        "failures.csv": failure_rows(df, variants, bound),
+        "pairwise.csv": pairwise_rows(df, lower, units, variants, bound),
+    }
+    if bound is not None:
+        out["performance.csv"] = performance_rows(df, metric_cols, units, variants, bound)
+    return out
+
+
+def key_numbers(csv_tables: dict[str, list[dict]], study: dict) -> str:
+    """README text: per variant P(lost) and the IAE percentiles with their intervals, and who beats whom."""
+
+    def g(x) -> str:
+        return f"{float(x):.4g}"
+
+    lines = [
+        f"# Study data: {study['spec_name']}\n\n",
+        f"Spec `campaigns/{study['spec_name']}.toml` (SHA-256 {study['spec_sha256'][:12]}), system"
+        f" `{study['system']}` (SHA-256 {study['system_sha256'][:12]}), FMUs: "
+        + ", ".join(f"{k} ({v})" for k, v in study["fmu_kinds"].items())
+        + f". {study['runs']} runs. Files: `results.parquet` (one row per run) and the report's CSV"
+        " tables, all recomputed from it by `tests/campaign/test_campaign_shipped.py`.\n\n",
+        "| variant | runs | P(lost) [95 % interval] | IAE p50 [95 % interval] | IAE p95 [95 % interval] |\n",
+        "|---|---|---|---|---|\n",
+    ]
+    fail = {r["variant"]: r for r in csv_tables["failures.csv"]}
+    summ = {r["variant"]: r for r in csv_tables["summary.csv"] if r["metric"] == "IAE"}
+    for v, f in fail.items():
+        s = summ.get(v)
+        lost = f"{g(f['p_lost'])} [{g(f['p_lost_low'])}, {g(f['p_lost_high'])}]" if "p_lost" in f else ""
+        iae = (
+            [f"{g(s[q])} [{g(s[q + '_low'])}, {g(s[q + '_high'])}] {s['unit']}" for q in ("p50", "p95")]
+            if s
+            else ["", ""]
+        )
+        lines.append(f"| {v} | {f['runs']} | {lost} | {iae[0]} | {iae[1]} |\n")
+    lines.append("\n")
+    for r in csv_tables["pairwise.csv"]:
+        if r["metric"] == "IAE":
+            lines.append(
+                f"- IAE of `{r['A']}` below `{r['B']}` on {round(float(r['frac_A_better']) * int(r['n_common']))} of"
+                f" {r['n_common']} common samples"
+                f" (95 % {g(r['wilson_low'])} to {g(r['wilson_high'])}), median A - B {g(r['median_A_minus_B'])}"
+                f" {r['unit']}\n"
+            )
+    return "".join(lines)
+
+
+def csv_text(rows: list[dict]) -> str:
+    """The CSV text of report rows, formatted as :func:`auvcosim.campaign.report._write_csv` writes them."""
+    if not rows:
+        return ""
+    head = ",".join(rows[0]) + "\n"
+    body = "".join(",".join(f"{v:.10g}" if isinstance(v, float) else str(v) for v in r.values()) + "\n" for r in rows)
+    return head + body
+
+
+def read_csv_text(text: str) -> list[dict]:
+    import csv
+    import io
+
+    return list(csv.DictReader(io.StringIO(text)))
+
+
+def ship(folder, dest) -> list[Path]:
+    """Write the study data of the campaign ``folder`` into ``dest`` (see the module docstring)."""
+    from .store import read_manifest, read_results
+
+    folder, dest = Path(folder), Path(dest)
+    manifest = read_manifest(folder)
+    df = read_results(folder)
+    n = manifest["n_samples"] * len(manifest["variants"])
+    if len(df) != n:
+        raise SystemExit(f"auvcosim: error: {folder}: {len(df)} of {n} runs stored; finish the campaign first")
+    order = {v: i for i, v in enumerate(manifest["variants"])}
+    df = df.assign(_v=df["variant"].map(order)).sort_values(["sample", "_v"]).drop(columns=["_v", *DROP])
+    df = df.reset_index(drop=True)
+    dest.mkdir(parents=True, exist_ok=True)
+    written = []
+    df.to_parquet(dest / "results.parquet", index=False)
+    written.append(dest / "results.parquet")
+    study = {
+        "spec_name": manifest["spec"]["name"],
+        "spec_sha256": manifest["spec_sha256"],
+        "system": Path(manifest["system"]).name,
+        "system_sha256": manifest["system_sha256"],
+        "samples_sha256": manifest["samples_sha256"],
+        "fmu_kinds": fmu_kinds(Path(manifest["system"])),
+        "runs": n,
+        "manifest": {k: manifest[k] for k in ("spec", "units", "variants", "metrics", "n_samples", "parameters")},
+        "settings": {
+            v: {k: s[k] for k in ("start_time", "stop_time", "step", "algorithm", "parameter_set", "nominals")}
+            for v, s in manifest["settings"].items()
+        },
+        "versions": manifest.get("versions", {}),
+    }
+    (dest / "study.json").write_text(json.dumps(study, indent=1, sort_keys=True) + "\n", "utf-8")
+    written.append(dest / "study.json")
+    texts = {name: csv_text(rows) for name, rows in tables(df, study["manifest"]).items()}
+    for name, text in texts.items():
+        (dest / name).write_text(text, "utf-8")
+        written.append(dest / name)
+    readme = key_numbers({k: read_csv_text(t) for k, t in texts.items()}, study)
+    (dest / "README.md").write_text(readme, "utf-8")
+    written.append(dest / "README.md")
+    return written
+
+
+if __name__ == "__main__":
+    if len(sys.argv) != 3:
+        raise SystemExit("usage: python -m auvcosim.campaign.ship CAMPAIGN_DIR DEST_DIR")
+    for p in ship(sys.argv[1], sys.argv[2]):
+        print(p)

@@ -1,0 +1,41 @@
+"""The shipped study data (docs/studies/): every table and every number of its README recomputed
+from its result table, and the data tied to the shipped spec."""
+
+import json
+
+import pandas as pd
+import pytest
+
+from auvcosim.build import ROOT
+from auvcosim.campaign import load_spec
+from auvcosim.campaign.ship import csv_text, key_numbers, read_csv_text, tables
+
+STUDIES = ROOT / "docs" / "studies"
+SHIPPED = sorted(p for p in STUDIES.iterdir() if (p / "study.json").exists()) if STUDIES.exists() else []
+
+
+@pytest.mark.parametrize("study", SHIPPED, ids=[p.name for p in SHIPPED])
+def test_shipped_tables_and_readme_are_recomputed_from_the_result_table(study):
+    meta = json.loads((study / "study.json").read_text("utf-8"))
+    df = pd.read_parquet(study / "results.parquet")
+    manifest = meta["manifest"]
+    assert len(df) == meta["runs"] == manifest["n_samples"] * len(manifest["variants"])
+    assert sorted(zip(df["sample"], df["variant"])) == sorted(
+        (s, v) for s in range(manifest["n_samples"]) for v in manifest["variants"]
+    )
+    # the data belong to the shipped spec of the same name (same spec hash: same samples, laws, metrics)
+    spec = load_spec(ROOT / "campaigns" / f"{meta['spec_name']}.toml")
+    assert spec.sha256() == meta["spec_sha256"]
+    assert set(meta["fmu_kinds"].values()) <= {"native", "pythonfmu"}
+    recomputed = {name: csv_text(rows) for name, rows in tables(df, manifest).items()}
+    assert {p.name for p in study.glob("*.csv")} == set(recomputed)
+    for name, text in recomputed.items():
+        assert (study / name).read_text("utf-8") == text, name
+    readme = key_numbers({k: read_csv_text(t) for k, t in recomputed.items()}, meta)
+    assert (study / "README.md").read_text("utf-8") == readme
+
+
+def test_the_quick_check_study_is_shipped_on_the_native_fmus():
+    meta = json.loads((STUDIES / "quick-check" / "study.json").read_text("utf-8"))
+    assert set(meta["fmu_kinds"].values()) == {"native"}
+    assert "native" in load_spec(ROOT / "campaigns" / "quick-check.toml").description
