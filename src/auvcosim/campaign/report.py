@@ -117,8 +117,20 @@ def loss_metric(df) -> str:
     return "max_abs_e_steady" if "max_abs_e_steady" in df else "max_abs_e_after"
 
 
+FIN_LABELS = {
+    "sat_fraction.": ("time at the stop, {}", "fraction of the run"),
+    "rate_over_fraction.": ("time over the rate limit, {}", "fraction of the run"),
+    "max_rate.": ("max rate of {}", None),
+}
+
+
 def _label(metric: str, unit: str) -> str:
+    for prefix, (text, fin_unit) in FIN_LABELS.items():
+        if metric.startswith(prefix):
+            return f"{text.format(metric.removeprefix(prefix))} [{fin_unit or unit}]"
     name = LABELS.get(metric, metric)
+    if metric == "sat_fraction":
+        return f"{name} [fraction of the run]"
     return f"{name} [{unit}]" if unit and unit != "1" else name
 
 
