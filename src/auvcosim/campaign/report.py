@@ -368,6 +368,10 @@ def sobol_convergence_rows(df, manifest: dict, metrics: list[str], variants: lis
     return rows
 
 
+def _no_warning(*args, **kwargs) -> None:
+    return None
+
+
 MIN_GIVEN_DATA = 20  # held runs below which no given-data index is computed
 # RBD-FAST (SALib, M = 10 harmonics) bootstraps on halves of the sample: below ~2 x (2M + 1) runs a half
 # cannot resolve the harmonics and every resample gives the same value (a half-width of 0, seen at n = 43)
@@ -404,7 +408,10 @@ def given_data_rows(df, samples, manifest: dict, metrics: list[str], variants: l
                     continue
                 try:
                     with warnings.catch_warnings(), contextlib.redirect_stdout(io.StringIO()):
-                        warnings.simplefilter("ignore")  # SALib's delta prints its bin merges: kept out of the log
+                        warnings.simplefilter("ignore")
+                        # SALib's delta resets the filter to "once" and warns of every bin merge: the
+                        # notices stay out of the log (catch_warnings restores showwarning on exit)
+                        warnings.showwarning = _no_warning
                         got = given_data_sensitivity(x, y, names, [[0.0, 1.0]] * len(names), method=method,
                                                      seed=BOOTSTRAP_SEED, resamples=100)  # fmt: skip
                 except (ValueError, ZeroDivisionError, np.linalg.LinAlgError) as exc:
