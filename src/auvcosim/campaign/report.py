@@ -37,6 +37,8 @@ gives the same report.
 
 from __future__ import annotations
 
+import contextlib
+import io
 import math
 import re
 import tempfile
@@ -55,13 +57,24 @@ BOOTSTRAP_SEED = 12345  # fixed seed of SALib's bootstrap confidence intervals (
 BOOTSTRAP_RESAMPLES = 1000  # SALib's resamples for the confidence intervals; assumed: stable to 2 digits
 DPI = 120
 PNG_METADATA = {"Software": None}
-LOWER_IS_BETTER = ("IAE", "ISE", "ITAE", "max_abs_e_after", "sat_fraction", "tv_per_s", "tv_grid_per_s")
-KEY_METRICS = ("IAE", "max_abs_e_after", "tv_per_s")  # figures against every parameter
+LOWER_IS_BETTER = (
+    "IAE",
+    "ISE",
+    "ITAE",
+    "max_abs_e_after",
+    "max_abs_e_steady",
+    "sat_fraction",
+    "tv_per_s",
+    "tv_grid_per_s",
+)
+PER_FIN = ("sat_fraction.", "max_rate.", "rate_over_fraction.")  # prefixes of per-fin metrics (lower is better)
+KEY_METRICS = ("IAE", "max_abs_e_after", "max_abs_e_steady", "tv_per_s")  # figures against every parameter
 LABELS = {
     "IAE": "IAE",
     "ISE": "ISE",
     "ITAE": "ITAE",
     "max_abs_e_after": "max |e| after settling",
+    "max_abs_e_steady": "max |e| in the steady windows",
     "sat_fraction": "time at the stop",
     "tv_per_s": "actuator TV per second",
     "tv_grid_per_s": "actuator TV per second (grid)",
@@ -94,8 +107,30 @@ def display(unit: str) -> tuple[float, str]:
     return factor, unit.replace("rad", "deg")
 
 
+def _lower_is_better(metric: str) -> bool:
+    return metric in LOWER_IS_BETTER or metric.startswith(PER_FIN)
+
+
+def loss_metric(df) -> str:
+    """The metric of the rule for a lost run: max |e| in the steady windows where the campaign has
+    them (``metrics.steady_windows`` or ``command_steps``), else max |e| after the settling time."""
+    return "max_abs_e_steady" if "max_abs_e_steady" in df else "max_abs_e_after"
+
+
+FIN_LABELS = {
+    "sat_fraction.": ("time at the stop, {}", "fraction of the run"),
+    "rate_over_fraction.": ("time over the rate limit, {}", "fraction of the run"),
+    "max_rate.": ("max rate of {}", None),
+}
+
+
 def _label(metric: str, unit: str) -> str:
+    for prefix, (text, fin_unit) in FIN_LABELS.items():
+        if metric.startswith(prefix):
+            return f"{text.format(metric.removeprefix(prefix))} [{fin_unit or unit}]"
     name = LABELS.get(metric, metric)
+    if metric == "sat_fraction":
+        return f"{name} [fraction of the run]"
     return f"{name} [{unit}]" if unit and unit != "1" else name
 
 
@@ -109,35 +144,66 @@ def _ok(df, variant: str | None = None):
     return df[sel]
 
 
+def held_mask(df, error_bound: float | None):
+    """Runs that hold: status ok and, with ``error_bound``, max |e| after the settling time not above it
+    (a run above it is ``lost``: the rule of :func:`failure_rows`)."""
+    held = (df["status"] == "ok").to_numpy().copy()
+    if error_bound is not None and loss_metric(df) in df:
+        held &= ~(df[loss_metric(df)].to_numpy(float) > error_bound)
+    return held
+
+
+def _stats(x) -> dict:
+    """n, p5/p50/p95 each with its 95 % order-statistic interval, max and mean of the finite ``x``."""
+    from .stats import quantile_interval
+
+    x = np.asarray(x, dtype=float)
+    x = x[np.isfinite(x)]
+    q = np.percentile(x, [5, 50, 95]) if len(x) else [math.nan] * 3
+    row: dict = {"n_ok": len(x), "p5": float(q[0]), "p50": float(q[1]), "p95": float(q[2])}
+    row["max"] = float(x.max()) if len(x) else math.nan
+    row["mean"] = float(x.mean()) if len(x) else math.nan
+    for name, level in (("p5", 0.05), ("p50", 0.5), ("p95", 0.95)):
+        qi = quantile_interval(x, level)
+        row[f"{name}_low"], row[f"{name}_high"] = (qi.low, qi.high) if len(x) else (math.nan, math.nan)
+    return row
+
+
 def summary_rows(df, metrics: list[str], units: dict, variants: list[str]) -> list[dict]:
-    """p5/p50/p95/max/mean per variant and metric over the ok runs, in display units."""
+    """p5/p50/p95/max/mean per variant and metric over the ok runs, in display units, with the 95 %
+    order-statistic interval of each percentile (``p95_high`` = inf: the sample does not bound p95)."""
     rows = []
     for m in metrics:
         f, u = display(units.get(m, ""))
         for v in variants:
-            x = _ok(df, v)[m].to_numpy(dtype=float) * f
-            x = x[np.isfinite(x)]
-            q = np.percentile(x, [5, 50, 95]) if len(x) else [math.nan] * 3
-            rows.append(
-                {
-                    "metric": m,
-                    "unit": u,
-                    "variant": v,
-                    "n_ok": len(x),
-                    "p5": float(q[0]),
-                    "p50": float(q[1]),
-                    "p95": float(q[2]),
-                    "max": float(x.max()) if len(x) else math.nan,
-                    "mean": float(x.mean()) if len(x) else math.nan,
-                }
-            )
+            rows.append({"metric": m, "unit": u, "variant": v, **_stats(_ok(df, v)[m].to_numpy(dtype=float) * f)})
+    return rows
+
+
+def performance_rows(df, metrics: list[str], units: dict, variants: list[str], error_bound: float | None):
+    """Statistics of :func:`_stats` over the runs that hold (:func:`held_mask`): ``over`` =
+    ``common held`` (the samples that every variant holds: the same plants for every law) and
+    ``own held`` (each variant's own held runs)."""
+    held = df.assign(_held=held_mask(df, error_bound))
+    wide = held.pivot(index="sample", columns="variant", values="_held").reindex(columns=variants)
+    common = set(wide.index[wide.fillna(False).astype(bool).all(axis=1)])
+    rows = []
+    for m in metrics:
+        f, u = display(units.get(m, ""))
+        for over in ("common held", "own held"):
+            for v in variants:
+                d = held[(held["variant"] == v) & held["_held"]]
+                if over == "common held":
+                    d = d[d["sample"].isin(common)]
+                rows.append({"metric": m, "unit": u, "over": over, "variant": v,
+                             **_stats(d[m].to_numpy(float) * f)})  # fmt: skip
     return rows
 
 
 def failure_rows(df, variants: list[str], error_bound: float | None = None) -> list[dict]:
     """Per variant: status counts and P(failure) = (diverged + failed) / runs with its Wilson
     interval; with ``error_bound``, also ``lost`` (ok runs with max|e| after the settling time
-    above it) and P(failure or lost)."""
+    above it), P(lost) = lost / runs and P(failure or lost), each with its Wilson interval."""
     rows = []
     for v in variants:
         d = df[df["variant"] == v]
@@ -149,21 +215,30 @@ def failure_rows(df, variants: list[str], error_bound: float | None = None) -> l
         row = {"variant": v, "runs": n, **counts, "p_fail": p_fail, "wilson_low": lo, "wilson_high": hi}
         if error_bound is not None:
             ok = d[d["status"] == "ok"]
-            lost = int((ok["max_abs_e_after"].to_numpy(float) > error_bound).sum())
+            lost = int((ok[loss_metric(df)].to_numpy(float) > error_bound).sum())
             lo2, hi2 = wilson(k + lost, n)
+            lo3, hi3 = wilson(lost, n)
             row.update(
                 lost=lost, p_fail_or_lost=(k + lost) / n if n else math.nan, lost_wilson_low=lo2, lost_wilson_high=hi2
             )
+            row.update(p_lost=lost / n if n else math.nan, p_lost_low=lo3, p_lost_high=hi3)
         rows.append(row)
     return rows
 
 
-def pairwise_rows(df, metrics: list[str], units: dict, variants: list[str]) -> list[dict]:
-    """A against B on common samples, for every metric where lower is better."""
+def pairwise_rows(df, metrics: list[str], units: dict, variants: list[str], error_bound: float | None = None):
+    """A against B on common samples, for every metric where lower is better: over the samples both
+    hold (:func:`held_mask`; both ok without ``error_bound``), with the Wilson interval of the
+    fraction A < B and the median of A - B with its order-statistic interval
+    (:func:`auvcosim.campaign.stats.paired_comparison`)."""
+    from .stats import paired_comparison
+
     rows = []
     wide_status = df.pivot(index="sample", columns="variant", values="status")
+    wide_held = df.assign(_held=held_mask(df, error_bound)).pivot(index="sample", columns="variant", values="_held")
+    wide_held = wide_held.fillna(False).astype(bool)
     for m in metrics:
-        if m not in LOWER_IS_BETTER:
+        if not _lower_is_better(m):
             continue
         f, u = display(units.get(m, ""))
         wide = df.pivot(index="sample", columns="variant", values=m)
@@ -171,12 +246,11 @@ def pairwise_rows(df, metrics: list[str], units: dict, variants: list[str]) -> l
             for b in variants:
                 if a == b or a not in wide or b not in wide:
                     continue
-                both = (wide_status[a] == "ok") & (wide_status[b] == "ok")
+                both = wide_held[a] & wide_held[b]
                 xa, xb = wide.loc[both, a].to_numpy(float), wide.loc[both, b].to_numpy(float)
-                n = len(xa)
-                better = int((xa < xb).sum())
-                ties = int((xa == xb).sum())
-                lo, hi = wilson(better, n)
+                pc = paired_comparison(xa, xb)
+                n = pc.n
+                med = pc.median_difference  # of B - A
                 rows.append(
                     {
                         "metric": m,
@@ -184,13 +258,17 @@ def pairwise_rows(df, metrics: list[str], units: dict, variants: list[str]) -> l
                         "A": a,
                         "B": b,
                         "n_common": n,
-                        "frac_A_better": better / n if n else math.nan,
-                        "wilson_low": lo,
-                        "wilson_high": hi,
-                        "frac_ties": ties / n if n else math.nan,
-                        "median_A_minus_B": float(np.median(xa - xb) * f) if n else math.nan,
+                        "frac_A_better": pc.fraction,
+                        "wilson_low": pc.low,
+                        "wilson_high": pc.high,
+                        "frac_ties": pc.ties / n if n else math.nan,
+                        "median_A_minus_B": -med.value * f if n else math.nan,
+                        "median_low": -med.high * f if n else math.nan,
+                        "median_high": -med.low * f if n else math.nan,
                         "A_ok_B_not": int(((wide_status[a] == "ok") & (wide_status[b] != "ok")).sum()),
                         "B_ok_A_not": int(((wide_status[b] == "ok") & (wide_status[a] != "ok")).sum()),
+                        "A_holds_B_not": int((wide_held[a] & ~wide_held[b]).sum()),
+                        "B_holds_A_not": int((wide_held[b] & ~wide_held[a]).sum()),
                     }
                 )
     return rows
@@ -249,6 +327,103 @@ def sobol_rows(df, manifest: dict, metrics: list[str], variants: list[str]) -> t
                         " resolve the rest (the half-widths shrink about as 1/sqrt(N))."
                     )
                 rows += _index_rows(v, name, names, res, ("S1", "S1_conf", "ST", "ST_conf"))
+    return rows, notes
+
+
+def sobol_convergence_rows(df, manifest: dict, metrics: list[str], variants: list[str]) -> list[dict]:
+    """Sobol indices recomputed on the first 2^k base samples of the Saltelli design (k = 3 .. log2 N;
+    the design's rows come in blocks of one base sample), with their bootstrap half-widths: how the
+    indices and their intervals move with N. Only where :func:`sobol_rows` analyses the metric."""
+    from SALib.analyze import sobol
+
+    names = list(manifest["parameters"])
+    second = bool(manifest["spec"]["design"].get("second_order", False))
+    n = manifest["n_samples"]
+    per = saltelli_rows_per_base(len(names), second)
+    base = n // per
+    rows: list[dict] = []
+    sizes = [2**k for k in range(3, int(math.log2(base)) + 1)] if base >= 8 else []
+    if sizes and sizes[-1] != base:
+        sizes.append(base)
+    for v in variants:
+        d = df[df["variant"] == v].set_index("sample").reindex(range(n))
+        if (d["status"] != "ok").any():
+            continue
+        for m in metrics:
+            y = d[m].to_numpy(dtype=float)
+            if not np.all(np.isfinite(y)) or np.ptp(y) == 0:
+                continue
+            targets = [(m, y)] + ([(log_name(m), np.log10(y))] if _spans(y, 3) else [])
+            for name, values in targets:
+                for size in sizes:
+                    part = values[: size * per]
+                    if np.ptp(part) == 0:
+                        continue
+                    with warnings.catch_warnings():
+                        warnings.simplefilter("ignore")
+                        res = sobol.analyze(_problem(names), part, calc_second_order=second,
+                                            num_resamples=BOOTSTRAP_RESAMPLES, conf_level=0.95,
+                                            seed=BOOTSTRAP_SEED)  # fmt: skip
+                    rows += _index_rows(v, name, names, res, ("S1", "S1_conf", "ST", "ST_conf"), N=size)
+    return rows
+
+
+def _no_warning(*args, **kwargs) -> None:
+    return None
+
+
+MIN_GIVEN_DATA = 20  # held runs below which no given-data index is computed
+# RBD-FAST (SALib, M = 10 harmonics) bootstraps on halves of the sample: below ~2 x (2M + 1) runs a half
+# cannot resolve the harmonics and every resample gives the same value (a half-width of 0, seen at n = 43)
+MIN_RBD_FAST = 50
+
+
+def given_data_rows(df, samples, manifest: dict, metrics: list[str], variants: list[str], error_bound):
+    """Given-data sensitivity (:func:`auvcosim.campaign.stats.given_data_sensitivity`: Borgonovo's delta
+    with S1, and RBD-FAST's S1, with 95 % bootstrap half-widths) of each metric per variant over its
+    runs that hold (:func:`held_mask`), on the design's unit coordinates of each parameter; and notes."""
+    from .stats import given_data_sensitivity
+
+    names = list(manifest["parameters"])
+    prefix = "u:" if all(f"u:{p}" in samples.columns for p in names) else "unit:"
+    coords = samples.set_index("sample")[[f"{prefix}{p}" for p in names]]
+    held = held_mask(df, error_bound)
+    rows: list[dict] = []
+    notes: list[str] = []
+    for v in variants:
+        d = df[(df["variant"] == v) & held]
+        if len(d) < MIN_GIVEN_DATA:
+            notes.append(f"Given-data sensitivity for `{v}` not computed: {len(d)} held runs (at least"
+                         f" {MIN_GIVEN_DATA} needed).")  # fmt: skip
+            continue
+        x = coords.loc[d["sample"].to_numpy()].to_numpy(float)
+        for m in metrics:
+            y = d[m].to_numpy(float)
+            if np.ptp(y[np.isfinite(y)]) == 0 if np.isfinite(y).any() else True:
+                continue
+            for method, label in (("delta", "delta"), ("rbd_fast", "RBD-FAST")):
+                if method == "rbd_fast" and len(d) < MIN_RBD_FAST:
+                    notes.append(f"RBD-FAST indices of {m} for `{v}` not computed: {len(d)} held runs (at least"
+                                 f" {MIN_RBD_FAST} needed for its bootstrap).")  # fmt: skip
+                    continue
+                try:
+                    with warnings.catch_warnings(), contextlib.redirect_stdout(io.StringIO()):
+                        warnings.simplefilter("ignore")
+                        # SALib's delta resets the filter to "once" and warns of every bin merge: the
+                        # notices stay out of the log (catch_warnings restores showwarning on exit)
+                        warnings.showwarning = _no_warning
+                        got = given_data_sensitivity(x, y, names, [[0.0, 1.0]] * len(names), method=method,
+                                                     seed=BOOTSTRAP_SEED, resamples=100)  # fmt: skip
+                except (ValueError, ZeroDivisionError, np.linalg.LinAlgError) as exc:
+                    notes.append(f"{label} indices of {m} for `{v}` not computed: {exc}")
+                    continue
+                if not all(math.isfinite(r["value"]) for r in got):
+                    notes.append(f"{label} indices of {m} for `{v}` not computed: SALib gave NaN on {len(d)} runs.")
+                    continue
+                for r in got:
+                    index = "delta" if r["index"] == "delta" else f"S1 ({label})"
+                    rows.append({"variant": v, "metric": m, "n": len(d), "method": label, "parameter": r["parameter"],
+                                 "index": index, "value": r["value"], "conf": r["conf"]})  # fmt: skip
     return rows, notes
 
 
@@ -349,6 +524,15 @@ def _save(fig, path: Path) -> Path:
 
 
 def _fig_distributions(df, metrics, units, variants, path: Path) -> Path:
+    """Box and dots per variant for every metric that varies (a metric equal in every ok run, e.g. a
+    time at the stop that is 0 everywhere, would be an empty panel: it is named in the title instead)."""
+    constant = []
+    for m in list(metrics):
+        x = _ok(df)[m].to_numpy(float)
+        x = x[np.isfinite(x)]
+        if len(x) and np.ptp(x) == 0:
+            constant.append(f"{LABELS.get(m, m)} = {x[0] * display(units.get(m, ''))[0]:.3g}")
+    metrics = [m for m in metrics if not any(c.startswith(LABELS.get(m, m) + " =") for c in constant)] or metrics
     ncols = 2 if len(metrics) > 1 else 1
     nrows = math.ceil(len(metrics) / ncols)
     fig, axes = _figure(nrows, ncols, (6.0 * ncols, 0.45 * len(variants) * nrows + 1.4 * nrows + 0.6))
@@ -380,7 +564,49 @@ def _fig_distributions(df, metrics, units, variants, path: Path) -> Path:
         ax.grid(True, axis="x", lw=0.3)
     for j in range(len(metrics), nrows * ncols):
         axes[j // ncols][j % ncols].set_visible(False)
-    _layout(fig, "Metric distributions per variant (ok runs; box 25-75 %, whiskers 5-95 %)")
+    title = "Metric distributions per variant (ok runs; box 25-75 %, whiskers 5-95 %)"
+    if constant:
+        title += "\nthe same in every run: " + ", ".join(constant)
+    _layout(fig, title)
+    return _save(fig, path)
+
+
+def _fig_paired(df, metric, units, variants, error_bound, path: Path) -> Path:
+    """Per sample that both hold, B - A of ``metric`` for A = the first variant and each other B:
+    sorted, with the median, the zero line and the fraction of samples where B is lower (one panel per B)."""
+    from .stats import paired_comparison
+
+    f, u = display(units.get(metric, ""))
+    ref = variants[0]
+    others = variants[1:]
+    held = df.assign(_held=held_mask(df, error_bound))
+    wide = held.pivot(index="sample", columns="variant", values=metric)
+    hold = held.pivot(index="sample", columns="variant", values="_held").fillna(False).astype(bool)
+    ncols = min(2, len(others))
+    nrows = math.ceil(len(others) / ncols)
+    fig, axes = _figure(nrows, ncols, (5.4 * ncols, 3.4 * nrows + 0.6))
+    for i, b in enumerate(others):
+        ax = axes[i // ncols][i % ncols]
+        both = hold[ref] & hold[b]
+        d = (wide.loc[both, b] - wide.loc[both, ref]).to_numpy(float) * f
+        order = np.sort(d)
+        ax.plot(np.arange(1, len(order) + 1), order, "o", ms=3, color=COLORS[(i + 1) % len(COLORS)])
+        ax.axhline(0, color="black", lw=0.6)
+        if len(order):
+            ax.axhline(
+                float(np.median(order)), color="#7f7f7f", ls="--", lw=0.8, label=f"median {np.median(order):.3g}"
+            )
+            pc = paired_comparison(wide.loc[both, b].to_numpy(float), wide.loc[both, ref].to_numpy(float))
+            ax.set_title(f"{b} - {ref}: {b} lower on {pc.wins}/{pc.n} (95 % {pc.low:.2f} to {pc.high:.2f})", fontsize=8)
+            if float(np.min(np.abs(order[order != 0]), initial=np.inf)) > 0 and _spans(np.abs(order[order != 0]), 2):
+                ax.set_yscale("symlog", linthresh=float(np.percentile(np.abs(order[order != 0]), 10)))
+            ax.legend(fontsize=7, loc="upper left")
+        ax.set_xlabel("sample, sorted by the difference [rank]", fontsize=9)
+        ax.set_ylabel(f"delta {_label(metric, u)}", fontsize=9)
+        ax.grid(True, lw=0.3)
+    for j in range(len(others), nrows * ncols):
+        axes[j // ncols][j % ncols].set_visible(False)
+    _layout(fig, f"Paired difference of {LABELS.get(metric, metric)} per sample (samples both hold; below 0: B better)")
     return _save(fig, path)
 
 
@@ -415,6 +641,17 @@ def _fig_vs_parameters(df, metric, params, units, variants, path: Path) -> Path:
     return _save(fig, path)
 
 
+def color_norm(values):
+    """Colour scale of a heatmap: logarithmic for a positive metric over more than a decade (e.g. a
+    TV that one cell drives up, which would saturate the colours of all the others), else linear."""
+    import matplotlib.colors
+
+    vals = np.asarray(values, float)
+    vals = vals[np.isfinite(vals)]
+    vmin, vmax = (float(vals.min()), float(vals.max())) if len(vals) else (0.0, 1.0)
+    return matplotlib.colors.LogNorm(vmin, vmax) if _spans(vals, 1) else matplotlib.colors.Normalize(vmin, vmax)
+
+
 def _fig_heatmaps(df, metric, params, units, variants, path: Path) -> Path:
     import matplotlib
 
@@ -430,6 +667,7 @@ def _fig_heatmaps(df, metric, params, units, variants, path: Path) -> Path:
     vals = df[df["status"] == "ok"][metric].to_numpy(float) * f
     vals = vals[np.isfinite(vals)]
     vmin, vmax = (float(vals.min()), float(vals.max())) if len(vals) else (0.0, 1.0)
+    norm = color_norm(vals)
     im = None
     for i, v in enumerate(variants):
         ax = axes[i // ncols][i % ncols]
@@ -440,7 +678,7 @@ def _fig_heatmaps(df, metric, params, units, variants, path: Path) -> Path:
             ib = int(np.searchsorted(xb, r[pb]))
             grid[ib, ia] = r[metric] * f if r["status"] == "ok" else np.nan
         cmap = matplotlib.colormaps["viridis"].with_extremes(bad="#d0d0d0")
-        im = ax.imshow(np.ma.masked_invalid(grid), origin="lower", aspect="auto", cmap=cmap, vmin=vmin, vmax=vmax)
+        im = ax.imshow(np.ma.masked_invalid(grid), origin="lower", aspect="auto", cmap=cmap, norm=norm)
         ax.set_xticks(range(len(xa)), [f"{x * fa:.3g}" for x in xa], fontsize=7, rotation=45)
         ax.set_yticks(range(len(xb)), [f"{x * fb:.3g}" for x in xb], fontsize=7)
         for ib in range(len(xb)):
@@ -449,7 +687,7 @@ def _fig_heatmaps(df, metric, params, units, variants, path: Path) -> Path:
                 if np.isnan(value):
                     ax.text(ia, ib, "x", ha="center", va="center", fontsize=9, color="black")
                     continue
-                bright = (value - vmin) / (vmax - vmin) > 0.6 if vmax > vmin else False
+                bright = float(norm(value)) > 0.6 if vmax > vmin else False
                 ax.text(ia, ib, f"{value:.3g}", ha="center", va="center", fontsize=7,
                         color="black" if bright else "white")  # fmt: skip
         ax.set_xlabel(f"{pa} [{ua}]" if ua and ua != "1" else pa, fontsize=8)
@@ -458,8 +696,51 @@ def _fig_heatmaps(df, metric, params, units, variants, path: Path) -> Path:
     for j in range(len(variants), nrows * ncols):
         axes[j // ncols][j % ncols].set_visible(False)
     if im is not None:
-        fig.colorbar(im, ax=[a for row in axes for a in row if a.get_visible()], label=_label(metric, u), shrink=0.9)
+        scale = " (log scale)" if isinstance(norm, matplotlib.colors.LogNorm) else ""
+        fig.colorbar(im, ax=[a for row in axes for a in row if a.get_visible()], label=_label(metric, u) + scale,
+                     shrink=0.9)  # fmt: skip
     fig.suptitle(f"{LABELS.get(metric, metric)} over the grid (grey x: run not ok)", fontsize=10)
+    return _save(fig, path)
+
+
+def _fig_authority(rows_by_variant: dict, nominal: dict, dmax: float, units: dict, path: Path) -> Path:
+    """One panel per variant: every sample on the c2-c3 plane, the lost (or not ok) ones marked, and
+    the boundary (c3 - c2 c6 / c5) delta_max = scale max|d| at the smallest and largest scale sampled."""
+    from .authority import boundary_c3
+
+    present = list(rows_by_variant)
+    ncols = min(3, len(present))
+    nrows = math.ceil(len(present) / ncols)
+    fig, axes = _figure(nrows, ncols, (4.6 * ncols, 3.8 * nrows + 0.6))
+    f2, u2 = display(units.get("plant.c2", ""))
+    f3, u3 = display(units.get("plant.c3", ""))
+    c5, c6, dm = (float(nominal[k]) for k in ("plant.c5", "plant.c6", "actuator.delta_max"))
+    for i, v in enumerate(present):
+        ax = axes[i // ncols][i % ncols]
+        rs = rows_by_variant[v]
+        c2 = np.array([r["plant.c2"] for r in rs])
+        c3 = np.array([r["plant.c3"] for r in rs])
+        lost = np.array([r["lost"] or r["not_ok"] for r in rs])
+        pred = np.array([r["predicted_lost"] for r in rs])
+        ax.scatter(c2[~lost] * f2, c3[~lost] * f3, s=9, color="#7f7f7f", lw=0, alpha=0.7, label="held")
+        ax.scatter(c2[lost] * f2, c3[lost] * f3, s=28, marker="x", color="#d62728", lw=1.2, label="lost or not ok")
+        ax.scatter(c2[pred] * f2, c3[pred] * f3, s=60, facecolors="none", edgecolors="black", lw=0.7,
+                   label="below the boundary")  # fmt: skip
+        line = np.linspace(c2.min(), c2.max(), 50) if len(c2) else np.array([])
+        needs = sorted({round(r["scale_max_d"], 12) for r in rs})
+        for need, ls in ((needs[0], "--"), (needs[-1], "-")) if needs else ():
+            ax.plot(line * f2, boundary_c3(line, c5, c6, dm, need) * f3, color="black", ls=ls, lw=1.0,
+                    label=f"boundary, scale*max|d| = {need:.3g} rad/s^2")  # fmt: skip
+            if needs[0] == needs[-1]:
+                break
+        ax.set_xlabel(f"plant.c2 [{u2}]" if u2 and u2 != "1" else "plant.c2", fontsize=9)
+        ax.set_ylabel(f"plant.c3 [{u3}]" if u3 and u3 != "1" else "plant.c3", fontsize=9)
+        ax.set_title(f"{v}: {int(lost.sum())} lost, {int(pred.sum())} below the boundary", fontsize=9)
+        ax.grid(True, lw=0.3)
+        ax.legend(fontsize=6, loc="best")
+    for j in range(len(present), nrows * ncols):
+        axes[j // ncols][j % ncols].set_visible(False)
+    _layout(fig, "Lost samples against the rudder-authority boundary (c3 - c2*c6/c5)*delta_max = scale*max|d|")
     return _save(fig, path)
 
 
@@ -481,15 +762,84 @@ def _fig_sobol(rows, metric, variants, params, path: Path) -> Path:
         ax.bar(x - 0.2, s1, 0.4, yerr=[rs[p]["S1_conf"] for p in params], capsize=3, label="S1 (first order)")
         ax.bar(x + 0.2, st, 0.4, yerr=[rs[p]["ST_conf"] for p in params], capsize=3, label="ST (total)")
         ax.set_xticks(x, params, rotation=30, ha="right", fontsize=8)
-        top = max(s + c for s, c in zip(st, [rs[p]["ST_conf"] for p in params]))
-        low = min(s - c for s, c in zip(s1, [rs[p]["S1_conf"] for p in params]))
-        ax.set_ylim(min(0.0, low - 0.05), max(1.05, top + 0.05))
+        _clip_index_axis(ax, s1 + st, [rs[p]["S1_conf"] for p in params] + [rs[p]["ST_conf"] for p in params])
         ax.axhline(0, color="black", lw=0.5)
         ax.set_title(v, fontsize=9)
         ax.grid(True, axis="y", lw=0.3)
     axes[0][0].set_ylabel(f"Sobol index of {_sobol_label(metric)}", fontsize=9)
     axes[0][0].legend(fontsize=8)
     _layout(fig, "Sobol indices with 95 % bootstrap intervals")
+    return _save(fig, path)
+
+
+INDEX_AXIS = (-0.1, 1.1)  # the axis of an index in [0, 1], whatever its interval; wider bars are clipped
+
+
+def _clip_index_axis(ax, values, conf) -> None:
+    """Index axis fixed to :data:`INDEX_AXIS` (an estimate outside shows the axis it needs); an
+    interval reaching beyond it is marked with a note of how far."""
+    lo, hi = INDEX_AXIS
+    values = np.asarray(values, float)
+    conf = np.asarray(conf, float)
+    ax.set_ylim(min(lo, float(np.nanmin(values)) - 0.05), max(hi, float(np.nanmax(values)) + 0.05))
+    widest = float(np.nanmax(conf)) if len(conf) else 0.0
+    if widest > 0.5:
+        ax.text(0.02, 0.98, f"intervals clipped: half-widths up to {widest:.2g}", transform=ax.transAxes,
+                fontsize=7, va="top", color="#d62728")  # fmt: skip
+    ax.axhline(0, color="black", lw=0.5)
+
+
+def _fig_sobol_convergence(rows, metric, variants, params, path: Path) -> Path:
+    """ST (and S1) of each parameter against the number N of base samples, with 95 % bootstrap intervals."""
+    present = [v for v in variants if any(r["variant"] == v and r["metric"] == metric for r in rows)]
+    fig, axes = _figure(2, len(present), (4.8 * len(present), 6.6))
+    for i, v in enumerate(present):
+        for j, key in enumerate(("ST", "S1")):
+            ax = axes[j][i]
+            for k, p in enumerate(params):
+                rs = sorted((r for r in rows if r["variant"] == v and r["metric"] == metric and r["parameter"] == p),
+                            key=lambda r: r["N"])  # fmt: skip
+                n = np.array([r["N"] for r in rs], float) * (1.0 + 0.03 * (k - len(params) / 2))  # dodge
+                ax.errorbar(n, [r[key] for r in rs], yerr=[r[f"{key}_conf"] for r in rs], fmt="o-", ms=3, lw=0.8,
+                            capsize=2, color=COLORS[k % len(COLORS)], label=p)  # fmt: skip
+            ax.set_xscale("log", base=2)
+            ax.set_ylim(*INDEX_AXIS)
+            ax.axhline(0, color="black", lw=0.5)
+            ax.set_xlabel("N (base samples of the Saltelli design) [1]", fontsize=9)
+            ax.set_ylabel(f"{key} of {_sobol_label(metric)} [1]", fontsize=9)
+            ax.set_title(v, fontsize=9)
+            ax.grid(True, lw=0.3)
+    axes[0][0].legend(fontsize=7, loc="best")
+    _layout(fig, "Sobol indices against N with 95 % bootstrap intervals (axis clipped to the index range)")
+    return _save(fig, path)
+
+
+def _fig_given_data(rows, metric, variants, params, path: Path) -> Path:
+    """delta and the first-order S1 (delta's and RBD-FAST's) per parameter, with 95 % bootstrap intervals."""
+    present = [v for v in variants if any(r["variant"] == v and r["metric"] == metric for r in rows)]
+    fig, axes = _figure(1, len(present), (max(4.5, 1.1 * len(params) + 1.5) * len(present), 3.8))
+    kinds = ("delta", "S1 (delta)", "S1 (RBD-FAST)")
+    for i, v in enumerate(present):
+        ax = axes[0][i]
+        x = np.arange(len(params))
+        vals, confs = [], []
+        for k, kind in enumerate(kinds):
+            rs = {r["parameter"]: r for r in rows if r["variant"] == v and r["metric"] == metric and r["index"] == kind}
+            if not rs:
+                continue
+            y = [rs[p]["value"] if p in rs else math.nan for p in params]
+            c = [rs[p]["conf"] if p in rs else math.nan for p in params]
+            ax.bar(x + (k - 1) * 0.27, y, 0.27, yerr=c, capsize=2, label=kind, color=COLORS[k])
+            vals += y
+            confs += c
+        ax.set_xticks(x, params, rotation=30, ha="right", fontsize=8)
+        _clip_index_axis(ax, vals, confs)
+        n = next((r["n"] for r in rows if r["variant"] == v and r["metric"] == metric), 0)
+        ax.set_title(f"{v} (n = {n} held runs)", fontsize=9)
+        ax.set_ylabel(f"index of {LABELS.get(metric, metric)} [1]", fontsize=9)
+        ax.grid(True, axis="y", lw=0.3)
+    axes[0][0].legend(fontsize=7)
+    _layout(fig, "Given-data sensitivity (delta moment-independent, first order S1) with 95 % bootstrap intervals")
     return _save(fig, path)
 
 
@@ -514,6 +864,27 @@ def _fig_morris(rows, metric, variants, path: Path) -> Path:
 
 
 # --------------------------------------------------------------------------- report
+
+
+def _windows_text(metrics: dict) -> str:
+    """The steady windows of a spec's ``[metrics]`` in words."""
+    if metrics.get("steady_windows"):
+        return ", ".join(f"[{a:g}, {b:g}] s" for a, b in metrics["steady_windows"])
+    steps = ", ".join(f"{t:g}" for t in metrics.get("command_steps", []))
+    return f"(from {metrics.get('settling_time', 0):g} s after each command step at {steps} s to the next)"
+
+
+def _with_intervals(row: dict) -> dict:
+    """A copy of a statistics row whose p5/p50/p95 read ``value [low, high]``."""
+
+    def g(x):
+        return "" if isinstance(x, float) and math.isnan(x) else f"{x:.4g}"
+
+    out = dict(row)
+    for k in ("p5", "p50", "p95"):
+        if not math.isnan(row[k]):
+            out[k] = f"{g(row[k])} [{g(row[k + '_low'])}, {g(row[k + '_high'])}]"
+    return out
 
 
 def _md_table(rows: list[dict], columns: list[tuple[str, str]]) -> str:
@@ -594,7 +965,7 @@ def write_report(folder, out=None, log=print) -> list[Path]:
     ok = df[df["status"] == "ok"]
     # metrics that no ok run has (e.g. failure_time) say nothing per variant
     metric_cols = [m for m in manifest["metrics"] if m in ok and np.isfinite(ok[m].to_numpy(float)).any()]
-    lower = [m for m in metric_cols if m in LOWER_IS_BETTER]
+    lower = [m for m in metric_cols if _lower_is_better(m)]
     method = spec["design"]["method"]
     total = manifest["n_samples"] * len(variants)
     written: list[Path] = []
@@ -602,9 +973,34 @@ def write_report(folder, out=None, log=print) -> list[Path]:
     summary = summary_rows(df, metric_cols, units, variants)
     error_bound = spec["metrics"].get("error_bound")
     failures = failure_rows(df, variants, error_bound)
-    pairs = pairwise_rows(df, lower, units, variants)
+    pairs = pairwise_rows(df, lower, units, variants, error_bound)
     written += [_write_csv(out / "summary.csv", summary), _write_csv(out / "failures.csv", failures)]
     written.append(_write_csv(out / "pairwise.csv", pairs))
+    perf: list[dict] = []
+    if error_bound is not None:
+        perf = performance_rows(df, metric_cols, units, variants, error_bound)
+        written.append(_write_csv(out / "performance.csv", perf))
+    authority_rows: dict[str, list[dict]] = {}
+    authority_text = ""
+    authority_notes: list[str] = []
+    if error_bound is not None and {"plant.c2", "plant.c3"} <= set(params) and len(df):
+        from .authority import boundary_rows, describe, max_disturbance, plant_constants
+
+        for v in variants:
+            rows_v, why = boundary_rows(df, manifest, v, error_bound)
+            if why:
+                authority_notes.append(f"Rudder-authority boundary for `{v}` not drawn: {why}.")
+                continue
+            authority_rows[v] = rows_v
+        if authority_rows:
+            first = next(iter(authority_rows))
+            nominal, _ = plant_constants(manifest, first)
+            st = manifest["settings"][first]
+            dmax = max_disturbance(float(st["start_time"] or 0.0), float(st["stop_time"]), float(st["step"]))
+            authority_text = describe(nominal, dmax)
+            flat = [{"variant": v, **r} for v, rs in authority_rows.items() for r in rs]
+            written.append(_write_csv(out / "authority.csv", flat))
+            written.append(_fig_authority(authority_rows, nominal, dmax, units, figs / "authority-c2-c3.png"))
     sob: list[dict] = []
     notes: list[str] = []
     mor: list[dict] = []
@@ -614,11 +1010,30 @@ def write_report(folder, out=None, log=print) -> list[Path]:
     if method == "morris":
         mor, notes = morris_rows(df, samples, manifest, lower, units, variants)
         written.append(_write_csv(out / "morris.csv", mor))
+    conv: list[dict] = []
+    if sob:
+        conv = sobol_convergence_rows(df, manifest, [m for m in KEY_METRICS if m in lower], variants)
+        if conv:
+            written.append(_write_csv(out / "sobol-convergence.csv", conv))
+    given: list[dict] = []
+    if method in ("lhs", "montecarlo") and params and len(df):
+        given, given_notes = given_data_rows(df, samples, manifest, [m for m in KEY_METRICS if m in lower], variants,
+                                             error_bound)  # fmt: skip
+        notes = notes + given_notes
+        if given:
+            written.append(_write_csv(out / "sensitivity.csv", given))
 
     fig_links = []
+    if authority_rows:
+        fig_links.append(
+            ("Lost samples on the c2-c3 plane and the rudder-authority boundary", "figures/authority-c2-c3.png")
+        )
     if lower and len(df):
         written.append(_fig_distributions(df, lower, units, variants, figs / "distributions.png"))
         fig_links.append(("Metric distributions per variant", "figures/distributions.png"))
+    if len(variants) > 1 and "IAE" in lower and len(df):
+        written.append(_fig_paired(df, "IAE", units, variants, error_bound, figs / "paired-IAE.png"))
+        fig_links.append((f"Paired IAE difference per sample against `{variants[0]}`", "figures/paired-IAE.png"))
     if params and len(df):
         for m in [k for k in KEY_METRICS if k in lower]:
             name = f"vs-parameters-{m}.png"
@@ -635,6 +1050,15 @@ def write_report(folder, out=None, log=print) -> list[Path]:
                 name = f"sobol-{sm.replace('(', '-').replace(')', '')}.png"
                 written.append(_fig_sobol(sob, sm, variants, params, figs / name))
                 fig_links.append((f"Sobol indices of {_sobol_label(sm)}", f"figures/{name}"))
+        for sm in (m, log_name(m)):
+            if conv and any(r["metric"] == sm for r in conv):
+                name = f"sobol-convergence-{sm.replace('(', '-').replace(')', '')}.png"
+                written.append(_fig_sobol_convergence(conv, sm, variants, params, figs / name))
+                fig_links.append((f"Sobol indices of {_sobol_label(sm)} against N", f"figures/{name}"))
+        if given and any(r["metric"] == m for r in given):
+            name = f"sensitivity-{m}.png"
+            written.append(_fig_given_data(given, m, variants, params, figs / name))
+            fig_links.append((f"Given-data sensitivity of {LABELS.get(m, m)}", f"figures/{name}"))
         if mor and any(r["metric"] == m for r in mor):
             name = f"morris-{m}.png"
             written.append(_fig_morris(mor, m, variants, figs / name))
@@ -680,12 +1104,19 @@ def write_report(folder, out=None, log=print) -> list[Path]:
     ]
     if error_bound is not None:
         scale, unit = display(units.get("max_abs_e_after", ""))
+        if loss_metric(df) == "max_abs_e_steady":
+            where = "in the steady windows " + _windows_text(spec["metrics"])
+        else:
+            where = f"after {spec['metrics']['settle_time']:g} s"
         md.append(
-            f" Lost = completed (ok) but max |e| after {spec['metrics']['settle_time']:g} s above the bound"
+            f" Lost = completed (ok) but max |e| {where} above the bound"
             f" `metrics.error_bound` = {error_bound * scale:.4g} {unit}."
         )
         columns += [
             ("lost", "lost"),
+            ("p_lost", "P(lost)"),
+            ("p_lost_low", "95 % low"),
+            ("p_lost_high", "95 % high"),
             ("p_fail_or_lost", "P(failure or lost)"),
             ("lost_wilson_low", "95 % low"),
             ("lost_wilson_high", "95 % high"),
@@ -697,32 +1128,48 @@ def write_report(folder, out=None, log=print) -> list[Path]:
         md.append("\nFirst runs that were not ok:\n\n")
         for _, r in bad.head(10).iterrows():
             md.append(f"- sample {r['sample']}, `{r['variant']}`: {r['status']}: {str(r['message'])[:300]}\n")
-    md.append("\n## Metrics per variant (ok runs)\n\n")
+    if authority_rows:
+        md.append(
+            "\nRudder authority: a plant with (c3 - c2*c6/c5) * delta_max below scale * max|d| cannot hold a"
+            " heading against d(t) whatever the law (the static balance of the heading and sideslip rows; see"
+            f" docs/robustness.md). Here {authority_text}. Per sample: `authority.csv`.\n\n"
+        )
+        for v, rs in authority_rows.items():
+            pred = {r["sample"] for r in rs if r["predicted_lost"]}
+            lost = {r["sample"] for r in rs if r["lost"] or r["not_ok"]}
+            md.append(
+                f"- `{v}`: {len(pred)} samples below the boundary, {len(lost)} lost or not ok;"
+                f" {len(pred & lost)} in both, {len(lost - pred)} lost above it, {len(pred - lost)} held below it\n"
+            )
+    notes = notes + authority_notes
+    pct = [("variant", "variant"), ("n_ok", "n"), ("p5", "p5 [95 % interval]"), ("p50", "p50 [95 % interval]"),
+           ("p95", "p95 [95 % interval]"), ("max", "max"), ("mean", "mean")]  # fmt: skip
+    md.append(
+        "\n## Metrics per variant (ok runs)\n\nEach percentile with its 95 % distribution-free interval from"
+        " order statistics (inf: the sample is too small to bound it on that side).\n\n"
+    )
     for m in metric_cols:
         rows = [r for r in summary if r["metric"] == m]
         if not rows:
             continue
         md.append(f"### {_label(m, rows[0]['unit'])}\n\n")
+        md.append(_md_table([_with_intervals(r) for r in rows], pct) + "\n")
+    if perf:
         md.append(
-            _md_table(
-                rows,
-                [
-                    ("variant", "variant"),
-                    ("n_ok", "n"),
-                    ("p5", "p5"),
-                    ("p50", "p50"),
-                    ("p95", "p95"),
-                    ("max", "max"),
-                    ("mean", "mean"),
-                ],
-            )  # fmt: skip
-            + "\n"
+            "## Performance over the runs that hold\n\nRuns that are ok and not lost. *common held*: the samples"
+            " that every variant holds (the same plants for every law); *own held*: each variant's held runs."
+            " All metrics: `performance.csv`.\n\n"
         )
+        for m in [k for k in KEY_METRICS if k in metric_cols]:
+            rows = [r for r in perf if r["metric"] == m]
+            md.append(f"### {_label(m, rows[0]['unit'])}\n\n")
+            md.append(_md_table([_with_intervals(r) for r in rows], [("over", "over"), *pct]) + "\n")
     if pairs and len(variants) > 1:
         md.append(
-            "## Pairwise comparison on common samples\n\nFraction of samples (both runs ok) where A's metric "
-            "is lower than B's, with its 95 % Wilson interval, and the median of A - B. "
-            "All metrics: `pairwise.csv`.\n\n"
+            "## Pairwise comparison on common samples\n\nFraction of samples "
+            + ("that both variants hold (ok and not lost)" if error_bound is not None else "(both runs ok)")
+            + " where A's metric is lower than B's, with its 95 % Wilson interval, and the median of A - B"
+            " with its 95 % order-statistic interval. All metrics: `pairwise.csv`.\n\n"
         )
         for m in [k for k in ("IAE", "tv_per_s") if k in lower]:
             rows = [r for r in pairs if r["metric"] == m and variants.index(r["A"]) < variants.index(r["B"])]
@@ -738,8 +1185,10 @@ def write_report(folder, out=None, log=print) -> list[Path]:
                         ("wilson_low", "95 % low"),
                         ("wilson_high", "95 % high"),
                         ("median_A_minus_B", "median A - B"),
-                        ("A_ok_B_not", "A ok, B not"),
-                        ("B_ok_A_not", "B ok, A not"),
+                        ("median_low", "95 % low"),
+                        ("median_high", "95 % high"),
+                        ("A_holds_B_not", "A holds, B not"),
+                        ("B_holds_A_not", "B holds, A not"),
                     ],
                 )  # fmt: skip
                 + "\n"
@@ -763,6 +1212,41 @@ def write_report(folder, out=None, log=print) -> list[Path]:
                 )  # fmt: skip
                 + "\n"
             )
+    if conv:
+        md.append(
+            "## Convergence of the Sobol indices\n\nThe indices recomputed on the first N base samples of the"
+            " design (N = 8, 16, ...), each with its 95 % bootstrap half-width: `sobol-convergence.csv` and the"
+            " figures. A ranking holds only where the intervals at the largest N separate.\n\n"
+        )
+        last = max(r["N"] for r in conv)
+        widest: dict[tuple, float] = {}
+        for r in conv:
+            if r["N"] == last:
+                key = (r["variant"], r["metric"])
+                widest[key] = max(widest.get(key, 0.0), r["ST_conf"])
+        md += [
+            f"- `{v}`, {_sobol_label(m)}: largest ST half-width {w:.3g} at N = {last}\n" for (v, m), w in widest.items()
+        ]
+        md.append("\n")
+    if given:
+        md.append(
+            "## Given-data sensitivity\n\nFrom the robustness sample itself (no Saltelli design), over each"
+            " variant's held runs, on the design's unit coordinates: Borgonovo's moment-independent delta and"
+            " first-order S1 (SALib delta) and RBD-FAST's S1, +- 95 % bootstrap half-width (100 resamples)."
+            " All rows: `sensitivity.csv`.\n\n"
+        )
+        for m in [k for k in KEY_METRICS if any(r["metric"] == k for r in given)]:
+            md.append(f"### {LABELS.get(m, m)}\n\n")
+            table: dict[tuple, dict] = {}
+            for r in given:
+                if r["metric"] == m:
+                    t = table.setdefault(
+                        (r["variant"], r["parameter"]), {"variant": r["variant"], "parameter": r["parameter"]}
+                    )
+                    t[r["index"]] = f"{r['value']:.3f} +- {r['conf']:.3f}"
+            cols = [("variant", "variant"), ("parameter", "parameter")]
+            cols += [(k, k) for k in ("delta", "S1 (delta)", "S1 (RBD-FAST)")]
+            md.append(_md_table([{k: t.get(k, "") for k, _ in cols} for t in table.values()], cols) + "\n")
     if mor:
         md.append(
             "## Morris screening\n\nmu*: mean |elementary effect| per whole range of a parameter (quantile scale).\n\n"
@@ -789,8 +1273,12 @@ def write_report(folder, out=None, log=print) -> list[Path]:
         md.append("## Figures\n\n" + "".join(f"![{t}]({p})\n\n" for t, p in fig_links))
     md.append(
         "Files: `summary.csv`, `failures.csv`, `pairwise.csv`"
+        + (", `performance.csv`" if perf else "")
+        + (", `authority.csv`" if authority_rows else "")
         + (", `sobol.csv`" if method == "saltelli" else "")
         + (", `morris.csv`" if method == "morris" else "")
+        + (", `sobol-convergence.csv`" if conv else "")
+        + (", `sensitivity.csv`" if given else "")
         + "; the rows themselves: `results/*.parquet` in the campaign folder.\n"
     )
     _atomic_write(out / "report.md", lambda tmp: Path(tmp).write_text("".join(md), "utf-8"))
