@@ -526,12 +526,13 @@ def _refuse_unguarded_script() -> None:
     cluster imports that script again (multiprocessing's spawn), which would call run_campaign again
     in the worker (some Dask releases then restart the worker for ever)."""
     import ast
+    import types
 
     main = sys.modules.get("__main__")
     path = getattr(main, "__file__", None)
     if main is None or not path:
         return  # python -c, an interactive session: nothing is imported again
-    frame = sys._getframe()
+    frame: types.FrameType | None = sys._getframe()
     while frame is not None and not (frame.f_code.co_name == "<module>" and frame.f_globals is vars(main)):
         frame = frame.f_back
     if frame is None:
