@@ -77,7 +77,9 @@ class Capture:
             self._pad = (ctypes.c_char * 1)()
             self.views.append(memoryview(self._pad).cast("B"))
             names, formats, offsets, offset = ["pad"], [np.uint8], [0], 1
-        self.dtype = np.dtype({"names": names, "formats": formats, "offsets": offsets, "itemsize": offset})
+        # typed Any: numpy's stubs type this dict form of dtype differently from one release to the next
+        layout: Any = {"names": names, "formats": formats, "offsets": offsets, "itemsize": offset}
+        self.dtype = np.dtype(layout)
 
     def attach(self) -> list[Consumer]:
         """Consumers of the captured rows, and the capture interval (gcd of theirs)."""
