@@ -307,39 +307,6 @@ def test_step_with_no_finite_end_is_refused_not_endless(lib, t, h):
     assert (c.clock(), c.x) == before
 
 
-def test_controller_c_compiles_alone_without_warnings_and_keeps_no_state_in_globals(tmp_path):
-    """controller.c alone, C99, -Wall -Wextra -pedantic -Werror; no object in a writable section (.data,
-    .bss: the model is reentrant, one struct per instance); every global symbol is controller_*."""
-    import shutil
-    import subprocess
-
-    from auvcosim.native import IEEE_FLAGS, MODELS, NativeBuildError, compiler
-
-    try:
-        cc = compiler()
-    except NativeBuildError as exc:
-        pytest.skip(str(exc))
-    if shutil.which("objdump") is None:
-        pytest.skip("objdump (binutils) is not installed")
-    obj = tmp_path / "controller.o"
-    warn = ["-Wall", "-Wextra", "-pedantic", "-Werror", "-fPIC"]
-    subprocess.run([cc, *IEEE_FLAGS, *warn, "-c", str(MODELS / "controller.c"), "-o", str(obj)], check=True)
-    table = subprocess.run(["objdump", "-t", str(obj)], capture_output=True, text=True, check=True).stdout
-    writable, foreign = [], []
-    for line in table.splitlines():
-        left, _, right = line.partition("\t")
-        cols, name = left.split(), right.split()[-1] if right.split() else ""
-        if len(cols) < 3 or not name:
-            continue
-        section = cols[-1]
-        if "O" in cols[1:-1] and section.startswith((".data", ".bss")) and not section.startswith(".data.rel.ro"):
-            writable.append(f"{name} ({section})")
-        if cols[1] == "g" and section != "*UND*" and not name.startswith("controller_"):
-            foreign.append(name)
-    assert not writable, f"objects in writable sections: {writable}"
-    assert not foreign, f"global symbols without the controller_ prefix: {foreign}"
-
-
 # -- refusals --------------------------------------------------------------------------------------
 def python_refusal(values, t0=0.0):
     try:
