@@ -48,3 +48,15 @@ def ecos_cli(tmp_path):
         if (copy / name).is_file():
             (copy / name).chmod(0o755)
     return copy / "ecos"
+
+
+def wine():
+    """The Wine loader (wine64, wine, or Debian's /usr/lib/wine/wine64 without the wine wrapper), or None."""
+    import shutil
+    from pathlib import Path
+
+    for name in ("wine64", "wine"):
+        if shutil.which(name):
+            return shutil.which(name)
+    lib = Path("/usr/lib/wine/wine64")
+    return str(lib) if lib.is_file() else None

@@ -13,6 +13,7 @@ from pathlib import Path
 
 import pytest
 from fmpy import extract, read_model_description
+from optional import wine
 from test_shim import _with_encoder
 
 from auvcosim.build import build_fmu
@@ -21,15 +22,7 @@ HERE = Path(__file__).resolve().parent
 MINGW = "x86_64-w64-mingw32-gcc"
 
 
-def _wine():
-    for name in ("wine64", "wine"):
-        if shutil.which(name):
-            return shutil.which(name)
-    lib = Path("/usr/lib/wine/wine64")  # Debian's wine64 package without the wine wrapper
-    return str(lib) if lib.is_file() else None
-
-
-@pytest.mark.skipif(_wine() is None or shutil.which(MINGW) is None, reason="Wine or MinGW-w64 is not installed")
+@pytest.mark.skipif(wine() is None or shutil.which(MINGW) is None, reason="Wine or MinGW-w64 is not installed")
 def test_win64_layer_checks_and_forwards_under_wine(tmp_path):
     fmu = build_fmu("AuvHeadingPlant", tmp_path / "fmus", validate=False, patch=_with_encoder, platforms=("win64",))
     unzip = Path(extract(str(fmu.path), unzipdir=str(tmp_path / "unz")))
@@ -46,7 +39,7 @@ def test_win64_layer_checks_and_forwards_under_wine(tmp_path):
     win = "Z:" + str(unzip).replace("/", "\\")
     proc = subprocess.run(
         [
-            _wine(),
+            wine(),
             str(host),
             win + "\\binaries\\win64\\AuvHeadingPlant.dll",
             md.guid,

@@ -1,6 +1,6 @@
-"""The heading system in a C host without Python (tests/native/c_host_native.c): the three native FMUs in a
-Gauss-Seidel loop, the plant's library unloaded and reloaded while its instance exists, equal bit for bit
-to the same loop over the pythonfmu FMUs from this process."""
+"""The heading system in a C host without Python (tests/native/c_host_native.c, its plan from host_plan.py):
+the three native FMUs in a Gauss-Seidel loop, the plant's library unloaded and reloaded while its instance
+exists, equal bit for bit to the same loop over the pythonfmu FMUs from this process."""
 
 import ctypes
 import os
@@ -9,9 +9,8 @@ import subprocess
 from pathlib import Path
 
 import pytest
+from host_plan import system_plan
 from native_fmu_util import Driver
-
-from auvcosim.native.build import native_id
 
 HERE = Path(__file__).resolve().parent
 STEPS, H = 3000, 1e-3
@@ -64,29 +63,28 @@ def _python_loop(dirs):
 
 
 def test_the_heading_system_in_a_c_host_without_python(native_dir, host, tmp_path):
-    from fmpy import extract, read_model_description
+    from fmpy import extract
 
-    specs, py_dirs = [], {}
-    for name in VARS:
-        nid = native_id(name)
-        unz = extract(str(native_dir / "native" / "fmus" / f"{nid}.fmu"), unzipdir=str(tmp_path / nid))
-        md = read_model_description(unz)
-        vr = {v.name: v.valueReference for v in md.modelVariables}
-        lib = Path(unz, "binaries", "linux64", f"{nid}.so")
-        specs.append(f"{lib}|{md.guid}|{Path(unz, 'resources').as_uri()}|{','.join(str(vr[v]) for v in VARS[name])}")
-        py_dirs[name] = extract(str(native_dir / "fmus" / f"{name}.fmu"), unzipdir=str(tmp_path / name))
+    plan = system_plan(native_dir, "heading", 2, "linux64", tmp_path / "unz", steps=STEPS, reload=("plant",))
+    assert plan.h == H
+    (tmp_path / "heading.plan").write_text(plan.text)
+    py_dirs = {name: extract(str(native_dir / "fmus" / f"{name}.fmu"), unzipdir=str(tmp_path / name)) for name in VARS}
     env = {k: v for k, v in os.environ.items() if k not in ("LD_PRELOAD", "PYTHONPATH", "PYTHONHOME", "VIRTUAL_ENV")}
     proc = subprocess.run(
-        [str(host), str(STEPS), repr(H), *specs], capture_output=True, text=True, env=env, timeout=300
+        [str(host), str(tmp_path / "heading.plan"), str(tmp_path / "heading.bin")],
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=300,
     )
     assert proc.returncode == 0, proc.stderr[-2000:]
-    rows = [line.split() for line in proc.stdout.splitlines()]
     assert "python" not in subprocess.run(["ldd", str(host)], capture_output=True, text=True).stdout
+    out = plan.read(tmp_path / "heading.bin")
+    cols = [plan.columns.index(c) for c in ("plant.psi", "plant.w", "plant.beta", "controller.u")]
     expected = _python_loop(py_dirs)
-    assert len(rows) == len(expected) == STEPS
-    # C's %a and Python's float.hex() write the same digits for normal doubles; compare the values
-    got = [[float.fromhex(x) for x in r] for r in rows]
-    want = [[float.fromhex(x) for x in r] for r in expected]
-    for k, (g, w) in enumerate(zip(got, want)):
-        assert g == w, f"step {k}: C host {g}, pythonfmu {w}"
-    assert abs(got[-1][1]) > 0.0 and ctypes.sizeof(ctypes.c_void_p) == 8
+    assert len(expected) == STEPS and out.shape[0] == STEPS + 1
+    for k, want in enumerate(expected):  # row k + 1: after macro step k
+        got = [(k + 1) * H, *(float(v) for v in out[k + 1, cols])]
+        want = [float.fromhex(x) for x in want]
+        assert [x.hex() for x in got[1:]] == [x.hex() for x in want[1:]], f"step {k}: C host {got}, pythonfmu {want}"
+    assert abs(out[-1, cols[0]]) > 0.0 and ctypes.sizeof(ctypes.c_void_p) == 8
