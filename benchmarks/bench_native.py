@@ -11,13 +11,15 @@ temporary folder). Printed, never asserted:
    time per step from ``clock()``;
 2. per FMU step through our master: the CPU time of a run of the heading (3 FMUs) and climb
    (5 FMUs) systems (opened beforehand) divided by steps and components, native and pythonfmu;
-3. the heading system, default parameter set, ``--stop-time`` s with h = 1 ms, native and pythonfmu,
-   in our master (a ``Simulator`` opened once, the run timed; its default calling convention, which
-   releases the GIL around each call of a native FMU, and ``call="hold"``), an fmpy loop
-   (``fmpy.ssp.simulation.simulate_ssp``), libcosim (libcosimpy) and Ecos (ecospy; skipped where it
-   cannot load): process CPU seconds, the best of ``--rounds`` interleaved rounds (native and
-   pythonfmu alternate, so load drift hits both), and the final plant.psi of each run in hex (the
-   same case: native equals pythonfmu in each engine).
+3. the heading system, default parameter set, ``--stop-time`` s with h = 1 ms: in our master (a
+   ``Simulator`` opened once, the run timed) the native system with the compiled kernel, without it
+   (``kernel=False``: the Python loop, with its default calling convention, which releases the GIL
+   around each call of a native FMU, and with ``call="hold"``) and the pythonfmu system; an fmpy loop
+   (``fmpy.ssp.simulation.simulate_ssp``), libcosim (libcosimpy) and Ecos (ecospy, its Python API;
+   skipped where it cannot load, its library needs libtbb12) on both systems: process CPU seconds,
+   min and median of ``--rounds`` interleaved rounds (every row once per round, so load drift hits
+   all), the ratio to the pythonfmu system in our master, the loop that ran, and the final plant.psi
+   of each run in hex (the same case: every row computes the same psi).
 
 libcosim and Ecos run in a child process per run that reports its own CPU time.
 Target: the native heading system in our master at least 3x faster than the pythonfmu one.
@@ -29,6 +31,7 @@ import argparse
 import ctypes.util
 import json
 import shutil
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -183,20 +186,25 @@ def cpu(fn):
 
 
 def engines(folder: Path, stop: float, skip: list[str]) -> dict:
+    """{row: (fn, kinds)}: ``fn(ssp)`` runs the case on one system and returns (CPU s, final psi, loop), for
+    each FMU kind of ``kinds``."""
     n = int(round(stop / H))
+    both = ("native", "pythonfmu")
     out = {}
     if "master" not in skip:
         from auvcosim.master import Simulator
 
-        def master(ssp, call):
+        def master(ssp, call="auto", kernel=True):
             # the run only: the system opened (extracted, instantiated) once per Simulator, outside the timing
-            with Simulator(ssp, call=call) as sim:
+            with Simulator(ssp, call=call, kernel=kernel) as sim:
                 sim.run(parameter_set=VARIANT, stop_time=10 * H, record=["plant.psi"])
                 seconds, r = cpu(lambda: sim.run(parameter_set=VARIANT, stop_time=stop, record=["plant.psi"]))
-            return seconds, float(r["plant.psi"][-1])
+            return seconds, float(r["plant.psi"][-1]), r.meta.get("loop", "?")
 
-        out["our master"] = lambda ssp: master(ssp, "auto")
-        out["our master (hold)"] = lambda ssp: master(ssp, "hold")
+        out["our master, kernel"] = (master, ("native",))
+        out["our master, kernel=False"] = (lambda ssp: master(ssp, kernel=False), ("native",))
+        out["our master, kernel=False hold"] = (lambda ssp: master(ssp, call="hold", kernel=False), ("native",))
+        out["our master"] = (master, ("pythonfmu",))
     if "fmpy" not in skip:
 
         def fmpy_loop(ssp):
@@ -213,9 +221,9 @@ def engines(folder: Path, stop: float, skip: list[str]) -> dict:
             ]
             ps = ParameterSet(name=VARIANT, parameters=params)
             seconds, rows = cpu(lambda: simulate_ssp(str(ssp), stop_time=stop, step_size=H, parameter_set=ps))
-            return seconds, float(rows["plant.psi"][-1])
+            return seconds, float(rows["plant.psi"][-1]), "fmpy"
 
-        out["fmpy simulate_ssp"] = fmpy_loop
+        out["fmpy simulate_ssp"] = (fmpy_loop, both)
     for engine, module in (("libcosim", "libcosimpy"), ("Ecos", "ecospy")):
         if engine.lower() in skip:
             continue
@@ -231,33 +239,58 @@ def engines(folder: Path, stop: float, skip: list[str]) -> dict:
             if r.returncode != 0:
                 raise RuntimeError(r.stderr.strip()[-300:])
             seconds, psi = r.stdout.split()[-2:]
-            return float(seconds), float.fromhex(psi)
+            return float(seconds), float.fromhex(psi), engine
 
-        out[engine] = child
+        out[engine] = (child, both)
     return out
 
 
 def heading_system(folder: Path, stop: float, rounds: int, skip: list[str]) -> None:
     cases = {"pythonfmu": folder / "ssp" / "heading.ssp", "native": folder / "native" / "ssp" / "heading.ssp"}
-    print(f"3. heading system, {VARIANT}, {stop} s at h = {H} s: process CPU s, best of {rounds} interleaved rounds")
-    for engine, fn in engines(folder, stop, skip).items():
-        best = {k: float("inf") for k in cases}
-        psi = {}
-        try:
-            for _ in range(rounds):
-                for kind, ssp in cases.items():
-                    seconds, value = fn(ssp)
-                    best[kind] = min(best[kind], seconds)
-                    psi[kind] = value
-        except Exception as exc:  # noqa: BLE001 - a host that fails is reported, the others still run
-            print(f"   {engine:18s} failed: {type(exc).__name__}: {exc}")
+    print(
+        f"3. heading system, {VARIANT}, {stop} s at h = {H} s: process CPU s of the run, min and median of "
+        f"{rounds} interleaved rounds (every row and kind once per round)"
+    )
+    rows = engines(folder, stop, skip)
+    cpu_s: dict[tuple[str, str], list[float]] = {(r, k): [] for r, (_, kinds) in rows.items() for k in kinds}
+    psi: dict[tuple[str, str], float] = {}
+    loop: dict[tuple[str, str], str] = {}
+    failed: dict[str, str] = {}
+    for _ in range(rounds):
+        for row, (fn, kinds) in rows.items():
+            for kind in kinds:
+                if row in failed:
+                    continue
+                try:
+                    seconds, value, ran = fn(cases[kind])
+                except Exception as exc:  # noqa: BLE001 - a host that fails is reported, the others still run
+                    failed[row] = f"{type(exc).__name__}: {exc}"
+                    continue
+                cpu_s[row, kind].append(seconds)
+                psi[row, kind], loop[row, kind] = value, ran
+    base = cpu_s.get(("our master", "pythonfmu")) or []
+    reference = min(base) if base else float("nan")
+    for (row, kind), values in cpu_s.items():
+        if row in failed:
+            print(f"   {row:30s} {kind:9s} failed: {failed[row]}")
             continue
-        ratio = best["pythonfmu"] / best["native"] if best["native"] > 0 else float("nan")
-        same = "equal" if psi["pythonfmu"] == psi["native"] else "DIFFERENT"
+        best, median = min(values), statistics.median(values)
+        ratio = reference / best if best > 0 else float("nan")
         print(
-            f"   {engine:18s} pythonfmu {best['pythonfmu']:8.3f} s   native {best['native']:8.3f} s   "
-            f"{ratio:5.2f}x   final psi {psi['pythonfmu'].hex()} / {psi['native'].hex()} ({same})"
+            f"   {row:30s} {kind:9s} {best:8.3f} s  (median {median:7.3f})  {ratio:6.2f}x   loop {loop[row, kind]:8s} "
+            f"final psi {psi[row, kind].hex()}"
         )
+    print("   (x: CPU of the pythonfmu system in our master / CPU of the row)")
+    for engine in dict.fromkeys(row.split(",")[0] for row, _ in psi):  # each engine's own algorithm
+        values = {v for (row, _), v in psi.items() if row.split(",")[0] == engine}
+        verdict = "the same for native and pythonfmu" if len(values) == 1 else f"DIFFERENT: {sorted(values)}"
+        print(f"   final psi, {engine}: {verdict}")
+    for row in ("our master, kernel", "our master, kernel=False"):
+        if (row, "native") in cpu_s and cpu_s[row, "native"] and base:
+            print(
+                f"   target, native heading system in our master >= 3x faster than the pythonfmu one: {row}: "
+                f"{reference / min(cpu_s[row, 'native']):.2f}x"
+            )
 
 
 def per_step_in_master(folder: Path) -> None:
@@ -270,7 +303,11 @@ def per_step_in_master(folder: Path) -> None:
                 sim.run(stop_time=10 * H)
                 seconds, r = cpu(lambda sim=sim, stop=stop: sim.run(stop_time=stop))
             steps = len(r) - 1
-            print(f"   {system:8s} {kind:10s} {1e6 * seconds / steps / comps:7.2f} us per FMU step ({steps} steps)")
+            loop = r.meta.get("loop", "?")
+            print(
+                f"   {system:8s} {kind:10s} {1e6 * seconds / steps / comps:7.2f} us per FMU step ({steps} steps, "
+                f"{loop} loop)"
+            )
 
 
 def main(argv=None) -> int:
