@@ -124,7 +124,7 @@ def python_guidance(n):
 
 
 def ctypes_plant(lib, n):
-    import sixdof_guidance_ctypes as m
+    import native_ctypes as m
 
     from auvcosim.models.sixdof import SixDofPlant
 
@@ -141,7 +141,7 @@ def ctypes_plant(lib, n):
 
 
 def ctypes_guidance(lib, n):
-    import sixdof_guidance_ctypes as m
+    import native_ctypes as m
 
     from auvcosim.models.guidance import GuidanceParams
 
@@ -170,7 +170,7 @@ def main(argv=None):
     ap.add_argument("--rounds", type=int, default=5, help="interleaved rounds (default 5)")
     args = ap.parse_args(argv)
 
-    import sixdof_guidance_ctypes as m
+    import native_ctypes as m
 
     from auvcosim.native import compile_library, model_sources
 
@@ -178,7 +178,7 @@ def main(argv=None):
         loop = Path(tmp) / "bench_loop.c"
         loop.write_text(C_LOOP)
         sources = [s for s in model_sources() if s.stem in ("sixdof", "guidance")] + [loop]
-        lib = m.bind(ctypes.CDLL(str(compile_library(Path(tmp) / "libbench.so", sources))))
+        lib = m.bind(ctypes.CDLL(str(compile_library(Path(tmp) / "libbench.so", sources))), ("sixdof", "guidance"))
         for name in ("bench_plant", "bench_guidance"):
             getattr(lib, name).restype = ctypes.c_int
         n = args.steps

@@ -18,6 +18,14 @@ def native_lib(tmp_path_factory):
 
 
 @pytest.fixture(scope="session")
+def lib(native_lib):
+    """The native models' library with every function's signature declared (native_ctypes.py)."""
+    from native_ctypes import bind
+
+    return bind(native_lib)
+
+
+@pytest.fixture(scope="session")
 def native_dir(fmu_dir, ssp_dir, tmp_path_factory):
     """The native FMUs and systems built from the session's pythonfmu FMUs (auvcosim.native.build).
 

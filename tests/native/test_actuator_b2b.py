@@ -13,15 +13,26 @@ A difference is reported with the first differing variable, the step and both va
 
 import ctypes
 import math
-from array import array
 
 import pytest
+from native_ctypes import (
+    ACTUATOR_PARAMS,
+    ActuatorModelC,
+    ActuatorParamsC,
+    ActuatorStateC,
+    CActuator,
+    assert_same,
+    c_default_params,
+    python_plant,
+    python_refusal,
+    refused_alike,
+    section5_params,
+)
 
 from auvcosim.models import params as P
 from auvcosim.models.actuator import Actuator, ActuatorParams
 from auvcosim.models.controller import Controller, ControllerParams
 from auvcosim.models.errors import DivergenceError, ParameterError
-from auvcosim.models.heading import HeadingParams, HeadingPlant
 
 try:
     from hypothesis import HealthCheck, given, settings
@@ -30,105 +41,15 @@ except ImportError:  # the property-based tests need hypothesis (pip install hyp
     given = None
 
 OUTPUTS = Actuator.OUTPUT_NAMES
-PARAMS = tuple(ActuatorParams.__dataclass_fields__)
-MSG_LEN = 1024
-
-
-class Params(ctypes.Structure):
-    _fields_ = [
-        ("layout", ctypes.c_int),
-        ("allocation", ctypes.c_int),
-        ("m_l", ctypes.c_double),
-        ("m_r", ctypes.c_double),
-        ("b_l", ctypes.c_double),
-        ("b_r", ctypes.c_double),
-        ("delta_max", ctypes.c_double),
-        ("tau_servo", ctypes.c_double),
-        ("rate_max", ctypes.c_double),
-    ]
-
-
-class State(ctypes.Structure):
-    _fields_ = [("fins", ctypes.c_double * 4)]
-
-
-class Model(ctypes.Structure):
-    _fields_ = [
-        ("p", Params),
-        ("s", State),
-        ("dynamic", ctypes.c_int),
-        ("m", (ctypes.c_double * 3) * 4),
-        ("pinv", (ctypes.c_double * 4) * 3),
-    ]
-
-
-@pytest.fixture(scope="module")
-def lib(native_lib):
-    lib = native_lib
-    m = ctypes.POINTER(Model)
-    d = ctypes.c_double
-    lib.actuator_default_params.argtypes = [ctypes.POINTER(Params)]
-    lib.actuator_init.argtypes = [m, ctypes.POINTER(Params), ctypes.c_char_p, ctypes.c_size_t]
-    lib.actuator_initialize.argtypes = [m, d, d, d]
-    lib.actuator_outputs.argtypes = [m, d, d, d, ctypes.POINTER(d)]
-    lib.actuator_step.argtypes = [m, d, d, d, d, d, ctypes.c_char_p, ctypes.c_size_t]
-    lib.actuator_model_size.restype = ctypes.c_size_t
-    return lib
-
-
-class CActuator:
-    """The C actuator behind the methods of Actuator that the FMU uses."""
-
-    def __init__(self, lib, values):
-        self.lib = lib
-        self.m = Model()
-        self.out = (ctypes.c_double * 10)()
-        self.msg = ctypes.create_string_buffer(MSG_LEN)
-        p = Params()
-        lib.actuator_default_params(ctypes.byref(p))
-        for name, value in values.items():
-            setattr(p, name, value)
-        self.rc = lib.actuator_init(ctypes.byref(self.m), ctypes.byref(p), self.msg, MSG_LEN)
-        self.message = self.msg.value.decode()
-
-    def initialize(self, cmd_r, cmd_e, cmd_d):
-        self.lib.actuator_initialize(ctypes.byref(self.m), cmd_r, cmd_e, cmd_d)
-
-    def output_values(self, cmd_r, cmd_e, cmd_d):
-        self.lib.actuator_outputs(ctypes.byref(self.m), cmd_r, cmd_e, cmd_d, self.out)
-        return list(self.out)
-
-    def step(self, t, h, cmd_r, cmd_e, cmd_d):
-        rc = self.lib.actuator_step(ctypes.byref(self.m), t, h, cmd_r, cmd_e, cmd_d, self.msg, MSG_LEN)
-        return rc, self.msg.value.decode() if rc else ""
-
-    @property
-    def fins(self):
-        return list(self.m.s.fins)
-
-
-def assert_same_bits(names, c_vals, py_vals, what):
-    """c_vals, py_vals: flat arrays of len(names) values per step; the first difference is reported."""
-    a, b = array("d", c_vals), array("d", py_vals)
-    if a.tobytes() == b.tobytes():
-        return
-    assert len(a) == len(b), f"{what}: {len(a)} C values, {len(b)} Python values"
-    n = len(names)
-    for i in range(len(a)):
-        if array("d", [a[i]]).tobytes() != array("d", [b[i]]).tobytes():
-            pytest.fail(
-                f"{what}: first difference in {names[i % n]} at step {i // n}: "
-                f"C {a[i].hex()} ({a[i]!r}), Python {b[i].hex()} ({b[i]!r})"
-            )
+PARAMS = ACTUATOR_PARAMS
 
 
 def test_struct_layout_matches_the_header(lib):
-    assert ctypes.sizeof(Model) == lib.actuator_model_size()
+    assert ctypes.sizeof(ActuatorModelC) == lib.actuator_model_size()
 
 
 def test_default_params_are_the_python_defaults(lib):
-    p = Params()
-    lib.actuator_default_params(ctypes.byref(p))
+    p = c_default_params(lib, "actuator", ActuatorParamsC)
     py = ActuatorParams()
     for name in PARAMS:
         assert float(getattr(p, name)).hex() == float(getattr(py, name)).hex(), name
@@ -143,16 +64,8 @@ def test_mixing_matrices_are_the_python_ones(lib, layout):
 
 def run_section5(lib, reading, law, mode, switching, horizon):
     """The Section 5 loop of auvcosim.monolithic with Python models; the C actuator shadows the Python one."""
-    prm = P.section5(reading, law, mode, switching)
-    prm["controller"].update(setpoint_source=1, square_amplitude=P.SQUARE_AMPLITUDE, square_period=P.SQUARE_PERIOD)
-    pv = prm["plant"]
-    plant = HeadingPlant(
-        HeadingParams(**{k: pv[k] for k in ("c1", "c2", "c3", "c4", "c5", "c6", "disturbance", "disturbance_scale")}),
-        psi0=pv["psi0"],
-        w0=pv["w0"],
-        beta0=pv["beta0"],
-        substeps=pv["n_substeps"],
-    )
+    prm = section5_params(reading, law, mode, switching)
+    plant = python_plant(prm["plant"])
     act, cact = Actuator(ActuatorParams(**prm["actuator"])), CActuator(lib, prm["actuator"])
     assert cact.rc == 0, cact.message
     ctrl = Controller(ControllerParams(**prm["controller"]))
@@ -179,7 +92,7 @@ def run_section5(lib, reading, law, mode, switching, horizon):
             break
         act.step(t, h, u, 0.0, 0.0)
         assert cact.step(t, h, u, 0.0, 0.0) == (0, "")
-    assert_same_bits(OUTPUTS, c_vals, py_vals, f"Section 5 {P.variant_name(reading, law, mode, switching)}")
+    assert_same(OUTPUTS, c_vals, py_vals, f"Section 5 {P.variant_name(reading, law, mode, switching)}")
     return py_vals
 
 
@@ -213,33 +126,18 @@ def test_state_copy_saves_and_restores(lib):
         return py_vals, c_vals
 
     run(0, 40)
-    py_saved, c_saved = py.get_state(), State.from_buffer_copy(c.m.s)
+    py_saved, c_saved = py.get_state(), ActuatorStateC.from_buffer_copy(c.m.s)
     first = run(40, 90)
     py.set_state(py_saved)
     c.m.s = c_saved
     again = run(40, 90)
-    assert_same_bits(OUTPUTS, again[1], first[0], "after restore, against the Python run before it")
-    assert_same_bits(OUTPUTS, again[1], again[0], "after restore")
+    assert_same(OUTPUTS, again[1], first[0], "after restore, against the Python run before it")
+    assert_same(OUTPUTS, again[1], again[0], "after restore")
 
 
 # -- refusals --------------------------------------------------------------------------------------
-def python_refusal(values):
-    try:
-        Actuator(ActuatorParams(**values))
-    except ParameterError as exc:
-        return str(exc)
-    return None
-
-
 def assert_same_refusal(lib, values):
-    c = CActuator(lib, values)
-    py = python_refusal(values)
-    if py is None:
-        assert c.rc == 0, f"C refuses what Python accepts: {c.message}"
-    else:
-        assert c.rc == 1, f"C accepts what Python refuses: {py}"
-        assert c.message == py
-    return py
+    return refused_alike(CActuator(lib, values), python_refusal(lambda: Actuator(ActuatorParams(**values))))
 
 
 FLOATS = ("m_l", "m_r", "b_l", "b_r", "delta_max", "tau_servo", "rate_max")
@@ -349,5 +247,5 @@ def check_trajectory(lib, values, init, steps):
         t = t + h
     fins = ["fin1", "fin2", "fin3", "fin4"]
     names = list(OUTPUTS) + [f"{n} (probe command)" for n in OUTPUTS] + [f"{n} state after the step" for n in fins]
-    assert_same_bits(fins, c_vals[:4], py_vals[:4], f"initialized actuator {values}")
-    assert_same_bits(names, c_vals[4:], py_vals[4:], f"random actuator {values}, initial command {init}")
+    assert_same(fins, c_vals[:4], py_vals[:4], f"initialized actuator {values}")
+    assert_same(names, c_vals[4:], py_vals[4:], f"random actuator {values}, initial command {init}")

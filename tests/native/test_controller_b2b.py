@@ -16,16 +16,29 @@ A difference is reported with the first differing variable, the step and both va
 
 import ctypes
 import math
-from array import array
 
 import pytest
+from native_ctypes import (
+    CONTROLLER_INT_PARAMS,
+    NO,
+    NX,
+    CController,
+    ControllerModelC,
+    ControllerParamsC,
+    ControllerStateC,
+    assert_same,
+    c_default_params,
+    python_plant,
+    python_refusal,
+    refused_alike,
+    section5_params,
+)
 
 from auvcosim.models import controller as C
 from auvcosim.models import params as P
 from auvcosim.models.actuator import Actuator, ActuatorParams
 from auvcosim.models.controller import Controller, ControllerParams
 from auvcosim.models.errors import DivergenceError, ParameterError
-from auvcosim.models.heading import HeadingParams, HeadingPlant
 
 try:
     from hypothesis import HealthCheck, given, settings
@@ -36,113 +49,19 @@ except ImportError:  # the property-based tests need hypothesis (pip install hyp
 OUTPUTS = C.OUTPUT_NAMES
 STATES = C.STATE_NAMES
 NAMES = C.param_names()
-INT_PARAMS = ("law", "mode", "switching", "freeze_on_saturation", "setpoint_source", "du_source")
-MSG_LEN = 1024
-NO, NX = len(OUTPUTS), len(STATES)
-d = ctypes.c_double
-
-
-class Params(ctypes.Structure):
-    _fields_ = [(n, ctypes.c_int if n in INT_PARAMS else d) for n in NAMES]
-
-
-class State(ctypes.Structure):
-    _fields_ = [
-        ("n", ctypes.c_longlong),
-        ("t", d),
-        ("t0", d),
-        ("held_valid", ctypes.c_int),
-        ("held", d * NO),
-        ("x", d * NX),
-        ("cache_valid", ctypes.c_int),
-        ("cache_n", ctypes.c_longlong),
-        ("cache_key", d * 4),
-        ("cache_r", d),
-        ("cache_out", d * NO),
-        ("cache_xdot", d * NX),
-    ]
-
-
-class Model(ctypes.Structure):
-    _fields_ = [("p", Params), ("s", State), ("period", d), ("tol", d), ("decay", d), ("enable_from", d)]
-    _fields_ += [("square", ctypes.c_int)]
-
-
-@pytest.fixture(scope="module")
-def lib(native_lib):
-    lib = native_lib
-    m = ctypes.POINTER(Model)
-    vec = ctypes.POINTER(d)
-    lib.controller_default_params.argtypes = [ctypes.POINTER(Params)]
-    lib.controller_init.argtypes = [m, ctypes.POINTER(Params), d, ctypes.c_char_p, ctypes.c_size_t]
-    lib.controller_outputs.argtypes = [m, vec, vec, ctypes.c_char_p, ctypes.c_size_t]
-    lib.controller_step.argtypes = [m, d, d, vec, ctypes.c_char_p, ctypes.c_size_t]
-    lib.controller_set_state.argtypes = [m, ctypes.POINTER(State)]
-    lib.controller_model_size.restype = ctypes.c_size_t
-    return lib
-
-
-class CController:
-    """The C controller behind the methods of Controller that the FMU uses."""
-
-    def __init__(self, lib, values, t0=0.0):
-        self.lib = lib
-        self.m = Model()
-        self.out = (d * NO)()
-        self.inp = (d * 6)()
-        self.msg = ctypes.create_string_buffer(MSG_LEN)
-        p = Params()
-        lib.controller_default_params(ctypes.byref(p))
-        for name, value in values.items():
-            setattr(p, name, value)
-        self.rc = lib.controller_init(ctypes.byref(self.m), ctypes.byref(p), t0, self.msg, MSG_LEN)
-        self.message = self.msg.value.decode()
-
-    def output_values(self, inputs):
-        self.inp[:] = inputs
-        rc = self.lib.controller_outputs(ctypes.byref(self.m), self.inp, self.out, self.msg, MSG_LEN)
-        return (rc, self.msg.value.decode()) if rc else list(self.out)
-
-    def step(self, t, h, inputs):
-        self.inp[:] = inputs
-        rc = self.lib.controller_step(ctypes.byref(self.m), t, h, self.inp, self.msg, MSG_LEN)
-        return rc, self.msg.value.decode() if rc else ""
-
-    def clock(self):
-        s = self.m.s
-        return s.n, s.t, s.t0, list(s.held) if s.held_valid else None
-
-    @property
-    def x(self):
-        return list(self.m.s.x)
+INT_PARAMS = CONTROLLER_INT_PARAMS
 
 
 def py_clock(ctrl):
     return ctrl.n, ctrl.t, ctrl.t0, None if ctrl.held is None else list(ctrl.held)
 
 
-def assert_same_bits(names, c_vals, py_vals, what):
-    """c_vals, py_vals: flat arrays of len(names) values per step; the first difference is reported."""
-    a, b = array("d", c_vals), array("d", py_vals)
-    if a.tobytes() == b.tobytes():
-        return
-    assert len(a) == len(b), f"{what}: {len(a)} C values, {len(b)} Python values"
-    n = len(names)
-    for i in range(len(a)):
-        if array("d", [a[i]]).tobytes() != array("d", [b[i]]).tobytes():
-            pytest.fail(
-                f"{what}: first difference in {names[i % n]} at step {i // n}: "
-                f"C {a[i].hex()} ({a[i]!r}), Python {b[i].hex()} ({b[i]!r})"
-            )
-
-
 def test_struct_layout_matches_the_header(lib):
-    assert ctypes.sizeof(Model) == lib.controller_model_size()
+    assert ctypes.sizeof(ControllerModelC) == lib.controller_model_size()
 
 
 def test_default_params_are_the_python_defaults(lib):
-    p = Params()
-    lib.controller_default_params(ctypes.byref(p))
+    p = c_default_params(lib, "controller", ControllerParamsC)
     py = ControllerParams()
     for name in NAMES:
         assert float(getattr(p, name)).hex() == float(getattr(py, name)).hex(), name
@@ -154,16 +73,8 @@ ROW = [f"output {n}" for n in OUTPUTS] + [f"state {n}" for n in STATES]
 def run_section5(lib, reading, law, mode, switching, horizon):
     """The Section 5 loop of auvcosim.monolithic with Python models; the C controller shadows the Python one.
     Returns the Python values (17 outputs and 13 states per step) and the divergence message (or None)."""
-    prm = P.section5(reading, law, mode, switching)
-    prm["controller"].update(setpoint_source=1, square_amplitude=P.SQUARE_AMPLITUDE, square_period=P.SQUARE_PERIOD)
-    pv = prm["plant"]
-    plant = HeadingPlant(
-        HeadingParams(**{k: pv[k] for k in ("c1", "c2", "c3", "c4", "c5", "c6", "disturbance", "disturbance_scale")}),
-        psi0=pv["psi0"],
-        w0=pv["w0"],
-        beta0=pv["beta0"],
-        substeps=pv["n_substeps"],
-    )
+    prm = section5_params(reading, law, mode, switching)
+    plant = python_plant(prm["plant"])
     act = Actuator(ActuatorParams(**prm["actuator"]))
     ctrl, cctrl = Controller(ControllerParams(**prm["controller"])), CController(lib, prm["controller"])
     assert cctrl.rc == 0, cctrl.message
@@ -197,7 +108,7 @@ def run_section5(lib, reading, law, mode, switching, horizon):
         py_vals += ctrl.x
         c_vals += cctrl.x
         act.step(t, h, out[0], 0.0, 0.0)
-    assert_same_bits(ROW, c_vals, py_vals, f"Section 5 {name}")
+    assert_same(ROW, c_vals, py_vals, f"Section 5 {name}")
     return py_vals, diverged
 
 
@@ -238,7 +149,7 @@ def test_law_cache_keeps_pythons_choice_of_signed_zeros(lib):
     py.step(0.0, 1e-3, stepped)
     c.step(0.0, 1e-3, stepped)
     assert math.copysign(1.0, py.held[2]) == 1.0
-    assert_same_bits(OUTPUTS, c.clock()[3], py.held, "held outputs")
+    assert_same(OUTPUTS, c.clock()[3], py.held, "held outputs")
 
 
 def test_state_save_and_restore_mid_run(lib):
@@ -260,13 +171,13 @@ def test_state_save_and_restore_mid_run(lib):
         return py_vals, c_vals
 
     run(0, 50)
-    py_saved, c_saved = py.get_state(), State.from_buffer_copy(c.m.s)
+    py_saved, c_saved = py.get_state(), ControllerStateC.from_buffer_copy(c.m.s)
     first = run(50, 120)
     py.set_state(py_saved)
     c.lib.controller_set_state(ctypes.byref(c.m), ctypes.byref(c_saved))
     again = run(50, 120)
-    assert_same_bits(ROW, again[1], first[0], "after restore, against the Python run before it")
-    assert_same_bits(ROW, again[1], again[0], "after restore")
+    assert_same(ROW, again[1], first[0], "after restore, against the Python run before it")
+    assert_same(ROW, again[1], again[0], "after restore")
 
 
 def test_antiwindup_division_by_an_underflowed_square(lib):
@@ -308,23 +219,9 @@ def test_step_with_no_finite_end_is_refused_not_endless(lib, t, h):
 
 
 # -- refusals --------------------------------------------------------------------------------------
-def python_refusal(values, t0=0.0):
-    try:
-        Controller(ControllerParams(**values), t0=t0)
-    except ParameterError as exc:
-        return str(exc)
-    return None
-
-
 def assert_same_refusal(lib, values, t0=0.0):
-    c = CController(lib, values, t0)
-    py = python_refusal(values, t0)
-    if py is None:
-        assert c.rc == 0, f"C refuses what Python accepts: {c.message}"
-    else:
-        assert c.rc == 1, f"C accepts what Python refuses: {py}"
-        assert c.message == py
-    return py
+    py = python_refusal(lambda: Controller(ControllerParams(**values), t0=t0))
+    return refused_alike(CController(lib, values, t0), py)
 
 
 FLOATS = [n for n in NAMES if n not in INT_PARAMS]
@@ -483,4 +380,4 @@ def check_trajectory(lib, values, t0, steps):
         c_vals += c.x + [float(c.m.s.n), c.m.s.t, c.m.s.t0] + (c.clock()[3] or [0.0] * NO)
         assert (c.m.s.held_valid == 1) == (py.held is not None), f"held outputs after step {k}"
         t = t + h
-    assert_same_bits(TRAJECTORY_ROW, c_vals, py_vals, f"random controller {values}, t0 = {t0!r}")
+    assert_same(TRAJECTORY_ROW, c_vals, py_vals, f"random controller {values}, t0 = {t0!r}")

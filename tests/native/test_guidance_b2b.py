@@ -11,7 +11,7 @@ import dataclasses
 import math
 
 import pytest
-from sixdof_guidance_ctypes import (
+from native_ctypes import (
     GUIDANCE_PARAM_TYPES,
     MSG,
     GuidanceParams,

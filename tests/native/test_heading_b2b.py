@@ -11,15 +11,29 @@ A difference is reported with the first differing variable, the step and both va
 
 import ctypes
 import math
-from array import array
 
 import pytest
+from native_ctypes import (
+    HEADING_OUTPUTS,
+    HEADING_PARAMS,
+    CPlant,
+    HeadingModelC,
+    HeadingParamsC,
+    HeadingStateC,
+    assert_same,
+    c_default_params,
+    hexes,
+    python_plant,
+    python_refusal,
+    refused_alike,
+    section5_params,
+)
 
 from auvcosim.models import params as P
 from auvcosim.models.actuator import Actuator, ActuatorParams
 from auvcosim.models.controller import Controller, ControllerParams
 from auvcosim.models.errors import DivergenceError, ParameterError
-from auvcosim.models.heading import HeadingParams, HeadingPlant, disturbance
+from auvcosim.models.heading import HeadingParams, disturbance
 
 try:
     from hypothesis import HealthCheck, given, settings
@@ -27,128 +41,24 @@ try:
 except ImportError:  # the property-based tests need hypothesis (pip install hypothesis)
     given = None
 
-OUTPUTS = ("psi", "w", "beta", "d")
-PLANT_PARAMS = ("c1", "c2", "c3", "c4", "c5", "c6", "disturbance", "disturbance_scale")
-MSG_LEN = 1024
-
-
-class Params(ctypes.Structure):
-    _fields_ = [
-        ("c1", ctypes.c_double),
-        ("c2", ctypes.c_double),
-        ("c3", ctypes.c_double),
-        ("c4", ctypes.c_double),
-        ("c5", ctypes.c_double),
-        ("c6", ctypes.c_double),
-        ("disturbance", ctypes.c_int),
-        ("disturbance_scale", ctypes.c_double),
-        ("psi0", ctypes.c_double),
-        ("w0", ctypes.c_double),
-        ("beta0", ctypes.c_double),
-        ("n_substeps", ctypes.c_int),
-    ]
-
-
-class State(ctypes.Structure):
-    _fields_ = [
-        ("x", ctypes.c_double * 3),
-        ("t", ctypes.c_double),
-        ("d_valid", ctypes.c_int),
-        ("d_time", ctypes.c_double),
-        ("d_value", ctypes.c_double),
-    ]
-
-
-class Model(ctypes.Structure):
-    _fields_ = [("p", Params), ("s", State)]
-
-
-@pytest.fixture(scope="module")
-def lib(native_lib):
-    lib = native_lib
-    m = ctypes.POINTER(Model)
-    d = ctypes.c_double
-    lib.heading_default_params.argtypes = [ctypes.POINTER(Params)]
-    lib.heading_init.argtypes = [m, ctypes.POINTER(Params), d, ctypes.c_char_p, ctypes.c_size_t]
-    lib.heading_outputs.argtypes = [m, ctypes.POINTER(d), ctypes.c_char_p, ctypes.c_size_t]
-    lib.heading_step.argtypes = [m, d, d, d, d, ctypes.c_char_p, ctypes.c_size_t]
-    lib.heading_disturbance.argtypes = [d, d]
-    lib.heading_disturbance.restype = d
-    lib.heading_model_size.restype = ctypes.c_size_t
-    return lib
-
-
-class CPlant:
-    """The C plant behind the methods of HeadingPlant that the FMU uses."""
-
-    def __init__(self, lib, values, t0=0.0):
-        self.lib = lib
-        self.m = Model()
-        self.out = (ctypes.c_double * 4)()
-        self.msg = ctypes.create_string_buffer(MSG_LEN)
-        p = Params()
-        lib.heading_default_params(ctypes.byref(p))
-        for name, value in values.items():
-            setattr(p, name, value)
-        self.rc = lib.heading_init(ctypes.byref(self.m), ctypes.byref(p), t0, self.msg, MSG_LEN)
-        self.message = self.msg.value.decode()
-
-    def outputs(self):
-        rc = self.lib.heading_outputs(ctypes.byref(self.m), self.out, self.msg, MSG_LEN)
-        return (rc, self.msg.value.decode()) if rc else list(self.out)
-
-    def step(self, t, h, delta_r, d_in):
-        rc = self.lib.heading_step(ctypes.byref(self.m), t, h, delta_r, d_in, self.msg, MSG_LEN)
-        return rc, self.msg.value.decode() if rc else ""
-
-
-def hexes(values):
-    return ", ".join(float(v).hex() for v in values)
-
-
-def assert_same_bits(names, c_vals, py_vals, what):
-    """c_vals, py_vals: flat arrays of len(names) values per step; the first difference is reported."""
-    a, b = array("d", c_vals), array("d", py_vals)
-    if a.tobytes() == b.tobytes():
-        return
-    assert len(a) == len(b), f"{what}: {len(a)} C values, {len(b)} Python values"
-    n = len(names)
-    for i in range(len(a)):
-        if array("d", [a[i]]).tobytes() != array("d", [b[i]]).tobytes():
-            pytest.fail(
-                f"{what}: first difference in {names[i % n]} at step {i // n}: "
-                f"C {a[i].hex()} ({a[i]!r}), Python {b[i].hex()} ({b[i]!r})"
-            )
-
-
-def python_plant(values, t0=0.0):
-    return HeadingPlant(
-        HeadingParams(**{k: values[k] for k in PLANT_PARAMS}),
-        psi0=values["psi0"],
-        w0=values["w0"],
-        beta0=values["beta0"],
-        substeps=values["n_substeps"],
-        t0=t0,
-    )
+OUTPUTS = HEADING_OUTPUTS
 
 
 def test_struct_layout_matches_the_header(lib):
-    assert ctypes.sizeof(Model) == lib.heading_model_size()
+    assert ctypes.sizeof(HeadingModelC) == lib.heading_model_size()
 
 
 def test_default_params_are_the_python_defaults(lib):
-    p = Params()
-    lib.heading_default_params(ctypes.byref(p))
+    p = c_default_params(lib, "heading", HeadingParamsC)
     py = HeadingParams()
-    for name in PLANT_PARAMS:
+    for name in HEADING_PARAMS:
         assert float(getattr(p, name)).hex() == float(getattr(py, name)).hex(), name
     assert (p.psi0, p.w0, p.beta0, p.n_substeps) == (0.0, 0.0, 0.0, 1)
 
 
 def run_section5(lib, reading, law, mode, switching, horizon, substeps=None):
     """The Section 5 loop of auvcosim.monolithic with Python models; the C plant shadows the Python one."""
-    prm = P.section5(reading, law, mode, switching)
-    prm["controller"].update(setpoint_source=1, square_amplitude=P.SQUARE_AMPLITUDE, square_period=P.SQUARE_PERIOD)
+    prm = section5_params(reading, law, mode, switching)
     pv = dict(prm["plant"])
     if substeps is not None:
         pv["n_substeps"] = substeps
@@ -182,7 +92,7 @@ def run_section5(lib, reading, law, mode, switching, horizon, substeps=None):
             c_vals += cplant.outputs()
             break
         act.step(t, h, u, 0.0, 0.0)
-    assert_same_bits(OUTPUTS, c_vals, py_vals, f"Section 5 {P.variant_name(reading, law, mode, switching)}")
+    assert_same(OUTPUTS, c_vals, py_vals, f"Section 5 {P.variant_name(reading, law, mode, switching)}")
     return py_vals
 
 
@@ -243,8 +153,8 @@ def test_steps_that_end_nowhere(lib, t, h, disturbance_on):
     if py_out is None:
         assert c_out == (3, "ValueError: math domain error")
     else:
-        assert_same_bits(OUTPUTS, c_out, py_out, f"step from {t!r} over {h!r}")
-    assert_same_bits(["t"], [c.m.s.t], [py.t], f"step from {t!r} over {h!r}")
+        assert_same(OUTPUTS, c_out, py_out, f"step from {t!r} over {h!r}")
+    assert_same(["t"], [c.m.s.t], [py.t], f"step from {t!r} over {h!r}")
 
 
 def test_state_copy_saves_and_restores(lib):
@@ -262,33 +172,18 @@ def test_state_copy_saves_and_restores(lib):
         return py_vals, c_vals
 
     run(0, 30)
-    py_saved, c_saved = py.get_state(), State.from_buffer_copy(c.m.s)
+    py_saved, c_saved = py.get_state(), HeadingStateC.from_buffer_copy(c.m.s)
     first = run(30, 80)
     py.set_state(py_saved)
     c.m.s = c_saved
     again = run(30, 80)
-    assert_same_bits(OUTPUTS, again[1], first[0], "after restore, against the Python run before it")
-    assert_same_bits(OUTPUTS, again[1], again[0], "after restore")
+    assert_same(OUTPUTS, again[1], first[0], "after restore, against the Python run before it")
+    assert_same(OUTPUTS, again[1], again[0], "after restore")
 
 
 # -- refusals --------------------------------------------------------------------------------------
-def python_refusal(values, t0=0.0):
-    try:
-        python_plant(values, t0)
-    except ParameterError as exc:
-        return str(exc)
-    return None
-
-
 def assert_same_refusal(lib, values, t0=0.0):
-    c = CPlant(lib, values, t0)
-    py = python_refusal(values, t0)
-    if py is None:
-        assert c.rc == 0, f"C refuses what Python accepts: {c.message}"
-    else:
-        assert c.rc == 1, f"C accepts what Python refuses: {py}"
-        assert c.message == py
-    return py
+    return refused_alike(CPlant(lib, values, t0), python_refusal(python_plant, values, t0))
 
 
 def section5_plant():
@@ -440,4 +335,4 @@ def check_trajectory(lib, values, t0, steps):
         py_vals += py.outputs().values()
         c_vals += c.outputs()
         t = t + h
-    assert_same_bits(OUTPUTS, c_vals, py_vals, f"random plant {values}, t0 = {t0!r}")
+    assert_same(OUTPUTS, c_vals, py_vals, f"random plant {values}, t0 = {t0!r}")

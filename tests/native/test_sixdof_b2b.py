@@ -15,27 +15,35 @@ import subprocess
 import threading
 
 import pytest
-from sixdof_guidance_ctypes import (
+from native_ctypes import (
     MSG,
     PARAM_NAMES,
     SixdofCoeffs,
     SixdofParams,
     assert_same,
+    assert_same_guidance_state,
     assert_same_plant_state,
     bind,
     bits,
+    c_coefficients,
+    c_guidance,
     c_params,
     c_plant,
+    c_rhs,
     check_layout,
-    climb_loop,
+    guidance_outputs,
+    guidance_step,
     plant_outputs,
     plant_step,
 )
 
+from auvcosim.models import guidance as G
 from auvcosim.models import sixdof as S
+from auvcosim.models.actuator import Actuator, ActuatorParams
+from auvcosim.models.controller import Controller, ControllerParams
 from auvcosim.models.errors import ParameterError
 from auvcosim.models.sixdof_params import SixDofParams, cruise_speed
-from auvcosim.systems.climb import HORIZON, VARIANTS
+from auvcosim.systems.climb import HORIZON, PLANT_STEP, VARIANTS, variant_parameters
 
 try:
     from hypothesis import HealthCheck, given, settings
@@ -67,8 +75,7 @@ def test_default_parameters_are_the_python_defaults(lib):
 
 
 def test_coefficients_are_the_python_ones(lib):
-    k = SixdofCoeffs()
-    assert lib.sixdof_coefficients(ctypes.byref(c_params(SixDofParams())), ctypes.byref(k), None, 0) == 0
+    k = c_coefficients(lib, SixDofParams())
     py = S.coefficients(SixDofParams())
     names = [n for n, _ in SixdofCoeffs._fields_]
     assert_same(names, [getattr(k, n) for n in names], py, "coefficients")
@@ -95,8 +102,7 @@ def test_area_is_pow_not_a_product(lib):
     """S = pi*D**2/4 with the pow() CPython calls: a compiler that rewrote pow(D, 2) as D*D would differ."""
     for d in _diameters_where_pow_is_not_a_product():
         p = dataclasses.replace(SixDofParams(), D=d)
-        k = SixdofCoeffs()
-        assert lib.sixdof_coefficients(ctypes.byref(c_params(p)), ctypes.byref(k), None, 0) == 0
+        k = c_coefficients(lib, p)
         assert bits(k.area) == bits(S.coefficients(p)[1]), f"D = {d!r}: C {k.area.hex()}, Python {p.S.hex()}"
 
 
@@ -177,6 +183,59 @@ def test_values_in_messages_are_written_as_python_repr(lib, value):
 
 
 # -- (a) the climb scenario: plant and guidance over the whole horizon ----------------------------
+
+
+def climb_loop(variant, lib, t_end=HORIZON):
+    """Run the climb ``variant`` (systems/climb.py) with the pure Python models, the C plant and the C
+    guidance stepped beside the Python ones with the same inputs; return the number of steps.
+
+    Every plant output and state, and every guidance output (both evaluations of a communication
+    point: setpoints, then commands) and clock state, is compared bit for bit at every step; the first
+    difference fails with the variable, the step and both values.
+    """
+    params = variant_parameters(variant)
+    plant = S.SixDofPlant()
+    act = Actuator(ActuatorParams(**params["actuator"]))
+    pc, yc = Controller(ControllerParams(**params["pitch"])), Controller(ControllerParams(**params["yaw"]))
+    gd = G.ClimbGuidance(G.GuidanceParams(**params["guidance"]))
+    rc, msg, cpl = c_plant(lib, plant.params, plant.x)
+    assert rc == 0, msg
+    rc, msg, cg = c_guidance(lib, gd.params)
+    assert rc == 0, msg
+    thrust = 540.0  # N, the FMU's start value of T (the climb system leaves it unconnected)
+    n = int(round(t_end / PLANT_STEP))
+    for k in range(n + 1):
+        t = k * PLANT_STEP
+        where = f"{variant}, step {k} (t = {t!r} s)"
+        ov = plant.output_values()
+        assert_same(S.SixDofPlant.OUTPUT_NAMES, plant_outputs(lib, cpl), ov, where + ", plant outputs")
+        o = dict(zip(S.SixDofPlant.OUTPUT_NAMES, ov))
+        gin = [o["y"], o["y_dot"], o["wz"], o["phi"], o["wx"], o["theta"], 0.0, 0.0]
+        sp = gd.output_values(gin)
+        assert_same(G.OUTPUT_NAMES, guidance_outputs(lib, cg, gin), sp, where + ", guidance setpoints")
+        pin = [o["theta"], o["wz"], o["alpha"], 0.0, 0.0, sp[3]]
+        yin = [o["psi"], o["wy"], o["beta"], 0.0, 0.0, sp[4]]
+        gin[6], gin[7] = pc.outputs(pin)["u"], yc.outputs(yin)["u"]
+        cmd = gd.output_values(gin)
+        assert_same(G.OUTPUT_NAMES, guidance_outputs(lib, cg, gin), cmd, where + ", guidance commands")
+        a = act.outputs(cmd[1], cmd[0], cmd[2])
+        pin[3:5], yin[3:5] = (a["delta_e"], a["du_e"]), (a["delta_r"], a["du_r"])
+        if k == n:
+            return n
+        u = (a["delta_r"], a["delta_e"], a["delta_d"], thrust)
+        surfaced_before = plant.surfaced_at is not None
+        plant.step(t, PLANT_STEP, *u)
+        rc, msg = plant_step(lib, cpl, t, PLANT_STEP, u)
+        assert rc == (1 if plant.surfaced_at is not None and not surfaced_before else 0), f"{where}: rc {rc}: {msg}"
+        assert_same_plant_state(cpl, plant, where + ", plant state")
+        pc.step(t, PLANT_STEP, pin)
+        yc.step(t, PLANT_STEP, yin)
+        gd.step(t, PLANT_STEP, gin)
+        rc, msg = guidance_step(lib, cg, t, PLANT_STEP, gin)
+        assert rc == 0, msg
+        assert_same_guidance_state(cg, gd, where + ", guidance state")
+        act.step(t, PLANT_STEP, cmd[1], cmd[0], cmd[2])
+    return n
 
 
 @pytest.mark.parametrize("variant", list(VARIANTS))
@@ -264,17 +323,14 @@ def test_right_hand_side_at_non_finite_values_like_python(lib, index, value):
     x = S.SixDofPlant.section6_state(SixDofParams())
     x[index] = value
     u = [0.01, 0.02, 0.03, 540.0]
-    k = SixdofCoeffs()
-    assert lib.sixdof_coefficients(ctypes.byref(c_params(SixDofParams())), ctypes.byref(k), None, 0) == 0
-    dx, msg = (D * S.NX)(), ctypes.create_string_buffer(MSG)
-    rc = lib.sixdof_rhs(0.0, (D * S.NX)(*x), (D * S.NU)(*u), ctypes.byref(k), dx, msg, MSG)
+    rc, message, dx = c_rhs(lib, x, u, c_coefficients(lib, SixDofParams()))
     try:
         py = S.rhs(0.0, x, u, SixDofParams())
     except ValueError as exc:
-        assert (rc, msg.value.decode()) == (-4, str(exc)) == (-4, "math domain error")
+        assert (rc, message) == (-4, str(exc)) == (-4, "math domain error")
         return
     assert rc == 0
-    assert_same(S.STATE_NAMES, list(dx), py, "rhs", nan_equal=True)
+    assert_same(S.STATE_NAMES, dx, py, "rhs", nan_equal=True)
 
 
 def test_a_stage_that_overflows_an_angle_is_refused_like_python(lib):
@@ -551,23 +607,21 @@ if st is not None:
     )
     def test_random_right_hand_sides_bit_for_bit(lib, p, x, u):
         """rhs over a wide box (any angle, backwards and sideways flow, the singularity refused alike)."""
-        k = SixdofCoeffs()
-        assert lib.sixdof_coefficients(ctypes.byref(c_params(p)), ctypes.byref(k), None, 0) == 0
+        k = c_coefficients(lib, p)
         assert_same(
             [n for n, _ in SixdofCoeffs._fields_],
             [getattr(k, n) for n, _ in SixdofCoeffs._fields_],
             S.coefficients(p),
             "coefficients",
         )
-        dx, msg = (D * S.NX)(), ctypes.create_string_buffer(MSG)
-        rc = lib.sixdof_rhs(0.0, (D * S.NX)(*x), (D * S.NU)(*u), ctypes.byref(k), dx, msg, MSG)
+        rc, message, dx = c_rhs(lib, x, u, k)
         try:
             py = S.rhs(0.0, x, u, p)
         except ParameterError as exc:
-            assert (rc, msg.value.decode()) == (-1, str(exc))
+            assert (rc, message) == (-1, str(exc))
             return
         assert rc == 0
-        assert_same(S.STATE_NAMES, list(dx), py, "rhs")
+        assert_same(S.STATE_NAMES, dx, py, "rhs")
 
     @needs_hypothesis
     @settings(max_examples=300, deadline=None, derandomize=True)
@@ -578,17 +632,14 @@ if st is not None:
     def test_right_hand_sides_at_any_double_like_python(lib, x, u):
         """Any doubles, infinities and NaNs: the same refusal (domain error, singularity) or the same
         derivatives (a NaN equal to any NaN)."""
-        k = SixdofCoeffs()
-        assert lib.sixdof_coefficients(ctypes.byref(c_params(SixDofParams())), ctypes.byref(k), None, 0) == 0
-        dx, msg = (D * S.NX)(), ctypes.create_string_buffer(MSG)
-        rc = lib.sixdof_rhs(0.0, (D * S.NX)(*x), (D * S.NU)(*u), ctypes.byref(k), dx, msg, MSG)
+        rc, message, dx = c_rhs(lib, x, u, c_coefficients(lib, SixDofParams()))
         try:
             py = S.rhs(0.0, x, u, SixDofParams())
         except ValueError as exc:
-            assert (rc, msg.value.decode()) == (-1 if isinstance(exc, ParameterError) else -4, str(exc))
+            assert (rc, message) == (-1 if isinstance(exc, ParameterError) else -4, str(exc))
             return
         assert rc == 0
-        assert_same(S.STATE_NAMES, list(dx), py, "rhs", nan_equal=True)
+        assert_same(S.STATE_NAMES, dx, py, "rhs", nan_equal=True)
 
     @needs_hypothesis
     @settings(max_examples=300, deadline=None, derandomize=True)
