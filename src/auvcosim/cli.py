@@ -232,6 +232,8 @@ def cmd_run(args):
 
     if args.plot is not None:
         _require_extras("--plot", "plot")
+    if args.fmus is not None:
+        args.system = twin_system(args.system, args.fmus)
     limits = _limits()
     for option, path in (("--output", args.output), ("--plot", args.plot)):
         if path is not None:
@@ -288,10 +290,11 @@ def cmd_run(args):
             print(f"auvcosim: warning: {warning}", file=sys.stderr)
     rows = meta["steps"] // plan.record_every + 1
     end = meta["start_time"] + meta["steps"] * meta["base_step"]
+    kinds = fmu_summary(args.system)
     print(
         f"{args.system}: {rows} rows, t = {meta['start_time']:g} .. {end:g} s, "
         f"{len(names)} variables, algorithm {meta.get('algorithm')}, "
-        f"parameter set {meta.get('parameter_set')}"
+        f"parameter set {meta.get('parameter_set')}" + (f", FMUs {kinds}" if kinds else "")
     )
     if args.output:
         print(f"wrote {args.output} and {sidecar_path(args.output)}")
@@ -589,6 +592,19 @@ def cmd_campaign_run(args):
     _require_extras("campaign run", "campaign")
     from .campaign import run_campaign
 
+    system = None
+    if args.fmus is not None:
+        from .campaign.engine import load_checked_spec
+
+        try:
+            spec = load_checked_spec(args.spec)
+        except Exception as exc:
+            err = _campaign_errors(exc, args.out)
+            if err is None:
+                raise
+            raise err from None
+        system = twin_system(spec.system, args.fmus, option=f"--fmus (system.path of {args.spec})")
+        print(f"system: {system} ({args.fmus} FMUs)")
     previous = _sigterm_as_interrupt()
     try:
         summary = run_campaign(
@@ -596,6 +612,7 @@ def cmd_campaign_run(args):
             args.out,
             samples=args.samples,
             stop_time=args.stop_time,
+            system=system,
             workers=args.workers,
             scheduler=args.scheduler,
             max_runs=args.max_runs,
@@ -700,6 +717,63 @@ def _systems_given(parser, args):
         parser.error(f"unexpected argument(s) {' '.join(map(str, taken))}")
 
 
+FMU_KINDS = ("pythonfmu", "native")
+FMUS_HELP = (
+    "run the system's twin of this kind built beside it (python build_fmus.py --out DIR writes DIR/ssp/NAME.ssp "
+    "with the pythonfmu FMUs and DIR/native/ssp/NAME.ssp with the native C ones; the same results); default: the "
+    "system as given"
+)
+
+
+def twin_system(path, kind, option="--fmus"):
+    """The system of ``kind`` FMUs ("pythonfmu" or "native") built beside the SSP archive ``path``.
+
+    ``python build_fmus.py --out DIR`` writes the two twins as ``DIR/ssp/NAME.ssp`` and
+    ``DIR/native/ssp/NAME.ssp``; ``path`` may be either. Raises :class:`CliError` naming what is wrong
+    when ``path`` is not in such a folder, its twin is missing, or the twin's FMUs are of another kind.
+    """
+    p = Path(path)
+    if p.suffix.lower() != ".ssp" or not p.is_file():
+        raise CliError(f"{option} {kind}: {p} is not an .ssp archive (give the system's own path instead)", EXIT_USAGE)
+    folder = p.resolve().parent
+    if folder.name == "ssp" and folder.parent.name == "native":
+        build = folder.parent.parent
+    elif folder.name == "ssp":
+        build = folder.parent
+    else:
+        raise CliError(
+            f"{option} {kind}: {p} is not in the ssp/ or native/ssp/ folder of a build (python build_fmus.py "
+            f"--out DIR writes DIR/ssp/{p.name} and DIR/native/ssp/{p.name}); give the system's own path instead",
+            EXIT_USAGE,
+        )
+    twin = build / ("native/ssp" if kind == "native" else "ssp") / p.name
+    if not twin.is_file():
+        raise CliError(f"{option} {kind}: there is no {twin} beside {p} (python build_fmus.py --out {build})",
+                       EXIT_USAGE)  # fmt: skip
+    kinds = fmu_summary(twin)
+    if kinds != kind:
+        raise CliError(f"{option} {kind}: the FMUs of {twin} are {kinds}, not {kind}", EXIT_USAGE)
+    return twin
+
+
+def fmu_summary(system):
+    """The kind of the FMUs of an SSP archive ("native", "pythonfmu", or each FMU's kind when they
+    differ); None for an SSD folder or a file that is not a readable archive."""
+    import zipfile
+
+    from .campaign.ship import fmu_kinds
+
+    try:
+        kinds = fmu_kinds(Path(system))
+    except (OSError, KeyError, zipfile.BadZipFile):
+        return None
+    if not kinds:
+        return None
+    if len(set(kinds.values())) == 1:
+        return next(iter(kinds.values()))
+    return ", ".join(f"{name} {kind}" for name, kind in kinds.items())
+
+
 def make_parser():
     from .master.plan import ALGORITHMS
 
@@ -736,6 +810,7 @@ def make_parser():
         metavar="S",
         help="wall-time limit [s]: stop the run (partial results kept), exit status 124",
     )
+    p.add_argument("--fmus", choices=FMU_KINDS, help=FMUS_HELP)
     p.set_defaults(func=cmd_run)
     commands = {"run": p}
 
@@ -797,6 +872,12 @@ def make_parser():
         "--max-runs",
         type=_count("--max-runs"),
         help="refuse a campaign of more runs (samples x variants) than this (default 1000000)",
+    )
+    c.add_argument(
+        "--fmus",
+        choices=FMU_KINDS,
+        help="run on the twin of the spec's system.path with FMUs of this kind (DIR/ssp/NAME.ssp: pythonfmu, "
+        "DIR/native/ssp/NAME.ssp: native, as python build_fmus.py --out DIR writes them); default: system.path",
     )
     c.set_defaults(func=cmd_campaign_run)
     c = csub.add_parser("report", help="report.md, CSV summaries and figures of a campaign folder")

@@ -586,6 +586,7 @@ def run_campaign(
     *,
     samples: int | None = None,
     stop_time: float | None = None,
+    system: str | os.PathLike | None = None,
     workers: int | None = None,
     scheduler: str | None = None,
     runner: str = DEFAULT_RUNNER,
@@ -603,9 +604,9 @@ def run_campaign(
     out : path-like
         Output folder (created; if it holds this campaign, only the missing
         (sample, variant) pairs run; if it holds another, it is refused).
-    samples, stop_time : optional
-        Overrides of ``design.samples`` and ``run.stop_time`` [s] (only with
-        a spec file).
+    samples, stop_time, system : optional
+        Overrides of ``design.samples``, ``run.stop_time`` [s] and
+        ``system.path`` (only with a spec file; see :func:`load_spec`).
     workers : int, optional
         Process workers of the embedded cluster (default: the CPU count).
     scheduler : str, optional
@@ -652,10 +653,12 @@ def run_campaign(
     text = None
     if not isinstance(spec, Spec):
         path = Path(spec)
-        spec = load_checked_spec(path, samples=samples, stop_time=stop_time, max_runs=max_runs or MAX_RUNS)
+        spec = load_checked_spec(
+            path, samples=samples, stop_time=stop_time, system=system, max_runs=max_runs or MAX_RUNS
+        )
         text = read_spec_text(path)
-    elif samples is not None or stop_time is not None:
-        raise ValueError("samples/stop_time overrides need a spec file; pass them to load_spec")
+    elif samples is not None or stop_time is not None or system is not None:
+        raise ValueError("samples/stop_time/system overrides need a spec file; pass them to load_spec")
     elif len(spec.variants) * spec.design.samples > (max_runs or MAX_RUNS):
         n = spec.design.samples * len(spec.variants)
         raise SpecError(

@@ -1002,7 +1002,12 @@ def parse_spec(raw: dict, *, base_dir: Path | None, source: str | None = None, m
 
 
 def load_spec(
-    path: str | os.PathLike, *, samples: int | None = None, stop_time: float | None = None, max_runs: int = MAX_RUNS
+    path: str | os.PathLike,
+    *,
+    samples: int | None = None,
+    stop_time: float | None = None,
+    system: str | os.PathLike | None = None,
+    max_runs: int = MAX_RUNS,
 ) -> Spec:
     """Read a spec file and run every static check.
 
@@ -1013,6 +1018,10 @@ def load_spec(
     samples, stop_time : optional
         Overrides of ``design.samples`` and ``run.stop_time`` [s] (the command
         line's ``--samples`` and ``--stop-time``), checked like the file's.
+    system : path-like, optional
+        Override of ``system.path`` (relative to the current folder, not the
+        spec's; the command line's ``--fmus`` gives the system's native or
+        pythonfmu twin).
     max_runs : int
         Largest number of runs (samples x variants) accepted (``--max-runs``).
 
@@ -1038,6 +1047,10 @@ def load_spec(
         raw.setdefault("run", {})
         if isinstance(raw["run"], dict):
             raw["run"]["stop_time"] = stop_time
+    if system is not None:
+        raw.setdefault("system", {})
+        if isinstance(raw["system"], dict):
+            raw["system"]["path"] = str(Path(system).resolve())
     try:
         return parse_spec(raw, base_dir=p.resolve().parent, source=str(p), max_runs=max_runs)
     except RecursionError:
