@@ -28,8 +28,10 @@
  * (FMI 2.0: fmi2SetupExperiment, enter and exit initialization mode; FMI 3.0: enter and exit). Per
  * macro step k (t = k * h): the copy and step lines in the plan's order. OUT gets the recorded
  * values as raw little-endian doubles, steps + 1 rows of every out line's values; the same bits on
- * every platform, without any text formatting. Exit status 0, or 1 with a message on stderr naming
- * the call, the FMU and the step on any status other than OK or Warning.
+ * every platform, without any text formatting. Every plan runs, each announced on stderr as
+ * "plan <index>"; the FMUs' log messages of status Warning and above go to stderr too. Exit status 0,
+ * or 1 when a plan failed: a message on stderr names the call, the FMU and the step of any status
+ * other than OK or Warning, and that plan stops there.
  *
  * A reload unloads the library while the instance made from it exists (dlclose or FreeLibrary), loads
  * it again and keeps using the instance made before (the Ecos command line does this between two
@@ -417,8 +419,11 @@ int main(int argc, char **argv)
         fprintf(stderr, "usage: c_host_native [--x87 53|64] PLAN OUT [PLAN OUT ...]\n");
         return 2;
     }
-    for (int i = first; i < argc; i += 2)
+    int status = 0;
+    for (int i = first; i < argc; i += 2) { /* every plan, even after one that failed */
+        fprintf(stderr, "plan %d\n", (i - first) / 2);
         if (run(argv[i], argv[i + 1]))
-            return 1;
-    return 0;
+            status = 1;
+    }
+    return status;
 }

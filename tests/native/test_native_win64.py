@@ -257,3 +257,41 @@ def test_win64_instance_survives_the_host_unloading_and_reloading_the_dll(native
         assert proc.returncode == 0, proc.stderr[-2000:]
         rows[reload] = plan.read(out)
     assert compare(plan.columns, rows[()], rows[("plant",)])[0] is None
+
+
+REFUSALS = [  # (system, component, parameter, a value whose shortest repr is long or extreme)
+    ("heading", "plant", "c3", -0.30000000000000004),
+    ("heading", "controller", "tau", -5e-324),
+    ("heading", "actuator", "delta_max", 1.5707963267948968),
+    ("climb", "plant", "D", -123456789012345.6),
+    ("climb", "guidance", "sample_period", -1.7976931348623157e308),
+]
+
+
+def test_win64_parameter_refusals_say_the_same_as_linux64(native_dir, hosts, tmp_path):
+    """A refused parameter: the same status and the same message, number for number (the messages
+    write a number as Python's repr), on Windows as on Linux, FMI 2.0 and 3.0."""
+    from auvcosim.build import systems
+
+    args = {"linux": [], "win": []}
+    for i, (system, comp, name, value) in enumerate(REFUSALS):
+        spec = systems()[system]
+        canonical = spec.parameter_sets[spec.default_variant]
+        values = {} if system == "heading" else {c: dict(v) for c, v in canonical.items()}
+        values.setdefault(comp, {})[name] = value
+        for fmi in (2, 3):
+            for platform, key in (("linux64", "linux"), ("win64", "win")):
+                plan = system_plan(native_dir, system, fmi, platform, tmp_path / "unz", steps=2, parameters=values)
+                path = tmp_path / f"{i}-{fmi}-{key}.plan"
+                path.write_text(plan.text)
+                args[key] += [str(path), str(tmp_path / f"{i}-{fmi}-{key}.bin")]
+    linux = subprocess.run([str(hosts["linux"]), *args["linux"]], capture_output=True, text=True, timeout=300)
+    win = subprocess.run([wine(), str(hosts["win"]), *args["win"]], capture_output=True, text=True,
+                         env=_wine_env(hosts["prefix"]), timeout=300)  # fmt: skip
+    assert linux.returncode == win.returncode == 1
+    said = {k: p.stderr.replace("\r", "").splitlines() for k, p in (("linux", linux), ("win", win))}
+    assert said["win"] == said["linux"]
+    refusals = [line for line in said["linux"] if "parameter error" in line]
+    assert len(refusals) == 2 * len(REFUSALS), said["linux"]
+    for (_, comp, name, value), line in zip([r for r in REFUSALS for _ in (2, 3)], refusals):
+        assert f"{comp}: parameter error: " in line and f" {name} = {value!r} " in line, line
