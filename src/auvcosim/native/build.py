@@ -46,7 +46,7 @@ HERE = Path(__file__).resolve().parent
 LAYER = HERE / "fmi"
 ZIP_DATE = (1980, 1, 1, 0, 0, 0)
 SUFFIX = "Native"
-RESOURCE_FILE = "auvcosim-native.txt"  # fmi/resources.h NB_RESOURCE_FILE
+RESOURCE_FILE = "auvcosim-native.txt"  # NB_RESOURCE_FILE of fmu_table.c (fmi/resources.h)
 
 #: pythonfmu FMU (model identifier) -> (backend, the model sources it needs, its FMU script)
 NATIVE_FMUS = {
@@ -252,6 +252,10 @@ def table_source(
         "const nb_table_entry NB_TABLE[] = {\n" + "\n".join(rows) + "\n};\n"
         f"const char *const NB_LOG_CATEGORIES[] = {{{cats}NULL}};\n"
         f"const nb_backend *const NB_BACKEND = &nb_backend_{backend};\n"
+        "const nb_ops *const NB_OPS = &nb_native_ops;\n"
+        f"const char NB_RESOURCE_FILE[] = {_c_string(RESOURCE_FILE)};\n"
+        f"const char NB_RESOURCE_ID[] = {_c_string(identity)};\n"
+        "const int NB_STATE_CHECK = 1;\n"
         f"const unsigned NB3_NVR = {len(fmi3_rows)};\n"
         "const nb_fmi3_var NB3_VARS[] = {" + (", ".join(f"{{{a}, {b}}}" for a, b in fmi3_rows) or "{0, 0}") + "};\n"
     )

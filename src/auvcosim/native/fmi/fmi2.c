@@ -1,7 +1,9 @@
 /*
- * FMI 2.0 Co-Simulation entry points of a native FMU: the host's calls, checked (checks.c,
- * resources.c), on the instance of instance.c found through the registry of live handles
- * (registry.c). Standard C; the only library functions used are the C library's and libm's.
+ * FMI 2.0 Co-Simulation entry points of every FMU of this project: the host's calls, checked
+ * (checks.c, resources.c), on the instance of instance.c found through the registry of live handles
+ * (registry.c), served by the FMU's backend (ops.h: the native C model, or the Python slave object
+ * of a pythonfmu FMU). Standard C; the only library functions used are the C library's and libm's
+ * (and, in a Python FMU, the dynamic loader's: python_api.c).
  */
 #ifdef _WIN32
 #define __USE_MINGW_ANSI_STDIO 1
@@ -116,7 +118,6 @@ NB_EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuTyp
                                         fmi2Boolean visible, fmi2Boolean loggingOn)
 {
     char why[700];
-    (void)visible;
     if (!functions || !functions->logger) {
         early(NULL, instanceName, "fmi2Instantiate refused: %s",
               functions ? "the callback functions have no logger (NULL)" : "the callback functions are NULL");
@@ -145,15 +146,15 @@ NB_EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuTyp
               "resources folder (a file URI or a path)", NB_MODEL_IDENTIFIER);
         return NULL;
     }
-    if (nb_check_resources(fmuResourceLocation, why, sizeof why) != 0) {
+    char *folder = NULL;
+    if (nb_check_resources(fmuResourceLocation, why, sizeof why, &folder) != 0) {
         early(functions, instanceName, "fmi2Instantiate refused: resource location '%.400s': %s", fmuResourceLocation,
               why);
         return NULL;
     }
     nb_instance *inst = nb_create(instanceName, 2);
-    void *handle = inst ? nb_registry_add(inst) : NULL;
-    if (!handle) {
-        nb_destroy(inst);
+    if (!inst) {
+        free(folder);
         early(functions, instanceName, "fmi2Instantiate failed: out of memory");
         return NULL;
     }
@@ -161,6 +162,14 @@ NB_EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuTyp
     inst->host_logger = (void (*)(void))functions->logger;
     inst->host_env = functions->componentEnvironment;
     inst->logging_on = loggingOn ? 1 : 0;
+    int rc = inst->ops->instantiate(inst, folder, visible ? 1 : 0, why, sizeof why);
+    free(folder);
+    void *handle = rc == NB_OK ? nb_registry_add(inst) : NULL;
+    if (!handle) {
+        nb_release(inst);
+        early(functions, instanceName, "fmi2Instantiate failed: %s", rc == NB_OK ? "out of memory" : why);
+        return NULL;
+    }
     return (fmi2Component)handle;
 }
 
@@ -174,7 +183,15 @@ NB_EXPORT void fmi2FreeInstance(fmi2Component c)
                 NB_MODEL_IDENTIFIER);
         return;
     }
-    nb_destroy(inst);
+    nb_release(inst);
+}
+
+/* a backend's status as the call's: NB_FATAL makes the instance unusable */
+static fmi2Status result(nb_instance *inst, int s)
+{
+    if (s == NB_FATAL)
+        inst->phase = NB_FATAL_PHASE;
+    return (fmi2Status)s;
 }
 
 static int known_category(const char *cat)
@@ -213,12 +230,12 @@ NB_EXPORT fmi2Status fmi2SetupExperiment(fmi2Component c, fmi2Boolean toleranceD
                                          fmi2Real startTime, fmi2Boolean stopTimeDefined, fmi2Real stopTime)
 {
     ENTER("fmi2SetupExperiment");
-    (void)toleranceDefined, (void)tolerance, (void)stopTimeDefined, (void)stopTime;
     if (!nb_require_phase(inst, "fmi2SetupExperiment", NB_P(NB_INSTANTIATED), "instantiated (before initialization)"))
         return fmi2Error;
-    inst->t0 = startTime;
-    inst->last_successful_time = startTime;
-    return fmi2OK;
+    int s = inst->ops->setup(inst, startTime, stopTimeDefined ? 1 : 0, stopTime, toleranceDefined ? 1 : 0, tolerance);
+    if (s <= NB_WARNING)
+        inst->last_successful_time = startTime;
+    return result(inst, s);
 }
 
 NB_EXPORT fmi2Status fmi2EnterInitializationMode(fmi2Component c)
@@ -226,8 +243,10 @@ NB_EXPORT fmi2Status fmi2EnterInitializationMode(fmi2Component c)
     ENTER("fmi2EnterInitializationMode");
     if (!nb_require_phase(inst, "fmi2EnterInitializationMode", NB_P(NB_INSTANTIATED), "instantiated"))
         return fmi2Error;
-    inst->phase = NB_INIT_MODE;
-    return fmi2OK;
+    int s = inst->ops->enter_init(inst);
+    if (s <= NB_WARNING)
+        inst->phase = NB_INIT_MODE;
+    return result(inst, s);
 }
 
 NB_EXPORT fmi2Status fmi2ExitInitializationMode(fmi2Component c)
@@ -237,10 +256,11 @@ NB_EXPORT fmi2Status fmi2ExitInitializationMode(fmi2Component c)
                           "in initialization mode (after fmi2EnterInitializationMode)"))
         return fmi2Error;
     /* a refused parameter: fmi2Error, and the instance in step mode answers every doStep with
-     * fmi2Discard and the message, as the pythonfmu FMU does */
-    nb_status s = nb_exit_initialization(inst);
-    inst->phase = NB_STEP_MODE;
-    return (fmi2Status)s;
+     * fmi2Discard and the message */
+    int s = inst->ops->exit_init(inst);
+    if (s != NB_FATAL)
+        inst->phase = NB_STEP_MODE;
+    return result(inst, s);
 }
 
 NB_EXPORT fmi2Status fmi2Terminate(fmi2Component c)
@@ -249,20 +269,27 @@ NB_EXPORT fmi2Status fmi2Terminate(fmi2Component c)
     if (!nb_require_phase(inst, "fmi2Terminate", NB_P(NB_INIT_MODE) | NB_P(NB_STEP_MODE),
                           "in initialization or step mode"))
         return fmi2Error;
-    inst->phase = NB_TERMINATED;
-    return fmi2OK;
+    int s = inst->ops->terminate(inst);
+    if (s <= NB_WARNING)
+        inst->phase = NB_TERMINATED;
+    return result(inst, s);
 }
 
 NB_EXPORT fmi2Status fmi2Reset(fmi2Component c)
 {
     ENTER("fmi2Reset");
-    nb_restart(inst);
-    return fmi2OK;
+    int s = inst->ops->reset(inst);
+    if (s <= NB_WARNING) {
+        inst->phase = NB_INSTANTIATED;
+        inst->last_successful_time = 0.0;
+        inst->wants_to_terminate = 0;
+    }
+    return result(inst, s);
 }
 
 /* ---------------------------------------------------------------- get / set */
 
-#define GETTER(FN, CTYPE, TYPE, READ)                                                                              \
+#define GETTER(FN, CTYPE, TYPE)                                                                                    \
     NB_EXPORT fmi2Status FN(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, CTYPE value[])             \
     {                                                                                                              \
         ENTER(#FN);                                                                                                \
@@ -270,66 +297,36 @@ NB_EXPORT fmi2Status fmi2Reset(fmi2Component c)
             return fmi2OK;                                                                                         \
         if (!nb_check_refs(inst, #FN, vr, nvr, value, TYPE, 0))                                                    \
             return fmi2Error;                                                                                      \
-        if (nb_refresh_for(inst, vr, nvr, #FN) != NB_OK) {                                                         \
-            for (size_t i = 0; i < nvr; i++)                                                                       \
-                value[i] = 0;                                                                                      \
-            return fmi2Error;                                                                                      \
-        }                                                                                                          \
-        for (size_t i = 0; i < nvr; i++)                                                                           \
-            value[i] = READ;                                                                                       \
-        return fmi2OK;                                                                                             \
+        return result(inst, inst->ops->get(inst, #FN, TYPE, vr, nvr, vr, nvr, value));                            \
     }
 
-GETTER(fmi2GetReal, fmi2Real, NB_REAL, inst->r[vr[i]])
-GETTER(fmi2GetInteger, fmi2Integer, NB_INTEGER, inst->iv[vr[i]])
-GETTER(fmi2GetBoolean, fmi2Boolean, NB_BOOLEAN, inst->iv[vr[i]] ? fmi2True : fmi2False)
+#define SETTER(FN, CTYPE, TYPE)                                                                                    \
+    NB_EXPORT fmi2Status FN(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const CTYPE value[])       \
+    {                                                                                                              \
+        ENTER(#FN);                                                                                                \
+        if (nvr == 0)                                                                                              \
+            return fmi2OK;                                                                                         \
+        if (!nb_check_refs(inst, #FN, vr, nvr, value, TYPE, 1))                                                    \
+            return fmi2Error;                                                                                      \
+        return result(inst, inst->ops->set(inst, #FN, TYPE, vr, nvr, vr, nvr, value));                            \
+    }
 
+/* fmi2Integer and fmi2Boolean are int, as the backends' Integer and Boolean values */
+GETTER(fmi2GetReal, fmi2Real, NB_REAL)
+GETTER(fmi2GetInteger, fmi2Integer, NB_INTEGER)
+GETTER(fmi2GetBoolean, fmi2Boolean, NB_BOOLEAN)
+SETTER(fmi2SetReal, fmi2Real, NB_REAL)
+SETTER(fmi2SetInteger, fmi2Integer, NB_INTEGER)
+SETTER(fmi2SetBoolean, fmi2Boolean, NB_BOOLEAN)
+
+/* no FMU of this project has a String variable: every reference is refused with its reason */
 NB_EXPORT fmi2Status fmi2GetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, fmi2String value[])
 {
     ENTER("fmi2GetString");
     if (nvr == 0)
         return fmi2OK;
-    nb_check_refs(inst, "fmi2GetString", vr, nvr, value, NB_STRING, 0); /* no String variable: always refused */
+    nb_check_refs(inst, "fmi2GetString", vr, nvr, value, NB_STRING, 0);
     return fmi2Error;
-}
-
-NB_EXPORT fmi2Status fmi2SetReal(fmi2Component c, const fmi2ValueReference vr[], size_t nvr, const fmi2Real value[])
-{
-    ENTER("fmi2SetReal");
-    if (nvr == 0)
-        return fmi2OK;
-    if (!nb_check_refs(inst, "fmi2SetReal", vr, nvr, value, NB_REAL, 1))
-        return fmi2Error;
-    nb_write_reals(inst, vr, nvr, value);
-    return fmi2OK;
-}
-
-NB_EXPORT fmi2Status fmi2SetInteger(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                                    const fmi2Integer value[])
-{
-    ENTER("fmi2SetInteger");
-    if (nvr == 0)
-        return fmi2OK;
-    if (!nb_check_refs(inst, "fmi2SetInteger", vr, nvr, value, NB_INTEGER, 1))
-        return fmi2Error;
-    nb_write_ints(inst, vr, nvr, value);
-    return fmi2OK;
-}
-
-NB_EXPORT fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
-                                    const fmi2Boolean value[])
-{
-    ENTER("fmi2SetBoolean");
-    if (nvr == 0)
-        return fmi2OK;
-    if (!nb_check_refs(inst, "fmi2SetBoolean", vr, nvr, value, NB_BOOLEAN, 1))
-        return fmi2Error;
-    /* fmi2Boolean: any non-zero value is true (stored as 1, as Python's bool() does) */
-    for (size_t i = 0; i < nvr; i++) {
-        int one = value[i] != 0;
-        nb_write_ints(inst, &vr[i], 1, &one);
-    }
-    return fmi2OK;
 }
 
 NB_EXPORT fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[], size_t nvr,
@@ -338,6 +335,12 @@ NB_EXPORT fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference vr[
     ENTER("fmi2SetString");
     if (nvr == 0)
         return fmi2OK;
+    for (size_t i = 0; value && vr && i < nvr; i++)
+        if (!value[i]) {
+            nb_layer_report(inst, NB_ERROR, "fmi2SetString refused: value %zu (value reference %u) is a NULL string; "
+                            "nothing was set", i, vr[i]);
+            return fmi2Error;
+        }
     nb_check_refs(inst, "fmi2SetString", vr, nvr, value, NB_STRING, 1);
     return fmi2Error;
 }
@@ -354,14 +357,14 @@ NB_EXPORT fmi2Status fmi2DoStep(fmi2Component c, fmi2Real currentCommunicationPo
                         "(fmi2ExitInitializationMode) and not terminated", nb_phase_name[inst->phase]);
         return fmi2Error;
     }
-    nb_status s = nb_do_step(inst, currentCommunicationPoint, communicationStepSize);
+    int s = inst->ops->do_step(inst, currentCommunicationPoint, communicationStepSize);
     if (s <= NB_WARNING) {
         inst->last_successful_time = currentCommunicationPoint + communicationStepSize;
-    } else {
+    } else if (s == NB_DISCARD) {
         inst->last_successful_time = currentCommunicationPoint;
         inst->wants_to_terminate = 1;
     }
-    return (fmi2Status)s;
+    return result(inst, s);
 }
 
 NB_EXPORT fmi2Status fmi2CancelStep(fmi2Component c)
@@ -462,39 +465,50 @@ static long find_state(const nb_instance *inst, const void *s)
     return -1;
 }
 
-/* store fresh bytes as the state *state (in place when *state is one of ours); takes `bytes` */
-static fmi2Status keep_state(nb_instance *inst, const char *fn, unsigned char *bytes, size_t size,
-                             fmi2FMUstate *state)
+/* a new, empty state in the instance's list, or NULL (reported) */
+static nb_saved *new_state(nb_instance *inst, const char *fn)
 {
-    long old = *state ? find_state(inst, *state) : -1;
-    if (old >= 0) {
-        free(inst->states[old]->bytes);
-        inst->states[old]->bytes = bytes;
-        inst->states[old]->size = size;
-        return fmi2OK;
-    }
     if (inst->nstates == inst->cap_states) {
         size_t cap = inst->cap_states ? 2 * inst->cap_states : 8;
         nb_saved **n = (nb_saved **)realloc(inst->states, cap * sizeof *n);
         if (!n) {
-            free(bytes);
             nb_layer_report(inst, NB_ERROR, "%s failed: out of memory", fn);
-            return fmi2Error;
+            return NULL;
         }
         inst->states = n;
         inst->cap_states = cap;
     }
-    nb_saved *saved = (nb_saved *)malloc(sizeof *saved);
+    nb_saved *saved = (nb_saved *)calloc(1, sizeof *saved);
     if (!saved) {
-        free(bytes);
         nb_layer_report(inst, NB_ERROR, "%s failed: out of memory", fn);
-        return fmi2Error;
+        return NULL;
     }
-    saved->bytes = bytes;
-    saved->size = size;
     inst->states[inst->nstates++] = saved;
-    *state = (fmi2FMUstate)saved;
-    return fmi2OK;
+    return saved;
+}
+
+static void drop_state(nb_instance *inst, long i)
+{
+    inst->ops->state_free(inst, inst->states[i]);
+    free(inst->states[i]);
+    inst->states[i] = inst->states[--inst->nstates];
+}
+
+/* fill *state (in place when it is one of ours, else a new state) with fill(...); the status */
+static int fill_state(nb_instance *inst, const char *fn, fmi2FMUstate *state, const unsigned char *bytes, size_t size)
+{
+    long old = *state ? find_state(inst, *state) : -1;
+    nb_saved *target = old >= 0 ? inst->states[old] : new_state(inst, fn);
+    if (!target)
+        return NB_ERROR;
+    int s = bytes ? inst->ops->state_from_bytes(inst, fn, bytes, size, target) : inst->ops->state_get(inst, fn, target);
+    if (s > NB_WARNING && old < 0) {
+        drop_state(inst, (long)inst->nstates - 1);
+        return s;
+    }
+    if (s <= NB_WARNING)
+        *state = (fmi2FMUstate)target;
+    return s;
 }
 
 static int known_state(nb_instance *inst, const char *fn, fmi2FMUstate s, long *index)
@@ -522,27 +536,16 @@ NB_EXPORT fmi2Status fmi2GetFMUstate(fmi2Component c, fmi2FMUstate *state)
                         "instance (initialize it to NULL for a new state)");
         return fmi2Error;
     }
-    unsigned char *bytes;
-    size_t size;
-    if (nb_state_save(inst, &bytes, &size) != 0) {
-        nb_layer_report(inst, NB_ERROR, "fmi2GetFMUstate failed: out of memory");
-        return fmi2Error;
-    }
-    return keep_state(inst, "fmi2GetFMUstate", bytes, size, state);
+    return result(inst, fill_state(inst, "fmi2GetFMUstate", state, NULL, 0));
 }
 
 NB_EXPORT fmi2Status fmi2SetFMUstate(fmi2Component c, fmi2FMUstate state)
 {
     ENTER("fmi2SetFMUstate");
     long i;
-    char why[NB_MSG];
     if (!known_state(inst, "fmi2SetFMUstate", state, &i))
         return fmi2Error;
-    if (nb_state_load(inst, inst->states[i]->bytes, inst->states[i]->size, why, sizeof why) != 0) {
-        nb_model_report(inst, NB_ERROR, "fmi2SetFMUstate refused, the instance is unchanged: %s", why);
-        return fmi2Error;
-    }
-    return fmi2OK;
+    return result(inst, inst->ops->state_set(inst, "fmi2SetFMUstate", inst->states[i]));
 }
 
 NB_EXPORT fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state)
@@ -560,9 +563,7 @@ NB_EXPORT fmi2Status fmi2FreeFMUstate(fmi2Component c, fmi2FMUstate *state)
                         "(freed twice?)");
         return fmi2Error;
     }
-    free(inst->states[i]->bytes);
-    free(inst->states[i]);
-    inst->states[i] = inst->states[--inst->nstates];
+    drop_state(inst, i);
     *state = NULL;
     return fmi2OK;
 }
@@ -577,8 +578,12 @@ NB_EXPORT fmi2Status fmi2SerializedFMUstateSize(fmi2Component c, fmi2FMUstate st
         nb_layer_report(inst, NB_ERROR, "fmi2SerializedFMUstateSize refused: the size pointer is NULL");
         return fmi2Error;
     }
-    *size = inst->states[i]->size;
-    return fmi2OK;
+    unsigned char *bytes;
+    int owned;
+    int s = inst->ops->state_bytes(inst, "fmi2SerializedFMUstateSize", inst->states[i], &bytes, size, &owned);
+    if (s <= NB_WARNING && owned)
+        free(bytes);
+    return result(inst, s);
 }
 
 NB_EXPORT fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, fmi2Byte serializedState[],
@@ -592,14 +597,22 @@ NB_EXPORT fmi2Status fmi2SerializeFMUstate(fmi2Component c, fmi2FMUstate state, 
         nb_layer_report(inst, NB_ERROR, "fmi2SerializeFMUstate refused: the byte array is NULL");
         return fmi2Error;
     }
-    size_t need = inst->states[i]->size;
+    unsigned char *bytes;
+    size_t need;
+    int owned;
+    int s = inst->ops->state_bytes(inst, "fmi2SerializeFMUstate", inst->states[i], &bytes, &need, &owned);
+    if (s > NB_WARNING)
+        return result(inst, s);
     if (size < need) {
         nb_layer_report(inst, NB_ERROR, "fmi2SerializeFMUstate refused: the array has %zu bytes, the state needs %zu "
                         "(fmi2SerializedFMUstateSize)", size, need);
-        return fmi2Error;
+        s = NB_ERROR;
+    } else {
+        memcpy(serializedState, bytes, need);
     }
-    memcpy(serializedState, inst->states[i]->bytes, need);
-    return fmi2OK;
+    if (owned)
+        free(bytes);
+    return result(inst, s);
 }
 
 NB_EXPORT fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte serializedState[], size_t size,
@@ -620,15 +633,10 @@ NB_EXPORT fmi2Status fmi2DeSerializeFMUstate(fmi2Component c, const fmi2Byte ser
                         "this instance (initialize it to NULL for a new state)");
         return fmi2Error;
     }
-    if (nb_state_format_problem((const unsigned char *)serializedState, size, why, sizeof why)) {
+    if (NB_STATE_CHECK && nb_state_format_problem((const unsigned char *)serializedState, size, why, sizeof why)) {
         nb_layer_report(inst, NB_ERROR, "fmi2DeSerializeFMUstate refused: %s; the instance is unchanged", why);
         return fmi2Error;
     }
-    unsigned char *copy = (unsigned char *)malloc(size);
-    if (!copy) {
-        nb_layer_report(inst, NB_ERROR, "fmi2DeSerializeFMUstate failed: out of memory");
-        return fmi2Error;
-    }
-    memcpy(copy, serializedState, size);
-    return keep_state(inst, "fmi2DeSerializeFMUstate", copy, size, state);
+    return result(inst, fill_state(inst, "fmi2DeSerializeFMUstate", state, (const unsigned char *)serializedState,
+                                   size));
 }

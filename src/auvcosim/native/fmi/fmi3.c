@@ -1,6 +1,6 @@
 /*
- * FMI 3.0 Co-Simulation entry points of a native FMU, over the same instance, checks, state format
- * and registry as fmi2.c. Value references are FMI 3.0's (fmu_table.c NB3_VARS: an array such as
+ * FMI 3.0 Co-Simulation entry points of every FMU of this project, over the same instance, checks,
+ * state format, registry and backends (ops.h) as fmi2.c. Value references are FMI 3.0's (fmu_table.c NB3_VARS: an array such as
  * the actuator's fin[4] is one value reference for several of the backend's scalars; the
  * independent variable time is read only). Model Exchange, Scheduled Execution, event mode,
  * clocks and the types the FMU has no variable of are refused with fmi3Error and a message.
@@ -88,7 +88,7 @@ NB_EXPORT fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3
                                                    fmi3IntermediateUpdateCallback intermediateUpdate)
 {
     char why[700];
-    (void)visible, (void)earlyReturnAllowed, (void)requiredIntermediateVariables;
+    (void)earlyReturnAllowed, (void)requiredIntermediateVariables;
     (void)nRequiredIntermediateVariables, (void)intermediateUpdate;
     if (!instanceName || !*instanceName) {
         early(logMessage, instanceEnvironment, "fmi3InstantiateCoSimulation refused: the instance name is %s%s",
@@ -111,15 +111,15 @@ NB_EXPORT fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3
               "needs its resources folder%s", NB_MODEL_IDENTIFIER, "");
         return NULL;
     }
-    if (nb_check_resources(resourcePath, why, sizeof why) != 0) {
+    char *folder = NULL;
+    if (nb_check_resources(resourcePath, why, sizeof why, &folder) != 0) {
         early(logMessage, instanceEnvironment, "fmi3InstantiateCoSimulation refused: resource path '%.400s': %s",
               resourcePath, why);
         return NULL;
     }
     nb_instance *inst = nb_create(instanceName, 3);
-    void *handle = inst ? nb_registry_add(inst) : NULL;
-    if (!handle) {
-        nb_destroy(inst);
+    if (!inst) {
+        free(folder);
         early(logMessage, instanceEnvironment, "fmi3InstantiateCoSimulation failed: out of memory%s%s", "", "");
         return NULL;
     }
@@ -127,6 +127,15 @@ NB_EXPORT fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3
     inst->host_logger = (void (*)(void))logMessage;
     inst->host_env = instanceEnvironment;
     inst->logging_on = loggingOn ? 1 : 0;
+    int rc = inst->ops->instantiate(inst, folder, visible ? 1 : 0, why, sizeof why);
+    free(folder);
+    void *handle = rc == NB_OK ? nb_registry_add(inst) : NULL;
+    if (!handle) {
+        nb_release(inst);
+        early(logMessage, instanceEnvironment, "fmi3InstantiateCoSimulation failed: %s%s",
+              rc == NB_OK ? "out of memory" : why, "");
+        return NULL;
+    }
     return (fmi3Instance)handle;
 }
 
@@ -165,7 +174,15 @@ NB_EXPORT void fmi3FreeInstance(fmi3Instance c)
                 NB_MODEL_IDENTIFIER);
         return;
     }
-    nb_destroy(inst);
+    nb_release(inst);
+}
+
+/* a backend's status as the call's: NB_FATAL makes the instance unusable */
+static fmi3Status result(nb_instance *inst, int s)
+{
+    if (s == NB_FATAL)
+        inst->phase = NB_FATAL_PHASE;
+    return (fmi3Status)s;
 }
 
 static int known_category(const char *cat)
@@ -204,13 +221,16 @@ NB_EXPORT fmi3Status fmi3EnterInitializationMode(fmi3Instance c, fmi3Boolean tol
                                                  fmi3Float64 stopTime)
 {
     ENTER("fmi3EnterInitializationMode");
-    (void)toleranceDefined, (void)tolerance, (void)stopTimeDefined, (void)stopTime;
     if (!nb_require_phase(inst, "fmi3EnterInitializationMode", NB_P(NB_INSTANTIATED), "instantiated"))
         return fmi3Error;
-    inst->t0 = startTime;
-    inst->last_successful_time = startTime;
-    inst->phase = NB_INIT_MODE;
-    return fmi3OK;
+    int s = inst->ops->setup(inst, startTime, stopTimeDefined ? 1 : 0, stopTime, toleranceDefined ? 1 : 0, tolerance);
+    if (s <= NB_WARNING)
+        s = inst->ops->enter_init(inst);
+    if (s <= NB_WARNING) {
+        inst->last_successful_time = startTime;
+        inst->phase = NB_INIT_MODE;
+    }
+    return result(inst, s);
 }
 
 NB_EXPORT fmi3Status fmi3ExitInitializationMode(fmi3Instance c)
@@ -219,9 +239,10 @@ NB_EXPORT fmi3Status fmi3ExitInitializationMode(fmi3Instance c)
     if (!nb_require_phase(inst, "fmi3ExitInitializationMode", NB_P(NB_INIT_MODE),
                           "in initialization mode (after fmi3EnterInitializationMode)"))
         return fmi3Error;
-    nb_status s = nb_exit_initialization(inst);
-    inst->phase = NB_STEP_MODE;
-    return (fmi3Status)s;
+    int s = inst->ops->exit_init(inst);
+    if (s != NB_FATAL)
+        inst->phase = NB_STEP_MODE;
+    return result(inst, s);
 }
 
 NB_EXPORT fmi3Status fmi3EnterStepMode(fmi3Instance c)
@@ -238,20 +259,26 @@ NB_EXPORT fmi3Status fmi3Terminate(fmi3Instance c)
     if (!nb_require_phase(inst, "fmi3Terminate", NB_P(NB_INIT_MODE) | NB_P(NB_STEP_MODE),
                           "in initialization or step mode"))
         return fmi3Error;
-    inst->phase = NB_TERMINATED;
-    return fmi3OK;
+    int s = inst->ops->terminate(inst);
+    if (s <= NB_WARNING)
+        inst->phase = NB_TERMINATED;
+    return result(inst, s);
 }
 
 NB_EXPORT fmi3Status fmi3Reset(fmi3Instance c)
 {
     ENTER("fmi3Reset");
-    nb_restart(inst);
-    return fmi3OK;
+    int s = inst->ops->reset(inst);
+    if (s <= NB_WARNING) {
+        inst->phase = NB_INSTANTIATED;
+        inst->last_successful_time = 0.0;
+        inst->wants_to_terminate = 0;
+    }
+    return result(inst, s);
 }
 
 /* ---------------------------------------------------------------- get / set */
 
-#define NB_TIME_SLOT 0xFFFFFFFFu
 
 /* The backend indices of the FMI 3.0 references (NB_TIME_SLOT for time) into *out (malloc'd when
  * more than `cap`); 1, or 0 after a message naming the first bad reference or a wrong nValues. */
@@ -323,9 +350,7 @@ static int expand(nb_instance *inst, const char *fn, const fmi3ValueReference vr
     return 1;
 }
 
-/* the model time: the last communication point reached */
-static double model_time(const nb_instance *inst) { return inst->last_successful_time; }
-
+/* the values of an FMI 3.0 call as the backends take them (double; int for Int32 and Boolean) */
 static fmi3Status get_values(fmi3Instance c, const char *fn, const fmi3ValueReference vr[], size_t nvr, void *values,
                              size_t nValues, int type)
 {
@@ -335,25 +360,29 @@ static fmi3Status get_values(fmi3Instance c, const char *fn, const fmi3ValueRefe
         return fmi3OK;
     if (!expand(inst, fn, vr, nvr, values, nValues, type, 0, buf, 64, &idx))
         return fmi3Error;
-    /* refresh the output groups of every backend index (time is no output) */
-    size_t m = 0;
-    for (size_t i = 0; i < nValues; i++)
-        if (idx[i] != NB_TIME_SLOT)
-            idx[m++] = idx[i];
-    fmi3Status s = nb_refresh_for(inst, idx, m, fn) == NB_OK ? fmi3OK : fmi3Error;
-    expand(inst, fn, vr, nvr, values, nValues, type, 0, idx, nValues, &idx); /* again, with time in place */
-    for (size_t i = 0; i < nValues; i++) {
-        unsigned j = idx[i];
-        if (type == NB_REAL)
-            ((fmi3Float64 *)values)[i] = s != fmi3OK ? 0.0 : j == NB_TIME_SLOT ? model_time(inst) : inst->r[j];
-        else if (type == NB_INTEGER)
-            ((fmi3Int32 *)values)[i] = s != fmi3OK ? 0 : inst->iv[j];
-        else
-            ((fmi3Boolean *)values)[i] = s != fmi3OK ? false : inst->iv[j] != 0;
+    int ibuf[64], *iv = ibuf;
+    int s = NB_OK;
+    if (type == NB_REAL) {
+        s = inst->ops->get(inst, fn, type, vr, nvr, idx, nValues, values);
+    } else if (nValues > 64 && !(iv = (int *)malloc(nValues * sizeof *iv))) {
+        nb_layer_report(inst, NB_ERROR, "%s failed: out of memory", fn);
+        s = NB_ERROR;
+        iv = ibuf;
+        memset(values, 0, nValues * (type == NB_INTEGER ? sizeof(fmi3Int32) : sizeof(fmi3Boolean)));
+    } else {
+        s = inst->ops->get(inst, fn, type, vr, nvr, idx, nValues, iv);
+        for (size_t i = 0; i < nValues; i++) {
+            if (type == NB_INTEGER)
+                ((fmi3Int32 *)values)[i] = (fmi3Int32)iv[i];
+            else
+                ((fmi3Boolean *)values)[i] = iv[i] != 0;
+        }
     }
+    if (iv != ibuf)
+        free(iv);
     if (idx != buf)
         free(idx);
-    return s;
+    return result(inst, s);
 }
 
 static fmi3Status set_values(fmi3Instance c, const char *fn, const fmi3ValueReference vr[], size_t nvr,
@@ -365,17 +394,24 @@ static fmi3Status set_values(fmi3Instance c, const char *fn, const fmi3ValueRefe
         return fmi3OK;
     if (!expand(inst, fn, vr, nvr, values, nValues, type, 1, buf, 64, &idx))
         return fmi3Error;
-    for (size_t i = 0; i < nValues; i++) {
-        if (type == NB_REAL) {
-            nb_write_reals(inst, &idx[i], 1, &((const fmi3Float64 *)values)[i]);
-        } else {
-            int v = type == NB_INTEGER ? (int)((const fmi3Int32 *)values)[i] : ((const fmi3Boolean *)values)[i] ? 1 : 0;
-            nb_write_ints(inst, &idx[i], 1, &v);
-        }
+    int ibuf[64], *iv = ibuf;
+    int s;
+    if (type == NB_REAL) {
+        s = inst->ops->set(inst, fn, type, vr, nvr, idx, nValues, values);
+    } else if (nValues > 64 && !(iv = (int *)malloc(nValues * sizeof *iv))) {
+        nb_layer_report(inst, NB_ERROR, "%s failed: out of memory", fn);
+        s = NB_ERROR;
+        iv = ibuf;
+    } else {
+        for (size_t i = 0; i < nValues; i++)
+            iv[i] = type == NB_INTEGER ? (int)((const fmi3Int32 *)values)[i] : ((const fmi3Boolean *)values)[i] ? 1 : 0;
+        s = inst->ops->set(inst, fn, type, vr, nvr, idx, nValues, iv);
     }
+    if (iv != ibuf)
+        free(iv);
     if (idx != buf)
         free(idx);
-    return fmi3OK;
+    return result(inst, s);
 }
 
 NB_EXPORT fmi3Status fmi3GetFloat64(fmi3Instance c, const fmi3ValueReference vr[], size_t nvr, fmi3Float64 values[],
@@ -485,18 +521,18 @@ NB_EXPORT fmi3Status fmi3DoStep(fmi3Instance c, fmi3Float64 currentCommunication
                         "(fmi3ExitInitializationMode) and not terminated", nb_phase_name[inst->phase]);
         return fmi3Error;
     }
-    nb_status s = nb_do_step(inst, currentCommunicationPoint, communicationStepSize);
+    int s = inst->ops->do_step(inst, currentCommunicationPoint, communicationStepSize);
     if (s <= NB_WARNING)
         inst->last_successful_time = currentCommunicationPoint + communicationStepSize;
     if (eventHandlingNeeded)
         *eventHandlingNeeded = false;
     if (terminateSimulation)
-        *terminateSimulation = s > NB_WARNING;
+        *terminateSimulation = s == NB_DISCARD;
     if (earlyReturn)
         *earlyReturn = false;
     if (lastSuccessfulTime)
         *lastSuccessfulTime = inst->last_successful_time;
-    return (fmi3Status)s;
+    return result(inst, s);
 }
 
 /* ---------------------------------------------------------------- FMU states */
@@ -509,37 +545,43 @@ static long find_state(const nb_instance *inst, const void *s)
     return -1;
 }
 
-static fmi3Status keep_state(nb_instance *inst, const char *fn, unsigned char *bytes, size_t size, fmi3FMUState *state)
+static void drop_state(nb_instance *inst, long i)
+{
+    inst->ops->state_free(inst, inst->states[i]);
+    free(inst->states[i]);
+    inst->states[i] = inst->states[--inst->nstates];
+}
+
+/* *state (in place when it is one of ours, else a new state) from the instance or from bytes */
+static int fill_state(nb_instance *inst, const char *fn, fmi3FMUState *state, const unsigned char *bytes, size_t size)
 {
     long old = *state ? find_state(inst, *state) : -1;
-    if (old >= 0) {
-        free(inst->states[old]->bytes);
-        inst->states[old]->bytes = bytes;
-        inst->states[old]->size = size;
-        return fmi3OK;
-    }
-    if (inst->nstates == inst->cap_states) {
-        size_t cap = inst->cap_states ? 2 * inst->cap_states : 8;
-        nb_saved **n = (nb_saved **)realloc(inst->states, cap * sizeof *n);
-        if (!n) {
-            free(bytes);
-            nb_layer_report(inst, NB_ERROR, "%s failed: out of memory", fn);
-            return fmi3Error;
+    nb_saved *target = old >= 0 ? inst->states[old] : NULL;
+    if (!target) {
+        if (inst->nstates == inst->cap_states) {
+            size_t cap = inst->cap_states ? 2 * inst->cap_states : 8;
+            nb_saved **n = (nb_saved **)realloc(inst->states, cap * sizeof *n);
+            if (!n) {
+                nb_layer_report(inst, NB_ERROR, "%s failed: out of memory", fn);
+                return NB_ERROR;
+            }
+            inst->states = n;
+            inst->cap_states = cap;
         }
-        inst->states = n;
-        inst->cap_states = cap;
+        if (!(target = (nb_saved *)calloc(1, sizeof *target))) {
+            nb_layer_report(inst, NB_ERROR, "%s failed: out of memory", fn);
+            return NB_ERROR;
+        }
+        inst->states[inst->nstates++] = target;
     }
-    nb_saved *saved = (nb_saved *)malloc(sizeof *saved);
-    if (!saved) {
-        free(bytes);
-        nb_layer_report(inst, NB_ERROR, "%s failed: out of memory", fn);
-        return fmi3Error;
+    int s = bytes ? inst->ops->state_from_bytes(inst, fn, bytes, size, target) : inst->ops->state_get(inst, fn, target);
+    if (s > NB_WARNING && old < 0) {
+        drop_state(inst, (long)inst->nstates - 1);
+        return s;
     }
-    saved->bytes = bytes;
-    saved->size = size;
-    inst->states[inst->nstates++] = saved;
-    *state = (fmi3FMUState)saved;
-    return fmi3OK;
+    if (s <= NB_WARNING)
+        *state = (fmi3FMUState)target;
+    return s;
 }
 
 static long known(nb_instance *inst, const char *fn, fmi3FMUState s)
@@ -554,32 +596,21 @@ static long known(nb_instance *inst, const char *fn, fmi3FMUState s)
 NB_EXPORT fmi3Status fmi3GetFMUState(fmi3Instance c, fmi3FMUState *state)
 {
     ENTER("fmi3GetFMUState");
-    unsigned char *bytes;
-    size_t size;
     if (!state || (*state && find_state(inst, *state) < 0)) {
         nb_layer_report(inst, NB_ERROR, "fmi3GetFMUState refused: %s", !state ? "the FMUState pointer is NULL"
                         : "*FMUState is neither NULL nor a state of this instance");
         return fmi3Error;
     }
-    if (nb_state_save(inst, &bytes, &size) != 0) {
-        nb_layer_report(inst, NB_ERROR, "fmi3GetFMUState failed: out of memory");
-        return fmi3Error;
-    }
-    return keep_state(inst, "fmi3GetFMUState", bytes, size, state);
+    return result(inst, fill_state(inst, "fmi3GetFMUState", state, NULL, 0));
 }
 
 NB_EXPORT fmi3Status fmi3SetFMUState(fmi3Instance c, fmi3FMUState state)
 {
     ENTER("fmi3SetFMUState");
-    char why[NB_MSG];
     long i = known(inst, "fmi3SetFMUState", state);
     if (i < 0)
         return fmi3Error;
-    if (nb_state_load(inst, inst->states[i]->bytes, inst->states[i]->size, why, sizeof why) != 0) {
-        nb_model_report(inst, NB_ERROR, "fmi3SetFMUState refused, the instance is unchanged: %s", why);
-        return fmi3Error;
-    }
-    return fmi3OK;
+    return result(inst, inst->ops->state_set(inst, "fmi3SetFMUState", inst->states[i]));
 }
 
 NB_EXPORT fmi3Status fmi3FreeFMUState(fmi3Instance c, fmi3FMUState *state)
@@ -590,9 +621,7 @@ NB_EXPORT fmi3Status fmi3FreeFMUState(fmi3Instance c, fmi3FMUState *state)
     long i = known(inst, "fmi3FreeFMUState", *state);
     if (i < 0)
         return fmi3Error;
-    free(inst->states[i]->bytes);
-    free(inst->states[i]);
-    inst->states[i] = inst->states[--inst->nstates];
+    drop_state(inst, i);
     *state = NULL;
     return fmi3OK;
 }
@@ -601,10 +630,18 @@ NB_EXPORT fmi3Status fmi3SerializedFMUStateSize(fmi3Instance c, fmi3FMUState sta
 {
     ENTER("fmi3SerializedFMUStateSize");
     long i = known(inst, "fmi3SerializedFMUStateSize", state);
-    if (i < 0 || !size)
+    if (i < 0)
         return fmi3Error;
-    *size = inst->states[i]->size;
-    return fmi3OK;
+    if (!size) {
+        nb_layer_report(inst, NB_ERROR, "fmi3SerializedFMUStateSize refused: the size pointer is NULL");
+        return fmi3Error;
+    }
+    unsigned char *bytes;
+    int owned;
+    int s = inst->ops->state_bytes(inst, "fmi3SerializedFMUStateSize", inst->states[i], &bytes, size, &owned);
+    if (s <= NB_WARNING && owned)
+        free(bytes);
+    return result(inst, s);
 }
 
 NB_EXPORT fmi3Status fmi3SerializeFMUState(fmi3Instance c, fmi3FMUState state, fmi3Byte serializedState[], size_t size)
@@ -613,13 +650,26 @@ NB_EXPORT fmi3Status fmi3SerializeFMUState(fmi3Instance c, fmi3FMUState state, f
     long i = known(inst, "fmi3SerializeFMUState", state);
     if (i < 0)
         return fmi3Error;
-    if (!serializedState || size < inst->states[i]->size) {
-        nb_layer_report(inst, NB_ERROR, "fmi3SerializeFMUState refused: the array %s", !serializedState
-                        ? "is NULL" : "is smaller than fmi3SerializedFMUStateSize");
+    if (!serializedState) {
+        nb_layer_report(inst, NB_ERROR, "fmi3SerializeFMUState refused: the array is NULL");
         return fmi3Error;
     }
-    memcpy(serializedState, inst->states[i]->bytes, inst->states[i]->size);
-    return fmi3OK;
+    unsigned char *bytes;
+    size_t need;
+    int owned;
+    int s = inst->ops->state_bytes(inst, "fmi3SerializeFMUState", inst->states[i], &bytes, &need, &owned);
+    if (s > NB_WARNING)
+        return result(inst, s);
+    if (size < need) {
+        nb_layer_report(inst, NB_ERROR, "fmi3SerializeFMUState refused: the array is smaller than "
+                        "fmi3SerializedFMUStateSize (%zu bytes, %zu needed)", size, need);
+        s = NB_ERROR;
+    } else {
+        memcpy(serializedState, bytes, need);
+    }
+    if (owned)
+        free(bytes);
+    return result(inst, s);
 }
 
 NB_EXPORT fmi3Status fmi3DeserializeFMUState(fmi3Instance c, const fmi3Byte serializedState[], size_t size,
@@ -633,15 +683,9 @@ NB_EXPORT fmi3Status fmi3DeserializeFMUState(fmi3Instance c, const fmi3Byte seri
                                            : "*FMUState is neither NULL nor a state of this instance");
         return fmi3Error;
     }
-    if (nb_state_format_problem(serializedState, size, why, sizeof why)) {
+    if (NB_STATE_CHECK && nb_state_format_problem(serializedState, size, why, sizeof why)) {
         nb_layer_report(inst, NB_ERROR, "fmi3DeserializeFMUState refused: %s; the instance is unchanged", why);
         return fmi3Error;
     }
-    unsigned char *copy = (unsigned char *)malloc(size ? size : 1);
-    if (!copy) {
-        nb_layer_report(inst, NB_ERROR, "fmi3DeserializeFMUState failed: out of memory");
-        return fmi3Error;
-    }
-    memcpy(copy, serializedState, size);
-    return keep_state(inst, "fmi3DeserializeFMUState", copy, size, state);
+    return result(inst, fill_state(inst, "fmi3DeserializeFMUState", state, serializedState, size));
 }

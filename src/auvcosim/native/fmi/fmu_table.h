@@ -9,6 +9,7 @@
 #include <stdint.h>
 
 #include "backend.h"
+#include "ops.h"
 
 typedef struct {
     double start;      /* start value (Real; Integer and Boolean as an exact double) */
@@ -23,7 +24,11 @@ extern const char NB_IDENTITY[];               /* serialized-state identity "<mo
 extern const unsigned NB_NGROUPS;              /* output groups (at most 64) */
 extern const nb_table_entry NB_TABLE[];        /* one entry per value reference */
 extern const char *const NB_LOG_CATEGORIES[];  /* NULL-terminated */
-extern const nb_backend *const NB_BACKEND;
+extern const nb_backend *const NB_BACKEND;     /* the variables (and, native, the model's hooks) */
+extern const nb_ops *const NB_OPS;             /* the backend: &nb_native_ops or &nb_python_ops */
+extern const char NB_RESOURCE_FILE[];          /* the file of resources/ that names the FMU build ... */
+extern const char NB_RESOURCE_ID[];            /* ... on its first line (resources.h) */
+extern const int NB_STATE_CHECK;               /* 1: deserializing checks the AUVS format (state.c) first */
 
 /* FMI 3.0 value references: variable i is the backend's variables first .. first + count - 1 (an
  * array has count > 1); count 0 is the independent variable time (read only) */

@@ -28,12 +28,13 @@ nb_instance *nb_create(const char *name, int fmi)
     if (!inst)
         return NULL;
     inst->be = be;
+    inst->ops = NB_OPS;
     inst->fmi = fmi;
     inst->name = dup_str(name);
     inst->r = (double *)calloc(be->nvars, sizeof(double));
     inst->iv = (int *)calloc(be->nvars, sizeof(int));
-    inst->model = calloc(1, be->model_size);
-    inst->scratch = calloc(1, be->model_size);
+    inst->model = calloc(1, be->model_size ? be->model_size : 1);
+    inst->scratch = calloc(1, be->model_size ? be->model_size : 1);
     inst->out_tmp = (double *)calloc(be->n_outputs ? be->n_outputs : 1, sizeof(double));
     if (!inst->name || !inst->r || !inst->iv || !inst->model || !inst->scratch || !inst->out_tmp) {
         nb_destroy(inst);
@@ -70,6 +71,16 @@ void nb_destroy(nb_instance *inst)
     free(inst->scratch);
     free(inst->out_tmp);
     free(inst);
+}
+
+void nb_release(nb_instance *inst)
+{
+    if (!inst)
+        return;
+    for (size_t i = 0; i < inst->nstates; i++)
+        inst->ops->state_free(inst, inst->states[i]);
+    inst->ops->destroy(inst);
+    nb_destroy(inst);
 }
 
 void nb_restart(nb_instance *inst)
@@ -344,3 +355,139 @@ nb_status nb_do_step(nb_instance *inst, double t, double h)
     }
     return NB_OK;
 }
+
+/* ---------------------------------------------------------------- the native backend (ops.h) */
+
+static int n_instantiate(nb_instance *inst, const char *folder, int visible, char *why, size_t cap)
+{
+    (void)inst, (void)folder, (void)visible, (void)why, (void)cap;
+    return NB_OK;
+}
+
+static void n_destroy(nb_instance *inst) { (void)inst; }
+
+static int n_reset(nb_instance *inst)
+{
+    nb_restart(inst);
+    return NB_OK;
+}
+
+static int n_setup(nb_instance *inst, double t0, int has_stop, double stop, int has_tol, double tol)
+{
+    (void)has_stop, (void)stop, (void)has_tol, (void)tol;
+    inst->t0 = t0;
+    return NB_OK;
+}
+
+static int n_nothing(nb_instance *inst)
+{
+    (void)inst;
+    return NB_OK;
+}
+
+static int n_get(nb_instance *inst, const char *fn, int type, const unsigned vr[], size_t nvr, const unsigned idx[],
+                 size_t nidx, void *values)
+{
+    unsigned buf[64], *refs = buf;
+    size_t m = 0;
+    (void)vr, (void)nvr;
+    if (nidx > 64 && !(refs = (unsigned *)malloc(nidx * sizeof *refs))) {
+        nb_layer_report(inst, NB_ERROR, "%s failed: out of memory", fn);
+        return NB_ERROR;
+    }
+    for (size_t i = 0; i < nidx; i++) /* the output groups to refresh (time is no output) */
+        if (idx[i] != NB_TIME_SLOT)
+            refs[m++] = idx[i];
+    int s = nb_refresh_for(inst, refs, m, fn);
+    if (refs != buf)
+        free(refs);
+    for (size_t i = 0; i < nidx; i++) {
+        unsigned j = idx[i];
+        if (type == NB_REAL)
+            ((double *)values)[i] = s != NB_OK ? 0.0 : j == NB_TIME_SLOT ? inst->last_successful_time : inst->r[j];
+        else
+            ((int *)values)[i] = s != NB_OK ? 0 : type == NB_BOOLEAN ? inst->iv[j] != 0 : inst->iv[j];
+    }
+    return s;
+}
+
+static int n_set(nb_instance *inst, const char *fn, int type, const unsigned vr[], size_t nvr, const unsigned idx[],
+                 size_t nidx, const void *values)
+{
+    (void)fn, (void)vr, (void)nvr;
+    if (type == NB_REAL) {
+        nb_write_reals(inst, idx, nidx, (const double *)values);
+        return NB_OK;
+    }
+    for (size_t i = 0; i < nidx; i++) {
+        /* a Boolean: any non-zero value is true (stored as 1, as Python's bool() does) */
+        int v = type == NB_BOOLEAN ? ((const int *)values)[i] != 0 : ((const int *)values)[i];
+        nb_write_ints(inst, &idx[i], 1, &v);
+    }
+    return NB_OK;
+}
+
+static int n_state_get(nb_instance *inst, const char *fn, nb_saved *s)
+{
+    unsigned char *bytes;
+    size_t size;
+    if (nb_state_save(inst, &bytes, &size) != 0) {
+        nb_layer_report(inst, NB_ERROR, "%s failed: out of memory", fn);
+        return NB_ERROR;
+    }
+    free(s->bytes);
+    s->bytes = bytes;
+    s->size = size;
+    return NB_OK;
+}
+
+static int n_state_set(nb_instance *inst, const char *fn, const nb_saved *s)
+{
+    char why[NB_MSG];
+    if (nb_state_load(inst, s->bytes, s->size, why, sizeof why) != 0) {
+        nb_model_report(inst, NB_ERROR, "%s refused, the instance is unchanged: %s", fn, why);
+        return NB_ERROR;
+    }
+    return NB_OK;
+}
+
+static void n_state_free(nb_instance *inst, nb_saved *s)
+{
+    (void)inst;
+    free(s->bytes);
+    s->bytes = NULL;
+    s->size = 0;
+}
+
+static int n_state_bytes(nb_instance *inst, const char *fn, const nb_saved *s, unsigned char **bytes, size_t *size,
+                         int *owned)
+{
+    (void)inst, (void)fn;
+    *bytes = s->bytes;
+    *size = s->size;
+    *owned = 0;
+    return NB_OK;
+}
+
+static int n_state_from_bytes(nb_instance *inst, const char *fn, const unsigned char *bytes, size_t size, nb_saved *s)
+{
+    unsigned char *copy = (unsigned char *)malloc(size ? size : 1);
+    if (!copy) {
+        nb_layer_report(inst, NB_ERROR, "%s failed: out of memory", fn);
+        return NB_ERROR;
+    }
+    memcpy(copy, bytes, size);
+    free(s->bytes);
+    s->bytes = copy;
+    s->size = size;
+    return NB_OK;
+}
+
+static int nb_exit_initialization_op(nb_instance *inst) { return (int)nb_exit_initialization(inst); }
+static int nb_do_step_op(nb_instance *inst, double t, double h) { return (int)nb_do_step(inst, t, h); }
+
+const nb_ops nb_native_ops = {
+    "native",     n_instantiate, n_destroy, n_reset,     n_setup,       n_nothing,          nb_exit_initialization_op,
+    n_nothing,    n_get,         n_set,     nb_do_step_op, n_state_get, n_state_set,        n_state_free,
+    n_state_bytes, n_state_from_bytes,
+};

@@ -20,6 +20,7 @@
 #include <stddef.h>
 
 #include "backend.h"
+#include "ops.h"
 
 typedef enum { NB_OK = 0, NB_WARNING = 1, NB_DISCARD = 2, NB_ERROR = 3, NB_FATAL = 4 } nb_status;
 
@@ -30,17 +31,21 @@ enum nb_phase { NB_INSTANTIATED, NB_INIT_MODE, NB_STEP_MODE, NB_TERMINATED, NB_F
 
 struct nb_instance;
 
-/* an FMU state in memory: its serialized bytes (state.c) */
+/* an FMU state in memory: its serialized bytes (native backend, state.c) or the Python object the
+ * slave's _get_fmu_state returned (python backend) */
 typedef struct nb_saved {
     unsigned char *bytes;
     size_t size;
+    void *obj;
 } nb_saved;
 
 /* the entry points' adapter to the host's logger (FMI 2.0: printf format, FMI 3.0: plain text) */
 typedef void (*nb_log_fn)(struct nb_instance *inst, nb_status status, const char *category, const char *message);
 
 typedef struct nb_instance {
-    const nb_backend *be;
+    const nb_backend *be;    /* the variables (for a Python FMU: only the table, no model hooks) */
+    const nb_ops *ops;       /* the backend (ops.h) */
+    void *py;                /* the python backend's data (backend_python.c) */
     char *name;
     int fmi;                 /* 2 or 3 */
     nb_log_fn log;
@@ -68,6 +73,8 @@ typedef struct nb_instance {
 } nb_instance;
 
 nb_instance *nb_create(const char *name, int fmi);
+/* the instance's FMU states, its backend's part, then the instance (fmiXFreeInstance) */
+void nb_release(nb_instance *inst);
 void nb_destroy(nb_instance *inst);
 void nb_restart(nb_instance *inst); /* every value at its start, no model (instantiate, reset) */
 

@@ -96,7 +96,7 @@ static char *folder_path(const char *loc, const char **why)
     return out;
 }
 
-int nb_check_resources(const char *location, char *why, size_t cap)
+int nb_check_resources(const char *location, char *why, size_t cap, char **folder_out)
 {
     const char *reason = NULL;
     char *folder = folder_path(location, &reason);
@@ -104,7 +104,7 @@ int nb_check_resources(const char *location, char *why, size_t cap)
         snprintf(why, cap, "%s (expected a file URI such as file:///path/to/resources, or a path)", reason);
         return -1;
     }
-    size_t n = strlen(folder) + sizeof NB_RESOURCE_FILE + 2;
+    size_t n = strlen(folder) + strlen(NB_RESOURCE_FILE) + 2;
     char *path = (char *)malloc(n);
     if (!path) {
         free(folder);
@@ -112,10 +112,10 @@ int nb_check_resources(const char *location, char *why, size_t cap)
         return -1;
     }
     snprintf(path, n, "%s/%s", folder, NB_RESOURCE_FILE);
-    free(folder);
     FILE *f = fopen(path, "rb");
     free(path);
     if (!f) {
+        free(folder);
         snprintf(why, cap, "it has no readable %s (is it this FMU's resources folder?)", NB_RESOURCE_FILE);
         return -1;
     }
@@ -127,9 +127,15 @@ int nb_check_resources(const char *location, char *why, size_t cap)
     for (size_t i = 0; line[i]; i++)
         if ((unsigned char)line[i] < 0x20 || (unsigned char)line[i] >= 0x7f)
             line[i] = '?';
-    if (strcmp(line, NB_IDENTITY) != 0) {
-        snprintf(why, cap, "it is the resources folder of '%s', this FMU is '%s'", line, NB_IDENTITY);
+    if (strcmp(line, NB_RESOURCE_ID) != 0) {
+        free(folder);
+        snprintf(why, cap, "it is the resources folder of '%s', this FMU is '%s' (another FMU or another build: its %s "
+                 "says so)", line, NB_RESOURCE_ID, NB_RESOURCE_FILE);
         return -1;
     }
+    if (folder_out)
+        *folder_out = folder;
+    else
+        free(folder);
     return 0;
 }
