@@ -8,9 +8,9 @@ into ``build/fmus3/`` and ``build/ssp3/``, and refreshes the SSD folders kept in
 under ``ssp/`` and ``ssp3/`` (the system descriptions without the FMUs, for reading). It is
 ``auvcosim build`` plus that refresh; ``--fmi`` chooses the FMI versions (default all).
 
-Each FMI 2.0 FMU's binaries/<platform>/<id> library is a C checking layer compiled here (``$CC``,
+Each FMU's binaries/<platform>/<id> library is the project's C FMI layer, compiled here (``$CC``,
 gcc or cc for linux64, MinGW-w64's x86_64-w64-mingw32-gcc for win64); the default is linux64 only,
-``--platforms linux64,win64`` adds the win64 binaries. The FMI 3.0 FMUs need no compiler.
+``--platforms linux64,win64`` adds the win64 binaries.
 
 Two builds of the same source with the same compilers are byte-identical, under any supported
 CPython; any problem stops the build with one line naming the FMU and the problem (exit status 1;

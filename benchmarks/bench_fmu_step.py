@@ -17,9 +17,10 @@ The calls are made as our master's compiled phases make them (src/auvcosim/maste
 ``ctypes.PyDLL`` function objects without argtypes, every argument a ctypes object of its C type.
 
 Each of our FMUs is timed twice, in the same rounds: on the C layer's fast path (the default:
-fmi2DoStep and fmi2Get/SetReal call the Python instance directly, see src/auvcosim/fmi/shim) and
-with ``AUVCOSIM_SHIM_FAST=0`` at instantiation (every call through pythonfmu's C++ wrapper, as
-before the fast path); "fast" says which path the instance really took.
+fmi2DoStep and fmi2Get/SetReal read and write the Python instance's values directly, see
+src/auvcosim/native/fmi/backend_python.c) and with ``AUVCOSIM_FMU_FAST=0`` at instantiation (the
+layer calls the instance's do_step / get_real / set_real by name, as pythonfmu's C++ wrapper
+did); "fast" says which path the instance took.
 
     python benchmarks/bench_fmu_step.py [--steps 4000] [--rounds 7] [--fmus NAME ...] [--baseline DIR]
 
@@ -130,11 +131,28 @@ def _input_value(k, j):
     return 1e-3 * math.sin(1e-3 * k + 0.7 * j)
 
 
-def fast_claims():
-    """Instances the C layer under our FMUs has taken for its fast path in this process (counted in
-    the registry of src/auvcosim/fmi/base.py)."""
-    reg = sys.modules.get("_auvcosim_fast_v1")
-    return getattr(reg, "claims", 0)
+def instantiate_traced(fmu):
+    """``fmu.instantiate()`` with the C layer's trace on (AUVCOSIM_FMU_TRACE=1, on stderr, captured
+    here): 1 if the layer put the instance on its fast path, else 0."""
+    import tempfile
+
+    old = os.environ.get("AUVCOSIM_FMU_TRACE")
+    os.environ["AUVCOSIM_FMU_TRACE"] = "1"
+    with tempfile.TemporaryFile() as f:
+        sys.stderr.flush()
+        saved = os.dup(2)
+        os.dup2(f.fileno(), 2)
+        try:
+            fmu.instantiate()
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            if old is None:
+                del os.environ["AUVCOSIM_FMU_TRACE"]
+            else:
+                os.environ["AUVCOSIM_FMU_TRACE"] = old
+        f.seek(0)
+        return int(b": fast path on" in f.read())
 
 
 class Runner:
@@ -149,17 +167,15 @@ class Runner:
         self.fmu = FMU2Slave(
             guid=md.guid, unzipDirectory=unzipdir, modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name
         )
-        old = os.environ.get("AUVCOSIM_SHIM_FAST")
-        os.environ["AUVCOSIM_SHIM_FAST"] = "1" if fast else "0"  # read by the C layer at fmi2Instantiate
-        before = fast_claims()
+        old = os.environ.get("AUVCOSIM_FMU_FAST")
+        os.environ["AUVCOSIM_FMU_FAST"] = "1" if fast else "0"  # read by the C layer at fmi2Instantiate
         try:
-            self.fmu.instantiate()
+            self.fast = instantiate_traced(self.fmu)  # 1: the C layer took this instance for its fast path
         finally:
             if old is None:
-                del os.environ["AUVCOSIM_SHIM_FAST"]
+                del os.environ["AUVCOSIM_FMU_FAST"]
             else:
-                os.environ["AUVCOSIM_SHIM_FAST"] = old
-        self.fast = fast_claims() - before  # 1: the C layer took this instance for its fast path
+                os.environ["AUVCOSIM_FMU_FAST"] = old
         self.fmu.setupExperiment(startTime=0.0)
         self.fmu.enterInitializationMode()
         for k, v in params.items():
@@ -362,7 +378,7 @@ def main():
             )
         print("ratio = ours median / empty median (target <= 2x); model = the pure model's own work;")
         print("o-m = ours - model: what the FMU interface costs ours (ctypes, C layer, glue), beside empty")
-        print("fast = 1: ours on the C layer's fast path; off = the same FMU with AUVCOSIM_SHIM_FAST=0 (pythonfmu)")
+        print("fast = 1: ours on the C layer's fast path; off = AUVCOSIM_FMU_FAST=0 (the methods called by name)")
         if baselines:
             print(f"baseline {args.baseline}: the same calls on its FMUs, same rounds")
             print(f"{'FMU':<20s}{'base min':>10s}{'median':>8s}{'ratio':>7s}{'base/ours':>11s}")

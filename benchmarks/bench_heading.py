@@ -10,9 +10,10 @@ loads one .ssp packed for this benchmark with that variant as its *only* paramet
 engine's rule for choosing a binding picks it:
 
 - ours: ``Simulator(ssp).run("C-asmc-do-aw-robust-bl", record=["plant.psi"])``, Gauss-Seidel
-  (default) and Jacobi; and Gauss-Seidel with ``AUVCOSIM_SHIM_FAST=0`` ("fast path off": every FMI
-  call through pythonfmu's C++ wrapper instead of the C layer's fast path, see
-  src/auvcosim/fmi/shim), which must print the same psi;
+  (default) and Jacobi; and Gauss-Seidel with ``AUVCOSIM_FMU_FAST=0`` ("fast path off": the C
+  layer calls the Python instances' do_step / get_real / set_real by name instead of reading and
+  writing their values directly, see src/auvcosim/native/fmi/backend_python.c), which must print
+  the same psi;
 - fmpy ``simulate_ssp(ssp, parameter_set=...)``: fmpy applies no ParameterBinding of the SSD itself;
   its documented ``parameter_set`` argument takes an ``fmpy.ssp.ssd.ParameterSet`` whose parameter
   names are hierarchical (``plant.c3``) and whose values fmpy converts with ``float()``, ``int()``
@@ -121,21 +122,21 @@ def timed(fn):
 
 
 class fast_path:
-    """``with fast_path(False):`` FMUs instantiated inside forward every call to pythonfmu
-    (``AUVCOSIM_SHIM_FAST=0``, read by the C layer at fmi2Instantiate and fmi2Reset)."""
+    """``with fast_path(False):`` FMUs instantiated inside have their methods called by name
+    (``AUVCOSIM_FMU_FAST=0``, read by the C layer at fmi2Instantiate and fmi2Reset)."""
 
     def __init__(self, on: bool):
         self.on = on
 
     def __enter__(self):
-        self.old = os.environ.get("AUVCOSIM_SHIM_FAST")
-        os.environ["AUVCOSIM_SHIM_FAST"] = "1" if self.on else "0"
+        self.old = os.environ.get("AUVCOSIM_FMU_FAST")
+        os.environ["AUVCOSIM_FMU_FAST"] = "1" if self.on else "0"
 
     def __exit__(self, *exc):
         if self.old is None:
-            os.environ.pop("AUVCOSIM_SHIM_FAST", None)
+            os.environ.pop("AUVCOSIM_FMU_FAST", None)
         else:
-            os.environ["AUVCOSIM_SHIM_FAST"] = self.old
+            os.environ["AUVCOSIM_FMU_FAST"] = self.old
 
 
 def engine_ours(case, stop, algorithm, call="auto", fast=True):
@@ -290,11 +291,28 @@ HEADING_PORTS = {
 FMU_NAMES = {"plant": "AuvHeadingPlant", "actuator": "RudderActuator", "controller": "AttitudeController"}
 
 
-def fast_claims():
-    """Instances the C layer under our FMUs has taken for its fast path in this process (counted in
-    the registry of src/auvcosim/fmi/base.py)."""
-    reg = sys.modules.get("_auvcosim_fast_v1")
-    return getattr(reg, "claims", 0)
+def instantiate_traced(fmu):
+    """``fmu.instantiate()`` with the C layer's trace on (AUVCOSIM_FMU_TRACE=1, on stderr, captured
+    here): 1 if the layer put the instance on its fast path, else 0."""
+    import tempfile
+
+    old = os.environ.get("AUVCOSIM_FMU_TRACE")
+    os.environ["AUVCOSIM_FMU_TRACE"] = "1"
+    with tempfile.TemporaryFile() as f:
+        sys.stderr.flush()
+        saved = os.dup(2)
+        os.dup2(f.fileno(), 2)
+        try:
+            fmu.instantiate()
+        finally:
+            os.dup2(saved, 2)
+            os.close(saved)
+            if old is None:
+                del os.environ["AUVCOSIM_FMU_TRACE"]
+            else:
+                os.environ["AUVCOSIM_FMU_TRACE"] = old
+        f.seek(0)
+        return int(b": fast path on" in f.read())
 
 
 class Loaded:
@@ -314,10 +332,8 @@ class Loaded:
         self.fmu = FMU2Slave(
             guid=md.guid, unzipDirectory=self.unz, modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name
         )
-        before = fast_claims()
         with fast_path(fast):
-            self.fmu.instantiate()
-        self.fast = fast_claims() - before  # 1: the C layer took this instance for its fast path
+            self.fast = instantiate_traced(self.fmu)  # 1: the C layer took this instance for its fast path
         self.fmu.setupExperiment(startTime=0.0)
         self.fmu.enterInitializationMode()
         for k, v in (values or {}).items():
@@ -697,7 +713,7 @@ def run(args, tmp: Path, variant: str):
             f" {flags[(comp, True)]:4d} {off:8.1f} {off / e[1]:5.2f}x"
         )
     print("  (empty: a pythonfmu FMU with as many inputs/outputs as ours, get/set indexing a list; target <= 2x;")
-    print("   fast = 1: ours on the C layer's fast path; off: the same FMU with AUVCOSIM_SHIM_FAST=0, via pythonfmu)")
+    print("   fast = 1: ours on the C layer's fast path; off: the same FMU with AUVCOSIM_FMU_FAST=0, methods by name)")
 
     noop = noop_functions(work)
     loops: dict[str, list[float]] = {

@@ -12,13 +12,13 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))
 def session_platforms():
     """Every platform whose compiler is installed (CI installs MinGW-w64, so it builds win64 too)."""
     from auvcosim.build import PLATFORMS
-    from auvcosim.fmi import shim
+    from auvcosim.fmi import layer
 
     found = []
     for platform in PLATFORMS:
         try:
-            shim.compiler_for(platform)
-        except shim.ShimBuildError:
+            layer.compiler_for(platform)
+        except layer.LayerBuildError:
             continue
         found.append(platform)
     return tuple(found)

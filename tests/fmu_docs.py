@@ -114,24 +114,33 @@ def _dist_license(dist_name):
     return Path(dist.locate_file(files[0])).read_bytes()
 
 
-def check_licenses(fmu_path, bundled):
-    """documentation/licenses/ holds our licence, each bundled distribution's and cppfmu's MPL-2.0
-    notice, and the model description's licence attribute names them."""
+def check_licenses(fmu_path, bundled, cppfmu=True):
+    """documentation/licenses/ holds our licence, each bundled distribution's and, when the FMU ships a
+    C++ wrapper that contains cppfmu (``cppfmu``), cppfmu's MPL-2.0 notice; the model description's
+    licence attribute names them."""
     with zipfile.ZipFile(fmu_path) as z:
         names = [n for n in z.namelist() if n.startswith("documentation/licenses/")]
         read = {n.rsplit("/", 1)[1]: z.read(n) for n in names}
         md = ET.fromstring(z.read("modelDescription.xml"))
-    want = ["LICENSE-auvcosim.txt"] + [f"LICENSE-{d}.txt" for d in bundled] + ["NOTICE-cppfmu-MPL-2.0.txt"]
+    want = ["LICENSE-auvcosim.txt"] + [f"LICENSE-{d}.txt" for d in bundled]
+    want += ["NOTICE-cppfmu-MPL-2.0.txt"] if cppfmu else []
     assert sorted(read) == sorted(want)
     assert read["LICENSE-auvcosim.txt"] == (ROOT / "LICENSE").read_bytes()
     assert b"MIT License" in read["LICENSE-auvcosim.txt"]
     for d in bundled:
         assert read[f"LICENSE-{d}.txt"] == _dist_license(d)
         assert b"MIT License" in read[f"LICENSE-{d}.txt"]
-    notice = read["NOTICE-cppfmu-MPL-2.0.txt"].decode()
-    for part in ("Mozilla Public License", "2.0", "https://mozilla.org/MPL/2.0/", "https://github.com/viproma/cppfmu"):
-        assert part in notice
     lic = md.get("license")
-    assert "MIT" in lic and "cppfmu MPL-2.0" in lic and "documentation/licenses" in lic
+    assert "MIT" in lic and "documentation/licenses" in lic
+    assert ("cppfmu MPL-2.0" in lic) == cppfmu, lic
+    if cppfmu:
+        notice = read["NOTICE-cppfmu-MPL-2.0.txt"].decode()
+        for part in (
+            "Mozilla Public License",
+            "2.0",
+            "https://mozilla.org/MPL/2.0/",
+            "https://github.com/viproma/cppfmu",
+        ):
+            assert part in notice
     for d in bundled:
         assert f"{d} MIT" in lic

@@ -465,21 +465,11 @@ def case_many_bad_calls(raw):
     return {"statuses": statuses, "after_ok": fresh_reference(raw) == ref}
 
 
-def _pythonfmu_instantiations(raw):
-    """How often pythonfmu ran its slave module (findClass): the stub's _KEEP list grows by one each time."""
-    with open(os.path.join(raw.dir, "resources", "slavemodule.txt")) as f:
-        module = sys.modules.get(f.read().strip())
-    return len(module._KEEP) if module is not None else 0
-
-
 def case_pool(raw):
-    """Freed instances are reused: pythonfmu creates one instance for 10 instantiate/free cycles of
-    one name (its slave module runs once more than the import), every cycle gives the same
-    results, and sys.path does not grow."""
+    """Ten instantiate/free cycles of one name and two instances alive at once all give the same
+    results, and sys.path grows by the resources folder once."""
     path0 = len(sys.path)
     runs = [fresh_reference(raw) for _ in range(10)]
-    made = _pythonfmu_instantiations(raw)
-    # two more names alive at the same time need two more pythonfmu instances
     a = raw.instantiate(b"a")
     b = raw.instantiate(b"b")
     start(raw, a)
@@ -488,11 +478,8 @@ def case_pool(raw):
     raw.lib.fmi2FreeInstance(a)
     raw.lib.fmi2FreeInstance(b)
     return {
-        "pythonfmu_instances": made - 1,  # the first count is the module's import
-        "pythonfmu_instances_two_names": _pythonfmu_instantiations(raw) - 1,
         "sys_path_growth": len(sys.path) - path0,
         "all_equal": all(r == runs[0] for r in runs) and ra == runs[0] and rb == runs[0],
-        "pool_env": os.environ.get("AUVCOSIM_SHIM_POOL"),
     }
 
 

@@ -3,6 +3,7 @@
 import hashlib
 import os
 import random
+import re
 import shutil
 import subprocess
 import sys
@@ -15,7 +16,7 @@ from fmpy import read_model_description, simulate_fmu
 
 from auvcosim import build
 from auvcosim.build import FMU_SOURCES, ROOT, BuildError, build_fmu
-from auvcosim.fmi import shim
+from auvcosim.fmi import layer
 
 PYENV = Path(os.environ.get("PYENV_ROOT") or Path.home() / ".pyenv") / "versions"
 FMI2_CS = set(
@@ -70,63 +71,69 @@ def test_guid_depends_on_content_not_on_entry_order():
     shuffled = entries[:]
     random.Random(1).shuffle(shuffled)
     assert build._guid(entries, b"x") == build._guid(shuffled, b"x")
-    assert build._guid(entries, b"x") != build._guid(entries, b"y")  # the shim source is part of it
+    assert build._guid(entries, b"x") != build._guid(entries, b"y")  # the layer's source is part of it
     assert build._guid(entries[:-1] + [("resources/f19.py", b"changed")], b"x") != build._guid(entries, b"x")
 
 
-def test_guid_covers_every_entry_except_the_shim_and_is_compiled_into_it(fmu_dir, fmu_platforms):
+def test_guid_covers_every_entry_except_the_layer_and_is_compiled_into_it(fmu_dir, fmu_platforms):
     placeholder = "{00000000-0000-0000-0000-000000000000}"
     for name in FMU_SOURCES:
         with zipfile.ZipFile(fmu_dir / f"{name}.fmu") as z:
             entries = {i.filename: z.read(i.filename) for i in z.infolist()}
         guid = read_model_description(str(fmu_dir / f"{name}.fmu")).guid
-        shims = {f"binaries/{p}/{shim.PLATFORMS[p][2].format(name)}" for p in fmu_platforms}
+        libs = {f"binaries/{p}/{layer.library_name(name, p)}" for p in fmu_platforms}
         rest = [
             (k, v.replace(guid.encode(), placeholder.encode()).rstrip(b"\n") if k == "modelDescription.xml" else v)
             for k, v in entries.items()
-            if k not in shims
+            if k not in libs
         ]
-        assert build._guid(rest, shim.source_digest()) == guid, name
-        for s in shims:
+        assert build._guid(rest, layer.source_digest()) == guid, name
+        for s in libs:
             assert guid.encode() in entries[s], f"{name}: {s} does not carry the GUID"
 
 
-def test_archive_has_the_shim_in_place_of_pythonfmus_library(fmu_dir, fmu_platforms):
+def test_archive_has_the_c_layer_and_not_pythonfmus_wrapper(fmu_dir, fmu_platforms):
+    """binaries/ holds the C FMI layer only: pythonfmu's C++ wrapper is neither shipped nor needed."""
     originals = {
-        "linux64": (PYTHONFMU_BINARIES / "linux64" / "libpythonfmu-export.so").read_bytes(),
-        "win64": (PYTHONFMU_BINARIES / "win64" / "pythonfmu-export.dll").read_bytes(),
+        (PYTHONFMU_BINARIES / "linux64" / "libpythonfmu-export.so").read_bytes(),
+        (PYTHONFMU_BINARIES / "win64" / "pythonfmu-export.dll").read_bytes(),
     }
-    files = {"linux64": ("{}.so", "{}_pythonfmu.so", b"\x7fELF"), "win64": ("{}.dll", "{}_pythonfmu.dll", b"MZ")}
+    magic = {"linux64": b"\x7fELF", "win64": b"MZ"}
     for name in FMU_SOURCES:
         with zipfile.ZipFile(fmu_dir / f"{name}.fmu") as z:
-            names = set(z.namelist())
-            binaries = sorted(n for n in names if n.startswith("binaries/"))
-            expected = []
+            binaries = sorted(n for n in z.namelist() if n.startswith("binaries/"))
+            assert binaries == sorted(f"binaries/{p}/{layer.library_name(name, p)}" for p in fmu_platforms), name
             for p in fmu_platforms:
-                shim_file, lib_file, magic = files[p]
-                expected += [f"binaries/{p}/{shim_file.format(name)}", f"binaries/{p}/{lib_file.format(name)}"]
-                assert z.read(f"binaries/{p}/{lib_file.format(name)}") == originals[p]
-                assert z.read(f"binaries/{p}/{shim_file.format(name)}")[: len(magic)] == magic
-            assert binaries == sorted(expected)
+                data = z.read(f"binaries/{p}/{layer.library_name(name, p)}")
+                assert data[: len(magic[p])] == magic[p] and data not in originals
+            assert not [n for n in z.namelist() if "pythonfmu-export" in n or "cppfmu" in n.lower()], name
 
 
 @pytest.mark.skipif(shutil.which("nm") is None, reason="binutils' nm is not installed")
-def test_linux_shim_exports_exactly_the_fmi2_cosimulation_api_and_needs_only_libc(unzipped):
+def test_linux_layer_exports_exactly_the_fmi2_cosimulation_api_and_needs_only_libc(unzipped):
+    """The pythonfmu FMUs' Linux library: the FMI 2.0 API, no libpython or libstdc++ (Python's functions are
+    found at run time), libc, libdl and libm only, with symbol versions no newer than GLIBC_2.17."""
+    readelf = shutil.which("readelf")
     for name, unzip in unzipped.items():
         lib = Path(unzip, "binaries", "linux64", f"{name}.so")
         defined = subprocess.run(["nm", "-D", "--defined-only", str(lib)], capture_output=True, text=True, check=True)
         exported = {line.split()[-1] for line in defined.stdout.splitlines() if " T " in line}
         assert exported == FMI2_CS, name
         undefined = subprocess.run(["nm", "-D", "--undefined-only", str(lib)], capture_output=True, text=True)
-        assert not [s for s in undefined.stdout.split() if s.startswith("Py")], "the shim must not use Python's API"
+        assert not [s for s in undefined.stdout.split() if s.startswith(("Py", "_Py", "_Z"))], undefined.stdout
         versions = set(subprocess.run(["objdump", "-T", str(lib)], capture_output=True, text=True).stdout.split())
         glibc = sorted(v for v in versions if v.startswith("(GLIBC_") or v.startswith("GLIBC_"))
         newest = max(tuple(int(x) for x in v.strip("()").split("_")[1].split(".")) for v in glibc)
-        assert newest <= (2, 32), f"{name}: the shim needs glibc {newest}, more than pythonfmu's library (2.32)"
+        assert newest <= (2, 17), f"{name}: the library needs glibc {newest}, more than 2.17"
+        if readelf is not None:
+            dyn = subprocess.run([readelf, "-d", "-W", str(lib)], capture_output=True, text=True, check=True).stdout
+            needed = set(re.findall(r"\(NEEDED\).*\[(.+)\]", dyn))
+            assert needed <= {"libc.so.6", "libdl.so.2", "libm.so.6"}, (name, needed)
+            assert "NODELETE" in dyn, f"{name}: the library must stay loaded while instances exist (-z nodelete)"
 
 
 @pytest.mark.skipif(shutil.which("x86_64-w64-mingw32-objdump") is None, reason="MinGW-w64 binutils not installed")
-def test_win64_shim_exports_the_fmi2_api_and_imports_only_system_dlls(unzipped):
+def test_win64_layer_exports_the_fmi2_api_and_imports_only_system_dlls(unzipped):
     for name, unzip in unzipped.items():
         lib = Path(unzip, "binaries", "win64", f"{name}.dll")
         dump = subprocess.run(["x86_64-w64-mingw32-objdump", "-p", str(lib)], capture_output=True, text=True).stdout
@@ -135,25 +142,22 @@ def test_win64_shim_exports_the_fmi2_api_and_imports_only_system_dlls(unzipped):
         assert exported == FMI2_CS, name
         dlls = {line.split()[-1] for line in dump.splitlines() if "DLL Name:" in line}
         assert dlls == {"KERNEL32.dll", "msvcrt.dll"}, dlls
-        assert f"{name}_pythonfmu.dll".encode() in lib.read_bytes()
+        assert b"python310.dll" in lib.read_bytes()  # the interpreter is found at run time (python_api.c)
 
 
-def test_shim_table_matches_the_model_description(unzipped):
+def test_layer_table_matches_the_model_description(unzipped):
     for name, unzip in unzipped.items():
         md = read_model_description(unzip)
         md_bytes = Path(unzip, "modelDescription.xml").read_bytes()
-        spec = shim.spec_from_model_description(md_bytes, f"{name}:x", False)
-        assert spec.guid == md.guid and spec.model_identifier == name
-        table = {v.vr: v for v in spec.variables}
-        assert set(table) == {v.valueReference for v in md.modelVariables}
-        for v in md.modelVariables:
-            t = table[v.valueReference]
-            assert (t.name, t.type) == (v.name, v.type), name
-            settable_later = v.causality == "input" or (v.causality == "parameter" and v.variability == "tunable")
-            assert bool(t.set & shim.SET_IN_STEP) == settable_later, (name, v.name)
-            assert bool(t.set & shim.SET_BEFORE_STEP) == (v.causality in ("input", "parameter")), (name, v.name)
-        source = shim.model_source(spec, "linux64")
-        assert f'SHIM_GUID[] = "{md.guid}"' in source and f'"{name}_pythonfmu.so"' in source
+        module = Path(unzip, "resources", "slavemodule.txt").read_text().strip()
+        spec = layer.spec_from_model_description(md_bytes, f"{name}:x", False, module, name)
+        assert spec.guid == md.guid and spec.model_identifier == name and spec.fmi == 2
+        assert [(v.name, v.type, v.kind) for v in spec.variables] == [
+            (v.name, v.type, v.causality) for v in sorted(md.modelVariables, key=lambda v: v.valueReference)
+        ]
+        source = layer.table_source(spec)
+        assert f'NB_GUID[] = "{md.guid}"' in source and f'NB_PY_MODULE[] = "{module}"' in source
+        assert "NB_OPS = &nb_python_ops" in source
 
 
 def test_a_missing_compiler_stops_the_build_naming_it(tmp_path, monkeypatch):
@@ -164,7 +168,7 @@ def test_a_missing_compiler_stops_the_build_naming_it(tmp_path, monkeypatch):
     with pytest.raises(BuildError) as err:
         build_fmu("AuvHeadingPlant", tmp_path / "out", validate=False, platforms=("linux64",))
     assert "no C compiler for linux64 ('gcc' or 'cc' not found" in str(err.value)
-    assert "apt-get install gcc" in str(err.value) and "--fmi 3" in str(err.value)
+    assert "apt-get install gcc" in str(err.value)
     with pytest.raises(BuildError) as err:
         build_fmu("AuvHeadingPlant", tmp_path / "out", validate=False, platforms=("win64",))
     assert "x86_64-w64-mingw32-gcc" in str(err.value) and "gcc-mingw-w64-x86-64" in str(err.value)
@@ -188,12 +192,12 @@ def test_simulate_fmu_runs_every_fmu_with_its_defaults(fmu_dir):
         assert len(result) == 11 and result["time"][-1] == pytest.approx(0.01), name
 
 
-def test_shim_binary_is_the_same_for_the_same_sources(fmu_dir, fmu_platforms, tmp_path):
+def test_layer_binary_is_the_same_for_the_same_sources(fmu_dir, fmu_platforms, tmp_path):
     """Recompiling in a fresh process (no object cache) gives the same bytes."""
     code = (
         "import sys, hashlib; from auvcosim.build import build_fmu; "
         f"f = build_fmu('ClimbGuidance', sys.argv[1], validate=False, platforms={fmu_platforms!r}); "
-        "print(*[f.shim[p] for p in f.platforms])"
+        "print(*[f.layer[p] for p in f.platforms])"
     )
     proc = subprocess.run(
         [sys.executable, "-c", code, str(tmp_path)], capture_output=True, text=True, check=True, cwd=ROOT

@@ -1,11 +1,12 @@
 """A host that is not Python: a small C program (tests/c_host.c, compiled with gcc) runs every FMU.
 
-The program dlopens the FMU's binary (the checking layer, which loads pythonfmu's library),
-instantiates, sets parameters, steps, reads outputs, frees and returns from main. pythonfmu
-embeds CPython, so the host runs with LD_PRELOAD of the running interpreter's shared libpython
-and then gets that installation's base interpreter (no virtual environment, no PYTHONPATH):
-the FMUs need only the standard library and the code they bundle. The outputs must equal,
-bit for bit, the same calls made from this Python process.
+The program dlopens the FMU's binary (the C FMI layer with its python backend), instantiates,
+sets parameters, steps, reads outputs, frees and returns from main. The layer loads and starts a
+CPython itself (python_api.h): the one AUVCOSIM_LIBPYTHON names, else a libpython3.1x.so.1.0 the
+dynamic loader finds, or the one already in the process; the host then gets that installation's
+base interpreter (no virtual environment, no PYTHONPATH): the FMUs need only the standard library
+and the code they bundle. The outputs must equal, bit for bit, the same calls made from this
+Python process.
 """
 
 import os
@@ -48,28 +49,47 @@ def c_host(tmp_path_factory):
     return exe
 
 
-def test_a_c_host_steps_every_fmu_like_a_python_host(c_host, unzipped):
+def host_args(c_host, unzip, name, steps=STEPS):
+    md = read_model_description(unzip)
+    vr = {v.name: v.valueReference for v in md.modelVariables}
+    params, inp, outs = SCENARIOS[name]
+    return [
+        str(c_host),
+        str(Path(unzip, "binaries", "linux64", f"{name}.so")),
+        md.guid,
+        Path(unzip, "resources").as_uri(),
+        str(steps),
+        repr(H),
+        str(vr[inp]),
+        ",".join(str(vr[o]) for o in outs),
+        ",".join(f"{vr[k]}={v!r}" for k, v in params.items()) or "-",
+    ]
+
+
+def bare_env():
+    """The environment of a host that is not Python: no preloaded library, no Python variables."""
+    drop = ("LD_PRELOAD", "PYTHONPATH", "PYTHONHOME", "VIRTUAL_ENV", "AUVCOSIM_LIBPYTHON")
+    return {k: v for k, v in os.environ.items() if k not in drop}
+
+
+@pytest.mark.parametrize("how", ["AUVCOSIM_LIBPYTHON", "soname", "LD_PRELOAD"])
+def test_a_c_host_steps_every_fmu_like_a_python_host(c_host, unzipped, how):
+    """The layer finds the interpreter itself: named by AUVCOSIM_LIBPYTHON, found by its soname
+    (libpython3.1x.so.1.0 on the loader's path), or already in the process (preloaded)."""
     lib = libpython()
     if lib is None:
-        pytest.skip("this interpreter has no shared libpython (built without --enable-shared): nothing to LD_PRELOAD")
-    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONHOME", "VIRTUAL_ENV")}
-    env["LD_PRELOAD"] = str(lib)
+        pytest.skip("this interpreter has no shared libpython (built without --enable-shared)")
+    env = bare_env()
+    if how == "AUVCOSIM_LIBPYTHON":
+        env["AUVCOSIM_LIBPYTHON"] = str(lib)
+    elif how == "LD_PRELOAD":
+        env["LD_PRELOAD"] = str(lib)
+    else:
+        probe = subprocess.run(["ldconfig", "-p"], capture_output=True, text=True) if shutil.which("ldconfig") else None
+        if probe is None or sysconfig.get_config_var("INSTSONAME") not in probe.stdout:
+            pytest.skip("the running interpreter's libpython is not on the dynamic loader's path")
     for name, unzip in unzipped.items():
-        md = read_model_description(unzip)
-        vr = {v.name: v.valueReference for v in md.modelVariables}
-        params, inp, outs = SCENARIOS[name]
-        args = [
-            str(c_host),
-            str(Path(unzip, "binaries", "linux64", f"{name}.so")),
-            md.guid,
-            Path(unzip, "resources").as_uri(),
-            str(STEPS),
-            repr(H),
-            str(vr[inp]),
-            ",".join(str(vr[o]) for o in outs),
-            ",".join(f"{vr[k]}={v!r}" for k, v in params.items()) or "-",
-        ]
-        proc = subprocess.run(args, capture_output=True, text=True, env=env, timeout=120)
+        proc = subprocess.run(host_args(c_host, unzip, name), capture_output=True, text=True, env=env, timeout=120)
         assert proc.returncode == 0, f"{name}: C host exited {proc.returncode}: {proc.stderr[-2000:]}"
         assert "corrupted" not in proc.stderr and "Fatal" not in proc.stderr, proc.stderr
         rows = [[float(x) for x in line.split()] for line in proc.stdout.splitlines()]
@@ -81,21 +101,22 @@ def test_a_c_host_steps_every_fmu_like_a_python_host(c_host, unzipped):
         assert rows == expected, f"{name}: the C host's outputs differ from the Python host's"
 
 
-def test_without_libpython_the_c_host_is_told_what_to_preload(c_host, unzipped):
-    env = {k: v for k, v in os.environ.items() if k not in ("LD_PRELOAD", "PYTHONPATH", "PYTHONHOME")}
-    unzip = unzipped["RudderActuator"]
-    md = read_model_description(unzip)
-    args = [
-        str(c_host),
-        str(Path(unzip, "binaries", "linux64", "RudderActuator.so")),
-        md.guid,
-        Path(unzip, "resources").as_uri(),
-        "1",
-        "0.001",
-        "0",
-        "3",
-        "-",
-    ]
-    proc = subprocess.run(args, capture_output=True, text=True, env=env, timeout=60)
-    assert proc.returncode == 1 and "fmi2Instantiate returned NULL" in proc.stderr
-    assert "undefined symbol" in proc.stderr and "LD_PRELOAD=<path to libpython3.X.so>" in proc.stderr
+@pytest.mark.parametrize(
+    "lib, words",
+    [
+        ("/nonexistent/libpython3.11.so.1.0", "AUVCOSIM_LIBPYTHON names a library that does not load"),
+        ("libm.so.6", "lacks Py_IsInitialized of the CPython stable ABI"),
+    ],
+)
+def test_without_a_usable_python_instantiation_fails_with_a_message(c_host, unzipped, lib, words):
+    """No interpreter: fmi2Instantiate returns NULL after a message of status fmi2Error saying why, no crash."""
+    env = {**bare_env(), "AUVCOSIM_LIBPYTHON": lib}
+    proc = subprocess.run(
+        host_args(c_host, unzipped["RudderActuator"], "RudderActuator", 1),
+        capture_output=True,
+        text=True,
+        env=env,
+        timeout=60,
+    )
+    assert proc.returncode == 1 and "fmi2Instantiate returned NULL" in proc.stderr, proc.stderr
+    assert "fmi2Instantiate failed: " in proc.stderr and words in proc.stderr, proc.stderr

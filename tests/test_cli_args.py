@@ -72,10 +72,11 @@ def test_build_fmus_py_says_one_line_for_an_unwritable_folder(tmp_path):
 
 def test_missing_compiler_names_what_works(tmp_path):
     line = _one_line(cli("build", "--out", "b", "--fmi", "2", cwd=tmp_path, env={"CC": "no-such-cc"}), 1)
-    assert "$CC='no-such-cc' not found" in line and "--fmi 3" in line
+    assert "$CC='no-such-cc' not found" in line and "apt-get install gcc" in line
     assert not (tmp_path / "b" / "fmus").exists() or not any((tmp_path / "b" / "fmus").iterdir())
-    out = cli("build", "--out", "b3", "--fmi", "3", cwd=tmp_path, env={"CC": "no-such-cc"})
-    assert out.returncode == 0, out.stderr  # the FMI 3.0 FMUs need no compiler
+    # the FMI 3.0 FMUs have the same C FMI layer: the same one line
+    line = _one_line(cli("build", "--out", "b3", "--fmi", "3", cwd=tmp_path, env={"CC": "no-such-cc"}), 1)
+    assert "$CC='no-such-cc' not found" in line
     # a PATH with gcc and without MinGW-w64 (installed or not on this machine): the linux64 build alone is offered
     bin_dir = tmp_path / "bin"
     bin_dir.mkdir()
@@ -87,15 +88,15 @@ def test_missing_compiler_names_what_works(tmp_path):
 
 
 def test_cc_is_the_linux_compiler(tmp_path):
-    from auvcosim.fmi import shim
+    from auvcosim.fmi import layer
 
-    gcc = shim.compiler_for("linux64")
+    gcc = layer.compiler_for("linux64")
     os.environ["CC"] = gcc
     try:
-        assert shim.compiler_for("linux64") == gcc
+        assert layer.compiler_for("linux64") == gcc
         os.environ["CC"] = "no-such-cc"
-        with pytest.raises(shim.ShimBuildError, match="no-such-cc"):
-            shim.compiler_for("linux64")
+        with pytest.raises(layer.LayerBuildError, match="no-such-cc"):
+            layer.compiler_for("linux64")
     finally:
         del os.environ["CC"]
 

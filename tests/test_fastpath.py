@@ -1,8 +1,10 @@
-"""The C layer's fast path (src/auvcosim/fmi/shim/shim_fast.c): fmi2DoStep and fmi2Get/Set
-of inputs and outputs served by calling the ModelSlave through the CPython C API instead of
-pythonfmu's C++ wrapper. Whatever it serves must be exactly what pythonfmu's path gives: the same
-bits, statuses and log messages. ``AUVCOSIM_SHIM_FAST=0`` (read at fmi2Instantiate and fmi2Reset)
-forwards every call to pythonfmu; both paths are compared here, in one process where possible.
+"""The C FMI layer's fast path (src/auvcosim/native/fmi/backend_python.c): fmi2DoStep and
+fmi2Get/Set of inputs and outputs served by reading and writing the ModelSlave's value list through
+the CPython stable ABI instead of calling its get_real / set_real / do_step by name. Whatever it
+serves must be exactly what the method calls give: the same bits, statuses and log messages.
+``AUVCOSIM_FMU_FAST=0`` (read at fmi2Instantiate and fmi2Reset) makes the layer call the methods;
+both paths are compared here, in one process where possible. ``AUVCOSIM_FMU_TRACE=1`` makes the
+layer say on stderr which path each instance takes.
 """
 
 import ctypes
@@ -26,34 +28,34 @@ N = 200  # communication steps per comparison
 
 
 @pytest.fixture
-def fast_env(monkeypatch):
+def fast_env(monkeypatch, capfd):
     """set_mode("1") / set_mode("0"): the fast path on or off for the next fmi2Instantiate."""
+    monkeypatch.setenv("AUVCOSIM_FMU_TRACE", "1")
 
     def set_mode(mode):
-        monkeypatch.setenv("AUVCOSIM_SHIM_FAST", mode)
+        monkeypatch.setenv("AUVCOSIM_FMU_FAST", mode)
 
+    set_mode.capfd = capfd
     return set_mode
 
 
-def claims():
-    """How many instances the C layer has taken for its fast path in this process (it counts them in
-    the registry the bundled glue creates, auvcosim.fmi.base)."""
-    reg = sys.modules.get("_auvcosim_fast_v1")
-    return reg.claims if reg is not None else 0
+def claims(set_mode):
+    """How many instances took the fast path since the last call (the layer's trace lines on stderr)."""
+    return set_mode.capfd.readouterr().err.count(": fast path on")
 
 
-def instantiate(raw, name):
+def instantiate(raw, name, set_mode):
     """(component, 1 if the instance is on the fast path else 0)."""
-    before = claims()
+    claims(set_mode)
     c = raw.instantiate(name)
     assert c is not None
-    return c, claims() - before
+    return c, claims(set_mode)
 
 
 def run(raw, name, mode, set_mode, n=N):
     """Instantiate with the fast path on ("1") or off ("0"), initialize, step n times; (flag, rows)."""
     set_mode(mode)
-    c, flag = instantiate(raw, name)
+    c, flag = instantiate(raw, name, set_mode)
     assert set(start(raw, c)) == {OK}
     rows = steps(raw, c, n=n)
     raw.lib.fmi2FreeInstance(c)
@@ -72,12 +74,12 @@ def test_each_fmu_gives_the_same_bits_on_both_paths(fmu, unzipped, fast_env):
 
 
 def test_integer_and_boolean_gets_and_parameter_sets_agree(unzipped, fast_env):
-    """Parameters are set through pythonfmu on both paths; Integer and Boolean gets may be fast."""
+    """Parameters are set through set_integer / set_boolean on both paths; Integer and Boolean gets may be fast."""
     raw = Raw(unzipped["AuvHeadingPlant"])
     seen = {}
     for mode in ("1", "0"):
         fast_env(mode)
-        c, flag = instantiate(raw, b"p" + mode.encode())
+        c, flag = instantiate(raw, b"p" + mode.encode(), fast_env)
         L = raw.lib
         assert L.fmi2SetupExperiment(c, 0, 0.0, 0.0, 0, 0.0) == OK
         assert L.fmi2EnterInitializationMode(c) == OK
@@ -107,18 +109,18 @@ def test_a_second_python_thread_and_two_threads_at_once(unzipped, fast_env):
         results[key] = steps(raw, c, n=N)
         raw.lib.fmi2FreeInstance(c)
 
-    before = claims()
+    claims(fast_env)
     t = threading.Thread(target=worker, args=("alone", b"t1"))
     t.start()
     t.join(timeout=120)
-    assert not t.is_alive() and claims() == before + 1
+    assert not t.is_alive() and claims(fast_env) == 1
     assert results["alone"] == reference
     pair = [threading.Thread(target=worker, args=(k, k.encode())) for k in ("x", "y")]
     for t in pair:
         t.start()
     for t in pair:
         t.join(timeout=120)
-    assert claims() == before + 3  # each thread took the instance it created
+    assert claims(fast_env) == 2  # each thread's instance is on the fast path
     assert results["x"] == results["y"] == reference
 
 
@@ -129,7 +131,7 @@ def test_a_failing_input_fails_the_same_way_on_both_paths(unzipped, fast_env):
     outcome = {}
     for mode in ("1", "0"):
         fast_env(mode)
-        c, flag = instantiate(raw, b"pct%")  # a "%" in the name: the messages carry it doubled
+        c, flag = instantiate(raw, b"pct%", fast_env)  # a "%" in the name: the messages carry it doubled
         start(raw, c)
         before = steps(raw, c, n=10)
         n_log = len(raw.log)
@@ -159,25 +161,24 @@ def test_reset_and_reuse_then_run_equal_a_fresh_instance(unzipped, fast_env):
     raw = Raw(unzipped["AuvHeadingPlant"])
     _, fresh = run(raw, b"fresh", "1", fast_env)
     fast_env("1")
-    c, flag = instantiate(raw, b"r")
+    c, flag = instantiate(raw, b"r", fast_env)
     assert flag == 1
     start(raw, c, params={"psi0": 0.5, "w0": 0.1})
     steps(raw, c, n=37)
-    before = claims()
+    claims(fast_env)
     assert raw.lib.fmi2Reset(c) == OK
-    assert claims() == before + 1  # the new Python instance was taken again
+    assert claims(fast_env) == 1  # the new Python instance is on the fast path again
     start(raw, c)
     assert steps(raw, c, n=N) == fresh
-    # off at fmi2Reset: the instance goes back to pythonfmu's path, same bits
+    # off at fmi2Reset: the instance's methods are called by name, same bits
     fast_env("0")
-    before = claims()
-    assert raw.lib.fmi2Reset(c) == OK and claims() == before
+    assert raw.lib.fmi2Reset(c) == OK and claims(fast_env) == 0
     start(raw, c)
     assert steps(raw, c, n=N) == fresh
     raw.lib.fmi2FreeInstance(c)
-    # freed and instantiated again under the same name: the kept instance is reset and taken
+    # freed and instantiated again under the same name
     fast_env("1")
-    c, flag = instantiate(raw, b"r")
+    c, flag = instantiate(raw, b"r", fast_env)
     assert flag == 1
     start(raw, c)
     assert steps(raw, c, n=N) == fresh
@@ -188,7 +189,7 @@ def test_fmu_states_on_the_fast_path_round_trip_bit_identically(unzipped, fast_e
     raw = Raw(unzipped["AttitudeController"])
     L = raw.lib
     fast_env("1")
-    c, flag = instantiate(raw, b"s")
+    c, flag = instantiate(raw, b"s", fast_env)
     assert flag == 1
     start(raw, c)
     steps(raw, c, n=50)
@@ -214,22 +215,13 @@ def build_c_host(tmp_path_factory):
 
 SYSTEMS = r"""
 import json, sys
-import fmpy.fmi2 as f2
 from auvcosim.master import simulate
-flags = []
-orig = f2.FMU2Slave.instantiate
-def instantiate(self, *a, **k):
-    reg = sys.modules.get("_auvcosim_fast_v1")
-    before = reg.claims if reg is not None else 0
-    orig(self, *a, **k)
-    flags.append(sys.modules["_auvcosim_fast_v1"].claims - before)
-f2.FMU2Slave.instantiate = instantiate
 heading, climb = sys.argv[1], sys.argv[2]
 rec_h = ["plant.psi", "plant.w", "actuator.delta_r", "controller.u"]
 h = simulate(heading, parameter_set="C-asmc-do-aw-robust-bl", stop_time=3.0, record=rec_h)
 rec_c = ["plant.theta", "plant.psi", "plant.z"]
 c = simulate(climb, stop_time=4.0, record=rec_c)
-out = {"flags": flags, "heading": {k: [float(x).hex() for x in h[k]] for k in rec_h},
+out = {"heading": {k: [float(x).hex() for x in h[k]] for k in rec_h},
        "climb": {k: [float(x).hex() for x in c[k]] for k in rec_c}}
 print(json.dumps(out))
 """
@@ -239,13 +231,16 @@ def test_heading_and_climb_systems_are_bit_identical_on_both_paths(ssp_dir):
     """Our master (PyDLL for these FMUs) on the Section 5 heading and Section 6 climb systems."""
     out = {}
     for mode in ("1", "0"):
-        env = dict(os.environ, AUVCOSIM_SHIM_FAST=mode)
+        env = dict(os.environ, AUVCOSIM_FMU_FAST=mode, AUVCOSIM_FMU_TRACE="1")
         args = [sys.executable, "-c", SYSTEMS, str(ssp_dir / "heading.ssp"), str(ssp_dir / "climb.ssp")]
         proc = subprocess.run(args, capture_output=True, text=True, env=env, timeout=300, cwd=ROOT)
         assert proc.returncode == 0, proc.stderr[-3000:]
         out[mode] = json.loads(proc.stdout.strip().splitlines()[-1])
-    assert out["1"]["flags"] and set(out["1"]["flags"]) == {1}
-    assert set(out["0"]["flags"]) == {0}
+        out[mode]["paths"] = [
+            line.split(": fast path ")[1] for line in proc.stderr.splitlines() if ": fast path " in line
+        ]
+    assert out["1"]["paths"] and set(out["1"]["paths"]) == {"on"}
+    assert set(out["0"]["paths"]) == {"off: AUVCOSIM_FMU_FAST=0"}
     assert len(out["1"]["heading"]["plant.psi"]) == 3001
     assert out["1"]["heading"] == out["0"]["heading"]
     assert out["1"]["climb"] == out["0"]["climb"]
@@ -254,15 +249,15 @@ def test_heading_and_climb_systems_are_bit_identical_on_both_paths(ssp_dir):
 
 @pytest.mark.parametrize("mode", ["1", "0"])
 def test_a_c_host_without_python_of_its_own_gets_the_same_bits(mode, unzipped, tmp_path_factory):
-    """The C host (tests/c_host.c) with LD_PRELOAD of libpython: pythonfmu starts the interpreter
-    inside the FMU; the fast path finds it (or, off, forwards; AUVCOSIM_SHIM_TRACE=1 makes the
-    layer say which) and the outputs equal a Python host's."""
+    """The C host (tests/c_host.c), no Python of its own: the layer loads and starts the interpreter
+    (AUVCOSIM_LIBPYTHON), each path serves the instance (AUVCOSIM_FMU_TRACE=1 makes the layer say which)
+    and the outputs equal a Python host's."""
     lib = libpython()
     if lib is None:
-        pytest.skip("this interpreter has no shared libpython: nothing to LD_PRELOAD")
+        pytest.skip("this interpreter has no shared libpython")
     exe = build_c_host(tmp_path_factory)
-    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONHOME", "VIRTUAL_ENV")}
-    env.update(LD_PRELOAD=str(lib), AUVCOSIM_SHIM_FAST=mode, AUVCOSIM_SHIM_TRACE="1")
+    env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "PYTHONHOME", "VIRTUAL_ENV", "LD_PRELOAD")}
+    env.update(AUVCOSIM_LIBPYTHON=str(lib), AUVCOSIM_FMU_FAST=mode, AUVCOSIM_FMU_TRACE="1")
     name = "AttitudeController"
     unzip = unzipped[name]
     md = read_model_description(unzip)
@@ -281,7 +276,7 @@ def test_a_c_host_without_python_of_its_own_gets_the_same_bits(mode, unzipped, t
     ]
     proc = subprocess.run(args, capture_output=True, text=True, env=env, timeout=120)
     assert proc.returncode == 0, proc.stderr[-2000:]
-    said = "fast path on" if mode == "1" else "fast path off: AUVCOSIM_SHIM_FAST=0"
+    said = "fast path on" if mode == "1" else "fast path off: AUVCOSIM_FMU_FAST=0"
     assert f"AttitudeController: instance 'chost': {said}" in proc.stderr, proc.stderr
     rows = [[float(x) for x in line.split()] for line in proc.stdout.splitlines()]
     raw = Raw(unzip)

@@ -14,5 +14,6 @@ def test_documentation_is_html_with_the_model_descriptions_variables(fmu_dir, na
 
 @pytest.mark.parametrize("name", NAMES)
 def test_licence_texts_of_everything_bundled(fmu_dir, name):
-    # pythonfmu's Python package and its C++ library (which contains cppfmu) are in every FMU
-    check_licenses(fmu_dir / f"{name}.fmu", ("pythonfmu",))
+    # pythonfmu's Python package is in every FMU; its C++ library (which contains cppfmu) is not: the
+    # C FMI layer serves the Python slave itself
+    check_licenses(fmu_dir / f"{name}.fmu", ("pythonfmu",), cppfmu=False)

@@ -1,11 +1,10 @@
-"""The C checking layer under the FMUs (src/auvcosim/fmi/shim), at the FMU level.
+"""The C FMI layer under the pythonfmu FMUs (src/auvcosim/native/fmi, python backend), at the FMU level.
 
 Each fault case runs in its own process (tests/shim_cases.py) so that a segmentation fault fails
 the test instead of ending the session; the cases call the FMU's binary through raw ctypes and
-leave the process normally (the exit itself is checked: pythonfmu's exit handler used to abort
-it now and then). Two kinds of FMU are used: the project's FMUs as built, and a plant and an
-actuator whose bundled glue carries a test-only encoder of the AUVS state format (so the shim's
-state checks are on whatever the glue's own encoder writes yet).
+leave the process normally (the exit itself is checked). Two kinds of FMU are used: the project's
+FMUs as built, and a plant and an actuator whose bundled glue carries a test-only encoder of the
+AUVS state format (so the layer's state checks are on whatever the glue's own encoder writes yet).
 """
 
 import json
@@ -21,7 +20,7 @@ from fmpy import extract, read_model_description
 from fmu_util import Instance, state_round_trip
 
 from auvcosim.build import build_fmu
-from auvcosim.fmi import shim
+from auvcosim.fmi import layer
 
 HERE = Path(__file__).resolve().parent
 CASES = HERE / "shim_cases.py"
@@ -208,9 +207,9 @@ def test_bad_state_bytes_of_every_kind_are_refused_and_leave_the_instance_unchan
 
 
 def test_fatal_instances_are_quarantined_and_the_process_survives(auvs_fmus):
-    # the test-only decoder raises on a well-formed header around an unreadable payload, which
-    # pythonfmu turns into fmi2Fatal: 20 such instances, every later call answered by the shim, then
-    # a good run
+    # the test-only decoder raises on a well-formed header around an unreadable payload: an exception
+    # escaping the FMU's Python code, which the layer answers fmi2Fatal: 20 such instances, every later
+    # call refused by the layer, then a good run
     r = run_case("fatal", auvs_fmus["AuvHeadingPlant"][1])
     assert r["statuses"] == [[FATAL] * 5] * 20
     assert r["after_ok"]
@@ -233,15 +232,10 @@ def test_fifty_bad_calls_then_a_good_run(auvs_fmus):
     assert r["after_ok"]
 
 
-def test_freed_instances_are_reused_and_sys_path_does_not_grow(unzipped):
+def test_freed_and_new_instances_give_the_same_results_and_sys_path_does_not_grow(unzipped):
     r = run_case("pool", unzipped["AuvHeadingPlant"])
     assert r["all_equal"]
-    assert r["pythonfmu_instances"] == 1  # one pythonfmu instance for 10 instantiate/free cycles
-    assert r["pythonfmu_instances_two_names"] == 3  # two more names alive at once: two more
     assert r["sys_path_growth"] == 1  # the resources folder, once
-    r0 = run_case("pool", unzipped["AuvHeadingPlant"], env={"AUVCOSIM_SHIM_POOL": "0"})
-    assert r0["all_equal"] and r0["pool_env"] == "0"
-    assert r0["pythonfmu_instances"] == 10 and r0["sys_path_growth"] == 1  # the stub drops the duplicates
 
 
 def test_errors_reach_the_host_with_logging_off_and_categories_are_checked(unzipped):
@@ -270,7 +264,7 @@ def _fmpy_round_trip(unzip):
 
 
 def test_state_serialized_through_fmpy_round_trips_through_the_checker(auvs_fmus):
-    """fmpy's get/serialize/deserialize/set through the shim's format check: bit-identical."""
+    """fmpy's get/serialize/deserialize/set through the layer's format check: bit-identical."""
     first, second, third = _fmpy_round_trip(auvs_fmus["AuvHeadingPlant"][1])
     assert first == second == third and len(first) == 20
 
@@ -281,9 +275,9 @@ def test_project_fmu_state_round_trips_through_the_checker(fmu_dir, unzipped):
     probe.exit_init()
     blob = probe.fmu.serializeFMUstate(probe.fmu.getFMUstate())
     probe.free()
-    if bytes(blob[:4]) != shim.STATE_MAGIC:
+    if bytes(blob[:4]) != layer.STATE_MAGIC:
         pytest.skip("the project's FMUs still serialize plain JSON: the glue's AUVS encoder is not merged yet")
-    assert shim.state_problem(bytes(blob), "AuvHeadingPlant:" + _source_hash(unzipped["AuvHeadingPlant"])) is None
+    assert layer.state_problem(bytes(blob), "AuvHeadingPlant:" + _source_hash(unzipped["AuvHeadingPlant"])) is None
     first, second, third = _fmpy_round_trip(unzipped["AuvHeadingPlant"])
     assert first == second == third and len(first) == 20
 
@@ -294,17 +288,17 @@ def _source_hash(unzip):
 
 
 def test_state_format_reference_implementation():
-    """shim.pack_state / shim.state_problem (the build's probe of the encoder) follow the documented layout."""
+    """layer.pack_state / layer.state_problem (the build's probe of the encoder) follow the documented layout."""
     ident = "AuvHeadingPlant:" + "0" * 12
-    good = shim.pack_state(ident, b'{"a": 1}')
-    assert shim.state_problem(good, ident) is None
+    good = layer.pack_state(ident, b'{"a": 1}')
+    assert layer.state_problem(good, ident) is None
     assert good[:4] == b"AUVS" and struct.unpack_from("<HHII", good, 4) == (1, len(ident), zlib.crc32(good[16:]), 8)
-    assert "too short" in shim.state_problem(good[:15], ident)
-    assert "bad magic" in shim.state_problem(b"XXXX" + good[4:], ident)
-    assert "format version 2" in shim.state_problem(shim.pack_state(ident, b"{}", version=2), ident)
-    assert "length mismatch" in shim.state_problem(good + b"!", ident)
-    assert "checksum" in shim.state_problem(good[:-1] + b"2", ident)
-    assert "belongs to" in shim.state_problem(shim.pack_state("RudderActuator:" + "0" * 12, b"{}"), ident)
+    assert "too short" in layer.state_problem(good[:15], ident)
+    assert "bad magic" in layer.state_problem(b"XXXX" + good[4:], ident)
+    assert "format version 2" in layer.state_problem(layer.pack_state(ident, b"{}", version=2), ident)
+    assert "length mismatch" in layer.state_problem(good + b"!", ident)
+    assert "checksum" in layer.state_problem(good[:-1] + b"2", ident)
+    assert "belongs to" in layer.state_problem(layer.pack_state("RudderActuator:" + "0" * 12, b"{}"), ident)
 
 
 def test_resources_of_another_fmu_or_build_are_refused_at_instantiation(unzipped, auvs_fmus):
@@ -315,15 +309,16 @@ def test_resources_of_another_fmu_or_build_are_refused_at_instantiation(unzipped
     for d in others:
         assert r[d]["null"], d
         (msg,) = r[d]["messages"]
-        assert "resources folder of another FMU or another build" in msg and "auvheadingplant_" in msg, msg
+        assert "resources folder of '" in msg and "another FMU or another build" in msg, msg
+        assert "this FMU is 'auvheadingplant_" in msg, msg
     assert "rudderactuator_" in r[others[0]]["messages"][0]
     assert r["own_ok"] and r["own_rows"] == 3
 
 
 @pytest.mark.parametrize("fast", ["1", "0"])
 def test_refusals_decided_by_the_model_are_answered_fmi2error(unzipped, fast):
-    # pythonfmu answers fmi2OK for them; the model logs them with status fmi2Error during the call
-    r = run_case("refusals", unzipped["AuvHeadingPlant"], env={"AUVCOSIM_SHIM_FAST": fast})
+    # the model can only log them (status fmi2Error during the call): the layer answers the call fmi2Error
+    r = run_case("refusals", unzipped["AuvHeadingPlant"], env={"AUVCOSIM_FMU_FAST": fast})
     for label, words in (("out_of_range", "c3 = -1.0 1/s2 is out of range"), ("nan", "psi0 = nan is not allowed")):
         res = r[label]
         assert res["statuses"] == [OK, OK, OK, ERROR], label  # setup, enter, set, exit: exit refuses

@@ -1,4 +1,4 @@
-"""The C layer's instance registry and pinning, from C hosts (tests/test_shim_host.c).
+"""The C FMI layer's instance registry and unloading, from C hosts (tests/test_shim_host.c).
 
 * Handles are registry tokens, never reused: a double fmi2FreeInstance, calls on a freed handle,
   a stale handle after its memory went back into the reuse pool, and made-up handles are refused
@@ -7,13 +7,14 @@
   crash on it), and without touching the live instance that reuses the freed one's memory.
 * Several instances driven from several threads at once, while another thread instantiates and
   frees: the results of each equal the single-threaded run, and helgrind (valgrind's race
-  detector) finds no unsynchronized access, with pythonfmu's library replaced by a do-nothing
-  stand-in (tests/standin_pythonfmu.c) so that only the layer runs, at full speed.
+  detector) finds no unsynchronized access. The layer alone runs at full speed behind its native
+  backend (the same entry points, checks and registry as behind the Python one): the native
+  AuvHeadingPlant built from the session's FMU.
 * A host that dlcloses the FMU's library with an instance alive and dlopens it again (the Ecos
   engine does, between two instantiations of one FMU) calls the old instance through the new
-  library's functions: each instance holds a reference to the layer's library (which holds
-  pythonfmu's), so the reopened library is the same copy and both instances give the scenario's
-  results; once the last instance is freed the host's dlclose unloads both libraries.
+  library's functions: the library is marked not unloadable (-z nodelete), so the reopened library
+  is the same copy and both instances give the scenario's results; no pythonfmu library is ever
+  loaded (the layer serves the Python slave itself).
 """
 
 import os
@@ -26,9 +27,8 @@ from fmpy import extract, read_model_description
 from optional import ecos_cli
 from shim_cases import SCENARIOS, Raw, start, steps
 from test_c_host import libpython
-from test_shim import _with_encoder
 
-from auvcosim.build import build_fmu
+from auvcosim.native.build import build_native_fmu
 
 HERE = Path(__file__).resolve().parent
 H = 1e-3
@@ -50,19 +50,16 @@ def host(tmp_path_factory):
 
 
 @pytest.fixture(scope="module")
-def standin(tmp_path_factory):
-    """AuvHeadingPlant with the AUVS state check on and pythonfmu's library replaced by the stand-in."""
+def standin(tmp_path_factory, fmu_dir):
+    """The layer behind its native backend: AuvHeadingPlantNative, unzipped (no Python in it)."""
     if shutil.which("gcc") is None:
         pytest.skip("gcc is not installed")
-    out = tmp_path_factory.mktemp("standin")
-    fmu = build_fmu("AuvHeadingPlant", out / "fmus", validate=False, patch=_with_encoder, platforms=("linux64",))
-    assert fmu.state_check
-    unzip = Path(extract(str(fmu.path), unzipdir=str(out / "unz")))
-    inner = unzip / "binaries" / "linux64" / "AuvHeadingPlant_pythonfmu.so"
-    subprocess.run(
-        ["gcc", "-O2", "-w", "-shared", "-fPIC", "-o", str(inner), str(HERE / "standin_pythonfmu.c")], check=True
-    )
-    return unzip
+    out = tmp_path_factory.mktemp("layer_native")
+    path = build_native_fmu("AuvHeadingPlant", fmu_dir / "AuvHeadingPlant.fmu", out / "fmus", 2, platforms=("linux64",))
+    return Path(extract(str(path), unzipdir=str(out / "unz")))
+
+
+NATIVE = "AuvHeadingPlantNative.so"
 
 
 def scenario_args(unzip, name, n, params=True):
@@ -70,7 +67,7 @@ def scenario_args(unzip, name, n, params=True):
     vr = {v.name: v.valueReference for v in md.modelVariables}
     p, inp, outs = SCENARIOS[name]
     return [
-        str(Path(unzip, "binaries", "linux64", f"{name}.so")),
+        str(Path(unzip, "binaries", "linux64", f"{md.coSimulation.modelIdentifier}.so")),
         md.guid,
         Path(unzip, "resources").as_uri(),
         str(n),
@@ -151,14 +148,14 @@ def test_freed_and_made_up_handles_touch_no_freed_memory_under_valgrind(host, st
     proc = run([VALGRIND, "-q", host, "freed", *scenario_args(standin, "AuvHeadingPlant", 5, params=False)])
     assert proc.returncode == 0, proc.stderr[-3000:]
     check_freed_output(proc.stdout)
-    assert valgrind_problems(proc.stderr, "AuvHeadingPlant.so") == []
-    assert "not a live instance (freed twice?); nothing done" in proc.stderr
+    assert valgrind_problems(proc.stderr, NATIVE) == []
+    assert "not a live instance (freed twice?)" in proc.stderr
 
 
 @pytest.mark.skipif(VALGRIND is None, reason="valgrind is not installed")
 def test_a_stale_handle_cannot_free_or_reach_the_instance_that_reuses_its_memory(host, unzipped):
-    """The real FMU (pythonfmu, CPython) under memcheck: the instance made after the freed one takes its
-    memory from the reuse pool; freeing and calling the stale handle leaves it running correctly."""
+    """The real FMU (the python backend, CPython) under memcheck: the instance made after the freed one
+    may take its memory; freeing and calling the stale handle leaves it running correctly."""
     unzip = unzipped["AuvHeadingPlant"]
     env = {**python_env(), "PYTHONMALLOC": "malloc"}
     proc = run([VALGRIND, "-q", host, "freed", *scenario_args(unzip, "AuvHeadingPlant", 20)], env=env, timeout=600)
@@ -176,7 +173,7 @@ def test_instances_on_several_threads_race_on_nothing_in_the_layer(host, standin
     proc = run([VALGRIND, "--tool=helgrind", "-q", host, "threads", *args, "4"])
     assert proc.returncode == 0, proc.stderr[-3000:]
     assert proc.stdout.count("thread ") == 4
-    assert valgrind_problems(proc.stderr, "AuvHeadingPlant.so") == [], proc.stderr[-3000:]
+    assert valgrind_problems(proc.stderr, NATIVE) == [], proc.stderr[-3000:]
 
 
 @pytest.mark.parametrize("fmu", ["AuvHeadingPlant", "AttitudeController"])
@@ -219,24 +216,39 @@ def test_the_reload_reads_no_freed_or_unmapped_memory_under_valgrind(host, unzip
 
 
 @pytest.mark.parametrize("python", [True, False])
-def test_the_libraries_stay_loaded_while_an_instance_lives_and_unload_after(host, unzipped, standin, python):
+def test_the_library_stays_loaded_and_no_pythonfmu_library_is_loaded(host, unzipped, standin, python):
     unzip, env = (unzipped["AuvHeadingPlant"], python_env()) if python else (standin, None)
     proc = run([host, "unload", *scenario_args(unzip, "AuvHeadingPlant", 1, params=python)], env=env)
     assert proc.returncode == 0, proc.stderr[-3000:]
     seen = dict(line.split() for line in proc.stdout.splitlines())
-    assert seen["loaded_with_instance"] == seen["inner_loaded_with_instance"] == "1"
-    assert seen["loaded_after_free"] == "0"  # nothing accumulates when a host reloads copies of the FMU
-    # the layer closed pythonfmu's library; the stand-in goes, pythonfmu's own C++ library stays (it
-    # has STB_GNU_UNIQUE symbols, which make glibc keep it: the first copy stays mapped, as ever)
-    assert seen["inner_loaded_after_free"] == ("1" if python else "0")
+    # -z nodelete: the one copy stays loaded, with an instance alive and after (the process's end unloads it)
+    assert seen["loaded_with_instance"] == seen["loaded_after_free"] == "1"
+    # no <id>_pythonfmu.so beside it, loaded or not: the layer serves the Python slave itself
+    assert seen["inner_loaded_with_instance"] == seen["inner_loaded_after_free"] == "0"
 
 
-def test_the_ecos_cli_runs_climb_with_two_attitude_controllers(ssp_dir, tmp_path):
-    """The Ecos command-line engine reloads AttitudeController's library between its two instances."""
+def no_python_env():
+    """A host without Python of its own and no preloaded library: the layer loads the running
+    interpreter's libpython itself (AUVCOSIM_LIBPYTHON)."""
+    lib = libpython()
+    if lib is None:
+        pytest.skip("this interpreter has no shared libpython (built without --enable-shared)")
+    drop = ("LD_PRELOAD", "PYTHONPATH", "PYTHONHOME", "VIRTUAL_ENV")
+    return {**{k: v for k, v in os.environ.items() if k not in drop}, "AUVCOSIM_LIBPYTHON": str(lib)}
+
+
+@pytest.mark.parametrize("system", ["climb", "heading"])
+def test_the_ecos_cli_runs_the_systems_without_preloading_python(ssp_dir, tmp_path, system):
+    """The Ecos command-line engine (not a Python host) runs the pythonfmu systems with no LD_PRELOAD; for
+    climb.ssp it reloads AttitudeController's library between its two instances."""
     exe = ecos_cli(tmp_path)
     proc = run(
-        [exe, "simulate", "--path", ssp_dir / "climb.ssp", "--stopTime", "1", "--stepSize", "0.001", "--noParallel"],
-        env=python_env(),
+        [exe, "simulate", "--path", ssp_dir / f"{system}.ssp", "--stopTime", "1", "--stepSize", "0.001",
+         "--noParallel", "--noCsv"],
+        env=no_python_env(),
         timeout=600,
-    )
+    )  # fmt: skip
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-3000:]
+    text = proc.stdout + proc.stderr
+    assert "fmi2Instantiate failed" not in text and "Segmentation" not in text, text[-3000:]
+    assert "90% complete" in text, text[-3000:]

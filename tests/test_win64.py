@@ -1,9 +1,12 @@
-"""The win64 checking layer, run under Wine with a do-nothing stand-in for pythonfmu's DLL.
+"""The win64 C FMI layer of the pythonfmu FMUs, run under Wine.
 
-pythonfmu's win64 DLL needs a Windows CPython, which this machine does not have; the stand-in
-(tests/standin_pythonfmu.c) lets the layer's own Windows code run: finding and loading the DLL
-beside itself, the GUID and fmuType checks, value references, the call sequence, the state format
-check, forwarding. Skipped where Wine or MinGW-w64 is not installed (CI installs neither Wine).
+There is no Windows CPython on this machine, so what runs is the layer's own Windows code up to the
+interpreter: loading the DLL, the GUID and fmuType checks, the resources check, and the search for
+an interpreter (python_api.c: the process's python3XX.dll, AUVCOSIM_LIBPYTHON, then python314.dll
+... python310.dll by name), which must end in a NULL instance with a message saying what was looked
+for, never a crash. The layer's checks after instantiation are the same C code as on Linux, and run
+under Wine behind the native backend in tests/native. Skipped where Wine or MinGW-w64 is not
+installed (CI installs neither Wine).
 """
 
 import os
@@ -13,7 +16,6 @@ from pathlib import Path
 
 import pytest
 from fmpy import extract, read_model_description
-from test_shim import _with_encoder
 
 from auvcosim.build import build_fmu
 
@@ -30,45 +32,34 @@ def _wine():
 
 
 @pytest.mark.skipif(_wine() is None or shutil.which(MINGW) is None, reason="Wine or MinGW-w64 is not installed")
-def test_win64_layer_checks_and_forwards_under_wine(tmp_path):
-    fmu = build_fmu("AuvHeadingPlant", tmp_path / "fmus", validate=False, patch=_with_encoder, platforms=("win64",))
+def test_win64_layer_checks_and_reports_a_missing_interpreter_under_wine(tmp_path):
+    fmu = build_fmu("AuvHeadingPlant", tmp_path / "fmus", validate=False, platforms=("win64",))
     unzip = Path(extract(str(fmu.path), unzipdir=str(tmp_path / "unz")))
-    binaries = unzip / "binaries" / "win64"
-    subprocess.run(
-        [MINGW, "-O2", "-w", "-shared", "-o", str(binaries / "AuvHeadingPlant_pythonfmu.dll"),
-         str(HERE / "standin_pythonfmu.c")],
-        check=True,
-    )  # fmt: skip
     host = tmp_path / "win_host.exe"
     subprocess.run([MINGW, "-O2", "-Wall", "-Werror", "-o", str(host), str(HERE / "win_host.c")], check=True)
     md = read_model_description(str(unzip))
-    env = {**os.environ, "WINEDEBUG": "-all", "WINEPREFIX": str(tmp_path / "wineprefix"), "WINEDLLOVERRIDES": ""}
+    base = {k: v for k, v in os.environ.items() if k != "AUVCOSIM_LIBPYTHON"}
+    base.update(WINEDEBUG="-all", WINEPREFIX=str(tmp_path / "wineprefix"), WINEDLLOVERRIDES="")
     win = "Z:" + str(unzip).replace("/", "\\")
-    proc = subprocess.run(
-        [
-            _wine(),
-            str(host),
-            win + "\\binaries\\win64\\AuvHeadingPlant.dll",
-            md.guid,
-            "file:///Z:" + f"{unzip}/resources",
-        ],
-        capture_output=True,
-        text=True,
-        env=env,
-        timeout=240,
-    )
-    out = proc.stdout.replace("\r", "")
-    assert proc.returncode == 0, out + proc.stderr[-2000:]
-    results = {k: v for k, _, v in (line.partition(" ") for line in out.splitlines() if not line.startswith("log "))}
-    logs = [line for line in out.splitlines() if line.startswith("log ")]
-    assert results["wrong_guid"] == "null" and results["model_exchange"] == "null"
-    assert results["instantiate"] == "instance"
-    assert results["setup"] == "0" and results["enter"] == "0" and results["exit"] == "0"
-    assert results["step_before_init"] == "3"
-    assert results["set_big_vr"] == "3" and results["get_vr0"] == "0" and results["step"] == "0"
-    assert results["deserialize_garbage"] == "3 untouched"
-    assert "done" in results
-    text = "\n".join(logs)
-    assert "GUID '{not-the-guid}' given" in text and md.guid in text
-    assert "value reference 2147483658 is not a Real variable of AuvHeadingPlant" in text
-    assert "bad magic 'garb'" in text
+    args = [_wine(), str(host), win + "\\binaries\\win64\\AuvHeadingPlant.dll", md.guid, f"file:///Z:{unzip}/resources"]
+    for env, words in (
+        (base, ("no Python interpreter", "python310.dll", "python314.dll", "AUVCOSIM_LIBPYTHON")),
+        (
+            {**base, "AUVCOSIM_LIBPYTHON": "C:\\nowhere\\python311.dll"},
+            ("AUVCOSIM_LIBPYTHON names a library that does not load", "python311.dll"),
+        ),
+    ):
+        proc = subprocess.run(args, capture_output=True, text=True, env=env, timeout=240)
+        out = proc.stdout.replace("\r", "")
+        assert proc.returncode == 0, out + proc.stderr[-2000:]
+        results = {
+            k: v for k, _, v in (line.partition(" ") for line in out.splitlines() if not line.startswith("log "))
+        }
+        logs = [line for line in out.splitlines() if line.startswith("log ")]
+        assert results["wrong_guid"] == "null" and results["model_exchange"] == "null"
+        assert results["instantiate"] == "null" and "done" in results
+        text = "\n".join(logs)
+        assert "GUID '{not-the-guid}' given" in text and md.guid in text
+        assert "fmi2ModelExchange" in text
+        (failed,) = [line for line in logs if "fmi2Instantiate failed" in line]
+        assert failed.startswith("log win 3 ") and all(w in failed for w in words), failed

@@ -1,6 +1,6 @@
 /*
- * A minimal Windows FMI 2.0 host for the win64 checking layer (tests/test_win64.py compiles it
- * with MinGW-w64 and runs it under Wine, with a do-nothing stand-in for pythonfmu's DLL).
+ * A minimal Windows FMI 2.0 host for the win64 C FMI layer (tests/test_win64.py compiles it with
+ * MinGW-w64 and runs it under Wine).
  *
  *   win_host DLL GUID RESOURCE_URI
  *
@@ -58,8 +58,10 @@ int main(int argc, char **argv)
     printf("model_exchange %s\n", inst("w", 0, argv[2], argv[3], &cb, 0, 1) ? "instance" : "null");
     C c = inst("win", 1, argv[2], argv[3], &cb, 0, 1);
     printf("instantiate %s\n", c ? "instance" : "null");
-    if (!c)
-        return 1;
+    if (!c) { /* no interpreter: the refusal and its message are what is checked */
+        printf("done\n");
+        return 0;
+    }
     printf("setup %d\n", setup(c, 0, 0.0, 0.0, 0, 0.0));
     printf("step_before_init %d\n", step(c, 0.0, 1e-3, 1));
     printf("enter %d\n", enter(c));

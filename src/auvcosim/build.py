@@ -6,8 +6,7 @@ For each FMU under ``fmus/``:
    pure models and the FMI glue, standard library plus pythonfmu only), the package
    ``auvcosim_<hash>`` unique to the content, rewrite the script's ``from auvcosim.... import``
    lines to that package, and give pythonfmu a stub slave module ``<class>_<hash>.py`` that
-   imports the class (:func:`slave_module`: pythonfmu re-executes its slave module at every
-   instantiation and leaks what it defines). All pythonfmu FMUs of a process
+   imports the class (:func:`slave_module`). All pythonfmu FMUs of a process
    share one interpreter and ``sys.modules``; with these names an FMU built from other sources
    never picks up another build's code (https://github.com/NTNU-IHB/PythonFMU/issues/228);
 2. build it with ``pythonfmu.builder.FmuBuilder``;
@@ -16,16 +15,18 @@ For each FMU under ``fmus/``:
    state the real direct feedthrough, InitialUnknowns, a GUID derived from the content, no
    timestamp;
 4. add ``documentation/index.html`` (equations from the FMU folder's readme, variable table);
-5. put the checking C layer (:mod:`auvcosim.fmi.shim`) in place of pythonfmu's library: pythonfmu's
-   ``binaries/<platform>/<id>.{so,dll}`` moves to ``<id>_pythonfmu.{so,dll}`` and the shim, compiled
-   for this FMU (GUID, value-reference table, state identity), takes its name;
+5. put the project's C FMI layer with its python backend (:mod:`auvcosim.fmi.layer`) in place of
+   pythonfmu's library: pythonfmu's ``binaries/<platform>/<id>.{so,dll}`` (its C++ wrapper) is
+   dropped and the layer, compiled for this FMU (GUID, variable table, state identity, slave module
+   and class), is ``binaries/<platform>/<id>.{so,dll}``; it serves the FMU's Python class in
+   ``resources/`` itself through the CPython stable ABI;
 6. repack the archive deterministically (sorted entries, fixed dates and permissions) so two
    builds of the same source with the same compilers are byte-identical;
 7. validate with ``fmpy.validation.validate_fmu``; any problem stops the build naming the FMU.
 
 The GUID is a hash of every entry of the archive in name order (independent of the order in
-which pythonfmu or the interpreter lists them) and of the shim's C source, computed before the
-shim is compiled and then compiled into it: it depends on the content, never on the compiler's
+which pythonfmu or the interpreter lists them) and of the layer's C source, computed before the
+layer is compiled and then compiled into it: it depends on the content, never on the compiler's
 output, so an FMU built with another gcc has the same GUID and another binary.
 """
 
@@ -42,7 +43,7 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 from . import sources
-from .fmi import shim as _shim
+from .fmi import layer as _layer
 
 ROOT = sources.root()  # holds fmus/ and fmus3/ (the repository, or the wheel's copy)
 PACKAGE = Path(__file__).resolve().parent
@@ -55,7 +56,7 @@ FMU_SOURCES = {  # model identifier -> script, relative to the repository root
 }
 BUNDLE_DIRS = ("models", "fmi")
 ZIP_DATE = (1980, 1, 1, 0, 0, 0)
-#: platforms whose pythonfmu library the build can wrap in the shim (others are left out of the FMU)
+#: platforms the build compiles the C FMI layer for (pythonfmu's binaries of others are left out of the FMU)
 PLATFORMS = ("linux64", "win64")
 #: what a build makes unless AUVCOSIM_FMU_PLATFORMS (comma-separated) or build_fmus.py --platforms says
 #: otherwise: linux64 needs only gcc, which every supported machine has; win64 needs MinGW-w64
@@ -73,8 +74,8 @@ class BuiltFmu:
     guid: str
     problems: list
     platforms: tuple = ()
-    state_check: bool = False  # the shim checks serialized states (the FMU's encoder writes AUVS)
-    shim: dict = field(default_factory=dict)  # platform -> SHA-256 (hex) of the shim binary
+    state_check: bool = False  # the layer checks serialized states (the FMU's encoder writes AUVS)
+    layer: dict = field(default_factory=dict)  # platform -> SHA-256 (hex) of the layer's library
 
 
 BUNDLE = "auvcosim_bundle"  # placeholder root of the bundled files until the hash is known
@@ -101,26 +102,14 @@ def rewrite_imports(script_bytes, package):
 
 
 def slave_module(name, package):
-    """pythonfmu's slave module (``resources/<module>.py``): a stub importing the FMU class.
+    """The slave module (``resources/<module>.py``, named by ``slavemodule.txt``): imports the FMU class.
 
-    pythonfmu 0.7.0 executes this file again at every fmi2Instantiate (its findClass) and keeps
-    every class that execution defines alive for good (it leaks the list of each class's MRO),
-    about 14 KiB per instance for a script that defines the FMU class; it also releases one
-    reference to this module's dict that it never took, and inserts the resources folder into
-    sys.path once more. So the FMU script itself lives in the bundled package and this stub only
-    imports its class (nothing new is defined per execution), takes the reference pythonfmu will
-    release (``_KEEP``, 8 bytes per instantiation) and drops the duplicate sys.path entry.
+    The FMU script itself lives in the bundled package; the C FMI layer imports this module once per
+    process (the first instantiation) and takes the class ``name`` from it.
     """
     return (
-        f'"""pythonfmu\'s slave module of {name}: imports the FMU class (see auvcosim.build.slave_module)."""\n\n'
-        "import sys as _sys\n\n"
-        "# pythonfmu runs this file at every fmi2Instantiate and then releases a reference to its\n"
-        "# globals that it never took: each run takes one\n"
-        '_sys.modules[__name__].__dict__.setdefault("_KEEP", []).append(globals())\n'
-        "# ... and inserts the resources folder into sys.path again\n"
-        "if _sys.path and _sys.path[0] in _sys.path[1:]:\n"
-        "    del _sys.path[0]\n\n"
-        f"from {package}.{name} import {name}  # noqa: E402,F401\n"
+        f'"""The slave module of {name}: imports the FMU class (see auvcosim.build.slave_module)."""\n\n'
+        f"from {package}.{name} import {name}  # noqa: F401\n"
     ).encode("ascii")
 
 
@@ -236,7 +225,7 @@ def documentation_html(cls, name, readme_text, md_bytes):
 
 LICENSES = "documentation/licenses"  # the FMI 3.0 folder of licence texts (FMI 2.0 FMUs use the same)
 #: the licence attribute of the FMI 2.0 model descriptions (the FMI 3.0 ones: auvcosim.fmi3.adapter)
-LICENSE_FMI2 = "MIT (model); bundled: pythonfmu MIT, cppfmu MPL-2.0; see documentation/licenses"
+LICENSE_FMI2 = "MIT (model); bundled: pythonfmu MIT; see documentation/licenses"
 CPPFMU_NOTICE = """cppfmu - Mozilla Public License, version 2.0 (MPL-2.0)
 
 The library in this FMU's binaries/<platform>/ folder that {wrapper} built (its C++ FMI
@@ -269,22 +258,23 @@ def _license_text(dist_name):
     return Path(dist.locate_file(files[0])).read_bytes()
 
 
-def license_entries(bundled, wrapper, wrapper_source, shipped):
+def license_entries(bundled, wrapper=None, wrapper_source=None, shipped=None):
     """(archive path, bytes) of ``documentation/licenses/``: this project's licence (MIT), the
     licence of every bundled distribution (``bundled``, names as installed, from their dist-info)
-    and the MPL-2.0 notice of cppfmu, which the C++ export layer of ``wrapper`` contains."""
+    and, when the C++ export layer of ``wrapper`` is shipped, the MPL-2.0 notice of cppfmu it contains."""
     ours = ROOT / "LICENSE"
     out = [(f"{LICENSES}/LICENSE-auvcosim.txt", ours.read_bytes() if ours.is_file() else _license_text("auvcosim"))]
     for dist_name in bundled:
         out.append((f"{LICENSES}/LICENSE-{dist_name}.txt", _license_text(dist_name)))
-    notice = CPPFMU_NOTICE.format(wrapper=wrapper, wrapper_source=wrapper_source, shipped=shipped)
-    out.append((f"{LICENSES}/NOTICE-cppfmu-MPL-2.0.txt", notice.encode("utf-8")))
+    if wrapper is not None:
+        notice = CPPFMU_NOTICE.format(wrapper=wrapper, wrapper_source=wrapper_source, shipped=shipped)
+        out.append((f"{LICENSES}/NOTICE-cppfmu-MPL-2.0.txt", notice.encode("utf-8")))
     return out
 
 
 def _guid(entries, extra=b""):
     """GUID from the archive entries, taken in name order (the order pythonfmu's zip lists them
-    in differs between interpreters), and ``extra`` bytes (the shim's source digest)."""
+    in differs between interpreters), and ``extra`` bytes (the layer's source digest)."""
     h = hashlib.sha256()
     for name, data in sorted(entries):
         h.update(name.encode())
@@ -299,43 +289,33 @@ def platforms_from_env():
     if not raw:
         return DEFAULT_PLATFORMS
     chosen = tuple(p.strip() for p in raw.split(",") if p.strip())
-    bad = [p for p in chosen if p not in _shim.PLATFORMS]
+    bad = [p for p in chosen if p not in _layer.PLATFORMS]
     if bad or not chosen:
         raise BuildError(
             f"AUVCOSIM_FMU_PLATFORMS={raw!r}: {', '.join(bad) or 'nothing'} is not a platform "
-            f"(choose from {', '.join(_shim.PLATFORMS)})"
+            f"(choose from {', '.join(_layer.PLATFORMS)})"
         )
     return chosen
 
 
-def _wrap_binaries(name, entries, platforms):
-    """Move pythonfmu's libraries aside (``<id>_pythonfmu.*``) and drop platforms not built."""
+def _drop_wrapper(name, entries):
+    """The entries without pythonfmu's libraries (its C++ wrapper): the C FMI layer replaces them."""
     out = []
-    found = set()
     for rel, data in entries:
         parts = rel.split("/")
-        if parts[0] == "binaries" and len(parts) == 3:
-            platform = parts[1]
-            if platform not in platforms:
-                continue
-            _, _, shim_name, inner_name = _shim.PLATFORMS[platform]
-            if parts[2] != shim_name.format(name):
+        if parts[0] == "binaries":
+            if len(parts) != 3 or parts[2].rsplit(".", 1)[0] != name:
                 raise BuildError(f"{name}: unexpected file {rel} in pythonfmu's binaries")
-            found.add(platform)
-            out.append((f"binaries/{platform}/{inner_name.format(name)}", data))
-        else:
-            out.append((rel, data))
-    missing = [p for p in platforms if p not in found]
-    if missing:
-        raise BuildError(f"{name}: pythonfmu ships no library for {', '.join(missing)}")
+            continue
+        out.append((rel, data))
     return out
 
 
 def _state_check(cls, module_dir, identity):
-    """Whether the FMU class's state encoder writes the AUVS format the shim checks.
+    """Whether the FMU class's state encoder writes the AUVS format the layer checks.
 
     A probe instance (as pythonfmu's builder makes one) encodes its initial state; bytes that
-    start with the magic must then pass every check the shim makes, or the build stops (the
+    start with the magic must then pass every check the layer makes, or the build stops (the
     encoder and the C checker disagree).
     """
     try:
@@ -343,11 +323,11 @@ def _state_check(cls, module_dir, identity):
         blob = cls._fmu_state_to_bytes(probe._get_fmu_state())
     except Exception as exc:
         raise BuildError(f"{identity}: encoding a probe state failed: {type(exc).__name__}: {exc}") from exc
-    if bytes(blob[:4]) != _shim.STATE_MAGIC:
+    if bytes(blob[:4]) != _layer.STATE_MAGIC:
         return False
-    problem = _shim.state_problem(bytes(blob), identity)
+    problem = _layer.state_problem(bytes(blob), identity)
     if problem:
-        raise BuildError(f"{identity}: the FMU's state encoder writes bytes the shim would refuse: {problem}")
+        raise BuildError(f"{identity}: the FMU's state encoder writes bytes the layer would refuse: {problem}")
     return True
 
 
@@ -376,14 +356,15 @@ def build_fmu(name, out_dir, validate=True, patch=None, script=None, platforms=N
     missing = {}
     for platform in platforms:  # before any work: a missing compiler is named at once, with what works
         try:
-            _shim.compiler_for(platform)
-        except _shim.ShimBuildError as exc:
+            _layer.compiler_for(platform)
+        except _layer.LayerBuildError as exc:
             missing[platform] = exc
     if missing:
         others = [p for p in platforms if p not in missing]
-        hint = f"build only {','.join(others)} (--platforms {','.join(others)})" if others else ""
-        hint = hint or "build only the FMI 3.0 FMUs, which need no compiler (--fmi 3)"
-        raise BuildError(f"{name}: {next(iter(missing.values()))}; or {hint}")
+        if others:
+            raise BuildError(f"{name}: {next(iter(missing.values()))}; or build only {','.join(others)} "
+                             f"(--platforms {','.join(others)})")  # fmt: skip
+        raise BuildError(f"{name}: {next(iter(missing.values()))}")
 
     if script is None:
         if name not in FMU_SOURCES:
@@ -442,28 +423,29 @@ def build_fmu(name, out_dir, validate=True, patch=None, script=None, platforms=N
                 for i in z.infolist()
                 if not i.is_dir() and i.filename != "modelDescription.xml" and "__pycache__" not in i.filename
             ]
-    entries = _wrap_binaries(name, entries, platforms)
+    entries = _drop_wrapper(name, entries)
     readme = script.parent / "readme.md"
     if not readme.is_file():
         raise BuildError(f"{name}: {readme} is missing (each FMU folder documents its equations)")
     placeholder = "{00000000-0000-0000-0000-000000000000}"
     md0 = ET.tostring(model_description(cls, name, placeholder, shash), encoding="utf-8", xml_declaration=True)
     entries.append(("documentation/index.html", documentation_html(cls, name, readme.read_text("utf-8"), md0)))
-    entries += license_entries(
-        ("pythonfmu",), "pythonfmu", "https://github.com/NTNU-IHB/PythonFMU", f"binaries/<platform>/{name}_pythonfmu.*"
-    )
-    guid = _guid(entries + [("modelDescription.xml", md0)], _shim.source_digest())
+    entries += license_entries(("pythonfmu",))
+    guid = _guid(entries + [("modelDescription.xml", md0)], _layer.source_digest())
     md = md0.replace(placeholder.encode(), guid.encode())
     entries.append(("modelDescription.xml", md + b"\n"))
-    spec = _shim.spec_from_model_description(md, identity, state_check)
-    shims = {}
+    try:
+        spec = _layer.spec_from_model_description(md, identity, state_check, module, name)
+    except _layer.LayerBuildError as exc:
+        raise BuildError(f"{name}: {exc}") from None
+    libs = {}
     for platform in platforms:
         try:
-            lib = _shim.compile_shim(spec, platform)
-        except _shim.ShimBuildError as exc:
+            lib = _layer.compile_layer(spec, platform)
+        except _layer.LayerBuildError as exc:
             raise BuildError(f"{name}: {exc}") from None
-        entries.append((f"binaries/{platform}/{_shim.PLATFORMS[platform][2].format(name)}", lib))
-        shims[platform] = hashlib.sha256(lib).hexdigest()
+        entries.append((_layer.binary_path(spec, platform), lib))
+        libs[platform] = hashlib.sha256(lib).hexdigest()
     path = out_dir / f"{name}.fmu"
     _write_zip(path, entries)
     problems = []
@@ -477,7 +459,7 @@ def build_fmu(name, out_dir, validate=True, patch=None, script=None, platforms=N
                 f"{name}: fmpy.validation.validate_fmu reports {len(problems)} problem(s): "
                 + "; ".join(str(p) for p in problems)
             )
-    return BuiltFmu(name, path, guid, problems, platforms, state_check, shims)
+    return BuiltFmu(name, path, guid, problems, platforms, state_check, libs)
 
 
 def build_all(out_dir, names=None, validate=True, log=print, platforms=None):
@@ -487,7 +469,7 @@ def build_all(out_dir, names=None, validate=True, log=print, platforms=None):
         fmu = build_fmu(name, out_dir, validate=validate, platforms=platforms)
         log(
             f"{name}: {fmu.path} guid {fmu.guid}, validate_fmu: {len(fmu.problems)} problems, "
-            f"shim: {'+'.join(fmu.platforms)}, state format check: {'on' if fmu.state_check else 'off'}"
+            f"C FMI layer: {'+'.join(fmu.platforms)}, state format check: {'on' if fmu.state_check else 'off'}"
         )
         result[name] = fmu
     return result

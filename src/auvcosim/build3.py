@@ -10,8 +10,12 @@ The FMI 3.0 counterpart of :mod:`auvcosim.build`, for each FMU script under ``fm
 3. write the modelDescription.xml from the class's variable specification
    (:mod:`auvcosim.fmi3.description`) with an instantiationToken derived from the content;
 4. add ``documentation/index.html``;
-5. repack the archive deterministically (sorted entries, fixed dates and permissions);
-6. validate with ``fmpy.validation.validate_fmu``; any problem stops the build naming the FMU.
+5. put the project's C FMI layer with its python backend (:mod:`auvcosim.fmi.layer`) in place of
+   pythonfmu3's C++ wrapper (its ``binaries/`` and ``sources/``): the layer serves the FMU's Python
+   class in ``resources/`` itself and checks every call (instantiation token, resources folder,
+   value references, modes, FMU states and their serialized format);
+6. repack the archive deterministically (sorted entries, fixed dates and permissions);
+7. validate with ``fmpy.validation.validate_fmu``; any problem stops the build naming the FMU.
 
 FMI 3.0 FMUs go to ``<out>/fmus3/<id>.fmu`` beside the FMI 2.0 ones in ``<out>/fmus/``; the model
 identifier is the FMI 2.0 one (an importer tells them apart by ``fmiVersion``).
@@ -27,7 +31,8 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from . import sources
-from .build import BuildError, license_entries, rewrite_imports
+from .build import BuildError, license_entries, platforms_from_env, rewrite_imports
+from .fmi import layer as _layer
 
 ROOT = sources.root()  # holds fmus/ and fmus3/ (the repository, or the wheel's copy)
 PACKAGE = Path(__file__).resolve().parent
@@ -223,7 +228,44 @@ def load_class3(name, script=None):
         return _load_class(stage, module, name)
 
 
-def build_fmu3(name, out_dir, validate=True, script=None):
+def _state_identity(cls, stage, name):
+    """(identity, whether the layer checks the AUVS format) of the states the FMU class serializes.
+
+    A probe instance encodes its initial state: bytes with the AUVS magic carry the identity the
+    layer then requires of every deserialized state (and must pass every check it makes, or the
+    build stops); other bytes (a plain JSON encoder) are left to the class's decoder.
+    """
+    try:
+        probe = cls(instance_name="build-probe", resources=str(stage))
+        blob = bytes(cls._fmu_state_to_bytes(probe._get_fmu_state()))
+    except Exception as exc:
+        raise BuildError(f"{name}: encoding a probe state failed: {type(exc).__name__}: {exc}") from exc
+    if blob[:4] != _layer.STATE_MAGIC or len(blob) < _layer.STATE_HEADER:
+        return f"{name}:plain", False
+    n = int.from_bytes(blob[6:8], "little")
+    identity = blob[16 : 16 + n].decode("ascii", "replace")
+    problem = _layer.state_problem(blob, identity)
+    if problem:
+        raise BuildError(f"{name}: the FMU's state encoder writes bytes the layer would refuse: {problem}")
+    return identity, True
+
+
+def _drop_wrapper3(name, entries):
+    """The entries without pythonfmu3's C++ wrapper (its libraries and their sources)."""
+    out = []
+    for rel, data in entries:
+        parts = rel.split("/")
+        if parts[0] == "binaries":
+            if len(parts) != 3 or parts[2].rsplit(".", 1)[0] != name:
+                raise BuildError(f"{name}: unexpected file {rel} in pythonfmu3's binaries")
+            continue
+        if parts[0] == "sources":
+            continue
+        out.append((rel, data))
+    return out
+
+
+def build_fmu3(name, out_dir, validate=True, script=None, platforms=None):
     """Build one FMI 3.0 FMU into ``out_dir``; returns a :class:`BuiltFmu3`. Raises BuildError.
 
     Parameters
@@ -236,6 +278,8 @@ def build_fmu3(name, out_dir, validate=True, script=None):
         Run ``fmpy.validation.validate_fmu`` and refuse the FMU on any problem.
     script : path, optional
         The FMU script (default: :func:`script_for`); its folder must hold ``readme.md``.
+    platforms : tuple of str, optional
+        Platforms of the C FMI layer (``linux64``, ``win64``; default :func:`auvcosim.build.platforms_from_env`).
     """
     import pythonfmu3
     from pythonfmu3 import FmuBuilder
@@ -243,6 +287,12 @@ def build_fmu3(name, out_dir, validate=True, script=None):
     from .fmi3.description import PLACEHOLDER, documentation_html, model_description, to_bytes, token
 
     script, readme, shash, module, package, files = _prepare(name, script)
+    platforms = tuple(platforms) if platforms is not None else platforms_from_env()
+    for platform in platforms:  # before any work: a missing compiler is named at once
+        try:
+            _layer.compiler_for(platform)
+        except _layer.LayerBuildError as exc:
+            raise BuildError(f"{name}: {exc}") from None
     out_dir = Path(out_dir)
     out_dir.mkdir(parents=True, exist_ok=True)
     with tempfile.TemporaryDirectory(prefix=f"auvcosim_build3_{name}_") as tmp:
@@ -254,12 +304,14 @@ def build_fmu3(name, out_dir, validate=True, script=None):
         except Exception as exc:  # pythonfmu3 raises bare exceptions; say which FMU failed
             raise BuildError(f"{name}: pythonfmu3 build failed: {type(exc).__name__}: {exc}") from exc
         cls = _load_class(stage, module, name)
+        identity, state_check = _state_identity(cls, stage, name)
         with zipfile.ZipFile(built) as z:
             entries = [
                 (i.filename, z.read(i.filename))
                 for i in z.infolist()
                 if not i.is_dir() and i.filename != "modelDescription.xml" and "__pycache__" not in i.filename
             ]
+    entries = _drop_wrapper3(name, entries)
     tool = f"auvcosim build_fmus.py (pythonfmu3 {pythonfmu3.__version__}) source {shash[:16]}"
     md0 = to_bytes(model_description(cls, name, PLACEHOLDER, tool))
     doc = documentation_html(cls, name, _documentation_text(script, readme), md0)
@@ -269,14 +321,16 @@ def build_fmu3(name, out_dir, validate=True, script=None):
     missing = [d for d in bundled if f"{d} MIT" not in (cls.license or "")]
     if missing:
         raise BuildError(f"{name}: the license attribute {cls.license!r} does not name {', '.join(missing)}")
-    entries += license_entries(
-        bundled,
-        "pythonfmu3",
-        "https://github.com/stephensmith25/PythonFMU3",
-        "binaries/<platform>/" + name + ".*",
-    )
-    tok = token(entries + [("modelDescription.xml", md0)])
-    entries.append(("modelDescription.xml", md0.replace(PLACEHOLDER.encode(), tok.encode())))
+    entries += license_entries(bundled)
+    tok = token(entries + [("modelDescription.xml", md0), ("layer", _layer.source_digest())])
+    md = md0.replace(PLACEHOLDER.encode(), tok.encode())
+    entries.append(("modelDescription.xml", md))
+    try:
+        spec = _layer.spec_from_model_description(md, identity, state_check, module, name)
+        for platform in platforms:
+            entries.append((_layer.binary_path(spec, platform), _layer.compile_layer(spec, platform)))
+    except _layer.LayerBuildError as exc:
+        raise BuildError(f"{name}: {exc}") from None
     path = out_dir / f"{name}.fmu"
     _write_zip(path, entries)
     problems = []
@@ -293,11 +347,11 @@ def build_fmu3(name, out_dir, validate=True, script=None):
     return BuiltFmu3(name, path, tok, problems)
 
 
-def build_all3(out_dir, names=None, validate=True, log=print):
+def build_all3(out_dir, names=None, validate=True, log=print, platforms=None):
     """Build every FMI 3.0 FMU (or ``names``) into ``out_dir``; returns {name: BuiltFmu3}."""
     result = {}
     for name in FMU3_SOURCES if names is None else names:
-        fmu = build_fmu3(name, out_dir, validate=validate)
+        fmu = build_fmu3(name, out_dir, validate=validate, platforms=platforms)
         log(f"{name} (FMI 3.0): {fmu.path} token {fmu.token}, validate_fmu: {len(fmu.problems)} problems")
         result[name] = fmu
     return result
@@ -324,7 +378,7 @@ def wants(args, version):
     return getattr(args, "fmi", "all") in ("all", str(version))
 
 
-def build_requested(args, out, log=print, ssd_folder=None):
+def build_requested(args, out, log=print, ssd_folder=None, platforms=None):
     """The FMI 3.0 part of ``build_fmus.py``/``auvcosim build``: FMUs into ``out/fmus3``, systems into ``out/ssp3``.
 
     Does nothing unless ``--fmi`` is 3 or all. The mixed systems need the FMI 2.0 FMUs of
@@ -334,7 +388,7 @@ def build_requested(args, out, log=print, ssd_folder=None):
     if not wants(args, 3):
         return {}
     out = Path(out)
-    built = build_all3(out / "fmus3", log=log)
+    built = build_all3(out / "fmus3", log=log, platforms=platforms)
     if built:
         build_systems3(out, log=log, ssd_folder=ssd_folder, skip_missing_fmi2=getattr(args, "fmi", "all") == "3")
     return built

@@ -506,7 +506,7 @@ def cmd_build(args):
         if build3.wants(args, 2):
             build_all(out / "fmus", platforms=platforms)
             build_systems(out / "fmus", out / "ssp", ssd_folder=SSD_FOLDER if refresh else None)
-        build3.build_requested(args, out, ssd_folder=build3.SSD3_FOLDER if refresh else None)
+        build3.build_requested(args, out, ssd_folder=build3.SSD3_FOLDER if refresh else None, platforms=platforms)
         from .native.build import build_native  # native/fmus, native/fmus3, native/ssp beside them
 
         build_native(out, platforms=platforms, versions=[v for v in (2, 3) if build3.wants(args, v)])

@@ -9,6 +9,7 @@ import zipfile
 import pytest
 from conftest import FIXTURES
 from fmpy import read_model_description
+from fmpy.fmi1 import FMICallException
 from fmpy.validation import validate_fmu
 from fmu3_util import Instance3
 
@@ -99,22 +100,25 @@ def test_arrays_and_feedthrough_through_fmpy(unzipped3):
 
 
 def test_bad_value_references_are_refused_and_logged(unzipped3):
+    """The C layer refuses each bad call with fmi3Error and a message naming what is wrong; nothing changes."""
     inst = Instance3(unzipped3["ArrayProbe3"])
     inst.exit_init()
     inst.set("cmd", [0.1, 0.2, 0.3])
-    assert list(inst.fmu.getFloat64([99])) == [0.0]
-    assert list(inst.fmu.getFloat64([3])) == [0.0]  # mode is Int32
-    inst.fmu.setFloat64([0], [1.0, 2.0])  # cmd needs 3 values
-    assert inst.get("cmd") == [0.1, 0.2, 0.3]
+    for call in (
+        lambda: inst.fmu.getFloat64([99]),
+        lambda: inst.fmu.getFloat64([3]),  # mode is Int32
+        lambda: inst.fmu.setFloat64([0], [1.0, 2.0]),  # cmd needs 3 values
+        lambda: inst.fmu.setFloat64([1, 9], [5.0, 1.0]),  # k (a parameter) and time: refused as a whole
+    ):
+        with pytest.raises(FMICallException, match="status 3"):
+            call()
+    assert inst.get("cmd") == [0.1, 0.2, 0.3] and inst.get("k") == 2.0 and inst.get("time") == 0.0
     msgs = [m for _, m in inst.messages]
-    assert msgs[0] == "inst: value reference 99: no variable, not Real; call refused"
-    assert msgs[1] == "inst: value reference 3: variable mode is Integer, not Real; call refused"
-    assert "2 values given, 3 expected" in msgs[2]
+    assert "value reference 99 is not a variable of ArrayProbe3" in msgs[0]
+    assert "value reference 3 is the Int32 variable 'mode', not a Float64 variable" in msgs[1]
+    assert "the 1 value references have 3 values, nValues = 2" in msgs[2]
+    assert "value reference 1 (Float64 variable 'k') may not be set in step mode" in msgs[3]
     assert {s for s, _ in inst.messages} == {3}  # fmi3Error
-    inst.fmu.setFloat64([1, 9], [5.0, 1.0])  # k and time: refused as a whole, k unchanged
-    assert inst.get("k") == 2.0 and inst.get("time") == 0.0
-    assert msgs == [m for _, m in inst.messages][:3]
-    assert inst.messages[3] == (3, "inst: set of value references [1, 9]: the independent variable time cannot be set")
     inst.step(0.0, 0.01)  # the instance stays usable
     assert inst.get("steps") == 1
     inst.free()

@@ -291,8 +291,10 @@ def test_state_of_the_actuator_with_servo_lag_and_fin_array(unzipped_models3):
 
 
 def _states_refused(inst, blob):
+    """The layer refuses the bytes at fmi3DeserializeFMUState (fmi3Error) and the instance is unchanged."""
     before = get_all(inst, list(C.OUTPUT_NAMES))
-    inst.fmu.setFMUState(inst.fmu.deserializeFMUState(blob))
+    with pytest.raises(FMICallException, match="status 3"):
+        inst.fmu.deserializeFMUState(blob)
     assert get_all(inst, list(C.OUTPUT_NAMES)) == before
     return inst.messages[-1]
 
@@ -320,16 +322,16 @@ def test_foreign_and_corrupted_states_are_refused_without_change(unzipped_models
     other.free()
     _continue(inst, 20, 10)
     cases = {
-        "fmi2": (fmi2_blob, "state of another FMU: 'AttitudeController:"),
-        "plant": (plant_blob, "state of another FMU: 'AuvHeadingPlant@fmi3:"),
+        "fmi2": (fmi2_blob, "the state belongs to 'AttitudeController:"),
+        "plant": (plant_blob, "the state belongs to 'AuvHeadingPlant@fmi3:"),
         "flipped": (blob[:-5] + bytes([blob[-5] ^ 1]) + blob[-4:], "checksum mismatch"),
         "truncated": (blob[:-1], "length mismatch"),
         "garbage": (b"not a state", "too short"),
     }
     for what, (data, reason) in cases.items():
         status, message = _states_refused(inst, data)
-        assert status == 3 and "fmi3SetFMUState refused, the instance is unchanged" in message, what
-        assert reason in message, (what, message)
+        assert status == 3 and message.startswith("fmi3DeserializeFMUState refused: "), (what, message)
+        assert reason in message and message.endswith("the instance is unchanged"), (what, message)
     assert all(s != 4 for s, _ in inst.messages)
     inst.fmu.setFMUState(inst.fmu.deserializeFMUState(blob))  # its own state still restores
     assert step_ok(inst, 20 * H_STEP, H_STEP)
@@ -364,7 +366,8 @@ def test_nan_input_is_refused_with_discard_and_the_state_is_unchanged(unzipped_m
 
 def test_out_of_range_parameter_names_variable_value_and_range(unzipped_models3):
     inst = Instance3(unzipped_models3["RudderActuator"], params=dict(delta_max=2.0))
-    inst.exit_init()
+    with pytest.raises(FMICallException, match="status 3"):  # the model's refusal: fmi3Error
+        inst.exit_init()
     status, message = inst.messages[-1]
     assert status == 3 and "delta_max" in message and "2.0" in message and "the instance cannot be used" in message
     assert not step_ok(inst, 0.0, H_STEP)
@@ -373,35 +376,39 @@ def test_out_of_range_parameter_names_variable_value_and_range(unzipped_models3)
 
 
 def test_bad_value_references_are_refused_without_a_fatal(unzipped_models3):
+    """The C layer refuses each bad call with fmi3Error and a message naming what is wrong; nothing changes."""
     inst = Instance3(unzipped_models3["RudderActuator"])
     inst.exit_init()
     inst.set("delta_r_cmd", 0.1)
     before = inst.get("fin")
     fin = inst.vars["fin"].valueReference
-    assert list(inst.fmu.getFloat64([999])) == [0.0]
-    assert list(inst.fmu.getInt32([0])) == [0]
-    inst.fmu.setFloat64([fin], [1.0, 2.0, 3.0, 4.0])  # an output
-    inst.fmu.setFloat64([0], [1.0, 2.0])  # two values for a scalar
-    inst.fmu.setFloat64([inst.vars["time"].valueReference], [5.0])
-    inst.fmu.setInt32([inst.vars["layout"].valueReference], [1])  # a parameter after initialization
-    inst.fmu.setFloat64([2**32 - 1], [0.0])
-    msgs = [m for _, m in inst.messages]
-    assert msgs == [
-        "inst: fmi3GetFloat64 refused, zeros returned: value reference 999 does not exist (this FMU has 0 to 19)",
-        "inst: fmi3GetInt32 refused, zeros returned: value reference 0 is the Float64 input 'delta_r_cmd', "
-        "not of type Int32",
-        f"inst: fmi3SetFloat64 refused, nothing was set: value reference {fin} is the Float64[4] output 'fin', "
-        "which cannot be set",
-        "inst: fmi3SetFloat64 refused, nothing was set: 2 values given for the value references [0], "
-        "which have 1 elements",
-        "inst: fmi3SetFloat64 refused, nothing was set: value reference 19 is the Float64 independent 'time', "
-        "which cannot be set",
-        "inst: fmi3SetInt32 refused, nothing was set: value reference 3 is the Int32 parameter 'layout' "
-        "(variability fixed), which cannot be set after initialization",
-        # pythonfmu3 passes value references to Python as C int: 2^32 - 1 arrives as -1
-        "inst: fmi3SetFloat64 refused, nothing was set: value reference 4294967295 (received as -1) does not exist "
-        "(this FMU has 0 to 19)",
+    calls = [
+        lambda: inst.fmu.getFloat64([999]),
+        lambda: inst.fmu.getInt32([0]),
+        lambda: inst.fmu.setFloat64([fin], [1.0, 2.0, 3.0, 4.0]),  # an output
+        lambda: inst.fmu.setFloat64([0], [1.0, 2.0]),  # two values for a scalar
+        lambda: inst.fmu.setFloat64([inst.vars["time"].valueReference], [5.0]),
+        lambda: inst.fmu.setInt32([inst.vars["layout"].valueReference], [1]),  # a parameter after initialization
+        lambda: inst.fmu.setFloat64([2**32 - 1], [0.0]),
     ]
+    for call in calls:
+        with pytest.raises(FMICallException, match="status 3"):
+            call()
+    msgs = [m for _, m in inst.messages]
+    assert len(msgs) == len(calls)
+    expect = [
+        "fmi3GetFloat64 refused: value reference 999 is not a variable of RudderActuator (it has 0 to 19)",
+        "fmi3GetInt32 refused: value reference 0 is the Float64 variable 'delta_r_cmd', not a Int32 variable",
+        f"fmi3SetFloat64 refused: value reference {fin} (Float64 variable 'fin[1]') may not be set in step mode",
+        "fmi3SetFloat64 refused: the 1 value references have 1 values, nValues = 2",
+        "fmi3SetFloat64 refused: value reference 19 (Float64 variable 'time') may not be set in step mode (FMI 3.0: "
+        "the independent variable is read only)",
+        "fmi3SetInt32 refused: value reference 3 (Int32 variable 'layout') may not be set in step mode (FMI 3.0: "
+        "after initialization only inputs and tunable parameters)",
+        "fmi3SetFloat64 refused: value reference 4294967295 is not a variable of RudderActuator (it has 0 to 19)",
+    ]
+    for got, want in zip(msgs, expect):
+        assert got.startswith(want), (got, want)
     assert {s for s, _ in inst.messages} == {3}
     assert inst.get("fin") == before and inst.get("delta_r_cmd") == 0.1 and inst.get("layout") == 0
     assert step_ok(inst, 0.0, H_STEP)  # still usable

@@ -83,9 +83,11 @@ def test_ecos_runs_fmi3_and_fmi2_fmus_together(fmi3_dir, fmu_dir, tmp_path):
     assert float(values["probe::k_out"]) == 0.125 and float(values["plant::delta_r"]) == 0.125
     psi = float(values["plant::psi"])
     assert psi != 0.25 and float(values["empty::in0"]) == psi
-    # ecos reads an array variable as its first element and writes one value into it
-    assert float(values["probe::fin"]) == 0.1  # fin[0] = k*cmd[0] + offsets[0] = 0.1
-    assert float(values["probe::total"]) == 0.0  # the one-value set of cmd was refused
+    # ecos reads and writes an array variable with nValues = 1: the FMU's C layer refuses both (fmi3Error:
+    # the 4 values of fin, the 3 of cmd), so ecos shows a value of its own buffer for fin (fin[0] =
+    # k*cmd[0] + offsets[0] = 0.1 was pythonfmu3's answer to the same call) and cmd is unchanged
+    assert float(values["probe::fin"]) != 0.1
+    assert float(values["probe::total"]) == 0.0
 
 
 _SIM_CASES = {

@@ -54,22 +54,17 @@ with magic, version, lengths, CRC-32 and the FMU's identity, then the JSON). Res
 everything (identity, every key and type against the model's schema, that the values make a
 model) before it changes anything.
 
-Fast path. The C layer under each FMU (:mod:`.shim`) may serve fmi2DoStep and fmi2Get/Set of
-inputs and outputs itself through the CPython C API instead of pythonfmu's C++ wrapper (see
-``shim_fast.c``). It finds the instance pythonfmu has just created in a per-process
-registry (every instance registers itself, weakly, per creating thread) and asks it for its
-table (:meth:`ModelSlave._fast_info`); it then reads and writes ``_vals`` and ``_stale`` as they
-are, calls :meth:`ModelSlave.do_step` and, for a stale output group,
-:meth:`ModelSlave._fast_refresh`, and forwards ``log_queue`` to the host as pythonfmu does.
-Everything else (set-up, initialization, parameters, states, reset) still goes through pythonfmu.
-``AUVCOSIM_SHIM_FAST=0`` in the environment at fmi2Instantiate switches it off.
+Fast path. The C FMI layer under each FMU (:mod:`.layer`, its python backend
+``backend_python.c``) creates the instance and calls its methods through the CPython stable ABI
+(pythonfmu's C++ wrapper is not shipped). For fmi2DoStep and fmi2Get/Set of inputs and outputs it
+asks the instance for its table (:meth:`ModelSlave._fast_info`), then reads and writes ``_vals``
+and ``_stale`` as they are, calls :meth:`ModelSlave.do_step` and, for a stale output group,
+:meth:`ModelSlave._fast_refresh`, and passes ``log_queue`` to the host. Everything else (set-up,
+initialization, parameters, states, reset) calls the methods pythonfmu's wrapper called.
+``AUVCOSIM_FMU_FAST=0`` in the environment at fmi2Instantiate calls the methods by name instead.
 """
 
 import math
-import sys
-import threading
-import types
-import weakref
 
 from pythonfmu import Fmi2Slave
 from pythonfmu.enums import Fmi2Causality, Fmi2Initial, Fmi2Status, Fmi2Variability
@@ -83,24 +78,6 @@ _CONVERT = {"Real": float, "Integer": int, "Boolean": bool}
 _SCHEMA = {"Real": float, "Integer": int, "Boolean": bool}
 _MAX_PLANS = 256  # call signatures remembered per type and phase (more: the cache starts over)
 _MAX_FAST_GROUPS = 64  # output groups the C layer's fast path tracks (a 64-bit mask per input)
-
-# The C layer's fast path finds the instance pythonfmu has just created here: thread id -> weak
-# reference to the last ModelSlave that thread created. One registry per process, shared by every
-# FMU's bundled copy of this module (a module object in sys.modules, the name versions the protocol).
-_FAST_REGISTRY = "_auvcosim_fast_v1"
-
-
-def _fast_registry():
-    reg = sys.modules.get(_FAST_REGISTRY)
-    if reg is None:
-        reg = types.ModuleType(_FAST_REGISTRY, "auvcosim FMUs: instances for the C layer's fast path")
-        reg.created = {}
-        reg.claims = 0  # instances the C layer has taken for its fast path (it counts them here)
-        reg = sys.modules.setdefault(_FAST_REGISTRY, reg)
-    return reg.created
-
-
-_CREATED = _fast_registry()
 
 
 class SavedState(dict):
@@ -246,7 +223,7 @@ class ModelSlave(Fmi2Slave):
     SAMPLED = False
     author = "auvcosim contributors"
     # the texts are in the FMU's documentation/licenses/ (src/auvcosim/build.py)
-    license = "MIT (model); bundled: pythonfmu MIT, cppfmu MPL-2.0; see documentation/licenses"
+    license = "MIT (model); bundled: pythonfmu MIT; see documentation/licenses"
     version = "0.1.0"
 
     @classmethod
@@ -272,7 +249,6 @@ class ModelSlave(Fmi2Slave):
         self._stale = [True] * t.n_groups
         self._step = None
         self._set_plans = t.set_plans[0]
-        _CREATED[threading.get_ident()] = weakref.ref(self)
         for v in self.VARIABLES:
             cls = _TYPES[v.type]
             if v.kind == "parameter":
@@ -297,8 +273,8 @@ class ModelSlave(Fmi2Slave):
     # -- the C layer's fast path (see module docstring) ------------------------------------------
     def _fast_info(self, model_identifier):
         """The fast-path table (bytes, see ``_Tables._fast_table``) if this is an instance of the FMU
-        ``model_identifier``, else None. Called by the C layer right after pythonfmu created this
-        instance (fmi2Instantiate, fmi2Reset) and it took it from the registry; never raises."""
+        ``model_identifier``, else None. Called by the C layer right after it created this instance
+        (fmi2Instantiate, fmi2Reset); never raises."""
         try:
             if type(self).__name__ != model_identifier:
                 return None

@@ -212,7 +212,7 @@ class Fmi3Slave(_PyFmi3Slave):
     VARIABLES: tuple = ()
     author = "auvcosim contributors"
     # the texts are in the FMU's documentation/licenses/ (src/auvcosim/build3.py)
-    license = "MIT (model); bundled: pythonfmu3 MIT, pythonfmu MIT, cppfmu MPL-2.0; see documentation/licenses"
+    license = "MIT (model); bundled: pythonfmu3 MIT, pythonfmu MIT; see documentation/licenses"
     version = "0.1.0"
     description = ""
 

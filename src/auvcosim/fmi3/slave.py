@@ -38,7 +38,7 @@ class Fmi3Slave(_Fmi3Slave):
     VARIABLES = ()
     author = "auvcosim contributors"
     # the texts are in the FMU's documentation/licenses/ (src/auvcosim/build3.py)
-    license = "MIT (model); bundled: pythonfmu3 MIT, cppfmu MPL-2.0; see documentation/licenses"
+    license = "MIT (model); bundled: pythonfmu3 MIT; see documentation/licenses"
     version = "0.1.0"
     description = ""
 

@@ -66,6 +66,12 @@ static void host_log2(nb_instance *inst, nb_status status, const char *category,
     ((fmi2CallbackLogger)inst->host_logger)(inst->host_env, inst->name, (fmi2Status)status, category, msg);
 }
 
+/* a message already in printf form (the Python model's own, see nb_emit_raw) */
+static void host_log2_raw(nb_instance *inst, nb_status status, const char *category, const char *message)
+{
+    ((fmi2CallbackLogger)inst->host_logger)(inst->host_env, inst->name, (fmi2Status)status, category, message);
+}
+
 static void early(const fmi2CallbackFunctions *cb, const char *name, const char *fmt, ...)
 #if defined(__GNUC__)
     __attribute__((format(printf, 3, 4)))
@@ -135,10 +141,10 @@ NB_EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuTyp
         return NULL;
     }
     if (!fmuGUID || strcmp(fmuGUID, NB_GUID) != 0) {
-        early(functions, instanceName, "fmi2Instantiate refused: GUID %.200s%s%s given, this binary of %s has GUID %s "
-              "(the modelDescription.xml the importer read does not belong to this binary)",
-              fmuGUID ? fmuGUID : "NULL", fmuGUID && strlen(fmuGUID) > 200 ? "..." : "", "", NB_MODEL_IDENTIFIER,
-              NB_GUID);
+        early(functions, instanceName, "fmi2Instantiate refused: GUID %s%.200s%s%s given, this binary of %s has GUID "
+              "%s (the modelDescription.xml the importer read does not belong to this binary)", fmuGUID ? "'" : "",
+              fmuGUID ? fmuGUID : "NULL", fmuGUID && strlen(fmuGUID) > 200 ? "..." : "", fmuGUID ? "'" : "",
+              NB_MODEL_IDENTIFIER, NB_GUID);
         return NULL;
     }
     if (!fmuResourceLocation) {
@@ -159,6 +165,7 @@ NB_EXPORT fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuTyp
         return NULL;
     }
     inst->log = host_log2;
+    inst->log_raw = host_log2_raw;
     inst->host_logger = (void (*)(void))functions->logger;
     inst->host_env = functions->componentEnvironment;
     inst->logging_on = loggingOn ? 1 : 0;

@@ -124,6 +124,7 @@ NB_EXPORT fmi3Instance fmi3InstantiateCoSimulation(fmi3String instanceName, fmi3
         return NULL;
     }
     inst->log = host_log3;
+    inst->log_raw = host_log3;
     inst->host_logger = (void (*)(void))logMessage;
     inst->host_env = instanceEnvironment;
     inst->logging_on = loggingOn ? 1 : 0;

@@ -30,6 +30,10 @@ extern const char NB_RESOURCE_FILE[];          /* the file of resources/ that na
 extern const char NB_RESOURCE_ID[];            /* ... on its first line (resources.h) */
 extern const int NB_STATE_CHECK;               /* 1: deserializing checks the AUVS format (state.c) first */
 
+/* a Python FMU (backend_python.c): the module its resources/slavemodule.txt names and the class */
+extern const char NB_PY_MODULE[];
+extern const char NB_PY_CLASS[];
+
 /* FMI 3.0 value references: variable i is the backend's variables first .. first + count - 1 (an
  * array has count > 1); count 0 is the independent variable time (read only) */
 typedef struct {

@@ -136,6 +136,15 @@ static void emit(nb_instance *inst, nb_status status, const char *text)
     }
 }
 
+void nb_emit_raw(nb_instance *inst, nb_status status, const char *category, const char *message)
+{
+    const char *cat = category ? category : "";
+    if (inst->logging_on ? category_enabled(inst, cat) : status >= NB_ERROR) {
+        if (inst->log_raw && inst->host_logger)
+            inst->log_raw(inst, status, cat, message ? message : "");
+    }
+}
+
 void nb_layer_report(nb_instance *inst, nb_status status, const char *fmt, ...)
 {
     char text[NB_MSG];

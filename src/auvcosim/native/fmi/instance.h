@@ -49,6 +49,7 @@ typedef struct nb_instance {
     char *name;
     int fmi;                 /* 2 or 3 */
     nb_log_fn log;
+    nb_log_fn log_raw;       /* the same without the FMI 2.0 '%' escaping */
     void (*host_logger)(void); /* the host's callback (cast back to its type by `log`) */
     void *host_env;          /* the host's environment pointer */
     int logging_on;
@@ -90,6 +91,9 @@ void nb_model_report(nb_instance *inst, nb_status status, const char *fmt, ...)
     __attribute__((format(printf, 3, 4)))
 #endif
     ;
+/* a message the model wrote itself (the Python backend's log queue): passed on unchanged (FMI 2.0:
+ * it is already a printf format) under its own category, when the logging switches allow it */
+void nb_emit_raw(nb_instance *inst, nb_status status, const char *category, const char *message);
 int nb_set_categories(nb_instance *inst, int on, size_t n, const char *const categories[]);
 void nb_fail(nb_instance *inst, nb_status status, const char *fmt, ...)
 #if defined(__GNUC__)
