@@ -20,6 +20,7 @@
 #include <stddef.h>
 
 #include "backend.h"
+#include "ops.h"
 
 typedef enum { NB_OK = 0, NB_WARNING = 1, NB_DISCARD = 2, NB_ERROR = 3, NB_FATAL = 4 } nb_status;
 
@@ -30,20 +31,25 @@ enum nb_phase { NB_INSTANTIATED, NB_INIT_MODE, NB_STEP_MODE, NB_TERMINATED, NB_F
 
 struct nb_instance;
 
-/* an FMU state in memory: its serialized bytes (state.c) */
+/* an FMU state in memory: its serialized bytes (native backend, state.c) or the Python object the
+ * slave's _get_fmu_state returned (python backend) */
 typedef struct nb_saved {
     unsigned char *bytes;
     size_t size;
+    void *obj;
 } nb_saved;
 
 /* the entry points' adapter to the host's logger (FMI 2.0: printf format, FMI 3.0: plain text) */
 typedef void (*nb_log_fn)(struct nb_instance *inst, nb_status status, const char *category, const char *message);
 
 typedef struct nb_instance {
-    const nb_backend *be;
+    const nb_backend *be;    /* the variables (for a Python FMU: only the table, no model hooks) */
+    const nb_ops *ops;       /* the backend (ops.h) */
+    void *py;                /* the python backend's data (backend_python.c) */
     char *name;
     int fmi;                 /* 2 or 3 */
     nb_log_fn log;
+    nb_log_fn log_raw;       /* the same without the FMI 2.0 '%' escaping */
     void (*host_logger)(void); /* the host's callback (cast back to its type by `log`) */
     void *host_env;          /* the host's environment pointer */
     int logging_on;
@@ -68,6 +74,8 @@ typedef struct nb_instance {
 } nb_instance;
 
 nb_instance *nb_create(const char *name, int fmi);
+/* the instance's FMU states, its backend's part, then the instance (fmiXFreeInstance) */
+void nb_release(nb_instance *inst);
 void nb_destroy(nb_instance *inst);
 void nb_restart(nb_instance *inst); /* every value at its start, no model (instantiate, reset) */
 
@@ -83,6 +91,9 @@ void nb_model_report(nb_instance *inst, nb_status status, const char *fmt, ...)
     __attribute__((format(printf, 3, 4)))
 #endif
     ;
+/* a message the model wrote itself (the Python backend's log queue): passed on unchanged (FMI 2.0:
+ * it is already a printf format) under its own category, when the logging switches allow it */
+void nb_emit_raw(nb_instance *inst, nb_status status, const char *category, const char *message);
 int nb_set_categories(nb_instance *inst, int on, size_t n, const char *const categories[]);
 void nb_fail(nb_instance *inst, nb_status status, const char *fmt, ...)
 #if defined(__GNUC__)
