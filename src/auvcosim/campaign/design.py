@@ -144,7 +144,7 @@ def unit_design(spec: Spec) -> np.ndarray:
     seed = int(spec.design.seed or 0)
     if method == "montecarlo":
         return np.random.Generator(np.random.PCG64(seed)).random((n, d))
-    if method == "lhs":
+    if method in ("lhs", "optimize"):  # the optimize design's fixed sample of the box is a Latin hypercube
         from scipy.stats import qmc
 
         rng = np.random.Generator(np.random.PCG64(seed))

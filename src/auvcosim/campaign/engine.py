@@ -663,6 +663,12 @@ def run_campaign(
             str(spec.source) if spec.source else None,
         )
     prep = prepare(spec)  # every check before anything is made
+    extra: dict[str, Any] = {}
+    if spec.optimize is not None:
+        from .optimize import make_driver, prepare_optimize
+
+        prepare_optimize(spec, prep)
+        extra = {"total": spec.optimize.budget * len(prep["table"])}
     kwargs = {} if part_rows is None else {"part_rows": part_rows}
     made = not folder.exists()
     folder.mkdir(parents=True, exist_ok=True)
@@ -683,8 +689,10 @@ def run_campaign(
                         folder, prep["manifest"], spec_text=text, samples=samples_arrow(spec, prep["table"]), log=log,
                         **kwargs,
                     )  # fmt: skip
+                    if spec.optimize is not None:
+                        extra["driver"] = make_driver(spec, prep, prep["table"], folder, log)
                     return _run(spec, prep, prep["table"], store, folder, contextlib.nullcontext(client), scheduler,
-                                runner, progress, log)  # fmt: skip
+                                runner, progress, log, **extra)  # fmt: skip
             store = ResultStore(
                 folder, prep["manifest"], spec_text=text, samples=samples_arrow(spec, prep["table"]), log=log, **kwargs
             )
@@ -694,8 +702,10 @@ def run_campaign(
                     f"{folder / 'samples.parquet'}: does not match the manifest's sample-table hash; the folder is "
                     "damaged"
                 )
+            if spec.optimize is not None:
+                extra["driver"] = make_driver(spec, prep, table, folder, log)
             return _run(spec, prep, table, store, folder, _client(workers, scheduler, spec.run.retries, log),
-                        scheduler, runner, progress, log)  # fmt: skip
+                        scheduler, runner, progress, log, **extra)  # fmt: skip
     except BaseException:
         if made and not (folder / "campaign.json").exists():  # nothing of the campaign was made: leave no folder
             with contextlib.suppress(OSError):
@@ -771,30 +781,44 @@ def _check_scheduler_address(address: str) -> None:
         raise ValueError(f"--scheduler {address!r}: not a Dask scheduler address; e.g. tcp://host:8786")
 
 
-def _run(spec, prep, table, store, folder, connect, scheduler, runner, progress, log) -> CampaignSummary:
-    """Run the missing pairs of ``store`` on the cluster ``connect`` (a context manager giving a Dask client)."""
+def _run(
+    spec, prep, table, store, folder, connect, scheduler, runner, progress, log, driver=None, total=None
+) -> CampaignSummary:
+    """Run the missing pairs of ``store`` on the cluster ``connect`` (a context manager giving a Dask client).
+
+    ``driver``, if given, is called as ``driver(drain, store)`` instead of running every missing pair:
+    ``drain(tasks)`` runs an iterable of tasks (:func:`iter_tasks`' form) to the end on the one
+    client and stores their rows, so a design that chooses its next runs from the last ones (the
+    optimizer of :mod:`.optimize`) runs batch after batch on the same workers. ``total`` is then
+    the largest number of runs it may make (for the progress bar and the summary).
+    """
     from distributed import wait
 
     from .runhost import START_TIMEOUT, RunEnvironmentError, RunHostDied
 
-    variants = [v.name for v in spec.variants]
+    variants = [str(v) for v in store.manifest["variants"]]  # the optimize design's candidates, else the spec's
     n_done = store.n_done()
-    total = len(table) * len(variants)
+    total = len(table) * len(variants) if total is None else total
     summary = CampaignSummary(folder=str(folder), total=total, already=n_done, ran=0, ok=0, diverged=0, failed=0)
-    if n_done == total:
+    if n_done == total and driver is None:
         log(f"{folder}: all {total} runs are already there")
         store.close()
         summary.update(seconds=0.0, dashboard=None)
         return summary
     log(
-        f"campaign '{spec.name}': {len(table)} samples x {len(variants)} variants = {total} runs"
+        f"campaign '{spec.name}': {len(table)} samples x "
+        + (
+            f"{len(variants)} variants = {total} runs"
+            if driver is None
+            else f"up to {len(variants)} candidates = {total} runs"
+        )  # fmt: skip
         + (f", {n_done} already done, {total - n_done} to run" if n_done else "")
     )
     runs_dir = folder / "runs"
     if spec.record is not None:
         for v in variants:
             (runs_dir / v).mkdir(parents=True, exist_ok=True)
-    pending = iter_tasks(spec, prep, table, store.missing(), runs_dir)  # lazily: memory flat in the runs
+    pending: Iterator[dict] = iter(())
     t0 = time.monotonic()
     enabled = sys.stderr.isatty() if progress is None else progress
     with connect as client:
@@ -856,6 +880,7 @@ def _run(spec, prep, table, store, folder, connect, scheduler, runner, progress,
                     submit(entry[1], f"{dask_key}-moved")
 
         def submit_more():
+            nonlocal pending
             while len(in_flight) < WINDOW_PER_THREAD * nthreads + 2:
                 if retry:
                     task, dask_key = retry.popleft()
@@ -943,8 +968,9 @@ def _run(spec, prep, table, store, folder, connect, scheduler, runner, progress,
                     )
                     store_row(task, {"status": "failed", "message": message}, attempts)
 
-        bar = _progress(total, n_done, enabled)
-        try:
+        def drain(tasks) -> None:
+            nonlocal pending, nthreads
+            pending = iter(tasks)
             submit_more()
             while in_flight or retry:
                 futures = [f for f, _ in in_flight.values()]
@@ -962,6 +988,13 @@ def _run(spec, prep, table, store, folder, connect, scheduler, runner, progress,
                 if summary["ran"] and summary["ran"] % 50 == 0:
                     nthreads = max(1, sum(client.nthreads().values()))
                 submit_more()
+
+        bar = _progress(total, n_done, enabled)
+        try:
+            if driver is None:
+                drain(iter_tasks(spec, prep, table, store.missing(), runs_dir))  # lazily: memory flat in the runs
+            else:
+                driver(drain, store)
         except BaseException:
             for fut, _ in in_flight.values():
                 fut.cancel()

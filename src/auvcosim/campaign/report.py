@@ -959,6 +959,10 @@ def write_report(folder, out=None, log=print) -> list[Path]:
     except OSError as exc:
         raise ReportError(f"{out}: cannot write the report there ({exc.strerror or exc})") from None
     spec = manifest["spec"]
+    if spec["design"]["method"] == "optimize":  # candidates, not laws: history, best gains, convergence
+        from .optimize import write_report as optimize_report
+
+        return optimize_report(folder, out, manifest, df, log)
     units = manifest["units"]
     variants = list(manifest["variants"])
     params = list(manifest["parameters"])

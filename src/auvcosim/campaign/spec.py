@@ -38,6 +38,8 @@ __all__ = [
     "Parameter",
     "Variant",
     "Design",
+    "Decision",
+    "OptimizeSpec",
     "RunSettings",
     "MetricSpec",
     "RecordSpec",
@@ -51,7 +53,7 @@ __all__ = [
 ]
 
 DISTRIBUTIONS = ("uniform", "normal", "truncnormal", "loguniform", "levels")
-METHODS = ("montecarlo", "lhs", "saltelli", "morris", "grid")
+METHODS = ("montecarlo", "lhs", "saltelli", "morris", "grid", "optimize")
 ALGORITHMS = ("gauss-seidel", "jacobi")
 SPEC_FORMAT = 1  # version of the normalized form that is hashed; bump when its meaning changes
 
@@ -411,6 +413,94 @@ class MetricSpec:
         return d
 
 
+OPTIMIZERS = ("differential-evolution",)
+STATISTICS = ("mean", "median", "max", "pNN (a percentile, 0 < NN < 100, e.g. p90)")
+DEFAULT_LOST_PENALTY = 1e6  # [metric unit] per lost run; assumed: far above any statistic of a held run
+MIN_POPULATION = 5  # scipy's differential_evolution needs at least 5 members in an initial population array
+
+
+@dataclass(frozen=True)
+class Decision:
+    """A decision parameter of the optimize design: ``component.variable`` in ``[low, high]``.
+
+    ``log``: searched on a logarithmic scale (``low > 0``): the optimizer sees ``log(x)``.
+    """
+
+    name: str
+    low: float
+    high: float
+    log: bool = False
+
+    def to_dict(self) -> dict:
+        d: dict[str, Any] = {"low": self.low, "high": self.high}
+        if self.log:
+            d["log"] = True
+        return d
+
+
+@dataclass(frozen=True)
+class OptimizeSpec:
+    """The ``[optimize]`` table: what the optimize design minimizes, over what, with what effort.
+
+    Attributes
+    ----------
+    metric : str
+        A metric column (``metrics`` of the spec, e.g. ``IAE``).
+    statistic : str
+        ``mean``, ``median``, ``max`` or ``pNN`` (numpy's linear percentile NN) of ``metric`` over the
+        held runs of a candidate on the fixed sample.
+    decisions : tuple of Decision
+        In file order.
+    budget : int
+        Evaluations (candidates), a multiple of ``population``.
+    population : int
+        Candidates per generation of differential evolution.
+    seed : int
+        Seed of the optimizer (initial Latin hypercube and mutations).
+    lost_penalty : float
+        [unit of ``metric``] added to the objective per lost run (see :mod:`auvcosim.campaign.optimize`).
+    method : str
+        One of :data:`OPTIMIZERS`.
+    tuned_variant : str
+        Name of the variant in the written ``tuned.toml``.
+    """
+
+    metric: str
+    statistic: str
+    decisions: tuple[Decision, ...]
+    budget: int
+    population: int
+    seed: int
+    lost_penalty: float = DEFAULT_LOST_PENALTY
+    method: str = "differential-evolution"
+    tuned_variant: str = "tuned"
+
+    def generations(self) -> int:
+        return self.budget // self.population
+
+    def to_dict(self) -> dict:
+        return {
+            "metric": self.metric,
+            "statistic": self.statistic,
+            "decision": {d.name: d.to_dict() for d in self.decisions},
+            "budget": self.budget,
+            "population": self.population,
+            "seed": self.seed,
+            "lost_penalty": self.lost_penalty,
+            "method": self.method,
+            "tuned_variant": self.tuned_variant,
+        }
+
+
+def percentile_of(statistic: str) -> float | None:
+    """NN of a ``pNN`` statistic (None for mean, median, max or a malformed name)."""
+    m = re.fullmatch(r"p(\d+(?:\.\d+)?)", statistic)
+    if m is None:
+        return None
+    q = float(m.group(1))
+    return q if 0.0 < q < 100.0 else None
+
+
 @dataclass(frozen=True)
 class RecordSpec:
     """Time series kept per run (``[record]``): CSV files ``DIR/runs/<variant>/<sample>.csv``.
@@ -471,6 +561,7 @@ class Spec:
     description: str = ""
     source: Path | None = None
     record: RecordSpec | None = None
+    optimize: OptimizeSpec | None = None
 
     def parameter_names(self) -> list[str]:
         return [p.name for p in self.parameters]
@@ -496,6 +587,8 @@ class Spec:
         }
         if self.record is not None:
             d["record"] = self.record.to_dict()
+        if self.optimize is not None:  # only for the optimize design: the hash of every other spec is unchanged
+            d["optimize"] = self.optimize.to_dict()
         return d
 
     def canonical_json(self) -> str:
@@ -618,7 +711,30 @@ def _q(key: str) -> str:
 
 # --------------------------------------------------------------------------- sections
 
-TOP_KEYS = ("name", "description", "system", "run", "design", "parameters", "variants", "metrics", "record")
+TOP_KEYS = (
+    "name",
+    "description",
+    "system",
+    "run",
+    "design",
+    "parameters",
+    "variants",
+    "metrics",
+    "record",
+    "optimize",
+)
+OPTIMIZE_KEYS = (
+    "metric",
+    "statistic",
+    "decision",
+    "budget",
+    "population",
+    "seed",
+    "lost_penalty",
+    "method",
+    "tuned_variant",
+)
+DECISION_KEYS = ("low", "high", "log")
 RECORD_KEYS = ("signals", "interval")
 SYSTEM_KEYS = ("path", "parameter_set")
 RUN_KEYS = ("start_time", "stop_time", "step", "algorithm", "timeout", "retries")
@@ -764,6 +880,93 @@ def _design_rows(method: str, d: int, design_raw: dict, dists: list[Distribution
     return None
 
 
+def _parse_optimize(c: _Checker, raw: dict, method: str | None, metrics, parameters, variants) -> OptimizeSpec | None:
+    """The ``[optimize]`` table (required by, and only allowed with, ``design.method = "optimize"``)."""
+    if "optimize" not in raw:
+        if method == "optimize":
+            c.add("optimize", "is required by the optimize design (metric, statistic, decision, budget, population)")
+        return None
+    if method != "optimize":
+        c.add("optimize", 'applies to design.method = "optimize" only')
+        return None
+    o = c.table(raw, "optimize", "optimize")
+    c.keys(o, OPTIMIZE_KEYS, "optimize")
+    n0 = len(c.problems)
+    metric = c.string(o, "metric", "optimize.metric", required=True)
+    if metric is not None and metrics is not None and metric not in metrics.columns():
+        c.add(
+            "optimize.metric",
+            f"{metric!r} is not a metric of this spec{did_you_mean(metric, metrics.columns())}; "
+            f"metrics: {', '.join(metrics.columns()[:-2])}",
+        )
+    statistic = c.string(o, "statistic", "optimize.statistic", required=True)
+    if statistic is not None and statistic not in ("mean", "median", "max") and percentile_of(statistic) is None:
+        c.add("optimize.statistic", f"{statistic!r} is not one of {', '.join(STATISTICS)}")
+    method_name = c.string(o, "method", "optimize.method", choices=OPTIMIZERS, default="differential-evolution")
+    population = c.integer(o, "population", "optimize.population", required=True, minimum=MIN_POPULATION)
+    budget = c.integer(o, "budget", "optimize.budget", required=True, minimum=1)
+    if budget is not None and population is not None and (budget % population or budget < 2 * population):
+        c.add(
+            "optimize.budget",
+            f"{budget} evaluations: must be a multiple of optimize.population ({population}) and at least two "
+            f"generations, e.g. {max(2, round(budget / population)) * population}",
+        )
+    seed = c.integer(o, "seed", "optimize.seed", required=True, minimum=0)
+    if seed is not None and seed >= 2**63:
+        c.add("optimize.seed", f"must be < 2**63, got {seed}")
+    penalty = c.number(o, "lost_penalty", "optimize.lost_penalty", positive=True, default=DEFAULT_LOST_PENALTY)
+    tuned = c.string(o, "tuned_variant", "optimize.tuned_variant", default="tuned")
+    if tuned is not None and (not _NAME.fullmatch(tuned) or len(tuned) > MAX_NAME):
+        c.add("optimize.tuned_variant", f"a variant name is 1 to {MAX_NAME} letters, digits and . _ + -")
+    dec_raw = c.table(o, "decision", "optimize.decision", required=True)
+    decisions: list[Decision] = []
+    sampled = {p.name for p in parameters}
+    overridden = {k for v in variants for k in v.parameters}
+    for dname, draw in dec_raw.items():
+        where = f"optimize.decision.{_q(dname)}"
+        if c.signal(dname, where) is None:
+            continue
+        if not isinstance(draw, dict):
+            c.add(where, f"must be a table with low and high, got {draw!r}")
+            continue
+        c.keys(draw, DECISION_KEYS, where)
+        if dname in sampled:
+            c.add(where, "is also an uncertain parameter of [parameters]; a decision parameter cannot be sampled")
+        if dname in overridden:
+            c.add(where, "is also set by the variant; a decision parameter cannot be overridden")
+        low = c.number(draw, "low", f"{where}.low", required=True)
+        high = c.number(draw, "high", f"{where}.high", required=True)
+        log = c.boolean(draw, "log", f"{where}.log")
+        if low is None or high is None:
+            continue
+        if not low < high:
+            c.add(f"{where}.high", f"must be greater than low ({low!r}), got {high!r}")
+            continue
+        if log and low <= 0:
+            c.add(f"{where}.low", f"must be > 0 on a log scale, got {low!r}")
+            continue
+        decisions.append(Decision(dname, low, high, log))
+    if not dec_raw and "decision" in o:
+        c.add("optimize.decision", "names no decision parameter")
+    if len(variants) != 1:
+        c.add(
+            "variants", f"the optimize design tunes one variant (the law whose gains it searches), got {len(variants)}"
+        )
+    if len(c.problems) > n0 or None in (metric, statistic, population, budget, seed, method_name, tuned):
+        return None
+    return OptimizeSpec(
+        metric,
+        statistic,
+        tuple(decisions),
+        budget,
+        population,
+        seed,
+        penalty,
+        method_name,
+        tuned,
+    )
+
+
 def parse_spec(raw: dict, *, base_dir: Path | None, source: str | None = None, max_runs: int = MAX_RUNS) -> Spec:
     """Validate a spec given as a dict (the parsed TOML) and return the normalized :class:`Spec`.
 
@@ -879,7 +1082,7 @@ def parse_spec(raw: dict, *, base_dir: Path | None, source: str | None = None, m
                                    [p.distribution for p in parameters])  # fmt: skip
             if problem:
                 c.add("design.samples", problem)
-        if method != "grid" and not params_raw and method in ("montecarlo", "lhs"):
+        if method != "grid" and not params_raw and method in ("montecarlo", "lhs", "optimize"):
             c.add("parameters", f"the {method} design needs at least one uncertain parameter")
 
     variants_raw = c.table(raw, "variants", "variants")
@@ -983,6 +1186,15 @@ def parse_spec(raw: dict, *, base_dir: Path | None, source: str | None = None, m
                 c.add("record.signals", "names a signal twice")
             record = RecordSpec(tuple(sigs), c.number(rec_raw, "interval", "record.interval", positive=True))
 
+    optimize = _parse_optimize(c, raw, method, metrics, parameters, variants)
+    if method == "optimize" and record is not None:
+        c.add("record", "does not apply to the optimize design (its candidates are not kept as time series)")
+    if optimize is not None and samples is not None and samples * optimize.budget > max_runs:
+        c.add(
+            "optimize.budget",
+            f"{optimize.budget} evaluations x {samples} samples = {samples * optimize.budget} runs, over the limit "
+            f"of {max_runs} runs of a campaign (raise it with --max-runs)",
+        )
     spec = Spec(
         name=name or "campaign",
         description=description,
@@ -995,6 +1207,7 @@ def parse_spec(raw: dict, *, base_dir: Path | None, source: str | None = None, m
         run=run,
         metrics=metrics,
         record=record,
+        optimize=optimize,
     )
     if c.problems:  # what could be read is still checked against the system (all problems in one pass)
         raise SpecError(c.problems, source, partial=spec if path_text else None)
@@ -1287,6 +1500,23 @@ def check_against_system(spec: Spec, system) -> None:
                 c.add(where, f"{oname!r} is a String, got {value!r}")
             elif _is_num(value):
                 in_range(variable, float(value), float(value), where, "the value")
+    for dec in spec.optimize.decisions if spec.optimize is not None else ():
+        where = f"optimize.decision.{_q(dec.name)}"
+        variable = lookup(dec.name, where, settable=True)
+        if variable is None:
+            continue
+        if variable.type != "Real":
+            c.add(where, f"{dec.name!r} is {variable.type}; only Real parameters can be decision parameters")
+            continue
+        in_range(variable, dec.low, dec.high, where, "the decision interval")
+        for v, vset in variant_sets:
+            nominal = nominal_value(system, vset, dec.name)
+            if not _is_num(nominal) or not dec.low <= float(nominal) <= dec.high:
+                c.add(
+                    where,
+                    f"the variant {v.name!r} starts the search at {nominal!r}, outside [{dec.low:g}, {dec.high:g}]: "
+                    "the interval must hold the gains being tuned",
+                )
     for where, signal in spec.metrics.signals():
         lookup(signal, where, settable=False)
     for i, signal in enumerate(spec.record.signals if spec.record else ()):
