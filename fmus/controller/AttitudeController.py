@@ -16,6 +16,7 @@ _D = _params.fmu_defaults()["controller"]
 # open lower bound 0 (the value must be > 0): FMI 2.0 cannot declare it; the description says
 # so and the model checks it (src/auvcosim/fmi/spec.py)
 _GT0 = ("exclusive", 0.0)
+_HALF_PI = 1.5707963267948966  # rad, the largest dead-zone width (the actuator's bound of b_l, b_r)
 _QUAD = "; quadratic in the angle (reading U1 scales it by (180/pi)^2, paper notes §4)"
 
 # parameter name -> (unit, description, type, min, max); min may be _GT0
@@ -131,6 +132,18 @@ _PARAMS = {
         0,
         1,
     ),
+    "dz_inverse": (
+        "1",
+        "PID only: 1 = the PID output v through the nominal dead-zone inverse DZI (paper notes §3): "
+        "u = v/dzi_m_r + dzi_b_r for v > 0, 0 for v = 0, v/dzi_m_l - dzi_b_l for v < 0; 0 = off",
+        "Integer",
+        0,
+        1,
+    ),
+    "dzi_m_l": ("1", "Nominal dead-zone slope left > 0 of the inverse DZI, eqs. (20)-(22)", "Real", _GT0, None),
+    "dzi_m_r": ("1", "Nominal dead-zone slope right > 0 of the inverse DZI, eqs. (20)-(22)", "Real", _GT0, None),
+    "dzi_b_l": ("rad", "Nominal dead-zone width left of the inverse DZI, in [0, pi/2]", "Real", 0.0, _HALF_PI),
+    "dzi_b_r": ("rad", "Nominal dead-zone width right of the inverse DZI, in [0, pi/2]", "Real", 0.0, _HALF_PI),
 }
 _IN = ("angle", "rate", "regressor", "delta", "du", "setpoint")
 # output -> (unit, description, inputs it depends on at a sample instant)
@@ -171,6 +184,11 @@ _INIT_PARAMS = {
         "phi",
         "kp",
         "kd",
+        "dz_inverse",
+        "dzi_m_l",
+        "dzi_m_r",
+        "dzi_b_l",
+        "dzi_b_r",
         "h1_0",
         "h2_0",
         "rho_0",

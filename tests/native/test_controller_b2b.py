@@ -36,7 +36,7 @@ except ImportError:  # the property-based tests need hypothesis (pip install hyp
 OUTPUTS = C.OUTPUT_NAMES
 STATES = C.STATE_NAMES
 NAMES = C.param_names()
-INT_PARAMS = ("law", "mode", "switching", "freeze_on_saturation", "setpoint_source", "du_source")
+INT_PARAMS = ("law", "mode", "switching", "freeze_on_saturation", "setpoint_source", "du_source", "dz_inverse")
 MSG_LEN = 1024
 NO, NX = len(OUTPUTS), len(STATES)
 d = ctypes.c_double
@@ -151,11 +151,12 @@ def test_default_params_are_the_python_defaults(lib):
 ROW = [f"output {n}" for n in OUTPUTS] + [f"state {n}" for n in STATES]
 
 
-def run_section5(lib, reading, law, mode, switching, horizon):
+def run_section5(lib, reading, law, mode, switching, horizon, extra=None):
     """The Section 5 loop of auvcosim.monolithic with Python models; the C controller shadows the Python one.
     Returns the Python values (17 outputs and 13 states per step) and the divergence message (or None)."""
     prm = P.section5(reading, law, mode, switching)
     prm["controller"].update(setpoint_source=1, square_amplitude=P.SQUARE_AMPLITUDE, square_period=P.SQUARE_PERIOD)
+    prm["controller"].update(extra or {})
     pv = prm["plant"]
     plant = HeadingPlant(
         HeadingParams(**{k: pv[k] for k in ("c1", "c2", "c3", "c4", "c5", "c6", "disturbance", "disturbance_scale")}),
@@ -215,6 +216,24 @@ def test_section5_full_horizon(lib, variant):
     v = next(v for v in P.variants() if v[0] == variant)
     vals, diverged = run_section5(lib, *v[1:], horizon=P.HORIZON)
     assert diverged is None and len(vals) == (NO + NX) * 200000
+
+
+@pytest.mark.parametrize(
+    "extra",
+    [
+        {"dz_inverse": 1},  # the nominal inverse of the Section 5 dead-zone
+        {"dz_inverse": 1, "dzi_m_l": 1.0, "dzi_m_r": 1.0, "dzi_b_l": 0.05, "dzi_b_r": 0.0},  # off nominal
+        {"dz_inverse": 0, "dzi_m_l": 7.0, "dzi_b_r": 0.3},  # off: the inverse's values change nothing
+    ],
+    ids=["nominal", "off-nominal", "off"],
+)
+def test_section5_pid_with_dead_zone_inverse_full_horizon(lib, extra):
+    vals, diverged = run_section5(lib, "C", C.LAW_PID, C.MODE_LITERAL, C.SWITCH_SGN, P.HORIZON, extra)
+    assert diverged is None and len(vals) == (NO + NX) * 200000
+    u = vals[0 :: NO + NX]
+    if extra["dz_inverse"]:  # the command jumps over the dead band: |u| >= the inverse's width at every nonzero u
+        b_l, b_r = extra.get("dzi_b_l", 1.3 * P.DEG), extra.get("dzi_b_r", P.DEG)
+        assert all(x >= b_r or x <= -b_l or x == 0.0 for x in u[1:])
 
 
 def test_literal_antiwindup_active(lib):
@@ -384,6 +403,11 @@ if given is not None:
             "freeze_on_saturation": draw(st.integers(0, 1)),
             "setpoint_source": draw(st.integers(0, 1)),
             "du_source": draw(st.integers(0, 1)),
+            "dz_inverse": draw(st.integers(0, 1)),
+            "dzi_m_l": draw(positive),
+            "dzi_m_r": draw(positive),
+            "dzi_b_l": draw(st.floats(0.0, 0.5)),
+            "dzi_b_r": draw(st.floats(0.0, 0.5)),
             "sample_period": draw(st.sampled_from([1e-3, 0.1, 0.02]) | st.floats(1e-4, 0.2)),
             "t_enable": draw(st.just(0.0) | st.floats(0.0, 0.3)),
             "square_amplitude": draw(finite),

@@ -10,7 +10,20 @@ Switching function: ``sgn(s)`` or the boundary layer (19) ``sat(s/phi)`` (erratu
 
 Laws (parameter ``law``):
 
-* ``LAW_PID`` (0): ``u = -kp*e - ki*int(e) - kd*e_dot`` (Section 5 baseline).
+* ``LAW_PID`` (0): ``u = -kp*e - ki*int(e) - kd*e_dot`` (Section 5 baseline). With
+  ``dz_inverse = 1`` the command is the PID output ``v`` through the inverse of the nominal
+  dead-zone (20)-(22) (paper notes §3, eq. (DZI))::
+
+      u = DZI(v) = v/m_r + b_r    if v > 0
+                 = 0              if v = 0
+                 = v/m_l - b_l    if v < 0
+
+  with the nominal ``dzi_m_l, dzi_m_r, dzi_b_l, dzi_b_r``, so that ``DZ(DZI(v)) = v`` when the
+  actuator's dead-zone is the nominal one: the PID output is then the deflection asked for. No
+  smoothing width: the jump of ``u`` at ``v = 0`` (from ``-b_l`` to ``b_r``) lands on the two
+  edges of the dead band, where ``DZ`` is 0 on both sides, so the realised deflection is
+  continuous in ``v``; against a dead-zone off the nominal one it jumps by at most
+  ``m*|b - b_nominal|`` there. Off (``dz_inverse = 0``, the default) every result is unchanged.
 * ``LAW_ASMC`` (1), eqs. (13)-(14)::
 
       L = -tau*s - (k + rho_hat)*sw(s) - h_hat'Phi + psi_d_ddot - lam*(w - psi_d_dot)
@@ -194,6 +207,11 @@ class ControllerParams:
     square_amplitude: float = 0.5009  # rad, paper notes §5 (28.7 deg)
     square_period: float = 100.0  # s, paper notes §5
     du_source: int = DU_DEFICIT  # robust mode: input error of the anti-windup law (literal: always delta - u)
+    dz_inverse: int = 0  # PID only: 1 = the command through the nominal dead-zone inverse DZI (paper notes §3)
+    dzi_m_l: float = 0.3  # 1, nominal dead-zone slope left of DZI, Section 5 (20)-(22)
+    dzi_m_r: float = 0.12  # 1, nominal dead-zone slope right of DZI, Section 5 (20)-(22)
+    dzi_b_l: float = 1.3 * (math.pi / 180.0)  # rad, nominal dead-zone width left of DZI, Section 5: 1.3 deg
+    dzi_b_r: float = 1.0 * (math.pi / 180.0)  # rad, nominal dead-zone width right of DZI, Section 5: 1 deg
 
     def check(self):
         """Raise ParameterError naming the first parameter out of its allowed range."""
@@ -203,6 +221,11 @@ class ControllerParams:
         require_choice("freeze_on_saturation", self.freeze_on_saturation, {0: "off", 1: "on"})
         require_choice("setpoint_source", self.setpoint_source, SETPOINT_SOURCES)
         require_choice("du_source", self.du_source, DU_SOURCES)
+        require_choice("dz_inverse", self.dz_inverse, {0: "off", 1: "on"})
+        require_range("dzi_m_l", self.dzi_m_l, low=0.0, low_open=True)
+        require_range("dzi_m_r", self.dzi_m_r, low=0.0, low_open=True)
+        require_range("dzi_b_l", self.dzi_b_l, low=0.0, high=math.pi / 2, unit="rad")
+        require_range("dzi_b_r", self.dzi_b_r, low=0.0, high=math.pi / 2, unit="rad")
         require_finite("square_amplitude", self.square_amplitude)
         require_range("square_period", self.square_period, low=0.0, low_open=True, unit="s")
         require_range("sample_period", self.sample_period, low=0.0, low_open=True, unit="s")
@@ -252,6 +275,15 @@ def initial_state(p):
     return x
 
 
+def dead_zone_inverse(v, m_l, m_r, b_l, b_r):
+    """The inverse DZI of the dead-zone (20)-(22) (paper notes §3): the command whose dead-zone output is ``v``."""
+    if v > 0.0:
+        return v / m_r + b_r
+    if v < 0.0:
+        return v / m_l - b_l
+    return 0.0
+
+
 def evaluate_outputs(x, psi, w, beta, r, p, enabled=True):
     """Outputs and the part of the state derivative that does not depend on delta and du.
 
@@ -271,6 +303,8 @@ def evaluate_outputs(x, psi, w, beta, r, p, enabled=True):
     law = p.law
     if law == LAW_PID:
         u = -p.kp * e - p.ki * int_e - p.kd * e_dot  # Section 5 PID baseline
+        if p.dz_inverse:
+            u = dead_zone_inverse(u, p.dzi_m_l, p.dzi_m_r, p.dzi_b_l, p.dzi_b_r)  # paper notes §3 (DZI)
     else:
         # switching function: sgn(s) or the boundary layer (19), sat(s/phi)
         if p.switching == SWITCH_BOUNDARY:

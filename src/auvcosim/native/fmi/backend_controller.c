@@ -14,6 +14,7 @@
     PAR(w_hat_0, REAL) PAR(D_hat_0, REAL) PAR(c3_hat_0, REAL) PAR(w_aw_0, REAL) PAR(b_min, REAL) PAR(b_max, REAL)  \
     PAR(c3_min, REAL) PAR(rho_max, REAL) PAR(sigma_rho, REAL) PAR(freeze_on_saturation, INTEGER)                   \
     PAR(setpoint_source, INTEGER) PAR(square_amplitude, REAL) PAR(square_period, REAL) PAR(du_source, INTEGER)     \
+    PAR(dz_inverse, INTEGER) PAR(dzi_m_l, REAL) PAR(dzi_m_r, REAL) PAR(dzi_b_l, REAL) PAR(dzi_b_r, REAL)              \
     OUT(u) OUT(s) OUT(e) OUT(r) OUT(psi_d) OUT(psi_d_dot) OUT(psi_d_ddot) OUT(h_hat1) OUT(h_hat2) OUT(b_hat)       \
     OUT(rho_hat) OUT(D_hat) OUT(g_hat) OUT(mu_hat) OUT(c3_hat) OUT(w_hat) OUT(w_aw)
 

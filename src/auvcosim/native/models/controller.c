@@ -64,6 +64,11 @@ void controller_default_params(controller_params *p) {
     p->square_amplitude = 0.5009;
     p->square_period = 100.0;
     p->du_source = CONTROLLER_DU_DEFICIT;
+    p->dz_inverse = 0;
+    p->dzi_m_l = 0.3;
+    p->dzi_m_r = 0.12;
+    p->dzi_b_l = 1.3 * (3.141592653589793 / 180.0); /* the actuator's 1.3*DEG */
+    p->dzi_b_r = 1.0 * (3.141592653589793 / 180.0);
 }
 
 /* ControllerParams.check: the first parameter out of its allowed range is named. */
@@ -83,6 +88,11 @@ int controller_check(const controller_params *p, char *msg, size_t n) {
         auv_require_choice("freeze_on_saturation", p->freeze_on_saturation, OFF_ON, 2, msg, n) ||
         auv_require_choice("setpoint_source", p->setpoint_source, SETPOINT_SOURCES, 2, msg, n) ||
         auv_require_choice("du_source", p->du_source, DU_SOURCES, 2, msg, n) ||
+        auv_require_choice("dz_inverse", p->dz_inverse, OFF_ON, 2, msg, n) ||
+        auv_require_range("dzi_m_l", p->dzi_m_l, 1, 0.0, 0, 0.0, 1, 0, "", msg, n) ||
+        auv_require_range("dzi_m_r", p->dzi_m_r, 1, 0.0, 0, 0.0, 1, 0, "", msg, n) ||
+        auv_require_range("dzi_b_l", p->dzi_b_l, 1, 0.0, 1, 3.141592653589793 / 2, 0, 0, "rad", msg, n) ||
+        auv_require_range("dzi_b_r", p->dzi_b_r, 1, 0.0, 1, 3.141592653589793 / 2, 0, 0, "rad", msg, n) ||
         auv_require_finite("square_amplitude", p->square_amplitude, msg, n) ||
         auv_require_range("square_period", p->square_period, 1, 0.0, 0, 0.0, 1, 0, "s", msg, n) ||
         auv_require_range("sample_period", p->sample_period, 1, 0.0, 0, 0.0, 1, 0, "s", msg, n) ||
@@ -164,6 +174,13 @@ void controller_filter_step_exact(const double x[2], double r, double wn, double
 
 /* controller.evaluate_outputs: outputs and the part of the state derivative that does not depend
  * on delta and du (u never depends on them: no algebraic loop through the actuator). */
+/* controller.dead_zone_inverse: the inverse DZI of the dead-zone (20)-(22) (paper notes §3). */
+static double dead_zone_inverse(double v, double m_l, double m_r, double b_l, double b_r) {
+    if (v > 0.0) return v / m_r + b_r;
+    if (v < 0.0) return v / m_l - b_l;
+    return 0.0;
+}
+
 void controller_evaluate_outputs(const double x[CONTROLLER_N_STATES], double psi, double w, double beta, double r,
                                  const controller_params *p, int enabled, double out[CONTROLLER_N_OUTPUTS],
                                  double xdot[CONTROLLER_N_STATES]) {
@@ -180,6 +197,7 @@ void controller_evaluate_outputs(const double x[CONTROLLER_N_STATES], double psi
     int law = p->law;
     if (law == CONTROLLER_LAW_PID) {
         u = -p->kp * e - p->ki * int_e - p->kd * e_dot; /* Section 5 PID baseline */
+        if (p->dz_inverse) u = dead_zone_inverse(u, p->dzi_m_l, p->dzi_m_r, p->dzi_b_l, p->dzi_b_r); /* (DZI) */
     } else {
         double sw, hphi, common, big_l;
         /* switching function: sgn(s) or the boundary layer (19), sat(s/phi) */

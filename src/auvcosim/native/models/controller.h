@@ -111,6 +111,9 @@ typedef struct {
     double square_amplitude; /* rad */
     double square_period;    /* s */
     int du_source;
+    int dz_inverse;          /* PID only: 1 = the command through the nominal dead-zone inverse (DZI) */
+    double dzi_m_l, dzi_m_r; /* 1, nominal dead-zone slopes of DZI, Section 5 (20)-(22) */
+    double dzi_b_l, dzi_b_r; /* rad, nominal dead-zone widths of DZI, Section 5 */
 } controller_params;
 
 typedef struct {
