@@ -111,6 +111,8 @@ def problems_of(changes: dict) -> list[str]:
         ({"variants/pid/parameters": {"controller.kp": 3.0}}, 'optimize.decision."controller.kp"', "overridden"),
         ({"variants/asmc": {"parameter_set": "C-asmc-robust-bl"}}, "variants", "tunes one variant"),
         ({"record": {"signals": ["plant.psi"]}}, "record", "does not apply to the optimize design"),
+        ({"optimize/limits": {"sat_fraction.x": 0.2}}, 'optimize.limits."sat_fraction.x"', "is not a metric"),
+        ({"optimize/limits": {"IAE": "a lot"}}, "optimize.limits.IAE", "must be a number"),
     ],
 )
 def test_static_problems_name_the_field(changes, field, phrase):
@@ -149,6 +151,17 @@ def test_system_problems_name_the_field(native_heading):
     assert any(x.startswith('optimize.decision."controller.kp":') and "starts the search at 4.0" in x for x in p), p
     assert any(x.startswith('optimize.decision."controller.law":') and "only Real" in x for x in p), p
     assert any(x.startswith('optimize.decision."controller.kpp":') and "did you mean" in x for x in p), p
+
+
+def test_a_run_above_a_limit_is_not_held():
+    import pandas as pd
+
+    from auvcosim.campaign.optimize import held
+
+    rows = pd.DataFrame({"status": ["ok", "ok", "ok", "failed"], "e": [0.1, 0.1, 0.3, 0.1], "f": [0.1, 0.3, 0.1, 0.1]})
+    assert held(rows, 0.2, "e").tolist() == [True, True, False, False]
+    assert held(rows, 0.2, "e", (("f", 0.25),)).tolist() == [True, False, False, False]
+    assert held(rows, None, "e", (("f", 0.3),)).tolist() == [True, True, True, False]  # at the limit: held
 
 
 def test_objective_ranks_lost_samples_first_then_the_statistic():

@@ -90,11 +90,14 @@ def statistic(values, name: str) -> float:
     return float(np.quantile(x, q / 100.0))
 
 
-def held(rows, error_bound: float | None, loss_metric: str) -> np.ndarray:
-    """Held runs among ``rows`` (a DataFrame): status ok, and not above ``error_bound`` in ``loss_metric``."""
+def held(rows, error_bound: float | None, loss_metric: str, limits=()) -> np.ndarray:
+    """Held runs among ``rows`` (a DataFrame): status ok, not above ``error_bound`` in ``loss_metric``
+    and not above any of ``limits`` (``(metric, largest value)`` pairs)."""
     ok = (rows["status"] == "ok").to_numpy().copy()
     if error_bound is not None and loss_metric in rows:
         ok &= ~(rows[loss_metric].to_numpy(float) > error_bound)
+    for metric, largest in limits:
+        ok &= ~(rows[metric].to_numpy(float) > largest)
     return ok
 
 
@@ -269,7 +272,9 @@ def make_driver(spec: Spec, prep: dict, table, folder: Path, log):
             out = []
             for name in names:
                 df = pd.DataFrame(rows[name]).sort_values("sample")
-                j, lost, stat = objective(df[opt.metric].to_numpy(float), held(df, spec.metrics.error_bound, loss), opt)
+                j, lost, stat = objective(
+                    df[opt.metric].to_numpy(float), held(df, spec.metrics.error_bound, loss, opt.limits), opt
+                )
                 out.append(j)
                 if j < best[0]:
                     best[:] = [j, name]
@@ -324,6 +329,7 @@ def history(df, spec_dict: dict, manifest: dict) -> list[dict]:
         o["lost_penalty"],
         o["method"],
         o["tuned_variant"],
+        tuple((k, float(v)) for k, v in o.get("limits", {}).items()),
     )
     windows = bool(spec_dict["metrics"].get("steady_windows") or spec_dict["metrics"].get("command_steps"))
     loss = "max_abs_e_steady" if windows else "max_abs_e_after"
@@ -334,8 +340,8 @@ def history(df, spec_dict: dict, manifest: dict) -> list[dict]:
         rows = df[df["variant"] == name].sort_values("sample")
         if len(rows) < n:
             break  # not evaluated (a budget cut short) or not finished
-        j, lost, stat = objective(rows[opt.metric].to_numpy(float), held(rows, spec_dict["metrics"].get("error_bound"),
-                                                                         loss), opt)  # fmt: skip
+        keep = held(rows, spec_dict["metrics"].get("error_bound"), loss, opt.limits)
+        j, lost, stat = objective(rows[opt.metric].to_numpy(float), keep, opt)
         best = min(best, j)
         row: dict[str, Any] = {"evaluation": k, "candidate": name, "generation": k // opt.population}
         row.update({d.name: float(rows[d.name].iloc[0]) for d in opt.decisions})
@@ -418,7 +424,8 @@ def write_report(folder: Path, out: Path, manifest: dict, df, log=print) -> list
     written.append(out / "tuned.toml")
     sel = df[df["variant"] == best["candidate"]].sort_values("sample")
     windows = bool(spec["metrics"].get("steady_windows") or spec["metrics"].get("command_steps"))
-    keep = held(sel, spec["metrics"].get("error_bound"), "max_abs_e_steady" if windows else "max_abs_e_after")
+    limits = tuple((k, float(v)) for k, v in o.get("limits", {}).items())
+    keep = held(sel, spec["metrics"].get("error_bound"), "max_abs_e_steady" if windows else "max_abs_e_after", limits)
     lo, hi = statistic_interval(sel[o["metric"]].to_numpy(float)[keep], o["statistic"])
     unit = units.get(o["metric"], "")
 
@@ -451,13 +458,14 @@ def write_report(folder: Path, out: Path, manifest: dict, df, log=print) -> list
     conv = "| generation | evaluations | best objective |\n|---|---|---|\n" + "".join(
         f"| {r['generation'] + 1} | {r['evaluation'] + 1} | {g(r['best_objective'])} |\n" for r in gens
     )
+    limits_text = "".join(f", or above {g(v)} in {k}" for k, v in limits)
     text = f"""# Optimize campaign '{spec["name"]}'
 
 Minimizes the **{o["statistic"]} of {o["metric"]}** [{unit}] over a fixed sample of
 {manifest["n_samples"]} Latin-hypercube points of the box (design seed {spec["design"]["seed"]}), common
 to every candidate, with scipy's differential evolution (seed {o["seed"]}, {o["population"]} candidates per
 generation, budget {o["budget"]} evaluations; {len(rows)} evaluated). A run not held (not ok, or above
-the error bound) adds {g(o["lost_penalty"])} {unit} to its candidate's objective.
+the error bound{limits_text}) adds {g(o["lost_penalty"])} {unit} to its candidate's objective.
 
 ## Best candidate: {best["candidate"]}
 

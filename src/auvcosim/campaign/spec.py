@@ -463,6 +463,9 @@ class OptimizeSpec:
         One of :data:`OPTIMIZERS`.
     tuned_variant : str
         Name of the variant in the written ``tuned.toml``.
+    limits : tuple of (str, float)
+        ``(metric, largest value)``: a run above any of them is not held (penalized as a lost run),
+        e.g. the time a fin spends at its stop.
     """
 
     metric: str
@@ -474,6 +477,7 @@ class OptimizeSpec:
     lost_penalty: float = DEFAULT_LOST_PENALTY
     method: str = "differential-evolution"
     tuned_variant: str = "tuned"
+    limits: tuple[tuple[str, float], ...] = ()
 
     def generations(self) -> int:
         return self.budget // self.population
@@ -489,7 +493,7 @@ class OptimizeSpec:
             "lost_penalty": self.lost_penalty,
             "method": self.method,
             "tuned_variant": self.tuned_variant,
-        }
+        } | ({"limits": dict(self.limits)} if self.limits else {})
 
 
 def percentile_of(statistic: str) -> float | None:
@@ -733,6 +737,7 @@ OPTIMIZE_KEYS = (
     "lost_penalty",
     "method",
     "tuned_variant",
+    "limits",
 )
 DECISION_KEYS = ("low", "high", "log")
 RECORD_KEYS = ("signals", "interval")
@@ -918,6 +923,15 @@ def _parse_optimize(c: _Checker, raw: dict, method: str | None, metrics, paramet
     tuned = c.string(o, "tuned_variant", "optimize.tuned_variant", default="tuned")
     if tuned is not None and (not _NAME.fullmatch(tuned) or len(tuned) > MAX_NAME):
         c.add("optimize.tuned_variant", f"a variant name is 1 to {MAX_NAME} letters, digits and . _ + -")
+    limits: list[tuple[str, float]] = []
+    for lname, lvalue in c.table(o, "limits", "optimize.limits").items():
+        where = f"optimize.limits.{_q(lname)}"
+        if metrics is not None and lname not in metrics.columns():
+            c.add(where, f"{lname!r} is not a metric of this spec{did_you_mean(lname, metrics.columns())}")
+            continue
+        v = c.number({"v": lvalue}, "v", where)
+        if v is not None:
+            limits.append((lname, v))
     dec_raw = c.table(o, "decision", "optimize.decision", required=True)
     decisions: list[Decision] = []
     sampled = {p.name for p in parameters}
@@ -964,6 +978,7 @@ def _parse_optimize(c: _Checker, raw: dict, method: str | None, metrics, paramet
         penalty,
         method_name,
         tuned,
+        tuple(limits),
     )
 
 
