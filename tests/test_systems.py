@@ -34,8 +34,8 @@ CANONICAL = {"heading": "C-asmc-do-aw-robust-bl", "climb": "asmc-do-aw-robust-bl
 def model_variants(system):
     """{variant: {component: {parameter: value}}} from the model definitions (params.py, systems/)."""
     if system in HEADING_LIKE:
-        return {name: H.variant_parameters(r, law, mode, sw) for name, r, law, mode, sw in P.variants()}
-    return {name: C.variant_parameters(name) for name in C.VARIANTS}
+        return H.parameter_sets()
+    return {name: C.variant_parameters(name) for name in [*C.VARIANTS, *C.TUNED]}
 
 
 def canonical(system):
@@ -102,7 +102,7 @@ def test_heading_ssp_is_valid_and_portable(heading_ssp):
     assert all(n == "SystemStructure.ssd" or n.startswith("resources/") for n in names)
     text = (ROOT / "ssp/heading/SystemStructure.ssd").read_text("utf-8")
     assert 'version="1.0"' in text and "<ssd:" in text and "<osp:FixedStepAlgorithm" in text
-    assert len(systems()["heading"].parameter_sets) == len(P.variants())
+    assert len(systems()["heading"].parameter_sets) == len(P.variants()) + len(H.TUNED)
 
 
 @pytest.mark.parametrize("system", list(FOLDERS))
@@ -179,7 +179,7 @@ def test_rebind_ssp_binds_another_variant_for_importers_that_read_only_bindings(
     # our master sees the same variants, now with C-pid bound and first
     with Simulator(out) as sim:
         assert list(sim.system.parameter_sets)[0] == "C-pid"
-        assert set(sim.system.parameter_sets) == {v[0] for v in P.variants()}
+        assert set(sim.system.parameter_sets) == set(H.parameter_sets())
         with Simulator(source) as ref:
             for name in ("C-pid", "C-asmc-do-aw-robust-bl", "U1-asmc-do-aw-robust-bl"):
                 assert _start_values(sim, name) == _start_values(ref, name), name

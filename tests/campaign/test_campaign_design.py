@@ -24,7 +24,7 @@ CAMPAIGNS = ROOT / "campaigns"
 # random stream or an inverse CDF. Results stored before then keep their own table (the store never
 # recomputes it), but the numbers are no longer reproducible from the spec alone: find out why first.
 GOLDEN = {
-    "heading-robustness.toml": "1841be06f223a573ca61d6cb4153f08cb780b3a6b4b3dcd85e7cbaae74f2e010",
+    "heading-robustness.toml": "b57b3c934762b448ec7b20356eda58b67027edf41b71432aac98919a882ffd6a",
     "heading-sobol.toml": "2d57a9ff8e6fd21bd4d7ea154e6e748a6cedf4b6e9a8b902a56ff223197eae87",
     "quick-check.toml": "9fb23aaf3c4ce2ad73a18b07715853684b54aba98027003bb193a9b18493cbcc",
     "boundary-layer-grid.toml": "6b57f2bbef813d4f3ad50a222e29e942227486421b4ddcdcd45033025b506941",

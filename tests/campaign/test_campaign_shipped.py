@@ -27,6 +27,14 @@ def test_shipped_tables_and_readme_are_recomputed_from_the_result_table(study):
     spec = load_spec(ROOT / "campaigns" / f"{meta['spec_name']}.toml")
     assert spec.sha256() == meta["spec_sha256"]
     assert set(meta["fmu_kinds"].values()) <= {"native", "pythonfmu"}
+    if manifest["spec"]["design"]["method"] == "optimize":  # candidates: history, tuned gains, README
+        from auvcosim.campaign.ship import optimize_texts
+
+        texts = optimize_texts(df, meta)
+        assert {p.name for p in study.glob("*.csv")} | {"README.md", "tuned.toml"} == set(texts) | {"README.md"}
+        for name, text in texts.items():
+            assert (study / name).read_text("utf-8") == text, name
+        return
     recomputed = {name: csv_text(rows) for name, rows in tables(df, manifest).items()}
     assert {p.name for p in study.glob("*.csv")} == set(recomputed)
     for name, text in recomputed.items():

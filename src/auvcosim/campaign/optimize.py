@@ -313,6 +313,11 @@ def make_driver(spec: Spec, prep: dict, table, folder: Path, log):
     return driver
 
 
+def _decision_order(manifest: dict) -> list[str]:
+    """The decision parameters in spec order (a JSON copy with sorted keys keeps it in ``optimize.decisions``)."""
+    return list(manifest.get("optimize", {}).get("decisions") or manifest["spec"]["optimize"]["decision"])
+
+
 def history(df, spec_dict: dict, manifest: dict) -> list[dict]:
     """One row per evaluated candidate, in evaluation order: its gains, runs not held, statistic, objective and the
     best objective so far (recomputed from the stored rows alone)."""
@@ -322,7 +327,10 @@ def history(df, spec_dict: dict, manifest: dict) -> list[dict]:
     opt = OptimizeSpec(
         o["metric"],
         o["statistic"],
-        tuple(Decision(k, v["low"], v["high"], bool(v.get("log"))) for k, v in o["decision"].items()),
+        tuple(
+            Decision(k, o["decision"][k]["low"], o["decision"][k]["high"], bool(o["decision"][k].get("log")))
+            for k in _decision_order(manifest)
+        ),  # fmt: skip
         o["budget"],
         o["population"],
         o["seed"],
@@ -411,7 +419,7 @@ def write_report(folder: Path, out: Path, manifest: dict, df, log=print) -> list
     first = rows[0]
     info = manifest.get("optimize", {})
     start = info.get("start", {})
-    names = list(o["decision"])
+    names = _decision_order(manifest)
     values = {n: best[n] for n in names}
     base = info.get("variant", "")
     vset = manifest["settings"].get(base, {}).get("parameter_set")
@@ -420,7 +428,8 @@ def write_report(folder: Path, out: Path, manifest: dict, df, log=print) -> list
         f"{o['statistic']} of {o['metric']}\nover {manifest['n_samples']} Latin-hypercube samples of the box, "
         f"candidate {best['candidate']} of {len(rows)}."
     )
-    (out / "tuned.toml").write_text(tuned_toml(o["tuned_variant"], vset, values, comment), "utf-8")
+    own = spec["variants"].get(base, {}).get("parameters", {})  # the tuned variant's own overrides stay
+    (out / "tuned.toml").write_text(tuned_toml(o["tuned_variant"], vset, {**own, **values}, comment), "utf-8")
     written.append(out / "tuned.toml")
     sel = df[df["variant"] == best["candidate"]].sort_values("sample")
     windows = bool(spec["metrics"].get("steady_windows") or spec["metrics"].get("command_steps"))

@@ -16,6 +16,10 @@ reader of the store) and writes into ``DEST``:
 ``README.md``
     the key numbers in a table generated from the CSVs (:func:`key_numbers`).
 
+An optimize campaign (:mod:`auvcosim.campaign.optimize`) ships ``history.csv`` (every candidate)
+and ``tuned.toml`` (the best gains as a variant) instead of the law tables, and a README with the
+best gains and the objective of the start and of the best.
+
 A test recomputes every table and the README from ``results.parquet`` and ``study.json``, so no number
 in them is copied by hand.
 """
@@ -132,7 +136,11 @@ def ship(folder, dest) -> list[Path]:
     folder, dest = Path(folder), Path(dest)
     manifest = read_manifest(folder)
     df = read_results(folder)
+    optimize = manifest["spec"]["design"]["method"] == "optimize"
     n = manifest["n_samples"] * len(manifest["variants"])
+    if optimize:  # every evaluated candidate complete (differential evolution may stop before its budget)
+        counts = df.groupby("variant").size()
+        n = len(df) if (counts == manifest["n_samples"]).all() and len(counts) else n
     if len(df) != n:
         raise SystemExit(f"auvcosim: error: {folder}: {len(df)} of {n} runs stored; finish the campaign first")
     order = {v: i for i, v in enumerate(manifest["variants"])}
@@ -159,6 +167,10 @@ def ship(folder, dest) -> list[Path]:
     }
     (dest / "study.json").write_text(json.dumps(study, indent=1, sort_keys=True) + "\n", "utf-8")
     written.append(dest / "study.json")
+    if optimize:
+        study["manifest"]["optimize"] = manifest["optimize"]
+        (dest / "study.json").write_text(json.dumps(study, indent=1, sort_keys=True) + "\n", "utf-8")
+        return written + optimize_files(df, study, dest)
     texts = {name: csv_text(rows) for name, rows in tables(df, study["manifest"]).items()}
     for name, text in texts.items():
         (dest / name).write_text(text, "utf-8")
@@ -167,6 +179,55 @@ def ship(folder, dest) -> list[Path]:
     (dest / "README.md").write_text(readme, "utf-8")
     written.append(dest / "README.md")
     return written
+
+
+def optimize_texts(df, study: dict) -> dict[str, str]:
+    """``history.csv``, ``tuned.toml`` and ``README.md`` of a shipped optimize campaign, from its result table."""
+    from .optimize import _decision_order, best_of, history, tuned_toml
+
+    m = study["manifest"]
+    o = m["spec"]["optimize"]
+    rows = history(df, m["spec"], m)
+    best, first = best_of(rows), rows[0]
+    names = _decision_order(m)
+    vset = study["settings"][m["optimize"]["variant"]]["parameter_set"]
+    own = m["spec"]["variants"].get(m["optimize"]["variant"], {}).get("parameters", {})  # the variant's overrides
+    comment = (
+        f"Tuned by campaigns/{study['spec_name']}.toml (spec SHA-256 {study['spec_sha256'][:12]}): {o['statistic']} "
+        f"of {o['metric']}\nover {m['n_samples']} Latin-hypercube samples of the box, candidate {best['candidate']} "
+        f"of {len(rows)}."
+    )
+
+    def g(x) -> str:
+        return f"{float(x):.6g}"
+
+    unit = m["units"].get(o["metric"], "")
+    readme = (
+        f"# Study data: {study['spec_name']}\n\nSpec `campaigns/{study['spec_name']}.toml` (SHA-256 "
+        f"{study['spec_sha256'][:12]}), system `{study['system']}` (SHA-256 {study['system_sha256'][:12]}), FMUs: "
+        + ", ".join(f"{k} ({v})" for k, v in study["fmu_kinds"].items())
+        + f". {study['runs']} runs: {len(rows)} candidates x {m['n_samples']} samples. Files: `results.parquet`,"
+        " `history.csv` (every candidate) and `tuned.toml` (the best as a variant), recomputed from the"
+        " table by `tests/campaign/test_numbers_robustness_climb.py`.\n\n"
+        f"Objective: {o['statistic']} of {o['metric']} [{unit}] over the held runs + {g(o['lost_penalty'])} per run"
+        " not held.\n\n| parameter | start | best |\n|---|---|---|\n"
+        + "".join(f"| `{k}` | {g(m['optimize']['start'][k])} | {g(best[k])} |\n" for k in names)
+        + f"\n- start (e0000): objective {g(first['objective'])}, {first['lost']} runs not held\n"
+        f"- best ({best['candidate']}): objective {g(best['objective'])}, {best['lost']} runs not held\n"
+    )
+    return {
+        "history.csv": csv_text(rows),
+        "tuned.toml": tuned_toml(o["tuned_variant"], vset, {**own, **{k: best[k] for k in names}}, comment),
+        "README.md": readme,
+    }
+
+
+def optimize_files(df, study: dict, dest: Path) -> list[Path]:
+    out = []
+    for name, text in optimize_texts(df, study).items():
+        (dest / name).write_text(text, "utf-8")
+        out.append(dest / name)
+    return out
 
 
 if __name__ == "__main__":

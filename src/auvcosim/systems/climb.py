@@ -177,10 +177,32 @@ VARIANTS = {
 }
 
 
+# Tuned variants: name -> (the variant they start from, {component: values over it}, source). The
+# values are the best candidate of an optimize campaign over the climb-uncertainty box, shipped with
+# its runs (docs/studies/<study>/tuned.toml; docs/robustness.md, "Baselines and their tuning"). Not
+# in VARIANTS: reproduce-paper runs the paper's variants only.
+TUNED = {
+    "pid-tuned-clip": (
+        "pid-clip",
+        {
+            "pitch": {"kp": 0.15321701486106654, "ki": 0.015424880549521167, "kd": 0.09405326548695445},
+            "yaw": {"kp": 0.22221221384754378, "ki": 0.0575969487045656, "kd": 0.01866156052859769},
+        },  # kp [1], ki [1/s], kd [s] of each channel
+        "campaigns/climb-tuning-pid.toml, docs/studies/climb-tuning-pid",
+    ),
+}
+
+
 def variant_parameters(name):
-    """{component: {parameter: value}} of one climb variant."""
+    """{component: {parameter: value}} of one climb variant (of VARIANTS or TUNED)."""
+    if name in TUNED:
+        base, over, _source = TUNED[name]
+        prm = variant_parameters(base)
+        for comp, values in over.items():
+            prm[comp] = dict(prm[comp], **values)
+        return prm
     if name not in VARIANTS:
-        raise ValueError(f"unknown climb variant {name!r}; known: {', '.join(VARIANTS)}")
+        raise ValueError(f"unknown climb variant {name!r}; known: {', '.join([*VARIANTS, *TUNED])}")
     law, mode, sw, alloc, retuned = VARIANTS[name]
     actuator = dict(P.actuator_params("C"), layout=LAYOUT_X, allocation=alloc)
     ctl = {
@@ -207,8 +229,8 @@ def variant_parameters(name):
 
 
 def climb_system(variants=None, stop_time=HORIZON):
-    """SystemSpec of the climb with the given variants (default: all)."""
-    names = list(VARIANTS) if variants is None else list(variants)
+    """SystemSpec of the climb with the given variants (default: all, VARIANTS then TUNED)."""
+    names = [*VARIANTS, *TUNED] if variants is None else list(variants)
     sets = {n: variant_parameters(n) for n in names}
     used = sorted({k.unit for c in COMPONENTS for k in c.connectors if k.unit})
     return SystemSpec(

@@ -8,7 +8,8 @@ period 100 s, high first), so the system needs no extra source component. Connec
     actuator.delta_r -> plant.delta_r     actuator.delta_r -> controller.delta
     actuator.du_r    -> controller.du
 
-Variants (parameter sets): see :func:`auvcosim.models.params.variants`. The canonical one,
+Variants (parameter sets): see :func:`auvcosim.models.params.variants`, and the tuned variants of
+:data:`TUNED` (a Section 5 set with the gains an optimize campaign found). The canonical one,
 ``C-asmc-do-aw-robust-bl`` (ASMC + observer + anti-windup, robust mode, boundary layer, reading C;
 the default of ``auvcosim run``), is the one ParameterBinding of each component, so every SSP 1.0
 importer runs it; the others are listed per component for our master (:mod:`.sspwriter`).
@@ -19,6 +20,28 @@ from ..models import params as P
 from .sspwriter import ComponentSpec, ConnectionSpec, Connector, SystemSpec
 
 DEFAULT_VARIANT = "C-asmc-do-aw-robust-bl"
+
+# Tuned variants: name -> (the Section 5 set they start from, controller values over it, source).
+# Each value is the best candidate of an optimize campaign over the heading-robustness box, shipped
+# with its runs (docs/studies/<study>/tuned.toml; docs/robustness.md, "Baselines and their tuning").
+TUNED = {
+    "C-pid-tuned": (
+        "C-pid",
+        {"kp": 44.67092908095176, "ki": 18.209703902898642, "kd": 3.1639771525396942},  # 1, 1/s, s
+        "campaigns/heading-tuning-pid.toml, docs/studies/heading-tuning-pid",
+    ),
+    "C-pid-dzi-tuned": (
+        "C-pid",
+        # the nominal dead-zone inverse on (paper notes §3, DZI); kp [1], ki [1/s], kd [s]
+        {"dz_inverse": 1, "kp": 37.399525264136706, "ki": 19.079819579799327, "kd": 0.7528491968879512},
+        "campaigns/heading-tuning-pid-dzi.toml, docs/studies/heading-tuning-pid-dzi",
+    ),
+    "C-asmc-do-aw-robust-bl-tuned": (
+        "C-asmc-do-aw-robust-bl",
+        {"lam": 9.816894294489437, "tau": 69.6352053223427, "k02": 6.960483487364741},  # 1/s, 1/s, s4/rad2
+        "campaigns/heading-tuning-asmc.toml, docs/studies/heading-tuning-asmc",
+    ),
+}
 
 COMPONENTS = (
     ComponentSpec(
@@ -75,13 +98,22 @@ def variant_parameters(reading, law, mode, switching):
     return prm
 
 
+def parameter_sets():
+    """{variant: {component: {parameter: value}}} of every heading variant: params.variants(), then TUNED."""
+    sets = {name: variant_parameters(reading, law, mode, sw) for name, reading, law, mode, sw in P.variants()}
+    for name, (base, controller, _source) in TUNED.items():
+        prm = {c: dict(v) for c, v in sets[base].items()}
+        prm["controller"].update(controller)
+        sets[name] = prm
+    return sets
+
+
 def heading_system(variants=None, stop_time=P.HORIZON, step=P.SAMPLE_PERIOD):
-    """SystemSpec of the heading system with the given variants (default: all of params.variants())."""
-    chosen = P.variants() if variants is None else [v for v in P.variants() if v[0] in variants]
-    if variants is not None and len(chosen) != len(set(variants)):
-        known = ", ".join(v[0] for v in P.variants())
-        raise ValueError(f"unknown variant in {sorted(variants)}; known: {known}")
-    sets = {name: variant_parameters(reading, law, mode, sw) for name, reading, law, mode, sw in chosen}
+    """SystemSpec of the heading system with the given variants (default: all of :func:`parameter_sets`)."""
+    every = parameter_sets()
+    if variants is not None and not set(variants) <= set(every):
+        raise ValueError(f"unknown variant in {sorted(variants)}; known: {', '.join(every)}")
+    sets = {n: v for n, v in every.items() if variants is None or n in variants}
     used = sorted({k.unit for c in COMPONENTS for k in c.connectors if k.unit})
     default = DEFAULT_VARIANT if DEFAULT_VARIANT in sets else None
     return SystemSpec(
