@@ -314,6 +314,9 @@ class MetricSpec:
         Signals measured one by one (time at ``fin_limit``, max rate, time over ``fin_rate_limit``).
     fin_limit, fin_rate_limit : float or None
         The fins' stop [fin unit] and servo rate limit [fin unit/s].
+    end_signal, end_at : str and float, or None
+        Every metric ends at the first point where ``end_signal >= end_at`` (e.g. the climb at the
+        surface: ``plant.y >= 0``); ``completed_time`` is then that point.
     """
 
     error: tuple[str, ...]
@@ -331,6 +334,8 @@ class MetricSpec:
     fins: tuple[str, ...] = ()
     fin_limit: float | None = None
     fin_rate_limit: float | None = None
+    end_signal: str | None = None
+    end_at: float | None = None
 
     def windows(self) -> tuple[tuple[float, float], ...]:
         """The steady windows: as given, or after each command step has settled, up to the next step."""
@@ -349,6 +354,8 @@ class MetricSpec:
             out.append(("metrics.actuator", self.actuator))
         out += [(f"metrics.final[{i}]", s) for i, s in enumerate(self.final)]
         out += [(f"metrics.fins[{i}]", s) for i, s in enumerate(self.fins)]
+        if self.end_signal:
+            out.append(("metrics.end_signal", self.end_signal))
         return out
 
     def columns(self) -> list[str]:
@@ -383,7 +390,7 @@ class MetricSpec:
             "fins": tuple(self.fins),
             "fin_limit": self.fin_limit,
             "fin_rate_limit": self.fin_rate_limit,
-        }
+        } | ({"until": (self.end_signal, self.end_at)} if self.end_signal else {})
 
     def to_dict(self) -> dict:
         d: dict[str, Any] = {"error": list(self.error), "settle_time": self.settle_time, "limit_tol": self.limit_tol}
@@ -407,7 +414,7 @@ class MetricSpec:
             d["settling_time"] = self.settling_time
         if self.fins:
             d["fins"] = list(self.fins)
-        for key in ("fin_limit", "fin_rate_limit"):
+        for key in ("fin_limit", "fin_rate_limit", "end_signal", "end_at"):  # only when set: hashes unchanged
             if getattr(self, key) is not None:
                 d[key] = getattr(self, key)
         return d
@@ -762,6 +769,8 @@ METRIC_KEYS = (
     "fins",
     "fin_limit",
     "fin_rate_limit",
+    "end_signal",
+    "end_at",
 )
 _NEEDS = {
     "uniform": ("low", "high"),
@@ -1183,8 +1192,12 @@ def parse_spec(raw: dict, *, base_dir: Path | None, source: str | None = None, m
         grid=c.number(metrics_raw, "grid", "metrics.grid", positive=True),
         error_bound=c.number(metrics_raw, "error_bound", "metrics.error_bound", positive=True),
         wrap_error=c.boolean(metrics_raw, "wrap_error", "metrics.wrap_error"),
+        end_signal=c.signal(metrics_raw["end_signal"], "metrics.end_signal") if "end_signal" in metrics_raw else None,
+        end_at=c.number(metrics_raw, "end_at", "metrics.end_at"),
         **_steady_and_fins(c, metrics_raw),
     )
+    if (metrics.end_signal is None) != (metrics.end_at is None):
+        c.add("metrics.end_at" if metrics.end_signal else "metrics.end_signal", "end_signal and end_at go together")
     if metrics.grid is not None and actuator is None:
         c.add("metrics.grid", "needs metrics.actuator (the grid is for its total variation)")
 

@@ -432,6 +432,11 @@ class Metrics(Observer):
         The stop of each of ``fins`` (required with ``fins``), in their unit.
     fin_rate_limit : float, optional
         [fin unit/s] a servo's rate limit: the time each fin moves faster is measured.
+    until : (str, float), optional
+        ``(signal, level)``: every metric ends at the first communication point where
+        ``signal >= level`` (an event such as reaching the surface): the rows after it are not
+        looked at, and ``completed_time`` is that point. The run itself goes on to its stop time
+        (the master knows nothing of the event).
 
     Notes
     -----
@@ -483,6 +488,7 @@ class Metrics(Observer):
         fins: Sequence[str] = (),
         fin_limit: float | None = None,
         fin_rate_limit: float | None = None,
+        until: tuple[str, float] | None = None,
     ):
         if isinstance(error, str):
             self._error: tuple[str, ...] = (error,)
@@ -514,8 +520,12 @@ class Metrics(Observer):
             raise ValueError(f"Metrics: fin_rate_limit = {fin_rate_limit!r} needs fins and must be > 0 and finite")
         self.fin_limit = fin_limit
         self.fin_rate_limit = fin_rate_limit
+        if until is not None and not (len(until) == 2 and math.isfinite(float(until[1]))):
+            raise ValueError(f"Metrics: until = {until!r} must be (signal, finite level)")
+        self.until = None if until is None else (str(until[0]), float(until[1]))
         names = list(self._error)
-        for n in ([actuator] if actuator else []) + list(self.final) + list(self.fins):
+        extra = [self.until[0]] if self.until else []
+        for n in ([actuator] if actuator else []) + list(self.final) + list(self.fins) + extra:
             if n not in names:
                 names.append(n)
         self.variables = tuple(names)
@@ -553,6 +563,7 @@ class Metrics(Observer):
         self._t_first: float | None = None
         self._t_last: float | None = None
         self._final: dict[str, float] = {}
+        self._ended = False  # the until event has been reached: no row after it counts
         eu = info.units.get(self._error[0], "")
         au = info.units.get(self.actuator, "") if self.actuator else ""
         self.units = {
@@ -580,6 +591,15 @@ class Metrics(Observer):
         self.values = {}
 
     def rows(self, k, t, values) -> None:
+        if self._ended:
+            return
+        if self.until is not None:
+            hit = np.flatnonzero(np.asarray(values[self.until[0]], dtype=float) >= self.until[1])
+            if hit.size:  # the rows up to and including the event's point
+                cut = int(hit[0]) + 1
+                k, t = k[:cut], t[:cut]
+                values = {name: v[:cut] for name, v in values.items()}
+                self._ended = True
         e = values[self._error[0]]
         if len(self._error) == 2:
             e = e - values[self._error[1]]
