@@ -28,7 +28,7 @@ GOLDEN = {
     "heading-sobol.toml": "2d57a9ff8e6fd21bd4d7ea154e6e748a6cedf4b6e9a8b902a56ff223197eae87",
     "quick-check.toml": "9fb23aaf3c4ce2ad73a18b07715853684b54aba98027003bb193a9b18493cbcc",
     "boundary-layer-grid.toml": "6b57f2bbef813d4f3ad50a222e29e942227486421b4ddcdcd45033025b506941",
-    "climb-uncertainty.toml": "e7da24bf4ff9b1497ac7f218d025a4b96836f73ce725d96d80bc4037d98d42d5",
+    "climb-uncertainty.toml": "fea814780275f37f34a53d1925fd78bf885523b7e4f36d34cab40aef44185fbf",
 }
 
 
