@@ -1,0 +1,170 @@
+"""Every number that docs/robustness.md quotes in "(a) Heading robustness", "Baselines and their
+tuning" and the conclusions resting on them, recomputed from the shipped study data
+(docs/studies/heading-robustness and docs/studies/*-tuning-*) and formatted as the document writes
+it: each string must appear in the document. ``python tests/campaign/test_numbers_robustness_climb.py``
+prints them."""
+
+import math
+from pathlib import Path
+
+import numpy as np
+import pandas as pd
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+STUDIES = ROOT / "docs" / "studies"
+DOC = ROOT / "docs" / "robustness.md"
+DEG = 180.0 / math.pi
+ROB = STUDIES / "heading-robustness"
+LAWS = (
+    "pid",
+    "asmc-bl-literal",
+    "asmc-bl-robust",
+    "asmc-do-aw-bl-robust",
+    "pid-tuned",
+    "pid-dzi-tuned",
+    "asmc-do-aw-bl-robust-tuned",
+)
+# pairs "A beats B" quoted in the document (A first)
+PAIRS = (
+    ("pid-tuned", "pid"),
+    ("asmc-do-aw-bl-robust", "pid"),
+    ("asmc-do-aw-bl-robust", "pid-tuned"),
+    ("asmc-bl-robust", "pid-tuned"),
+    ("asmc-do-aw-bl-robust-tuned", "pid-tuned"),
+    ("asmc-do-aw-bl-robust-tuned", "asmc-do-aw-bl-robust"),
+    ("pid-dzi-tuned", "pid-tuned"),
+    ("asmc-bl-robust", "asmc-do-aw-bl-robust"),
+)
+TUNINGS = ("heading-tuning-pid", "heading-tuning-pid-dzi", "heading-tuning-asmc", "climb-tuning-pid")
+CHATTER = 1.0  # deg/s of rudder total variation per second: above it a run chatters (the doc's rule)
+
+
+def pct(p: float) -> str:
+    return f"{100 * float(p):.1f} %"
+
+
+def interval(lo: float, hi: float, fmt=".1f") -> str:
+    def f(x):
+        return "inf" if math.isinf(float(x)) else format(float(x), fmt)
+
+    return f"[{f(lo)}, {f(hi)}]"
+
+
+def tuning_numbers() -> dict[str, str]:
+    out = {}
+    for name in TUNINGS:
+        h = pd.read_csv(STUDIES / name / "history.csv")
+        best = h.loc[h["objective"].idxmin()]
+        start = h.iloc[0]
+        out[f"{name}.evaluations"] = f"{len(h)} evaluations"
+        for col in h.columns[3:-4]:  # the decision parameters
+            out[f"{name}.{col}"] = f"`{col}` {start[col]:.3g} -> {best[col]:.3g}"
+        unit = DEG  # rad*s -> deg*s
+        if int(start["lost"]) == 0:
+            out[f"{name}.start"] = f"{start['statistic'] * unit:.1f} deg*s"
+        else:
+            out[f"{name}.start"] = f"{int(start['lost'])} of 16 runs not held"
+        out[f"{name}.best"] = f"{best['statistic'] * unit:.1f} deg*s"
+        out[f"{name}.best_lost"] = f"{int(best['lost'])} of 16 runs not held"
+    return out
+
+
+def robustness_numbers() -> dict[str, str]:
+    out = {}
+    fail = pd.read_csv(ROB / "failures.csv").set_index("variant")
+    perf = pd.read_csv(ROB / "performance.csv")
+    pair = pd.read_csv(ROB / "pairwise.csv")
+    df = pd.read_parquet(ROB / "results.parquet")
+    bound = 10.0 / DEG
+    out["runs"] = f"{len(df)} runs"
+    held = (df["status"] == "ok") & ~(df["max_abs_e_steady"] > bound)
+    common = held.groupby(df["sample"]).all()
+    out["common"] = f"{int(common.sum())} of {len(common)} samples"
+    out["lost_by_all"] = f"{int((~held).groupby(df['sample']).all().sum())} samples lost by every law"
+    for v in LAWS:
+        f = fail.loc[v]
+        out[f"{v}.lost"] = f"{int(f['lost'])} of {int(f['runs'])}"
+        out[f"{v}.p_lost"] = f"{pct(f['p_lost'])} {interval(100 * f['p_lost_low'], 100 * f['p_lost_high'])}"
+        out[f"{v}.not_ok"] = f"{int(f['runs'] - f['ok'])} not ok"
+        for q in ("p50", "p95"):
+            r = perf[(perf["metric"] == "IAE") & (perf["over"] == "common held") & (perf["variant"] == v)].iloc[0]
+            out[f"{v}.IAE.{q}"] = f"{r[q]:.1f} {interval(r[q + '_low'], r[q + '_high'])}"
+            r = perf[(perf["metric"] == "tv_per_s") & (perf["over"] == "own held") & (perf["variant"] == v)].iloc[0]
+            out[f"{v}.TV.{q}"] = f"{r[q]:.3g}"
+        own = df[(df["variant"] == v) & held]
+        tv = own["tv_per_s"].to_numpy(float) * DEG
+        out[f"{v}.chatter"] = f"{int((tv > CHATTER).sum())} of {len(own)}"
+        sat = own["sat_fraction"].to_numpy(float)
+        out[f"{v}.sat.p50"] = pct(np.median(sat))
+    for a, b in PAIRS:
+        r = pair[(pair["metric"] == "IAE") & (pair["A"] == a) & (pair["B"] == b)].iloc[0]
+        n = int(r["n_common"])
+        wins = round(float(r["frac_A_better"]) * n)
+        out[f"{a}>{b}"] = (
+            f"{wins} of {n} {interval(r['wilson_low'], r['wilson_high'], '.3f')}, median A - B "
+            f"{r['median_A_minus_B']:.1f} deg*s"
+        )
+    return out
+
+
+CLIMB = STUDIES / "climb-uncertainty"
+CLIMB_LAWS = ("asmc-do-aw-bl-robust", "asmc-bl-robust", "pid", "pid-tuned")
+CLIMB_PAIRS = (("asmc-bl-robust", "pid-tuned"), ("asmc-do-aw-bl-robust", "pid-tuned"))
+FINS = [f"actuator.fin{i}" for i in range(1, 5)]
+
+
+def climb_numbers() -> dict[str, str]:
+    out = {}
+    fail = pd.read_csv(CLIMB / "failures.csv").set_index("variant")
+    perf = pd.read_csv(CLIMB / "performance.csv")
+    pair = pd.read_csv(CLIMB / "pairwise.csv")
+    df = pd.read_parquet(CLIMB / "results.parquet")
+    out["climb.runs"] = f"{len(df)} runs"
+    for v in CLIMB_LAWS:
+        f = fail.loc[v]
+        n = int(f["runs"])
+        out[f"climb.{v}.not_ok"] = f"{int(n - f['ok'])} of {n}"
+        out[f"climb.{v}.p_fail"] = f"{pct(f['p_fail'])} {interval(100 * f['wilson_low'], 100 * f['wilson_high'])}"
+        out[f"climb.{v}.lost"] = f"{int(f['lost'])} of {n}"
+        out[f"climb.{v}.p_lost"] = f"{pct(f['p_lost'])} {interval(100 * f['p_lost_low'], 100 * f['p_lost_high'])}"
+        rows = perf[(perf["metric"] == "IAE") & (perf["over"] == "own held") & (perf["variant"] == v)]
+        if len(rows) and rows.iloc[0]["n_ok"] > 0:
+            r = rows.iloc[0]
+            for q in ("p50", "p95"):
+                out[f"climb.{v}.IAE.{q}"] = f"{r[q]:.1f} {interval(r[q + '_low'], r[q + '_high'])}"
+        d = df[df["variant"] == v]
+        sat = d[[f"sat_fraction.{x}" for x in FINS]].to_numpy(float).max(axis=1)
+        out[f"climb.{v}.fin_sat.p50"] = pct(np.nanmedian(sat))
+        out[f"climb.{v}.surface.p50"] = f"{np.nanmedian(d['completed_time'].to_numpy(float)):.2f} s"
+    for a, b in CLIMB_PAIRS:
+        r = pair[(pair["metric"] == "IAE") & (pair["A"] == a) & (pair["B"] == b)].iloc[0]
+        n = int(r["n_common"])
+        out[f"climb.{a}>{b}"] = (
+            f"{round(float(r['frac_A_better']) * n)} of {n} {interval(r['wilson_low'], r['wilson_high'], '.3f')}"
+        )
+    return out
+
+
+def numbers() -> dict[str, str]:
+    out = {**tuning_numbers(), **robustness_numbers()}
+    if (CLIMB / "study.json").exists():
+        out.update(climb_numbers())
+    return out
+
+
+NUMBERS = numbers() if (ROB / "results.parquet").exists() else {}
+
+
+@pytest.mark.parametrize("key", sorted(NUMBERS))
+def test_every_quoted_number_is_recomputed_from_the_shipped_data(key):
+    assert NUMBERS[key] in DOC.read_text("utf-8"), f"{key}: {NUMBERS[key]!r} is not in docs/robustness.md"
+
+
+def test_the_numbers_have_data():
+    assert len(NUMBERS) > 50
+
+
+if __name__ == "__main__":
+    for k, v in numbers().items():
+        print(f"{k}: {v}")
