@@ -197,6 +197,16 @@ def baselines(cls, n=BASELINES, seed=SEED):
             if v.kind == "input" or _valid(cls, dict(cand, **{v.name: y})):
                 cand[v.name] = y
         out.append(cand)
+    # and every level of each small Integer choice (a law, a mode) over the first random variants, so
+    # that a dependency only one level has (g_0 of law 2, with b_0 != 0) is measured whatever the
+    # random variants hit when a new variable changes their draws
+    for base in out[1:3]:
+        for v in spec:
+            if v.type == "Integer" and v.min is not None and v.max is not None and v.max - v.min <= 3:
+                for level in range(int(v.min), int(v.max) + 1):
+                    cand = dict(base, **{v.name: level})
+                    if level != base[v.name] and _valid(cls, cand):
+                        out.append(cand)
     return out
 
 
