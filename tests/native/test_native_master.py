@@ -67,7 +67,7 @@ def test_heading_whole_horizon(native_dir, parameter_set):
 
 def test_climb_every_parameter_set_whole_horizon(native_dir):
     sets = _sets(native_dir, "climb")
-    assert len(sets) == 7
+    assert len(sets) == 8  # the 7 of the paper and the climb PID tuned for 0.1 s
     for ps in sets:
         r, stopped = _compare(native_dir, "climb", ps)
         assert stopped is None and r.time[-1] == 15.0
