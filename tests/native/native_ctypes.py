@@ -65,7 +65,15 @@ class ActuatorModelC(ctypes.Structure):
 # -- attitude controller (controller.h) ---------------------------------------------------------
 
 CONTROLLER_PARAMS = C.param_names()
-CONTROLLER_INT_PARAMS = ("law", "mode", "switching", "freeze_on_saturation", "setpoint_source", "du_source")
+CONTROLLER_INT_PARAMS = (
+    "law",
+    "mode",
+    "switching",
+    "freeze_on_saturation",
+    "setpoint_source",
+    "du_source",
+    "dz_inverse",
+)
 NO, NX = len(C.OUTPUT_NAMES), len(C.STATE_NAMES)
 
 
