@@ -237,12 +237,6 @@ def test_mingw_libm_against_glibc_function_by_function(hosts):
         assert np.array_equal(out["win53"][i].view(np.uint64), linux[i].view(np.uint64)), name
 
 
-@pytest.mark.xfail(
-    strict=True,
-    raises=AssertionError,
-    reason="a win64 DLL is not pinned in memory (Linux: -z nodelete): FreeLibrary unloads it and the copy loaded "
-    "again has its own handle table, which refuses the instance made before with fmi2Error",
-)
 def test_win64_instance_survives_the_host_unloading_and_reloading_the_dll(native_dir, hosts, tmp_path):
     """As the Ecos command line does on Linux between two instances of one FMU: unload the plant's DLL
     while its instance exists, load it again, and keep using the instance (c_host_native.c's reload)."""

@@ -10,6 +10,91 @@
 #include "auv_common.h"
 #include "fmu_table.h"
 
+#ifdef _WIN32
+#define WIN32_LEAN_AND_MEAN
+#include <windows.h>
+
+#include "fpu.h"
+
+/* Keep this DLL loaded for the life of the process, as -z nodelete does on Linux: a host that calls
+ * FreeLibrary and LoadLibrary again while an instance exists (the Ecos command line does so between
+ * two instances of one FMU) then finds the same copy, its registry of live handles and the instance.
+ * Pinning is idempotent; done at the first instantiation, by the address of this function. */
+static void pin_this_library(void)
+{
+    static volatile LONG pinned = 0;
+    HMODULE self = NULL;
+    if (pinned)
+        return;
+    if (GetModuleHandleExW(GET_MODULE_HANDLE_EX_FLAG_PIN | GET_MODULE_HANDLE_EX_FLAG_FROM_ADDRESS,
+                           (LPCWSTR)(void *)&pin_this_library, &self))
+        InterlockedExchange(&pinned, 1);
+}
+
+/* The one dispatch point into the backend on Windows: every hook under the FMU's x87 precision (fpu.h),
+ * the host's control word restored on return. */
+#define NB_GUARDED(call)                                                                                           \
+    nb_fpu host_ = nb_fpu_enter();                                                                                 \
+    int rc_ = (call);                                                                                              \
+    nb_fpu_leave(host_);                                                                                           \
+    return rc_
+
+static int g_instantiate(nb_instance *inst, const char *folder, int visible, char *why, size_t cap)
+{
+    NB_GUARDED(NB_OPS->instantiate(inst, folder, visible, why, cap));
+}
+static void g_destroy(nb_instance *inst)
+{
+    nb_fpu host = nb_fpu_enter();
+    NB_OPS->destroy(inst);
+    nb_fpu_leave(host);
+}
+static int g_reset(nb_instance *inst) { NB_GUARDED(NB_OPS->reset(inst)); }
+static int g_setup(nb_instance *inst, double t0, int has_stop, double stop, int has_tol, double tol)
+{
+    NB_GUARDED(NB_OPS->setup(inst, t0, has_stop, stop, has_tol, tol));
+}
+static int g_enter_init(nb_instance *inst) { NB_GUARDED(NB_OPS->enter_init(inst)); }
+static int g_exit_init(nb_instance *inst) { NB_GUARDED(NB_OPS->exit_init(inst)); }
+static int g_terminate(nb_instance *inst) { NB_GUARDED(NB_OPS->terminate(inst)); }
+static int g_get(nb_instance *inst, const char *fn, int type, const unsigned vr[], size_t nvr, const unsigned idx[],
+                 size_t nidx, void *values)
+{
+    NB_GUARDED(NB_OPS->get(inst, fn, type, vr, nvr, idx, nidx, values));
+}
+static int g_set(nb_instance *inst, const char *fn, int type, const unsigned vr[], size_t nvr, const unsigned idx[],
+                 size_t nidx, const void *values)
+{
+    NB_GUARDED(NB_OPS->set(inst, fn, type, vr, nvr, idx, nidx, values));
+}
+static int g_do_step(nb_instance *inst, double t, double h) { NB_GUARDED(NB_OPS->do_step(inst, t, h)); }
+static int g_state_get(nb_instance *inst, const char *fn, nb_saved *s) { NB_GUARDED(NB_OPS->state_get(inst, fn, s)); }
+static int g_state_set(nb_instance *inst, const char *fn, const nb_saved *s)
+{
+    NB_GUARDED(NB_OPS->state_set(inst, fn, s));
+}
+static void g_state_free(nb_instance *inst, nb_saved *s)
+{
+    nb_fpu host = nb_fpu_enter();
+    NB_OPS->state_free(inst, s);
+    nb_fpu_leave(host);
+}
+static int g_state_bytes(nb_instance *inst, const char *fn, const nb_saved *s, unsigned char **bytes, size_t *size,
+                         int *owned)
+{
+    NB_GUARDED(NB_OPS->state_bytes(inst, fn, s, bytes, size, owned));
+}
+static int g_state_from_bytes(nb_instance *inst, const char *fn, const unsigned char *bytes, size_t size, nb_saved *s)
+{
+    NB_GUARDED(NB_OPS->state_from_bytes(inst, fn, bytes, size, s));
+}
+
+static const nb_ops guarded_ops = {
+    "guarded",   g_instantiate, g_destroy, g_reset,     g_setup,       g_enter_init,  g_exit_init,       g_terminate,
+    g_get,       g_set,         g_do_step, g_state_get, g_state_set,   g_state_free,  g_state_bytes,     g_state_from_bytes,
+};
+#endif
+
 const char *nb_repr(double x, char *buf) { return py_repr(x, buf); }
 
 static char *dup_str(const char *s)
@@ -28,7 +113,12 @@ nb_instance *nb_create(const char *name, int fmi)
     if (!inst)
         return NULL;
     inst->be = be;
+#ifdef _WIN32
+    pin_this_library();
+    inst->ops = &guarded_ops;
+#else
     inst->ops = NB_OPS;
+#endif
     inst->fmi = fmi;
     inst->name = dup_str(name);
     inst->r = (double *)calloc(be->nvars, sizeof(double));
