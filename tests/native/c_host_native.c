@@ -10,7 +10,8 @@
  * what the Windows x64 calling convention prescribes at program start, so what a host built with
  * MSVC gives the FMUs) or 64 bits (0x37f, what a MinGW-w64 program's start-up code and Linux set).
  * SSE2 arithmetic does not depend on it; MinGW-w64's libm (sin, exp, pow, ... in long double on
- * the x87) does.
+ * the x87) does. After every call into an FMU the host checks that its x87 control word is what it was
+ * before (an FMU that sets its own precision must restore the host's): a change fails the plan.
  *
  * A plan is a text file, one instruction per line, fields separated by tabs:
  *
@@ -202,8 +203,32 @@ static int set_real(fmu *f, const unsigned *vr, size_t n, const double *v)
     return ((int (*)(C, const unsigned *, size_t, const double *))f->set_real)(f->c, vr, n, v);
 }
 
+static unsigned short host_cw; /* the x87 control word the host runs with (main) */
+
+static unsigned short x87_cw(void)
+{
+    unsigned short cw = 0;
+#if defined(__x86_64__) || defined(__i386__)
+    __asm__ volatile("fnstcw %0" : "=m"(cw));
+#endif
+    return cw;
+}
+
+/* 1 (and a message) when the call just made left the host's x87 control word changed */
+static int fpu_changed(const char *call, const fmu *f, long k)
+{
+    unsigned short cw = x87_cw();
+    if (cw == host_cw)
+        return 0;
+    fprintf(stderr, "%s of %s changed the host's x87 control word from 0x%x to 0x%x at step %ld\n", call, f->name,
+            host_cw, cw, k);
+    return 1;
+}
+
 static int failed(int status, const char *call, const fmu *f, long k)
 {
+    if (fpu_changed(call, f, k))
+        return 1;
     if (status <= 1)
         return 0;
     fprintf(stderr, "%s of %s returned %d at step %ld\n", call, f->name, status, k);
@@ -313,6 +338,8 @@ static int run(const char *plan_path, const char *out_path)
             f->c = f->instantiate3(f->name, f->guid, f->resource, 0, 0, 0, 0, NULL, 0, NULL, logger3, NULL);
         else
             f->c = f->instantiate2(f->name, 1, f->guid, f->resource, &cb2, 0, 0);
+        if (fpu_changed("instantiate", f, 0))
+            return 1;
         if (!f->c) {
             fprintf(stderr, "%s: instantiation failed\n", f->name);
             return 1;
@@ -400,6 +427,8 @@ static int run(const char *plan_path, const char *out_path)
         if (failed(fm[i].terminate(fm[i].c), "terminate", &fm[i], steps))
             return 1;
         fm[i].free_(fm[i].c);
+        if (fpu_changed("free instance", &fm[i], steps))
+            return 1;
         free(fm[i].path), free(fm[i].guid), free(fm[i].resource), free(fm[i].name);
     }
     return 0;
@@ -415,6 +444,7 @@ int main(int argc, char **argv)
 #endif
         first = 3;
     }
+    host_cw = x87_cw();
     if (argc - first < 2 || (argc - first) % 2) {
         fprintf(stderr, "usage: c_host_native [--x87 53|64] PLAN OUT [PLAN OUT ...]\n");
         return 2;

@@ -3,8 +3,12 @@
  * (tests/native/test_native_win64.py compiles it with gcc for Linux and with MinGW-w64 for Windows,
  * runs the latter under Wine, and compares the results bit for bit, function by function).
  *
- *   libm_probe N OUT [53|64]
+ *   libm_probe N OUT [53|64 [guarded]]
  *
+ * guarded: each function is evaluated as the win64 DLLs evaluate it, between the layer's
+ * nb_fpu_enter and nb_fpu_leave (src/auvcosim/native/fmi/fpu.h: the DLLs' own x87 precision, the
+ * host's control word restored); exit status 3 when the control word after a call is not the one
+ * before.
  * For each function of FUNCS, in order: N records of three little-endian doubles (x, y, f(x, y)),
  * y = 0 for the functions of one argument. The arguments come from a fixed splitmix64 sequence
  * mapped onto each function's range (exact IEEE operations, the same bits on every platform): the
@@ -15,7 +19,10 @@
 #include <math.h>
 #include <stdint.h>
 #include <stdio.h>
+#include <string.h>
 #include <stdlib.h>
+
+#include "fpu.h"
 
 static uint64_t state = 0x9e3779b97f4a7c15u;
 
@@ -36,10 +43,12 @@ static const char *const FUNCS[NFUNCS] = {"sin", "cos", "exp", "log", "pow", "po
 
 int main(int argc, char **argv)
 {
-    if (argc != 3 && argc != 4)
+    if (argc < 3 || argc > 5)
         return 2;
+    int guarded = argc == 5 && !strcmp(argv[4], "guarded");
+    unsigned short before = 0, after = 0;
 #if defined(__x86_64__) || defined(__i386__)
-    if (argc == 4) { /* x87 precision control: 53 or 64 bits (the control word 0x27f or 0x37f) */
+    if (argc >= 4) { /* x87 precision control: 53 or 64 bits (the control word 0x27f or 0x37f) */
         unsigned short cw = atoi(argv[3]) == 53 ? 0x27f : 0x37f;
         __asm__ volatile("fldcw %0" : : "m"(cw));
     }
@@ -52,6 +61,10 @@ int main(int argc, char **argv)
     for (int f = 0; f < NFUNCS; f++) {
         for (long i = 0; i < n; i++) {
             double x = 0.0, y = 0.0, r = 0.0;
+#if defined(__x86_64__) || defined(__i386__)
+            __asm__ volatile("fnstcw %0" : "=m"(before) : : "memory");
+#endif
+            nb_fpu host = guarded ? nb_fpu_enter() : (nb_fpu)0;
             switch (f) {
             case F_SIN: x = uniform(-50.0, 50.0), r = sin(x); break;
             case F_COS: x = uniform(-50.0, 50.0), r = cos(x); break;
@@ -65,6 +78,13 @@ int main(int argc, char **argv)
             case F_FLOOR: x = uniform(-1e6, 1e6), r = floor(x); break;
             default: x = uniform(-1e6, 1e6), r = round(x); break;
             }
+            if (guarded)
+                nb_fpu_leave(host);
+#if defined(__x86_64__) || defined(__i386__)
+            __asm__ volatile("fnstcw %0" : "=m"(after) : : "memory");
+#endif
+            if (after != before)
+                return 3;
             double rec[3] = {x, y, r};
             if (fwrite(rec, sizeof rec[0], 3, out) != 3)
                 return 1;

@@ -32,6 +32,8 @@ from optional import wine
 from auvcosim.native.build import native_id
 
 HERE = Path(__file__).resolve().parent
+#: the layer's fpu.h (the x87 guard of the win64 DLLs), which libm_probe.c's guarded mode uses
+LAYER = HERE.parents[1] / "src" / "auvcosim" / "native" / "fmi"
 MINGW = "x86_64-w64-mingw32-gcc"
 OBJDUMP = "x86_64-w64-mingw32-objdump"
 FLAGS = ["-std=c99", "-O2", "-fno-fast-math", "-ffp-contract=off", "-Wall", "-Wextra", "-Werror"]
@@ -107,8 +109,8 @@ def hosts(tmp_path_factory):
     return {
         "linux": _compile(cc, "c_host_native.c", tmp / "c_host_native", "-ldl"),
         "win": _compile(MINGW, "c_host_native.c", tmp / "c_host_native.exe"),
-        "probe-linux": _compile(cc, "libm_probe.c", tmp / "libm_probe", "-lm"),
-        "probe-win": _compile(MINGW, "libm_probe.c", tmp / "libm_probe.exe"),
+        "probe-linux": _compile(cc, "libm_probe.c", tmp / "libm_probe", "-I", str(LAYER), "-lm"),
+        "probe-win": _compile(MINGW, "libm_probe.c", tmp / "libm_probe.exe", "-I", str(LAYER)),
         "prefix": tmp / "wineprefix",
     }
 
@@ -182,8 +184,11 @@ def test_win64_dlls_under_wine_match_the_linux64_libraries(runs, system, fmi):
             f"{float(rows['linux'][-1, psi])!r} / {float(rows[key][-1, psi])!r}"
         )
         assert scaled <= TOLERANCE, f"{system} FMI {fmi} {key}: {column} differs by {scaled:.3g} of its range"
+    # the DLLs set their own x87 precision (fpu.h): the host's does not matter, and the host's control
+    # word is the same after every call (c_host_native.c fails the plan otherwise)
     first, *_ = compare(plan.columns, rows["win53"], rows["win64"])
     print(f"{system} FMI {fmi}: x87 53 against 64 bits: {'bit-identical' if first is None else first}")
+    assert first is None, f"{system} FMI {fmi}: the host's x87 precision changes the results: {first}"
 
 
 def test_mingw_libm_against_glibc_function_by_function(hosts):
@@ -235,6 +240,25 @@ def test_mingw_libm_against_glibc_function_by_function(hosts):
     for name in ("fmod", "floor", "round"):  # exact on both
         i = PROBED.index(name)
         assert np.array_equal(out["win53"][i].view(np.uint64), linux[i].view(np.uint64)), name
+
+
+def test_the_layers_x87_guard_makes_libm_independent_of_the_hosts_precision(hosts):
+    """Every function of libm_probe.c evaluated as the win64 DLLs evaluate it (between fpu.h's
+    nb_fpu_enter and nb_fpu_leave), in a host at 53 and at 64 bits: the same bytes, those of 64 bits
+    (the precision the DLLs are validated with), and the host's control word unchanged after every
+    call (the probe exits 3 otherwise). Unguarded, 53 bits differs (exp, pow: the test above)."""
+    env = _wine_env(hosts["prefix"])
+    tmp = Path(hosts["prefix"]).parent
+    out = {}
+    for key, extra in (("53", ["53", "guarded"]), ("64", ["64", "guarded"]), ("bare53", ["53"]), ("bare64", ["64"])):
+        path = tmp / f"probe-guard-{key}.bin"
+        cmd = [wine(), str(hosts["probe-win"]), str(PROBE_N), str(path), *extra]
+        proc = subprocess.run(cmd, env=env, timeout=300, capture_output=True)
+        assert proc.returncode == 0, f"{key}: exit {proc.returncode} (3: the host's x87 control word changed)"
+        out[key] = path.read_bytes()
+    assert len(out["53"]) == len(PROBED) * PROBE_N * 3 * 8
+    assert out["bare53"] != out["bare64"], "the host's precision changes nothing: the probe measures nothing"
+    assert out["53"] == out["64"] == out["bare64"]
 
 
 def test_win64_instance_survives_the_host_unloading_and_reloading_the_dll(native_dir, hosts, tmp_path):
