@@ -7,6 +7,11 @@ an interpreter (python_api.c: the process's python3XX.dll, AUVCOSIM_LIBPYTHON, t
 for, never a crash. The layer's checks after instantiation are the same C code as on Linux, and run
 under Wine behind the native backend in tests/native. Skipped where Wine or MinGW-w64 is not
 installed.
+
+The pin that keeps the DLL loaded while instances exist (instance.c, as -z nodelete on Linux) is
+taken in the first instantiation that passes the GUID and resources checks, before the interpreter is
+looked for, so it is checked here too: the DLL loaded and freed unused is unloaded, the DLL freed after
+that (failed) instantiation stays loaded.
 """
 
 import os
@@ -51,6 +56,8 @@ def test_win64_layer_checks_and_reports_a_missing_interpreter_under_wine(tmp_pat
         logs = [line for line in out.splitlines() if line.startswith("log ")]
         assert results["wrong_guid"] == "null" and results["model_exchange"] == "null"
         assert results["instantiate"] == "null" and "done" in results
+        assert results["loaded_after_free_unused"] == "no", "FreeLibrary does not unload: the pin check is void"
+        assert results["loaded_after_free"] == "yes", "the DLL is not pinned after its first instantiation"
         text = "\n".join(logs)
         assert "GUID '{not-the-guid}' given" in text and md.guid in text
         assert "fmi2ModelExchange" in text

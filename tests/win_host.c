@@ -4,7 +4,10 @@
  *
  *   win_host DLL GUID RESOURCE_URI
  *
- * Prints one line per check: "<name> <status or null/ok>", and the layer's log messages.
+ * Prints one line per check: "<name> <status or null/ok>", and the layer's log messages. The DLL is
+ * first loaded and freed once without an instance ("loaded_after_free_unused": is it still loaded?),
+ * and freed again after the checks ("loaded_after_free": the layer pins it at the first instantiation,
+ * as -z nodelete does on Linux, so it must still be loaded).
  */
 #include <stdio.h>
 #include <string.h>
@@ -38,6 +41,10 @@ int main(int argc, char **argv)
 {
     if (argc != 4)
         return 2;
+    HMODULE unused = LoadLibraryA(argv[1]);
+    if (unused)
+        FreeLibrary(unused);
+    printf("loaded_after_free_unused %s\n", GetModuleHandleA(argv[1]) ? "yes" : "no");
     HMODULE lib = LoadLibraryA(argv[1]);
     if (!lib) {
         printf("load failed %lu\n", (unsigned long)GetLastError());
@@ -59,6 +66,8 @@ int main(int argc, char **argv)
     C c = inst("win", 1, argv[2], argv[3], &cb, 0, 1);
     printf("instantiate %s\n", c ? "instance" : "null");
     if (!c) { /* no interpreter: the refusal and its message are what is checked */
+        FreeLibrary(lib);
+        printf("loaded_after_free %s\n", GetModuleHandleA(argv[1]) ? "yes" : "no");
         printf("done\n");
         return 0;
     }
@@ -74,6 +83,8 @@ int main(int argc, char **argv)
     void *state = NULL;
     printf("deserialize_garbage %d %s\n", deser(c, "garbage bytes here", 18, &state), state ? "touched" : "untouched");
     fr(c);
+    FreeLibrary(lib);
+    printf("loaded_after_free %s\n", GetModuleHandleA(argv[1]) ? "yes" : "no");
     printf("done\n");
     return 0;
 }
