@@ -1,4 +1,4 @@
-"""The build: the shim inside each FMU, GUIDs and archive bytes that depend on content only."""
+"""The build: the C FMI layer inside each FMU, GUIDs and archive bytes that depend on content only."""
 
 import hashlib
 import os

@@ -17,7 +17,7 @@ from pathlib import Path
 
 import pytest
 from fmpy import read_model_description
-from shim_cases import SCENARIOS, Raw, start, steps
+from layer_cases import SCENARIOS, Raw, start, steps
 
 HERE = Path(__file__).resolve().parent
 STEPS = 30

@@ -20,7 +20,7 @@ from pathlib import Path
 
 import pytest
 from fmpy import read_model_description
-from shim_cases import DISCARD, ERROR, FATAL, OK, SCENARIOS, Raw, start, steps
+from layer_cases import DISCARD, ERROR, FATAL, OK, SCENARIOS, Raw, start, steps
 from test_c_host import libpython
 
 ROOT = Path(__file__).resolve().parents[1]

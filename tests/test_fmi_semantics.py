@@ -17,11 +17,11 @@ JUSTIFIED: dict = {}  # none: every declared dependency is measured
 
 @pytest.fixture(params=["fast", "forwarded"])
 def path(request, monkeypatch):
-    """Both paths of the C layer: its fast path, and every call forwarded to pythonfmu."""
+    """Both paths of the C layer: its fast path, and every call by the slave's method name (AUVCOSIM_FMU_FAST=0)."""
     if request.param == "forwarded":
-        monkeypatch.setenv("AUVCOSIM_SHIM_FAST", "0")
+        monkeypatch.setenv("AUVCOSIM_FMU_FAST", "0")
     else:
-        monkeypatch.delenv("AUVCOSIM_SHIM_FAST", raising=False)
+        monkeypatch.delenv("AUVCOSIM_FMU_FAST", raising=False)
     return request.param
 
 

@@ -205,7 +205,7 @@ def test_a_c_host_without_python_steps_every_native_fmu_like_the_pythonfmu_one(n
     preloaded, no Python environment variables); its outputs equal those of the pythonfmu FMU driven
     the same way from this process."""
     from fmpy import extract, read_model_description
-    from shim_cases import SCENARIOS, Raw, start, steps
+    from layer_cases import SCENARIOS, Raw, start, steps
 
     env = {k: v for k, v in os.environ.items() if k not in ("LD_PRELOAD", "PYTHONPATH", "PYTHONHOME", "VIRTUAL_ENV")}
     ldd = subprocess.run(["ldd", str(c_host)], capture_output=True, text=True).stdout

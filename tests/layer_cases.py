@@ -1,6 +1,6 @@
-"""FMU-level fault cases for the C checking layer, each run in its own process by tests/test_shim.py.
+"""FMU-level fault cases for the C checking layer, each run in its own process by tests/test_layer_faults.py.
 
-    python tests/shim_cases.py CASE UNZIPDIR [OTHER_UNZIPDIR]
+    python tests/layer_cases.py CASE UNZIPDIR [OTHER_UNZIPDIR]
 
 calls the FMU's binaries/linux64/<id>.so through raw ctypes (so that nothing in between checks
 anything), prints one JSON line with what it saw and leaves normally (no os._exit: a clean exit
@@ -29,7 +29,7 @@ H = 1e-3
 
 
 class Raw:
-    """One FMU's shim loaded with ctypes; collects log messages as (status, instance, message)."""
+    """One FMU's C FMI layer library loaded with ctypes; collects log messages as (status, instance, message)."""
 
     def __init__(self, unzipdir, library=None):
         self.dir = unzipdir
@@ -412,7 +412,7 @@ def case_state_bytes(raw, other_dir):
 
 def case_fatal(raw):
     """Instances that returned fmi2Fatal (a decoder exception in pythonfmu): every later call
-    answered fmi2Fatal by the shim, freeing safe; 20 of them, then a good run."""
+    answered fmi2Fatal by the layer, freeing safe; 20 of them, then a good run."""
     ref = fresh_reference(raw)
     L = raw.lib
     c = raw.instantiate(b"probe")
@@ -424,7 +424,7 @@ def case_fatal(raw):
         ident = blob[16 : 16 + ident_len]
         body = ident + b"\xff not json"
         poison = struct.pack("<4sHHII", b"AUVS", 1, len(ident), zlib.crc32(body), len(body) - len(ident)) + body
-    else:  # the FMU's encoder writes no AUVS header: the shim forwards, pythonfmu's decoder raises
+    else:  # the FMU's encoder writes no AUVS header: the layer passes the bytes to the slave, whose decoder raises
         poison = b"\xff not json"
     statuses = []
     for i in range(20):
@@ -484,7 +484,7 @@ def case_pool(raw):
 
 
 def case_logging(raw):
-    """Logging switches kept by the shim: errors always reach the host; debug messages follow
+    """Logging switches kept by the layer: errors always reach the host; debug messages follow
     loggingOn and the categories; an unknown category is refused."""
     L = raw.lib
     out = {}
@@ -654,6 +654,6 @@ CASES = {
 
 if __name__ == "__main__":
     case, args = sys.argv[1], sys.argv[2:]
-    library = os.environ.get("SHIM_CASES_LIBRARY")
+    library = os.environ.get("LAYER_CASES_LIBRARY")
     result = CASES[case](Raw(args[0], library), *args[1:])
     print(json.dumps(result))

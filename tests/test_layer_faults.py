@@ -1,6 +1,6 @@
 """The C FMI layer under the pythonfmu FMUs (src/auvcosim/native/fmi, python backend), at the FMU level.
 
-Each fault case runs in its own process (tests/shim_cases.py) so that a segmentation fault fails
+Each fault case runs in its own process (tests/layer_cases.py) so that a segmentation fault fails
 the test instead of ending the session; the cases call the FMU's binary through raw ctypes and
 leave the process normally (the exit itself is checked). Two kinds of FMU are used: the project's
 FMUs as built, and a plant and an actuator whose bundled glue carries a test-only encoder of the
@@ -23,13 +23,13 @@ from auvcosim.build import build_fmu
 from auvcosim.fmi import layer
 
 HERE = Path(__file__).resolve().parent
-CASES = HERE / "shim_cases.py"
+CASES = HERE / "layer_cases.py"
 OK, WARNING, DISCARD, ERROR, FATAL = range(5)
 
 # test-only: the AUVS serialized-state format of docs/interop.md, appended to the bundled glue
 AUVS_ENCODER = b"""
 
-# --- appended by tests/test_shim.py: AUVS serialized states (docs/interop.md) ---
+# --- appended by tests/test_layer_faults.py: AUVS serialized states (docs/interop.md) ---
 import json as _auvs_json
 import struct as _auvs_struct
 import zlib as _auvs_zlib
@@ -73,7 +73,7 @@ def auvs_fmus(tmp_path_factory):
 
 
 def run_case(case, *dirs, env=None, timeout=120):
-    """Run one case of tests/shim_cases.py in a fresh process; its JSON result."""
+    """Run one case of tests/layer_cases.py in a fresh process; its JSON result."""
     proc = subprocess.run(
         [sys.executable, str(CASES), case, *map(str, dirs)],
         capture_output=True,

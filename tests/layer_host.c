@@ -1,8 +1,8 @@
 /*
- * An FMI 2.0 host in C for the C layer's handle, thread and unloading tests (tests/test_shim_*.py
+ * An FMI 2.0 host in C for the C layer's handle, thread and unloading tests (tests/test_layer_registry.py
  * compile and run it; tests/c_host.c is the plain one).
  *
- *   test_shim_host MODE LIBRARY GUID RESOURCE_URI STEPS STEP_SIZE INPUT_VR OUTPUT_VRS PARAMS [THREADS]
+ *   layer_host MODE LIBRARY GUID RESOURCE_URI STEPS STEP_SIZE INPUT_VR OUTPUT_VRS PARAMS [THREADS]
  *
  * The arguments after RESOURCE_URI are those of tests/c_host.c (the scenario: PARAMS set in
  * initialization mode, the input 0.02 sin(0.3 k) before step k, OUTPUT_VRS read after it, each
@@ -422,7 +422,7 @@ static int mode_unload(const char *path)
 int main(int argc, char **argv)
 {
     if (argc != 10 && argc != 11) {
-        fprintf(stderr, "usage: test_shim_host MODE LIBRARY GUID RESOURCE_URI STEPS STEP_SIZE INPUT_VR OUTPUT_VRS "
+        fprintf(stderr, "usage: layer_host MODE LIBRARY GUID RESOURCE_URI STEPS STEP_SIZE INPUT_VR OUTPUT_VRS "
                         "PARAMS [THREADS]\n");
         return 2;
     }

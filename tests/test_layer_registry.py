@@ -1,4 +1,4 @@
-"""The C FMI layer's instance registry and unloading, from C hosts (tests/test_shim_host.c).
+"""The C FMI layer's instance registry and unloading, from C hosts (tests/layer_host.c).
 
 * Handles are registry tokens, never reused: a double fmi2FreeInstance, calls on a freed handle,
   a stale handle after its memory went back into the reuse pool, and made-up handles are refused
@@ -24,8 +24,8 @@ from pathlib import Path
 
 import pytest
 from fmpy import extract, read_model_description
+from layer_cases import SCENARIOS, Raw, start, steps
 from optional import ecos_cli
-from shim_cases import SCENARIOS, Raw, start, steps
 from test_c_host import libpython
 
 from auvcosim.native.build import build_native_fmu
@@ -39,9 +39,9 @@ VALGRIND = shutil.which("valgrind")
 def host(tmp_path_factory):
     if shutil.which("gcc") is None:
         pytest.skip("gcc is not installed")
-    exe = tmp_path_factory.mktemp("shimhost") / "test_shim_host"
+    exe = tmp_path_factory.mktemp("layerhost") / "layer_host"
     subprocess.run(
-        ["gcc", "-O2", "-Wall", "-Wextra", "-Werror", "-o", str(exe), str(HERE / "test_shim_host.c"), "-ldl", "-lm",
+        ["gcc", "-O2", "-Wall", "-Wextra", "-Werror", "-o", str(exe), str(HERE / "layer_host.c"), "-ldl", "-lm",
          "-lpthread"],
         check=True,
         capture_output=True,
