@@ -1,4 +1,7 @@
 /* The CPython stable ABI, found at run time: see python_api.h. */
+#if !defined(_WIN32) && !defined(_GNU_SOURCE)
+#define _GNU_SOURCE /* SOCK_CLOEXEC, nanosleep */
+#endif
 #include "python_api.h"
 
 #include <stdio.h>
@@ -12,7 +15,13 @@ static void lock(void) { AcquireSRWLockExclusive(&py_lock); }
 static void unlock(void) { ReleaseSRWLockExclusive(&py_lock); }
 #else
 #include <dlfcn.h>
+#include <errno.h>
 #include <pthread.h>
+#include <stddef.h>
+#include <sys/socket.h>
+#include <sys/un.h>
+#include <time.h>
+#include <unistd.h>
 #if defined(__GLIBC__) && defined(__x86_64__)
 /* glibc 2.34 moved these into libc under new symbol versions; the original ones keep the library
  * loadable on glibc 2.17 and later (libdl.so.2 stays NEEDED for the glibc releases before 2.34) */
@@ -185,6 +194,77 @@ static void set_home(int minor)
 }
 #endif
 
+/* A lock of the whole process around the interpreter's start. Each FMU library has its own copy of
+ * this file (py_lock is per library: two FMUs' libraries, each loaded RTLD_LOCAL or as its own DLL,
+ * share nothing of it), so two of them starting the interpreter at once on two threads would both
+ * find it not initialized and both call Py_InitializeEx. What every library of the process shares is
+ * the kernel's view of the process: Windows, a named mutex of the session
+ * ("Local\\auvcosim-python-start-<pid>"); Linux, a name in the abstract socket namespace
+ * ("\\0auvcosim-python-start/<pid>"), which one socket at a time can be bound to (bind is atomic;
+ * closing the socket frees the name, also when the process dies), taken by retrying every 0.2 ms.
+ * Neither needs a file, a library beyond libc and KERNEL32, or symbols shared between the libraries.
+ * PROCESS_WAIT_S bounds the wait (the start takes well under a second); the name carries the process
+ * id, so only another process of the same id in the same network namespace (another PID namespace)
+ * could hold it, and then only while it starts its interpreter. When the primitive cannot be made
+ * (socket() refused, e.g. by a seccomp filter), the start is serialized within this library only. */
+#define PROCESS_WAIT_S 60
+#define PROCESS_WAIT_TEXT "60"
+#ifdef _WIN32
+typedef HANDLE process_lock_t;
+#define NO_PROCESS_LOCK NULL
+static process_lock_t process_lock(int *timed_out)
+{
+    char name[64];
+    snprintf(name, sizeof name, "Local\\auvcosim-python-start-%lu", (unsigned long)GetCurrentProcessId());
+    HANDLE h = CreateMutexA(NULL, FALSE, name);
+    if (!h)
+        return NO_PROCESS_LOCK;
+    DWORD w = WaitForSingleObject(h, PROCESS_WAIT_S * 1000u);
+    if (w != WAIT_OBJECT_0 && w != WAIT_ABANDONED) {
+        CloseHandle(h);
+        *timed_out = w == WAIT_TIMEOUT;
+        return NO_PROCESS_LOCK;
+    }
+    return h;
+}
+static void process_unlock(process_lock_t h)
+{
+    if (h) {
+        ReleaseMutex(h);
+        CloseHandle(h);
+    }
+}
+#else
+typedef int process_lock_t;
+#define NO_PROCESS_LOCK (-1)
+static process_lock_t process_lock(int *timed_out)
+{
+    struct sockaddr_un a;
+    memset(&a, 0, sizeof a);
+    a.sun_family = AF_UNIX;
+    int n = snprintf(a.sun_path + 1, sizeof a.sun_path - 1, "auvcosim-python-start/%ld", (long)getpid());
+    socklen_t len = (socklen_t)(offsetof(struct sockaddr_un, sun_path) + 1 + (size_t)n);
+    int fd = socket(AF_UNIX, SOCK_STREAM | SOCK_CLOEXEC, 0);
+    if (fd < 0)
+        return NO_PROCESS_LOCK;
+    const struct timespec pause = {0, 200000};
+    for (long tries = 0; bind(fd, (struct sockaddr *)&a, len) != 0; tries++) {
+        if (errno != EADDRINUSE || tries >= PROCESS_WAIT_S * 5000L) {
+            *timed_out = errno == EADDRINUSE;
+            close(fd);
+            return NO_PROCESS_LOCK;
+        }
+        nanosleep(&pause, NULL);
+    }
+    return fd;
+}
+static void process_unlock(process_lock_t fd)
+{
+    if (fd >= 0)
+        close(fd);
+}
+#endif
+
 static int fail(const char *fmt, const char *a, const char *b)
 {
     snprintf(failure, sizeof failure, fmt, a, b);
@@ -239,7 +319,17 @@ static int acquire_locked(void)
 int nb_py_acquire(char *why, size_t cap)
 {
     lock();
-    int rc = state > 0 ? 0 : acquire_locked();
+    int rc = 0;
+    if (state <= 0) {
+        int timed_out = 0;
+        process_lock_t held = process_lock(&timed_out);
+        if (timed_out)
+            rc = fail("the Python interpreter was not started: another FMU library of this process has been "
+                      "starting it for more than %s s%s", PROCESS_WAIT_TEXT, "");
+        else
+            rc = acquire_locked();
+        process_unlock(held);
+    }
     unlock();
     if (rc != 0)
         snprintf(why, cap, "%s", failure);

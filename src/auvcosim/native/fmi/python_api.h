@@ -16,7 +16,9 @@
  * once, so that any thread of the host can then call in (every call takes the GIL with
  * PyGILState_Ensure and gives it back before it returns). It is never finalized: the process's end
  * ends it. Without a usable interpreter, nb_py_acquire says why and the FMU's instantiation fails
- * with that message.
+ * with that message. The start is serialized across every FMU library of the process (each has its
+ * own copy of this code): a named mutex (Windows) or an abstract socket name (Linux) of the process
+ * (python_api.c), so two FMUs instantiated at once on two threads never both initialize it.
  */
 #ifndef NB_PYTHON_API_H
 #define NB_PYTHON_API_H
