@@ -11,7 +11,8 @@
  * MSVC gives the FMUs) or 64 bits (0x37f, what a MinGW-w64 program's start-up code and Linux set).
  * SSE2 arithmetic does not depend on it; MinGW-w64's libm (sin, exp, pow, ... in long double on
  * the x87) does. After every call into an FMU the host checks that its x87 control word is what it was
- * before (an FMU that sets its own precision must restore the host's): a change fails the plan.
+ * before (an FMU that sets its own precision must restore the host's), and so does each log callback
+ * (a callback into the host runs under the host's word): a change fails the plan.
  *
  * A plan is a text file, one instruction per line, fields separated by tabs:
  *
@@ -62,9 +63,23 @@ typedef struct {
     void *env;
 } callbacks2;
 
+static unsigned short host_cw; /* the x87 control word the host runs with (main) */
+static int logger_cw_changed;  /* a log callback ran under another control word than the host's */
+
+static unsigned short x87_cw(void)
+{
+    unsigned short cw = 0;
+#if defined(__x86_64__) || defined(__i386__)
+    __asm__ volatile("fnstcw %0" : "=m"(cw));
+#endif
+    return cw;
+}
+
 static void logger2(void *env, const char *name, int status, const char *category, const char *message, ...)
 {
     (void)env, (void)category;
+    if (x87_cw() != host_cw)
+        logger_cw_changed = 1;
     if (status >= 1)
         fprintf(stderr, "[%s %d] %s\n", name ? name : "", status, message ? message : "");
 }
@@ -72,6 +87,8 @@ static void logger2(void *env, const char *name, int status, const char *categor
 static void logger3(void *env, int status, const char *category, const char *message)
 {
     (void)env, (void)category;
+    if (x87_cw() != host_cw)
+        logger_cw_changed = 1;
     if (status >= 1)
         fprintf(stderr, "[fmi3 %d] %s\n", status, message ? message : "");
 }
@@ -203,17 +220,6 @@ static int set_real(fmu *f, const unsigned *vr, size_t n, const double *v)
     return ((int (*)(C, const unsigned *, size_t, const double *))f->set_real)(f->c, vr, n, v);
 }
 
-static unsigned short host_cw; /* the x87 control word the host runs with (main) */
-
-static unsigned short x87_cw(void)
-{
-    unsigned short cw = 0;
-#if defined(__x86_64__) || defined(__i386__)
-    __asm__ volatile("fnstcw %0" : "=m"(cw));
-#endif
-    return cw;
-}
-
 /* 1 (and a message) when the call just made left the host's x87 control word changed */
 static int fpu_changed(const char *call, const fmu *f, long k)
 {
@@ -229,6 +235,11 @@ static int failed(int status, const char *call, const fmu *f, long k)
 {
     if (fpu_changed(call, f, k))
         return 1;
+    if (logger_cw_changed) {
+        fprintf(stderr, "%s of %s called the host's logger under another x87 control word than the host's\n", call,
+                f->name);
+        return 1;
+    }
     if (status <= 1)
         return 0;
     fprintf(stderr, "%s of %s returned %d at step %ld\n", call, f->name, status, k);

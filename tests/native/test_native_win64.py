@@ -304,7 +304,9 @@ def test_win64_parameter_refusals_say_the_same_as_linux64(native_dir, hosts, tmp
                 path.write_text(plan.text)
                 args[key] += [str(path), str(tmp_path / f"{i}-{fmi}-{key}.bin")]
     linux = subprocess.run([str(hosts["linux"]), *args["linux"]], capture_output=True, text=True, timeout=300)
-    win = subprocess.run([wine(), str(hosts["win"]), *args["win"]], capture_output=True, text=True,
+    # at 53 bits: the refusals are logged from inside the DLLs' hooks, under their own precision, and
+    # the host's logger must still run under the host's (c_host_native.c fails the plan otherwise)
+    win = subprocess.run([wine(), str(hosts["win"]), "--x87", "53", *args["win"]], capture_output=True, text=True,
                          env=_wine_env(hosts["prefix"]), timeout=300)  # fmt: skip
     assert linux.returncode == win.returncode == 1
     said = {k: p.stderr.replace("\r", "").splitlines() for k, p in (("linux", linux), ("win", win))}

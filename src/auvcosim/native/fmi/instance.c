@@ -35,9 +35,23 @@ static void pin_this_library(void)
  * the host's control word restored on return. */
 #define NB_GUARDED(call)                                                                                           \
     nb_fpu host_ = nb_fpu_enter();                                                                                 \
+    inst->host_fpu = host_, inst->in_hook++;                                                                       \
     int rc_ = (call);                                                                                              \
+    inst->in_hook--;                                                                                               \
     nb_fpu_leave(host_);                                                                                           \
     return rc_
+
+/* a call back into the host (its logger) from inside a hook runs under the host's own control word */
+#define NB_HOST_CALL(inst, call)                                                                                   \
+    do {                                                                                                           \
+        if ((inst)->in_hook > 0) {                                                                                 \
+            nb_fpu ours_ = nb_fpu_enter();                                                                         \
+            nb_fpu_leave((inst)->host_fpu);                                                                        \
+            call;                                                                                                  \
+            nb_fpu_leave(ours_);                                                                                   \
+        } else                                                                                                     \
+            call;                                                                                                  \
+    } while (0)
 
 static int g_instantiate(nb_instance *inst, const char *folder, int visible, char *why, size_t cap)
 {
@@ -46,7 +60,9 @@ static int g_instantiate(nb_instance *inst, const char *folder, int visible, cha
 static void g_destroy(nb_instance *inst)
 {
     nb_fpu host = nb_fpu_enter();
+    inst->host_fpu = host, inst->in_hook++;
     NB_OPS->destroy(inst);
+    inst->in_hook--;
     nb_fpu_leave(host);
 }
 static int g_reset(nb_instance *inst) { NB_GUARDED(NB_OPS->reset(inst)); }
@@ -76,7 +92,9 @@ static int g_state_set(nb_instance *inst, const char *fn, const nb_saved *s)
 static void g_state_free(nb_instance *inst, nb_saved *s)
 {
     nb_fpu host = nb_fpu_enter();
+    inst->host_fpu = host, inst->in_hook++;
     NB_OPS->state_free(inst, s);
+    inst->in_hook--;
     nb_fpu_leave(host);
 }
 static int g_state_bytes(nb_instance *inst, const char *fn, const nb_saved *s, unsigned char **bytes, size_t *size,
@@ -217,12 +235,16 @@ static int category_enabled(const nb_instance *inst, const char *category)
     return 0;
 }
 
+#ifndef _WIN32
+#define NB_HOST_CALL(inst, call) call
+#endif
+
 static void emit(nb_instance *inst, nb_status status, const char *text)
 {
     const char *cat = status_category(status);
     if (inst->logging_on ? category_enabled(inst, cat) : status >= NB_ERROR) {
         if (inst->log && inst->host_logger)
-            inst->log(inst, status, cat, text);
+            NB_HOST_CALL(inst, inst->log(inst, status, cat, text));
     }
 }
 
@@ -231,7 +253,7 @@ void nb_emit_raw(nb_instance *inst, nb_status status, const char *category, cons
     const char *cat = category ? category : "";
     if (inst->logging_on ? category_enabled(inst, cat) : status >= NB_ERROR) {
         if (inst->log_raw && inst->host_logger)
-            inst->log_raw(inst, status, cat, message ? message : "");
+            NB_HOST_CALL(inst, inst->log_raw(inst, status, cat, message ? message : ""));
     }
 }
 

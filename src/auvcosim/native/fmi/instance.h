@@ -71,6 +71,10 @@ typedef struct nb_instance {
     struct nb_saved **states; /* FMU states handed out by this instance */
     size_t nstates, cap_states;
     char msg[NB_MSG];        /* message buffer of the model's hooks */
+#ifdef _WIN32
+    unsigned short host_fpu; /* the host's x87 control word while a backend hook runs (instance.c, fpu.h) */
+    int in_hook;             /* > 0: inside a backend hook, under the DLL's x87 precision */
+#endif
 } nb_instance;
 
 nb_instance *nb_create(const char *name, int fmi);
