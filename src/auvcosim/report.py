@@ -343,24 +343,44 @@ def fig_sliding_surface(results, path):
     return _save(fig, path)
 
 
+RUDDER_ZOOM_START = 5.0  # s: the right-hand panels of Fig. 7 start here, after the initial transient
+
+
 def fig_rudder(results, path, delta_max):
     """Rudder deflection delta_r (deg) with the +-delta_max limits, like Fig. 7. Returns the path.
 
+    One row per variant (laws drawn in one panel hide each other: their deflections agree to a
+    fraction of a degree): on the left the whole run on the +-delta_max scale, so the stops show;
+    on the right the same signal from :data:`RUDDER_ZOOM_START` on, on the scale of its own range.
     ``delta_max`` is the saturation limit in rad.
     """
     _check_results(results)
-    fig, axes = _new_figure()
-    ax = axes[0, 0]
-    for name, res in results.items():
-        ax.plot(column(res, "time"), column(res, "actuator.delta_r") * RAD2DEG, lw=0.8, label=f"delta_r {name}")
+    n = len(results)
+    fig, axes = _new_figure(n, 2, size=(11.0, 1.9 * n + 0.9))
     limit = delta_max * RAD2DEG
-    ax.axhline(limit, color="k", ls=":", lw=1.0, label=f"+-delta_max = +-{limit:.4g} deg")
-    ax.axhline(-limit, color="k", ls=":", lw=1.0)
-    ax.set_xlabel("time (s)")
-    ax.set_ylabel("delta_r (deg)")
-    ax.set_title("Control input, rudder deflection delta_r (mirrors Fig. 7 of the paper)")
-    ax.grid(True, alpha=0.3)
-    ax.legend(fontsize="small", loc="best")
+    for k, (name, res) in enumerate(results.items()):
+        t, delta = column(res, "time"), column(res, "actuator.delta_r") * RAD2DEG
+        color = f"C{k % 10}"
+        full, zoom = axes[k, 0], axes[k, 1]
+        full.plot(t, delta, lw=0.8, color=color)
+        for y in (limit, -limit):
+            full.axhline(y, color="k", ls=":", lw=1.0)
+        full.set_ylim(-1.15 * limit, 1.15 * limit)
+        full.set_title(f"{name}: whole run (dotted: +-delta_max = +-{limit:.4g} deg)", fontsize=9, loc="left")
+        late = t >= RUDDER_ZOOM_START
+        if np.any(late):
+            zoom.plot(t[late], delta[late], lw=0.8, color=color)
+            lo, hi = float(np.min(delta[late])), float(np.max(delta[late]))
+            pad = 0.1 * (hi - lo) if hi > lo else 0.1
+            zoom.set_ylim(lo - pad, hi + pad)
+        zoom.set_title(f"{name}: from t = {RUDDER_ZOOM_START:g} s, own scale", fontsize=9, loc="left")
+        for ax in (full, zoom):
+            ax.set_ylabel("delta_r (deg)")
+            ax.grid(True, alpha=0.3)
+            ax.tick_params(labelsize=8)
+    for ax in axes[-1]:
+        ax.set_xlabel("time (s)")
+    fig.suptitle("Control input, rudder deflection delta_r, one row per variant (mirrors Fig. 7 of the paper)")
     return _save(fig, path)
 
 

@@ -131,7 +131,7 @@ def _label(metric: str, unit: str) -> str:
     name = LABELS.get(metric, metric)
     if metric == "sat_fraction":
         return f"{name} [fraction of the run]"
-    return f"{name} [{unit}]" if unit and unit != "1" else name
+    return f"{name} [{unit if unit else '1'}]"
 
 
 # --------------------------------------------------------------------------- tables
@@ -366,6 +366,16 @@ def sobol_convergence_rows(df, manifest: dict, metrics: list[str], variants: lis
                                             seed=BOOTSTRAP_SEED)  # fmt: skip
                     rows += _index_rows(v, name, names, res, ("S1", "S1_conf", "ST", "ST_conf"), N=size)
     return rows
+
+
+def saltelli_ab_samples(manifest: dict) -> np.ndarray:
+    """Sample indices of the A and B rows of a Saltelli design (the first and the last row of each
+    base sample's block, SALib's layout): 2N points of the base sequence, with no row repeating
+    another's coordinates as the cross rows AB_i do, the sample a given-data analysis reads."""
+    names = list(manifest["parameters"])
+    per = saltelli_rows_per_base(len(names), bool(manifest["spec"]["design"].get("second_order", False)))
+    first = np.arange(0, int(manifest["n_samples"]), per, dtype=np.int64)
+    return np.sort(np.concatenate([first, first + per - 1]))
 
 
 def _no_warning(*args, **kwargs) -> None:
@@ -611,34 +621,40 @@ def _fig_paired(df, metric, units, variants, error_bound, path: Path) -> Path:
 
 
 def _fig_vs_parameters(df, metric, params, units, variants, path: Path) -> Path:
-    ncols = min(3, len(params))
-    nrows = math.ceil(len(params) / ncols)
-    fig, axes = _figure(nrows, ncols, (4.2 * ncols, 3.2 * nrows + 0.5))
+    """``metric`` against each parameter, one row of panels per variant (laws whose values lie decades
+    apart would hide each other in one panel): each row has its own y axis, logarithmic where its
+    values span two decades; a run that was not ok is a dotted vertical line at its parameter value."""
+    ncols = len(params)
+    nrows = len(variants)
+    fig, axes = _figure(nrows, ncols, (2.3 * ncols + 0.6, 1.9 * nrows + 0.7))
     f, u = display(units.get(metric, ""))
-    ys = _ok(df)[metric].to_numpy(float) * f
-    log_y = _spans(ys[np.isfinite(ys)], 2)  # as the distributions' axes
-    for i, p in enumerate(params):
-        ax = axes[i // ncols][i % ncols]
-        fp, up = display(units.get(p, ""))
-        for k, v in enumerate(variants):
-            d = _ok(df, v)
-            ax.scatter(d[p].to_numpy(float) * fp, d[metric].to_numpy(float) * f, s=7, alpha=0.6, lw=0,
-                       color=COLORS[k % len(COLORS)], label=v)  # fmt: skip
-            bad = df[(df["variant"] == v) & (df["status"] != "ok")]
-            if len(bad):
-                ax.scatter(bad[p].to_numpy(float) * fp, np.full(len(bad), np.nan), s=0)
-                for x in bad[p].to_numpy(float) * fp:
-                    ax.axvline(x, color=COLORS[k % len(COLORS)], lw=0.6, ls=":", alpha=0.6)
-        ax.set_xlabel(f"{p} [{up}]" if up and up != "1" else p, fontsize=9)
-        ax.set_ylabel(_label(metric, u), fontsize=9)
-        if log_y:
-            ax.set_yscale("log")
-        ax.grid(True, lw=0.3)
-    for j in range(len(params), nrows * ncols):
-        axes[j // ncols][j % ncols].set_visible(False)
-    axes[0][0].legend(fontsize=7, markerscale=2, loc="best")
-    _layout(fig, f"{LABELS.get(metric, metric)} against each parameter (dotted: runs that were not ok)")
+    for k, v in enumerate(variants):
+        d = _ok(df, v)
+        ys = d[metric].to_numpy(float) * f
+        log_y = _spans(ys[np.isfinite(ys)], 2)
+        bad = df[(df["variant"] == v) & (df["status"] != "ok")]
+        for i, p in enumerate(params):
+            ax = axes[k][i]
+            fp, up = display(units.get(p, ""))
+            ax.scatter(d[p].to_numpy(float) * fp, ys, s=6, alpha=0.6, lw=0, color=COLORS[k % len(COLORS)])
+            for x in bad[p].to_numpy(float) * fp:
+                ax.axvline(x, color=COLORS[k % len(COLORS)], lw=0.6, ls=":", alpha=0.6)
+            if log_y:
+                ax.set_yscale("log")
+            ax.tick_params(labelsize=6)
+            ax.grid(True, lw=0.3)
+            if k == nrows - 1:
+                ax.set_xlabel(_axis_label(p, up), fontsize=7)
+            if i == 0:
+                ax.set_ylabel(f"{v}\n{_label(metric, u)}", fontsize=7)
+        axes[k][0].set_title(f"{v}: {len(d)} ok runs", fontsize=7, loc="left")
+    _layout(fig, f"{LABELS.get(metric, metric)} against each parameter, one row per variant (dotted: runs not ok)")
     return _save(fig, path)
+
+
+def _axis_label(name: str, unit: str) -> str:
+    """``name [unit]``, ``[1]`` for a dimensionless quantity: every axis states its unit."""
+    return f"{name} [{unit if unit else '1'}]"
 
 
 def color_norm(values):
@@ -690,8 +706,8 @@ def _fig_heatmaps(df, metric, params, units, variants, path: Path) -> Path:
                 bright = float(norm(value)) > 0.6 if vmax > vmin else False
                 ax.text(ia, ib, f"{value:.3g}", ha="center", va="center", fontsize=7,
                         color="black" if bright else "white")  # fmt: skip
-        ax.set_xlabel(f"{pa} [{ua}]" if ua and ua != "1" else pa, fontsize=8)
-        ax.set_ylabel(f"{pb} [{ub}]" if ub and ub != "1" else pb, fontsize=8)
+        ax.set_xlabel(_axis_label(pa, ua), fontsize=8)
+        ax.set_ylabel(_axis_label(pb, ub), fontsize=8)
         ax.set_title(v, fontsize=9)
     for j in range(len(variants), nrows * ncols):
         axes[j // ncols][j % ncols].set_visible(False)
@@ -733,8 +749,8 @@ def _fig_authority(rows_by_variant: dict, nominal: dict, dmax: float, units: dic
                     label=f"boundary, scale*max|d| = {need:.3g} rad/s^2")  # fmt: skip
             if needs[0] == needs[-1]:
                 break
-        ax.set_xlabel(f"plant.c2 [{u2}]" if u2 and u2 != "1" else "plant.c2", fontsize=9)
-        ax.set_ylabel(f"plant.c3 [{u3}]" if u3 and u3 != "1" else "plant.c3", fontsize=9)
+        ax.set_xlabel(_axis_label("plant.c2", u2), fontsize=9)
+        ax.set_ylabel(_axis_label("plant.c3", u3), fontsize=9)
         ax.set_title(f"{v}: {int(lost.sum())} lost, {int(pred.sum())} below the boundary", fontsize=9)
         ax.grid(True, lw=0.3)
         ax.legend(fontsize=6, loc="best")
@@ -766,7 +782,7 @@ def _fig_sobol(rows, metric, variants, params, path: Path) -> Path:
         ax.axhline(0, color="black", lw=0.5)
         ax.set_title(v, fontsize=9)
         ax.grid(True, axis="y", lw=0.3)
-    axes[0][0].set_ylabel(f"Sobol index of {_sobol_label(metric)}", fontsize=9)
+    axes[0][0].set_ylabel(f"Sobol index of {_sobol_label(metric)} [1]", fontsize=9)
     axes[0][0].legend(fontsize=8)
     _layout(fig, "Sobol indices with 95 % bootstrap intervals")
     return _save(fig, path)
@@ -790,15 +806,16 @@ def _clip_index_axis(ax, values, conf) -> None:
 
 
 def _fig_sobol_convergence(rows, metric, variants, params, path: Path) -> Path:
-    """ST (and S1) of each parameter against the number N of base samples, with 95 % bootstrap intervals."""
+    """ST (and S1) of each parameter against the number N of base samples, with 95 % bootstrap
+    intervals, and below them the largest half-width of each against N with the 1/sqrt(N) slope."""
     present = [v for v in variants if any(r["variant"] == v and r["metric"] == metric for r in rows)]
-    fig, axes = _figure(2, len(present), (4.8 * len(present), 6.6))
+    fig, axes = _figure(3, len(present), (5.2 * len(present), 9.4))
     for i, v in enumerate(present):
+        mine = [r for r in rows if r["variant"] == v and r["metric"] == metric]
         for j, key in enumerate(("ST", "S1")):
             ax = axes[j][i]
             for k, p in enumerate(params):
-                rs = sorted((r for r in rows if r["variant"] == v and r["metric"] == metric and r["parameter"] == p),
-                            key=lambda r: r["N"])  # fmt: skip
+                rs = sorted((r for r in mine if r["parameter"] == p), key=lambda r: r["N"])
                 n = np.array([r["N"] for r in rs], float) * (1.0 + 0.03 * (k - len(params) / 2))  # dodge
                 ax.errorbar(n, [r[key] for r in rs], yerr=[r[f"{key}_conf"] for r in rs], fmt="o-", ms=3, lw=0.8,
                             capsize=2, color=COLORS[k % len(COLORS)], label=p)  # fmt: skip
@@ -807,10 +824,27 @@ def _fig_sobol_convergence(rows, metric, variants, params, path: Path) -> Path:
             ax.axhline(0, color="black", lw=0.5)
             ax.set_xlabel("N (base samples of the Saltelli design) [1]", fontsize=9)
             ax.set_ylabel(f"{key} of {_sobol_label(metric)} [1]", fontsize=9)
-            ax.set_title(v, fontsize=9)
+            ax.set_title(f"{v}: {key}", fontsize=9)
             ax.grid(True, lw=0.3)
-    axes[0][0].legend(fontsize=7, loc="best")
-    _layout(fig, "Sobol indices against N with 95 % bootstrap intervals (axis clipped to the index range)")
+        ax = axes[2][i]
+        sizes = sorted({r["N"] for r in mine})
+        for key, color in (("ST", COLORS[0]), ("S1", COLORS[1])):
+            widest = [max(r[f"{key}_conf"] for r in mine if r["N"] == n) for n in sizes]
+            ax.plot(sizes, widest, "o-", ms=3, lw=0.9, color=color, label=f"largest half-width of {key}")
+        if sizes:
+            last = max(r["S1_conf"] for r in mine if r["N"] == sizes[-1])
+            ref = last * np.sqrt(sizes[-1] / np.asarray(sizes, float))
+            ax.plot(sizes, ref, color="#7f7f7f", ls=":", lw=0.9, label="slope 1/sqrt(N)")
+        ax.axhline(0.05, color="black", ls="--", lw=0.8, label="0.05")
+        ax.set_xscale("log", base=2)
+        ax.set_yscale("log")
+        ax.set_xlabel("N (base samples of the Saltelli design) [1]", fontsize=9)
+        ax.set_ylabel("95 % bootstrap half-width [1]", fontsize=9)
+        ax.set_title(f"{v}: largest interval half-width", fontsize=9)
+        ax.grid(True, lw=0.3, which="both")
+        ax.legend(fontsize=7, loc="upper right")
+    axes[0][0].legend(fontsize=7, loc="best", ncols=2)
+    _layout(fig, "Sobol indices against N with 95 % bootstrap intervals (index axes clipped to the index range)")
     return _save(fig, path)
 
 
@@ -1016,9 +1050,10 @@ def write_report(folder, out=None, log=print) -> list[Path]:
         if conv:
             written.append(_write_csv(out / "sobol-convergence.csv", conv))
     given: list[dict] = []
-    if method in ("lhs", "montecarlo") and params and len(df):
-        given, given_notes = given_data_rows(df, samples, manifest, [m for m in KEY_METRICS if m in lower], variants,
-                                             error_bound)  # fmt: skip
+    if method in ("lhs", "montecarlo", "saltelli") and params and len(df):
+        part = df[df["sample"].isin(saltelli_ab_samples(manifest))] if method == "saltelli" else df
+        given, given_notes = given_data_rows(part, samples, manifest, [m for m in KEY_METRICS if m in lower],
+                                             variants, error_bound)  # fmt: skip
         notes = notes + given_notes
         if given:
             written.append(_write_csv(out / "sensitivity.csv", given))
