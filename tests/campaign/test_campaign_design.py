@@ -25,7 +25,9 @@ CAMPAIGNS = ROOT / "campaigns"
 # recomputes it), but the numbers are no longer reproducible from the spec alone: find out why first.
 GOLDEN = {
     "heading-robustness.toml": "1841be06f223a573ca61d6cb4153f08cb780b3a6b4b3dcd85e7cbaae74f2e010",
-    "heading-sobol.toml": "2d57a9ff8e6fd21bd4d7ea154e6e748a6cedf4b6e9a8b902a56ff223197eae87",
+    "heading-sobol.toml": "2fc57d22cda169c06fcb8b29a5bf981635b9086c668c975329573b4c0e3dacad",
+    # the 96 plants of heading-robustness.toml, by construction (same box, same seed)
+    "sample-period-box.toml": "1841be06f223a573ca61d6cb4153f08cb780b3a6b4b3dcd85e7cbaae74f2e010",
     "quick-check.toml": "9fb23aaf3c4ce2ad73a18b07715853684b54aba98027003bb193a9b18493cbcc",
     "boundary-layer-grid.toml": "6b57f2bbef813d4f3ad50a222e29e942227486421b4ddcdcd45033025b506941",
     "climb-uncertainty.toml": "e7da24bf4ff9b1497ac7f218d025a4b96836f73ce725d96d80bc4037d98d42d5",

@@ -48,9 +48,36 @@ def fmu_kinds(system_path: Path) -> dict[str, str]:
     return kinds
 
 
-def tables(df, manifest: dict) -> dict[str, list[dict]]:
-    """The report's tables of a result table (the shipped one or a campaign folder's)."""
-    from .report import failure_rows, pairwise_rows, performance_rows, summary_rows
+def unit_samples(spec):
+    """The sample table of ``spec`` (regenerated from the spec alone) as the DataFrame of unit
+    coordinates the sensitivity analyses read: ``sample`` and one ``u:<parameter>`` column each."""
+    import pandas as pd
+
+    from .design import sample_table
+
+    table = sample_table(spec)
+    cols = {"sample": np.arange(len(table), dtype=np.int64)}
+    cols.update({f"u:{p}": table.unit[:, j] for j, p in enumerate(table.names)})
+    return pd.DataFrame(cols)
+
+
+def tables(df, manifest: dict, samples=None) -> dict[str, list[dict]]:
+    """The report's tables of a result table (the shipped one or a campaign folder's).
+
+    Saltelli designs add ``sobol.csv`` and ``sobol-convergence.csv``; with ``samples`` (the unit
+    coordinates, :func:`unit_samples`) a Saltelli, LHS or Monte Carlo design also adds the given-data
+    ``sensitivity.csv`` (a Saltelli design's over its A and B rows), when it has enough held runs."""
+    from .report import (
+        KEY_METRICS,
+        failure_rows,
+        given_data_rows,
+        pairwise_rows,
+        performance_rows,
+        saltelli_ab_samples,
+        sobol_convergence_rows,
+        sobol_rows,
+        summary_rows,
+    )
 
     units = manifest["units"]
     variants = list(manifest["variants"])
@@ -67,6 +94,20 @@ def tables(df, manifest: dict) -> dict[str, list[dict]]:
     }
     if bound is not None:
         out["performance.csv"] = performance_rows(df, metric_cols, units, variants, bound)
+    method = manifest["spec"]["design"]["method"]
+    key = [m for m in KEY_METRICS if m in lower]
+    if method == "saltelli":
+        sob, _ = sobol_rows(df, manifest, lower, variants)
+        if sob:
+            out["sobol.csv"] = sob
+            conv = sobol_convergence_rows(df, manifest, key, variants)
+            if conv:
+                out["sobol-convergence.csv"] = conv
+    if samples is not None and manifest["parameters"] and method in ("saltelli", "lhs", "montecarlo"):
+        part = df[df["sample"].isin(saltelli_ab_samples(manifest))] if method == "saltelli" else df
+        given, _ = given_data_rows(part, samples, manifest, key, variants, bound)
+        if given:
+            out["sensitivity.csv"] = given
     return out
 
 
@@ -125,9 +166,14 @@ def read_csv_text(text: str) -> list[dict]:
     return list(csv.DictReader(io.StringIO(text)))
 
 
-def ship(folder, dest) -> list[Path]:
-    """Write the study data of the campaign ``folder`` into ``dest`` (see the module docstring)."""
-    from .store import read_manifest, read_results
+def ship(folder, dest, metrics=None, parameters=True) -> list[Path]:
+    """Write the study data of the campaign ``folder`` into ``dest`` (see the module docstring).
+
+    ``metrics`` (names) keeps only those metric columns, and ``parameters=False`` leaves out the
+    sampled parameter columns, which the spec regenerates bit for bit (``study.json`` keeps the
+    sample table's SHA-256, which a reader checks): a large design then still ships in a few hundred kB.
+    """
+    from .store import read_manifest, read_results, read_samples
 
     folder, dest = Path(folder), Path(dest)
     manifest = read_manifest(folder)
@@ -138,6 +184,15 @@ def ship(folder, dest) -> list[Path]:
     order = {v: i for i, v in enumerate(manifest["variants"])}
     df = df.assign(_v=df["variant"].map(order)).sort_values(["sample", "_v"]).drop(columns=["_v", *DROP])
     df = df.reset_index(drop=True)
+    dropped: list[str] = []
+    if metrics is not None:
+        unknown = sorted(set(metrics) - set(manifest["metrics"]))
+        if unknown:
+            raise SystemExit(f"auvcosim: error: {folder}: no metric {', '.join(unknown)} in the campaign")
+        dropped += [m for m in manifest["metrics"] if m not in metrics and m in df]
+    if not parameters:
+        dropped += [p for p in manifest["parameters"] if p in df]
+    df = df.drop(columns=dropped)
     dest.mkdir(parents=True, exist_ok=True)
     written = []
     df.to_parquet(dest / "results.parquet", index=False)
@@ -156,10 +211,14 @@ def ship(folder, dest) -> list[Path]:
             for v, s in manifest["settings"].items()
         },
         "versions": manifest.get("versions", {}),
+        "columns_left_out": dropped,
+        "parameters_in_table": bool(parameters),
     }
     (dest / "study.json").write_text(json.dumps(study, indent=1, sort_keys=True) + "\n", "utf-8")
     written.append(dest / "study.json")
-    texts = {name: csv_text(rows) for name, rows in tables(df, study["manifest"]).items()}
+    samples = read_samples(folder)
+    samples = samples[["sample", *[c for c in samples.columns if c.startswith("u:")]]]
+    texts = {name: csv_text(rows) for name, rows in tables(df, study["manifest"], samples).items()}
     for name, text in texts.items():
         (dest / name).write_text(text, "utf-8")
         written.append(dest / name)
@@ -169,8 +228,19 @@ def ship(folder, dest) -> list[Path]:
     return written
 
 
-if __name__ == "__main__":
-    if len(sys.argv) != 3:
-        raise SystemExit("usage: python -m auvcosim.campaign.ship CAMPAIGN_DIR DEST_DIR")
-    for p in ship(sys.argv[1], sys.argv[2]):
+def main(argv=None) -> None:
+    import argparse
+
+    ap = argparse.ArgumentParser(prog="python -m auvcosim.campaign.ship", description="Ship a study's data.")
+    ap.add_argument("folder", help="campaign folder")
+    ap.add_argument("dest", help="destination folder (docs/studies/<study>)")
+    ap.add_argument("--metrics", help="comma-separated metric columns to keep (default: all)")
+    ap.add_argument("--no-parameters", action="store_true", help="leave out the sampled parameter columns")
+    args = ap.parse_args(argv)
+    keep = [m for m in args.metrics.split(",") if m] if args.metrics else None
+    for p in ship(args.folder, args.dest, metrics=keep, parameters=not args.no_parameters):
         print(p)
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])

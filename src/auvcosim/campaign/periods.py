@@ -1,0 +1,159 @@
+"""Sample-period studies: the laws of a campaign at several controller sample periods T.
+
+The variants of ``campaigns/sample-period.toml`` and ``sample-period-box.toml`` are named
+``<law>-<T>ms`` (controller sample period T, master and plant at the campaign's step, the same for
+every T) and ``<law>-1ms-h1ms`` (the Section 5 setting: master, plant and controller at 1 ms).
+:func:`settings` reads those names; :func:`period_rows` gives per law and setting the metrics of one
+sample (the nominal plant) and :func:`box_rows` the counts over a set of box samples: how many
+chatter (rudder TV above :data:`CHATTER_TV`), how many are lost (:func:`auvcosim.campaign.report.held_mask`'s
+rule), with their Wilson intervals, and the median IAE over the samples held in every setting.
+:func:`selected_samples` is the rule that picks the box samples to look at: those where some law
+chatters or is lost in the Section 5 setting. :func:`fig_sample_period` draws both.
+"""
+
+from __future__ import annotations
+
+import math
+import re
+from dataclasses import dataclass
+from pathlib import Path
+
+import numpy as np
+
+#: rudder total variation per second above which a run chatters [rad/s]: 1 deg/s, assumed; the smooth
+#: laws stay at 0.03-0.4 deg/s on the heading box, the chattering runs of the literal law at 10-1e4 deg/s
+CHATTER_TV = math.radians(1.0)
+REFERENCE = "1ms-h1ms"  # the Section 5 setting: master, plant and controller at 1 ms
+
+_NAME = re.compile(r"(?P<law>.+)-(?P<setting>(?:\d+(?:\.\d+)?ms)(?:-h1ms)?)")
+
+
+@dataclass(frozen=True)
+class Setting:
+    """One variant of a sample-period study."""
+
+    variant: str
+    law: str
+    setting: str  # "0.25ms", ..., or REFERENCE
+    period: float  # s: the controller's sample period T
+
+
+def settings(variants) -> list[Setting]:
+    """The :class:`Setting` of each variant name; ValueError naming a name that is not ``<law>-<T>ms``."""
+    out = []
+    for v in variants:
+        m = _NAME.fullmatch(v)
+        if not m:
+            raise ValueError(f"variant {v!r} is not named <law>-<T>ms or <law>-{REFERENCE}")
+        setting = m.group("setting")
+        period = float(setting.split("ms")[0]) * 1e-3
+        out.append(Setting(v, m.group("law"), setting, period))
+    return out
+
+
+def laws(variants) -> list[str]:
+    """The laws in the order of their first variant."""
+    return list(dict.fromkeys(s.law for s in settings(variants)))
+
+
+def setting_names(variants) -> list[str]:
+    """The settings, the sample periods in increasing order and the reference last."""
+    names = {s.setting: s.period for s in settings(variants)}
+    plain = sorted((n for n in names if n != REFERENCE), key=lambda n: names[n])
+    return plain + ([REFERENCE] if REFERENCE in names else [])
+
+
+def period_rows(df, variants, error_bound: float | None, sample: int = 0) -> list[dict]:
+    """Per law and setting, the metrics of ``sample`` (SI): IAE, rudder TV per second, the fraction of
+    time at the stop, b_hat at the end (where recorded), status and whether the run is lost."""
+    from .report import held_mask
+
+    d = df[df["sample"] == sample].assign(_held=held_mask(df[df["sample"] == sample], error_bound))
+    by = {r["variant"]: r for r in d.to_dict("records")}
+    rows = []
+    for s in settings(variants):
+        r = by[s.variant]
+        rows.append({"law": s.law, "setting": s.setting, "T_s": s.period, "status": r["status"],
+                     "lost": r["status"] == "ok" and not r["_held"], "IAE": r["IAE"], "tv_per_s": r["tv_per_s"],
+                     "sat_fraction": r["sat_fraction"],
+                     "b_hat_final": r.get("final.controller.b_hat", math.nan)})  # fmt: skip
+    return rows
+
+
+def selected_samples(df, variants, error_bound: float | None) -> list[int]:
+    """The box samples where, in the Section 5 setting (:data:`REFERENCE`), some law chatters (TV per
+    second above :data:`CHATTER_TV`) or does not hold (lost or not ok)."""
+    from .report import held_mask
+
+    ref = [s.variant for s in settings(variants) if s.setting == REFERENCE]
+    d = df[df["variant"].isin(ref)]
+    bad = ~held_mask(d, error_bound) | (d["tv_per_s"].to_numpy(float) > CHATTER_TV)
+    return sorted(int(x) for x in set(d.loc[bad, "sample"]))
+
+
+def box_rows(df, variants, error_bound: float | None, samples) -> list[dict]:
+    """Per law and setting over ``samples``: runs, chattering runs (TV above :data:`CHATTER_TV`, ok runs),
+    lost or not ok runs, each with its 95 % Wilson interval; and the median IAE [SI] over the samples
+    that the law holds in every setting (the same plants for every T)."""
+    from .report import held_mask, wilson
+
+    samples = list(samples)
+    d = df[df["sample"].isin(samples)]
+    d = d.assign(_held=held_mask(d, error_bound))
+    rows = []
+    all_settings = settings(variants)
+    for law in laws(variants):
+        mine = [s for s in all_settings if s.law == law]
+        held_all = set(samples)
+        for s in mine:
+            x = d[d["variant"] == s.variant]
+            held_all &= set(x.loc[x["_held"], "sample"])
+        for s in mine:
+            x = d[d["variant"] == s.variant]
+            n = len(x)
+            chatter = int(((x["status"] == "ok") & (x["tv_per_s"].to_numpy(float) > CHATTER_TV)).sum())
+            lost = int((~x["_held"]).sum())
+            iae = x[x["sample"].isin(held_all)]["IAE"].to_numpy(float)
+            c_lo, c_hi = wilson(chatter, n)
+            l_lo, l_hi = wilson(lost, n)
+            rows.append({"law": law, "setting": s.setting, "T_s": s.period, "runs": n, "chatter": chatter,
+                         "chatter_low": c_lo, "chatter_high": c_hi, "lost": lost, "lost_low": l_lo,
+                         "lost_high": l_hi, "n_held_every_setting": len(held_all),
+                         "IAE_p50_held": float(np.median(iae)) if len(iae) else math.nan})  # fmt: skip
+    return rows
+
+
+def fig_sample_period(nominal: list[dict], box: list[dict], n_box: int, path: Path) -> Path:
+    """IAE and rudder TV against T on the nominal plant (one line per law, the Section 5 setting as an
+    open marker at 1 ms), and the chattering and lost counts against T over the ``n_box`` box samples."""
+    from .report import COLORS, _figure, _layout, _save
+
+    fig, axes = _figure(2, 2, (11.0, 7.6))
+    lawnames = list(dict.fromkeys(r["law"] for r in nominal + box))
+    panels = (
+        (axes[0][0], nominal, "IAE", math.degrees(1.0), "IAE on the nominal plant [deg*s]", "log"),
+        (axes[0][1], nominal, "tv_per_s", math.degrees(1.0), "rudder TV per second, nominal plant [deg/s]", "log"),
+        (axes[1][0], box, "chatter", 1.0, f"chattering runs of the {n_box} box samples [1]", "linear"),
+        (axes[1][1], box, "lost", 1.0, f"lost runs of the {n_box} box samples [1]", "linear"),
+    )
+    for ax, rows, key, factor, label, scale in panels:
+        for k, law in enumerate(lawnames):
+            mine = [r for r in rows if r["law"] == law]
+            plain = sorted((r for r in mine if r["setting"] != REFERENCE), key=lambda r: r["T_s"])
+            ref = [r for r in mine if r["setting"] == REFERENCE]
+            dodge = 1.0 + 0.025 * (k - len(lawnames) / 2)  # laws that coincide stay visible
+            ax.plot([r["T_s"] * 1e3 * dodge for r in plain], [r[key] * factor for r in plain], "o-", ms=4, lw=1.0,
+                    color=COLORS[k % len(COLORS)], label=law)  # fmt: skip
+            if ref:
+                ax.plot([ref[0]["T_s"] * 1e3 * dodge], [ref[0][key] * factor], "s", ms=7, mfc="none",
+                        color=COLORS[k % len(COLORS)])  # fmt: skip
+        ax.set_xscale("log", base=2)
+        ax.set_xticks([0.25, 0.5, 1, 2], ["0.25", "0.5", "1", "2"])
+        if scale == "log":
+            ax.set_yscale("log")
+        ax.set_xlabel("controller sample period T [ms]", fontsize=9)
+        ax.set_ylabel(label, fontsize=9)
+        ax.grid(True, lw=0.3, which="both")
+    axes[0][0].legend(fontsize=7, loc="best")
+    _layout(fig, "Sample period: master and plant at 0.25 ms for every T; open squares: master, plant and T at 1 ms")
+    return _save(fig, path)
