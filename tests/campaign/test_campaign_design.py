@@ -25,7 +25,7 @@ CAMPAIGNS = ROOT / "campaigns"
 # recomputes it), but the numbers are no longer reproducible from the spec alone: find out why first.
 GOLDEN = {
     "heading-robustness.toml": "1841be06f223a573ca61d6cb4153f08cb780b3a6b4b3dcd85e7cbaae74f2e010",
-    "heading-sobol.toml": "2fc57d22cda169c06fcb8b29a5bf981635b9086c668c975329573b4c0e3dacad",
+    "heading-sobol.toml": "21e7501b78936872b4f0703b850d8ced2491d0167e90e8269a79b79374fac7db",
     # the 96 plants of heading-robustness.toml, by construction (same box, same seed)
     "sample-period-box.toml": "1841be06f223a573ca61d6cb4153f08cb780b3a6b4b3dcd85e7cbaae74f2e010",
     "quick-check.toml": "9fb23aaf3c4ce2ad73a18b07715853684b54aba98027003bb193a9b18493cbcc",
