@@ -351,13 +351,23 @@ def fig_rudder(results, path, delta_max):
 
     One row per variant (laws drawn in one panel hide each other: their deflections agree to a
     fraction of a degree): on the left the whole run on the +-delta_max scale, so the stops show;
-    on the right the same signal from :data:`RUDDER_ZOOM_START` on, on the scale of its own range.
+    on the right the same signal from :data:`RUDDER_ZOOM_START` on, on a scale common to the rows
+    (the range of every variant after the start), so the rows compare.
     ``delta_max`` is the saturation limit in rad.
     """
     _check_results(results)
     n = len(results)
     fig, axes = _new_figure(n, 2, size=(11.0, 1.9 * n + 0.9))
     limit = delta_max * RAD2DEG
+    late_values = []
+    for res in results.values():
+        t = column(res, "time")
+        late_values.append(column(res, "actuator.delta_r")[t >= RUDDER_ZOOM_START] * RAD2DEG)
+    late_all = np.concatenate(late_values)
+    if late_all.size:
+        lo, hi = float(np.min(late_all)), float(np.max(late_all))
+        pad = 0.1 * (hi - lo) if hi > lo else 0.1
+        zoom_range = (lo - pad, hi + pad)
     for k, (name, res) in enumerate(results.items()):
         t, delta = column(res, "time"), column(res, "actuator.delta_r") * RAD2DEG
         color = f"C{k % 10}"
@@ -368,12 +378,10 @@ def fig_rudder(results, path, delta_max):
         full.set_ylim(-1.15 * limit, 1.15 * limit)
         full.set_title(f"{name}: whole run (dotted: +-delta_max = +-{limit:.4g} deg)", fontsize=9, loc="left")
         late = t >= RUDDER_ZOOM_START
-        if np.any(late):
+        if late_all.size:
             zoom.plot(t[late], delta[late], lw=0.8, color=color)
-            lo, hi = float(np.min(delta[late])), float(np.max(delta[late]))
-            pad = 0.1 * (hi - lo) if hi > lo else 0.1
-            zoom.set_ylim(lo - pad, hi + pad)
-        zoom.set_title(f"{name}: from t = {RUDDER_ZOOM_START:g} s, own scale", fontsize=9, loc="left")
+            zoom.set_ylim(*zoom_range)
+        zoom.set_title(f"{name}: from t = {RUDDER_ZOOM_START:g} s, scale common to the rows", fontsize=9, loc="left")
         for ax in (full, zoom):
             ax.set_ylabel("delta_r (deg)")
             ax.grid(True, alpha=0.3)

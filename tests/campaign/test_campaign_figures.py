@@ -151,11 +151,12 @@ def test_paper_rudder_figure_one_row_per_law_full_scale_and_zoom(captured, tmp_p
     assert path.read_bytes()[:4] == b"\x89PNG"
     (fig,) = captured
     axes = np.array(fig.axes).reshape(3, 2)
-    for k, (full, zoom) in enumerate(axes):
+    for full, zoom in axes:
         assert len(full.get_lines()) == 3 and len(zoom.get_lines()) == 1  # the law, and the two stops on the left
         assert full.get_ylim() == pytest.approx((-1.15 * 12, 1.15 * 12))
-        amp = 0.5 + 0.1 * k  # deg: the zoom is on the law's own range after 5 s
+        # the zoom: every law's range after 5 s (the largest amplitude 0.7 deg), the same in every row
         lo, hi = zoom.get_ylim()
-        assert -1.3 * amp < lo < -0.9 * amp and 0.9 * amp < hi < 1.3 * amp
+        assert -1.3 * 0.7 < lo < -0.95 * 0.7 and 0.95 * 0.7 < hi < 1.3 * 0.7
+        assert zoom.get_ylim() == axes[0, 1].get_ylim()
         assert full.get_ylabel() == "delta_r (deg)"
     assert [ax.get_xlabel() for ax in axes[-1]] == ["time (s)", "time (s)"]

@@ -7,8 +7,8 @@ import pandas as pd
 import pytest
 
 from auvcosim.build import ROOT
-from auvcosim.campaign import load_spec
-from auvcosim.campaign.ship import csv_text, key_numbers, read_csv_text, tables
+from auvcosim.campaign import load_spec, sample_table, table_sha256
+from auvcosim.campaign.ship import csv_text, key_numbers, read_csv_text, tables, unit_samples
 
 STUDIES = ROOT / "docs" / "studies"
 SHIPPED = sorted(p for p in STUDIES.iterdir() if (p / "study.json").exists()) if STUDIES.exists() else []
@@ -27,7 +27,16 @@ def test_shipped_tables_and_readme_are_recomputed_from_the_result_table(study):
     spec = load_spec(ROOT / "campaigns" / f"{meta['spec_name']}.toml")
     assert spec.sha256() == meta["spec_sha256"]
     assert set(meta["fmu_kinds"].values()) <= {"native", "pythonfmu"}
-    recomputed = {name: csv_text(rows) for name, rows in tables(df, manifest).items()}
+    # the sample table regenerated from the spec is the one the campaign ran (its parameter columns may
+    # be left out of the shipped table: they are these values, bit for bit)
+    assert table_sha256(sample_table(spec)) == meta["samples_sha256"]
+    assert not set(meta.get("columns_left_out", [])) & set(df.columns)
+    if meta.get("parameters_in_table", True):
+        assert set(manifest["parameters"]) <= set(df.columns)
+    samples = unit_samples(spec)
+    recomputed = {
+        name: csv_text(rows) for name, rows in tables(df, manifest, samples, meta.get("pairwise", True)).items()
+    }
     assert {p.name for p in study.glob("*.csv")} == set(recomputed)
     for name, text in recomputed.items():
         assert (study / name).read_text("utf-8") == text, name
@@ -39,3 +48,10 @@ def test_the_quick_check_study_is_shipped_on_the_native_fmus():
     meta = json.loads((STUDIES / "quick-check" / "study.json").read_text("utf-8"))
     assert set(meta["fmu_kinds"].values()) == {"native"}
     assert "native" in load_spec(ROOT / "campaigns" / "quick-check.toml").description
+
+
+def test_shipped_studies_stay_small():
+    """A study ships its data in a few hundred kB at most (the repository is not a data store)."""
+    for study in SHIPPED:
+        size = sum(p.stat().st_size for p in study.iterdir())
+        assert size < 800_000, (study.name, size)

@@ -61,12 +61,14 @@ def unit_samples(spec):
     return pd.DataFrame(cols)
 
 
-def tables(df, manifest: dict, samples=None) -> dict[str, list[dict]]:
+def tables(df, manifest: dict, samples=None, pairwise: bool = True) -> dict[str, list[dict]]:
     """The report's tables of a result table (the shipped one or a campaign folder's).
 
     Saltelli designs add ``sobol.csv`` and ``sobol-convergence.csv``; with ``samples`` (the unit
     coordinates, :func:`unit_samples`) a Saltelli, LHS or Monte Carlo design also adds the given-data
-    ``sensitivity.csv`` (a Saltelli design's over its A and B rows), when it has enough held runs."""
+    ``sensitivity.csv`` (a Saltelli design's over its A and B rows), when it has enough held runs.
+    ``pairwise=False`` leaves out ``pairwise.csv`` (a study of settings, e.g. sample periods, whose
+    every-pair comparison on the same plant says nothing and would be most of the files)."""
     from .report import (
         KEY_METRICS,
         failure_rows,
@@ -90,8 +92,9 @@ def tables(df, manifest: dict, samples=None) -> dict[str, list[dict]]:
     out = {
         "summary.csv": summary_rows(df, metric_cols, units, variants),
         "failures.csv": failure_rows(df, variants, bound),
-        "pairwise.csv": pairwise_rows(df, lower, units, variants, bound),
     }
+    if pairwise:
+        out["pairwise.csv"] = pairwise_rows(df, lower, units, variants, bound)
     if bound is not None:
         out["performance.csv"] = performance_rows(df, metric_cols, units, variants, bound)
     method = manifest["spec"]["design"]["method"]
@@ -139,7 +142,7 @@ def key_numbers(csv_tables: dict[str, list[dict]], study: dict) -> str:
         )
         lines.append(f"| {v} | {f['runs']} | {lost} | {iae[0]} | {iae[1]} |\n")
     lines.append("\n")
-    for r in csv_tables["pairwise.csv"]:
+    for r in csv_tables.get("pairwise.csv", []):
         if r["metric"] == "IAE":
             lines.append(
                 f"- IAE of `{r['A']}` below `{r['B']}` on {round(float(r['frac_A_better']) * int(r['n_common']))} of"
@@ -166,12 +169,13 @@ def read_csv_text(text: str) -> list[dict]:
     return list(csv.DictReader(io.StringIO(text)))
 
 
-def ship(folder, dest, metrics=None, parameters=True) -> list[Path]:
+def ship(folder, dest, metrics=None, parameters=True, pairwise=True) -> list[Path]:
     """Write the study data of the campaign ``folder`` into ``dest`` (see the module docstring).
 
     ``metrics`` (names) keeps only those metric columns, and ``parameters=False`` leaves out the
     sampled parameter columns, which the spec regenerates bit for bit (``study.json`` keeps the
     sample table's SHA-256, which a reader checks): a large design then still ships in a few hundred kB.
+    ``pairwise=False`` ships no ``pairwise.csv`` (:func:`tables`).
     """
     from .store import read_manifest, read_results, read_samples
 
@@ -213,12 +217,13 @@ def ship(folder, dest, metrics=None, parameters=True) -> list[Path]:
         "versions": manifest.get("versions", {}),
         "columns_left_out": dropped,
         "parameters_in_table": bool(parameters),
+        "pairwise": bool(pairwise),
     }
     (dest / "study.json").write_text(json.dumps(study, indent=1, sort_keys=True) + "\n", "utf-8")
     written.append(dest / "study.json")
     samples = read_samples(folder)
     samples = samples[["sample", *[c for c in samples.columns if c.startswith("u:")]]]
-    texts = {name: csv_text(rows) for name, rows in tables(df, study["manifest"], samples).items()}
+    texts = {name: csv_text(rows) for name, rows in tables(df, study["manifest"], samples, pairwise).items()}
     for name, text in texts.items():
         (dest / name).write_text(text, "utf-8")
         written.append(dest / name)
@@ -236,9 +241,17 @@ def main(argv=None) -> None:
     ap.add_argument("dest", help="destination folder (docs/studies/<study>)")
     ap.add_argument("--metrics", help="comma-separated metric columns to keep (default: all)")
     ap.add_argument("--no-parameters", action="store_true", help="leave out the sampled parameter columns")
+    ap.add_argument("--no-pairwise", action="store_true", help="ship no pairwise.csv (a study of settings)")
     args = ap.parse_args(argv)
     keep = [m for m in args.metrics.split(",") if m] if args.metrics else None
-    for p in ship(args.folder, args.dest, metrics=keep, parameters=not args.no_parameters):
+    from .store import StoreError
+
+    try:
+        written = ship(args.folder, args.dest, metrics=keep, parameters=not args.no_parameters,
+                       pairwise=not args.no_pairwise)  # fmt: skip
+    except (StoreError, OSError) as exc:
+        raise SystemExit(f"auvcosim: error: {exc}") from None
+    for p in written:
         print(p)
 
 
