@@ -34,9 +34,8 @@ def test_shipped_tables_and_readme_are_recomputed_from_the_result_table(study):
     if meta.get("parameters_in_table", True):
         assert set(manifest["parameters"]) <= set(df.columns)
     samples = unit_samples(spec)
-    recomputed = {
-        name: csv_text(rows) for name, rows in tables(df, manifest, samples, meta.get("pairwise", True)).items()
-    }
+    options = {"pairwise": meta.get("pairwise", True), "given": meta.get("given_data", ())}
+    recomputed = {name: csv_text(rows) for name, rows in tables(df, manifest, samples, **options).items()}
     assert {p.name for p in study.glob("*.csv")} == set(recomputed)
     for name, text in recomputed.items():
         assert (study / name).read_text("utf-8") == text, name

@@ -368,13 +368,19 @@ def sobol_convergence_rows(df, manifest: dict, metrics: list[str], variants: lis
     return rows
 
 
-def saltelli_ab_samples(manifest: dict) -> np.ndarray:
+GIVEN_DATA_BASE = 256  # base samples of a Saltelli design whose A and B rows the given-data indices read
+
+
+def saltelli_ab_samples(manifest: dict, base: int | None = GIVEN_DATA_BASE) -> np.ndarray:
     """Sample indices of the A and B rows of a Saltelli design (the first and the last row of each
-    base sample's block, SALib's layout): 2N points of the base sequence, with no row repeating
-    another's coordinates as the cross rows AB_i do, the sample a given-data analysis reads."""
+    base sample's block, SALib's layout) of its first ``base`` base samples (all with None): points
+    of the base sequence, with no row repeating another's coordinates as the cross rows AB_i do, the
+    sample a given-data analysis reads. 2 x 256 rows by default: SALib's delta with its bootstrap costs
+    about 50 s of CPU per metric on 1024 rows, and the ranking is there to compare, not to refine."""
     names = list(manifest["parameters"])
     per = saltelli_rows_per_base(len(names), bool(manifest["spec"]["design"].get("second_order", False)))
-    first = np.arange(0, int(manifest["n_samples"]), per, dtype=np.int64)
+    n = int(manifest["n_samples"]) if base is None else min(int(manifest["n_samples"]), base * per)
+    first = np.arange(0, n, per, dtype=np.int64)
     return np.sort(np.concatenate([first, first + per - 1]))
 
 

@@ -61,12 +61,13 @@ def unit_samples(spec):
     return pd.DataFrame(cols)
 
 
-def tables(df, manifest: dict, samples=None, pairwise: bool = True) -> dict[str, list[dict]]:
+def tables(df, manifest: dict, samples=None, pairwise: bool = True, given=()) -> dict[str, list[dict]]:
     """The report's tables of a result table (the shipped one or a campaign folder's).
 
     Saltelli designs add ``sobol.csv`` and ``sobol-convergence.csv``; with ``samples`` (the unit
-    coordinates, :func:`unit_samples`) a Saltelli, LHS or Monte Carlo design also adds the given-data
-    ``sensitivity.csv`` (a Saltelli design's over its A and B rows), when it has enough held runs.
+    coordinates, :func:`unit_samples`) and ``given`` (metric names) a Saltelli, LHS or Monte Carlo
+    design also adds the given-data ``sensitivity.csv`` of those metrics (a Saltelli design's over the
+    A and B rows of :func:`auvcosim.campaign.report.saltelli_ab_samples`), when it has enough held runs.
     ``pairwise=False`` leaves out ``pairwise.csv`` (a study of settings, e.g. sample periods, whose
     every-pair comparison on the same plant says nothing and would be most of the files)."""
     from .report import (
@@ -106,11 +107,12 @@ def tables(df, manifest: dict, samples=None, pairwise: bool = True) -> dict[str,
             conv = sobol_convergence_rows(df, manifest, key, variants)
             if conv:
                 out["sobol-convergence.csv"] = conv
-    if samples is not None and manifest["parameters"] and method in ("saltelli", "lhs", "montecarlo"):
+    wanted = [m for m in given if m in lower]
+    if samples is not None and wanted and manifest["parameters"] and method in ("saltelli", "lhs", "montecarlo"):
         part = df[df["sample"].isin(saltelli_ab_samples(manifest))] if method == "saltelli" else df
-        given, _ = given_data_rows(part, samples, manifest, key, variants, bound)
-        if given:
-            out["sensitivity.csv"] = given
+        rows, _ = given_data_rows(part, samples, manifest, wanted, variants, bound)
+        if rows:
+            out["sensitivity.csv"] = rows
     return out
 
 
@@ -169,13 +171,14 @@ def read_csv_text(text: str) -> list[dict]:
     return list(csv.DictReader(io.StringIO(text)))
 
 
-def ship(folder, dest, metrics=None, parameters=True, pairwise=True) -> list[Path]:
+def ship(folder, dest, metrics=None, parameters=True, pairwise=True, given=()) -> list[Path]:
     """Write the study data of the campaign ``folder`` into ``dest`` (see the module docstring).
 
     ``metrics`` (names) keeps only those metric columns, and ``parameters=False`` leaves out the
     sampled parameter columns, which the spec regenerates bit for bit (``study.json`` keeps the
     sample table's SHA-256, which a reader checks): a large design then still ships in a few hundred kB.
-    ``pairwise=False`` ships no ``pairwise.csv`` (:func:`tables`).
+    ``pairwise=False`` ships no ``pairwise.csv``; ``given`` (metric names) ships their given-data
+    ``sensitivity.csv`` (:func:`tables`).
     """
     from .store import read_manifest, read_results, read_samples
 
@@ -218,12 +221,13 @@ def ship(folder, dest, metrics=None, parameters=True, pairwise=True) -> list[Pat
         "columns_left_out": dropped,
         "parameters_in_table": bool(parameters),
         "pairwise": bool(pairwise),
+        "given_data": list(given),
     }
     (dest / "study.json").write_text(json.dumps(study, indent=1, sort_keys=True) + "\n", "utf-8")
     written.append(dest / "study.json")
     samples = read_samples(folder)
     samples = samples[["sample", *[c for c in samples.columns if c.startswith("u:")]]]
-    texts = {name: csv_text(rows) for name, rows in tables(df, study["manifest"], samples, pairwise).items()}
+    texts = {name: csv_text(rows) for name, rows in tables(df, study["manifest"], samples, pairwise, given).items()}
     for name, text in texts.items():
         (dest / name).write_text(text, "utf-8")
         written.append(dest / name)
@@ -242,13 +246,14 @@ def main(argv=None) -> None:
     ap.add_argument("--metrics", help="comma-separated metric columns to keep (default: all)")
     ap.add_argument("--no-parameters", action="store_true", help="leave out the sampled parameter columns")
     ap.add_argument("--no-pairwise", action="store_true", help="ship no pairwise.csv (a study of settings)")
+    ap.add_argument("--given-data", default="", help="comma-separated metrics whose given-data indices to ship")
     args = ap.parse_args(argv)
     keep = [m for m in args.metrics.split(",") if m] if args.metrics else None
     from .store import StoreError
 
     try:
         written = ship(args.folder, args.dest, metrics=keep, parameters=not args.no_parameters,
-                       pairwise=not args.no_pairwise)  # fmt: skip
+                       pairwise=not args.no_pairwise, given=[m for m in args.given_data.split(",") if m])  # fmt: skip
     except (StoreError, OSError) as exc:
         raise SystemExit(f"auvcosim: error: {exc}") from None
     for p in written:
