@@ -157,3 +157,41 @@ def fig_sample_period(nominal: list[dict], box: list[dict], n_box: int, path: Pa
     axes[0][0].legend(fontsize=7, loc="best")
     _layout(fig, "Sample period: master and plant at 0.25 ms for every T; open squares: master, plant and T at 1 ms")
     return _save(fig, path)
+
+
+def _read(study: Path):
+    import json
+
+    import pandas as pd
+
+    meta = json.loads((study / "study.json").read_text("utf-8"))
+    return pd.read_parquet(study / "results.parquet"), meta
+
+
+def main(argv=None) -> None:
+    """``python -m auvcosim.campaign.periods NOMINAL_STUDY BOX_STUDY OUT.png``: the figure of
+    :func:`fig_sample_period` from two shipped studies (``docs/studies/sample-period`` and
+    ``docs/studies/sample-period-box``), the box counts over :func:`selected_samples`."""
+    import argparse
+
+    ap = argparse.ArgumentParser(prog="python -m auvcosim.campaign.periods", description=main.__doc__)
+    ap.add_argument("nominal", type=Path)
+    ap.add_argument("box", type=Path)
+    ap.add_argument("out", type=Path)
+    args = ap.parse_args(argv)
+    try:
+        df, meta = _read(args.nominal)
+        bdf, bmeta = _read(args.box)
+    except (OSError, ValueError) as exc:
+        raise SystemExit(f"auvcosim: error: {exc}") from None
+    bound = meta["manifest"]["spec"]["metrics"].get("error_bound")
+    nominal = period_rows(df, meta["manifest"]["variants"], bound)
+    bvariants = bmeta["manifest"]["variants"]
+    bbound = bmeta["manifest"]["spec"]["metrics"].get("error_bound")
+    chosen = selected_samples(bdf, bvariants, bbound)
+    box = box_rows(bdf, bvariants, bbound, chosen)
+    print(fig_sample_period(nominal, box, len(chosen), args.out))
+
+
+if __name__ == "__main__":
+    main()
