@@ -131,7 +131,7 @@ def fig_sample_period(nominal: list[dict], box: list[dict], n_box: int, path: Pa
     fig, axes = _figure(2, 2, (11.0, 7.6))
     lawnames = list(dict.fromkeys(r["law"] for r in nominal + box))
     panels = (
-        (axes[0][0], nominal, "IAE", math.degrees(1.0), "IAE on the nominal plant [deg*s]", "log"),
+        (axes[0][0], nominal, "IAE", math.degrees(1.0), "IAE on the nominal plant [deg*s]", "linear"),
         (axes[0][1], nominal, "tv_per_s", math.degrees(1.0), "rudder TV per second, nominal plant [deg/s]", "log"),
         (axes[1][0], box, "chatter", 1.0, f"chattering runs of the {n_box} box samples [1]", "linear"),
         (axes[1][1], box, "lost", 1.0, f"lost runs of the {n_box} box samples [1]", "linear"),
@@ -150,12 +150,18 @@ def fig_sample_period(nominal: list[dict], box: list[dict], n_box: int, path: Pa
         ax.set_xscale("log", base=2)
         ax.set_xticks([0.25, 0.5, 1, 2], ["0.25", "0.5", "1", "2"])
         if scale == "log":
+            from matplotlib.ticker import FuncFormatter
+
             ax.set_yscale("log")
+            ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
+        elif key != "IAE":
+            ax.set_ylim(-0.5, n_box + 0.5)  # counts on the scale of the samples they are out of
         ax.set_xlabel("controller sample period T [ms]", fontsize=9)
         ax.set_ylabel(label, fontsize=9)
         ax.grid(True, lw=0.3, which="both")
     axes[0][0].legend(fontsize=7, loc="best")
-    _layout(fig, "Sample period: master and plant at 0.25 ms for every T; open squares: master, plant and T at 1 ms")
+    _layout(fig, "Sample period T, the plant step the same for every T (nominal plant: 0.25 ms, box: 0.5 ms)\n"
+                 "open squares: the Section 5 setting (master, plant and T at 1 ms)")  # fmt: skip
     return _save(fig, path)
 
 
