@@ -33,6 +33,9 @@ def test_shipped_tables_and_readme_are_recomputed_from_the_result_table(study):
     assert not set(meta.get("columns_left_out", [])) & set(df.columns)
     if meta.get("parameters_in_table", True):
         assert set(manifest["parameters"]) <= set(df.columns)
+    # study.json is written with sorted keys: the parameters in the spec's order again, the order of
+    # the design's columns (a Saltelli design's cross rows AB_j belong to the j-th parameter)
+    manifest["parameters"] = {p: manifest["parameters"][p] for p in spec.parameter_names()}
     samples = unit_samples(spec)
     options = {"pairwise": meta.get("pairwise", True), "given": meta.get("given_data", ())}
     recomputed = {name: csv_text(rows) for name, rows in tables(df, manifest, samples, **options).items()}

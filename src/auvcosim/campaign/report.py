@@ -815,7 +815,7 @@ def _fig_sobol_convergence(rows, metric, variants, params, path: Path) -> Path:
     """ST (and S1) of each parameter against the number N of base samples, with 95 % bootstrap
     intervals, and below them the largest half-width of each against N with the 1/sqrt(N) slope."""
     present = [v for v in variants if any(r["variant"] == v and r["metric"] == metric for r in rows)]
-    fig, axes = _figure(3, len(present), (5.2 * len(present), 9.4))
+    fig, axes = _figure(3, len(present), (max(8.0, 5.2 * len(present)), 9.4))
     for i, v in enumerate(present):
         mine = [r for r in rows if r["variant"] == v and r["metric"] == metric]
         for j, key in enumerate(("ST", "S1")):
