@@ -7,8 +7,8 @@ import pandas as pd
 import pytest
 
 from auvcosim.build import ROOT
-from auvcosim.campaign import load_spec
-from auvcosim.campaign.ship import csv_text, key_numbers, read_csv_text, tables
+from auvcosim.campaign import load_spec, sample_table, table_sha256
+from auvcosim.campaign.ship import csv_text, key_numbers, read_csv_text, tables, unit_samples
 
 STUDIES = ROOT / "docs" / "studies"
 SHIPPED = sorted(p for p in STUDIES.iterdir() if (p / "study.json").exists()) if STUDIES.exists() else []
@@ -27,6 +27,12 @@ def test_shipped_tables_and_readme_are_recomputed_from_the_result_table(study):
     spec = load_spec(ROOT / "campaigns" / f"{meta['spec_name']}.toml")
     assert spec.sha256() == meta["spec_sha256"]
     assert set(meta["fmu_kinds"].values()) <= {"native", "pythonfmu"}
+    # the sample table regenerated from the spec is the one the campaign ran (its parameter columns may
+    # be left out of the shipped table: they are these values, bit for bit)
+    assert table_sha256(sample_table(spec)) == meta["samples_sha256"]
+    assert not set(meta.get("columns_left_out", [])) & set(df.columns)
+    if meta.get("parameters_in_table", True):
+        assert set(manifest["parameters"]) <= set(df.columns)
     if manifest["spec"]["design"]["method"] == "optimize":  # candidates: history, tuned gains, README
         from auvcosim.campaign.ship import optimize_texts
 
@@ -35,7 +41,12 @@ def test_shipped_tables_and_readme_are_recomputed_from_the_result_table(study):
         for name, text in texts.items():
             assert (study / name).read_text("utf-8") == text, name
         return
-    recomputed = {name: csv_text(rows) for name, rows in tables(df, manifest).items()}
+    # study.json is written with sorted keys: the parameters in the spec's order again, the order of
+    # the design's columns (a Saltelli design's cross rows AB_j belong to the j-th parameter)
+    manifest["parameters"] = {p: manifest["parameters"][p] for p in spec.parameter_names()}
+    samples = unit_samples(spec)
+    options = {"pairwise": meta.get("pairwise", True), "given": meta.get("given_data", ())}
+    recomputed = {name: csv_text(rows) for name, rows in tables(df, manifest, samples, **options).items()}
     assert {p.name for p in study.glob("*.csv")} == set(recomputed)
     for name, text in recomputed.items():
         assert (study / name).read_text("utf-8") == text, name
@@ -47,3 +58,10 @@ def test_the_quick_check_study_is_shipped_on_the_native_fmus():
     meta = json.loads((STUDIES / "quick-check" / "study.json").read_text("utf-8"))
     assert set(meta["fmu_kinds"].values()) == {"native"}
     assert "native" in load_spec(ROOT / "campaigns" / "quick-check.toml").description
+
+
+def test_shipped_studies_stay_small():
+    """A study ships its data in a few hundred kB at most (the repository is not a data store)."""
+    for study in SHIPPED:
+        size = sum(p.stat().st_size for p in study.iterdir())
+        assert size < 800_000, (study.name, size)

@@ -52,9 +52,39 @@ def fmu_kinds(system_path: Path) -> dict[str, str]:
     return kinds
 
 
-def tables(df, manifest: dict) -> dict[str, list[dict]]:
-    """The report's tables of a result table (the shipped one or a campaign folder's)."""
-    from .report import failure_rows, pairwise_rows, performance_rows, summary_rows
+def unit_samples(spec):
+    """The sample table of ``spec`` (regenerated from the spec alone) as the DataFrame of unit
+    coordinates the sensitivity analyses read: ``sample`` and one ``u:<parameter>`` column each."""
+    import pandas as pd
+
+    from .design import sample_table
+
+    table = sample_table(spec)
+    cols = {"sample": np.arange(len(table), dtype=np.int64)}
+    cols.update({f"u:{p}": table.unit[:, j] for j, p in enumerate(table.names)})
+    return pd.DataFrame(cols)
+
+
+def tables(df, manifest: dict, samples=None, pairwise: bool = True, given=()) -> dict[str, list[dict]]:
+    """The report's tables of a result table (the shipped one or a campaign folder's).
+
+    Saltelli designs add ``sobol.csv`` and ``sobol-convergence.csv``; with ``samples`` (the unit
+    coordinates, :func:`unit_samples`) and ``given`` (metric names) a Saltelli, LHS or Monte Carlo
+    design also adds the given-data ``sensitivity.csv`` of those metrics (a Saltelli design's over the
+    A and B rows of :func:`auvcosim.campaign.report.saltelli_ab_samples`), when it has enough held runs.
+    ``pairwise=False`` leaves out ``pairwise.csv`` (a study of settings, e.g. sample periods, whose
+    every-pair comparison on the same plant says nothing and would be most of the files)."""
+    from .report import (
+        KEY_METRICS,
+        failure_rows,
+        given_data_rows,
+        pairwise_rows,
+        performance_rows,
+        saltelli_ab_samples,
+        sobol_convergence_rows,
+        sobol_rows,
+        summary_rows,
+    )
 
     units = manifest["units"]
     variants = list(manifest["variants"])
@@ -67,10 +97,26 @@ def tables(df, manifest: dict) -> dict[str, list[dict]]:
     out = {
         "summary.csv": summary_rows(df, metric_cols, units, variants),
         "failures.csv": failure_rows(df, variants, bound),
-        "pairwise.csv": pairwise_rows(df, lower, units, variants, bound),
     }
+    if pairwise:
+        out["pairwise.csv"] = pairwise_rows(df, lower, units, variants, bound)
     if bound is not None:
         out["performance.csv"] = performance_rows(df, metric_cols, units, variants, bound)
+    method = manifest["spec"]["design"]["method"]
+    key = [m for m in KEY_METRICS if m in lower]
+    if method == "saltelli":
+        sob, _ = sobol_rows(df, manifest, lower, variants)
+        if sob:
+            out["sobol.csv"] = sob
+            conv = sobol_convergence_rows(df, manifest, key, variants)
+            if conv:
+                out["sobol-convergence.csv"] = conv
+    wanted = [m for m in given if m in lower]
+    if samples is not None and wanted and manifest["parameters"] and method in ("saltelli", "lhs", "montecarlo"):
+        part = df[df["sample"].isin(saltelli_ab_samples(manifest))] if method == "saltelli" else df
+        rows, _ = given_data_rows(part, samples, manifest, wanted, variants, bound)
+        if rows:
+            out["sensitivity.csv"] = rows
     return out
 
 
@@ -102,7 +148,7 @@ def key_numbers(csv_tables: dict[str, list[dict]], study: dict) -> str:
         )
         lines.append(f"| {v} | {f['runs']} | {lost} | {iae[0]} | {iae[1]} |\n")
     lines.append("\n")
-    for r in csv_tables["pairwise.csv"]:
+    for r in csv_tables.get("pairwise.csv", []):
         if r["metric"] == "IAE":
             lines.append(
                 f"- IAE of `{r['A']}` below `{r['B']}` on {round(float(r['frac_A_better']) * int(r['n_common']))} of"
@@ -129,9 +175,16 @@ def read_csv_text(text: str) -> list[dict]:
     return list(csv.DictReader(io.StringIO(text)))
 
 
-def ship(folder, dest) -> list[Path]:
-    """Write the study data of the campaign ``folder`` into ``dest`` (see the module docstring)."""
-    from .store import read_manifest, read_results
+def ship(folder, dest, metrics=None, parameters=True, pairwise=True, given=()) -> list[Path]:
+    """Write the study data of the campaign ``folder`` into ``dest`` (see the module docstring).
+
+    ``metrics`` (names) keeps only those metric columns, and ``parameters=False`` leaves out the
+    sampled parameter columns, which the spec regenerates bit for bit (``study.json`` keeps the
+    sample table's SHA-256, which a reader checks): a large design then still ships in a few hundred kB.
+    ``pairwise=False`` ships no ``pairwise.csv``; ``given`` (metric names) ships their given-data
+    ``sensitivity.csv`` (:func:`tables`).
+    """
+    from .store import read_manifest, read_results, read_samples
 
     folder, dest = Path(folder), Path(dest)
     manifest = read_manifest(folder)
@@ -146,6 +199,15 @@ def ship(folder, dest) -> list[Path]:
     order = {v: i for i, v in enumerate(manifest["variants"])}
     df = df.assign(_v=df["variant"].map(order)).sort_values(["sample", "_v"]).drop(columns=["_v", *DROP])
     df = df.reset_index(drop=True)
+    dropped: list[str] = []
+    if metrics is not None:
+        unknown = sorted(set(metrics) - set(manifest["metrics"]))
+        if unknown:
+            raise SystemExit(f"auvcosim: error: {folder}: no metric {', '.join(unknown)} in the campaign")
+        dropped += [m for m in manifest["metrics"] if m not in metrics and m in df]
+    if not parameters:
+        dropped += [p for p in manifest["parameters"] if p in df]
+    df = df.drop(columns=dropped)
     dest.mkdir(parents=True, exist_ok=True)
     written = []
     df.to_parquet(dest / "results.parquet", index=False)
@@ -164,6 +226,10 @@ def ship(folder, dest) -> list[Path]:
             for v, s in manifest["settings"].items()
         },
         "versions": manifest.get("versions", {}),
+        "columns_left_out": dropped,
+        "parameters_in_table": bool(parameters),
+        "pairwise": bool(pairwise),
+        "given_data": list(given),
     }
     (dest / "study.json").write_text(json.dumps(study, indent=1, sort_keys=True) + "\n", "utf-8")
     written.append(dest / "study.json")
@@ -171,7 +237,9 @@ def ship(folder, dest) -> list[Path]:
         study["manifest"]["optimize"] = manifest["optimize"]
         (dest / "study.json").write_text(json.dumps(study, indent=1, sort_keys=True) + "\n", "utf-8")
         return written + optimize_files(df, study, dest)
-    texts = {name: csv_text(rows) for name, rows in tables(df, study["manifest"]).items()}
+    samples = read_samples(folder)
+    samples = samples[["sample", *[c for c in samples.columns if c.startswith("u:")]]]
+    texts = {name: csv_text(rows) for name, rows in tables(df, study["manifest"], samples, pairwise, given).items()}
     for name, text in texts.items():
         (dest / name).write_text(text, "utf-8")
         written.append(dest / name)
@@ -230,8 +298,28 @@ def optimize_files(df, study: dict, dest: Path) -> list[Path]:
     return out
 
 
-if __name__ == "__main__":
-    if len(sys.argv) != 3:
-        raise SystemExit("usage: python -m auvcosim.campaign.ship CAMPAIGN_DIR DEST_DIR")
-    for p in ship(sys.argv[1], sys.argv[2]):
+def main(argv=None) -> None:
+    import argparse
+
+    ap = argparse.ArgumentParser(prog="python -m auvcosim.campaign.ship", description="Ship a study's data.")
+    ap.add_argument("folder", help="campaign folder")
+    ap.add_argument("dest", help="destination folder (docs/studies/<study>)")
+    ap.add_argument("--metrics", help="comma-separated metric columns to keep (default: all)")
+    ap.add_argument("--no-parameters", action="store_true", help="leave out the sampled parameter columns")
+    ap.add_argument("--no-pairwise", action="store_true", help="ship no pairwise.csv (a study of settings)")
+    ap.add_argument("--given-data", default="", help="comma-separated metrics whose given-data indices to ship")
+    args = ap.parse_args(argv)
+    keep = [m for m in args.metrics.split(",") if m] if args.metrics else None
+    from .store import StoreError
+
+    try:
+        written = ship(args.folder, args.dest, metrics=keep, parameters=not args.no_parameters,
+                       pairwise=not args.no_pairwise, given=[m for m in args.given_data.split(",") if m])  # fmt: skip
+    except (StoreError, OSError) as exc:
+        raise SystemExit(f"auvcosim: error: {exc}") from None
+    for p in written:
         print(p)
+
+
+if __name__ == "__main__":
+    main(sys.argv[1:])
