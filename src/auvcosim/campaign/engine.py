@@ -70,6 +70,7 @@ __all__ = [
     "prepare",
     "make_tasks",
     "iter_tasks",
+    "task_of",
     "EnvironmentFault",
     "ClusterError",
     "system_bytes",
@@ -407,38 +408,42 @@ def make_tasks(spec: Spec, prep: dict, table: SampleTable, missing, runs_dir: Pa
     return list(iter_tasks(spec, prep, table, missing, runs_dir))
 
 
+def task_of(spec: Spec, prep: dict, sample: int, variant: str, sampled: dict, params: dict, settings: dict) -> dict:
+    """The task of one run: sample ``sample`` as ``variant``, ``sampled`` the values its result row records,
+    ``params`` the parameters applied, ``settings`` the run settings (an entry of the manifest's ``settings``)."""
+    return {
+        "key": f"auvcosim-{prep['manifest']['spec_sha256'][:8]}-s{sample}-{variant}",
+        "sample": sample,
+        "variant": variant,
+        "sampled": sampled,
+        "system_sha256": prep["system_sha256"],
+        "timeout": spec.run.timeout,
+        "run": {
+            "parameter_set": settings["parameter_set"],
+            "parameters": params,
+            "start_time": settings["start_time"],
+            "stop_time": settings["stop_time"],
+            "step": settings["step"],
+            "algorithm": settings["algorithm"],
+            "metrics": spec.metrics.observer_kwargs(),
+            "columns": spec.metrics.columns(),
+        },
+    }
+
+
 def iter_tasks(spec: Spec, prep: dict, table: SampleTable, missing, runs_dir: Path | None = None) -> Iterator[dict]:
     """One task per missing (sample, variant), made when asked for: everything the worker needs, nothing more.
 
     With ``spec.record``, each task also asks for a CSV ``runs_dir/<variant>/<sample>.csv``.
     """
     settings = prep["manifest"]["settings"]
-    columns = spec.metrics.columns()
-    kwargs = spec.metrics.observer_kwargs()
     for s, vname in missing:
         variant = spec.variant(vname)
         st = settings[vname]
         sampled = applied_parameters(spec, table.row(s), st["nominals"])
         params = dict(variant.parameters)
         params.update(sampled)
-        task = {
-            "key": f"auvcosim-{prep['manifest']['spec_sha256'][:8]}-s{s}-{vname}",
-            "sample": s,
-            "variant": vname,
-            "sampled": sampled,
-            "system_sha256": prep["system_sha256"],
-            "timeout": spec.run.timeout,
-            "run": {
-                "parameter_set": st["parameter_set"],
-                "parameters": params,
-                "start_time": st["start_time"],
-                "stop_time": st["stop_time"],
-                "step": st["step"],
-                "algorithm": st["algorithm"],
-                "metrics": kwargs,
-                "columns": columns,
-            },
-        }
+        task = task_of(spec, prep, s, vname, sampled, params, st)
         if spec.record is not None and runs_dir is not None:
             task["run"].update(
                 record=list(spec.record.signals),

@@ -169,38 +169,17 @@ def prepare_optimize(spec: Spec, prep: dict) -> None:
 
 def _tasks(spec: Spec, prep: dict, table, name: str, values: dict[str, float], samples) -> list[dict]:
     from .design import applied_parameters
+    from .engine import task_of
 
-    m = prep["manifest"]
     base = spec.variants[0]
-    st = m["settings"][base.name]
-    columns = spec.metrics.columns()
-    kwargs = spec.metrics.observer_kwargs()
+    st = prep["manifest"]["settings"][base.name]
     out = []
     for s in samples:
         sampled = applied_parameters(spec, table.row(s), st["nominals"])
         params = dict(base.parameters)
         params.update(values)
         params.update(sampled)
-        out.append(
-            {
-                "key": f"auvcosim-{m['spec_sha256'][:8]}-s{s}-{name}",
-                "sample": s,
-                "variant": name,
-                "sampled": dict(sampled, **values),
-                "system_sha256": prep["system_sha256"],
-                "timeout": spec.run.timeout,
-                "run": {
-                    "parameter_set": st["parameter_set"],
-                    "parameters": params,
-                    "start_time": st["start_time"],
-                    "stop_time": st["stop_time"],
-                    "step": st["step"],
-                    "algorithm": st["algorithm"],
-                    "metrics": kwargs,
-                    "columns": columns,
-                },
-            }
-        )
+        out.append(task_of(spec, prep, s, name, dict(sampled, **values), params, st))
     return out
 
 
