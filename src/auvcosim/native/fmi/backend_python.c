@@ -447,6 +447,17 @@ static void zeros(int type, size_t n, void *values)
         memset(values, 0, n * sizeof(int));
 }
 
+/* values[i] = the Python value v as the C value of type (Real: double; Integer, Boolean: int); an error is left set */
+static void c_value(int type, PyObj *v, void *values, size_t i)
+{
+    if (type == NB_REAL)
+        ((double *)values)[i] = P.FloatAsDouble(v);
+    else if (type == NB_INTEGER)
+        ((int *)values)[i] = (int)P.LongAsLong(v);
+    else
+        ((int *)values)[i] = P.IsTrue(v);
+}
+
 /* get of the fast path: the stale groups refreshed, then _vals read (GIL held) */
 static int fast_get(nb_instance *inst, const char *fn, int type, const unsigned vr[], size_t nvr, void *values)
 {
@@ -491,12 +502,7 @@ static int fast_get(nb_instance *inst, const char *fn, int type, const unsigned 
         PyObj *v = P.ListGetItem(vals, (py_ssize)vr[i]);
         if (!v)
             goto escaped;
-        if (type == NB_REAL)
-            ((double *)values)[i] = P.FloatAsDouble(v);
-        else if (type == NB_INTEGER)
-            ((int *)values)[i] = (int)P.LongAsLong(v);
-        else
-            ((int *)values)[i] = P.IsTrue(v);
+        c_value(type, v, values, i);
     }
     if (P.ErrOccurred())
         goto escaped;
@@ -611,12 +617,7 @@ static int p_get(nb_instance *inst, const char *fn, int type, const unsigned vr[
         PyObj *v = P.SequenceGetItem(r, (py_ssize)i);
         if (!v)
             break;
-        if (type == NB_REAL)
-            ((double *)values)[i] = P.FloatAsDouble(v);
-        else if (type == NB_INTEGER)
-            ((int *)values)[i] = (int)P.LongAsLong(v);
-        else
-            ((int *)values)[i] = P.IsTrue(v);
+        c_value(type, v, values, i);
         P.DecRef(v);
     }
     P.DecRef(r);
