@@ -44,6 +44,8 @@ import textwrap
 import time
 from pathlib import Path
 
+from fmu_probe import fast_path, instantiate_traced
+
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
@@ -131,30 +133,6 @@ def _input_value(k, j):
     return 1e-3 * math.sin(1e-3 * k + 0.7 * j)
 
 
-def instantiate_traced(fmu):
-    """``fmu.instantiate()`` with the C layer's trace on (AUVCOSIM_FMU_TRACE=1, on stderr, captured
-    here): 1 if the layer put the instance on its fast path, else 0."""
-    import tempfile
-
-    old = os.environ.get("AUVCOSIM_FMU_TRACE")
-    os.environ["AUVCOSIM_FMU_TRACE"] = "1"
-    with tempfile.TemporaryFile() as f:
-        sys.stderr.flush()
-        saved = os.dup(2)
-        os.dup2(f.fileno(), 2)
-        try:
-            fmu.instantiate()
-        finally:
-            os.dup2(saved, 2)
-            os.close(saved)
-            if old is None:
-                del os.environ["AUVCOSIM_FMU_TRACE"]
-            else:
-                os.environ["AUVCOSIM_FMU_TRACE"] = old
-        f.seek(0)
-        return int(b": fast path on" in f.read())
-
-
 class Runner:
     """One instantiated FMU and its call sequence as ctypes arrays."""
 
@@ -167,15 +145,8 @@ class Runner:
         self.fmu = FMU2Slave(
             guid=md.guid, unzipDirectory=unzipdir, modelIdentifier=md.coSimulation.modelIdentifier, instanceName=name
         )
-        old = os.environ.get("AUVCOSIM_FMU_FAST")
-        os.environ["AUVCOSIM_FMU_FAST"] = "1" if fast else "0"  # read by the C layer at fmi2Instantiate
-        try:
+        with fast_path(fast):
             self.fast = instantiate_traced(self.fmu)  # 1: the C layer took this instance for its fast path
-        finally:
-            if old is None:
-                del os.environ["AUVCOSIM_FMU_FAST"]
-            else:
-                os.environ["AUVCOSIM_FMU_FAST"] = old
         self.fmu.setupExperiment(startTime=0.0)
         self.fmu.enterInitializationMode()
         for k, v in params.items():

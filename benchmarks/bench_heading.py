@@ -83,6 +83,8 @@ import textwrap
 import time
 from pathlib import Path
 
+from fmu_probe import fast_path, instantiate_traced
+
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 
@@ -119,24 +121,6 @@ def timed(fn):
 
 # ----------------------------------------------------------------------------- engines
 # each returns dict(psi=final psi, setup=(wall, cpu), steps=(wall, cpu), n=macro steps)
-
-
-class fast_path:
-    """``with fast_path(False):`` FMUs instantiated inside have their methods called by name
-    (``AUVCOSIM_FMU_FAST=0``, read by the C layer at fmi2Instantiate and fmi2Reset)."""
-
-    def __init__(self, on: bool):
-        self.on = on
-
-    def __enter__(self):
-        self.old = os.environ.get("AUVCOSIM_FMU_FAST")
-        os.environ["AUVCOSIM_FMU_FAST"] = "1" if self.on else "0"
-
-    def __exit__(self, *exc):
-        if self.old is None:
-            os.environ.pop("AUVCOSIM_FMU_FAST", None)
-        else:
-            os.environ["AUVCOSIM_FMU_FAST"] = self.old
 
 
 def engine_ours(case, stop, algorithm, call="auto", fast=True):
@@ -289,30 +273,6 @@ HEADING_PORTS = {
     "actuator": {"set": ["delta_r_cmd"], "get": ["delta_r", "du_r"]},
 }
 FMU_NAMES = {"plant": "AuvHeadingPlant", "actuator": "RudderActuator", "controller": "AttitudeController"}
-
-
-def instantiate_traced(fmu):
-    """``fmu.instantiate()`` with the C layer's trace on (AUVCOSIM_FMU_TRACE=1, on stderr, captured
-    here): 1 if the layer put the instance on its fast path, else 0."""
-    import tempfile
-
-    old = os.environ.get("AUVCOSIM_FMU_TRACE")
-    os.environ["AUVCOSIM_FMU_TRACE"] = "1"
-    with tempfile.TemporaryFile() as f:
-        sys.stderr.flush()
-        saved = os.dup(2)
-        os.dup2(f.fileno(), 2)
-        try:
-            fmu.instantiate()
-        finally:
-            os.dup2(saved, 2)
-            os.close(saved)
-            if old is None:
-                del os.environ["AUVCOSIM_FMU_TRACE"]
-            else:
-                os.environ["AUVCOSIM_FMU_TRACE"] = old
-        f.seek(0)
-        return int(b": fast path on" in f.read())
 
 
 class Loaded:
