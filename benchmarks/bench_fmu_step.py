@@ -278,6 +278,9 @@ def main():
     ap.add_argument("--fmu-dir", default=None, help="use FMUs already built there (default: build them)")
     ap.add_argument("--baseline", default=None, help="folder of another build of the same FMUs to time alongside")
     args = ap.parse_args()
+    # pythonfmu's builder (for the empty FMUs) imported before any of our FMUs is instantiated: an instance imports
+    # the copy of pythonfmu in its resources, which has no binaries to build with, as "pythonfmu"
+    import pythonfmu.builder  # noqa: F401
     from fmpy import extract
 
     from auvcosim.build import build_all
