@@ -4,6 +4,13 @@ from pathlib import Path
 
 import pytest
 
+# One OpenBLAS thread for the tests and the processes they start, set before numpy is first imported:
+# OpenBLAS's threads make its small calls slow on a busy 2-core machine (SALib's delta bootstrap over the
+# shipped Sobol design makes 21816 triangular solves of 1 x 22528 values, 7.5 ms of CPU each with the
+# threads, 0.08 ms with one), and each value is computed the same way on one thread (the shipped tables
+# are recomputed bit for bit). An explicit OPENBLAS_NUM_THREADS is kept.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
