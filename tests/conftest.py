@@ -70,6 +70,30 @@ def heading_ssp(ssp_dir):
     return ssp_dir / "heading.ssp"
 
 
+@pytest.fixture(scope="session")
+def models3_dir(tmp_path_factory):
+    """The five FMI 3.0 model FMUs (auvcosim.build3.FMU3_SOURCES), built with validation."""
+    from auvcosim.build3 import build_all3
+
+    out = tmp_path_factory.mktemp("models3")
+    build_all3(out, log=lambda *a: None)
+    return out
+
+
+@pytest.fixture(scope="session")
+def native_dir(fmu_dir, ssp_dir, models3_dir, tmp_path_factory):
+    """The native FMUs and systems built from the session's pythonfmu FMUs (auvcosim.native.build), once for
+    every test that runs them (tests/native, the campaign's optimizer).
+
+    ``fmus/``, ``fmus3/`` and ``ssp/`` are the pythonfmu FMUs and systems, ``native/fmus``, ``native/fmus3`` and
+    ``native/ssp`` the native ones, as ``python build_fmus.py --out DIR`` lays them out.
+    """
+    sys.path.insert(0, str(ROOT / "tests" / "native"))
+    from native_fmu_util import build_native_tree
+
+    return build_native_tree(fmu_dir, ssp_dir, tmp_path_factory.mktemp("native_build"), models3_dir)
+
+
 # pythonfmu 0.7's library runs an exit handler that reads freed memory (valgrind); now and then it
 # aborts the process after the tests have finished (see auvcosim.cli.entry). The test process
 # loads many FMUs, so it leaves with os._exit once pytest has reported, keeping pytest's status.

@@ -122,18 +122,15 @@ def test_static_problems_name_the_field(changes, field, phrase):
 
 
 @pytest.fixture(scope="module")
-def native_heading(fmu_dir, ssp_dir, tmp_path_factory):
-    """The native C heading system (build_fmus.py's build/native/ssp/heading.ssp)."""
-    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "native"))
-    from native_fmu_util import build_native_tree
-
+def native_heading(request):
+    """The native C heading system (build_fmus.py's build/native/ssp/heading.ssp) of the session's native build."""
     from auvcosim.native import NativeBuildError, compiler
 
     try:
         compiler()
     except NativeBuildError as exc:
         pytest.skip(str(exc))
-    return build_native_tree(fmu_dir, ssp_dir, tmp_path_factory.mktemp("native")) / "native" / "ssp" / "heading.ssp"
+    return request.getfixturevalue("native_dir") / "native" / "ssp" / "heading.ssp"
 
 
 def test_system_problems_name_the_field(native_heading):

@@ -27,16 +27,6 @@ def unzipped3(fmi3_dir, tmp_path_factory):
 
 
 @pytest.fixture(scope="session")
-def models3_dir(tmp_path_factory):
-    """The five FMI 3.0 model FMUs (auvcosim.build3.FMU3_SOURCES), built with validation."""
-    from auvcosim.build3 import build_all3
-
-    out = tmp_path_factory.mktemp("models3")
-    build_all3(out, log=lambda *a: None)
-    return out
-
-
-@pytest.fixture(scope="session")
 def unzipped_models3(models3_dir, tmp_path_factory):
     from fmpy import extract
 

@@ -23,15 +23,3 @@ def lib(native_lib):
     from native_ctypes import bind
 
     return bind(native_lib)
-
-
-@pytest.fixture(scope="session")
-def native_dir(fmu_dir, ssp_dir, tmp_path_factory):
-    """The native FMUs and systems built from the session's pythonfmu FMUs (auvcosim.native.build).
-
-    ``fmus/`` and ``ssp/`` are the pythonfmu FMUs and systems, ``native/fmus``, ``native/fmus3`` and
-    ``native/ssp`` the native ones, as ``python build_fmus.py --out DIR`` lays them out.
-    """
-    from native_fmu_util import build_native_tree
-
-    return build_native_tree(fmu_dir, ssp_dir, tmp_path_factory.mktemp("native_build"))

@@ -8,16 +8,20 @@ import numpy as np
 NATIVE = ("AuvHeadingPlant", "RudderActuator", "AttitudeController", "Auv6DofPlant", "ClimbGuidance")
 
 
-def build_native_tree(fmu_dir, ssp_dir, out):
-    """``out/{fmus,ssp}`` copied from the session's build, ``out/fmus3`` built (pythonfmu3), and
-    ``out/native/...`` built from them as ``build_fmus.py`` does."""
+def build_native_tree(fmu_dir, ssp_dir, out, fmus3_dir=None):
+    """``out/{fmus,ssp}`` copied from the session's build, ``out/fmus3`` copied from ``fmus3_dir`` (the
+    session's FMI 3.0 FMUs) or else built (pythonfmu3), and ``out/native/...`` built from them as
+    ``build_fmus.py`` does."""
     from auvcosim.build3 import build_all3
     from auvcosim.native.build import build_native
 
     out = Path(out)
     shutil.copytree(fmu_dir, out / "fmus")
     shutil.copytree(ssp_dir, out / "ssp")
-    build_all3(out / "fmus3", log=lambda *a: None)
+    if fmus3_dir is not None:
+        shutil.copytree(fmus3_dir, out / "fmus3")
+    else:
+        build_all3(out / "fmus3", log=lambda *a: None)
     build_native(out, log=lambda *a: None)
     return out
 
