@@ -6,6 +6,9 @@ instantiates one instance of each on two threads released at the same moment, so
 find the interpreter not started: the layer's process-wide lock (an abstract socket name of the
 process) lets one start it and the other find it started. Every run must end with every call
 fmi2OK and no "Fatal Python error"; REPETITIONS processes, each a fresh start.
+
+REPETITIONS: with a lock of each library's own (no process-wide one), 31 of 40 such processes aborted,
+so 12 processes all pass with such a lock with probability (9/40)**12 < 2e-8.
 """
 
 import shutil
@@ -17,7 +20,7 @@ from fmpy import read_model_description
 from test_c_host import bare_env, libpython
 
 HERE = Path(__file__).resolve().parent
-REPETITIONS = 40
+REPETITIONS = 12
 PAIR = ("AuvHeadingPlant", "RudderActuator")
 
 
