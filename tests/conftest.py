@@ -71,6 +71,13 @@ def heading_ssp(ssp_dir):
 
 
 @pytest.fixture(scope="session")
+def wine_prefix(tmp_path_factory):
+    """One Wine prefix (WINEPREFIX) for every test that runs Windows programs: Wine makes it at its first
+    use, which takes seconds; each program runs in a process of its own."""
+    return tmp_path_factory.mktemp("wine") / "prefix"
+
+
+@pytest.fixture(scope="session")
 def models3_dir(tmp_path_factory):
     """The five FMI 3.0 model FMUs (auvcosim.build3.FMU3_SOURCES), built with validation."""
     from auvcosim.build3 import build_all3

@@ -20,24 +20,24 @@ import subprocess
 from pathlib import Path
 
 import pytest
-from fmpy import extract, read_model_description
+from fmpy import read_model_description
 from optional import wine
-
-from auvcosim.build import build_fmu
 
 HERE = Path(__file__).resolve().parent
 MINGW = "x86_64-w64-mingw32-gcc"
 
 
 @pytest.mark.skipif(wine() is None or shutil.which(MINGW) is None, reason="Wine or MinGW-w64 is not installed")
-def test_win64_layer_checks_and_reports_a_missing_interpreter_under_wine(tmp_path):
-    fmu = build_fmu("AuvHeadingPlant", tmp_path / "fmus", validate=False, platforms=("win64",))
-    unzip = Path(extract(str(fmu.path), unzipdir=str(tmp_path / "unz")))
+def test_win64_layer_checks_and_reports_a_missing_interpreter_under_wine(
+    tmp_path, fmu_platforms, unzipped, wine_prefix
+):
+    assert "win64" in fmu_platforms, "MinGW-w64 is installed, yet the session's FMUs have no win64 binaries"
+    unzip = Path(unzipped["AuvHeadingPlant"])  # the session's build (with MinGW-w64: its win64 DLL too)
     host = tmp_path / "win_host.exe"
     subprocess.run([MINGW, "-O2", "-Wall", "-Werror", "-o", str(host), str(HERE / "win_host.c")], check=True)
     md = read_model_description(str(unzip))
     base = {k: v for k, v in os.environ.items() if k != "AUVCOSIM_LIBPYTHON"}
-    base.update(WINEDEBUG="-all", WINEPREFIX=str(tmp_path / "wineprefix"), WINEDLLOVERRIDES="")
+    base.update(WINEDEBUG="-all", WINEPREFIX=str(wine_prefix), WINEDLLOVERRIDES="")
     win = "Z:" + str(unzip).replace("/", "\\")
     args = [wine(), str(host), win + "\\binaries\\win64\\AuvHeadingPlant.dll", md.guid, f"file:///Z:{unzip}/resources"]
     for env, words in (

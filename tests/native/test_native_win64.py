@@ -100,7 +100,7 @@ def test_win64_dlls_import_only_kernel32_and_the_c_runtime(native_dir, tmp_path)
 
 
 @pytest.fixture(scope="module")
-def hosts(tmp_path_factory):
+def hosts(tmp_path_factory, wine_prefix):
     _require(MINGW, "wine")
     cc = shutil.which("gcc") or shutil.which("cc")
     if cc is None:
@@ -111,7 +111,8 @@ def hosts(tmp_path_factory):
         "win": _compile(MINGW, "c_host_native.c", tmp / "c_host_native.exe"),
         "probe-linux": _compile(cc, "libm_probe.c", tmp / "libm_probe", "-I", str(LAYER), "-lm"),
         "probe-win": _compile(MINGW, "libm_probe.c", tmp / "libm_probe.exe", "-I", str(LAYER)),
-        "prefix": tmp / "wineprefix",
+        "prefix": wine_prefix,
+        "tmp": tmp,
     }
 
 
@@ -198,7 +199,7 @@ def test_mingw_libm_against_glibc_function_by_function(hosts):
 
     env = _wine_env(hosts["prefix"])
     out = {}
-    tmp = Path(hosts["prefix"]).parent
+    tmp = hosts["tmp"]
     for key, cmd in (
         ("linux", [str(hosts["probe-linux"])]),
         ("win53", [wine(), str(hosts["probe-win"])]),
@@ -248,7 +249,7 @@ def test_the_layers_x87_guard_makes_libm_independent_of_the_hosts_precision(host
     (the precision the DLLs are validated with), and the host's control word unchanged after every
     call (the probe exits 3 otherwise). Unguarded, 53 bits differs (exp, pow: the test above)."""
     env = _wine_env(hosts["prefix"])
-    tmp = Path(hosts["prefix"]).parent
+    tmp = hosts["tmp"]
     out = {}
     for key, extra in (("53", ["53", "guarded"]), ("64", ["64", "guarded"]), ("bare53", ["53"]), ("bare64", ["64"])):
         path = tmp / f"probe-guard-{key}.bin"
