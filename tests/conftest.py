@@ -4,6 +4,13 @@ from pathlib import Path
 
 import pytest
 
+# One OpenBLAS thread for the tests and the processes they start, set before numpy is first imported:
+# OpenBLAS's threads make its small calls slow on a busy 2-core machine (SALib's delta bootstrap over the
+# shipped Sobol design makes 21816 triangular solves of 1 x 22528 values, 7.5 ms of CPU each with the
+# threads, 0.08 ms with one), and each value is computed the same way on one thread (the shipped tables
+# are recomputed bit for bit). An explicit OPENBLAS_NUM_THREADS is kept.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
+
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT / "src"))
 sys.path.insert(0, str(Path(__file__).resolve().parent))
@@ -61,6 +68,37 @@ def ssp_dir(fmu_dir, tmp_path_factory):
 @pytest.fixture(scope="session")
 def heading_ssp(ssp_dir):
     return ssp_dir / "heading.ssp"
+
+
+@pytest.fixture(scope="session")
+def wine_prefix(tmp_path_factory):
+    """One Wine prefix (WINEPREFIX) for every test that runs Windows programs: Wine makes it at its first
+    use, which takes seconds; each program runs in a process of its own."""
+    return tmp_path_factory.mktemp("wine") / "prefix"
+
+
+@pytest.fixture(scope="session")
+def models3_dir(tmp_path_factory):
+    """The five FMI 3.0 model FMUs (auvcosim.build3.FMU3_SOURCES), built with validation."""
+    from auvcosim.build3 import build_all3
+
+    out = tmp_path_factory.mktemp("models3")
+    build_all3(out, log=lambda *a: None)
+    return out
+
+
+@pytest.fixture(scope="session")
+def native_dir(fmu_dir, ssp_dir, models3_dir, tmp_path_factory):
+    """The native FMUs and systems built from the session's pythonfmu FMUs (auvcosim.native.build), once for
+    every test that runs them (tests/native, the campaign's optimizer).
+
+    ``fmus/``, ``fmus3/`` and ``ssp/`` are the pythonfmu FMUs and systems, ``native/fmus``, ``native/fmus3`` and
+    ``native/ssp`` the native ones, as ``python build_fmus.py --out DIR`` lays them out.
+    """
+    sys.path.insert(0, str(ROOT / "tests" / "native"))
+    from native_fmu_util import build_native_tree
+
+    return build_native_tree(fmu_dir, ssp_dir, tmp_path_factory.mktemp("native_build"), models3_dir)
 
 
 # pythonfmu 0.7's library runs an exit handler that reads freed memory (valgrind); now and then it
