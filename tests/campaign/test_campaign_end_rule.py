@@ -91,3 +91,83 @@ def test_spec_fields_end_signal_and_end_at():
     with pytest.raises(SpecError) as info:
         parse_spec(raw, base_dir=None)
     assert any(p.startswith("metrics.end_at:") and "must be a number" in p for p in info.value.problems)
+
+
+class _FakeSim:
+    """Feeds the run's observers fixed rows in two chunks, as the master does, and completes."""
+
+    def __init__(self, t, values):
+        self.t, self.values = t, values
+
+    def run(self, *, observers, **_kwargs):
+        t = self.t
+        k = np.arange(len(t))
+        units = {"a.e": "rad", "a.y": "m"}
+        for ob in observers:
+            ob.start(RunInfo(float(t[0]), float(t[-1]), float(t[1] - t[0]), len(t) - 1, "gauss-seidel", None, units))
+            for sl in (slice(0, 700), slice(700, None)):
+                ob.rows(k[sl], t[sl], {n: v[sl] for n, v in self.values.items()})
+            ob.finish(RunOutcome("complete", time=float(t[-1]), steps=len(t) - 1))
+
+
+def _task(settle_time, windows=()):
+    cols = ["IAE", "ISE", "ITAE", "max_abs_e_after"] + (["max_abs_e_steady"] if windows else [])
+    kwargs = {"error": "a.e", "settle_time": settle_time, "steady_windows": windows, "until": ("a.y", 0.0)}
+    return {
+        "parameter_set": None,
+        "parameters": {},
+        "metrics": kwargs,
+        "columns": cols + ["completed_time", "failure_time"],
+    }
+
+
+@pytest.mark.parametrize("windows", [(), ((1.5, 2.0),)])
+def test_a_run_that_reaches_the_event_before_the_window_is_ok_and_not_held(windows):
+    import pandas as pd
+
+    from auvcosim.campaign.optimize import held
+    from auvcosim.campaign.report import ended_mask, failure_rows, held_mask
+    from auvcosim.campaign.worker import ENDED_BEFORE_WINDOW, run_task
+
+    t = np.arange(2001) * 1e-3
+    sim = _FakeSim(t, {"a.e": 0.01 * np.sin(7 * t), "a.y": -1.2 + t})  # the surface at 1.2 s, the window at 1.5 s
+    out = run_task(sim, _task(1.5, windows))
+    assert out["status"] == "ok" and out["message"].startswith(ENDED_BEFORE_WINDOW), out
+    assert "t = 1.2 s" in out["message"] and "1.5 s" in out["message"]
+    assert np.isnan(out["metrics"]["max_abs_e_after"]) and out["metrics"]["completed_time"] == t[1200]
+    assert np.isfinite(out["metrics"]["IAE"])
+    # the same run with the surface after the window: ok with every metric finite, and held
+    late = run_task(_FakeSim(t, {"a.e": 0.01 * np.sin(7 * t), "a.y": -1.8 + t}), _task(1.5, windows))
+    assert late["status"] == "ok" and late["message"] == "" and np.isfinite(late["metrics"]["max_abs_e_after"])
+    rows = pd.DataFrame(
+        [dict(r["metrics"], status=r["status"], variant="v", sample=i) for i, r in enumerate([out, late])]
+        + [
+            {"status": "ok", "variant": "v", "sample": 2, "max_abs_e_after": 0.5}
+            | ({"max_abs_e_steady": 0.5} if windows else {})
+        ]
+    )  # the third run is lost (max |e| 0.5 rad above the 0.1 rad bound)
+    loss = "max_abs_e_steady" if windows else "max_abs_e_after"
+    assert ended_mask(rows).tolist() == [True, False, False]
+    assert held_mask(rows, 0.1).tolist() == [False, True, False]
+    assert held_mask(rows, None).tolist() == [False, True, True]
+    assert held(rows, 0.1, loss).tolist() == [False, True, False]
+    assert held(rows, None, loss).tolist() == [False, True, True]
+    (f,) = failure_rows(rows, ["v"], 0.1, event=True)
+    assert (f["ok"], f["diverged"], f["failed"], f["lost"], f["ended"]) == (3, 0, 0, 1, 1)
+    assert f["p_ended"] == pytest.approx(1 / 3) and f["p_ended_low"] < 1 / 3 < f["p_ended_high"]
+    assert f["p_not_held"] == pytest.approx(2 / 3)
+    assert "ended" not in failure_rows(rows, ["v"], 0.1)[0]  # without an event: the columns of before
+
+
+def test_a_non_finite_error_still_diverges_with_an_event():
+    from auvcosim.campaign.worker import run_task
+
+    t = np.arange(2001) * 1e-3
+    e = 0.01 * np.sin(7 * t)
+    e[400:] = np.nan  # the error becomes NaN at 0.4 s, before the surface at 1.2 s
+    out = run_task(_FakeSim(t, {"a.e": e, "a.y": -1.2 + t}), _task(1.5))
+    assert out["status"] == "diverged" and "IAE" in out["message"], out
+    e2 = 0.01 * np.sin(7 * t)
+    e2[1600:] = np.inf  # inside the window, the surface after it
+    out2 = run_task(_FakeSim(t, {"a.e": e2, "a.y": -1.8 + t}), _task(1.5))
+    assert out2["status"] == "diverged" and "max_abs_e_after" in out2["message"], out2

@@ -21,7 +21,8 @@ evaluations (``budget / population`` generations), no local refinement beyond th
 
 Objective and lost runs
 -----------------------
-A run of a candidate is *held* if its status is ``ok`` and, with ``metrics.error_bound``, its max
+A run of a candidate is *held* if its status is ``ok``, it did not end before the steady window (its
+metrics ending at ``metrics.end_signal`` first) and, with ``metrics.error_bound``, its max
 |e| in the steady windows (else after ``settle_time``) is not above the bound: the rule of the
 report (:func:`auvcosim.campaign.report.held_mask`). The objective of a candidate is::
 
@@ -94,6 +95,8 @@ def held(rows, error_bound: float | None, loss_metric: str, limits=()) -> np.nda
     """Held runs among ``rows`` (a DataFrame): status ok, not above ``error_bound`` in ``loss_metric``
     and not above any of ``limits`` (``(metric, largest value)`` pairs)."""
     ok = (rows["status"] == "ok").to_numpy().copy()
+    if loss_metric in rows:  # NaN: an ok run that ended before the steady window holds nothing
+        ok &= ~np.isnan(rows[loss_metric].to_numpy(float))
     if error_bound is not None and loss_metric in rows:
         ok &= ~(rows[loss_metric].to_numpy(float) > error_bound)
     for metric, largest in limits:

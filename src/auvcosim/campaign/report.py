@@ -144,10 +144,22 @@ def _ok(df, variant: str | None = None):
     return df[sel]
 
 
+def ended_mask(df):
+    """Runs that *ended before the steady window*: status ok, but the metrics ended at their event
+    (``metrics.end_signal``, e.g. the surface) before the window of the loss rule started, so the
+    window's max |e| is NaN (:mod:`auvcosim.campaign.worker`). Such a run holds nothing: it is neither
+    lost nor failed, and counted on its own by :func:`failure_rows`."""
+    ended = (df["status"] == "ok").to_numpy().copy()
+    if loss_metric(df) not in df:
+        return np.zeros(len(df), dtype=bool)
+    return ended & np.isnan(df[loss_metric(df)].to_numpy(float))
+
+
 def held_mask(df, error_bound: float | None):
-    """Runs that hold: status ok and, with ``error_bound``, max |e| after the settling time not above it
-    (a run above it is ``lost``: the rule of :func:`failure_rows`)."""
-    held = (df["status"] == "ok").to_numpy().copy()
+    """Runs that hold: status ok, not ended before the steady window (:func:`ended_mask`) and, with
+    ``error_bound``, max |e| after the settling time not above it (a run above it is ``lost``: the rule
+    of :func:`failure_rows`)."""
+    held = (df["status"] == "ok").to_numpy().copy() & ~ended_mask(df)
     if error_bound is not None and loss_metric(df) in df:
         held &= ~(df[loss_metric(df)].to_numpy(float) > error_bound)
     return held
@@ -200,10 +212,14 @@ def performance_rows(df, metrics: list[str], units: dict, variants: list[str], e
     return rows
 
 
-def failure_rows(df, variants: list[str], error_bound: float | None = None) -> list[dict]:
+def failure_rows(df, variants: list[str], error_bound: float | None = None, event: bool = False) -> list[dict]:
     """Per variant: status counts and P(failure) = (diverged + failed) / runs with its Wilson
     interval; with ``error_bound``, also ``lost`` (ok runs with max|e| after the settling time
-    above it), P(lost) = lost / runs and P(failure or lost), each with its Wilson interval."""
+    above it), P(lost) = lost / runs and P(failure or lost), each with its Wilson interval. With
+    ``event`` (the metrics end at an event, ``metrics.end_signal``), also ``ended``: the ok runs that
+    ended before the steady window (:func:`ended_mask`), P(ended) with its Wilson interval, and
+    P(not held) = (diverged + failed + lost + ended) / runs with its Wilson interval."""
+    ended_all = ended_mask(df)
     rows = []
     for v in variants:
         d = df[df["variant"] == v]
@@ -213,6 +229,7 @@ def failure_rows(df, variants: list[str], error_bound: float | None = None) -> l
         lo, hi = wilson(k, n)
         p_fail = k / n if n else math.nan
         row = {"variant": v, "runs": n, **counts, "p_fail": p_fail, "wilson_low": lo, "wilson_high": hi}
+        lost = 0
         if error_bound is not None:
             ok = d[d["status"] == "ok"]
             lost = int((ok[loss_metric(df)].to_numpy(float) > error_bound).sum())
@@ -222,6 +239,13 @@ def failure_rows(df, variants: list[str], error_bound: float | None = None) -> l
                 lost=lost, p_fail_or_lost=(k + lost) / n if n else math.nan, lost_wilson_low=lo2, lost_wilson_high=hi2
             )
             row.update(p_lost=lost / n if n else math.nan, p_lost_low=lo3, p_lost_high=hi3)
+        if event:
+            ended = int(ended_all[(df["variant"] == v).to_numpy()].sum())
+            lo4, hi4 = wilson(ended, n)
+            bad = k + ended + lost
+            lo5, hi5 = wilson(bad, n)
+            row.update(ended=ended, p_ended=ended / n if n else math.nan, p_ended_low=lo4, p_ended_high=hi4)
+            row.update(p_not_held=bad / n if n else math.nan, not_held_low=lo5, not_held_high=hi5)
         rows.append(row)
     return rows
 
@@ -1016,7 +1040,7 @@ def write_report(folder, out=None, log=print) -> list[Path]:
 
     summary = summary_rows(df, metric_cols, units, variants)
     error_bound = spec["metrics"].get("error_bound")
-    failures = failure_rows(df, variants, error_bound)
+    failures = failure_rows(df, variants, error_bound, event=bool(spec["metrics"].get("end_signal")))
     pairs = pairwise_rows(df, lower, units, variants, error_bound)
     written += [_write_csv(out / "summary.csv", summary), _write_csv(out / "failures.csv", failures)]
     written.append(_write_csv(out / "pairwise.csv", pairs))
@@ -1165,6 +1189,21 @@ def write_report(folder, out=None, log=print) -> list[Path]:
             ("p_fail_or_lost", "P(failure or lost)"),
             ("lost_wilson_low", "95 % low"),
             ("lost_wilson_high", "95 % high"),
+        ]
+    if spec["metrics"].get("end_signal"):
+        md.append(
+            f" Ended = completed (ok) but the metrics ended at `{spec['metrics']['end_signal']}` reaching"
+            f" {spec['metrics'].get('end_at', 0.0):g} before the steady window started: no max |e| there, so"
+            " the run holds nothing, and it is neither lost nor failed. Not held = failure, lost or ended."
+        )
+        columns += [
+            ("ended", "ended"),
+            ("p_ended", "P(ended)"),
+            ("p_ended_low", "95 % low"),
+            ("p_ended_high", "95 % high"),
+            ("p_not_held", "P(not held)"),
+            ("not_held_low", "95 % low"),
+            ("not_held_high", "95 % high"),
         ]
     md.append("\n\n")
     md.append(_md_table(failures, columns))

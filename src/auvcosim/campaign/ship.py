@@ -96,7 +96,7 @@ def tables(df, manifest: dict, samples=None, pairwise: bool = True, given=()) ->
     bound = manifest["spec"]["metrics"].get("error_bound")
     out = {
         "summary.csv": summary_rows(df, metric_cols, units, variants),
-        "failures.csv": failure_rows(df, variants, bound),
+        "failures.csv": failure_rows(df, variants, bound, event=bool(manifest["spec"]["metrics"].get("end_signal"))),
     }
     if pairwise:
         out["pairwise.csv"] = pairwise_rows(df, lower, units, variants, bound)

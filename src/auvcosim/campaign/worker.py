@@ -10,11 +10,17 @@ step rate while the run goes.
 Status of a row
 ---------------
 ``ok``
-    the run reached its stop time and every metric is finite;
+    the run reached its stop time and every metric is finite, except the
+    max |e| of a window that the metrics never reached: with an event that
+    ends the metrics (``metrics.end_signal``, the observer's ``until``) at a
+    point before the window starts (``settle_time``, the first steady
+    window), that max |e| is NaN and the message says so (the run *ended
+    before the steady window*: it holds nothing, and the report counts it
+    apart from lost and failed runs);
 ``diverged``
     an FMU refused a step (``fmi2Discard``) after the start, e.g. a state
-    that became infinite or NaN, or the run completed with a non-finite
-    metric;
+    that became infinite or NaN, or the run completed with any other
+    non-finite metric;
 ``failed``
     anything else: the system refused the parameters, initialization
     failed, an FMU returned fmi2Error/fmi2Fatal, the run exceeded its
@@ -27,7 +33,10 @@ from __future__ import annotations
 import math
 import time
 
-__all__ = ["make_runner", "run_task", "classify"]
+__all__ = ["make_runner", "run_task", "classify", "unreached_windows", "ENDED_BEFORE_WINDOW"]
+
+#: start of the message of an ok run whose metrics ended before the steady window (see the module's notes)
+ENDED_BEFORE_WINDOW = "ended before the steady window"
 
 
 def classify(status: str | None, time_s: float | None, start_time: float) -> str:
@@ -35,6 +44,29 @@ def classify(status: str | None, time_s: float | None, start_time: float) -> str
     if status == "fmi2Discard" and time_s is not None and time_s > start_time:
         return "diverged"
     return "failed"
+
+
+def unreached_windows(metrics: dict, observer_kwargs: dict) -> dict[str, float]:
+    """The window metrics (``max_abs_e_after``, ``max_abs_e_steady``) whose window starts after the last
+    point the metrics looked at, each with that start [s]: empty unless the metrics end at an event
+    (``until``). ``metrics`` holds ``completed_time``, the last point looked at."""
+    if not observer_kwargs.get("until"):
+        return {}
+    end = metrics.get("completed_time", math.nan)
+    if not isinstance(end, float) or not math.isfinite(end):
+        return {}
+    starts = {"max_abs_e_after": observer_kwargs.get("settle_time")}
+    windows = observer_kwargs.get("steady_windows") or ()
+    if windows:
+        starts["max_abs_e_steady"] = min(float(a) for a, _ in windows)
+    out = {}
+    for name, t0 in starts.items():
+        if t0 is None:  # the window starts at the start time: the metrics reached it
+            continue
+        t0 = float(t0)
+        if end < t0 - 1e-9 * max(1.0, abs(t0)):  # the observer's own tolerance of the window's start
+            out[name] = t0
+    return out
 
 
 def run_task(sim, task: dict, progress=None) -> dict:
@@ -85,9 +117,20 @@ def run_task(sim, task: dict, progress=None) -> dict:
         metrics[col] = float(v) if isinstance(v, int | float) and not isinstance(v, bool) else math.nan
     if status == "ok":
         # failure_time is NaN for a run that did not fail; everything else must be a number
-        bad = [c for c in task["columns"] if c != "failure_time" and not math.isfinite(metrics[c])]
+        unreached = unreached_windows(metrics, task["metrics"])
+        bad = [
+            c
+            for c in task["columns"]
+            if c != "failure_time" and not math.isfinite(metrics[c]) and not (c in unreached and math.isnan(metrics[c]))
+        ]
         if bad:
             status, message = "diverged", f"completed with non-finite {', '.join(bad)}"
+        elif unreached:
+            end = task["metrics"]["until"]
+            message = (
+                f"{ENDED_BEFORE_WINDOW}: the metrics ended at t = {metrics['completed_time']:.6g} s "
+                f"({end[0]} reached {end[1]:g}), before the window starting at {min(unreached.values()):g} s"
+            )
     elif not message and values.get("message"):
         message = str(values["message"])
     return {"metrics": metrics, "status": status, "message": message}
