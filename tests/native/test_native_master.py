@@ -46,7 +46,7 @@ def test_the_native_systems_have_the_same_parameter_sets(native_dir):
         py = load_system(native_dir / "ssp" / f"{system}.ssp")
         nat = load_system(native_dir / "native" / "ssp" / f"{system}.ssp")
         assert list(py.parameter_sets) == list(nat.parameter_sets)
-        assert len(py.parameter_sets) == {"heading": 23, "climb": 8}[system]
+        assert len(py.parameter_sets) == {"heading": 23, "climb": 10}[system]
         assert [c.name for c in py.components] == [c.name for c in nat.components]
 
 
@@ -67,7 +67,7 @@ def test_heading_whole_horizon(native_dir, parameter_set):
 
 def test_climb_every_parameter_set_whole_horizon(native_dir):
     sets = _sets(native_dir, "climb")
-    assert len(sets) == 8  # the 7 of the paper and the climb PID tuned for 0.1 s
+    assert len(sets) == 10  # the 7 of the paper, the climb PID tuned for 0.1 s, the PID and ASMC tuned over the box
     for ps in sets:
         r, stopped = _compare(native_dir, "climb", ps)
         assert stopped is None and r.time[-1] == 15.0

@@ -178,8 +178,10 @@ VARIANTS = {
 
 
 # Tuned variants: name -> (the variant they start from, {component: values over it}, source). The
-# values are the best candidate of an optimize campaign over the climb-uncertainty box, shipped with
-# its runs (docs/studies/<study>/tuned.toml; docs/robustness.md, "Baselines and their tuning"). Not
+# values are the best candidate of an optimize campaign, shipped with its runs
+# (docs/studies/<study>/tuned.toml; docs/robustness.md, "Baselines and their tuning"): pid-tuned-clip
+# over the fins' effectiveness and the dead-zone of the climb-uncertainty box, scored over the whole
+# 15 s; the *-box-tuned-clip sets over the whole box, scored up to the surface, with equal effort. Not
 # in VARIANTS: reproduce-paper runs the paper's variants only.
 TUNED = {
     "pid-tuned-clip": (
@@ -189,6 +191,22 @@ TUNED = {
             "yaw": {"kp": 0.22221221384754378, "ki": 0.0575969487045656, "kd": 0.01866156052859769},
         },  # kp [1], ki [1/s], kd [s] of each channel
         "campaigns/climb-tuning-pid.toml, docs/studies/climb-tuning-pid",
+    ),
+    "pid-box-tuned-clip": (
+        "pid-clip",
+        {
+            "pitch": {"kp": 0.17738555194231995, "ki": 0.005703183986109083, "kd": 0.010454723169626572},
+            "yaw": {"kp": 0.25829036742892775, "ki": 0.042791654619718116, "kd": 0.42928087262576503},
+        },  # kp [1], ki [1/s], kd [s] of each channel
+        "campaigns/climb-tuning-pid-box.toml, docs/studies/climb-tuning-pid-box",
+    ),
+    "asmc-robust-bl-box-tuned-clip": (
+        "asmc-robust-bl-clip",
+        {
+            "pitch": {"lam": 0.1443987963095583, "tau": 2.7104860795126697, "k2": 10.190960986387887},
+            "yaw": {"lam": 0.38055776793915475, "tau": 0.3585321740586473, "k2": 0.08622862947703144},
+        },  # lam [1/s], tau [1/s], k2 of each channel
+        "campaigns/climb-tuning-asmc-box.toml, docs/studies/climb-tuning-asmc-box",
     ),
 }
 
