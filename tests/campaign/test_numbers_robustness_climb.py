@@ -109,8 +109,16 @@ def robustness_numbers() -> dict[str, str]:
 
 
 CLIMB = STUDIES / "climb-uncertainty"
-CLIMB_LAWS = ("asmc-do-aw-bl-robust", "asmc-bl-robust", "pid", "pid-tuned")
-CLIMB_PAIRS = (("asmc-bl-robust", "pid-tuned"), ("asmc-do-aw-bl-robust", "pid-tuned"))
+CLIMB_LAWS = ("asmc-do-aw-bl-robust", "asmc-bl-robust", "pid", "pid-tuned", "pid-box-tuned", "asmc-bl-robust-box-tuned")
+CLIMB_PAIRS = (
+    ("asmc-bl-robust-box-tuned", "pid-box-tuned"),
+    ("asmc-bl-robust", "pid-box-tuned"),
+    ("asmc-do-aw-bl-robust", "pid-box-tuned"),
+    ("pid-box-tuned", "pid-tuned"),
+    ("asmc-bl-robust-box-tuned", "asmc-bl-robust"),
+    ("asmc-bl-robust", "asmc-do-aw-bl-robust"),
+)
+CLIMB_TUNINGS = ("climb-tuning-pid-box", "climb-tuning-asmc-box")
 FINS = [f"actuator.fin{i}" for i in range(1, 5)]
 
 
@@ -121,27 +129,65 @@ def climb_numbers() -> dict[str, str]:
     pair = pd.read_csv(CLIMB / "pairwise.csv")
     df = pd.read_parquet(CLIMB / "results.parquet")
     out["climb.runs"] = f"{len(df)} runs"
+    common = perf[(perf["metric"] == "IAE") & (perf["over"] == "common held")]
+    out["climb.common"] = f"{int(common['n_ok'].iloc[0])} of {df['sample'].nunique()} samples"
     for v in CLIMB_LAWS:
         f = fail.loc[v]
         n = int(f["runs"])
-        out[f"climb.{v}.not_ok"] = f"{int(n - f['ok'])} of {n}"
-        out[f"climb.{v}.p_fail"] = f"{pct(f['p_fail'])} {interval(100 * f['wilson_low'], 100 * f['wilson_high'])}"
-        out[f"climb.{v}.lost"] = f"{int(f['lost'])} of {n}"
-        out[f"climb.{v}.p_lost"] = f"{pct(f['p_lost'])} {interval(100 * f['p_lost_low'], 100 * f['p_lost_high'])}"
-        rows = perf[(perf["metric"] == "IAE") & (perf["over"] == "own held") & (perf["variant"] == v)]
-        if len(rows) and rows.iloc[0]["n_ok"] > 0:
-            r = rows.iloc[0]
-            for q in ("p50", "p95"):
-                out[f"climb.{v}.IAE.{q}"] = f"{r[q]:.1f} {interval(r[q + '_low'], r[q + '_high'])}"
+        out[f"climb.{v}.failed"] = f"{int(f['diverged'] + f['failed'])} of {n}"
+        out[f"climb.{v}.ended"] = (
+            f"{int(f['ended'])} of {n} {interval(100 * f['p_ended_low'], 100 * f['p_ended_high'])}"
+        )
+        out[f"climb.{v}.lost"] = f"{int(f['lost'])} of {n} {interval(100 * f['p_lost_low'], 100 * f['p_lost_high'])}"
+        out[f"climb.{v}.not_held"] = (
+            f"{round(f['p_not_held'] * n)} of {n} {interval(100 * f['not_held_low'], 100 * f['not_held_high'])}"
+        )
+        for over in ("own held", "common held"):
+            rows = perf[(perf["metric"] == "IAE") & (perf["over"] == over) & (perf["variant"] == v)]
+            if len(rows) and rows.iloc[0]["n_ok"] > 0:
+                r = rows.iloc[0]
+                for q in ("p50", "p95"):
+                    out[f"climb.{v}.IAE.{over}.{q}"] = f"{r[q]:.1f} {interval(r[q + '_low'], r[q + '_high'])}"
         d = df[df["variant"] == v]
-        sat = d[[f"sat_fraction.{x}" for x in FINS]].to_numpy(float).max(axis=1)
-        out[f"climb.{v}.fin_sat.p50"] = pct(np.nanmedian(sat))
-        out[f"climb.{v}.surface.p50"] = f"{np.nanmedian(d['completed_time'].to_numpy(float)):.2f} s"
+        ok = d[d["status"] == "ok"]
+        cells = []
+        for x in FINS:
+            sat = ok[f"sat_fraction.{x}"].to_numpy(float)
+            cells.append(f"{pct(np.median(sat))} / {pct(np.percentile(sat, 95))}")
+        out[f"climb.{v}.fins"] = " | ".join(cells)
+        out[f"climb.{v}.surface.p50"] = f"{np.nanmedian(ok['completed_time'].to_numpy(float)):.2f} s"
     for a, b in CLIMB_PAIRS:
         r = pair[(pair["metric"] == "IAE") & (pair["A"] == a) & (pair["B"] == b)].iloc[0]
         n = int(r["n_common"])
+        lo, hi = r["median_low"], r["median_high"]
         out[f"climb.{a}>{b}"] = (
-            f"{round(float(r['frac_A_better']) * n)} of {n} {interval(r['wilson_low'], r['wilson_high'], '.3f')}"
+            f"{round(float(r['frac_A_better']) * n)} of {n} {interval(r['wilson_low'], r['wilson_high'], '.3f')}, "
+            f"median A - B {r['median_A_minus_B']:.1f} deg*s {interval(lo, hi)}"
+        )
+    return out
+
+
+def climb_tuning_numbers() -> dict[str, str]:
+    """The climb tunings over the whole box (equal effort, the convergence rule of the document)."""
+    from auvcosim.campaign.convergence import convergence
+
+    out = {}
+    for name in CLIMB_TUNINGS:
+        h = pd.read_csv(STUDIES / name / "history.csv")
+        best = h.loc[h["objective"].idxmin()]
+        start = h.iloc[0]
+        out[f"{name}.evaluations"] = f"{len(h)} evaluations"
+        for col in h.columns[3:-4]:  # the decision parameters
+            out[f"{name}.{col}"] = f"`{col}` {start[col]:.3g} -> {best[col]:.3g}"
+        if int(start["lost"]) == 0:
+            out[f"{name}.start"] = f"{start['statistic'] * DEG:.1f} deg*s"
+        else:
+            out[f"{name}.start"] = f"{int(start['lost'])} of 16 runs not held"
+        out[f"{name}.best"] = f"p90 {best['statistic'] * DEG:.1f} deg*s with {int(best['lost'])} of 16 runs not held"
+        c = convergence(h.astype(str).to_dict("records"), 1e-3, 10)
+        out[f"{name}.convergence"] = (
+            f"{c.relative_improvement * 100:.2g} % over its last 10 generations "
+            f"({'converged' if c.converged else 'not converged'}; last improvement in generation {c.last_improvement})"
         )
     return out
 
@@ -150,6 +196,8 @@ def numbers() -> dict[str, str]:
     out = {**tuning_numbers(), **robustness_numbers()}
     if (CLIMB / "study.json").exists():
         out.update(climb_numbers())
+    if all((STUDIES / name / "history.csv").exists() for name in CLIMB_TUNINGS):
+        out.update(climb_tuning_numbers())
     return out
 
 
@@ -159,6 +207,27 @@ NUMBERS = numbers() if (ROB / "results.parquet").exists() else {}
 @pytest.mark.parametrize("key", sorted(NUMBERS))
 def test_every_quoted_number_is_recomputed_from_the_shipped_data(key):
     assert NUMBERS[key] in DOC.read_text("utf-8"), f"{key}: {NUMBERS[key]!r} is not in docs/robustness.md"
+
+
+@pytest.mark.parametrize("name", ("climb-tuning-pid", *CLIMB_TUNINGS))
+def test_the_climb_tuned_parameter_sets_are_the_shipped_best_candidates(name):
+    import sys
+
+    from auvcosim.systems import climb
+
+    if sys.version_info >= (3, 11):
+        import tomllib
+    else:
+        import tomli as tomllib
+
+    path = STUDIES / name / "tuned.toml"
+    if not path.exists():
+        pytest.skip(f"{name} is not shipped")
+    ((variant, table),) = tomllib.loads(path.read_text("utf-8"))["variants"].items()
+    base, over, source = climb.TUNED[variant]
+    assert base == table["parameter_set"] and name in source
+    flat = {f"{comp}.{k}": v for comp, values in over.items() for k, v in values.items()}
+    assert flat == table["parameters"]  # bit for bit: the set is the best candidate, not a rounded copy
 
 
 def test_the_numbers_have_data():
