@@ -69,6 +69,20 @@ def test_given_data_sensitivity_ranks_a_known_function(method):
     assert rows == again  # seeded
 
 
+@pytest.mark.parametrize("method", ["delta", "pawn"])
+def test_given_data_sensitivity_with_seed_zero_is_seeded(method):
+    # SALib's delta and PAWN skip their seeding for a seed of 0 ("if seed:"): the bootstrap must not
+    # then depend on the global generator's state
+    rng = np.random.default_rng(4)
+    x = rng.uniform(-1.0, 1.0, size=(300, 3))
+    y = 2.0 * x[:, 0] + np.sin(3.0 * x[:, 1]) + 0.05 * rng.standard_normal(300)
+    np.random.seed(11)
+    first = given_data_sensitivity(x, y, ["a", "b", "c"], [(-1, 1)] * 3, method=method, seed=0, resamples=10)
+    np.random.seed(12)
+    second = given_data_sensitivity(x, y, ["a", "b", "c"], [(-1, 1)] * 3, method=method, seed=0, resamples=10)
+    assert first == second
+
+
 def test_given_data_sensitivity_refuses_mismatched_shapes():
     with pytest.raises(ValueError, match="n x 2"):
         given_data_sensitivity(np.zeros((5, 3)), np.zeros(5), ["a", "b"], [(0, 1)] * 2)

@@ -130,9 +130,21 @@ def given_data_sensitivity(
     ``"pawn"`` (median Kolmogorov-Smirnov distance over 10 slices; no interval). Rows hold
     ``parameter``, ``index``, ``value``, ``conf`` (the 95 % half-width, NaN where the method has
     none). Non-finite outputs are dropped with their inputs. ``seed`` fixes the bootstrap of
-    ``resamples`` resamples.
+    ``resamples`` resamples, 0 included (SALib's delta and PAWN leave the global generator unseeded
+    for a seed of 0, so it is seeded here for them).
+
+    The estimators run with one BLAS thread: delta's bootstrap makes thousands of tiny triangular
+    solves, each of which costs about a hundred times more CPU with OpenBLAS's thread pool woken than
+    in one thread on a loaded machine; the values are the same bit for bit.
     """
     from SALib.analyze import delta, pawn, rbd_fast
+    from threadpoolctl import threadpool_limits
+
+    with threadpool_limits(limits=1, user_api="blas"):
+        return _given_data(delta, pawn, rbd_fast, x, y, names, bounds, method, seed, resamples)
+
+
+def _given_data(delta, pawn, rbd_fast, x, y, names, bounds, method, seed, resamples) -> list[dict]:
 
     x = np.asarray(x, dtype=float)
     y = np.asarray(y, dtype=float)
@@ -142,6 +154,8 @@ def given_data_sensitivity(
     x, y = x[keep], y[keep]
     problem = {"num_vars": len(names), "names": list(names), "bounds": [list(map(float, b)) for b in bounds]}
     rows: list[dict] = []
+    if method in ("delta", "pawn"):
+        np.random.seed(seed)  # their "if seed:" skips a seed of 0
     if method == "delta":
         res = delta.analyze(problem, x, y, num_resamples=resamples, seed=seed, print_to_console=False)
         key = "delta" if "delta" in res else "delta_raw"  # SALib 1.6 renamed it (and added variants)
