@@ -3,6 +3,7 @@
 
     python build_fmus.py --out build
     python benchmarks/recheck_shipped.py heading-robustness [--samples 0 137 512 999] [--variants pid pid-tuned]
+                                         [--system OTHER_BUILD/native/ssp/heading.ssp]
 
 Reads the study's spec (``campaigns/<study>.toml``) and shipped table (``docs/studies/<study>/results.parquet``),
 makes the campaign's own tasks for the chosen (sample, variant) pairs (the sample table regenerated from the
@@ -40,10 +41,11 @@ def main(argv=None) -> int:
     ap.add_argument("study")
     ap.add_argument("--samples", type=int, nargs="+", default=[0, 137, 512, 999])
     ap.add_argument("--variants", nargs="+", default=None, help="default: every variant of the study")
+    ap.add_argument("--system", type=Path, default=None, help="another build's system (default: the spec's)")
     args = ap.parse_args(argv)
     folder = ROOT / "docs" / "studies" / args.study
     meta = json.loads((folder / "study.json").read_text("utf-8"))
-    spec = load_spec(ROOT / "campaigns" / f"{meta['spec_name']}.toml")
+    spec = load_spec(ROOT / "campaigns" / f"{meta['spec_name']}.toml", system=args.system)
     if spec.sha256() != meta["spec_sha256"]:
         print(f"error: campaigns/{meta['spec_name']}.toml is not the spec the study ran", file=sys.stderr)
         return 2
