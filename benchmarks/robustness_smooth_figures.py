@@ -9,7 +9,8 @@ the shipped tables and draws, with the campaign report's own figure functions
 (:mod:`auvcosim.campaign.report`):
 
 * ``robustness-smooth-paired-IAE.png``: per sample that both hold, the IAE of each smooth-tuned law and of the
-  best untuned law minus that of the tuned PID (the PID's tuning with the limit found the same gains), sorted;
+  best untuned law minus that of the tuned PID (the PID's tuning with the limit found the same gains), sorted
+  (short names: :data:`SHORT`, "lim" = tuned with the rudder limit);
 * ``robustness-smooth-distributions.png``: IAE and rudder TV per second of every law of (a), ok runs;
 * ``robustness-smooth-tv-vs-parameters.png``: the rudder TV of the smooth-tuned laws against the parameters of
   :data:`TV_PARAMETERS` (the values regenerated from heading-robustness.toml, which heading-robustness's shipped
@@ -39,6 +40,14 @@ PAIRED = ("asmc-do-aw-bl-robust-smooth", "asmc-bl-robust-smooth", "pid-dzi-smoot
 # the parameters the rudder TV of the smooth-tuned laws moves with (the loop gain c3*m_l, the left band, the first
 # turn); the others draw flat clouds (the report of each study draws all nine)
 TV_PARAMETERS = ("plant.c3", "actuator.m_l", "actuator.b_l", "plant.disturbance_scale", "plant.psi0")
+# short names for the paired figure, whose panel titles carry two names each
+SHORT = {
+    "pid-tuned": "PID tuned",
+    "asmc-do-aw-bl-robust-smooth": "ASMC+DO+AW lim",
+    "asmc-bl-robust-smooth": "ASMC bl lim",
+    "pid-dzi-smooth": "PID+DZI lim",
+    "asmc-bl-robust": "ASMC bl untuned",
+}
 SMOOTH = ("asmc-do-aw-bl-robust-smooth", "asmc-bl-robust-smooth", "pid-dzi-smooth")
 
 
@@ -72,7 +81,14 @@ def main(argv=None) -> int:
     args.out.mkdir(parents=True, exist_ok=True)
     present = [v for v in PAIRED if v in variants]
     for path in (
-        _fig_paired(df, "IAE", units, [REFERENCE, *present], bound, args.out / "robustness-smooth-paired-IAE.png"),
+        _fig_paired(
+            df.assign(variant=df["variant"].map(lambda v: SHORT.get(v, v))),
+            "IAE",
+            units,
+            [SHORT[v] for v in (REFERENCE, *present)],
+            bound,
+            args.out / "robustness-smooth-paired-IAE.png",
+        ),
         _fig_distributions(df, ["IAE", "tv_per_s"], units, variants, args.out / "robustness-smooth-distributions.png"),
         _fig_vs_parameters(
             df,

@@ -1,11 +1,17 @@
 """Every number that docs/robustness.md quotes in "(a) Heading robustness", "Baselines and their
 tuning" and the conclusions resting on them, recomputed from the shipped study data
-(docs/studies/heading-robustness and docs/studies/*-tuning-*) and formatted as the document writes
-it: each string must appear in the document. ``python tests/campaign/test_numbers_robustness_climb.py``
-prints them."""
+(docs/studies/heading-robustness, docs/studies/heading-robustness-smooth*, docs/studies/*-tuning-*)
+and formatted as the document writes it: each string must appear in the document.
+``python tests/campaign/test_numbers_robustness_climb.py`` prints them."""
 
+import json
 import math
 from pathlib import Path
+
+try:
+    import tomllib
+except ModuleNotFoundError:  # Python 3.10
+    import tomli as tomllib
 
 import numpy as np
 import pandas as pd
@@ -36,7 +42,13 @@ PAIRS = (
     ("pid-dzi-tuned", "pid-tuned"),
     ("asmc-bl-robust", "asmc-do-aw-bl-robust"),
 )
-TUNINGS = ("heading-tuning-pid", "heading-tuning-pid-dzi", "heading-tuning-asmc", "climb-tuning-pid")
+SMOOTH_TUNINGS = (
+    "heading-tuning-pid-smooth",
+    "heading-tuning-pid-dzi-smooth",
+    "heading-tuning-asmc-smooth",
+    "heading-tuning-asmc-bl-smooth",
+)
+TUNINGS = ("heading-tuning-pid", "heading-tuning-pid-dzi", "heading-tuning-asmc", "climb-tuning-pid", *SMOOTH_TUNINGS)
 CHATTER = 1.0  # deg/s of rudder total variation per second: above it a run chatters (the doc's rule)
 
 
@@ -67,6 +79,12 @@ def tuning_numbers() -> dict[str, str]:
             out[f"{name}.start"] = f"{int(start['lost'])} of 16 runs not held"
         out[f"{name}.best"] = f"{best['statistic'] * unit:.1f} deg*s"
         out[f"{name}.best_lost"] = f"{int(best['lost'])} of 16 runs not held"
+        runs = pd.read_parquet(STUDIES / name / "results.parquet")
+        if name.startswith("heading"):  # candidates with a run that chatters, and the best's chattering runs
+            chatters = runs["tv_per_s"].to_numpy(float) * DEG > CHATTER
+            per = pd.Series(chatters).groupby(runs["variant"].to_numpy()).sum()
+            out[f"{name}.chattering_candidates"] = f"{int((per > 0).sum())} of {len(per)} candidates"
+            out[f"{name}.best_chatters"] = f"chatters on {int(per[best['candidate']])} of 16"
     return out
 
 
@@ -104,6 +122,85 @@ def robustness_numbers() -> dict[str, str]:
         out[f"{a}>{b}"] = (
             f"{wins} of {n} {interval(r['wilson_low'], r['wilson_high'], '.3f')}, median A - B "
             f"{r['median_A_minus_B']:.1f} deg*s"
+        )
+    return out
+
+
+# the laws tuned with a rudder-activity limit, run on the samples of heading-robustness (same box and seed) in
+# the studies heading-robustness-smooth-*; their runs pair with heading-robustness's by sample. The PID's
+# tuning with the limit found C-pid-tuned's gains, so the smooth PID is pid-tuned
+SMOOTH_LAWS = ("pid-dzi-smooth", "asmc-do-aw-bl-robust-smooth", "asmc-bl-robust-smooth")
+SMOOTH_PAIRS = (
+    ("asmc-do-aw-bl-robust-smooth", "pid-tuned"),
+    ("asmc-bl-robust-smooth", "pid-tuned"),
+    ("pid-dzi-smooth", "pid-tuned"),
+    ("asmc-bl-robust-smooth", "asmc-do-aw-bl-robust-smooth"),
+    ("asmc-do-aw-bl-robust-smooth", "asmc-do-aw-bl-robust-tuned"),
+    ("asmc-do-aw-bl-robust-smooth", "asmc-do-aw-bl-robust"),
+    ("asmc-bl-robust-smooth", "asmc-bl-robust"),
+    ("pid-dzi-smooth", "pid-dzi-tuned"),
+)
+KEEP = ["sample", "variant", "status", "IAE", "max_abs_e_steady", "tv_per_s", "sat_fraction"]
+
+
+def smooth_studies() -> list[Path]:
+    return sorted(p for p in STUDIES.glob("heading-robustness-smooth*") if (p / "study.json").exists())
+
+
+def joined_robustness() -> tuple[pd.DataFrame, dict]:
+    """heading-robustness's runs and those of the smooth studies in one table (one row per sample and law),
+    after checking that every study ran the same sample table; and the metric units."""
+    meta = json.loads((ROB / "study.json").read_text("utf-8"))
+    frames = [pd.read_parquet(ROB / "results.parquet")[KEEP]]
+    for study in smooth_studies():
+        m = json.loads((study / "study.json").read_text("utf-8"))
+        assert m["samples_sha256"] == meta["samples_sha256"], f"{study.name} ran other samples"
+        frames.append(pd.read_parquet(study / "results.parquet")[KEEP])
+    df = pd.concat(frames, ignore_index=True)
+    assert not df.duplicated(["sample", "variant"]).any()
+    return df, meta["manifest"]["units"]
+
+
+def smooth_numbers() -> dict[str, str]:
+    """The smooth-tuned laws against each other and against the references, over the joined table."""
+    from auvcosim.campaign.report import failure_rows, pairwise_rows, performance_rows
+
+    out = {}
+    df, units = joined_robustness()
+    bound = 10.0 / DEG
+    laws = [*LAWS, *[v for v in SMOOTH_LAWS if v in set(df["variant"])]]
+    d = df[df["variant"].isin(laws)]
+    held = (d["status"] == "ok") & ~(d["max_abs_e_steady"] > bound)
+    common = held.groupby(d["sample"]).all()
+    out["smooth.common"] = f"{int(common.sum())} of {len(common)} samples held by all {len(laws)}"
+    lost_all = (~held).groupby(d["sample"]).all()
+    out["smooth.lost_by_all"] = f"{int(lost_all.sum())} samples lost by all {len(laws)}"
+    fail = {r["variant"]: r for r in failure_rows(d, laws, bound)}
+    perf = pd.DataFrame(performance_rows(d, ["IAE", "tv_per_s"], units, laws, bound))
+    for v in laws:
+        f = fail[v]
+        out[f"smooth.{v}.lost"] = f"{int(f['lost'])} of {int(f['runs'])}"
+        out[f"smooth.{v}.p_lost"] = f"{pct(f['p_lost'])} {interval(100 * f['p_lost_low'], 100 * f['p_lost_high'])}"
+        out[f"smooth.{v}.not_ok"] = f"{int(f['runs'] - f['ok'])} not ok"
+        for q in ("p50", "p95"):
+            r = perf[(perf["metric"] == "IAE") & (perf["over"] == "common held") & (perf["variant"] == v)].iloc[0]
+            out[f"smooth.{v}.IAE.{q}"] = f"{r[q]:.1f} {interval(r[q + '_low'], r[q + '_high'])}"
+            r = perf[(perf["metric"] == "tv_per_s") & (perf["over"] == "own held") & (perf["variant"] == v)].iloc[0]
+            out[f"smooth.{v}.TV.{q}"] = f"{r[q]:.3g}"
+        own = d[(d["variant"] == v) & held]
+        tv = own["tv_per_s"].to_numpy(float) * DEG
+        out[f"smooth.{v}.chatter"] = f"{int((tv > CHATTER).sum())} of {len(own)}"
+        out[f"smooth.{v}.sat.p50"] = pct(np.median(own["sat_fraction"].to_numpy(float)))
+    pair = pd.DataFrame(pairwise_rows(df, ["IAE"], units, sorted({v for ab in SMOOTH_PAIRS for v in ab}), bound))
+    for a, b in SMOOTH_PAIRS:
+        if a not in laws or b not in laws:
+            continue
+        r = pair[(pair["A"] == a) & (pair["B"] == b)].iloc[0]
+        n = int(r["n_common"])
+        wins = round(float(r["frac_A_better"]) * n)
+        out[f"smooth.{a}>{b}"] = (
+            f"{wins} of {n} {interval(r['wilson_low'], r['wilson_high'], '.3f')}, median A - B "
+            f"{r['median_A_minus_B']:.1f} deg*s {interval(r['median_low'], r['median_high'])}"
         )
     return out
 
@@ -148,12 +245,88 @@ def climb_numbers() -> dict[str, str]:
 
 def numbers() -> dict[str, str]:
     out = {**tuning_numbers(), **robustness_numbers()}
+    if smooth_studies():
+        out.update(smooth_numbers())
     if (CLIMB / "study.json").exists():
         out.update(climb_numbers())
     return out
 
 
 NUMBERS = numbers() if (ROB / "results.parquet").exists() else {}
+
+
+# each tuning with a rudder-activity limit and the tuning it repeats with that limit
+SMOOTH_OF = {
+    "heading-tuning-pid-smooth": "heading-tuning-pid",
+    "heading-tuning-pid-dzi-smooth": "heading-tuning-pid-dzi",
+    "heading-tuning-asmc-smooth": "heading-tuning-asmc",
+    "heading-tuning-asmc-bl-smooth": "heading-tuning-asmc",
+}
+
+
+@pytest.mark.parametrize("name", SMOOTH_TUNINGS)
+def test_the_smooth_tunings_are_the_tunings_with_the_chattering_threshold_as_a_rudder_limit(name):
+    """Equal effort: the sample, objective, optimizer, budget and decision box of the tuning they repeat; the
+    only other differences are the limit (rudder TV per second at most CHATTER_TV, the report's chattering
+    threshold, in rad/s) and, for the robust ASMC without observer, the law tuned."""
+    from auvcosim.campaign import load_spec
+    from auvcosim.campaign.periods import CHATTER_TV
+
+    spec = load_spec(ROOT / "campaigns" / f"{name}.toml").to_dict()
+    base = load_spec(ROOT / "campaigns" / f"{SMOOTH_OF[name]}.toml").to_dict()
+    assert spec["optimize"]["limits"] == {"tv_per_s": CHATTER_TV}
+    assert CHATTER_TV == pytest.approx(math.radians(1.0), rel=1e-15)
+    for key in ("run", "design", "parameters", "metrics", "system"):
+        assert spec.get(key) == base.get(key), key
+    o, b = dict(spec["optimize"]), dict(base["optimize"])
+    for d in (o, b):
+        d.pop("limits", None)
+        d.pop("tuned_variant")
+    assert o == b
+    (variant,) = spec["variants"].values()
+    if name == "heading-tuning-asmc-bl-smooth":
+        assert variant["parameter_set"] == "C-asmc-robust-bl"
+    else:
+        assert spec["variants"] == base["variants"]
+
+
+def _tuned(study: str) -> tuple[str, dict]:
+    (variant,) = tomllib.loads((STUDIES / study / "tuned.toml").read_text("utf-8"))["variants"].values()
+    return variant["parameter_set"], variant["parameters"]
+
+
+def test_the_tuned_parameter_sets_are_the_shipped_best_candidates_bit_for_bit():
+    """Each tuned set of heading.ssp is its tuning study's tuned.toml; the PID's tuning with the rudder limit
+    found the gains of the tuning without it, so its robustness runs are those of C-pid-tuned."""
+    from auvcosim.systems.heading import TUNED
+
+    for name, (base, controller, source) in TUNED.items():
+        study = source.split("docs/studies/")[1]
+        pset, values = _tuned(study)
+        assert pset == base, name
+        assert {f"controller.{k}": v for k, v in controller.items()} == values, name
+    assert _tuned("heading-tuning-pid-smooth") == _tuned("heading-tuning-pid")
+
+
+def test_the_smooth_robustness_studies_run_the_tuned_gains_on_the_robustness_samples():
+    from auvcosim.campaign import load_spec, sample_table, table_sha256
+
+    rob = json.loads((ROB / "study.json").read_text("utf-8"))
+    studies = smooth_studies()
+    assert studies
+    seen = set()
+    for study in studies:
+        spec = load_spec(ROOT / "campaigns" / f"{study.name}.toml")
+        assert table_sha256(sample_table(spec)) == rob["samples_sha256"]
+        for v in spec.variants:
+            tuning = {
+                "pid-dzi-smooth": "heading-tuning-pid-dzi-smooth",
+                "asmc-do-aw-bl-robust-smooth": "heading-tuning-asmc-smooth",
+                "asmc-bl-robust-smooth": "heading-tuning-asmc-bl-smooth",
+            }[v.name]
+            assert (v.parameter_set, v.parameters) == _tuned(tuning)
+            seen.add(v.name)
+    assert len(seen) == sum(len(load_spec(ROOT / "campaigns" / f"{s.name}.toml").variants) for s in studies)
 
 
 @pytest.mark.parametrize("key", sorted(NUMBERS))

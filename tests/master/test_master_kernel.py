@@ -1,6 +1,6 @@
 """The compiled kernel against the Python loop on the same native systems: bit for bit, column by column.
 
-The shipped native systems (heading: 23 parameter sets, climb: 8; Gauss-Seidel and Jacobi), a native
+The shipped native systems (heading: 26 parameter sets, climb: 8; Gauss-Seidel and Jacobi), a native
 chain with linear transformations, multi-rate and a shortened last step, the observers' rows and
 chunks (the campaigns' Metrics observer, a CSV), progress, FMI statuses other than fmi2OK (warning,
 discard, error, fatal: the same message and partial result), the time limit and the fall-back to
@@ -84,7 +84,7 @@ def test_heading_every_parameter_set(native_ssp, algorithm):
     path = native_ssp / "heading.ssp"
     with Simulator(path) as sim:
         sets = list(sim.system.parameter_sets)
-    assert len(sets) == 23
+    assert len(sets) == 26
     compare_sets(path, sets, algorithm, HEADING_STOP)
 
 

@@ -1,9 +1,9 @@
 """Native FMUs against the pythonfmu FMUs in our master: every recorded variable at every step equal bit
-for bit, for the heading system's 23 parameter sets and the climb system's 8.
+for bit, for the heading system's 26 parameter sets and the climb system's 8.
 
-The heading horizon is 200 s (200 001 rows per set); all 23 sets run for the first 10 s, two of them
+The heading horizon is 200 s (200 001 rows per set); all 26 sets run for the first 10 s, two of them
 (the default and the literal law with sgn switching) over the whole horizon.
-AUVCOSIM_NATIVE_B2B_FULL=1 runs all 23 over the whole horizon (about 75 s more)."""
+AUVCOSIM_NATIVE_B2B_FULL=1 runs all 26 over the whole horizon (about 75 s more)."""
 
 import os
 
@@ -46,13 +46,13 @@ def test_the_native_systems_have_the_same_parameter_sets(native_dir):
         py = load_system(native_dir / "ssp" / f"{system}.ssp")
         nat = load_system(native_dir / "native" / "ssp" / f"{system}.ssp")
         assert list(py.parameter_sets) == list(nat.parameter_sets)
-        assert len(py.parameter_sets) == {"heading": 23, "climb": 8}[system]
+        assert len(py.parameter_sets) == {"heading": 26, "climb": 8}[system]
         assert [c.name for c in py.components] == [c.name for c in nat.components]
 
 
 def test_heading_every_parameter_set_first_10_s(native_dir):
     sets = _sets(native_dir, "heading")
-    assert len(sets) == 23  # the 20 Section 5 sets and 3 tuned ones (one with the PID's dead-zone inverse)
+    assert len(sets) == 26  # the 20 Section 5 sets and 6 tuned ones (two with the PID's dead-zone inverse)
     full = os.environ.get("AUVCOSIM_NATIVE_B2B_FULL") == "1"
     for ps in sets:
         r, stopped = _compare(native_dir, "heading", ps, stop_time=None if full else 10.0)

@@ -41,6 +41,26 @@ TUNED = {
         {"lam": 9.816894294489437, "tau": 69.6352053223427, "k02": 6.960483487364741},  # 1/s, 1/s, s4/rad2
         "campaigns/heading-tuning-asmc.toml, docs/studies/heading-tuning-asmc",
     ),
+    # Tuned as above with a rudder-activity limit: a run with the rudder's TV above 1 deg/s (chattering) counts as
+    # lost (campaigns/heading-tuning-*-smooth.toml). The PID's tuning with the limit found C-pid-tuned's gains bit
+    # for bit (the limit does not bind there), so it has no set of its own.
+    "C-asmc-do-aw-robust-bl-smooth": (
+        "C-asmc-do-aw-robust-bl",
+        {"lam": 9.023133668642462, "tau": 22.577308502644296, "k02": 585.0900089226029},  # 1/s, 1/s, s4/rad2
+        "campaigns/heading-tuning-asmc-smooth.toml, docs/studies/heading-tuning-asmc-smooth",
+    ),
+    "C-asmc-robust-bl-smooth": (
+        "C-asmc-robust-bl",
+        {"lam": 9.757511705234199, "tau": 22.39989216263569, "k02": 9.324308929752634},  # 1/s, 1/s, s4/rad2
+        "campaigns/heading-tuning-asmc-bl-smooth.toml, docs/studies/heading-tuning-asmc-bl-smooth",
+    ),
+    "C-pid-dzi-smooth": (
+        "C-pid",
+        # the nominal dead-zone inverse on; kp [1], ki [1/s], kd [s]. No candidate kept every tuning run below the
+        # limit: this best one chatters on 3 of the 16
+        {"dz_inverse": 1, "kp": 39.931662409248474, "ki": 19.66217267562613, "kd": 0.9390435267413114},
+        "campaigns/heading-tuning-pid-dzi-smooth.toml, docs/studies/heading-tuning-pid-dzi-smooth",
+    ),
 }
 
 COMPONENTS = (
