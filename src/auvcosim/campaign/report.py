@@ -148,8 +148,13 @@ def ended_mask(df):
     """Runs that *ended before the steady window*: status ok, but the metrics ended at their event
     (``metrics.end_signal``, e.g. the surface) before the window of the loss rule started, so the
     window's max |e| is NaN (:mod:`auvcosim.campaign.worker`). Such a run holds nothing: it is neither
-    lost nor failed, and counted on its own by :func:`failure_rows`."""
+    lost nor failed, and counted on its own by :func:`failure_rows`. The worker's message names it;
+    a table without messages falls back on the NaN window metric."""
+    from .worker import ENDED_BEFORE_WINDOW
+
     ended = (df["status"] == "ok").to_numpy().copy()
+    if "message" in df:
+        return ended & df["message"].fillna("").str.startswith(ENDED_BEFORE_WINDOW).to_numpy()
     if loss_metric(df) not in df:
         return np.zeros(len(df), dtype=bool)
     return ended & np.isnan(df[loss_metric(df)].to_numpy(float))
