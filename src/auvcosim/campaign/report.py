@@ -651,7 +651,8 @@ def _fig_paired(df, metric, units, variants, error_bound, path: Path) -> Path:
         ax.grid(True, lw=0.3)
     for j in range(len(others), nrows * ncols):
         axes[j // ncols][j % ncols].set_visible(False)
-    _layout(fig, f"Paired difference of {LABELS.get(metric, metric)} per sample (samples both hold; below 0: B better)")
+    title = f"Paired difference of {LABELS.get(metric, metric)} per sample"
+    _layout(fig, f"{title} (samples both hold; below 0: the law named first in a panel is better)")
     return _save(fig, path)
 
 
