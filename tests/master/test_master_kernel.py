@@ -98,7 +98,7 @@ def test_climb_every_parameter_set_whole_horizon(native_ssp, algorithm):
     path = native_ssp / "climb.ssp"
     with Simulator(path) as sim:
         sets = list(sim.system.parameter_sets)
-    assert len(sets) == 8
+    assert len(sets) == 10
     compare_sets(path, sets, algorithm, None)
 
 
