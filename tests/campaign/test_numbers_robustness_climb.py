@@ -63,21 +63,27 @@ def interval(lo: float, hi: float, fmt=".1f") -> str:
     return f"[{f(lo)}, {f(hi)}]"
 
 
+def history_numbers(name: str, out: dict[str, str]) -> tuple[pd.DataFrame, pd.Series]:
+    """A tuning's evaluations, each decision's start -> best and the start's statistic (rad*s -> deg*s)
+    into ``out``; returns the history and its best candidate."""
+    h = pd.read_csv(STUDIES / name / "history.csv")
+    best = h.loc[h["objective"].idxmin()]
+    start = h.iloc[0]
+    out[f"{name}.evaluations"] = f"{len(h)} evaluations"
+    for col in h.columns[3:-4]:  # the decision parameters
+        out[f"{name}.{col}"] = f"`{col}` {start[col]:.3g} -> {best[col]:.3g}"
+    if int(start["lost"]) == 0:
+        out[f"{name}.start"] = f"{start['statistic'] * DEG:.1f} deg*s"
+    else:
+        out[f"{name}.start"] = f"{int(start['lost'])} of 16 runs not held"
+    return h, best
+
+
 def tuning_numbers() -> dict[str, str]:
-    out = {}
+    out: dict[str, str] = {}
     for name in TUNINGS:
-        h = pd.read_csv(STUDIES / name / "history.csv")
-        best = h.loc[h["objective"].idxmin()]
-        start = h.iloc[0]
-        out[f"{name}.evaluations"] = f"{len(h)} evaluations"
-        for col in h.columns[3:-4]:  # the decision parameters
-            out[f"{name}.{col}"] = f"`{col}` {start[col]:.3g} -> {best[col]:.3g}"
-        unit = DEG  # rad*s -> deg*s
-        if int(start["lost"]) == 0:
-            out[f"{name}.start"] = f"{start['statistic'] * unit:.1f} deg*s"
-        else:
-            out[f"{name}.start"] = f"{int(start['lost'])} of 16 runs not held"
-        out[f"{name}.best"] = f"{best['statistic'] * unit:.1f} deg*s"
+        _, best = history_numbers(name, out)
+        out[f"{name}.best"] = f"{best['statistic'] * DEG:.1f} deg*s"
         out[f"{name}.best_lost"] = f"{int(best['lost'])} of 16 runs not held"
         runs = pd.read_parquet(STUDIES / name / "results.parquet")
         if name.startswith("heading"):  # candidates with a run that chatters, and the best's chattering runs
@@ -268,18 +274,9 @@ def climb_tuning_numbers() -> dict[str, str]:
     """The climb tunings over the whole box (equal effort, the convergence rule of the document)."""
     from auvcosim.campaign.convergence import convergence
 
-    out = {}
+    out: dict[str, str] = {}
     for name in CLIMB_TUNINGS:
-        h = pd.read_csv(STUDIES / name / "history.csv")
-        best = h.loc[h["objective"].idxmin()]
-        start = h.iloc[0]
-        out[f"{name}.evaluations"] = f"{len(h)} evaluations"
-        for col in h.columns[3:-4]:  # the decision parameters
-            out[f"{name}.{col}"] = f"`{col}` {start[col]:.3g} -> {best[col]:.3g}"
-        if int(start["lost"]) == 0:
-            out[f"{name}.start"] = f"{start['statistic'] * DEG:.1f} deg*s"
-        else:
-            out[f"{name}.start"] = f"{int(start['lost'])} of 16 runs not held"
+        h, best = history_numbers(name, out)
         out[f"{name}.best"] = f"p90 {best['statistic'] * DEG:.1f} deg*s with {int(best['lost'])} of 16 runs not held"
         c = convergence(h.astype(str).to_dict("records"), 1e-3, 10)
         out[f"{name}.convergence"] = (
