@@ -137,14 +137,14 @@ def given_data_sensitivity(
     solves, each of which costs about a hundred times more CPU with OpenBLAS's thread pool woken than
     in one thread on a loaded machine; the values are the same bit for bit.
     """
-    from SALib.analyze import delta, pawn, rbd_fast
     from threadpoolctl import threadpool_limits
 
     with threadpool_limits(limits=1, user_api="blas"):
-        return _given_data(delta, pawn, rbd_fast, x, y, names, bounds, method, seed, resamples)
+        return _given_data(x, y, names, bounds, method, seed, resamples)
 
 
-def _given_data(delta, pawn, rbd_fast, x, y, names, bounds, method, seed, resamples) -> list[dict]:
+def _given_data(x, y, names, bounds, method, seed, resamples) -> list[dict]:
+    from SALib.analyze import delta, pawn, rbd_fast
 
     x = np.asarray(x, dtype=float)
     y = np.asarray(y, dtype=float)
