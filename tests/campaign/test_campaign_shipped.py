@@ -9,6 +9,7 @@ import pytest
 from auvcosim.build import ROOT
 from auvcosim.campaign import load_spec, sample_table, table_sha256
 from auvcosim.campaign.ship import csv_text, key_numbers, read_csv_text, tables, unit_samples
+from auvcosim.campaign.spec import run_samples
 
 STUDIES = ROOT / "docs" / "studies"
 SHIPPED = sorted(p for p in STUDIES.iterdir() if (p / "study.json").exists()) if STUDIES.exists() else []
@@ -19,10 +20,9 @@ def test_shipped_tables_and_readme_are_recomputed_from_the_result_table(study):
     meta = json.loads((study / "study.json").read_text("utf-8"))
     df = pd.read_parquet(study / "results.parquet")
     manifest = meta["manifest"]
-    assert len(df) == meta["runs"] == manifest["n_samples"] * len(manifest["variants"])
-    assert sorted(zip(df["sample"], df["variant"])) == sorted(
-        (s, v) for s in range(manifest["n_samples"]) for v in manifest["variants"]
-    )
+    ran = run_samples(manifest)  # design.only's samples of the table, else all of them
+    assert len(df) == meta["runs"] == len(ran) * len(manifest["variants"])
+    assert sorted(zip(df["sample"], df["variant"])) == sorted((s, v) for s in ran for v in manifest["variants"])
     # the data belong to the shipped spec of the same name (same spec hash: same samples, laws, metrics)
     spec = load_spec(ROOT / "campaigns" / f"{meta['spec_name']}.toml")
     assert spec.sha256() == meta["spec_sha256"]

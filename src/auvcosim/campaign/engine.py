@@ -664,8 +664,8 @@ def run_campaign(
         text = read_spec_text(path)
     elif samples is not None or stop_time is not None or system is not None:
         raise ValueError("samples/stop_time/system overrides need a spec file; pass them to load_spec")
-    elif len(spec.variants) * spec.design.samples > (max_runs or MAX_RUNS):
-        n = spec.design.samples * len(spec.variants)
+    elif len(spec.variants) * len(spec.design.run_samples()) > (max_runs or MAX_RUNS):
+        n = len(spec.design.run_samples()) * len(spec.variants)
         raise SpecError(
             [f"design.samples: {n} runs, over the limit of {max_runs or MAX_RUNS} runs of a campaign (max_runs=)"],
             str(spec.source) if spec.source else None,
@@ -806,7 +806,8 @@ def _run(
 
     variants = [str(v) for v in store.manifest["variants"]]  # the optimize design's candidates, else the spec's
     n_done = store.n_done()
-    total = len(table) * len(variants) if total is None else total
+    n_samples = store.n_runs() // max(1, len(variants))  # design.only's samples, else the table's
+    total = store.n_runs() if total is None else total
     summary = CampaignSummary(folder=str(folder), total=total, already=n_done, ran=0, ok=0, diverged=0, failed=0)
     if n_done == total and driver is None:
         log(f"{folder}: all {total} runs are already there")
@@ -814,7 +815,7 @@ def _run(
         summary.update(seconds=0.0, dashboard=None)
         return summary
     log(
-        f"campaign '{spec.name}': {len(table)} samples x "
+        f"campaign '{spec.name}': {n_samples} samples x "
         + (
             f"{len(variants)} variants = {total} runs"
             if driver is None

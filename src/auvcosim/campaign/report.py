@@ -47,7 +47,7 @@ from pathlib import Path
 
 import numpy as np
 
-from .spec import saltelli_rows_per_base
+from .spec import run_samples, saltelli_rows_per_base
 from .store import _atomic_write, read_manifest, read_results, read_samples
 
 __all__ = ["write_report", "wilson", "display", "summary_rows", "failure_rows", "pairwise_rows", "LOWER_IS_BETTER"]
@@ -1041,7 +1041,8 @@ def write_report(folder, out=None, log=print) -> list[Path]:
     metric_cols = [m for m in manifest["metrics"] if m in ok and np.isfinite(ok[m].to_numpy(float)).any()]
     lower = [m for m in metric_cols if _lower_is_better(m)]
     method = spec["design"]["method"]
-    total = manifest["n_samples"] * len(variants)
+    ran = run_samples(manifest)  # design.only's samples, else every sample of the table
+    total = len(ran) * len(variants)
     written: list[Path] = []
 
     summary = summary_rows(df, metric_cols, units, variants)
@@ -1148,6 +1149,7 @@ def write_report(folder, out=None, log=print) -> list[Path]:
         f"spec hash {manifest['spec_sha256'][:12]}\n"
         f"- design: {method}, {manifest['n_samples']} samples"
         + (f", seed {spec['design']['seed']}" if "seed" in spec["design"] else "")
+        + (f"; {len(ran)} of them run (design.only)" if "only" in spec["design"] else "")
         + f"; {len(variants)} variants on the same samples; {len(df)} of {total} runs stored\n"
         f"- runs: stop time {manifest['settings'][variants[0]]['stop_time']:g} s, "
         f"algorithm {run['algorithm']}, steps "

@@ -184,13 +184,14 @@ def ship(folder, dest, metrics=None, parameters=True, pairwise=True, given=()) -
     ``pairwise=False`` ships no ``pairwise.csv``; ``given`` (metric names) ships their given-data
     ``sensitivity.csv`` (:func:`tables`).
     """
+    from .spec import run_samples
     from .store import read_manifest, read_results, read_samples
 
     folder, dest = Path(folder), Path(dest)
     manifest = read_manifest(folder)
     df = read_results(folder)
     optimize = manifest["spec"]["design"]["method"] == "optimize"
-    n = manifest["n_samples"] * len(manifest["variants"])
+    n = len(run_samples(manifest)) * len(manifest["variants"])  # design.only's samples, else the table's
     if optimize:  # every evaluated candidate complete (differential evolution may stop before its budget)
         counts = df.groupby("variant").size()
         n = len(df) if (counts == manifest["n_samples"]).all() and len(counts) else n

@@ -38,6 +38,7 @@ __all__ = [
     "Parameter",
     "Variant",
     "Design",
+    "run_samples",
     "Decision",
     "OptimizeSpec",
     "RunSettings",
@@ -227,6 +228,10 @@ class Design:
         rows instead of ``N*(D+2)``).
     levels : int
         Morris: number of grid levels ``p`` (even).
+    only : tuple of int or None
+        The sample numbers to run (``[design] only``, in increasing order), or None for every row.
+        The sample table is the full design's (``samples`` rows, the same values and numbers), so
+        the rows of a campaign run on a subset join those of the full design by sample.
     """
 
     method: str
@@ -234,6 +239,11 @@ class Design:
     seed: int | None = None
     second_order: bool = False
     levels: int = DEFAULT_MORRIS_LEVELS
+    only: tuple[int, ...] | None = None
+
+    def run_samples(self) -> list[int]:
+        """The sample numbers that run: ``only``, or every row of the table."""
+        return list(self.only) if self.only is not None else list(range(self.samples))
 
     def to_dict(self) -> dict:
         d: dict[str, Any] = {"method": self.method, "samples": self.samples}
@@ -243,7 +253,16 @@ class Design:
             d["second_order"] = self.second_order
         if self.method == "morris":
             d["levels"] = self.levels
+        if self.only is not None:  # only when given: the hash of every spec without it is unchanged
+            d["only"] = list(self.only)
         return d
+
+
+def run_samples(manifest: dict) -> list[int]:
+    """The sample numbers a campaign runs, from its manifest (or a shipped study's): the normalized
+    spec's ``design.only``, or every sample of the table (``n_samples``)."""
+    only = manifest["spec"]["design"].get("only")
+    return [int(s) for s in only] if only is not None else list(range(int(manifest["n_samples"])))
 
 
 @dataclass(frozen=True)
@@ -750,7 +769,10 @@ DECISION_KEYS = ("low", "high", "log")
 RECORD_KEYS = ("signals", "interval")
 SYSTEM_KEYS = ("path", "parameter_set")
 RUN_KEYS = ("start_time", "stop_time", "step", "algorithm", "timeout", "retries")
-DESIGN_KEYS = ("method", "samples", "seed", "second_order", "levels", "trajectories")
+DESIGN_KEYS = ("method", "samples", "seed", "second_order", "levels", "trajectories", "only")
+#: designs whose runs may be a subset of the sample table (``design.only``): the others' analyses
+#: (Sobol, Morris) need every row, and the optimize design's sample is its objective
+SUBSET_METHODS = ("montecarlo", "lhs", "grid")
 PARAM_KEYS = ("distribution", "low", "high", "mean", "std", "values", "relative", "points")
 VARIANT_KEYS = ("parameter_set", "parameters", "step", "algorithm")
 METRIC_KEYS = (
@@ -857,6 +879,39 @@ def saltelli_rows_per_base(d: int, second_order: bool) -> int:
     """Rows of a Saltelli design per base sample with ``d`` parameters: D + 2, or 2D + 2 with the
     second-order cross matrices."""
     return 2 * d + 2 if second_order else d + 2
+
+
+def _parse_only(c: _Checker, design_raw: dict, method: str, samples: int | None, has_table: bool):
+    """``design.only``: unique sample numbers of the table, in increasing order (None if not given)."""
+    if "only" not in design_raw:
+        return None
+    value = design_raw["only"]
+    if method not in SUBSET_METHODS:
+        c.add("design.only", f"applies to the {', '.join(SUBSET_METHODS)} designs only, not to {method}")
+        return None
+    if not has_table:
+        c.add("design.only", "needs a sample table: the design has no uncertain parameter, so only sample 0")
+        return None
+    if not isinstance(value, list) or not value:
+        c.add("design.only", f"must be a non-empty list of sample numbers, got {value!r}")
+        return None
+    bad = [x for x in value if isinstance(x, bool) or not isinstance(x, int)]
+    if bad:
+        c.add("design.only", f"must hold integer sample numbers, got {bad[0]!r}")
+        return None
+    if samples is not None:
+        out = [x for x in value if not 0 <= x < samples]
+        if out:
+            c.add(
+                "design.only", f"sample {out[0]} is outside the table (0 to {samples - 1}, design.samples = {samples})"
+            )
+            return None
+    ordered = sorted(value)
+    repeated = [a for a, b in zip(ordered, ordered[1:]) if a == b]
+    if repeated:
+        c.add("design.only", f"sample {repeated[0]} is given more than once")
+        return None
+    return tuple(ordered)
 
 
 def _design_rows(method: str, d: int, design_raw: dict, dists: list[Distribution]) -> str | None:
@@ -1064,6 +1119,7 @@ def parse_spec(raw: dict, *, base_dir: Path | None, source: str | None = None, m
 
     samples = None
     seed = None
+    only: tuple[int, ...] | None = None
     second_order = False
     levels = DEFAULT_MORRIS_LEVELS
     if method is not None:
@@ -1108,6 +1164,7 @@ def parse_spec(raw: dict, *, base_dir: Path | None, source: str | None = None, m
                 c.add("design.samples", problem)
         if method != "grid" and not params_raw and method in ("montecarlo", "lhs", "optimize"):
             c.add("parameters", f"the {method} design needs at least one uncertain parameter")
+        only = _parse_only(c, design_raw, method, samples, bool(params_raw))
 
     variants_raw = c.table(raw, "variants", "variants")
     variants: list[Variant] = []
@@ -1145,10 +1202,11 @@ def parse_spec(raw: dict, *, base_dir: Path | None, source: str | None = None, m
         variants.append(Variant(vname, pset, clean, step, algorithm))
     if not variants_raw:
         variants.append(Variant("base"))
-    if samples is not None and samples * max(1, len(variants_raw)) > max_runs:
+    n_run = len(only) if only is not None else samples
+    if n_run is not None and n_run * max(1, len(variants_raw)) > max_runs:
         c.add(
             "design.samples",
-            f"{samples} samples x {max(1, len(variants_raw))} variants = {samples * max(1, len(variants_raw))} runs, "
+            f"{n_run} samples x {max(1, len(variants_raw))} variants = {n_run * max(1, len(variants_raw))} runs, "
             f"over the limit of {max_runs} runs of a campaign (raise it with --max-runs, or max_runs= of "
             "run_campaign and load_spec)",
         )
@@ -1231,7 +1289,7 @@ def parse_spec(raw: dict, *, base_dir: Path | None, source: str | None = None, m
         parameter_set=base_set,
         variants=tuple(variants),
         parameters=tuple(parameters),
-        design=Design(method or "montecarlo", samples or 1, seed, second_order, levels),
+        design=Design(method or "montecarlo", samples or 1, seed, second_order, levels, only),
         run=run,
         metrics=metrics,
         record=record,

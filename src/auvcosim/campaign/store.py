@@ -203,6 +203,17 @@ def _design(manifest: dict) -> tuple[int | None, list[str]]:
     return (int(n) if n is not None else None), [str(v) for v in manifest["variants"]]
 
 
+def _runs_mask(manifest: dict, n: int) -> np.ndarray:
+    """Per sample of the table, whether the design runs it (``design.only``; every sample without it)."""
+    only = manifest.get("spec", {}).get("design", {}).get("only")
+    if only is None:
+        return np.ones(n, dtype=bool)
+    mask = np.zeros(n, dtype=bool)
+    idx = np.asarray([int(s) for s in only], dtype=np.int64)
+    mask[idx[(idx >= 0) & (idx < n)]] = True
+    return mask
+
+
 # --------------------------------------------------------------------------- journals
 
 
@@ -379,6 +390,7 @@ def _check_rows(out: Inspection, manifest: dict) -> None:
     if n is None:  # a manifest of store format 1 without n_samples: no upper bound to check
         n = 1 + max((int(pa.compute.max(s.table.column("sample")).as_py() or 0) for s in out.sources), default=0)
     owner = np.full((n, len(variants)), -1, dtype=np.int32)  # pair -> index of the source holding it
+    runs = _runs_mask(manifest, n)
     keep = []
     for k, src in enumerate(out.sources):
         t = src.table
@@ -388,6 +400,8 @@ def _check_rows(out: Inspection, manifest: dict) -> None:
         status = t.column("status").to_pylist() if "status" in t.column_names else ["ok"] * len(names)
         problem = None
         bad = np.flatnonzero((vidx < 0) | (samples < 0) | (samples >= n))
+        if not bad.size:  # a sample of the table that design.only leaves out is outside the design too
+            bad = np.flatnonzero(~runs[samples])
         if bad.size:
             i = int(bad[0])
             problem = f"holds a row outside the design (sample {int(samples[i])}, variant {names[i]!r})"
@@ -509,6 +523,7 @@ class ResultStore:
         n, self._variants = _design(self.manifest)
         self._vindex = {v: i for i, v in enumerate(self._variants)}
         self._n = n if n is not None else 0
+        self._runs = _runs_mask(self.manifest, self._n)
         self._done = np.zeros((self._n, len(self._variants)), dtype=bool)
         self._open()
 
@@ -606,9 +621,13 @@ class ResultStore:
     def n_done(self) -> int:
         return int(self._done.sum())
 
+    def n_runs(self) -> int:
+        """Runs of the design: the samples it runs (``design.only``, else the table's) x the variants."""
+        return int(self._runs.sum()) * len(self._variants)
+
     def missing(self) -> Iterator[tuple[int, str]]:
         """(sample, variant) pairs without a row, sample by sample in spec order of the variants (lazily)."""
-        for s in range(self._n):
+        for s in np.flatnonzero(self._runs).tolist():
             row = self._done[s]
             if not row.all():
                 for j in np.flatnonzero(~row):
@@ -623,7 +642,7 @@ class ResultStore:
     def append(self, row: dict) -> None:
         """Add one result row (flushed to the journal before returning)."""
         s, v = int(row["sample"]), str(row["variant"])
-        if v not in self._vindex or not 0 <= s < self._n:
+        if v not in self._vindex or not 0 <= s < self._n or not self._runs[s]:
             raise StoreError(f"sample {s}, variant {v!r}: not a pair of this campaign's design")
         if self._done[s, self._vindex[v]]:
             raise StoreError(f"sample {s}, variant {v!r}: already has a row")
