@@ -28,6 +28,8 @@ GOLDEN = {
     "heading-sobol.toml": "21e7501b78936872b4f0703b850d8ced2491d0167e90e8269a79b79374fac7db",
     # 96 plants of the heading-robustness box and seed (a 96-sample Latin hypercube of the same box)
     "sample-period-box.toml": "1841be06f223a573ca61d6cb4153f08cb780b3a6b4b3dcd85e7cbaae74f2e010",
+    # 27 of those 96 run (design.only): the table is the full design's, so its hash too
+    "sample-period-box-fine.toml": "1841be06f223a573ca61d6cb4153f08cb780b3a6b4b3dcd85e7cbaae74f2e010",
     "quick-check.toml": "9fb23aaf3c4ce2ad73a18b07715853684b54aba98027003bb193a9b18493cbcc",
     "boundary-layer-grid.toml": "6b57f2bbef813d4f3ad50a222e29e942227486421b4ddcdcd45033025b506941",
     "climb-uncertainty.toml": "fea814780275f37f34a53d1925fd78bf885523b7e4f36d34cab40aef44185fbf",
