@@ -137,8 +137,9 @@ def phik_quotes() -> list[str]:
 
 
 def box_period_quotes() -> list[str]:
+    """The 96-sample study (three boundary-layer laws, plant at 0.5 ms): the rule's choice of samples and
+    the counts over all 96, which the 27-sample study of the six laws cannot give."""
     from auvcosim.campaign import periods
-    from auvcosim.campaign.report import held_mask, wilson
 
     df, meta = study("sample-period-box")
     variants = meta["manifest"]["variants"]
@@ -147,47 +148,174 @@ def box_period_quotes() -> list[str]:
     n_all = meta["manifest"]["n_samples"]
     out = [f"selects {len(chosen)} of the {n_all} samples"]
     ref = df[df["variant"].str.endswith(periods.REFERENCE)]
-    held = held_mask(ref, bound)
-    lost_every = ref.assign(_lost=~held).groupby("sample")["_lost"].all()
+    from auvcosim.campaign.report import held_mask
+
+    lost_every = ref.assign(_lost=~held_mask(ref, bound)).groupby("sample")["_lost"].all()
     out.append(f"{int(lost_every.sum())} lost by every law")
-    order = periods.setting_names(variants)
-    for over, samples in (("selected", chosen), ("all", list(range(n_all)))):
-        rows = periods.box_rows(df, variants, bound, samples)
-        for law in periods.laws(variants):
-            mine = {r["setting"]: r for r in rows if r["law"] == law}
-            cells = [f"{mine[s]['chatter']} {interval(mine[s]['chatter_low'], mine[s]['chatter_high'])}" for s in order]
-            lost = " / ".join(str(mine[s]["lost"]) for s in order)
-            out.append(f"| {LAW_NAMES[law]} | {over} ({len(samples)}) | " + " / ".join(cells) + f" | {lost} |")
-    allrows = {(r["law"], r["setting"]): r for r in periods.box_rows(df, variants, bound, list(range(n_all)))}
-    selrows = {(r["law"], r["setting"]): r for r in periods.box_rows(df, variants, bound, chosen)}
     lit = "asmc-bl-literal"
     ref_chatter = ref[(ref["variant"] == f"{lit}-{periods.REFERENCE}")
                       & (ref["tv_per_s"] > periods.CHATTER_TV)]["sample"]  # fmt: skip
     only = set(ref_chatter) - set(lost_every[lost_every].index)
     out.append(f"the other {len(chosen) - int(lost_every.sum())}\nchatter with the literal law only")
     assert set(chosen) == only | set(lost_every[lost_every].index)
-    assert len(only) == len(chosen) - int(lost_every.sum())
-    out.append(f"{allrows[(lit, periods.REFERENCE)]['chatter']} of {n_all} in the\n  Section 5 setting and"
+    order = periods.setting_names(variants)
+    rows = periods.box_rows(df, variants, bound, list(range(n_all)))
+    for law in periods.laws(variants):
+        mine = {r["setting"]: r for r in rows if r["law"] == law}
+        cells = [f"{mine[s]['chatter']} {interval(mine[s]['chatter_low'], mine[s]['chatter_high'])}" for s in order]
+        lost = " / ".join(str(mine[s]["lost"]) for s in order)
+        out.append(f"| {LAW_NAMES[law]} | all ({n_all}) | " + " / ".join(cells) + f" | {lost} |")
+    allrows = {(r["law"], r["setting"]): r for r in rows}
+    out.append(f"{allrows[(lit, periods.REFERENCE)]['chatter']} of {n_all} in the Section 5 setting and"
                f" {allrows[(lit, '1ms')]['chatter']} of {n_all} at T = 1 ms")  # fmt: skip
     a05 = allrows[(lit, "0.5ms")]
-    out.append(f"{selrows[(lit, '0.5ms')]['chatter']} of the {len(chosen)} still chatter there ({a05['chatter']} of"
-               f" {n_all}, {interval(a05['chatter_low'], a05['chatter_high'])}), and at\n  2 ms"
-               f" {allrows[(lit, '2ms')]['chatter']} of {n_all} do")  # fmt: skip
-    out.append(f"At 2 ms the robust laws chatter on {allrows[('asmc-bl-robust', '2ms')]['chatter']} and"
+    out.append(f"{a05['chatter']} of {n_all} {interval(a05['chatter_low'], a05['chatter_high'])} at 0.5 ms and"
+               f" {allrows[(lit, '2ms')]['chatter']} of {n_all} at 2 ms")  # fmt: skip
+    out.append(f"at 2 ms the robust laws chatter on {allrows[('asmc-bl-robust', '2ms')]['chatter']} and"
                f" {allrows[('asmc-do-aw-bl-robust', '2ms')]['chatter']} of the {n_all} plants")  # fmt: skip
-    # convergence per plant: IAE at 1 ms against the finest T (the same plant step for both), over
-    # the samples the law holds at both periods
-    finest = order[0]
+    # outside the 27 samples no law chatters or is lost at 1 ms: what the 27-sample study leaves out
+    rest = [s for s in range(n_all) if s not in chosen]
+    for r in periods.box_rows(df, variants, bound, rest):
+        if r["setting"] in ("1ms", periods.REFERENCE, "0.5ms"):
+            assert r["chatter"] == 0 and r["lost"] == 0, r
+    out.append(f"On the other {len(rest)} samples no law chatters or is lost at T = 0.5 or 1 ms")
+    # convergence per plant over all 96: IAE at 1 ms against 0.5 ms (the same 0.5 ms plant step)
     for law in periods.laws(variants):
-        a = df[df["variant"] == f"{law}-{finest}"].set_index("sample")
-        b = df[df["variant"] == f"{law}-1ms"].set_index("sample")
-        ok = held_mask(a.reset_index(), bound) & held_mask(b.reset_index(), bound)
-        rel = np.abs(b["IAE"].to_numpy()[ok] / a["IAE"].to_numpy()[ok] - 1.0)
-        k = int((rel > 0.01).sum())
-        lo, hi = wilson(k, len(rel))
-        out.append(f"`{law}`: IAE at 1 ms within 1 % of {finest} on {len(rel) - k} of {len(rel)} held plants"
-                   f" (off by more on {k}, 95 % {interval(lo, hi)}; largest {pct(rel.max(), 2)})")  # fmt: skip
+        k, total, largest, (lo, hi) = _within(df, law, "0.5ms", "1ms", bound, range(n_all))
+        out.append(f"`{law}`: IAE at 1 ms within 1 % of 0.5 ms on {k} of {total} held plants"
+                   f" (off by more on {total - k}, 95 % {interval(lo, hi)}; largest {pct(largest, 2)})")  # fmt: skip
     return out
+
+
+def _count(r: dict, key: str) -> str:
+    return f"{r[key]} {interval(r[key + '_low'], r[key + '_high'])}"
+
+
+def _within(df, law: str, a: str, b: str, bound: float, samples) -> tuple[int, int, float, tuple[float, float]]:
+    """Over the samples the law holds in settings ``a`` and ``b``: how many have IAE in ``b`` within 1 % of
+    IAE in ``a``, out of how many, the largest relative difference, and the 95 % Wilson interval of the
+    fraction off by more."""
+    from auvcosim.campaign.report import held_mask, wilson
+
+    x = df[(df["variant"] == f"{law}-{a}") & df["sample"].isin(samples)].set_index("sample").sort_index()
+    y = df[(df["variant"] == f"{law}-{b}") & df["sample"].isin(samples)].set_index("sample").sort_index()
+    assert list(x.index) == list(y.index)
+    ok = held_mask(x.reset_index(), bound) & held_mask(y.reset_index(), bound)
+    rel = np.abs(y["IAE"].to_numpy()[ok] / x["IAE"].to_numpy()[ok] - 1.0)
+    off = int((rel > 0.01).sum())
+    return len(rel) - off, len(rel), float(rel.max()), wilson(off, len(rel))
+
+
+def fine_box_quotes() -> list[str]:
+    """The six laws on the 27 selected box samples at T = 0.25 .. 2 ms, the plant at 0.25 ms for every T."""
+    from auvcosim.campaign import periods
+    from auvcosim.campaign.spec import run_samples
+
+    df, meta = study("sample-period-box-fine")
+    m = meta["manifest"]
+    variants, bound = m["variants"], m["spec"]["metrics"]["error_bound"]
+    chosen = run_samples(m)
+    n = len(chosen)
+    order = periods.setting_names(variants)
+    assert order == ["0.25ms", "0.5ms", "1ms", "2ms", periods.REFERENCE]
+    rows = periods.box_rows(df, variants, bound, chosen)
+    by = {(r["law"], r["setting"]): r for r in rows}
+    lawnames = periods.laws(variants)
+    out = [f"{meta['runs']} runs", f"{n} samples x {len(lawnames)} laws x {len(order)} settings"]
+    for law in lawnames:
+        chat = " / ".join(_count(by[(law, s)], "chatter") for s in order)
+        lost = {_count(by[(law, s)], "lost") for s in order}
+        lost_text = (
+            f"{lost.pop()} at each" if len(lost) == 1 else " / ".join(_count(by[(law, s)], "lost") for s in order)
+        )
+        out.append(f"| {LAW_NAMES[law]} | {chat} | {lost_text} |")
+    # the lost samples: the same for every law and setting
+    from auvcosim.campaign.report import held_mask
+
+    lost_sets = {v: frozenset(df[(df["variant"] == v) & ~held_mask(df, bound)]["sample"]) for v in variants}
+    assert len(set(lost_sets.values())) == 1
+    lost = sorted(next(iter(lost_sets.values())))
+    out.append(f"the same {len(lost)} samples ({', '.join(map(str, lost))}) are lost by every law at every T")
+    lit = "asmc-bl-literal"
+    lit25 = by[(lit, "0.25ms")]
+    chat25 = sorted(df[(df["variant"] == f"{lit}-0.25ms") & (df["tv_per_s"] > periods.CHATTER_TV)]["sample"])
+    out.append(f"at T = 0.25 ms the literal law still chatters on {lit25['chatter']} of the {n} samples"
+               f" {interval(lit25['chatter_low'], lit25['chatter_high'])} (samples"
+               f" {', '.join(map(str, chat25))})")  # fmt: skip
+    assert set(chat25) <= set(lost)  # only on the lost plants
+    held = [x for x in chosen if x not in lost]
+    for law in ("asmc-bl-literal", "asmc-do-aw-bl-literal"):
+        held_rows = {r["setting"]: r for r in periods.box_rows(df, variants, bound, held) if r["law"] == law}
+        on = sorted(df[(df["variant"] == f"{law}-0.25ms") & df["sample"].isin(held)
+                       & (df["tv_per_s"] > periods.CHATTER_TV)]["sample"])  # fmt: skip
+        out.append(f"`{law}` chatters at T = 0.25 ms on {_count(held_rows['0.25ms'], 'chatter')} of the {len(held)}"
+                   f" held samples" + (f" (sample {', '.join(map(str, on))})" if on else ""))  # fmt: skip
+    out.append(f"on {by[('asmc-do-aw-bl-literal', '0.5ms')]['chatter']} of the {n} at 0.5 ms")
+    tv = df[(df["variant"] == f"{lit}-0.25ms") & df["sample"].isin(chat25)]["tv_per_s"].to_numpy() * DEG
+    out.append(f"TV {g(tv.min(), 3)} deg/s" if len(tv) == 1 else f"TV {g(tv.min(), 3)} to {g(tv.max(), 3)} deg/s")
+    # IAE convergence per law: 1 ms and 0.5 ms against 0.25 ms, the Section 5 setting against 1 ms
+    for law in lawnames:
+        for a, b in (("0.25ms", "0.5ms"), ("0.25ms", "1ms")):
+            k, total, largest, (lo, hi) = _within(df, law, a, b, bound, chosen)
+            out.append(f"| {LAW_NAMES[law]} | {b.removesuffix('ms')} ms | {k} of {total} | "
+                       f"{interval(lo, hi)} | {pct(largest, 2)} |")  # fmt: skip
+    conv = {(law, b): _within(df, law, "0.25ms", b, bound, chosen) for law in lawnames for b in ("0.5ms", "1ms")}
+    smooth_laws = ("pid", "asmc-bl-robust", "asmc-do-aw-bl-robust")
+    at05 = max(conv[(law, "0.5ms")][2] for law in smooth_laws)
+    k1 = {conv[(law, "1ms")][:2] for law in smooth_laws if law != "pid"}
+    assert len(k1) == 1
+    k, total = k1.pop()
+    at1 = max(conv[(law, "1ms")][2] for law in smooth_laws)
+    out.append(f"converged at 0.5 ms to {pct(at05, 2)} and at 1 ms to 1 % on {k} of {total} held plants"
+               f" (to {pct(at1, 2)} on all)")  # fmt: skip
+    lits = [conv[(law, "1ms")][0] for law in ("asmc-bl-literal", "asmc-do-aw-bl-literal")]
+    out.append(f"not converged at 1 ms ({lits[0]} and {lits[1]} of {total} within 1 %)")
+    out.append(f"each sample's IAE within {pct(conv[('pid', '1ms')][2], 2)} of its 0.25 ms value at 1 ms")
+    out.append(f"and at 2 ms on {by[('asmc-bl-robust', '2ms')]['chatter']} and"
+               f" {by[('asmc-do-aw-bl-robust', '2ms')]['chatter']} of the {n}")  # fmt: skip
+    # the plant step: T = 1 ms with the plant at 1 ms (Section 5) against 0.25 ms
+    same = [law for law in lawnames if by[(law, "1ms")]["chatter"] == by[(law, periods.REFERENCE)]["chatter"]]
+    assert same == lawnames
+    smooth = [law for law in lawnames if by[(law, "1ms")]["chatter"] <= 1]
+    worst = max(_within(df, law, "1ms", periods.REFERENCE, bound, chosen)[2] for law in smooth
+                if law in ("pid", "asmc-bl-robust", "asmc-do-aw-bl-robust"))  # fmt: skip
+    out.append(f"moves the IAE of PID and the two robust laws by at most {pct(worst, 2)}")
+    # the sgn law: its rudder moves about the same angle per sample at every T; IAE grows with T
+    sgn = "asmc-sgn-literal"
+    per_sample = []
+    for s in order[:-1]:
+        x = df[df["variant"] == f"{sgn}-{s}"]
+        per_sample.append(np.median(x["tv_per_s"].to_numpy() * DEG * float(s.removesuffix("ms")) * 1e-3))
+    out.append(f"{g(min(per_sample), 3)} to {g(max(per_sample), 3)} deg per sample")
+    out.append(f"its TV is about {g(float(np.median(per_sample)), 2)} deg / T")
+    iae = [by[(sgn, s)]["IAE_p50_held"] * DEG for s in order[:-1]]
+    out.append(f"median IAE {' / '.join(g(x) for x in iae)} deg*s at T = 0.25 / 0.5 / 1 / 2 ms")
+    pid = [by[("pid", s)]["IAE_p50_held"] * DEG for s in order]
+    out.append(f"PID: median IAE {' / '.join(g(x) for x in pid[:-1])} ({g(pid[-1])}) deg*s")
+    # against the 96-sample study on the same samples: the plant step at T = 0.5 ms
+    old, old_meta = study("sample-period-box")
+    old_rows = {(r["law"], r["setting"]): r
+                for r in periods.box_rows(old, old_meta["manifest"]["variants"], bound, chosen)}  # fmt: skip
+    for law in ("asmc-bl-literal", "asmc-bl-robust", "asmc-do-aw-bl-robust"):
+        out.append(f"`{law}`: {by[(law, '0.5ms')]['chatter']} with the plant at 0.25 ms,"
+                   f" {old_rows[(law, '0.5ms')]['chatter']} with the plant at 0.5 ms")  # fmt: skip
+    return out
+
+
+def test_the_fine_box_study_runs_the_samples_the_rule_picks_from_the_96_sample_study():
+    from auvcosim.campaign import load_spec, periods
+
+    old, meta = study("sample-period-box")
+    rule = periods.selected_samples(
+        old, meta["manifest"]["variants"], meta["manifest"]["spec"]["metrics"]["error_bound"]
+    )
+    spec = load_spec(ROOT / "campaigns" / "sample-period-box-fine.toml")
+    assert spec.design.run_samples() == rule
+    # the same table as the 96-sample study's: same box, seed and size
+    assert study("sample-period-box-fine")[1]["samples_sha256"] == meta["samples_sha256"]
+    # the six laws of the nominal study
+    nominal = study("sample-period")[1]["manifest"]["variants"]
+    assert periods.laws([v.name for v in spec.variants]) == periods.laws(nominal)
 
 
 # --------------------------------------------------------------------------- (b) Sobol
@@ -304,7 +432,10 @@ def intro_quotes() -> list[str]:
     d = len(sobol["manifest"]["parameters"])
     n = sobol["runs"] // (d + 2)
     out = [f"Saltelli, N = {n}, D = {d}, over the holdable box | {sobol['runs']} |"]
-    out.append(f"| {study('sample-period')[1]['runs']} + {study('sample-period-box')[1]['runs']} |")
+    runs = " + ".join(
+        str(study(n)[1]["runs"]) for n in ("sample-period", "sample-period-box", "sample-period-box-fine")
+    )
+    out.append(f"| {runs} |")
     out.append(f"grid 5 x 5 x 2 laws, nominal plant | {study('boundary-layer-grid')[1]['runs']} |")
     return out
 
@@ -314,6 +445,7 @@ SECTIONS = {
     "(b) Sobol": sobol_quotes,
     "(c) nominal": nominal_period_quotes,
     "(c) box": box_period_quotes,
+    "(c) box, six laws": fine_box_quotes,
     "(d) phi x k": phik_quotes,
 }
 

@@ -1,14 +1,16 @@
 """Sample-period studies: the laws of a campaign at several controller sample periods T.
 
-The variants of ``campaigns/sample-period.toml`` and ``sample-period-box.toml`` are named
-``<law>-<T>ms`` (controller sample period T, master and plant at the campaign's step, the same for
-every T) and ``<law>-1ms-h1ms`` (the Section 5 setting: master, plant and controller at 1 ms).
+The variants of ``campaigns/sample-period.toml``, ``sample-period-box.toml`` and
+``sample-period-box-fine.toml`` are named ``<law>-<T>ms`` (controller sample period T, master and
+plant at the campaign's step, the same for every T) and ``<law>-1ms-h1ms`` (the Section 5 setting:
+master, plant and controller at 1 ms).
 :func:`settings` reads those names; :func:`period_rows` gives per law and setting the metrics of one
 sample (the nominal plant) and :func:`box_rows` the counts over a set of box samples: how many
 chatter (rudder TV above :data:`CHATTER_TV`), how many are lost (:func:`auvcosim.campaign.report.held_mask`'s
 rule), with their Wilson intervals, and the median IAE over the samples held in every setting.
 :func:`selected_samples` is the rule that picks the box samples to look at: those where some law
-chatters or is lost in the Section 5 setting. :func:`fig_sample_period` draws both.
+chatters or is lost in the Section 5 setting (``campaigns/sample-period-box-fine.toml`` runs the six laws
+on the samples it picks). :func:`fig_sample_period` draws the nominal and the box results.
 """
 
 from __future__ import annotations
@@ -124,44 +126,87 @@ def box_rows(df, variants, error_bound: float | None, samples) -> list[dict]:
 
 
 def fig_sample_period(nominal: list[dict], box: list[dict], n_box: int, path: Path) -> Path:
-    """IAE and rudder TV against T on the nominal plant (one line per law, the Section 5 setting as an
-    open marker at 1 ms), and the chattering and lost counts against T over the ``n_box`` box samples."""
-    from .report import COLORS, _figure, _layout, _save
+    """Top row: IAE and rudder TV against T on the nominal plant (one line per law, the Section 5
+    setting as an open marker at 1 ms, both on log scales: the laws' values span decades) and the
+    median IAE over the ``n_box`` box samples each law holds in every setting. Below, one panel per
+    law (their counts coincide): the fractions of the ``n_box`` box samples that chatter and that are
+    lost against T, with their 95 % Wilson intervals."""
+    from matplotlib.ticker import FuncFormatter, LogLocator
 
-    fig, axes = _figure(2, 2, (11.0, 7.6))
+    from .report import COLORS, _figure, _save
+
     lawnames = list(dict.fromkeys(r["law"] for r in nominal + box))
-    panels = (
-        (axes[0][0], nominal, "IAE", math.degrees(1.0), "IAE on the nominal plant [deg*s]", "linear"),
-        (axes[0][1], nominal, "tv_per_s", math.degrees(1.0), "rudder TV per second, nominal plant [deg/s]", "log"),
-        (axes[1][0], box, "chatter", 1.0, f"chattering runs of the {n_box} box samples [1]", "linear"),
-        (axes[1][1], box, "lost", 1.0, f"lost runs of the {n_box} box samples [1]", "linear"),
-    )
-    for ax, rows, key, factor, label, scale in panels:
-        for k, law in enumerate(lawnames):
-            mine = [r for r in rows if r["law"] == law]
-            plain = sorted((r for r in mine if r["setting"] != REFERENCE), key=lambda r: r["T_s"])
-            ref = [r for r in mine if r["setting"] == REFERENCE]
-            dodge = 1.0 + 0.025 * (k - len(lawnames) / 2)  # laws that coincide stay visible
-            ax.plot([r["T_s"] * 1e3 * dodge for r in plain], [r[key] * factor for r in plain], "o-", ms=4, lw=1.0,
-                    color=COLORS[k % len(COLORS)], label=law)  # fmt: skip
-            if ref:
-                ax.plot([ref[0]["T_s"] * 1e3 * dodge], [ref[0][key] * factor], "s", ms=7, mfc="none",
-                        color=COLORS[k % len(COLORS)])  # fmt: skip
+    ncols = 3
+    nrows = 1 + math.ceil(len(lawnames) / ncols)
+    fig, axes = _figure(nrows, ncols, (12.0, 3.3 * nrows + 0.6))
+    fmt = FuncFormatter(lambda v, _: f"{v:g}")
+
+    def periods_axis(ax):
         ax.set_xscale("log", base=2)
         ax.set_xticks([0.25, 0.5, 1, 2], ["0.25", "0.5", "1", "2"])
-        if scale == "log":
-            from matplotlib.ticker import FuncFormatter
-
-            ax.set_yscale("log")
-            ax.yaxis.set_major_formatter(FuncFormatter(lambda v, _: f"{v:g}"))
-        elif key != "IAE":
-            ax.set_ylim(-0.5, n_box + 0.5)  # counts on the scale of the samples they are out of
+        ax.set_xlim(0.2, 2.5)
         ax.set_xlabel("controller sample period T [ms]", fontsize=9)
-        ax.set_ylabel(label, fontsize=9)
         ax.grid(True, lw=0.3, which="both")
-    axes[0][0].legend(fontsize=7, loc="best")
-    _layout(fig, "Sample period T, the plant step the same for every T (nominal plant: 0.25 ms, box: 0.5 ms)\n"
-                 "open squares: the Section 5 setting (master, plant and T at 1 ms)")  # fmt: skip
+
+    top = (
+        (axes[0][0], nominal, "IAE", math.degrees(1.0), "IAE, nominal plant [deg*s]"),
+        (axes[0][1], nominal, "tv_per_s", math.degrees(1.0), "rudder TV per second, nominal plant [deg/s]"),
+        (axes[0][2], box, "IAE_p50_held", math.degrees(1.0), "median IAE, box samples held at every T [deg*s]"),
+    )
+    for ax, rows, key, factor, label in top:
+        values = [r[key] * factor for r in rows if np.isfinite(r[key]) and r[key] > 0]
+        for k, law in enumerate(lawnames):
+            mine = [r for r in rows if r["law"] == law and np.isfinite(r[key])]
+            plain = sorted((r for r in mine if r["setting"] != REFERENCE), key=lambda r: r["T_s"])
+            ref = [r for r in mine if r["setting"] == REFERENCE]
+            color = COLORS[k % len(COLORS)]
+            ax.plot([r["T_s"] * 1e3 for r in plain], [r[key] * factor for r in plain], "o-", ms=4, lw=1.0,
+                    color=color, label=law)  # fmt: skip
+            if ref:
+                ax.plot([ref[0]["T_s"] * 1e3], [ref[0][key] * factor], "s", ms=8, mfc="none", color=color)
+        periods_axis(ax)
+        ax.set_yscale("log")
+        # within two decades, ticks at 1, 2, 3, 5 x 10^n so that the axis has numbers to read
+        narrow = bool(values) and max(values) / min(values) < 100.0
+        ax.yaxis.set_major_locator(LogLocator(base=10.0, subs=(1.0, 2.0, 3.0, 5.0) if narrow else (1.0,)))
+        ax.yaxis.set_major_formatter(fmt)
+        ax.yaxis.set_minor_formatter(FuncFormatter(lambda v, _: ""))
+        ax.set_ylabel(label, fontsize=9)
+    handles, names = axes[0][0].get_legend_handles_labels()
+    for k, law in enumerate(lawnames):
+        ax = axes[1 + k // ncols][k % ncols]
+        mine = [r for r in box if r["law"] == law]
+        for key, marker, color, shift in (("chatter", "o", "#d62728", 0.97), ("lost", "D", "#1f77b4", 1.03)):
+            plain = sorted((r for r in mine if r["setting"] != REFERENCE), key=lambda r: r["T_s"])
+            ref = [r for r in mine if r["setting"] == REFERENCE]
+            for group, style in ((plain, "-"), (ref, "none")):
+                if not group:
+                    continue
+                x = [r["T_s"] * 1e3 * shift * (1.06 if group is ref else 1.0) for r in group]
+                y = [r[key] / r["runs"] for r in group]
+                err = [
+                    [yy - r[f"{key}_low"] for yy, r in zip(y, group)],
+                    [r[f"{key}_high"] - yy for yy, r in zip(y, group)],
+                ]
+                name = ("chattering" if key == "chatter" else "lost") if group is plain else None
+                ax.errorbar(x, y, yerr=err, marker=marker, ms=5, lw=1.0, ls=style, capsize=2, color=color,
+                            mfc="none" if group is ref else color, label=name)  # fmt: skip
+        periods_axis(ax)
+        ax.set_ylim(-0.04, 1.04)
+        ax.set_title(law, fontsize=9)
+        ax.set_ylabel(f"fraction of the {n_box} box samples [1]", fontsize=9)
+        if k == 0:
+            ax.legend(fontsize=7, loc="center left")
+    for k in range(len(lawnames), ncols * (nrows - 1)):
+        axes[1 + k // ncols][k % ncols].set_visible(False)
+    height = fig.get_figheight()
+    fig.suptitle("Sample period T, the plant step the same for every T (0.25 ms); open markers: the Section 5 "
+                 "setting (master, plant and T at 1 ms)\nbars: 95 % Wilson intervals of the fractions over the "
+                 f"{n_box} box samples", fontsize=10, y=1.0 - 0.1 / height, va="top")  # fmt: skip
+    # the laws' legend in one row under the title, above the panels whose lines it names
+    fig.legend(handles, names, loc="upper center", ncol=len(names), fontsize=8, frameon=False,
+               bbox_to_anchor=(0.5, 1.0 - 0.5 / height))  # fmt: skip
+    fig.tight_layout(rect=(0.0, 0.0, 1.0, 1.0 - 0.8 / height))
     return _save(fig, path)
 
 
@@ -177,8 +222,11 @@ def _read(study: Path):
 def main(argv=None) -> None:
     """``python -m auvcosim.campaign.periods NOMINAL_STUDY BOX_STUDY OUT.png``: the figure of
     :func:`fig_sample_period` from two shipped studies (``docs/studies/sample-period`` and
-    ``docs/studies/sample-period-box``), the box counts over :func:`selected_samples`."""
+    ``docs/studies/sample-period-box-fine``), the box counts over the box study's samples: those its
+    ``design.only`` runs, or for a study of the whole table those :func:`selected_samples` picks."""
     import argparse
+
+    from .spec import run_samples
 
     ap = argparse.ArgumentParser(prog="python -m auvcosim.campaign.periods", description=main.__doc__)
     ap.add_argument("nominal", type=Path)
@@ -188,14 +236,17 @@ def main(argv=None) -> None:
     try:
         df, meta = _read(args.nominal)
         bdf, bmeta = _read(args.box)
-    except (OSError, ValueError) as exc:
-        raise SystemExit(f"auvcosim: error: {exc}") from None
-    bound = meta["manifest"]["spec"]["metrics"].get("error_bound")
-    nominal = period_rows(df, meta["manifest"]["variants"], bound)
-    bvariants = bmeta["manifest"]["variants"]
-    bbound = bmeta["manifest"]["spec"]["metrics"].get("error_bound")
-    chosen = selected_samples(bdf, bvariants, bbound)
-    box = box_rows(bdf, bvariants, bbound, chosen)
+        bound = meta["manifest"]["spec"]["metrics"].get("error_bound")
+        nominal = period_rows(df, meta["manifest"]["variants"], bound)
+        bvariants = bmeta["manifest"]["variants"]
+        bbound = bmeta["manifest"]["spec"]["metrics"].get("error_bound")
+        if "only" in bmeta["manifest"]["spec"]["design"]:
+            chosen = run_samples(bmeta["manifest"])
+        else:
+            chosen = selected_samples(bdf, bvariants, bbound)
+        box = box_rows(bdf, bvariants, bbound, chosen)
+    except (OSError, ValueError, KeyError) as exc:
+        raise SystemExit(f"auvcosim: error: {type(exc).__name__}: {exc}") from None
     print(fig_sample_period(nominal, box, len(chosen), args.out))
 
 
