@@ -66,3 +66,25 @@ def test_period_rows_and_the_figure(tmp_path):
     box = periods.box_rows(df, VARIANTS, BOUND, [0, 1, 2, 3, 9])
     path = periods.fig_sample_period(periods.period_rows(df, VARIANTS, BOUND, sample=0), box, 5, tmp_path / "p.png")
     assert path.read_bytes()[:4] == b"\x89PNG"
+
+
+def test_the_figure_has_one_count_panel_per_law_and_units_on_every_axis(tmp_path, monkeypatch):
+    from auvcosim.campaign import report
+
+    saved = []
+    monkeypatch.setattr(report, "_save", lambda fig, path: saved.append(fig) or path)
+    df = frame()
+    box = periods.box_rows(df, VARIANTS, BOUND, [0, 1, 2, 3, 9])
+    periods.fig_sample_period(periods.period_rows(df, VARIANTS, BOUND, sample=0), box, 5, tmp_path / "p.png")
+    (fig,) = saved
+    shown = [ax for ax in fig.axes if ax.get_visible()]
+    assert len(shown) == 3 + len(periods.laws(VARIANTS))  # nominal IAE, nominal TV, box IAE; a panel per law
+    assert [ax.get_title() for ax in shown[3:]] == periods.laws(VARIANTS)
+    for ax in shown:
+        assert ax.get_xlabel() == "controller sample period T [ms]"
+        assert ax.get_ylabel().endswith("]") and "[" in ax.get_ylabel(), ax.get_ylabel()
+    assert all(ax.get_yscale() == "log" for ax in shown[:3])  # values that span decades
+    assert all(ax.get_ylim() == pytest.approx((-0.04, 1.04)) for ax in shown[3:])  # fractions of the samples
+    # the chattering fractions of `lit` at T = 0.5, 1, 2 ms: 2, 4 and 4 of the 5 samples
+    lines = shown[3].get_lines()
+    assert any(np.allclose(line.get_ydata(), [0.4, 0.8, 0.8]) for line in lines)
