@@ -1,6 +1,7 @@
 """The optimize design: spec errors named by field, a real tuning on the native heading system that
-improves the paper's PID, the same result from any number of workers, and a resume that replays the
-optimizer without running a stored candidate again."""
+improves the paper's PID, the same result from any number of workers, a resume that replays the
+optimizer without running a stored candidate again, and a tuning that stops on the convergence rule
+(not before its minimum, the same candidates, the same stop on a resume)."""
 
 import copy
 import math
@@ -113,6 +114,25 @@ def problems_of(changes: dict) -> list[str]:
         ({"record": {"signals": ["plant.psi"]}}, "record", "does not apply to the optimize design"),
         ({"optimize/limits": {"sat_fraction.x": 0.2}}, 'optimize.limits."sat_fraction.x"', "is not a metric"),
         ({"optimize/limits": {"IAE": "a lot"}}, "optimize.limits.IAE", "must be a number"),
+        ({"optimize/stop": "never"}, "optimize.stop", "is not one of budget, converged"),
+        ({"optimize/stop_tolerance": 0.01}, "optimize.stop_tolerance", 'applies to optimize.stop = "converged" only'),
+        ({"optimize/stop_minimum": 5}, "optimize.stop_minimum", 'applies to optimize.stop = "converged" only'),
+        ({"optimize/stop": "converged"}, "optimize.stop_generations", "leave the rule nothing to stop"),
+        (
+            {"optimize/stop": "converged", "optimize/stop_generations": 1, "optimize/stop_tolerance": -0.1},
+            "optimize.stop_tolerance",
+            "must be >= 0",
+        ),
+        (
+            {"optimize/stop": "converged", "optimize/stop_generations": 1, "optimize/stop_minimum": 7},
+            "optimize.stop_minimum",
+            "must be a multiple of optimize.population (5) and at most optimize.budget (10)",
+        ),
+        (
+            {"optimize/stop": "converged", "optimize/stop_generations": 1, "optimize/stop_minimum": 15},
+            "optimize.stop_minimum",
+            "at most optimize.budget (10)",
+        ),
     ],
 )
 def test_static_problems_name_the_field(changes, field, phrase):
@@ -278,3 +298,60 @@ def test_the_spec_file_loads(tuned):
     s = load_spec(spec)
     assert s.optimize is not None and s.optimize.generations() == 2 and s.design.method == "optimize"
     assert "optimize" in s.to_dict()
+
+
+def test_a_spec_that_runs_its_whole_budget_keeps_its_hash():
+    """The stop keys enter the spec's dict only when set: every tuning that runs its budget keeps its hash."""
+    plain = parse_spec(copy.deepcopy(RAW), base_dir=None)
+    assert "stop" not in plain.to_dict()["optimize"] and plain.optimize.stop == "budget"
+    raw = copy.deepcopy(RAW)
+    raw["optimize"].update(stop="converged", stop_generations=1)
+    conv = parse_spec(raw, base_dir=None)
+    assert conv.to_dict()["optimize"]["stop"] == "converged" and conv.sha256() != plain.sha256()
+    assert (conv.optimize.stop_tolerance, conv.optimize.stop_generations, conv.optimize.stop_minimum) == (1e-3, 1, 0)
+
+
+@pytest.fixture(scope="module")
+def stopped(native_heading, tmp_path_factory):
+    """A tuning that stops on the convergence rule: a 4-generation cap, the rule over 1 generation with a tolerance
+    no change of the statistic exceeds (it holds once the best loses as many runs as one generation before), and
+    not before 15 evaluations."""
+    tmp = tmp_path_factory.mktemp("optimize-stop")
+    spec = tmp / "spec.toml"
+    stop = 'budget = 20\nstop = "converged"\nstop_tolerance = 1e9\nstop_generations = 1\nstop_minimum = 15\n'
+    text = SPEC.format(ssp=native_heading).replace("budget = 10\n", stop)
+    spec.write_text(text, "utf-8")
+    out = tmp / "one"
+    lines: list[str] = []
+    summary = run_campaign(spec, out, workers=1, log=lines.append)
+    return spec, out, summary, lines
+
+
+def test_a_converged_tuning_stops_at_the_first_generation_the_rule_allows(tuned, stopped):
+    from auvcosim.campaign.convergence import convergence
+
+    spec, out, summary, lines = stopped
+    m = read_manifest(out)
+    rows = history(read_results(out), m["spec"], m)
+    c = convergence(rows, 1e9, 1)
+    assert c.converged and c.lost == c.lost_before  # the rule holds after generation 3 ...
+    assert len(rows) == 15 and summary["ran"] == 60 and summary["total"] == 80  # ... and the 4th of the cap never ran
+    assert any(line.startswith("converged after generation 3 (15 evaluations of at most 20)") for line in lines), lines
+    # not before stop_minimum: the rule held after generation 2 as well, and the tuning went on
+    assert convergence(rows[:10], 1e9, 1).converged
+    # the stop changes no candidate: the first 10 are those of the same tuning that runs its whole budget of 10
+    _, out_budget, _ = tuned
+    a = read_results(out_budget)[KEEP]
+    b = read_results(out)[KEEP]
+    b = b[b["variant"].isin(a["variant"].unique())].reset_index(drop=True)
+    assert a.reset_index(drop=True).equals(b)
+
+
+def test_a_resumed_converged_tuning_replays_and_stops_at_the_same_generation(stopped, tmp_path):
+    spec, out, _, _ = stopped
+    _partial_copy(out, tmp_path / "part", 10)
+    lines: list[str] = []
+    summary = run_campaign(spec, tmp_path / "part", workers=1, log=lines.append)
+    assert summary["already"] == 40 and summary["ran"] == 20
+    assert read_results(out)[KEEP].equals(read_results(tmp_path / "part")[KEEP])
+    assert any(line.startswith("converged after generation 3") for line in lines), lines

@@ -18,6 +18,11 @@ with ``optimize.seed``) whose first member is replaced by the variant's own gain
 set's values, exactly), so the first candidate ``e0000`` is the law as it is, and the best found is never
 worse than it on the sample. ``tol = atol = 0`` and ``polish = False``: exactly ``budget``
 evaluations (``budget / population`` generations), no local refinement beyond the budget.
+With ``optimize.stop = "converged"`` the budget is a cap: after each generation the rule of
+:mod:`auvcosim.campaign.convergence` (``stop_tolerance``, ``stop_generations``) is applied to the
+candidates evaluated so far (from ``stop_minimum`` evaluations on), and once it holds no further
+generation is made. The rule reads only
+the objectives, so a resumed run (replaying the stored candidates) stops after the same generation.
 
 Objective and lost runs
 -----------------------
@@ -50,6 +55,7 @@ from typing import Any
 
 import numpy as np
 
+from .convergence import convergence
 from .spec import OptimizeSpec, Spec, percentile_of
 
 __all__ = [
@@ -217,6 +223,8 @@ def make_driver(spec: Spec, prep: dict, table, folder: Path, log):
         store.append = capture
         counter = 0
         best: list[Any] = [math.inf, None]
+        scored: list[dict] = []  # every candidate evaluated, in order: the convergence rule's rows
+        stopped: list[Any] = []  # the rule's numbers once optimize.stop = "converged" holds
 
         raised: list[BaseException] = []
 
@@ -258,6 +266,9 @@ def make_driver(spec: Spec, prep: dict, table, folder: Path, log):
                     df[opt.metric].to_numpy(float), held(df, spec.metrics.error_bound, loss, opt.limits), opt
                 )
                 out.append(j)
+                scored.append(
+                    {"generation": counter // opt.population, "objective": j, "statistic": stat, "lost": lost}
+                )
                 if j < best[0]:
                     best[:] = [j, name]
             counter += len(zs)
@@ -265,7 +276,24 @@ def make_driver(spec: Spec, prep: dict, table, folder: Path, log):
                 f"generation {counter // opt.population} of {opt.generations()}: best {opt.statistic} of "
                 f"{opt.metric} so far {best[0]:.6g} ({best[1]})"
             )
+            if (
+                opt.stop == "converged"
+                and counter // opt.population > opt.stop_generations
+                and counter >= opt.stop_minimum
+            ):
+                c = convergence(scored, opt.stop_tolerance, opt.stop_generations)
+                if c.converged:
+                    stopped.append(c)
+                    log(
+                        f"converged after generation {c.generations} ({counter} evaluations of at most {opt.budget}): "
+                        f"the best's {opt.statistic} improved by {c.relative_improvement:.3g} (relative) over the last "
+                        f"{c.window} generations, at most {c.tolerance:g}, with as many runs not held ({c.lost})"
+                    )
             return out
+
+        def stop_when_converged(intermediate_result) -> None:
+            if stopped:  # the rule held after the last generation: make no other
+                raise StopIteration
 
         import inspect
 
@@ -285,6 +313,7 @@ def make_driver(spec: Spec, prep: dict, table, folder: Path, log):
                 strategy="best1bin",
                 mutation=(0.5, 1.0),
                 recombination=0.7,
+                callback=stop_when_converged,
                 **kwargs,
             )
         except Exception:

@@ -421,6 +421,9 @@ class MetricSpec:
 
 
 OPTIMIZERS = ("differential-evolution",)
+STOPS = ("budget", "converged")  # optimize.stop: run the whole budget, or stop once the convergence rule holds
+DEFAULT_STOP_TOLERANCE = 1e-3  # relative, of the best's statistic (auvcosim.campaign.convergence's default)
+DEFAULT_STOP_GENERATIONS = 10  # K, generations the rule looks back (auvcosim.campaign.convergence's default)
 STATISTICS = ("mean", "median", "max", "pNN (a percentile, 0 < NN < 100, e.g. p90)")
 DEFAULT_LOST_PENALTY = 1e6  # [metric unit] per lost run; assumed: far above any statistic of a held run
 MIN_POPULATION = 5  # scipy's differential_evolution needs at least 5 members in an initial population array
@@ -473,6 +476,16 @@ class OptimizeSpec:
     limits : tuple of (str, float)
         ``(metric, largest value)``: a run above any of them is not held (penalized as a lost run),
         e.g. the time a fin spends at its stop.
+    stop : str
+        ``budget`` (every generation of the budget runs) or ``converged`` (no generation is made
+        once the rule of :mod:`auvcosim.campaign.convergence` holds; the budget is then a cap).
+    stop_tolerance : float
+        The rule's relative tolerance (``converged`` only).
+    stop_generations : int
+        The rule's ``K``, generations looked back (``converged`` only).
+    stop_minimum : int
+        Evaluations before which the rule stops nothing (``converged`` only; a multiple of
+        ``population``), e.g. another tuning's budget that this one must at least match.
     """
 
     metric: str
@@ -485,12 +498,16 @@ class OptimizeSpec:
     method: str = "differential-evolution"
     tuned_variant: str = "tuned"
     limits: tuple[tuple[str, float], ...] = ()
+    stop: str = "budget"
+    stop_tolerance: float = DEFAULT_STOP_TOLERANCE
+    stop_generations: int = DEFAULT_STOP_GENERATIONS
+    stop_minimum: int = 0
 
     def generations(self) -> int:
         return self.budget // self.population
 
     def to_dict(self) -> dict:
-        return {
+        d = {
             "metric": self.metric,
             "statistic": self.statistic,
             "decision": {d.name: d.to_dict() for d in self.decisions},
@@ -500,7 +517,17 @@ class OptimizeSpec:
             "lost_penalty": self.lost_penalty,
             "method": self.method,
             "tuned_variant": self.tuned_variant,
-        } | ({"limits": dict(self.limits)} if self.limits else {})
+        }
+        if self.limits:
+            d["limits"] = dict(self.limits)
+        if self.stop != "budget":  # only when set: the hash of a spec that runs its whole budget is unchanged
+            d.update(
+                stop=self.stop,
+                stop_tolerance=self.stop_tolerance,
+                stop_generations=self.stop_generations,
+                stop_minimum=self.stop_minimum,
+            )
+        return d
 
 
 def percentile_of(statistic: str) -> float | None:
@@ -745,6 +772,10 @@ OPTIMIZE_KEYS = (
     "method",
     "tuned_variant",
     "limits",
+    "stop",
+    "stop_tolerance",
+    "stop_generations",
+    "stop_minimum",
 )
 DECISION_KEYS = ("low", "high", "log")
 RECORD_KEYS = ("signals", "interval")
@@ -932,6 +963,29 @@ def _parse_optimize(c: _Checker, raw: dict, method: str | None, metrics, paramet
     tuned = c.string(o, "tuned_variant", "optimize.tuned_variant", default="tuned")
     if tuned is not None and (not _NAME.fullmatch(tuned) or len(tuned) > MAX_NAME):
         c.add("optimize.tuned_variant", f"a variant name is 1 to {MAX_NAME} letters, digits and . _ + -")
+    stop = c.string(o, "stop", "optimize.stop", choices=STOPS, default="budget")
+    stop_tol = c.number(o, "stop_tolerance", "optimize.stop_tolerance", nonneg=True, default=DEFAULT_STOP_TOLERANCE)
+    stop_gens = c.integer(
+        o, "stop_generations", "optimize.stop_generations", minimum=1, default=DEFAULT_STOP_GENERATIONS
+    )
+    stop_min = c.integer(o, "stop_minimum", "optimize.stop_minimum", minimum=0, default=0)
+    if stop != "converged":
+        for key in ("stop_tolerance", "stop_generations", "stop_minimum"):
+            if key in o:
+                c.add(f"optimize.{key}", 'applies to optimize.stop = "converged" only')
+    elif stop_gens is not None and budget is not None and population is not None and stop_gens >= budget // population:
+        c.add(
+            "optimize.stop_generations",
+            f"{stop_gens} generations looked back: the budget's {budget // population} generations leave the rule "
+            "nothing to stop",
+        )
+    elif stop_min is not None and budget is not None and population is not None:
+        if stop_min % population or stop_min > budget:
+            c.add(
+                "optimize.stop_minimum",
+                f"{stop_min} evaluations: must be a multiple of optimize.population ({population}) and at most "
+                f"optimize.budget ({budget})",
+            )
     limits: list[tuple[str, float]] = []
     for lname, lvalue in c.table(o, "limits", "optimize.limits").items():
         where = f"optimize.limits.{_q(lname)}"
@@ -975,7 +1029,9 @@ def _parse_optimize(c: _Checker, raw: dict, method: str | None, metrics, paramet
         c.add(
             "variants", f"the optimize design tunes one variant (the law whose gains it searches), got {len(variants)}"
         )
-    if len(c.problems) > n0 or None in (metric, statistic, population, budget, seed, method_name, tuned):
+    if len(c.problems) > n0 or None in (
+        metric, statistic, population, budget, seed, method_name, tuned, stop, stop_tol, stop_gens, stop_min
+    ):  # fmt: skip
         return None
     return OptimizeSpec(
         metric,
@@ -988,6 +1044,10 @@ def _parse_optimize(c: _Checker, raw: dict, method: str | None, metrics, paramet
         method_name,
         tuned,
         tuple(limits),
+        stop,
+        float(stop_tol),
+        stop_gens,
+        stop_min,
     )
 
 
