@@ -36,6 +36,22 @@ def test_converged_when_the_statistic_stopped_improving_within_the_tolerance():
     assert not c6.converged
 
 
+def test_the_best_is_ranked_by_runs_not_held_then_the_statistic_not_by_the_written_objective():
+    # history.csv writes the objective to 10 digits: with 2 runs not held, 2.252087 and 2.250563 both read
+    # 2000002.252 (the first would be kept as the best); the statistic column tells them apart
+    rows = [
+        {"generation": "0", "statistic": "2.252087", "lost": "2", "objective": "2000002.252"},
+        {"generation": "0", "statistic": "nan", "lost": "3", "objective": "4000000"},
+        {"generation": "1", "statistic": "2.250563", "lost": "2", "objective": "2000002.252"},
+        {"generation": "1", "statistic": "1.5", "lost": "3", "objective": "3000001.5"},
+    ]
+    best = best_by_generation(rows)
+    assert [b["statistic"] for b in best] == [2.252087, 2.250563] and [b["lost"] for b in best] == [2, 2]
+    c = convergence(rows, 1e-3, 1)
+    assert c.relative_improvement == pytest.approx((2.252087 - 2.250563) / 2.252087, rel=1e-12)
+    assert c.last_improvement == 2 and c.converged
+
+
 def test_a_change_of_the_runs_not_held_is_never_converged():
     # the penalty of 1e6 per run would make any relative change of the objective look small
     gens = [[(1.0, 1), (2.0, 1)]] * 3 + [[(1.5, 0), (2.0, 1)]]

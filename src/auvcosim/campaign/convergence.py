@@ -27,7 +27,7 @@ import sys
 from dataclasses import dataclass
 from pathlib import Path
 
-__all__ = ["Convergence", "best_by_generation", "convergence", "main"]
+__all__ = ["Convergence", "best_by_generation", "convergence", "main", "rank"]
 
 
 @dataclass(frozen=True)
@@ -46,9 +46,20 @@ class Convergence:
     converged: bool
 
 
+def rank(row: dict) -> tuple[int, float]:
+    """A candidate's place in the optimizer's order: runs not held, then the statistic (NaN when it holds none).
+
+    The objective's two parts, ``statistic + lost_penalty * lost``, compared apart: ``history.csv``
+    writes the objective to 10 significant digits, which with a penalty of 1e6 cannot tell apart
+    statistics closer than 1e-3, while the statistic column keeps them."""
+    stat = float(row["statistic"])
+    return int(float(row["lost"])), stat if math.isfinite(stat) else math.inf
+
+
 def best_by_generation(rows: list[dict]) -> list[dict]:
     """The best candidate (its ``objective``, ``statistic``, ``lost``) after each generation, from
-    ``history.csv`` rows (``generation`` 0-based); the first of equal objectives is kept."""
+    ``history.csv`` rows (``generation`` 0-based), in the order of :func:`rank`; the first of equal
+    ones is kept."""
     if not rows:
         raise ValueError("no candidate in the history")
     per: dict[int, list[dict]] = {}
@@ -60,9 +71,8 @@ def best_by_generation(rows: list[dict]) -> list[dict]:
     best: dict | None = None
     for g in range(len(per)):
         for r in per[g]:
-            j = float(r["objective"])
-            if best is None or j < best["objective"]:
-                best = {"objective": j, "statistic": float(r["statistic"]), "lost": int(float(r["lost"]))}
+            if best is None or rank(r) < rank(best):
+                best = {"objective": float(r["objective"]), "statistic": float(r["statistic"]), "lost": rank(r)[0]}
         assert best is not None
         out.append(dict(best))
     return out
@@ -83,7 +93,7 @@ def convergence(rows: list[dict], tolerance: float, generations: int) -> Converg
     rel = (s0 - s1) / abs(s0) if s0 else (0.0 if s1 == s0 else math.inf)
     if not math.isfinite(rel):
         rel = math.inf  # a best that holds no run has no statistic
-    last = max(i + 1 for i in range(g) if i == 0 or best[i]["objective"] < best[i - 1]["objective"])
+    last = max(i + 1 for i in range(g) if i == 0 or rank(best[i]) < rank(best[i - 1]))
     ok = now["lost"] == before["lost"] and rel <= tolerance
     return Convergence(g, generations, tolerance, s1, s0, now["lost"], before["lost"], rel, last, ok)
 
