@@ -17,6 +17,8 @@ import numpy as np
 import pandas as pd
 import pytest
 
+from auvcosim.campaign.convergence import rank
+
 ROOT = Path(__file__).resolve().parents[2]
 STUDIES = ROOT / "docs" / "studies"
 DOC = ROOT / "docs" / "robustness.md"
@@ -67,7 +69,8 @@ def history_numbers(name: str, out: dict[str, str]) -> tuple[pd.DataFrame, pd.Se
     """A tuning's evaluations, each decision's start -> best and the start's statistic (rad*s -> deg*s)
     into ``out``; returns the history and its best candidate."""
     h = pd.read_csv(STUDIES / name / "history.csv")
-    best = h.loc[h["objective"].idxmin()]
+    # by runs not held, then the statistic: the CSV's objective (10 digits, a 1e6 penalty) cannot rank them
+    best = h.loc[min(h.index, key=lambda i: (*rank(h.loc[i]), i))]
     start = h.iloc[0]
     out[f"{name}.evaluations"] = f"{len(h)} evaluations"
     for col in h.columns[3:-4]:  # the decision parameters
@@ -272,7 +275,7 @@ def climb_numbers() -> dict[str, str]:
 
 def climb_tuning_numbers() -> dict[str, str]:
     """The climb tunings over the whole box (equal effort, the convergence rule of the document)."""
-    from auvcosim.campaign.convergence import convergence
+    from auvcosim.campaign.convergence import best_by_generation, convergence
 
     out: dict[str, str] = {}
     for name in CLIMB_TUNINGS:
@@ -283,6 +286,20 @@ def climb_tuning_numbers() -> dict[str, str]:
             f"{c.relative_improvement * 100:.2g} % over its last 10 generations "
             f"({'converged' if c.converged else 'not converged'}; last improvement in generation {c.last_improvement})"
         )
+        rows = h.astype(str).to_dict("records")
+        first = next(
+            (
+                g
+                for g in range(11, c.generations + 1)
+                if convergence([r for r in rows if int(r["generation"]) < g], 1e-3, 10).converged
+            ),
+            None,
+        )
+        out[f"{name}.first_converged"] = f"first met the rule after generation {first}"
+        per = best_by_generation(rows)
+        if per[-1]["lost"]:  # since when the best loses as many as at the end
+            since = next(g for g in range(len(per), 0, -1) if g == 1 or per[g - 2]["lost"] != per[-1]["lost"])
+            out[f"{name}.lost_since"] = f"{per[-1]['lost']} of the 16 samples (best since generation {since})"
     return out
 
 
@@ -333,6 +350,28 @@ def test_the_smooth_tunings_are_the_tunings_with_the_chattering_threshold_as_a_r
         assert variant["parameter_set"] == "C-asmc-robust-bl"
     else:
         assert spec["variants"] == base["variants"]
+
+
+def test_the_climb_tunings_solve_one_problem_and_the_pid_has_at_least_the_asmcs_effort():
+    """The climb PID and ASMC box tunings: the same sample, metrics, objective and optimizer; the PID runs until
+    the document's rule (0.1 % over 10 generations) holds, not before the ASMC's budget, and its history says so."""
+    from auvcosim.campaign import load_spec
+    from auvcosim.campaign.convergence import convergence
+
+    pid = load_spec(ROOT / "campaigns" / "climb-tuning-pid-box.toml").to_dict()
+    asmc = load_spec(ROOT / "campaigns" / "climb-tuning-asmc-box.toml").to_dict()
+    for key in ("run", "design", "parameters", "metrics", "system"):
+        assert pid.get(key) == asmc.get(key), key
+    o, a = pid["optimize"], asmc["optimize"]
+    for key in ("metric", "statistic", "population", "seed", "lost_penalty", "method", "limits"):
+        assert o[key] == a[key], key
+    assert "stop" not in a and o["stop"] == "converged"
+    assert (o["stop_tolerance"], o["stop_generations"]) == (1e-3, 10)
+    assert o["stop_minimum"] == a["budget"] <= o["budget"]
+    assert o["decision"]["pitch.kd"]["low"] == 1e-4 and o["decision"]["yaw.kd"]["low"] == 0.01
+    h = pd.read_csv(STUDIES / "climb-tuning-pid-box" / "history.csv")
+    assert a["budget"] <= len(h) <= o["budget"] and len(h) % o["population"] == 0
+    assert convergence(h.astype(str).to_dict("records"), 1e-3, 10).converged or len(h) == o["budget"]
 
 
 def _tuned(study: str) -> tuple[str, dict]:

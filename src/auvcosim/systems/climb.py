@@ -181,8 +181,9 @@ VARIANTS = {
 # values are the best candidate of an optimize campaign, shipped with its runs
 # (docs/studies/<study>/tuned.toml; docs/robustness.md, "Baselines and their tuning"): pid-tuned-clip
 # over the fins' effectiveness and the dead-zone of the climb-uncertainty box, scored over the whole
-# 15 s; the *-box-tuned-clip sets over the whole box, scored up to the surface, with equal effort. Not
-# in VARIANTS: reproduce-paper runs the paper's variants only.
+# 15 s; the *-box-tuned-clip sets over the whole box, scored up to the surface, on one problem, the
+# PID's until the convergence rule held (no fewer evaluations than the ASMC's). Not in VARIANTS:
+# reproduce-paper runs the paper's variants only.
 TUNED = {
     "pid-tuned-clip": (
         "pid-clip",
@@ -195,8 +196,8 @@ TUNED = {
     "pid-box-tuned-clip": (
         "pid-clip",
         {
-            "pitch": {"kp": 0.17738555194231995, "ki": 0.005703183986109083, "kd": 0.010454723169626572},
-            "yaw": {"kp": 0.25829036742892775, "ki": 0.042791654619718116, "kd": 0.42928087262576503},
+            "pitch": {"kp": 0.07567680608963381, "ki": 0.01762948920684422, "kd": 0.0007130965529411408},
+            "yaw": {"kp": 6.675630111811994, "ki": 0.032888151646404455, "kd": 0.16796584210538026},
         },  # kp [1], ki [1/s], kd [s] of each channel
         "campaigns/climb-tuning-pid-box.toml, docs/studies/climb-tuning-pid-box",
     ),
