@@ -19,9 +19,15 @@ def test_shipped_tables_and_readme_are_recomputed_from_the_result_table(study):
     meta = json.loads((study / "study.json").read_text("utf-8"))
     df = pd.read_parquet(study / "results.parquet")
     manifest = meta["manifest"]
-    assert len(df) == meta["runs"] == manifest["n_samples"] * len(manifest["variants"])
+    variants = manifest["variants"]
+    if manifest["spec"]["design"]["method"] == "optimize":  # the candidates evaluated: whole generations, in order
+        o = manifest["spec"]["optimize"]
+        k = df["variant"].nunique()
+        assert k % o["population"] == 0 and (k == o["budget"] or o.get("stop") == "converged"), k
+        variants = variants[:k]
+    assert len(df) == meta["runs"] == manifest["n_samples"] * len(variants)
     assert sorted(zip(df["sample"], df["variant"])) == sorted(
-        (s, v) for s in range(manifest["n_samples"]) for v in manifest["variants"]
+        (s, v) for s in range(manifest["n_samples"]) for v in variants
     )
     # the data belong to the shipped spec of the same name (same spec hash: same samples, laws, metrics)
     spec = load_spec(ROOT / "campaigns" / f"{meta['spec_name']}.toml")
