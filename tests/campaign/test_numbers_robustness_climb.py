@@ -215,11 +215,22 @@ def smooth_numbers() -> dict[str, str]:
 
 
 CLIMB = STUDIES / "climb-uncertainty"
-CLIMB_LAWS = ("asmc-do-aw-bl-robust", "asmc-bl-robust", "pid", "pid-tuned", "pid-box-tuned", "asmc-bl-robust-box-tuned")
+CLIMB_LAWS = (
+    "asmc-do-aw-bl-robust",
+    "asmc-bl-robust",
+    "pid",
+    "pid-tuned",
+    "pid-box-tuned",
+    "asmc-bl-robust-box-tuned",
+    "pid-box-tuned-800",
+)
 CLIMB_PAIRS = (
     ("asmc-bl-robust-box-tuned", "pid-box-tuned"),
     ("asmc-bl-robust", "pid-box-tuned"),
     ("asmc-do-aw-bl-robust", "pid-box-tuned"),
+    ("asmc-bl-robust-box-tuned", "pid-box-tuned-800"),
+    ("asmc-bl-robust", "pid-box-tuned-800"),
+    ("pid-box-tuned", "pid-box-tuned-800"),
     ("pid-box-tuned", "pid-tuned"),
     ("asmc-bl-robust-box-tuned", "asmc-bl-robust"),
     ("asmc-bl-robust", "asmc-do-aw-bl-robust"),
