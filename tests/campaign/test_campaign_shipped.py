@@ -20,9 +20,15 @@ def test_shipped_tables_and_readme_are_recomputed_from_the_result_table(study):
     meta = json.loads((study / "study.json").read_text("utf-8"))
     df = pd.read_parquet(study / "results.parquet")
     manifest = meta["manifest"]
+    variants = manifest["variants"]
+    if manifest["spec"]["design"]["method"] == "optimize":  # the candidates evaluated: whole generations, in order
+        o = manifest["spec"]["optimize"]
+        k = df["variant"].nunique()
+        assert k % o["population"] == 0 and (k == o["budget"] or o.get("stop") == "converged"), k
+        variants = variants[:k]
     ran = run_samples(manifest)  # design.only's samples of the table, else all of them
-    assert len(df) == meta["runs"] == len(ran) * len(manifest["variants"])
-    assert sorted(zip(df["sample"], df["variant"])) == sorted((s, v) for s in ran for v in manifest["variants"])
+    assert len(df) == meta["runs"] == len(ran) * len(variants)
+    assert sorted(zip(df["sample"], df["variant"])) == sorted((s, v) for s in ran for v in variants)
     # the data belong to the shipped spec of the same name (same spec hash: same samples, laws, metrics)
     spec = load_spec(ROOT / "campaigns" / f"{meta['spec_name']}.toml")
     assert spec.sha256() == meta["spec_sha256"]
