@@ -310,7 +310,7 @@ def climb_tuning_numbers() -> dict[str, str]:
         per = best_by_generation(rows)
         if per[-1]["lost"]:  # since when the best loses as many as at the end
             since = next(g for g in range(len(per), 0, -1) if g == 1 or per[g - 2]["lost"] != per[-1]["lost"])
-            out[f"{name}.lost_since"] = f"{per[-1]['lost']} of the 16 samples (best since generation {since})"
+            out[f"{name}.lost_since"] = f"{per[-1]['lost']} of the 16 samples (that count since generation {since})"
     return out
 
 
