@@ -40,12 +40,16 @@ def test_fmus_built_by_three_interpreters_are_byte_identical(fmu_dir, fmu_platfo
     """CPython 3.10 and 3.13 (pyenv) build the same bytes as the running interpreter.
 
     The other interpreters run build_all with PYTHONPATH (the project's src and pythonfmu, which
-    is pure Python apart from its shipped binaries); validation (fmpy) stays with this one.
+    is pure Python apart from its shipped binaries); validation (fmpy) stays with this one. One of
+    them that is the running interpreter's own installation (CI runs the suite on these two) built
+    ``fmu_dir`` already, so it is not run a second time: the other is compared with its bytes.
     """
     others = {v: _interpreter(v) for v in ("3.10.13", "3.13.0")}
     missing = [v for v, exe in others.items() if exe is None]
     if missing:
         pytest.skip(f"pyenv interpreter(s) {', '.join(missing)} not installed under {PYENV}")
+    running = Path(sys.base_prefix).resolve()
+    others = {v: exe for v, exe in others.items() if (PYENV / v).resolve() != running}
     path_dir = tmp_path / "path"
     path_dir.mkdir()
     (path_dir / "pythonfmu").symlink_to(Path(pythonfmu.__file__).parent)
