@@ -71,6 +71,34 @@ def heading_ssp(ssp_dir):
 
 
 @pytest.fixture(scope="session")
+def wheel_venv(tmp_path_factory):
+    """``(python, env)``: this tree's wheel installed alone into a fresh venv (base_install.wheel_venv)."""
+    from base_install import wheel_venv
+
+    return wheel_venv(tmp_path_factory.mktemp("wheel"))
+
+
+@pytest.fixture(scope="session")
+def base_build(wheel_venv, fmu_platforms, tmp_path_factory):
+    """A folder holding ``b``, the output of ``auvcosim build --out b --fmi 2`` run by the installed wheel
+    from this empty folder for the session's platforms, with the optional extras unimportable.
+
+    Built once for the tests of the wheel (test_wheel), of the base install (test_extras) and of the
+    build command's native output (tests/native/test_native_layer), which read it and write nothing
+    into it. The build imports none of the extras.
+    """
+    from base_install import cli_without_extras
+
+    out = tmp_path_factory.mktemp("base")
+    python, env = wheel_venv
+    env = {**env, "AUVCOSIM_FMU_PLATFORMS": ",".join(fmu_platforms)}
+    proc = cli_without_extras(["build", "--out", "b", "--fmi", "2"], out, python=python, env=env)
+    assert proc.returncode == 0, proc.stderr
+    assert "loaded extras: []" in proc.stderr
+    return out
+
+
+@pytest.fixture(scope="session")
 def wine_prefix(tmp_path_factory):
     """One Wine prefix (WINEPREFIX) for every test that runs Windows programs: Wine makes it at its first
     use, which takes seconds; each program runs in a process of its own."""

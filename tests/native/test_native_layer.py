@@ -278,17 +278,14 @@ def test_model_descriptions_differ_only_where_they_must(native_dir):
         assert nat.get("guid") != py.get("guid")
 
 
-def test_build_fmus_writes_the_native_fmus_and_systems(tmp_path):
+def test_build_fmus_writes_the_native_fmus_and_systems(base_build):
     """``auvcosim build --out DIR`` (what ``python build_fmus.py --out DIR`` runs): DIR/native/fmus with the
-    five native FMUs and DIR/native/ssp with both systems; ``--fmi 2`` builds no FMI 3.0 native FMU."""
-    from auvcosim.cli import main
-
-    assert main(["build", "--out", str(tmp_path), "--fmi", "2"]) == 0
-    assert sorted(p.name for p in (tmp_path / "native" / "fmus").iterdir()) == sorted(
-        f"{native_id(n)}.fmu" for n in NATIVE
-    )
-    assert sorted(p.name for p in (tmp_path / "native" / "ssp").iterdir()) == ["climb.ssp", "heading.ssp"]
-    assert not (tmp_path / "native" / "fmus3").exists()
-    with zipfile.ZipFile(tmp_path / "native" / "ssp" / "heading.ssp") as z:
+    five native FMUs and DIR/native/ssp with both systems; ``--fmi 2`` builds no FMI 3.0 native FMU. DIR is
+    the session's ``base_build``/b (``auvcosim build --out b --fmi 2`` run by the installed wheel, conftest.py)."""
+    out = base_build / "b"
+    assert sorted(p.name for p in (out / "native" / "fmus").iterdir()) == sorted(f"{native_id(n)}.fmu" for n in NATIVE)
+    assert sorted(p.name for p in (out / "native" / "ssp").iterdir()) == ["climb.ssp", "heading.ssp"]
+    assert not (out / "native" / "fmus3").exists()
+    with zipfile.ZipFile(out / "native" / "ssp" / "heading.ssp") as z:
         assert "resources/AuvHeadingPlantNative.fmu" in z.namelist()
         assert not [n for n in z.namelist() if n.endswith(".fmu") and "Native" not in n]
