@@ -280,8 +280,10 @@ def test_the_python_example_of_the_docs_runs_as_a_script(write_spec, tmp_path):
     assert (tmp_path / "quick" / "report" / "report.md").exists()
 
 
-def test_an_unreachable_scheduler_is_one_line_and_makes_no_folder(write_spec, tmp_path):
+def test_an_unreachable_scheduler_is_one_line_and_makes_no_folder(write_spec, tmp_path, monkeypatch):
     import socket
+
+    monkeypatch.setenv("DASK_DISTRIBUTED__COMM__TIMEOUTS__CONNECT", "3s")  # Dask's 30 s, tried for 3 s
 
     with socket.socket() as s:  # a port where nothing listens
         s.bind(("127.0.0.1", 0))

@@ -760,7 +760,7 @@ def _connect(scheduler: str):
     from distributed import Client
 
     try:
-        client = Client(scheduler, timeout="30s")
+        client = Client(scheduler)  # waits Dask's distributed.comm.timeouts.connect (30 s unless configured)
     except (OSError, TimeoutError) as exc:
         raise ClusterError(f"cannot reach the Dask scheduler at {scheduler} ({type(exc).__name__}: {exc})") from None
     try:
