@@ -218,7 +218,9 @@ def test_fmi3_fmus_built_by_three_interpreters_are_byte_identical(fmi3_dir, mode
 
     They run the build with PYTHONPATH (the project's src, pythonfmu3, pure Python apart from its
     shipped binaries, and pythonfmu, whose pure-Python modules the model FMUs bundle) and without
-    validation (fmpy stays with this interpreter). The test FMUs and the five model FMUs.
+    validation (fmpy stays with this interpreter). The test FMUs and the five model FMUs. One of them
+    that is the running interpreter's own installation (CI runs the suite on these two) built the
+    session's FMUs already, so it is not run a second time: the other is compared with their bytes.
     """
     import os
     from pathlib import Path
@@ -233,6 +235,7 @@ def test_fmi3_fmus_built_by_three_interpreters_are_byte_identical(fmi3_dir, mode
     missing = [v for v, exe in others.items() if not exe.is_file()]
     if missing:
         pytest.skip(f"pyenv interpreter(s) {', '.join(missing)} not installed under {pyenv}")
+    others = {v: exe for v, exe in others.items() if (pyenv / v).resolve() != Path(sys.base_prefix).resolve()}
     path_dir = tmp_path / "path"
     path_dir.mkdir()
     (path_dir / "pythonfmu3").symlink_to(Path(pythonfmu3.__file__).parent)
