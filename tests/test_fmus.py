@@ -26,10 +26,12 @@ def test_every_fmu_validates_with_no_problem(fmu_dir):
         assert validate_fmu(str(fmu_dir / f"{name}.fmu")) == []
 
 
-def test_two_builds_are_byte_identical(fmu_dir, fmu_platforms, tmp_path):
+def test_two_builds_are_byte_identical(fmu_dir, base_build):
+    """This session's FMUs (fmu_dir, built in this process) and those that the installed wheel's ``auvcosim
+    build`` wrote for the same platforms in a process of its own (base_build in conftest.py)."""
     for name in FMU_SOURCES:
-        again = build_fmu(name, tmp_path, validate=False, platforms=fmu_platforms)
-        assert again.path.read_bytes() == (fmu_dir / f"{name}.fmu").read_bytes(), name
+        again = base_build / "b" / "fmus" / f"{name}.fmu"
+        assert again.read_bytes() == (fmu_dir / f"{name}.fmu").read_bytes(), name
 
 
 def test_plant_has_no_feedthrough_in_model_description(unzipped):
