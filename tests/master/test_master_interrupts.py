@@ -26,7 +26,10 @@ HERE = Path(__file__).resolve().parent
 SEED = 20_261_224
 PER_SIGNAL = 50  # runs per signal
 PARALLEL = 4  # children at a time
-DELAY = (0.3, 1.5)  # [s] the signal comes this long after the run started (uniform, seeded)
+# [s] the signal comes this long after the run started (uniform, seeded). A macro step takes tens of us,
+# so any such range lands the signals uniformly over a step's calls (inside an FMU, between calls, in the
+# results writer); the wall time of the 100 runs, not what they probe, grows with the range's end.
+DELAY = (0.1, 0.6)
 STOP_TIME = 2000.0  # [s] simulated: far longer than any run lasts here (about 14 us of CPU per 1 ms step)
 
 
