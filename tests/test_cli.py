@@ -114,17 +114,25 @@ def test_reproduce_paper_short(tmp_path):
         "C-asmc-do-aw-robust-bl",
         "--jobs",
         "1",
+        "--no-climb",  # the climb runs once, below, in the native run's compiled kernel
     )
     assert out.returncode == 0, out.stderr
     md = (tmp_path / "rp" / "metrics.md").read_text()
     assert "C-pid" in md and "C-asmc-do-aw-robust-bl" in md and "IAE" in md
     assert (tmp_path / "rp" / "figures" / "C-robust-bl_fig5_heading.png").is_file()
     assert (tmp_path / "rp" / "runs" / "C-pid.csv").is_file()
+    assert not (tmp_path / "rp" / "climb").exists()
     native = run("reproduce-paper", "--out", tmp_path / "rpn", "--stop-time", "1", "--variants", "C-pid",
-                 "C-asmc-do-aw-robust-bl", "--jobs", "1", "--no-climb", "--fmus", "native")  # fmt: skip
+                 "C-asmc-do-aw-robust-bl", "--jobs", "1", "--fmus", "native")  # fmt: skip
     assert native.returncode == 0, native.stderr
     for name in ("metrics.csv", "runs/C-pid.csv", "runs/C-asmc-do-aw-robust-bl.csv"):  # the same numbers
         assert (tmp_path / "rpn" / name).read_bytes() == (tmp_path / "rp" / name).read_bytes(), name
+    # the Section 6 climb (by default on): every variant over the system's horizon, a table row and figures
+    from auvcosim.systems.climb import VARIANTS
+
+    rows = (tmp_path / "rpn" / "climb" / "climb_metrics.csv").read_text().splitlines()[1:]
+    assert sorted(r.split(",")[0] for r in rows) == sorted(VARIANTS), rows
+    assert list((tmp_path / "rpn" / "climb" / "figures").glob("*.png"))
     bad = run("reproduce-paper", "--out", tmp_path / "rp2", "--variants", "C-nope")
     assert bad.returncode == 1 and "unknown variant" in bad.stderr
 
