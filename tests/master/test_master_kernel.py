@@ -27,22 +27,15 @@ from auvcosim.master.signals import Interrupted
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / "native"))
 
-NATIVE = ("AuvHeadingPlant", "RudderActuator", "AttitudeController", "Auv6DofPlant", "ClimbGuidance")
 HEADING_DEFAULT = "C-asmc-do-aw-robust-bl"
 HEADING_STOP = None if os.environ.get("AUVCOSIM_KERNEL_FULL") == "1" else 50.0
 
 
 @pytest.fixture(scope="module")
-def native_ssp(fmu_dir, tmp_path_factory):
-    """The native FMI 2.0 systems (heading.ssp, climb.ssp) built from the pythonfmu FMUs of this test run."""
-    from auvcosim.native.build import build_native_fmu as build_fmu
-    from auvcosim.native.build import build_native_systems
-
-    out = tmp_path_factory.mktemp("kernel_native")
-    for name in NATIVE:
-        build_fmu(name, Path(fmu_dir) / f"{name}.fmu", out / "fmus", fmi=2, platforms=("linux64",))
-    build_native_systems(out / "fmus", out / "ssp", log=lambda *a: None)
-    return out / "ssp"
+def native_ssp(native_dir):
+    """The native FMI 2.0 systems (heading.ssp, climb.ssp) built from the pythonfmu FMUs of this test run
+    (the session's native build, conftest.py; read only)."""
+    return native_dir / "native" / "ssp"
 
 
 def _outcome(sim, parameter_set, **kw):
