@@ -106,27 +106,38 @@ def wine_prefix(tmp_path_factory):
 
 
 @pytest.fixture(scope="session")
-def models3_dir(tmp_path_factory):
-    """The five FMI 3.0 model FMUs (auvcosim.build3.FMU3_SOURCES), built with validation."""
-    from auvcosim.build3 import build_all3
+def fmi3_build(tmp_path_factory):
+    """``(OUT, stdout)`` of ``python build_fmus.py --out OUT --fmi 3``, run once in a child process: OUT holds
+    the FMI 3.0 FMUs (fmus3/, validated), their systems (ssp3/) and native twins (native/fmus3/). Read by
+    tests/fmi3/test_build_entry3, models3_dir and native_dir; nothing writes into it."""
+    import subprocess
 
-    out = tmp_path_factory.mktemp("models3")
-    build_all3(out, log=lambda *a: None)
-    return out
+    out = tmp_path_factory.mktemp("fmi3_build") / "out"
+    cmd = [sys.executable, str(ROOT / "build_fmus.py"), "--out", str(out), "--fmi", "3"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    return out, proc.stdout
 
 
 @pytest.fixture(scope="session")
-def native_dir(fmu_dir, ssp_dir, models3_dir, tmp_path_factory):
+def models3_dir(fmi3_build):
+    """The five FMI 3.0 model FMUs (auvcosim.build3.FMU3_SOURCES), built with validation (fmi3_build)."""
+    return fmi3_build[0] / "fmus3"
+
+
+@pytest.fixture(scope="session")
+def native_dir(fmu_dir, ssp_dir, fmi3_build, tmp_path_factory):
     """The native FMUs and systems built from the session's pythonfmu FMUs (auvcosim.native.build), once for
     every test that runs them (tests/native, the campaign's optimizer).
 
     ``fmus/``, ``fmus3/`` and ``ssp/`` are the pythonfmu FMUs and systems, ``native/fmus``, ``native/fmus3`` and
-    ``native/ssp`` the native ones, as ``python build_fmus.py --out DIR`` lays them out.
+    ``native/ssp`` the native ones, as ``python build_fmus.py --out DIR`` lays them out (the FMI 3.0 ones are
+    fmi3_build's).
     """
     sys.path.insert(0, str(ROOT / "tests" / "native"))
     from native_fmu_util import build_native_tree
 
-    return build_native_tree(fmu_dir, ssp_dir, tmp_path_factory.mktemp("native_build"), models3_dir)
+    return build_native_tree(fmu_dir, ssp_dir, tmp_path_factory.mktemp("native_build"), fmi3_build[0])
 
 
 # pythonfmu 0.7's library runs an exit handler that reads freed memory (valgrind); now and then it

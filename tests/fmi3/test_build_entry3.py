@@ -13,17 +13,10 @@ from auvcosim.systems import fmi3 as systems_fmi3
 from auvcosim.systems.sspwriter import ComponentSpec, ConnectionSpec, Connector, SystemSpec
 
 
-def test_build_fmus_fmi3_builds_only_fmi3_and_says_what(tmp_path):
-    r = subprocess.run(
-        [sys.executable, str(ROOT / "build_fmus.py"), "--out", str(tmp_path / "out"), "--fmi", "3"],
-        capture_output=True,
-        text=True,
-        timeout=300,
-    )
-    assert r.returncode == 0, r.stderr
-    out = tmp_path / "out"
+def test_build_fmus_fmi3_builds_only_fmi3_and_says_what(fmi3_build):
+    out, stdout = fmi3_build  # `python build_fmus.py --out OUT --fmi 3`, run once per session (conftest.py)
     assert sorted(p.stem for p in (out / "fmus3").glob("*.fmu")) == sorted(build3.FMU3_SOURCES)
-    lines = r.stdout.splitlines()
+    lines = stdout.splitlines()
     for name in build3.FMU3_SOURCES:
         assert any(line.startswith(f"{name} (FMI 3.0): ") and "validate_fmu: 0 problems" in line for line in lines)
     # the all-FMI 3.0 systems are packed; the mixed ones need the FMI 2.0 FMUs and say so

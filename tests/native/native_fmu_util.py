@@ -8,21 +8,23 @@ import numpy as np
 NATIVE = ("AuvHeadingPlant", "RudderActuator", "AttitudeController", "Auv6DofPlant", "ClimbGuidance")
 
 
-def build_native_tree(fmu_dir, ssp_dir, out, fmus3_dir=None):
-    """``out/{fmus,ssp}`` copied from the session's build, ``out/fmus3`` copied from ``fmus3_dir`` (the
-    session's FMI 3.0 FMUs) or else built (pythonfmu3), and ``out/native/...`` built from them as
-    ``build_fmus.py`` does."""
+def build_native_tree(fmu_dir, ssp_dir, out, fmi3_build=None):
+    """``out/{fmus,ssp}`` copied from the session's build and ``out/native/{fmus,ssp}`` built from them as
+    ``build_fmus.py`` does; ``out/fmus3`` and ``out/native/fmus3`` copied from ``fmi3_build`` (the output
+    of the session's ``build_fmus.py --fmi 3``) or else built here (pythonfmu3, then native)."""
     from auvcosim.build3 import build_all3
     from auvcosim.native.build import build_native
 
     out = Path(out)
     shutil.copytree(fmu_dir, out / "fmus")
     shutil.copytree(ssp_dir, out / "ssp")
-    if fmus3_dir is not None:
-        shutil.copytree(fmus3_dir, out / "fmus3")
+    if fmi3_build is not None:
+        shutil.copytree(Path(fmi3_build) / "fmus3", out / "fmus3")
+        shutil.copytree(Path(fmi3_build) / "native" / "fmus3", out / "native" / "fmus3")
+        build_native(out, log=lambda *a: None, versions=(2,))
     else:
         build_all3(out / "fmus3", log=lambda *a: None)
-    build_native(out, log=lambda *a: None)
+        build_native(out, log=lambda *a: None)
     return out
 
 
