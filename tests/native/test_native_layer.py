@@ -247,9 +247,9 @@ def test_binaries_need_only_libc_and_libm_of_glibc_2_17(native_dir, tmp_path, na
 
 
 def test_two_builds_are_byte_identical(native_dir, base_build, tmp_path):
-    """The FMI 2.0 native FMUs of two builds: this session's (native_dir, built in this process) and those
-    that the installed wheel's ``auvcosim build`` wrote in a process of its own (base_build, from pythonfmu
-    FMUs equal to this session's byte for byte, test_wheel); FMI 3.0 built here a second time."""
+    """The FMI 2.0 native FMUs of two builds: native_dir's (built in this process) and those that the
+    installed wheel's ``auvcosim build`` wrote in a process of its own (base_build, from pythonfmu FMUs
+    equal to fmu_dir's byte for byte, test_wheel); FMI 3.0 built here a second time."""
     for name in NATIVE:
         fmu = base_build / "b" / "native" / "fmus" / f"{native_id(name)}.fmu"
         assert fmu.read_bytes() == (native_dir / "native" / "fmus" / fmu.name).read_bytes(), name
