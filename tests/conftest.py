@@ -71,6 +71,34 @@ def heading_ssp(ssp_dir):
 
 
 @pytest.fixture(scope="session")
+def wheel_venv(tmp_path_factory):
+    """``(python, env)``: this tree's wheel installed alone into a fresh venv (base_install.wheel_venv)."""
+    from base_install import wheel_venv
+
+    return wheel_venv(tmp_path_factory.mktemp("wheel"))
+
+
+@pytest.fixture(scope="session")
+def base_build(wheel_venv, fmu_platforms, tmp_path_factory):
+    """A folder holding ``b``, the output of ``auvcosim build --out b --fmi 2`` run by the installed wheel
+    from this empty folder for the session's platforms, with the optional extras unimportable.
+
+    Built once for the tests of the wheel (test_wheel), of the base install (test_extras) and of the
+    build command's native output (tests/native/test_native_layer), which read it and write nothing
+    into it. The build imports none of the extras.
+    """
+    from base_install import cli_without_extras
+
+    out = tmp_path_factory.mktemp("base")
+    python, env = wheel_venv
+    env = {**env, "AUVCOSIM_FMU_PLATFORMS": ",".join(fmu_platforms)}
+    proc = cli_without_extras(["build", "--out", "b", "--fmi", "2"], out, python=python, env=env)
+    assert proc.returncode == 0, proc.stderr
+    assert "loaded extras: []" in proc.stderr
+    return out
+
+
+@pytest.fixture(scope="session")
 def wine_prefix(tmp_path_factory):
     """One Wine prefix (WINEPREFIX) for every test that runs Windows programs: Wine makes it at its first
     use, which takes seconds; each program runs in a process of its own."""
@@ -78,27 +106,38 @@ def wine_prefix(tmp_path_factory):
 
 
 @pytest.fixture(scope="session")
-def models3_dir(tmp_path_factory):
-    """The five FMI 3.0 model FMUs (auvcosim.build3.FMU3_SOURCES), built with validation."""
-    from auvcosim.build3 import build_all3
+def fmi3_build(tmp_path_factory):
+    """``(OUT, stdout)`` of ``python build_fmus.py --out OUT --fmi 3``, run once in a child process: OUT holds
+    the FMI 3.0 FMUs (fmus3/, validated), their systems (ssp3/) and native twins (native/fmus3/). Read by
+    tests/fmi3/test_build_entry3, models3_dir and native_dir; nothing writes into it."""
+    import subprocess
 
-    out = tmp_path_factory.mktemp("models3")
-    build_all3(out, log=lambda *a: None)
-    return out
+    out = tmp_path_factory.mktemp("fmi3_build") / "out"
+    cmd = [sys.executable, str(ROOT / "build_fmus.py"), "--out", str(out), "--fmi", "3"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr
+    return out, proc.stdout
 
 
 @pytest.fixture(scope="session")
-def native_dir(fmu_dir, ssp_dir, models3_dir, tmp_path_factory):
+def models3_dir(fmi3_build):
+    """The five FMI 3.0 model FMUs (auvcosim.build3.FMU3_SOURCES), built with validation (fmi3_build)."""
+    return fmi3_build[0] / "fmus3"
+
+
+@pytest.fixture(scope="session")
+def native_dir(fmu_dir, ssp_dir, fmi3_build, tmp_path_factory):
     """The native FMUs and systems built from the session's pythonfmu FMUs (auvcosim.native.build), once for
     every test that runs them (tests/native, the campaign's optimizer).
 
     ``fmus/``, ``fmus3/`` and ``ssp/`` are the pythonfmu FMUs and systems, ``native/fmus``, ``native/fmus3`` and
-    ``native/ssp`` the native ones, as ``python build_fmus.py --out DIR`` lays them out.
+    ``native/ssp`` the native ones, as ``python build_fmus.py --out DIR`` lays them out (the FMI 3.0 ones are
+    fmi3_build's).
     """
     sys.path.insert(0, str(ROOT / "tests" / "native"))
     from native_fmu_util import build_native_tree
 
-    return build_native_tree(fmu_dir, ssp_dir, tmp_path_factory.mktemp("native_build"), models3_dir)
+    return build_native_tree(fmu_dir, ssp_dir, tmp_path_factory.mktemp("native_build"), fmi3_build[0])
 
 
 # pythonfmu 0.7's library runs an exit handler that reads freed memory (valgrind); now and then it

@@ -246,9 +246,12 @@ def test_binaries_need_only_libc_and_libm_of_glibc_2_17(native_dir, tmp_path, na
     assert "Py" not in syms and "GLIBCXX" not in syms
 
 
-def test_two_builds_are_byte_identical(native_dir, tmp_path):
+def test_two_builds_are_byte_identical(native_dir, base_build, tmp_path):
+    """The FMI 2.0 native FMUs of two builds: native_dir's (built in this process) and those that the
+    installed wheel's ``auvcosim build`` wrote in a process of its own (base_build, from pythonfmu FMUs
+    equal to fmu_dir's byte for byte, test_wheel); FMI 3.0 built here a second time."""
     for name in NATIVE:
-        fmu = build_native_fmu(name, native_dir / "fmus" / f"{name}.fmu", tmp_path / name)
+        fmu = base_build / "b" / "native" / "fmus" / f"{native_id(name)}.fmu"
         assert fmu.read_bytes() == (native_dir / "native" / "fmus" / fmu.name).read_bytes(), name
     name = "RudderActuator"  # FMI 3.0 (an array variable)
     fmu = build_native_fmu(name, native_dir / "fmus3" / f"{name}.fmu", tmp_path / "fmi3", fmi=3)
@@ -278,17 +281,14 @@ def test_model_descriptions_differ_only_where_they_must(native_dir):
         assert nat.get("guid") != py.get("guid")
 
 
-def test_build_fmus_writes_the_native_fmus_and_systems(tmp_path):
+def test_build_fmus_writes_the_native_fmus_and_systems(base_build):
     """``auvcosim build --out DIR`` (what ``python build_fmus.py --out DIR`` runs): DIR/native/fmus with the
-    five native FMUs and DIR/native/ssp with both systems; ``--fmi 2`` builds no FMI 3.0 native FMU."""
-    from auvcosim.cli import main
-
-    assert main(["build", "--out", str(tmp_path), "--fmi", "2"]) == 0
-    assert sorted(p.name for p in (tmp_path / "native" / "fmus").iterdir()) == sorted(
-        f"{native_id(n)}.fmu" for n in NATIVE
-    )
-    assert sorted(p.name for p in (tmp_path / "native" / "ssp").iterdir()) == ["climb.ssp", "heading.ssp"]
-    assert not (tmp_path / "native" / "fmus3").exists()
-    with zipfile.ZipFile(tmp_path / "native" / "ssp" / "heading.ssp") as z:
+    five native FMUs and DIR/native/ssp with both systems; ``--fmi 2`` builds no FMI 3.0 native FMU. DIR is
+    the session's ``base_build``/b (``auvcosim build --out b --fmi 2`` run by the installed wheel, conftest.py)."""
+    out = base_build / "b"
+    assert sorted(p.name for p in (out / "native" / "fmus").iterdir()) == sorted(f"{native_id(n)}.fmu" for n in NATIVE)
+    assert sorted(p.name for p in (out / "native" / "ssp").iterdir()) == ["climb.ssp", "heading.ssp"]
+    assert not (out / "native" / "fmus3").exists()
+    with zipfile.ZipFile(out / "native" / "ssp" / "heading.ssp") as z:
         assert "resources/AuvHeadingPlantNative.fmu" in z.namelist()
         assert not [n for n in z.namelist() if n.endswith(".fmu") and "Native" not in n]
