@@ -9,6 +9,30 @@ from auvcosim.build import ROOT
 HERE = Path(__file__).resolve().parent
 DELAY = 0.15  # s of wall time per run of the behaving runner (makes "mid-campaign" last a few seconds)
 
+PI = 3.141592653589793
+
+# The uncertain parameters, the two laws and the metric of the small campaign on the runners' closed-form
+# model (campaign_runners.py): c1, c2 uniform in [-pi, pi], c4 on three levels; a spec adds its header,
+# run and design above it.
+ISHIGAMI_FACTORS = f"""[parameters."plant.c1"]
+distribution = "uniform"
+low = -{PI}
+high = {PI}
+[parameters."plant.c2"]
+distribution = "uniform"
+low = -{PI}
+high = {PI}
+[parameters."plant.c4"]
+distribution = "levels"
+values = [-1.0, 0.5, 2.0]
+[variants.a]
+parameter_set = "C-pid"
+[variants.b]
+parameter_set = "C-asmc-robust-bl"
+[metrics]
+error = ["plant.psi", "controller.psi_d"]
+"""
+
 BASE = """
 name = "t"
 [system]

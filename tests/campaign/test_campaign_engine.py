@@ -16,14 +16,12 @@ from pathlib import Path
 
 import campaign_runners as runners
 import pytest
-from campaign_support import HERE
+from campaign_support import HERE, ISHIGAMI_FACTORS
 from campaign_support import campaign_env as _env
 
 from auvcosim.build import ROOT
 from auvcosim.campaign import read_manifest, read_results, run_campaign
 from auvcosim.campaign.engine import EnvironmentFault
-
-PI = 3.141592653589793
 
 
 def _spec(tmp_path, ssp, body, name="spec.toml"):
@@ -32,7 +30,8 @@ def _spec(tmp_path, ssp, body, name="spec.toml"):
     return path
 
 
-ISHIGAMI = f"""
+ISHIGAMI = (
+    """
 [run]
 stop_time = 1.0
 retries = 3
@@ -40,24 +39,9 @@ retries = 3
 method = "lhs"
 samples = 20
 seed = 5
-[parameters."plant.c1"]
-distribution = "uniform"
-low = -{PI}
-high = {PI}
-[parameters."plant.c2"]
-distribution = "uniform"
-low = -{PI}
-high = {PI}
-[parameters."plant.c4"]
-distribution = "levels"
-values = [-1.0, 0.5, 2.0]
-[variants.a]
-parameter_set = "C-pid"
-[variants.b]
-parameter_set = "C-asmc-robust-bl"
-[metrics]
-error = ["plant.psi", "controller.psi_d"]
 """
+    + ISHIGAMI_FACTORS
+)
 
 
 def _rows_in(folder: Path) -> int:

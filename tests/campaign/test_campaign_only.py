@@ -3,13 +3,12 @@ sample numbers) the full design's, so its rows join those of the full design by 
 
 import copy
 import json
-import math
 
 import numpy as np
 import pandas as pd
 import pyarrow as pa
 import pytest
-from campaign_support import campaign_env
+from campaign_support import ISHIGAMI_FACTORS, campaign_env
 from test_campaign_spec import RAW, problems_of
 
 from auvcosim.campaign import (
@@ -25,8 +24,6 @@ from auvcosim.campaign import (
 )
 from auvcosim.campaign.spec import parse_spec, run_samples
 from auvcosim.campaign.store import DamagedStore
-
-PI = math.pi
 
 
 def test_only_is_normalized_sorted_and_hashed_and_leaves_other_hashes_alone():
@@ -141,10 +138,11 @@ def test_a_stored_row_of_a_sample_outside_only_makes_its_file_damaged(tmp_path):
 
 # --------------------------------------------------------------------------- through the engine
 
-BODY = f"""
+BODY = (
+    """
 name = "t"
 [system]
-path = "{{ssp}}"
+path = "{ssp}"
 parameter_set = "C-pid"
 [run]
 stop_time = 1.0
@@ -152,25 +150,10 @@ stop_time = 1.0
 method = "lhs"
 samples = 6
 seed = 11
-{{only}}
-[parameters."plant.c1"]
-distribution = "uniform"
-low = -{PI}
-high = {PI}
-[parameters."plant.c2"]
-distribution = "uniform"
-low = -{PI}
-high = {PI}
-[parameters."plant.c4"]
-distribution = "levels"
-values = [-1.0, 0.5, 2.0]
-[variants.a]
-parameter_set = "C-pid"
-[variants.b]
-parameter_set = "C-asmc-robust-bl"
-[metrics]
-error = ["plant.psi", "controller.psi_d"]
+{only}
 """
+    + ISHIGAMI_FACTORS
+)
 
 
 def test_a_campaign_on_a_subset_runs_the_full_designs_samples_and_resumes_reports_and_ships(
