@@ -97,6 +97,26 @@ def tuning_numbers() -> dict[str, str]:
     return out
 
 
+def law_numbers(key: str, v: str, f, perf: pd.DataFrame, own: pd.DataFrame) -> dict[str, str]:
+    """One heading law's quoted numbers, under ``key``: its lost and not-ok runs (``f``, a failures row),
+    IAE over the common held samples and TV over its own (``perf``, performance rows), and over its
+    own held runs ``own`` the chattering runs and the median time at the stop."""
+    out = {
+        f"{key}.lost": f"{int(f['lost'])} of {int(f['runs'])}",
+        f"{key}.p_lost": f"{pct(f['p_lost'])} {interval(100 * f['p_lost_low'], 100 * f['p_lost_high'])}",
+        f"{key}.not_ok": f"{int(f['runs'] - f['ok'])} not ok",
+    }
+    for q in ("p50", "p95"):
+        r = perf[(perf["metric"] == "IAE") & (perf["over"] == "common held") & (perf["variant"] == v)].iloc[0]
+        out[f"{key}.IAE.{q}"] = f"{r[q]:.1f} {interval(r[q + '_low'], r[q + '_high'])}"
+        r = perf[(perf["metric"] == "tv_per_s") & (perf["over"] == "own held") & (perf["variant"] == v)].iloc[0]
+        out[f"{key}.TV.{q}"] = f"{r[q]:.3g}"
+    tv = own["tv_per_s"].to_numpy(float) * DEG
+    out[f"{key}.chatter"] = f"{int((tv > CHATTER).sum())} of {len(own)}"
+    out[f"{key}.sat.p50"] = pct(np.median(own["sat_fraction"].to_numpy(float)))
+    return out
+
+
 def robustness_numbers() -> dict[str, str]:
     out = {}
     fail = pd.read_csv(ROB / "failures.csv").set_index("variant")
@@ -110,20 +130,7 @@ def robustness_numbers() -> dict[str, str]:
     out["common"] = f"{int(common.sum())} of {len(common)} samples"
     out["lost_by_all"] = f"{int((~held).groupby(df['sample']).all().sum())} samples lost by every law"
     for v in LAWS:
-        f = fail.loc[v]
-        out[f"{v}.lost"] = f"{int(f['lost'])} of {int(f['runs'])}"
-        out[f"{v}.p_lost"] = f"{pct(f['p_lost'])} {interval(100 * f['p_lost_low'], 100 * f['p_lost_high'])}"
-        out[f"{v}.not_ok"] = f"{int(f['runs'] - f['ok'])} not ok"
-        for q in ("p50", "p95"):
-            r = perf[(perf["metric"] == "IAE") & (perf["over"] == "common held") & (perf["variant"] == v)].iloc[0]
-            out[f"{v}.IAE.{q}"] = f"{r[q]:.1f} {interval(r[q + '_low'], r[q + '_high'])}"
-            r = perf[(perf["metric"] == "tv_per_s") & (perf["over"] == "own held") & (perf["variant"] == v)].iloc[0]
-            out[f"{v}.TV.{q}"] = f"{r[q]:.3g}"
-        own = df[(df["variant"] == v) & held]
-        tv = own["tv_per_s"].to_numpy(float) * DEG
-        out[f"{v}.chatter"] = f"{int((tv > CHATTER).sum())} of {len(own)}"
-        sat = own["sat_fraction"].to_numpy(float)
-        out[f"{v}.sat.p50"] = pct(np.median(sat))
+        out |= law_numbers(v, v, fail.loc[v], perf, df[(df["variant"] == v) & held])
     for a, b in PAIRS:
         r = pair[(pair["metric"] == "IAE") & (pair["A"] == a) & (pair["B"] == b)].iloc[0]
         n = int(r["n_common"])
@@ -187,19 +194,7 @@ def smooth_numbers() -> dict[str, str]:
     fail = {r["variant"]: r for r in failure_rows(d, laws, bound)}
     perf = pd.DataFrame(performance_rows(d, ["IAE", "tv_per_s"], units, laws, bound))
     for v in laws:
-        f = fail[v]
-        out[f"smooth.{v}.lost"] = f"{int(f['lost'])} of {int(f['runs'])}"
-        out[f"smooth.{v}.p_lost"] = f"{pct(f['p_lost'])} {interval(100 * f['p_lost_low'], 100 * f['p_lost_high'])}"
-        out[f"smooth.{v}.not_ok"] = f"{int(f['runs'] - f['ok'])} not ok"
-        for q in ("p50", "p95"):
-            r = perf[(perf["metric"] == "IAE") & (perf["over"] == "common held") & (perf["variant"] == v)].iloc[0]
-            out[f"smooth.{v}.IAE.{q}"] = f"{r[q]:.1f} {interval(r[q + '_low'], r[q + '_high'])}"
-            r = perf[(perf["metric"] == "tv_per_s") & (perf["over"] == "own held") & (perf["variant"] == v)].iloc[0]
-            out[f"smooth.{v}.TV.{q}"] = f"{r[q]:.3g}"
-        own = d[(d["variant"] == v) & held]
-        tv = own["tv_per_s"].to_numpy(float) * DEG
-        out[f"smooth.{v}.chatter"] = f"{int((tv > CHATTER).sum())} of {len(own)}"
-        out[f"smooth.{v}.sat.p50"] = pct(np.median(own["sat_fraction"].to_numpy(float)))
+        out |= law_numbers(f"smooth.{v}", v, fail[v], perf, d[(d["variant"] == v) & held])
     pair = pd.DataFrame(pairwise_rows(df, ["IAE"], units, sorted({v for ab in SMOOTH_PAIRS for v in ab}), bound))
     for a, b in SMOOTH_PAIRS:
         if a not in laws or b not in laws:
