@@ -98,11 +98,12 @@ def statistic(values, name: str) -> float:
 
 
 def held(rows, error_bound: float | None, loss_metric: str, limits=()) -> np.ndarray:
-    """Held runs among ``rows`` (a DataFrame): status ok, not above ``error_bound`` in ``loss_metric``
-    and not above any of ``limits`` (``(metric, largest value)`` pairs)."""
-    ok = (rows["status"] == "ok").to_numpy().copy()
-    if loss_metric in rows:  # NaN: an ok run that ended before the steady window holds nothing
-        ok &= ~np.isnan(rows[loss_metric].to_numpy(float))
+    """Held runs among ``rows`` (a DataFrame): status ok, not ended before the steady window (the
+    report's rule, :func:`auvcosim.campaign.report.ended_mask`), not above ``error_bound`` in
+    ``loss_metric`` and not above any of ``limits`` (``(metric, largest value)`` pairs)."""
+    from .report import ended_mask
+
+    ok = (rows["status"] == "ok").to_numpy().copy() & ~ended_mask(rows)
     if error_bound is not None and loss_metric in rows:
         ok &= ~(rows[loss_metric].to_numpy(float) > error_bound)
     for metric, largest in limits:
@@ -194,6 +195,12 @@ def _tasks(spec: Spec, prep: dict, table, name: str, values: dict[str, float], s
 
 def loss_metric_of(spec: Spec) -> str:
     return "max_abs_e_steady" if spec.metrics.windows() else "max_abs_e_after"
+
+
+def _loss_metric_of_dict(spec: dict) -> str:
+    """:func:`loss_metric_of` for a normalized spec (a manifest's or a shipped study's ``spec``)."""
+    windows = spec["metrics"].get("steady_windows") or spec["metrics"].get("command_steps")
+    return "max_abs_e_steady" if windows else "max_abs_e_after"
 
 
 def make_driver(spec: Spec, prep: dict, table, folder: Path, log):
@@ -350,8 +357,7 @@ def history(df, spec_dict: dict, manifest: dict) -> list[dict]:
         o["tuned_variant"],
         tuple((k, float(v)) for k, v in o.get("limits", {}).items()),
     )
-    windows = bool(spec_dict["metrics"].get("steady_windows") or spec_dict["metrics"].get("command_steps"))
-    loss = "max_abs_e_steady" if windows else "max_abs_e_after"
+    loss = _loss_metric_of_dict(spec_dict)
     n = manifest["n_samples"]
     out: list[dict] = []
     best = math.inf
@@ -443,9 +449,8 @@ def write_report(folder: Path, out: Path, manifest: dict, df, log=print) -> list
     (out / "tuned.toml").write_text(tuned_toml(o["tuned_variant"], vset, {**own, **values}, comment), "utf-8")
     written.append(out / "tuned.toml")
     sel = df[df["variant"] == best["candidate"]].sort_values("sample")
-    windows = bool(spec["metrics"].get("steady_windows") or spec["metrics"].get("command_steps"))
     limits = tuple((k, float(v)) for k, v in o.get("limits", {}).items())
-    keep = held(sel, spec["metrics"].get("error_bound"), "max_abs_e_steady" if windows else "max_abs_e_after", limits)
+    keep = held(sel, spec["metrics"].get("error_bound"), _loss_metric_of_dict(spec), limits)
     lo, hi = statistic_interval(sel[o["metric"]].to_numpy(float)[keep], o["statistic"])
     unit = units.get(o["metric"], "")
 
